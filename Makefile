@@ -1,0 +1,47 @@
+# Everything a fresh Linux machine with Python 3.11 needs: `make demo` and `make test` create the
+# virtual environment and install on first use.
+PYTHON ?= python3.11
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.uasnav-installed
+RESULTS ?= results/demo
+
+.PHONY: install demo test test-all lint format bench clean
+
+$(STAMP): pyproject.toml requirements/constraints.txt
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip wheel setuptools
+	# The CPU build of torch first: a bare torch requirement would pull a multi-GB CUDA build.
+	$(BIN)/python -m pip install --quiet torch==2.13.0
+	$(BIN)/python -m pip install --quiet -c requirements/constraints.txt -e ".[dev,geo,learned,ray]"
+	# MAVProxy (test-only ground station): its declared deps pull opencv-python (clashes with the
+	# headless build) and VTK; a scripted session needs neither.
+	$(BIN)/python -m pip install --quiet --no-deps MAVProxy==1.8.75
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: install
+	$(BIN)/uasnav demo --out $(RESULTS)
+
+test: install
+	$(BIN)/python -m pytest
+
+test-all: install
+	$(BIN)/python -m pytest -m "not gpu"
+
+lint: install
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+	$(BIN)/mypy
+	$(BIN)/hadolint docker/Dockerfile docker/Dockerfile.gpu
+
+format: install
+	$(BIN)/ruff check --fix src tests benchmarks
+	$(BIN)/ruff format src tests benchmarks
+
+bench: install
+	for script in benchmarks/*.py; do $(BIN)/python $$script || exit 1; done
+
+clean:
+	rm -rf $(VENV) build dist .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,1 @@
+"""The agent side: grid environment, DCQN policy, navigator, vehicle adapters, frame sources."""

@@ -1,0 +1,263 @@
+"""The one module that converts between frames, quaternion orders and geodetic coordinates.
+
+Conventions (written once, used everywhere):
+
+* **World ENU** — PyBullet's world frame: x east, y north, z up, origin at the home point.
+* **Local NED** — MAVLink's local frame: x north, y east, z down, same origin.
+* **Body FLU** — PyBullet body frame: x forward, y left, z up.
+* **Body FRD** — MAVLink/PX4 body frame: x forward, y right, z down.
+* Quaternions are stored as numpy arrays. PyBullet orders them ``(x, y, z, w)``; MAVLink's
+  ATTITUDE_QUATERNION and MAVSDK order them ``(w, x, y, z)``. Names say which: ``quat_xyzw``,
+  ``quat_wxyz``. A quaternion ``world_from_body`` rotates body vectors into the world frame.
+* Headings: ``yaw_ned_rad`` is measured from north, clockwise seen from above (compass heading);
+  ``yaw_enu_rad`` from east, counter-clockwise. ``yaw_ned = pi/2 - yaw_enu``.
+* Geodetic: WGS84 latitude/longitude in degrees (the only degrees inside the package, because
+  every geodetic library and file format uses them), altitude in metres above the ellipsoid.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from uasnav.errors import ConfigError
+
+FloatArray = NDArray[np.float64]
+
+# ENU <-> NED is a swap of the first two axes and a sign flip of the third; the matrix is its own inverse.
+NED_FROM_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+ENU_FROM_NED = NED_FROM_ENU
+# FLU <-> FRD flips y and z; also its own inverse.
+FRD_FROM_FLU = np.diag([1.0, -1.0, -1.0])
+FLU_FROM_FRD = FRD_FROM_FLU
+
+
+def _vec3(v: ArrayLike, name: str) -> FloatArray:
+    arr = np.asarray(v, dtype=np.float64)
+    if arr.shape[-1:] != (3,):
+        raise ConfigError(f"{name} must have 3 components as its last axis, got shape {arr.shape}")
+    return arr
+
+
+def ned_from_enu(vector_enu: ArrayLike) -> FloatArray:
+    """Vector(s) ``[..., 3]`` in ENU to NED (positions, velocities, accelerations)."""
+    v = _vec3(vector_enu, "vector_enu")
+    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+
+
+def enu_from_ned(vector_ned: ArrayLike) -> FloatArray:
+    """Vector(s) ``[..., 3]`` in NED to ENU."""
+    v = _vec3(vector_ned, "vector_ned")
+    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+
+
+def frd_from_flu(vector_flu: ArrayLike) -> FloatArray:
+    """Body vector(s) ``[..., 3]`` in FLU to FRD (also angular rates)."""
+    v = _vec3(vector_flu, "vector_flu")
+    return np.stack([v[..., 0], -v[..., 1], -v[..., 2]], axis=-1)
+
+
+def flu_from_frd(vector_frd: ArrayLike) -> FloatArray:
+    """Body vector(s) ``[..., 3]`` in FRD to FLU."""
+    v = _vec3(vector_frd, "vector_frd")
+    return np.stack([v[..., 0], -v[..., 1], -v[..., 2]], axis=-1)
+
+
+# --- quaternions -------------------------------------------------------------------------------
+
+
+def quat_wxyz_from_xyzw(quat_xyzw: ArrayLike) -> FloatArray:
+    q = np.asarray(quat_xyzw, dtype=np.float64)
+    return np.concatenate([q[..., 3:4], q[..., 0:3]], axis=-1)
+
+
+def quat_xyzw_from_wxyz(quat_wxyz: ArrayLike) -> FloatArray:
+    q = np.asarray(quat_wxyz, dtype=np.float64)
+    return np.concatenate([q[..., 1:4], q[..., 0:1]], axis=-1)
+
+
+def quat_multiply_wxyz(a_wxyz: ArrayLike, b_wxyz: ArrayLike) -> FloatArray:
+    """Hamilton product ``a * b`` (apply b, then a), both ``(w, x, y, z)``."""
+    aw, ax, ay, az = np.asarray(a_wxyz, dtype=np.float64)
+    bw, bx, by, bz = np.asarray(b_wxyz, dtype=np.float64)
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def quat_normalize(q: ArrayLike) -> FloatArray:
+    arr = np.asarray(q, dtype=np.float64)
+    norm = float(np.linalg.norm(arr))
+    if not math.isfinite(norm) or norm < 1e-12:
+        raise ConfigError(f"quaternion must be finite and non-zero, got {arr.tolist()}")
+    return arr / norm
+
+
+def rotation_matrix_from_quat_wxyz(quat_wxyz: ArrayLike) -> FloatArray:
+    """3x3 rotation matrix ``frame_from_body`` of a unit quaternion ``(w, x, y, z)``."""
+    w, x, y, z = quat_normalize(quat_wxyz)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_wxyz_from_rotation_matrix(matrix: ArrayLike) -> FloatArray:
+    """Unit quaternion ``(w, x, y, z)`` with ``w >= 0`` from a proper rotation matrix."""
+    m = np.asarray(matrix, dtype=np.float64)
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0:
+        s = 2.0 * math.sqrt(trace + 1.0)
+        q = np.array([0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s])
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = np.array([(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s])
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = np.array([(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s])
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = np.array([(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s])
+    q = q / np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def quat_ned_frd_from_enu_flu(quat_enu_from_flu_wxyz: ArrayLike) -> FloatArray:
+    """Attitude ``world_from_body`` in ENU/FLU (PyBullet) to NED/FRD (MAVLink), both ``wxyz``."""
+    r_enu_flu = rotation_matrix_from_quat_wxyz(quat_enu_from_flu_wxyz)
+    return quat_wxyz_from_rotation_matrix(NED_FROM_ENU @ r_enu_flu @ FLU_FROM_FRD)
+
+
+def quat_enu_flu_from_ned_frd(quat_ned_from_frd_wxyz: ArrayLike) -> FloatArray:
+    """Attitude ``world_from_body`` in NED/FRD (MAVLink) to ENU/FLU (PyBullet), both ``wxyz``."""
+    r_ned_frd = rotation_matrix_from_quat_wxyz(quat_ned_from_frd_wxyz)
+    return quat_wxyz_from_rotation_matrix(ENU_FROM_NED @ r_ned_frd @ FRD_FROM_FLU)
+
+
+def euler_rpy_from_quat_wxyz(quat_wxyz: ArrayLike) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) in rad, intrinsic Z-Y-X (aerospace) of ``world_from_body``."""
+    w, x, y, z = quat_normalize(quat_wxyz)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def quat_wxyz_from_euler_rpy(roll_rad: float, pitch_rad: float, yaw_rad: float) -> FloatArray:
+    """Unit quaternion ``(w, x, y, z)`` from intrinsic Z-Y-X (yaw, then pitch, then roll)."""
+    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
+    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
+    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def wrap_angle_rad(angle_rad: float) -> float:
+    """Wrap to ``[-pi, pi)``."""
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
+def yaw_ned_from_enu(yaw_enu_rad: float) -> float:
+    """Heading from north, clockwise, from a yaw measured from east, counter-clockwise."""
+    return wrap_angle_rad(math.pi / 2 - yaw_enu_rad)
+
+
+def yaw_enu_from_ned(yaw_ned_rad: float) -> float:
+    return wrap_angle_rad(math.pi / 2 - yaw_ned_rad)
+
+
+# --- geodetic ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GeoReference:
+    """The geodetic origin of a local ENU/NED frame (the home point or a world's origin)."""
+
+    latitude_deg: float
+    longitude_deg: float
+    altitude_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.latitude_deg) and -90.0 <= self.latitude_deg <= 90.0):
+            raise ConfigError(f"latitude_deg must be in [-90, 90], got {self.latitude_deg!r}")
+        if not (math.isfinite(self.longitude_deg) and -180.0 <= self.longitude_deg <= 180.0):
+            raise ConfigError(f"longitude_deg must be in [-180, 180], got {self.longitude_deg!r}")
+        if not math.isfinite(self.altitude_m):
+            raise ConfigError(f"altitude_m must be finite, got {self.altitude_m!r}")
+
+    def enu_from_geodetic(
+        self, latitude_deg: ArrayLike, longitude_deg: ArrayLike, altitude_m: ArrayLike = 0.0
+    ) -> FloatArray:
+        """ENU metres ``[..., 3]`` of WGS84 points relative to this origin."""
+        import pymap3d
+
+        e, n, u = pymap3d.geodetic2enu(
+            np.asarray(latitude_deg, dtype=np.float64),
+            np.asarray(longitude_deg, dtype=np.float64),
+            np.asarray(altitude_m, dtype=np.float64),
+            self.latitude_deg,
+            self.longitude_deg,
+            self.altitude_m,
+        )
+        return np.stack(np.broadcast_arrays(e, n, u), axis=-1).astype(np.float64)
+
+    def geodetic_from_enu(self, position_enu_m: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(latitude_deg, longitude_deg, altitude_m) of ENU points ``[..., 3]``."""
+        import pymap3d
+
+        p = _vec3(position_enu_m, "position_enu_m")
+        lat, lon, alt = pymap3d.enu2geodetic(
+            p[..., 0], p[..., 1], p[..., 2], self.latitude_deg, self.longitude_deg, self.altitude_m
+        )
+        return np.asarray(lat, dtype=np.float64), np.asarray(lon, dtype=np.float64), np.asarray(alt, dtype=np.float64)
+
+    def ned_from_geodetic(
+        self, latitude_deg: ArrayLike, longitude_deg: ArrayLike, altitude_m: ArrayLike = 0.0
+    ) -> FloatArray:
+        return ned_from_enu(self.enu_from_geodetic(latitude_deg, longitude_deg, altitude_m))
+
+    def geodetic_from_ned(self, position_ned_m: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
+        return self.geodetic_from_enu(enu_from_ned(position_ned_m))
+
+
+__all__ = [
+    "ENU_FROM_NED",
+    "FLU_FROM_FRD",
+    "FRD_FROM_FLU",
+    "NED_FROM_ENU",
+    "GeoReference",
+    "enu_from_ned",
+    "euler_rpy_from_quat_wxyz",
+    "flu_from_frd",
+    "frd_from_flu",
+    "ned_from_enu",
+    "quat_enu_flu_from_ned_frd",
+    "quat_multiply_wxyz",
+    "quat_ned_frd_from_enu_flu",
+    "quat_normalize",
+    "quat_wxyz_from_euler_rpy",
+    "quat_wxyz_from_rotation_matrix",
+    "quat_wxyz_from_xyzw",
+    "quat_xyzw_from_wxyz",
+    "rotation_matrix_from_quat_wxyz",
+    "wrap_angle_rad",
+    "yaw_enu_from_ned",
+    "yaw_ned_from_enu",
+]

@@ -1,0 +1,1 @@
+"""Missions: YAML specs, runners (sitl | lockstep), sweeps (local | Ray), reports."""

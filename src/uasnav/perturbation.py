@@ -1,0 +1,222 @@
+"""The one Perturbation spec: what differs between the satellite epoch and a flight.
+
+A :class:`Perturbation` has two halves that are applied in different places:
+
+* :class:`GroundCondition` (world space) changes what the ground looks like: season, sun (and so
+  shadows), cloud shadows, wet roads, and change over time (cars moved, houses built or
+  demolished, trees grown). The world builder renders a mosaic for it; the simulator textures
+  the ground with that mosaic.
+* :class:`ImageEffects` (image space) is applied to each rendered frame: exposure, gamma, white
+  balance, haze, falling rain/snow, sensor noise, blur, vignetting, JPEG compression.
+
+The same spec drives the simulator, the vision benchmark and missions. Named presets live in
+:data:`CONDITIONS`; :func:`condition` looks one up with an error that lists the valid names.
+Angles in user-facing specs are in degrees and say so in their names; code reads the ``_rad``
+properties.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import math
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from uasnav.config import FrozenModel
+from uasnav.errors import ConfigError
+
+Season = Literal["spring", "summer", "autumn", "winter-bare", "winter-snow"]
+SEASONS: tuple[str, ...] = ("spring", "summer", "autumn", "winter-bare", "winter-snow")
+
+
+class SunSpec(FrozenModel):
+    """Where the sun is: directly (elevation/azimuth) or from a date and local solar time.
+
+    With ``date`` + ``solar_time_h`` the position follows from the world's latitude (see
+    ``uasnav.world.sun``); ``solar_time_h = 12`` puts the sun on the meridian.
+    Azimuth is measured from north, clockwise (a compass bearing of the sun).
+    """
+
+    elevation_deg: float | None = Field(default=None, ge=0.0, le=90.0)
+    azimuth_deg: float | None = Field(default=None, ge=0.0, lt=360.0)
+    date: dt.date | None = None
+    solar_time_h: float | None = Field(default=None, ge=0.0, lt=24.0)
+
+    @model_validator(mode="after")
+    def _one_way_to_say_it(self) -> SunSpec:
+        direct = self.elevation_deg is not None or self.azimuth_deg is not None
+        by_time = self.date is not None or self.solar_time_h is not None
+        if direct and by_time:
+            raise ValueError("give either elevation_deg+azimuth_deg or date+solar_time_h, not both")
+        if direct and (self.elevation_deg is None or self.azimuth_deg is None):
+            raise ValueError("elevation_deg and azimuth_deg must be given together")
+        if by_time and (self.date is None or self.solar_time_h is None):
+            raise ValueError("date and solar_time_h must be given together")
+        if not direct and not by_time:
+            raise ValueError("give elevation_deg+azimuth_deg or date+solar_time_h")
+        return self
+
+    @property
+    def is_direct(self) -> bool:
+        return self.elevation_deg is not None
+
+    @property
+    def elevation_rad(self) -> float | None:
+        return None if self.elevation_deg is None else math.radians(self.elevation_deg)
+
+    @property
+    def azimuth_rad(self) -> float | None:
+        return None if self.azimuth_deg is None else math.radians(self.azimuth_deg)
+
+
+class ChangeSpec(FrozenModel):
+    """Change over time between the satellite epoch and the flight; seeded."""
+
+    moved_cars_fraction: float = Field(default=0.0, ge=0.0, le=1.0)
+    changed_houses: int = Field(default=0, ge=0, description="houses built or demolished")
+    tree_growth_m: float = Field(default=0.0, ge=-5.0, le=10.0, description="canopy radius change")
+    seed: int = Field(default=0, ge=0)
+
+
+class GroundCondition(FrozenModel):
+    """World-space half: how the ground itself looks."""
+
+    season: Season = "summer"
+    sun: SunSpec = SunSpec(date=dt.date(2025, 7, 1), solar_time_h=12.0)
+    cloud_cover: float = Field(default=0.0, ge=0.0, le=1.0, description="fraction under cloud shadow")
+    wetness: float = Field(default=0.0, ge=0.0, le=1.0, description="0 dry, 1 soaked roads")
+    change: ChangeSpec = ChangeSpec()
+
+
+class ImageEffects(FrozenModel):
+    """Image-space half: applied to every rendered frame, in this order."""
+
+    exposure_ev: float = Field(default=0.0, ge=-4.0, le=4.0)
+    gamma: float = Field(default=1.0, gt=0.2, le=5.0)
+    white_balance_k: float = Field(default=6500.0, ge=2000.0, le=12000.0)
+    haze: float = Field(default=0.0, ge=0.0, le=1.0, description="airlight blend; 1 = opaque fog")
+    rain: float = Field(default=0.0, ge=0.0, le=1.0, description="streak density")
+    snowfall: float = Field(default=0.0, ge=0.0, le=1.0, description="flake density")
+    noise_std: float = Field(default=0.0, ge=0.0, le=0.5, description="Gaussian noise, fraction of full scale")
+    blur_px: float = Field(default=0.0, ge=0.0, le=20.0, description="defocus blur sigma in pixels")
+    motion_blur: bool = Field(default=True, description="blur along the image motion from body rates")
+    vignetting: float = Field(default=0.0, ge=0.0, le=1.0)
+    jpeg_quality: int | None = Field(default=None, ge=5, le=100)
+
+    @property
+    def is_identity(self) -> bool:
+        return (
+            self.exposure_ev == 0.0
+            and self.gamma == 1.0
+            and self.white_balance_k == 6500.0
+            and self.haze == 0.0
+            and self.rain == 0.0
+            and self.snowfall == 0.0
+            and self.noise_std == 0.0
+            and self.blur_px == 0.0
+            and self.vignetting == 0.0
+            and self.jpeg_quality is None
+        )
+
+
+class Perturbation(FrozenModel):
+    """A whole flight condition (or the reference 'satellite' condition)."""
+
+    name: str = "custom"
+    ground: GroundCondition = GroundCondition()
+    image: ImageEffects = ImageEffects()
+    seed: int = Field(default=0, ge=0)
+
+
+# --- named presets ------------------------------------------------------------------------------
+
+_SEASON_DATE = {
+    "spring": dt.date(2025, 4, 25),
+    "summer": dt.date(2025, 7, 1),
+    "autumn": dt.date(2025, 10, 20),
+    "winter-bare": dt.date(2025, 1, 20),
+    "winter-snow": dt.date(2025, 1, 20),
+}
+TIMES_OF_DAY: dict[str, float] = {"morning": 8.5, "noon": 12.0, "evening": 16.5}
+WEATHER: dict[str, ImageEffects] = {
+    "clear": ImageEffects(),
+    "haze": ImageEffects(haze=0.35, white_balance_k=7200.0),
+}
+# Flights happen a year after the satellite epoch: some cars moved, a few houses changed.
+_FLIGHT_CHANGE = ChangeSpec(moved_cars_fraction=0.6, changed_houses=3, tree_growth_m=0.4, seed=1)
+
+
+def _flight(season: str, time_of_day: str, weather: str) -> Perturbation:
+    return Perturbation(
+        name=f"{season}-{time_of_day}-{weather}",
+        ground=GroundCondition(
+            season=season,  # type: ignore[arg-type]
+            sun=SunSpec(date=_SEASON_DATE[season], solar_time_h=TIMES_OF_DAY[time_of_day]),
+            change=_FLIGHT_CHANGE,
+        ),
+        image=WEATHER[weather],
+    )
+
+
+REFERENCE = Perturbation(
+    name="reference",
+    ground=GroundCondition(season="summer", sun=SunSpec(date=dt.date(2024, 7, 1), solar_time_h=12.0)),
+)
+
+CONDITIONS: dict[str, Perturbation] = {"reference": REFERENCE}
+for _season in SEASONS:
+    for _time in TIMES_OF_DAY:
+        for _weather in WEATHER:
+            _p = _flight(_season, _time, _weather)
+            CONDITIONS[_p.name] = _p
+CONDITIONS["summer-noon-clouds"] = Perturbation(
+    name="summer-noon-clouds",
+    ground=CONDITIONS["summer-noon-clear"].ground.replaced(cloud_cover=0.4),
+)
+CONDITIONS["autumn-noon-wet"] = Perturbation(
+    name="autumn-noon-wet",
+    ground=CONDITIONS["autumn-noon-clear"].ground.replaced(wetness=0.8, cloud_cover=0.3),
+    image=ImageEffects(rain=0.3, exposure_ev=-0.5, white_balance_k=7500.0),
+)
+CONDITIONS["summer-noon-sensor"] = Perturbation(
+    name="summer-noon-sensor",
+    ground=CONDITIONS["summer-noon-clear"].ground,
+    image=ImageEffects(noise_std=0.04, blur_px=1.5, jpeg_quality=40, vignetting=0.4),
+)
+CONDITIONS["winter-snow-noon-snowfall"] = Perturbation(
+    name="winter-snow-noon-snowfall",
+    ground=CONDITIONS["winter-snow-noon-clear"].ground,
+    image=ImageEffects(snowfall=0.3, haze=0.2),
+)
+del _season, _time, _weather, _p
+
+#: The sweep of issue 6: 4 seasons x 3 times of day x {clear, haze}.
+SWEEP_SEASONS: tuple[str, ...] = ("spring", "summer", "autumn", "winter-snow")
+
+
+def condition(name: str) -> Perturbation:
+    """The named preset; a :class:`ConfigError` listing the valid names otherwise."""
+    try:
+        return CONDITIONS[name]
+    except KeyError:
+        raise ConfigError(
+            f"unknown condition {name!r}; known conditions: {', '.join(sorted(CONDITIONS))}"
+        ) from None
+
+
+__all__ = [
+    "CONDITIONS",
+    "REFERENCE",
+    "SEASONS",
+    "SWEEP_SEASONS",
+    "TIMES_OF_DAY",
+    "WEATHER",
+    "ChangeSpec",
+    "GroundCondition",
+    "ImageEffects",
+    "Perturbation",
+    "Season",
+    "SunSpec",
+    "condition",
+]

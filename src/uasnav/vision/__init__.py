@@ -1,0 +1,1 @@
+"""Landmark recognition by image matching: features, matching, recognition, arrival, relocalisation."""

@@ -1,0 +1,1 @@
+"""Worlds: satellite mosaics with georeference, the procedural residential block, landmark grids."""
