@@ -66,6 +66,17 @@ def flu_from_frd(vector_frd: ArrayLike) -> FloatArray:
     return np.stack([v[..., 0], -v[..., 1], -v[..., 2]], axis=-1)
 
 
+def enu_from_heading_flu(vector_flu: ArrayLike, yaw_enu_rad: float) -> FloatArray:
+    """Vector(s) ``[..., 3]`` in the yaw-only "heading" frame (x forward, y left, z up) to ENU.
+
+    This is how PX4 reads ``MAV_FRAME_BODY_NED`` velocity setpoints: rotated by the heading
+    only, so a level "forward" command stays level whatever the current pitch and roll.
+    """
+    v = _vec3(vector_flu, "vector_flu")
+    c, s = math.cos(yaw_enu_rad), math.sin(yaw_enu_rad)
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1], v[..., 2]], axis=-1)
+
+
 # --- quaternions -------------------------------------------------------------------------------
 
 
@@ -243,6 +254,7 @@ __all__ = [
     "FRD_FROM_FLU",
     "NED_FROM_ENU",
     "GeoReference",
+    "enu_from_heading_flu",
     "enu_from_ned",
     "euler_rpy_from_quat_wxyz",
     "flu_from_frd",

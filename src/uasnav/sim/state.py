@@ -61,6 +61,8 @@ class ControlLimits:
     max_descent_m_s: float = 1.5  # MPC_Z_VEL_MAX_DN
     max_tilt_rad: float = math.radians(45.0)  # MPC_TILTMAX_AIR
     max_accel_xy_m_s2: float = 5.0  # MPC_ACC_HOR_MAX
+    max_accel_up_m_s2: float = 4.0  # MPC_ACC_UP_MAX
+    max_accel_down_m_s2: float = 3.0  # MPC_ACC_DOWN_MAX
     max_yaw_rate_rad_s: float = math.radians(60.0)  # MPC_YAWRAUTO_MAX
     land_speed_m_s: float = 0.7  # MPC_LAND_SPEED
     takeoff_speed_m_s: float = 1.5  # MPC_TKO_SPEED

@@ -41,7 +41,12 @@ class Direction(Enum):
 
 
 #: The paper's four actions for a north-oriented vehicle: forward, backward, right, left.
-CARDINAL_DIRECTIONS: tuple[Direction, ...] = (Direction.NORTH, Direction.SOUTH, Direction.EAST, Direction.WEST)
+CARDINAL_DIRECTIONS: tuple[Direction, ...] = (
+    Direction.NORTH,
+    Direction.SOUTH,
+    Direction.EAST,
+    Direction.WEST,
+)
 #: Eight actions: the four above, then the diagonals.
 ALL_DIRECTIONS: tuple[Direction, ...] = (
     *CARDINAL_DIRECTIONS,
@@ -121,7 +126,9 @@ class LandmarkGrid:
     def _make(self, row: int, col: int) -> Landmark:
         east = self.center_east_m + (col - (self.cols - 1) / 2.0) * self.spacing_east_m
         north = self.center_north_m + ((self.rows - 1) / 2.0 - row) * self.spacing_north_m
-        return Landmark(index=row * self.cols + col, row=row, col=col, center_east_m=east, center_north_m=north)
+        return Landmark(
+            index=row * self.cols + col, row=row, col=col, center_east_m=east, center_north_m=north
+        )
 
     @property
     def landmarks(self) -> tuple[Landmark, ...]:

@@ -1,0 +1,240 @@
+"""Camera frames for the agent: ``(timestamp_s, image_bgr)`` from a URL, a device, or in-process.
+
+* :class:`VideoCaptureSource` opens anything OpenCV's ``VideoCapture`` opens: the simulator's
+  MJPEG stream (``http://127.0.0.1:8080/stream.mjpg``), an RTSP camera, ``/dev/video0`` or a
+  device index (``"0"``). A reader thread drains the stream continuously so that :meth:`read`
+  always returns the *newest* frame: a navigator that is slower than the camera must not act on
+  stale, buffered images.
+* :class:`CallableFrameSource` wraps an in-process renderer (lockstep runs): each :meth:`read`
+  renders one frame at the caller's current time.
+
+Timestamps of a capture source are ``time.monotonic()`` at arrival (the agent's clock in a real
+flight); an in-process source returns whatever its renderer says (simulated time).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uasnav.errors import ConfigError, LinkError
+
+_log = logging.getLogger(__name__)
+
+ImageBGR = NDArray[np.uint8]
+
+
+@dataclass(frozen=True)
+class CameraFrame:
+    """One frame: ``image_bgr`` is ``uint8 [H, W, 3]`` in OpenCV's BGR order."""
+
+    timestamp_s: float
+    image_bgr: ImageBGR
+    sequence: int = 0
+
+    def __iter__(self) -> Iterator[object]:
+        # Lets callers unpack ``timestamp_s, image_bgr = frame`` as the contract promises.
+        yield self.timestamp_s
+        yield self.image_bgr
+
+
+@runtime_checkable
+class FrameSource(Protocol):
+    """Yields camera frames; ``read`` blocks at most ``timeout_s`` and returns None on timeout."""
+
+    def read(self, *, timeout_s: float = 1.0) -> CameraFrame | None: ...
+
+    def close(self) -> None: ...
+
+
+def iterate_frames(source: FrameSource, *, timeout_s: float = 1.0) -> Iterator[CameraFrame]:
+    """Frames until one read times out (a lost camera ends the iteration)."""
+    while True:
+        frame = source.read(timeout_s=timeout_s)
+        if frame is None:
+            return
+        yield frame
+
+
+def _open_target(url: str) -> int | str:
+    # A bare integer means a local device index, as with OpenCV's own tools.
+    text = url.strip()
+    if not text:
+        raise ConfigError("camera URL is empty; give e.g. http://127.0.0.1:8080/stream.mjpg or /dev/video0")
+    return int(text) if text.isdigit() else text
+
+
+class VideoCaptureSource:
+    """Newest-frame reader over ``cv2.VideoCapture`` (URL, RTSP, device path or index)."""
+
+    def __init__(
+        self,
+        url: str,
+        *,
+        open_timeout_s: float = 10.0,
+        expected_size_px: tuple[int, int] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        import cv2
+
+        self.url = url
+        self._clock = clock
+        self._expected_size_px = expected_size_px
+        self._condition = threading.Condition()
+        self._latest: CameraFrame | None = None
+        self._delivered_sequence = -1
+        self._sequence = 0
+        self._stopped = threading.Event()
+        self._failure: str | None = None
+        self.frames_received = 0
+
+        target = _open_target(url)
+        deadline = time.monotonic() + open_timeout_s
+        capture = None
+        # The simulator's stream server may still be starting: retry until the deadline.
+        while True:
+            capture = self._open(cv2, target, open_timeout_s)
+            if capture.isOpened():
+                break
+            capture.release()
+            if time.monotonic() >= deadline:
+                raise LinkError(
+                    f"could not open camera {url!r} within {open_timeout_s:.1f} s; check the URL "
+                    "(e.g. http://127.0.0.1:8080/stream.mjpg) and that the stream is running"
+                )
+            time.sleep(0.2)
+        self._capture = capture
+        self._thread = threading.Thread(target=self._run, name=f"camera:{url}", daemon=True)
+        self._thread.start()
+
+    @staticmethod
+    def _open(cv2: Any, target: int | str, open_timeout_s: float) -> Any:
+        if isinstance(target, str) and "://" in target:
+            # Bounded FFmpeg open/read timeouts: a stalled stream must not block the reader
+            # thread forever (close() could then never release the capture safely).
+            params = [
+                cv2.CAP_PROP_OPEN_TIMEOUT_MSEC,
+                int(max(1.0, min(open_timeout_s, 5.0)) * 1000),
+                cv2.CAP_PROP_READ_TIMEOUT_MSEC,
+                2000,
+            ]
+            return cv2.VideoCapture(target, cv2.CAP_FFMPEG, params)
+        return cv2.VideoCapture(target)
+
+    def _run(self) -> None:
+        try:
+            self._read_loop()
+        finally:
+            # Released by the thread that reads: releasing under a blocked read() crashes FFmpeg.
+            self._capture.release()
+
+    def _read_loop(self) -> None:
+        while not self._stopped.is_set():
+            ok, image = self._capture.read()
+            if not ok or image is None:
+                with self._condition:
+                    self._failure = "stream ended or stopped delivering frames"
+                    self._condition.notify_all()
+                time.sleep(0.05)
+                if self._stopped.is_set():
+                    break
+                continue
+            if image.ndim == 2:
+                image = np.repeat(image[:, :, None], 3, axis=2)
+            if self._expected_size_px is not None and (image.shape[1], image.shape[0]) != self._expected_size_px:
+                with self._condition:
+                    self._failure = (
+                        f"frame size {image.shape[1]}x{image.shape[0]} differs from the expected "
+                        f"{self._expected_size_px[0]}x{self._expected_size_px[1]}"
+                    )
+                    self._condition.notify_all()
+                continue
+            frame = CameraFrame(self._clock(), np.ascontiguousarray(image, dtype=np.uint8), self._sequence)
+            with self._condition:
+                self._sequence += 1
+                self._latest = frame
+                self._failure = None
+                self.frames_received += 1
+                self._condition.notify_all()
+
+    @property
+    def last_failure(self) -> str | None:
+        """Why the last read attempt failed (None while frames flow)."""
+        return self._failure
+
+    def read(self, *, timeout_s: float = 1.0) -> CameraFrame | None:
+        """The newest frame not yet returned, waiting up to ``timeout_s``; None if none came."""
+        deadline = time.monotonic() + timeout_s
+        with self._condition:
+            while self._latest is None or self._latest.sequence <= self._delivered_sequence:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0.0 or self._stopped.is_set():
+                    return None
+                self._condition.wait(remaining)
+            self._delivered_sequence = self._latest.sequence
+            return self._latest
+
+    def close(self) -> None:
+        self._stopped.set()
+        self._thread.join(timeout=4.0)
+        if self._thread.is_alive():
+            _log.warning("camera reader for %s did not stop within 4 s; it ends after its read timeout", self.url)
+
+    def __enter__(self) -> VideoCaptureSource:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class CallableFrameSource:
+    """In-process frames: each read calls ``render() -> (timestamp_s, image_bgr)``.
+
+    ``render`` may return None (no frame, e.g. a camera fault injected by a test); the source
+    then returns None as a capture source does on timeout.
+    """
+
+    def __init__(self, render: Callable[[], tuple[float, ImageBGR] | None]) -> None:
+        self._render = render
+        self._sequence = 0
+        self.frames_received = 0
+
+    def read(self, *, timeout_s: float = 1.0) -> CameraFrame | None:
+        del timeout_s  # rendering in-process is synchronous
+        result = self._render()
+        if result is None:
+            return None
+        timestamp_s, image_bgr = result
+        image = np.asarray(image_bgr)
+        if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+            raise ConfigError(f"in-process renderer returned {image.dtype} {image.shape}; expected uint8 [H, W, 3]")
+        frame = CameraFrame(float(timestamp_s), image, self._sequence)
+        self._sequence += 1
+        self.frames_received += 1
+        return frame
+
+    def close(self) -> None:
+        return None
+
+
+def open_frame_source(url: str, **kwargs: object) -> VideoCaptureSource:
+    """A capture source for a camera URL or device (see :class:`VideoCaptureSource`)."""
+    return VideoCaptureSource(url, **kwargs)  # type: ignore[arg-type]
+
+
+__all__ = [
+    "CallableFrameSource",
+    "CameraFrame",
+    "FrameSource",
+    "ImageBGR",
+    "VideoCaptureSource",
+    "iterate_frames",
+    "open_frame_source",
+]

@@ -1,0 +1,340 @@
+"""`MavsdkVehicle`: the :class:`~uasnav.agent.vehicle.Vehicle` protocol over MAVSDK 4.x.
+
+Uses the synchronous API of PyPI ``mavsdk`` 4.x (ctypes over libcmavsdk; no mavsdk_server, no
+gRPC). Every request goes through the ``*_async`` twin with a callback, and the caller waits on
+an event with a ``time.monotonic()`` deadline, so that no call can hang longer than its
+``timeout_s`` whatever the link does. A failed request raises
+:class:`~uasnav.errors.LinkError` whose ``result`` is the MAVSDK result enum.
+
+Any MAVSDK connection URL works: ``udpin://127.0.0.1:14540`` (the simulator, PX4 SITL),
+``udpout://192.168.1.10:14580``, ``serial:///dev/ttyUSB0:57600``, ``tcpout://...``.
+
+Telemetry is cached from subscriptions (callbacks on MAVSDK's thread, guarded by a lock). The
+position stream is subscribed for its *relative altitude only*: latitude and longitude are
+dropped on arrival, because the navigator must fly by the camera alone.
+
+Degrees exist only here: MAVSDK's ``VelocityNedYaw`` and ``EulerAngle`` are in degrees.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+from uasnav.agent.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
+from uasnav.errors import ConfigError, LinkError
+
+_log = logging.getLogger(__name__)
+
+_URL_SCHEMES = ("udpin://", "udpout://", "udp://", "tcpin://", "tcpout://", "tcp://", "serial://", "serial_flowcontrol://")
+
+# MAVSDK telemetry FlightMode (IntEnum values) -> ours.
+_FLIGHT_MODES = {
+    0: FlightMode.UNKNOWN,
+    1: FlightMode.READY,
+    2: FlightMode.TAKEOFF,
+    3: FlightMode.HOLD,
+    4: FlightMode.MISSION,
+    5: FlightMode.RETURN,
+    6: FlightMode.LAND,
+    7: FlightMode.OFFBOARD,
+    8: FlightMode.FOLLOW_ME,
+    9: FlightMode.MANUAL,
+    10: FlightMode.ALTCTL,
+    11: FlightMode.POSCTL,
+    12: FlightMode.ACRO,
+    13: FlightMode.STABILIZED,
+}
+_LANDED_STATES = {
+    0: LandedState.UNKNOWN,
+    1: LandedState.ON_GROUND,
+    2: LandedState.IN_AIR,
+    3: LandedState.TAKING_OFF,
+    4: LandedState.LANDING,
+}
+
+
+def validate_connection_url(url: str) -> str:
+    """The URL if MAVSDK can open it; a ConfigError naming the accepted forms otherwise."""
+    if not url.startswith(_URL_SCHEMES):
+        raise ConfigError(
+            f"MAVSDK connection URL {url!r} is not of a known form; use e.g. udpin://127.0.0.1:14540 "
+            "(simulator or PX4 SITL), udpout://IP:PORT, tcpout://IP:PORT or serial:///dev/ttyUSB0:57600"
+        )
+    return url
+
+
+class _Pending:
+    """One outstanding MAVSDK request: the callback stores the result and wakes the waiter."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.result: Any = None
+
+    def callback(self, result: Any, user_data: Any = None) -> None:
+        self.result = result
+        self.event.set()
+
+
+class MavsdkVehicle:
+    """A vehicle reached through MAVSDK (see the module docstring)."""
+
+    def __init__(self, url: str = "udpin://127.0.0.1:14540", *, velocity_rate_hz: float = 20.0) -> None:
+        self.url = validate_connection_url(url)
+        self._lock = threading.Lock()
+        self._mavsdk: Any = None
+        self._system: Any = None
+        self._action: Any = None
+        self._offboard: Any = None
+        self._telemetry: Any = None
+        self._connected = False
+        self._armed = False
+        self._mode = FlightMode.UNKNOWN
+        self._landed = LandedState.UNKNOWN
+        self._altitude_m = math.nan
+        self._heading_rad = math.nan
+        self._rpy_rad = (math.nan, math.nan, math.nan)
+        self._battery = math.nan
+        self._last_update_s = math.nan
+        self._subscriptions: list[tuple[Callable[[Any], None], Any]] = []
+        self.velocity_rate_hz = velocity_rate_hz
+
+    # --- connection ------------------------------------------------------------------------------
+
+    def connect(self, *, timeout_s: float = 20.0) -> None:
+        from mavsdk import ComponentType, Configuration, ConnectionResult, Mavsdk
+        from mavsdk.plugins.action import Action
+        from mavsdk.plugins.offboard import Offboard
+        from mavsdk.plugins.telemetry import Telemetry as MavsdkTelemetry
+
+        deadline = time.monotonic() + timeout_s
+        self._mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        result = self._mavsdk.add_any_connection(self.url)
+        if result != ConnectionResult.SUCCESS:
+            raise LinkError(f"MAVSDK could not open {self.url!r}: {ConnectionResult(result).name}", result=result)
+        system = None
+        while system is None:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                raise LinkError(
+                    f"no autopilot heartbeat on {self.url} within {timeout_s:.1f} s; is the vehicle (or "
+                    "`uasnav sim`) running and sending to this port?",
+                    result="NO_SYSTEM",
+                )
+            system = self._mavsdk.first_autopilot(timeout_s=min(1.0, remaining))
+        self._system = system
+        self._action = Action(system)
+        self._offboard = Offboard(system)
+        self._telemetry = MavsdkTelemetry(system)
+        self._connected = bool(system.is_connected())
+        self._subscribe()
+        _log.info("connected to system %d on %s", system.get_system_id(), self.url)
+        # Wait for the first heartbeat-derived fields so telemetry() is meaningful at once.
+        self._wait_for(lambda t: t.flight_mode is not FlightMode.UNKNOWN, deadline, "the first flight-mode report")
+
+    def _subscribe(self) -> None:
+        tel = self._telemetry
+
+        def on_connected(value: Any, user_data: Any = None) -> None:
+            with self._lock:
+                self._connected = bool(value)
+            if not value:
+                _log.warning("MAVSDK: heartbeats from the vehicle timed out")
+
+        def on_armed(value: Any, user_data: Any = None) -> None:
+            with self._lock:
+                self._armed = bool(value)
+                self._last_update_s = time.monotonic()
+
+        def on_mode(value: Any, user_data: Any = None) -> None:
+            with self._lock:
+                self._mode = _FLIGHT_MODES.get(int(value), FlightMode.UNKNOWN)
+
+        def on_landed(value: Any, user_data: Any = None) -> None:
+            with self._lock:
+                self._landed = _LANDED_STATES.get(int(value), LandedState.UNKNOWN)
+
+        def on_position(value: Any, user_data: Any = None) -> None:
+            # Only the height above home is kept; horizontal position is deliberately dropped.
+            with self._lock:
+                self._altitude_m = float(value.relative_altitude_m)
+
+        def on_attitude(value: Any, user_data: Any = None) -> None:
+            with self._lock:
+                self._rpy_rad = (math.radians(value.roll_deg), math.radians(value.pitch_deg), math.radians(value.yaw_deg))
+
+        def on_heading(value: Any, user_data: Any = None) -> None:
+            with self._lock:
+                self._heading_rad = math.radians(value.heading_deg)
+
+        def on_battery(value: Any, user_data: Any = None) -> None:
+            remaining = float(value.remaining_percent)
+            with self._lock:
+                self._battery = remaining / 100.0 if remaining > 1.0 else remaining
+
+        self._system.subscribe_is_connected(on_connected)
+        for name, callback in (
+            ("armed", on_armed),
+            ("flight_mode", on_mode),
+            ("landed_state", on_landed),
+            ("position", on_position),
+            ("attitude_euler", on_attitude),
+            ("heading", on_heading),
+            ("battery", on_battery),
+        ):
+            handle = getattr(tel, f"subscribe_{name}")(callback)
+            self._subscriptions.append((getattr(tel, f"unsubscribe_{name}"), handle))
+
+    def close(self) -> None:
+        try:
+            for unsubscribe, handle in self._subscriptions:
+                try:
+                    unsubscribe(handle)
+                except Exception as error:  # teardown must never raise
+                    _log.debug("unsubscribe failed: %s", error)
+            self._subscriptions.clear()
+            if self._mavsdk is not None:
+                self._mavsdk.destroy()
+        except Exception as error:
+            _log.warning("closing MAVSDK failed: %s", error)
+        finally:
+            self._mavsdk = None
+            self._system = None
+
+    def __enter__(self) -> MavsdkVehicle:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- telemetry and clock -----------------------------------------------------------------------
+
+    def telemetry(self) -> Telemetry:
+        with self._lock:
+            yaw = self._rpy_rad[2]
+            return Telemetry(
+                time_s=time.monotonic(),
+                connected=self._connected,
+                armed=self._armed,
+                flight_mode=self._mode,
+                landed_state=self._landed,
+                altitude_m=self._altitude_m,
+                heading_ned_rad=self._heading_rad if math.isfinite(self._heading_rad) else yaw,
+                roll_rad=self._rpy_rad[0],
+                pitch_rad=self._rpy_rad[1],
+                yaw_ned_rad=yaw,
+                battery_remaining=self._battery,
+            )
+
+    def now_s(self) -> float:
+        return time.monotonic()
+
+    def wait(self, duration_s: float) -> None:
+        if duration_s > 0.0:
+            time.sleep(duration_s)
+
+    def _wait_for(self, condition: Callable[[Telemetry], bool], deadline: float, what: str) -> Telemetry:
+        while True:
+            telemetry = self.telemetry()
+            if condition(telemetry):
+                return telemetry
+            if time.monotonic() >= deadline:
+                raise LinkError(
+                    f"timed out waiting for {what} (mode {telemetry.flight_mode.value}, armed {telemetry.armed}, "
+                    f"altitude {telemetry.altitude_m:.1f} m, connected {telemetry.connected})",
+                    result="TIMEOUT",
+                )
+            time.sleep(0.05)
+
+    # --- requests ------------------------------------------------------------------------------------
+
+    def _require(self) -> None:
+        if self._system is None:
+            raise LinkError("vehicle is not connected; call connect() first", result="NO_SYSTEM")
+
+    def _request(self, name: str, start: Callable[..., None], *args: Any, success: Any, timeout_s: float) -> None:
+        """Start ``start(*args, callback)`` and wait for its result until the deadline."""
+        self._require()
+        pending = _Pending()
+        start(*args, pending.callback)
+        if not pending.event.wait(timeout_s):
+            raise LinkError(f"{name}: no answer from the vehicle within {timeout_s:.1f} s", result="TIMEOUT")
+        if pending.result != success:
+            result_name = getattr(pending.result, "name", str(pending.result))
+            raise LinkError(f"{name} refused by the vehicle: {result_name}", result=pending.result)
+
+    def _action_request(self, name: str, *args: Any, timeout_s: float) -> None:
+        from mavsdk.plugins.action import ActionResult
+
+        self._request(name, getattr(self._action, f"{name}_async"), *args, success=ActionResult.SUCCESS, timeout_s=timeout_s)
+
+    def arm(self, *, timeout_s: float = 5.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        self._action_request("arm", timeout_s=timeout_s)
+        self._wait_for(lambda t: t.armed, deadline, "the armed state")
+
+    def takeoff(self, altitude_m: float, *, timeout_s: float = 60.0) -> None:
+        if not (math.isfinite(altitude_m) and altitude_m > 0.0):
+            raise ConfigError(f"takeoff altitude_m must be a positive number, got {altitude_m!r}")
+        deadline = time.monotonic() + timeout_s
+        # PX4's takeoff climbs to MIS_TAKEOFF_ALT: set it to the mission altitude first.
+        self._action_request("set_takeoff_altitude", float(altitude_m), timeout_s=min(5.0, timeout_s))
+        self._action_request("takeoff", timeout_s=min(5.0, timeout_s))
+        self._wait_for(
+            lambda t: t.altitude_m >= altitude_m - 1.0 and t.flight_mode is FlightMode.HOLD,
+            deadline,
+            f"the climb to {altitude_m:.1f} m and the switch to hold",
+        )
+
+    def start_velocity_control(self, *, timeout_s: float = 5.0) -> None:
+        from mavsdk.plugins.offboard import OffboardResult, VelocityNedYaw
+
+        self._require()
+        deadline = time.monotonic() + timeout_s
+        yaw = self.telemetry().yaw_ned_rad
+        # Offboard needs a setpoint first (MAVSDK refuses start() without one).
+        self._offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, math.degrees(yaw) if math.isfinite(yaw) else 0.0))
+        self._request("offboard start", self._offboard.start_async, success=OffboardResult.SUCCESS, timeout_s=timeout_s)
+        self._wait_for(lambda t: t.flight_mode is FlightMode.OFFBOARD, deadline, "the offboard mode")
+
+    def set_velocity_ned(self, command: VelocityCommand) -> None:
+        from mavsdk.plugins.offboard import OffboardError, VelocityNedYaw
+
+        self._require()
+        try:
+            self._offboard.set_velocity_ned(
+                VelocityNedYaw(command.north_m_s, command.east_m_s, command.down_m_s, math.degrees(command.yaw_ned_rad))
+            )
+        except OffboardError as error:
+            raise LinkError(f"velocity setpoint refused: {error.result.name}", result=error.result) from None
+
+    def _stop_offboard(self, timeout_s: float) -> None:
+        from mavsdk.plugins.offboard import OffboardResult
+
+        if self._offboard is not None and self._offboard.is_active():
+            try:
+                self._request("offboard stop", self._offboard.stop_async, success=OffboardResult.SUCCESS, timeout_s=timeout_s)
+            except LinkError as error:
+                _log.warning("%s", error)
+
+    def hold(self, *, timeout_s: float = 5.0) -> None:
+        self._stop_offboard(timeout_s)
+        self._action_request("hold", timeout_s=timeout_s)
+
+    def land(self, *, timeout_s: float = 5.0) -> None:
+        self._stop_offboard(timeout_s)
+        self._action_request("land", timeout_s=timeout_s)
+
+    def return_to_launch(self, *, timeout_s: float = 5.0) -> None:
+        self._stop_offboard(timeout_s)
+        self._action_request("return_to_launch", timeout_s=timeout_s)
+
+    def disarm(self, *, timeout_s: float = 5.0) -> None:
+        self._action_request("disarm", timeout_s=timeout_s)
+
+
+__all__ = ["MavsdkVehicle", "validate_connection_url"]

@@ -1,0 +1,661 @@
+"""The navigator: a state machine that flies from landmark to landmark by the camera alone.
+
+States and transitions (every transition is logged and recorded)::
+
+    IDLE -> TAKING_OFF -> CONFIRMING_START -> CENTERING(start) -> DECIDING
+    DECIDING -> TRANSIT(neighbour chosen by the policy)  | LANDING (at the goal)
+    TRANSIT -> CENTERING (target recognised close enough)  | LOST (nothing recognised for
+               travel_factor x the expected travel distance)
+    CENTERING -> DECIDING (arrived: centre offset under arrival_radius_m on consecutive frames)
+    LOST -> RELOCALISING (stopped and holding) -> CENTERING(relocalised landmark) | FAILSAFE
+    any flying state -> HOLDING_BLIND (camera blank or missing) -> RELOCALISING | FAILSAFE
+    LANDING -> DONE;  FAILSAFE -> DONE (failed);  link lost / pilot override -> ABORTED
+
+Rules the implementation keeps:
+
+* **No motion from an unrecognised frame.** Every non-zero velocity command is computed from
+  a frame the recogniser matched; each :class:`CommandRecord` names that frame. An unrecognised
+  frame may only keep the current transit command (decided at a recognised frame) until the
+  lost budget runs out, or stop the vehicle.
+* **No horizontal position telemetry.** The position estimate is a recognised landmark plus the
+  match's centre offset, dead-reckoned with the commanded velocity between fixes; it feeds the
+  geofence and the lost test only.
+* North heading (``yaw_ned_rad = 0``) and the mission altitude are held throughout.
+* Time comes from the vehicle (:meth:`Vehicle.now_s`/:meth:`Vehicle.wait`), so a lockstep run is
+  deterministic and a real run is paced by the wall clock.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+from typing import Protocol
+
+import numpy as np
+
+from uasnav.agent.frame_source import CameraFrame, FrameSource
+from uasnav.agent.safety import PositionEstimate, SafetyLimits, limit_command
+from uasnav.agent.vehicle import FlightMode, Vehicle, VelocityCommand
+from uasnav.errors import LinkError
+from uasnav.world.grid import CARDINAL_DIRECTIONS, Direction, Landmark, LandmarkGrid
+
+_log = logging.getLogger(__name__)
+
+
+class NavState(Enum):
+    IDLE = "idle"
+    TAKING_OFF = "taking_off"
+    CONFIRMING_START = "confirming_start"
+    DECIDING = "deciding"
+    TRANSIT = "transit"
+    CENTERING = "centering"
+    LOST = "lost"
+    HOLDING_BLIND = "holding_blind"
+    RELOCALISING = "relocalising"
+    LANDING = "landing"
+    FAILSAFE = "failsafe"
+    DONE = "done"
+    ABORTED = "aborted"
+
+
+TERMINAL_STATES = (NavState.DONE, NavState.ABORTED)
+
+
+class Sighting(Protocol):
+    """What the navigator needs from a recognition (``uasnav.vision.records.Recognition`` fits)."""
+
+    @property
+    def landmark_id(self) -> str: ...
+
+    @property
+    def confidence(self) -> float: ...
+
+
+class LandmarkRecogniser(Protocol):
+    """Recognition against candidate landmarks, and global relocalisation.
+
+    ``recognise`` returns a recognition whose ``best`` match carries ``offset_east_m`` /
+    ``offset_north_m``: where the vehicle is relative to that landmark's centre, in metres.
+    """
+
+    def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> Sighting | None: ...
+
+    def relocalise(self, image_bgr: np.ndarray) -> Sighting | None: ...
+
+
+class DirectionPolicy(Protocol):
+    """The next move on the landmark grid (``uasnav.agent.policy.Policy`` fits)."""
+
+    def act(self, landmark_index: int, goal_index: int) -> Direction: ...
+
+
+@dataclass(frozen=True)
+class NavigatorConfig:
+    start_id: str
+    goal_id: str
+    altitude_m: float = 60.0
+    cruise_speed_m_s: float = 5.0
+    centering_gain_per_s: float = 0.5
+    altitude_gain_per_s: float = 0.8
+    max_vertical_speed_m_s: float = 1.5
+    arrival_radius_m: float = 2.0
+    arrival_frames: int = 2
+    #: switch from transit to centring once the target is this close (fraction of the step)
+    capture_fraction: float = 0.6
+    frame_rate_hz: float = 5.0
+    travel_factor: float = 1.5
+    max_relocalisations: int = 3
+    relocalise_frames: int = 8
+    blank_frames_before_hold: int = 10
+    blind_hold_s: float = 5.0
+    confirm_start_frames: int = 15
+    time_limit_s: float = 900.0
+    failsafe: str = "return"
+    max_steps: int = 200
+    min_confidence: float = 0.0
+    #: frames whose pixel standard deviation is below this are blank (lens cap, dead sensor)
+    blank_std_threshold: float = 3.0
+    takeoff_timeout_s: float = 90.0
+    landing_timeout_s: float = 180.0
+
+
+@dataclass(frozen=True)
+class TransitionRecord:
+    time_s: float
+    source: str
+    target: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class CommandRecord:
+    """A velocity setpoint the navigator sent; ``frame_sequence`` is the frame it came from."""
+
+    time_s: float
+    north_m_s: float
+    east_m_s: float
+    down_m_s: float
+    yaw_ned_rad: float
+    state: str
+    frame_sequence: int | None
+    frame_recognised: bool
+    limited_by: tuple[str, ...] = ()
+
+    @property
+    def is_motion(self) -> bool:
+        return math.hypot(self.north_m_s, self.east_m_s) > 1e-9
+
+
+@dataclass(frozen=True)
+class RecognitionRecord:
+    time_s: float
+    frame_sequence: int
+    landmark_id: str | None
+    offset_east_m: float
+    offset_north_m: float
+    confidence: float
+    latency_s: float
+    state: str
+    kind: str = "candidates"  # or "global"
+
+
+@dataclass
+class NavigationLog:
+    transitions: list[TransitionRecord] = field(default_factory=list)
+    commands: list[CommandRecord] = field(default_factory=list)
+    recognitions: list[RecognitionRecord] = field(default_factory=list)
+    visited: list[str] = field(default_factory=list)
+    actions: list[str] = field(default_factory=list)
+    frames_processed: int = 0
+    blank_frames: int = 0
+    relocalisations: int = 0
+
+
+@dataclass(frozen=True)
+class NavigationOutcome:
+    """How the flight ended, from the agent's point of view (ground truth is the runner's)."""
+
+    reached_goal: bool
+    final_state: NavState
+    reason: str
+    failsafe_engaged: str | None
+    start_time_s: float
+    end_time_s: float
+    log: NavigationLog
+
+    @property
+    def mission_time_s(self) -> float:
+        return self.end_time_s - self.start_time_s
+
+
+class _Abort(Exception):
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+def centring_velocity(
+    offset_east_m: float, offset_north_m: float, *, gain_per_s: float, max_speed_m_s: float
+) -> tuple[float, float]:
+    """(north, east) velocity that removes the vehicle's offset from a landmark (P law, capped)."""
+    north = -gain_per_s * offset_north_m
+    east = -gain_per_s * offset_east_m
+    speed = math.hypot(north, east)
+    if speed > max_speed_m_s > 0.0:
+        north, east = north * max_speed_m_s / speed, east * max_speed_m_s / speed
+    return north, east
+
+
+def is_blank(image_bgr: np.ndarray, std_threshold: float) -> bool:
+    """A frame with (almost) no contrast carries nothing to match: lens cap, dead sensor, fog."""
+    # Subsampled for speed: the standard deviation of a 1/64 sample is plenty to tell.
+    return float(np.asarray(image_bgr)[::8, ::8].std()) < std_threshold
+
+
+class Navigator:
+    """Flies one mission. ``run`` returns a :class:`NavigationOutcome` and never leaves motion on."""
+
+    def __init__(
+        self,
+        config: NavigatorConfig,
+        *,
+        vehicle: Vehicle,
+        frames: FrameSource,
+        recogniser: LandmarkRecogniser,
+        policy: DirectionPolicy,
+        grid: LandmarkGrid,
+        safety: SafetyLimits,
+        directions: tuple[Direction, ...] = CARDINAL_DIRECTIONS,
+        stop_requested: object = None,
+    ) -> None:
+        self.config = config
+        self.vehicle = vehicle
+        self.frames = frames
+        self.recogniser = recogniser
+        self.policy = policy
+        self.grid = grid
+        self.safety = safety
+        self.directions = directions
+        # Anything with is_set() (threading.Event): Ctrl-C in `uasnav fly` sets it.
+        self._stop_requested = stop_requested
+        self.state = NavState.IDLE
+        self.log = NavigationLog()
+        self.start = grid.landmark(config.start_id)
+        self.goal = grid.landmark(config.goal_id)
+        self.current: Landmark = self.start
+        self.target: Landmark = self.start
+        self.estimate: PositionEstimate | None = None
+        self._command = VelocityCommand(0.0, 0.0, 0.0, 0.0)
+        self._command_time_s = 0.0
+        self._state_entered_s = 0.0
+        self._travel_since_fix_m = 0.0
+        self._arrival_count = 0
+        self._blank_count = 0
+        self._failures = 0
+        self._frames_in_state = 0
+        self._failsafe_engaged: str | None = None
+        self._reached_goal = False
+        self._reason = ""
+        self._period_s = 1.0 / config.frame_rate_hz
+
+    # --- bookkeeping ---------------------------------------------------------------------------
+
+    def _transition(self, new_state: NavState, reason: str) -> None:
+        now = self.vehicle.now_s()
+        record = TransitionRecord(now, self.state.value, new_state.value, reason)
+        self.log.transitions.append(record)
+        _log.info("t=%.2f s  %s -> %s: %s", now, self.state.value, new_state.value, reason)
+        self.state = new_state
+        self._state_entered_s = now
+        self._frames_in_state = 0
+
+    def _send(self, north: float, east: float, frame: CameraFrame | None, recognised: bool) -> None:
+        """Send a velocity command (altitude and north heading held), through the safety caps."""
+        if (north != 0.0 or east != 0.0) and not recognised:
+            # The invariant of this class; reaching here is a bug, so fail loudly and stop.
+            self._stop(frame)
+            raise RuntimeError("navigator tried to command motion from an unrecognised frame")
+        telemetry = self.vehicle.telemetry()
+        down = 0.0
+        if math.isfinite(telemetry.altitude_m):
+            down = self.config.altitude_gain_per_s * (telemetry.altitude_m - self.config.altitude_m)
+            down = max(-self.config.max_vertical_speed_m_s, min(self.config.max_vertical_speed_m_s, down))
+        limited = limit_command(
+            VelocityCommand(north, east, down, 0.0),
+            self.safety,
+            altitude_m=telemetry.altitude_m,
+            estimate=self.estimate,
+        )
+        self._advance_estimate()
+        self._command = limited.command
+        self._command_time_s = self.vehicle.now_s()
+        self.vehicle.set_velocity_ned(limited.command)
+        self.log.commands.append(
+            CommandRecord(
+                time_s=self._command_time_s,
+                north_m_s=limited.command.north_m_s,
+                east_m_s=limited.command.east_m_s,
+                down_m_s=limited.command.down_m_s,
+                yaw_ned_rad=limited.command.yaw_ned_rad,
+                state=self.state.value,
+                frame_sequence=None if frame is None else frame.sequence,
+                frame_recognised=recognised,
+                limited_by=limited.reasons,
+            )
+        )
+        if limited.was_limited:
+            _log.info("safety: %s", "; ".join(limited.reasons))
+
+    def _stop(self, frame: CameraFrame | None) -> None:
+        self._send(0.0, 0.0, frame, recognised=False)
+
+    def _advance_estimate(self) -> None:
+        """Dead-reckon the estimate with the command that was active until now."""
+        now = self.vehicle.now_s()
+        dt_s = max(0.0, now - self._command_time_s)
+        self._travel_since_fix_m += self._command.horizontal_speed_m_s * dt_s
+        if self.estimate is not None:
+            self.estimate = self.estimate.advanced(self._command, dt_s)
+        self._command_time_s = now
+
+    def _fix(self, sighting: Sighting) -> tuple[Landmark, float, float]:
+        """Position fix from a recognition: (landmark, vehicle offset east, north) in metres."""
+        landmark = self.grid.landmark(sighting.landmark_id)
+        best = getattr(sighting, "best", sighting)
+        offset_east = float(getattr(best, "offset_east_m", math.nan))
+        offset_north = float(getattr(best, "offset_north_m", math.nan))
+        if math.isfinite(offset_east) and math.isfinite(offset_north):
+            self.estimate = PositionEstimate(
+                landmark.center_east_m + offset_east, landmark.center_north_m + offset_north, 1.0
+            )
+            self._travel_since_fix_m = 0.0
+        return landmark, offset_east, offset_north
+
+    # --- the loop ------------------------------------------------------------------------------
+
+    def run(self) -> NavigationOutcome:
+        start_s = self.vehicle.now_s()
+        self._state_entered_s = start_s
+        try:
+            self._take_off()
+            self._transition(NavState.CONFIRMING_START, f"at {self.config.altitude_m:.0f} m; confirm {self.start.id}")
+            next_tick_s = self.vehicle.now_s()
+            while self.state not in TERMINAL_STATES and self.state not in (NavState.LANDING, NavState.FAILSAFE):
+                try:
+                    self._check_vehicle(start_s)
+                    frame = self.frames.read(timeout_s=max(1.0, 3.0 * self._period_s))
+                    self._tick(frame)
+                except _FailsafeNow:
+                    break
+                next_tick_s += self._period_s
+                self.vehicle.wait(max(0.0, next_tick_s - self.vehicle.now_s()))
+                # Never try to catch up a backlog of ticks after a slow frame.
+                next_tick_s = max(next_tick_s, self.vehicle.now_s() - self._period_s)
+            if self.state is NavState.LANDING:
+                self._land()
+            elif self.state is NavState.FAILSAFE:
+                self._engage_failsafe()
+        except _Abort as abort:
+            self._reason = abort.reason
+            if self.state is not NavState.ABORTED:
+                self._transition(NavState.ABORTED, abort.reason)
+        except LinkError as error:
+            self._reason = f"link error: {error}"
+            self._transition(NavState.ABORTED, self._reason)
+        return NavigationOutcome(
+            reached_goal=self._reached_goal,
+            final_state=self.state,
+            reason=self._reason,
+            failsafe_engaged=self._failsafe_engaged,
+            start_time_s=start_s,
+            end_time_s=self.vehicle.now_s(),
+            log=self.log,
+        )
+
+    def _take_off(self) -> None:
+        self._transition(NavState.TAKING_OFF, f"arm and climb to {self.config.altitude_m:.1f} m")
+        self.vehicle.arm()
+        self.vehicle.takeoff(self.config.altitude_m, timeout_s=self.config.takeoff_timeout_s)
+        self.vehicle.start_velocity_control()
+        self._command_time_s = self.vehicle.now_s()
+
+    def _check_vehicle(self, start_s: float) -> None:
+        telemetry = self.vehicle.telemetry()
+        if not telemetry.connected:
+            raise _Abort("link to the vehicle lost; the autopilot's own failsafe takes over")
+        if telemetry.flight_mode is not FlightMode.OFFBOARD and self.state is not NavState.IDLE:
+            raise _Abort(
+                f"autopilot left offboard (now {telemetry.flight_mode.value}); "
+                "a failsafe or the pilot took over, the agent stops commanding"
+            )
+        if self.vehicle.now_s() - start_s > self.config.time_limit_s:
+            self._fail(f"time limit {self.config.time_limit_s:.0f} s exceeded")
+        if self._stop_requested is not None and self._stop_requested.is_set():  # type: ignore[attr-defined]
+            self._fail("stop requested by the operator")
+
+    def _fail(self, reason: str) -> None:
+        self._reason = reason
+        self._transition(NavState.FAILSAFE, reason)
+        raise _FailsafeNow
+
+    def _tick(self, frame: CameraFrame | None) -> None:
+        self._frames_in_state += 1
+        if frame is None or is_blank(frame.image_bgr, self.config.blank_std_threshold):
+            self._on_blank(frame)
+            return
+        self._blank_count = 0
+        self.log.frames_processed += 1
+        handler = {
+            NavState.CONFIRMING_START: self._on_confirming_start,
+            NavState.DECIDING: self._on_deciding,
+            NavState.TRANSIT: self._on_transit,
+            NavState.CENTERING: self._on_centering,
+            NavState.LOST: self._on_lost,
+            NavState.HOLDING_BLIND: self._on_lost,
+            NavState.RELOCALISING: self._on_relocalising,
+        }[self.state]
+        handler(frame)
+
+    # --- per-state handlers ----------------------------------------------------------------------
+
+    def _recognise(self, frame: CameraFrame, candidates: Sequence[Landmark]) -> Sighting | None:
+        started = time.perf_counter()
+        sighting = self.recogniser.recognise(frame.image_bgr, candidates)
+        self._record(frame, sighting, time.perf_counter() - started, "candidates")
+        if sighting is not None and sighting.confidence < self.config.min_confidence:
+            return None
+        return sighting
+
+    def _record(self, frame: CameraFrame, sighting: Sighting | None, latency_s: float, kind: str) -> None:
+        best = getattr(sighting, "best", sighting)
+        self.log.recognitions.append(
+            RecognitionRecord(
+                time_s=self.vehicle.now_s(),
+                frame_sequence=frame.sequence,
+                landmark_id=None if sighting is None else sighting.landmark_id,
+                offset_east_m=float(getattr(best, "offset_east_m", math.nan)) if sighting else math.nan,
+                offset_north_m=float(getattr(best, "offset_north_m", math.nan)) if sighting else math.nan,
+                confidence=0.0 if sighting is None else float(sighting.confidence),
+                latency_s=latency_s,
+                state=self.state.value,
+                kind=kind,
+            )
+        )
+
+    def _candidates(self) -> list[Landmark]:
+        # The paper's candidates are the 4 neighbours; the current landmark is added so that a
+        # frame still over it gives a fix instead of a miss.
+        result = [self.current]
+        result.extend(self.grid.neighbours(self.current, self.directions).values())
+        if self.target.index not in {lm.index for lm in result}:
+            result.append(self.target)
+        return result
+
+    def _on_confirming_start(self, frame: CameraFrame) -> None:
+        sighting = self._recognise(frame, [self.start, *self.grid.neighbours(self.start, self.directions).values()])
+        if sighting is not None:
+            landmark, _, _ = self._fix(sighting)
+            self.current = self.start
+            self.target = self.start
+            self._transition(NavState.CENTERING, f"start area recognised ({landmark.id}); centre over {self.start.id}")
+            self._on_centering(frame, sighting)
+            return
+        self._stop(frame)
+        if self._frames_in_state >= self.config.confirm_start_frames:
+            self._go_lost(frame, f"start landmark {self.start.id} not recognised in {self._frames_in_state} frames")
+
+    def _on_deciding(self, frame: CameraFrame) -> None:
+        if self.current.index == self.goal.index:
+            self._reached_goal = True
+            self._reason = f"goal {self.goal.id} reached"
+            self._stop(frame)
+            self._transition(NavState.LANDING, self._reason)
+            return
+        if len(self.log.actions) >= self.config.max_steps:
+            self._fail(f"{len(self.log.actions)} steps without reaching the goal (max_steps {self.config.max_steps})")
+        direction = self.policy.act(self.current.index, self.goal.index)
+        neighbour = self.grid.neighbour(self.current, direction)
+        self.log.actions.append(direction.name)
+        if neighbour is None:
+            self._fail(f"policy chose {direction.name} at {self.current.id}, which leaves the grid")
+            return
+        self.target = neighbour
+        self._travel_since_fix_m = 0.0
+        self._transition(NavState.TRANSIT, f"policy: {direction.name} from {self.current.id} to {neighbour.id}")
+        self._on_transit(frame)
+
+    def _expected_travel_m(self) -> float:
+        return math.hypot(
+            self.target.center_east_m - self.current.center_east_m,
+            self.target.center_north_m - self.current.center_north_m,
+        )
+
+    def _on_transit(self, frame: CameraFrame) -> None:
+        sighting = self._recognise(frame, self._candidates())
+        if sighting is None:
+            self._advance_estimate()
+            budget_m = self.config.travel_factor * max(self._expected_travel_m(), 1.0)
+            if self._travel_since_fix_m > budget_m:
+                self._go_lost(
+                    frame,
+                    f"nothing recognised over {self._travel_since_fix_m:.1f} m "
+                    f"({self.config.travel_factor} x the expected {self._expected_travel_m():.1f} m)",
+                )
+            # Otherwise keep the transit command decided at the last recognised frame.
+            return
+        landmark, offset_east, offset_north = self._fix(sighting)
+        if self.estimate is None:
+            return
+        to_target_east = self.estimate.east_m - self.target.center_east_m
+        to_target_north = self.estimate.north_m - self.target.center_north_m
+        distance_m = math.hypot(to_target_east, to_target_north)
+        if distance_m <= self.config.capture_fraction * self._expected_travel_m():
+            self._transition(NavState.CENTERING, f"{self.target.id} {distance_m:.1f} m away (seen via {landmark.id})")
+            self._on_centering(frame, sighting)
+            return
+        # Cruise toward the target: direction from the fix, speed capped at cruise.
+        north, east = centring_velocity(
+            to_target_east, to_target_north, gain_per_s=1e6, max_speed_m_s=self.config.cruise_speed_m_s
+        )
+        self._send(north, east, frame, recognised=True)
+
+    def _on_centering(self, frame: CameraFrame, sighting: Sighting | None = None) -> None:
+        if sighting is None:
+            sighting = self._recognise(frame, self._candidates())
+        if sighting is None:
+            self._arrival_count = 0
+            self._stop(frame)
+            self._advance_estimate()
+            if self._frames_in_state > 3 * self.config.confirm_start_frames:
+                self._go_lost(frame, f"{self.target.id} not recognised while centring")
+            return
+        self._fix(sighting)
+        if self.estimate is None:
+            self._stop(frame)
+            return
+        offset_east = self.estimate.east_m - self.target.center_east_m
+        offset_north = self.estimate.north_m - self.target.center_north_m
+        distance_m = math.hypot(offset_east, offset_north)
+        if distance_m <= self.config.arrival_radius_m:
+            self._arrival_count += 1
+        else:
+            self._arrival_count = 0
+        if self._arrival_count >= self.config.arrival_frames:
+            self._arrival_count = 0
+            self.current = self.target
+            self.log.visited.append(self.current.id)
+            self._transition(NavState.DECIDING, f"arrived over {self.current.id} ({distance_m:.2f} m off centre)")
+            self._stop(frame)
+            return
+        north, east = centring_velocity(
+            offset_east,
+            offset_north,
+            gain_per_s=self.config.centering_gain_per_s,
+            max_speed_m_s=self.config.cruise_speed_m_s,
+        )
+        self._send(north, east, frame, recognised=True)
+
+    def _go_lost(self, frame: CameraFrame | None, reason: str) -> None:
+        self._stop(frame)
+        self._transition(NavState.LOST, reason)
+        self._failures += 1
+        if self._failures > self.config.max_relocalisations:
+            self._fail(f"lost {self._failures} times (max_relocalisations {self.config.max_relocalisations}): {reason}")
+        self._transition(NavState.RELOCALISING, f"stopped and holding; global relocalisation (try {self._failures})")
+        self.log.relocalisations += 1
+
+    def _on_lost(self, frame: CameraFrame) -> None:
+        self._transition(NavState.RELOCALISING, "frames usable again; global relocalisation")
+        self._on_relocalising(frame)
+
+    def _on_relocalising(self, frame: CameraFrame) -> None:
+        self._stop(frame)
+        started = time.perf_counter()
+        sighting = self.recogniser.relocalise(frame.image_bgr)
+        self._record(frame, sighting, time.perf_counter() - started, "global")
+        if sighting is not None and sighting.confidence >= self.config.min_confidence:
+            landmark, _, _ = self._fix(sighting)
+            self.current = landmark
+            self.target = landmark
+            self._transition(NavState.CENTERING, f"relocalised over {landmark.id}; centre, then resume")
+            self._on_centering(frame, sighting)
+            return
+        if self._frames_in_state >= self.config.relocalise_frames:
+            self._go_lost(frame, f"relocalisation failed over {self._frames_in_state} frames")
+
+    def _on_blank(self, frame: CameraFrame | None) -> None:
+        self.log.blank_frames += 1
+        self._blank_count += 1
+        if self.state is NavState.HOLDING_BLIND:
+            self._stop(frame)
+            if self.vehicle.now_s() - self._state_entered_s > self.config.blind_hold_s:
+                self._fail(f"camera blank or missing for {self._blank_count} frames; failsafe")
+            return
+        if self._blank_count >= self.config.blank_frames_before_hold:
+            self._stop(frame)
+            what = "no frames" if frame is None else "blank frames"
+            self._transition(NavState.HOLDING_BLIND, f"{self._blank_count} consecutive {what}: stop and hold")
+            return
+        if self.state in (NavState.CENTERING, NavState.CONFIRMING_START, NavState.RELOCALISING):
+            self._stop(frame)
+        elif self.state is NavState.TRANSIT:
+            self._advance_estimate()
+
+    # --- endings -------------------------------------------------------------------------------
+
+    def _land(self) -> None:
+        self.vehicle.land()
+        self._wait_on_ground(self.config.landing_timeout_s)
+        self._transition(NavState.DONE, self._reason or "landed")
+
+    def _engage_failsafe(self) -> None:
+        action = self.config.failsafe
+        try:
+            self.vehicle.hold()
+        except LinkError as error:
+            _log.warning("hold before the failsafe failed: %s", error)
+        if action == "land":
+            self.vehicle.land()
+        else:
+            self.vehicle.return_to_launch()
+        self._failsafe_engaged = action
+        self._transition(NavState.DONE, f"failsafe {action}: {self._reason}")
+        self._wait_on_ground(self.config.landing_timeout_s)
+
+    def _wait_on_ground(self, timeout_s: float) -> None:
+        deadline_s = self.vehicle.now_s() + timeout_s
+        while self.vehicle.now_s() < deadline_s:
+            telemetry = self.vehicle.telemetry()
+            if not telemetry.armed and not telemetry.in_air:
+                return
+            if not telemetry.connected:
+                _log.warning("link lost while waiting for the landing")
+                return
+            self.vehicle.wait(0.5)
+        _log.warning("vehicle still armed %.0f s after the landing command", timeout_s)
+
+
+class _FailsafeNow(Exception):
+    """Unwinds a tick once the navigator decided on its failsafe."""
+
+
+__all__ = [
+    "TERMINAL_STATES",
+    "CommandRecord",
+    "DirectionPolicy",
+    "LandmarkRecogniser",
+    "NavState",
+    "NavigationLog",
+    "NavigationOutcome",
+    "Navigator",
+    "NavigatorConfig",
+    "RecognitionRecord",
+    "Sighting",
+    "TransitionRecord",
+    "centring_velocity",
+    "is_blank",
+]

@@ -1,0 +1,20 @@
+# Variant of residential-block flown in autumn at evening (clear sky).
+name: residential-block-autumn-evening
+description: residential-block flown in autumn, evening, clear sky.
+world: residential-block
+reference_condition: reference
+condition: autumn-evening-clear
+start: r9c0
+goal: r0c9
+altitude_m: 60.0
+cruise_speed_m_s: 5.0
+policy:
+  kind: dcqn
+  checkpoint: null
+  train_if_missing: true
+vision:
+  backend: sift
+time_limit_s: 900.0
+success_radius_m: 3.0
+failsafe: return
+seed: 0

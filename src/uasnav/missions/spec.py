@@ -1,0 +1,198 @@
+"""Mission files: one YAML document per mission, validated at load.
+
+A mission says where to fly (world, start and goal landmarks), in which conditions (the
+reference epoch of the satellite tiles and the flight's :class:`~uasnav.perturbation.Perturbation`),
+how (altitude, cruise speed, policy, vision backend) and when to give up (time limit, lost
+handling, failsafe). Errors name the key, the value and the file (:func:`load_mission`).
+
+The catalog (``uasnav/missions/catalog/*.yaml``, package data) holds named missions;
+:func:`resolve_mission` accepts a catalog name or a file path.
+"""
+
+from __future__ import annotations
+
+import re
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from uasnav.config import FrozenModel, apply_overrides, read_yaml, validate_mapping
+from uasnav.errors import ConfigError
+from uasnav.perturbation import CONDITIONS, Perturbation
+
+_LANDMARK_ID = re.compile(r"^r\d+c\d+$")
+
+Failsafe = Literal["return", "land"]
+MissionMode = Literal["sitl", "lockstep"]
+
+
+class PolicySpec(FrozenModel):
+    """Which policy chooses the next direction.
+
+    ``kind: dcqn`` loads ``checkpoint`` (trained on the fly when absent and ``train_if_missing``);
+    ``kind: oracle`` uses the grid's shortest path (the upper bound a learned policy is measured
+    against, and the default where no trained checkpoint ships).
+    """
+
+    kind: Literal["dcqn", "oracle"] = "dcqn"
+    checkpoint: str | None = None
+    train_if_missing: bool = True
+    actions: Literal[4, 8] = 4
+
+
+class VisionSpec(FrozenModel):
+    backend: str = Field(default="sift", min_length=1, description="feature backend of uasnav.vision")
+    frame_rate_hz: float = Field(default=5.0, gt=0.0, le=60.0, description="frames the navigator processes")
+
+
+class LostSpec(FrozenModel):
+    """When the navigator considers itself lost, and how often it may try to recover."""
+
+    travel_factor: float = Field(default=1.5, gt=1.0, le=10.0, description="x the expected travel distance")
+    max_relocalisations: int = Field(default=3, ge=0, le=20)
+    blank_frames_before_hold: int = Field(default=10, ge=1, le=1000)
+
+
+class SafetySpec(FrozenModel):
+    """Caps the agent enforces on itself (the autopilot has its own)."""
+
+    geofence_margin_m: float = Field(default=30.0, ge=0.0, le=1000.0)
+    max_speed_m_s: float = Field(default=8.0, gt=0.0, le=30.0)
+    max_altitude_m: float = Field(default=120.0, gt=0.0, le=500.0)
+    min_altitude_m: float = Field(default=10.0, ge=0.0, le=500.0)
+
+
+class SimSpec(FrozenModel):
+    """Simulator options a mission may set (passed to ``uasnav.sim``)."""
+
+    speed_factor: float = Field(default=1.0, gt=0.0, le=100.0, description="SITL real-time factor")
+    renderer: Literal["auto", "egl", "tiny"] = "auto"
+    mavlink_port: int = Field(default=14540, ge=1024, le=65535)
+    gcs_port: int = Field(default=14550, ge=1024, le=65535)
+    camera_port: int = Field(default=0, ge=0, le=65535, description="0 picks a free port")
+
+
+class MissionSpec(FrozenModel):
+    """A whole mission (see the module docstring)."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    world: str = Field(min_length=1, description="world preset name or world folder")
+    reference_condition: str = "reference"
+    condition: str | Perturbation = "summer-noon-clear"
+    start: str
+    goal: str
+    altitude_m: float = Field(default=60.0, gt=5.0, le=500.0)
+    cruise_speed_m_s: float = Field(default=5.0, gt=0.0, le=20.0)
+    centering_gain_per_s: float = Field(default=0.5, gt=0.0, le=5.0)
+    policy: PolicySpec = PolicySpec()
+    vision: VisionSpec = VisionSpec()
+    time_limit_s: float = Field(default=900.0, gt=0.0, le=36000.0)
+    success_radius_m: float = Field(default=3.0, gt=0.0, le=100.0)
+    arrival_radius_m: float = Field(default=2.0, gt=0.0, le=50.0, description="visual centring tolerance")
+    failsafe: Failsafe = "return"
+    lost: LostSpec = LostSpec()
+    safety: SafetySpec = SafetySpec()
+    sim: SimSpec = SimSpec()
+    seed: int = Field(default=0, ge=0)
+
+    @field_validator("start", "goal")
+    @classmethod
+    def _landmark_id(cls, value: str) -> str:
+        if not _LANDMARK_ID.match(value):
+            raise ValueError("must be a landmark id of the form 'r<row>c<col>', e.g. 'r9c0'")
+        return value
+
+    @field_validator("reference_condition")
+    @classmethod
+    def _known_reference(cls, value: str) -> str:
+        if value not in CONDITIONS:
+            raise ValueError(f"unknown condition; known: {', '.join(sorted(CONDITIONS))}")
+        return value
+
+    @field_validator("condition")
+    @classmethod
+    def _known_condition(cls, value: str | Perturbation) -> str | Perturbation:
+        if isinstance(value, str) and value not in CONDITIONS:
+            raise ValueError(f"unknown condition; known: {', '.join(sorted(CONDITIONS))}")
+        return value
+
+    @model_validator(mode="after")
+    def _consistent(self) -> MissionSpec:
+        if self.start == self.goal:
+            raise ValueError(f"start and goal are the same landmark {self.start!r}; pick two different ones")
+        if not self.safety.min_altitude_m <= self.altitude_m <= self.safety.max_altitude_m:
+            raise ValueError(
+                f"altitude_m {self.altitude_m} is outside the safety band "
+                f"[{self.safety.min_altitude_m}, {self.safety.max_altitude_m}] m"
+            )
+        if self.cruise_speed_m_s > self.safety.max_speed_m_s:
+            raise ValueError(
+                f"cruise_speed_m_s {self.cruise_speed_m_s} exceeds safety.max_speed_m_s {self.safety.max_speed_m_s}"
+            )
+        return self
+
+    @property
+    def flight_condition(self) -> Perturbation:
+        return CONDITIONS[self.condition] if isinstance(self.condition, str) else self.condition
+
+    @property
+    def condition_name(self) -> str:
+        return self.condition if isinstance(self.condition, str) else self.condition.name
+
+
+def catalog_names() -> list[str]:
+    """Names of the missions shipped as package data."""
+    folder = resources.files("uasnav.missions") / "catalog"
+    return sorted(p.name[: -len(".yaml")] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def _catalog_path(name: str) -> Path | None:
+    folder = resources.files("uasnav.missions") / "catalog"
+    candidate = folder / f"{name}.yaml"
+    return Path(str(candidate)) if candidate.is_file() else None
+
+
+def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> MissionSpec:
+    """Read and validate a mission file, applying ``key.path=value`` overrides first."""
+    data = read_yaml(path)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a mission file must be a mapping of keys to values, got {type(data).__name__}")
+    source = str(path) if not overrides else f"{path} (with overrides {', '.join(overrides)})"
+    return validate_mapping(MissionSpec, apply_overrides(data, list(overrides)), source=source)
+
+
+def resolve_mission(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> MissionSpec:
+    """A catalog name (``residential-block``) or a path to a mission YAML file."""
+    text = str(name_or_path)
+    path = Path(text)
+    if path.is_file():
+        return load_mission(path, overrides)
+    catalog = _catalog_path(text)
+    if catalog is not None:
+        return load_mission(catalog, overrides)
+    raise ConfigError(
+        f"mission {text!r} is neither a file nor a catalog mission; catalog: {', '.join(catalog_names())}"
+    )
+
+
+def mission_from_mapping(data: dict[str, Any], *, source: str = "<mission>") -> MissionSpec:
+    return validate_mapping(MissionSpec, data, source=source)
+
+
+__all__ = [
+    "Failsafe",
+    "LostSpec",
+    "MissionMode",
+    "MissionSpec",
+    "PolicySpec",
+    "SafetySpec",
+    "SimSpec",
+    "VisionSpec",
+    "catalog_names",
+    "load_mission",
+    "mission_from_mapping",
+    "resolve_mission",
+]

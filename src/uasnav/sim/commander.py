@@ -1,0 +1,912 @@
+"""The PX4-like commander and navigator: modes, arming, land detector, failsafes, missions.
+
+It turns what the MAVLink endpoint hears (commands, mode changes, offboard setpoints, mission
+uploads) into one :class:`~uasnav.sim.state.TrajectorySetpoint` per control cycle for the
+cascaded flight controller, the way PX4's commander + navigator + flight tasks do:
+
+* **Modes** (:class:`~uasnav.sim.flight_modes.Px4Mode`): take-off (climb to ``MIS_TAKEOFF_ALT``,
+  then Hold), Hold (brake, then hold position), go-to (``DO_REPOSITION``: fly there, then Hold),
+  Position/Altitude (no sticks in SITL, so they hold), Offboard (track the client's setpoints,
+  admitted only while setpoints stream), Mission, Land (descend on PX4's speed profile, then
+  auto-disarm after ``COM_DISARM_LAND``), Return (climb to ``RTL_RETURN_ALT``, fly home, land).
+* **Rejections as PX4:** take-off while disarmed, disarm in the air without force, Offboard
+  without a setpoint stream, arming in Land/Return/Mission; position-based commands when the
+  vehicle has no GPS.
+* **Failsafes:** offboard loss (``COM_OF_LOSS_T`` -> ``COM_OBL_RC_ACT``), data-link loss
+  (``COM_DL_LOSS_T`` -> ``NAV_DLL_ACT``), geofence (``GF_MAX_HOR_DIST``/``GF_MAX_VER_DIST`` ->
+  ``GF_ACTION``), battery (``BAT_CRIT_THR``/``BAT_EMERGEN_THR`` -> ``COM_LOW_BAT_ACT``).
+
+Two clocks: guidance runs on simulation time (``VehicleState.time_s``); the timeouts that
+judge the *link* (setpoint stream rate, offboard loss, data-link loss) run on ``link_time_s``,
+the clock the MAVLink peers live in (wall time when the simulator runs against real clients,
+simulation time in lockstep). A speed factor must not make a 20 Hz MAVSDK setpoint stream look
+like a 2 Hz one.
+
+Single-threaded by design: the simulator calls every method from its loop thread.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from enum import Enum
+
+from uasnav.errors import SimError
+from uasnav.frames import (
+    GeoReference,
+    enu_from_heading_flu,
+    euler_rpy_from_quat_wxyz,
+    wrap_angle_rad,
+    yaw_enu_from_ned,
+)
+from uasnav.sim.flight_modes import CommandResult, LandedState, MissionState, Px4Mode, Severity
+from uasnav.sim.guidance import advance_carrot, braking_point_enu_m, landing_descent_m_s
+from uasnav.sim.mission_items import ACCEPTED_FRAMES, NAV_COMMANDS, MavCmd, MissionItem
+from uasnav.sim.px4_params import ParamStore
+from uasnav.sim.state import TrajectorySetpoint, VehicleState
+
+logger = logging.getLogger(__name__)
+
+Vec3 = tuple[float, float, float]
+NAN = math.nan
+NAN3: Vec3 = (NAN, NAN, NAN)
+
+# Offboard is admitted when a setpoint arrived within this window (PX4: "> 2 Hz").
+OFFBOARD_STREAM_WINDOW_S = 0.5
+# Land detector (PX4's multicopter land detector, simplified to what the truth offers).
+LANDED_HEIGHT_M = 0.15
+TAKEN_OFF_HEIGHT_M = 0.5
+LANDED_VZ_M_S = 0.25
+LANDED_VXY_M_S = 0.5
+LANDED_TRIGGER_S = 0.4
+# Guidance.
+CARROT_MAX_LEAD_M = 4.0
+TAKEOFF_ALT_ACCEPT_M = 0.3
+MISSION_MAX_INSTANT_ITEMS = 1000  # bound on "do" items consumed in one cycle
+
+MAV_MISSION_ACCEPTED = 0
+MAV_MISSION_UNSUPPORTED_FRAME = 3
+MAV_MISSION_NO_SPACE = 4
+MAV_MISSION_DENIED = 14
+MAX_MISSION_ITEMS = 2000
+
+
+@dataclass(frozen=True)
+class OffboardSetpoint:
+    """A client setpoint already in the simulator's frames (the endpoint converts from NED/FRD).
+
+    NaN components are not controlled. ``velocity_heading_flu_m_s`` (body-frame velocity, as
+    ``MAV_FRAME_BODY_NED``) is rotated by the heading when used; it replaces the ENU velocity.
+    """
+
+    position_enu_m: Vec3 = NAN3
+    velocity_enu_m_s: Vec3 = NAN3
+    acceleration_enu_m_s2: Vec3 = NAN3
+    velocity_heading_flu_m_s: Vec3 | None = None
+    yaw_enu_rad: float = NAN
+    yaw_rate_enu_rad_s: float = NAN
+
+    @property
+    def has_horizontal_position(self) -> bool:
+        return math.isfinite(self.position_enu_m[0]) or math.isfinite(self.position_enu_m[1])
+
+
+@dataclass(frozen=True)
+class CommandOutcome:
+    result: CommandResult
+    text: str = ""
+
+    @property
+    def accepted(self) -> bool:
+        return self.result is CommandResult.ACCEPTED
+
+
+ACCEPTED = CommandOutcome(CommandResult.ACCEPTED)
+
+
+@dataclass(frozen=True)
+class StatusText:
+    severity: Severity
+    text: str
+
+
+@dataclass(frozen=True)
+class MissionItemReached:
+    seq: int
+
+
+@dataclass(frozen=True)
+class MissionCurrentChanged:
+    seq: int
+
+
+CommanderEvent = StatusText | MissionItemReached | MissionCurrentChanged
+
+
+class _RtlPhase(Enum):
+    CLIMB = "climb"
+    RETURN = "return"
+    LOITER = "loiter"
+    LAND = "land"
+
+
+@dataclass
+class _Goal:
+    """Where an auto mode is flying: ENU target, optional yaw, speed."""
+
+    position_enu_m: Vec3
+    yaw_enu_rad: float = NAN
+    speed_m_s: float = NAN
+
+
+@dataclass
+class _MissionProgress:
+    items: list[MissionItem] = field(default_factory=list)
+    current: int = 0
+    state: MissionState = MissionState.NO_MISSION
+    speed_m_s: float = NAN
+    hold_until_s: float = NAN  # end of a waypoint's hold time, NaN when not holding
+    takeoff_first: bool = False  # the vehicle was landed when the mission started
+
+
+@dataclass(frozen=True)
+class CommanderStatus:
+    """What telemetry reports about the commander (a snapshot)."""
+
+    armed: bool
+    mode: Px4Mode
+    landed_state: LandedState
+    failsafe: str | None
+    home_enu_m: Vec3
+    mission_current: int
+    mission_count: int
+    mission_state: MissionState
+    gps_enabled: bool
+
+
+class Commander:
+    """PX4-like mode machine producing trajectory setpoints; see the module docstring.
+
+    ``georef`` is the geodetic origin of the ENU frame (lat/lon commands are converted through
+    it); ``initial_state`` gives the pre-arm home. ``gps_enabled=False`` models a GPS-denied
+    vehicle with flow-aided velocity: it still holds and flies velocity setpoints but rejects
+    anything that needs a horizontal position.
+    """
+
+    def __init__(
+        self,
+        params: ParamStore,
+        georef: GeoReference,
+        initial_state: VehicleState,
+        *,
+        gps_enabled: bool = True,
+    ) -> None:
+        self.params = params
+        self.georef = georef
+        self.gps_enabled = gps_enabled
+        self.armed = False
+        self.mode = Px4Mode.AUTO_LOITER
+        self.landed = True
+        self.failsafe: str | None = None
+        self._state = initial_state
+        self._time_s = initial_state.time_s
+        self._link_time_s = 0.0
+        self.home_enu_m: Vec3 = initial_state.position_enu_m
+        self._events: deque[CommanderEvent] = deque(maxlen=256)
+        self._carrot: Vec3 = initial_state.position_enu_m
+        self._carrot_velocity: Vec3 = (0.0, 0.0, 0.0)
+        self._goal: _Goal | None = None
+        self._hold_target: Vec3 = initial_state.position_enu_m
+        self._takeoff_xy: tuple[float, ...] = initial_state.position_enu_m[:2]
+        self._hold_yaw_enu_rad = self._yaw_enu(initial_state)
+        self._takeoff_alt_m = 0.0
+        self._rtl_phase = _RtlPhase.CLIMB
+        self._rtl_alt_m = 0.0
+        self._rtl_loiter_until_s = NAN
+        self._offboard: OffboardSetpoint | None = None
+        self._offboard_time_s = -math.inf  # link time of the last accepted setpoint
+        self._mission = _MissionProgress()
+        self._arm_time_s = NAN
+        self._took_off = False
+        self._landed_candidate_s = 0.0
+        self._landed_since_s = NAN
+        self._gcs_heartbeat_s = NAN
+        self._link_lost = False
+        self._geofence_breached = False
+        self._battery_level = 0  # 0 ok, 1 low, 2 critical, 3 emergency (highest reported)
+        self._speed_override_m_s = NAN
+
+    # --- read-only views --------------------------------------------------------------------
+
+    @property
+    def landed_state(self) -> LandedState:
+        if self.landed:
+            if self.armed and self.mode is Px4Mode.AUTO_TAKEOFF:
+                return LandedState.TAKEOFF
+            return LandedState.ON_GROUND
+        if self.mode is Px4Mode.AUTO_TAKEOFF:
+            return LandedState.TAKEOFF
+        if self.mode is Px4Mode.AUTO_LAND or (self.mode is Px4Mode.AUTO_RTL and self._rtl_phase is _RtlPhase.LAND):
+            return LandedState.LANDING
+        return LandedState.IN_AIR
+
+    def status(self) -> CommanderStatus:
+        return CommanderStatus(
+            armed=self.armed,
+            mode=self.mode,
+            landed_state=self.landed_state,
+            failsafe=self.failsafe,
+            home_enu_m=self.home_enu_m,
+            mission_current=self._mission.current,
+            mission_count=len(self._mission.items),
+            mission_state=self._mission.state,
+            gps_enabled=self.gps_enabled,
+        )
+
+    @property
+    def mission_items(self) -> list[MissionItem]:
+        return list(self._mission.items)
+
+    @property
+    def home_amsl_m(self) -> float:
+        return self.georef.altitude_m + self.home_enu_m[2]
+
+    def drain_events(self) -> list[CommanderEvent]:
+        events = list(self._events)
+        self._events.clear()
+        return events
+
+    # --- helpers ----------------------------------------------------------------------------
+
+    @staticmethod
+    def _yaw_enu(state: VehicleState) -> float:
+        return euler_rpy_from_quat_wxyz(state.quat_enu_flu_wxyz)[2]
+
+    def _height_m(self, state: VehicleState) -> float:
+        return state.position_enu_m[2] - self.home_enu_m[2]
+
+    def _say(self, severity: Severity, text: str) -> None:
+        self._events.append(StatusText(severity, text))
+        log = logger.warning if severity <= Severity.WARNING else logger.info
+        log("%s", text)
+
+    def _reject(self, text: str, result: CommandResult = CommandResult.TEMPORARILY_REJECTED) -> CommandOutcome:
+        self._say(Severity.CRITICAL, text)
+        return CommandOutcome(result, text)
+
+    def _cruise_m_s(self) -> float:
+        speed = self._speed_override_m_s
+        if not math.isfinite(speed) or speed <= 0:
+            speed = self.params.get("MPC_XY_CRUISE")
+        return min(speed, self.params.get("MPC_XY_VEL_MAX"))
+
+    def _enu_from_global(self, latitude_deg: float, longitude_deg: float) -> tuple[float, float]:
+        enu = self.georef.enu_from_geodetic(latitude_deg, longitude_deg, self.georef.altitude_m)
+        return float(enu[0]), float(enu[1])
+
+    def _enter(self, mode: Px4Mode) -> None:
+        """Switch mode and run its entry action (no checks: callers decide admissibility)."""
+        previous = self.mode
+        self.mode = mode
+        state = self._state
+        position = state.position_enu_m
+        self._carrot = position
+        self._carrot_velocity = (0.0, 0.0, 0.0)
+        if mode is not Px4Mode.AUTO_LOITER:
+            self._goal = None
+        if mode in (Px4Mode.AUTO_LOITER, Px4Mode.POSCTL, Px4Mode.ALTCTL):
+            decel = self.params.get("MPC_ACC_HOR_MAX") if mode is Px4Mode.AUTO_LOITER else 1e9
+            self._hold_target = braking_point_enu_m(position, state.velocity_enu_m_s, decel)
+            self._hold_yaw_enu_rad = self._yaw_enu(state)
+        elif mode is Px4Mode.AUTO_LAND:
+            self._hold_target = position
+            self._hold_yaw_enu_rad = self._yaw_enu(state)
+        elif mode is Px4Mode.AUTO_RTL:
+            self._rtl_phase = _RtlPhase.CLIMB
+            self._rtl_alt_m = max(self._height_m(state), self.params.get("RTL_RETURN_ALT"))
+            self._rtl_loiter_until_s = NAN
+            self._hold_yaw_enu_rad = self._yaw_enu(state)
+        elif mode is Px4Mode.AUTO_MISSION:
+            self._mission.state = MissionState.ACTIVE
+            self._mission.hold_until_s = NAN
+            self._mission.takeoff_first = self.landed
+        if previous is Px4Mode.AUTO_MISSION and mode is not Px4Mode.AUTO_MISSION:
+            if self._mission.state is MissionState.ACTIVE:
+                self._mission.state = MissionState.PAUSED
+        if previous is not mode:
+            logger.info("mode %s -> %s", previous.name, mode.name)
+
+    # --- commands (each returns what COMMAND_ACK should say) ---------------------------------
+
+    def arm(self, *, force: bool = False) -> CommandOutcome:
+        if self.armed:
+            return ACCEPTED
+        if not force:
+            if self.mode in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL, Px4Mode.AUTO_MISSION):
+                return self._reject(f"Arming denied: not possible in {self.mode.name} mode, switch to Hold")
+            if self.mode in (Px4Mode.MANUAL, Px4Mode.ACRO, Px4Mode.STABILIZED):
+                return self._reject("Arming denied: manual mode without manual control input")
+            if self.mode is Px4Mode.OFFBOARD and not self._offboard_stream_ok():
+                return self._reject("Arming denied: no offboard setpoint stream")
+            if not self.landed:
+                return self._reject("Arming denied: vehicle not landed")
+            if self._state.battery_remaining < self.params.get("BAT_CRIT_THR"):
+                return self._reject(f"Arming denied: battery critical ({self._state.battery_remaining:.0%})")
+            if not self.gps_enabled and self.params.get_int("COM_ARM_WO_GPS") == 0:
+                return self._reject("Arming denied: no GPS fix and COM_ARM_WO_GPS=0")
+        self.armed = True
+        self.failsafe = None
+        self._arm_time_s = self._time_s
+        self._took_off = not self.landed
+        self._landed_since_s = NAN
+        self.home_enu_m = self._state.position_enu_m
+        self._geofence_breached = False
+        self._battery_level = 0
+        if self._mission.state is MissionState.COMPLETE:
+            self._set_mission_current(0)
+            self._mission.state = MissionState.NOT_STARTED
+        self._say(Severity.INFO, "Armed by external command")
+        return ACCEPTED
+
+    def disarm(self, *, force: bool = False) -> CommandOutcome:
+        if not self.armed:
+            return ACCEPTED
+        if not self.landed and not force:
+            return self._reject("Disarming denied: not landed")
+        self._disarm("Disarmed by external command")
+        return ACCEPTED
+
+    def _disarm(self, text: str) -> None:
+        self.armed = False
+        self._offboard = None
+        self._landed_since_s = NAN
+        if self.mode in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL, Px4Mode.AUTO_TAKEOFF, Px4Mode.OFFBOARD):
+            self._enter(Px4Mode.AUTO_LOITER)
+        self._say(Severity.INFO, text)
+
+    def takeoff(self, altitude_amsl_m: float = NAN) -> CommandOutcome:
+        """``NAV_TAKEOFF``: param7 is AMSL (NaN: ``MIS_TAKEOFF_ALT``); never below ``MIS_TAKEOFF_ALT``."""
+        if not self.armed:
+            return self._reject("Takeoff denied: disarmed, arm first")
+        target = self.params.get("MIS_TAKEOFF_ALT")
+        if math.isfinite(altitude_amsl_m):
+            target = max(target, altitude_amsl_m - self.home_amsl_m)
+        self._takeoff_alt_m = target
+        self._enter(Px4Mode.AUTO_TAKEOFF)
+        self._hold_yaw_enu_rad = self._yaw_enu(self._state)
+        self._takeoff_xy = self._state.position_enu_m[:2]
+        return ACCEPTED
+
+    def land(self) -> CommandOutcome:
+        self._enter(Px4Mode.AUTO_LAND)
+        return ACCEPTED
+
+    def return_to_launch(self) -> CommandOutcome:
+        return self.set_mode(Px4Mode.AUTO_RTL)
+
+    def set_mode(self, mode: Px4Mode) -> CommandOutcome:
+        """``DO_SET_MODE``; admissibility as PX4 judges it."""
+        if mode is self.mode and mode is not Px4Mode.AUTO_MISSION:
+            return ACCEPTED
+        if mode in (Px4Mode.MANUAL, Px4Mode.ACRO, Px4Mode.STABILIZED):
+            return self._reject(f"Switching to {mode.name} denied: no manual control input (COM_RC_IN_MODE=4)")
+        if mode is Px4Mode.AUTO_READY:
+            return self._reject("Switching to AUTO_READY denied", CommandResult.UNSUPPORTED)
+        if mode is Px4Mode.OFFBOARD:
+            if not self._offboard_stream_ok():
+                return self._reject("Switching to Offboard denied: no setpoint stream (needs > 2 Hz)")
+        elif mode is Px4Mode.AUTO_MISSION:
+            if not self.gps_enabled:
+                return self._reject("Switching to Mission denied: no global position (GPS off)")
+            if not self._mission.items:
+                return self._reject("Switching to Mission denied: no valid mission")
+        elif mode is Px4Mode.AUTO_RTL:
+            if not self.gps_enabled:
+                return self._reject("Switching to Return denied: no global position (GPS off)")
+        elif mode is Px4Mode.AUTO_TAKEOFF:
+            return self.takeoff()
+        self.failsafe = None
+        self._enter(mode)
+        return ACCEPTED
+
+    def reposition(
+        self,
+        latitude_deg: float,
+        longitude_deg: float,
+        altitude_amsl_m: float,
+        *,
+        yaw_ned_rad: float = NAN,
+        speed_m_s: float = NAN,
+        change_mode: bool = True,
+    ) -> CommandOutcome:
+        """``DO_REPOSITION``: fly to a global point, then hold (NaN keeps that component)."""
+        if not self.gps_enabled:
+            return self._reject("Reposition denied: no global position (GPS off)")
+        if not change_mode:
+            return CommandOutcome(CommandResult.UNSUPPORTED, "DO_REPOSITION needs param2 bit 0 (change mode)")
+        if not self.armed or self.landed:
+            return self._reject("Reposition denied: vehicle not flying")
+        here = self._state.position_enu_m
+        east, north = here[0], here[1]
+        if math.isfinite(latitude_deg) and math.isfinite(longitude_deg):
+            east, north = self._enu_from_global(latitude_deg, longitude_deg)
+        up = here[2]
+        if math.isfinite(altitude_amsl_m):
+            up = self.home_enu_m[2] + (altitude_amsl_m - self.home_amsl_m)
+        yaw = yaw_enu_from_ned(yaw_ned_rad) if math.isfinite(yaw_ned_rad) else NAN
+        self.failsafe = None
+        self._enter(Px4Mode.AUTO_LOITER)
+        self._goal = _Goal((east, north, up), yaw, speed_m_s if speed_m_s > 0 else NAN)
+        return ACCEPTED
+
+    def change_speed(self, speed_m_s: float) -> CommandOutcome:
+        """``DO_CHANGE_SPEED`` (ground speed; -1 or NaN restores cruise)."""
+        self._speed_override_m_s = speed_m_s if math.isfinite(speed_m_s) and speed_m_s > 0 else NAN
+        return ACCEPTED
+
+    def set_home(
+        self, *, use_current: bool, latitude_deg: float = NAN, longitude_deg: float = NAN, altitude_amsl_m: float = NAN
+    ) -> CommandOutcome:
+        if use_current:
+            self.home_enu_m = self._state.position_enu_m
+            return ACCEPTED
+        if not self.gps_enabled:
+            return self._reject("Set home denied: no global position (GPS off)")
+        if not (math.isfinite(latitude_deg) and math.isfinite(longitude_deg) and math.isfinite(altitude_amsl_m)):
+            return CommandOutcome(CommandResult.DENIED, "DO_SET_HOME needs finite latitude, longitude and altitude")
+        east, north = self._enu_from_global(latitude_deg, longitude_deg)
+        self.home_enu_m = (east, north, altitude_amsl_m - self.georef.altitude_m)
+        return ACCEPTED
+
+    # --- offboard -----------------------------------------------------------------------------
+
+    def offboard_setpoint(self, setpoint: OffboardSetpoint, *, link_time_s: float) -> bool:
+        """Take a client setpoint; False (and ignored) when the vehicle cannot use it."""
+        if not self.gps_enabled and setpoint.has_horizontal_position:
+            return False
+        self._offboard = setpoint
+        self._offboard_time_s = link_time_s
+        self._link_time_s = max(self._link_time_s, link_time_s)
+        return True
+
+    def _offboard_stream_ok(self) -> bool:
+        return self._offboard is not None and self._link_time_s - self._offboard_time_s <= OFFBOARD_STREAM_WINDOW_S
+
+    # --- link ---------------------------------------------------------------------------------
+
+    def note_gcs_heartbeat(self, *, link_time_s: float) -> None:
+        """A ground station or API client heartbeat arrived (data-link alive)."""
+        self._gcs_heartbeat_s = link_time_s
+        self._link_time_s = max(self._link_time_s, link_time_s)
+        if self._link_lost:
+            self._link_lost = False
+            self._say(Severity.INFO, "Data link regained")
+
+    # --- missions -----------------------------------------------------------------------------
+
+    def set_mission(self, items: list[MissionItem]) -> int:
+        """Store an uploaded mission; returns a MAV_MISSION_RESULT (0 accepted)."""
+        if len(items) > MAX_MISSION_ITEMS:
+            return MAV_MISSION_NO_SPACE
+        for item in items:
+            if item.frame not in ACCEPTED_FRAMES and item.command in NAV_COMMANDS:
+                return MAV_MISSION_UNSUPPORTED_FRAME
+        if self.mode is Px4Mode.AUTO_MISSION and self.armed and not self.landed:
+            self._enter(Px4Mode.AUTO_LOITER)
+        self._mission = _MissionProgress(
+            items=list(items),
+            current=0,
+            state=MissionState.NOT_STARTED if items else MissionState.NO_MISSION,
+        )
+        self._events.append(MissionCurrentChanged(0))
+        return MAV_MISSION_ACCEPTED
+
+    def clear_mission(self) -> None:
+        self.set_mission([])
+
+    def set_mission_current(self, seq: int) -> CommandOutcome:
+        if not 0 <= seq < max(len(self._mission.items), 1):
+            return CommandOutcome(CommandResult.DENIED, f"mission item {seq} does not exist")
+        self._set_mission_current(seq)
+        if self._mission.state is MissionState.COMPLETE:
+            self._mission.state = MissionState.PAUSED
+        return ACCEPTED
+
+    def _set_mission_current(self, seq: int) -> None:
+        self._mission.current = seq
+        self._mission.hold_until_s = NAN
+        self._events.append(MissionCurrentChanged(seq))
+
+    def start_mission(self, first_seq: int | None = None) -> CommandOutcome:
+        if first_seq is not None and self._mission.items:
+            outcome = self.set_mission_current(first_seq)
+            if not outcome.accepted:
+                return outcome
+        return self.set_mode(Px4Mode.AUTO_MISSION)
+
+    # --- the control cycle --------------------------------------------------------------------
+
+    def update(self, state: VehicleState, *, link_time_s: float) -> TrajectorySetpoint | None:
+        """One commander/navigator cycle: returns the setpoint, or None when disarmed."""
+        dt_s = max(state.time_s - self._time_s, 0.0)
+        self._state = state
+        self._time_s = state.time_s
+        self._link_time_s = max(self._link_time_s, link_time_s)
+        self._update_land_detector(state, dt_s)
+        if self.armed:
+            self._check_auto_disarm()
+        if self.armed:
+            self._check_failsafes(state)
+        if not self.armed:
+            return None
+        if self.landed and not self._commands_climb():
+            return None
+        return self._setpoint(state, dt_s)
+
+    def _update_land_detector(self, state: VehicleState, dt_s: float) -> None:
+        height = self._height_m(state)
+        vx, vy, vz = state.velocity_enu_m_s
+        if self.landed:
+            if height > TAKEN_OFF_HEIGHT_M and not state.on_ground:
+                self.landed = False
+                self._landed_candidate_s = 0.0
+                if self.armed:
+                    self._took_off = True
+            return
+        resting = (state.on_ground or height < LANDED_HEIGHT_M) and abs(vz) < LANDED_VZ_M_S
+        resting = resting and math.hypot(vx, vy) < LANDED_VXY_M_S
+        self._landed_candidate_s = self._landed_candidate_s + dt_s if resting else 0.0
+        if self._landed_candidate_s >= LANDED_TRIGGER_S:
+            self.landed = True
+            self._landed_since_s = self._time_s
+            self._say(Severity.INFO, "Landing detected")
+
+    def _commands_climb(self) -> bool:
+        """Whether the active mode wants to leave the ground (otherwise the motors idle)."""
+        if self.mode is Px4Mode.AUTO_TAKEOFF or self.mode is Px4Mode.OFFBOARD:
+            return True
+        return self.mode is Px4Mode.AUTO_MISSION and self._mission.state is MissionState.ACTIVE
+
+    def _check_auto_disarm(self) -> None:
+        if self.landed and self._took_off:
+            delay = self.params.get("COM_DISARM_LAND")
+            if math.isnan(self._landed_since_s):
+                self._landed_since_s = self._time_s
+            if delay > 0 and self._time_s - self._landed_since_s >= delay:
+                self._disarm("Disarmed by auto-disarm on land")
+        elif self.landed and not self._took_off and not self._commands_climb():
+            delay = self.params.get("COM_DISARM_PRFLT")
+            if delay > 0 and self._time_s - self._arm_time_s >= delay:
+                self._disarm("Disarmed by auto preflight disarming")
+
+    def _failsafe_to(self, action: str, reason: str) -> None:
+        """Engage a failsafe: ``action`` in {"hold", "return", "land", "disarm"}."""
+        if action == "return" and not self.gps_enabled:
+            action = "land"
+        if action == "disarm" and not self.landed:
+            action = "land"
+        self.failsafe = reason
+        self._say(Severity.CRITICAL, f"Failsafe activated: {reason}, {action}")
+        if action == "hold":
+            self._enter(Px4Mode.AUTO_LOITER)
+        elif action == "return":
+            self._enter(Px4Mode.AUTO_RTL)
+        elif action == "land":
+            self._enter(Px4Mode.AUTO_LAND)
+        elif action == "disarm":
+            self._disarm("Disarmed by failsafe")
+
+    def _check_failsafes(self, state: VehicleState) -> None:
+        p = self.params
+        # Offboard setpoint loss.
+        if self.mode is Px4Mode.OFFBOARD:
+            loss_s = p.get("COM_OF_LOSS_T")
+            if self._link_time_s - self._offboard_time_s > loss_s:
+                action = {3: "return", 4: "land", 6: "land", 7: "disarm"}.get(p.get_int("COM_OBL_RC_ACT"), "hold")
+                self._failsafe_to(action, "offboard setpoints lost")
+        in_flight = not self.landed
+        # Data-link loss (only once a link has been seen, only in flight, as PX4).
+        dll = p.get_int("NAV_DLL_ACT")
+        if (
+            dll in (1, 2, 3)
+            and in_flight
+            and not self._link_lost
+            and math.isfinite(self._gcs_heartbeat_s)
+            and self._link_time_s - self._gcs_heartbeat_s > p.get("COM_DL_LOSS_T")
+        ):
+            self._link_lost = True
+            if self.mode not in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL):
+                self._failsafe_to({1: "hold", 2: "return", 3: "land"}[dll], "data link lost")
+        # Geofence.
+        max_hor, max_ver = p.get("GF_MAX_HOR_DIST"), p.get("GF_MAX_VER_DIST")
+        pos, home = state.position_enu_m, self.home_enu_m
+        outside = (max_hor > 0 and math.hypot(pos[0] - home[0], pos[1] - home[1]) > max_hor) or (
+            max_ver > 0 and pos[2] - home[2] > max_ver
+        )
+        if outside and in_flight and not self._geofence_breached:
+            self._geofence_breached = True
+            action = {2: "hold", 3: "return", 5: "land"}.get(p.get_int("GF_ACTION"))
+            if action is None:
+                if p.get_int("GF_ACTION") == 1:
+                    self._say(Severity.WARNING, "Geofence violated")
+            elif self.mode not in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL):
+                self._failsafe_to(action, "geofence violated")
+        elif not outside:
+            self._geofence_breached = False
+        # Battery.
+        remaining = state.battery_remaining
+        level = 0
+        if remaining < p.get("BAT_EMERGEN_THR"):
+            level = 3
+        elif remaining < p.get("BAT_CRIT_THR"):
+            level = 2
+        elif remaining < p.get("BAT_LOW_THR"):
+            level = 1
+        if level > self._battery_level:
+            self._battery_level = level
+            names = {1: "low", 2: "critical", 3: "emergency"}
+            act = p.get_int("COM_LOW_BAT_ACT")
+            action: str | None = None
+            if in_flight and act == 2 and level >= 2:
+                action = "land"
+            elif in_flight and act == 3:
+                action = "return" if level == 2 else "land" if level == 3 else None
+            if action is None or (action == "return" and self.mode is Px4Mode.AUTO_RTL):
+                self._say(Severity.WARNING, f"Battery {names[level]}: {remaining:.0%} remaining")
+            elif self.mode is not Px4Mode.AUTO_LAND:
+                self._failsafe_to(action, f"battery {names[level]} ({remaining:.0%})")
+
+    # --- setpoint generation ----------------------------------------------------------------
+
+    def _carrot_to(self, state: VehicleState, target: Vec3, dt_s: float, speed_m_s: float = NAN) -> None:
+        p = self.params
+        speed = speed_m_s if math.isfinite(speed_m_s) and speed_m_s > 0 else self._cruise_m_s()
+        step = advance_carrot(
+            self._carrot,
+            target,
+            state.position_enu_m,
+            speed_xy_m_s=min(speed, p.get("MPC_XY_VEL_MAX")),
+            climb_m_s=p.get("MPC_Z_VEL_MAX_UP"),
+            descent_m_s=p.get("MPC_Z_VEL_MAX_DN"),
+            decel_m_s2=p.get("MPC_ACC_HOR_MAX") * 0.5,
+            max_lead_m=CARROT_MAX_LEAD_M,
+            dt_s=dt_s,
+        )
+        self._carrot, self._carrot_velocity = step.position_enu_m, step.velocity_enu_m_s
+
+    def _carrot_setpoint(self, yaw_enu_rad: float) -> TrajectorySetpoint:
+        return TrajectorySetpoint(
+            position_enu_m=self._carrot, velocity_enu_m_s=self._carrot_velocity, yaw_enu_rad=yaw_enu_rad
+        )
+
+    @staticmethod
+    def _distance(a: Vec3, b: Vec3) -> tuple[float, float]:
+        """(horizontal, vertical) distance."""
+        return math.hypot(a[0] - b[0], a[1] - b[1]), abs(a[2] - b[2])
+
+    def _setpoint(self, state: VehicleState, dt_s: float) -> TrajectorySetpoint:
+        mode = self.mode
+        if mode is Px4Mode.OFFBOARD:
+            return self._offboard_output(state)
+        if mode is Px4Mode.AUTO_TAKEOFF:
+            return self._takeoff_output(state, dt_s)
+        if mode is Px4Mode.AUTO_LAND:
+            return self._land_output(state, self._hold_target[:2])
+        if mode is Px4Mode.AUTO_RTL:
+            return self._rtl_output(state, dt_s)
+        if mode is Px4Mode.AUTO_MISSION:
+            return self._mission_output(state, dt_s)
+        if mode is Px4Mode.AUTO_LOITER and self._goal is not None:
+            goal = self._goal
+            self._carrot_to(state, goal.position_enu_m, dt_s, goal.speed_m_s)
+            yaw = goal.yaw_enu_rad if math.isfinite(goal.yaw_enu_rad) else self._hold_yaw_enu_rad
+            return self._carrot_setpoint(yaw)
+        # Hold, Position, Altitude: hold the braking point.
+        self._carrot_to(state, self._hold_target, dt_s)
+        return self._carrot_setpoint(self._hold_yaw_enu_rad)
+
+    def _offboard_output(self, state: VehicleState) -> TrajectorySetpoint:
+        sp = self._offboard
+        if sp is None:  # cannot happen while admitted; hold in place rather than fail
+            return TrajectorySetpoint(position_enu_m=state.position_enu_m, yaw_enu_rad=self._yaw_enu(state))
+        velocity = sp.velocity_enu_m_s
+        if sp.velocity_heading_flu_m_s is not None:
+            v = enu_from_heading_flu(sp.velocity_heading_flu_m_s, self._yaw_enu(state))
+            velocity = (float(v[0]), float(v[1]), float(v[2]))
+        velocity = self._limit_velocity(velocity)
+        yaw = sp.yaw_enu_rad
+        if not math.isfinite(yaw) and not math.isfinite(sp.yaw_rate_enu_rad_s):
+            yaw = self._hold_yaw_enu_rad
+        else:
+            self._hold_yaw_enu_rad = self._yaw_enu(state)
+        return TrajectorySetpoint(
+            position_enu_m=sp.position_enu_m,
+            velocity_enu_m_s=velocity,
+            acceleration_enu_m_s2=sp.acceleration_enu_m_s2,
+            yaw_enu_rad=yaw,
+            yaw_rate_rad_s=sp.yaw_rate_enu_rad_s,
+        )
+
+    def _limit_velocity(self, velocity: Vec3) -> Vec3:
+        vx, vy, vz = velocity
+        p = self.params
+        if math.isfinite(vx) and math.isfinite(vy):
+            speed = math.hypot(vx, vy)
+            vmax = p.get("MPC_XY_VEL_MAX")
+            if speed > vmax:
+                vx, vy = vx * vmax / speed, vy * vmax / speed
+        if math.isfinite(vz):
+            vz = min(max(vz, -p.get("MPC_Z_VEL_MAX_DN")), p.get("MPC_Z_VEL_MAX_UP"))
+        return (vx, vy, vz)
+
+    def _takeoff_output(self, state: VehicleState, dt_s: float) -> TrajectorySetpoint:
+        x, y = self._takeoff_xy
+        target = (x, y, self.home_enu_m[2] + self._takeoff_alt_m)
+        speed_up = self.params.get("MPC_TKO_SPEED")
+        z_err = target[2] - state.position_enu_m[2]
+        if not self.landed and abs(z_err) < TAKEOFF_ALT_ACCEPT_M:
+            self._say(Severity.INFO, "Takeoff complete, holding")
+            self._enter(Px4Mode.AUTO_LOITER)
+            self._hold_target = target
+            return self._setpoint(state, dt_s)
+        vz = math.copysign(min(speed_up, math.sqrt(2.0 * 1.0 * abs(z_err))), z_err)
+        return TrajectorySetpoint(
+            position_enu_m=(x, y, NAN), velocity_enu_m_s=(0.0, 0.0, vz), yaw_enu_rad=self._hold_yaw_enu_rad
+        )
+
+    def _land_output(self, state: VehicleState, xy: tuple[float, ...]) -> TrajectorySetpoint:
+        p = self.params
+        descent = landing_descent_m_s(
+            self._height_m(state),
+            max_descent_m_s=p.get("MPC_Z_VEL_MAX_DN"),
+            land_speed_m_s=p.get("MPC_LAND_SPEED"),
+            alt1_m=p.get("MPC_LAND_ALT1"),
+            alt2_m=p.get("MPC_LAND_ALT2"),
+        )
+        return TrajectorySetpoint(
+            position_enu_m=(xy[0], xy[1], NAN), velocity_enu_m_s=(0.0, 0.0, -descent), yaw_enu_rad=self._hold_yaw_enu_rad
+        )
+
+    def _rtl_output(self, state: VehicleState, dt_s: float) -> TrajectorySetpoint:
+        home = self.home_enu_m
+        pos = state.position_enu_m
+        rtl_z = home[2] + self._rtl_alt_m
+        accept = self.params.get("NAV_ACC_RAD")
+        if self._rtl_phase is _RtlPhase.CLIMB:
+            near_home = math.hypot(pos[0] - home[0], pos[1] - home[1]) < accept
+            if near_home or pos[2] >= rtl_z - self.params.get("NAV_MC_ALT_RAD"):
+                self._rtl_phase = _RtlPhase.RETURN
+                self._carrot = pos
+            else:
+                self._carrot_to(state, (self._carrot[0], self._carrot[1], rtl_z), dt_s)
+                return self._carrot_setpoint(self._hold_yaw_enu_rad)
+        if self._rtl_phase is _RtlPhase.RETURN:
+            target = (home[0], home[1], max(rtl_z, self._carrot[2]) if self._carrot[2] > rtl_z else rtl_z)
+            self._carrot_to(state, target, dt_s)
+            horizontal, _ = self._distance(pos, target)
+            if horizontal < accept and math.hypot(*self._carrot_velocity[:2]) < 1e-3:
+                self._rtl_phase = _RtlPhase.LOITER
+                delay = self.params.get("RTL_LAND_DELAY")
+                self._rtl_loiter_until_s = self._time_s + max(delay, 0.0)
+            return self._carrot_setpoint(self._hold_yaw_enu_rad)
+        if self._rtl_phase is _RtlPhase.LOITER:
+            if self._time_s >= self._rtl_loiter_until_s:
+                self._rtl_phase = _RtlPhase.LAND
+            else:
+                self._carrot_to(state, (home[0], home[1], self._carrot[2]), dt_s)
+                return self._carrot_setpoint(self._hold_yaw_enu_rad)
+        return self._land_output(state, home[:2])
+
+    # --- mission execution --------------------------------------------------------------------
+
+    def _item_target(self, item: MissionItem, state: VehicleState) -> Vec3:
+        pos = state.position_enu_m
+        east, north = pos[0], pos[1]
+        if item.has_position:
+            east, north = self._enu_from_global(item.latitude_deg, item.longitude_deg)
+        height = item.altitude_above_home_m(self.home_amsl_m)
+        up = self.home_enu_m[2] + height if math.isfinite(height) else pos[2]
+        return (east, north, up)
+
+    def _mission_reached(self, seq: int) -> None:
+        self._events.append(MissionItemReached(seq))
+
+    def _mission_advance(self) -> None:
+        mission = self._mission
+        self._mission_reached(mission.current)
+        if mission.current + 1 >= len(mission.items):
+            mission.state = MissionState.COMPLETE
+            self._say(Severity.INFO, "Mission finished, loitering")
+            self._enter(Px4Mode.AUTO_LOITER)
+        else:
+            self._set_mission_current(mission.current + 1)
+
+    def _mission_output(self, state: VehicleState, dt_s: float) -> TrajectorySetpoint:
+        mission = self._mission
+        p = self.params
+        if mission.takeoff_first:
+            takeoff_height = p.get("MIS_TAKEOFF_ALT")
+            item = mission.items[mission.current] if mission.current < len(mission.items) else None
+            if item is not None and item.command == MavCmd.NAV_TAKEOFF:
+                mission.takeoff_first = False
+            elif self._height_m(state) < takeoff_height - TAKEOFF_ALT_ACCEPT_M:
+                self._carrot_to(state, (self._carrot[0], self._carrot[1], self.home_enu_m[2] + takeoff_height), dt_s)
+                return self._carrot_setpoint(self._hold_yaw_enu_rad)
+            else:
+                mission.takeoff_first = False
+        for _ in range(MISSION_MAX_INSTANT_ITEMS):
+            if mission.state is not MissionState.ACTIVE or self.mode is not Px4Mode.AUTO_MISSION:
+                return self._setpoint(state, dt_s)
+            item = mission.items[mission.current]
+            if item.command in NAV_COMMANDS:
+                break
+            if item.command == MavCmd.DO_CHANGE_SPEED and math.isfinite(item.param2) and item.param2 > 0:
+                mission.speed_m_s = item.param2
+            self._mission_advance()
+        else:
+            raise SimError(f"mission has more than {MISSION_MAX_INSTANT_ITEMS} consecutive non-navigation items")
+        command = item.command
+        target = self._item_target(item, state)
+        yaw = yaw_enu_from_ned(math.radians(item.param4)) if math.isfinite(item.param4) else self._hold_yaw_enu_rad
+        if command == MavCmd.NAV_RETURN_TO_LAUNCH:
+            self._mission_reached(mission.current)
+            mission.state = MissionState.COMPLETE
+            self._enter(Px4Mode.AUTO_RTL)
+            return self._setpoint(state, dt_s)
+        if command == MavCmd.NAV_LAND:
+            if self.landed:
+                self._mission_reached(mission.current)
+                mission.state = MissionState.COMPLETE
+                self._enter(Px4Mode.AUTO_LAND)
+                return self._setpoint(state, dt_s)
+            horizontal, _ = self._distance(state.position_enu_m, (target[0], target[1], 0.0))
+            if horizontal > p.get("NAV_ACC_RAD"):
+                self._carrot_to(state, (target[0], target[1], state.position_enu_m[2]), dt_s, mission.speed_m_s)
+                return self._carrot_setpoint(yaw)
+            return self._land_output(state, target[:2])
+        if command == MavCmd.NAV_DELAY:
+            if math.isnan(mission.hold_until_s):
+                mission.hold_until_s = self._time_s + max(item.param1, 0.0)
+            if self._time_s >= mission.hold_until_s:
+                self._mission_advance()
+            self._carrot_to(state, self._carrot, dt_s)
+            return self._carrot_setpoint(self._hold_yaw_enu_rad)
+        if command == MavCmd.NAV_TAKEOFF:
+            target = (state.position_enu_m[0], state.position_enu_m[1], max(target[2], self.home_enu_m[2]))
+            if self.landed or state.position_enu_m[2] < target[2] - TAKEOFF_ALT_ACCEPT_M:
+                self._carrot_to(state, (self._carrot[0], self._carrot[1], target[2]), dt_s)
+                return self._carrot_setpoint(self._hold_yaw_enu_rad)
+            self._mission_advance()
+            return self._carrot_setpoint(self._hold_yaw_enu_rad)
+        # Waypoint and loiters: fly there (at the mission speed), then hold for param1.
+        self._carrot_to(state, target, dt_s, mission.speed_m_s)
+        if command == MavCmd.NAV_LOITER_UNLIM:
+            return self._carrot_setpoint(yaw)
+        accept_m = item.param2 if command == MavCmd.NAV_WAYPOINT and item.param2 > 0 else p.get("NAV_ACC_RAD")
+        horizontal, vertical = self._distance(state.position_enu_m, target)
+        if math.isnan(mission.hold_until_s):
+            if horizontal <= accept_m and vertical <= p.get("NAV_MC_ALT_RAD"):
+                hold_s = item.param1 if math.isfinite(item.param1) else 0.0
+                mission.hold_until_s = self._time_s + max(hold_s, 0.0)
+        elif self._time_s >= mission.hold_until_s:
+            self._mission_advance()
+        return self._carrot_setpoint(yaw)
+
+
+def wrap_yaw_error_rad(target_rad: float, current_rad: float) -> float:
+    """Signed smallest yaw error, for tests and telemetry."""
+    return wrap_angle_rad(target_rad - current_rad)
+
+
+__all__ = [
+    "Commander",
+    "CommanderEvent",
+    "CommanderStatus",
+    "CommandOutcome",
+    "MissionCurrentChanged",
+    "MissionItemReached",
+    "OffboardSetpoint",
+    "StatusText",
+]

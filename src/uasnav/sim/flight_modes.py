@@ -1,0 +1,109 @@
+"""PX4 flight modes, landed states and command results as MAVLink carries them.
+
+PX4 packs its mode into HEARTBEAT ``custom_mode`` as ``main_mode << 16 | sub_mode << 24``
+(``px4_custom_mode.h``); MAVSDK decodes it back into its ``FlightMode``. ``DO_SET_MODE`` carries
+the same (main, sub) pair in param2/param3.
+"""
+
+from __future__ import annotations
+
+from enum import Enum, IntEnum
+
+
+class Px4Mode(Enum):
+    """A PX4 (main_mode, sub_mode) pair."""
+
+    MANUAL = (1, 0)
+    ALTCTL = (2, 0)
+    POSCTL = (3, 0)
+    AUTO_READY = (4, 1)
+    AUTO_TAKEOFF = (4, 2)
+    AUTO_LOITER = (4, 3)  # "Hold"
+    AUTO_MISSION = (4, 4)
+    AUTO_RTL = (4, 5)
+    AUTO_LAND = (4, 6)
+    ACRO = (5, 0)
+    OFFBOARD = (6, 0)
+    STABILIZED = (7, 0)
+
+    @property
+    def main_mode(self) -> int:
+        return self.value[0]
+
+    @property
+    def sub_mode(self) -> int:
+        return self.value[1]
+
+    @property
+    def custom_mode(self) -> int:
+        """The HEARTBEAT ``custom_mode`` word."""
+        return (self.main_mode << 16) | (self.sub_mode << 24)
+
+    @property
+    def is_auto(self) -> bool:
+        return self.main_mode == 4
+
+    @classmethod
+    def from_main_sub(cls, main_mode: int, sub_mode: int) -> Px4Mode | None:
+        """The mode of a ``DO_SET_MODE`` (main, sub) pair; None when PX4 has no such mode.
+
+        PX4 treats AUTO with sub-mode 0 as the current auto mode; we map it to Hold.
+        """
+        if main_mode == 4 and sub_mode == 0:
+            return cls.AUTO_LOITER
+        for mode in cls:
+            if mode.value == (main_mode, sub_mode) or (main_mode != 4 and mode.value == (main_mode, 0)):
+                return mode
+        return None
+
+    @classmethod
+    def from_custom_mode(cls, custom_mode: int) -> Px4Mode | None:
+        return cls.from_main_sub((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
+
+
+class LandedState(IntEnum):
+    """MAV_LANDED_STATE."""
+
+    UNDEFINED = 0
+    ON_GROUND = 1
+    IN_AIR = 2
+    TAKEOFF = 3
+    LANDING = 4
+
+
+class CommandResult(IntEnum):
+    """MAV_RESULT."""
+
+    ACCEPTED = 0
+    TEMPORARILY_REJECTED = 1
+    DENIED = 2
+    UNSUPPORTED = 3
+    FAILED = 4
+    IN_PROGRESS = 5
+
+
+class MissionState(IntEnum):
+    """MISSION_STATE (MISSION_CURRENT.mission_state, a MAVLink 2 extension)."""
+
+    UNKNOWN = 0
+    NO_MISSION = 1
+    NOT_STARTED = 2
+    ACTIVE = 3
+    PAUSED = 4
+    COMPLETE = 5
+
+
+class Severity(IntEnum):
+    """MAV_SEVERITY for STATUSTEXT."""
+
+    EMERGENCY = 0
+    ALERT = 1
+    CRITICAL = 2
+    ERROR = 3
+    WARNING = 4
+    NOTICE = 5
+    INFO = 6
+    DEBUG = 7
+
+
+__all__ = ["CommandResult", "LandedState", "MissionState", "Px4Mode", "Severity"]

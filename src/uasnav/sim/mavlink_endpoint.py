@@ -1,0 +1,571 @@
+"""The vehicle's MAVLink endpoint: two PX4-style UDP links serving one commander.
+
+* **API link** (offboard; MAVSDK ``udpin://0.0.0.0:14540``): binds 14580, sends to 14540, PX4
+  ONBOARD-mode stream rates. **GCS link** (QGroundControl, MAVProxy on 14550): binds 18570,
+  sends to 14550, NORMAL-mode rates. Each answers whoever talks to it; all ports configurable.
+* HEARTBEAT (PX4 mode encoding) at 1 Hz and on every arm/mode change; AUTOPILOT_VERSION with the
+  capability bits; COMMAND_ACK for every COMMAND_LONG/COMMAND_INT addressed to us, retransmissions
+  (same sender, command and parameters within :data:`DUPLICATE_WINDOW_S`) answered with the
+  first result without running the command again; REQUEST_MESSAGE, SET_MESSAGE_INTERVAL;
+  the parameter protocol; offboard setpoints; the mission protocol; PING and TIMESYNC replies;
+  STATUSTEXT for the commander's messages.
+* Everything sent and every valid packet received goes to the ``.tlog`` when one is given.
+
+The endpoint is serviced from the simulator loop (:meth:`service`), single-threaded with the
+commander. Telemetry is scheduled on simulation time; link timeouts use ``link_time_s``.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from uasnav.config import FrozenModel
+from uasnav.errors import ConfigError
+from uasnav.frames import GeoReference, enu_from_ned, flu_from_frd, yaw_enu_from_ned
+from uasnav.sim.commander import ACCEPTED, Commander, CommandOutcome, MissionCurrentChanged, MissionItemReached, OffboardSetpoint, StatusText
+from uasnav.sim.flight_modes import CommandResult, Px4Mode, Severity
+from uasnav.sim.mavlink_link import VEHICLE_COMPONENT_ID, VEHICLE_SYSTEM_ID, LinkConfig, LinkStats, UdpLink
+from uasnav.sim.mavlink_mission import MissionProtocol
+from uasnav.sim.mavlink_telemetry import (
+    API_LINK_RATES_HZ,
+    GCS_LINK_RATES_HZ,
+    GPS_ONLY_MESSAGES,
+    TelemetryContext,
+    TelemetrySnapshot,
+    autopilot_version,
+    build,
+    buildable,
+    carries_horizontal_position,
+    heartbeat,
+    message_name,
+)
+from uasnav.sim.mission_items import MavCmd, MavFrame
+from uasnav.sim.px4_params import ParamStore, ParamType, decode_param_value, encode_param_value
+from uasnav.sim.state import VehicleState
+from uasnav.sim.telemetry_log import TlogWriter
+
+logger = logging.getLogger(__name__)
+
+M = mavlink2
+DUPLICATE_WINDOW_S = 1.0
+FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that forces arming/disarming
+# REQUEST_MESSAGE ids QGroundControl asks for that this vehicle does not implement.
+_UNIMPLEMENTED_REQUESTS = {397, 435}
+
+# SET_POSITION_TARGET type_mask bits (POSITION_TARGET_TYPEMASK).
+_IGNORE_X, _IGNORE_Y, _IGNORE_Z = 1, 2, 4
+_IGNORE_VX, _IGNORE_VY, _IGNORE_VZ = 8, 16, 32
+_IGNORE_AX, _IGNORE_AY, _IGNORE_AZ = 64, 128, 256
+_IGNORE_YAW, _IGNORE_YAW_RATE = 1024, 2048
+_BODY_FRAMES = {M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_BODY_FRD}
+
+
+class MavlinkConfig(FrozenModel):
+    """Addresses and ports of the two links (PX4 SITL defaults, loopback only)."""
+
+    bind_host: str = "127.0.0.1"
+    remote_host: str = "127.0.0.1"
+    api_local_port: int = 14580
+    api_remote_port: int = 14540
+    gcs_enabled: bool = True
+    gcs_local_port: int = 18570
+    gcs_remote_port: int = 14550
+    max_datagrams_per_poll: int = 256
+
+    def model_post_init(self, __context: object) -> None:
+        for name in ("api_local_port", "api_remote_port", "gcs_local_port", "gcs_remote_port"):
+            port = getattr(self, name)
+            if not 0 <= port <= 65535:
+                raise ConfigError(f"mavlink.{name} must be a UDP port 0..65535, got {port}")
+        if self.max_datagrams_per_poll < 1:
+            raise ConfigError(f"mavlink.max_datagrams_per_poll must be >= 1, got {self.max_datagrams_per_poll}")
+
+
+@dataclass
+class _Stream:
+    rates_hz: dict[str, float]
+    next_due_s: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class _Link:
+    link: UdpLink
+    stream: _Stream
+
+
+@dataclass
+class EndpointStats:
+    """What the endpoint did, summed over links."""
+
+    commands_handled: int = 0
+    duplicate_commands: int = 0
+    offboard_setpoints: int = 0
+    offboard_setpoints_rejected: int = 0
+    links: dict[str, LinkStats] = field(default_factory=dict)
+
+    @property
+    def position_messages_sent(self) -> int:
+        return sum(s.position_messages_sent for s in self.links.values())
+
+    @property
+    def rejected_signature(self) -> int:
+        return sum(s.rejected_signature for s in self.links.values())
+
+    @property
+    def bad_packets(self) -> int:
+        return sum(s.bad_packets for s in self.links.values())
+
+
+@dataclass(frozen=True)
+class _Command:
+    command: int
+    params: tuple[float, float, float, float, float, float, float]
+    frame: int
+    is_int: bool
+    confirmation: int
+
+    @property
+    def latitude_deg(self) -> float:
+        return self.params[4] * 1e-7 if self.is_int else self.params[4]
+
+    @property
+    def longitude_deg(self) -> float:
+        return self.params[5] * 1e-7 if self.is_int else self.params[5]
+
+
+def _nan_to(value: float, default: float) -> float:
+    return default if not math.isfinite(value) else value
+
+
+class VehicleEndpoint:
+    """See the module docstring. Construct, then call :meth:`service` every control cycle."""
+
+    def __init__(
+        self,
+        config: MavlinkConfig,
+        commander: Commander,
+        params: ParamStore,
+        georef: GeoReference,
+        *,
+        signing_key: bytes | None = None,
+        tlog: TlogWriter | None = None,
+        log_time_origin_s: float | None = None,
+    ) -> None:
+        self.config = config
+        self.commander = commander
+        self.params = params
+        self.georef = georef
+        self.tlog = tlog
+        self.stats = EndpointStats()
+        self._log_origin_s = time.time() if log_time_origin_s is None else log_time_origin_s
+        self._sim_time_s = 0.0
+        self._link_time_s = 0.0
+        self._mission = MissionProtocol(commander)
+        self._recent_commands: dict[tuple[int, int, int], tuple[tuple[object, ...], float, CommandOutcome]] = {}
+        self._last_heartbeat_key: tuple[bool, Px4Mode] | None = None
+        self._links: list[_Link] = []
+        raw = self._log_raw if tlog is not None else None
+        try:
+            api = UdpLink(
+                LinkConfig("api", config.bind_host, config.api_local_port, config.remote_host, config.api_remote_port),
+                signing_key=signing_key,
+                raw_logger=raw,
+                max_datagrams_per_poll=config.max_datagrams_per_poll,
+            )
+            self._links.append(_Link(api, _Stream(dict(API_LINK_RATES_HZ))))
+            if config.gcs_enabled:
+                gcs = UdpLink(
+                    LinkConfig("gcs", config.bind_host, config.gcs_local_port, config.remote_host, config.gcs_remote_port),
+                    signing_key=signing_key,
+                    raw_logger=raw,
+                    max_datagrams_per_poll=config.max_datagrams_per_poll,
+                )
+                self._links.append(_Link(gcs, _Stream(dict(GCS_LINK_RATES_HZ))))
+        except Exception:
+            self.close()
+            raise
+        for entry in self._links:
+            self.stats.links[entry.link.config.name] = entry.link.stats
+
+    # --- lifecycle ---------------------------------------------------------------------------
+
+    @property
+    def api_port(self) -> int:
+        """The bound local port of the API link (useful when configured as 0)."""
+        return self._links[0].link.local_port
+
+    @property
+    def gcs_port(self) -> int | None:
+        return self._links[1].link.local_port if len(self._links) > 1 else None
+
+    def link(self, name: str) -> UdpLink:
+        for entry in self._links:
+            if entry.link.config.name == name:
+                return entry.link
+        raise ConfigError(f"no MAVLink link named {name!r}; links: {[e.link.config.name for e in self._links]}")
+
+    def close(self) -> None:
+        for entry in self._links:
+            entry.link.close()
+
+    def _log_raw(self, packet: bytes) -> None:
+        if self.tlog is not None:
+            self.tlog.write(self._log_origin_s + self._sim_time_s, packet)
+
+    # --- the cycle ---------------------------------------------------------------------------
+
+    def service(self, state: VehicleState, *, link_time_s: float) -> None:
+        """Read and handle everything pending, then send what is due (telemetry, events)."""
+        self._sim_time_s = state.time_s
+        self._link_time_s = link_time_s
+        self._state = state
+        for entry in self._links:
+            for msg, address in entry.link.poll():
+                try:
+                    self._handle(entry, msg, address)
+                except Exception:  # a malformed but parseable message must not kill the vehicle
+                    logger.exception("error handling %s from %s", msg.get_type(), address)
+        self._mission.tick(link_time_s)
+        self._send_events()
+        self._send_streams(state)
+
+    def _send(self, entry: _Link, msg: mavlink2.MAVLink_message, address: tuple[str, int] | None = None) -> None:
+        entry.link.send(msg, address=address)
+        if carries_horizontal_position(msg):
+            entry.link.stats.position_messages_sent += 1
+
+    def _broadcast(self, msg: mavlink2.MAVLink_message) -> None:
+        for entry in self._links:
+            self._send(entry, msg)
+
+    def _context(self, state: VehicleState) -> TelemetrySnapshot:
+        return TelemetrySnapshot(TelemetryContext(state, self.commander.status(), self.georef))
+
+    def _send_streams(self, state: VehicleState) -> None:
+        t = state.time_s
+        snap: TelemetrySnapshot | None = None
+        status = self.commander.status()
+        key = (status.armed, status.mode)
+        force_heartbeat = key != self._last_heartbeat_key
+        self._last_heartbeat_key = key
+        for entry in self._links:
+            due = entry.stream.next_due_s
+            for name, rate_hz in entry.stream.rates_hz.items():
+                if rate_hz <= 0:
+                    continue
+                next_s = due.get(name, t)
+                if t < next_s and not (force_heartbeat and name == "HEARTBEAT"):
+                    continue
+                interval = 1.0 / rate_hz
+                due[name] = next_s + interval if t - next_s < interval else t + interval
+                if snap is None:
+                    snap = self._context(state)
+                msg = build(entry.link.mav, name, snap)
+                if msg is not None:
+                    self._send(entry, msg)
+
+    def _send_events(self) -> None:
+        for event in self.commander.drain_events():
+            mav = self._links[0].link.mav
+            if isinstance(event, StatusText):
+                text = event.text.encode("ascii", errors="replace")[:50]
+                self._broadcast(mav.statustext_encode(int(event.severity), text))
+            elif isinstance(event, MissionItemReached):
+                self._broadcast(mav.mission_item_reached_encode(event.seq))
+            elif isinstance(event, MissionCurrentChanged):
+                status = self.commander.status()
+                in_mission = 1 if status.mode is Px4Mode.AUTO_MISSION else 0
+                self._broadcast(
+                    mav.mission_current_encode(event.seq, status.mission_count, int(status.mission_state), in_mission)
+                )
+
+    # --- dispatch ----------------------------------------------------------------------------
+
+    def _for_us(self, msg: mavlink2.MAVLink_message) -> bool:
+        system = getattr(msg, "target_system", 0)
+        component = getattr(msg, "target_component", 0)
+        return system in (0, VEHICLE_SYSTEM_ID) and component in (0, VEHICLE_COMPONENT_ID)
+
+    def _handle(self, entry: _Link, msg: mavlink2.MAVLink_message, address: tuple[str, int]) -> None:
+        if msg.get_srcSystem() == VEHICLE_SYSTEM_ID and msg.get_srcComponent() == VEHICLE_COMPONENT_ID:
+            return  # our own traffic reflected back (e.g. a forwarder); never act on it
+        entry.link.learn_peer(address)
+        kind = msg.get_type()
+        client = (msg.get_srcSystem(), msg.get_srcComponent())
+        mav = entry.link.mav
+        if kind == "HEARTBEAT":
+            if msg.type != M.MAV_TYPE_QUADROTOR or msg.autopilot == M.MAV_AUTOPILOT_INVALID:
+                self.commander.note_gcs_heartbeat(link_time_s=self._link_time_s)
+            return
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            if self._for_us(msg):
+                self._handle_command(entry, msg, client)
+            return
+        if kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
+            if self._for_us(msg):
+                self._handle_setpoint(msg)
+            return
+        if kind.startswith("PARAM_"):
+            if self._for_us(msg):
+                self._handle_param(entry, msg)
+            return
+        if kind.startswith("MISSION_"):
+            if self._for_us(msg):
+                self._mission.handle(msg, client, mav, lambda m: self._send(entry, m), self._link_time_s)
+            return
+        if kind == "PING":
+            if msg.target_system == 0 and msg.target_component == 0:
+                self._send(entry, mav.ping_encode(msg.time_usec, msg.seq, client[0], client[1]))
+            return
+        if kind == "TIMESYNC":
+            if msg.tc1 == 0:
+                self._send(entry, mav.timesync_encode(time.monotonic_ns(), msg.ts1))
+            return
+        # REQUEST_DATA_STREAM (ignored by PX4 too), FTP, SET_ATTITUDE_TARGET, ...: not handled.
+
+    # --- commands ----------------------------------------------------------------------------
+
+    def _handle_command(self, entry: _Link, msg: mavlink2.MAVLink_message, client: tuple[int, int]) -> None:
+        if msg.get_type() == "COMMAND_INT":
+            params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+            cmd = _Command(int(msg.command), params, int(msg.frame), True, 0)
+        else:
+            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            cmd = _Command(int(msg.command), params, MavFrame.GLOBAL, False, int(msg.confirmation))
+        key = (client[0], client[1], cmd.command)
+        fingerprint = tuple(repr(p) for p in cmd.params) + (cmd.frame, cmd.is_int)
+        now = self._link_time_s
+        previous = self._recent_commands.get(key)
+        if previous is not None and previous[0] == fingerprint and now - previous[1] <= DUPLICATE_WINDOW_S:
+            outcome = previous[2]
+            self.stats.duplicate_commands += 1
+            self._recent_commands[key] = (fingerprint, now, outcome)
+            follow_up = None
+        else:
+            outcome, follow_up = self._run_command(entry, cmd)
+            self._recent_commands[key] = (fingerprint, now, outcome)
+            self.stats.commands_handled += 1
+        ack = entry.link.mav.command_ack_encode(cmd.command, int(outcome.result), 0, 0, client[0], client[1])
+        self._send(entry, ack)
+        if follow_up is not None:
+            follow_up()
+        if len(self._recent_commands) > 512:  # bounded memory against command floods
+            self._recent_commands.clear()
+
+    def _run_command(self, entry: _Link, cmd: _Command) -> tuple[CommandOutcome, Callable[[], None] | None]:
+        c = self.commander
+        p1, p2, p3, p4, _, _, p7 = cmd.params
+        command = cmd.command
+        if command == MavCmd.COMPONENT_ARM_DISARM:
+            force = int(_nan_to(p2, 0.0)) == FORCE_MAGIC
+            return (c.arm(force=force) if _nan_to(p1, 0.0) >= 0.5 else c.disarm(force=force)), None
+        if command == MavCmd.NAV_TAKEOFF:
+            return c.takeoff(p7 if not cmd.is_int else p7), None
+        if command == MavCmd.NAV_LAND:
+            return c.land(), None
+        if command == MavCmd.NAV_RETURN_TO_LAUNCH:
+            return c.return_to_launch(), None
+        if command == MavCmd.NAV_LOITER_UNLIM:
+            return c.set_mode(Px4Mode.AUTO_LOITER), None
+        if command == MavCmd.DO_SET_MODE:
+            mode = Px4Mode.from_main_sub(int(_nan_to(p2, 0.0)), int(_nan_to(p3, 0.0)))
+            if mode is None:
+                return CommandOutcome(CommandResult.UNSUPPORTED, f"unknown PX4 mode {p2}/{p3}"), None
+            return c.set_mode(mode), None
+        if command == MavCmd.DO_REPOSITION:
+            return self._reposition(cmd), None
+        if command == MavCmd.DO_CHANGE_SPEED:
+            return c.change_speed(p2), None
+        if command == MavCmd.DO_SET_HOME:
+            use_current = _nan_to(p1, 0.0) >= 0.5
+            return c.set_home(
+                use_current=use_current,
+                latitude_deg=cmd.latitude_deg,
+                longitude_deg=cmd.longitude_deg,
+                altitude_amsl_m=p7,
+            ), None
+        if command == MavCmd.MISSION_START:
+            first = int(p1) if math.isfinite(p1) and p1 > 0 else None
+            return c.start_mission(first), None
+        if command == MavCmd.DO_SET_MISSION_CURRENT:
+            return c.set_mission_current(int(_nan_to(p1, 0.0))), None
+        if command == MavCmd.REQUEST_MESSAGE:
+            return self._request_message(entry, int(_nan_to(p1, -1.0)))
+        if command == MavCmd.REQUEST_AUTOPILOT_CAPABILITIES:
+            return ACCEPTED, lambda: self._send(entry, autopilot_version(entry.link.mav))
+        if command == MavCmd.SET_MESSAGE_INTERVAL:
+            return self._set_message_interval(entry, int(_nan_to(p1, -1.0)), _nan_to(p2, 0.0)), None
+        return CommandOutcome(CommandResult.UNSUPPORTED, f"command {command} not supported"), None
+
+    def _reposition(self, cmd: _Command) -> CommandOutcome:
+        p1, p2, _, p4, _, _, z = cmd.params
+        flags = int(_nan_to(p2, 0.0))
+        frame = cmd.frame
+        if frame in (MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_ALT_INT) and math.isfinite(z):
+            z = z + self.commander.home_amsl_m
+        elif frame not in (MavFrame.GLOBAL, MavFrame.GLOBAL_INT) and cmd.is_int:
+            return CommandOutcome(CommandResult.UNSUPPORTED, f"DO_REPOSITION frame {frame} not supported")
+        lat, lon = cmd.latitude_deg, cmd.longitude_deg
+        if cmd.is_int and cmd.params[4] == 0 and cmd.params[5] == 0:
+            lat = lon = math.nan  # PX4 reads 0/0 as "here"
+        return self.commander.reposition(
+            lat, lon, z, yaw_ned_rad=p4, speed_m_s=_nan_to(p1, math.nan), change_mode=bool(flags & 1)
+        )
+
+    def _request_message(self, entry: _Link, msg_id: int) -> tuple[CommandOutcome, Callable[[], None] | None]:
+        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return ACCEPTED, lambda: self._send(entry, autopilot_version(entry.link.mav))
+        name = message_name(msg_id)
+        if msg_id in _UNIMPLEMENTED_REQUESTS or name is None or not buildable(name):
+            return CommandOutcome(CommandResult.UNSUPPORTED, f"message {msg_id} not available"), None
+        if not self.commander.gps_enabled and name in GPS_ONLY_MESSAGES:
+            return CommandOutcome(CommandResult.DENIED, f"{name} not available without GPS"), None
+
+        def send_once() -> None:
+            msg = build(entry.link.mav, name, self._context(self._state))
+            if msg is not None:
+                self._send(entry, msg)
+
+        return ACCEPTED, send_once
+
+    def _set_message_interval(self, entry: _Link, msg_id: int, interval_us: float) -> CommandOutcome:
+        name = message_name(msg_id)
+        if name is None or not buildable(name) or name == "AUTOPILOT_VERSION":
+            return CommandOutcome(CommandResult.UNSUPPORTED, f"message {msg_id} cannot be streamed")
+        if not self.commander.gps_enabled and name in GPS_ONLY_MESSAGES:
+            return CommandOutcome(CommandResult.DENIED, f"{name} not available without GPS")
+        rates = entry.stream.rates_hz
+        if interval_us < 0:
+            rates[name] = 0.0
+        elif interval_us == 0:
+            defaults = API_LINK_RATES_HZ if entry is self._links[0] else GCS_LINK_RATES_HZ
+            rates[name] = defaults.get(name, 1.0)
+        else:
+            rates[name] = 1e6 / interval_us
+        entry.stream.next_due_s.pop(name, None)
+        return ACCEPTED
+
+    # --- offboard setpoints ------------------------------------------------------------------
+
+    def _handle_setpoint(self, msg: mavlink2.MAVLink_message) -> None:
+        mask = int(msg.type_mask)
+        frame = int(msg.coordinate_frame)
+
+        def pick(value: float, bit: int) -> float:
+            return math.nan if mask & bit else float(value)
+
+        if msg.get_type() == "SET_POSITION_TARGET_GLOBAL_INT":
+            north = east = math.nan
+            up = math.nan
+            has_xy = not (mask & _IGNORE_X or mask & _IGNORE_Y)
+            if has_xy:
+                enu = self.georef.enu_from_geodetic(msg.lat_int * 1e-7, msg.lon_int * 1e-7, self.georef.altitude_m)
+                east, north = float(enu[0]), float(enu[1])
+            if not mask & _IGNORE_Z:
+                if frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL):
+                    up = msg.alt - self.georef.altitude_m
+                else:
+                    up = self.commander.home_enu_m[2] + msg.alt
+            position_enu = (east, north, up)
+        else:
+            if frame in _BODY_FRAMES and not (mask & _IGNORE_X and mask & _IGNORE_Y and mask & _IGNORE_Z):
+                self.stats.offboard_setpoints_rejected += 1
+                return  # body-frame positions: not supported (PX4 neither)
+            pos_ned = (pick(msg.x, _IGNORE_X), pick(msg.y, _IGNORE_Y), pick(msg.z, _IGNORE_Z))
+            e = enu_from_ned(pos_ned)
+            position_enu = (float(e[0]), float(e[1]), float(e[2]))
+        vel = (pick(msg.vx, _IGNORE_VX), pick(msg.vy, _IGNORE_VY), pick(msg.vz, _IGNORE_VZ))
+        acc = (pick(msg.afx, _IGNORE_AX), pick(msg.afy, _IGNORE_AY), pick(msg.afz, _IGNORE_AZ))
+        a = enu_from_ned(acc)
+        acc_enu = (float(a[0]), float(a[1]), float(a[2]))
+        yaw_ned = pick(msg.yaw, _IGNORE_YAW)
+        yaw_rate_ned = pick(msg.yaw_rate, _IGNORE_YAW_RATE)
+        yaw_enu = yaw_enu_from_ned(yaw_ned) if math.isfinite(yaw_ned) else math.nan
+        # NED yaw rate is clockwise seen from above; ENU yaw rate counter-clockwise.
+        yaw_rate_enu = -yaw_rate_ned if math.isfinite(yaw_rate_ned) else math.nan
+        if frame in _BODY_FRAMES:
+            v = flu_from_frd(vel)
+            setpoint = OffboardSetpoint(
+                position_enu_m=position_enu,
+                velocity_heading_flu_m_s=(float(v[0]), float(v[1]), float(v[2])),
+                acceleration_enu_m_s2=acc_enu,
+                yaw_enu_rad=yaw_enu,
+                yaw_rate_enu_rad_s=yaw_rate_enu,
+            )
+        else:
+            v = enu_from_ned(vel)
+            setpoint = OffboardSetpoint(
+                position_enu_m=position_enu,
+                velocity_enu_m_s=(float(v[0]), float(v[1]), float(v[2])),
+                acceleration_enu_m_s2=acc_enu,
+                yaw_enu_rad=yaw_enu,
+                yaw_rate_enu_rad_s=yaw_rate_enu,
+            )
+        if self.commander.offboard_setpoint(setpoint, link_time_s=self._link_time_s):
+            self.stats.offboard_setpoints += 1
+        else:
+            self.stats.offboard_setpoints_rejected += 1
+
+    # --- parameters --------------------------------------------------------------------------
+
+    def _param_value(self, entry: _Link, index: int) -> mavlink2.MAVLink_message:
+        spec = self.params.spec_at(index)
+        value = self.params.get(spec.name)
+        return entry.link.mav.param_value_encode(
+            spec.name.encode("ascii"),
+            encode_param_value(value, spec.type),
+            int(spec.type),
+            len(self.params),
+            index,
+        )
+
+    def _handle_param(self, entry: _Link, msg: mavlink2.MAVLink_message) -> None:
+        kind = msg.get_type()
+        if kind == "PARAM_REQUEST_LIST":
+            for index in range(len(self.params)):
+                self._send(entry, self._param_value(entry, index))
+            return
+        if kind == "PARAM_REQUEST_READ":
+            index = int(msg.param_index)
+            if index < 0:
+                name = _param_name(msg.param_id)
+                try:
+                    index = self.params.index_of(name)
+                except ConfigError:
+                    logger.info("PARAM_REQUEST_READ for unknown parameter %r", name)
+                    return
+            if 0 <= index < len(self.params):
+                self._send(entry, self._param_value(entry, index))
+            return
+        if kind == "PARAM_SET":
+            name = _param_name(msg.param_id)
+            try:
+                index = self.params.index_of(name)
+            except ConfigError:
+                logger.info("PARAM_SET for unknown parameter %r", name)
+                return
+            spec = self.params.spec_at(index)
+            wire_type = ParamType.REAL32 if int(msg.param_type) in (9, 10) else ParamType.INT32
+            value = decode_param_value(float(msg.param_value), wire_type)
+            try:
+                self.params.set(name, value)
+            except ConfigError as error:
+                self.commander._events.append(StatusText(Severity.WARNING, str(error)[:50]))
+            # Echo the stored value (unchanged on error: the client sees its set did not take).
+            self._send(entry, self._param_value(entry, index))
+            logger.debug("param %s = %g", spec.name, self.params.get(name))
+
+
+def _param_name(raw: object) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", errors="replace")
+    return str(raw).split("\x00", 1)[0].strip()
+
+
+__all__ = ["EndpointStats", "MavlinkConfig", "VehicleEndpoint"]

@@ -1,0 +1,250 @@
+"""A built world folder, loaded in one call: ``load_world(path) -> World``.
+
+``World.mosaic(condition)`` reads a condition's ground mosaic from disk, or, for a condition that
+was not built (any :class:`~uasnav.perturbation.Perturbation` or preset name) in a world with a
+procedural layout, renders it on demand through the procedural renderer. Mosaics are cached in
+memory (a few at a time: one default mosaic is ~65 MB). Image-space effects of a perturbation
+are *not* in the mosaic: they are applied per frame (``uasnav.image_effects``).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uasnav.errors import ConfigError, WorldError
+from uasnav.frames import GeoReference
+from uasnav.perturbation import CONDITIONS, Perturbation
+from uasnav.world.builder import ground_key, landmark_tiles
+from uasnav.world.georef import MosaicGeoref
+from uasnav.world.grid import Landmark, LandmarkGrid
+from uasnav.world.manifest import MANIFEST_NAME, WorldManifest, read_manifest
+from uasnav.world.mosaic import Mosaic
+from uasnav.world.mosaic_io import load_image_with_sidecar, read_image_rgb, read_sidecar, sidecar_path
+from uasnav.world.preview import render_preview, write_preview
+from uasnav.world.spec import TileGeometry
+
+logger = logging.getLogger(__name__)
+
+_MOSAIC_CACHE_SIZE = 3
+TileKind = Literal["match", "raw"]
+
+
+class World:
+    """A world folder's contents (see ``uasnav.world.manifest`` for the files)."""
+
+    def __init__(self, root: Path, manifest: WorldManifest) -> None:
+        self.root = root
+        self.manifest = manifest
+        self.grid: LandmarkGrid = manifest.grid.grid()
+        o = manifest.origin
+        self.georef = GeoReference(o.latitude_deg, o.longitude_deg, o.altitude_m)
+        self.tile_spec: TileGeometry = manifest.tiles
+        self._mosaics: OrderedDict[str, Mosaic] = OrderedDict()
+        self._tiles: dict[tuple[str, str], NDArray[np.uint8]] = {}
+        self._layout: Any = None
+
+    def __repr__(self) -> str:
+        return f"World({self.manifest.name!r}, {self.root}, {len(self.condition_names)} conditions, grid {self.grid.rows}x{self.grid.cols})"
+
+    # --- facts ------------------------------------------------------------------------------
+
+    @property
+    def name(self) -> str:
+        return self.manifest.name
+
+    @property
+    def condition_names(self) -> tuple[str, ...]:
+        """Conditions with a mosaic on disk, in build order (the reference first)."""
+        return tuple(record.name for record in self.manifest.conditions)
+
+    @property
+    def reference_condition(self) -> Perturbation:
+        record = self.manifest.condition(self.manifest.reference_condition)
+        if record is None:  # pragma: no cover - the builder always writes it
+            raise WorldError(f"{self.root}: the reference condition is missing from {MANIFEST_NAME}")
+        return record.perturbation
+
+    @property
+    def has_layout(self) -> bool:
+        return self.manifest.layout is not None
+
+    @property
+    def gsd_m(self) -> float:
+        return self.manifest.gsd_m
+
+    @property
+    def area_bounds_enu_m(self) -> tuple[float, float, float, float]:
+        return self.manifest.area_bounds_enu_m
+
+    @property
+    def mosaic_georef(self) -> MosaicGeoref:
+        """The georeference shared by every mosaic of this world (from the reference sidecar)."""
+        reference = self.manifest.condition(self.manifest.reference_condition)
+        if reference is None:  # pragma: no cover - the builder always writes it
+            raise WorldError(f"{self.root}: the reference condition is missing from {MANIFEST_NAME}")
+        return read_sidecar(sidecar_path(self.root / reference.mosaic)).georef()
+
+    def layout(self) -> Any:
+        """The procedural layout (``uasnav.world.procedural.Layout``), loaded on first use."""
+        if self.manifest.layout is None:
+            raise WorldError(
+                f"world {self.name!r} was built from a {self.manifest.source_kind} source and has no procedural layout"
+            )
+        if self._layout is None:
+            from uasnav.world.procedural import Layout
+
+            self._layout = Layout.load(self.root / self.manifest.layout)
+        return self._layout
+
+    # --- mosaics ----------------------------------------------------------------------------
+
+    def resolve_condition(self, condition: str | Perturbation | None) -> Perturbation:
+        """A condition name (built or preset) or a Perturbation, as a Perturbation."""
+        if condition is None:
+            return self.reference_condition
+        if isinstance(condition, Perturbation):
+            return condition
+        record = self.manifest.condition(condition)
+        if record is not None:
+            return record.perturbation
+        if condition in CONDITIONS:
+            return CONDITIONS[condition]
+        raise ConfigError(
+            f"unknown condition {condition!r}; this world has {', '.join(self.condition_names)} "
+            f"(and renders any of: {', '.join(sorted(CONDITIONS))})"
+        )
+
+    def condition(self, name: str) -> Perturbation:
+        """The Perturbation of a condition name (built in this world, or a preset)."""
+        return self.resolve_condition(name)
+
+    def mosaic(self, condition: str | Perturbation | None = None) -> Mosaic:
+        """The ground mosaic of a condition (default: the reference), from disk or rendered."""
+        perturbation = self.resolve_condition(condition)
+        key = ground_key(perturbation)
+        cached = self._mosaics.get(key)
+        if cached is not None:
+            self._mosaics.move_to_end(key)
+            return cached
+        mosaic = self._read_or_render(perturbation, key)
+        self._mosaics[key] = mosaic
+        while len(self._mosaics) > _MOSAIC_CACHE_SIZE:
+            self._mosaics.popitem(last=False)
+        return mosaic
+
+    def _read_or_render(self, perturbation: Perturbation, key: str) -> Mosaic:
+        for record in self.manifest.conditions:
+            if ground_key(record.perturbation) == key:
+                path = self.root / record.mosaic
+                mosaic = load_image_with_sidecar(path)
+                if mosaic.shape_px != tuple(self.manifest.mosaic_size_px):
+                    raise WorldError(
+                        f"{path} is {mosaic.shape_px} px but {MANIFEST_NAME} says {self.manifest.mosaic_size_px}; rebuild the world"
+                    )
+                return mosaic
+        if not self.has_layout:
+            raise WorldError(
+                f"world {self.name!r} (from a {self.manifest.source_kind} source) has only the conditions "
+                f"{', '.join(self.condition_names)}; condition {perturbation.name!r} cannot be rendered without a "
+                "procedural layout"
+            )
+        from uasnav.world.procedural import render_ground
+
+        logger.info("rendering condition %r of world %r on demand", perturbation.name, self.name)
+        image = render_ground(
+            self.layout(),
+            perturbation.ground,
+            latitude_deg=self.georef.latitude_deg,
+            longitude_deg=self.georef.longitude_deg,
+        )
+        return Mosaic(image, self.mosaic_georef, attribution=self.manifest.attribution)
+
+    # --- landmarks --------------------------------------------------------------------------
+
+    def landmark(self, key: Landmark | int | str) -> Landmark:
+        return key if isinstance(key, Landmark) else self.grid.landmark(key)
+
+    def landmark_tile(
+        self,
+        landmark: Landmark | int | str,
+        *,
+        condition: str | Perturbation | None = None,
+        kind: TileKind = "match",
+    ) -> NDArray[np.uint8]:
+        """A landmark's tile, RGB ``uint8 [H, W, 3]`` (``kind`` "match" 640x480 or "raw" 1280x720 by default).
+
+        The reference condition's tiles are read from disk; other conditions are cut from their
+        mosaic with the same geometry.
+        """
+        if kind not in ("match", "raw"):
+            raise ConfigError(f"tile kind must be 'match' or 'raw', got {kind!r}")
+        lm = self.landmark(landmark)
+        perturbation = self.resolve_condition(condition)
+        if ground_key(perturbation) == ground_key(self.reference_condition):
+            cache_key = (lm.id, kind)
+            tile = self._tiles.get(cache_key)
+            if tile is None:
+                record = self.manifest.landmarks[lm.index]
+                tile = read_image_rgb(self.root / (record.match_tile if kind == "match" else record.raw_tile))
+                tile.flags.writeable = False
+                self._tiles[cache_key] = tile
+            return tile
+        raw, match = landmark_tiles(self.mosaic(perturbation), lm.center_enu_m, self.tile_spec)
+        return match if kind == "match" else raw
+
+    # --- reporting --------------------------------------------------------------------------
+
+    def summary(self) -> str:
+        """A human-readable multi-line summary (what ``uasnav world show`` prints)."""
+        m = self.manifest
+        w_px, h_px = m.mosaic_size_px
+        e0, n0, e1, n1 = m.area_bounds_enu_m
+        me0, mn0, me1, mn1 = m.mosaic_bounds_enu_m
+        mosaics = sorted({record.mosaic for record in m.conditions})
+        lines = [
+            f"world        {m.name} ({m.source_kind}, seed {m.spec.seed}, schema v{m.schema_version}, uasnav {m.uasnav_version})",
+            f"folder       {self.root}",
+            f"origin       lat {m.origin.latitude_deg:.7f} deg, lon {m.origin.longitude_deg:.7f} deg, alt {m.origin.altitude_m:g} m",
+            f"mosaic       {w_px} x {h_px} px at {m.gsd_m:g} m/px = {w_px * m.gsd_m:g} m x {h_px * m.gsd_m:g} m "
+            f"(ENU east {me0:g}..{me1:g}, north {mn0:g}..{mn1:g}); CRS local ENU, north-up",
+            f"area         {e1 - e0:g} m x {n1 - n0:g} m (east {e0:g}..{e1:g}, north {n0:g}..{n1:g})",
+            f"grid         {self.grid.rows} x {self.grid.cols} landmarks, {self.grid.spacing_east_m:g} m east-west x "
+            f"{self.grid.spacing_north_m:g} m north-south; r0c0 at {self.grid.landmark(0).center_enu_m}, "
+            f"r{self.grid.rows - 1}c{self.grid.cols - 1} at {self.grid.landmark(self.grid.size - 1).center_enu_m}",
+            f"tiles        raw {m.tiles.raw_size_px[0]}x{m.tiles.raw_size_px[1]} px over {m.tiles.raw_footprint_m[0]:g} m x "
+            f"{m.tiles.raw_footprint_m[1]:g} m; match {m.tiles.match_size_px[0]}x{m.tiles.match_size_px[1]} px over "
+            f"{m.tiles.match_footprint_m[0]:g} m x {m.tiles.match_footprint_m[1]:g} m",
+            f"conditions   {len(m.conditions)} ({len(mosaics)} ground mosaics); reference {m.reference_condition!r}",
+        ]
+        lines.extend(f"  - {record.name:<28} {record.mosaic}" for record in m.conditions)
+        lines.append(f"layout       {m.layout or '(none: single-condition imagery world)'}")
+        if m.attribution:
+            lines.append(f"attribution  {m.attribution}")
+        if m.build_timings_s:
+            lines.append("build        " + ", ".join(f"{k} {v:.2f} s" for k, v in m.build_timings_s.items()))
+        return "\n".join(lines)
+
+    def write_preview(self, path: str | Path | None = None) -> Path:
+        """(Re)write the preview PNG (default: the folder's ``preview.png``)."""
+        target = Path(path) if path is not None else self.root / self.manifest.preview
+        image = render_preview(
+            self.mosaic(), self.grid, self.area_bounds_enu_m, tile_footprint_m=self.tile_spec.raw_footprint_m
+        )
+        return write_preview(image, target)
+
+
+def load_world(path: str | Path) -> World:
+    """The world in folder ``path`` (or the folder of a ``world.json`` path)."""
+    root = Path(path)
+    if root.name == MANIFEST_NAME and root.is_file():
+        root = root.parent
+    return World(root, read_manifest(root))
+
+
+__all__ = ["TileKind", "World", "load_world"]

@@ -1,0 +1,355 @@
+"""Reading and writing mosaics: GeoTIFF, and PNG/JPEG/NPY images with a JSON sidecar.
+
+**Sidecar format** (``<image stem>.json`` next to the image, e.g. ``area.jpg`` + ``area.json``)::
+
+    {
+      "gsd_m": 0.1,                     # required, metres per pixel (> 0), square pixels
+      "origin_latitude_deg": 40.0,      # required, WGS84 latitude of the geodetic origin
+      "origin_longitude_deg": -83.02,   # required, WGS84 longitude of the geodetic origin
+      "origin_altitude_m": 0.0,         # optional, ellipsoidal altitude of the ground (default 0)
+      "rotation_deg": 0.0,              # optional, compass heading of the image's up direction,
+                                        #   clockwise from north (default 0 = north-up)
+      "origin_pixel": [2600.0, 2100.0], # optional, continuous (col, row) of the origin, pixel-centre
+                                        #   convention; default [-0.5, -0.5] = the image's outer
+                                        #   top-left corner
+      "attribution": "...",             # optional, imagery credit kept with the mosaic
+      "schema_version": 1               # optional
+    }
+
+The ENU frame of the mosaic is the tangent plane at the origin; unknown keys are an error that
+names the key (a misspelt ``gsd`` does not silently become a default).
+
+**GeoTIFF**: any projected or geographic CRS (read with rasterio, the ``geo`` extra). Bands 1-3
+are RGB (a 4th band, alpha or NIR as in NAIP, is dropped; one band is grey). The origin defaults
+to the raster centre. A projected raster keeps its pixels and its exact CRS transform; a raster
+whose pixels are not a similarity of ENU within 0.1 px (geographic CRS, strongly distorted
+projections) is resampled onto a north-up ENU grid at its north-south pixel size.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from pathlib import Path
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import Field
+
+from uasnav.config import FrozenModel, format_validation_error
+from uasnav.errors import ConfigError, WorldError
+from uasnav.frames import GeoReference
+from uasnav.world.georef import (
+    LOCAL_ENU_CRS,
+    MosaicGeoref,
+    apply_affine,
+    crs_transform,
+    fit_similarity,
+    invert_affine,
+)
+from uasnav.world.mosaic import Mosaic
+from uasnav.world.reproject import north_up_grid, resample_to_enu
+
+logger = logging.getLogger(__name__)
+
+SIDECAR_SCHEMA_VERSION = 1
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".npy", ".tif", ".tiff")
+GEOTIFF_SUFFIXES = (".tif", ".tiff")
+_FIT_TOLERANCE_PX = 0.1
+
+
+class MosaicSidecar(FrozenModel):
+    """The JSON sidecar of an image mosaic (see the module docstring)."""
+
+    schema_version: int = Field(default=SIDECAR_SCHEMA_VERSION, ge=1, le=SIDECAR_SCHEMA_VERSION)
+    gsd_m: float = Field(gt=0.0, description="metres per pixel")
+    origin_latitude_deg: float = Field(ge=-90.0, le=90.0)
+    origin_longitude_deg: float = Field(ge=-180.0, le=180.0)
+    origin_altitude_m: float = 0.0
+    rotation_deg: float = Field(default=0.0, ge=-360.0, le=360.0)
+    origin_pixel: tuple[float, float] | None = None
+    attribution: str | None = None
+
+    def georef(self) -> MosaicGeoref:
+        origin = GeoReference(self.origin_latitude_deg, self.origin_longitude_deg, self.origin_altitude_m)
+        col0, row0 = self.origin_pixel if self.origin_pixel is not None else (-0.5, -0.5)
+        # Place the top-left corner so that the origin pixel maps to ENU (0, 0).
+        probe = MosaicGeoref(
+            gsd_m=self.gsd_m,
+            top_left_east_m=0.0,
+            top_left_north_m=0.0,
+            origin=origin,
+            rotation_rad=math.radians(self.rotation_deg),
+        )
+        east, north = probe.enu_from_pixel(col0, row0)
+        return MosaicGeoref(
+            gsd_m=self.gsd_m,
+            top_left_east_m=-float(east),
+            top_left_north_m=-float(north),
+            origin=origin,
+            rotation_rad=math.radians(self.rotation_deg),
+        )
+
+    @classmethod
+    def from_georef(cls, georef: MosaicGeoref, *, attribution: str | None = None) -> MosaicSidecar:
+        col, row = georef.pixel_from_enu(0.0, 0.0)
+        return cls(
+            gsd_m=georef.gsd_m,
+            origin_latitude_deg=georef.origin.latitude_deg,
+            origin_longitude_deg=georef.origin.longitude_deg,
+            origin_altitude_m=georef.origin.altitude_m,
+            rotation_deg=math.degrees(georef.rotation_rad),
+            origin_pixel=(float(col), float(row)),
+            attribution=attribution,
+        )
+
+
+def sidecar_path(image_path: str | Path) -> Path:
+    """``area.jpg`` -> ``area.json``."""
+    return Path(image_path).with_suffix(".json")
+
+
+# --- reading --------------------------------------------------------------------------------
+
+
+def load_mosaic(path: str | Path, *, origin: GeoReference | None = None) -> Mosaic:
+    """A mosaic from a GeoTIFF (georeference inside) or an image with a JSON sidecar.
+
+    A ``.tif``/``.tiff`` with a JSON sidecar next to it is read as an image + sidecar; one without
+    is read as a GeoTIFF. ``origin`` overrides a GeoTIFF's ENU origin (default: raster centre).
+    """
+    file_path = Path(path)
+    if not file_path.is_file():
+        raise WorldError(f"mosaic file {str(file_path)!r} does not exist")
+    suffix = file_path.suffix.lower()
+    if suffix not in IMAGE_SUFFIXES:
+        raise WorldError(
+            f"mosaic file {str(file_path)!r} has an unsupported type {suffix!r}; use one of {', '.join(IMAGE_SUFFIXES)}"
+        )
+    if suffix in GEOTIFF_SUFFIXES and not sidecar_path(file_path).is_file():
+        return load_geotiff(file_path, origin=origin)
+    return load_image_with_sidecar(file_path)
+
+
+def read_sidecar(path: str | Path) -> MosaicSidecar:
+    file_path = Path(path)
+    if not file_path.is_file():
+        raise WorldError(
+            f"sidecar {str(file_path)!r} does not exist; an image mosaic needs a JSON sidecar with gsd_m, "
+            "origin_latitude_deg and origin_longitude_deg (see docs/world.md)"
+        )
+    try:
+        data = json.loads(file_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise WorldError(f"sidecar {str(file_path)!r} is not valid JSON: {error}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{file_path}: a sidecar must be a JSON object, got {type(data).__name__}")
+    from pydantic import ValidationError
+
+    try:
+        return MosaicSidecar.model_validate(data)
+    except ValidationError as error:
+        raise ConfigError(format_validation_error(error, str(file_path))) from None
+
+
+def read_image_rgb(path: str | Path) -> NDArray[np.uint8]:
+    """An image file as RGB ``uint8 [H, W, 3]`` (``.npy`` holds the RGB array itself)."""
+    file_path = Path(path)
+    if not file_path.is_file():
+        raise WorldError(f"image file {str(file_path)!r} does not exist")
+    if file_path.suffix.lower() == ".npy":
+        try:
+            array = np.load(file_path, allow_pickle=False)
+        except (OSError, ValueError) as error:
+            raise WorldError(f"cannot read {str(file_path)!r} as a numpy array: {error}") from None
+        if array.dtype != np.uint8 or array.ndim != 3 or array.shape[2] != 3:
+            raise WorldError(
+                f"{str(file_path)!r} must hold an RGB uint8 [H, W, 3] array, got {array.dtype} {array.shape}"
+            )
+        return np.ascontiguousarray(array)
+    image = cv2.imread(str(file_path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        raise WorldError(
+            f"cannot read image {str(file_path)!r} (corrupt or not an image); re-export it as PNG or JPEG"
+        )
+    return _to_rgb8(image, str(file_path), bgr=True)
+
+
+def _to_rgb8(image: NDArray[np.generic], source: str, *, bgr: bool) -> NDArray[np.uint8]:
+    if image.dtype == np.uint16:
+        image = (image.astype(np.uint32) // 257).astype(np.uint8)
+    if image.dtype != np.uint8:
+        raise WorldError(f"{source}: pixels must be 8- or 16-bit integers, got {image.dtype}")
+    if image.ndim == 2:
+        image = np.repeat(image[:, :, None], 3, axis=2)
+    if image.shape[2] == 1:
+        image = np.repeat(image, 3, axis=2)
+    if image.shape[2] not in (3, 4):
+        raise WorldError(f"{source}: expected 1, 3 or 4 channels, got {image.shape[2]}")
+    rgb = image[:, :, 2::-1] if bgr else image[:, :, :3]
+    return np.ascontiguousarray(rgb, dtype=np.uint8)
+
+
+def load_image_with_sidecar(path: str | Path) -> Mosaic:
+    file_path = Path(path)
+    sidecar = read_sidecar(sidecar_path(file_path))
+    image = read_image_rgb(file_path)
+    return Mosaic(image, sidecar.georef(), attribution=sidecar.attribution)
+
+
+def load_geotiff(path: str | Path, *, origin: GeoReference | None = None) -> Mosaic:
+    """A GeoTIFF (projected or geographic CRS) as a mosaic in a local ENU frame (module docstring)."""
+    file_path = Path(path)
+    if not file_path.is_file():
+        raise WorldError(f"GeoTIFF {str(file_path)!r} does not exist")
+    try:
+        import rasterio
+        from rasterio.errors import RasterioIOError
+    except ImportError as error:  # pragma: no cover - the geo extra is installed in CI
+        raise WorldError(
+            "reading GeoTIFFs needs rasterio; install the geo extra: pip install 'uasnav[geo]'"
+        ) from error
+    try:
+        with rasterio.open(file_path) as dataset:
+            if dataset.crs is None:
+                raise WorldError(
+                    f"{str(file_path)!r} has no CRS (not a GeoTIFF); add a JSON sidecar {sidecar_path(file_path).name!r}"
+                )
+            bands = [1, 2, 3] if dataset.count >= 3 else [1]
+            data = dataset.read(bands)  # [bands, H, W]
+            corner = dataset.transform
+            crs = dataset.crs.to_string()
+            is_geographic = bool(dataset.crs.is_geographic)
+            tags = dataset.tags()
+    except RasterioIOError as error:
+        raise WorldError(f"cannot read GeoTIFF {str(file_path)!r}: {error}") from None
+    image = _to_rgb8(np.transpose(data, (1, 2, 0)), str(file_path), bgr=False)
+    height, width = image.shape[:2]
+    # rasterio's affine addresses pixel corners; shift by half a pixel to our pixel-centre coordinates.
+    native = (
+        corner.a,
+        corner.b,
+        corner.a * 0.5 + corner.b * 0.5 + corner.c,
+        corner.d,
+        corner.e,
+        corner.d * 0.5 + corner.e * 0.5 + corner.f,
+    )
+    native_m = np.array([native[:3], native[3:]])
+    if origin is None:
+        x_c, y_c = apply_affine(native_m, (width - 1) / 2.0, (height - 1) / 2.0)
+        lon_c, lat_c = crs_transform(crs, "EPSG:4326", x_c, y_c)
+        origin = GeoReference(float(lat_c), float(lon_c))
+    attribution = tags.get("ATTRIBUTION") or tags.get("TIFFTAG_COPYRIGHT")
+
+    cols, rows = np.meshgrid(np.linspace(0, width - 1, 9), np.linspace(0, height - 1, 9))
+    x, y = apply_affine(native_m, cols, rows)
+    lon, lat = crs_transform(crs, "EPSG:4326", x, y)
+    probe = MosaicGeoref(gsd_m=1.0, top_left_east_m=0.0, top_left_north_m=0.0, origin=origin)
+    east, north = probe.enu_from_latlon(lat, lon)
+    fit = fit_similarity(cols, rows, east, north)
+    if not is_geographic and fit.max_residual_m < _FIT_TOLERANCE_PX * fit.gsd_m:
+        georef = MosaicGeoref(
+            gsd_m=fit.gsd_m,
+            top_left_east_m=fit.top_left_east_m,
+            top_left_north_m=fit.top_left_north_m,
+            origin=origin,
+            rotation_rad=fit.rotation_rad,
+            crs=crs,
+            native_from_pixel=native,
+            enu_fit_residual_m=fit.max_residual_m,
+        )
+        logger.info("%s: %s, ENU similarity residual %.3f m", file_path.name, crs, fit.max_residual_m)
+        return Mosaic(image, georef, attribution=attribution)
+
+    # Not a similarity of ENU: resample onto a north-up ENU grid inside the raster's footprint, at
+    # the raster's north-south pixel size (the sample lattice above spans (height - 1) / 8 rows a step).
+    row_step = (height - 1) / 8.0
+    gsd_m = float(np.mean(np.hypot(np.diff(east, axis=0), np.diff(north, axis=0)))) / max(row_step, 1e-9)
+    if not (math.isfinite(gsd_m) and gsd_m > 0):
+        raise WorldError(f"{str(file_path)!r}: cannot work out a ground sample distance from its transform")
+    w_, h_ = width, height
+    edge_cols = np.concatenate([np.arange(w_), np.full(h_, w_ - 1), np.arange(w_), np.zeros(h_)])
+    edge_rows = np.concatenate([np.zeros(w_), np.arange(h_), np.full(w_, h_ - 1), np.arange(h_)])
+    ex, ey = apply_affine(native_m, edge_cols, edge_rows)
+    elon, elat = crs_transform(crs, "EPSG:4326", ex, ey)
+    e_edge, n_edge = probe.enu_from_latlon(elat, elon)
+    # Segments: north edge [0, w), east edge [w, w+h), south edge [w+h, 2w+h), west edge [2w+h, 2w+2h).
+    bounds = (
+        float(e_edge[2 * w_ + h_ :].max()),
+        float(n_edge[w_ + h_ : 2 * w_ + h_].max()),
+        float(e_edge[w_ : w_ + h_].min()),
+        float(n_edge[:w_].min()),
+    )
+    target, size_px = north_up_grid(origin, bounds, gsd_m)
+    inverse = invert_affine(native_m)
+
+    def source_pixel_from_latlon(lat_deg: np.ndarray, lon_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sx, sy = crs_transform("EPSG:4326", crs, lon_deg, lat_deg)
+        return apply_affine(inverse, sx, sy)
+
+    resampled = resample_to_enu(image, source_pixel_from_latlon, target, size_px, source_gsd_m=gsd_m)
+    logger.info("%s: %s resampled to a %dx%d ENU grid at %.3f m/px", file_path.name, crs, *size_px, gsd_m)
+    return Mosaic(resampled, target, attribution=attribution)
+
+
+# --- writing --------------------------------------------------------------------------------
+
+
+def write_image_rgb(
+    image_rgb: NDArray[np.uint8], path: str | Path, *, jpeg_quality: int = 95, png_level: int = 1
+) -> Path:
+    """Write an RGB ``uint8 [H, W, 3]`` image; the format follows the suffix (png, jpg/jpeg, npy)."""
+    file_path = Path(path)
+    suffix = file_path.suffix.lower()
+    file_path.parent.mkdir(parents=True, exist_ok=True)
+    if suffix == ".npy":
+        np.save(file_path, np.ascontiguousarray(image_rgb), allow_pickle=False)
+        return file_path
+    if suffix in (".jpg", ".jpeg"):
+        params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
+    elif suffix == ".png":
+        params = [cv2.IMWRITE_PNG_COMPRESSION, int(png_level)]
+    else:
+        raise ConfigError(
+            f"cannot write images of type {suffix!r} ({str(file_path)!r}); use .png, .jpg or .npy"
+        )
+    ok = cv2.imwrite(str(file_path), np.ascontiguousarray(image_rgb[:, :, ::-1]), params)
+    if not ok:
+        raise WorldError(f"could not write image {str(file_path)!r}")
+    return file_path
+
+
+def save_mosaic(mosaic: Mosaic, path: str | Path, *, jpeg_quality: int = 95) -> Path:
+    """Write the image and its JSON sidecar; returns the image path.
+
+    A mosaic kept in a projected CRS is written with its ENU similarity (the sidecar format is
+    local ENU); its ``enu_fit_residual_m`` says how far that is from the native CRS.
+    """
+    file_path = Path(path)
+    if file_path.suffix.lower() in GEOTIFF_SUFFIXES:
+        raise ConfigError(
+            f"{str(file_path)!r}: write mosaics as .png, .jpg or .npy (with a sidecar), not GeoTIFF"
+        )
+    write_image_rgb(mosaic.image_rgb, file_path, jpeg_quality=jpeg_quality)
+    sidecar = MosaicSidecar.from_georef(mosaic.georef, attribution=mosaic.attribution)
+    sidecar_path(file_path).write_text(
+        json.dumps(sidecar.model_dump(mode="json"), indent=2) + "\n", encoding="utf-8"
+    )
+    return file_path
+
+
+__all__ = [
+    "IMAGE_SUFFIXES",
+    "LOCAL_ENU_CRS",
+    "MosaicSidecar",
+    "load_geotiff",
+    "load_image_with_sidecar",
+    "load_mosaic",
+    "read_image_rgb",
+    "read_sidecar",
+    "save_mosaic",
+    "sidecar_path",
+    "write_image_rgb",
+]

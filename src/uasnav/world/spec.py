@@ -1,0 +1,249 @@
+"""The validated spec of a world to build, and the named presets shipped as package data.
+
+A :class:`WorldSpec` says where the world is (geodetic origin), how large the landmark area is,
+the margin around it, the mosaic GSD, the landmark grid, the tile geometry, the source of the
+ground imagery (the procedural residential block, a mosaic file, or XYZ tiles) and the conditions
+to build. Presets are YAML files in ``uasnav/world/presets/`` (``residential-block`` is the
+default world); :func:`load_preset` finds them in the installed package.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, ValidationError, model_validator
+
+from uasnav.config import FrozenModel, format_validation_error, read_yaml, validate_mapping
+from uasnav.errors import ConfigError
+from uasnav.perturbation import CONDITIONS
+from uasnav.world.grid import LandmarkGrid
+from uasnav.world.xyz_tiles import BoundingBox, FetchSettings, TileSource
+
+DEFAULT_PRESET = "residential-block"
+#: The paper's area (Columbus, Ohio) when a procedural spec names no origin.
+DEFAULT_ORIGIN_DEG = (40.0, -83.02)
+
+
+class GridSpec(FrozenModel):
+    """The landmark grid (see :class:`uasnav.world.grid.LandmarkGrid` for ids and order)."""
+
+    rows: int = Field(default=10, ge=1, le=100)
+    cols: int = Field(default=10, ge=1, le=100)
+    spacing_east_m: float = Field(default=40.0, gt=0.0)
+    spacing_north_m: float = Field(default=30.0, gt=0.0)
+    center_east_m: float = 0.0
+    center_north_m: float = 0.0
+
+    def grid(self) -> LandmarkGrid:
+        return LandmarkGrid(
+            rows=self.rows,
+            cols=self.cols,
+            spacing_east_m=self.spacing_east_m,
+            spacing_north_m=self.spacing_north_m,
+            center_east_m=self.center_east_m,
+            center_north_m=self.center_north_m,
+        )
+
+
+class TileGeometry(FrozenModel):
+    """Landmark tile sizes: the raw satellite tile and the (square-pixel) matching tile.
+
+    Defaults (docs/architecture.md): raw 1280x720 px over 128 m x 72 m (0.1 m/px), matching
+    640x480 px over the raw tile's central 96 m x 72 m (0.15 m/px), the same footprint as the
+    default camera at 60 m.
+    """
+
+    raw_size_px: tuple[int, int] = (1280, 720)
+    raw_footprint_m: tuple[float, float] = (128.0, 72.0)
+    match_size_px: tuple[int, int] = (640, 480)
+    match_footprint_m: tuple[float, float] = (96.0, 72.0)
+
+    @model_validator(mode="after")
+    def _positive(self) -> TileGeometry:
+        for name in ("raw_size_px", "raw_footprint_m", "match_size_px", "match_footprint_m"):
+            w, h = getattr(self, name)
+            if not (w > 0 and h > 0):
+                raise ValueError(f"{name} must be two positive numbers, got {(w, h)}")
+        return self
+
+    @property
+    def raw_gsd_m(self) -> tuple[float, float]:
+        return (self.raw_footprint_m[0] / self.raw_size_px[0], self.raw_footprint_m[1] / self.raw_size_px[1])
+
+    @property
+    def match_gsd_m(self) -> tuple[float, float]:
+        return (
+            self.match_footprint_m[0] / self.match_size_px[0],
+            self.match_footprint_m[1] / self.match_size_px[1],
+        )
+
+    @property
+    def reach_m(self) -> tuple[float, float]:
+        """Half extents (east, north) that the larger tile needs around a landmark."""
+        return (
+            max(self.raw_footprint_m[0], self.match_footprint_m[0]) / 2.0,
+            max(self.raw_footprint_m[1], self.match_footprint_m[1]) / 2.0,
+        )
+
+
+class ProceduralSource(FrozenModel):
+    """The generated residential block; ``layout`` holds extra LayoutSpec knobs (density etc.)."""
+
+    kind: Literal["procedural"] = "procedural"
+    layout: dict[str, Any] = Field(default_factory=dict)
+
+
+class MosaicFileSource(FrozenModel):
+    """A GeoTIFF or an image + JSON sidecar: a world with a single (reference) condition."""
+
+    kind: Literal["mosaic"] = "mosaic"
+    path: Path
+
+
+class XyzTilesSource(FrozenModel):
+    """Imagery fetched from an XYZ tile service for a bounding box at a zoom level."""
+
+    kind: Literal["tiles"] = "tiles"
+    tiles: TileSource
+    bbox: BoundingBox
+    zoom: int = Field(ge=0, le=30)
+    fetch: FetchSettings = FetchSettings()
+
+
+Source = Annotated[ProceduralSource | MosaicFileSource | XyzTilesSource, Field(discriminator="kind")]
+
+
+class WorldSpec(FrozenModel):
+    """Everything that decides a world folder. Unset (``None``) sizes/origins come from the source.
+
+    * procedural: origin defaults to :data:`DEFAULT_ORIGIN_DEG`, area to 400 m x 300 m, GSD to 0.1 m/px;
+    * mosaic / tiles: origin to the imagery's centre, GSD to the imagery's, area to the imagery's
+      extent less the margin on every side.
+    """
+
+    name: str = Field(default="world", min_length=1, max_length=80)
+    seed: int = Field(default=0, ge=0)
+    origin_latitude_deg: float | None = Field(default=None, ge=-90.0, le=90.0)
+    origin_longitude_deg: float | None = Field(default=None, ge=-180.0, le=180.0)
+    origin_altitude_m: float = 0.0
+    area_width_m: float | None = Field(default=None, gt=0.0, le=4000.0)
+    area_height_m: float | None = Field(default=None, gt=0.0, le=4000.0)
+    margin_m: float = Field(default=60.0, ge=0.0, le=1000.0)
+    gsd_m: float | None = Field(default=None, gt=0.0, le=50.0)
+    grid: GridSpec = GridSpec()
+    tiles: TileGeometry = TileGeometry()
+    source: Source = ProceduralSource()
+    conditions: tuple[str, ...] = ("reference",)
+    reference_condition: str = "reference"
+    mosaic_format: Literal["jpg", "png", "npy"] = "jpg"
+    tile_format: Literal["jpg", "png"] = "jpg"
+    jpeg_quality: int = Field(default=95, ge=50, le=100)
+
+    def __init__(self, **data: Any) -> None:
+        # Constructed in Python, a bad spec is the same one-line ConfigError as from a YAML file.
+        try:
+            super().__init__(**data)
+        except ValidationError as error:
+            raise ConfigError(format_validation_error(error, "WorldSpec")) from None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> WorldSpec:
+        unknown = [c for c in (*self.conditions, self.reference_condition) if c not in CONDITIONS]
+        if unknown:
+            raise ValueError(f"unknown conditions {unknown}; known: {', '.join(sorted(CONDITIONS))}")
+        if self.reference_condition not in self.conditions:
+            raise ValueError(f"conditions must include the reference condition {self.reference_condition!r}")
+        if len(set(self.conditions)) != len(self.conditions):
+            raise ValueError(f"conditions has duplicates: {list(self.conditions)}")
+        if (self.origin_latitude_deg is None) != (self.origin_longitude_deg is None):
+            raise ValueError("give origin_latitude_deg and origin_longitude_deg together")
+        if (self.area_width_m is None) != (self.area_height_m is None):
+            raise ValueError("give area_width_m and area_height_m together")
+        if self.source.kind != "procedural" and self.conditions != (self.reference_condition,):
+            raise ValueError(
+                f"a world from a {self.source.kind} source has one condition ({self.reference_condition!r}); "
+                f"got conditions {list(self.conditions)}"
+            )
+        if self.area_width_m is not None and self.area_height_m is not None:
+            check_grid_fits(self.grid, self.area_width_m, self.area_height_m)
+        return self
+
+    @property
+    def is_procedural(self) -> bool:
+        return self.source.kind == "procedural"
+
+
+def check_grid_fits(grid: GridSpec, area_width_m: float, area_height_m: float) -> None:
+    """ValueError (a ConfigError through validation) when the grid's cells leave the area.
+
+    The area is centred on the ENU origin; the grid's cells (each ``spacing`` wide, centred on a
+    landmark) must lie inside it.
+    """
+    lg = grid.grid()
+    width, height = lg.extent_m
+    east_reach = abs(grid.center_east_m) + width / 2.0
+    north_reach = abs(grid.center_north_m) + height / 2.0
+    if east_reach > area_width_m / 2.0 + 1e-6 or north_reach > area_height_m / 2.0 + 1e-6:
+        raise ConfigError(
+            f"grid {grid.rows} x {grid.cols} at {grid.spacing_east_m:g} m x {grid.spacing_north_m:g} m covers "
+            f"{width:g} m x {height:g} m (centred at {grid.center_east_m:g}, {grid.center_north_m:g}), larger than "
+            f"the area {area_width_m:g} m x {area_height_m:g} m; use fewer rows/cols, a smaller spacing or a larger area"
+        )
+
+
+# --- presets ----------------------------------------------------------------------------------
+
+
+def _presets_dir() -> resources.abc.Traversable:
+    return resources.files("uasnav.world").joinpath("presets")
+
+
+def preset_names() -> tuple[str, ...]:
+    """Names of the world presets shipped in the package."""
+    return tuple(
+        sorted(p.name[: -len(".yaml")] for p in _presets_dir().iterdir() if p.name.endswith(".yaml"))
+    )
+
+
+def preset_data(name: str) -> dict[str, Any]:
+    """The raw mapping of a preset (for overrides before validation)."""
+    entry = _presets_dir().joinpath(f"{name}.yaml")
+    if not entry.is_file():
+        raise ConfigError(
+            f"unknown world preset {name!r}; presets: {', '.join(preset_names()) or '(none installed)'}"
+        )
+    import yaml
+
+    data = yaml.safe_load(entry.read_text(encoding="utf-8"))
+    if not isinstance(data, dict):
+        raise ConfigError(f"world preset {name!r} is not a mapping")
+    return data
+
+
+def load_preset(name: str = DEFAULT_PRESET) -> WorldSpec:
+    """A preset by name, validated."""
+    return validate_mapping(WorldSpec, preset_data(name), source=f"world preset {name!r}")
+
+
+def load_spec_file(path: str | Path) -> WorldSpec:
+    """A world spec from a YAML file (errors name the file and key)."""
+    return validate_mapping(WorldSpec, read_yaml(path), source=str(path))
+
+
+__all__ = [
+    "DEFAULT_ORIGIN_DEG",
+    "DEFAULT_PRESET",
+    "GridSpec",
+    "MosaicFileSource",
+    "ProceduralSource",
+    "TileGeometry",
+    "WorldSpec",
+    "XyzTilesSource",
+    "check_grid_fits",
+    "load_preset",
+    "load_spec_file",
+    "preset_data",
+    "preset_names",
+]

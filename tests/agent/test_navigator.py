@@ -1,0 +1,183 @@
+"""The navigator state machine against small fakes (no simulator): behaviour and invariants."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from nav_fakes import FakeCamera, FakeRecogniser, FakeVehicle, OraclePolicy
+
+from uasnav.agent.navigator import Navigator, NavigatorConfig, NavState, centring_velocity, is_blank
+from uasnav.agent.safety import Geofence, SafetyLimits
+from uasnav.world.grid import Direction, LandmarkGrid
+
+GRID = LandmarkGrid(rows=3, cols=3, spacing_east_m=40.0, spacing_north_m=30.0)
+
+
+def _setup(
+    *,
+    start: str = "r2c0",
+    goal: str = "r0c2",
+    blank_after_s: float | None = None,
+    missing_after_s: float | None = None,
+    blind_after_s: float | None = None,
+    blind_until_s: float = math.inf,
+    relocalise_works: bool = True,
+    link_lost_at_s: float | None = None,
+    force: Direction | None = None,
+    **config_changes: object,
+) -> tuple[Navigator, FakeVehicle]:
+    vehicle = FakeVehicle(link_lost_at_s=link_lost_at_s)
+    start_lm = GRID.landmark(start)
+    vehicle.east_m, vehicle.north_m = start_lm.center_east_m + 3.0, start_lm.center_north_m - 2.0
+    camera = FakeCamera(vehicle, blank_after_s=blank_after_s, missing_after_s=missing_after_s)
+    recogniser = FakeRecogniser(camera, GRID, blind_after_s=blind_after_s, blind_until_s=blind_until_s, relocalise_works=relocalise_works)
+    config = NavigatorConfig(start_id=start, goal_id=goal, altitude_m=30.0, **config_changes)  # type: ignore[arg-type]
+    safety = SafetyLimits(
+        geofence=Geofence.around_grid(GRID, 30.0), max_speed_m_s=8.0, max_altitude_m=120.0, min_altitude_m=5.0
+    )
+    navigator = Navigator(
+        config,
+        vehicle=vehicle,
+        frames=camera,
+        recogniser=recogniser,
+        policy=OraclePolicy(GRID, force=force),
+        grid=GRID,
+        safety=safety,
+    )
+    return navigator, vehicle
+
+
+def test_reaches_the_goal_along_the_optimal_path_and_lands_centred() -> None:
+    navigator, vehicle = _setup()
+    outcome = navigator.run()
+    assert outcome.reached_goal, outcome.reason
+    assert outcome.final_state is NavState.DONE
+    assert outcome.log.visited == ["r2c0", "r1c0", "r0c0", "r0c1", "r0c2"]
+    assert outcome.log.actions == ["NORTH", "NORTH", "EAST", "EAST"]
+    goal = GRID.landmark("r0c2")
+    # Landed within the arrival radius (+ the fake's matching noise) of the goal.
+    assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0
+    assert not vehicle.armed and vehicle.up_m == 0.0
+    assert vehicle.calls[:3] == ["arm", "takeoff", "offboard"] and vehicle.calls[-1] == "land"
+    # Altitude was held while flying (the setpoints hold 30 m; the fake tracks them).
+    flying = [up for (t, _, _, up) in vehicle.trace if outcome.start_time_s < t < outcome.end_time_s - 40]
+    assert max(abs(up - 30.0) for up in flying[: len(flying) // 2]) < 0.5
+    # Never faster than cruise, always north heading.
+    assert max(c.horizontal_speed_m_s for _, c in vehicle.sent) <= 5.0 + 1e-9
+    assert all(c.yaw_ned_rad == 0.0 for _, c in vehicle.sent)
+
+
+def test_every_motion_command_comes_from_a_recognised_frame() -> None:
+    navigator, _ = _setup()
+    outcome = navigator.run()
+    motion = [c for c in outcome.log.commands if c.is_motion]
+    assert motion, "the mission flew, so there were motion commands"
+    recognised_frames = {r.frame_sequence for r in outcome.log.recognitions if r.landmark_id is not None}
+    assert all(c.frame_recognised and c.frame_sequence in recognised_frames for c in motion)
+
+
+def test_every_transition_is_logged(caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level("INFO", logger="uasnav.agent.navigator")
+    navigator, _ = _setup()
+    outcome = navigator.run()
+    states = [t.target for t in outcome.log.transitions]
+    assert states[:3] == ["taking_off", "confirming_start", "centering"]
+    assert states[-2:] == ["landing", "done"]
+    logged = [r.getMessage() for r in caplog.records if "->" in r.getMessage()]
+    assert len(logged) == len(outcome.log.transitions)
+
+
+def test_deterministic_for_the_same_inputs() -> None:
+    first = _setup()[0].run()
+    second = _setup()[0].run()
+    assert first.log.commands == second.log.commands
+    assert first.log.transitions == second.log.transitions
+
+
+def test_blank_camera_mid_mission_holds_then_engages_the_failsafe() -> None:
+    navigator, vehicle = _setup(blank_after_s=25.0, failsafe="land")
+    outcome = navigator.run()
+    assert not outcome.reached_goal
+    assert outcome.failsafe_engaged == "land"
+    states = [t.target for t in outcome.log.transitions]
+    assert "holding_blind" in states and "failsafe" in states
+    assert states.index("holding_blind") < states.index("failsafe")
+    blank_start = 25.0
+    late_motion = [c for c in outcome.log.commands if c.time_s > blank_start + 0.5 and c.is_motion]
+    assert late_motion == [], "no motion may be commanded from blank frames"
+    assert vehicle.calls[-2:] == ["hold", "land"]
+    assert not vehicle.armed
+
+
+def test_missing_frames_hold_then_failsafe_return() -> None:
+    navigator, vehicle = _setup(missing_after_s=25.0)
+    outcome = navigator.run()
+    assert outcome.failsafe_engaged == "return"
+    assert "return" in vehicle.calls
+    assert all(not c.is_motion for c in outcome.log.commands if c.time_s > 26.0)
+
+
+def test_lost_then_relocalised_resumes_and_reaches_the_goal() -> None:
+    # The candidate matcher goes blind for 12 s mid-transit; global relocalisation still works.
+    navigator, vehicle = _setup(blind_after_s=12.0, blind_until_s=24.0, relocalise_works=True)
+    outcome = navigator.run()
+    states = [t.target for t in outcome.log.transitions]
+    assert states.index("lost") < states.index("relocalising") < len(states) - 3
+    assert outcome.log.relocalisations >= 1
+    lost_at = next(t.time_s for t in outcome.log.transitions if t.target == "lost")
+    # Lost means 1.5 x the 30 m step flown without a fix, and then a stop.
+    after = [c for c in outcome.log.commands if c.time_s >= lost_at]
+    assert not after[0].is_motion
+    assert outcome.reached_goal, outcome.reason
+    assert all(c.frame_recognised for c in outcome.log.commands if c.is_motion)
+    goal = GRID.landmark("r0c2")
+    assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0
+
+
+def test_repeated_relocalisation_failures_end_in_the_failsafe() -> None:
+    navigator, vehicle = _setup(blind_after_s=12.0, relocalise_works=False, max_relocalisations=2)
+    outcome = navigator.run()
+    assert outcome.failsafe_engaged == "return"
+    assert outcome.log.relocalisations == 2
+    assert "lost 3 times" in outcome.reason
+    assert not vehicle.armed
+
+
+def test_link_loss_aborts_and_leaves_the_vehicle_to_its_failsafe() -> None:
+    navigator, vehicle = _setup(link_lost_at_s=30.0)
+    outcome = navigator.run()
+    assert outcome.final_state is NavState.ABORTED
+    assert "link" in outcome.reason
+    assert outcome.failsafe_engaged is None  # the agent did not (could not) command one
+    assert vehicle.mode.value == "return"
+    assert all(c.time_s <= 30.0 + 0.5 for c in outcome.log.commands)
+
+
+def test_policy_leaving_the_grid_triggers_the_failsafe() -> None:
+    navigator, _ = _setup(force=Direction.WEST)
+    outcome = navigator.run()
+    assert outcome.failsafe_engaged == "return"
+    assert "leaves the grid" in outcome.reason
+
+
+def test_time_limit_triggers_the_failsafe() -> None:
+    navigator, _ = _setup(time_limit_s=20.0)
+    outcome = navigator.run()
+    assert outcome.failsafe_engaged == "return"
+    assert "time limit" in outcome.reason
+
+
+def test_centring_velocity_points_back_and_is_capped() -> None:
+    north, east = centring_velocity(10.0, -4.0, gain_per_s=0.5, max_speed_m_s=100.0)
+    assert (north, east) == (2.0, -5.0)
+    north, east = centring_velocity(100.0, 0.0, gain_per_s=0.5, max_speed_m_s=5.0)
+    assert math.isclose(math.hypot(north, east), 5.0) and east < 0.0
+
+
+def test_is_blank() -> None:
+    import numpy as np
+
+    assert is_blank(np.zeros((48, 64, 3), np.uint8), 3.0)
+    assert is_blank(np.full((48, 64, 3), 200, np.uint8), 3.0)
+    assert not is_blank(np.random.default_rng(0).integers(0, 255, (48, 64, 3), dtype=np.uint8), 3.0)

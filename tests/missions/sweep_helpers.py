@@ -1,0 +1,37 @@
+"""A cheap, deterministic run function for sweep tests (imported by worker processes).
+
+It writes a real result.json whose outcome is a pure function of the job (seed and condition), so
+that two executors must produce the same table; it also records the worker's process id, which
+lets the tests check that the runs really were spread over processes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+from uasnav.missions.results import MissionResult, write_result_json
+from uasnav.missions.sweep import SweepJob
+
+
+def deterministic_run(job: SweepJob, run_dir: Path) -> None:
+    digest = int(hashlib.sha256(job.job_id.encode()).hexdigest(), 16)
+    error_m = (digest % 500) / 100.0  # 0 .. 5 m
+    result = MissionResult(
+        mission=job.mission,
+        mode=job.mode,
+        condition=job.condition,
+        seed=job.seed,
+        success=error_m < 3.0,
+        reached_goal=True,
+        final_error_m=error_m,
+        path_ratio=1.0 + (digest % 7) / 100.0,
+        reason="synthetic",
+        extra={"pid": os.getpid()},
+    )
+    write_result_json(run_dir, result)
+
+
+def crashing_run(job: SweepJob, run_dir: Path) -> None:
+    raise RuntimeError(f"boom in {job.job_id}")

@@ -1,0 +1,84 @@
+"""Mission files: the catalog loads, and bad files fail with errors naming key, value and file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from uasnav.errors import ConfigError
+from uasnav.missions.spec import catalog_names, load_mission, resolve_mission
+
+
+def test_catalog_has_the_paper_mission_and_variants() -> None:
+    names = catalog_names()
+    assert "residential-block" in names
+    for season in ("spring", "summer", "autumn", "winter-snow"):
+        for time_of_day in ("morning", "noon", "evening"):
+            assert f"residential-block-{season}-{time_of_day}" in names
+    for name in names:
+        spec = resolve_mission(name)
+        assert spec.name == name
+
+
+def test_residential_block_is_the_paper_setup() -> None:
+    spec = resolve_mission("residential-block")
+    assert (spec.start, spec.goal) == ("r9c0", "r0c9")
+    assert spec.altitude_m == 60.0 and spec.success_radius_m == 3.0
+    assert spec.flight_condition.name == "summer-noon-clear"
+
+
+def test_overrides_are_validated() -> None:
+    spec = resolve_mission("residential-block", ["altitude_m=50", "condition=autumn-evening-haze", "lost.max_relocalisations=1"])
+    assert spec.altitude_m == 50.0 and spec.condition == "autumn-evening-haze" and spec.lost.max_relocalisations == 1
+    with pytest.raises(ConfigError, match="altitude_m"):
+        resolve_mission("residential-block", ["altitude_m=-3"])
+
+
+def _write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "bad.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+BASE = "name: m\nworld: residential-block\nstart: r9c0\ngoal: r0c9\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "fragments"),
+    [
+        (BASE + "altitud_m: 60\n", ["unknown key", "altitud_m"]),
+        (BASE + "altitude_m: high\n", ["altitude_m", "'high'"]),
+        (BASE.replace("r0c9", "corner"), ["goal", "'corner'", "r<row>c<col>"]),
+        (BASE + "condition: summer-midnight\n", ["condition", "summer-midnight", "known"]),
+        (BASE + "failsafe: explode\n", ["failsafe", "'explode'"]),
+        (BASE.replace("goal: r0c9", "goal: r9c0"), ["same landmark"]),
+        (BASE + "cruise_speed_m_s: 15\n", ["cruise_speed_m_s", "max_speed_m_s"]),
+        ("name: m\nworld: residential-block\nstart: r9c0\n", ["missing required key", "goal"]),
+        ("- just\n- a list\n", ["mapping"]),
+        ("name: [unclosed\n", ["not valid YAML"]),
+    ],
+)
+def test_bad_mission_files_name_key_value_and_file(tmp_path: Path, text: str, fragments: list[str]) -> None:
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as info:
+        load_mission(path)
+    message = str(info.value)
+    assert str(path) in message
+    for fragment in fragments:
+        assert fragment in message
+
+
+def test_unknown_mission_lists_the_catalog() -> None:
+    with pytest.raises(ConfigError, match="residential-block"):
+        resolve_mission("no-such-mission")
+
+
+def test_cli_reports_a_bad_mission_file_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from uasnav.cli import main
+
+    path = _write(tmp_path, BASE + "altitud_m: 60\n")
+    code = main(["mission", "run", str(path), "--mode", "lockstep", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "altitud_m" in err and str(path) in err

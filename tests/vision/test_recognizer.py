@@ -1,0 +1,197 @@
+"""Landmark recognition on a small synthetic world: decisions, offsets, headings, bad frames, cache."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from vision_synthetic import TILE_GSD_M, SmallWorld, draw_scene
+
+from uasnav.errors import VisionError
+from uasnav.image_effects import apply_image_effects
+from uasnav.perturbation import CONDITIONS
+from uasnav.vision.recognizer import PRESETS, FrameCheckConfig, LandmarkRecognizer, RecognizerConfig
+from uasnav.vision.reference_cache import cache_key
+
+CANDIDATES_R1C1 = ["r1c1", "r0c1", "r2c1", "r1c0", "r1c2"]
+
+
+def _recognizer(
+    world: SmallWorld, config: RecognizerConfig = PRESETS["sift"], **kwargs
+) -> LandmarkRecognizer:
+    config = config.replaced(cell_half_extent_m=(20.0, 15.0))
+    ids = [lm.id for lm in world.grid.landmarks]
+    return LandmarkRecognizer.from_tiles(
+        world.tile, ids, gsd_m=TILE_GSD_M, config=config, centers_enu_m=world.centers, **kwargs
+    )
+
+
+@pytest.fixture(scope="module")
+def recognizer(small_world: SmallWorld) -> LandmarkRecognizer:
+    return _recognizer(small_world)
+
+
+def _at(world: SmallWorld, landmark_id: str, d_east_m: float, d_north_m: float, **kwargs) -> np.ndarray:
+    lm = world.grid.landmark(landmark_id)
+    return world.observe(lm.center_east_m + d_east_m, lm.center_north_m + d_north_m, **kwargs)
+
+
+def test_offset_sign_convention(small_world: SmallWorld, recognizer: LandmarkRecognizer) -> None:
+    """A view 5 m east and 3 m south of r1c1 says exactly that."""
+    result = recognizer.recognise(_at(small_world, "r1c1", 5.0, -3.0), CANDIDATES_R1C1)
+    assert result is not None and result.landmark_id == "r1c1"
+    assert result.best.offset_east_m == pytest.approx(5.0, abs=0.3)
+    assert result.best.offset_north_m == pytest.approx(-3.0, abs=0.3)
+    assert result.best.offset_ned_m == (result.best.offset_north_m, result.best.offset_east_m)
+    assert result.best.scale == pytest.approx(1.0, abs=0.01)
+    assert abs(result.best.heading_ned_rad) < 0.01
+
+
+def test_altitude_is_the_scale(small_world: SmallWorld, recognizer: LandmarkRecognizer) -> None:
+    result = recognizer.recognise(_at(small_world, "r1c1", -6.0, 4.0, scale=1.2), CANDIDATES_R1C1)
+    assert result is not None and result.landmark_id == "r1c1"
+    assert result.best.scale == pytest.approx(1.2, abs=0.015)
+    assert result.best.offset_east_m == pytest.approx(-6.0, abs=0.3)
+    assert result.best.offset_north_m == pytest.approx(4.0, abs=0.3)
+
+
+def test_between_landmarks_reports_the_nearest(
+    small_world: SmallWorld, recognizer: LandmarkRecognizer
+) -> None:
+    """14 m east of r1c1 is 26 m west of r1c2: both verify and agree; r1c1 is the answer."""
+    evaluation = recognizer.evaluate(_at(small_world, "r1c1", 14.0, 2.0), CANDIDATES_R1C1)
+    assert evaluation.recognition is not None and evaluation.recognition.landmark_id == "r1c1"
+    east = evaluation.recognition.result_for("r1c2")
+    assert east is not None and east.offset_east_m == pytest.approx(-26.0, abs=0.5)
+
+
+_EFFECTS = {}
+for _name, _condition in CONDITIONS.items():
+    _EFFECTS.setdefault(_condition.image.model_dump_json(), _name)
+
+
+@pytest.mark.parametrize("condition_name", sorted(_EFFECTS.values()))
+def test_right_landmark_under_each_image_condition(
+    small_world: SmallWorld, recognizer: LandmarkRecognizer, condition_name: str
+) -> None:
+    """Every distinct image-space condition of the presets, on the moved-cars flight mosaic."""
+    effects = CONDITIONS[condition_name].image
+    rng = np.random.default_rng(11)
+    for target, offset in (("r1c1", (7.0, -5.0)), ("r0c1", (-9.0, 6.0)), ("r1c2", (3.0, 9.0))):
+        frame = apply_image_effects(_at(small_world, target, *offset), effects, rng, order="bgr")
+        neighbours = [target, *(lm.id for lm in small_world.grid.neighbours(target).values())]
+        candidates = sorted(set(neighbours) | {"r1c1"})
+        result = recognizer.recognise(frame, candidates)
+        assert result is not None, f"{condition_name}: {target} not recognised"
+        assert result.landmark_id == target
+        assert result.best.offset_east_m == pytest.approx(offset[0], abs=0.6)
+        assert result.best.offset_north_m == pytest.approx(offset[1], abs=0.6)
+
+
+def test_unrelated_image_is_rejected(small_world: SmallWorld, recognizer: LandmarkRecognizer) -> None:
+    other = draw_scene(99, (640, 480), car_seed=5, lawn_tint=(90, 120, 70))
+    assert recognizer.recognise(np.ascontiguousarray(other[..., ::-1]), CANDIDATES_R1C1) is None
+
+
+def test_place_not_among_candidates_is_rejected(
+    small_world: SmallWorld, recognizer: LandmarkRecognizer
+) -> None:
+    """Over r1c0, asked about r1c2 and its neighbours: r1c1's tile overlaps but is 40 m away."""
+    frame = _at(small_world, "r1c0", 2.0, -1.0)
+    evaluation = recognizer.evaluate(frame, ["r1c2", "r0c2", "r2c2", "r1c1"])
+    assert evaluation.recognition is None
+    assert "not over a candidate" in evaluation.reason
+
+
+def test_bad_frames(small_world: SmallWorld, recognizer: LandmarkRecognizer) -> None:
+    good = _at(small_world, "r1c1", 0.0, 0.0)
+    assert recognizer.recognise(np.zeros_like(good), CANDIDATES_R1C1) is None
+    assert recognizer.recognise(np.full_like(good, 255), CANDIDATES_R1C1) is None
+    fog = apply_image_effects(
+        good, CONDITIONS["reference"].image.replaced(haze=1.0), np.random.default_rng(0)
+    )
+    assert recognizer.recognise(fog, CANDIDATES_R1C1) is None
+    blurred = cv2.GaussianBlur(good, (0, 0), 12.0)
+    evaluation = recognizer.evaluate(blurred, CANDIDATES_R1C1)
+    assert evaluation.recognition is None and "blurred" in evaluation.reason
+    with pytest.raises(VisionError, match="uint8"):
+        recognizer.recognise(good.astype(np.float32), CANDIDATES_R1C1)
+    with pytest.raises(VisionError, match="shape"):
+        recognizer.recognise(good[..., :2], CANDIDATES_R1C1)
+    with pytest.raises(VisionError, match="numpy"):
+        recognizer.recognise([[1, 2]], CANDIDATES_R1C1)
+    with pytest.raises(VisionError, match="unknown landmark"):
+        recognizer.recognise(good, ["r9c9"])
+    sized = LandmarkRecognizer(
+        recognizer.references, recognizer.config.replaced(frame=FrameCheckConfig(frame_size_px=(640, 480)))
+    )
+    with pytest.raises(VisionError, match="expects 640x480"):
+        sized.recognise(cv2.resize(good, (320, 240)), CANDIDATES_R1C1)
+
+
+def test_heading_free_recovers_heading(small_world: SmallWorld, recognizer: LandmarkRecognizer) -> None:
+    for heading in (2.0, -2.6, math.pi / 2):
+        frame = _at(small_world, "r1c1", 4.0, 6.0, heading_ned_rad=heading)
+        result = recognizer.recognise(frame, CANDIDATES_R1C1)
+        assert result is not None and result.landmark_id == "r1c1"
+        assert abs(math.remainder(result.best.heading_ned_rad - heading, 2 * math.pi)) < 0.01
+        assert result.best.offset_east_m == pytest.approx(4.0, abs=0.3)
+        assert result.best.offset_north_m == pytest.approx(6.0, abs=0.3)
+
+
+def test_given_heading_derotates_and_rejects_contradictions(
+    small_world: SmallWorld, recognizer: LandmarkRecognizer
+) -> None:
+    frame = _at(small_world, "r1c1", -3.0, 2.0, heading_ned_rad=1.2)
+    told = recognizer.recognise(frame, CANDIDATES_R1C1, heading_ned_rad=1.2)
+    assert told is not None and abs(told.best.heading_ned_rad - 1.2) < 0.01
+    assert told.best.offset_east_m == pytest.approx(-3.0, abs=0.3)
+    # A compass that is 90 degrees off: the fit contradicts it, so no recognition.
+    assert recognizer.recognise(frame, CANDIDATES_R1C1, heading_ned_rad=1.2 + math.pi / 2) is None
+
+
+def test_cached_features_equal_fresh(
+    small_world: SmallWorld, tmp_path, recognizer: LandmarkRecognizer
+) -> None:
+    cached = _recognizer(small_world, cache_dir=tmp_path, source_key="small-world-7")
+    directory = tmp_path / cache_key("small-world-7", cached.config.features)
+    assert len(list(directory.glob("*.npz"))) == 9
+    reloaded = _recognizer(small_world, cache_dir=tmp_path, source_key="small-world-7")
+    for lid, ref in recognizer.references.items():
+        other = reloaded.references[lid].features
+        assert np.array_equal(ref.features.keypoints_xy, other.keypoints_xy)
+        assert np.array_equal(ref.features.descriptors, other.descriptors)
+    frame = _at(small_world, "r1c1", 3.0, -2.0)
+    a = recognizer.recognise(frame, CANDIDATES_R1C1)
+    b = reloaded.recognise(frame, CANDIDATES_R1C1)
+    assert a is not None and b is not None
+    assert a.landmark_id == b.landmark_id and a.best.num_inliers == b.best.num_inliers
+    assert np.array_equal(a.best.tile_from_live, b.best.tile_from_live)
+    # Other parameters -> another key, never the stale entries.
+    assert cache_key("small-world-7", cached.config.features.replaced(max_keypoints=500)) != directory.name
+
+
+def test_cache_recomputes_a_changed_tile(small_world: SmallWorld, tmp_path) -> None:
+    _recognizer(small_world, cache_dir=tmp_path, source_key="k")
+
+    def shifted(landmark_id: str) -> np.ndarray:
+        return np.roll(small_world.tile(landmark_id), 40, axis=1)
+
+    ids = [lm.id for lm in small_world.grid.landmarks]
+    fresh = LandmarkRecognizer.from_tiles(shifted, ids, gsd_m=TILE_GSD_M, config=PRESETS["sift"])
+    changed = LandmarkRecognizer.from_tiles(
+        shifted, ids, gsd_m=TILE_GSD_M, config=PRESETS["sift"], cache_dir=tmp_path, source_key="k"
+    )
+    assert np.array_equal(
+        fresh.references["r0c0"].features.keypoints_xy, changed.references["r0c0"].features.keypoints_xy
+    )
+
+
+def test_orb_backend_recognises(small_world: SmallWorld) -> None:
+    orb = _recognizer(small_world, PRESETS["orb"])
+    result = orb.recognise(_at(small_world, "r1c1", -4.0, 3.0, heading_ned_rad=0.8), CANDIDATES_R1C1)
+    assert result is not None and result.landmark_id == "r1c1"
+    assert result.best.offset_east_m == pytest.approx(-4.0, abs=0.4)
+    assert abs(result.best.heading_ned_rad - 0.8) < 0.02
