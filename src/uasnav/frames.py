@@ -237,7 +237,11 @@ class GeoReference:
         lat, lon, alt = pymap3d.enu2geodetic(
             p[..., 0], p[..., 1], p[..., 2], self.latitude_deg, self.longitude_deg, self.altitude_m
         )
-        return np.asarray(lat, dtype=np.float64), np.asarray(lon, dtype=np.float64), np.asarray(alt, dtype=np.float64)
+        return (
+            np.asarray(lat, dtype=np.float64),
+            np.asarray(lon, dtype=np.float64),
+            np.asarray(alt, dtype=np.float64),
+        )
 
     def ned_from_geodetic(
         self, latitude_deg: ArrayLike, longitude_deg: ArrayLike, altitude_m: ArrayLike = 0.0

@@ -150,7 +150,7 @@ def _streak_layer(shape: tuple[int, int], count: int, rng: np.random.Generator) 
             1,
             cv2.LINE_AA,
         )
-    return cv2.GaussianBlur(layer, (0, 0), 0.6)
+    return np.asarray(cv2.GaussianBlur(layer, (0, 0), 0.6), dtype=np.float32)
 
 
 def add_rain(linear: F32Image, density: float, rng: np.random.Generator) -> F32Image:
@@ -176,8 +176,8 @@ def add_snowfall(linear: F32Image, density: float, rng: np.random.Generator) -> 
     alpha = rng.uniform(0.5, 1.0, count)
     for x, y, r, a in zip(xs, ys, radii, alpha, strict=True):
         cv2.circle(layer, (round(x), round(y)), max(1, round(r)), float(a), -1, cv2.LINE_AA)
-    layer = cv2.GaussianBlur(layer, (0, 0), 0.8)[:, :, None]
-    return linear * (1.0 - layer) + np.float32(0.95) * layer
+    flakes = np.asarray(cv2.GaussianBlur(layer, (0, 0), 0.8), dtype=np.float32)[:, :, None]
+    return linear * (1.0 - flakes) + np.float32(0.95) * flakes
 
 
 # --- optics ------------------------------------------------------------------------------------
@@ -187,7 +187,9 @@ def apply_defocus(linear: F32Image, sigma_px: float) -> F32Image:
     """Gaussian defocus blur of standard deviation ``sigma_px``."""
     if sigma_px <= 0:
         return linear
-    return np.asarray(cv2.GaussianBlur(linear, (0, 0), sigma_px, borderType=cv2.BORDER_REFLECT), dtype=np.float32)
+    return np.asarray(
+        cv2.GaussianBlur(linear, (0, 0), sigma_px, borderType=cv2.BORDER_REFLECT), dtype=np.float32
+    )
 
 
 def linear_motion_kernel(shift_x_px: float, shift_y_px: float) -> F32Image:
@@ -233,7 +235,9 @@ def apply_motion_blur(linear: F32Image, motion: ImageMotion) -> F32Image:
         for angle in np.linspace(-0.5, 0.5, samples) * motion.rotation_rad:
             # cv2 angles are degrees, counter-clockwise on screen for y down; ours too.
             m = cv2.getRotationMatrix2D((cx, cy), math.degrees(float(angle)), 1.0)
-            acc += cv2.warpAffine(out, m, (width, height), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
+            acc += cv2.warpAffine(
+                out, m, (width, height), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT
+            )
         out = acc / np.float32(samples)
     return out
 
@@ -266,7 +270,11 @@ def blackbody_rgb(temperature_k: float) -> tuple[float, float, float]:
     """
     t = min(max(temperature_k, 1000.0), 40000.0) / 100.0
     red = 255.0 if t <= 66 else 329.698727446 * (t - 60) ** -0.1332047592
-    green = 99.4708025861 * math.log(t) - 161.1195681661 if t <= 66 else 288.1221695283 * (t - 60) ** -0.0755148492
+    green = (
+        99.4708025861 * math.log(t) - 161.1195681661
+        if t <= 66
+        else 288.1221695283 * (t - 60) ** -0.0755148492
+    )
     if t >= 66:
         blue = 255.0
     elif t <= 19:

@@ -55,7 +55,7 @@ def test_reads_newest_frames_from_the_mjpeg_stream_and_times_out_when_it_stops()
             timestamps = [f.timestamp_s for f in frames]
             assert timestamps == sorted(timestamps)
             # Newest-frame semantics: 0.15 s between reads at 30 fps skips ~4 frames each time.
-            levels = [int(round(float(f.image_bgr[:, :80].mean()))) for f in frames]
+            levels = [round(float(f.image_bgr[:, :80].mean())) for f in frames]
             steps = np.diff(levels)
             assert np.median(steps) >= 20, levels
             stop.set()

@@ -31,7 +31,13 @@ def _setup(
     start_lm = GRID.landmark(start)
     vehicle.east_m, vehicle.north_m = start_lm.center_east_m + 3.0, start_lm.center_north_m - 2.0
     camera = FakeCamera(vehicle, blank_after_s=blank_after_s, missing_after_s=missing_after_s)
-    recogniser = FakeRecogniser(camera, GRID, blind_after_s=blind_after_s, blind_until_s=blind_until_s, relocalise_works=relocalise_works)
+    recogniser = FakeRecogniser(
+        camera,
+        GRID,
+        blind_after_s=blind_after_s,
+        blind_until_s=blind_until_s,
+        relocalise_works=relocalise_works,
+    )
     config = NavigatorConfig(start_id=start, goal_id=goal, altitude_m=30.0, **config_changes)  # type: ignore[arg-type]
     safety = SafetyLimits(
         geofence=Geofence.around_grid(GRID, 30.0), max_speed_m_s=8.0, max_altitude_m=120.0, min_altitude_m=5.0

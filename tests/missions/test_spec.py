@@ -29,8 +29,14 @@ def test_residential_block_is_the_paper_setup() -> None:
 
 
 def test_overrides_are_validated() -> None:
-    spec = resolve_mission("residential-block", ["altitude_m=50", "condition=autumn-evening-haze", "lost.max_relocalisations=1"])
-    assert spec.altitude_m == 50.0 and spec.condition == "autumn-evening-haze" and spec.lost.max_relocalisations == 1
+    spec = resolve_mission(
+        "residential-block", ["altitude_m=50", "condition=autumn-evening-haze", "lost.max_relocalisations=1"]
+    )
+    assert (
+        spec.altitude_m == 50.0
+        and spec.condition == "autumn-evening-haze"
+        and spec.lost.max_relocalisations == 1
+    )
     with pytest.raises(ConfigError, match="altitude_m"):
         resolve_mission("residential-block", ["altitude_m=-3"])
 
@@ -74,7 +80,9 @@ def test_unknown_mission_lists_the_catalog() -> None:
         resolve_mission("no-such-mission")
 
 
-def test_cli_reports_a_bad_mission_file_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_reports_a_bad_mission_file_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from uasnav.cli import main
 
     path = _write(tmp_path, BASE + "altitud_m: 60\n")

@@ -22,7 +22,9 @@ HELPER = "sweep_helpers:deterministic_run"
 def _spec(**changes: object) -> SweepSpec:
     base = SweepSpec(
         mission="residential-block",
-        conditions=ConditionProduct(seasons=["spring", "winter-snow"], times_of_day=["morning", "noon"], weather=["clear", "haze"]),
+        conditions=ConditionProduct(
+            seasons=["spring", "winter-snow"], times_of_day=["morning", "noon"], weather=["clear", "haze"]
+        ),
         pairs=[("r9c0", "r0c9"), ("r5c5", "r0c0")],
         seeds=[0, 1],
         run_function=HELPER,
@@ -57,7 +59,12 @@ def test_two_local_workers_resume_and_summarise(tmp_path: Path) -> None:
     assert len(pids) == 2, "the runs were spread over two worker processes"
     assert (out / "heatmap.png").stat().st_size > 1000
     table = {row["condition"]: row for row in summary.table}
-    assert set(table) == {f"{s}-{t}-{w}" for s in ("spring", "winter-snow") for t in ("morning", "noon") for w in ("clear", "haze")}
+    assert set(table) == {
+        f"{s}-{t}-{w}"
+        for s in ("spring", "winter-snow")
+        for t in ("morning", "noon")
+        for w in ("clear", "haze")
+    }
     assert all(row["runs"] == 4 for row in table.values())
     # Resume: remove two results; only those two run again.
     for path in sorted(out.glob("runs/*/result.json"))[:2]:
@@ -69,7 +76,9 @@ def test_two_local_workers_resume_and_summarise(tmp_path: Path) -> None:
 
 
 def test_a_crashing_run_is_a_failed_row_not_a_lost_sweep(tmp_path: Path) -> None:
-    spec = _spec(run_function="sweep_helpers:crashing_run", conditions=["summer-noon-clear"], seeds=[0], pairs=[])
+    spec = _spec(
+        run_function="sweep_helpers:crashing_run", conditions=["summer-noon-clear"], seeds=[0], pairs=[]
+    )
     summary = run_sweep(spec, tmp_path / "crash")
     assert len(summary.rows) == 1
     assert summary.rows[0]["success"] is False and "boom" in summary.rows[0]["reason"]

@@ -71,7 +71,16 @@ def patch_texture() -> GroundTexture:
     """Uniform 6 m colour patches (a fixed palette) for the colour-fidelity test."""
     width, height = SIZE_PX
     palette = np.array(
-        [[255, 0, 0], [0, 255, 0], [0, 0, 255], [128, 128, 128], [250, 250, 250], [30, 60, 90], [200, 150, 100], [5, 5, 5]],
+        [
+            [255, 0, 0],
+            [0, 255, 0],
+            [0, 0, 255],
+            [128, 128, 128],
+            [250, 250, 250],
+            [30, 60, 90],
+            [200, 150, 100],
+            [5, 5, 5],
+        ],
         dtype=np.uint8,
     )
     patch_px = 60

@@ -40,7 +40,7 @@ BODY_POSES = (
 def test_default_intrinsics_give_the_landmark_tile_footprint() -> None:
     intrinsics = CameraConfig().intrinsics
     assert (intrinsics.width_px, intrinsics.height_px) == (640, 480)
-    assert DEFAULT_HFOV_DEG == pytest.approx(77.3196, abs=1e-3)
+    assert abs(DEFAULT_HFOV_DEG - 77.3196) < 1e-3
     width_m, height_m = intrinsics.footprint_m(60.0)
     assert width_m == pytest.approx(96.0, abs=1e-9)
     assert height_m == pytest.approx(72.0, abs=1e-9)
@@ -66,7 +66,9 @@ def test_nadir_projection_north_up_east_right() -> None:
     # 15 m east = 100 px right; 15 m north = 100 px up; the image corners are 48 m / 36 m off.
     assert project_ground_point((25.0, 20.0, 0.0), pose, intrinsics) == pytest.approx((419.5, 239.5))
     assert project_ground_point((10.0, 35.0, 0.0), pose, intrinsics) == pytest.approx((319.5, 139.5))
-    assert project_ground_point((10.0 - 48.0, 20.0 + 36.0, 0.0), pose, intrinsics) == pytest.approx((-0.5, -0.5))
+    assert project_ground_point((10.0 - 48.0, 20.0 + 36.0, 0.0), pose, intrinsics) == pytest.approx(
+        (-0.5, -0.5)
+    )
     # Facing east, north is to the left of the image.
     east_pose = camera_pose(state_at((10.0, 20.0, 60.0), yaw_enu_rad=0.0))
     assert project_ground_point((10.0, 35.0, 0.0), east_pose, intrinsics) == pytest.approx((219.5, 239.5))

@@ -73,7 +73,9 @@ def test_pybullet_renderers_agree_with_the_exact_warp(renderer: str, textures) -
         warp_camera = DownwardCamera(warp, ground=texture)
         for pose_kwargs in POSES:
             state = state_at(**pose_kwargs)  # type: ignore[arg-type]
-            diff = np.abs(rendered_camera.render_rgb(state).astype(int) - warp_camera.render_rgb(state).astype(int))
+            diff = np.abs(
+                rendered_camera.render_rgb(state).astype(int) - warp_camera.render_rgb(state).astype(int)
+            )
             # TinyRenderer samples texels nearest-neighbour, EGL and the warp bilinearly.
             assert diff.mean() < 3.0, f"{renderer} vs warp at {pose_kwargs}: mean |diff| {diff.mean():.2f}"
             assert np.percentile(diff, 99) <= 12, f"{renderer} vs warp: p99 |diff| {np.percentile(diff, 99)}"
@@ -151,18 +153,17 @@ def test_motion_blur_follows_the_body_rates_and_exposure() -> None:
     grad_x_moving = np.square(np.diff(moving, axis=1)).mean()
     assert grad_y_moving < 0.25 * grad_y_still
     assert grad_x_moving > 0.6 * grad_x_still
-    # A horizontal patch edge becomes a ramp focal * rate * exposure pixels long (400 * 1.5 * 0.02 = 12 px).
+    # A horizontal patch edge is smeared over focal * rate * exposure = 400 * 1.5 * 0.02 = 12 px:
+    # the pixels that changed around it are those within 6 px of it.
     col = 320
-    column = moving[:, col, :].mean(axis=1)
-    still_column = still[:, col, :].mean(axis=1)
-    edges = np.nonzero(np.abs(np.diff(still_column)) > 40)[0]
+    still_column = still[:, col, :]
+    changed = np.abs(moving[:, col, :] - still_column).max(axis=1) > 3
+    edges = np.nonzero(np.abs(np.diff(still_column, axis=0)).max(axis=1) > 40)[0]
     edges = edges[(edges > 30) & (edges < 450)]
     assert edges.size > 0
-    edge = int(edges[0])
-    lo, hi = still_column[edge], still_column[edge + 1]
-    ramp = (column[edge - 20 : edge + 21] - lo) / (hi - lo)
-    ramp_px = int(np.count_nonzero((ramp > 0.05) & (ramp < 0.95)))
-    assert 12 * 0.9 - 2 <= ramp_px <= 12 + 2, f"blur ramp {ramp_px} px, expected about 12"
+    for edge in edges[:3]:
+        smeared_px = int(np.count_nonzero(changed[edge - 20 : edge + 21]))
+        assert 12 - 3 <= smeared_px <= 12 + 1, f"edge at row {edge} smeared over {smeared_px} px, expected 12"
     # Without motion blur in the effects nothing smears.
     unblurred = DownwardCamera(
         pybullet_scene.connect("warp"),
@@ -187,3 +188,57 @@ def test_several_scenes_render_independently_in_one_process() -> None:
     finally:
         pybullet_scene.disconnect(first)
         pybullet_scene.disconnect(second)
+
+
+def test_only_one_egl_scene_at_a_time() -> None:
+    """The EGL plugin is process-global: a second EGL scene would corrupt the first one's frames."""
+    first = connect_or_skip("egl", None)
+    try:
+        with pytest.raises(SimError, match="already renders with EGL"):
+            pybullet_scene.connect("egl")
+        fallback = pybullet_scene.connect("auto")
+        assert fallback.renderer == "tiny"
+        pybullet_scene.disconnect(fallback)
+        assert pybullet_scene.egl_available()[0] is False
+    finally:
+        pybullet_scene.disconnect(first)
+    again = pybullet_scene.connect("egl")
+    assert again.renderer == "egl"
+    pybullet_scene.disconnect(again)
+
+
+@pytest.mark.parametrize("renderer", ["egl", "tiny"])
+def test_collision_bodies_with_an_invisible_visual_do_not_show(renderer: str, textures) -> None:  # type: ignore[no-untyped-def]
+    """The simulator's composition: a collision plane at z = 0 first, the ground, a vehicle box.
+
+    With ``invisible_visual_shape`` neither body appears in the frame (without it TinyRenderer
+    draws the collision plane over the ground and EGL crashes on the plane).
+    """
+    import pybullet as p
+
+    texture, mesh = textures["smooth"]
+    scene = connect_or_skip(renderer, None)
+    try:
+        cid = scene.client_id
+        plane = p.createCollisionShape(p.GEOM_PLANE, planeNormal=[0, 0, 1], physicsClientId=cid)
+        p.createMultiBody(
+            0.0, plane, pybullet_scene.invisible_visual_shape(cid), [0, 0, 0], physicsClientId=cid
+        )
+        pybullet_scene.load_ground(scene, mesh)
+        box = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.25, 0.25, 0.08], physicsClientId=cid)
+        p.createMultiBody(
+            2.0, box, pybullet_scene.invisible_visual_shape(cid), [3.0, -2.0, 40.0], physicsClientId=cid
+        )
+        # A second vehicle 10 m below the camera would be in view if it were drawn.
+        p.createMultiBody(
+            2.0, box, pybullet_scene.invisible_visual_shape(cid), [3.0, -2.0, 30.0], physicsClientId=cid
+        )
+        state = state_at((3.0, -2.0, 40.0))
+        rendered = DownwardCamera(scene).render_rgb(state)
+        exact = DownwardCamera(pybullet_scene.connect("warp"), ground=texture).render_rgb(state)
+        diff = np.abs(rendered.astype(int) - exact.astype(int)).max(axis=2)
+        assert (diff > 20).mean() < 1e-3, (
+            f"{renderer}: {(diff > 20).mean():.3%} of the pixels show something else"
+        )
+    finally:
+        pybullet_scene.disconnect(scene)

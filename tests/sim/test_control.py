@@ -46,6 +46,9 @@ def test_controller_checks_rates_at_construction() -> None:
         ctl.CascadedController(X500, physics_rate_hz=240.0, position_rate_hz=60.0, attitude_rate_hz=80.0)
     c = ctl.CascadedController(X500, physics_rate_hz=500.0, position_rate_hz=100.0)
     assert (c.position_every, c.attitude_every) == (5, 1)
+    # Default outer-loop rate: the fastest whole fraction of the physics rate up to 100 Hz.
+    for physics_hz, outer_hz in ((240.0, 80.0), (1000.0, 100.0), (200.0, 100.0), (50.0, 50.0)):
+        assert ctl.CascadedController(X500, physics_rate_hz=physics_hz).position_rate_hz == outer_hz
 
 
 def test_invalid_limits_are_config_errors() -> None:

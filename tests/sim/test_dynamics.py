@@ -209,3 +209,34 @@ def test_float_rotations_match_the_numpy_reference_in_frames() -> None:
     r = dyn.rotation_matrix_from_quat(*frames.quat_wxyz_from_euler_rpy(roll, pitch, yaw))
     assert dyn.yaw_from_rotation_matrix(r) == pytest.approx(yaw)
     assert dyn.tilt_from_rotation_matrix(r) == pytest.approx(math.acos(math.cos(roll) * math.cos(pitch)))
+
+
+@pytest.mark.parametrize("airframe", PRESETS, ids=lambda a: a.name)
+def test_mixing_priorities_hold_for_random_demands(airframe: Airframe) -> None:
+    """Random wrenches: always within the motor range; exact when feasible; otherwise roll and
+    pitch exact whenever their spread fits, thrust exact whenever roll/pitch leave room, yaw
+    never of the wrong sign nor larger than asked."""
+    rng = np.random.default_rng(42)
+    geometry = dyn.quad_geometry(airframe)
+    lo = airframe.k_thrust_n_per_rad2_s2 * airframe.idle_rotor_speed_rad_s**2
+    hi = airframe.max_thrust_per_motor_n
+    a_inv = np.linalg.inv(dyn.allocation_matrix(airframe))
+    arm = airframe.arm_length_m * math.sqrt(0.5)
+    for _ in range(500):
+        thrust = rng.uniform(0.0, 4.2 * hi)
+        torque = rng.normal(0.0, 1.0, 3) * np.array([hi * arm, hi * arm, hi * airframe.torque_per_thrust_m])
+        f = np.array(dyn.mix(geometry, thrust, tuple(torque), lo, hi))  # type: ignore[arg-type]
+        assert np.all(f >= lo - 1e-12) and np.all(f <= hi + 1e-12)
+        got = np.array(dyn.wrench_from_thrusts(geometry, tuple(f)))  # type: ignore[arg-type]
+        exact = a_inv @ np.array([thrust, *torque])
+        if np.all(exact >= lo) and np.all(exact <= hi):
+            np.testing.assert_allclose(got, [thrust, *torque], rtol=1e-9, atol=1e-12)
+            continue
+        rp = a_inv[:, 1:3] @ torque[:2]
+        if rp.max() - rp.min() <= hi - lo:
+            np.testing.assert_allclose(got[1:3], torque[:2], rtol=1e-9, atol=1e-12)
+            collective = thrust / 4.0 + rp
+            if collective.min() >= lo and collective.max() <= hi:
+                assert got[0] == pytest.approx(thrust, rel=1e-9)
+        assert got[3] * torque[2] >= -1e-12
+        assert abs(got[3]) <= abs(torque[2]) + 1e-12

@@ -13,6 +13,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from uasnav import frames
 from uasnav.errors import SimError
 from uasnav.sim.airframe import CF2X, STANDARD_GRAVITY_M_S2, X500, Airframe
 from uasnav.sim.environment import WindParams
@@ -66,8 +67,14 @@ def test_free_fall_follows_z0_minus_half_g_t_squared(client: int) -> None:
     for k in range(1, _seconds(2.0) + 1):
         state = vehicle.step(None, armed=False)
         t = k / RATE_HZ
-        # Semi-implicit Euler of PyBullet lands within ~g dt t / 2 of the exact parabola.
-        assert state.position_enu_m[2] == pytest.approx(z0 - 0.5 * STANDARD_GRAVITY_M_S2 * t * t, abs=0.05)
+        z = state.position_enu_m[2]
+        # PyBullet integrates semi-implicit Euler: z_k = z0 - g dt^2 k (k + 1) / 2 exactly, which
+        # is the parabola z0 - g t^2 / 2 offset by g dt t / 2 (4 cm after 2 s at 240 Hz).
+        dt = 1.0 / RATE_HZ
+        assert z == pytest.approx(z0 - STANDARD_GRAVITY_M_S2 * dt * dt * k * (k + 1) / 2, abs=1e-9)
+        assert (
+            abs(z - (z0 - 0.5 * STANDARD_GRAVITY_M_S2 * t * t)) <= STANDARD_GRAVITY_M_S2 * dt * t / 2 + 1e-9
+        )
         assert state.velocity_enu_m_s[2] == pytest.approx(-STANDARD_GRAVITY_M_S2 * t, rel=1e-6)
         assert state.motor_speeds_rad_s == (0.0, 0.0, 0.0, 0.0)
     assert state.acceleration_enu_m_s2[2] == pytest.approx(-STANDARD_GRAVITY_M_S2, rel=1e-6)
@@ -321,3 +328,100 @@ def test_reset_replays_the_same_flight(client: int) -> None:
     again = vehicle.advance(_hold(4.0, 3.0, 2.0), armed=True, ticks=_seconds(2.0))
     assert again == first
     assert vehicle.yaw_enu_rad == pytest.approx(1.0, abs=0.01)  # NaN yaw: heading held
+
+
+def test_landing_touches_down_gently_and_the_contact_is_detected(client: int) -> None:
+    vehicle = PyBulletQuadrotor(client, X500, initial_position_enu_m=(2.0, 3.0, 4.0))
+    vehicle.advance(_hold(4.0, 2.0, 3.0), armed=True, ticks=_seconds(3.0))
+    land = TrajectorySetpoint(position_enu_m=(2.0, 3.0, NAN), velocity_enu_m_s=(NAN, NAN, -0.7))
+    touchdown_s = None
+    for _ in range(_seconds(8.0)):
+        state = vehicle.step(land, armed=True)
+        assert state.velocity_enu_m_s[2] > -0.7 * 1.1  # MPC_LAND_SPEED held to touchdown
+        assert vehicle.tilt_rad < math.radians(3.0)
+        if state.on_ground and touchdown_s is None:
+            touchdown_s = state.time_s
+            assert state.position_enu_m[2] == pytest.approx(X500.rest_height_m, abs=0.03)
+    assert touchdown_s is not None
+    # Resting on the plane: no bounce, no drift, no tipping, integrators held at zero.
+    assert state.on_ground
+    assert state.position_enu_m[2] == pytest.approx(X500.rest_height_m, abs=0.01)
+    assert np.hypot(state.position_enu_m[0] - 2.0, state.position_enu_m[1] - 3.0) < 0.05
+    assert vehicle.controller.velocity_integral_m_s2 == (0.0, 0.0, 0.0)
+    assert vehicle.thrust_n < X500.weight_n
+
+
+def test_yaw_setpoint_is_reached_and_yaw_rate_is_limited(client: int) -> None:
+    limits = ControlLimits(max_yaw_rate_rad_s=math.radians(45.0))
+    vehicle = PyBulletQuadrotor(client, X500, limits=limits, initial_position_enu_m=(0.0, 0.0, 5.0))
+    vehicle.advance(_hold(5.0), armed=True, ticks=_seconds(2.0))
+    turn = TrajectorySetpoint(position_enu_m=(0.0, 0.0, 5.0), yaw_enu_rad=math.radians(100.0))
+    state = vehicle.advance(turn, armed=True, ticks=_seconds(4.0))
+    assert vehicle.yaw_enu_rad == pytest.approx(math.radians(100.0), abs=math.radians(1.0))
+    assert np.linalg.norm(np.subtract(state.position_enu_m, (0.0, 0.0, 5.0))) < 0.05
+    # A yaw-rate-only command above the limit turns at the limit (clockwise: negative ENU rate).
+    spin = TrajectorySetpoint(position_enu_m=(0.0, 0.0, 5.0), yaw_rate_rad_s=math.radians(-90.0))
+    vehicle.advance(spin, armed=True, ticks=_seconds(1.0))
+    rates = [vehicle.step(spin, armed=True).angular_velocity_flu_rad_s[2] for _ in range(_seconds(1.0))]
+    assert np.mean(rates) == pytest.approx(math.radians(-45.0), rel=0.03)
+
+
+def test_wind_can_change_in_flight(client: int) -> None:
+    vehicle = PyBulletQuadrotor(client, X500, initial_position_enu_m=(0.0, 0.0, 10.0))
+    vehicle.advance(_hold(10.0), armed=True, ticks=_seconds(2.0))
+    vehicle.set_wind(WindParams(steady_enu_m_s=(0.0, 5.0, 0.0)))  # air moving north
+    state = vehicle.advance(_hold(10.0), armed=True, ticks=_seconds(6.0))
+    assert vehicle.wind_enu_m_s == (0.0, 5.0, 0.0)
+    r = p.getMatrixFromQuaternion(p.getBasePositionAndOrientation(vehicle.body_id, physicsClientId=client)[1])
+    assert r[5] < -0.02  # body z leans south, into the wind
+    assert np.linalg.norm(np.subtract(state.position_enu_m, (0.0, 0.0, 10.0))) < 0.1
+    assert state.battery_current_a > 5.0  # hovering x500 draws ~20 A
+
+
+def test_a_sagging_battery_lowers_the_thrust_ceiling(client: int) -> None:
+    def full_throttle_thrust(charge: float) -> tuple[float, float]:
+        battery = dataclasses.replace(X500.battery, initial_charge_fraction=charge)
+        vehicle = PyBulletQuadrotor(client, X500, battery=battery, initial_position_enu_m=(0.0, 0.0, 50.0))
+        for _ in range(_seconds(0.3)):
+            vehicle.step_motor_commands((2.0 * X500.max_rotor_speed_rad_s,) * 4)
+        voltage = vehicle.battery.voltage_v
+        thrust = vehicle.thrust_n
+        vehicle.remove()
+        return thrust, voltage
+
+    thrust_full, v_full = full_throttle_thrust(1.0)
+    thrust_low, v_low = full_throttle_thrust(0.1)
+    assert v_low < v_full - 1.0
+    # Rotor top speed scales with the supply voltage, thrust with its square.
+    assert thrust_low / thrust_full == pytest.approx((v_low / v_full) ** 2, rel=0.01)
+    assert thrust_full < 4 * X500.max_thrust_per_motor_n
+
+
+@pytest.mark.parametrize("airframe", PRESETS, ids=lambda a: a.name)
+def test_recovers_from_an_upside_down_start_losing_under_5_m(client: int, airframe: Airframe) -> None:
+    vehicle = PyBulletQuadrotor(client, airframe, initial_position_enu_m=(0.0, 0.0, 30.0))
+    upset = tuple(frames.quat_wxyz_from_euler_rpy(math.radians(175.0), 0.3, 0.5))
+    vehicle.reset(attitude_wxyz=upset)  # type: ignore[arg-type]
+    assert vehicle.tilt_rad > math.radians(150.0)
+    lowest, level_at_s = 30.0, math.inf
+    for _ in range(_seconds(8.0)):
+        state = vehicle.step(_hold(30.0), armed=True)
+        lowest = min(lowest, state.position_enu_m[2])
+        if vehicle.tilt_rad < math.radians(5.0):
+            level_at_s = min(level_at_s, state.time_s)
+    assert level_at_s < 1.5
+    assert lowest > 25.0
+    assert np.linalg.norm(np.subtract(state.position_enu_m, (0.0, 0.0, 30.0))) < 0.1
+
+
+def test_on_ground_means_touching_not_merely_near(client: int) -> None:
+    vehicle = PyBulletQuadrotor(client, X500)
+    assert vehicle.on_ground
+    vehicle.reset(initial_position_enu_m=(0.0, 0.0, X500.rest_height_m + 0.004))
+    vehicle.step(None, armed=False)
+    # PyBullet reports a contact point ~4 mm apart (inside its margin); that is not touching.
+    distances = [pt[8] for pt in p.getContactPoints(bodyA=vehicle.body_id, physicsClientId=client)]
+    assert distances and min(distances) > 0.003
+    assert not vehicle.on_ground
+    state = vehicle.advance(None, armed=False, ticks=_seconds(0.3))  # drops onto the plane
+    assert state.on_ground

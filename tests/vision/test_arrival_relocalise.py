@@ -25,7 +25,6 @@ def test_minimum_rule_fires_just_after_the_closest_point() -> None:
     fired = _fly_past(detector, closest_m=3.0)
     # Closest point at east 0 (index 24); the offset grows past min + 0.75 m a few samples later.
     assert fired is not None and 24 < fired <= 30
-    assert "minimum" in ArrivalDetector.__doc__ or True
     assert detector.update(0.0, 0.0).arrived  # latched
 
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 from scipy.ndimage import map_coordinates
-
 from world_helpers import draw_marker, marker_centroid, textured_image
+
 from uasnav.errors import ConfigError, WorldError
 from uasnav.frames import GeoReference
 from uasnav.world.georef import MosaicGeoref, fit_similarity
@@ -17,7 +17,9 @@ from uasnav.world.mosaic import Mosaic
 ORIGIN = GeoReference(40.0, -83.02, 220.0)
 
 
-def _mosaic(width_px: int = 800, height_px: int = 600, gsd_m: float = 0.1, rotation_rad: float = 0.0) -> Mosaic:
+def _mosaic(
+    width_px: int = 800, height_px: int = 600, gsd_m: float = 0.1, rotation_rad: float = 0.0
+) -> Mosaic:
     georef = MosaicGeoref(
         gsd_m=gsd_m,
         top_left_east_m=-width_px * gsd_m / 2,
@@ -119,7 +121,9 @@ def test_crop_outside_is_an_error() -> None:
         (-90.0, (60.0, 120.0)),  # facing west: east is down, north is right
     ],
 )
-def test_view_puts_marker_where_the_heading_says(heading_deg: float, expected_offset_px: tuple[float, float]) -> None:
+def test_view_puts_marker_where_the_heading_says(
+    heading_deg: float, expected_offset_px: tuple[float, float]
+) -> None:
     m = _mosaic()
     image = m.image_rgb.copy()
     col, row = (round(float(v)) for v in m.pixel_from_enu(6.05, 2.95))  # the pixel centred at (6.05, 2.95)
@@ -127,7 +131,11 @@ def test_view_puts_marker_where_the_heading_says(heading_deg: float, expected_of
     m = Mosaic(image, m.georef)
     east, north = (float(v) for v in m.enu_from_pixel(col, row))
     view = m.view(
-        east - 6.0, north - 3.0, heading_ned_rad=math.radians(heading_deg), footprint_m=(32.0, 24.0), size_px=(640, 480)
+        east - 6.0,
+        north - 3.0,
+        heading_ned_rad=math.radians(heading_deg),
+        footprint_m=(32.0, 24.0),
+        size_px=(640, 480),
     )
     found = marker_centroid(view)
     centre = (319.5, 239.5)
@@ -151,7 +159,9 @@ def test_view_heading_30_degrees_matches_geometry() -> None:
     assert found_col == pytest.approx(319.5 + right / 0.075, abs=0.15)
     assert found_row == pytest.approx(239.5 - up / 0.075, abs=0.15)
     # And enu_of_view_pixel inverts it.
-    e, n = m.enu_of_view_pixel(found_col, found_row, 5.0, 4.0, heading_ned_rad=heading, footprint_m=(48.0, 36.0))
+    e, n = m.enu_of_view_pixel(
+        found_col, found_row, 5.0, 4.0, heading_ned_rad=heading, footprint_m=(48.0, 36.0)
+    )
     assert (float(e), float(n)) == pytest.approx((east, north), abs=0.02)
 
 
@@ -160,7 +170,9 @@ def test_view_equals_reference_bilinear_sampling() -> None:
     m = _mosaic()
     heading = 0.7
     size = (160, 120)
-    view = m.view(3.0, -2.0, heading_ned_rad=heading, footprint_m=(12.0, 9.0), size_px=size)  # 0.075 m/px: upsampling
+    view = m.view(
+        3.0, -2.0, heading_ned_rad=heading, footprint_m=(12.0, 9.0), size_px=size
+    )  # 0.075 m/px: upsampling
     xs, ys = np.meshgrid(np.arange(size[0]), np.arange(size[1]))
     sx, sy = 12.0 / size[0], 9.0 / size[1]
     dx, dy = (xs + 0.5 - size[0] / 2) * sx, (ys + 0.5 - size[1] / 2) * sy
@@ -168,7 +180,8 @@ def test_view_equals_reference_bilinear_sampling() -> None:
     north = -2.0 - dx * math.sin(heading) - dy * math.cos(heading)
     col, row = m.pixel_from_enu(east, north)
     reference = np.stack(
-        [map_coordinates(m.image_rgb[:, :, c].astype(np.float64), [row, col], order=1) for c in range(3)], axis=-1
+        [map_coordinates(m.image_rgb[:, :, c].astype(np.float64), [row, col], order=1) for c in range(3)],
+        axis=-1,
     )
     assert np.abs(view.astype(np.float64) - reference).max() <= 1.0  # cv2 uses 5-bit sub-pixel weights
 

@@ -5,19 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 SHARED_DATA = Path(__file__).parents[2] / ".." / "shared" / "data"
 NAIP_DIR = SHARED_DATA / "naip-two-dates"
 NAIP_2016 = NAIP_DIR / "m_4709963_se_14_1_20160816.tif"
 NAIP_2020 = NAIP_DIR / "m_4709963_se_14_1_20200831.tif"
-
-
-@pytest.fixture
-def naip_2016() -> Path:
-    if not NAIP_2016.is_file():
-        pytest.skip(f"real NAIP imagery not found at {NAIP_2016.resolve()} (the shared data folder is absent)")
-    return NAIP_2016
 
 
 def textured_image(width_px: int, height_px: int, seed: int = 0) -> np.ndarray:

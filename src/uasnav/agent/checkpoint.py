@@ -105,7 +105,9 @@ def save_checkpoint(
     images_rgb = images.images_rgb if isinstance(images, LandmarkImages) else images
     source = images.source if isinstance(images, LandmarkImages) else "array"
     if net.config != config.network_config():
-        raise CheckpointError(f"network config {net.config} does not match the training config's {config.network_config()}")
+        raise CheckpointError(
+            f"network config {net.config} does not match the training config's {config.network_config()}"
+        )
     buffer = io.BytesIO()
     torch.save(net.state_dict(), buffer)
     weights = buffer.getvalue()
@@ -138,11 +140,15 @@ def load_checkpoint(path: str | Path, *, world: Any = None, grid: LandmarkGrid |
         folder = folder.parent
     meta_path = folder / META_NAME
     if not meta_path.is_file():
-        raise CheckpointError(f"{str(folder)!r} is not a checkpoint folder (no {META_NAME}); train one with `uasnav train`")
+        raise CheckpointError(
+            f"{str(folder)!r} is not a checkpoint folder (no {META_NAME}); train one with `uasnav train`"
+        )
     try:
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise CheckpointError(f"{meta_path}: corrupted, not valid JSON ({error}); retrain or restore the checkpoint") from None
+        raise CheckpointError(
+            f"{meta_path}: corrupted, not valid JSON ({error}); retrain or restore the checkpoint"
+        ) from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
         raise CheckpointError(f"{meta_path}: format {got!r} is not the supported {FORMAT!r}")
@@ -153,9 +159,13 @@ def load_checkpoint(path: str | Path, *, world: Any = None, grid: LandmarkGrid |
         images_sha = str(meta["images_sha256"])
         world_meta = meta["world"]
     except KeyError as error:
-        raise CheckpointError(f"{meta_path}: missing entry {error} (corrupted or written by another version)") from None
+        raise CheckpointError(
+            f"{meta_path}: missing entry {error} (corrupted or written by another version)"
+        ) from None
     except ValidationError as error:
-        raise CheckpointError(f"{meta_path}: training config invalid: {format_validation_error(error, str(meta_path))}") from None
+        raise CheckpointError(
+            f"{meta_path}: training config invalid: {format_validation_error(error, str(meta_path))}"
+        ) from None
 
     weights_path = folder / WEIGHTS_NAME
     if not weights_path.is_file():
@@ -190,9 +200,13 @@ def load_checkpoint(path: str | Path, *, world: Any = None, grid: LandmarkGrid |
     except (OSError, KeyError, ValueError) as error:
         raise CheckpointError(f"{landmarks_path}: missing or corrupted ({error})") from None
     if images_hash(images_rgb) != images_sha:
-        raise CheckpointError(f"{landmarks_path}: landmark observations changed since training (SHA-256 mismatch)")
+        raise CheckpointError(
+            f"{landmarks_path}: landmark observations changed since training (SHA-256 mismatch)"
+        )
     if images_rgb.shape[0] != grid.size:
-        raise CheckpointError(f"{landmarks_path}: {images_rgb.shape[0]} observations for a {grid.size}-landmark grid")
+        raise CheckpointError(
+            f"{landmarks_path}: {images_rgb.shape[0]} observations for a {grid.size}-landmark grid"
+        )
 
     recorded_hash = world_meta.get("manifest_hash") if isinstance(world_meta, dict) else None
     if world is not None:
@@ -227,7 +241,9 @@ def _grid_from(record: Any, expected: LandmarkGrid | None, source: Path) -> Land
     except (TypeError, ValueError) as error:
         raise CheckpointError(f"{source}: grid record {record!r} is invalid ({error})") from None
     if expected is not None and grid != expected:
-        raise CheckpointError(f"{source}: trained on grid {grid_record(grid)}, asked to use it on {grid_record(expected)}")
+        raise CheckpointError(
+            f"{source}: trained on grid {grid_record(grid)}, asked to use it on {grid_record(expected)}"
+        )
     return grid
 
 

@@ -29,16 +29,28 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         description="Train a DCQN (Double DQN, replay, target network) on the UASNAV grid. Writes a checkpoint, "
         "TensorBoard logs (OUT/tensorboard), training_curve.png, policy.png and result.json to OUT.",
     )
-    train.add_argument("--world", type=Path, default=None, help="world folder (default: synthetic landmark tiles)")
+    train.add_argument(
+        "--world", type=Path, default=None, help="world folder (default: synthetic landmark tiles)"
+    )
     goal = train.add_mutually_exclusive_group()
-    goal.add_argument("--goal", default=None, help="fixed goal landmark id, e.g. r0c0 (default: the preset's)")
-    goal.add_argument("--goal-conditioned", action="store_true", help="one policy for any goal (goal image observed)")
-    train.add_argument("--actions", type=int, choices=(4, 8), default=None, help="4 (N, S, E, W) or 8 (with diagonals)")
+    goal.add_argument(
+        "--goal", default=None, help="fixed goal landmark id, e.g. r0c0 (default: the preset's)"
+    )
+    goal.add_argument(
+        "--goal-conditioned", action="store_true", help="one policy for any goal (goal image observed)"
+    )
+    train.add_argument(
+        "--actions", type=int, choices=(4, 8), default=None, help="4 (N, S, E, W) or 8 (with diagonals)"
+    )
     train.add_argument("--episodes", type=int, default=None, help="training episodes")
     train.add_argument("--seed", type=int, default=None, help="root seed")
-    train.add_argument("--no-fly", default=None, metavar="ID,ID", help="no-fly landmarks (obstacles), comma-separated")
+    train.add_argument(
+        "--no-fly", default=None, metavar="ID,ID", help="no-fly landmarks (obstacles), comma-separated"
+    )
     train.add_argument("--preset", default=None, help="training preset: paper (default) or goal-conditioned")
-    train.add_argument("--init", type=Path, default=None, metavar="CHECKPOINT", help="continue from a checkpoint")
+    train.add_argument(
+        "--init", type=Path, default=None, metavar="CHECKPOINT", help="continue from a checkpoint"
+    )
     train.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     train.add_argument("--out", type=Path, required=True, help="output folder (checkpoint and plots)")
     train.set_defaults(handler=_train)
@@ -49,9 +61,15 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         description="Greedy episodes in the grid env: success rate, mean steps, steps / optimal, collisions, per start.",
     )
     evaluate.add_argument("checkpoint", type=Path, help="checkpoint folder written by `uasnav train`")
-    evaluate.add_argument("--world", type=Path, default=None, help="check the checkpoint against this world folder")
-    evaluate.add_argument("--episodes", type=int, default=100, help="random-start episodes (default 100, the paper)")
-    evaluate.add_argument("--all-starts", action="store_true", help="instead: every start (and every goal, goal-conditioned)")
+    evaluate.add_argument(
+        "--world", type=Path, default=None, help="check the checkpoint against this world folder"
+    )
+    evaluate.add_argument(
+        "--episodes", type=int, default=100, help="random-start episodes (default 100, the paper)"
+    )
+    evaluate.add_argument(
+        "--all-starts", action="store_true", help="instead: every start (and every goal, goal-conditioned)"
+    )
     evaluate.add_argument("--no-fly", default=None, metavar="ID,ID", help="obstacles placed after training")
     evaluate.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
     evaluate.add_argument("--out", type=Path, default=None, help="write evaluation.json and policy.png here")
@@ -64,7 +82,9 @@ def _no_fly(text: str | None) -> tuple[str, ...] | None:
     return tuple(part.strip() for part in text.split(",") if part.strip())
 
 
-def _load_world_images(world_dir: Path | None, size_px: tuple[int, int], grid: Any = None) -> tuple[Any, Any, Any]:
+def _load_world_images(
+    world_dir: Path | None, size_px: tuple[int, int], grid: Any = None
+) -> tuple[Any, Any, Any]:
     from uasnav.agent.landmark_images import from_world, synthetic_landmarks
     from uasnav.world.grid import LandmarkGrid
 
@@ -79,14 +99,16 @@ def _load_world_images(world_dir: Path | None, size_px: tuple[int, int], grid: A
 
 def _train(args: argparse.Namespace) -> int:
     from uasnav.agent.checkpoint import load_checkpoint, save_checkpoint
+    from uasnav.agent.dcqn import images_to_tensor
     from uasnav.agent.evaluation import plot_policy_arrows
     from uasnav.agent.shortest_path import blocked_mask, optimal_actions
     from uasnav.agent.training import PRESETS, greedy_action_table, plot_training_curves, train
-    from uasnav.agent.dcqn import images_to_tensor
 
     preset_name = args.preset or ("goal-conditioned" if args.goal_conditioned else "paper")
     if preset_name not in PRESETS:
-        raise ConfigError(f"unknown training preset {preset_name!r}; choose one of {', '.join(sorted(PRESETS))}")
+        raise ConfigError(
+            f"unknown training preset {preset_name!r}; choose one of {', '.join(sorted(PRESETS))}"
+        )
     config = PRESETS[preset_name]
     env_changes: dict[str, Any] = {}
     if args.goal_conditioned:
@@ -125,11 +147,19 @@ def _train(args: argparse.Namespace) -> int:
     goal = grid.landmark(config.env.goal).index if config.env.goal is not None else 0
     actions = table if table.ndim == 1 else table[goal]
     plot_policy_arrows(
-        args.out / "policy.png", grid, config.env.directions, actions, goal, images=images, blocked=blocked,
+        args.out / "policy.png",
+        grid,
+        config.env.directions,
+        actions,
+        goal,
+        images=images,
+        blocked=blocked,
         optimal=optimal_actions(grid, goal, config.env.directions, blocked),
     )
     (args.out / "result.json").write_text(
-        json.dumps({"schema": "uasnav.agent.train/1", "config": config.model_dump(mode="json"), **summary}, indent=2)
+        json.dumps(
+            {"schema": "uasnav.agent.train/1", "config": config.model_dump(mode="json"), **summary}, indent=2
+        )
         + "\n",
         encoding="utf-8",
     )
@@ -191,8 +221,14 @@ def _eval(args: argparse.Namespace) -> int:
         goal = 0 if fixed_goal is None else fixed_goal
         actions = policy.greedy_actions()
         plot_policy_arrows(
-            args.out / "policy.png", grid, env_cfg.directions, actions if actions.ndim == 1 else actions[goal], goal,
-            images=decor, blocked=blocked, optimal=optimal_actions(grid, goal, env_cfg.directions, blocked),
+            args.out / "policy.png",
+            grid,
+            env_cfg.directions,
+            actions if actions.ndim == 1 else actions[goal],
+            goal,
+            images=decor,
+            blocked=blocked,
+            optimal=optimal_actions(grid, goal, env_cfg.directions, blocked),
         )
         print(f"wrote {args.out / 'evaluation.json'} and {args.out / 'policy.png'}")
     return 0

@@ -55,7 +55,9 @@ class LandmarkEncoder(nn.Module):
             )
         layers: list[nn.Module] = []
         in_channels = 3
-        for out_channels, kernel, stride in zip(config.channels, config.kernel_sizes, config.strides, strict=True):
+        for out_channels, kernel, stride in zip(
+            config.channels, config.kernel_sizes, config.strides, strict=True
+        ):
             layers += [nn.Conv2d(in_channels, out_channels, kernel, stride, padding=kernel // 2), nn.ReLU()]
             in_channels = out_channels
         self.convs = nn.Sequential(*layers)
@@ -100,7 +102,9 @@ class Dcqn(nn.Module):
         """``[B, 3, H, W]`` -> ``[B, D]``."""
         return self.encoder(images)  # type: ignore[no-any-return]
 
-    def q_from_embeddings(self, obs_embedding: torch.Tensor, goal_embedding: torch.Tensor | None = None) -> torch.Tensor:
+    def q_from_embeddings(
+        self, obs_embedding: torch.Tensor, goal_embedding: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """``[B, D]`` (and goal ``[B, D]``) -> ``[B, A]``."""
         if self.config.goal_conditioned:
             if goal_embedding is None:
@@ -126,7 +130,9 @@ class Dcqn(nn.Module):
         n = embeddings.shape[0]
         goals = embeddings.repeat_interleave(n, dim=0)
         obs = embeddings.repeat(n, 1)
-        parts = [self.q_from_embeddings(obs[i : i + chunk], goals[i : i + chunk]) for i in range(0, n * n, chunk)]
+        parts = [
+            self.q_from_embeddings(obs[i : i + chunk], goals[i : i + chunk]) for i in range(0, n * n, chunk)
+        ]
         return torch.cat(parts).reshape(n, n, -1)
 
 

@@ -142,7 +142,9 @@ class EvaluationReport:
 class _Optima:
     """Cached BFS steps and Dijkstra metres per goal."""
 
-    def __init__(self, grid: LandmarkGrid, directions: Sequence[Direction], blocked: npt.NDArray[np.bool_]) -> None:
+    def __init__(
+        self, grid: LandmarkGrid, directions: Sequence[Direction], blocked: npt.NDArray[np.bool_]
+    ) -> None:
         self.grid, self.directions, self.blocked = grid, tuple(directions), blocked
         self._steps: dict[int, npt.NDArray[np.int64]] = {}
         self._metres: dict[int, npt.NDArray[np.float64]] = {}
@@ -158,7 +160,9 @@ class _Optima:
         return self._metres[goal]
 
 
-def all_pairs(grid: LandmarkGrid, goals: Sequence[int] | None = None, blocked: npt.NDArray[np.bool_] | None = None) -> list[tuple[int, int]]:
+def all_pairs(
+    grid: LandmarkGrid, goals: Sequence[int] | None = None, blocked: npt.NDArray[np.bool_] | None = None
+) -> list[tuple[int, int]]:
     """Every (start, goal) with start != goal and neither blocked; ``goals`` defaults to all."""
     mask = np.zeros(grid.size, dtype=bool) if blocked is None else blocked
     goal_list = range(grid.size) if goals is None else goals
@@ -289,10 +293,20 @@ def plot_policy_arrows(
     figure, axes = plt.subplots(figsize=(8, 6.5))
     half_w = grid.extent_m[0] / 2.0
     half_h = grid.extent_m[1] / 2.0
-    if images is not None and images.mosaic_rgb is not None and images.mosaic_gsd_m and images.mosaic_origin_enu_m:
+    if (
+        images is not None
+        and images.mosaic_rgb is not None
+        and images.mosaic_gsd_m
+        and images.mosaic_origin_enu_m
+    ):
         east0, north0 = images.mosaic_origin_enu_m
         height_px, width_px = images.mosaic_rgb.shape[:2]
-        extent = (east0, east0 + width_px * images.mosaic_gsd_m, north0 - height_px * images.mosaic_gsd_m, north0)
+        extent = (
+            east0,
+            east0 + width_px * images.mosaic_gsd_m,
+            north0 - height_px * images.mosaic_gsd_m,
+            north0,
+        )
         axes.imshow(images.mosaic_rgb, extent=extent, origin="upper")
     mask = np.zeros(grid.size, dtype=bool) if blocked is None else blocked
     for landmark in grid.landmarks:
@@ -316,8 +330,17 @@ def plot_policy_arrows(
         dx = direction.d_col * grid.spacing_east_m * 0.35
         dy = -direction.d_row * grid.spacing_north_m * 0.35
         good = optimal is None or bool(optimal[landmark.index, a])
-        axes.arrow(x - dx / 2, y - dy / 2, dx, dy, width=1.2, head_width=5, length_includes_head=True,
-                   color="lime" if good else "red", alpha=0.9)
+        axes.arrow(
+            x - dx / 2,
+            y - dy / 2,
+            dx,
+            dy,
+            width=1.2,
+            head_width=5,
+            length_includes_head=True,
+            color="lime" if good else "red",
+            alpha=0.9,
+        )
     axes.set_xlim(grid.center_east_m - half_w, grid.center_east_m + half_w)
     axes.set_ylim(grid.center_north_m - half_h, grid.center_north_m + half_h)
     axes.set_xlabel("east (m)")

@@ -148,7 +148,10 @@ class VideoCaptureSource:
                 continue
             if image.ndim == 2:
                 image = np.repeat(image[:, :, None], 3, axis=2)
-            if self._expected_size_px is not None and (image.shape[1], image.shape[0]) != self._expected_size_px:
+            if (
+                self._expected_size_px is not None
+                and (image.shape[1], image.shape[0]) != self._expected_size_px
+            ):
                 with self._condition:
                     self._failure = (
                         f"frame size {image.shape[1]}x{image.shape[0]} differs from the expected "
@@ -185,7 +188,9 @@ class VideoCaptureSource:
         self._stopped.set()
         self._thread.join(timeout=4.0)
         if self._thread.is_alive():
-            _log.warning("camera reader for %s did not stop within 4 s; it ends after its read timeout", self.url)
+            _log.warning(
+                "camera reader for %s did not stop within 4 s; it ends after its read timeout", self.url
+            )
 
     def __enter__(self) -> VideoCaptureSource:
         return self
@@ -214,7 +219,9 @@ class CallableFrameSource:
         timestamp_s, image_bgr = result
         image = np.asarray(image_bgr)
         if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
-            raise ConfigError(f"in-process renderer returned {image.dtype} {image.shape}; expected uint8 [H, W, 3]")
+            raise ConfigError(
+                f"in-process renderer returned {image.dtype} {image.shape}; expected uint8 [H, W, 3]"
+            )
         frame = CameraFrame(float(timestamp_s), image, self._sequence)
         self._sequence += 1
         self.frames_received += 1

@@ -33,6 +33,7 @@ from uasnav.agent.landmark_images import DEFAULT_SIZE_PX, LandmarkImages, synthe
 from uasnav.agent.shortest_path import UNREACHABLE, blocked_mask, distance_field, transition_table
 from uasnav.config import FrozenModel
 from uasnav.errors import ConfigError
+from uasnav.perturbation import ImageEffects
 from uasnav.world.grid import ALL_DIRECTIONS, CARDINAL_DIRECTIONS, Direction, LandmarkGrid
 
 ENV_ID = "uasnav/Grid-v0"
@@ -61,6 +62,9 @@ class GridEnvConfig(FrozenModel):
     no_fly: tuple[int | str, ...] = ()
     random_no_fly: int = Field(default=0, ge=0, description="extra no-fly cells drawn at each reset")
     observation_size_px: tuple[int, int] = DEFAULT_SIZE_PX
+    #: Training-time image perturbation (the image half of the shared Perturbation spec),
+    #: applied afresh to every observation with the env's RNG.
+    image_effects: ImageEffects | None = None
 
     @field_validator("observation_size_px")
     @classmethod
@@ -119,7 +123,7 @@ class GridEnv(gym.Env[Any, np.int64]):
         perturb: optional training-time image perturbation applied to each observation.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 - gymnasium declares it so
 
     def __init__(
         self,
@@ -145,8 +149,16 @@ class GridEnv(gym.Env[Any, np.int64]):
         self.observations_rgb = validate_images(self.grid, observations_rgb)
         height, width = self.observations_rgb.shape[1:3]
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ConfigError(f"render_mode {render_mode!r} is not supported; use one of {self.metadata['render_modes']}")
+            raise ConfigError(
+                f"render_mode {render_mode!r} is not supported; use one of {self.metadata['render_modes']}"
+            )
         self.render_mode = render_mode
+        if (
+            perturb is None
+            and self.config.image_effects is not None
+            and not self.config.image_effects.is_identity
+        ):
+            perturb = image_effects_perturber(self.config.image_effects)
         self.perturb = perturb
         self.directions = self.config.directions
         self.action_space = gym.spaces.Discrete(len(self.directions))
@@ -211,7 +223,9 @@ class GridEnv(gym.Env[Any, np.int64]):
 
     # -- gymnasium API -----------------------------------------------------------------------
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = set(options) - {"start", "goal", "no_fly"}
@@ -231,7 +245,9 @@ class GridEnv(gym.Env[Any, np.int64]):
         # Bounded rejection sampling: at most 1000 draws for a layout where start reaches goal.
         for _ in range(1000):
             mask = blocked.copy()
-            goal_pool = np.flatnonzero(~mask & (np.arange(self.grid.size) != (start if start is not None else -1)))
+            goal_pool = np.flatnonzero(
+                ~mask & (np.arange(self.grid.size) != (start if start is not None else -1))
+            )
             goal_i = goal if goal is not None else int(rng.choice(goal_pool))
             if self.config.random_no_fly:
                 free = np.flatnonzero(~mask)
@@ -243,7 +259,9 @@ class GridEnv(gym.Env[Any, np.int64]):
                 raise ConfigError("no free start cell: the goal is the only cell not blocked")
             start_i = start if start is not None else int(rng.choice(candidates))
             if start_i == goal_i:
-                raise ConfigError(f"start and goal are both {self.grid.landmark(goal_i).id}: give different cells")
+                raise ConfigError(
+                    f"start and goal are both {self.grid.landmark(goal_i).id}: give different cells"
+                )
             steps = distance_field(self.grid, goal_i, self.directions, mask)
             if steps[start_i] != UNREACHABLE:
                 break
@@ -273,7 +291,7 @@ class GridEnv(gym.Env[Any, np.int64]):
         if self._needs_reset:
             raise ConfigError("step() called before reset() or after the episode ended: call reset() first")
         if not self.action_space.contains(np.int64(action)):
-            raise ConfigError(f"action {action!r} is not in Discrete({self.action_space.n})")
+            raise ConfigError(f"action {action!r} is not in Discrete({len(self.directions)})")
         a = int(action)
         collided = bool(self._collided[self._cell, a])
         self._cell = int(self._next_cell[self._cell, a])
@@ -290,7 +308,9 @@ class GridEnv(gym.Env[Any, np.int64]):
         if self.perturb is not None:
             image = np.asarray(self.perturb(image, self.np_random), dtype=np.uint8)
             if image.shape != self.observations_rgb.shape[1:]:
-                raise ConfigError(f"perturb returned shape {image.shape}, expected {self.observations_rgb.shape[1:]}")
+                raise ConfigError(
+                    f"perturb returned shape {image.shape}, expected {self.observations_rgb.shape[1:]}"
+                )
         else:
             image = image.copy()
         return image
@@ -331,6 +351,16 @@ class GridEnv(gym.Env[Any, np.int64]):
         return canvas
 
 
+def image_effects_perturber(effects: ImageEffects) -> ObservationPerturber:
+    """An :data:`ObservationPerturber` applying ``effects`` (``uasnav.image_effects``) to RGB tiles."""
+    from uasnav.image_effects import apply_image_effects
+
+    def perturb(image_rgb: npt.NDArray[np.uint8], rng: np.random.Generator) -> npt.NDArray[np.uint8]:
+        return np.asarray(apply_image_effects(image_rgb, effects, rng, order="rgb"), dtype=np.uint8)
+
+    return perturb
+
+
 def make_grid_env(
     world: Any = None,
     *,
@@ -364,6 +394,7 @@ __all__ = [
     "ObservationPerturber",
     "RewardSpec",
     "RewardTerms",
+    "image_effects_perturber",
     "make_grid_env",
     "reward_terms",
     "rewards_batch",

@@ -68,7 +68,9 @@ def resize_rgb(image_rgb: npt.NDArray[np.uint8], size_px: tuple[int, int]) -> np
     return np.asarray(cv2.resize(image_rgb, (width, height), interpolation=interpolation), dtype=np.uint8)
 
 
-def from_world(world: Any, size_px: tuple[int, int] = DEFAULT_SIZE_PX, *, condition: Any = None) -> LandmarkImages:
+def from_world(
+    world: Any, size_px: tuple[int, int] = DEFAULT_SIZE_PX, *, condition: Any = None
+) -> LandmarkImages:
     """The world's matching tiles at ``size_px``; ``world`` is a ``uasnav.world.World``."""
     grid: LandmarkGrid = world.grid
     images = []
@@ -79,7 +81,9 @@ def from_world(world: Any, size_px: tuple[int, int] = DEFAULT_SIZE_PX, *, condit
             tile = world.landmark_tile(landmark, kind="match")
         tile = np.asarray(tile)
         if tile.dtype != np.uint8 or tile.ndim != 3 or tile.shape[2] != 3:
-            raise WorldError(f"landmark tile {landmark.id} is {tile.dtype} {list(tile.shape)}, expected uint8 RGB")
+            raise WorldError(
+                f"landmark tile {landmark.id} is {tile.dtype} {list(tile.shape)}, expected uint8 RGB"
+            )
         images.append(resize_rgb(tile, size_px))
     mosaic_rgb = None
     gsd_m = None
@@ -101,13 +105,15 @@ def from_world(world: Any, size_px: tuple[int, int] = DEFAULT_SIZE_PX, *, condit
     )
 
 
-def _smooth_noise(rng: np.random.Generator, shape: tuple[int, int], scale_px: float) -> npt.NDArray[np.float32]:
+def _smooth_noise(
+    rng: np.random.Generator, shape: tuple[int, int], scale_px: float
+) -> npt.NDArray[np.float32]:
     """Band-limited noise in [0, 1]: white noise blurred with a Gaussian of ``scale_px``."""
     noise = rng.standard_normal(shape).astype(np.float32)
     blurred = cv2.GaussianBlur(noise, (0, 0), sigmaX=scale_px, sigmaY=scale_px)
     blurred -= blurred.min()
     peak = float(blurred.max())
-    return blurred / peak if peak > 0 else blurred
+    return np.asarray(blurred / peak if peak > 0 else blurred, dtype=np.float32)
 
 
 def synthetic_mosaic(

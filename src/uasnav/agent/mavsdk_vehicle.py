@@ -9,9 +9,10 @@ an event with a ``time.monotonic()`` deadline, so that no call can hang longer t
 Any MAVSDK connection URL works: ``udpin://127.0.0.1:14540`` (the simulator, PX4 SITL),
 ``udpout://192.168.1.10:14580``, ``serial:///dev/ttyUSB0:57600``, ``tcpout://...``.
 
-Telemetry is cached from subscriptions (callbacks on MAVSDK's thread, guarded by a lock). The
-position stream is subscribed for its *relative altitude only*: latitude and longitude are
-dropped on arrival, because the navigator must fly by the camera alone.
+Telemetry is cached from subscriptions (callbacks on MAVSDK's thread, guarded by a lock). No
+position stream is subscribed at all: altitude comes from the ALTITUDE message (barometer,
+``altitude_relative_m``) and heading from the attitude, both of which a GPS-denied PX4 still
+sends; the navigator must fly by the camera alone.
 
 Degrees exist only here: MAVSDK's ``VelocityNedYaw`` and ``EulerAngle`` are in degrees.
 """
@@ -30,7 +31,16 @@ from uasnav.errors import ConfigError, LinkError
 
 _log = logging.getLogger(__name__)
 
-_URL_SCHEMES = ("udpin://", "udpout://", "udp://", "tcpin://", "tcpout://", "tcp://", "serial://", "serial_flowcontrol://")
+_URL_SCHEMES = (
+    "udpin://",
+    "udpout://",
+    "udp://",
+    "tcpin://",
+    "tcpout://",
+    "tcp://",
+    "serial://",
+    "serial_flowcontrol://",
+)
 
 # MAVSDK telemetry FlightMode (IntEnum values) -> ours.
 _FLIGHT_MODES = {
@@ -56,6 +66,24 @@ _LANDED_STATES = {
     3: LandedState.TAKING_OFF,
     4: LandedState.LANDING,
 }
+
+
+_mavsdk_log_hooked = False
+
+
+def _route_mavsdk_log() -> None:
+    """Send libmavsdk's console output to this module's logger (once per process)."""
+    global _mavsdk_log_hooked
+    if _mavsdk_log_hooked:
+        return
+    from mavsdk import log_subscribe
+
+    def forward(level: Any, message: str, file: str, line: int) -> bool:
+        _log.debug("mavsdk: %s (%s:%s)", message, file, line)
+        return True  # suppress MAVSDK's own printing
+
+    log_subscribe(forward)
+    _mavsdk_log_hooked = True
 
 
 def validate_connection_url(url: str) -> str:
@@ -112,10 +140,13 @@ class MavsdkVehicle:
         from mavsdk.plugins.telemetry import Telemetry as MavsdkTelemetry
 
         deadline = time.monotonic() + timeout_s
+        _route_mavsdk_log()
         self._mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         result = self._mavsdk.add_any_connection(self.url)
         if result != ConnectionResult.SUCCESS:
-            raise LinkError(f"MAVSDK could not open {self.url!r}: {ConnectionResult(result).name}", result=result)
+            raise LinkError(
+                f"MAVSDK could not open {self.url!r}: {ConnectionResult(result).name}", result=result
+            )
         system = None
         while system is None:
             remaining = deadline - time.monotonic()
@@ -134,7 +165,9 @@ class MavsdkVehicle:
         self._subscribe()
         _log.info("connected to system %d on %s", system.get_system_id(), self.url)
         # Wait for the first heartbeat-derived fields so telemetry() is meaningful at once.
-        self._wait_for(lambda t: t.flight_mode is not FlightMode.UNKNOWN, deadline, "the first flight-mode report")
+        self._wait_for(
+            lambda t: t.flight_mode is not FlightMode.UNKNOWN, deadline, "the first flight-mode report"
+        )
 
     def _subscribe(self) -> None:
         tel = self._telemetry
@@ -158,18 +191,17 @@ class MavsdkVehicle:
             with self._lock:
                 self._landed = _LANDED_STATES.get(int(value), LandedState.UNKNOWN)
 
-        def on_position(value: Any, user_data: Any = None) -> None:
-            # Only the height above home is kept; horizontal position is deliberately dropped.
+        def on_altitude(value: Any, user_data: Any = None) -> None:
             with self._lock:
-                self._altitude_m = float(value.relative_altitude_m)
+                self._altitude_m = float(value.altitude_relative_m)
 
         def on_attitude(value: Any, user_data: Any = None) -> None:
             with self._lock:
-                self._rpy_rad = (math.radians(value.roll_deg), math.radians(value.pitch_deg), math.radians(value.yaw_deg))
-
-        def on_heading(value: Any, user_data: Any = None) -> None:
-            with self._lock:
-                self._heading_rad = math.radians(value.heading_deg)
+                self._rpy_rad = (
+                    math.radians(value.roll_deg),
+                    math.radians(value.pitch_deg),
+                    math.radians(value.yaw_deg),
+                )
 
         def on_battery(value: Any, user_data: Any = None) -> None:
             remaining = float(value.remaining_percent)
@@ -181,9 +213,8 @@ class MavsdkVehicle:
             ("armed", on_armed),
             ("flight_mode", on_mode),
             ("landed_state", on_landed),
-            ("position", on_position),
+            ("altitude", on_altitude),
             ("attitude_euler", on_attitude),
-            ("heading", on_heading),
             ("battery", on_battery),
         ):
             handle = getattr(tel, f"subscribe_{name}")(callback)
@@ -256,7 +287,9 @@ class MavsdkVehicle:
         if self._system is None:
             raise LinkError("vehicle is not connected; call connect() first", result="NO_SYSTEM")
 
-    def _request(self, name: str, start: Callable[..., None], *args: Any, success: Any, timeout_s: float) -> None:
+    def _request(
+        self, name: str, start: Callable[..., None], *args: Any, success: Any, timeout_s: float
+    ) -> None:
         """Start ``start(*args, callback)`` and wait for its result until the deadline."""
         self._require()
         pending = _Pending()
@@ -270,7 +303,13 @@ class MavsdkVehicle:
     def _action_request(self, name: str, *args: Any, timeout_s: float) -> None:
         from mavsdk.plugins.action import ActionResult
 
-        self._request(name, getattr(self._action, f"{name}_async"), *args, success=ActionResult.SUCCESS, timeout_s=timeout_s)
+        self._request(
+            name,
+            getattr(self._action, f"{name}_async"),
+            *args,
+            success=ActionResult.SUCCESS,
+            timeout_s=timeout_s,
+        )
 
     def arm(self, *, timeout_s: float = 5.0) -> None:
         deadline = time.monotonic() + timeout_s
@@ -297,8 +336,12 @@ class MavsdkVehicle:
         deadline = time.monotonic() + timeout_s
         yaw = self.telemetry().yaw_ned_rad
         # Offboard needs a setpoint first (MAVSDK refuses start() without one).
-        self._offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, math.degrees(yaw) if math.isfinite(yaw) else 0.0))
-        self._request("offboard start", self._offboard.start_async, success=OffboardResult.SUCCESS, timeout_s=timeout_s)
+        self._offboard.set_velocity_ned(
+            VelocityNedYaw(0.0, 0.0, 0.0, math.degrees(yaw) if math.isfinite(yaw) else 0.0)
+        )
+        self._request(
+            "offboard start", self._offboard.start_async, success=OffboardResult.SUCCESS, timeout_s=timeout_s
+        )
         self._wait_for(lambda t: t.flight_mode is FlightMode.OFFBOARD, deadline, "the offboard mode")
 
     def set_velocity_ned(self, command: VelocityCommand) -> None:
@@ -307,7 +350,9 @@ class MavsdkVehicle:
         self._require()
         try:
             self._offboard.set_velocity_ned(
-                VelocityNedYaw(command.north_m_s, command.east_m_s, command.down_m_s, math.degrees(command.yaw_ned_rad))
+                VelocityNedYaw(
+                    command.north_m_s, command.east_m_s, command.down_m_s, math.degrees(command.yaw_ned_rad)
+                )
             )
         except OffboardError as error:
             raise LinkError(f"velocity setpoint refused: {error.result.name}", result=error.result) from None
@@ -317,7 +362,12 @@ class MavsdkVehicle:
 
         if self._offboard is not None and self._offboard.is_active():
             try:
-                self._request("offboard stop", self._offboard.stop_async, success=OffboardResult.SUCCESS, timeout_s=timeout_s)
+                self._request(
+                    "offboard stop",
+                    self._offboard.stop_async,
+                    success=OffboardResult.SUCCESS,
+                    timeout_s=timeout_s,
+                )
             except LinkError as error:
                 _log.warning("%s", error)
 

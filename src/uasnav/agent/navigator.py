@@ -192,7 +192,7 @@ class NavigationOutcome:
         return self.end_time_s - self.start_time_s
 
 
-class _Abort(Exception):
+class _AbortError(Exception):
     def __init__(self, reason: str) -> None:
         super().__init__(reason)
         self.reason = reason
@@ -342,14 +342,19 @@ class Navigator:
         self._state_entered_s = start_s
         try:
             self._take_off()
-            self._transition(NavState.CONFIRMING_START, f"at {self.config.altitude_m:.0f} m; confirm {self.start.id}")
+            self._transition(
+                NavState.CONFIRMING_START, f"at {self.config.altitude_m:.0f} m; confirm {self.start.id}"
+            )
             next_tick_s = self.vehicle.now_s()
-            while self.state not in TERMINAL_STATES and self.state not in (NavState.LANDING, NavState.FAILSAFE):
+            while self.state not in TERMINAL_STATES and self.state not in (
+                NavState.LANDING,
+                NavState.FAILSAFE,
+            ):
                 try:
                     self._check_vehicle(start_s)
                     frame = self.frames.read(timeout_s=max(1.0, 3.0 * self._period_s))
                     self._tick(frame)
-                except _FailsafeNow:
+                except _FailsafeNowError:
                     break
                 next_tick_s += self._period_s
                 self.vehicle.wait(max(0.0, next_tick_s - self.vehicle.now_s()))
@@ -359,7 +364,7 @@ class Navigator:
                 self._land()
             elif self.state is NavState.FAILSAFE:
                 self._engage_failsafe()
-        except _Abort as abort:
+        except _AbortError as abort:
             self._reason = abort.reason
             if self.state is not NavState.ABORTED:
                 self._transition(NavState.ABORTED, abort.reason)
@@ -386,9 +391,9 @@ class Navigator:
     def _check_vehicle(self, start_s: float) -> None:
         telemetry = self.vehicle.telemetry()
         if not telemetry.connected:
-            raise _Abort("link to the vehicle lost; the autopilot's own failsafe takes over")
+            raise _AbortError("link to the vehicle lost; the autopilot's own failsafe takes over")
         if telemetry.flight_mode is not FlightMode.OFFBOARD and self.state is not NavState.IDLE:
-            raise _Abort(
+            raise _AbortError(
                 f"autopilot left offboard (now {telemetry.flight_mode.value}); "
                 "a failsafe or the pilot took over, the agent stops commanding"
             )
@@ -400,7 +405,7 @@ class Navigator:
     def _fail(self, reason: str) -> None:
         self._reason = reason
         self._transition(NavState.FAILSAFE, reason)
-        raise _FailsafeNow
+        raise _FailsafeNowError
 
     def _tick(self, frame: CameraFrame | None) -> None:
         self._frames_in_state += 1
@@ -456,17 +461,23 @@ class Navigator:
         return result
 
     def _on_confirming_start(self, frame: CameraFrame) -> None:
-        sighting = self._recognise(frame, [self.start, *self.grid.neighbours(self.start, self.directions).values()])
+        sighting = self._recognise(
+            frame, [self.start, *self.grid.neighbours(self.start, self.directions).values()]
+        )
         if sighting is not None:
             landmark, _, _ = self._fix(sighting)
             self.current = self.start
             self.target = self.start
-            self._transition(NavState.CENTERING, f"start area recognised ({landmark.id}); centre over {self.start.id}")
+            self._transition(
+                NavState.CENTERING, f"start area recognised ({landmark.id}); centre over {self.start.id}"
+            )
             self._on_centering(frame, sighting)
             return
         self._stop(frame)
         if self._frames_in_state >= self.config.confirm_start_frames:
-            self._go_lost(frame, f"start landmark {self.start.id} not recognised in {self._frames_in_state} frames")
+            self._go_lost(
+                frame, f"start landmark {self.start.id} not recognised in {self._frames_in_state} frames"
+            )
 
     def _on_deciding(self, frame: CameraFrame) -> None:
         if self.current.index == self.goal.index:
@@ -476,7 +487,9 @@ class Navigator:
             self._transition(NavState.LANDING, self._reason)
             return
         if len(self.log.actions) >= self.config.max_steps:
-            self._fail(f"{len(self.log.actions)} steps without reaching the goal (max_steps {self.config.max_steps})")
+            self._fail(
+                f"{len(self.log.actions)} steps without reaching the goal (max_steps {self.config.max_steps})"
+            )
         direction = self.policy.act(self.current.index, self.goal.index)
         neighbour = self.grid.neighbour(self.current, direction)
         self.log.actions.append(direction.name)
@@ -485,7 +498,9 @@ class Navigator:
             return
         self.target = neighbour
         self._travel_since_fix_m = 0.0
-        self._transition(NavState.TRANSIT, f"policy: {direction.name} from {self.current.id} to {neighbour.id}")
+        self._transition(
+            NavState.TRANSIT, f"policy: {direction.name} from {self.current.id} to {neighbour.id}"
+        )
         self._on_transit(frame)
 
     def _expected_travel_m(self) -> float:
@@ -507,14 +522,16 @@ class Navigator:
                 )
             # Otherwise keep the transit command decided at the last recognised frame.
             return
-        landmark, offset_east, offset_north = self._fix(sighting)
+        landmark, _, _ = self._fix(sighting)
         if self.estimate is None:
             return
         to_target_east = self.estimate.east_m - self.target.center_east_m
         to_target_north = self.estimate.north_m - self.target.center_north_m
         distance_m = math.hypot(to_target_east, to_target_north)
         if distance_m <= self.config.capture_fraction * self._expected_travel_m():
-            self._transition(NavState.CENTERING, f"{self.target.id} {distance_m:.1f} m away (seen via {landmark.id})")
+            self._transition(
+                NavState.CENTERING, f"{self.target.id} {distance_m:.1f} m away (seen via {landmark.id})"
+            )
             self._on_centering(frame, sighting)
             return
         # Cruise toward the target: direction from the fix, speed capped at cruise.
@@ -548,7 +565,9 @@ class Navigator:
             self._arrival_count = 0
             self.current = self.target
             self.log.visited.append(self.current.id)
-            self._transition(NavState.DECIDING, f"arrived over {self.current.id} ({distance_m:.2f} m off centre)")
+            self._transition(
+                NavState.DECIDING, f"arrived over {self.current.id} ({distance_m:.2f} m off centre)"
+            )
             self._stop(frame)
             return
         north, east = centring_velocity(
@@ -564,8 +583,12 @@ class Navigator:
         self._transition(NavState.LOST, reason)
         self._failures += 1
         if self._failures > self.config.max_relocalisations:
-            self._fail(f"lost {self._failures} times (max_relocalisations {self.config.max_relocalisations}): {reason}")
-        self._transition(NavState.RELOCALISING, f"stopped and holding; global relocalisation (try {self._failures})")
+            self._fail(
+                f"lost {self._failures} times (max_relocalisations {self.config.max_relocalisations}): {reason}"
+            )
+        self._transition(
+            NavState.RELOCALISING, f"stopped and holding; global relocalisation (try {self._failures})"
+        )
         self.log.relocalisations += 1
 
     def _on_lost(self, frame: CameraFrame) -> None:
@@ -618,10 +641,15 @@ class Navigator:
             self.vehicle.hold()
         except LinkError as error:
             _log.warning("hold before the failsafe failed: %s", error)
+        if action == "return":
+            try:
+                self.vehicle.return_to_launch()
+            except LinkError as error:
+                # A GPS-denied vehicle cannot return home (PX4 refuses): land where it is.
+                _log.warning("return refused (%s); landing instead", error)
+                action = "land"
         if action == "land":
             self.vehicle.land()
-        else:
-            self.vehicle.return_to_launch()
         self._failsafe_engaged = action
         self._transition(NavState.DONE, f"failsafe {action}: {self._reason}")
         self._wait_on_ground(self.config.landing_timeout_s)
@@ -639,7 +667,7 @@ class Navigator:
         _log.warning("vehicle still armed %.0f s after the landing command", timeout_s)
 
 
-class _FailsafeNow(Exception):
+class _FailsafeNowError(Exception):
     """Unwinds a tick once the navigator decided on its failsafe."""
 
 

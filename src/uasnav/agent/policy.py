@@ -63,7 +63,9 @@ class DcqnPolicy:
         fixed_goal: int | None = None,
     ) -> None:
         if len(directions) != net.config.num_actions:
-            raise ConfigError(f"{len(directions)} directions given for a network with {net.config.num_actions} actions")
+            raise ConfigError(
+                f"{len(directions)} directions given for a network with {net.config.num_actions} actions"
+            )
         if net.config.goal_conditioned == (fixed_goal is not None):
             raise ConfigError("give fixed_goal for a fixed-goal network and only for one")
         self.net = net.eval()

@@ -39,7 +39,9 @@ class Geofence:
         )
 
     def contains(self, east_m: float, north_m: float) -> bool:
-        return self.min_east_m <= east_m <= self.max_east_m and self.min_north_m <= north_m <= self.max_north_m
+        return (
+            self.min_east_m <= east_m <= self.max_east_m and self.min_north_m <= north_m <= self.max_north_m
+        )
 
 
 @dataclass(frozen=True)
@@ -59,7 +61,9 @@ class PositionEstimate:
     north_m: float
     uncertainty_m: float
 
-    def advanced(self, command: VelocityCommand, dt_s: float, drift_fraction: float = 0.1) -> PositionEstimate:
+    def advanced(
+        self, command: VelocityCommand, dt_s: float, drift_fraction: float = 0.1
+    ) -> PositionEstimate:
         """Dead-reckon ``dt_s`` of ``command``; uncertainty grows with the distance flown."""
         distance_m = command.horizontal_speed_m_s * dt_s
         return PositionEstimate(
@@ -110,7 +114,9 @@ def limit_command(
             reasons.append(f"altitude {altitude_m:.1f} m at the {limits.max_altitude_m:.1f} m cap: no climb")
         if altitude_m <= limits.min_altitude_m and down > 0.0:
             down = 0.0
-            reasons.append(f"altitude {altitude_m:.1f} m at the {limits.min_altitude_m:.1f} m floor: no descent")
+            reasons.append(
+                f"altitude {altitude_m:.1f} m at the {limits.min_altitude_m:.1f} m floor: no descent"
+            )
     if estimate is not None:
         fence = limits.geofence
         if estimate.east_m >= fence.max_east_m and east > 0.0:

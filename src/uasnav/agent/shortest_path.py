@@ -43,13 +43,17 @@ class ShortestPath:
         return len(self.directions)
 
 
-def blocked_mask(grid: LandmarkGrid, blocked: Iterable[int | str] | npt.NDArray[np.bool_] | None) -> npt.NDArray[np.bool_]:
+def blocked_mask(
+    grid: LandmarkGrid, blocked: Iterable[int | str] | npt.NDArray[np.bool_] | None
+) -> npt.NDArray[np.bool_]:
     """Boolean mask ``[N]`` from landmark indices / ids (or an existing mask, validated)."""
     if blocked is None:
         return np.zeros(grid.size, dtype=bool)
     if isinstance(blocked, np.ndarray) and blocked.dtype == np.bool_:
         if blocked.shape != (grid.size,):
-            raise ConfigError(f"blocked mask has shape {blocked.shape}, expected ({grid.size},) for this grid")
+            raise ConfigError(
+                f"blocked mask has shape {blocked.shape}, expected ({grid.size},) for this grid"
+            )
         return blocked.copy()
     mask = np.zeros(grid.size, dtype=bool)
     for key in blocked:

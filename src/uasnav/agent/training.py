@@ -36,7 +36,7 @@ from torch import nn
 
 from uasnav.agent.dcqn import Dcqn, DcqnConfig, images_to_tensor
 from uasnav.agent.evaluation import EvaluationReport, all_pairs, rollout_actions_table
-from uasnav.agent.grid_env import GridEnv, GridEnvConfig
+from uasnav.agent.grid_env import GridEnv, GridEnvConfig, image_effects_perturber
 from uasnav.agent.landmark_images import LandmarkImages
 from uasnav.agent.replay import RelabelSpec, ReplayBuffer
 from uasnav.agent.shortest_path import blocked_mask
@@ -164,7 +164,12 @@ class TrainingResult:
 
 
 def evaluation_pairs(
-    grid: LandmarkGrid, env_config: GridEnvConfig, blocked: npt.NDArray[np.bool_], *, limit: int | None, seed: int
+    grid: LandmarkGrid,
+    env_config: GridEnvConfig,
+    blocked: npt.NDArray[np.bool_],
+    *,
+    limit: int | None,
+    seed: int,
 ) -> list[tuple[int, int]]:
     """All (start, goal) pairs of the task (fixed goal: every start), or a seeded sample of ``limit``."""
     goals = None if env_config.goal is None else [grid.landmark(env_config.goal).index]
@@ -185,7 +190,9 @@ def greedy_action_table(net: Dcqn, images: torch.Tensor) -> npt.NDArray[np.int64
     return np.asarray(table, dtype=np.int64)
 
 
-def _stack_observations(observations: list[Any], goal_conditioned: bool) -> tuple[torch.Tensor, torch.Tensor | None]:
+def _stack_observations(
+    observations: list[Any], goal_conditioned: bool
+) -> tuple[torch.Tensor, torch.Tensor | None]:
     if goal_conditioned:
         obs = images_to_tensor(np.stack([o["observation"] for o in observations]))
         goal = images_to_tensor(np.stack([o["goal"] for o in observations]))
@@ -241,7 +248,17 @@ def train(
         target.eval()
         try:
             result = _train_loop(
-                cfg, grid, images_rgb, net, target, env_seeds, replay_rng, explore_rng, log_dir, progress, on_episode
+                cfg,
+                grid,
+                images_rgb,
+                net,
+                target,
+                env_seeds,
+                replay_rng,
+                explore_rng,
+                log_dir,
+                progress,
+                on_episode,
             )
         finally:
             torch.set_num_threads(previous_threads)
@@ -270,6 +287,15 @@ def _train_loop(
     replay = ReplayBuffer(cfg.replay_capacity, grid.size)
     optimizer = torch.optim.Adam(net.parameters(), lr=cfg.learning_rate, foreach=True)
     relabel = cfg.relabel if goal_conditioned else None
+    effects = env_cfg.image_effects
+    augment = None
+    if effects is not None and not effects.is_identity:
+        perturb = image_effects_perturber(effects)
+
+        def augment(ids: torch.Tensor) -> torch.Tensor:
+            # Fresh perturbations of the batch's tiles each update (data augmentation).
+            return images_to_tensor(np.stack([perturb(images_rgb[i], replay_rng) for i in ids.tolist()]))
+
     writer = None
     if log_dir is not None:
         from torch.utils.tensorboard import SummaryWriter
@@ -327,7 +353,9 @@ def _train_loop(
                 episodes_done += 1
                 if writer is not None:
                     writer.add_scalar("episode/reward", record.reward, record.episode)
-                    writer.add_scalar("episode/steps_over_optimal", record.steps / record.optimal_steps, record.episode)
+                    writer.add_scalar(
+                        "episode/steps_over_optimal", record.steps / record.optimal_steps, record.episode
+                    )
                     writer.add_scalar("episode/success", float(record.success), record.episode)
                     writer.add_scalar("episode/epsilon", epsilon, record.episode)
                 if bar is not None:
@@ -338,13 +366,17 @@ def _train_loop(
                 episode_collisions[k] = 0
                 obs, info = env.reset()
                 if episodes_done % cfg.eval_interval_episodes == 0:
-                    _periodic_eval(result, net, images, grid, env_cfg, eval_pairs, blocked, episodes_done, t0, writer)
+                    _periodic_eval(
+                        result, net, images, grid, env_cfg, eval_pairs, blocked, episodes_done, t0, writer
+                    )
             observations[k] = obs
             infos[k] = info
         replay.add(cells, goals, actions.astype(np.int64), next_cells, collided)
         if len(replay) >= cfg.learning_starts:
             for _ in range(cfg.updates_per_step):
-                loss = _update(cfg, net, target_embeddings, target, optimizer, replay, images, replay_rng, relabel)
+                loss = _update(
+                    cfg, net, target_embeddings, target, optimizer, replay, images, replay_rng, relabel
+                )
                 result.updates += 1
                 if result.updates % cfg.target_update_interval == 0:
                     target.load_state_dict(net.state_dict(), strict=True)
@@ -359,14 +391,20 @@ def _train_loop(
     result.wall_time_s = time.monotonic() - t0
     final_pairs = evaluation_pairs(grid, env_cfg, blocked, limit=None, seed=cfg.seed)
     result.final = rollout_actions_table(
-        grid, env_cfg.directions, greedy_action_table(net, images), final_pairs,
-        blocked=blocked, max_steps=env_cfg.max_episode_steps,
+        grid,
+        env_cfg.directions,
+        greedy_action_table(net, images),
+        final_pairs,
+        blocked=blocked,
+        max_steps=env_cfg.max_episode_steps,
     )
     if writer is not None:
         for key, value in result.final.summary().items():
             writer.add_scalar(f"final/{key}", float(value), len(result.episodes))
         writer.close()
-    logger.info("trained %d episodes in %.1f s: %s", len(result.episodes), result.wall_time_s, result.final.summary())
+    logger.info(
+        "trained %d episodes in %.1f s: %s", len(result.episodes), result.wall_time_s, result.final.summary()
+    )
     return result
 
 
@@ -383,8 +421,12 @@ def _periodic_eval(
     writer: Any,
 ) -> None:
     report = rollout_actions_table(
-        grid, env_cfg.directions, greedy_action_table(net, images), pairs,
-        blocked=blocked, max_steps=env_cfg.max_episode_steps,
+        grid,
+        env_cfg.directions,
+        greedy_action_table(net, images),
+        pairs,
+        blocked=blocked,
+        max_steps=env_cfg.max_episode_steps,
     )
     record = EvalRecord(
         episode=episodes_done,
@@ -416,6 +458,7 @@ def _update(
     images: torch.Tensor,
     rng: np.random.Generator,
     relabel: RelabelSpec | None,
+    augment: Callable[[torch.Tensor], torch.Tensor] | None = None,
 ) -> float:
     batch = replay.sample(cfg.batch_size, rng, cfg.env.rewards, relabel)
     cell = torch.from_numpy(batch.cell)
@@ -424,7 +467,8 @@ def _update(
     ids = torch.cat([cell, next_cell, goal]) if cfg.env.goal_conditioned else torch.cat([cell, next_cell])
     unique, inverse = torch.unique(ids, return_inverse=True)
     b = len(batch.cell)
-    embeddings = net.embed(images[unique])  # [U, D], U <= N distinct landmarks in the batch
+    batch_images = images[unique] if augment is None else augment(unique)
+    embeddings = net.embed(batch_images)  # [U, D], U <= N distinct landmarks in the batch
     e_cell, e_next = embeddings[inverse[:b]], embeddings[inverse[b : 2 * b]]
     e_goal = embeddings[inverse[2 * b :]] if cfg.env.goal_conditioned else None
     q = net.q_from_embeddings(e_cell, e_goal).gather(1, torch.from_numpy(batch.action)[:, None])[:, 0]
@@ -462,14 +506,36 @@ def plot_training_curves(path: Path, result: TrainingResult, *, window: int = 10
     top.set_ylabel("episode reward")
     top.legend(loc="lower right")
     top.grid(alpha=0.3)
-    bottom.semilogy(episodes[success], ratios[success], ".", color="tab:green", markersize=3, label="training episode (reached)")
-    bottom.semilogy(episodes[~success], ratios[~success], "x", color="tab:red", markersize=3, label="training episode (time limit)")
+    bottom.semilogy(
+        episodes[success],
+        ratios[success],
+        ".",
+        color="tab:green",
+        markersize=3,
+        label="training episode (reached)",
+    )
+    bottom.semilogy(
+        episodes[~success],
+        ratios[~success],
+        "x",
+        color="tab:red",
+        markersize=3,
+        label="training episode (time limit)",
+    )
     if result.evaluations:
         ev_ep = [e.episode for e in result.evaluations]
         ev_ratio = [e.mean_steps_over_optimal if e.success_rate > 0 else np.nan for e in result.evaluations]
-        bottom.semilogy(ev_ep, ev_ratio, "-o", color="black", markersize=3, label="greedy eval: mean steps/optimal")
+        bottom.semilogy(
+            ev_ep, ev_ratio, "-o", color="black", markersize=3, label="greedy eval: mean steps/optimal"
+        )
         ax2 = bottom.twinx()
-        ax2.plot(ev_ep, [e.success_rate for e in result.evaluations], "--", color="tab:purple", label="greedy eval: success")
+        ax2.plot(
+            ev_ep,
+            [e.success_rate for e in result.evaluations],
+            "--",
+            color="tab:purple",
+            label="greedy eval: success",
+        )
         ax2.set_ylim(-0.02, 1.02)
         ax2.set_ylabel("greedy success rate")
     if result.converged_episode is not None:

@@ -1,10 +1,220 @@
-"""`uasnav` subcommands contributed by `uasnav.missions` (thin: parse, call the library)."""
+"""`uasnav` subcommands contributed by `uasnav.missions` (thin: parse, call the library).
+
+* ``uasnav mission run NAME|FILE [--mode sitl|lockstep] [--set key=value ...] --out DIR``
+* ``uasnav mission list`` — the catalog
+* ``uasnav sweep SPEC [--workers N] [--backend local|ray] [--address ADDR] --out DIR``
+* ``uasnav fly --connect URL --camera URL --mission NAME|FILE [--dry-run] [--out DIR]``
+* ``uasnav demo --out DIR`` — the residential-block mission, headless, end to end through MAVSDK
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 from typing import Any
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     """Add this subpackage's subcommands to the `uasnav` parser."""
+    mission = subparsers.add_parser("mission", help="run missions from the catalog or a mission file")
+    mission_sub = mission.add_subparsers(
+        dest="mission_command", metavar="MISSION_COMMAND", parser_class=type(mission)
+    )
+    mission.set_defaults(handler=lambda args: _help(mission))
+
+    run = mission_sub.add_parser(
+        "run",
+        help="fly one mission and write its results folder",
+        description="Fly a mission: 'sitl' starts the simulator as its own process and flies through MAVSDK "
+        "over UDP and the camera stream; 'lockstep' runs the same navigator in-process, deterministically.",
+    )
+    run.add_argument("mission", help="catalog name (see `uasnav mission list`) or mission YAML file")
+    run.add_argument("--mode", choices=("sitl", "lockstep"), default="sitl")
+    run.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a mission key, e.g. altitude_m=50",
+    )
+    run.add_argument("--out", type=Path, required=True, help="results folder")
+    run.add_argument("--no-progress", action="store_true", help="no progress display")
+    run.set_defaults(handler=_run)
+
+    listing = mission_sub.add_parser("list", help="list the catalog missions")
+    listing.set_defaults(handler=_list)
+
+    sweep = subparsers.add_parser(
+        "sweep",
+        help="run a sweep of missions (conditions x start/goal pairs x seeds)",
+        description="Run every combination of a sweep file on local processes or Ray; resumable.",
+    )
+    sweep.add_argument("spec", type=Path, help="sweep YAML file")
+    sweep.add_argument("--out", type=Path, required=True, help="sweep folder (runs/, sweep.csv, heatmap.png)")
+    sweep.add_argument(
+        "--workers", type=int, default=None, help="parallel runs (default: the file's, else 1)"
+    )
+    sweep.add_argument(
+        "--backend", choices=("local", "ray"), default=None, help="executor (default: the file's)"
+    )
+    sweep.add_argument(
+        "--address", default=None, help="Ray cluster address (default: start a local Ray instance)"
+    )
+    sweep.add_argument("--mode", choices=("sitl", "lockstep"), default=None, help="override the file's mode")
+    sweep.set_defaults(handler=_sweep)
+
+    fly = subparsers.add_parser(
+        "fly",
+        help="fly a mission on a real (or simulated) PX4 vehicle through MAVSDK and a camera URL",
+        description="Pre-flight checks (heartbeat, mode, battery, camera rate and size, start landmark) refuse "
+        "to arm on failure. Ctrl-C or a lost camera: hold, then land. --dry-run commands nothing.",
+    )
+    fly.add_argument(
+        "--connect",
+        required=True,
+        help="MAVSDK connection URL, e.g. udpin://0.0.0.0:14540 or serial:///dev/ttyUSB0:57600",
+    )
+    fly.add_argument(
+        "--camera",
+        required=True,
+        help="camera URL or device: http://.../stream.mjpg, rtsp://..., /dev/video0, 0",
+    )
+    fly.add_argument("--mission", required=True, help="catalog name or mission YAML file")
+    fly.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    fly.add_argument(
+        "--dry-run", action="store_true", help="recognise and decide on the live feed; log, command nothing"
+    )
+    fly.add_argument("--duration", type=float, default=60.0, help="with --dry-run: seconds to observe")
+    fly.add_argument(
+        "--min-battery", type=float, default=0.5, help="refuse to arm below this charge fraction"
+    )
+    fly.add_argument("--out", type=Path, default=Path("results/fly"), help="log folder")
+    fly.set_defaults(handler=_fly)
+
+    demo = subparsers.add_parser(
+        "demo",
+        help="fly the residential-block mission headless, end to end through MAVSDK, and print the results",
+    )
+    demo.add_argument("--out", type=Path, default=Path("results/demo"))
+    demo.add_argument("--mode", choices=("sitl", "lockstep"), default="sitl")
+    demo.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    demo.set_defaults(handler=_demo)
+
+
+def _help(parser: argparse.ArgumentParser) -> int:
+    parser.print_help()
+    return 2
+
+
+def _list(args: argparse.Namespace) -> int:
+    from uasnav.missions.spec import catalog_names, resolve_mission
+
+    for name in catalog_names():
+        spec = resolve_mission(name)
+        print(f"{name:40s} {spec.condition_name:26s} {spec.start} -> {spec.goal}  {spec.description}")
+    return 0
+
+
+def _print_result(result: Any, out: Path) -> None:
+    status = "SUCCESS" if result.success else "FAILED"
+    error = "n/a" if result.final_error_m is None else f"{result.final_error_m:.2f} m"
+    ratio = "n/a" if result.path_ratio is None else f"{result.path_ratio:.3f}"
+    print(f"{status}: {result.reason}")
+    print(f"  visited {len(result.landmarks_visited)} landmarks, final error {error}, path / optimum {ratio}")
+    print(f"  results: {out.resolve()}")
+
+
+def _run(args: argparse.Namespace) -> int:
+    from uasnav.missions.runner import run_mission
+    from uasnav.missions.spec import resolve_mission
+
+    spec = resolve_mission(args.mission, args.overrides)
+    result = run_mission(spec, args.out, mode=args.mode, progress=not args.no_progress)
+    _print_result(result, args.out)
+    return 0 if result.success else 1
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from uasnav.missions.sweep import load_sweep, run_sweep
+
+    spec = load_sweep(
+        args.spec, workers=args.workers, backend=args.backend, address=args.address, mode=args.mode
+    )
+    from tqdm import tqdm
+
+    from uasnav.missions.sweep import expand_jobs
+
+    jobs = expand_jobs(spec)
+    with tqdm(total=len(jobs), desc="sweep", unit="run", file=sys.stderr) as bar:
+        summary = run_sweep(spec, args.out, progress=lambda job_id: bar.update(1))
+    _print_table(summary.table)
+    print(
+        f"{len(summary.rows)} runs ({summary.skipped} resumed); table: {summary.csv_path}; heatmap: {summary.heatmap_path}"
+    )
+    return 0
+
+
+def _print_table(table: list[dict[str, Any]]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    view = Table(title="sweep summary")
+    for column in ("condition", "runs", "success", "median error (m)", "median path ratio"):
+        view.add_column(column, justify="right" if column != "condition" else "left")
+    total_runs = total_ok = 0
+    for row in table:
+        total_runs += row["runs"]
+        total_ok += row["successes"]
+        error = row["median_final_error_m"]
+        ratio = row["median_path_ratio"]
+        view.add_row(
+            row["condition"],
+            str(row["runs"]),
+            f"{row['successes']}/{row['runs']} ({100 * row['success_rate']:.0f}%)",
+            "-" if error is None else f"{error:.2f}",
+            "-" if ratio is None else f"{ratio:.3f}",
+        )
+    if table:
+        view.add_row(
+            "all",
+            str(total_runs),
+            f"{total_ok}/{total_runs} ({100 * total_ok / max(total_runs, 1):.0f}%)",
+            "",
+            "",
+        )
+    Console().print(view)
+
+
+def _fly(args: argparse.Namespace) -> int:
+    from uasnav.missions.fly import FlyOptions, fly
+    from uasnav.missions.spec import resolve_mission
+
+    spec = resolve_mission(args.mission, args.overrides)
+    options = FlyOptions(
+        connect_url=args.connect,
+        camera_url=args.camera,
+        dry_run=args.dry_run,
+        dry_run_duration_s=args.duration,
+        min_battery=args.min_battery,
+        out_dir=args.out,
+    )
+    report = fly(spec, options)
+    print(report.summary)
+    print(f"  log: {args.out.resolve()}")
+    return 0 if report.ok else 1
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from uasnav.missions.runner import run_mission
+    from uasnav.missions.spec import resolve_mission
+
+    spec = resolve_mission("residential-block", args.overrides)
+    print(
+        f"uasnav demo: flying mission '{spec.name}' ({spec.start} -> {spec.goal}) in {args.mode} mode",
+        flush=True,
+    )
+    result = run_mission(spec, args.out, mode=args.mode, progress=True)
+    _print_result(result, args.out)
+    return 0 if result.success else 1

@@ -243,7 +243,13 @@ def read_tlog(path: Path) -> list[TlogMessage]:
             continue
         for message in parsed:
             messages.append(
-                TlogMessage(usec / 1e6, message.get_srcSystem(), message.get_srcComponent(), message.get_type(), message)
+                TlogMessage(
+                    usec / 1e6,
+                    message.get_srcSystem(),
+                    message.get_srcComponent(),
+                    message.get_type(),
+                    message,
+                )
             )
     return messages
 
@@ -283,9 +289,9 @@ def actuating_messages(messages: list[TlogMessage], *, vehicle_system: int = 1) 
     for item in messages:
         if item.source_system == vehicle_system and item.source_component == 1:
             continue
-        if item.type in ACTUATING_MESSAGES:
-            found.append(item)
-        elif item.type in ("COMMAND_LONG", "COMMAND_INT") and int(item.message.command) in ACTUATING_COMMANDS:  # type: ignore[attr-defined]
+        if item.type in ACTUATING_MESSAGES or (
+            item.type in ("COMMAND_LONG", "COMMAND_INT") and int(getattr(item.message, "command", -1)) in ACTUATING_COMMANDS
+        ):
             found.append(item)
     return found
 

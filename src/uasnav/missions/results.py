@@ -38,7 +38,16 @@ _log = logging.getLogger(__name__)
 
 RESULT_SCHEMA_VERSION = 1
 
-TRUTH_COLUMNS = ("time_s", "east_m", "north_m", "up_m", "v_east_m_s", "v_north_m_s", "v_up_m_s", "yaw_ned_rad")
+TRUTH_COLUMNS = (
+    "time_s",
+    "east_m",
+    "north_m",
+    "up_m",
+    "v_east_m_s",
+    "v_north_m_s",
+    "v_up_m_s",
+    "yaw_ned_rad",
+)
 
 
 @dataclass(frozen=True)
@@ -53,7 +62,9 @@ class TruthSample:
     yaw_ned_rad: float = math.nan
 
 
-def horizontal_path_length_m(samples: Sequence[TruthSample], *, min_altitude_m: float = 1.0, min_step_m: float = 0.05) -> float:
+def horizontal_path_length_m(
+    samples: Sequence[TruthSample], *, min_altitude_m: float = 1.0, min_step_m: float = 0.05
+) -> float:
     """Horizontal distance flown while airborne (above ``min_altitude_m``).
 
     Steps shorter than ``min_step_m`` are accumulated until they exceed it, so that hover jitter
@@ -237,14 +248,26 @@ def plot_trajectory(
         )
         # Downsample big mosaics: a 4000 px image in a 900 px figure only costs time.
         step = max(1, max(h, w) // 1600)
-        axes.imshow(background.image_rgb[::step, ::step], extent=extent, origin="upper", interpolation="bilinear")
+        axes.imshow(
+            background.image_rgb[::step, ::step], extent=extent, origin="upper", interpolation="bilinear"
+        )
     ids = {lid: (e, n) for lid, e, n in landmarks_enu_m}
     if landmarks_enu_m:
         east = [e for _, e, _ in landmarks_enu_m]
         north = [n for _, _, n in landmarks_enu_m]
-        axes.scatter(east, north, s=14, c="white", edgecolors="black", linewidths=0.6, zorder=3, label="landmarks")
+        axes.scatter(
+            east, north, s=14, c="white", edgecolors="black", linewidths=0.6, zorder=3, label="landmarks"
+        )
     if truth:
-        axes.plot([s.east_m for s in truth], [s.north_m for s in truth], "-", color="red", lw=1.6, zorder=4, label="true path")
+        axes.plot(
+            [s.east_m for s in truth],
+            [s.north_m for s in truth],
+            "-",
+            color="red",
+            lw=1.6,
+            zorder=4,
+            label="true path",
+        )
     if recognitions_enu_m:
         axes.scatter(
             [p[0] for p in recognitions_enu_m],
@@ -294,7 +317,9 @@ class VideoRecorder:
             cv2.putText(small, line, (5, y), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
         cv2.drawMarker(small, (self.width_px // 2, height_px // 2), (0, 0, 255), cv2.MARKER_CROSS, 12, 1)
         if self._writer is None:
-            self._writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (self.width_px, height_px))
+            self._writer = cv2.VideoWriter(
+                str(self.path), cv2.VideoWriter.fourcc(*"mp4v"), self.fps, (self.width_px, height_px)
+            )
             if not self._writer.isOpened():
                 _log.warning("cannot open a video writer for %s; no video", self.path)
                 self._writer = False

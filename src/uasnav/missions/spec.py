@@ -25,6 +25,8 @@ from uasnav.perturbation import CONDITIONS, Perturbation
 _LANDMARK_ID = re.compile(r"^r\d+c\d+$")
 
 Failsafe = Literal["return", "land"]
+#: Faults a test (or a curious user) can inject into a run.
+
 MissionMode = Literal["sitl", "lockstep"]
 
 
@@ -72,6 +74,16 @@ class SimSpec(FrozenModel):
     mavlink_port: int = Field(default=14540, ge=1024, le=65535)
     gcs_port: int = Field(default=14550, ge=1024, le=65535)
     camera_port: int = Field(default=0, ge=0, le=65535, description="0 picks a free port")
+    gps: bool = Field(default=False, description="GPS-denied by default, as in the paper")
+    # Without GPS, PX4 cannot return home: lose the offboard stream -> land (COM_OBL_RC_ACT=4).
+    params: dict[str, float] = Field(default_factory=lambda: {"COM_OBL_RC_ACT": 4.0})
+
+
+class FaultSpec(FrozenModel):
+    """Faults injected into a run at mission times (seconds after take-off starts); null = none."""
+
+    blank_camera_at_s: float | None = Field(default=None, ge=0.0)
+    link_loss_at_s: float | None = Field(default=None, ge=0.0)
 
 
 class MissionSpec(FrozenModel):
@@ -80,6 +92,9 @@ class MissionSpec(FrozenModel):
     name: str = Field(min_length=1)
     description: str = ""
     world: str = Field(min_length=1, description="world preset name or world folder")
+    world_overrides: dict[str, Any] = Field(
+        default_factory=dict, description="changes to a preset, e.g. grid.rows"
+    )
     reference_condition: str = "reference"
     condition: str | Perturbation = "summer-noon-clear"
     start: str
@@ -92,7 +107,8 @@ class MissionSpec(FrozenModel):
     time_limit_s: float = Field(default=900.0, gt=0.0, le=36000.0)
     success_radius_m: float = Field(default=3.0, gt=0.0, le=100.0)
     arrival_radius_m: float = Field(default=2.0, gt=0.0, le=50.0, description="visual centring tolerance")
-    failsafe: Failsafe = "return"
+    failsafe: Failsafe = "land"
+    faults: FaultSpec = FaultSpec()
     lost: LostSpec = LostSpec()
     safety: SafetySpec = SafetySpec()
     sim: SimSpec = SimSpec()
@@ -159,7 +175,9 @@ def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
     """Read and validate a mission file, applying ``key.path=value`` overrides first."""
     data = read_yaml(path)
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: a mission file must be a mapping of keys to values, got {type(data).__name__}")
+        raise ConfigError(
+            f"{path}: a mission file must be a mapping of keys to values, got {type(data).__name__}"
+        )
     source = str(path) if not overrides else f"{path} (with overrides {', '.join(overrides)})"
     return validate_mapping(MissionSpec, apply_overrides(data, list(overrides)), source=source)
 
@@ -184,6 +202,7 @@ def mission_from_mapping(data: dict[str, Any], *, source: str = "<mission>") -> 
 
 __all__ = [
     "Failsafe",
+    "FaultSpec",
     "LostSpec",
     "MissionMode",
     "MissionSpec",

@@ -131,7 +131,11 @@ class SweepSpec(FrozenModel):
         return value
 
     def condition_names(self) -> list[str]:
-        return self.conditions.names() if isinstance(self.conditions, ConditionProduct) else list(self.conditions)
+        return (
+            self.conditions.names()
+            if isinstance(self.conditions, ConditionProduct)
+            else list(self.conditions)
+        )
 
 
 @dataclass(frozen=True)
@@ -168,7 +172,9 @@ def expand_jobs(spec: SweepSpec) -> list[SweepJob]:
     ]
     ids = [j.job_id for j in jobs]
     if len(set(ids)) != len(ids):
-        raise ConfigError("the sweep has duplicate runs (repeated conditions, pairs or seeds); remove the repeats")
+        raise ConfigError(
+            "the sweep has duplicate runs (repeated conditions, pairs or seeds); remove the repeats"
+        )
     return jobs
 
 
@@ -230,25 +236,33 @@ def _write_crash(run_dir: Path, job: SweepJob, reason: str) -> None:
 
     write_result_json(
         run_dir,
-        MissionResult(mission=job.mission, mode=job.mode, condition=job.condition, seed=job.seed, reason=reason),
+        MissionResult(
+            mission=job.mission, mode=job.mode, condition=job.condition, seed=job.seed, reason=reason
+        ),
     )
 
 
-def _run_local(spec: SweepSpec, jobs: Sequence[SweepJob], out_dir: Path, progress: Callable[[str], None]) -> None:
+def _run_local(
+    spec: SweepSpec, jobs: Sequence[SweepJob], out_dir: Path, progress: Callable[[str], None]
+) -> None:
     if spec.workers == 1:
         for job in jobs:
             progress(execute_job(spec.run_function, job, str(out_dir)))
         return
     # spawn: no fork of a process holding PyBullet/MAVSDK threads.
     with ProcessPoolExecutor(max_workers=spec.workers, mp_context=get_context("spawn")) as pool:
-        pending: set[Future[str]] = {pool.submit(execute_job, spec.run_function, job, str(out_dir)) for job in jobs}
+        pending: set[Future[str]] = {
+            pool.submit(execute_job, spec.run_function, job, str(out_dir)) for job in jobs
+        }
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
                 progress(future.result())
 
 
-def _run_ray(spec: SweepSpec, jobs: Sequence[SweepJob], out_dir: Path, progress: Callable[[str], None]) -> None:
+def _run_ray(
+    spec: SweepSpec, jobs: Sequence[SweepJob], out_dir: Path, progress: Callable[[str], None]
+) -> None:
     try:
         import ray
     except ImportError:
@@ -320,7 +334,13 @@ def summary_table(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
 
     def median(values: list[float]) -> float | None:
         clean = sorted(v for v in values if v is not None)
-        return None if not clean else clean[len(clean) // 2] if len(clean) % 2 else (clean[len(clean) // 2 - 1] + clean[len(clean) // 2]) / 2
+        return (
+            None
+            if not clean
+            else clean[len(clean) // 2]
+            if len(clean) % 2
+            else (clean[len(clean) // 2 - 1] + clean[len(clean) // 2]) / 2
+        )
 
     table = []
     for condition in sorted(groups):
@@ -399,7 +419,9 @@ def run_sweep(
     skipped = len(jobs) - len(todo)
     if skipped:
         _log.info("resuming: %d of %d runs already finished", skipped, len(jobs))
-    (out / "sweep.json").write_text(json.dumps(spec.model_dump(mode="json"), indent=2) + "\n", encoding="utf-8")
+    (out / "sweep.json").write_text(
+        json.dumps(spec.model_dump(mode="json"), indent=2) + "\n", encoding="utf-8"
+    )
     report = progress or (lambda job_id: None)
     started = time.monotonic()
     if todo:

@@ -73,7 +73,9 @@ class CameraIntrinsics:
         if self.width_px < 2 or self.height_px < 2:
             raise SimError(f"camera resolution must be at least 2x2, got {self.width_px}x{self.height_px}")
         if not (0.0 < self.hfov_rad < math.pi * 0.99):
-            raise SimError(f"horizontal FOV must be in (0, 178) deg, got {math.degrees(self.hfov_rad):.3f} deg")
+            raise SimError(
+                f"horizontal FOV must be in (0, 178) deg, got {math.degrees(self.hfov_rad):.3f} deg"
+            )
 
     @classmethod
     def from_footprint(
@@ -233,13 +235,16 @@ def warp_ground_view(
         ]
     )
     image_from_texture = image_from_ground_homography(pose, intrinsics) @ enu_from_texture
-    image = cv2.warpPerspective(
-        texture.image_rgb,
-        image_from_texture,
-        (width, height),
-        flags=cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_CONSTANT,
-        borderValue=tuple(int(v) for v in background_rgb),
+    image: NDArray[np.uint8] = np.asarray(
+        cv2.warpPerspective(
+            texture.image_rgb,
+            image_from_texture,
+            (width, height),
+            flags=cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=tuple(int(v) for v in background_rgb),
+        ),
+        dtype=np.uint8,
     )
     # The ray of pixel (u, v) points down iff its world z < 0; that z is linear in (u, v).
     ray_z = (pose.world_from_camera @ np.linalg.inv(intrinsics.matrix))[2]
@@ -253,7 +258,12 @@ def warp_ground_view(
 
 
 def image_motion(
-    state: VehicleState, pose: CameraPose, intrinsics: CameraIntrinsics, *, mount: CameraMount, exposure_time_s: float
+    state: VehicleState,
+    pose: CameraPose,
+    intrinsics: CameraIntrinsics,
+    *,
+    mount: CameraMount,
+    exposure_time_s: float,
 ) -> ImageMotion:
     """Image motion during the exposure from the body rates and velocity (pure function).
 
@@ -301,7 +311,9 @@ class DownwardCamera:
         self.intrinsics = self.config.intrinsics
         self.effects = effects if effects is not None else ImageEffects()
         if scene.renderer == "warp" and ground is None:
-            raise SimError("the 'warp' renderer needs the ground texture: pass ground=GroundTexture.from_mosaic(...)")
+            raise SimError(
+                "the 'warp' renderer needs the ground texture: pass ground=GroundTexture.from_mosaic(...)"
+            )
         self.ground = ground
         seed_seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         self._rng = np.random.default_rng(seed_seq)
@@ -321,7 +333,11 @@ class DownwardCamera:
             assert self.ground is not None  # guaranteed by __init__
             return warp_ground_view(self.ground, pose, self.intrinsics)
         return pybullet_scene.render_rgb(
-            self.scene, self.intrinsics.width_px, self.intrinsics.height_px, view_matrix_gl(pose), self._projection
+            self.scene,
+            self.intrinsics.width_px,
+            self.intrinsics.height_px,
+            view_matrix_gl(pose),
+            self._projection,
         )
 
     def render(self, state: VehicleState) -> Frame:
@@ -331,7 +347,11 @@ class DownwardCamera:
         motion = None
         if self.effects.motion_blur and self.config.exposure_time_s > 0:
             motion = image_motion(
-                state, pose, self.intrinsics, mount=self.config.mount, exposure_time_s=self.config.exposure_time_s
+                state,
+                pose,
+                self.intrinsics,
+                mount=self.config.mount,
+                exposure_time_s=self.config.exposure_time_s,
             )
         image_bgr = np.ascontiguousarray(rgb[:, :, ::-1])
         image_bgr = apply_image_effects(image_bgr, self.effects, self._rng, motion=motion, order="bgr")

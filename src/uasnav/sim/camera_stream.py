@@ -23,7 +23,6 @@ from __future__ import annotations
 import http.server
 import json
 import logging
-import socket
 import socketserver
 import threading
 import time
@@ -82,7 +81,7 @@ class _Handler(http.server.BaseHTTPRequestHandler):
     protocol_version = "HTTP/1.0"
     timeout = 5.0  # a client that stops reading is dropped instead of blocking a thread forever
 
-    def log_message(self, format: str, *args: Any) -> None:  # noqa: A002 - the base class's name
+    def log_message(self, format: str, *args: Any) -> None:
         logger.debug("camera stream %s: " + format, self.client_address[0], *args)
 
     def do_GET(self) -> None:
@@ -97,7 +96,9 @@ class _Handler(http.server.BaseHTTPRequestHandler):
         else:
             self._send_bytes(404, "text/plain", f"no such endpoint {path!r}; try {STREAM_PATH}\n".encode())
 
-    def _send_bytes(self, code: int, content_type: str, body: bytes, headers: dict[str, str] | None = None) -> None:
+    def _send_bytes(
+        self, code: int, content_type: str, body: bytes, headers: dict[str, str] | None = None
+    ) -> None:
         self.send_response(code)
         self.send_header("Content-Type", content_type)
         self.send_header("Content-Length", str(len(body)))
@@ -143,7 +144,12 @@ class CameraStreamServer:
         self._encode_lock = threading.Lock()
         self._stop = threading.Event()
         self._streams = 0
-        self._counters = {"frames_published": 0, "streams_rejected": 0, "connections_refused": 0, "jpeg_encoded": 0}
+        self._counters = {
+            "frames_published": 0,
+            "streams_rejected": 0,
+            "connections_refused": 0,
+            "jpeg_encoded": 0,
+        }
         self._server: _Server | None = None
         self._thread: threading.Thread | None = None
         self._started_monotonic = time.monotonic()
@@ -346,7 +352,7 @@ class CameraStreamServer:
                 handler.wfile.flush()
                 last_seq = published.seq
                 next_send = now + min_interval_s
-        except (BrokenPipeError, ConnectionResetError, socket.timeout, OSError) as error:
+        except (TimeoutError, BrokenPipeError, ConnectionResetError, OSError) as error:
             logger.debug("camera stream client %s left: %s", handler.client_address[0], error)
         finally:
             with self._condition:

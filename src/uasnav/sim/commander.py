@@ -228,7 +228,9 @@ class Commander:
             return LandedState.ON_GROUND
         if self.mode is Px4Mode.AUTO_TAKEOFF:
             return LandedState.TAKEOFF
-        if self.mode is Px4Mode.AUTO_LAND or (self.mode is Px4Mode.AUTO_RTL and self._rtl_phase is _RtlPhase.LAND):
+        if self.mode is Px4Mode.AUTO_LAND or (
+            self.mode is Px4Mode.AUTO_RTL and self._rtl_phase is _RtlPhase.LAND
+        ):
             return LandedState.LANDING
         return LandedState.IN_AIR
 
@@ -272,7 +274,13 @@ class Commander:
         log = logger.warning if severity <= Severity.WARNING else logger.info
         log("%s", text)
 
-    def _reject(self, text: str, result: CommandResult = CommandResult.TEMPORARILY_REJECTED) -> CommandOutcome:
+    def notify(self, severity: Severity, text: str) -> None:
+        """Queue a STATUSTEXT for the ground station (e.g. a refused parameter value)."""
+        self._say(severity, text)
+
+    def _reject(
+        self, text: str, result: CommandResult = CommandResult.TEMPORARILY_REJECTED
+    ) -> CommandOutcome:
         self._say(Severity.CRITICAL, text)
         return CommandOutcome(result, text)
 
@@ -294,8 +302,7 @@ class Commander:
         position = state.position_enu_m
         self._carrot = position
         self._carrot_velocity = (0.0, 0.0, 0.0)
-        if mode is not Px4Mode.AUTO_LOITER:
-            self._goal = None
+        self._goal = None  # reposition() sets its goal after entering Hold
         if mode in (Px4Mode.AUTO_LOITER, Px4Mode.POSCTL, Px4Mode.ALTCTL):
             decel = self.params.get("MPC_ACC_HOR_MAX") if mode is Px4Mode.AUTO_LOITER else 1e9
             self._hold_target = braking_point_enu_m(position, state.velocity_enu_m_s, decel)
@@ -312,9 +319,9 @@ class Commander:
             self._mission.state = MissionState.ACTIVE
             self._mission.hold_until_s = NAN
             self._mission.takeoff_first = self.landed
-        if previous is Px4Mode.AUTO_MISSION and mode is not Px4Mode.AUTO_MISSION:
-            if self._mission.state is MissionState.ACTIVE:
-                self._mission.state = MissionState.PAUSED
+        leaving_mission = previous is Px4Mode.AUTO_MISSION and mode is not Px4Mode.AUTO_MISSION
+        if leaving_mission and self._mission.state is MissionState.ACTIVE:
+            self._mission.state = MissionState.PAUSED
         if previous is not mode:
             logger.info("mode %s -> %s", previous.name, mode.name)
 
@@ -391,7 +398,9 @@ class Commander:
         if mode is self.mode and mode is not Px4Mode.AUTO_MISSION:
             return ACCEPTED
         if mode in (Px4Mode.MANUAL, Px4Mode.ACRO, Px4Mode.STABILIZED):
-            return self._reject(f"Switching to {mode.name} denied: no manual control input (COM_RC_IN_MODE=4)")
+            return self._reject(
+                f"Switching to {mode.name} denied: no manual control input (COM_RC_IN_MODE=4)"
+            )
         if mode is Px4Mode.AUTO_READY:
             return self._reject("Switching to AUTO_READY denied", CommandResult.UNSUPPORTED)
         if mode is Px4Mode.OFFBOARD:
@@ -447,15 +456,24 @@ class Commander:
         return ACCEPTED
 
     def set_home(
-        self, *, use_current: bool, latitude_deg: float = NAN, longitude_deg: float = NAN, altitude_amsl_m: float = NAN
+        self,
+        *,
+        use_current: bool,
+        latitude_deg: float = NAN,
+        longitude_deg: float = NAN,
+        altitude_amsl_m: float = NAN,
     ) -> CommandOutcome:
         if use_current:
             self.home_enu_m = self._state.position_enu_m
             return ACCEPTED
         if not self.gps_enabled:
             return self._reject("Set home denied: no global position (GPS off)")
-        if not (math.isfinite(latitude_deg) and math.isfinite(longitude_deg) and math.isfinite(altitude_amsl_m)):
-            return CommandOutcome(CommandResult.DENIED, "DO_SET_HOME needs finite latitude, longitude and altitude")
+        if not (
+            math.isfinite(latitude_deg) and math.isfinite(longitude_deg) and math.isfinite(altitude_amsl_m)
+        ):
+            return CommandOutcome(
+                CommandResult.DENIED, "DO_SET_HOME needs finite latitude, longitude and altitude"
+            )
         east, north = self._enu_from_global(latitude_deg, longitude_deg)
         self.home_enu_m = (east, north, altitude_amsl_m - self.georef.altitude_m)
         return ACCEPTED
@@ -472,7 +490,10 @@ class Commander:
         return True
 
     def _offboard_stream_ok(self) -> bool:
-        return self._offboard is not None and self._link_time_s - self._offboard_time_s <= OFFBOARD_STREAM_WINDOW_S
+        return (
+            self._offboard is not None
+            and self._link_time_s - self._offboard_time_s <= OFFBOARD_STREAM_WINDOW_S
+        )
 
     # --- link ---------------------------------------------------------------------------------
 
@@ -604,7 +625,9 @@ class Commander:
         if self.mode is Px4Mode.OFFBOARD:
             loss_s = p.get("COM_OF_LOSS_T")
             if self._link_time_s - self._offboard_time_s > loss_s:
-                action = {3: "return", 4: "land", 6: "land", 7: "disarm"}.get(p.get_int("COM_OBL_RC_ACT"), "hold")
+                action = {3: "return", 4: "land", 6: "land", 7: "disarm"}.get(
+                    p.get_int("COM_OBL_RC_ACT"), "hold"
+                )
                 self._failsafe_to(action, "offboard setpoints lost")
         in_flight = not self.landed
         # Data-link loss (only once a link has been seen, only in flight, as PX4).
@@ -766,7 +789,9 @@ class Commander:
             alt2_m=p.get("MPC_LAND_ALT2"),
         )
         return TrajectorySetpoint(
-            position_enu_m=(xy[0], xy[1], NAN), velocity_enu_m_s=(0.0, 0.0, -descent), yaw_enu_rad=self._hold_yaw_enu_rad
+            position_enu_m=(xy[0], xy[1], NAN),
+            velocity_enu_m_s=(0.0, 0.0, -descent),
+            yaw_enu_rad=self._hold_yaw_enu_rad,
         )
 
     def _rtl_output(self, state: VehicleState, dt_s: float) -> TrajectorySetpoint:
@@ -832,7 +857,9 @@ class Commander:
             if item is not None and item.command == MavCmd.NAV_TAKEOFF:
                 mission.takeoff_first = False
             elif self._height_m(state) < takeoff_height - TAKEOFF_ALT_ACCEPT_M:
-                self._carrot_to(state, (self._carrot[0], self._carrot[1], self.home_enu_m[2] + takeoff_height), dt_s)
+                self._carrot_to(
+                    state, (self._carrot[0], self._carrot[1], self.home_enu_m[2] + takeoff_height), dt_s
+                )
                 return self._carrot_setpoint(self._hold_yaw_enu_rad)
             else:
                 mission.takeoff_first = False
@@ -846,10 +873,16 @@ class Commander:
                 mission.speed_m_s = item.param2
             self._mission_advance()
         else:
-            raise SimError(f"mission has more than {MISSION_MAX_INSTANT_ITEMS} consecutive non-navigation items")
+            raise SimError(
+                f"mission has more than {MISSION_MAX_INSTANT_ITEMS} consecutive non-navigation items"
+            )
         command = item.command
         target = self._item_target(item, state)
-        yaw = yaw_enu_from_ned(math.radians(item.param4)) if math.isfinite(item.param4) else self._hold_yaw_enu_rad
+        yaw = (
+            yaw_enu_from_ned(math.radians(item.param4))
+            if math.isfinite(item.param4)
+            else self._hold_yaw_enu_rad
+        )
         if command == MavCmd.NAV_RETURN_TO_LAUNCH:
             self._mission_reached(mission.current)
             mission.state = MissionState.COMPLETE
@@ -863,7 +896,9 @@ class Commander:
                 return self._setpoint(state, dt_s)
             horizontal, _ = self._distance(state.position_enu_m, (target[0], target[1], 0.0))
             if horizontal > p.get("NAV_ACC_RAD"):
-                self._carrot_to(state, (target[0], target[1], state.position_enu_m[2]), dt_s, mission.speed_m_s)
+                self._carrot_to(
+                    state, (target[0], target[1], state.position_enu_m[2]), dt_s, mission.speed_m_s
+                )
                 return self._carrot_setpoint(yaw)
             return self._land_output(state, target[:2])
         if command == MavCmd.NAV_DELAY:
@@ -901,10 +936,10 @@ def wrap_yaw_error_rad(target_rad: float, current_rad: float) -> float:
 
 
 __all__ = [
+    "CommandOutcome",
     "Commander",
     "CommanderEvent",
     "CommanderStatus",
-    "CommandOutcome",
     "MissionCurrentChanged",
     "MissionItemReached",
     "OffboardSetpoint",

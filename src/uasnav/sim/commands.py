@@ -3,8 +3,140 @@
 from __future__ import annotations
 
 import argparse
+import math
+import signal
+import sys
+import threading
 from typing import Any
+
+from uasnav.errors import ConfigError
+
+
+def _speed(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--speed must be a number > 0 (or 'inf'), got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"--speed must be > 0, got {text!r}")
+    return value
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"port must be an integer 0..65535, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be 0..65535, got {value}")
+    return value
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     """Add this subpackage's subcommands to the `uasnav` parser."""
+    parser = subparsers.add_parser(
+        "sim",
+        help="run the SITL simulator headless (PX4-compatible MAVLink + camera stream)",
+        description=(
+            "Run the simulated quadrotor with a PX4-like autopilot. MAVSDK connects with "
+            "udpin://0.0.0.0:14540 (vehicle sends from 14580), ground stations listen on 14550 "
+            "(vehicle sends from 18570). Stops cleanly on Ctrl-C or SIGTERM."
+        ),
+    )
+    parser.add_argument("--world", default=None, help="world folder or preset name (omit: bare ground, no camera)")
+    parser.add_argument("--condition", default=None, help="flight condition of the world (default: its reference)")
+    parser.add_argument("--speed", type=_speed, default=1.0, help="real-time factor (default 1; 'inf' unpaced)")
+    parser.add_argument("--gps", choices=("on", "off"), default="on", help="off: GPS-denied (no position leaves)")
+    parser.add_argument("--renderer", choices=("auto", "egl", "tiny", "warp"), default="auto")
+    parser.add_argument("--airframe", default="x500", help="airframe preset (x500, cf2x)")
+    parser.add_argument("--signing-key", default=None, metavar="FILE", help="MAVLink 2 signing key (32 bytes or 64 hex)")
+    parser.add_argument("--bind", default="127.0.0.1", help="address the vehicle binds (default 127.0.0.1)")
+    parser.add_argument("--remote", default="127.0.0.1", help="address the vehicle sends to first (default 127.0.0.1)")
+    parser.add_argument("--api-port", type=_port, default=14540, help="MAVSDK port the vehicle sends to (14540)")
+    parser.add_argument("--api-local-port", type=_port, default=14580, help="vehicle's API-link port (14580)")
+    parser.add_argument("--gcs-port", type=_port, default=14550, help="ground-station port (14550)")
+    parser.add_argument("--gcs-local-port", type=_port, default=18570, help="vehicle's GCS-link port (18570)")
+    parser.add_argument("--stream-port", type=_port, default=8090, help="camera MJPEG HTTP port (8090; 0: any free)")
+    parser.add_argument("--no-camera", action="store_true", help="do not render or stream the camera")
+    parser.add_argument("--log-dir", default=None, metavar="DIR", help="write flight.tlog and ground_truth.csv here")
+    parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S simulated seconds")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--param", action="append", default=[], metavar="NAME=VALUE", help="PX4 parameter override (repeatable)"
+    )
+    parser.set_defaults(handler=_run_sim)
+
+
+def _parse_params(items: list[str]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--param {item!r} must look like NAME=VALUE, e.g. MIS_TAKEOFF_ALT=60")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise ConfigError(f"--param {item!r}: value {value!r} is not a number") from None
+    return out
+
+
+def _run_sim(args: argparse.Namespace) -> int:
+    from uasnav.sim.mavlink_endpoint import MavlinkConfig
+    from uasnav.sim.px4_params import param_spec
+    from uasnav.sim.simulator import SimConfig, Simulator
+
+    params = _parse_params(args.param)
+    for name in params:
+        param_spec(name)  # unknown names fail here, with the valid ones listed
+    config = SimConfig(
+        world=args.world,
+        condition=args.condition,
+        airframe=args.airframe,
+        speed_factor=args.speed,
+        gps=args.gps == "on",
+        renderer=args.renderer,
+        camera=not args.no_camera,
+        stream_port=None if args.no_camera else args.stream_port,
+        mavlink=MavlinkConfig(
+            bind_host=args.bind,
+            remote_host=args.remote,
+            api_local_port=args.api_local_port,
+            api_remote_port=args.api_port,
+            gcs_local_port=args.gcs_local_port,
+            gcs_remote_port=args.gcs_port,
+        ),
+        signing_key_file=args.signing_key,
+        log_dir=args.log_dir,
+        seed=args.seed,
+        params=params,
+    )
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop.set()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with Simulator(config) as sim:
+            print(f"uasnav sim: {config.airframe} at {sim.georef.latitude_deg:.6f}, {sim.georef.longitude_deg:.6f}"
+                  f"; gps {'on' if config.gps else 'off'}; speed x{config.speed_factor:g}"
+                  f"; renderer {sim.scene.renderer if sim.camera is not None else 'none'}")
+            for name, url in sim.urls().items():
+                print(f"  {name:14s} {url}")
+            if sim.tlog is not None:
+                print(f"  {'logs':14s} {sim.tlog.path.parent}")
+            print("Ctrl-C to stop.", flush=True)
+            duration = args.duration if args.duration is None or math.isfinite(args.duration) else None
+            sim.run(duration, stop=stop)
+            stats = sim.endpoint.stats if sim.endpoint is not None else None
+        if stats is not None:
+            print(
+                f"uasnav sim: stopped at t={sim.time_s:.1f} s; {stats.commands_handled} commands, "
+                f"{stats.rejected_signature} unsigned/badly signed packets dropped",
+                flush=True,
+            )
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    sys.stdout.flush()
+    return 0

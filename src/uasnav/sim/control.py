@@ -17,8 +17,9 @@ Cascade (PX4's ``mc_pos_control`` -> ``mc_att_control`` -> ``mc_rate_control`` -
 
 Gains are in normalised units (accelerations, angular accelerations), so the same gains fly
 both airframes: mass and inertia enter only in steps 3 and 5, and the hover thrust is exactly
-``mass_kg * g`` of the airframe. Loops 1-3 run at ``position_rate_hz`` (80 Hz by default, PX4
-runs them at its estimator rate, ~50-100 Hz), loops 4-6 at the physics rate.
+``mass_kg * g`` of the airframe. Loops 1-3 run at ``position_rate_hz`` (by default the fastest
+whole fraction of the physics rate up to 100 Hz: 80 Hz at 240 Hz; PX4 runs them at its
+estimator rate, ~50-100 Hz), loops 4-6 at the physics rate.
 
 All laws are pure functions of (gains/limits, state, setpoint) on plain floats; the integrators
 live in :class:`CascadedController`, which only sequences the laws and holds their state.
@@ -44,11 +45,13 @@ from uasnav.sim.dynamics import (
     rotate_transposed,
     rotation_matrix_from_quat,
     rotor_speeds_from_thrusts,
+    wrench_from_thrusts,
     yaw_from_rotation_matrix,
 )
 from uasnav.sim.state import ControlLimits, TrajectorySetpoint
 
 _MIN_VERTICAL_ACCEL_FRACTION = 0.1  # PX4's MPC_THR_MIN-like floor: always push up a little
+DEFAULT_MAX_POSITION_RATE_HZ = 100.0  # outer loops: PX4 runs them at its estimator rate, 50-100 Hz
 
 
 @dataclass(frozen=True)
@@ -69,7 +72,7 @@ class ControlGains:
     attitude_p_roll_pitch: float = 6.5  # MC_ROLL_P / MC_PITCH_P, 1/s
     attitude_p_yaw: float = 2.8  # MC_YAW_P, 1/s
     rate_p: Vec3 = (22.0, 22.0, 10.0)  # 1/s (angular acceleration per rate error)
-    rate_i: Vec3 = (8.0, 8.0, 4.0)  # 1/s^2
+    rate_i: Vec3 = (8.0, 8.0, 1.0)  # 1/s^2 (yaw: little to carry, slow to unwind)
     rate_d: Vec3 = (0.3, 0.3, 0.0)  # dimensionless (on measured angular acceleration)
     rate_integral_limit_rad_s2: float = 20.0
     max_rate_roll_pitch_rad_s: float = math.radians(220.0)  # MC_ROLLRATE_MAX
@@ -318,16 +321,27 @@ def torque_setpoint(
     rate_sp_flu_rad_s: Vec3,
     integral_rad_s2: Vec3,
     dt_s: float,
+    saturation: tuple[int, int, int] = (0, 0, 0),
 ) -> tuple[Vec3, Vec3]:
-    """Rate PID: ``(torque FLU N m, new integral rad/s^2)``; adds the gyroscopic ``w x J w``."""
+    """Rate PID: ``(torque FLU N m, new integral rad/s^2)``; adds the gyroscopic ``w x J w``.
+
+    ``saturation[k]`` is +1 (-1) when the mixer could not give axis k the torque asked last
+    time because it wanted more (less); that axis then does not integrate an error of the
+    same sign (PX4's mixer-saturation anti-windup), and the integral is clamped.
+    """
     jx, jy, jz = inertia_kg_m2
     wx, wy, wz = rate_flu_rad_s
     p, i, d = gains.rate_p, gains.rate_i, gains.rate_d
     ex, ey, ez = rate_sp_flu_rad_s[0] - wx, rate_sp_flu_rad_s[1] - wy, rate_sp_flu_rad_s[2] - wz
     lim = gains.rate_integral_limit_rad_s2
-    ix = min(lim, max(-lim, integral_rad_s2[0] + i[0] * ex * dt_s))
-    iy = min(lim, max(-lim, integral_rad_s2[1] + i[1] * ey * dt_s))
-    iz = min(lim, max(-lim, integral_rad_s2[2] + i[2] * ez * dt_s))
+    sx, sy, sz = saturation
+    ix, iy, iz = integral_rad_s2
+    if sx * ex <= 0.0:
+        ix = min(lim, max(-lim, ix + i[0] * ex * dt_s))
+    if sy * ey <= 0.0:
+        iy = min(lim, max(-lim, iy + i[1] * ey * dt_s))
+    if sz * ez <= 0.0:
+        iz = min(lim, max(-lim, iz + i[2] * ez * dt_s))
     alx, aly, alz = angular_accel_flu_rad_s2
     ax = p[0] * ex + ix - d[0] * alx
     ay = p[1] * ey + iy - d[1] * aly
@@ -336,6 +350,13 @@ def torque_setpoint(
     hx, hy, hz = jx * wx, jy * wy, jz * wz
     gx, gy, gz = wy * hz - wz * hy, wz * hx - wx * hz, wx * hy - wy * hx
     return (jx * ax + gx, jy * ay + gy, jz * az + gz), (ix, iy, iz)
+
+
+def _saturation_sign(demanded: float, achieved: float) -> int:
+    """+1 when the mixer gave less than asked, -1 when more (in the signed sense), else 0."""
+    gap = demanded - achieved
+    tol = 1e-9 * (1.0 + abs(demanded))
+    return 1 if gap > tol else (-1 if gap < -tol else 0)
 
 
 # --- the runner ---------------------------------------------------------------------------------
@@ -354,7 +375,7 @@ class CascadedController:
         airframe: Airframe,
         *,
         physics_rate_hz: float = 240.0,
-        position_rate_hz: float = 80.0,
+        position_rate_hz: float | None = None,
         attitude_rate_hz: float | None = None,
         limits: ControlLimits | None = None,
         gains: ControlGains | None = None,
@@ -364,7 +385,11 @@ class CascadedController:
         self.airframe = airframe
         self.physics_rate_hz = float(physics_rate_hz)
         self.dt_s = 1.0 / self.physics_rate_hz
+        if position_rate_hz is None:
+            # The fastest whole fraction of the physics rate not above 100 Hz (80 Hz at 240 Hz).
+            position_rate_hz = physics_rate_hz / math.ceil(physics_rate_hz / DEFAULT_MAX_POSITION_RATE_HZ)
         self.position_every = loop_decimation(physics_rate_hz, position_rate_hz, "position/velocity loop")
+        self.position_rate_hz = physics_rate_hz / self.position_every
         attitude_rate = physics_rate_hz if attitude_rate_hz is None else attitude_rate_hz
         self.attitude_every = loop_decimation(physics_rate_hz, attitude_rate, "attitude/rate loop")
         if self.position_every % self.attitude_every != 0:
@@ -383,6 +408,14 @@ class CascadedController:
     def set_limits(self, limits: ControlLimits) -> None:
         self.limits = validate_limits(limits)
 
+    def set_max_rotor_speed(self, max_rotor_speed_rad_s: float) -> None:
+        """Ceiling the mixer allocates within (the battery's sag lowers it; see the vehicle)."""
+        w = min(
+            self.airframe.max_rotor_speed_rad_s,
+            max(self.airframe.idle_rotor_speed_rad_s, max_rotor_speed_rad_s),
+        )
+        self._max_thrust_n = self._k_thrust * w * w
+
     def reset(self, yaw_enu_rad: float) -> None:
         """Clear integrators and loop phase; hold ``yaw_enu_rad`` until told otherwise."""
         self.tick = 0
@@ -398,6 +431,7 @@ class CascadedController:
         self.acceleration_sp_enu_m_s2: Vec3 = (0.0, 0.0, 0.0)
         self.torque_sp_flu_n_m: Vec3 = (0.0, 0.0, 0.0)
         self.motor_command_rad_s: Vec4 = (0.0, 0.0, 0.0, 0.0)
+        self.torque_saturation: tuple[int, int, int] = (0, 0, 0)
         self._active = False
 
     def update(
@@ -446,9 +480,16 @@ class CascadedController:
                 self.rate_sp_flu_rad_s,
                 self.rate_integral_rad_s2,
                 dt,
+                self.torque_saturation,
             )
             self.torque_sp_flu_n_m = torque
             thrusts = mix(self.geometry, self.thrust_sp_n, torque, self._idle_thrust_n, self._max_thrust_n)
+            _, gx, gy, gz = wrench_from_thrusts(self.geometry, thrusts)
+            self.torque_saturation = (
+                _saturation_sign(torque[0], gx),
+                _saturation_sign(torque[1], gy),
+                _saturation_sign(torque[2], gz),
+            )
             self.motor_command_rad_s = rotor_speeds_from_thrusts(self._k_thrust, thrusts)
         return self.motor_command_rad_s
 
@@ -464,16 +505,13 @@ class CascadedController:
         dt = self.dt_s * self.position_every
         yaw_sp, yaw_rate = setpoint.yaw_enu_rad, setpoint.yaw_rate_rad_s
         max_yaw_rate = self.limits.max_yaw_rate_rad_s
+        rate = min(max_yaw_rate, max(-max_yaw_rate, yaw_rate)) if yaw_rate == yaw_rate else 0.0
         if yaw_sp == yaw_sp:
             self.held_yaw_enu_rad = yaw_sp
-            self.yaw_rate_ff_rad_s = 0.0
         elif yaw_rate == yaw_rate:
             # Integrate a rate-only heading command into the held yaw (PX4 does the same).
-            rate = min(max_yaw_rate, max(-max_yaw_rate, yaw_rate))
             self.held_yaw_enu_rad = math.remainder(self.held_yaw_enu_rad + rate * dt, 2.0 * math.pi)
-            self.yaw_rate_ff_rad_s = rate
-        else:
-            self.yaw_rate_ff_rad_s = 0.0
+        self.yaw_rate_ff_rad_s = rate
         v_sp = velocity_setpoint(self.gains, self.limits, position_enu_m, setpoint)
         self.velocity_sp_enu_m_s = v_sp
         landed_idle = on_ground and not (v_sp[2] > 0.0 or setpoint.acceleration_enu_m_s2[2] > 0.0)

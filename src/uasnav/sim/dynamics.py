@@ -115,6 +115,9 @@ def mix(
     lo, hi = min_thrust_per_motor_n, max_thrust_per_motor_n
     base = [m[i][0] * thrust_n + m[i][1] * tx + m[i][2] * ty for i in range(4)]
     yaw = [m[i][3] * tz for i in range(4)]
+    full = [base[i] + yaw[i] for i in range(4)]
+    if min(full) >= lo and max(full) <= hi:
+        return (full[0], full[1], full[2], full[3])
     u_min, u_max = min(base), max(base)
     if u_min < lo or u_max > hi:
         collective = [m[i][0] * thrust_n for i in range(4)]

@@ -37,7 +37,8 @@ from uasnav.errors import SimError, WorldError
 logger = logging.getLogger(__name__)
 
 DEFAULT_TILE_PX = 1024
-MAX_TILE_PX = 4096  # the smallest GL_MAX_TEXTURE_SIZE that desktop GL 4.x guarantees is 16384; stay well below
+# Desktop GL 4.x guarantees GL_MAX_TEXTURE_SIZE >= 16384; stay far below (upload time, memory).
+MAX_TILE_PX = 4096
 _BAKE_FORMAT_VERSION = 3
 
 
@@ -56,13 +57,22 @@ class GroundTexture:
 
     def __post_init__(self) -> None:
         image = self.image_rgb
-        if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        if (
+            not isinstance(image, np.ndarray)
+            or image.dtype != np.uint8
+            or image.ndim != 3
+            or image.shape[2] != 3
+        ):
             got = f"{image.dtype} {image.shape}" if isinstance(image, np.ndarray) else type(image).__name__
             raise WorldError(f"ground image_rgb must be a uint8 [H, W, 3] array, got {got}")
         if image.shape[0] < 2 or image.shape[1] < 2:
-            raise WorldError(f"ground image must be at least 2x2 pixels, got {image.shape[1]}x{image.shape[0]}")
+            raise WorldError(
+                f"ground image must be at least 2x2 pixels, got {image.shape[1]}x{image.shape[0]}"
+            )
         if not (math.isfinite(self.gsd_m) and self.gsd_m > 0):
-            raise WorldError(f"ground gsd_m must be a positive number of metres per pixel, got {self.gsd_m!r}")
+            raise WorldError(
+                f"ground gsd_m must be a positive number of metres per pixel, got {self.gsd_m!r}"
+            )
         if not (math.isfinite(self.top_left_east_m) and math.isfinite(self.top_left_north_m)):
             raise WorldError(
                 f"ground top-left corner must be finite, got ({self.top_left_east_m!r}, {self.top_left_north_m!r})"
@@ -131,13 +141,17 @@ class GroundTexture:
         image = cv2.resize(self.image_rgb, (width, height), interpolation=interpolation)
         # Keep the covered extent exact in x; the pixel grid is square so y follows.
         exact_gsd = self.width_px * self.gsd_m / width
-        return GroundTexture(np.ascontiguousarray(image), exact_gsd, self.top_left_east_m, self.top_left_north_m)
+        return GroundTexture(
+            np.ascontiguousarray(image), exact_gsd, self.top_left_east_m, self.top_left_north_m
+        )
 
     def digest(self) -> str:
         """A content hash (image bytes + georeference) used to reuse baked meshes."""
         h = hashlib.blake2b(digest_size=16)
         h.update(np.ascontiguousarray(self.image_rgb).tobytes())
-        h.update(repr((self.image_rgb.shape, self.gsd_m, self.top_left_east_m, self.top_left_north_m)).encode())
+        h.update(
+            repr((self.image_rgb.shape, self.gsd_m, self.top_left_east_m, self.top_left_north_m)).encode()
+        )
         return h.hexdigest()
 
 
@@ -173,7 +187,9 @@ class GroundMesh:
     bounds_enu_m: tuple[float, float, float, float]  # west, south, east, north
 
 
-def _obj_text(name: str, west: float, south: float, east: float, north: float, size_px: tuple[int, int]) -> str:
+def _obj_text(
+    name: str, west: float, south: float, east: float, north: float, size_px: tuple[int, int]
+) -> str:
     # One quad (two triangles, counter-clockwise seen from above so the normal points up). The
     # texture carries a one-texel border copied from the neighbouring tiles, and the UVs span
     # only its interior: bilinear sampling at a tile edge then blends with the true neighbour
@@ -284,7 +300,9 @@ def bake_ground_mesh(
             urdf_path = directory / f"{name}.urdf"
             urdf_path.write_text(_urdf_text(name), encoding="ascii")
             tiles.append(
-                GroundTile(urdf_path, obj_path, texture_path, west, south, east, north, (col1 - col0, row1 - row0))
+                GroundTile(
+                    urdf_path, obj_path, texture_path, west, south, east, north, (col1 - col0, row1 - row0)
+                )
             )
     mesh = GroundMesh(directory, tuple(tiles), gsd, texture.bounds_enu_m)
     _write_manifest(manifest_path, key, mesh)

@@ -97,7 +97,11 @@ def braking_point_enu_m(position_enu_m: Vec3, velocity_enu_m_s: Vec3, decel_m_s2
     if speed < 1e-6 or decel_m_s2 <= 0:
         return position_enu_m
     stop_m = speed * speed / (2.0 * decel_m_s2)
-    return (position_enu_m[0] + vx / speed * stop_m, position_enu_m[1] + vy / speed * stop_m, position_enu_m[2])
+    return (
+        position_enu_m[0] + vx / speed * stop_m,
+        position_enu_m[1] + vy / speed * stop_m,
+        position_enu_m[2],
+    )
 
 
 __all__ = ["CarrotStep", "advance_carrot", "braking_point_enu_m", "landing_descent_m_s"]

@@ -28,7 +28,15 @@ from pymavlink.dialects.v20 import common as mavlink2
 from uasnav.config import FrozenModel
 from uasnav.errors import ConfigError
 from uasnav.frames import GeoReference, enu_from_ned, flu_from_frd, yaw_enu_from_ned
-from uasnav.sim.commander import ACCEPTED, Commander, CommandOutcome, MissionCurrentChanged, MissionItemReached, OffboardSetpoint, StatusText
+from uasnav.sim.commander import (
+    ACCEPTED,
+    Commander,
+    CommandOutcome,
+    MissionCurrentChanged,
+    MissionItemReached,
+    OffboardSetpoint,
+    StatusText,
+)
 from uasnav.sim.flight_modes import CommandResult, Px4Mode, Severity
 from uasnav.sim.mavlink_link import VEHICLE_COMPONENT_ID, VEHICLE_SYSTEM_ID, LinkConfig, LinkStats, UdpLink
 from uasnav.sim.mavlink_mission import MissionProtocol
@@ -42,7 +50,6 @@ from uasnav.sim.mavlink_telemetry import (
     build,
     buildable,
     carries_horizontal_position,
-    heartbeat,
     message_name,
 )
 from uasnav.sim.mission_items import MavCmd, MavFrame
@@ -84,7 +91,9 @@ class MavlinkConfig(FrozenModel):
             if not 0 <= port <= 65535:
                 raise ConfigError(f"mavlink.{name} must be a UDP port 0..65535, got {port}")
         if self.max_datagrams_per_poll < 1:
-            raise ConfigError(f"mavlink.max_datagrams_per_poll must be >= 1, got {self.max_datagrams_per_poll}")
+            raise ConfigError(
+                f"mavlink.max_datagrams_per_poll must be >= 1, got {self.max_datagrams_per_poll}"
+            )
 
 
 @dataclass
@@ -167,13 +176,17 @@ class VehicleEndpoint:
         self._sim_time_s = 0.0
         self._link_time_s = 0.0
         self._mission = MissionProtocol(commander)
-        self._recent_commands: dict[tuple[int, int, int], tuple[tuple[object, ...], float, CommandOutcome]] = {}
+        self._recent_commands: dict[
+            tuple[int, int, int], tuple[tuple[object, ...], float, CommandOutcome]
+        ] = {}
         self._last_heartbeat_key: tuple[bool, Px4Mode] | None = None
         self._links: list[_Link] = []
         raw = self._log_raw if tlog is not None else None
         try:
             api = UdpLink(
-                LinkConfig("api", config.bind_host, config.api_local_port, config.remote_host, config.api_remote_port),
+                LinkConfig(
+                    "api", config.bind_host, config.api_local_port, config.remote_host, config.api_remote_port
+                ),
                 signing_key=signing_key,
                 raw_logger=raw,
                 max_datagrams_per_poll=config.max_datagrams_per_poll,
@@ -181,7 +194,13 @@ class VehicleEndpoint:
             self._links.append(_Link(api, _Stream(dict(API_LINK_RATES_HZ))))
             if config.gcs_enabled:
                 gcs = UdpLink(
-                    LinkConfig("gcs", config.bind_host, config.gcs_local_port, config.remote_host, config.gcs_remote_port),
+                    LinkConfig(
+                        "gcs",
+                        config.bind_host,
+                        config.gcs_local_port,
+                        config.remote_host,
+                        config.gcs_remote_port,
+                    ),
                     signing_key=signing_key,
                     raw_logger=raw,
                     max_datagrams_per_poll=config.max_datagrams_per_poll,
@@ -208,7 +227,9 @@ class VehicleEndpoint:
         for entry in self._links:
             if entry.link.config.name == name:
                 return entry.link
-        raise ConfigError(f"no MAVLink link named {name!r}; links: {[e.link.config.name for e in self._links]}")
+        raise ConfigError(
+            f"no MAVLink link named {name!r}; links: {[e.link.config.name for e in self._links]}"
+        )
 
     def close(self) -> None:
         for entry in self._links:
@@ -235,7 +256,9 @@ class VehicleEndpoint:
         self._send_events()
         self._send_streams(state)
 
-    def _send(self, entry: _Link, msg: mavlink2.MAVLink_message, address: tuple[str, int] | None = None) -> None:
+    def _send(
+        self, entry: _Link, msg: mavlink2.MAVLink_message, address: tuple[str, int] | None = None
+    ) -> None:
         entry.link.send(msg, address=address)
         if carries_horizontal_position(msg):
             entry.link.stats.position_messages_sent += 1
@@ -282,7 +305,9 @@ class VehicleEndpoint:
                 status = self.commander.status()
                 in_mission = 1 if status.mode is Px4Mode.AUTO_MISSION else 0
                 self._broadcast(
-                    mav.mission_current_encode(event.seq, status.mission_count, int(status.mission_state), in_mission)
+                    mav.mission_current_encode(
+                        event.seq, status.mission_count, int(status.mission_state), in_mission
+                    )
                 )
 
     # --- dispatch ----------------------------------------------------------------------------
@@ -339,17 +364,25 @@ class VehicleEndpoint:
             params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
             cmd = _Command(int(msg.command), params, MavFrame.GLOBAL, False, int(msg.confirmation))
         key = (client[0], client[1], cmd.command)
-        fingerprint = tuple(repr(p) for p in cmd.params) + (cmd.frame, cmd.is_int)
+        fingerprint = (*(repr(p) for p in cmd.params), cmd.frame, cmd.is_int)
         now = self._link_time_s
         previous = self._recent_commands.get(key)
-        if previous is not None and previous[0] == fingerprint and now - previous[1] <= DUPLICATE_WINDOW_S:
+        # A retransmission is the same command from the same sender, soon after, with the
+        # vehicle still in the state the first copy left it in; a later, deliberate repeat
+        # (e.g. take-off again after arming) runs again.
+        if (
+            previous is not None
+            and previous[0] == fingerprint
+            and now - previous[1] <= DUPLICATE_WINDOW_S
+            and previous[3] == self._state_key()
+        ):
             outcome = previous[2]
             self.stats.duplicate_commands += 1
-            self._recent_commands[key] = (fingerprint, now, outcome)
+            self._recent_commands[key] = (fingerprint, now, outcome, previous[3])
             follow_up = None
         else:
             outcome, follow_up = self._run_command(entry, cmd)
-            self._recent_commands[key] = (fingerprint, now, outcome)
+            self._recent_commands[key] = (fingerprint, now, outcome, self._state_key())
             self.stats.commands_handled += 1
         ack = entry.link.mav.command_ack_encode(cmd.command, int(outcome.result), 0, 0, client[0], client[1])
         self._send(entry, ack)
@@ -358,15 +391,19 @@ class VehicleEndpoint:
         if len(self._recent_commands) > 512:  # bounded memory against command floods
             self._recent_commands.clear()
 
+    def _state_key(self) -> object:
+        c = self.commander
+        return (c.armed, c.mode, c.status().mission_current)
+
     def _run_command(self, entry: _Link, cmd: _Command) -> tuple[CommandOutcome, Callable[[], None] | None]:
         c = self.commander
-        p1, p2, p3, p4, _, _, p7 = cmd.params
+        p1, p2, p3, _, _, _, p7 = cmd.params
         command = cmd.command
         if command == MavCmd.COMPONENT_ARM_DISARM:
             force = int(_nan_to(p2, 0.0)) == FORCE_MAGIC
             return (c.arm(force=force) if _nan_to(p1, 0.0) >= 0.5 else c.disarm(force=force)), None
         if command == MavCmd.NAV_TAKEOFF:
-            return c.takeoff(p7 if not cmd.is_int else p7), None
+            return c.takeoff(p7), None
         if command == MavCmd.NAV_LAND:
             return c.land(), None
         if command == MavCmd.NAV_RETURN_TO_LAUNCH:
@@ -465,7 +502,9 @@ class VehicleEndpoint:
             up = math.nan
             has_xy = not (mask & _IGNORE_X or mask & _IGNORE_Y)
             if has_xy:
-                enu = self.georef.enu_from_geodetic(msg.lat_int * 1e-7, msg.lon_int * 1e-7, self.georef.altitude_m)
+                enu = self.georef.enu_from_geodetic(
+                    msg.lat_int * 1e-7, msg.lon_int * 1e-7, self.georef.altitude_m
+                )
                 east, north = float(enu[0]), float(enu[1])
             if not mask & _IGNORE_Z:
                 if frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL):
@@ -556,7 +595,7 @@ class VehicleEndpoint:
             try:
                 self.params.set(name, value)
             except ConfigError as error:
-                self.commander._events.append(StatusText(Severity.WARNING, str(error)[:50]))
+                self.commander.notify(Severity.WARNING, str(error))
             # Echo the stored value (unchanged on error: the client sees its set did not take).
             self._send(entry, self._param_value(entry, index))
             logger.debug("param %s = %g", spec.name, self.params.get(name))

@@ -88,7 +88,9 @@ class UdpLink:
         self._mav.robust_parsing = True
         if signing_key is not None:
             if len(signing_key) != SIGNING_KEY_BYTES:
-                raise LinkError(f"MAVLink signing key must be {SIGNING_KEY_BYTES} bytes, got {len(signing_key)}")
+                raise LinkError(
+                    f"MAVLink signing key must be {SIGNING_KEY_BYTES} bytes, got {len(signing_key)}"
+                )
             self._mav.signing.secret_key = bytes(signing_key)
             self._mav.signing.sign_outgoing = True
             self._mav.signing.link_id = 0

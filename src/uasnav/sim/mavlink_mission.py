@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as mavlink2
 
 from uasnav.sim.commander import MAX_MISSION_ITEMS, Commander
-from uasnav.sim.mission_items import GLOBAL_FRAMES, MissionItem, degE7
+from uasnav.sim.mission_items import GLOBAL_FRAMES, MissionItem, deg_e7
 
 logger = logging.getLogger(__name__)
 
@@ -46,11 +46,11 @@ class _Upload:
 
 
 def item_from_message(msg: mavlink2.MAVLink_message) -> MissionItem:
-    """A stored item from MISSION_ITEM_INT or the float MISSION_ITEM (degrees -> degE7)."""
+    """A stored item from MISSION_ITEM_INT or the float MISSION_ITEM (degrees -> deg_e7)."""
     if msg.get_type() == "MISSION_ITEM_INT":
         x, y = int(msg.x), int(msg.y)
     elif msg.frame in GLOBAL_FRAMES:
-        x, y = degE7(float(msg.x)), degE7(float(msg.y))
+        x, y = deg_e7(float(msg.x)), deg_e7(float(msg.y))
     else:
         x = int(msg.x) if math.isfinite(msg.x) else 0
         y = int(msg.y) if math.isfinite(msg.y) else 0
@@ -85,7 +85,9 @@ class MissionProtocol:
             return self.commander.mission_items
         return self._other_lists.get(mission_type, [])
 
-    def handle(self, msg: mavlink2.MAVLink_message, client: Address, mav: mavlink2.MAVLink, send: Send, now_s: float) -> bool:
+    def handle(
+        self, msg: mavlink2.MAVLink_message, client: Address, mav: mavlink2.MAVLink, send: Send, now_s: float
+    ) -> bool:
         """Handle a mission message; False when ``msg`` is not part of the mission protocol."""
         kind = msg.get_type()
         sysid, compid = client
@@ -142,8 +144,21 @@ class MissionProtocol:
             if kind == "MISSION_REQUEST_INT":
                 send(
                     mav.mission_item_int_encode(
-                        sysid, compid, seq, item.frame, item.command, current, item.autocontinue,
-                        item.param1, item.param2, item.param3, item.param4, item.x, item.y, item.z, mission_type,
+                        sysid,
+                        compid,
+                        seq,
+                        item.frame,
+                        item.command,
+                        current,
+                        item.autocontinue,
+                        item.param1,
+                        item.param2,
+                        item.param3,
+                        item.param4,
+                        item.x,
+                        item.y,
+                        item.z,
+                        mission_type,
                     )
                 )
             else:
@@ -152,8 +167,21 @@ class MissionProtocol:
                 y = item.y * 1e-7 if global_frame else float(item.y)
                 send(
                     mav.mission_item_encode(
-                        sysid, compid, seq, item.frame, item.command, current, item.autocontinue,
-                        item.param1, item.param2, item.param3, item.param4, x, y, item.z, mission_type,
+                        sysid,
+                        compid,
+                        seq,
+                        item.frame,
+                        item.command,
+                        current,
+                        item.autocontinue,
+                        item.param1,
+                        item.param2,
+                        item.param3,
+                        item.param4,
+                        x,
+                        y,
+                        item.z,
+                        mission_type,
                     )
                 )
             return True
@@ -173,7 +201,9 @@ class MissionProtocol:
             return True
         return False
 
-    def _commit(self, mission_type: int, items: list[MissionItem], client: Address, mav: mavlink2.MAVLink, send: Send) -> None:
+    def _commit(
+        self, mission_type: int, items: list[MissionItem], client: Address, mav: mavlink2.MAVLink, send: Send
+    ) -> None:
         if mission_type == MISSION_TYPE_MISSION:
             result = self.commander.set_mission(items)
         else:
@@ -191,8 +221,14 @@ class MissionProtocol:
             return
         mav, send = up.mav, up.send
         if up.retries >= MAX_RETRIES:
-            logger.warning("mission upload from %s abandoned at item %d/%d", up.client, len(up.items), up.count)
-            send(mav.mission_ack_encode(up.client[0], up.client[1], M.MAV_MISSION_OPERATION_CANCELLED, up.mission_type))
+            logger.warning(
+                "mission upload from %s abandoned at item %d/%d", up.client, len(up.items), up.count
+            )
+            send(
+                mav.mission_ack_encode(
+                    up.client[0], up.client[1], M.MAV_MISSION_OPERATION_CANCELLED, up.mission_type
+                )
+            )
             self._upload = None
             return
         up.retries += 1

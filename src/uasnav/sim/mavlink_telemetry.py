@@ -201,7 +201,9 @@ def _base_mode(status: CommanderStatus) -> int:
     if status.armed:
         mode |= M.MAV_MODE_FLAG_SAFETY_ARMED
     if status.mode.is_auto or status.mode is Px4Mode.OFFBOARD:
-        mode |= M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+        mode |= (
+            M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+        )
     elif status.mode in (Px4Mode.POSCTL, Px4Mode.ALTCTL):
         mode |= M.MAV_MODE_FLAG_STABILIZE_ENABLED
     return mode
@@ -213,7 +215,12 @@ def heartbeat(mav: mavlink2.MAVLink, status: CommanderStatus) -> mavlink2.MAVLin
     else:
         system_status = M.MAV_STATE_ACTIVE if status.armed else M.MAV_STATE_STANDBY
     return mav.heartbeat_encode(
-        M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, _base_mode(status), status.mode.custom_mode, system_status, 3
+        M.MAV_TYPE_QUADROTOR,
+        M.MAV_AUTOPILOT_PX4,
+        _base_mode(status),
+        status.mode.custom_mode,
+        system_status,
+        3,
     )
 
 
@@ -246,8 +253,10 @@ def _sys_status(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink
         health = enabled
     voltage = s.state.battery_voltage_v
     voltage_mv = int(voltage * 1000.0) if math.isfinite(voltage) else UINT16_MAX
-    remaining = int(round(max(0.0, min(1.0, s.state.battery_remaining)) * 100))
-    return mav.sys_status_encode(present, enabled, health, 250, min(voltage_mv, UINT16_MAX), -1, remaining, 0, 0, 0, 0, 0, 0)
+    remaining = round(max(0.0, min(1.0, s.state.battery_remaining)) * 100)
+    return mav.sys_status_encode(
+        present, enabled, health, 250, min(voltage_mv, UINT16_MAX), -1, remaining, 0, 0, 0, 0, 0, 0
+    )
 
 
 def _extended_sys_state(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink_message:
@@ -269,7 +278,7 @@ def _attitude_quaternion(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink
 def _global_position_int(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink_message:
     lat, lon, _ = s.geodetic
     vn, ve, vd = s.velocity_ned_m_s
-    hdg = int(round(math.degrees(s.heading_ned_rad) * 100.0)) % 36000
+    hdg = round(math.degrees(s.heading_ned_rad) * 100.0) % 36000
     return mav.global_position_int_encode(
         s.time_boot_ms,
         round(lat * 1e7),
@@ -329,7 +338,7 @@ def _altitude(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink_m
 def _vfr_hud(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink_message:
     vn, ve, vd = (float(v) for v in s.velocity_ned_m_s)
     ground_speed = math.hypot(vn, ve)
-    heading_deg = int(round(math.degrees(s.heading_ned_rad))) % 360
+    heading_deg = round(math.degrees(s.heading_ned_rad)) % 360
     throttle = 0
     motors = s.state.motor_speeds_rad_s
     if motors and s.status.armed:
@@ -345,7 +354,7 @@ def _gps_raw_int(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLin
     lat, lon, _ = s.geodetic
     vn, ve, _ = (float(v) for v in s.velocity_ned_m_s)
     speed = math.hypot(vn, ve)
-    cog = int(round(math.degrees(math.atan2(ve, vn)) * 100.0)) % 36000 if speed > 0.2 else UINT16_MAX
+    cog = round(math.degrees(math.atan2(ve, vn)) * 100.0) % 36000 if speed > 0.2 else UINT16_MAX
     return mav.gps_raw_int_encode(
         s.time_usec,
         M.GPS_FIX_TYPE_3D_FIX,
@@ -365,7 +374,17 @@ def _home_position(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVL
     hx, hy, hz = (float(v) for v in ned_from_enu(s.status.home_enu_m))
     alt_mm = round((s.ctx.georef.altitude_m + s.status.home_enu_m[2]) * 1000.0)
     return mav.home_position_encode(
-        round(lat * 1e7), round(lon * 1e7), alt_mm, hx, hy, hz, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, s.time_usec
+        round(lat * 1e7),
+        round(lon * 1e7),
+        alt_mm,
+        hx,
+        hy,
+        hz,
+        [1.0, 0.0, 0.0, 0.0],
+        0.0,
+        0.0,
+        0.0,
+        s.time_usec,
     )
 
 
@@ -374,7 +393,7 @@ def _battery_status(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAV
     voltages = [UINT16_MAX] * 10
     if math.isfinite(voltage):
         voltages[0] = min(int(voltage * 1000.0), UINT16_MAX - 1)
-    remaining = int(round(max(0.0, min(1.0, s.state.battery_remaining)) * 100))
+    remaining = round(max(0.0, min(1.0, s.state.battery_remaining)) * 100)
     return mav.battery_status_encode(
         0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, INT16_MAX, voltages, -1, -1, -1, remaining
     )

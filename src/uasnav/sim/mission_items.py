@@ -1,7 +1,7 @@
 """Mission items as the vehicle stores them, and how their coordinates are read.
 
 Items are kept exactly as MISSION_ITEM_INT carries them (so a download returns what was
-uploaded). Coordinates of global frames are degE7 integers; a float MISSION_ITEM is converted on
+uploaded). Coordinates of global frames are deg_e7 integers; a float MISSION_ITEM is converted on
 arrival. The frames MAVSDK 4.1 sends are 3 (GLOBAL_RELATIVE_ALT) and 0 (GLOBAL) for the
 installed binary, 6 and 5 (their ``_INT`` twins) in its source, and 2 (MISSION) for
 non-positional items; all are accepted.
@@ -79,7 +79,7 @@ NAV_COMMANDS = frozenset(
 
 @dataclass(frozen=True)
 class MissionItem:
-    """One stored item, fields as in MISSION_ITEM_INT (x/y degE7 for global frames)."""
+    """One stored item, fields as in MISSION_ITEM_INT (x/y deg_e7 for global frames)."""
 
     seq: int
     frame: int
@@ -117,8 +117,8 @@ class MissionItem:
         return self.z
 
 
-def degE7(value_deg: float) -> int:
-    """A latitude/longitude in degrees as the degE7 integer MAVLink's ``_INT`` messages carry."""
+def deg_e7(value_deg: float) -> int:
+    """A latitude/longitude in degrees as the deg_e7 integer MAVLink's ``_INT`` messages carry."""
     if not math.isfinite(value_deg):
         return 0
     return round(value_deg * 1e7)
@@ -133,5 +133,5 @@ __all__ = [
     "MavCmd",
     "MavFrame",
     "MissionItem",
-    "degE7",
+    "deg_e7",
 ]

@@ -12,7 +12,10 @@ A scene is one PyBullet DIRECT client plus the renderer chosen for its camera:
 Both PyBullet renderers are driven with lighting that leaves the texture colour unchanged
 (ambient 1, diffuse 0, specular 0, no shadows): EGL ignores light colour and coefficients while
 TinyRenderer honours them, so any lighting belongs in the textures or in image post-processing.
-Every call passes ``physicsClientId`` so that several scenes can share a process.
+Every call passes ``physicsClientId`` so that several scenes can share a process. The EGL
+plugin, however, keeps one GL context per *process*: with two EGL clients alive, the first
+one's frames no longer show its own ground (measured). So at most one EGL scene exists at a time: ``auto``
+falls back to TinyRenderer for the next one, and ``egl`` refuses with a :class:`SimError`.
 """
 
 from __future__ import annotations
@@ -39,7 +42,7 @@ RendererName = Literal["auto", "egl", "tiny", "warp"]
 ResolvedRenderer = Literal["egl", "tiny", "warp"]
 RENDERERS: tuple[str, ...] = get_args(RendererName)
 
-#: PyBullet's clear colour (RGB) where no body is drawn; the warp renderer uses the same.
+#: The colour (RGB) where no body is drawn, in every renderer (EGL's own clear colour).
 BACKGROUND_RGB: tuple[int, int, int] = (178, 178, 204)
 
 # Flat shading: the rendered colour of a texel is the texel (checked by the tests, both renderers).
@@ -51,6 +54,11 @@ _FLAT_LIGHTING = {
     "lightSpecularCoeff": 0.0,
     "shadow": 0,
 }
+
+
+# Client ids of live EGL scenes (at most one; see the module docstring). The plugin's state is
+# process-global, so this registry has to be too.
+_EGL_CLIENTS: set[int] = set()
 
 
 @dataclass(frozen=True)
@@ -100,7 +108,10 @@ def _try_load_egl(client_id: int) -> tuple[int | None, str]:
     with _quiet_stdout():
         plugin_id = p.loadPlugin(path, "_eglRendererPlugin", physicsClientId=client_id)
     if plugin_id < 0:
-        return None, f"p.loadPlugin({path!r}) failed (no EGL display: install libegl1, libegl-mesa0, libgl1-mesa-dri)"
+        return (
+            None,
+            f"p.loadPlugin({path!r}) failed (no EGL display: install libegl1, libegl-mesa0, libgl1-mesa-dri)",
+        )
     try:
         with _quiet_stdout():
             probe = _camera_image(client_id, "egl", 8, 6, _identity16(), _probe_projection())
@@ -135,8 +146,14 @@ def connect(renderer: RendererName | str = "auto") -> PyBulletScene:
     if renderer in ("warp", "tiny"):
         logger.info("PyBullet client %d: renderer %s", client_id, renderer)
         return PyBulletScene(client_id, renderer)  # type: ignore[arg-type]
-    plugin_id, why_not = _try_load_egl(client_id)
+    live = {c for c in _EGL_CLIENTS if p.isConnected(physicsClientId=c)}
+    _EGL_CLIENTS.intersection_update(live)
+    if live:
+        plugin_id, why_not = None, f"PyBullet client {min(live)} already renders with EGL in this process"
+    else:
+        plugin_id, why_not = _try_load_egl(client_id)
     if plugin_id is not None:
+        _EGL_CLIENTS.add(client_id)
         logger.info("PyBullet client %d: renderer egl (plugin %d)", client_id, plugin_id)
         return PyBulletScene(client_id, "egl", plugin_id)
     if renderer == "egl":
@@ -147,7 +164,13 @@ def connect(renderer: RendererName | str = "auto") -> PyBulletScene:
 
 
 def egl_available() -> tuple[bool, str]:
-    """Whether EGL loads and renders here (probes in a throw-away client); (ok, why not)."""
+    """Whether EGL loads and renders here (probes in a throw-away client); (ok, why not).
+
+    Answers False while another EGL scene is alive in this process (only one can be).
+    """
+    live = [c for c in _EGL_CLIENTS if p.isConnected(physicsClientId=c)]
+    if live:
+        return False, f"PyBullet client {live[0]} already renders with EGL in this process"
     client_id = p.connect(p.DIRECT)
     try:
         plugin_id, why_not = _try_load_egl(client_id)
@@ -164,6 +187,28 @@ def disconnect(scene: PyBulletScene) -> None:
     if p.isConnected(physicsClientId=scene.client_id):
         with _quiet_stdout():
             p.disconnect(physicsClientId=scene.client_id)
+    _EGL_CLIENTS.discard(scene.client_id)
+
+
+def invisible_visual_shape(client_id: int) -> int:
+    """A visual shape that draws nothing, for bodies that should only collide.
+
+    Pass it as ``baseVisualShapeIndex`` instead of -1. A body *without* a visual shape is a trap
+    in both renderers (measured here): TinyRenderer draws its collision shape (a collision plane
+    at z = 0 covers the textured ground), and with the EGL plugin loaded, creating a
+    collision-only plane as the first body crashes the process (SIGSEGV). The shape is a
+    transparent 0.1 mm sphere 1 km below the body, outside every view of the ground.
+    """
+    shape = p.createVisualShape(
+        p.GEOM_SPHERE,
+        radius=1e-4,
+        rgbaColor=[0.0, 0.0, 0.0, 0.0],
+        visualFramePosition=[0.0, 0.0, -1000.0],
+        physicsClientId=client_id,
+    )
+    if shape < 0:
+        raise SimError(f"PyBullet client {client_id} could not create a visual shape (is it connected?)")
+    return int(shape)
 
 
 def load_ground(scene: PyBulletScene, mesh: GroundMesh) -> list[int]:
@@ -207,7 +252,7 @@ def _camera_image(
     flag = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
     if renderer == "tiny":
         projection_matrix = tiny_renderer_projection(projection_matrix, width_px, height_px)
-    _, _, rgba, _, _ = p.getCameraImage(
+    _, _, rgba, depth, _ = p.getCameraImage(
         width_px,
         height_px,
         viewMatrix=list(view_matrix),
@@ -217,8 +262,13 @@ def _camera_image(
         physicsClientId=client_id,
         **_FLAT_LIGHTING,
     )
-    image = np.asarray(rgba, dtype=np.uint8).reshape(height_px, width_px, 4)
-    return np.ascontiguousarray(image[:, :, :3])
+    image = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(height_px, width_px, 4)[:, :, :3])
+    # Where nothing was drawn the depth buffer keeps its clear value 1; the clear colours differ
+    # (EGL bluish grey, TinyRenderer white), so paint one background for both.
+    empty = np.asarray(depth, dtype=np.float32).reshape(height_px, width_px) >= 1.0
+    if empty.any():
+        image[empty] = BACKGROUND_RGB
+    return image
 
 
 def tiny_renderer_projection(
@@ -265,6 +315,7 @@ __all__ = [
     "connect",
     "disconnect",
     "egl_available",
+    "invisible_visual_shape",
     "load_ground",
     "render_rgb",
     "tiny_renderer_projection",

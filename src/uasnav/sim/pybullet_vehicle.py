@@ -7,6 +7,9 @@ adapter makes six PyBullet calls: read pose, read velocity, apply the summed bod
 summed body torque once (``LINK_FRAME``), step, read contacts. Every call passes
 ``physicsClientId``, so several simulations can live in one process.
 
+The battery's terminal voltage caps the rotor speed (``max_rotor_speed_rad_s`` of the airframe at
+full charge, proportionally less as the pack sags), so a depleted pack loses thrust margin.
+
 The body has no visual shape (the downward camera sits at its centre and must not see it) and a
 box collision shape around frame and legs. Its reported position is the centre of mass, which
 rests ``airframe.rest_height_m`` above flat ground when landed.
@@ -25,6 +28,7 @@ from uasnav.sim.airframe import STANDARD_GRAVITY_M_S2, X500, Airframe, airframe_
 from uasnav.sim.control import CascadedController, ControlGains
 from uasnav.sim.dynamics import (
     Mat3,
+    Quat,
     Vec3,
     Vec4,
     body_drag_flu_n,
@@ -43,8 +47,19 @@ from uasnav.sim.state import ControlLimits, TrajectorySetpoint, VehicleState
 
 logger = logging.getLogger(__name__)
 
+CONTACT_DISTANCE_M = 0.002  # closer than this to another body counts as touching it
 _ZERO4: Vec4 = (0.0, 0.0, 0.0, 0.0)
 _ORIGIN: Vec3 = (0.0, 0.0, 0.0)
+
+
+def _seed_sequence(seed: int | np.random.SeedSequence | None) -> np.random.SeedSequence:
+    return seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+
+
+def _finite_vec3(value: Vec3, name: str) -> Vec3:
+    if len(value) != 3 or not all(math.isfinite(v) for v in value):
+        raise SimError(f"{name} must be 3 finite metres (ENU), got {value!r}")
+    return (float(value[0]), float(value[1]), float(value[2]))
 
 
 def add_ground_plane(client_id: int, *, lateral_friction: float = 0.8) -> int:
@@ -82,7 +97,7 @@ class PyBulletQuadrotor:
         airframe: Airframe | str = X500,
         *,
         physics_rate_hz: float = 240.0,
-        position_rate_hz: float = 80.0,
+        position_rate_hz: float | None = None,
         limits: ControlLimits | None = None,
         gains: ControlGains | None = None,
         wind: WindParams | None = None,
@@ -109,13 +124,14 @@ class PyBulletQuadrotor:
         self._battery_every = self.controller.position_every
         self.wind_params = wind if wind is not None else WindParams()
         self.battery = Battery(battery if battery is not None else self.airframe.battery)
-        self._seed = seed
+        # Converted once, so that seed=None (fresh entropy) still replays on every reset().
+        self._root_seed = _seed_sequence(seed)
         self._geometry = quad_geometry(self.airframe)
         self._lag = motor_lag_factor(self.airframe.motor_time_constant_s, self.dt_s)
-        self._initial_position = tuple(float(v) for v in initial_position_enu_m)
+        self._initial_position = _finite_vec3(initial_position_enu_m, "initial_position_enu_m")
+        if not math.isfinite(initial_yaw_enu_rad):
+            raise SimError(f"initial_yaw_enu_rad must be finite, got {initial_yaw_enu_rad!r}")
         self._initial_yaw = float(initial_yaw_enu_rad)
-        if len(self._initial_position) != 3 or not all(math.isfinite(v) for v in self._initial_position):
-            raise SimError(f"initial_position_enu_m must be 3 finite metres, got {initial_position_enu_m!r}")
 
         cid = self.client_id
         p.setGravity(0.0, 0.0, -STANDARD_GRAVITY_M_S2, physicsClientId=cid)
@@ -154,31 +170,39 @@ class PyBulletQuadrotor:
         initial_yaw_enu_rad: float | None = None,
         *,
         seed: int | np.random.SeedSequence | None = None,
+        attitude_wxyz: Quat | None = None,
     ) -> VehicleState:
         """Put the vehicle at rest (motors stopped, battery full, wind reseeded); its state.
 
         A position below the rest height is raised to it (``z = 0`` means landed).
+        ``attitude_wxyz`` (ENU <- FLU, this reset only) replaces the level, yawed start, e.g.
+        to test recovery from an upset.
         """
         if initial_position_enu_m is not None:
-            self._initial_position = tuple(float(v) for v in initial_position_enu_m)
+            self._initial_position = _finite_vec3(initial_position_enu_m, "initial_position_enu_m")
         if initial_yaw_enu_rad is not None:
+            if not math.isfinite(initial_yaw_enu_rad):
+                raise SimError(f"initial_yaw_enu_rad must be finite, got {initial_yaw_enu_rad!r}")
             self._initial_yaw = float(initial_yaw_enu_rad)
         if seed is not None:
-            self._seed = seed
-        root = (
-            self._seed
-            if isinstance(self._seed, np.random.SeedSequence)
-            else np.random.SeedSequence(self._seed)
-        )
-        # Child 0 built explicitly (not spawn(), which advances the parent) so every reset with
-        # the same seed replays the same gusts.
-        wind_seq = np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, 0))
-        self.wind = WindModel(self.wind_params, self.dt_s, np.random.default_rng(wind_seq))
+            self._root_seed = _seed_sequence(seed)
+        self._wind_changes = 0
+        self.wind = self._make_wind()
         self.battery.reset()
+        self._update_rotor_ceiling(self.battery.voltage_v)
         x, y, z = self._initial_position
         z = max(z, self.airframe.rest_height_m)
         yaw = self._initial_yaw
         quat_xyzw = (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+        if attitude_wxyz is not None:
+            qw, qx, qy, qz = attitude_wxyz
+            norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            if not (math.isfinite(norm) and norm > 1e-9):
+                raise SimError(f"attitude_wxyz must be a finite, non-zero quaternion, got {attitude_wxyz!r}")
+            quat_xyzw = (qx / norm, qy / norm, qz / norm, qw / norm)  # PyBullet order
+            yaw = yaw_from_rotation_matrix(
+                rotation_matrix_from_quat(qw / norm, qx / norm, qy / norm, qz / norm)
+            )
         cid = self.client_id
         p.resetBasePositionAndOrientation(self.body_id, [x, y, z], quat_xyzw, physicsClientId=cid)
         p.resetBaseVelocity(self.body_id, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=cid)
@@ -199,6 +223,28 @@ class PyBulletQuadrotor:
         p.performCollisionDetection(physicsClientId=cid)
         self._read_state(first=True)
         return self.state
+
+    def _update_rotor_ceiling(self, voltage_v: float) -> None:
+        # The airframe's maximum rotor speed holds at the full-charge voltage; the top speed of a
+        # motor scales with its supply voltage (back-EMF), so a sagging pack lowers the ceiling.
+        self.max_rotor_speed_rad_s = self.airframe.max_rotor_speed_rad_s * min(
+            1.0, voltage_v / self.battery.params.full_voltage_v
+        )
+        self.controller.set_max_rotor_speed(self.max_rotor_speed_rad_s)
+
+    def _make_wind(self) -> WindModel:
+        # Child k built explicitly (not spawn(), which advances the parent) so every reset with
+        # the same seed replays the same gusts, and each set_wind() gets fresh, reproducible ones.
+        root = self._root_seed
+        child = np.random.SeedSequence(root.entropy, spawn_key=(*root.spawn_key, self._wind_changes))
+        return WindModel(self.wind_params, self.dt_s, np.random.default_rng(child))
+
+    def set_wind(self, wind: WindParams) -> None:
+        """Change the wind from the next tick on (gusts from a new, seeded stream)."""
+        self.wind_params = wind
+        self._wind_changes += 1
+        self.wind = self._make_wind()
+        self.wind_enu_m_s = self.wind.velocity_enu_m_s
 
     def set_limits(self, limits: ControlLimits) -> None:
         """Change the controller's PX4-like limits (validated) from the next tick on."""
@@ -226,9 +272,10 @@ class PyBulletQuadrotor:
     def step_motor_commands(self, rotor_speeds_rad_s: Vec4) -> VehicleState:
         """One tick with the rotor speeds commanded directly (controller bypassed; actuator tests).
 
-        Commands are clamped to ``[0, max_rotor_speed_rad_s]`` and pass through the motor lag.
+        Commands are clamped to ``[0, max_rotor_speed_rad_s]`` (the airframe's, lowered by battery
+        sag) and pass through the motor lag.
         """
-        w_max = self.airframe.max_rotor_speed_rad_s
+        w_max = self.max_rotor_speed_rad_s
         if len(rotor_speeds_rad_s) != 4 or not all(math.isfinite(w) for w in rotor_speeds_rad_s):
             raise SimError(f"rotor_speeds_rad_s must be 4 finite values, got {rotor_speeds_rad_s!r}")
         c0, c1, c2, c3 = (min(w_max, max(0.0, float(w))) for w in rotor_speeds_rad_s)
@@ -262,6 +309,14 @@ class PyBulletQuadrotor:
     def _physics(self, command: Vec4) -> None:
         a = self.airframe
         r = self._r
+        w_max = self.max_rotor_speed_rad_s
+        if command[0] > w_max or command[1] > w_max or command[2] > w_max or command[3] > w_max:
+            command = (
+                min(command[0], w_max),
+                min(command[1], w_max),
+                min(command[2], w_max),
+                min(command[3], w_max),
+            )
         w = motor_lag_step(self.motor_speeds_rad_s, command, self._lag)
         self.motor_speeds_rad_s = w
         k = a.k_thrust_n_per_rad2_s2
@@ -285,9 +340,10 @@ class PyBulletQuadrotor:
         self.tick += 1
         self.time_s = self.tick * self.dt_s
         if self.tick % self._battery_every == 0:
-            self.battery.update(
+            voltage = self.battery.update(
                 rotor_shaft_power_w(a.k_torque_n_m_per_rad2_s2, w), self.dt_s * self._battery_every
             )
+            self._update_rotor_ceiling(voltage)
         self._read_state()
 
     def _read_state(self, *, first: bool = False) -> None:
@@ -315,7 +371,14 @@ class PyBulletQuadrotor:
         self._quat_wxyz = (qw, qx, qy, qz)
         self._r: Mat3 = r
         self._rate_b = rate_b
-        self._on_ground = bool(p.getContactPoints(bodyA=body, physicsClientId=cid))
+        # PyBullet also reports points a few mm apart (within its contact margin): only count
+        # touching ones (field 8 is the signed contact distance, m).
+        on_ground = False
+        for point in p.getContactPoints(bodyA=body, physicsClientId=cid):
+            if point[8] <= CONTACT_DISTANCE_M:
+                on_ground = True
+                break
+        self._on_ground = on_ground
 
     # --- read-out ----------------------------------------------------------------------------
 
@@ -333,6 +396,7 @@ class PyBulletQuadrotor:
             on_ground=self._on_ground,
             battery_voltage_v=self.battery.voltage_v,
             battery_remaining=self.battery.charge_fraction,
+            battery_current_a=self.battery.current_a,
         )
 
     @property

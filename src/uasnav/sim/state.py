@@ -29,6 +29,7 @@ class VehicleState:
     on_ground: bool = True
     battery_voltage_v: float = NAN
     battery_remaining: float = 1.0  # fraction 0..1
+    battery_current_a: float = NAN
 
     @property
     def altitude_m(self) -> float:

@@ -142,9 +142,9 @@ def count_position_messages(path: str | Path, *, vehicle_system_id: int = 1) -> 
         get_type = getattr(msg, "get_type", None)
         if get_type is None or get_type() == "BAD_DATA":
             continue
-        if msg.get_srcSystem() == vehicle_system_id and msg.get_srcComponent() == 1:  # type: ignore[attr-defined]
-            if carries_horizontal_position(msg):  # type: ignore[arg-type]
-                count += 1
+        from_vehicle = msg.get_srcSystem() == vehicle_system_id and msg.get_srcComponent() == 1  # type: ignore[attr-defined]
+        if from_vehicle and carries_horizontal_position(msg):  # type: ignore[arg-type]
+            count += 1
     return count
 
 

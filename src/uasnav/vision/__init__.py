@@ -1,1 +1,50 @@
-"""Landmark recognition by image matching: features, matching, recognition, arrival, relocalisation."""
+"""Landmark recognition by image matching: features, matching, recognition, arrival, relocalisation.
+
+Modules, one concept each: ``features`` (backends by name: sift / orb / xfeat), ``matching``
+(mutual nearest neighbours + ratio test), ``geometry`` (RANSAC similarity), ``records`` (typed
+results), ``reference_cache`` (tile features cached on disk), ``recognizer``
+(:class:`LandmarkRecognizer`), ``relocalise`` (retrieval + verification over all landmarks),
+``arrival`` (offset sequence -> arrived), ``benchmark`` (``uasnav bench vision``).
+
+Public names are imported lazily so that ``import uasnav.vision`` (and the CLI) stay cheap.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS: dict[str, str] = {
+    "LandmarkRecognizer": "uasnav.vision.recognizer",
+    "RecognizerConfig": "uasnav.vision.recognizer",
+    "FrameCheckConfig": "uasnav.vision.recognizer",
+    "PRESETS": "uasnav.vision.recognizer",
+    "DEFAULT_PRESET": "uasnav.vision.recognizer",
+    "preset": "uasnav.vision.recognizer",
+    "MatchResult": "uasnav.vision.records",
+    "Recognition": "uasnav.vision.records",
+    "Evaluation": "uasnav.vision.records",
+    "Relocaliser": "uasnav.vision.relocalise",
+    "RelocaliseConfig": "uasnav.vision.relocalise",
+    "ArrivalDetector": "uasnav.vision.arrival",
+    "ArrivalConfig": "uasnav.vision.arrival",
+    "ArrivalState": "uasnav.vision.arrival",
+    "FeatureConfig": "uasnav.vision.features",
+    "make_backend": "uasnav.vision.features",
+    "MatchConfig": "uasnav.vision.matching",
+    "GeometryConfig": "uasnav.vision.geometry",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'uasnav.vision' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])
+
+
+__all__ = sorted(_EXPORTS)

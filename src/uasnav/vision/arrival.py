@@ -49,8 +49,8 @@ class ArrivalState:
 class ArrivalDetector:
     """Feed it one offset per frame (or ``None`` when the target was not recognised)."""
 
-    def __init__(self, config: ArrivalConfig = ArrivalConfig()) -> None:
-        self.config = config
+    def __init__(self, config: ArrivalConfig | None = None) -> None:
+        self.config = config if config is not None else ArrivalConfig()
         self.reset()
 
     def reset(self) -> None:

@@ -25,6 +25,7 @@ import csv
 import json
 import logging
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -271,6 +272,8 @@ class BenchConfig:
     threads: int = 2
     progress: bool = True
     recognizer_overrides: dict[str, Any] = field(default_factory=dict)
+    #: Named recogniser configs beyond the built-in presets (parameter sweeps); looked up first.
+    extra_presets: dict[str, Any] = field(default_factory=dict)
 
 
 def _render(
@@ -288,6 +291,16 @@ def _render(
     )
     bgr = np.ascontiguousarray(rgb[..., ::-1])
     return apply_image_effects(bgr, source.image_effects(sample.condition), rng, order="bgr")
+
+
+def _load_average() -> float | None:
+    """1-minute load average (other work on a shared machine inflates latency)."""
+    import os
+
+    try:
+        return float(os.getloadavg()[0])
+    except OSError:  # pragma: no cover - not on every platform
+        return None
 
 
 def _set_threads(threads: int) -> dict[str, int]:
@@ -311,6 +324,7 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
     from uasnav.vision.relocalise import Relocaliser
 
     threads = _set_threads(config.threads)
+    load_before = _load_average()
     conditions = config.conditions if config.conditions else source.conditions
     root = np.random.SeedSequence(config.seed)
     condition_seeds = dict(zip(conditions, root.spawn(len(conditions)), strict=True))
@@ -328,7 +342,8 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
     recognizers = {}
     build_s = {}
     for backend in config.backends:
-        recognizer_config = preset(backend).replaced(
+        base = config.extra_presets[backend] if backend in config.extra_presets else preset(backend)
+        recognizer_config = base.replaced(
             cell_half_extent_m=(source.grid.spacing_east_m / 2.0, source.grid.spacing_north_m / 2.0),
             **config.recognizer_overrides,
         )
@@ -369,7 +384,10 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
                 progress.update(1)
     if progress is not None:
         progress.close()
+    load_after = _load_average()
     metadata = {
+        "load_average_1min_at_start": load_before,
+        "load_average_1min_at_end": load_after,
         "source": source.name,
         "grid": [source.grid.rows, source.grid.cols, source.grid.spacing_east_m, source.grid.spacing_north_m],
         "tile_footprint_m": list(source.tile_footprint_m),
@@ -572,7 +590,8 @@ def write_report(outcomes: Sequence[SampleOutcome], metadata: dict[str, Any], ou
         f"{metadata['samples_per_condition']} samples per condition, heading "
         f"{'free (±180°)' if metadata['heading_free'] else 'north-up (±5°)'}, "
         f"{'compass heading given (frames de-rotated)' if metadata['compass'] else 'no compass'}, seed {metadata['seed']}, "
-        f"threads {metadata['threads']}.\n\n## Overall\n\n{markdown_table(overall)}\n"
+        f"threads {metadata['threads']}, load average {metadata['load_average_1min_at_start']} -> "
+        f"{metadata['load_average_1min_at_end']} on {os.cpu_count()} CPUs.\n\n## Overall\n\n{markdown_table(overall)}\n"
         f"## Per condition\n\n{markdown_table(per_condition)}\n## Aims\n\n{aims_text}\n"
     )
     (out / "summary.md").write_text(text, encoding="utf-8")

@@ -71,7 +71,7 @@ def _bench_vision(args: argparse.Namespace) -> int:
         source = source_from_mosaic_pair(args.mosaic_a, args.mosaic_b, tile_size_px=tuple(args.pair_tile_px))
     config = BenchConfig(
         backends=backends,
-        conditions=conditions if args.world is None and conditions else conditions,
+        conditions=conditions,
         samples=args.samples,
         heading_free=args.heading_free,
         compass=args.compass,

@@ -154,7 +154,7 @@ class SiftBackend:
 
     def __init__(self, config: FeatureConfig) -> None:
         self.config = config
-        self._sift = cv2.SIFT_create(
+        self._sift = cv2.SIFT_create(  # type: ignore[attr-defined]
             nfeatures=config.max_keypoints, contrastThreshold=config.contrast_threshold
         )
 
@@ -184,7 +184,7 @@ class OrbBackend:
 
     def __init__(self, config: FeatureConfig) -> None:
         self.config = config
-        self._orb = cv2.ORB_create(
+        self._orb = cv2.ORB_create(  # type: ignore[attr-defined]
             nfeatures=config.max_keypoints,
             scaleFactor=1.2,
             nlevels=8,

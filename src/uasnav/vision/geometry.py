@@ -33,6 +33,10 @@ class GeometryConfig(FrozenModel):
     max_scale: float = Field(default=2.0, gt=0.0, description="reject fits above this tile/live scale")
 
 
+#: Frozen, so one shared default instance is safe.
+DEFAULT_GEOMETRY = GeometryConfig()
+
+
 @dataclass(frozen=True)
 class SimilarityFit:
     """A verified similarity: ``tile_from_live`` float64 ``[2, 3]``, ``inlier_mask`` bool ``[M]``."""
@@ -75,7 +79,7 @@ def compose_affine(a_from_b: NDArray[np.float64], b_from_c: NDArray[np.float64])
 
 
 def estimate_similarity(
-    live_xy: ArrayLike, tile_xy: ArrayLike, config: GeometryConfig = GeometryConfig()
+    live_xy: ArrayLike, tile_xy: ArrayLike, config: GeometryConfig = DEFAULT_GEOMETRY
 ) -> SimilarityFit | None:
     """Robustly fit ``tile_from_live`` to correspondences ``[M, 2]`` -> ``[M, 2]``.
 

@@ -29,8 +29,12 @@ class MatchConfig(FrozenModel):
     )
 
 
+#: Frozen, so one shared default instance is safe.
+DEFAULT_MATCHING = MatchConfig()
+
+
 def match_features(
-    query: Features, train: Features, config: MatchConfig = MatchConfig()
+    query: Features, train: Features, config: MatchConfig = DEFAULT_MATCHING
 ) -> NDArray[np.int32]:
     """Putative matches ``[M, 2]`` of (query index, train index).
 
@@ -69,6 +73,7 @@ def match_features(
 def _matcher(kind: str, config: MatchConfig) -> Any:
     if config.algorithm == "brute-force":
         return cv2.BFMatcher(cv2.NORM_HAMMING if kind == "binary" else cv2.NORM_L2, crossCheck=False)
+    index: dict[str, bool | int | float | str]
     if kind == "binary":
         index = {"algorithm": 6, "table_number": 6, "key_size": 12, "multi_probe_level": 1}  # LSH
     else:

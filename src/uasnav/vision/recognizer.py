@@ -10,8 +10,8 @@ The decision, for a frame and a list of candidate landmarks:
 3. Neighbouring tiles overlap (96 m x 72 m tiles on a 40 m x 30 m grid), so a frame between two
    landmarks verifies against both, with fits that agree on where the vehicle is. The candidate
    with the most inliers anchors the decision; candidates whose fits place the vehicle within
-   ``consistency_m`` of the anchor's placement support it, all others are rivals. Accept when
-   the anchor has at least ``min_inliers`` and ``min_margin`` times the inliers of the best
+   ``consistency_px`` tile pixels of the anchor's placement support it, all others are rivals.
+   Accept when the anchor has at least ``min_inliers`` and ``min_margin`` times the inliers of the best
    rival; report the supporting landmark nearest to the vehicle, and only when the vehicle is
    inside that landmark's grid cell (within half the spacing), so a frame of a place that is not
    a candidate is rejected even when it overlaps a candidate's tile.
@@ -71,7 +71,9 @@ class RecognizerConfig(FrozenModel):
     frame: FrameCheckConfig = FrameCheckConfig()
     min_inliers: int = Field(default=20, ge=4)
     min_margin: float = Field(default=2.0, ge=1.0, description="anchor inliers over the best rival's")
-    consistency_m: float = Field(default=4.0, gt=0.0, description="fits closer than this agree")
+    consistency_px: float = Field(
+        default=25.0, gt=0.0, description="fits placing the vehicle closer than this (tile pixels) agree"
+    )
     derotate: bool = Field(
         default=True, description="de-rotate the frame by a given heading before extraction"
     )
@@ -94,6 +96,8 @@ PRESETS: dict[str, RecognizerConfig] = {
     ),
 }
 DEFAULT_PRESET = "sift"
+#: Frozen, so one shared default instance is safe.
+DEFAULT_CONFIG = RecognizerConfig()
 
 
 def preset(name: str) -> RecognizerConfig:
@@ -157,11 +161,11 @@ def _derotate(
     # cv2 angles are counter-clockwise in a y-down image; heading rotates live into north-up.
     northup_from_live = cv2.getRotationMatrix2D(center, -math.degrees(heading_ned_rad), 1.0)
     rotated = cv2.warpAffine(gray, northup_from_live, (width, height), flags=cv2.INTER_LINEAR, borderValue=0)
-    valid = cv2.warpAffine(
+    coverage = cv2.warpAffine(
         np.full_like(gray, 255), northup_from_live, (width, height), flags=cv2.INTER_NEAREST
     )
     # Keypoints on the border of the rotated-in black corners describe the border, not the ground.
-    valid = cv2.erode(valid, np.ones((15, 15), np.uint8)) > 0
+    valid = np.asarray(cv2.erode(coverage, np.ones((15, 15), np.uint8)) > 0)
     return rotated, np.asarray(northup_from_live, np.float64), valid  # type: ignore[return-value]
 
 
@@ -176,7 +180,7 @@ class LandmarkRecognizer:
     def __init__(
         self,
         references: Mapping[str, ReferenceTile],
-        config: RecognizerConfig = RecognizerConfig(),
+        config: RecognizerConfig = DEFAULT_CONFIG,
         *,
         backend: FeatureBackend | None = None,
     ) -> None:
@@ -195,7 +199,7 @@ class LandmarkRecognizer:
         landmark_ids: Sequence[str],
         *,
         gsd_m: float,
-        config: RecognizerConfig = RecognizerConfig(),
+        config: RecognizerConfig = DEFAULT_CONFIG,
         centers_enu_m: Mapping[str, tuple[float, float]] | None = None,
         cache_dir: str | Path | None = None,
         source_key: str | None = None,
@@ -227,7 +231,7 @@ class LandmarkRecognizer:
     def from_world(
         cls,
         world: Any,
-        config: RecognizerConfig = RecognizerConfig(),
+        config: RecognizerConfig = DEFAULT_CONFIG,
         *,
         cache_dir: str | Path | None = None,
         progress: bool = False,
@@ -394,7 +398,8 @@ class LandmarkRecognizer:
         pa, pb = self._vehicle_position(a), self._vehicle_position(b)
         if pa is None or pb is None:
             return False  # without grid positions, different landmarks are always rivals
-        return math.hypot(pa[0] - pb[0], pa[1] - pb[1]) <= self.config.consistency_m
+        tolerance_m = self.config.consistency_px * self.references[a.landmark_id].gsd_m
+        return math.hypot(pa[0] - pb[0], pa[1] - pb[1]) <= tolerance_m
 
     def decide(
         self, results: Sequence[MatchResult], *, heading_ned_rad: float | None = None

@@ -53,9 +53,9 @@ class Relocalisation:
 class Relocaliser:
     """Retrieval index over all of a recogniser's landmarks."""
 
-    def __init__(self, recognizer: LandmarkRecognizer, config: RelocaliseConfig = RelocaliseConfig()) -> None:
+    def __init__(self, recognizer: LandmarkRecognizer, config: RelocaliseConfig | None = None) -> None:
         self.recognizer = recognizer
-        self.config = config
+        self.config = config = config if config is not None else RelocaliseConfig()
         ids = recognizer.landmark_ids
         descriptors = []
         labels = []

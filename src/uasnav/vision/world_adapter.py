@@ -61,7 +61,7 @@ def tile_footprint_m(world: Any) -> tuple[float, float]:
 def manifest_digest(world: Any) -> str:
     """SHA-256 of the world's manifest (a pydantic model, a mapping, or the manifest file)."""
     manifest = getattr(world, "manifest", None)
-    if hasattr(manifest, "model_dump"):
+    if manifest is not None and hasattr(manifest, "model_dump"):
         payload = json.dumps(manifest.model_dump(mode="json"), sort_keys=True, default=str)
     elif isinstance(manifest, dict):
         payload = json.dumps(manifest, sort_keys=True, default=str)

@@ -46,6 +46,8 @@ logger = logging.getLogger(__name__)
 _DEFAULT_PROCEDURAL_AREA_M = (400.0, 300.0)
 _DEFAULT_PROCEDURAL_GSD_M = 0.1
 _WORLD_SUBDIRS = ("mosaics", "tiles", "layout")
+# What a build writes; a folder holding only these (and no manifest) is an interrupted build.
+_WORLD_ENTRIES = {*_WORLD_SUBDIRS, "preview.png", MANIFEST_NAME, MANIFEST_NAME + ".tmp", "cache"}
 
 
 def ground_key(perturbation: Perturbation) -> str:
@@ -96,14 +98,16 @@ def _prepare_folder(out: Path, overwrite: bool) -> None:
     if out.exists() and not out.is_dir():
         raise WorldError(f"--out {str(out)!r} exists and is not a folder")
     if out.is_dir() and any(out.iterdir()):
-        if not (out / MANIFEST_NAME).is_file():
+        names = {p.name for p in out.iterdir()}
+        if (out / MANIFEST_NAME).is_file():
+            if not overwrite:
+                raise WorldError(f"{str(out)!r} already holds a world; pass --force to rebuild it")
+        elif not names <= _WORLD_ENTRIES:
             raise WorldError(
                 f"--out {str(out)!r} is not empty and not a world folder; choose an empty or new folder"
             )
-        if not overwrite:
-            raise WorldError(f"{str(out)!r} already holds a world; pass --force to rebuild it")
-        # Rebuilding: remove what an earlier build wrote, so that no stale condition survives.
-        (out / MANIFEST_NAME).unlink()
+        # Rebuilding (or an interrupted build): remove what a build wrote, so no stale condition survives.
+        (out / MANIFEST_NAME).unlink(missing_ok=True)
         for name in _WORLD_SUBDIRS:
             shutil.rmtree(out / name, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
@@ -126,7 +130,8 @@ def build_world(
     ``progress`` shows a tqdm bar over the steps.
     """
     out = Path(out_dir)
-    _prepare_folder(out, overwrite)
+    if out.exists() and not out.is_dir():
+        raise WorldError(f"--out {str(out)!r} exists and is not a folder")
     timer = _Timer()
     total_start = time.perf_counter()
 
@@ -135,7 +140,6 @@ def build_world(
     for p in perturbations:
         groups.setdefault(ground_key(p), []).append(p)
     steps = 1 + len(groups) + spec.grid.rows * spec.grid.cols // 10 + 2
-    bar = tqdm(total=steps, desc=f"world {spec.name}", unit="step", disable=not progress, leave=False)
 
     source_mosaic: Mosaic | None = None
     layout: Any = None
@@ -161,25 +165,33 @@ def build_world(
             else None
         )
         if spec.source.kind == "mosaic":
-            bar.set_postfix_str("reading mosaic")
-            source_mosaic = load_mosaic(spec.source.path, origin=given_origin)
+            source_mosaic = load_mosaic(spec.source.path)
+            # The world's ENU origin: the spec's, else the imagery's centre (a sidecar's own origin
+            # may be its corner).
+            source_mosaic = source_mosaic.rebased(
+                given_origin or GeoReference(*source_mosaic.center_latlon())
+            )
         else:
             from uasnav.world.xyz_tiles import fetch_xyz_mosaic
 
-            bar.set_postfix_str("fetching tiles")
             src = spec.source
             source_mosaic = fetch_xyz_mosaic(
                 src.tiles, src.bbox, src.zoom, gsd_m=spec.gsd_m, settings=src.fetch, origin=given_origin
             )
         origin = source_mosaic.georef.origin
-        gsd_m = spec.gsd_m or source_mosaic.gsd_m
+        # Re-fitting a georeference leaves float dust (0.4999999998): keep 9 significant digits.
+        gsd_m = spec.gsd_m or float(f"{source_mosaic.gsd_m:.9g}")
         attribution = source_mosaic.attribution
         if spec.area_width_m is not None and spec.area_height_m is not None:
             area = (spec.area_width_m, spec.area_height_m)
         else:
             # The largest area centred on the origin that leaves the margin on the imagery.
             e0, n0, e1, n1 = _inner_bounds(source_mosaic)
-            area = (2.0 * (min(e1, -e0) - spec.margin_m), 2.0 * (min(n1, -n0) - spec.margin_m))
+            # Half extents in whole half-pixels, so that the world grid (whole pixels) stays on the imagery.
+            g = gsd_m
+            half_e = math.floor(min(e1, -e0) / g * 2.0 + 1e-9) * g / 2.0
+            half_n = math.floor(min(n1, -n0) / g * 2.0 + 1e-9) * g / 2.0
+            area = (2.0 * (half_e - spec.margin_m), 2.0 * (half_n - spec.margin_m))
             if area[0] <= 0 or area[1] <= 0:
                 raise ConfigError(
                     f"the imagery ({source_mosaic.size_m[0]:.0f} m x {source_mosaic.size_m[1]:.0f} m) is smaller than "
@@ -190,127 +202,136 @@ def build_world(
     _check_tiles_inside(spec, extent)
     georef, size_px = world_georef(origin, extent, gsd_m)
     layout_rel: str | None = None
-    if spec.source.kind == "procedural":
-        from uasnav.world.procedural import LayoutSpec, generate_layout
+    # Inputs are checked and imagery read before anything is written or a progress bar drawn.
+    _prepare_folder(out, overwrite)
+    bar = tqdm(total=steps, desc=f"world {spec.name}", unit="step", disable=not progress, leave=False)
+    try:
+        if spec.source.kind == "procedural":
+            from uasnav.world.procedural import LayoutSpec, generate_layout
 
-        bar.set_postfix_str("layout")
-        layout_spec = LayoutSpec(
-            width_m=size_px[0] * gsd_m,
-            height_m=size_px[1] * gsd_m,
-            gsd_m=gsd_m,
-            seed=spec.seed,
-            **spec.source.layout,
-        )
-        layout = generate_layout(layout_spec)
-        layout_rel = "layout"
-        layout.save(out / layout_rel)
-    timer.add("source", start)
-    bar.update(1)
+            bar.set_postfix_str("layout")
+            layout_spec = LayoutSpec(
+                width_m=size_px[0] * gsd_m,
+                height_m=size_px[1] * gsd_m,
+                gsd_m=gsd_m,
+                seed=spec.seed,
+                **spec.source.layout,
+            )
+            layout = generate_layout(layout_spec)
+            layout_rel = "layout"
+            layout.save(out / layout_rel)
+        timer.add("source", start)
+        bar.update(1)
 
-    # One mosaic per distinct ground; image-space-only variants share it.
-    records: list[ConditionRecord] = []
-    reference: Mosaic | None = None
-    reference_key = ground_key(CONDITIONS[spec.reference_condition])
-    for key, members in groups.items():
-        name = members[0].name
-        bar.set_postfix_str(name)
+        # One mosaic per distinct ground; image-space-only variants share it.
+        records: list[ConditionRecord] = []
+        reference: Mosaic | None = None
+        reference_key = ground_key(CONDITIONS[spec.reference_condition])
+        for key, members in groups.items():
+            name = members[0].name
+            bar.set_postfix_str(name)
+            start = time.perf_counter()
+            if layout is not None:
+                from uasnav.world.procedural import render_ground
+
+                image = render_ground(
+                    layout,
+                    members[0].ground,
+                    latitude_deg=origin.latitude_deg,
+                    longitude_deg=origin.longitude_deg,
+                )
+                if image.shape[:2] != (size_px[1], size_px[0]):
+                    raise WorldError(
+                        f"procedural renderer returned {image.shape} for condition {name!r}, expected "
+                        f"({size_px[1]}, {size_px[0]}, 3)"
+                    )
+                mosaic = Mosaic(image, georef)
+                timer.add("render", start)
+            else:
+                if source_mosaic is None:  # pragma: no cover - guarded by the spec
+                    raise WorldError("no source mosaic")
+                e0 = georef.top_left_east_m
+                n1 = georef.top_left_north_m
+                mosaic = source_mosaic.crop(
+                    e0, n1 - size_px[1] * gsd_m, e0 + size_px[0] * gsd_m, n1, gsd_m=gsd_m
+                )
+                mosaic = Mosaic(mosaic.image_rgb, georef, attribution=attribution)
+                timer.add("resample", start)
+            start = time.perf_counter()
+            rel = f"mosaics/{name}.{spec.mosaic_format}"
+            save_mosaic(mosaic, out / rel, jpeg_quality=spec.jpeg_quality)
+            timer.add("write_mosaics", start)
+            records.extend(ConditionRecord(name=p.name, perturbation=p, mosaic=rel) for p in members)
+            if key == reference_key:
+                reference = mosaic
+            bar.update(1)
+        if reference is None:  # pragma: no cover - the spec requires the reference condition
+            raise WorldError(f"reference condition {spec.reference_condition!r} was not built")
+
         start = time.perf_counter()
-        if layout is not None:
-            from uasnav.world.procedural import render_ground
+        bar.set_postfix_str("landmark tiles")
+        grid = spec.grid.grid()
+        landmark_records: list[LandmarkRecord] = []
+        for i, landmark in enumerate(grid.landmarks):
+            raw, match = landmark_tiles(reference, landmark.center_enu_m, spec.tiles)
+            raw_rel = f"tiles/raw/{landmark.id}.{spec.tile_format}"
+            match_rel = f"tiles/match/{landmark.id}.{spec.tile_format}"
+            write_image_rgb(raw, out / raw_rel, jpeg_quality=spec.jpeg_quality)
+            write_image_rgb(match, out / match_rel, jpeg_quality=spec.jpeg_quality)
+            landmark_records.append(
+                LandmarkRecord(
+                    id=landmark.id,
+                    index=landmark.index,
+                    row=landmark.row,
+                    col=landmark.col,
+                    center_east_m=landmark.center_east_m,
+                    center_north_m=landmark.center_north_m,
+                    raw_tile=raw_rel,
+                    match_tile=match_rel,
+                )
+            )
+            if i % 10 == 9:
+                bar.update(1)
+        timer.add("tiles", start)
 
-            image = render_ground(
-                layout,
-                members[0].ground,
+        area_bounds = (-area[0] / 2.0, -area[1] / 2.0, area[0] / 2.0, area[1] / 2.0)
+        start = time.perf_counter()
+        bar.set_postfix_str("preview")
+        preview = render_preview(reference, grid, area_bounds, tile_footprint_m=spec.tiles.raw_footprint_m)
+        write_preview(preview, out / "preview.png")
+        timer.add("preview", start)
+        bar.update(1)
+
+        timer.timings_s["total"] = time.perf_counter() - total_start
+        manifest = WorldManifest(
+            uasnav_version=__version__,
+            name=spec.name,
+            source_kind=spec.source.kind,
+            spec=_without_secrets(spec),
+            origin=OriginRecord(
                 latitude_deg=origin.latitude_deg,
                 longitude_deg=origin.longitude_deg,
-            )
-            if image.shape[:2] != (size_px[1], size_px[0]):
-                raise WorldError(
-                    f"procedural renderer returned {image.shape} for condition {name!r}, expected "
-                    f"({size_px[1]}, {size_px[0]}, 3)"
-                )
-            mosaic = Mosaic(image, georef)
-            timer.add("render", start)
-        else:
-            if source_mosaic is None:  # pragma: no cover - guarded by the spec
-                raise WorldError("no source mosaic")
-            e0 = georef.top_left_east_m
-            n1 = georef.top_left_north_m
-            mosaic = source_mosaic.crop(e0, n1 - size_px[1] * gsd_m, e0 + size_px[0] * gsd_m, n1, gsd_m=gsd_m)
-            mosaic = Mosaic(mosaic.image_rgb, georef, attribution=attribution)
-            timer.add("resample", start)
-        start = time.perf_counter()
-        rel = f"mosaics/{name}.{spec.mosaic_format}"
-        save_mosaic(mosaic, out / rel, jpeg_quality=spec.jpeg_quality)
-        timer.add("write_mosaics", start)
-        records.extend(ConditionRecord(name=p.name, perturbation=p, mosaic=rel) for p in members)
-        if key == reference_key:
-            reference = mosaic
-        bar.update(1)
-    if reference is None:  # pragma: no cover - the spec requires the reference condition
-        raise WorldError(f"reference condition {spec.reference_condition!r} was not built")
-
-    start = time.perf_counter()
-    bar.set_postfix_str("landmark tiles")
-    grid = spec.grid.grid()
-    landmark_records: list[LandmarkRecord] = []
-    for i, landmark in enumerate(grid.landmarks):
-        raw, match = landmark_tiles(reference, landmark.center_enu_m, spec.tiles)
-        raw_rel = f"tiles/raw/{landmark.id}.{spec.tile_format}"
-        match_rel = f"tiles/match/{landmark.id}.{spec.tile_format}"
-        write_image_rgb(raw, out / raw_rel, jpeg_quality=spec.jpeg_quality)
-        write_image_rgb(match, out / match_rel, jpeg_quality=spec.jpeg_quality)
-        landmark_records.append(
-            LandmarkRecord(
-                id=landmark.id,
-                index=landmark.index,
-                row=landmark.row,
-                col=landmark.col,
-                center_east_m=landmark.center_east_m,
-                center_north_m=landmark.center_north_m,
-                raw_tile=raw_rel,
-                match_tile=match_rel,
-            )
+                altitude_m=origin.altitude_m,
+            ),
+            gsd_m=gsd_m,
+            mosaic_size_px=size_px,
+            area_bounds_enu_m=area_bounds,
+            mosaic_bounds_enu_m=reference.bounds_enu_m(),
+            grid=spec.grid,
+            tiles=spec.tiles,
+            reference_condition=spec.reference_condition,
+            conditions=tuple(records),
+            landmarks=tuple(landmark_records),
+            layout=layout_rel,
+            attribution=attribution,
+            build_timings_s={k: round(v, 4) for k, v in timer.timings_s.items()},
         )
-        if i % 10 == 9:
-            bar.update(1)
-    timer.add("tiles", start)
-
-    area_bounds = (-area[0] / 2.0, -area[1] / 2.0, area[0] / 2.0, area[1] / 2.0)
-    start = time.perf_counter()
-    bar.set_postfix_str("preview")
-    preview = render_preview(reference, grid, area_bounds, tile_footprint_m=spec.tiles.raw_footprint_m)
-    write_preview(preview, out / "preview.png")
-    timer.add("preview", start)
-    bar.update(1)
-
-    timer.timings_s["total"] = time.perf_counter() - total_start
-    manifest = WorldManifest(
-        uasnav_version=__version__,
-        name=spec.name,
-        source_kind=spec.source.kind,
-        spec=_without_secrets(spec),
-        origin=OriginRecord(
-            latitude_deg=origin.latitude_deg, longitude_deg=origin.longitude_deg, altitude_m=origin.altitude_m
-        ),
-        gsd_m=gsd_m,
-        mosaic_size_px=size_px,
-        area_bounds_enu_m=area_bounds,
-        mosaic_bounds_enu_m=reference.bounds_enu_m(),
-        grid=spec.grid,
-        tiles=spec.tiles,
-        reference_condition=spec.reference_condition,
-        conditions=tuple(records),
-        landmarks=tuple(landmark_records),
-        layout=layout_rel,
-        attribution=attribution,
-        build_timings_s={k: round(v, 4) for k, v in timer.timings_s.items()},
-    )
-    write_manifest(manifest, out)
-    bar.update(1)
-    bar.close()
-    logger.info("built world %r in %s (%.1f s)", spec.name, out, timer.timings_s["total"])
-    return out
+        write_manifest(manifest, out)
+        bar.update(1)
+        logger.info("built world %r in %s (%.1f s)", spec.name, out, timer.timings_s["total"])
+        return out
+    finally:
+        bar.close()
 
 
 def _without_secrets(spec: WorldSpec) -> WorldSpec:

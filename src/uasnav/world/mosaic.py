@@ -18,12 +18,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from uasnav.errors import ConfigError, WorldError
+from uasnav.frames import GeoReference
 from uasnav.world.georef import (
     LOCAL_ENU_CRS,
     FloatArray,
     MosaicGeoref,
     apply_affine,
     compose_affine,
+    fit_similarity,
 )
 
 logger = logging.getLogger(__name__)
@@ -93,11 +95,47 @@ class Mosaic:
     ) -> tuple[FloatArray, FloatArray]:
         return self.georef.pixel_from_latlon(latitude_deg, longitude_deg)
 
-    def contains_enu(self, east_m: ArrayLike, north_m: ArrayLike) -> NDArray[np.bool_]:
-        """Whether ENU points fall on the raster (inside its outer pixel edges)."""
+    def contains_enu(
+        self, east_m: ArrayLike, north_m: ArrayLike, *, tolerance_px: float = 1e-3
+    ) -> NDArray[np.bool_]:
+        """Whether ENU points fall on the raster (inside its outer pixel edges, give or take ``tolerance_px``)."""
         col, row = self.pixel_from_enu(east_m, north_m)
         w, h = self.shape_px
-        return (col >= -0.5) & (col <= w - 0.5) & (row >= -0.5) & (row <= h - 0.5)
+        lo, hi_w, hi_h = -0.5 - tolerance_px, w - 0.5 + tolerance_px, h - 0.5 + tolerance_px
+        return (col >= lo) & (col <= hi_w) & (row >= lo) & (row <= hi_h)
+
+    def rebased(self, origin: GeoReference) -> Mosaic:
+        """The same pixels with their georeference re-expressed in the ENU frame of another origin.
+
+        Pixels keep their latitude/longitude (exactly, through the native CRS when there is one);
+        the new ENU similarity is a least-squares fit whose worst residual is recorded.
+        """
+        if origin == self.georef.origin:
+            return self
+        w, h = self.shape_px
+        cols, rows = np.meshgrid(np.linspace(0, w - 1, 9), np.linspace(0, h - 1, 9))
+        lat, lon = self.georef.latlon_from_pixel(cols, rows)
+        probe = MosaicGeoref(gsd_m=1.0, top_left_east_m=0.0, top_left_north_m=0.0, origin=origin)
+        east, north = probe.enu_from_latlon(lat, lon)
+        fit = fit_similarity(cols, rows, east, north)
+        georef = MosaicGeoref(
+            gsd_m=fit.gsd_m,
+            top_left_east_m=fit.top_left_east_m,
+            top_left_north_m=fit.top_left_north_m,
+            origin=origin,
+            rotation_rad=fit.rotation_rad,
+            crs=self.georef.crs,
+            native_from_pixel=self.georef.native_from_pixel,
+            enu_fit_residual_m=max(fit.max_residual_m, self.georef.enu_fit_residual_m),
+        )
+        rebased = Mosaic(self.image_rgb, georef, attribution=self.attribution)
+        return rebased
+
+    def center_latlon(self) -> tuple[float, float]:
+        """(latitude_deg, longitude_deg) of the raster's centre."""
+        w, h = self.shape_px
+        lat, lon = self.latlon_from_pixel((w - 1) / 2.0, (h - 1) / 2.0)
+        return float(lat), float(lon)
 
     # --- resampling -------------------------------------------------------------------------
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import warnings
 from pathlib import Path
 
 import cv2
@@ -206,13 +207,17 @@ def load_geotiff(path: str | Path, *, origin: GeoReference | None = None) -> Mos
         raise WorldError(f"GeoTIFF {str(file_path)!r} does not exist")
     try:
         import rasterio
-        from rasterio.errors import RasterioIOError
+        from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
     except ImportError as error:  # pragma: no cover - the geo extra is installed in CI
         raise WorldError(
             "reading GeoTIFFs needs rasterio; install the geo extra: pip install 'uasnav[geo]'"
         ) from error
     try:
-        with rasterio.open(file_path) as dataset:
+        with warnings.catch_warnings():
+            # A plain TIFF is reported below as "no CRS"; rasterio's own warning would only repeat it.
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            dataset = rasterio.open(file_path)
+        with dataset:
             if dataset.crs is None:
                 raise WorldError(
                     f"{str(file_path)!r} has no CRS (not a GeoTIFF); add a JSON sidecar {sidecar_path(file_path).name!r}"
@@ -308,7 +313,13 @@ def write_image_rgb(
         np.save(file_path, np.ascontiguousarray(image_rgb), allow_pickle=False)
         return file_path
     if suffix in (".jpg", ".jpeg"):
-        params = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
+        # 4:4:4 chroma: aerial imagery has fine colour detail (roof edges, lane paint) that 4:2:0 smears.
+        params = [
+            cv2.IMWRITE_JPEG_QUALITY,
+            int(jpeg_quality),
+            cv2.IMWRITE_JPEG_SAMPLING_FACTOR,
+            cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444,
+        ]
     elif suffix == ".png":
         params = [cv2.IMWRITE_PNG_COMPRESSION, int(png_level)]
     else:

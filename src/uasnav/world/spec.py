@@ -13,9 +13,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
-from uasnav.config import FrozenModel, format_validation_error, read_yaml, validate_mapping
+from uasnav.config import FrozenModel, read_yaml, validate_mapping
 from uasnav.errors import ConfigError
 from uasnav.perturbation import CONDITIONS
 from uasnav.world.grid import LandmarkGrid
@@ -121,6 +121,10 @@ class WorldSpec(FrozenModel):
     * procedural: origin defaults to :data:`DEFAULT_ORIGIN_DEG`, area to 400 m x 300 m, GSD to 0.1 m/px;
     * mosaic / tiles: origin to the imagery's centre, GSD to the imagery's, area to the imagery's
       extent less the margin on every side.
+
+    Validate user data with ``uasnav.config.validate_mapping(WorldSpec, data, source=...)`` (or
+    :func:`load_spec_file`) to get one :class:`ConfigError` line naming the key; ``build_world``
+    re-checks the geometry with the sizes the source decides.
     """
 
     name: str = Field(default="world", min_length=1, max_length=80)
@@ -140,13 +144,6 @@ class WorldSpec(FrozenModel):
     mosaic_format: Literal["jpg", "png", "npy"] = "jpg"
     tile_format: Literal["jpg", "png"] = "jpg"
     jpeg_quality: int = Field(default=95, ge=50, le=100)
-
-    def __init__(self, **data: Any) -> None:
-        # Constructed in Python, a bad spec is the same one-line ConfigError as from a YAML file.
-        try:
-            super().__init__(**data)
-        except ValidationError as error:
-            raise ConfigError(format_validation_error(error, "WorldSpec")) from None
 
     @model_validator(mode="after")
     def _consistent(self) -> WorldSpec:

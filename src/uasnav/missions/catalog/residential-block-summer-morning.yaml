@@ -16,5 +16,5 @@ vision:
   backend: sift
 time_limit_s: 900.0
 success_radius_m: 3.0
-failsafe: return
+failsafe: land
 seed: 0

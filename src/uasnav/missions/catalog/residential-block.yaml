@@ -18,5 +18,5 @@ vision:
   frame_rate_hz: 5.0
 time_limit_s: 900.0
 success_radius_m: 3.0
-failsafe: return
+failsafe: land
 seed: 0

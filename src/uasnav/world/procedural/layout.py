@@ -40,7 +40,7 @@ from uasnav.world.procedural.classes import SEMANTIC_OF_MATERIAL, Material, Sema
 from uasnav.world.procedural.geometry import draw_polyline, fill_circle, fill_polygon, rect_corners, to_px_fixed
 from uasnav.world.procedural.houses import generate_house, rasterize_buildings
 from uasnav.world.procedural.lots import HousePlan, _occupancy, generate_lots, lot_frame, lot_size_m, yard_objects
-from uasnav.world.procedural.noise import fractal_noise, to_int8, value_noise
+from uasnav.world.procedural.noise import value_noise
 from uasnav.world.procedural.objects import (
     Building,
     Car,
@@ -55,7 +55,7 @@ from uasnav.world.procedural.objects import (
 )
 from uasnav.world.procedural.roads import draw_streets, generate_streets
 from uasnav.world.procedural.spec import LayoutSpec
-from uasnav.world.procedural.vegetation import make_tree, park_trees, rasterize_trees, street_trees
+from uasnav.world.procedural.vegetation import canopy_normals, make_tree, park_trees, rasterize_trees, street_trees
 
 LOGGER = logging.getLogger(__name__)
 LAYOUT_FORMAT_VERSION = 1
@@ -190,15 +190,30 @@ class Layout:
 
 
 def make_noise(spec: LayoutSpec) -> tuple[np.ndarray, np.ndarray]:
-    """(ground detail int8 [H, W], crown clump float32 [H, W]) noise, deterministic in the seed."""
+    """(ground detail int8 [H, W], crown clump float32 [H, W]) noise, deterministic in the seed.
+
+    Ground detail: per-pixel grain plus octaves of 0.35, 1.5, 6 and 25 m, about unit std
+    (int8 at 127 / 3 per std). Clumps: 0.55 m and 0.2 m octaves.
+    """
     rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 1]))
     shape = spec.shape_px
     g = spec.gsd_m
-    ground = fractal_noise(shape, (1.0, 0.35 / g, 1.5 / g, 6.0 / g, 25.0 / g), (0.55, 0.45, 0.35, 0.3, 0.3), rng)
-    ground_i8 = to_int8(ground)
-    del ground
-    clump = value_noise(shape, 0.55 / g, rng)
-    clump += 0.5 * value_noise(shape, 0.2 / g, rng)
+    # Uniform bytes are the cheapest per-pixel grain (std of U(0, 255) is 73.6).
+    acc = rng.integers(0, 256, shape, dtype=np.uint8).astype(np.float32)
+    acc -= 127.5
+    acc *= 0.55 / 73.6
+    for scale_m, weight in ((0.35, 0.45), (1.5, 0.35), (6.0, 0.3), (25.0, 0.3)):
+        octave = value_noise(shape, scale_m / g, rng)
+        cv2.scaleAdd(octave, weight, acc, dst=acc)
+        del octave
+    norm = float(acc[::7, ::7].std()) or 1.0
+    acc *= 127.0 / (3.0 * norm)
+    np.clip(acc, -127.0, 127.0, out=acc)
+    ground_i8 = acc.astype(np.int8)
+    del acc
+    clump = value_noise(shape, 0.8 / g, rng)
+    fine = value_noise(shape, 0.3 / g, rng)
+    cv2.scaleAdd(fine, 0.5, clump, dst=clump)
     clump *= 1.0 / 1.12
     return ground_i8, clump
 
@@ -250,7 +265,7 @@ def generate_layout(spec: LayoutSpec) -> Layout:
     # Resurfaced patches on the carriageways.
     for street in streets:
         pts = np.asarray(street.points_m)
-        for _ in range(int(rng_misc.poisson(len(pts) * 2.0 / 60.0))):
+        for _ in range(int(rng_misc.poisson(len(pts) * 2.0 / 90.0))):
             k = int(rng_misc.integers(0, len(pts)))
             corners = rect_corners(
                 (float(pts[k, 0]), float(pts[k, 1])),
@@ -312,8 +327,16 @@ def rasterize(spec: LayoutSpec, objects: LayoutObjects, *, noise: tuple[np.ndarr
     for lot in objects.lots:
         fill_polygon(material, lot.polygon_m, g, int(Material.GRASS_ROUGH if lot.vacant else lawn_material(lot.lawn_variant)))
     draw_streets(material, objects.streets, g)
+    # Resurfaced patches only ever cover carriageway.
+    patches = np.zeros(shape, dtype=np.uint8)
     for item in objects.paved:
-        fill_polygon(material, item.polygon_m, g, item.material)
+        if item.material == Material.ASPHALT_PATCH:
+            fill_polygon(patches, item.polygon_m, g, 1)
+    material[(patches > 0) & (material == Material.ASPHALT)] = Material.ASPHALT_PATCH
+    del patches
+    for item in objects.paved:
+        if item.material != Material.ASPHALT_PATCH:
+            fill_polygon(material, item.polygon_m, g, item.material)
     for site in objects.construction_sites:
         fill_polygon(material, site, g, int(Material.BARE_SOIL))
     surface_h = np.zeros(shape, dtype=np.float32)
@@ -336,9 +359,9 @@ def rasterize(spec: LayoutSpec, objects: LayoutObjects, *, noise: tuple[np.ndarr
             _mowing_stripes(detail, material, lot, g, spec.seed)
     canopy = np.zeros(shape, dtype=np.uint8)
     canopy_h = np.zeros(shape, dtype=np.float32)
-    canopy_n = np.zeros((*shape, 2), dtype=np.int8)
     canopy_detail = np.zeros(shape, dtype=np.int8)
-    rasterize_trees(objects.trees, canopy, canopy_h, canopy_n, canopy_detail, clump, g, spec.seed)
+    rasterize_trees(objects.trees, canopy, canopy_h, canopy_detail, clump, g, spec.seed)
+    canopy_n = canopy_normals(canopy_h, canopy, g)
     return Layout(
         spec=spec,
         objects=objects,
@@ -382,7 +405,7 @@ def _mowing_stripes(detail: np.ndarray, material: np.ndarray, lot: Lot, g: float
     x = (np.arange(c0, c1, dtype=np.float32) + 0.5) * g
     y = (np.arange(r0, r1, dtype=np.float32) + 0.5) * g
     proj = x[None, :] * math.cos(angle) + y[:, None] * math.sin(angle)
-    stripes = np.tanh(3.0 * np.cos(proj * (2 * math.pi / period))) * float(rng.uniform(20.0, 38.0))
+    stripes = np.tanh(3.0 * np.cos(proj * (2 * math.pi / period))) * float(rng.uniform(10.0, 22.0))
     lawn = material[r0:r1, c0:c1] == lawn_material(lot.lawn_variant)
     window = detail[r0:r1, c0:c1]
     window[lawn] = np.clip(window[lawn].astype(np.float32) * 0.7 + stripes[lawn], -127, 127).astype(np.int8)

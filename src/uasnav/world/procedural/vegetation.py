@@ -137,13 +137,12 @@ def rasterize_trees(
     trees: tuple[Tree, ...],
     canopy: np.ndarray,
     canopy_height_m: np.ndarray,
-    canopy_normal_xy: np.ndarray,
     canopy_detail: np.ndarray,
     clump: np.ndarray,
     gsd_m: float,
     seed: int,
 ) -> None:
-    """Draw crowns in place: canopy material, height, int8 normals and int8 detail.
+    """Draw crowns in place: canopy material, height and int8 detail (normals: :func:`canopy_normals`).
 
     ``clump`` is float32 [H, W] unit-std noise of ~0.6 m features shared by all crowns.
     """
@@ -178,53 +177,102 @@ def rasterize_trees(
         else:
             radius = tree.radius_m * (1.0 + wobble + 0.05 * cl)
             rho = dist / radius
-            shape_h = np.sqrt(np.clip(1.0 - rho * rho, 0.0, 1.0)) * (0.82 + 0.18 * cl)
+            shape_h = np.sqrt(np.clip(1.0 - rho * rho, 0.0, 1.0)) * (0.9 + 0.1 * cl)
         inside = rho < 1.0
         h = (tree.crown_base_m + (tree.height_m - tree.crown_base_m) * shape_h).astype(np.float32)
         current = canopy_height_m[r0:r1, c0:c1]
         write = inside & (h > current)
         if not np.any(write):
             continue
-        gy_, gx_ = np.gradient(h, gsd_m)
-        # Canopy edges are rounded, not vertical cliffs: clamp the slope.
-        gx_ = np.clip(gx_, -3.0, 3.0)
-        gy_ = np.clip(gy_, -3.0, 3.0)
-        norm = np.sqrt(1.0 + gx_ * gx_ + gy_ * gy_)
         current[write] = h[write]
         canopy[r0:r1, c0:c1][write] = tree_material(tree.species, tree.variant)
-        nxy = canopy_normal_xy[r0:r1, c0:c1]
-        nxy[..., 0][write] = np.round(-gx_ / norm * 127.0)[write].astype(np.int8)
-        nxy[..., 1][write] = np.round(-gy_ / norm * 127.0)[write].astype(np.int8)
         # Darker gaps between clumps and towards the crown edge.
-        detail = np.clip((cl - 0.6 * rho * rho) * 40.0, -127, 127).astype(np.int8)
+        detail = np.clip((0.8 * cl - 0.45 * rho * rho) * 40.0, -127, 127).astype(np.int8)
         canopy_detail[r0:r1, c0:c1][write] = detail[write]
 
 
+def canopy_normals(canopy_height_m: np.ndarray, canopy: np.ndarray, gsd_m: float) -> np.ndarray:
+    """int8 [H, W, 2] crown normals (x east, y south) * 127 from the crown height field.
+
+    Slopes are clamped to 3 (72 deg): crown rims are rounded, not cliffs, yet stay the darkest
+    or brightest part of a crown as in real imagery.
+    """
+    # Work at half resolution (crown shading is smooth at 0.2 m), smoothing the surface over
+    # ~0.2 m as leaves round it off, then upsample the normal components.
+    rows, cols = canopy.shape
+    half = cv2.resize(canopy_height_m, ((cols + 1) // 2, (rows + 1) // 2), interpolation=cv2.INTER_AREA)
+    half = cv2.GaussianBlur(half, (0, 0), max(0.5, 0.1 / gsd_m))
+    scale = 1.0 / (8.0 * 2.0 * gsd_m)
+    gx = cv2.Sobel(half, cv2.CV_32F, 1, 0, ksize=3, scale=scale)
+    gy = cv2.Sobel(half, cv2.CV_32F, 0, 1, ksize=3, scale=scale)
+    np.clip(gx, -3.0, 3.0, out=gx)
+    np.clip(gy, -3.0, 3.0, out=gy)
+    inv = 127.0 / np.sqrt(1.0 + gx * gx + gy * gy)
+    nx = cv2.resize(-gx * inv, (cols, rows), interpolation=cv2.INTER_LINEAR)
+    ny = cv2.resize(-gy * inv, (cols, rows), interpolation=cv2.INTER_LINEAR)
+    out = np.zeros((*canopy.shape, 2), dtype=np.int8)
+    crown = canopy > 0
+    out[..., 0][crown] = nx[crown].astype(np.int8)
+    out[..., 1][crown] = ny[crown].astype(np.int8)
+    return out
+
+
 def draw_branches(trees: tuple[Tree, ...], shape: tuple[int, int], gsd_m: float, seed: int) -> np.ndarray:
-    """uint8 [H, W] density (0..255) of leaf-off branches and twigs of the deciduous trees."""
+    """uint8 [H, W] density (0..255) of leaf-off branches and twigs of the deciduous trees.
+
+    Each crown: 7-13 curving limbs from the trunk, each forking twice, tapering; under them a
+    faint twig haze, densest near the trunk.
+    """
     out = np.zeros(shape, dtype=np.uint8)
-    scale = 8.0
     for tree in trees:
         if tree.species not in DECIDUOUS:
             continue
         rng = np.random.default_rng(np.random.SeedSequence([seed, 11, tree.index]))
         cx, cy = tree.center_m[0] / gsd_m - 0.5, tree.center_m[1] / gsd_m - 0.5
         r_px = tree.radius_m / gsd_m
-        # A faint haze of twigs over the whole crown.
-        cv2.circle(out, (round(cx * scale), round(cy * scale)), round(r_px * 0.95 * scale), 70, -1, cv2.LINE_AA, 3)
-        n_limbs = int(rng.integers(5, 9))
-        for angle in rng.uniform(0, 2 * np.pi, n_limbs):
-            length = r_px * float(rng.uniform(0.65, 0.95))
-            ex, ey = cx + length * math.cos(angle), cy + length * math.sin(angle)
-            _line(out, (cx, cy), (ex, ey), 200, max(1, round(0.22 / gsd_m)))
-            for _ in range(int(rng.integers(2, 4))):
-                t = float(rng.uniform(0.3, 0.8))
-                bx, by = cx + t * (ex - cx), cy + t * (ey - cy)
-                a2 = angle + float(rng.choice([-1, 1])) * float(rng.uniform(0.35, 0.9))
-                l2 = length * (1 - t) * float(rng.uniform(0.6, 1.0))
-                _line(out, (bx, by), (bx + l2 * math.cos(a2), by + l2 * math.sin(a2)), 160, 1)
-        cv2.circle(out, (round(cx * scale), round(cy * scale)), round(max(1.5, 0.25 / gsd_m) * scale), 255, -1, cv2.LINE_AA, 3)
+        x0, y0 = int(cx - r_px - 2), int(cy - r_px - 2)
+        size = int(2 * r_px + 5)
+        if x0 + size <= 0 or y0 + size <= 0 or x0 >= shape[1] or y0 >= shape[0]:
+            continue
+        patch = np.zeros((size, size), dtype=np.uint8)
+        pcx, pcy = cx - x0, cy - y0
+        for k in range(1, 4):
+            cv2.circle(patch, (round(pcx * 8), round(pcy * 8)), round(r_px * (1.0 - 0.25 * k) * 8), 28 * k, -1, cv2.LINE_AA, 3)
+        n_limbs = int(rng.integers(7, 14))
+        base_angles = np.sort(rng.uniform(0, 2 * np.pi, n_limbs))
+        for angle in base_angles:
+            _branch(patch, rng, (pcx, pcy), float(angle), r_px * float(rng.uniform(0.55, 0.95)), 2, 220)
+        cv2.circle(patch, (round(pcx * 8), round(pcy * 8)), round(max(1.5, 0.22 / gsd_m) * 8), 255, -1, cv2.LINE_AA, 3)
+        # Paste with max so overlapping crowns keep each other's limbs.
+        ys0, xs0 = max(0, y0), max(0, x0)
+        ys1, xs1 = min(shape[0], y0 + size), min(shape[1], x0 + size)
+        target = out[ys0:ys1, xs0:xs1]
+        np.maximum(target, patch[ys0 - y0 : ys1 - y0, xs0 - x0 : xs1 - x0], out=target)
     return out
+
+
+def _branch(
+    img: np.ndarray,
+    rng: np.random.Generator,
+    start: tuple[float, float],
+    angle: float,
+    length: float,
+    width: int,
+    value: int,
+    depth: int = 0,
+) -> None:
+    """A limb of a few slightly bent segments, forking into thinner, shorter branches."""
+    x, y = start
+    n_seg = 3
+    for i in range(n_seg):
+        angle += float(rng.normal(0.0, 0.18))
+        ex = x + length / n_seg * math.cos(angle)
+        ey = y + length / n_seg * math.sin(angle)
+        _line(img, (x, y), (ex, ey), value, max(1, width - i // 2))
+        if depth < 2 and i >= 1 and rng.random() < 0.8:
+            side = float(rng.choice([-1.0, 1.0]))
+            _branch(img, rng, (ex, ey), angle + side * float(rng.uniform(0.4, 0.9)), length * 0.45, max(1, width - 1), value - 40, depth + 1)
+        x, y = ex, ey
 
 
 def _line(img: np.ndarray, a: tuple[float, float], b: tuple[float, float], value: int, thickness: int) -> None:
@@ -233,4 +281,4 @@ def _line(img: np.ndarray, a: tuple[float, float], b: tuple[float, float], value
     cv2.line(img, pa, pb, value, thickness, cv2.LINE_AA, 3)
 
 
-__all__ = ["draw_branches", "make_tree", "park_trees", "rasterize_trees", "street_trees"]
+__all__ = ["canopy_normals", "draw_branches", "make_tree", "park_trees", "rasterize_trees", "street_trees"]

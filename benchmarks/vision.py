@@ -1,0 +1,103 @@
+"""Pick the default recogniser by measurement: a sweep of backends and parameters.
+
+Prints, per variant, 4-neighbour top-1, false accepts, centre error and the latency of one
+decision (extract + match 5 candidates) on this machine, over a few conditions of a world (or a
+co-registered mosaic pair). The full per-condition tables come from ``uasnav bench vision``.
+
+    python benchmarks/vision.py --world WORLD [--conditions a,b] [--samples 12] [--threads 2]
+    python benchmarks/vision.py --mosaic-a A.tif --mosaic-b B.tif
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from uasnav.vision.benchmark import (
+    BenchConfig,
+    run_benchmark,
+    source_from_mosaic_pair,
+    source_from_world,
+    summarise,
+)
+from uasnav.vision.features import FeatureConfig
+from uasnav.vision.matching import MatchConfig
+from uasnav.vision.recognizer import PRESETS, RecognizerConfig
+
+
+def variants(include_learned: bool) -> dict[str, RecognizerConfig]:
+    out: dict[str, RecognizerConfig] = {}
+    for scale in (0.5, 0.75, 1.0):
+        for keypoints in (500, 1000, 2000):
+            out[f"sift s{scale} k{keypoints}"] = RecognizerConfig(
+                features=FeatureConfig(backend="sift", scale=scale, max_keypoints=keypoints)
+            )
+    out["sift s0.5 k1000 flann"] = RecognizerConfig(
+        features=FeatureConfig(backend="sift", scale=0.5, max_keypoints=1000),
+        matching=MatchConfig(algorithm="flann"),
+    )
+    for scale in (0.5, 0.75, 1.0):
+        out[f"orb s{scale} k1500"] = PRESETS["orb"].replaced(
+            features=FeatureConfig(backend="orb", scale=scale, max_keypoints=1500)
+        )
+    if include_learned:
+        for scale in (0.5, 1.0):
+            out[f"xfeat s{scale} k1000"] = PRESETS["xfeat"].replaced(
+                features=FeatureConfig(backend="xfeat", scale=scale, max_keypoints=1000)
+            )
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--world")
+    parser.add_argument("--mosaic-a")
+    parser.add_argument("--mosaic-b")
+    parser.add_argument(
+        "--conditions", default="summer-noon-clear,winter-snow-evening-haze,summer-noon-sensor"
+    )
+    parser.add_argument("--samples", type=int, default=12)
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--heading-free", action="store_true")
+    parser.add_argument("--no-learned", action="store_true")
+    args = parser.parse_args()
+    if args.world:
+        from uasnav.world import load_world
+
+        conditions = tuple(args.conditions.split(","))
+        source = source_from_world(load_world(args.world), conditions)
+    else:
+        source = source_from_mosaic_pair(args.mosaic_a, args.mosaic_b)
+        conditions = source.conditions
+    sweep = variants(not args.no_learned)
+    config = BenchConfig(
+        backends=tuple(sweep),
+        conditions=conditions,
+        samples=args.samples,
+        heading_free=args.heading_free,
+        relocalise_every=0,
+        threads=args.threads,
+        extra_presets=sweep,
+    )
+    outcomes, metadata = run_benchmark(source, config)
+    print(
+        f"source {metadata['source']}; conditions {', '.join(conditions)}; {args.samples} samples each; threads {metadata['threads']}"
+    )
+    print(
+        f"{'variant':28s} {'top1':>6s} {'worst':>6s} {'FA':>5s} {'err50':>6s} {'err95':>6s} {'ext ms':>7s} {'match ms':>8s} {'total':>6s}"
+    )
+    per_condition = summarise(outcomes)
+    for s in summarise(outcomes, group_by_condition=False):
+        worst = min(p.top1_4n for p in per_condition if p.backend == s.backend)
+        err50 = "nan" if math.isnan(s.centre_error_median_m) else f"{s.centre_error_median_m:.2f}"
+        err95 = "nan" if math.isnan(s.centre_error_p95_m) else f"{s.centre_error_p95_m:.2f}"
+        print(
+            f"{s.backend:28s} {100 * s.top1_4n:5.1f}% {100 * worst:5.1f}% {100 * s.false_accept:4.1f}% {err50:>6s} {err95:>6s} "
+            f"{s.extract_ms:7.1f} {s.match_ms:8.1f} {s.decision_ms:6.1f}"
+        )
+
+
+if __name__ == "__main__":
+    main()

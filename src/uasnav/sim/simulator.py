@@ -1,0 +1,410 @@
+"""The simulator: one PyBullet client, the quadrotor, the commander, the MAVLink endpoint, the
+camera and its stream, logs and a clock, composed and sequenced.
+
+Per control cycle (``control_rate_hz``, 60 Hz by default, a divisor of the physics rate): the
+endpoint reads what clients sent and sends what is due, the commander turns it into a
+trajectory setpoint, and the vehicle integrates ``physics_rate_hz / control_rate_hz`` physics
+ticks with it. Camera frames (at the camera rate, simulation time) and ground-truth rows follow.
+
+Two ways to run:
+
+* **lockstep** (in-process): :meth:`Simulator.step` / :meth:`Simulator.advance` /
+  :meth:`Simulator.render_frame`, as fast as the CPU allows and deterministic for a seed;
+* **real time**: :meth:`Simulator.run` (blocking) or :meth:`Simulator.start` (a background
+  thread), paced at ``speed_factor`` x real time for MAVLink clients.
+
+:meth:`Simulator.close` stops the loop, closes sockets and the HTTP server, flushes logs and
+disconnects PyBullet; the simulator is a context manager.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from pydantic import Field
+
+from uasnav.config import FrozenModel
+from uasnav.errors import ConfigError, SimError, UasnavError
+from uasnav.frames import GeoReference, yaw_enu_from_ned
+from uasnav.sim.clock import LockstepClock, RealTimeClock
+from uasnav.sim.commander import Commander
+from uasnav.sim.mavlink_endpoint import MavlinkConfig, VehicleEndpoint
+from uasnav.sim.mavlink_link import read_signing_key
+from uasnav.sim.px4_params import ParamStore
+from uasnav.sim.state import ControlLimits, Frame, TrajectorySetpoint, VehicleState
+from uasnav.sim.telemetry_log import GroundTruthWriter, TlogWriter
+
+if TYPE_CHECKING:
+    from uasnav.sim.camera import DownwardCamera
+    from uasnav.sim.camera_stream import CameraStreamServer
+
+logger = logging.getLogger(__name__)
+
+RendererChoice = Literal["auto", "egl", "tiny", "warp"]
+# Default origin when no world is given: the Ohio State campus (the paper's home), 220 m AMSL.
+DEFAULT_ORIGIN = (40.0017, -83.0197, 220.0)
+
+
+class SimConfig(FrozenModel):
+    """Everything that defines a simulator run. Frozen and validated."""
+
+    world: str | None = Field(
+        default=None, description="world folder or preset name; None: bare ground, no camera"
+    )
+    condition: str | None = Field(
+        default=None, description="flight condition of the world (default: reference)"
+    )
+    airframe: str = "x500"
+    physics_rate_hz: float = Field(default=240.0, gt=0.0)
+    control_rate_hz: float = Field(default=60.0, gt=0.0)
+    speed_factor: float = Field(default=1.0, gt=0.0, description="real-time factor of run(); inf = unpaced")
+    gps: bool = True
+    renderer: RendererChoice = "auto"
+    camera: bool = True
+    stream_port: int | None = Field(
+        default=None, ge=0, le=65535, description="MJPEG server port; None: no server"
+    )
+    stream_host: str = "127.0.0.1"
+    mavlink: MavlinkConfig | None = MavlinkConfig()
+    signing_key_file: str | None = None
+    log_dir: str | None = None
+    ground_truth_rate_hz: float = Field(default=50.0, gt=0.0)
+    seed: int = Field(default=0, ge=0)
+    params: dict[str, float] = Field(default_factory=dict, description="PX4 parameter overrides")
+    origin_latitude_deg: float = DEFAULT_ORIGIN[0]
+    origin_longitude_deg: float = DEFAULT_ORIGIN[1]
+    origin_altitude_m: float = DEFAULT_ORIGIN[2]
+    start_position_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    start_heading_deg: float = Field(default=0.0, description="initial compass heading (0 = north)")
+
+    def model_post_init(self, __context: Any) -> None:
+        ratio = self.physics_rate_hz / self.control_rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ConfigError(
+                f"control_rate_hz {self.control_rate_hz:g} must divide physics_rate_hz {self.physics_rate_hz:g} "
+                "(e.g. 60 Hz control with 240 Hz physics)"
+            )
+
+
+def control_limits_from_params(params: ParamStore) -> ControlLimits:
+    """The controller limits that the MPC_* parameters set."""
+    return ControlLimits(
+        cruise_speed_m_s=params.get("MPC_XY_CRUISE"),
+        max_speed_xy_m_s=params.get("MPC_XY_VEL_MAX"),
+        max_climb_m_s=params.get("MPC_Z_VEL_MAX_UP"),
+        max_descent_m_s=params.get("MPC_Z_VEL_MAX_DN"),
+        max_tilt_rad=math.radians(params.get("MPC_TILTMAX_AIR")),
+        max_accel_xy_m_s2=params.get("MPC_ACC_HOR_MAX"),
+        max_yaw_rate_rad_s=math.radians(params.get("MPC_YAWRAUTO_MAX")),
+        land_speed_m_s=params.get("MPC_LAND_SPEED"),
+        takeoff_speed_m_s=params.get("MPC_TKO_SPEED"),
+    )
+
+
+def resolve_world(name_or_dir: str) -> Any:
+    """A :class:`uasnav.world.World` from a folder, or a preset built once into the user cache."""
+    from uasnav.world import build_world, load_preset, load_world, preset_names
+
+    path = Path(name_or_dir).expanduser()
+    if path.is_dir():
+        return load_world(path)
+    if name_or_dir in preset_names():
+        cache = Path.home() / ".cache" / "uasnav" / "worlds" / name_or_dir
+        if cache.is_dir():
+            try:
+                return load_world(cache)
+            except UasnavError as error:
+                logger.info("rebuilding world preset %s in %s (%s)", name_or_dir, cache, error)
+        build_world(load_preset(name_or_dir), cache, overwrite=True, progress=True)
+        return load_world(cache)
+    raise ConfigError(
+        f"--world {name_or_dir!r} is neither a world folder nor a preset; presets: {', '.join(preset_names())}"
+    )
+
+
+class Simulator:
+    """See the module docstring. ``world`` may be passed already loaded (tests, sweeps)."""
+
+    def __init__(self, config: SimConfig | None = None, *, world: Any = None) -> None:
+        from uasnav.sim import pybullet_scene
+        from uasnav.sim.pybullet_vehicle import PyBulletQuadrotor, add_ground_plane
+
+        self.config = config = config if config is not None else SimConfig()
+        self._closed = False
+        self._lock = threading.RLock()
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._error: BaseException | None = None
+        seeds = np.random.SeedSequence(config.seed).spawn(3)  # vehicle, camera, spare
+
+        if world is None and config.world is not None:
+            world = resolve_world(config.world)
+        self.world = world
+        self.georef = (
+            world.georef
+            if world is not None
+            else GeoReference(
+                config.origin_latitude_deg, config.origin_longitude_deg, config.origin_altitude_m
+            )
+        )
+        overrides = dict(config.params)
+        if not config.gps:
+            overrides.setdefault("SENS_EN_GPSSIM", 0)
+            overrides.setdefault("EKF2_GPS_CTRL", 0)
+        self.params = ParamStore(overrides)
+
+        wants_camera = config.camera and world is not None
+        renderer = config.renderer if wants_camera else "tiny"
+        self.scene = pybullet_scene.connect(renderer)
+        self.tlog: TlogWriter | None = None
+        self.ground_truth: GroundTruthWriter | None = None
+        self.endpoint: VehicleEndpoint | None = None
+        self.camera: DownwardCamera | None = None
+        self.stream: CameraStreamServer | None = None
+        try:
+            add_ground_plane(self.scene.client_id)
+            ground_texture = self._load_ground(world) if wants_camera else None
+            self.vehicle = PyBulletQuadrotor(
+                self.scene.client_id,
+                config.airframe,
+                physics_rate_hz=config.physics_rate_hz,
+                limits=control_limits_from_params(self.params),
+                seed=seeds[0],
+                initial_position_enu_m=config.start_position_enu_m,
+                initial_yaw_enu_rad=yaw_enu_from_ned(math.radians(config.start_heading_deg)),
+            )
+            self.commander = Commander(self.params, self.georef, self.vehicle.state, gps_enabled=config.gps)
+            log_origin = time.time()
+            if config.log_dir is not None:
+                log_dir = Path(config.log_dir)
+                self.tlog = TlogWriter(log_dir / "flight.tlog")
+                self.ground_truth = GroundTruthWriter(log_dir / "ground_truth.csv")
+            if config.mavlink is not None:
+                key = read_signing_key(config.signing_key_file) if config.signing_key_file else None
+                self.endpoint = VehicleEndpoint(
+                    config.mavlink,
+                    self.commander,
+                    self.params,
+                    self.georef,
+                    signing_key=key,
+                    tlog=self.tlog,
+                    log_time_origin_s=log_origin,
+                )
+            if wants_camera:
+                from uasnav.sim.camera import DownwardCamera
+
+                effects = world.resolve_condition(config.condition).image if world is not None else None
+                self.camera = DownwardCamera(
+                    self.scene, CameraConfig(), ground=ground_texture, effects=effects, seed=seeds[1]
+                )
+            if config.stream_port is not None and self.camera is not None:
+                from uasnav.sim.camera_stream import CameraStreamServer
+
+                self.stream = CameraStreamServer(config.stream_host, config.stream_port).start()
+        except BaseException:
+            self._teardown()
+            raise
+
+        self.control_every = round(config.physics_rate_hz / config.control_rate_hz)
+        self._clock: LockstepClock | RealTimeClock = LockstepClock()
+        self._setpoint: TrajectorySetpoint | None = None
+        self._state: VehicleState = self.vehicle.state
+        self._next_frame_s = 0.0
+        self._next_truth_s = 0.0
+        self._latest_frame: Frame | None = None
+        self.cycles = 0
+
+    def _load_ground(self, world: Any) -> Any:
+        from uasnav.sim import pybullet_scene
+        from uasnav.sim.camera import DEFAULT_ALTITUDE_M, CameraConfig
+        from uasnav.sim.ground_mesh import GroundTexture, bake_ground_mesh
+
+        mosaic = world.mosaic(self.config.condition)
+        texture = GroundTexture.from_mosaic(mosaic)
+        if self.scene.renderer != "warp":
+            # Texels finer than the camera sees at the default altitude are never drawn.
+            camera_gsd = CameraConfig().intrinsics.gsd_m(DEFAULT_ALTITUDE_M)
+            mesh = bake_ground_mesh(texture, texture_gsd_m=max(texture.gsd_m, camera_gsd))
+            pybullet_scene.load_ground(self.scene, mesh)
+        return texture
+
+    # --- state -------------------------------------------------------------------------------
+
+    @property
+    def state(self) -> VehicleState:
+        """The latest true state (an immutable snapshot, safe to read from any thread)."""
+        return self._state
+
+    @property
+    def time_s(self) -> float:
+        return self._state.time_s
+
+    @property
+    def latest_frame(self) -> Frame | None:
+        return self._latest_frame
+
+    def urls(self) -> dict[str, str]:
+        """Connection strings a client needs."""
+        out: dict[str, str] = {}
+        if self.endpoint is not None:
+            cfg = self.endpoint.config
+            out["mavsdk"] = f"udpin://{cfg.remote_host}:{cfg.api_remote_port}"
+            out["api_link"] = (
+                f"udp {cfg.bind_host}:{self.endpoint.api_port} -> {cfg.remote_host}:{cfg.api_remote_port}"
+            )
+            if self.endpoint.gcs_port is not None:
+                out["gcs"] = f"udpin:{cfg.remote_host}:{cfg.gcs_remote_port}"
+                out["gcs_link"] = (
+                    f"udp {cfg.bind_host}:{self.endpoint.gcs_port} -> {cfg.remote_host}:{cfg.gcs_remote_port}"
+                )
+        if self.stream is not None:
+            out["camera_stream"] = self.stream.stream_url
+            out["camera_frame"] = self.stream.frame_url
+        return out
+
+    # --- lockstep ----------------------------------------------------------------------------
+
+    def step(self) -> VehicleState:
+        """One control cycle (``physics_rate / control_rate`` physics ticks)."""
+        with self._lock:
+            self._check_open()
+            state = self._state
+            link_time = self._clock.link_time_s()
+            if self.endpoint is not None:
+                self.endpoint.service(state, link_time_s=link_time)
+            self._setpoint = self.commander.update(state, link_time_s=link_time)
+            state = self.vehicle.advance(self._setpoint, armed=self.commander.armed, ticks=self.control_every)
+            self._state = state
+            self.cycles += 1
+            if isinstance(self._clock, LockstepClock):
+                self._clock.pace(state.time_s)  # lockstep: link time is simulation time
+            if self.camera is not None and state.time_s + 1e-9 >= self._next_frame_s:
+                self._next_frame_s = state.time_s + 1.0 / self.camera.config.rate_hz
+                self._latest_frame = self.camera.render(state)
+                if self.stream is not None:
+                    self.stream.publish(self._latest_frame)
+            if self.ground_truth is not None and state.time_s + 1e-9 >= self._next_truth_s:
+                self._next_truth_s = state.time_s + 1.0 / self.config.ground_truth_rate_hz
+                self.ground_truth.write(
+                    state,
+                    armed=self.commander.armed,
+                    mode=self.commander.mode.name,
+                    landed_state=self.commander.landed_state.name,
+                )
+            return state
+
+    def advance(self, duration_s: float) -> VehicleState:
+        """Run ``duration_s`` of simulation time in lockstep (rounded to control cycles)."""
+        if not (duration_s >= 0 and math.isfinite(duration_s)):
+            raise SimError(f"duration_s must be finite and >= 0, got {duration_s!r}")
+        cycles = round(duration_s * self.config.control_rate_hz)
+        for _ in range(cycles):
+            self.step()
+        return self._state
+
+    def render_frame(self) -> Frame:
+        """A camera frame of the current state, rendered now (lockstep use)."""
+        with self._lock:
+            self._check_open()
+            if self.camera is None:
+                raise SimError(
+                    "this simulator has no camera: give it a world (SimConfig.world) and camera=True"
+                )
+            frame = self.camera.render(self._state)
+            self._latest_frame = frame
+            return frame
+
+    # --- real time ---------------------------------------------------------------------------
+
+    def run(self, duration_s: float | None = None, *, stop: threading.Event | None = None) -> None:
+        """Run paced at ``speed_factor`` x real time until ``duration_s`` (sim) or ``stop`` is set."""
+        stop_event = stop if stop is not None else self._stop
+        clock = RealTimeClock(self.config.speed_factor)
+        self._clock = clock
+        clock.start(self._state.time_s)
+        end_s = math.inf if duration_s is None else self._state.time_s + duration_s
+        try:
+            while not stop_event.is_set() and not self._stop.is_set() and self._state.time_s < end_s:
+                self.step()
+                clock.pace(self._state.time_s)
+        finally:
+            self._clock = LockstepClock()
+            self._clock.start(self._state.time_s)
+
+    def start(self) -> Simulator:
+        """Run in real time on a background thread until :meth:`stop` / :meth:`close`."""
+        if self._thread is not None:
+            return self
+        self._stop.clear()
+
+        def target() -> None:
+            try:
+                self.run()
+            except BaseException as error:  # surfaced by stop()/close()
+                self._error = error
+                logger.exception("simulator loop died")
+
+        self._thread = threading.Thread(target=target, name="uasnav-sim", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Stop the background loop (bounded wait); re-raises an error of the loop as SimError."""
+        self._stop.set()
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            thread.join(timeout_s)
+            if thread.is_alive():
+                logger.warning("simulator loop did not stop within %.1f s", timeout_s)
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise SimError(f"the simulator loop failed: {error!r}") from error
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    # --- shutdown ----------------------------------------------------------------------------
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise SimError("the simulator is closed")
+
+    def _teardown(self) -> None:
+        from uasnav.sim import pybullet_scene
+
+        if self.stream is not None:
+            self.stream.close()
+        if self.endpoint is not None:
+            self.endpoint.close()
+        if self.tlog is not None:
+            self.tlog.close()
+        if self.ground_truth is not None:
+            self.ground_truth.close()
+        pybullet_scene.disconnect(self.scene)
+
+    def close(self) -> None:
+        """Stop, close sockets and the stream server, flush logs, disconnect PyBullet (idempotent)."""
+        if self._closed:
+            return
+        try:
+            self.stop()
+        finally:
+            with self._lock:
+                self._closed = True
+                self._teardown()
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+__all__ = ["SimConfig", "Simulator", "control_limits_from_params", "resolve_world"]

@@ -1,0 +1,279 @@
+"""Render an appearance of a layout for a ground condition: season, sun, clouds, wetness, change.
+
+Per pixel (vectorised over the whole raster, cv2 look-up tables, no pixel loops)::
+
+    rgb = albedo[season, material] * (1 + amplitude[season, material] * detail)
+          * (ambient * sky_tint + k * sun_tint * max(0, n . s) * (1 - cast_shadow) * (1 - cloud))
+          * exposure(sun elevation)
+
+``n`` is the surface normal (roof facets, crown domes, flat ground), ``s`` the unit vector to
+the sun. The layout, its noise fields and the per-season composites are computed once and
+cached, so each further condition costs only the shading pass.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+
+import cv2
+import numpy as np
+
+from uasnav.errors import ConfigError
+from uasnav.perturbation import SEASONS, GroundCondition
+from uasnav.world.procedural.appearance import amplitude, palette
+from uasnav.world.procedural.classes import SEMANTIC_OF_MATERIAL, Material, SemanticClass
+from uasnav.world.procedural.layout import Layout
+from uasnav.world.procedural.noise import value_noise
+from uasnav.world.procedural.shadows import shadow_mask_u8
+from uasnav.world.procedural.vegetation import draw_branches
+from uasnav.world.sun import SunPosition, sun_position
+
+LOGGER = logging.getLogger(__name__)
+
+AMBIENT = 0.46  # sky light relative to the direct sun on a surface facing it
+DIRECT = 0.86
+_REFERENCE_ELEVATION_RAD = math.radians(60.0)
+_DETAIL_SCALE = 3.0 / 127.0  # int8 detail back to units of noise std
+_SHADE_SCALE = 180.0  # uint8 shade code per unit of n . s (1.4 fits)
+_LIGHT_SCALE = 100.0  # uint8 light code per unit of light (2.5 fits)
+_LEAF_OFF = frozenset({"winter-bare", "winter-snow"})
+
+
+def render_ground(
+    layout: Layout, ground: GroundCondition, *, latitude_deg: float, longitude_deg: float
+) -> np.ndarray:
+    """RGB uint8 [H, W, 3] of ``layout`` under ``ground`` at a site (deterministic)."""
+    season = ground.season
+    if season not in SEASONS:
+        raise ConfigError(f"unknown season {season!r}; seasons are: {', '.join(SEASONS)}")
+    sun = sun_position(ground.sun, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
+    lay = layout.changed(ground.change)
+    leaf_off = season in _LEAF_OFF
+    mat_vis, tex_code, normal_code = _composite(lay, leaf_off)
+    # Everything below is 8-bit fixed point through cv2 (LUTs, saturating multiplies): the
+    # image is 22 Mpx and every float pass over it costs more than the maths.
+    # Direct light: Lambert from a look-up over the quantised normals ...
+    shade = np.take(_lambert_table(sun), normal_code)
+    # ... times the lit fraction (1 - cast shadow) ...
+    lit = 255 - shadow_mask_u8(lay, sun, leaf_off=leaf_off)
+    shade = cv2.multiply(shade, lit, scale=1.0 / 255.0)
+    del lit
+    sky = None
+    if ground.cloud_cover > 0.0:
+        # ... times the light let through by cloud shadows (which also dim the sky a little).
+        cloud = cloud_shadow(lay.shape, lay.gsd_m, ground, lay.spec.seed)
+        shade = cv2.multiply(shade, cv2.convertScaleAbs(cloud, alpha=-0.88 * 255, beta=255), scale=1.0 / 255.0)
+        sky = cv2.convertScaleAbs(cloud, alpha=-0.12 * 255, beta=255)
+        del cloud
+    sun_tint, sky_tint, exposure = _illumination(sun)
+    # light[c](shade, sky) = exposure * (ambient * sky_tint[c] * sky + direct * sun_tint[c] * shade)
+    levels = np.arange(256, dtype=np.float64) / _SHADE_SCALE
+    light = np.empty((256, 1, 3), dtype=np.uint8)
+    for c in range(3):
+        value = exposure * (DIRECT * sun_tint[c] * levels + (0.0 if sky is not None else AMBIENT * sky_tint[c]))
+        light[:, 0, c] = np.clip(np.round(value * _LIGHT_SCALE), 0, 255)
+    light_img = cv2.LUT(cv2.merge([shade, shade, shade]), light)
+    del shade
+    if sky is not None:
+        sky_lut = np.empty((256, 1, 3), dtype=np.uint8)
+        for c in range(3):
+            sky_lut[:, 0, c] = np.clip(np.round(exposure * AMBIENT * sky_tint[c] * np.arange(256) / 255.0 * _LIGHT_SCALE), 0, 255)
+        light_img = cv2.add(light_img, cv2.LUT(cv2.merge([sky, sky, sky]), sky_lut))
+        del sky
+    # Texture factor per pixel: 1 + amplitude(material) * detail (128 = 1.0), one look-up.
+    tex_u8 = np.take(_texture_table(season), tex_code)
+    albedo = _albedo(lay, mat_vis, season, ground, leaf_off)
+    lit_albedo = cv2.multiply(albedo, light_img, scale=1.0 / _LIGHT_SCALE)
+    del albedo, light_img
+    return cv2.multiply(lit_albedo, cv2.merge([tex_u8, tex_u8, tex_u8]), scale=1.0 / 128.0)
+
+
+def _texture_table(season: str) -> np.ndarray:
+    """uint8 [65536]: 128 * (1 + amplitude[material] * detail) for code ``material * 256 + detail + 128``."""
+    amp = amplitude(season).astype(np.float64)
+    detail = (np.arange(256, dtype=np.float64) - 128.0) * _DETAIL_SCALE
+    table = 128.0 * (1.0 + amp[:, None] * detail[None, :])
+    return np.clip(np.round(table), 0, 255).astype(np.uint8).ravel()
+
+
+def _lambert_table(sun: SunPosition) -> np.ndarray:
+    """uint8 [65536]: max(0, n . s) * 180 for every int8 normal code ``(nx + 128) * 256 + (ny + 128)``."""
+    sx = math.cos(sun.elevation_rad) * math.sin(sun.azimuth_rad)
+    sy = -math.cos(sun.elevation_rad) * math.cos(sun.azimuth_rad)
+    sz = math.sin(sun.elevation_rad)
+    q = (np.arange(256, dtype=np.float64) - 128.0) / 127.0
+    nx, ny = np.meshgrid(q, q, indexing="ij")
+    nz = np.sqrt(np.clip(1.0 - nx * nx - ny * ny, 0.0, None))
+    lam = np.maximum(nx * sx + ny * sy + nz * sz, 0.0)
+    return np.clip(np.round(lam * _SHADE_SCALE), 0, 255).astype(np.uint8).ravel()
+
+
+def normal_code(normal_xy: np.ndarray) -> np.ndarray:
+    """uint16 [H, W] code of int8 normals [H, W, 2] for :func:`_lambert_table`."""
+    nx = (normal_xy[..., 0].astype(np.int16) + 128).astype(np.uint16)
+    ny = (normal_xy[..., 1].astype(np.int16) + 128).astype(np.uint16)
+    nx <<= 8
+    nx |= ny
+    return nx
+
+
+def _illumination(sun: SunPosition) -> tuple[np.ndarray, np.ndarray, float]:
+    """(sun colour [3], sky colour [3], exposure) for a sun elevation."""
+    el = sun.elevation_rad
+    warm = float(np.clip((math.radians(28.0) - el) / math.radians(24.0), 0.0, 1.0))
+    sun_tint = np.array([1.0, 1.0 - 0.07 * warm, 1.0 - 0.2 * warm])
+    sky_tint = np.array([0.88, 0.95, 1.1])
+    ref = AMBIENT + DIRECT * math.sin(_REFERENCE_ELEVATION_RAD)
+    now = AMBIENT + DIRECT * math.sin(el)
+    # Auto-exposure makes up part of the lower light of a low sun.
+    exposure = (1.0 / ref) * (ref / now) ** 0.6
+    return sun_tint, sky_tint, exposure
+
+
+def lambert_reference(normal_xy: np.ndarray, sun: SunPosition) -> np.ndarray:
+    """float32 [H, W] max(0, n . s) with n from int8 (x, y) components."""
+    sx = math.cos(sun.elevation_rad) * math.sin(sun.azimuth_rad)
+    sy = -math.cos(sun.elevation_rad) * math.cos(sun.azimuth_rad)
+    sz = math.sin(sun.elevation_rad)
+    nx = normal_xy[..., 0].astype(np.float32)
+    ny = normal_xy[..., 1].astype(np.float32)
+    nx *= 1.0 / 127.0
+    ny *= 1.0 / 127.0
+    nz = 1.0 - nx * nx - ny * ny
+    np.maximum(nz, 0.0, out=nz)
+    np.sqrt(nz, out=nz)
+    nz *= np.float32(sz)
+    nx *= np.float32(sx)
+    ny *= np.float32(sy)
+    nz += nx
+    nz += ny
+    np.maximum(nz, 0.0, out=nz)
+    return nz
+
+
+def _composite(layout: Layout, leaf_off: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(material, texture code, normal code) of the visible surface: crowns over the ground (cached).
+
+    Texture code: uint16 ``material * 256 + detail + 128``; normal code: see :func:`normal_code`.
+    """
+    key = f"composite:{leaf_off}"
+    if key not in layout._cache:
+        if leaf_off:
+            visible = layout.canopy >= int(Material.TREE_SPRUCE_0)
+        else:
+            visible = layout.canopy > 0
+        mat = np.where(visible, layout.canopy, layout.material)
+        detail = np.where(visible, layout.canopy_detail, layout.ground_detail)
+        tex_code = mat.astype(np.uint16)
+        tex_code <<= 8
+        tex_code |= (detail.astype(np.int16) + 128).astype(np.uint16)
+        del detail
+        code = np.where(visible, normal_code(layout.canopy_normal_xy), normal_code(layout.surface_normal_xy))
+        layout._cache[key] = (mat, tex_code, code)
+    return layout._cache[key]  # type: ignore[no-any-return]
+
+
+def _albedo(layout: Layout, mat_vis: np.ndarray, season: str, ground: GroundCondition, leaf_off: bool) -> np.ndarray:
+    """uint8 [H, W, 3] albedo with seasonal overlays (leaves, branches) and wetness."""
+    pal = palette(season)
+    m3 = cv2.merge([mat_vis, mat_vis, mat_vis])
+    albedo = cv2.LUT(m3, pal.reshape(256, 1, 3))
+    del m3
+    if leaf_off:
+        _overlay_branches(layout, albedo, snow=season == "winter-snow")
+    if season == "autumn":
+        _overlay_fallen_leaves(layout, albedo, mat_vis)
+    if ground.wetness > 0.0:
+        _wet(layout, albedo, mat_vis, ground.wetness)
+    return albedo
+
+
+def _overlay_branches(layout: Layout, albedo: np.ndarray, *, snow: bool) -> None:
+    key = "branches"
+    if key not in layout._cache:
+        density = draw_branches(layout.objects.trees, layout.shape, layout.gsd_m, layout.spec.seed)
+        idx = np.flatnonzero(density)
+        layout._cache[key] = (idx, density.ravel()[idx])
+    idx, values = layout._cache[key]
+    flat = albedo.reshape(-1, 3)
+    alpha = (values.astype(np.float32) * (0.6 / 255.0))[:, None]
+    bark = np.array([112, 102, 92] if not snow else [96, 90, 86], dtype=np.float32)
+    flat[idx] = (flat[idx] * (1.0 - alpha) + bark * alpha).astype(np.uint8)
+
+
+def _overlay_fallen_leaves(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray) -> None:
+    """Scatter fallen leaves on lawns and paths near deciduous crowns."""
+    key = "leaves"
+    if key not in layout._cache:
+        g = layout.gsd_m
+        deciduous = (layout.canopy > 0) & (layout.canopy < int(Material.TREE_SPRUCE_0))
+        h, w = layout.shape
+        small = cv2.resize(deciduous.astype(np.float32), (w // 8 + 1, h // 8 + 1), interpolation=cv2.INTER_AREA)
+        small = cv2.GaussianBlur(small, (0, 0), 2.5 / (8 * g))
+        density = cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
+        sem = SEMANTIC_OF_MATERIAL[mat_vis]
+        ground_like = np.isin(sem, [SemanticClass.LAWN, SemanticClass.GRASS, SemanticClass.SIDEWALK, SemanticClass.DRIVEWAY, SemanticClass.GARDEN_BED])
+        speck = layout.ground_detail.astype(np.float32) * (1.0 / 127.0)
+        # Leaves lie where the crown was above and the fine texture is high.
+        mask = ground_like & (speck + 1.4 * density > 1.05)
+        idx = np.flatnonzero(mask)
+        rng = np.random.default_rng(np.random.SeedSequence([layout.spec.seed, 21]))
+        colours = np.array([[176, 98, 40], [150, 80, 40], [196, 150, 60], [120, 78, 48]], dtype=np.uint8)
+        layout._cache[key] = (idx, colours[rng.integers(0, len(colours), idx.size)])
+    idx, colours = layout._cache[key]
+    albedo.reshape(-1, 3)[idx] = colours
+
+
+def _wet(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray, wetness: float) -> None:
+    """Wet paving is darker and shows puddles of reflected sky; roofs and lawns darken a bit."""
+    factor = np.ones(256, dtype=np.float32)
+    paved_like = [
+        Material.ASPHALT,
+        Material.ASPHALT_EDGE,
+        Material.ASPHALT_PATCH,
+        Material.DRIVEWAY_ASPHALT,
+        Material.CURB,
+        Material.SIDEWALK,
+        Material.DRIVEWAY_CONCRETE,
+        Material.DRIVEWAY_UNCLEARED,
+        Material.PATIO,
+        Material.PAVERS,
+        Material.POOL_DECK,
+        Material.MARKING_WHITE,
+        Material.MARKING_YELLOW,
+    ]
+    for m in paved_like:
+        factor[m] = 1.0 - 0.42 * wetness
+    for m in range(int(Material.ROOF_0), int(Material.ROOF_TRIM_9) + 1):
+        factor[m] = 1.0 - 0.18 * wetness
+    for m in range(int(Material.LAWN_0), int(Material.LAWN_5) + 1):
+        factor[m] = 1.0 - 0.1 * wetness
+    factor[Material.GRASS] = factor[Material.GRASS_ROUGH] = 1.0 - 0.1 * wetness
+    f = cv2.LUT(mat_vis, factor.reshape(1, 256))
+    for c in range(3):
+        ch = albedo[..., c].astype(np.float32)
+        ch *= f
+        albedo[..., c] = ch
+    # Puddles on the carriageway where the coarse texture is low (the road surface dips).
+    road = (mat_vis == Material.ASPHALT) | (mat_vis == Material.ASPHALT_EDGE)
+    puddles = road & (layout.ground_detail < -int(60 + 40 * (1.0 - wetness)))
+    albedo[puddles] = (128, 136, 146)
+
+
+def cloud_shadow(shape: tuple[int, int], gsd_m: float, ground: GroundCondition, seed: int) -> np.ndarray:
+    """float32 [H, W] cloud-shadow cover (0 clear .. 1 shadowed), ``cloud_cover`` of the area."""
+    digest = hashlib.sha256(ground.model_dump_json().encode()).digest()
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 31, int.from_bytes(digest[:8], "little")]))
+    rows, cols = shape
+    # Build at 1/8 resolution (clouds have 50-200 m features), then upsample.
+    small_shape = (rows // 8 + 1, cols // 8 + 1)
+    small_gsd = gsd_m * 8
+    field = value_noise(small_shape, 120.0 / small_gsd, rng) + 0.45 * value_noise(small_shape, 35.0 / small_gsd, rng)
+    threshold = float(np.quantile(field, 1.0 - ground.cloud_cover))
+    soft = np.clip((field - threshold) / 0.35 + 0.5, 0.0, 1.0).astype(np.float32)
+    return cv2.resize(soft, (cols, rows), interpolation=cv2.INTER_LINEAR)
+
+
+__all__ = ["AMBIENT", "DIRECT", "cloud_shadow", "render_ground"]

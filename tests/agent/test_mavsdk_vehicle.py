@@ -1,0 +1,100 @@
+"""MavsdkVehicle against the simulator's real MAVLink endpoint over UDP on 127.0.0.1 (no mocks)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+
+from uasnav.agent.mavsdk_vehicle import MavsdkVehicle, validate_connection_url
+from uasnav.agent.vehicle import FlightMode, LandedState, VelocityCommand
+from uasnav.errors import ConfigError, LinkError
+from uasnav.missions.mavlink_relay import free_udp_port
+
+
+def test_connection_urls_are_validated() -> None:
+    for url in ("udpin://127.0.0.1:14540", "udpout://10.0.0.2:14580", "serial:///dev/ttyUSB0:57600", "tcpout://1.2.3.4:5760"):
+        assert validate_connection_url(url) == url
+    with pytest.raises(ConfigError, match="udpin://127.0.0.1:14540"):
+        validate_connection_url("127.0.0.1:14540")
+
+
+def test_connect_without_a_vehicle_times_out_within_its_deadline() -> None:
+    vehicle = MavsdkVehicle(f"udpin://127.0.0.1:{free_udp_port()}")
+    started = time.monotonic()
+    with pytest.raises(LinkError, match="no autopilot heartbeat") as info:
+        vehicle.connect(timeout_s=1.5)
+    elapsed = time.monotonic() - started
+    vehicle.close()
+    assert 1.4 <= elapsed < 4.0
+    assert info.value.result == "NO_SYSTEM"
+
+
+@pytest.fixture
+def sim_vehicle() -> Iterator[tuple[Any, MavsdkVehicle]]:
+    sim_mod = pytest.importorskip("uasnav.sim.simulator")
+    from uasnav.sim.mavlink_endpoint import MavlinkConfig
+
+    port = free_udp_port()
+    config = sim_mod.SimConfig(
+        world=None,
+        camera=False,
+        gps=False,
+        speed_factor=3.0,
+        mavlink=MavlinkConfig(api_local_port=free_udp_port(), api_remote_port=port, gcs_enabled=False),
+    )
+    sim = sim_mod.Simulator(config).start()
+    vehicle = MavsdkVehicle(f"udpin://127.0.0.1:{port}")
+    try:
+        vehicle.connect(timeout_s=20.0)
+        yield sim, vehicle
+    finally:
+        vehicle.close()
+        sim.close()
+
+
+@pytest.mark.sitl
+def test_arm_takeoff_velocity_land_through_mavsdk(sim_vehicle: tuple[Any, MavsdkVehicle]) -> None:
+    sim, vehicle = sim_vehicle
+    telemetry = vehicle.telemetry()
+    assert telemetry.connected and not telemetry.armed
+    assert telemetry.landed_state is LandedState.ON_GROUND
+    assert math.isnan(getattr(telemetry, "north_m", math.nan)), "no horizontal position in telemetry"
+    vehicle.arm()
+    vehicle.takeoff(10.0, timeout_s=30.0)
+    telemetry = vehicle.telemetry()
+    assert telemetry.flight_mode is FlightMode.HOLD
+    assert abs(telemetry.altitude_m - 10.0) < 1.0
+    assert abs(sim.state.position_enu_m[2] - 10.0) < 1.0  # the truth agrees with the telemetry
+    vehicle.start_velocity_control()
+    assert vehicle.telemetry().flight_mode is FlightMode.OFFBOARD
+    vehicle.set_velocity_ned(VelocityCommand(north_m_s=2.0, east_m_s=-1.0, down_m_s=0.0, yaw_ned_rad=0.0))
+    time.sleep(2.0)  # 6 s simulated at x3
+    v_east, v_north, v_up = sim.state.velocity_enu_m_s
+    assert abs(v_north - 2.0) < 0.2 and abs(v_east + 1.0) < 0.2 and abs(v_up) < 0.2
+    assert abs(vehicle.telemetry().yaw_ned_rad) < math.radians(3.0)
+    # GPS-denied: PX4 refuses to return home, and the refusal carries MAVSDK's result.
+    with pytest.raises(LinkError, match="COMMAND_DENIED") as info:
+        vehicle.return_to_launch()
+    assert info.value.result is not None and info.value.result.name == "COMMAND_DENIED"
+    vehicle.land()
+    deadline = time.monotonic() + 30.0
+    while vehicle.telemetry().armed and time.monotonic() < deadline:
+        time.sleep(0.1)
+    telemetry = vehicle.telemetry()
+    assert not telemetry.armed and telemetry.landed_state is LandedState.ON_GROUND
+    assert sim.state.position_enu_m[2] < 0.2
+
+
+@pytest.mark.sitl
+def test_requests_to_a_vanished_vehicle_fail_within_their_deadline(sim_vehicle: tuple[Any, MavsdkVehicle]) -> None:
+    sim, vehicle = sim_vehicle
+    sim.stop()  # the vehicle goes silent (its loop stops; sockets stay, nobody answers)
+    started = time.monotonic()
+    with pytest.raises(LinkError) as info:
+        vehicle.arm(timeout_s=1.0)
+    assert time.monotonic() - started < 3.5
+    assert info.value.result is not None

@@ -1,0 +1,145 @@
+"""Shared pieces of the SITL tests: free ports, a running simulator, a MAVSDK client, waits.
+
+Every wait is bounded by a ``time.monotonic()`` deadline; every simulator is closed (sockets,
+thread) by its context manager. Ports are picked free per test, so tests can run in parallel
+and never collide with a user's PX4 on 14540/14550.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+from uasnav.sim.mavlink_endpoint import MavlinkConfig
+from uasnav.sim.simulator import SimConfig, Simulator
+
+# Fast enough to keep the suite short, slow enough for MAVSDK's wall-clock timeouts on 2 cores.
+SPEED_FACTOR = 4.0
+
+
+def free_udp_port() -> int:
+    """A UDP port that is free on 127.0.0.1 right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float, *, poll_s: float = 0.02, what: str = "") -> None:
+    """Poll ``predicate`` until true; AssertionError naming ``what`` after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(poll_s)
+    raise AssertionError(f"timed out after {timeout_s:.1f} s waiting for {what or predicate}")
+
+
+def sitl_config(**overrides: Any) -> SimConfig:
+    """A simulator config on free ports, camera off, at :data:`SPEED_FACTOR`."""
+    mavlink = MavlinkConfig(
+        api_local_port=0,
+        api_remote_port=free_udp_port(),
+        gcs_local_port=0,
+        gcs_remote_port=free_udp_port(),
+    )
+    base: dict[str, Any] = {"mavlink": mavlink, "speed_factor": SPEED_FACTOR, "camera": False}
+    base.update(overrides)
+    return SimConfig(**base)
+
+
+@contextlib.contextmanager
+def running_sim(**overrides: Any) -> Iterator[Simulator]:
+    sim = Simulator(sitl_config(**overrides)).start()
+    try:
+        yield sim
+    finally:
+        sim.close()
+
+
+class MavsdkClient:
+    """A synchronous MAVSDK 4.x ground station connected to a simulator's API link."""
+
+    def __init__(self, port: int, *, timeout_s: float = 10.0) -> None:
+        from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe
+        from mavsdk.plugins.action import Action
+        from mavsdk.plugins.mission import Mission
+        from mavsdk.plugins.offboard import Offboard
+        from mavsdk.plugins.param import Param
+        from mavsdk.plugins.telemetry import Telemetry
+
+        self._log_handle = log_subscribe(lambda level, msg, file, line: True)  # keep pytest output quiet
+        self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        self.mavsdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        system = self.mavsdk.first_autopilot(timeout_s=timeout_s)
+        if system is None:
+            self.close()
+            raise AssertionError(f"no autopilot on udpin://127.0.0.1:{port} within {timeout_s} s")
+        self.system = system
+        self.action = Action(system)
+        self.param = Param(system)
+        self.telemetry = Telemetry(system)
+        self.offboard = Offboard(system)
+        self.mission = Mission(system)
+        self._latest: dict[str, Any] = {}
+        self._counts: dict[str, int] = {}
+        self._lock = threading.Lock()
+        self._handles: list[tuple[Callable[[Any], None], Any]] = []
+        for name in ("flight_mode", "armed", "landed_state", "in_air", "position", "attitude_euler",
+                     "position_velocity_ned", "altitude", "health", "home"):
+            self._subscribe(name)
+
+    def _subscribe(self, name: str) -> None:
+        def callback(value: Any, user_data: Any = None) -> None:
+            with self._lock:
+                self._latest[name] = value
+                self._counts[name] = self._counts.get(name, 0) + 1
+
+        handle = getattr(self.telemetry, f"subscribe_{name}")(callback)
+        self._handles.append((getattr(self.telemetry, f"unsubscribe_{name}"), handle))
+
+    def latest(self, name: str) -> Any:
+        with self._lock:
+            return self._latest.get(name)
+
+    def count(self, name: str) -> int:
+        with self._lock:
+            return self._counts.get(name, 0)
+
+    def wait_for(self, name: str, predicate: Callable[[Any], bool], timeout_s: float) -> Any:
+        def ok() -> bool:
+            value = self.latest(name)
+            return value is not None and bool(predicate(value))
+
+        wait_until(ok, timeout_s, what=f"telemetry {name}")
+        return self.latest(name)
+
+    def close(self) -> None:
+        for unsubscribe, handle in getattr(self, "_handles", []):
+            with contextlib.suppress(Exception):
+                unsubscribe(handle)
+        for name in ("action", "param", "telemetry", "offboard", "mission"):
+            plugin = getattr(self, name, None)
+            if plugin is not None:
+                with contextlib.suppress(Exception):
+                    plugin.destroy()
+        with contextlib.suppress(Exception):
+            self.mavsdk.destroy()
+
+
+@contextlib.contextmanager
+def mavsdk_client(sim: Simulator, *, timeout_s: float = 10.0) -> Iterator[MavsdkClient]:
+    assert sim.endpoint is not None
+    client = MavsdkClient(sim.endpoint.config.api_remote_port, timeout_s=timeout_s)
+    try:
+        yield client
+    finally:
+        client.close()
+
+
+def horizontal_distance_m(a: tuple[float, ...], b: tuple[float, ...]) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])

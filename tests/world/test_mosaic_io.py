@@ -1,0 +1,204 @@
+"""Mosaic files: image + JSON sidecar, GeoTIFF (real NAIP imagery), writers, and every bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from world_helpers import draw_marker, marker_centroid, textured_image
+
+from uasnav.errors import ConfigError, WorldError
+from uasnav.frames import GeoReference
+from uasnav.world.georef import LOCAL_ENU_CRS, MosaicGeoref
+from uasnav.world.mosaic import Mosaic
+from uasnav.world.mosaic_io import load_geotiff, load_mosaic, read_sidecar, save_mosaic, write_image_rgb
+
+SIDECAR = {"gsd_m": 0.25, "origin_latitude_deg": 40.001, "origin_longitude_deg": -83.019}
+
+
+def _write_pair(tmp_path: Path, sidecar: dict[str, object], name: str = "area.png", size=(320, 240)) -> Path:
+    image = textured_image(*size)
+    path = write_image_rgb(image, tmp_path / name)
+    (tmp_path / (Path(name).stem + ".json")).write_text(json.dumps(sidecar))
+    return path
+
+
+def test_sidecar_default_origin_is_top_left_corner(tmp_path: Path) -> None:
+    m = load_mosaic(_write_pair(tmp_path, SIDECAR))
+    assert m.georef.crs == LOCAL_ENU_CRS and m.georef.is_north_up
+    east, north = m.enu_from_pixel(-0.5, -0.5)  # the outer top-left corner
+    assert (float(east), float(north)) == pytest.approx((0.0, 0.0), abs=1e-12)
+    lat, lon = m.latlon_from_pixel(-0.5, -0.5)
+    assert (float(lat), float(lon)) == pytest.approx((40.001, -83.019), abs=1e-12)
+
+
+@pytest.mark.parametrize("rotation_deg", [0.0, 12.5])
+def test_sidecar_round_trip_pixel_enu_latlon_pixel(tmp_path: Path, rotation_deg: float) -> None:
+    sidecar = {
+        **SIDECAR,
+        "rotation_deg": rotation_deg,
+        "origin_pixel": [160.0, 120.0],
+        "origin_altitude_m": 250.0,
+    }
+    m = load_mosaic(_write_pair(tmp_path, sidecar))
+    assert tuple(float(v) for v in m.pixel_from_enu(0.0, 0.0)) == pytest.approx((160.0, 120.0))
+    rng = np.random.default_rng(3)
+    cols, rows = rng.uniform(0, 319, 40), rng.uniform(0, 239, 40)
+    east, north = m.enu_from_pixel(cols, rows)
+    lat, lon = m.georef.latlon_from_enu(east, north)
+    cols2, rows2 = m.pixel_from_latlon(lat, lon)
+    assert np.max(np.hypot(cols2 - cols, rows2 - rows)) < 0.5
+    assert np.max(np.hypot(cols2 - cols, rows2 - rows)) < 1e-4  # and in fact exact to float precision
+
+
+@pytest.mark.parametrize("suffix", [".png", ".npy", ".jpg"])
+def test_save_and_load_round_trip(tmp_path: Path, suffix: str) -> None:
+    georef = MosaicGeoref(
+        gsd_m=0.2,
+        top_left_east_m=-31.0,
+        top_left_north_m=22.0,
+        origin=GeoReference(40.0, -83.02, 10.0),
+        rotation_rad=0.1,
+    )
+    image = textured_image(300, 200)
+    written = save_mosaic(Mosaic(image, georef, attribution="test imagery"), tmp_path / f"m{suffix}")
+    loaded = load_mosaic(written)
+    assert loaded.attribution == "test imagery"
+    g = loaded.georef
+    assert (g.gsd_m, g.top_left_east_m, g.top_left_north_m, g.rotation_rad) == pytest.approx(
+        (0.2, -31.0, 22.0, 0.1)
+    )
+    assert g.origin == georef.origin
+    diff = np.abs(loaded.image_rgb.astype(int) - image.astype(int))
+    if suffix == ".jpg":
+        assert diff.mean() < 1.5 and diff.max() <= 12  # JPEG q95, 4:4:4 chroma
+    else:
+        assert diff.max() == 0
+
+
+def test_naip_geotiff_round_trip_and_exact_crs(naip_2016: Path) -> None:
+    m = load_geotiff(naip_2016)
+    assert m.shape_px == (934, 723)
+    assert m.georef.crs == "EPSG:26914"
+    assert m.gsd_m == pytest.approx(5.0, rel=1e-3)  # UTM scale factor near the central meridian
+    assert abs(m.georef.rotation_rad) < math.radians(0.5)  # grid convergence, not zero
+    assert m.georef.enu_fit_residual_m < 0.05
+    rng = np.random.default_rng(0)
+    cols, rows = rng.uniform(0, 933, 60), rng.uniform(0, 722, 60)
+    # pixel -> ENU (similarity) -> lat/lon (tangent plane) -> pixel (exact UTM): within 0.5 px.
+    east, north = m.enu_from_pixel(cols, rows)
+    lat, lon = m.georef.latlon_from_enu(east, north)
+    cols2, rows2 = m.pixel_from_latlon(lat, lon)
+    assert np.max(np.hypot(cols2 - cols, rows2 - rows)) < 0.05
+    # The raster's upper-left corner is where its GeoTIFF transform says (485900.6 E, 5209246.2 N, UTM 14N).
+    from uasnav.world.georef import crs_transform
+
+    lon0, lat0 = crs_transform("EPSG:26914", "EPSG:4326", 485900.6, 5209246.2)
+    col0, row0 = m.pixel_from_latlon(lat0, lon0)
+    assert (float(col0), float(row0)) == pytest.approx((-0.5, -0.5), abs=1e-6)
+
+
+def test_naip_keeps_rgb_of_four_bands(naip_2016: Path) -> None:
+    import rasterio
+
+    with rasterio.open(naip_2016) as dataset:
+        assert dataset.count == 4
+        rgb = np.transpose(dataset.read([1, 2, 3]), (1, 2, 0))
+    assert np.array_equal(load_geotiff(naip_2016).image_rgb, rgb)
+
+
+def test_geographic_geotiff_is_resampled_to_enu(tmp_path: Path) -> None:
+    """A GeoTIFF in EPSG:4326 (degree pixels) lands on a north-up ENU grid; a marker keeps its lat/lon."""
+    import rasterio
+    from affine import Affine
+
+    width, height = 400, 300
+    image = textured_image(width, height)
+    draw_marker(image, 250, 100)
+    d_lon, d_lat = 2e-5, 1.5e-5  # ~1.7 m x 1.67 m at 40 N
+    west, north = -83.03, 40.005
+    path = tmp_path / "geo.tif"
+    with rasterio.open(
+        path,
+        "w",
+        driver="GTiff",
+        width=width,
+        height=height,
+        count=3,
+        dtype="uint8",
+        crs="EPSG:4326",
+        transform=Affine(d_lon, 0.0, west, 0.0, -d_lat, north),
+    ) as dst:
+        dst.write(np.transpose(image, (2, 0, 1)))
+    m = load_mosaic(path)
+    assert m.georef.crs == LOCAL_ENU_CRS and m.georef.is_north_up
+    assert m.gsd_m == pytest.approx(d_lat * 111_034.0, rel=3e-3)
+    lat = north - (100 + 0.5) * d_lat
+    lon = west + (250 + 0.5) * d_lon
+    expected = m.pixel_from_latlon(lat, lon)
+    found = marker_centroid(m.image_rgb)
+    assert math.hypot(found[0] - float(expected[0]), found[1] - float(expected[1])) < 0.3
+
+
+# --- bad inputs ---------------------------------------------------------------------------------
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(WorldError, match=r"does not exist"):
+        load_mosaic(tmp_path / "nope.png")
+
+
+def test_missing_sidecar(tmp_path: Path) -> None:
+    path = write_image_rgb(textured_image(50, 40), tmp_path / "lonely.png")
+    with pytest.raises(WorldError, match=r"sidecar .*lonely\.json.* does not exist"):
+        load_mosaic(path)
+
+
+@pytest.mark.parametrize("gsd", [-0.1, 0.0])
+def test_non_positive_gsd(tmp_path: Path, gsd: float) -> None:
+    with pytest.raises(ConfigError, match=r"gsd_m.*greater than 0.*got " + str(gsd)):
+        load_mosaic(_write_pair(tmp_path, {**SIDECAR, "gsd_m": gsd}))
+
+
+def test_misspelt_sidecar_key(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"unknown key 'gsd' \(misspelt\?\)"):
+        load_mosaic(
+            _write_pair(
+                tmp_path, {"gsd": 0.1, "gsd_m": 0.1, "origin_latitude_deg": 1.0, "origin_longitude_deg": 2.0}
+            )
+        )
+
+
+def test_missing_sidecar_key(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"missing required key 'origin_latitude_deg'"):
+        load_mosaic(_write_pair(tmp_path, {"gsd_m": 0.1, "origin_longitude_deg": 2.0}))
+
+
+def test_sidecar_not_json(tmp_path: Path) -> None:
+    (tmp_path / "bad.json").write_text("{gsd_m: 0.1")
+    with pytest.raises(WorldError, match="not valid JSON"):
+        read_sidecar(tmp_path / "bad.json")
+
+
+def test_unreadable_image(tmp_path: Path) -> None:
+    (tmp_path / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\n this is not a png")
+    (tmp_path / "broken.json").write_text(json.dumps(SIDECAR))
+    with pytest.raises(WorldError, match=r"cannot read image .*broken\.png"):
+        load_mosaic(tmp_path / "broken.png")
+
+
+def test_unsupported_suffix(tmp_path: Path) -> None:
+    (tmp_path / "area.bmpx").write_bytes(b"x")
+    with pytest.raises(WorldError, match="unsupported type"):
+        load_mosaic(tmp_path / "area.bmpx")
+
+
+def test_tif_without_crs_asks_for_a_sidecar(tmp_path: Path) -> None:
+    import tifffile
+
+    tifffile.imwrite(tmp_path / "plain.tif", textured_image(40, 30))
+    with pytest.raises(WorldError, match="no CRS"):
+        load_mosaic(tmp_path / "plain.tif")
