@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import time
 from dataclasses import dataclass
@@ -40,6 +41,7 @@ class FpsResult:
     p90_ms: float
     first_frame_ms: float
     setup_s: float
+    cpu_ms: float  # process CPU time per frame (all threads): robust to other load on the machine
 
     @property
     def fps(self) -> float:
@@ -106,10 +108,12 @@ def measure_camera_fps(
         camera.render_rgb(states[0])
         first_ms = (time.perf_counter() - t0) * 1e3
         times_ms = []
+        cpu0 = time.process_time()
         for state in states[1:]:
             t0 = time.perf_counter()
             camera.render_rgb(state)
             times_ms.append((time.perf_counter() - t0) * 1e3)
+        cpu_ms = (time.process_time() - cpu0) / frames * 1e3
     finally:
         pybullet_scene.disconnect(scene)
     times_ms.sort()
@@ -121,11 +125,12 @@ def measure_camera_fps(
         p90_ms=times_ms[int(0.9 * (len(times_ms) - 1))],
         first_frame_ms=first_ms,
         setup_s=setup_s,
+        cpu_ms=cpu_ms,
     )
 
 
-def measure_effects_ms(frames: int = 20) -> dict[str, float]:
-    """Mean cost (ms) of the image effects of a few presets on a 640x480 frame, with motion blur."""
+def measure_effects_ms(frames: int = 20) -> dict[str, tuple[float, float]]:
+    """(wall, CPU) ms of the image effects of a few presets on a 640x480 frame, with motion blur."""
     texture = synthetic_block()
     camera = DownwardCamera(pybullet_scene.connect("warp"), ground=texture)
     image = np.ascontiguousarray(camera.render_rgb(flight_states(1)[0])[:, :, ::-1])
@@ -135,14 +140,17 @@ def measure_effects_ms(frames: int = 20) -> dict[str, float]:
     for name in ("summer-noon-clear", "summer-noon-haze", "autumn-noon-wet", "summer-noon-sensor"):
         effects = CONDITIONS[name].image
         apply_image_effects(image, effects, rng, motion=motion)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(frames):
             apply_image_effects(image, effects, rng, motion=motion)
-        out[name] = (time.perf_counter() - t0) / frames * 1e3
-    t0 = time.perf_counter()
+        out[name] = ((time.perf_counter() - t0) / frames * 1e3, (time.process_time() - c0) / frames * 1e3)
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(frames):
         cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 90])
-    out["jpeg-encode-q90 (stream)"] = (time.perf_counter() - t0) / frames * 1e3
+    out["jpeg-encode-q90 (stream)"] = (
+        (time.perf_counter() - t0) / frames * 1e3,
+        (time.process_time() - c0) / frames * 1e3,
+    )
     return out
 
 
@@ -157,7 +165,11 @@ def main() -> int:
     cv2.setNumThreads(args.threads)
     print(f"camera 640x480, hfov {CameraConfig().hfov_deg:.2f} deg, {args.frames} frames per renderer")
     print(
-        f"{'renderer':8s} {'fps':>7s} {'mean ms':>8s} {'median':>7s} {'p90':>7s} {'first ms':>9s} {'setup s':>8s}"
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs (wall times grow with it; CPU ms do not)"
+    )
+    print(
+        f"{'renderer':8s} {'fps':>7s} {'mean ms':>8s} {'median':>7s} {'p90':>7s} {'cpu ms':>7s} "
+        f"{'first ms':>9s} {'setup s':>8s}"
     )
     for renderer in args.renderers.split(","):
         try:
@@ -166,12 +178,12 @@ def main() -> int:
             print(f"{renderer:8s} unavailable: {error}")
             continue
         print(
-            f"{r.renderer:8s} {r.fps:7.1f} {r.mean_ms:8.1f} {r.median_ms:7.1f} {r.p90_ms:7.1f} "
+            f"{r.renderer:8s} {r.fps:7.1f} {r.mean_ms:8.1f} {r.median_ms:7.1f} {r.p90_ms:7.1f} {r.cpu_ms:7.1f} "
             f"{r.first_frame_ms:9.1f} {r.setup_s:8.2f}"
         )
-    print("image effects per 640x480 frame (with motion blur):")
-    for name, ms in measure_effects_ms().items():
-        print(f"  {name:28s} {ms:6.1f} ms")
+    print("image effects per 640x480 frame (with motion blur): wall ms, CPU ms")
+    for name, (wall_ms, cpu_ms) in measure_effects_ms().items():
+        print(f"  {name:28s} {wall_ms:6.1f} {cpu_ms:6.1f}")
     return 0
 
 

@@ -74,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {step:<20}{seconds:8.2f} s{per}")
 
         t = time.perf_counter()
-        world._mosaics.clear()
+        world.clear_cache()
         mosaic = world.mosaic(spec.conditions[-1])
         load_s = time.perf_counter() - t
         print(f"load one mosaic       {load_s * 1e3:8.1f} ms")

@@ -92,14 +92,25 @@ def to_linear(image: U8Image) -> F32Image:
     return np.asarray(cv2.LUT(image, _DECODE_LUT), dtype=np.float32)
 
 
+_ENCODE_LEVELS = 4096
+
+
+@functools.lru_cache(maxsize=16)
+def _encode_lut(gamma: float) -> U8Image:
+    # Indexed by sqrt(linear): gamma 2.2 is steep in the darks, where sqrt spreads the levels,
+    # so 4096 entries reproduce every uint8 value exactly.
+    levels = (np.arange(_ENCODE_LEVELS, dtype=np.float64) / (_ENCODE_LEVELS - 1)) ** 2
+    return np.round(255.0 * levels ** (1.0 / (_DISPLAY_GAMMA * gamma))).astype(np.uint8)
+
+
 def to_uint8(linear: F32Image, *, gamma: float = 1.0) -> U8Image:
     """Linear float32 to uint8 with display gamma 2.2 and an extra encoding ``gamma``.
 
-    Rounds to nearest and saturates, so the uint8 -> linear -> uint8 round trip is exact.
+    Saturates outside [0, 1]; the uint8 -> linear -> uint8 round trip is exact.
     """
-    exponent = 1.0 / (_DISPLAY_GAMMA * gamma)
-    encoded = cv2.pow(cv2.max(linear, 0.0), exponent)
-    return np.asarray(cv2.convertScaleAbs(encoded, alpha=255.0), dtype=np.uint8)
+    root = cv2.sqrt(np.clip(linear, 0.0, 1.0))
+    index = (root * np.float32(_ENCODE_LEVELS - 1) + np.float32(0.5)).astype(np.uint16)
+    return _encode_lut(float(gamma))[index]
 
 
 def _check_image(image: object) -> None:

@@ -29,7 +29,9 @@ def free_udp_port() -> int:
         return int(sock.getsockname()[1])
 
 
-def wait_until(predicate: Callable[[], bool], timeout_s: float, *, poll_s: float = 0.02, what: str = "") -> None:
+def wait_until(
+    predicate: Callable[[], bool], timeout_s: float, *, poll_s: float = 0.02, what: str = ""
+) -> None:
     """Poll ``predicate`` until true; AssertionError naming ``what`` after ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -89,8 +91,18 @@ class MavsdkClient:
         self._counts: dict[str, int] = {}
         self._lock = threading.Lock()
         self._handles: list[tuple[Callable[[Any], None], Any]] = []
-        for name in ("flight_mode", "armed", "landed_state", "in_air", "position", "attitude_euler",
-                     "position_velocity_ned", "altitude", "health", "home"):
+        for name in (
+            "flight_mode",
+            "armed",
+            "landed_state",
+            "in_air",
+            "position",
+            "attitude_euler",
+            "position_velocity_ned",
+            "altitude",
+            "health",
+            "home",
+        ):
             self._subscribe(name)
 
     def _subscribe(self, name: str) -> None:

@@ -242,3 +242,29 @@ def test_collision_bodies_with_an_invisible_visual_do_not_show(renderer: str, te
         )
     finally:
         pybullet_scene.disconnect(scene)
+
+
+@pytest.mark.parametrize("renderer", ["egl", "tiny"])
+def test_camera_over_the_real_vehicle_and_ground_plane(renderer: str, textures) -> None:  # type: ignore[no-untyped-def]
+    """The simulator's order: collision plane (no visual), ground, quadrotor; the frame is the ground.
+
+    Guards two PyBullet traps handled in ``pybullet_scene``: the EGL crash on a collision-only
+    first body, and TinyRenderer drawing the collision plane over the ground.
+    """
+    from uasnav.sim.pybullet_vehicle import PyBulletQuadrotor, add_ground_plane
+
+    texture, mesh = textures["smooth"]
+    scene = connect_or_skip(renderer, None)
+    try:
+        add_ground_plane(scene.client_id)
+        pybullet_scene.load_ground(scene, mesh)
+        vehicle = PyBulletQuadrotor(scene.client_id, initial_position_enu_m=(3.0, -2.0, 40.0))
+        state = vehicle.state
+        rendered = DownwardCamera(scene).render_rgb(state)
+        exact = DownwardCamera(pybullet_scene.connect("warp"), ground=texture).render_rgb(state)
+        diff = np.abs(rendered.astype(int) - exact.astype(int)).max(axis=2)
+        assert (diff > 20).mean() < 1e-3, (
+            f"{renderer}: {(diff > 20).mean():.3%} of the pixels are not the ground"
+        )
+    finally:
+        pybullet_scene.disconnect(scene)

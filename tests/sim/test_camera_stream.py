@@ -109,6 +109,7 @@ def test_stream_parts_carry_the_sim_timestamp(server: CameraStreamServer) -> Non
         )
         seq, stamp = int(headers["X-Frame-Seq"]), float(headers["X-Timestamp"])
         assert stamp == pytest.approx(seq * 0.05)  # the publisher's frame i is stamped 0.05 i
+        assert float(headers["X-Sim-Timestamp"]) == stamp
         jpeg = part.split(b"\r\n\r\n", 1)[1][: int(headers["Content-Length"])]
         decoded = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
         assert decoded.shape == (120, 160, 3)

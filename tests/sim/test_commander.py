@@ -109,7 +109,9 @@ def test_offboard_velocity_flies_and_setpoint_loss_engages_hold() -> None:
 
 
 def test_body_velocity_is_rotated_by_heading() -> None:
-    with Simulator(SimConfig(mavlink=None, camera=False, start_heading_deg=90.0, params={"MIS_TAKEOFF_ALT": 4.0})) as sim:
+    with Simulator(
+        SimConfig(mavlink=None, camera=False, start_heading_deg=90.0, params={"MIS_TAKEOFF_ALT": 4.0})
+    ) as sim:
         c = sim.commander
         c.arm()
         c.takeoff()
@@ -133,7 +135,11 @@ def test_return_to_launch_climbs_flies_home_lands_and_disarms() -> None:
         _run_until(sim, lambda s: s.commander.mode is Px4Mode.AUTO_LOITER, 15.0)
         lat, lon, _ = sim.georef.geodetic_from_enu((20.0, 15.0, 0.0))
         assert c.reposition(float(lat), float(lon), c.home_amsl_m + 6.0).accepted
-        _run_until(sim, lambda s: math.hypot(s.state.position_enu_m[0] - 20, s.state.position_enu_m[1] - 15) < 0.3, 20)
+        _run_until(
+            sim,
+            lambda s: math.hypot(s.state.position_enu_m[0] - 20, s.state.position_enu_m[1] - 15) < 0.3,
+            20,
+        )
         assert c.return_to_launch().accepted
         max_height = 0.0
         while c.armed and sim.time_s < 120:
@@ -144,7 +150,9 @@ def test_return_to_launch_climbs_flies_home_lands_and_disarms() -> None:
         assert math.hypot(*sim.state.position_enu_m[:2]) < 0.5  # landed at home
 
 
-def _item(seq: int, command: int, georef: GeoReference, east: float, north: float, alt: float, **params: float) -> MissionItem:
+def _item(
+    seq: int, command: int, georef: GeoReference, east: float, north: float, alt: float, **params: float
+) -> MissionItem:
     lat, lon, _ = georef.geodetic_from_enu((east, north, 0.0))
     return MissionItem(
         seq=seq,
@@ -166,7 +174,9 @@ def test_mission_flies_waypoints_in_order_and_lands() -> None:
     with _lockstep(MIS_TAKEOFF_ALT=5.0) as sim:
         c = sim.commander
         g = sim.georef
-        speed = MissionItem(1, MavFrame.MISSION, MavCmd.DO_CHANGE_SPEED, 0, 1, 1.0, 3.0, -1.0, 0.0, 0, 0, math.nan)
+        speed = MissionItem(
+            1, MavFrame.MISSION, MavCmd.DO_CHANGE_SPEED, 0, 1, 1.0, 3.0, -1.0, 0.0, 0, 0, math.nan
+        )
         items = [
             _item(0, MavCmd.NAV_WAYPOINT, g, 0.0, 15.0, 8.0, p2=1.0),
             speed,
@@ -187,7 +197,9 @@ def test_mission_flies_waypoints_in_order_and_lands() -> None:
                     reached.append(event.seq)
                     positions[event.seq] = sim.state.position_enu_m
         assert reached == [0, 1, 2, 3]
-        assert positions[0][1] == pytest.approx(15.0, abs=1.0) and positions[0][2] - 0.1 == pytest.approx(8.0, abs=0.8)
+        assert positions[0][1] == pytest.approx(15.0, abs=1.0) and positions[0][2] - 0.1 == pytest.approx(
+            8.0, abs=0.8
+        )
         assert positions[2][0] == pytest.approx(15.0, abs=1.0)
         assert c.status().mission_state is MissionState.COMPLETE
         assert not c.armed and sim.state.on_ground
@@ -196,7 +208,9 @@ def test_mission_flies_waypoints_in_order_and_lands() -> None:
 
 
 def test_geofence_breach_holds_and_link_loss_returns() -> None:
-    with _lockstep(MIS_TAKEOFF_ALT=5.0, GF_MAX_HOR_DIST=10.0, GF_ACTION=2, NAV_DLL_ACT=3, COM_DL_LOSS_T=5.0) as sim:
+    with _lockstep(
+        MIS_TAKEOFF_ALT=5.0, GF_MAX_HOR_DIST=10.0, GF_ACTION=2, NAV_DLL_ACT=3, COM_DL_LOSS_T=5.0
+    ) as sim:
         c = sim.commander
         c.arm()
         c.takeoff()
@@ -204,7 +218,7 @@ def test_geofence_breach_holds_and_link_loss_returns() -> None:
         c.note_gcs_heartbeat(link_time_s=sim.time_s)
         lat, lon, _ = sim.georef.geodetic_from_enu((30.0, 0.0, 0.0))
         c.reposition(float(lat), float(lon), math.nan)
-        for _ in range(int(20 * 60)):
+        for _ in range(20 * 60):
             c.note_gcs_heartbeat(link_time_s=sim.time_s)
             sim.step()
             if c.failsafe:
@@ -233,7 +247,15 @@ def _flying_state(time_s: float, battery: float) -> VehicleState:
     )
 
 
-@pytest.mark.parametrize(("action", "battery", "mode"), [(2, 0.06, Px4Mode.AUTO_LAND), (3, 0.06, Px4Mode.AUTO_RTL), (3, 0.04, Px4Mode.AUTO_LAND), (0, 0.04, Px4Mode.AUTO_LOITER)])
+@pytest.mark.parametrize(
+    ("action", "battery", "mode"),
+    [
+        (2, 0.06, Px4Mode.AUTO_LAND),
+        (3, 0.06, Px4Mode.AUTO_RTL),
+        (3, 0.04, Px4Mode.AUTO_LAND),
+        (0, 0.04, Px4Mode.AUTO_LOITER),
+    ],
+)
 def test_battery_failsafe_follows_com_low_bat_act(action: int, battery: float, mode: Px4Mode) -> None:
     # Pure commander, fed states by hand (a battery cannot be drained quickly in physics).
     ground = VehicleState(0.0, (0.0, 0.0, 0.1), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
@@ -253,7 +275,9 @@ def test_gps_denied_commander_rejects_position_but_flies_velocity() -> None:
         _run_until(sim, lambda s: s.commander.mode is Px4Mode.AUTO_LOITER, 15.0)
         assert c.reposition(40.0, -83.0, 230.0).result is CommandResult.TEMPORARILY_REJECTED
         assert c.return_to_launch().result is CommandResult.TEMPORARILY_REJECTED
-        assert not c.offboard_setpoint(OffboardSetpoint(position_enu_m=(5.0, 0.0, 4.0)), link_time_s=sim.time_s)
+        assert not c.offboard_setpoint(
+            OffboardSetpoint(position_enu_m=(5.0, 0.0, 4.0)), link_time_s=sim.time_s
+        )
         north = OffboardSetpoint(velocity_enu_m_s=(0.0, 1.0, 0.0))
         assert c.offboard_setpoint(north, link_time_s=sim.time_s)
         assert c.set_mode(Px4Mode.OFFBOARD).accepted

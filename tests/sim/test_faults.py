@@ -89,7 +89,9 @@ def test_commands_succeed_through_20_percent_packet_loss() -> None:
     client_port = free_udp_port()
     with LossyRelay(client_port, loss=0.2, seed=3) as relay:
         config = SimConfig(
-            mavlink=MavlinkConfig(api_local_port=0, api_remote_port=relay.vehicle_side_port, gcs_enabled=False),
+            mavlink=MavlinkConfig(
+                api_local_port=0, api_remote_port=relay.vehicle_side_port, gcs_enabled=False
+            ),
             speed_factor=3.0,
             camera=False,
             params={"MIS_TAKEOFF_ALT": 4.0},
@@ -102,7 +104,15 @@ def test_commands_succeed_through_20_percent_packet_loss() -> None:
                 assert sim.params.get("RTL_RETURN_ALT") == 15.0
                 client.action.arm()
                 client.action.takeoff()
-                client.wait_for("flight_mode", lambda m: m == FlightMode.HOLD and sim.commander.mode is Px4Mode.AUTO_LOITER and not sim.commander.landed, 25)
+                client.wait_for(
+                    "flight_mode",
+                    lambda m: (
+                        m == FlightMode.HOLD
+                        and sim.commander.mode is Px4Mode.AUTO_LOITER
+                        and not sim.commander.landed
+                    ),
+                    25,
+                )
                 client.action.land()
                 client.wait_for("armed", lambda a: not a, 40)
             finally:
@@ -178,11 +188,11 @@ def test_client_vanishing_mid_offboard_engages_failsafe_and_vehicle_keeps_answer
             c.wait_for("flight_mode", lambda m: m == FlightMode.OFFBOARD, 5)
             wait_until(lambda: abs(sim.state.velocity_enu_m_s[0] - 1.5) < 0.15, 6, what="1.5 m/s east")
         # The client is gone (destroyed without stopping offboard).
-        gone_at = sim.time_s
+        gone_at = time.monotonic()
         wait_until(lambda: sim.commander.mode is Px4Mode.AUTO_LOITER, 5, what="offboard-loss failsafe")
         assert sim.commander.failsafe == "offboard setpoints lost"
-        # COM_OF_LOSS_T is judged on link (wall) time: 1 s wall is speed_factor s of sim time.
-        assert sim.time_s - gone_at >= 0.9 * sim.config.speed_factor * 1.0 - 0.5
+        # COM_OF_LOSS_T (1 s) is judged on link time, the wall clock the client lived in.
+        assert 0.8 <= time.monotonic() - gone_at <= 3.0
         wait_until(lambda: math.hypot(*sim.state.velocity_enu_m_s[:2]) < 0.2, 10, what="braked to a hold")
         # A new client can still take over and land it.
         with mavsdk_client(sim) as again:

@@ -166,3 +166,37 @@ def test_warp_scene_loads_nothing(tmp_path: Path) -> None:
 def test_unknown_renderer_is_a_sim_error() -> None:
     with pytest.raises(SimError, match="unknown renderer 'vulkan'"):
         pybullet_scene.connect("vulkan")
+
+
+def test_auto_falls_back_to_tiny_without_egl_and_says_so(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    monkeypatch.setattr(pybullet_scene, "_egl_plugin_path", lambda: None)
+    with caplog.at_level("INFO", logger="uasnav.sim.pybullet_scene"):
+        scene = pybullet_scene.connect("auto")
+    try:
+        assert scene.renderer == "tiny"
+        assert any(
+            "EGL unavailable" in r.getMessage() and "renderer tiny" in r.getMessage() for r in caplog.records
+        )
+    finally:
+        pybullet_scene.disconnect(scene)
+    with pytest.raises(SimError, match=r"renderer 'egl' is not available.*use --renderer tiny or auto"):
+        pybullet_scene.connect("egl")
+    assert pybullet_scene.egl_available() == (False, "the eglRenderer module of pybullet is not installed")
+
+
+def test_cache_pruning_keeps_recent_bakes(tmp_path: Path) -> None:
+    import os
+
+    from uasnav.sim.ground_mesh import prune_cache
+
+    for i in range(5):
+        bake_ground_mesh(GroundTexture(np.full((8, 8, 3), i, np.uint8), 0.1, 0.0, 0.0), tmp_path / f"b{i}")
+    (tmp_path / "not-a-bake").mkdir()
+    old = 1_000_000.0
+    for i in range(3):
+        os.utime(tmp_path / f"b{i}" / "ground.json", (old + i, old + i))
+    assert prune_cache(tmp_path, keep=2, min_age_s=3600.0) == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b3", "b4", "not-a-bake"]
+    assert prune_cache(tmp_path, keep=0, min_age_s=3600.0) == 0  # the recent ones are too young

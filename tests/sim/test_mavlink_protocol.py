@@ -39,11 +39,12 @@ class RawClient:
         if wait:
             assert self.conn.wait_heartbeat(timeout=5) is not None, "no heartbeat from the vehicle"
 
-
     def recv(self, kind: str | list[str], timeout_s: float = 2.0, condition=None):
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            msg = self.conn.recv_match(type=kind, blocking=True, timeout=max(0.01, deadline - time.monotonic()))
+            msg = self.conn.recv_match(
+                type=kind, blocking=True, timeout=max(0.01, deadline - time.monotonic())
+            )
             if msg is not None and (condition is None or condition(msg)):
                 return msg
         return None
@@ -73,7 +74,10 @@ def test_identity_commands_params_and_streams(tmp_path: Path) -> None:
             assert hb.get_srcSystem() == 1 and hb.get_srcComponent() == 1
 
             ack = client.command(512, 148)
-            assert ack.result == M.MAV_RESULT_ACCEPTED and (ack.target_system, ack.target_component) == (245, 190)
+            assert ack.result == M.MAV_RESULT_ACCEPTED and (ack.target_system, ack.target_component) == (
+                245,
+                190,
+            )
             version = client.recv("AUTOPILOT_VERSION")
             assert version.capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
             assert not version.capabilities & M.MAV_PROTOCOL_CAPABILITY_FTP
@@ -86,12 +90,15 @@ def test_identity_commands_params_and_streams(tmp_path: Path) -> None:
             # SET_MESSAGE_INTERVAL: ATTITUDE down to 2 Hz (sim time), then off.
             assert client.command(511, 30, 500_000).result == M.MAV_RESULT_ACCEPTED
             client.conn.recv_match(type="ATTITUDE", blocking=True, timeout=1)
-            t0, n = time.monotonic(), 0
-            while time.monotonic() - t0 < 2.0:
-                if client.recv("ATTITUDE", 0.3) is not None:
-                    n += 1
-            sim_rate = n / (2.0 * sim.config.speed_factor)
-            assert 1.0 <= sim_rate <= 3.5, f"ATTITUDE at {sim_rate:.1f} Hz sim, asked 2 Hz"
+            first = client.recv("ATTITUDE", 1.0)
+            last, n = first, 0
+            deadline = time.monotonic() + 2.0
+            while time.monotonic() < deadline:
+                msg = client.recv("ATTITUDE", 0.3)
+                if msg is not None:
+                    last, n = msg, n + 1
+            sim_rate = n / ((last.time_boot_ms - first.time_boot_ms) / 1000.0)  # per simulated second
+            assert 1.5 <= sim_rate <= 2.5, f"ATTITUDE at {sim_rate:.2f} Hz sim, asked 2 Hz"
             assert client.command(511, 30, -1).result == M.MAV_RESULT_ACCEPTED
 
             # Parameters: REAL32 plainly, INT32 bytewise; set echoes; list is complete.
@@ -104,7 +111,9 @@ def test_identity_commands_params_and_streams(tmp_path: Path) -> None:
             assert echo.param_type == M.MAV_PARAM_TYPE_INT32
             assert struct.unpack("<i", struct.pack("<f", echo.param_value))[0] == 3
             assert sim.params.get("NAV_DLL_ACT") == 3
-            client.mav.param_set_send(1, 1, b"MIS_TAKEOFF_ALT", 500.0, M.MAV_PARAM_TYPE_REAL32)  # out of range
+            client.mav.param_set_send(
+                1, 1, b"MIS_TAKEOFF_ALT", 500.0, M.MAV_PARAM_TYPE_REAL32
+            )  # out of range
             echo = client.recv("PARAM_VALUE", condition=lambda m: m.param_id == "MIS_TAKEOFF_ALT")
             assert echo.param_value == pytest.approx(4.0)
             client.mav.param_request_list_send(1, 1)
@@ -194,13 +203,17 @@ def test_mission_protocol_upload_download_clear_and_fence() -> None:
                     again = client.recv("MISSION_REQUEST_INT", 3.0)
                     assert again is not None and again.seq == 3
                 frame, command, p1, p2, p3, p4, x, y, z = items[expected]
-                client.mav.mission_item_int_send(1, 1, expected, frame, command, int(expected == 0), 1, p1, p2, p3, p4, x, y, z, 0)
+                client.mav.mission_item_int_send(
+                    1, 1, expected, frame, command, int(expected == 0), 1, p1, p2, p3, p4, x, y, z, 0
+                )
             ack = client.recv("MISSION_ACK")
             assert ack is not None and ack.type == M.MAV_MISSION_ACCEPTED
             stored = sim.commander.mission_items
             assert [i.command for i in stored] == [it[1] for it in items]
             current = client.recv("MISSION_CURRENT", 4.0)
-            assert current.seq == 0 and current.total == len(items) and current.mission_state == 2  # NOT_STARTED
+            assert (
+                current.seq == 0 and current.total == len(items) and current.mission_state == 2
+            )  # NOT_STARTED
 
             client.mav.mission_request_list_send(1, 1, 0)
             count = client.recv("MISSION_COUNT")
@@ -208,7 +221,7 @@ def test_mission_protocol_upload_download_clear_and_fence() -> None:
             for seq in range(count.count):
                 client.mav.mission_request_int_send(1, 1, seq, 0)
                 item = client.recv("MISSION_ITEM_INT", condition=lambda m, s=seq: m.seq == s)
-                frame, command, *_ , x, y, z = items[seq]
+                frame, command, *_, x, y, z = items[seq]
                 assert (item.frame, item.command, item.x, item.y) == (frame, command, x, y)
             client.mav.mission_ack_send(1, 1, 0, 0)
 
@@ -263,5 +276,7 @@ def test_carries_horizontal_position_definition() -> None:
     assert carries_horizontal_position(mav.global_position_int_encode(0, 1, 2, 3, 4, 0, 0, 0, 0))
     assert not carries_horizontal_position(mav.local_position_ned_encode(0, nan, nan, -5.0, 1.0, 0.0, 0.0))
     assert carries_horizontal_position(mav.local_position_ned_encode(0, 1.0, nan, -5.0, 1.0, 0.0, 0.0))
-    assert not carries_horizontal_position(mav.gps_raw_int_encode(0, 0, 0, 0, 0, 65535, 65535, 65535, 65535, 0))
+    assert not carries_horizontal_position(
+        mav.gps_raw_int_encode(0, 0, 0, 0, 0, 65535, 65535, 65535, 65535, 0)
+    )
     assert not carries_horizontal_position(mav.attitude_encode(0, 0, 0, 0, 0, 0, 0))

@@ -23,10 +23,17 @@ pytestmark = pytest.mark.sitl
 
 
 def test_gps_denied_flies_velocity_and_sends_no_position(tmp_path: Path) -> None:
-    with running_sim(gps=False, log_dir=str(tmp_path), params={"MIS_TAKEOFF_ALT": 6.0}) as sim, mavsdk_client(sim) as c:
+    with (
+        running_sim(gps=False, log_dir=str(tmp_path), params={"MIS_TAKEOFF_ALT": 6.0}) as sim,
+        mavsdk_client(sim) as c,
+    ):
         c.wait_for("health", lambda h: h.is_gyrometer_calibration_ok, 5)
         health = c.latest("health")
-        assert not health.is_global_position_ok and health.is_local_position_ok and not health.is_home_position_ok
+        assert (
+            not health.is_global_position_ok
+            and health.is_local_position_ok
+            and not health.is_home_position_ok
+        )
 
         c.action.arm()
         c.action.takeoff()
@@ -62,8 +69,12 @@ def test_gps_denied_flies_velocity_and_sends_no_position(tmp_path: Path) -> None
         assert math.isnan(pv.position.north_m) and math.isnan(pv.position.east_m)
         assert pv.position.down_m == pytest.approx(-sim.state.position_enu_m[2], abs=0.3)
         assert pv.velocity.north_m_s == pytest.approx(1.5, abs=0.15)
-        c.offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 1.0, 0.0, 0.0))  # right = east when facing north
-        wait_until(lambda: abs(sim.state.velocity_enu_m_s[0] - 1.0) < 0.1, 6, what="1 m/s to the right (east)")
+        c.offboard.set_velocity_body(
+            VelocityBodyYawspeed(0.0, 1.0, 0.0, 0.0)
+        )  # right = east when facing north
+        wait_until(
+            lambda: abs(sim.state.velocity_enu_m_s[0] - 1.0) < 0.1, 6, what="1 m/s to the right (east)"
+        )
         c.offboard.stop()
         c.action.land()
         c.wait_for("armed", lambda a: not a, 40)

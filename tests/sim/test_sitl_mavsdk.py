@@ -34,7 +34,9 @@ def test_connect_params_takeoff_telemetry_offboard_goto_land() -> None:
         assert c.action.get_takeoff_altitude() == pytest.approx(5.0)
         assert c.action.get_return_to_launch_altitude() == pytest.approx(25.0)
         c.action.set_takeoff_altitude(6.0)
-        assert c.action.get_takeoff_altitude() == pytest.approx(6.0) and sim.params.get("MIS_TAKEOFF_ALT") == 6.0
+        assert (
+            c.action.get_takeoff_altitude() == pytest.approx(6.0) and sim.params.get("MIS_TAKEOFF_ALT") == 6.0
+        )
         # Params: float, INT32 (bytewise on the wire), full list.
         assert c.param.get_param_float("MPC_XY_CRUISE") == pytest.approx(5.0)
         c.param.set_param_int("NAV_DLL_ACT", 2)
@@ -97,7 +99,11 @@ def test_connect_params_takeoff_telemetry_offboard_goto_land() -> None:
         # Offboard position: 10 m east of home, 8 m up, facing east.
         c.offboard.set_position_ned(PositionNedYaw(0.0, 10.0, -8.0, 90.0))
         target = (10.0, 0.0)
-        wait_until(lambda: horizontal_distance_m(sim.state.position_enu_m, target) < 0.3, 15, what="offboard position")
+        wait_until(
+            lambda: horizontal_distance_m(sim.state.position_enu_m, target) < 0.3,
+            15,
+            what="offboard position",
+        )
         assert _height(sim) == pytest.approx(8.0, abs=0.4)
         c.offboard.stop()
         c.wait_for("flight_mode", lambda m: m == FlightMode.HOLD, 5)
@@ -106,7 +112,9 @@ def test_connect_params_takeoff_telemetry_offboard_goto_land() -> None:
         glat, glon, _ = sim.georef.geodetic_from_enu((0.0, 15.0, 0.0))
         home_amsl = sim.georef.altitude_m + sim.commander.home_enu_m[2]
         c.action.goto_location(float(glat), float(glon), home_amsl + 7.0, 0.0)
-        wait_until(lambda: horizontal_distance_m(sim.state.position_enu_m, (0.0, 15.0)) < 0.5, 20, what="go-to")
+        wait_until(
+            lambda: horizontal_distance_m(sim.state.position_enu_m, (0.0, 15.0)) < 0.5, 20, what="go-to"
+        )
         assert _height(sim) == pytest.approx(7.0, abs=0.5)
         assert c.latest("flight_mode") == FlightMode.HOLD
 

@@ -144,10 +144,22 @@ def test_procedural_round_trip(tmp_path: Path, fake_procedural: FakeRenderer) ->
     assert (col, row) == pytest.approx((31.5 + 7.25 / 0.5, 17.5 + 4.25 / 0.5), abs=0.05)
     record = world.manifest.landmarks[4]
     assert (record.id, record.center_east_m, record.center_north_m) == ("r1c1", 0.0, 0.0)
+    assert record.raw_bounds_enu_m == (-16.0, -9.0, 16.0, 9.0)
+    assert record.match_bounds_enu_m == (-12.0, -9.0, 12.0, 9.0)
     assert (
         world.manifest.landmarks[0].center_east_m == -20.0
         and world.manifest.landmarks[0].center_north_m == 15.0
     )
+
+    # The preview marks every landmark with a red dot (here at full scale: the mosaic is small).
+    from uasnav.world.mosaic_io import read_image_rgb
+
+    preview = read_image_rgb(out / "preview.png")
+    assert preview.shape == (146, 176, 3)
+    for lm in world.grid.landmarks:
+        col, row = (round(float(v)) for v in mosaic.pixel_from_enu(*lm.center_enu_m))
+        r, g, b = (int(v) for v in preview[row, col])
+        assert r > 200 and g < 80 and b < 80, (lm.id, (r, g, b))
 
     # Another condition's tile is cut from that condition's mosaic.
     snow_tile = world.landmark_tile("r1c1", condition="winter-snow-noon-clear")
@@ -234,6 +246,23 @@ def test_world_from_image_and_sidecar(tmp_path: Path) -> None:
     assert math.hypot(found[0] - float(expected[0]), found[1] - float(expected[1])) < 0.1
     with pytest.raises(WorldError, match="cannot be rendered without a procedural layout"):
         world.mosaic("winter-snow-noon-clear")
+
+
+def test_area_larger_than_the_imagery(tmp_path: Path) -> None:
+    path, _ = _image_with_sidecar(tmp_path)  # 200 m x 150 m
+    spec = small_spec(
+        source={"kind": "mosaic", "path": str(path)},
+        conditions=["reference"],
+        origin_latitude_deg=None,
+        origin_longitude_deg=None,
+        area_width_m=180.0,
+        area_height_m=100.0,
+    )
+    with pytest.raises(
+        ConfigError, match=r"needs 208 m x 128 m centred on the origin, more than the imagery covers"
+    ):
+        build_world(spec, tmp_path / "w")
+    assert not (tmp_path / "w").exists()
 
 
 def test_world_from_naip_geotiff(tmp_path: Path, naip_2016: Path) -> None:

@@ -202,3 +202,9 @@ def test_tif_without_crs_asks_for_a_sidecar(tmp_path: Path) -> None:
     tifffile.imwrite(tmp_path / "plain.tif", textured_image(40, 30))
     with pytest.raises(WorldError, match="no CRS"):
         load_mosaic(tmp_path / "plain.tif")
+
+
+def test_corrupt_geotiff(tmp_path: Path) -> None:
+    (tmp_path / "broken.tif").write_bytes(b"II*\x00 definitely not a tiff")
+    with pytest.raises(WorldError, match=r"cannot read GeoTIFF .*broken\.tif"):
+        load_mosaic(tmp_path / "broken.tif")

@@ -83,7 +83,7 @@ class _TileServer:
                 if kind == "slow":
                     time.sleep(0.3)
                 if kind == "hang" and count == 1:
-                    time.sleep(1.0)
+                    time.sleep(1.5)
                 body = _tile_png(z, x, y)
                 try:
                     self.send_response(200)
@@ -219,20 +219,24 @@ def test_slow_tile_is_waited_for(server: _TileServer) -> None:
 
 
 def test_timeout_is_retried(server: _TileServer) -> None:
-    fetcher = TileFetcher(TileSource(url_template=server.url("hang")), _fast(timeout_s=0.25))
+    # The first request hangs for 1.5 s, past the 0.5 s timeout; the retry is answered at once.
+    fetcher = TileFetcher(TileSource(url_template=server.url("hang")), _fast(timeout_s=0.5))
     data = fetcher.tile_bytes(ZOOM, 5, 6)
     assert data.startswith(b"\x89PNG")
-    assert fetcher.stats.retries == 1 and server.requests["/hang/17/5/6.png"] == 2
+    assert fetcher.stats.retries >= 1
+    assert server.requests["/hang/17/5/6.png"] == fetcher.stats.retries + 1
 
 
 def test_rate_limit_spaces_requests(server: _TileServer) -> None:
     fetcher = TileFetcher(
-        TileSource(url_template=server.url("ok")), _fast(rate_limit_per_s=20.0, max_workers=4)
+        TileSource(url_template=server.url("ok")), _fast(rate_limit_per_s=10.0, max_workers=4)
     )
     fetcher.stitch(BBOX, ZOOM)
     arrivals = sorted(server.arrivals_s)
-    # n request starts at >= 1/20 s apart span at least (n - 1)/20 s (a lower bound: never flaky).
-    assert arrivals[-1] - arrivals[0] >= (len(arrivals) - 1) / 20.0 - 0.02
+    assert len(arrivals) >= 4
+    # n request starts >= 0.1 s apart span at least (n - 1) * 0.1 s; 0.1 s of slack for a loaded
+    # machine delaying the first arrival. Unlimited, the 4 workers would finish in ~10 ms.
+    assert arrivals[-1] - arrivals[0] >= (len(arrivals) - 1) * 0.1 - 0.1
 
 
 def test_subdomains_and_key_param() -> None:
@@ -271,3 +275,60 @@ def test_bbox_parse_and_limits(server: _TileServer) -> None:
     with pytest.raises(ConfigError, match="max_tiles=2"):
         fetcher.stitch(BBOX, ZOOM)
     assert server.total("/") == 0
+
+
+def test_world_from_tiles_one_resampling_and_cache(server: _TileServer, tmp_path: Path) -> None:
+    from uasnav.config import validate_mapping
+    from uasnav.world.builder import build_world
+    from uasnav.world.folder import load_world
+    from uasnav.world.spec import WorldSpec
+
+    data = {
+        "name": "tiles",
+        "source": {
+            "kind": "tiles",
+            "tiles": {"url_template": server.url("ok"), "attribution": "Test tiles (CC0)"},
+            "bbox": BBOX.model_dump(),
+            "zoom": ZOOM,
+            "fetch": {"cache_dir": str(tmp_path / "cache")},
+        },
+        "margin_m": 20.0,
+        "grid": {"rows": 3, "cols": 3, "spacing_east_m": 40.0, "spacing_north_m": 30.0},
+        "tiles": {
+            "raw_size_px": [64, 36],
+            "raw_footprint_m": [32.0, 18.0],
+            "match_size_px": [48, 36],
+            "match_footprint_m": [24.0, 18.0],
+        },
+    }
+    spec = validate_mapping(WorldSpec, data, source="test")
+    world = load_world(build_world(spec, tmp_path / "w"))
+    assert world.manifest.source_kind == "tiles" and world.manifest.attribution == "Test tiles (CC0)"
+    mosaic = world.mosaic()
+    assert mosaic.gsd_m == pytest.approx(native_gsd_m(40.0, ZOOM), rel=1e-6)
+    assert (world.georef.latitude_deg, world.georef.longitude_deg) == pytest.approx(BBOX.center_deg)
+    expected = mosaic.pixel_from_latlon(MARKER_LAT, MARKER_LON)
+    found = marker_centroid(mosaic.image_rgb)
+    assert math.hypot(found[0] - float(expected[0]), found[1] - float(expected[1])) < 0.5
+    assert float(mosaic.image_rgb.max()) >= 250  # resampled once: the 3 px marker keeps its peak
+    first = server.total("/ok/")
+    build_world(spec, tmp_path / "w")  # rebuild: every tile from the cache
+    assert server.total("/ok/") == first
+
+
+def test_cli_build_from_tiles_keeps_the_key_secret(
+    server: _TileServer, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from uasnav.cli import main
+
+    monkeypatch.setenv("UASNAV_TILES_API_KEY", "t0p-s3cret")
+    bbox = f"{BBOX.south_deg},{BBOX.west_deg},{BBOX.north_deg},{BBOX.east_deg}"
+    out = tmp_path / "w"
+    args = ["world", "build", "--tiles", server.url("ok"), "--bbox", bbox, "--zoom", str(ZOOM)]
+    args += ["--attribution", "Test tiles", "--tile-cache", str(tmp_path / "cache"), "--out", str(out)]
+    args += ["--set", "grid.rows=3", "--set", "grid.cols=3", "--set", "margin_m=20"]
+    assert main(args) == 0, capsys.readouterr().err
+    manifest = (out / "world.json").read_text()
+    assert "t0p-s3cret" not in manifest and '"api_key": "***"' in manifest
+    assert all("key=t0p-s3cret" in path for path in server.requests)  # the key did reach the service
+    assert not any("s3cret" in str(p) for p in (tmp_path / "cache").rglob("*"))

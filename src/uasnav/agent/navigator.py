@@ -41,6 +41,7 @@ from uasnav.agent.frame_source import CameraFrame, FrameSource
 from uasnav.agent.safety import PositionEstimate, SafetyLimits, limit_command
 from uasnav.agent.vehicle import FlightMode, Vehicle, VelocityCommand
 from uasnav.errors import LinkError
+from uasnav.frames import quat_wxyz_from_euler_rpy, rotation_matrix_from_quat_wxyz
 from uasnav.world.grid import CARDINAL_DIRECTIONS, Direction, Landmark, LandmarkGrid
 
 _log = logging.getLogger(__name__)
@@ -210,6 +211,25 @@ def centring_velocity(
     return north, east
 
 
+def optical_axis_ground_offset_m(
+    roll_rad: float, pitch_rad: float, yaw_ned_rad: float, altitude_m: float
+) -> tuple[float, float]:
+    """(north, east) from the vehicle to where a body-fixed nadir camera's axis meets flat ground.
+
+    A match locates the *image centre* on the ground; when the vehicle is tilted (it is, whenever
+    it accelerates) that point is ``altitude * tan(tilt)`` away from the vehicle: 10 degrees at
+    60 m is 10.6 m. Subtracting this offset gives the vehicle's own position. Attitude is FRD in
+    NED (roll, pitch, compass yaw); zero offset when any input is unknown or the axis points up.
+    """
+    if not all(math.isfinite(v) for v in (roll_rad, pitch_rad, yaw_ned_rad, altitude_m)):
+        return 0.0, 0.0
+    ned_from_frd = rotation_matrix_from_quat_wxyz(quat_wxyz_from_euler_rpy(roll_rad, pitch_rad, yaw_ned_rad))
+    axis_ned = ned_from_frd @ np.array([0.0, 0.0, 1.0])
+    if axis_ned[2] <= 0.1:
+        return 0.0, 0.0
+    return float(altitude_m * axis_ned[0] / axis_ned[2]), float(altitude_m * axis_ned[1] / axis_ned[2])
+
+
 def is_blank(image_bgr: np.ndarray, std_threshold: float) -> bool:
     """A frame with (almost) no contrast carries nothing to match: lens cap, dead sensor, fog."""
     # Subsampled for speed: the standard deviation of a 1/64 sample is plenty to tell.
@@ -329,6 +349,11 @@ class Navigator:
         offset_east = float(getattr(best, "offset_east_m", math.nan))
         offset_north = float(getattr(best, "offset_north_m", math.nan))
         if math.isfinite(offset_east) and math.isfinite(offset_north):
+            # The match locates the image centre; the tilt of the body-fixed camera moves it.
+            t = self.vehicle.telemetry()
+            axis_north, axis_east = optical_axis_ground_offset_m(t.roll_rad, t.pitch_rad, t.yaw_ned_rad, t.altitude_m)
+            offset_east -= axis_east
+            offset_north -= axis_north
             self.estimate = PositionEstimate(
                 landmark.center_east_m + offset_east, landmark.center_north_m + offset_north, 1.0
             )
@@ -686,4 +711,5 @@ __all__ = [
     "TransitionRecord",
     "centring_velocity",
     "is_blank",
+    "optical_axis_ground_offset_m",
 ]

@@ -44,11 +44,9 @@ def _world_spec(spec: MissionSpec) -> Any:
     data = preset_data(spec.world)
     overrides = [f"{key}={json.dumps(value)}" for key, value in _flatten(spec.world_overrides)]
     data = apply_overrides(data, overrides)
-    # Only the reference and the flight condition are built; others are built on demand.
-    conditions = [spec.reference_condition]
-    if spec.condition_name not in conditions and isinstance(spec.condition, str):
-        conditions.append(spec.condition_name)
-    data["conditions"] = conditions
+    # Only the reference is built: one cached world serves every flight condition of a sweep
+    # (the simulator renders a flight condition's ground on demand from the layout).
+    data["conditions"] = [spec.reference_condition]
     data["reference_condition"] = spec.reference_condition
     return validate_mapping(WorldSpec, data, source=f"mission {spec.name!r} world")
 

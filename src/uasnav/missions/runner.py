@@ -496,33 +496,16 @@ def sitl_simulator(
 ) -> Iterator[_SimProcess]:
     """The simulator process for ``spec``, stopped on exit whatever happened."""
     from uasnav.missions.mavlink_relay import free_udp_port
+    from uasnav.missions.sim_process import mission_sim_config
 
-    start = None
-    from uasnav.world import load_world
-
-    world = load_world(world_dir)
-    start = world.grid.landmark(spec.start)
-    config = {
-        "world": str(world_dir),
-        "condition": spec.condition_name,
-        "speed_factor": spec.sim.speed_factor,
-        "gps": spec.sim.gps,
-        "renderer": spec.sim.renderer,
-        "stream_port": stream_port,
-        "stream_host": "127.0.0.1",
-        "mavlink": {
-            "bind_host": "127.0.0.1",
-            "remote_host": "127.0.0.1",
-            "api_local_port": free_udp_port(),
-            "api_remote_port": relay_port,
-            "gcs_enabled": False,
-        },
-        "log_dir": str(out / "sim"),
-        "seed": spec.seed,
-        "params": dict(spec.sim.params),
-        "start_position_enu_m": [start.center_east_m, start.center_north_m, 0.0],
-        "start_heading_deg": 0.0,
-    }
+    config = mission_sim_config(
+        spec,
+        world_dir,
+        api_local_port=free_udp_port(),
+        api_remote_port=relay_port,
+        stream_port=stream_port,
+        log_dir=str(out / "sim"),
+    )
     sim = _start_sim_process(config, out, spec.sim.speed_factor)
     try:
         yield sim

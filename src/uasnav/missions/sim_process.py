@@ -1,34 +1,118 @@
-"""The simulator as its own process, for SITL missions: ``python -m uasnav.missions.sim_process CONFIG``.
+"""The simulator as its own process, set up for a mission.
 
-``CONFIG`` is a JSON :class:`~uasnav.sim.simulator.SimConfig` (the mission runner writes it: the
-world folder, the start position over the start landmark, free ports, the log folder). Once the
-simulator is up, one line ``UASNAV_SIM_READY {json urls}`` on stdout tells the runner where to
-connect; SIGINT/SIGTERM stop it cleanly (logs flushed, sockets closed). Everything else a user
-would want from this process, ``uasnav sim`` offers interactively; this entry exists because a
-runner needs a machine-readable readiness line and the start position.
+Two ways to call it::
+
+    python -m uasnav.missions.sim_process CONFIG.json
+    python -m uasnav.missions.sim_process --mission NAME|FILE [--bind 0.0.0.0] [--remote HOST]
+        [--api-port 14540] [--stream-port 8080] [--speed 1] [--log-dir DIR]
+
+The first is what the SITL runner uses (a JSON :class:`~uasnav.sim.simulator.SimConfig` with free
+ports and the log folder). The second is for a separate agent (``uasnav fly``, a Docker
+compose service): it builds or finds the mission's world and puts the vehicle on the ground over
+the mission's start landmark, north-facing, GPS as the mission says. ``uasnav sim`` runs the same
+simulator interactively, at the world origin.
+
+Once the simulator is up, one line ``UASNAV_SIM_READY {json urls}`` goes to stdout;
+SIGINT/SIGTERM stop it cleanly (logs flushed, sockets closed).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import logging
 import signal
 import sys
 import threading
 from pathlib import Path
+from typing import Any
 
 READY_PREFIX = "UASNAV_SIM_READY "
 
 
-def main(argv: list[str]) -> int:
-    import logging
+def mission_sim_config(
+    spec: Any,
+    world_dir: Path,
+    *,
+    bind_host: str = "127.0.0.1",
+    remote_host: str = "127.0.0.1",
+    api_local_port: int = 14580,
+    api_remote_port: int = 14540,
+    gcs: bool = False,
+    stream_port: int = 0,
+    log_dir: str | None = None,
+    speed_factor: float | None = None,
+) -> dict[str, Any]:
+    """The SimConfig (as JSON data) that flies ``spec``: its world, condition and start landmark."""
+    from uasnav.world import load_world
 
+    start = load_world(world_dir).grid.landmark(spec.start)
+    return {
+        "world": str(world_dir),
+        "condition": spec.condition_name,
+        "speed_factor": spec.sim.speed_factor if speed_factor is None else speed_factor,
+        "gps": spec.sim.gps,
+        "renderer": spec.sim.renderer,
+        "stream_port": stream_port,
+        "stream_host": bind_host,
+        "mavlink": {
+            "bind_host": bind_host,
+            "remote_host": remote_host,
+            "api_local_port": api_local_port,
+            "api_remote_port": api_remote_port,
+            "gcs_enabled": gcs,
+        },
+        "log_dir": log_dir,
+        "seed": spec.seed,
+        "params": dict(spec.sim.params),
+        "start_position_enu_m": [start.center_east_m, start.center_north_m, 0.0],
+        "start_heading_deg": 0.0,
+    }
+
+
+def _config_from_args(argv: list[str]) -> dict[str, Any]:
+    if len(argv) == 1 and not argv[0].startswith("-"):
+        return json.loads(Path(argv[0]).read_text(encoding="utf-8"))  # type: ignore[no-any-return]
+    from uasnav.missions.agent_setup import ensure_world
+    from uasnav.missions.spec import resolve_mission
+
+    parser = argparse.ArgumentParser(prog="python -m uasnav.missions.sim_process", description=__doc__)
+    parser.add_argument("--mission", required=True)
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    parser.add_argument("--bind", default="127.0.0.1")
+    parser.add_argument("--remote", default="127.0.0.1", help="where the agent (MAVSDK) listens")
+    parser.add_argument("--api-port", type=int, default=14540)
+    parser.add_argument("--api-local-port", type=int, default=14580)
+    parser.add_argument("--gcs", action="store_true", help="also the ground-station link (18570 -> 14550)")
+    parser.add_argument("--stream-port", type=int, default=8080)
+    parser.add_argument("--speed", type=float, default=None)
+    parser.add_argument("--log-dir", default=None)
+    args = parser.parse_args(argv)
+    spec = resolve_mission(args.mission, args.overrides)
+    return mission_sim_config(
+        spec,
+        ensure_world(spec, progress=True),
+        bind_host=args.bind,
+        remote_host=args.remote,
+        api_local_port=args.api_local_port,
+        api_remote_port=args.api_port,
+        gcs=args.gcs,
+        stream_port=args.stream_port,
+        log_dir=args.log_dir,
+        speed_factor=args.speed,
+    )
+
+
+def main(argv: list[str]) -> int:
+    from uasnav.errors import UasnavError
     from uasnav.sim.simulator import SimConfig, Simulator
 
-    if len(argv) != 1:
-        print("usage: python -m uasnav.missions.sim_process CONFIG.json", file=sys.stderr)
-        return 2
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    config = SimConfig.model_validate(json.loads(Path(argv[0]).read_text(encoding="utf-8")))
+    try:
+        config = SimConfig.model_validate(_config_from_args(argv))
+    except UasnavError as error:
+        print(f"uasnav sim_process: error: {error}", file=sys.stderr)
+        return 2
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:

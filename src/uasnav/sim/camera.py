@@ -129,6 +129,7 @@ class CameraConfig(FrozenModel):
     rate_hz: float = Field(default=20.0, gt=0.0, le=240.0)
     exposure_time_s: float = Field(default=0.004, ge=0.0, le=0.5, description="shutter time for motion blur")
     offset_flu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # 0.1 m clips the vehicle's own collision box around the camera in renderers that draw it.
     near_m: float = Field(default=0.1, gt=0.0)
     far_m: float = Field(default=2000.0, gt=0.0)
 
@@ -330,7 +331,8 @@ class DownwardCamera:
         """The clean rendered view, ``uint8 [H, W, 3]`` RGB, before image effects."""
         pose = self.pose(state)
         if self.scene.renderer == "warp":
-            assert self.ground is not None  # guaranteed by __init__
+            if self.ground is None:  # only if someone cleared it after construction
+                raise SimError("the 'warp' renderer needs the ground texture (DownwardCamera.ground)")
             return warp_ground_view(self.ground, pose, self.intrinsics)
         return pybullet_scene.render_rgb(
             self.scene,

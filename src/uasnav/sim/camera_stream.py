@@ -4,7 +4,9 @@ Endpoints (bound to 127.0.0.1 by default):
 
 * ``/stream.mjpg`` — ``multipart/x-mixed-replace`` JPEG stream that
   ``cv2.VideoCapture("http://127.0.0.1:PORT/stream.mjpg")`` (FFmpeg's mpjpeg demuxer), browsers
-  and VLC read. Each part carries ``X-Timestamp`` (simulation seconds) and ``X-Frame-Seq``.
+  and VLC read. Each part carries ``X-Timestamp`` and ``X-Sim-Timestamp`` (both simulation
+  seconds) and ``X-Frame-Seq``. ``cv2.VideoCapture`` does not expose part headers: a client
+  that needs the sim time of each frame reads parts itself or polls ``/frame.jpg``.
 * ``/frame.jpg`` — the latest frame, with ``X-Sim-Timestamp`` and ``X-Frame-Seq`` headers
   (503 before the first frame).
 * ``/status.json`` — frames published, latest sim timestamp, size, clients.
@@ -346,7 +348,8 @@ class CameraStreamServer:
                 jpeg = self._jpeg(published)
                 head = (
                     f"--{BOUNDARY}\r\nContent-Type: image/jpeg\r\nContent-Length: {len(jpeg)}\r\n"
-                    f"X-Timestamp: {published.frame.timestamp_s:.6f}\r\nX-Frame-Seq: {published.seq}\r\n\r\n"
+                    f"X-Timestamp: {published.frame.timestamp_s:.6f}\r\n"
+                    f"X-Sim-Timestamp: {published.frame.timestamp_s:.6f}\r\nX-Frame-Seq: {published.seq}\r\n\r\n"
                 ).encode("ascii")
                 handler.wfile.write(head + jpeg + b"\r\n")
                 handler.wfile.flush()

@@ -56,21 +56,29 @@ class RealTimeClock:
     def start(self, sim_time_s: float) -> None:
         self._wall0 = time.monotonic()
         self._sim0 = sim_time_s
+        # Link time continues from the simulation time reached in lockstep, never jumps back.
+        self._origin = self._wall0 - sim_time_s
 
     def pace(self, sim_time_s: float) -> None:
         """Sleep until ``sim_time_s`` is due."""
+        wait = self.time_until(sim_time_s)
+        if wait > 0:
+            time.sleep(wait)
+
+    def time_until(self, sim_time_s: float) -> float:
+        """Wall seconds until ``sim_time_s`` is due (<= 0: due); rebases when far behind."""
         if math.isinf(self.speed_factor):
-            return
+            return 0.0
         due = self._wall0 + (sim_time_s - self._sim0) / self.speed_factor
         now = time.monotonic()
-        if due > now:
-            time.sleep(due - now)
-        elif now - due > self.max_lag_s:
+        if now - due > self.max_lag_s:
             self.overruns += 1
             self._wall0, self._sim0 = now, sim_time_s
+            return 0.0
+        return due - now
 
     def link_time_s(self) -> float:
-        """Wall seconds since this clock was made (monotonic)."""
+        """Wall seconds since :meth:`start`, plus the simulation time at start (monotonic)."""
         return time.monotonic() - self._origin
 
 

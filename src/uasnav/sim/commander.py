@@ -625,10 +625,10 @@ class Commander:
         if self.mode is Px4Mode.OFFBOARD:
             loss_s = p.get("COM_OF_LOSS_T")
             if self._link_time_s - self._offboard_time_s > loss_s:
-                action = {3: "return", 4: "land", 6: "land", 7: "disarm"}.get(
+                loss_action = {3: "return", 4: "land", 6: "land", 7: "disarm"}.get(
                     p.get_int("COM_OBL_RC_ACT"), "hold"
                 )
-                self._failsafe_to(action, "offboard setpoints lost")
+                self._failsafe_to(loss_action, "offboard setpoints lost")
         in_flight = not self.landed
         # Data-link loss (only once a link has been seen, only in flight, as PX4).
         dll = p.get_int("NAV_DLL_ACT")
@@ -650,12 +650,12 @@ class Commander:
         )
         if outside and in_flight and not self._geofence_breached:
             self._geofence_breached = True
-            action = {2: "hold", 3: "return", 5: "land"}.get(p.get_int("GF_ACTION"))
-            if action is None:
+            fence_action = {2: "hold", 3: "return", 5: "land"}.get(p.get_int("GF_ACTION"))
+            if fence_action is None:
                 if p.get_int("GF_ACTION") == 1:
                     self._say(Severity.WARNING, "Geofence violated")
             elif self.mode not in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL):
-                self._failsafe_to(action, "geofence violated")
+                self._failsafe_to(fence_action, "geofence violated")
         elif not outside:
             self._geofence_breached = False
         # Battery.

@@ -43,26 +43,50 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
             "(vehicle sends from 18570). Stops cleanly on Ctrl-C or SIGTERM."
         ),
     )
-    parser.add_argument("--world", default=None, help="world folder or preset name (omit: bare ground, no camera)")
-    parser.add_argument("--condition", default=None, help="flight condition of the world (default: its reference)")
-    parser.add_argument("--speed", type=_speed, default=1.0, help="real-time factor (default 1; 'inf' unpaced)")
-    parser.add_argument("--gps", choices=("on", "off"), default="on", help="off: GPS-denied (no position leaves)")
+    parser.add_argument(
+        "--world", default=None, help="world folder or preset name (omit: bare ground, no camera)"
+    )
+    parser.add_argument(
+        "--condition", default=None, help="flight condition of the world (default: its reference)"
+    )
+    parser.add_argument(
+        "--speed", type=_speed, default=1.0, help="real-time factor (default 1; 'inf' unpaced)"
+    )
+    parser.add_argument(
+        "--gps", choices=("on", "off"), default="on", help="off: GPS-denied (no position leaves)"
+    )
     parser.add_argument("--renderer", choices=("auto", "egl", "tiny", "warp"), default="auto")
     parser.add_argument("--airframe", default="x500", help="airframe preset (x500, cf2x)")
-    parser.add_argument("--signing-key", default=None, metavar="FILE", help="MAVLink 2 signing key (32 bytes or 64 hex)")
+    parser.add_argument(
+        "--signing-key", default=None, metavar="FILE", help="MAVLink 2 signing key (32 bytes or 64 hex)"
+    )
     parser.add_argument("--bind", default="127.0.0.1", help="address the vehicle binds (default 127.0.0.1)")
-    parser.add_argument("--remote", default="127.0.0.1", help="address the vehicle sends to first (default 127.0.0.1)")
-    parser.add_argument("--api-port", type=_port, default=14540, help="MAVSDK port the vehicle sends to (14540)")
+    parser.add_argument(
+        "--remote", default="127.0.0.1", help="address the vehicle sends to first (default 127.0.0.1)"
+    )
+    parser.add_argument(
+        "--api-port", type=_port, default=14540, help="MAVSDK port the vehicle sends to (14540)"
+    )
     parser.add_argument("--api-local-port", type=_port, default=14580, help="vehicle's API-link port (14580)")
     parser.add_argument("--gcs-port", type=_port, default=14550, help="ground-station port (14550)")
     parser.add_argument("--gcs-local-port", type=_port, default=18570, help="vehicle's GCS-link port (18570)")
-    parser.add_argument("--stream-port", type=_port, default=8090, help="camera MJPEG HTTP port (8090; 0: any free)")
+    parser.add_argument(
+        "--stream-port", type=_port, default=8090, help="camera MJPEG HTTP port (8090; 0: any free)"
+    )
     parser.add_argument("--no-camera", action="store_true", help="do not render or stream the camera")
-    parser.add_argument("--log-dir", default=None, metavar="DIR", help="write flight.tlog and ground_truth.csv here")
-    parser.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S simulated seconds")
+    parser.add_argument(
+        "--log-dir", default=None, metavar="DIR", help="write flight.tlog and ground_truth.csv here"
+    )
+    parser.add_argument(
+        "--duration", type=float, default=None, metavar="S", help="stop after S simulated seconds"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
-        "--param", action="append", default=[], metavar="NAME=VALUE", help="PX4 parameter override (repeatable)"
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="PX4 parameter override (repeatable)",
     )
     parser.set_defaults(handler=_run_sim)
 
@@ -118,9 +142,11 @@ def _run_sim(args: argparse.Namespace) -> int:
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         with Simulator(config) as sim:
-            print(f"uasnav sim: {config.airframe} at {sim.georef.latitude_deg:.6f}, {sim.georef.longitude_deg:.6f}"
-                  f"; gps {'on' if config.gps else 'off'}; speed x{config.speed_factor:g}"
-                  f"; renderer {sim.scene.renderer if sim.camera is not None else 'none'}")
+            print(
+                f"uasnav sim: {config.airframe} at {sim.georef.latitude_deg:.6f}, {sim.georef.longitude_deg:.6f}"
+                f"; gps {'on' if config.gps else 'off'}; speed x{config.speed_factor:g}"
+                f"; renderer {sim.scene.renderer if sim.camera is not None else 'none'}"
+            )
             for name, url in sim.urls().items():
                 print(f"  {name:14s} {url}")
             if sim.tlog is not None:

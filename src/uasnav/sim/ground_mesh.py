@@ -243,6 +243,39 @@ def default_cache_dir() -> Path:
     return Path(tempfile.gettempdir()) / "uasnav-ground"
 
 
+CACHE_KEEP = 8
+CACHE_MIN_AGE_S = 3600.0
+
+
+def prune_cache(
+    root: Path | None = None, *, keep: int = CACHE_KEEP, min_age_s: float = CACHE_MIN_AGE_S
+) -> int:
+    """Delete old bakes from the default cache: all but the ``keep`` newest, if unused for ``min_age_s``.
+
+    Only folders holding a ``ground.json`` (a bake of this module) are touched; the age limit
+    leaves alone a bake another process may be about to load. Returns how many were removed.
+    """
+    import shutil
+    import time
+
+    root = root if root is not None else default_cache_dir()
+    if not root.is_dir():
+        return 0
+    bakes = []
+    for child in root.iterdir():
+        manifest = child / "ground.json"
+        if child.is_dir() and manifest.is_file():
+            bakes.append((manifest.stat().st_mtime, child))
+    bakes.sort(reverse=True)
+    now = time.time()
+    removed = 0
+    for mtime, folder in bakes[keep:]:
+        if now - mtime >= min_age_s:
+            shutil.rmtree(folder, ignore_errors=True)
+            removed += 1
+    return removed
+
+
 def bake_ground_mesh(
     texture: GroundTexture,
     out_dir: str | Path | None = None,
@@ -266,6 +299,7 @@ def bake_ground_mesh(
         mesh = _read_manifest(manifest_path, key)
         if mesh is not None:
             logger.debug("reusing baked ground in %s", directory)
+            manifest_path.touch()  # recently used: pruning keeps it
             return mesh
     directory.mkdir(parents=True, exist_ok=True)
 
@@ -306,6 +340,8 @@ def bake_ground_mesh(
             )
     mesh = GroundMesh(directory, tuple(tiles), gsd, texture.bounds_enu_m)
     _write_manifest(manifest_path, key, mesh)
+    if out_dir is None:
+        prune_cache()
     logger.info(
         "baked ground %dx%d px at %.3f m/px into %d tiles in %s",
         texture.width_px,
@@ -374,4 +410,5 @@ __all__ = [
     "GroundTile",
     "bake_ground_mesh",
     "default_cache_dir",
+    "prune_cache",
 ]

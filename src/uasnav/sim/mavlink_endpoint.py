@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import logging
 import math
+import select
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -176,8 +177,10 @@ class VehicleEndpoint:
         self._sim_time_s = 0.0
         self._link_time_s = 0.0
         self._mission = MissionProtocol(commander)
+        self._state: VehicleState | None = None
+        # (sender sysid, compid, command) -> (parameters, link time, outcome, vehicle state after)
         self._recent_commands: dict[
-            tuple[int, int, int], tuple[tuple[object, ...], float, CommandOutcome]
+            tuple[int, int, int], tuple[tuple[object, ...], float, CommandOutcome, object]
         ] = {}
         self._last_heartbeat_key: tuple[bool, Px4Mode] | None = None
         self._links: list[_Link] = []
@@ -244,17 +247,35 @@ class VehicleEndpoint:
     def service(self, state: VehicleState, *, link_time_s: float) -> None:
         """Read and handle everything pending, then send what is due (telemetry, events)."""
         self._sim_time_s = state.time_s
-        self._link_time_s = link_time_s
         self._state = state
+        self.handle_incoming(link_time_s=link_time_s)
+        self._mission.tick(link_time_s)
+        self._send_streams(state)
+
+    def handle_incoming(self, *, link_time_s: float) -> int:
+        """Handle what has arrived (commands are ACKed at once); the number of messages."""
+        self._link_time_s = link_time_s
+        handled = 0
         for entry in self._links:
             for msg, address in entry.link.poll():
+                handled += 1
                 try:
                     self._handle(entry, msg, address)
                 except Exception:  # a malformed but parseable message must not kill the vehicle
                     logger.exception("error handling %s from %s", msg.get_type(), address)
-        self._mission.tick(link_time_s)
         self._send_events()
-        self._send_streams(state)
+        return handled
+
+    def wait_readable(self, timeout_s: float) -> bool:
+        """Block up to ``timeout_s`` until a link has data; whether one has."""
+        links = [entry.link for entry in self._links if not entry.link.closed]
+        if not links or timeout_s <= 0:
+            return False
+        try:
+            ready, _, _ = select.select(links, [], [], timeout_s)
+        except (OSError, ValueError):  # a socket closed under us during shutdown
+            return False
+        return bool(ready)
 
     def _send(
         self, entry: _Link, msg: mavlink2.MAVLink_message, address: tuple[str, int] | None = None
@@ -465,6 +486,8 @@ class VehicleEndpoint:
             return CommandOutcome(CommandResult.DENIED, f"{name} not available without GPS"), None
 
         def send_once() -> None:
+            if self._state is None:
+                return
             msg = build(entry.link.mav, name, self._context(self._state))
             if msg is not None:
                 self._send(entry, msg)

@@ -103,6 +103,14 @@ class UdpLink:
         """The pymavlink encoder (``link.mav.heartbeat_encode(...)``)."""
         return self._mav
 
+    def fileno(self) -> int:
+        """The socket's file descriptor (for ``select``)."""
+        return self._sock.fileno()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
     def close(self) -> None:
         if not self._closed:
             self._closed = True

@@ -29,6 +29,7 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Literal, get_args
 
+import cv2
 import numpy as np
 import pybullet as p
 from numpy.typing import NDArray
@@ -45,6 +46,8 @@ RENDERERS: tuple[str, ...] = get_args(RendererName)
 #: The colour (RGB) where no body is drawn, in every renderer (EGL's own clear colour).
 BACKGROUND_RGB: tuple[int, int, int] = (178, 178, 204)
 
+_BACKGROUND = np.array(BACKGROUND_RGB, dtype=np.uint8)
+
 # Flat shading: the rendered colour of a texel is the texel (checked by the tests, both renderers).
 _FLAT_LIGHTING = {
     "lightDirection": [0.0, 0.0, 1.0],
@@ -55,6 +58,9 @@ _FLAT_LIGHTING = {
     "shadow": 0,
 }
 
+
+# Per client: the body count when collision-only planes were last hidden (TinyRenderer only).
+_CHECKED_BODY_COUNT: dict[int, int] = {}
 
 # Client ids of live EGL scenes (at most one; see the module docstring). The plugin's state is
 # process-global, so this registry has to be too.
@@ -154,6 +160,15 @@ def connect(renderer: RendererName | str = "auto") -> PyBulletScene:
         plugin_id, why_not = _try_load_egl(client_id)
     if plugin_id is not None:
         _EGL_CLIENTS.add(client_id)
+        # Workaround: with the EGL plugin loaded, a collision-only plane created as the *first*
+        # body crashes PyBullet (SIGSEGV, measured). An invisible first body avoids it.
+        p.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=-1,
+            baseVisualShapeIndex=invisible_visual_shape(client_id),
+            basePosition=[0.0, 0.0, 0.0],
+            physicsClientId=client_id,
+        )
         logger.info("PyBullet client %d: renderer egl (plugin %d)", client_id, plugin_id)
         return PyBulletScene(client_id, "egl", plugin_id)
     if renderer == "egl":
@@ -188,16 +203,18 @@ def disconnect(scene: PyBulletScene) -> None:
         with _quiet_stdout():
             p.disconnect(physicsClientId=scene.client_id)
     _EGL_CLIENTS.discard(scene.client_id)
+    _CHECKED_BODY_COUNT.pop(scene.client_id, None)
 
 
 def invisible_visual_shape(client_id: int) -> int:
     """A visual shape that draws nothing, for bodies that should only collide.
 
     Pass it as ``baseVisualShapeIndex`` instead of -1. A body *without* a visual shape is a trap
-    in both renderers (measured here): TinyRenderer draws its collision shape (a collision plane
-    at z = 0 covers the textured ground), and with the EGL plugin loaded, creating a
-    collision-only plane as the first body crashes the process (SIGSEGV). The shape is a
-    transparent 0.1 mm sphere 1 km below the body, outside every view of the ground.
+    in both renderers (measured here): both draw its collision shape (TinyRenderer's collision
+    plane at z = 0 covers the textured ground; a second vehicle shows up in the frame), and with
+    the EGL plugin loaded a collision-only plane created as the first body crashes the process
+    (SIGSEGV; :func:`connect` adds an invisible first body to EGL scenes against that). The
+    shape is a transparent 0.1 mm sphere 1 km below the body, outside every view of the ground.
     """
     shape = p.createVisualShape(
         p.GEOM_SPHERE,
@@ -262,12 +279,13 @@ def _camera_image(
         physicsClientId=client_id,
         **_FLAT_LIGHTING,
     )
-    image = np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(height_px, width_px, 4)[:, :, :3])
-    # Where nothing was drawn the depth buffer keeps its clear value 1; the clear colours differ
-    # (EGL bluish grey, TinyRenderer white), so paint one background for both.
-    empty = np.asarray(depth, dtype=np.float32).reshape(height_px, width_px) >= 1.0
-    if empty.any():
-        image[empty] = BACKGROUND_RGB
+    rgba_image = np.asarray(rgba, dtype=np.uint8).reshape(height_px, width_px, 4)
+    image = np.asarray(cv2.cvtColor(rgba_image, cv2.COLOR_RGBA2RGB), dtype=np.uint8)
+    if renderer == "tiny":
+        # Where nothing was drawn the depth buffer keeps its clear value 1. TinyRenderer clears
+        # to white, EGL to BACKGROUND_RGB: paint EGL's colour so both renderers agree.
+        empty = np.asarray(depth, dtype=np.float32).reshape(height_px, width_px, 1) >= 1.0
+        np.copyto(image, _BACKGROUND, where=empty)
     return image
 
 
@@ -287,6 +305,29 @@ def tiny_renderer_projection(
     return m
 
 
+def _hide_collision_planes(client_id: int) -> None:
+    """Make TinyRenderer skip planes that only exist to collide (z-fighting the ground at z = 0).
+
+    TinyRenderer draws a body without a visual shape through a visual made from its collision
+    shape; for the vehicle's infinite ground plane that covers the textured ground. Such a plane
+    (geometry GEOM_PLANE, no mesh file) is made transparent, once per new body. Bodies built with
+    :func:`invisible_visual_shape` never need this.
+    """
+    count = p.getNumBodies(physicsClientId=client_id)
+    if _CHECKED_BODY_COUNT.get(client_id) == count:
+        return
+    for index in range(count):
+        body_id = p.getBodyUniqueId(index, physicsClientId=client_id)
+        for shape in p.getVisualShapeData(body_id, physicsClientId=client_id):
+            link, geometry, filename, rgba = shape[1], shape[2], shape[4], shape[7]
+            if geometry == p.GEOM_PLANE and not filename and rgba[3] > 0:
+                p.changeVisualShape(body_id, link, rgbaColor=[1.0, 1.0, 1.0, 0.0], physicsClientId=client_id)
+                logger.info(
+                    "client %d: collision plane body %d made invisible to TinyRenderer", client_id, body_id
+                )
+    _CHECKED_BODY_COUNT[client_id] = count
+
+
 def render_rgb(
     scene: PyBulletScene,
     width_px: int,
@@ -303,6 +344,8 @@ def render_rgb(
         raise SimError("a 'warp' scene has no PyBullet renderer; the camera renders it by warping the ground")
     if width_px <= 0 or height_px <= 0:
         raise SimError(f"image size must be positive, got {width_px}x{height_px}")
+    if scene.renderer == "tiny":
+        _hide_collision_planes(scene.client_id)
     return _camera_image(scene.client_id, scene.renderer, width_px, height_px, view_matrix, projection_matrix)
 
 

@@ -197,7 +197,7 @@ class Simulator:
                     log_time_origin_s=log_origin,
                 )
             if wants_camera:
-                from uasnav.sim.camera import DownwardCamera
+                from uasnav.sim.camera import CameraConfig, DownwardCamera
 
                 effects = world.resolve_condition(config.condition).image if world is not None else None
                 self.camera = DownwardCamera(
@@ -332,10 +332,30 @@ class Simulator:
         try:
             while not stop_event.is_set() and not self._stop.is_set() and self._state.time_s < end_s:
                 self.step()
-                clock.pace(self._state.time_s)
+                self._wait_for(clock, self._state.time_s)
         finally:
             self._clock = LockstepClock()
             self._clock.start(self._state.time_s)
+
+    def _wait_for(self, clock: RealTimeClock, sim_time_s: float) -> None:
+        """Wait until ``sim_time_s`` is due, handling MAVLink traffic the moment it arrives.
+
+        Commands are then ACKed within a fraction of a millisecond instead of waiting for the
+        next control cycle (which a client in lock-step with our replies would always hit).
+        """
+        endpoint = self.endpoint
+        for _ in range(10_000):  # bounded: each pass either handles traffic or times out
+            wait = clock.time_until(sim_time_s)
+            if wait <= 0:
+                return
+            if endpoint is None:
+                time.sleep(wait)
+                return
+            if endpoint.wait_readable(wait):
+                with self._lock:
+                    if self._closed:
+                        return
+                    endpoint.handle_incoming(link_time_s=clock.link_time_s())
 
     def start(self) -> Simulator:
         """Run in real time on a background thread until :meth:`stop` / :meth:`close`."""

@@ -6,7 +6,8 @@ Steps (each timed into the manifest's ``build_timings_s``):
    is read, or the XYZ tiles are fetched;
 2. ``render`` / ``resample``: one ground mosaic per distinct ground condition, on the world's
    north-up ENU grid centred on the origin (area + margin on every side);
-3. ``write_mosaics``: each mosaic with its JSON sidecar;
+3. ``write_mosaics``: each mosaic with its JSON sidecar (on a background thread, overlapping the
+   next render; its time is the writer's own, so the steps can sum to more than ``total``);
 4. ``tiles``: the reference condition's landmark tiles (raw and matching);
 5. ``preview`` and ``manifest`` (written last: a folder without ``world.json`` is not a world).
 """
@@ -17,6 +18,7 @@ import logging
 import math
 import shutil
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -171,34 +173,47 @@ def build_world(
             source_mosaic = source_mosaic.rebased(
                 given_origin or GeoReference(*source_mosaic.center_latlon())
             )
+            origin = source_mosaic.georef.origin
+            # Re-fitting a georeference leaves float dust (0.4999999998): keep 9 significant digits.
+            gsd_m = spec.gsd_m or float(f"{source_mosaic.gsd_m:.9g}")
+            attribution = source_mosaic.attribution
+            imagery_bounds = _inner_bounds(source_mosaic)
+            imagery_size_m = source_mosaic.size_m
         else:
-            from uasnav.world.xyz_tiles import fetch_xyz_mosaic
+            # Tiles: the geometry follows from the box, so it is checked before any request.
+            from uasnav.world.xyz_tiles import bbox_bounds_enu_m, native_gsd_m
 
             src = spec.source
-            source_mosaic = fetch_xyz_mosaic(
-                src.tiles, src.bbox, src.zoom, gsd_m=spec.gsd_m, settings=src.fetch, origin=given_origin
-            )
-        origin = source_mosaic.georef.origin
-        # Re-fitting a georeference leaves float dust (0.4999999998): keep 9 significant digits.
-        gsd_m = spec.gsd_m or float(f"{source_mosaic.gsd_m:.9g}")
-        attribution = source_mosaic.attribution
+            lat_c, lon_c = src.bbox.center_deg
+            origin = given_origin or GeoReference(lat_c, lon_c)
+            gsd_m = spec.gsd_m or float(f"{native_gsd_m(lat_c, src.zoom, src.tiles.tile_size_px):.9g}")
+            attribution = src.tiles.attribution or None
+            imagery_bounds = bbox_bounds_enu_m(src.bbox, origin)
+            imagery_size_m = (imagery_bounds[2] - imagery_bounds[0], imagery_bounds[3] - imagery_bounds[1])
         if spec.area_width_m is not None and spec.area_height_m is not None:
             area = (spec.area_width_m, spec.area_height_m)
         else:
-            # The largest area centred on the origin that leaves the margin on the imagery.
-            e0, n0, e1, n1 = _inner_bounds(source_mosaic)
-            # Half extents in whole half-pixels, so that the world grid (whole pixels) stays on the imagery.
-            g = gsd_m
-            half_e = math.floor(min(e1, -e0) / g * 2.0 + 1e-9) * g / 2.0
-            half_n = math.floor(min(n1, -n0) / g * 2.0 + 1e-9) * g / 2.0
+            # The largest area centred on the origin that leaves the margin on the imagery, in
+            # whole half-pixels so that the world grid (whole pixels) stays on the imagery.
+            e0, n0, e1, n1 = imagery_bounds
+            half_e = math.floor(min(e1, -e0) / gsd_m * 2.0 + 1e-9) * gsd_m / 2.0
+            half_n = math.floor(min(n1, -n0) / gsd_m * 2.0 + 1e-9) * gsd_m / 2.0
             area = (2.0 * (half_e - spec.margin_m), 2.0 * (half_n - spec.margin_m))
             if area[0] <= 0 or area[1] <= 0:
                 raise ConfigError(
-                    f"the imagery ({source_mosaic.size_m[0]:.0f} m x {source_mosaic.size_m[1]:.0f} m) is smaller than "
+                    f"the imagery ({imagery_size_m[0]:.0f} m x {imagery_size_m[1]:.0f} m) is smaller than "
                     f"twice margin_m={spec.margin_m:g}; use a smaller margin or larger imagery"
                 )
     check_grid_fits(spec.grid, area[0], area[1])
     extent = (area[0] + 2.0 * spec.margin_m, area[1] + 2.0 * spec.margin_m)
+    if spec.source.kind != "procedural":
+        e0, n0, e1, n1 = imagery_bounds
+        if extent[0] / 2.0 > min(e1, -e0) + 1e-6 or extent[1] / 2.0 > min(n1, -n0) + 1e-6:
+            raise ConfigError(
+                f"area {area[0]:g} m x {area[1]:g} m plus margin_m={spec.margin_m:g} on each side needs "
+                f"{extent[0]:g} m x {extent[1]:g} m centred on the origin, more than the imagery covers (east "
+                f"{e0:.1f}..{e1:.1f} m, north {n0:.1f}..{n1:.1f} m); use a smaller area or margin"
+            )
     _check_tiles_inside(spec, extent)
     georef, size_px = world_georef(origin, extent, gsd_m)
     layout_rel: str | None = None
@@ -227,44 +242,66 @@ def build_world(
         records: list[ConditionRecord] = []
         reference: Mosaic | None = None
         reference_key = ground_key(CONDITIONS[spec.reference_condition])
-        for key, members in groups.items():
-            name = members[0].name
-            bar.set_postfix_str(name)
-            start = time.perf_counter()
-            if layout is not None:
-                from uasnav.world.procedural import render_ground
 
-                image = render_ground(
-                    layout,
-                    members[0].ground,
-                    latitude_deg=origin.latitude_deg,
-                    longitude_deg=origin.longitude_deg,
-                )
-                if image.shape[:2] != (size_px[1], size_px[0]):
-                    raise WorldError(
-                        f"procedural renderer returned {image.shape} for condition {name!r}, expected "
-                        f"({size_px[1]}, {size_px[0]}, 3)"
+        def write(mosaic: Mosaic, path: Path) -> None:
+            begin = time.perf_counter()
+            save_mosaic(mosaic, path, jpeg_quality=spec.jpeg_quality)
+            timer.add("write_mosaics", begin)
+
+        pending: Future[None] | None = None
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="uasnav-world-writer") as writer:
+            for key, members in groups.items():
+                name = members[0].name
+                bar.set_postfix_str(name)
+                start = time.perf_counter()
+                if layout is not None:
+                    from uasnav.world.procedural import render_ground
+
+                    image = render_ground(
+                        layout,
+                        members[0].ground,
+                        latitude_deg=origin.latitude_deg,
+                        longitude_deg=origin.longitude_deg,
                     )
-                mosaic = Mosaic(image, georef)
-                timer.add("render", start)
-            else:
-                if source_mosaic is None:  # pragma: no cover - guarded by the spec
-                    raise WorldError("no source mosaic")
-                e0 = georef.top_left_east_m
-                n1 = georef.top_left_north_m
-                mosaic = source_mosaic.crop(
-                    e0, n1 - size_px[1] * gsd_m, e0 + size_px[0] * gsd_m, n1, gsd_m=gsd_m
-                )
-                mosaic = Mosaic(mosaic.image_rgb, georef, attribution=attribution)
-                timer.add("resample", start)
-            start = time.perf_counter()
-            rel = f"mosaics/{name}.{spec.mosaic_format}"
-            save_mosaic(mosaic, out / rel, jpeg_quality=spec.jpeg_quality)
-            timer.add("write_mosaics", start)
-            records.extend(ConditionRecord(name=p.name, perturbation=p, mosaic=rel) for p in members)
-            if key == reference_key:
-                reference = mosaic
-            bar.update(1)
+                    if image.shape[:2] != (size_px[1], size_px[0]):
+                        raise WorldError(
+                            f"procedural renderer returned {image.shape} for condition {name!r}, expected "
+                            f"({size_px[1]}, {size_px[0]}, 3)"
+                        )
+                    mosaic = Mosaic(image, georef)
+                    timer.add("render", start)
+                elif spec.source.kind == "tiles":
+                    from uasnav.world.xyz_tiles import TileFetcher
+
+                    bar.set_postfix_str("fetching tiles")
+                    src = spec.source
+                    fetched = TileFetcher(src.tiles, src.fetch).mosaic(
+                        src.bbox, src.zoom, target=(georef, size_px)
+                    )
+                    mosaic = Mosaic(fetched.image_rgb, georef, attribution=attribution)
+                    timer.add("resample", start)
+                else:
+                    if source_mosaic is None:  # pragma: no cover - guarded by the spec
+                        raise WorldError("no source mosaic")
+                    e0 = georef.top_left_east_m
+                    n1 = georef.top_left_north_m
+                    mosaic = source_mosaic.crop(
+                        e0, n1 - size_px[1] * gsd_m, e0 + size_px[0] * gsd_m, n1, gsd_m=gsd_m
+                    )
+                    mosaic = Mosaic(mosaic.image_rgb, georef, attribution=attribution)
+                    timer.add("resample", start)
+                rel = f"mosaics/{name}.{spec.mosaic_format}"
+                # Encode and write on a background thread while the next ground renders; at most one
+                # write in flight, so at most one extra mosaic is held in memory.
+                if pending is not None:
+                    pending.result()
+                pending = writer.submit(write, mosaic, out / rel)
+                records.extend(ConditionRecord(name=p.name, perturbation=p, mosaic=rel) for p in members)
+                if key == reference_key:
+                    reference = mosaic
+                bar.update(1)
+            if pending is not None:
+                pending.result()
         if reference is None:  # pragma: no cover - the spec requires the reference condition
             raise WorldError(f"reference condition {spec.reference_condition!r} was not built")
 
@@ -288,6 +325,8 @@ def build_world(
                     center_north_m=landmark.center_north_m,
                     raw_tile=raw_rel,
                     match_tile=match_rel,
+                    raw_bounds_enu_m=_bounds(landmark.center_enu_m, spec.tiles.raw_footprint_m),
+                    match_bounds_enu_m=_bounds(landmark.center_enu_m, spec.tiles.match_footprint_m),
                 )
             )
             if i % 10 == 9:
@@ -332,6 +371,13 @@ def build_world(
         return out
     finally:
         bar.close()
+
+
+def _bounds(
+    center_enu_m: tuple[float, float], footprint_m: tuple[float, float]
+) -> tuple[float, float, float, float]:
+    (e, n), (w, h) = center_enu_m, footprint_m
+    return (e - w / 2.0, n - h / 2.0, e + w / 2.0, n + h / 2.0)
 
 
 def _without_secrets(spec: WorldSpec) -> WorldSpec:

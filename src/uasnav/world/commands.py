@@ -43,6 +43,11 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     build.add_argument("--zoom", type=int, default=None, help="with --tiles: zoom level")
     build.add_argument("--api-key", default=None, help=f"with --tiles: API key (default: ${API_KEY_ENV})")
     build.add_argument(
+        "--api-key-param",
+        default="key",
+        help="with --tiles and a template without {apikey}: query parameter for the key (default: key)",
+    )
+    build.add_argument(
         "--attribution", default=None, help="with --tiles: imagery credit stored with the world"
     )
     build.add_argument(
@@ -109,7 +114,7 @@ def spec_from_args(args: argparse.Namespace) -> Any:
         if api_key:
             tiles["api_key"] = api_key
             if "{apikey}" not in args.tiles:
-                tiles["api_key_param"] = "key"
+                tiles["api_key_param"] = args.api_key_param
         fetch: dict[str, Any] = {}
         if args.tile_cache is not None:
             fetch["cache_dir"] = str(args.tile_cache)

@@ -120,6 +120,11 @@ class World:
             f"(and renders any of: {', '.join(sorted(CONDITIONS))})"
         )
 
+    def clear_cache(self) -> None:
+        """Drop the in-memory mosaics and tiles (each default mosaic is ~65 MB)."""
+        self._mosaics.clear()
+        self._tiles.clear()
+
     def condition(self, name: str) -> Perturbation:
         """The Perturbation of a condition name (built in this world, or a preset)."""
         return self.resolve_condition(name)
@@ -179,8 +184,8 @@ class World:
     ) -> NDArray[np.uint8]:
         """A landmark's tile, RGB ``uint8 [H, W, 3]`` (``kind`` "match" 640x480 or "raw" 1280x720 by default).
 
-        The reference condition's tiles are read from disk; other conditions are cut from their
-        mosaic with the same geometry.
+        The reference condition's tiles are read from disk once and returned read-only (copy
+        before drawing on them); other conditions are cut from their mosaic with the same geometry.
         """
         if kind not in ("match", "raw"):
             raise ConfigError(f"tile kind must be 'match' or 'raw', got {kind!r}")

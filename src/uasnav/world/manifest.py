@@ -45,6 +45,9 @@ class LandmarkRecord(FrozenModel):
     center_north_m: float
     raw_tile: str
     match_tile: str
+    # Ground covered by each tile, ENU metres: (east_min, north_min, east_max, north_max).
+    raw_bounds_enu_m: tuple[float, float, float, float]
+    match_bounds_enu_m: tuple[float, float, float, float]
 
 
 class OriginRecord(FrozenModel):

@@ -12,7 +12,7 @@ The algorithm is the classic one for local apparent solar time:
 
 Atmospheric refraction is ignored (it lifts the apparent sun by about 0.5 deg at the horizon and
 under 0.1 deg above 10 deg elevation). Overall accuracy is about 0.1 deg in elevation and azimuth
-above the 3 deg floor this module enforces, which is far finer than the shadow of a 0.1 m pixel
+above the 2.5 deg floor this module enforces, which is far finer than the shadow of a 0.1 m pixel
 needs. :func:`apparent_solar_time_h` converts a UTC clock time and longitude to apparent solar
 time with Spencer's equation of time (error about 0.5 min).
 """
@@ -27,8 +27,9 @@ from uasnav.errors import ConfigError
 from uasnav.perturbation import SunSpec
 
 #: Below this elevation shadows are tens of times longer than the objects and the ground is
-#: effectively in twilight; a condition asking for it is a mistake.
-MIN_ELEVATION_DEG = 3.0
+#: effectively in twilight; a condition asking for it is a mistake. (2.5 rather than 3 deg: the
+#: preset winter evening, 16:30 solar time on 20 January at 40 deg N, has the sun at 2.98 deg.)
+MIN_ELEVATION_DEG = 2.5
 
 
 class SunPosition(NamedTuple):
@@ -112,7 +113,7 @@ def solar_position(date: dt.date, solar_time_h: float, *, latitude_deg: float) -
 
 
 def sun_position(sun: SunSpec, *, latitude_deg: float, longitude_deg: float) -> SunPosition:
-    """The sun of a :class:`SunSpec` at a site; :class:`ConfigError` if it is below 3 deg.
+    """The sun of a :class:`SunSpec` at a site; :class:`ConfigError` if it is below 2.5 deg.
 
     ``longitude_deg`` is accepted for the site's completeness; with apparent solar time (the
     meaning of ``SunSpec.solar_time_h``) it does not change the result.

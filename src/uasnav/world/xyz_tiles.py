@@ -382,45 +382,65 @@ class TileFetcher:
         return canvas, (x_min, y_min)
 
     def mosaic(
-        self, bbox: BoundingBox, zoom: int, *, gsd_m: float | None = None, origin: GeoReference | None = None
+        self,
+        bbox: BoundingBox,
+        zoom: int,
+        *,
+        gsd_m: float | None = None,
+        origin: GeoReference | None = None,
+        target: tuple[MosaicGeoref, tuple[int, int]] | None = None,
     ) -> Mosaic:
-        """The box as a north-up local-ENU mosaic (module docstring); origin defaults to the box centre."""
-        lat_c, lon_c = bbox.center_deg
-        origin = origin or GeoReference(lat_c, lon_c)
+        """The box as a north-up local-ENU mosaic (module docstring); origin defaults to the box centre.
+
+        ``target`` (a north-up local-ENU georeference and its (W, H)) resamples the tiles straight
+        onto a given grid, e.g. a world's, instead of the largest ENU rectangle inside the box
+        (then ``gsd_m`` and ``origin`` are the target's). It should lie inside the box: only the
+        box's tiles are fetched and anything else is black.
+        """
+        lat_c, _ = bbox.center_deg
         t = self.source.tile_size_px
         source_gsd = native_gsd_m(lat_c, zoom, t)
-        gsd = source_gsd if gsd_m is None else float(gsd_m)
-        if not (math.isfinite(gsd) and gsd > 0):
-            raise ConfigError(f"gsd_m must be positive metres per pixel, got {gsd_m!r}")
+        if target is None:
+            lat_c, lon_c = bbox.center_deg
+            origin = origin or GeoReference(lat_c, lon_c)
+            gsd = source_gsd if gsd_m is None else float(gsd_m)
+            if not (math.isfinite(gsd) and gsd > 0):
+                raise ConfigError(f"gsd_m must be positive metres per pixel, got {gsd_m!r}")
+            target = north_up_grid(origin, bbox_bounds_enu_m(bbox, origin), gsd)
+        georef, size_px = target
         canvas, (x0, y0) = self.stitch(bbox, zoom)
-
-        # The ENU rectangle inside the box (its edges are not quite straight lines in ENU).
-        probe = MosaicGeoref(gsd_m=1.0, top_left_east_m=0.0, top_left_north_m=0.0, origin=origin)
-        s = np.linspace(0.0, 1.0, 17)
-        lat_span = bbox.south_deg + s * (bbox.north_deg - bbox.south_deg)
-        lon_span = bbox.west_deg + s * (bbox.east_deg - bbox.west_deg)
-        west_e, _ = probe.enu_from_latlon(lat_span, np.full_like(s, bbox.west_deg))
-        east_e, _ = probe.enu_from_latlon(lat_span, np.full_like(s, bbox.east_deg))
-        _, south_n = probe.enu_from_latlon(np.full_like(s, bbox.south_deg), lon_span)
-        _, north_n = probe.enu_from_latlon(np.full_like(s, bbox.north_deg), lon_span)
-        bounds = (float(west_e.max()), float(south_n.max()), float(east_e.min()), float(north_n.min()))
-        target, size_px = north_up_grid(origin, bounds, gsd)
 
         def canvas_pixel_from_latlon(lat: FloatArray, lon: FloatArray) -> tuple[FloatArray, FloatArray]:
             gx, gy = mercator_pixel_from_latlon(lat, lon, zoom, t)
             # Corner coordinates -> pixel-centre coordinates of the canvas.
             return gx - x0 * t - 0.5, gy - y0 * t - 0.5
 
-        image = resample_to_enu(canvas, canvas_pixel_from_latlon, target, size_px, source_gsd_m=source_gsd)
+        image = resample_to_enu(canvas, canvas_pixel_from_latlon, georef, size_px, source_gsd_m=source_gsd)
         logger.info(
             "stitched %dx%d tiles at zoom %d into %dx%d px at %.3f m/px",
             canvas.shape[1] // t,
             canvas.shape[0] // t,
             zoom,
             *size_px,
-            gsd,
+            georef.gsd_m,
         )
-        return Mosaic(image, target, attribution=self.source.attribution or None)
+        return Mosaic(image, georef, attribution=self.source.attribution or None)
+
+
+def bbox_bounds_enu_m(bbox: BoundingBox, origin: GeoReference) -> tuple[float, float, float, float]:
+    """The largest north-up ENU rectangle inside a lat/lon box: (east_min, north_min, east_max, north_max).
+
+    A meridian or parallel is not quite a straight ENU line, so each edge is sampled.
+    """
+    probe = MosaicGeoref(gsd_m=1.0, top_left_east_m=0.0, top_left_north_m=0.0, origin=origin)
+    s = np.linspace(0.0, 1.0, 17)
+    lat_span = bbox.south_deg + s * (bbox.north_deg - bbox.south_deg)
+    lon_span = bbox.west_deg + s * (bbox.east_deg - bbox.west_deg)
+    west_e, _ = probe.enu_from_latlon(lat_span, np.full_like(s, bbox.west_deg))
+    east_e, _ = probe.enu_from_latlon(lat_span, np.full_like(s, bbox.east_deg))
+    _, south_n = probe.enu_from_latlon(np.full_like(s, bbox.south_deg), lon_span)
+    _, north_n = probe.enu_from_latlon(np.full_like(s, bbox.north_deg), lon_span)
+    return (float(west_e.max()), float(south_n.max()), float(east_e.min()), float(north_n.min()))
 
 
 def fetch_xyz_mosaic(
@@ -442,6 +462,7 @@ __all__ = [
     "FetchStats",
     "TileFetcher",
     "TileSource",
+    "bbox_bounds_enu_m",
     "fetch_xyz_mosaic",
     "latlon_from_mercator_pixel",
     "mercator_pixel_from_latlon",

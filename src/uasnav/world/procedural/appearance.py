@@ -31,7 +31,14 @@ _LAWNS: dict[str, tuple[RGB, ...]] = {
     "summer": ((98, 122, 60), (90, 116, 56), (108, 128, 68), (100, 121, 54), (116, 128, 76), (86, 110, 60)),
     "spring": ((96, 134, 52), (90, 128, 50), (104, 138, 58), (98, 130, 48), (110, 134, 64), (86, 124, 54)),
     "autumn": ((104, 118, 62), (96, 112, 58), (112, 122, 70), (106, 116, 56), (122, 124, 78), (94, 108, 62)),
-    "winter-bare": ((142, 132, 98), (134, 126, 92), (150, 138, 104), (138, 128, 90), (156, 144, 110), (128, 122, 92)),
+    "winter-bare": (
+        (142, 132, 98),
+        (134, 126, 92),
+        (150, 138, 104),
+        (138, 128, 90),
+        (156, 144, 110),
+        (128, 122, 92),
+    ),
 }
 _ROOFS: tuple[RGB, ...] = (
     (74, 74, 76),  # charcoal shingle
@@ -156,10 +163,10 @@ def palette(season: str) -> np.ndarray:
     for i in range(N_LAWN_VARIANTS):
         table[lawn_material(i)] = lawns[i]
     for i in range(N_ROOF_COLOURS):
-        rgb = np.array(_ROOFS[i], dtype=np.float64)
-        table[roof_material(i)] = rgb
-        # Ridge caps are cut from the same shingles but catch more light; eaves have gutters.
-        table[roof_material(i, trim=True)] = np.clip(rgb * 0.8 + 8, 0, 255)
+        roof = np.array(_ROOFS[i], dtype=np.float64)
+        table[roof_material(i)] = roof
+        # Ridge caps and eaves (gutters, fascia shadow) read darker than the field.
+        table[roof_material(i, trim=True)] = np.clip(roof * 0.8 + 8, 0, 255)
     for i in range(N_CAR_PAINTS):
         table[car_material(i)] = _CARS[i]
     trees = {**_TREES["summer"], **_TREES.get(season, {})}
@@ -228,7 +235,9 @@ def amplitude(season: str) -> np.ndarray:
     amp = np.full(256, 0.05, dtype=np.float32)
     for material, value in _AMPLITUDE.items():
         amp[material] = value
-    lawn_amp = {"summer": 0.12, "spring": 0.12, "autumn": 0.13, "winter-bare": 0.1, "winter-snow": 0.025}[season]
+    lawn_amp = {"summer": 0.12, "spring": 0.12, "autumn": 0.13, "winter-bare": 0.1, "winter-snow": 0.025}[
+        season
+    ]
     for i in range(N_LAWN_VARIANTS):
         amp[lawn_material(i)] = lawn_amp
     for i in range(N_ROOF_COLOURS):
@@ -236,7 +245,14 @@ def amplitude(season: str) -> np.ndarray:
         amp[roof_material(i, trim=True)] = 0.05
     amp[int(Material.TREE_MAPLE_0) : int(Material.TREE_LAST) + 1] = 0.3
     if season == "winter-snow":
-        for m in (Material.GRASS, Material.GRASS_ROUGH, Material.SIDEWALK, Material.PATIO, Material.PAVERS, Material.GARDEN_MULCH):
+        for m in (
+            Material.GRASS,
+            Material.GRASS_ROUGH,
+            Material.SIDEWALK,
+            Material.PATIO,
+            Material.PAVERS,
+            Material.GARDEN_MULCH,
+        ):
             amp[m] = 0.03
         for i in range(N_ROOF_COLOURS):
             amp[roof_material(i)] = 0.02

@@ -26,7 +26,9 @@ def driveway_slots(lot: Lot, plan: HousePlan) -> list[ParkingSlot]:
     return [ParkingSlot(frame.world(u, v), frame.angle_v_rad, lot.index) for u in centres if v > 2.6]
 
 
-def street_slots(streets: tuple[Street, ...], avoid_m: list[Point], rng: np.random.Generator) -> list[ParkingSlot]:
+def street_slots(
+    streets: tuple[Street, ...], avoid_m: list[Point], rng: np.random.Generator
+) -> list[ParkingSlot]:
     """Curbside slots in the parking strip, clear of driveway aprons and junctions."""
     slots: list[ParkingSlot] = []
     avoid = np.asarray(avoid_m, dtype=np.float64).reshape(-1, 2)
@@ -46,7 +48,10 @@ def street_slots(streets: tuple[Street, ...], avoid_m: list[Point], rng: np.rand
                 s += 6.8
                 if avoid.size and np.min(np.hypot(*(avoid - p).T)) < 5.0:
                     continue
-                if any(k != i and np.min(np.hypot(*(o - p).T)) < streets[k].carriageway_m / 2 + 8.0 for k, o in enumerate(others)):
+                if any(
+                    k != i and np.min(np.hypot(*(o - p).T)) < streets[k].carriageway_m / 2 + 8.0
+                    for k, o in enumerate(others)
+                ):
                     continue
                 heading = math.atan2(t[1], t[0]) + (0.0 if side > 0 else math.pi)
                 slots.append(ParkingSlot((float(p[0]), float(p[1])), heading, -1))
@@ -64,7 +69,10 @@ def make_car(index: int, slot: ParkingSlot, rng: np.random.Generator) -> Car:
     jitter = rng.normal(0.0, 0.15, 2)
     return Car(
         index=index,
-        center_m=(round(slot.center_m[0] + float(jitter[0]), 3), round(slot.center_m[1] + float(jitter[1]), 3)),
+        center_m=(
+            round(slot.center_m[0] + float(jitter[0]), 3),
+            round(slot.center_m[1] + float(jitter[1]), 3),
+        ),
         angle_rad=round(angle, 6),
         length_m=round(length, 3),
         width_m=round(width, 3),
@@ -73,7 +81,9 @@ def make_car(index: int, slot: ParkingSlot, rng: np.random.Generator) -> Car:
     )
 
 
-def rasterize_cars(cars: tuple[Car, ...], material: np.ndarray, height_m: np.ndarray, normal_xy: np.ndarray, gsd_m: float) -> None:
+def rasterize_cars(
+    cars: tuple[Car, ...], material: np.ndarray, height_m: np.ndarray, normal_xy: np.ndarray, gsd_m: float
+) -> None:
     """Draw car bodies (rounded boxes), windscreens and rear windows; height and normals."""
     shape = material.shape
     for car in cars:
@@ -115,4 +125,3 @@ def car_footprint(car: Car) -> np.ndarray:
 
 
 __all__ = ["car_footprint", "driveway_slots", "make_car", "rasterize_cars", "street_slots"]
-

@@ -24,7 +24,9 @@ def to_px_fixed(points_m: np.ndarray | Sequence[Point], gsd_m: float) -> np.ndar
     return np.round((pts / gsd_m - 0.5) * _SCALE).astype(np.int32)
 
 
-def fill_polygon(raster: np.ndarray, points_m: np.ndarray | Sequence[Point], gsd_m: float, value: float) -> None:
+def fill_polygon(
+    raster: np.ndarray, points_m: np.ndarray | Sequence[Point], gsd_m: float, value: float
+) -> None:
     """Fill a simple polygon (metres [N, 2]) with ``value`` in place."""
     cv2.fillPoly(raster, [to_px_fixed(points_m, gsd_m)], value, lineType=cv2.LINE_8, shift=SHIFT)
 
@@ -35,7 +37,13 @@ def draw_polyline(
     """Draw a thick open polyline (round joins and caps) with ``value``."""
     thickness = max(1, round(width_m / gsd_m))
     cv2.polylines(
-        raster, [to_px_fixed(points_m, gsd_m)], False, value, thickness=thickness, lineType=cv2.LINE_8, shift=SHIFT
+        raster,
+        [to_px_fixed(points_m, gsd_m)],
+        False,
+        value,
+        thickness=thickness,
+        lineType=cv2.LINE_8,
+        shift=SHIFT,
     )
 
 

@@ -18,11 +18,18 @@ from uasnav.world.procedural.geometry import bbox_px, fill_polygon, pixel_grid, 
 from uasnav.world.procedural.lots import HousePlan, lot_frame, lot_size_m
 from uasnav.world.procedural.objects import Building, Lot, Point, RoofPart
 
+ROOF_SHADING_GAIN = 1.5
+
 #: Roof colours (indices into the ROOF_* materials) by how common they are in Ohio suburbs.
 _ROOF_COLOUR_WEIGHTS = np.array([0.22, 0.16, 0.14, 0.12, 0.1, 0.08, 0.07, 0.05, 0.04, 0.02])
 
 
-def _part(frame_world: Point, angle: float, half_len: float, half_wid: float, eave: float, pitch: float, kind: str) -> RoofPart:
+def _part(
+    frame_world: Point, angle: float, half_len: float, half_wid: float, eave: float, pitch: float, kind: str
+) -> RoofPart:
+    if kind == "hip" and half_len < half_wid:
+        # A hip roof's ridge runs along the longer side.
+        half_len, half_wid, angle = half_wid, half_len, angle + math.pi / 2
     ridge = eave + (half_wid * pitch if kind != "flat" else 0.0)
     return RoofPart(
         center_m=(round(frame_world[0], 3), round(frame_world[1], 3)),
@@ -35,7 +42,9 @@ def _part(frame_world: Point, angle: float, half_len: float, half_wid: float, ea
     )
 
 
-def generate_house(lot: Lot, first_index: int, rng: np.random.Generator) -> tuple[list[Building], HousePlan | None]:
+def generate_house(
+    lot: Lot, first_index: int, rng: np.random.Generator
+) -> tuple[list[Building], HousePlan | None]:
     """House (+ attached garage, optional wing) and maybe a shed on ``lot``; seeded."""
     frame = lot_frame(lot)
     width, depth = lot_size_m(lot)
@@ -83,7 +92,17 @@ def generate_house(lot: Lot, first_index: int, rng: np.random.Generator) -> tupl
             wu0, wu1 = (hu1 - wing_w, hu1) if garage_left else (hu0, hu0 + wing_w)
             wc = frame.world(0.5 * (wu0 + wu1), v_back + wing_d / 2.0 - 0.5)
             wing_pitch = pitch * float(rng.uniform(0.85, 1.05))
-            parts.append(_part(wc, angle_v, wing_d / 2 + 0.5, wing_w / 2, eave - (0.0 if storeys == 1 else 2.5 * (rng.random() < 0.5)), wing_pitch, "hip" if hip else "gable"))
+            parts.append(
+                _part(
+                    wc,
+                    angle_v,
+                    wing_d / 2 + 0.5,
+                    wing_w / 2,
+                    eave - (0.0 if storeys == 1 else 2.5 * (rng.random() < 0.5)),
+                    wing_pitch,
+                    "hip" if hip else "gable",
+                )
+            )
             v_back += wing_d
     # A front gable bump (porch / bay) on many houses.
     if rng.random() < 0.35 and house_w > 9.0:
@@ -96,12 +115,16 @@ def generate_house(lot: Lot, first_index: int, rng: np.random.Generator) -> tupl
     g_center = frame.world(0.5 * (gu0 + gu1), garage_front + garage_d / 2.0)
     g_pitch = pitch * float(rng.uniform(0.8, 1.0))
     if rng.random() < 0.5:
-        parts.append(_part(g_center, angle_u, garage_w / 2, garage_d / 2, 2.7, g_pitch, "hip" if hip else "gable"))
+        parts.append(
+            _part(g_center, angle_u, garage_w / 2, garage_d / 2, 2.7, g_pitch, "hip" if hip else "gable")
+        )
     else:
         parts.append(_part(g_center, angle_v, garage_d / 2, garage_w / 2, 2.7, g_pitch, "gable"))
     colour = int(rng.choice(len(_ROOF_COLOUR_WEIGHTS), p=_ROOF_COLOUR_WEIGHTS / _ROOF_COLOUR_WEIGHTS.sum()))
     vents = tuple(
-        frame.world(float(rng.uniform(hu0 + 1.5, hu1 - 1.5)), setback + house_d * float(rng.uniform(0.2, 0.8)))
+        frame.world(
+            float(rng.uniform(hu0 + 1.5, hu1 - 1.5)), setback + house_d * float(rng.uniform(0.2, 0.8))
+        )
         for _ in range(int(rng.integers(0, 4)))
     )
     panels: tuple[tuple[Point, ...], ...] = ()
@@ -113,7 +136,9 @@ def generate_house(lot: Lot, first_index: int, rng: np.random.Generator) -> tupl
         sign = 1.0 if across[1] > 0 else -1.0
         cx, cy = main.center_m
         pc = np.array([cx, cy]) + across * sign * main.half_width_m * 0.5
-        corners = rect_corners((float(pc[0]), float(pc[1])), main.half_length_m * 0.6, main.half_width_m * 0.32, main.angle_rad)
+        corners = rect_corners(
+            (float(pc[0]), float(pc[1])), main.half_length_m * 0.6, main.half_width_m * 0.32, main.angle_rad
+        )
         panels = (tuple((float(x), float(y)) for x, y in corners),)
     buildings = [Building(first_index, lot.index, "house", tuple(parts), colour, vents, panels)]
     plan = HousePlan(hu0, hu1, setback, v_back, gu0, gu1, garage_front)
@@ -180,6 +205,10 @@ def rasterize_buildings(
             write = inside & (h > current)
             if not np.any(write):
                 continue
+            # Shade facets as if 1.5x steeper: shingles reflect anisotropically, and aerial
+            # photographs show facets further apart than a Lambert surface of the true pitch.
+            gx = gx * ROOF_SHADING_GAIN
+            gy = gy * ROOF_SHADING_GAIN
             norm = np.sqrt(1.0 + gx * gx + gy * gy)
             current[write] = h[write]
             nxy = normal_xy[r0:r1, c0:c1]
@@ -197,7 +226,12 @@ def rasterize_buildings(
                 mat[write & trim] = roof_material(building.roof_colour, trim=True)
         if building.kind == "house":
             for vent in building.vents_m:
-                fill_polygon(material, rect_corners(vent, 0.25, 0.25, building.parts[0].angle_rad), gsd_m, int(Material.ROOF_VENT))
+                fill_polygon(
+                    material,
+                    rect_corners(vent, 0.25, 0.25, building.parts[0].angle_rad),
+                    gsd_m,
+                    int(Material.ROOF_VENT),
+                )
             for panel in building.solar_panels:
                 fill_polygon(material, np.asarray(panel), gsd_m, int(Material.SOLAR_PANEL))
                 _panel_grid(material, np.asarray(panel), gsd_m)
@@ -212,7 +246,15 @@ def _panel_grid(material: np.ndarray, quad: np.ndarray, gsd_m: float) -> None:
     for k in range(1, n_along):
         p = a + along * k / n_along
         pts = np.array([p, p + across])
-        cv2.polylines(material, [np.round((pts / gsd_m - 0.5) * 8).astype(np.int32)], False, int(Material.ROOF_VENT), 1, cv2.LINE_8, 3)
+        cv2.polylines(
+            material,
+            [np.round((pts / gsd_m - 0.5) * 8).astype(np.int32)],
+            False,
+            int(Material.ROOF_VENT),
+            1,
+            cv2.LINE_8,
+            3,
+        )
 
 
 __all__ = ["footprint_polygons", "generate_house", "rasterize_buildings"]

@@ -37,9 +37,22 @@ from uasnav.errors import WorldError
 from uasnav.perturbation import ChangeSpec
 from uasnav.world.procedural.cars import driveway_slots, make_car, rasterize_cars, street_slots
 from uasnav.world.procedural.classes import SEMANTIC_OF_MATERIAL, Material, SemanticClass, lawn_material
-from uasnav.world.procedural.geometry import draw_polyline, fill_circle, fill_polygon, rect_corners, to_px_fixed
+from uasnav.world.procedural.geometry import (
+    draw_polyline,
+    fill_circle,
+    fill_polygon,
+    rect_corners,
+    to_px_fixed,
+)
 from uasnav.world.procedural.houses import generate_house, rasterize_buildings
-from uasnav.world.procedural.lots import HousePlan, _occupancy, generate_lots, lot_frame, lot_size_m, yard_objects
+from uasnav.world.procedural.lots import (
+    HousePlan,
+    _occupancy,
+    generate_lots,
+    lot_frame,
+    lot_size_m,
+    yard_objects,
+)
 from uasnav.world.procedural.noise import value_noise
 from uasnav.world.procedural.objects import (
     Building,
@@ -55,7 +68,13 @@ from uasnav.world.procedural.objects import (
 )
 from uasnav.world.procedural.roads import draw_streets, generate_streets
 from uasnav.world.procedural.spec import LayoutSpec
-from uasnav.world.procedural.vegetation import canopy_normals, make_tree, park_trees, rasterize_trees, street_trees
+from uasnav.world.procedural.vegetation import (
+    canopy_normals,
+    make_tree,
+    park_trees,
+    rasterize_trees,
+    street_trees,
+)
 
 LOGGER = logging.getLogger(__name__)
 LAYOUT_FORMAT_VERSION = 1
@@ -166,14 +185,18 @@ class Layout:
         meta_path, npz_path = path / "layout.json", path / "layout.npz"
         for p in (meta_path, npz_path):
             if not p.is_file():
-                raise WorldError(f"layout file {str(p)!r} is missing; write it with Layout.save({str(path)!r})")
+                raise WorldError(
+                    f"layout file {str(p)!r} is missing; write it with Layout.save({str(path)!r})"
+                )
         try:
             meta = json.loads(meta_path.read_text(encoding="utf-8"))
         except json.JSONDecodeError as error:
             raise WorldError(f"{meta_path}: not valid JSON ({error})") from None
         version = meta.get("format_version")
         if version != LAYOUT_FORMAT_VERSION:
-            raise WorldError(f"{meta_path}: layout format_version {version!r} is not {LAYOUT_FORMAT_VERSION}; regenerate it")
+            raise WorldError(
+                f"{meta_path}: layout format_version {version!r} is not {LAYOUT_FORMAT_VERSION}; regenerate it"
+            )
         spec = LayoutSpec(**meta["spec"])
         objects = LayoutObjects.from_json(meta["objects"])
         with np.load(npz_path) as data:
@@ -182,7 +205,9 @@ class Layout:
                 raise WorldError(f"{npz_path}: rasters {missing} missing; regenerate the layout")
             rasters = {n: data[n] for n in _RASTERS}
         if rasters["material"].shape != spec.shape_px:
-            raise WorldError(f"{npz_path}: raster shape {rasters['material'].shape} does not match spec {spec.shape_px}")
+            raise WorldError(
+                f"{npz_path}: raster shape {rasters['material'].shape} does not match spec {spec.shape_px}"
+            )
         return cls(spec=spec, objects=objects, **rasters)
 
 
@@ -221,7 +246,9 @@ def make_noise(spec: LayoutSpec) -> tuple[np.ndarray, np.ndarray]:
 def generate_layout(spec: LayoutSpec) -> Layout:
     """Generate the block of ``spec`` (deterministic in ``spec``): objects, then rasters."""
     seeds = np.random.SeedSequence([spec.seed, 0]).spawn(6)
-    rng_streets, rng_lots, rng_houses, rng_trees, rng_cars, rng_misc = (np.random.default_rng(s) for s in seeds)
+    rng_streets, rng_lots, rng_houses, rng_trees, rng_cars, rng_misc = (
+        np.random.default_rng(s) for s in seeds
+    )
     streets = generate_streets(spec, rng_streets)
     lots = generate_lots(spec, streets, rng_lots)
     buildings: list[Building] = []
@@ -273,7 +300,9 @@ def generate_layout(spec: LayoutSpec) -> Layout:
                 float(rng_misc.uniform(0.6, 1.8)),
                 float(rng_misc.uniform(0, math.pi)),
             )
-            paved.insert(0, Paved(tuple((float(x), float(y)) for x, y in corners), int(Material.ASPHALT_PATCH)))
+            paved.insert(
+                0, Paved(tuple((float(x), float(y)) for x, y in corners), int(Material.ASPHALT_PATCH))
+            )
     objects = LayoutObjects(
         streets=streets,
         lots=lots,
@@ -286,11 +315,20 @@ def generate_layout(spec: LayoutSpec) -> Layout:
         cars=tuple(cars),
         parking_slots=tuple(slots),
     )
-    LOGGER.debug("layout seed %d: %d lots, %d buildings, %d trees, %d cars", spec.seed, len(lots), len(buildings), len(trees), len(cars))
+    LOGGER.debug(
+        "layout seed %d: %d lots, %d buildings, %d trees, %d cars",
+        spec.seed,
+        len(lots),
+        len(buildings),
+        len(trees),
+        len(cars),
+    )
     return rasterize(spec, objects)
 
 
-def _lot_trees(lot: Lot, plan: HousePlan | None, first: int, rng: np.random.Generator, spec: LayoutSpec) -> list[Tree]:
+def _lot_trees(
+    lot: Lot, plan: HousePlan | None, first: int, rng: np.random.Generator, spec: LayoutSpec
+) -> list[Tree]:
     frame = lot_frame(lot)
     width, depth = lot_size_m(lot)
     half_w = width / 2.0 - 1.5
@@ -301,7 +339,9 @@ def _lot_trees(lot: Lot, plan: HousePlan | None, first: int, rng: np.random.Gene
             u = float(rng.uniform(-half_w, half_w))
             v = float(rng.uniform(2.0, depth - 1.5))
             if plan is not None:
-                in_house = plan.u0 - 1.5 < u < plan.garage_u1 + 1.5 or plan.garage_u0 - 1.5 < u < plan.u1 + 1.5
+                in_house = (
+                    plan.u0 - 1.5 < u < plan.garage_u1 + 1.5 or plan.garage_u0 - 1.5 < u < plan.u1 + 1.5
+                )
                 if in_house and plan.garage_v_front - 2.5 < v < plan.v_back + 1.5:
                     continue
                 on_drive = plan.garage_u0 - 1.0 < u < plan.garage_u1 + 1.0 and v < plan.garage_v_front
@@ -312,7 +352,9 @@ def _lot_trees(lot: Lot, plan: HousePlan | None, first: int, rng: np.random.Gene
     return trees
 
 
-def rasterize(spec: LayoutSpec, objects: LayoutObjects, *, noise: tuple[np.ndarray, np.ndarray] | None = None) -> Layout:
+def rasterize(
+    spec: LayoutSpec, objects: LayoutObjects, *, noise: tuple[np.ndarray, np.ndarray] | None = None
+) -> Layout:
     """Draw ``objects`` into the layout rasters (bottom layer first)."""
     shape = spec.shape_px
     g = spec.gsd_m
@@ -320,12 +362,21 @@ def rasterize(spec: LayoutSpec, objects: LayoutObjects, *, noise: tuple[np.ndarr
     material = np.full(shape, Material.GRASS, dtype=np.uint8)
     # Unmown patches in open land follow the coarse texture.
     # (decided on a 1/16 grid and smoothly upsampled: cheap, and the patches get soft outlines)
-    small = cv2.resize(ground_noise.astype(np.float32), (shape[1] // 16 + 1, shape[0] // 16 + 1), interpolation=cv2.INTER_AREA)
+    small = cv2.resize(
+        ground_noise.astype(np.float32),
+        (shape[1] // 16 + 1, shape[0] // 16 + 1),
+        interpolation=cv2.INTER_AREA,
+    )
     small = cv2.GaussianBlur(small, (0, 0), 2.0)
     rough = cv2.resize(small, (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR) < -6.0
     material[rough] = Material.GRASS_ROUGH
     for lot in objects.lots:
-        fill_polygon(material, lot.polygon_m, g, int(Material.GRASS_ROUGH if lot.vacant else lawn_material(lot.lawn_variant)))
+        fill_polygon(
+            material,
+            lot.polygon_m,
+            g,
+            int(Material.GRASS_ROUGH if lot.vacant else lawn_material(lot.lawn_variant)),
+        )
     draw_streets(material, objects.streets, g)
     # Resurfaced patches only ever cover carriageway.
     patches = np.zeros(shape, dtype=np.uint8)
@@ -379,12 +430,20 @@ def rasterize(spec: LayoutSpec, objects: LayoutObjects, *, noise: tuple[np.ndarr
 
 def _draw_pool(material: np.ndarray, pool: Pool, g: float) -> None:
     if pool.shape == "rect":
-        fill_polygon(material, rect_corners(pool.center_m, pool.half_length_m, pool.half_width_m, pool.angle_rad), g, int(Material.POOL_WATER))
+        fill_polygon(
+            material,
+            rect_corners(pool.center_m, pool.half_length_m, pool.half_width_m, pool.angle_rad),
+            g,
+            int(Material.POOL_WATER),
+        )
         return
     # Kidney: two overlapping discs of different size along the pool's axis.
     c, s = math.cos(pool.angle_rad), math.sin(pool.angle_rad)
     for t, r in ((-0.45, 0.95), (0.5, 0.8)):
-        centre = (pool.center_m[0] + c * t * pool.half_length_m, pool.center_m[1] + s * t * pool.half_length_m)
+        centre = (
+            pool.center_m[0] + c * t * pool.half_length_m,
+            pool.center_m[1] + s * t * pool.half_length_m,
+        )
         fill_circle(material, centre, r * pool.half_width_m * 1.1, g, int(Material.POOL_WATER))
 
 
@@ -437,12 +496,23 @@ def apply_change(spec: LayoutSpec, objects: LayoutObjects, change: ChangeSpec) -
             next_building += len(new)
             buildings.extend(new)
             frame = lot_frame(lot)
-            paved.append(Paved(frame.quad(plan.garage_u0 + 0.2, plan.garage_u1 - 0.2, -0.25, plan.garage_v_front), int(Material.DRIVEWAY_CONCRETE), lot.index))
+            paved.append(
+                Paved(
+                    frame.quad(plan.garage_u0 + 0.2, plan.garage_u1 - 0.2, -0.25, plan.garage_v_front),
+                    int(Material.DRIVEWAY_CONCRETE),
+                    lot.index,
+                )
+            )
             lots[lot.index] = dataclasses.replace(lot, vacant=False)
         elif houses:
             victim = houses.pop(int(rng.integers(0, len(houses))))
             buildings = [b for b in buildings if not (b.lot == victim.lot and b.kind == "house")]
-            pts = np.concatenate([rect_corners(p.center_m, p.half_length_m + 1.5, p.half_width_m + 1.5, p.angle_rad) for p in victim.parts])
+            pts = np.concatenate(
+                [
+                    rect_corners(p.center_m, p.half_length_m + 1.5, p.half_width_m + 1.5, p.angle_rad)
+                    for p in victim.parts
+                ]
+            )
             hull = cv2.convexHull(pts.astype(np.float32)).reshape(-1, 2)
             sites.append(tuple((float(x), float(y)) for x, y in hull))
             cars = [c for c in cars if cv2.pointPolygonTest(hull.reshape(-1, 1, 2), c.center_m, False) < 0]

@@ -68,7 +68,13 @@ def _occupancy(spec: LayoutSpec, streets: tuple[Street, ...]) -> np.ndarray:
         half = row_half_width_m(street) - 0.75
         draw_polyline(occ, np.asarray(street.points_m), _OCC_GSD_M, 1, 2.0 * half)
         if street.bulb_radius_m > 0.0:
-            fill_circle(occ, street.points_m[-1], street.bulb_radius_m + half - street.carriageway_m / 2, _OCC_GSD_M, 1)
+            fill_circle(
+                occ,
+                street.points_m[-1],
+                street.bulb_radius_m + half - street.carriageway_m / 2,
+                _OCC_GSD_M,
+                1,
+            )
     return occ
 
 
@@ -87,7 +93,9 @@ def _overlaps(occ: np.ndarray, polygon: np.ndarray) -> bool:
 def generate_lots(spec: LayoutSpec, streets: tuple[Street, ...], rng: np.random.Generator) -> tuple[Lot, ...]:
     """Seeded lots along both sides of every street (cul-de-sacs first: they are tightest)."""
     occ = _occupancy(spec, streets)
-    order = sorted(range(len(streets)), key=lambda i: {"culdesac": 0, "collector": 1, "local": 2}[streets[i].kind])
+    order = sorted(
+        range(len(streets)), key=lambda i: {"culdesac": 0, "collector": 1, "local": 2}[streets[i].kind]
+    )
     lots: list[Lot] = []
     fmin, fmax = spec.lot_frontage_m
     dmin, dmax = spec.lot_depth_m
@@ -95,7 +103,9 @@ def generate_lots(spec: LayoutSpec, streets: tuple[Street, ...], rng: np.random.
     for i in order:
         street = streets[i]
         row_half = row_half_width_m(street)
-        paths: list[tuple[np.ndarray, tuple[float, ...], bool]] = [(np.asarray(street.points_m), (-1.0, 1.0), False)]
+        paths: list[tuple[np.ndarray, tuple[float, ...], bool]] = [
+            (np.asarray(street.points_m), (-1.0, 1.0), False)
+        ]
         if street.bulb_radius_m > 0.0:
             # Lots fan out around the turning circle: walk its right-of-way edge.
             cx, cy = street.points_m[-1]
@@ -134,12 +144,17 @@ def generate_lots(spec: LayoutSpec, streets: tuple[Street, ...], rng: np.random.
                         d = p0 + n0 * side * (offset + depth)
                         poly = np.array([a, b, c, d])
                         mid = 0.25 * poly.sum(axis=0)
-                        if not (-margin < mid[0] < spec.width_m + margin and -margin < mid[1] < spec.height_m + margin):
+                        if not (
+                            -margin < mid[0] < spec.width_m + margin
+                            and -margin < mid[1] < spec.height_m + margin
+                        ):
                             break
                         # Test a slightly inset polygon: neighbours share their side lines.
                         centre = poly.mean(axis=0)
                         to_c = centre - poly
-                        inset = poly + to_c * (0.6 / np.maximum(np.hypot(to_c[:, 0], to_c[:, 1]), 1e-6))[:, None]
+                        inset = (
+                            poly + to_c * (0.6 / np.maximum(np.hypot(to_c[:, 0], to_c[:, 1]), 1e-6))[:, None]
+                        )
                         if _overlaps(occ, inset):
                             continue
                         cv2.fillPoly(occ, [to_px_fixed(poly, _OCC_GSD_M)], 1, cv2.LINE_8, 3)
@@ -148,7 +163,11 @@ def generate_lots(spec: LayoutSpec, streets: tuple[Street, ...], rng: np.random.
                         into = 0.5 * (d + c) - front
                         ev = into / max(float(np.hypot(*into)), 1e-9)
                         # Make (eu, ev) an orthonormal frame (ev wins: houses face the street).
-                        eu = np.array([ev[1], -ev[0]]) if float(np.dot(eu, [ev[1], -ev[0]])) > 0 else np.array([-ev[1], ev[0]])
+                        eu = (
+                            np.array([ev[1], -ev[0]])
+                            if float(np.dot(eu, [ev[1], -ev[0]])) > 0
+                            else np.array([-ev[1], ev[0]])
+                        )
                         lots.append(
                             Lot(
                                 index=len(lots),
@@ -167,7 +186,9 @@ def generate_lots(spec: LayoutSpec, streets: tuple[Street, ...], rng: np.random.
     return tuple(lots)
 
 
-def _point_normal(pts: np.ndarray, arc: np.ndarray, normal: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
+def _point_normal(
+    pts: np.ndarray, arc: np.ndarray, normal: np.ndarray, s: float
+) -> tuple[np.ndarray, np.ndarray]:
     x = np.interp(s, arc, pts[:, 0])
     y = np.interp(s, arc, pts[:, 1])
     nx = np.interp(s, arc, normal[:, 0])
@@ -224,12 +245,26 @@ def yard_objects(
         # Front walk from the door: to the driveway or straight to the sidewalk.
         door_u = 0.5 * (plan.u0 + plan.u1)
         if rng.random() < 0.5:
-            paved.append(Paved(frame.quad(door_u - 0.6, door_u + 0.6, -0.25, plan.v_front), int(Material.SIDEWALK), lot.index))
+            paved.append(
+                Paved(
+                    frame.quad(door_u - 0.6, door_u + 0.6, -0.25, plan.v_front),
+                    int(Material.SIDEWALK),
+                    lot.index,
+                )
+            )
         else:
             v_walk = plan.v_front - 1.6
             lo, hi = sorted((door_u, 0.5 * (g0 + g1)))
-            paved.append(Paved(frame.quad(door_u - 0.6, door_u + 0.6, v_walk, plan.v_front), int(Material.SIDEWALK), lot.index))
-            paved.append(Paved(frame.quad(lo, hi, v_walk - 0.6, v_walk + 0.6), int(Material.SIDEWALK), lot.index))
+            paved.append(
+                Paved(
+                    frame.quad(door_u - 0.6, door_u + 0.6, v_walk, plan.v_front),
+                    int(Material.SIDEWALK),
+                    lot.index,
+                )
+            )
+            paved.append(
+                Paved(frame.quad(lo, hi, v_walk - 0.6, v_walk + 0.6), int(Material.SIDEWALK), lot.index)
+            )
         # Mulch bed along the front with shrubs.
         bed_u0, bed_u1 = plan.u0, plan.u1
         if plan.garage_u0 >= plan.u1 - 0.1:
@@ -237,17 +272,31 @@ def yard_objects(
         elif plan.garage_u1 <= plan.u0 + 0.1:
             bed_u0 = max(bed_u0, plan.garage_u1)
         bed_depth = float(rng.uniform(1.0, 2.0))
-        paved.append(Paved(frame.quad(bed_u0, bed_u1, plan.v_front - bed_depth, plan.v_front), int(Material.GARDEN_MULCH), lot.index))
+        paved.append(
+            Paved(
+                frame.quad(bed_u0, bed_u1, plan.v_front - bed_depth, plan.v_front),
+                int(Material.GARDEN_MULCH),
+                lot.index,
+            )
+        )
         for u in np.arange(bed_u0 + 0.8, bed_u1 - 0.5, float(rng.uniform(1.2, 2.2))):
             if rng.random() < 0.75:
-                shrubs.append((frame.world(float(u), plan.v_front - bed_depth / 2), float(rng.uniform(0.4, 0.8))))
+                shrubs.append(
+                    (frame.world(float(u), plan.v_front - bed_depth / 2), float(rng.uniform(0.4, 0.8)))
+                )
         # Patio behind the house.
         back_room = depth - plan.v_back
         if back_room > 6.0:
             patio_d = float(rng.uniform(2.5, min(5.0, back_room - 3.0)))
             pu0 = float(rng.uniform(plan.u0, 0.5 * (plan.u0 + plan.u1)))
             pu1 = min(plan.u1, pu0 + float(rng.uniform(3.5, 7.0)))
-            paved.append(Paved(frame.quad(pu0, pu1, plan.v_back - 0.1, plan.v_back + patio_d), int(rng.choice([Material.PATIO, Material.PAVERS])), lot.index))
+            paved.append(
+                Paved(
+                    frame.quad(pu0, pu1, plan.v_back - 0.1, plan.v_back + patio_d),
+                    int(rng.choice([Material.PATIO, Material.PAVERS])),
+                    lot.index,
+                )
+            )
             # A pool where the back yard is deep enough.
             if back_room > 14.0 and rng.random() < spec.pool_fraction * 1.6:
                 pl = float(rng.uniform(3.2, 5.0))
@@ -258,8 +307,16 @@ def yard_objects(
                 center = frame.world(cu, cv)
                 angle = frame.angle_u_rad
                 deck = 1.0
-                paved.append(Paved(frame.quad(cu - pl - deck, cu + pl + deck, cv - pw - deck, cv + pw + deck), int(Material.POOL_DECK), lot.index))
-                pools.append(Pool(center, pl, pw, angle, "kidney" if rng.random() < 0.3 else "rect", lot.index))
+                paved.append(
+                    Paved(
+                        frame.quad(cu - pl - deck, cu + pl + deck, cv - pw - deck, cv + pw + deck),
+                        int(Material.POOL_DECK),
+                        lot.index,
+                    )
+                )
+                pools.append(
+                    Pool(center, pl, pw, angle, "kidney" if rng.random() < 0.3 else "rect", lot.index)
+                )
     # Fences around the back yard (shared lines between neighbours are drawn twice, harmlessly).
     if rng.random() < 0.65:
         p = np.asarray(lot.polygon_m)
@@ -271,7 +328,9 @@ def yard_objects(
         centre = p.mean(axis=0)
         pts = pts + (centre - pts) * (inset / np.maximum(np.hypot(*(centre - pts).T), 1e-6))[:, None]
         mat = Material.FENCE_WOOD if rng.random() < 0.6 else Material.FENCE_VINYL
-        fences.append(Fence(tuple((float(x), float(y)) for x, y in pts), float(rng.uniform(1.2, 1.9)), int(mat)))
+        fences.append(
+            Fence(tuple((float(x), float(y)) for x, y in pts), float(rng.uniform(1.2, 1.9)), int(mat))
+        )
     elif rng.random() < 0.4:
         # A hedge along one side boundary instead.
         p = np.asarray(lot.polygon_m)
@@ -279,7 +338,13 @@ def yard_objects(
         centre = p.mean(axis=0)
         a = a + (centre - a) * 0.6 / max(float(np.hypot(*(centre - a))), 1e-6)
         b = b + (centre - b) * 0.6 / max(float(np.hypot(*(centre - b))), 1e-6)
-        hedges.append(Hedge(((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))), float(rng.uniform(1.2, 2.2)), float(rng.uniform(0.8, 1.4))))
+        hedges.append(
+            Hedge(
+                ((float(a[0]), float(a[1])), (float(b[0]), float(b[1]))),
+                float(rng.uniform(1.2, 2.2)),
+                float(rng.uniform(0.8, 1.4)),
+            )
+        )
     return paved, pools, fences, hedges, shrubs
 
 

@@ -15,11 +15,10 @@ def value_noise(shape: tuple[int, int], scale_px: float, rng: np.random.Generato
     """float32 [H, W] noise with feature size ``scale_px``, zero mean and unit std."""
     rows, cols = shape
     if scale_px <= 1.0:
-        field = rng.standard_normal((rows, cols), dtype=np.float32)
-        return field
+        return rng.standard_normal((rows, cols), dtype=np.float32)
     small = (max(2, int(rows / scale_px) + 2), max(2, int(cols / scale_px) + 2))
     grid = rng.standard_normal(small, dtype=np.float32)
-    field = cv2.resize(grid, (cols, rows), interpolation=cv2.INTER_CUBIC)
+    field: np.ndarray = cv2.resize(grid, (cols, rows), interpolation=cv2.INTER_CUBIC)
     sample = field[::7, ::7]  # statistics of a subsample are plenty for normalising
     std = float(sample.std()) or 1.0
     field -= float(sample.mean())

@@ -177,7 +177,9 @@ class LayoutObjects:
             "cars": Car,
             "parking_slots": ParkingSlot,
         }
-        kwargs: dict[str, Any] = {name: tuple(make(t, item) for item in data[name]) for name, t in types.items()}
+        kwargs: dict[str, Any] = {
+            name: tuple(make(t, item) for item in data[name]) for name, t in types.items()
+        }
         kwargs["construction_sites"] = tup(data["construction_sites"])
         return cls(**kwargs)
 

@@ -64,7 +64,9 @@ def render_ground(
     if ground.cloud_cover > 0.0:
         # ... times the light let through by cloud shadows (which also dim the sky a little).
         cloud = cloud_shadow(lay.shape, lay.gsd_m, ground, lay.spec.seed)
-        shade = cv2.multiply(shade, cv2.convertScaleAbs(cloud, alpha=-0.88 * 255, beta=255), scale=1.0 / 255.0)
+        shade = cv2.multiply(
+            shade, cv2.convertScaleAbs(cloud, alpha=-0.88 * 255, beta=255), scale=1.0 / 255.0
+        )
         sky = cv2.convertScaleAbs(cloud, alpha=-0.12 * 255, beta=255)
         del cloud
     sun_tint, sky_tint, exposure = _illumination(sun)
@@ -72,14 +74,18 @@ def render_ground(
     levels = np.arange(256, dtype=np.float64) / _SHADE_SCALE
     light = np.empty((256, 1, 3), dtype=np.uint8)
     for c in range(3):
-        value = exposure * (DIRECT * sun_tint[c] * levels + (0.0 if sky is not None else AMBIENT * sky_tint[c]))
+        value = exposure * (
+            DIRECT * sun_tint[c] * levels + (0.0 if sky is not None else AMBIENT * sky_tint[c])
+        )
         light[:, 0, c] = np.clip(np.round(value * _LIGHT_SCALE), 0, 255)
     light_img = cv2.LUT(cv2.merge([shade, shade, shade]), light)
     del shade
     if sky is not None:
         sky_lut = np.empty((256, 1, 3), dtype=np.uint8)
         for c in range(3):
-            sky_lut[:, 0, c] = np.clip(np.round(exposure * AMBIENT * sky_tint[c] * np.arange(256) / 255.0 * _LIGHT_SCALE), 0, 255)
+            sky_lut[:, 0, c] = np.clip(
+                np.round(exposure * AMBIENT * sky_tint[c] * np.arange(256) / 255.0 * _LIGHT_SCALE), 0, 255
+            )
         light_img = cv2.add(light_img, cv2.LUT(cv2.merge([sky, sky, sky]), sky_lut))
         del sky
     # Texture factor per pixel: 1 + amplitude(material) * detail (128 = 1.0), one look-up.
@@ -175,7 +181,9 @@ def _composite(layout: Layout, leaf_off: bool) -> tuple[np.ndarray, np.ndarray, 
     return layout._cache[key]  # type: ignore[no-any-return]
 
 
-def _albedo(layout: Layout, mat_vis: np.ndarray, season: str, ground: GroundCondition, leaf_off: bool) -> np.ndarray:
+def _albedo(
+    layout: Layout, mat_vis: np.ndarray, season: str, ground: GroundCondition, leaf_off: bool
+) -> np.ndarray:
     """uint8 [H, W, 3] albedo with seasonal overlays (leaves, branches) and wetness."""
     pal = palette(season)
     m3 = cv2.merge([mat_vis, mat_vis, mat_vis])
@@ -198,8 +206,8 @@ def _overlay_branches(layout: Layout, albedo: np.ndarray, *, snow: bool) -> None
         layout._cache[key] = (idx, density.ravel()[idx])
     idx, values = layout._cache[key]
     flat = albedo.reshape(-1, 3)
-    alpha = (values.astype(np.float32) * (0.6 / 255.0))[:, None]
-    bark = np.array([112, 102, 92] if not snow else [96, 90, 86], dtype=np.float32)
+    alpha = (values.astype(np.float32) * ((0.6 if snow else 0.75) / 255.0))[:, None]
+    bark = np.array([74, 66, 58] if not snow else [96, 90, 86], dtype=np.float32)
     flat[idx] = (flat[idx] * (1.0 - alpha) + bark * alpha).astype(np.uint8)
 
 
@@ -210,11 +218,22 @@ def _overlay_fallen_leaves(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarr
         g = layout.gsd_m
         deciduous = (layout.canopy > 0) & (layout.canopy < int(Material.TREE_SPRUCE_0))
         h, w = layout.shape
-        small = cv2.resize(deciduous.astype(np.float32), (w // 8 + 1, h // 8 + 1), interpolation=cv2.INTER_AREA)
+        small = cv2.resize(
+            deciduous.astype(np.float32), (w // 8 + 1, h // 8 + 1), interpolation=cv2.INTER_AREA
+        )
         small = cv2.GaussianBlur(small, (0, 0), 2.5 / (8 * g))
         density = cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
         sem = SEMANTIC_OF_MATERIAL[mat_vis]
-        ground_like = np.isin(sem, [SemanticClass.LAWN, SemanticClass.GRASS, SemanticClass.SIDEWALK, SemanticClass.DRIVEWAY, SemanticClass.GARDEN_BED])
+        ground_like = np.isin(
+            sem,
+            [
+                SemanticClass.LAWN,
+                SemanticClass.GRASS,
+                SemanticClass.SIDEWALK,
+                SemanticClass.DRIVEWAY,
+                SemanticClass.GARDEN_BED,
+            ],
+        )
         speck = layout.ground_detail.astype(np.float32) * (1.0 / 127.0)
         # Leaves lie where the crown was above and the fine texture is high.
         mask = ground_like & (speck + 1.4 * density > 1.05)
@@ -244,12 +263,10 @@ def _wet(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray, wetness: float
         Material.MARKING_WHITE,
         Material.MARKING_YELLOW,
     ]
-    for m in paved_like:
-        factor[m] = 1.0 - 0.42 * wetness
-    for m in range(int(Material.ROOF_0), int(Material.ROOF_TRIM_9) + 1):
-        factor[m] = 1.0 - 0.18 * wetness
-    for m in range(int(Material.LAWN_0), int(Material.LAWN_5) + 1):
-        factor[m] = 1.0 - 0.1 * wetness
+    for material in paved_like:
+        factor[material] = 1.0 - 0.42 * wetness
+    factor[int(Material.ROOF_0) : int(Material.ROOF_TRIM_9) + 1] = 1.0 - 0.18 * wetness
+    factor[int(Material.LAWN_0) : int(Material.LAWN_5) + 1] = 1.0 - 0.1 * wetness
     factor[Material.GRASS] = factor[Material.GRASS_ROUGH] = 1.0 - 0.1 * wetness
     f = cv2.LUT(mat_vis, factor.reshape(1, 256))
     for c in range(3):
@@ -270,7 +287,9 @@ def cloud_shadow(shape: tuple[int, int], gsd_m: float, ground: GroundCondition, 
     # Build at 1/8 resolution (clouds have 50-200 m features), then upsample.
     small_shape = (rows // 8 + 1, cols // 8 + 1)
     small_gsd = gsd_m * 8
-    field = value_noise(small_shape, 120.0 / small_gsd, rng) + 0.45 * value_noise(small_shape, 35.0 / small_gsd, rng)
+    field = value_noise(small_shape, 120.0 / small_gsd, rng) + 0.45 * value_noise(
+        small_shape, 35.0 / small_gsd, rng
+    )
     threshold = float(np.quantile(field, 1.0 - ground.cloud_cover))
     soft = np.clip((field - threshold) / 0.35 + 0.5, 0.0, 1.0).astype(np.float32)
     return cv2.resize(soft, (cols, rows), interpolation=cv2.INTER_LINEAR)

@@ -128,8 +128,8 @@ def intersections(streets: tuple[Street, ...]) -> list[list[tuple[float, int, tu
             for s_i, s_j, point in segment_intersections(arrays[i], arrays[j]):
                 result[i].append((s_i, j, point))
                 result[j].append((s_j, i, point))
-        # A street that ends on another (T junction, cul-de-sac stem) meets it near its end.
-    for i, street in enumerate(streets):
+    # A street that ends on another (T junction, cul-de-sac stem) meets it near its end.
+    for i in range(len(streets)):
         pts = arrays[i]
         for end_index, s_end in ((0, 0.0), (-1, None)):
             end = pts[end_index]
@@ -150,7 +150,7 @@ def draw_markings(material: np.ndarray, streets: tuple[Street, ...], gsd_m: floa
     crossings = intersections(streets)
     for i, street in enumerate(streets):
         pts = np.asarray(street.points_m)
-        arc, tangent, normal = polyline_frames(pts)
+        arc, _tangent, normal = polyline_frames(pts)
         half = street.carriageway_m / 2.0
         # Keep paint out of the junction boxes.
         keep = np.ones(len(pts), dtype=bool)

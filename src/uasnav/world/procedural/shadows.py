@@ -13,6 +13,7 @@ and never its own footprint (its own facets are shaded by their normal, not cast
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import cv2
@@ -29,7 +30,7 @@ _RING20 = np.stack([np.cos(np.linspace(0, 2 * np.pi, 20)), np.sin(np.linspace(0,
 _RING12 = np.stack([np.cos(np.linspace(0, 2 * np.pi, 12)), np.sin(np.linspace(0, 2 * np.pi, 12))], 1)
 _FULL = 255
 _CANOPY = 225  # a leafy crown lets a little light through
-_BARE = 40  # leaf-off branches: a faint lace
+_BARE = 70  # leaf-off branches (a lace: about half the pixels of the crown's shadow)
 
 
 def shadow_vector_m(sun: SunPosition) -> np.ndarray:
@@ -38,7 +39,9 @@ def shadow_vector_m(sun: SunPosition) -> np.ndarray:
     return np.array([-math.sin(sun.azimuth_rad) * cot, math.cos(sun.azimuth_rad) * cot])
 
 
-def shadow_mask(layout: Layout, sun: SunPosition, *, leaf_off: bool = False, soften: bool = True) -> np.ndarray:
+def shadow_mask(
+    layout: Layout, sun: SunPosition, *, leaf_off: bool = False, soften: bool = True
+) -> np.ndarray:
     """float32 [H, W] cast-shadow strength on the visible surface (0 lit .. 1 fully shaded).
 
     ``leaf_off``: deciduous crowns are bare (winter), so they cast only thin shadows and the
@@ -49,7 +52,9 @@ def shadow_mask(layout: Layout, sun: SunPosition, *, leaf_off: bool = False, sof
     return out
 
 
-def shadow_mask_u8(layout: Layout, sun: SunPosition, *, leaf_off: bool = False, soften: bool = True) -> np.ndarray:
+def shadow_mask_u8(
+    layout: Layout, sun: SunPosition, *, leaf_off: bool = False, soften: bool = True
+) -> np.ndarray:
     """uint8 [H, W] cast-shadow strength (0 lit .. 255 fully shaded); see :func:`shadow_mask`."""
     ground, elevated = shadow_masks(layout, sun, leaf_off=leaf_off)
     cv2.copyTo(elevated, _elevated_receivers(layout, leaf_off), ground)
@@ -72,7 +77,9 @@ def _elevated_receivers(layout: Layout, leaf_off: bool) -> np.ndarray:
     return layout._cache[key]  # type: ignore[no-any-return]
 
 
-def shadow_masks(layout: Layout, sun: SunPosition, *, leaf_off: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def shadow_masks(
+    layout: Layout, sun: SunPosition, *, leaf_off: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """(ground, elevated) uint8 [H, W] shadow masks (0..255)."""
     shape = layout.shape
     g = layout.gsd_m
@@ -81,9 +88,22 @@ def shadow_masks(layout: Layout, sun: SunPosition, *, leaf_off: bool = False) ->
     elevated = np.zeros(shape, dtype=np.uint8)
     objects = layout.objects
     # Low-opacity casters first, so opaque ones drawn later win where they overlap.
+    bare_trees = [t for t in objects.trees if leaf_off and t.species in DECIDUOUS]
+    if bare_trees:
+        # Leaf-off crowns cast a lace of branch shadows, not a solid ellipse.
+        lace_g = np.zeros(shape, dtype=np.uint8)
+        lace_e = np.zeros(shape, dtype=np.uint8)
+        for tree in bare_trees:
+            _tree_shadow(lace_g, lace_e, tree, d, g, _BARE)
+        holes = layout.ground_detail < 8
+        lace_g[holes] = 0
+        lace_e[holes] = 0
+        np.maximum(ground, lace_g, out=ground)
+        np.maximum(elevated, lace_e, out=elevated)
+        del lace_g, lace_e, holes
     for tree in objects.trees:
-        bare = leaf_off and tree.species in DECIDUOUS
-        _tree_shadow(ground, elevated, tree, d, g, _BARE if bare else _CANOPY)
+        if not (leaf_off and tree.species in DECIDUOUS):
+            _tree_shadow(ground, elevated, tree, d, g, _CANOPY)
     for fence in objects.fences:
         _polyline_shadow(ground, fence.points_m, fence.width_m, fence.height_m, d, g, 210)
     for hedge in objects.hedges:
@@ -115,7 +135,9 @@ def footprints_of(building: Building) -> list[np.ndarray]:
     return [rect_corners(p.center_m, p.half_length_m, p.half_width_m, p.angle_rad) for p in building.parts]
 
 
-def _tree_shadow(ground: np.ndarray, elevated: np.ndarray, t: Tree, d: np.ndarray, g: float, value: int) -> None:
+def _tree_shadow(
+    ground: np.ndarray, elevated: np.ndarray, t: Tree, d: np.ndarray, g: float, value: int
+) -> None:
     cx, cy = t.center_m
     radius = t.radius_m
     top, base = t.height_m, t.crown_base_m
@@ -161,7 +183,9 @@ def _circle_args(center_m: np.ndarray, radius_m: float, g: float) -> tuple[tuple
     return (int(p[0]), int(p[1])), round(radius_m / g * (1 << SHIFT))
 
 
-def _fill_ellipse(img: np.ndarray, center_m: np.ndarray, a_m: float, b_m: float, angle_deg: float, g: float, value: int) -> None:
+def _fill_ellipse(
+    img: np.ndarray, center_m: np.ndarray, a_m: float, b_m: float, angle_deg: float, g: float, value: int
+) -> None:
     p = to_px_fixed([tuple(center_m)], g)[0]
     axes = (round(a_m / g * (1 << SHIFT)), round(b_m / g * (1 << SHIFT)))
     cv2.ellipse(img, (int(p[0]), int(p[1])), axes, angle_deg, 0, 360, value, -1, cv2.LINE_8, SHIFT)
@@ -172,7 +196,9 @@ def _fill_hull(img: np.ndarray, pts_m: np.ndarray, g: float, value: int) -> None
     cv2.fillConvexPoly(img, hull, value, cv2.LINE_8, SHIFT)
 
 
-def _roi(shape: tuple[int, ...], pts_m: np.ndarray, pad_m: float, g: float) -> tuple[int, int, int, int] | None:
+def _roi(
+    shape: tuple[int, ...], pts_m: np.ndarray, pad_m: float, g: float
+) -> tuple[int, int, int, int] | None:
     c0 = max(0, math.floor((pts_m[:, 0].min() - pad_m) / g) - 1)
     c1 = min(shape[1], math.ceil((pts_m[:, 0].max() + pad_m) / g) + 2)
     r0 = max(0, math.floor((pts_m[:, 1].min() - pad_m) / g) - 1)
@@ -182,7 +208,9 @@ def _roi(shape: tuple[int, ...], pts_m: np.ndarray, pad_m: float, g: float) -> t
     return r0, r1, c0, c1
 
 
-def _fill_hull_excluding(img: np.ndarray, pts_m: np.ndarray, exclude_m: list[np.ndarray], g: float, value: int) -> None:
+def _fill_hull_excluding(
+    img: np.ndarray, pts_m: np.ndarray, exclude_m: list[np.ndarray], g: float, value: int
+) -> None:
     """Fill the hull of ``pts_m`` except the polygons ``exclude_m``, keeping the max with ``img``."""
     bbox = _roi(img.shape, pts_m, 0.0, g)
     if bbox is None:
@@ -196,14 +224,22 @@ def _fill_hull_excluding(img: np.ndarray, pts_m: np.ndarray, exclude_m: list[np.
     np.maximum(img[r0:r1, c0:c1], scratch, out=img[r0:r1, c0:c1])
 
 
-def _polyline_shadow(img: np.ndarray, points_m: tuple[tuple[float, float], ...], width_m: float, height_m: float, d: np.ndarray, g: float, value: int) -> None:
+def _polyline_shadow(
+    img: np.ndarray,
+    points_m: tuple[tuple[float, float], ...],
+    width_m: float,
+    height_m: float,
+    d: np.ndarray,
+    g: float,
+    value: int,
+) -> None:
     pts = np.asarray(points_m, dtype=np.float64)
     if len(pts) == 2 and points_m[0] == points_m[1]:
         # A shrub: a disc swept to its top.
         ring = pts[0] + 0.5 * width_m * _RING12
         _fill_hull(img, np.concatenate([ring, ring + d * height_m]), g, value)
         return
-    for a, b in zip(pts[:-1], pts[1:], strict=True):
+    for a, b in itertools.pairwise(pts):
         seg = np.array([a, b])
         _polyline_shadow_pts(img, np.concatenate([seg, seg + d * height_m]), width_m, g, value)
 

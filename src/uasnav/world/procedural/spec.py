@@ -24,8 +24,12 @@ class LayoutSpec(FrozenModel):
     gsd_m: float = Field(default=0.1, gt=0.0, le=1.0, description="ground sample distance, m/px")
     seed: int = Field(default=0, ge=0)
     street_spacing_m: float = Field(default=92.0, ge=50.0, le=300.0, description="between east-west streets")
-    cross_street_spacing_m: float = Field(default=190.0, ge=80.0, le=600.0, description="between cross streets")
-    street_curvature: float = Field(default=1.0, ge=0.0, le=2.0, description="0 straight grid, 1 suburban curves")
+    cross_street_spacing_m: float = Field(
+        default=190.0, ge=80.0, le=600.0, description="between cross streets"
+    )
+    street_curvature: float = Field(
+        default=1.0, ge=0.0, le=2.0, description="0 straight grid, 1 suburban curves"
+    )
     lot_frontage_m: tuple[float, float] = (17.0, 25.0)
     lot_depth_m: tuple[float, float] = (30.0, 40.0)
     vacant_lot_fraction: float = Field(default=0.05, ge=0.0, le=0.5)
@@ -47,7 +51,9 @@ class LayoutSpec(FrozenModel):
         for name in ("lot_frontage_m", "lot_depth_m"):
             low, high = getattr(self, name)
             if not 8.0 <= low <= high <= 80.0:
-                raise ValueError(f"{name} must be (low, high) with 8 <= low <= high <= 80 m, got {(low, high)}")
+                raise ValueError(
+                    f"{name} must be (low, high) with 8 <= low <= high <= 80 m, got {(low, high)}"
+                )
         return self
 
     @property

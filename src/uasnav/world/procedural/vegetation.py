@@ -34,7 +34,9 @@ _PARK_SPECIES = (
 )
 
 
-def make_tree(index: int, center: Point, rng: np.random.Generator, *, park: bool = False, species: str | None = None) -> Tree:
+def make_tree(
+    index: int, center: Point, rng: np.random.Generator, *, park: bool = False, species: str | None = None
+) -> Tree:
     table = _PARK_SPECIES if park else _YARD_SPECIES
     weights = np.array([w for _, w, _, _ in table])
     row = table[int(rng.choice(len(table), p=weights / weights.sum()))]
@@ -97,7 +99,9 @@ def street_trees(
                         clear = False
                         break
                 if clear:
-                    tree = make_tree(first_index + len(trees), (float(p[0]), float(p[1])), rng, species=species)
+                    tree = make_tree(
+                        first_index + len(trees), (float(p[0]), float(p[1])), rng, species=species
+                    )
                     trees.append(tree)
     return trees
 
@@ -120,14 +124,16 @@ def park_trees(
     gx = gx + rng.uniform(-0.45, 0.45, gx.shape) * spacing_m
     gy = gy + rng.uniform(-0.45, 0.45, gy.shape) * spacing_m
     # Clusters: a smooth field of ~60 m features decides where the woods are.
-    small = rng.standard_normal((max(2, int(rows * mask_gsd_m / 60) + 2), max(2, int(cols * mask_gsd_m / 60) + 2))).astype(np.float32)
+    small = rng.standard_normal(
+        (max(2, int(rows * mask_gsd_m / 60) + 2), max(2, int(cols * mask_gsd_m / 60) + 2))
+    ).astype(np.float32)
     cluster = cv2.resize(small, (cols, rows), interpolation=cv2.INTER_CUBIC)
     ci = np.clip((gy / mask_gsd_m).astype(int), 0, rows - 1)
     cj = np.clip((gx / mask_gsd_m).astype(int), 0, cols - 1)
     free = free_mask[ci, cj] > 0
     keep_p = np.clip(0.15 + 0.6 * cluster[ci, cj], 0.02, 0.95)
     keep = free & (rng.random(gx.shape) < keep_p)
-    trees = []
+    trees: list[Tree] = []
     for x, y in zip(gx[keep], gy[keep], strict=True):
         trees.append(make_tree(first_index + len(trees), (float(x), float(y)), rng, park=True))
     return trees
@@ -164,7 +170,11 @@ def rasterize_trees(
         phase = rng.uniform(0.0, 2 * np.pi, k.size)
         # The outline wobble is a function of bearing only: tabulate it, then look it up.
         table_angle = np.linspace(-np.pi, np.pi, 257, dtype=np.float32)
-        table = (amp[:, None] * np.cos(k[:, None] * table_angle[None, :] + phase[:, None])).sum(axis=0).astype(np.float32)
+        table = (
+            (amp[:, None] * np.cos(k[:, None] * table_angle[None, :] + phase[:, None]))
+            .sum(axis=0)
+            .astype(np.float32)
+        )
         wobble = table[((bearing + np.float32(np.pi)) * np.float32(256 / (2 * np.pi))).astype(np.intp)]
         cl = clump[r0:r1, c0:c1]
         if tree.species == "spruce":
@@ -237,12 +247,28 @@ def draw_branches(trees: tuple[Tree, ...], shape: tuple[int, int], gsd_m: float,
         patch = np.zeros((size, size), dtype=np.uint8)
         pcx, pcy = cx - x0, cy - y0
         for k in range(1, 4):
-            cv2.circle(patch, (round(pcx * 8), round(pcy * 8)), round(r_px * (1.0 - 0.25 * k) * 8), 28 * k, -1, cv2.LINE_AA, 3)
+            cv2.circle(
+                patch,
+                (round(pcx * 8), round(pcy * 8)),
+                round(r_px * (1.0 - 0.25 * k) * 8),
+                28 * k,
+                -1,
+                cv2.LINE_AA,
+                3,
+            )
         n_limbs = int(rng.integers(7, 14))
         base_angles = np.sort(rng.uniform(0, 2 * np.pi, n_limbs))
         for angle in base_angles:
             _branch(patch, rng, (pcx, pcy), float(angle), r_px * float(rng.uniform(0.55, 0.95)), 2, 220)
-        cv2.circle(patch, (round(pcx * 8), round(pcy * 8)), round(max(1.5, 0.22 / gsd_m) * 8), 255, -1, cv2.LINE_AA, 3)
+        cv2.circle(
+            patch,
+            (round(pcx * 8), round(pcy * 8)),
+            round(max(1.5, 0.22 / gsd_m) * 8),
+            255,
+            -1,
+            cv2.LINE_AA,
+            3,
+        )
         # Paste with max so overlapping crowns keep each other's limbs.
         ys0, xs0 = max(0, y0), max(0, x0)
         ys1, xs1 = min(shape[0], y0 + size), min(shape[1], x0 + size)
@@ -271,11 +297,22 @@ def _branch(
         _line(img, (x, y), (ex, ey), value, max(1, width - i // 2))
         if depth < 2 and i >= 1 and rng.random() < 0.8:
             side = float(rng.choice([-1.0, 1.0]))
-            _branch(img, rng, (ex, ey), angle + side * float(rng.uniform(0.4, 0.9)), length * 0.45, max(1, width - 1), value - 40, depth + 1)
+            _branch(
+                img,
+                rng,
+                (ex, ey),
+                angle + side * float(rng.uniform(0.4, 0.9)),
+                length * 0.45,
+                max(1, width - 1),
+                value - 40,
+                depth + 1,
+            )
         x, y = ex, ey
 
 
-def _line(img: np.ndarray, a: tuple[float, float], b: tuple[float, float], value: int, thickness: int) -> None:
+def _line(
+    img: np.ndarray, a: tuple[float, float], b: tuple[float, float], value: int, thickness: int
+) -> None:
     pa = (round(a[0] * 8), round(a[1] * 8))
     pb = (round(b[0] * 8), round(b[1] * 8))
     cv2.line(img, pa, pb, value, thickness, cv2.LINE_AA, 3)

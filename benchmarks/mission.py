@@ -1,0 +1,84 @@
+"""Mission benchmark: lockstep speed, and SITL success against the simulator's speed factor.
+
+Prints, in one run:
+
+* lockstep: simulated mission time, wall time, and their ratio (the real-time factor);
+* sitl at ``--speed 1``: success, final error, path ratio;
+* sitl at increasing speed factors (``--speeds``): the highest one at which the mission still
+  succeeds (the agent's recognition latency is what limits it: at x8 a 0.1 s match is 0.8 s of
+  flight).
+
+Default: a 3 x 3 block (start and goal at opposite corners, 4 steps) so that the whole benchmark
+takes a few minutes on 2 cores; ``--full`` flies the catalog's ``residential-block`` (18 steps).
+
+    python benchmarks/mission.py [--full] [--speeds 1,2,4,8] [--backend sift] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import tempfile
+import time
+from pathlib import Path
+
+SMALL_OVERRIDES = [
+    "world_overrides={area_width_m: 120.0, area_height_m: 90.0, grid: {rows: 3, cols: 3}}",
+    "start=r2c0",
+    "goal=r0c2",
+    "policy.kind=oracle",
+    "time_limit_s=400",
+]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--full", action="store_true", help="fly the full residential-block mission")
+    parser.add_argument("--speeds", default="1,2,4,8", help="SITL speed factors to try, ascending")
+    parser.add_argument("--backend", default="sift", help="vision preset")
+    parser.add_argument("--out", type=Path, default=None, help="keep the results folders here")
+    parser.add_argument("--skip-sitl", action="store_true")
+    args = parser.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+
+    from uasnav.missions.runner import run_mission
+    from uasnav.missions.spec import resolve_mission
+
+    overrides = [] if args.full else list(SMALL_OVERRIDES)
+    overrides.append(f"vision.backend={args.backend}")
+    out = args.out or Path(tempfile.mkdtemp(prefix="uasnav-bench-"))
+    label = "residential-block (10x10, 18 steps)" if args.full else "3x3 block (4 steps)"
+    print(f"mission benchmark: {label}, vision {args.backend}; results under {out}")
+
+    spec = resolve_mission("residential-block", overrides)
+    started = time.perf_counter()
+    result = run_mission(spec, out / "lockstep", mode="lockstep", progress=False)
+    wall_s = time.perf_counter() - started
+    sim_s = result.mission_time_s or float("nan")
+    print(
+        f"lockstep: {'success' if result.success else 'FAILED'}; mission {sim_s:.1f} s simulated in "
+        f"{result.wall_time_s:.1f} s wall ({wall_s:.1f} s incl. set-up) -> {sim_s / result.wall_time_s:.2f} x real time; "
+        f"final error {result.final_error_m:.2f} m; path ratio {result.path_ratio:.3f}; "
+        f"frame latency p50 {result.latency_s.get('p50') or float('nan'):.3f} s"
+    )
+    if args.skip_sitl:
+        return 0
+    best = None
+    for text in args.speeds.split(","):
+        speed = float(text)
+        sitl = resolve_mission("residential-block", [*overrides, f"sim.speed_factor={speed}"])
+        result = run_mission(sitl, out / f"sitl-x{speed:g}", mode="sitl", progress=False)
+        error = "n/a" if result.final_error_m is None else f"{result.final_error_m:.2f} m"
+        print(
+            f"sitl x{speed:g}: {'success' if result.success else 'FAILED'} ({result.reason}); "
+            f"mission {result.mission_time_s or float('nan'):.1f} s (agent clock), wall {result.wall_time_s:.1f} s; final error {error}"
+        )
+        if not result.success:
+            break
+        best = speed
+    print(f"sitl: highest speed factor that still succeeds: {'none' if best is None else f'x{best:g}'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

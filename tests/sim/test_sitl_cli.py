@@ -1,0 +1,70 @@
+"""`uasnav sim` as a user runs it: prints the URLs, serves MAVLink, stops cleanly on SIGTERM."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+from sitl_support import free_udp_port, wait_until
+
+from uasnav.sim.telemetry_log import read_tlog
+
+pytestmark = pytest.mark.sitl
+
+
+def test_uasnav_sim_serves_mavlink_and_stops_cleanly_on_sigterm(tmp_path: Path) -> None:
+    api_port, gcs_port = free_udp_port(), free_udp_port()
+    command = [
+        sys.executable, "-m", "uasnav.cli", "sim", "--no-camera", "--speed", "2",
+        "--api-port", str(api_port), "--api-local-port", "0",
+        "--gcs-port", str(gcs_port), "--gcs-local-port", "0",
+        "--log-dir", str(tmp_path), "--param", "MIS_TAKEOFF_ALT=7",
+    ]  # fmt: skip
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(process.stdout.readline, "")), daemon=True)
+    reader.start()
+    try:
+        wait_until(lambda: any("Ctrl-C" in line for line in lines), 30, what="the banner")
+        banner = "".join(lines)
+        assert f"udpin://127.0.0.1:{api_port}" in banner and f"udpin:127.0.0.1:{gcs_port}" in banner
+        conn = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{api_port}", source_system=245, source_component=190
+        )
+        try:
+            assert conn.wait_heartbeat(timeout=5) is not None
+            conn.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
+            value = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
+            assert value is not None and value.param_value == pytest.approx(7.0)
+        finally:
+            conn.close()
+        started = time.monotonic()
+        process.send_signal(signal.SIGTERM)
+        assert process.wait(10) == 0
+        assert time.monotonic() - started < 10
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(5)
+        reader.join(2)
+    assert "stopped at t=" in "".join(lines)
+    messages = read_tlog(tmp_path / "flight.tlog")  # flushed and closed on SIGTERM
+    assert any(m.get_type() == "PARAM_REQUEST_READ" for m in messages)
+    assert (tmp_path / "ground_truth.csv").read_text().count("\n") > 10
+
+
+def test_uasnav_sim_rejects_bad_arguments_in_one_line() -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "uasnav.cli", "sim", "--no-camera", "--param", "NOT_A_PARAM=1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2
+    assert "unknown PX4 parameter 'NOT_A_PARAM'" in result.stderr and "Traceback" not in result.stderr

@@ -1,0 +1,35 @@
+"""The real-time clock honours the speed factor; lockstep runs unpaced."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from uasnav.errors import ConfigError
+from uasnav.sim.clock import RealTimeClock
+from uasnav.sim.simulator import SimConfig, Simulator
+
+
+def test_run_is_paced_at_the_speed_factor() -> None:
+    with Simulator(SimConfig(mavlink=None, camera=False, speed_factor=4.0)) as sim:
+        start = time.monotonic()
+        sim.run(2.0)
+        wall = time.monotonic() - start
+        assert sim.time_s == pytest.approx(2.0, abs=1 / 60)
+        # 2 s of simulation at x4 is 0.5 s of wall time (slack above for a loaded machine).
+        assert 0.45 <= wall <= 1.2
+        start = time.monotonic()
+        sim.advance(4.0)  # lockstep: as fast as the CPU allows
+        assert time.monotonic() - start < 1.0
+
+
+def test_clock_rejects_bad_factors_and_rebases_after_a_stall() -> None:
+    with pytest.raises(ConfigError, match="speed factor must be > 0"):
+        RealTimeClock(0.0)
+    clock = RealTimeClock(1.0, max_lag_s=0.1)
+    clock.start(0.0)
+    time.sleep(0.3)  # a stall longer than max_lag_s
+    assert clock.time_until(0.0) == 0.0 and clock.overruns == 1
+    assert clock.time_until(0.05) == pytest.approx(0.05, abs=0.02)  # no burst to catch up
+    assert clock.link_time_s() == pytest.approx(0.3, abs=0.1)
