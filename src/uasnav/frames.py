@@ -196,6 +196,10 @@ def yaw_enu_from_ned(yaw_ned_rad: float) -> float:
 
 # --- geodetic ---------------------------------------------------------------------------------
 
+_WGS84_A = 6378137.0
+_WGS84_F = 1.0 / 298.257223563
+_WGS84_E2 = _WGS84_F * (2.0 - _WGS84_F)
+
 
 @dataclass(frozen=True)
 class GeoReference:
@@ -242,6 +246,35 @@ class GeoReference:
             np.asarray(lon, dtype=np.float64),
             np.asarray(alt, dtype=np.float64),
         )
+
+    def geodetic_from_enu_point(
+        self, east_m: float, north_m: float, up_m: float
+    ) -> tuple[float, float, float]:
+        """(latitude_deg, longitude_deg, altitude_m) of one ENU point, in plain floats.
+
+        The same WGS84 transform as :meth:`geodetic_from_enu` (ENU -> ECEF -> geodetic, exact
+        to well below a millimetre), written for scalars: telemetry converts a position 50 times
+        per simulated second and pymap3d's array path costs ~0.5 ms a call.
+        """
+        lat0, lon0 = math.radians(self.latitude_deg), math.radians(self.longitude_deg)
+        sl0, cl0, so0, co0 = math.sin(lat0), math.cos(lat0), math.sin(lon0), math.cos(lon0)
+        n0 = _WGS84_A / math.sqrt(1.0 - _WGS84_E2 * sl0 * sl0)
+        x0 = (n0 + self.altitude_m) * cl0 * co0
+        y0 = (n0 + self.altitude_m) * cl0 * so0
+        z0 = (n0 * (1.0 - _WGS84_E2) + self.altitude_m) * sl0
+        x = x0 - so0 * east_m - sl0 * co0 * north_m + cl0 * co0 * up_m
+        y = y0 + co0 * east_m - sl0 * so0 * north_m + cl0 * so0 * up_m
+        z = z0 + cl0 * north_m + sl0 * up_m
+        lon = math.atan2(y, x)
+        p = math.hypot(x, y)
+        lat = math.atan2(z, p * (1.0 - _WGS84_E2))
+        h = 0.0
+        for _ in range(6):  # fixed-point iteration; converges to < 1e-12 rad in 3-4 steps near the surface
+            sin_lat = math.sin(lat)
+            n = _WGS84_A / math.sqrt(1.0 - _WGS84_E2 * sin_lat * sin_lat)
+            h = p / math.cos(lat) - n
+            lat = math.atan2(z, p * (1.0 - _WGS84_E2 * n / (n + h)))
+        return math.degrees(lat), math.degrees(lon), h
 
     def ned_from_geodetic(
         self, latitude_deg: ArrayLike, longitude_deg: ArrayLike, altitude_m: ArrayLike = 0.0

@@ -75,6 +75,12 @@ def test_rejections_as_px4() -> None:
         assert c.set_mode(Px4Mode.AUTO_LOITER).accepted
         assert c.arm().accepted and c.takeoff().accepted
         _run_until(sim, lambda s: s.commander.mode is Px4Mode.AUTO_LOITER, 15.0)
+        # Position and Altitude modes hold (no sticks in SITL).
+        for mode in (Px4Mode.POSCTL, Px4Mode.ALTCTL):
+            assert c.set_mode(mode).accepted
+            before = sim.state.position_enu_m
+            sim.advance(2.0)
+            assert math.dist(sim.state.position_enu_m, before) < 0.3
         outcome = c.disarm()
         assert outcome.result is CommandResult.TEMPORARILY_REJECTED and "not landed" in outcome.text
         assert c.armed
@@ -266,6 +272,42 @@ def test_battery_failsafe_follows_com_low_bat_act(action: int, battery: float, m
     c.update(_flying_state(2.0, battery), link_time_s=2.0)
     assert c.mode is mode
     assert (c.failsafe is not None) == (action != 0)
+
+
+def test_battery_failsafe_lands_a_real_vehicle_when_its_pack_runs_down() -> None:
+    config = SimConfig(
+        mavlink=None,
+        camera=False,
+        battery_initial_charge=0.075,
+        params={"MIS_TAKEOFF_ALT": 5.0, "COM_LOW_BAT_ACT": 2, "BAT_CRIT_THR": 0.07},
+    )
+    with Simulator(config) as sim:
+        c = sim.commander
+        assert c.arm().accepted and c.takeoff().accepted
+        _run_until(sim, lambda s: s.commander.mode is Px4Mode.AUTO_LAND, 60.0)
+        assert sim.state.battery_remaining < 0.07
+        assert c.failsafe is not None and "battery critical" in c.failsafe
+        _run_until(sim, lambda s: not s.commander.armed, 30.0)
+        assert sim.state.on_ground
+
+
+def test_wind_is_rejected_by_the_position_hold() -> None:
+    with Simulator(
+        SimConfig(
+            mavlink=None,
+            camera=False,
+            wind_steady_enu_m_s=(4.0, 0.0, 0.0),
+            wind_gust_std_m_s=1.0,
+            params={"MIS_TAKEOFF_ALT": 5.0},
+        )
+    ) as sim:
+        c = sim.commander
+        c.arm()
+        c.takeoff()
+        _run_until(sim, lambda s: s.commander.mode is Px4Mode.AUTO_LOITER, 20.0)
+        sim.advance(10.0)
+        assert math.hypot(*sim.state.position_enu_m[:2]) < 1.0  # holds against a 4 m/s wind with gusts
+        assert _height(sim) == pytest.approx(5.0, abs=0.5)
 
 
 def test_gps_denied_commander_rejects_position_but_flies_velocity() -> None:

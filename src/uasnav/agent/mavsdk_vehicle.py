@@ -19,10 +19,12 @@ Degrees exist only here: MAVSDK's ``VelocityNedYaw`` and ``EulerAngle`` are in d
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -129,6 +131,8 @@ class MavsdkVehicle:
         self._battery = math.nan
         self._last_update_s = math.nan
         self._subscriptions: list[tuple[Callable[[Any], None], Any]] = []
+        # (monotonic time, roll, pitch, yaw, altitude): the attitude a camera frame was taken at.
+        self._history: deque[tuple[float, float, float, float, float]] = deque(maxlen=400)
         self.velocity_rate_hz = velocity_rate_hz
 
     # --- connection ------------------------------------------------------------------------------
@@ -260,6 +264,22 @@ class MavsdkVehicle:
                 yaw_ned_rad=yaw,
                 battery_remaining=self._battery,
             )
+
+    def telemetry_at(self, time_s: float) -> Telemetry:
+        """The latest snapshot, with attitude and altitude as they were at ``time_s`` (monotonic).
+
+        A frame is processed some 100 ms after it was taken; the tilt correction of its match
+        must use the attitude of that moment, not of now.
+        """
+        current = self.telemetry()
+        with self._lock:
+            samples = list(self._history)
+        if not samples:
+            return current
+        best = min(samples, key=lambda sample: abs(sample[0] - time_s))
+        return dataclasses.replace(
+            current, roll_rad=best[1], pitch_rad=best[2], yaw_ned_rad=best[3], heading_ned_rad=best[3], altitude_m=best[4]
+        )
 
     def now_s(self) -> float:
         return time.monotonic()

@@ -102,6 +102,10 @@ class NavigatorConfig:
     cruise_speed_m_s: float = 5.0
     centering_gain_per_s: float = 0.5
     altitude_gain_per_s: float = 0.8
+    #: slew limit on commanded horizontal velocity: gentle tilts keep the nadir view usable
+    max_accel_m_s2: float = 1.5
+    #: while centring, an unrecognised frame keeps the last command this long, then stops
+    centring_grace_s: float = 0.6
     max_vertical_speed_m_s: float = 1.5
     arrival_radius_m: float = 2.0
     arrival_frames: int = 2
@@ -271,6 +275,8 @@ class Navigator:
         self.estimate: PositionEstimate | None = None
         self._command = VelocityCommand(0.0, 0.0, 0.0, 0.0)
         self._command_time_s = 0.0
+        self._last_send_s = 0.0
+        self._last_fix_s = -math.inf
         self._state_entered_s = 0.0
         self._travel_since_fix_m = 0.0
         self._arrival_count = 0
@@ -304,6 +310,10 @@ class Navigator:
         if math.isfinite(telemetry.altitude_m):
             down = self.config.altitude_gain_per_s * (telemetry.altitude_m - self.config.altitude_m)
             down = max(-self.config.max_vertical_speed_m_s, min(self.config.max_vertical_speed_m_s, down))
+        now = self.vehicle.now_s()
+        if recognised and self.config.max_accel_m_s2 > 0.0:
+            north, east = self._slewed(north, east, now)
+        self._last_send_s = now
         limited = limit_command(
             VelocityCommand(north, east, down, 0.0),
             self.safety,
@@ -330,6 +340,17 @@ class Navigator:
         if limited.was_limited:
             _log.info("safety: %s", "; ".join(limited.reasons))
 
+    def _slewed(self, north: float, east: float, now: float) -> tuple[float, float]:
+        """Limit the change from the last command to ``max_accel_m_s2`` x the time since it."""
+        dt = max(now - self._last_send_s, 1e-3)
+        d_north, d_east = north - self._command.north_m_s, east - self._command.east_m_s
+        change = math.hypot(d_north, d_east)
+        allowed = self.config.max_accel_m_s2 * dt
+        if change <= allowed:
+            return north, east
+        scale = allowed / change
+        return self._command.north_m_s + d_north * scale, self._command.east_m_s + d_east * scale
+
     def _stop(self, frame: CameraFrame | None) -> None:
         self._send(0.0, 0.0, frame, recognised=False)
 
@@ -342,7 +363,7 @@ class Navigator:
             self.estimate = self.estimate.advanced(self._command, dt_s)
         self._command_time_s = now
 
-    def _fix(self, sighting: Sighting) -> tuple[Landmark, float, float]:
+    def _fix(self, sighting: Sighting, frame: CameraFrame | None = None) -> tuple[Landmark, float, float]:
         """Position fix from a recognition: (landmark, vehicle offset east, north) in metres."""
         landmark = self.grid.landmark(sighting.landmark_id)
         best = getattr(sighting, "best", sighting)
@@ -350,7 +371,8 @@ class Navigator:
         offset_north = float(getattr(best, "offset_north_m", math.nan))
         if math.isfinite(offset_east) and math.isfinite(offset_north):
             # The match locates the image centre; the tilt of the body-fixed camera moves it.
-            t = self.vehicle.telemetry()
+            at = getattr(self.vehicle, "telemetry_at", None)
+            t = at(frame.timestamp_s) if (at is not None and frame is not None) else self.vehicle.telemetry()
             axis_north, axis_east = optical_axis_ground_offset_m(t.roll_rad, t.pitch_rad, t.yaw_ned_rad, t.altitude_m)
             offset_east -= axis_east
             offset_north -= axis_north
@@ -358,6 +380,7 @@ class Navigator:
                 landmark.center_east_m + offset_east, landmark.center_north_m + offset_north, 1.0
             )
             self._travel_since_fix_m = 0.0
+            self._last_fix_s = self.vehicle.now_s()
         return landmark, offset_east, offset_north
 
     # --- the loop ------------------------------------------------------------------------------
@@ -490,7 +513,7 @@ class Navigator:
             frame, [self.start, *self.grid.neighbours(self.start, self.directions).values()]
         )
         if sighting is not None:
-            landmark, _, _ = self._fix(sighting)
+            landmark, _, _ = self._fix(sighting, frame)
             self.current = self.start
             self.target = self.start
             self._transition(
@@ -538,16 +561,20 @@ class Navigator:
         sighting = self._recognise(frame, self._candidates())
         if sighting is None:
             self._advance_estimate()
-            budget_m = self.config.travel_factor * max(self._expected_travel_m(), 1.0)
-            if self._travel_since_fix_m > budget_m:
+            expected_m = max(self._expected_travel_m(), 1.0)
+            budget_m = self.config.travel_factor * expected_m
+            # A time budget too: a vehicle that lost its fix while still accelerating creeps.
+            budget_s = budget_m / self.config.cruise_speed_m_s + 2.0
+            since_fix_s = self.vehicle.now_s() - max(self._last_fix_s, self._state_entered_s)
+            if self._travel_since_fix_m > budget_m or since_fix_s > budget_s:
                 self._go_lost(
                     frame,
-                    f"nothing recognised over {self._travel_since_fix_m:.1f} m "
-                    f"({self.config.travel_factor} x the expected {self._expected_travel_m():.1f} m)",
+                    f"nothing recognised over {self._travel_since_fix_m:.1f} m / {since_fix_s:.1f} s "
+                    f"({self.config.travel_factor} x the expected {expected_m:.1f} m)",
                 )
             # Otherwise keep the transit command decided at the last recognised frame.
             return
-        landmark, _, _ = self._fix(sighting)
+        landmark, _, _ = self._fix(sighting, frame)
         if self.estimate is None:
             return
         to_target_east = self.estimate.east_m - self.target.center_east_m
@@ -570,12 +597,13 @@ class Navigator:
             sighting = self._recognise(frame, self._candidates())
         if sighting is None:
             self._arrival_count = 0
-            self._stop(frame)
+            if self.vehicle.now_s() - self._last_fix_s > self.config.centring_grace_s:
+                self._stop(frame)
             self._advance_estimate()
             if self._frames_in_state > 3 * self.config.confirm_start_frames:
                 self._go_lost(frame, f"{self.target.id} not recognised while centring")
             return
-        self._fix(sighting)
+        self._fix(sighting, frame)
         if self.estimate is None:
             self._stop(frame)
             return
@@ -626,7 +654,7 @@ class Navigator:
         sighting = self.recogniser.relocalise(frame.image_bgr)
         self._record(frame, sighting, time.perf_counter() - started, "global")
         if sighting is not None and sighting.confidence >= self.config.min_confidence:
-            landmark, _, _ = self._fix(sighting)
+            landmark, _, _ = self._fix(sighting, frame)
             self.current = landmark
             self.target = landmark
             self._transition(NavState.CENTERING, f"relocalised over {landmark.id}; centre, then resume")

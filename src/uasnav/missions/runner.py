@@ -24,9 +24,11 @@ import json
 import logging
 import math
 import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -454,22 +456,27 @@ def _start_sim_process(config: dict[str, Any], out: Path, speed_factor: float) -
     log_file.close()
     from uasnav.missions.sim_process import READY_PREFIX
 
+    lines: queue.Queue[str] = queue.Queue()
+
+    def pump() -> None:
+        # Reads stdout to EOF (a full pipe would block the simulator), handing lines over.
+        assert process.stdout is not None
+        for line in process.stdout:
+            lines.put(line.rstrip("\n"))
+
+    threading.Thread(target=pump, name="sim-stdout", daemon=True).start()
     deadline = time.monotonic() + SIM_READY_TIMEOUT_S
-    assert process.stdout is not None
-    os.set_blocking(process.stdout.fileno(), False)
-    buffer = ""
     while time.monotonic() < deadline:
-        if process.poll() is not None:
-            raise SimError(
-                f"the simulator process exited with code {process.returncode} before it was ready; see {log_path}"
-            )
-        chunk = process.stdout.read()
-        if chunk:
-            buffer += chunk
-            for line in buffer.splitlines():
-                if line.startswith(READY_PREFIX):
-                    return _SimProcess(process, json.loads(line[len(READY_PREFIX) :]), log_path)
-        time.sleep(0.1)
+        try:
+            line = lines.get(timeout=0.2)
+        except queue.Empty:
+            if process.poll() is not None:
+                raise SimError(
+                    f"the simulator process exited with code {process.returncode} before it was ready; see {log_path}"
+                ) from None
+            continue
+        if line.startswith(READY_PREFIX):
+            return _SimProcess(process, json.loads(line[len(READY_PREFIX) :]), log_path)
     _stop_process(process)
     raise SimError(f"the simulator was not ready within {SIM_READY_TIMEOUT_S:.0f} s; see {log_path}")
 

@@ -208,6 +208,7 @@ class Commander:
         self._offboard: OffboardSetpoint | None = None
         self._offboard_time_s = -math.inf  # link time of the last accepted setpoint
         self._mission = _MissionProgress()
+        self._global_xy_cache: dict[tuple[int, int], tuple[float, float]] = {}
         self._arm_time_s = NAN
         self._took_off = False
         self._landed_candidate_s = 0.0
@@ -830,7 +831,15 @@ class Commander:
         pos = state.position_enu_m
         east, north = pos[0], pos[1]
         if item.has_position:
-            east, north = self._enu_from_global(item.latitude_deg, item.longitude_deg)
+            # Cached: the geodetic conversion would otherwise run every control cycle.
+            key = (item.x, item.y)
+            cached = self._global_xy_cache.get(key)
+            if cached is None:
+                cached = self._enu_from_global(item.latitude_deg, item.longitude_deg)
+                if len(self._global_xy_cache) > 4096:
+                    self._global_xy_cache.clear()
+                self._global_xy_cache[key] = cached
+            east, north = cached
         height = item.altitude_above_home_m(self.home_amsl_m)
         up = self.home_enu_m[2] + height if math.isfinite(height) else pos[2]
         return (east, north, up)

@@ -176,13 +176,11 @@ class TelemetrySnapshot:
 
     @cached_property
     def geodetic(self) -> tuple[float, float, float]:
-        lat, lon, alt = self.ctx.georef.geodetic_from_enu(self.state.position_enu_m)
-        return float(lat), float(lon), float(alt)
+        return self.ctx.georef.geodetic_from_enu_point(*self.state.position_enu_m)
 
     @cached_property
     def home_geodetic(self) -> tuple[float, float, float]:
-        lat, lon, alt = self.ctx.georef.geodetic_from_enu(self.status.home_enu_m)
-        return float(lat), float(lon), float(alt)
+        return self.ctx.georef.geodetic_from_enu_point(*self.status.home_enu_m)
 
     @property
     def altitude_amsl_m(self) -> float:

@@ -43,6 +43,7 @@ from uasnav.sim.dynamics import (
     yaw_from_rotation_matrix,
 )
 from uasnav.sim.environment import Battery, BatteryParams, WindModel, WindParams
+from uasnav.sim.pybullet_scene import invisible_visual_shape
 from uasnav.sim.state import ControlLimits, TrajectorySetpoint, VehicleState
 
 logger = logging.getLogger(__name__)
@@ -63,10 +64,11 @@ def _finite_vec3(value: Vec3, name: str) -> Vec3:
 
 
 def add_ground_plane(client_id: int, *, lateral_friction: float = 0.8) -> int:
-    """Add an infinite collision plane at z = 0 (normal +z, no visual); its body id.
+    """Add an infinite collision plane at z = 0 (normal +z, invisible); its body id.
 
     The visual ground (the textured world mosaic) has no collision shape; this plane is what
-    the vehicle lands on.
+    the vehicle lands on. It gets an invisible visual shape rather than none: both renderers
+    draw the collision shape of a body without one (see ``invisible_visual_shape``).
     """
     shape = p.createCollisionShape(p.GEOM_PLANE, planeNormal=[0.0, 0.0, 1.0], physicsClientId=client_id)
     if shape < 0:
@@ -74,7 +76,7 @@ def add_ground_plane(client_id: int, *, lateral_friction: float = 0.8) -> int:
     body = p.createMultiBody(
         baseMass=0.0,
         baseCollisionShapeIndex=shape,
-        baseVisualShapeIndex=-1,
+        baseVisualShapeIndex=invisible_visual_shape(client_id),
         basePosition=[0.0, 0.0, 0.0],
         physicsClientId=client_id,
     )
@@ -145,7 +147,8 @@ class PyBulletQuadrotor:
         self.body_id = p.createMultiBody(
             baseMass=a.mass_kg,
             baseCollisionShapeIndex=shape,
-            baseVisualShapeIndex=-1,
+            # Invisible, not absent: a body with no visual shape has its collision box drawn.
+            baseVisualShapeIndex=invisible_visual_shape(cid),
             basePosition=[0.0, 0.0, a.rest_height_m],
             physicsClientId=cid,
         )

@@ -19,6 +19,7 @@ disconnects PyBullet; the simulator is a context manager.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import threading
@@ -82,6 +83,9 @@ class SimConfig(FrozenModel):
     origin_altitude_m: float = DEFAULT_ORIGIN[2]
     start_position_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     start_heading_deg: float = Field(default=0.0, description="initial compass heading (0 = north)")
+    wind_steady_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    wind_gust_std_m_s: float = Field(default=0.0, ge=0.0, description="horizontal gust standard deviation")
+    battery_initial_charge: float | None = Field(default=None, gt=0.0, le=1.0, description="None: full")
 
     def model_post_init(self, __context: Any) -> None:
         ratio = self.physics_rate_hz / self.control_rate_hz
@@ -133,6 +137,8 @@ class Simulator:
 
     def __init__(self, config: SimConfig | None = None, *, world: Any = None) -> None:
         from uasnav.sim import pybullet_scene
+        from uasnav.sim.airframe import airframe_preset
+        from uasnav.sim.environment import WindParams
         from uasnav.sim.pybullet_vehicle import PyBulletQuadrotor, add_ground_plane
 
         self.config = config = config if config is not None else SimConfig()
@@ -170,11 +176,22 @@ class Simulator:
         try:
             add_ground_plane(self.scene.client_id)
             ground_texture = self._load_ground(world) if wants_camera else None
+            airframe = airframe_preset(config.airframe)
+            battery = airframe.battery
+            if config.battery_initial_charge is not None:
+                battery = dataclasses.replace(battery, initial_charge_fraction=config.battery_initial_charge)
+            wind = WindParams(
+                steady_enu_m_s=config.wind_steady_enu_m_s,
+                gust_std_horizontal_m_s=config.wind_gust_std_m_s,
+                gust_std_vertical_m_s=config.wind_gust_std_m_s * 0.3,
+            )
             self.vehicle = PyBulletQuadrotor(
                 self.scene.client_id,
-                config.airframe,
+                airframe,
                 physics_rate_hz=config.physics_rate_hz,
                 limits=control_limits_from_params(self.params),
+                wind=wind,
+                battery=battery,
                 seed=seeds[0],
                 initial_position_enu_m=config.start_position_enu_m,
                 initial_yaw_enu_rad=yaw_enu_from_ned(math.radians(config.start_heading_deg)),

@@ -141,8 +141,8 @@ _AMPLITUDE: dict[int, float] = {
     Material.SHRUB: 0.22,
     Material.SHED_ROOF: 0.05,
 }
-_SNOW: RGB = (236, 239, 243)
-_SNOW_DIRTY: RGB = (196, 196, 194)
+_SNOW: RGB = (204, 208, 214)  # lit by sun + snow-bright sky this reads near white
+_SNOW_DIRTY: RGB = (170, 170, 168)
 _SLUSH: RGB = (112, 112, 114)
 
 
@@ -210,14 +210,14 @@ def palette(season: str) -> np.ndarray:
             table[lawn_material(i)] = _SNOW
         for i in range(N_ROOF_COLOURS):
             table[roof_material(i)] = _SNOW
-            table[roof_material(i, trim=True)] = (226, 229, 234)
+            table[roof_material(i, trim=True)] = (192, 196, 202)
         # Ploughed streets: slushy lanes, the snow pushed into the parking strip.
         table[Material.ASPHALT] = _SLUSH
         table[Material.ASPHALT_PATCH] = (100, 100, 102)
         table[Material.ASPHALT_EDGE] = _SNOW_DIRTY
         table[Material.DRIVEWAY_CONCRETE] = (150, 150, 150)
         table[Material.DRIVEWAY_ASPHALT] = (96, 96, 98)
-        table[Material.POOL_WATER] = (214, 220, 226)
+        table[Material.POOL_WATER] = (186, 192, 198)
         table[Material.HEDGE] = (150, 160, 150)
         table[Material.SHRUB] = (176, 184, 178)
         table[Material.SOLAR_PANEL] = (120, 128, 140)

@@ -215,10 +215,10 @@ class Layout:
 
 
 def make_noise(spec: LayoutSpec) -> tuple[np.ndarray, np.ndarray]:
-    """(ground detail int8 [H, W], crown clump float32 [H, W]) noise, deterministic in the seed.
+    """(ground detail int8 [H, W], crown clump int8 [H, W]) noise, deterministic in the seed.
 
-    Ground detail: per-pixel grain plus octaves of 0.35, 1.5, 6 and 25 m, about unit std
-    (int8 at 127 / 3 per std). Clumps: 0.55 m and 0.2 m octaves.
+    Ground detail: per-pixel grain plus octaves of 0.35, 1.5, 6 and 25 m; clumps: 0.8 m and
+    0.3 m octaves; both about unit std, stored as int8 at 127 / 3 per std.
     """
     rng = np.random.default_rng(np.random.SeedSequence([spec.seed, 1]))
     shape = spec.shape_px
@@ -239,8 +239,10 @@ def make_noise(spec: LayoutSpec) -> tuple[np.ndarray, np.ndarray]:
     clump = value_noise(shape, 0.8 / g, rng)
     fine = value_noise(shape, 0.3 / g, rng)
     cv2.scaleAdd(fine, 0.5, clump, dst=clump)
-    clump *= 1.0 / 1.12
-    return ground_i8, clump
+    del fine
+    clump *= 127.0 / (3.0 * 1.12)
+    np.clip(clump, -127.0, 127.0, out=clump)
+    return ground_i8, clump.astype(np.int8)
 
 
 def generate_layout(spec: LayoutSpec) -> Layout:

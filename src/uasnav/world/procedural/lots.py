@@ -130,14 +130,14 @@ def generate_lots(spec: LayoutSpec, streets: tuple[Street, ...], rng: np.random.
                 while s < arc[-1]:
                     frontage = float(rng.uniform(fmin, fmax))
                     if is_circle:
-                        frontage *= 0.6  # wedges widen behind the curb
+                        frontage *= 0.85  # wedges widen behind the curb
                     s0, s1 = s, s + frontage
                     if s1 > arc[-1]:
                         break
                     p0, n0 = _point_normal(pts, arc, normal, s0)
                     p1, n1 = _point_normal(pts, arc, normal, s1)
                     placed = False
-                    for depth in (float(rng.uniform(dmin, dmax)), 0.8 * dmax, 0.65 * dmax, dmin * 0.75):
+                    for depth in (float(rng.uniform(dmin, dmax)), 0.8 * dmax, 0.65 * dmax, dmin * 0.75, dmin * 0.68):
                         a = p0 + n0 * side * offset
                         b = p1 + n1 * side * offset
                         c = p1 + n1 * side * (offset + depth)

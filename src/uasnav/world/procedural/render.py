@@ -34,6 +34,7 @@ LOGGER = logging.getLogger(__name__)
 
 AMBIENT = 0.46  # sky light relative to the direct sun on a surface facing it
 DIRECT = 0.86
+SNOW_AMBIENT_GAIN = 1.6
 _REFERENCE_ELEVATION_RAD = math.radians(60.0)
 _DETAIL_SCALE = 3.0 / 127.0  # int8 detail back to units of noise std
 _SHADE_SCALE = 180.0  # uint8 shade code per unit of n . s (1.4 fits)
@@ -70,12 +71,14 @@ def render_ground(
         sky = cv2.convertScaleAbs(cloud, alpha=-0.12 * 255, beta=255)
         del cloud
     sun_tint, sky_tint, exposure = _illumination(sun)
+    # Snow all around fills shadows with light reflected from the ground: more ambient.
+    ambient = AMBIENT * (SNOW_AMBIENT_GAIN if season == "winter-snow" else 1.0)
     # light[c](shade, sky) = exposure * (ambient * sky_tint[c] * sky + direct * sun_tint[c] * shade)
     levels = np.arange(256, dtype=np.float64) / _SHADE_SCALE
     light = np.empty((256, 1, 3), dtype=np.uint8)
     for c in range(3):
         value = exposure * (
-            DIRECT * sun_tint[c] * levels + (0.0 if sky is not None else AMBIENT * sky_tint[c])
+            DIRECT * sun_tint[c] * levels + (0.0 if sky is not None else ambient * sky_tint[c])
         )
         light[:, 0, c] = np.clip(np.round(value * _LIGHT_SCALE), 0, 255)
     light_img = cv2.LUT(cv2.merge([shade, shade, shade]), light)
@@ -84,7 +87,7 @@ def render_ground(
         sky_lut = np.empty((256, 1, 3), dtype=np.uint8)
         for c in range(3):
             sky_lut[:, 0, c] = np.clip(
-                np.round(exposure * AMBIENT * sky_tint[c] * np.arange(256) / 255.0 * _LIGHT_SCALE), 0, 255
+                np.round(exposure * ambient * sky_tint[c] * np.arange(256) / 255.0 * _LIGHT_SCALE), 0, 255
             )
         light_img = cv2.add(light_img, cv2.LUT(cv2.merge([sky, sky, sky]), sky_lut))
         del sky
@@ -166,6 +169,8 @@ def _composite(layout: Layout, leaf_off: bool) -> tuple[np.ndarray, np.ndarray, 
     """
     key = f"composite:{leaf_off}"
     if key not in layout._cache:
+        # Keep one leaf state: conditions come grouped by season, memory is the limit.
+        layout._cache.pop(f"composite:{not leaf_off}", None)
         if leaf_off:
             visible = layout.canopy >= int(Material.TREE_SPRUCE_0)
         else:
@@ -202,7 +207,7 @@ def _overlay_branches(layout: Layout, albedo: np.ndarray, *, snow: bool) -> None
     key = "branches"
     if key not in layout._cache:
         density = draw_branches(layout.objects.trees, layout.shape, layout.gsd_m, layout.spec.seed)
-        idx = np.flatnonzero(density)
+        idx = np.flatnonzero(density).astype(np.int32)
         layout._cache[key] = (idx, density.ravel()[idx])
     idx, values = layout._cache[key]
     flat = albedo.reshape(-1, 3)
@@ -237,7 +242,7 @@ def _overlay_fallen_leaves(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarr
         speck = layout.ground_detail.astype(np.float32) * (1.0 / 127.0)
         # Leaves lie where the crown was above and the fine texture is high.
         mask = ground_like & (speck + 1.4 * density > 1.05)
-        idx = np.flatnonzero(mask)
+        idx = np.flatnonzero(mask).astype(np.int32)
         rng = np.random.default_rng(np.random.SeedSequence([layout.spec.seed, 21]))
         colours = np.array([[176, 98, 40], [150, 80, 40], [196, 150, 60], [120, 78, 48]], dtype=np.uint8)
         layout._cache[key] = (idx, colours[rng.integers(0, len(colours), idx.size)])

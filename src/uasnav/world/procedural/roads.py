@@ -81,11 +81,13 @@ def generate_streets(spec: LayoutSpec, rng: np.random.Generator) -> tuple[Street
     if n_ew >= 2:
         k = int(rng.integers(0, n_ew - 1))
         base_street = np.asarray(streets[k].points_m)
-        x_mid = rng.uniform(0.25, 0.75) * w
-        # Midway between the cross streets nearest x_mid keeps it clear of them.
+        # Midway along the widest gap between cross streets keeps it clear of them.
+        edges = np.sort(np.concatenate([[0.0, w], xs]))
+        widest = int(np.argmax(np.diff(edges)))
+        x_mid = float(0.5 * (edges[widest] + edges[widest + 1]) + rng.uniform(-5.0, 5.0))
         y_start = float(np.interp(x_mid, base_street[:, 0], base_street[:, 1]))
         gap = float(ys[k + 1] - ys[k])
-        length = max(20.0, 0.5 * gap - 4.0)
+        length = max(20.0, 0.36 * gap)
         t = np.arange(0.0, length + 1.0, 2.0)
         bend = curv * rng.uniform(-6.0, 6.0) * np.sin(np.pi * t / max(length, 1.0) / 2.0)
         pts = np.stack([x_mid + bend, y_start + t], axis=1)

@@ -68,6 +68,7 @@ def _elevated_receivers(layout: Layout, leaf_off: bool) -> np.ndarray:
     """uint8 [H, W] 1 where the visible surface is a roof or crown (cached per leaf state)."""
     key = f"receivers:{leaf_off}"
     if key not in layout._cache:
+        layout._cache.pop(f"receivers:{not leaf_off}", None)
         high = layout.surface_height_m > 2.0
         if leaf_off:
             high |= layout.canopy >= int(Material.TREE_SPRUCE_0)

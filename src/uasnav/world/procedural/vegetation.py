@@ -150,7 +150,7 @@ def rasterize_trees(
 ) -> None:
     """Draw crowns in place: canopy material, height and int8 detail (normals: :func:`canopy_normals`).
 
-    ``clump`` is float32 [H, W] unit-std noise of ~0.6 m features shared by all crowns.
+    ``clump`` is int8 [H, W] noise (127 / 3 per std) of ~0.8 m features shared by all crowns.
     """
     shape = canopy.shape
     for tree in trees:
@@ -176,7 +176,7 @@ def rasterize_trees(
             .astype(np.float32)
         )
         wobble = table[((bearing + np.float32(np.pi)) * np.float32(256 / (2 * np.pi))).astype(np.intp)]
-        cl = clump[r0:r1, c0:c1]
+        cl = clump[r0:r1, c0:c1].astype(np.float32) * np.float32(3.0 / 127.0)
         if tree.species == "spruce":
             n_arms = int(rng.integers(9, 14))
             star_table = 0.78 + 0.22 * np.abs(np.cos(0.5 * n_arms * table_angle + phase[0])) ** 0.6
