@@ -157,7 +157,8 @@ def test_link_loss_aborts_and_leaves_the_vehicle_to_its_failsafe() -> None:
     assert "link" in outcome.reason
     assert outcome.failsafe_engaged is None  # the agent did not (could not) command one
     assert vehicle.mode.value == "return"
-    assert all(c.time_s <= 30.0 + 0.5 for c in outcome.log.commands)
+    grace_s = navigator.config.link_loss_grace_s
+    assert all(c.time_s <= 30.0 + grace_s + 0.5 for c in outcome.log.commands)
 
 
 def test_policy_leaving_the_grid_triggers_the_failsafe() -> None:

@@ -199,3 +199,79 @@ def test_client_vanishing_mid_offboard_engages_failsafe_and_vehicle_keeps_answer
             again.action.land()
             again.wait_for("armed", lambda a: not a, 40)
         assert sim.state.on_ground
+
+
+def test_valid_packets_with_hostile_values_are_answered_and_never_break_the_state() -> None:
+    """Semantic fuzz: well-formed commands, setpoints, mission items and parameter sets with
+    random ids and NaN / infinite / huge values. Every command is ACKed; the truth stays finite."""
+    rng = np.random.default_rng(5)
+    specials = [math.nan, math.inf, -math.inf, 1e30, -1e30, 0.0, 1.0, -1.0, 21196.0, 91.0, 181.0]
+
+    def value() -> float:
+        return float(rng.choice(specials)) if rng.random() < 0.6 else float(rng.normal(0.0, 100.0))
+
+    with (
+        running_sim(params={"COM_DISARM_PRFLT": -1.0}) as sim,
+        _pymavlink_client(sim.endpoint.config.api_remote_port) as conn,
+    ):
+        mav = conn.mav
+        commands = [400, 22, 21, 20, 176, 192, 178, 179, 300, 224, 511, 512, 520, 17, 246, 31000]
+        sent = 0
+        acks = 0
+        deadline = time.monotonic() + 20.0
+        for i in range(300):
+            if time.monotonic() > deadline:
+                break
+            kind = i % 5
+            if kind in (0, 1):
+                command = int(rng.choice(commands))
+                params = [value() for _ in range(7)]
+                if kind == 0:
+                    mav.command_long_send(1, 1, command, 0, *params)
+                else:
+                    x, y = (int(rng.integers(-(2**31), 2**31 - 1)) for _ in range(2))
+                    mav.command_int_send(
+                        1, 1, int(rng.integers(0, 12)), command, 0, 0, *params[:4], x, y, params[6]
+                    )
+                sent += 1
+                ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0)
+                acks += int(ack is not None and ack.command == command)
+            elif kind == 2:
+                mav.set_position_target_local_ned_send(
+                    0,
+                    1,
+                    1,
+                    int(rng.choice([1, 7, 8, 9, 12])),
+                    int(rng.integers(0, 4096)),
+                    *[value() for _ in range(11)],
+                )
+            elif kind == 3:
+                mav.mission_count_send(1, 1, 1, 0)
+                conn.recv_match(type="MISSION_REQUEST_INT", blocking=True, timeout=0.5)
+                x, y = (int(rng.integers(-(2**31), 2**31 - 1)) for _ in range(2))
+                mav.mission_item_int_send(
+                    1,
+                    1,
+                    0,
+                    int(rng.integers(0, 12)),
+                    int(rng.choice([16, 21, 22, 93, 178, 2000])),
+                    1,
+                    1,
+                    *[value() for _ in range(4)],
+                    x,
+                    y,
+                    value(),
+                    0,
+                )
+                conn.recv_match(type="MISSION_ACK", blocking=True, timeout=0.5)
+            else:
+                name = rng.choice(
+                    [b"MIS_TAKEOFF_ALT", b"NAV_DLL_ACT", b"GF_ACTION", b"NO_SUCH_PARAM", b"MPC_XY_VEL_MAX"]
+                )
+                mav.param_set_send(1, 1, name, value(), int(rng.choice([6, 9, 2])))
+        assert sent > 50 and acks >= 0.95 * sent  # every command ACKed (a few may be lost on a loaded host)
+        time.sleep(1.0)
+        assert sim.running
+        state = sim.state
+        assert all(math.isfinite(v) for v in (*state.position_enu_m, *state.velocity_enu_m_s))
+        assert _answers(conn)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 import urllib.request
 
 import numpy as np
@@ -59,3 +60,22 @@ def test_simulator_renders_frames_over_the_world_and_streams_them(small_world, r
         with urllib.request.urlopen(sim.stream.frame_url, timeout=5) as response:
             body = response.read()
         assert body[:2] == b"\xff\xd8"  # a JPEG
+
+
+def test_slow_renderer_drops_frames_instead_of_slowing_real_time(small_world) -> None:
+    config = SimConfig(mavlink=None, renderer="warp", speed_factor=1.0)
+    with Simulator(config, world=small_world) as sim:
+        assert sim.camera is not None
+        render = sim.camera.render
+
+        def slow_render(state):  # a renderer at ~8 frames/s, like TinyRenderer on a loaded CPU
+            time.sleep(0.12)
+            return render(state)
+
+        sim.camera.render = slow_render  # type: ignore[method-assign]
+        start = time.monotonic()
+        sim.run(2.0)
+        wall = time.monotonic() - start
+        assert wall < 2.8  # physics kept (nearly) real time
+        assert sim.frames_rendered >= 5 and sim.frames_dropped >= 10
+        assert sim.frames_rendered + sim.frames_dropped == pytest.approx(40, abs=2)  # 20 Hz x 2 s

@@ -195,3 +195,18 @@ def test_orb_backend_recognises(small_world: SmallWorld) -> None:
     assert result is not None and result.landmark_id == "r1c1"
     assert result.best.offset_east_m == pytest.approx(-4.0, abs=0.4)
     assert abs(result.best.heading_ned_rad - 0.8) < 0.02
+
+
+def test_cascade_falls_through_to_the_next_stage(
+    small_world: SmallWorld, recognizer: LandmarkRecognizer
+) -> None:
+    from uasnav.vision.recognizer import CascadeRecognizer
+
+    strict = LandmarkRecognizer(recognizer.references, recognizer.config.replaced(min_inliers=100000))
+    frame = _at(small_world, "r1c1", 5.0, -3.0)
+    cascade = CascadeRecognizer([strict, recognizer])
+    evaluation = cascade.evaluate(frame, CANDIDATES_R1C1)
+    assert evaluation.recognition is not None and evaluation.recognition.landmark_id == "r1c1"
+    alone = recognizer.evaluate(frame, CANDIDATES_R1C1)
+    assert evaluation.timing.extract_s > alone.timing.extract_s * 0.5  # paid for both stages
+    assert CascadeRecognizer([strict]).recognise(frame, CANDIDATES_R1C1) is None

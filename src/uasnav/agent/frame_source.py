@@ -231,9 +231,134 @@ class CallableFrameSource:
         return None
 
 
-def open_frame_source(url: str, **kwargs: object) -> VideoCaptureSource:
-    """A capture source for a camera URL or device (see :class:`VideoCaptureSource`)."""
-    return VideoCaptureSource(url, **kwargs)  # type: ignore[arg-type]
+class MjpegStreamSource:
+    """Newest-frame reader of an MJPEG-over-HTTP stream (``multipart/x-mixed-replace``).
+
+    A reader thread parses the multipart stream as it arrives and keeps only the newest JPEG;
+    :meth:`read` decodes that one. Unlike ``VideoCapture`` (whose demuxer decodes every frame,
+    and falls behind on a busy CPU), a slow consumer here never sees a stale frame, and only the
+    frames actually used are decoded. Part headers ``X-Frame-Seq`` are kept as the sequence.
+    """
+
+    def __init__(
+        self,
+        url: str,
+        *,
+        open_timeout_s: float = 10.0,
+        read_timeout_s: float = 3.0,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        import http.client
+        import urllib.parse
+
+        parts = urllib.parse.urlsplit(url)
+        if parts.scheme != "http" or not parts.hostname:
+            raise ConfigError(f"MJPEG source needs an http:// URL, got {url!r}")
+        self.url = url
+        self._clock = clock
+        self._condition = threading.Condition()
+        self._latest: tuple[float, bytes, int] | None = None
+        self._delivered = -1
+        self._stopped = threading.Event()
+        self.frames_received = 0
+        deadline = time.monotonic() + open_timeout_s
+        path = (parts.path or "/") + (f"?{parts.query}" if parts.query else "")
+        while True:
+            connection = http.client.HTTPConnection(parts.hostname, parts.port or 80, timeout=read_timeout_s)
+            try:
+                connection.request("GET", path)
+                response = connection.getresponse()
+                if response.status == 200:
+                    break
+                reason = f"HTTP {response.status}"
+            except OSError as error:
+                reason = str(error)
+            connection.close()
+            if time.monotonic() >= deadline:
+                raise LinkError(f"could not open camera {url!r} within {open_timeout_s:.1f} s ({reason})")
+            time.sleep(0.2)
+        content_type = response.getheader("Content-Type", "")
+        if "boundary=" not in content_type:
+            connection.close()
+            raise LinkError(f"camera {url!r} is not an MJPEG stream (Content-Type {content_type!r})")
+        self._boundary = b"--" + content_type.split("boundary=", 1)[1].strip().strip('"').encode()
+        self._connection = connection
+        self._response = response
+        self._thread = threading.Thread(target=self._run, name=f"mjpeg:{url}", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        stream = self._response
+        try:
+            while not self._stopped.is_set():
+                line = stream.readline()
+                if not line:
+                    break  # the server closed the stream
+                if not line.strip().startswith(self._boundary):
+                    continue
+                headers: dict[str, str] = {}
+                while True:
+                    header = stream.readline()
+                    if not header or not header.strip():
+                        break
+                    name, _, value = header.decode("latin-1").partition(":")
+                    headers[name.strip().lower()] = value.strip()
+                length = int(headers.get("content-length", "0"))
+                if length <= 0:
+                    continue
+                data = stream.read(length)
+                if len(data) < length:
+                    break
+                sequence = int(headers.get("x-frame-seq", self.frames_received))
+                with self._condition:
+                    self._latest = (self._clock(), data, sequence)
+                    self.frames_received += 1
+                    self._condition.notify_all()
+        except (OSError, ValueError) as error:
+            _log.debug("MJPEG stream %s ended: %s", self.url, error)
+        finally:
+            with self._condition:
+                self._stopped.set()
+                self._condition.notify_all()
+
+    def read(self, *, timeout_s: float = 1.0) -> CameraFrame | None:
+        import cv2
+
+        deadline = time.monotonic() + timeout_s
+        with self._condition:
+            while self._latest is None or self._latest[2] <= self._delivered:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0.0 or self._stopped.is_set():
+                    return None
+                self._condition.wait(remaining)
+            arrived_s, data, sequence = self._latest
+            self._delivered = sequence
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        if image is None:
+            return None
+        return CameraFrame(arrived_s, image, sequence)
+
+    def close(self) -> None:
+        self._stopped.set()
+        try:
+            self._connection.sock and self._connection.sock.shutdown(2)  # unblocks the reader
+        except OSError:
+            pass
+        self._connection.close()
+        self._thread.join(timeout=3.0)
+
+    def __enter__(self) -> MjpegStreamSource:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def open_frame_source(url: str, **kwargs: Any) -> FrameSource:
+    """The best source for a camera URL: MJPEG over HTTP parsed directly, anything else by OpenCV."""
+    if url.startswith("http://") and url.split("?", 1)[0].endswith((".mjpg", ".mjpeg")):
+        return MjpegStreamSource(url, **kwargs)
+    return VideoCaptureSource(url, **kwargs)
 
 
 __all__ = [
@@ -241,6 +366,7 @@ __all__ = [
     "CameraFrame",
     "FrameSource",
     "ImageBGR",
+    "MjpegStreamSource",
     "VideoCaptureSource",
     "iterate_frames",
     "open_frame_source",

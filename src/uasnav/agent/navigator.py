@@ -125,6 +125,8 @@ class NavigatorConfig:
     #: frames whose pixel standard deviation is below this are blank (lens cap, dead sensor)
     blank_std_threshold: float = 3.0
     takeoff_timeout_s: float = 90.0
+    #: heartbeats may pause on a loaded machine; the link counts as lost after this long
+    link_loss_grace_s: float = 3.0
     landing_timeout_s: float = 180.0
 
 
@@ -277,6 +279,7 @@ class Navigator:
         self._command_time_s = 0.0
         self._last_send_s = 0.0
         self._last_fix_s = -math.inf
+        self._disconnected_since_s: float | None = None
         self._state_entered_s = 0.0
         self._travel_since_fix_m = 0.0
         self._arrival_count = 0
@@ -439,8 +442,15 @@ class Navigator:
     def _check_vehicle(self, start_s: float) -> None:
         telemetry = self.vehicle.telemetry()
         if not telemetry.connected:
-            raise _AbortError("link to the vehicle lost; the autopilot's own failsafe takes over")
-        if telemetry.flight_mode is not FlightMode.OFFBOARD and self.state is not NavState.IDLE:
+            now = self.vehicle.now_s()
+            if self._disconnected_since_s is None:
+                self._disconnected_since_s = now
+                _log.warning("t=%.2f s: no heartbeat from the vehicle", now)
+            if now - self._disconnected_since_s >= self.config.link_loss_grace_s:
+                raise _AbortError("link to the vehicle lost; the autopilot's own failsafe takes over")
+        else:
+            self._disconnected_since_s = None
+        if telemetry.connected and telemetry.flight_mode is not FlightMode.OFFBOARD and self.state is not NavState.IDLE:
             raise _AbortError(
                 f"autopilot left offboard (now {telemetry.flight_mode.value}); "
                 "a failsafe or the pilot took over, the agent stops commanding"

@@ -76,7 +76,9 @@ def ensure_world(spec: MissionSpec, *, progress: bool = False) -> Path:
     target = cache_root() / "worlds" / f"{world_spec.name}-{digest}"
     if target.is_dir():
         try:
-            load_world(target)
+            cached = load_world(target)
+            if cached.has_layout:
+                cached.layout()  # a layout from an older uasnav fails here, not in the simulator
             return target
         except Exception as error:  # a broken cache entry is rebuilt, not trusted
             _log.warning("rebuilding cached world %s (%s)", target, error)

@@ -522,7 +522,7 @@ def sitl_simulator(
 
 
 def _run_sitl(spec: MissionSpec, out: Path, result: MissionResult, progress: bool) -> None:
-    from uasnav.agent.frame_source import VideoCaptureSource
+    from uasnav.agent.frame_source import open_frame_source
     from uasnav.agent.mavsdk_vehicle import MavsdkVehicle
     from uasnav.agent.vision_link import build_recogniser
     from uasnav.missions.mavlink_relay import MavlinkRelay
@@ -546,10 +546,10 @@ def _run_sitl(spec: MissionSpec, out: Path, result: MissionResult, progress: boo
             if camera_url is None:
                 raise SimError(f"the simulator offers no camera stream (urls: {sim.urls})")
             vehicle = MavsdkVehicle(relay.agent_url)
-            camera: VideoCaptureSource | None = None
+            camera: FrameSource | None = None
             try:
                 vehicle.connect(timeout_s=30.0)
-                camera = VideoCaptureSource(camera_url, open_timeout_s=30.0)
+                camera = open_frame_source(camera_url, open_timeout_s=30.0)
                 link_loss_at = spec.faults.link_loss_at_s
 
                 def on_frame(frame: CameraFrame) -> None:

@@ -38,7 +38,6 @@ from uasnav.frames import (
     GeoReference,
     enu_from_heading_flu,
     euler_rpy_from_quat_wxyz,
-    wrap_angle_rad,
     yaw_enu_from_ned,
 )
 from uasnav.sim.flight_modes import CommandResult, LandedState, MissionState, Px4Mode, Severity
@@ -66,10 +65,15 @@ CARROT_MAX_LEAD_M = 4.0
 TAKEOFF_ALT_ACCEPT_M = 0.3
 MISSION_MAX_INSTANT_ITEMS = 1000  # bound on "do" items consumed in one cycle
 
+# Global targets farther than this from the world origin are refused (a typo, not a flight).
+MAX_TARGET_DISTANCE_M = 50_000.0
+MAX_TARGET_HEIGHT_M = 10_000.0
+
 MAV_MISSION_ACCEPTED = 0
 MAV_MISSION_UNSUPPORTED_FRAME = 3
 MAV_MISSION_NO_SPACE = 4
 MAV_MISSION_DENIED = 14
+MAV_MISSION_INVALID_PARAM5_X = 11
 MAX_MISSION_ITEMS = 2000
 
 
@@ -295,6 +299,15 @@ class Commander:
         enu = self.georef.enu_from_geodetic(latitude_deg, longitude_deg, self.georef.altitude_m)
         return float(enu[0]), float(enu[1])
 
+    def _global_target_ok(self, latitude_deg: float, longitude_deg: float) -> bool:
+        """A finite, valid latitude/longitude within :data:`MAX_TARGET_DISTANCE_M` of the origin."""
+        if not (-90.0 <= latitude_deg <= 90.0 and -180.0 <= longitude_deg <= 180.0):
+            return False  # also False for NaN
+        east, north = self._enu_from_global(latitude_deg, longitude_deg)
+        return (
+            math.isfinite(east) and math.isfinite(north) and math.hypot(east, north) <= MAX_TARGET_DISTANCE_M
+        )
+
     def _enter(self, mode: Px4Mode) -> None:
         """Switch mode and run its entry action (no checks: callers decide admissibility)."""
         previous = self.mode
@@ -381,6 +394,10 @@ class Commander:
         target = self.params.get("MIS_TAKEOFF_ALT")
         if math.isfinite(altitude_amsl_m):
             target = max(target, altitude_amsl_m - self.home_amsl_m)
+            if target > MAX_TARGET_HEIGHT_M:
+                return CommandOutcome(
+                    CommandResult.DENIED, f"takeoff altitude {altitude_amsl_m} m AMSL out of reach"
+                )
         self._takeoff_alt_m = target
         self._enter(Px4Mode.AUTO_TAKEOFF)
         self._hold_yaw_enu_rad = self._yaw_enu(self._state)
@@ -440,11 +457,22 @@ class Commander:
             return self._reject("Reposition denied: vehicle not flying")
         here = self._state.position_enu_m
         east, north = here[0], here[1]
-        if math.isfinite(latitude_deg) and math.isfinite(longitude_deg):
+        if not (math.isnan(latitude_deg) and math.isnan(longitude_deg)):
+            if not self._global_target_ok(latitude_deg, longitude_deg):
+                return CommandOutcome(
+                    CommandResult.DENIED,
+                    f"reposition target {latitude_deg}, {longitude_deg} invalid or > {MAX_TARGET_DISTANCE_M:g} m away",
+                )
             east, north = self._enu_from_global(latitude_deg, longitude_deg)
         up = here[2]
         if math.isfinite(altitude_amsl_m):
             up = self.home_enu_m[2] + (altitude_amsl_m - self.home_amsl_m)
+        elif not math.isnan(altitude_amsl_m):
+            return CommandOutcome(CommandResult.DENIED, f"reposition altitude {altitude_amsl_m} invalid")
+        if abs(up - self.home_enu_m[2]) > MAX_TARGET_HEIGHT_M:
+            return CommandOutcome(
+                CommandResult.DENIED, f"reposition altitude {altitude_amsl_m} m is out of reach"
+            )
         yaw = yaw_enu_from_ned(yaw_ned_rad) if math.isfinite(yaw_ned_rad) else NAN
         self.failsafe = None
         self._enter(Px4Mode.AUTO_LOITER)
@@ -470,7 +498,9 @@ class Commander:
         if not self.gps_enabled:
             return self._reject("Set home denied: no global position (GPS off)")
         if not (
-            math.isfinite(latitude_deg) and math.isfinite(longitude_deg) and math.isfinite(altitude_amsl_m)
+            self._global_target_ok(latitude_deg, longitude_deg)
+            and math.isfinite(altitude_amsl_m)
+            and abs(altitude_amsl_m - self.georef.altitude_m) <= MAX_TARGET_HEIGHT_M
         ):
             return CommandOutcome(
                 CommandResult.DENIED, "DO_SET_HOME needs finite latitude, longitude and altitude"
@@ -484,6 +514,16 @@ class Commander:
     def offboard_setpoint(self, setpoint: OffboardSetpoint, *, link_time_s: float) -> bool:
         """Take a client setpoint; False (and ignored) when the vehicle cannot use it."""
         if not self.gps_enabled and setpoint.has_horizontal_position:
+            return False
+        values = (
+            *setpoint.position_enu_m,
+            *setpoint.velocity_enu_m_s,
+            *setpoint.acceleration_enu_m_s2,
+            *(setpoint.velocity_heading_flu_m_s or ()),
+            setpoint.yaw_enu_rad,
+            setpoint.yaw_rate_enu_rad_s,
+        )
+        if any(math.isinf(v) for v in values):  # NaN means "not controlled"; infinity is garbage
             return False
         self._offboard = setpoint
         self._offboard_time_s = link_time_s
@@ -515,6 +555,9 @@ class Commander:
         for item in items:
             if item.frame not in ACCEPTED_FRAMES and item.command in NAV_COMMANDS:
                 return MAV_MISSION_UNSUPPORTED_FRAME
+            positioned = item.has_position and item.command in NAV_COMMANDS
+            if positioned and not self._global_target_ok(item.latitude_deg, item.longitude_deg):
+                return MAV_MISSION_INVALID_PARAM5_X
         if self.mode is Px4Mode.AUTO_MISSION and self.armed and not self.landed:
             self._enter(Px4Mode.AUTO_LOITER)
         self._mission = _MissionProgress(
@@ -809,7 +852,8 @@ class Commander:
                 self._carrot_to(state, (self._carrot[0], self._carrot[1], rtl_z), dt_s)
                 return self._carrot_setpoint(self._hold_yaw_enu_rad)
         if self._rtl_phase is _RtlPhase.RETURN:
-            target = (home[0], home[1], max(rtl_z, self._carrot[2]) if self._carrot[2] > rtl_z else rtl_z)
+            # Return at the return altitude, or higher if already higher (PX4 never descends first).
+            target = (home[0], home[1], max(rtl_z, self._carrot[2]))
             self._carrot_to(state, target, dt_s)
             horizontal, _ = self._distance(pos, target)
             if horizontal < accept and math.hypot(*self._carrot_velocity[:2]) < 1e-3:
@@ -937,11 +981,6 @@ class Commander:
         elif self._time_s >= mission.hold_until_s:
             self._mission_advance()
         return self._carrot_setpoint(yaw)
-
-
-def wrap_yaw_error_rad(target_rad: float, current_rad: float) -> float:
-    """Signed smallest yaw error, for tests and telemetry."""
-    return wrap_angle_rad(target_rad - current_rad)
 
 
 __all__ = [

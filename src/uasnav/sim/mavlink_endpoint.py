@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import math
 import select
+import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -117,6 +118,7 @@ class EndpointStats:
     duplicate_commands: int = 0
     offboard_setpoints: int = 0
     offboard_setpoints_rejected: int = 0
+    build_errors: int = 0
     links: dict[str, LinkStats] = field(default_factory=dict)
 
     @property
@@ -310,7 +312,13 @@ class VehicleEndpoint:
                 due[name] = next_s + interval if t - next_s < interval else t + interval
                 if snap is None:
                     snap = self._context(state)
-                msg = build(entry.link.mav, name, snap)
+                try:
+                    msg = build(entry.link.mav, name, snap)
+                except (ValueError, OverflowError, struct.error) as error:
+                    # A non-finite state must not stop the link (e.g. after a crash into NaN).
+                    self.stats.build_errors += 1
+                    logger.debug("cannot build %s: %s", name, error)
+                    continue
                 if msg is not None:
                     self._send(entry, msg)
 
@@ -524,6 +532,9 @@ class VehicleEndpoint:
             north = east = math.nan
             up = math.nan
             has_xy = not (mask & _IGNORE_X or mask & _IGNORE_Y)
+            if has_xy and not (abs(msg.lat_int) <= 900_000_000 and abs(msg.lon_int) <= 1_800_000_000):
+                self.stats.offboard_setpoints_rejected += 1
+                return
             if has_xy:
                 enu = self.georef.enu_from_geodetic(
                     msg.lat_int * 1e-7, msg.lon_int * 1e-7, self.georef.altitude_m

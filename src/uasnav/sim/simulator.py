@@ -236,6 +236,8 @@ class Simulator:
         self._next_truth_s = 0.0
         self._latest_frame: Frame | None = None
         self.cycles = 0
+        self.frames_rendered = 0
+        self.frames_dropped = 0  # real time only: frames skipped to keep pace
 
     def _load_ground(self, world: Any) -> Any:
         from uasnav.sim import pybullet_scene
@@ -302,10 +304,19 @@ class Simulator:
             if isinstance(self._clock, LockstepClock):
                 self._clock.pace(state.time_s)  # lockstep: link time is simulation time
             if self.camera is not None and state.time_s + 1e-9 >= self._next_frame_s:
-                self._next_frame_s = state.time_s + 1.0 / self.camera.config.rate_hz
-                self._latest_frame = self.camera.render(state)
-                if self.stream is not None:
-                    self.stream.publish(self._latest_frame)
+                period_s = 1.0 / self.camera.config.rate_hz
+                self._next_frame_s = state.time_s + period_s
+                clock = self._clock
+                # In real time, a renderer slower than the camera rate drops frames instead of
+                # slowing physics and MAVLink (clients time out after 3 s without heartbeats).
+                late_s = -clock.time_until(state.time_s) if isinstance(clock, RealTimeClock) else 0.0
+                if late_s > 0.5 * period_s / clock.speed_factor:
+                    self.frames_dropped += 1
+                else:
+                    self._latest_frame = self.camera.render(state)
+                    self.frames_rendered += 1
+                    if self.stream is not None:
+                        self.stream.publish(self._latest_frame)
             if self.ground_truth is not None and state.time_s + 1e-9 >= self._next_truth_s:
                 self._next_truth_s = state.time_s + 1.0 / self.config.ground_truth_rate_hz
                 self.ground_truth.write(

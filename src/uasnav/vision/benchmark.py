@@ -470,6 +470,48 @@ def _score(
     )
 
 
+def derive_cascade(outcomes: Sequence[SampleOutcome], first: str, second: str) -> list[SampleOutcome]:
+    """Outcomes of the cascade ``first`` then ``second`` (:class:`CascadeRecognizer`), exactly.
+
+    Both stages saw the same frames and candidates and are deterministic, so the cascade's
+    decision is the first stage's when it accepted, else the second's; its latency is the first
+    stage's plus, when the first rejected, the second's.
+    """
+    by_key = {(o.backend, o.condition, o.index): o for o in outcomes}
+    derived = []
+    for o in outcomes:
+        if o.backend != first:
+            continue
+        other = by_key.get((second, o.condition, o.index))
+        if other is None:
+            continue
+        use = o if o.decision_id else other
+        relocalise = o if o.relocalise_id not in ("", "-") else other
+        # On the false candidate set the second stage runs only when the first rejected.
+        false_accept = o.false_accept or other.false_accept
+        derived.append(
+            SampleOutcome(
+                backend=f"{first}>{second}",
+                condition=o.condition,
+                index=o.index,
+                landmark_id=o.landmark_id,
+                decision_id=use.decision_id,
+                decision_correct=use.decision_correct,
+                raw_matches_correct=use.raw_matches_correct,
+                max_inliers_correct=use.max_inliers_correct,
+                false_accept=false_accept,
+                relocalise_id=relocalise.relocalise_id if o.relocalise_id else "",
+                relocalise_correct=relocalise.relocalise_correct if o.relocalise_id else False,
+                centre_error_m=use.centre_error_m,
+                heading_error_rad=use.heading_error_rad,
+                extract_s=o.extract_s + (other.extract_s if not o.decision_id else 0.0),
+                match_s=o.match_s + (other.match_s if not o.decision_id else 0.0),
+                reason=use.reason,
+            )
+        )
+    return derived
+
+
 # --- summaries ----------------------------------------------------------------------------------
 
 
@@ -689,6 +731,7 @@ __all__ = [
     "Sample",
     "SampleOutcome",
     "Summary",
+    "derive_cascade",
     "draw_samples",
     "markdown_table",
     "run_benchmark",

@@ -47,6 +47,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
 def _bench_vision(args: argparse.Namespace) -> int:
     from uasnav.vision.benchmark import (
         BenchConfig,
+        derive_cascade,
         run_benchmark,
         source_from_mosaic_pair,
         source_from_world,
@@ -80,6 +81,8 @@ def _bench_vision(args: argparse.Namespace) -> int:
         threads=args.threads,
     )
     outcomes, metadata = run_benchmark(source, config)
+    if "sift" in backends and "xfeat" in backends:
+        outcomes = [*outcomes, *derive_cascade(outcomes, "sift", "xfeat")]
     out = write_report(outcomes, metadata, args.out)
     print((out / "summary.md").read_text(encoding="utf-8"))
     return 0

@@ -452,6 +452,46 @@ class LandmarkRecognizer:
             ) from None
 
 
+class CascadeRecognizer:
+    """Stages tried in order (e.g. fast SIFT, then XFeat): the first recognition wins.
+
+    A frame costs the first stage only when it recognises; harder frames (snow) pay for the
+    next stage too. Every stage keeps its own reference features and thresholds.
+    """
+
+    def __init__(self, stages: Sequence[LandmarkRecognizer]) -> None:
+        if not stages:
+            raise VisionError("a cascade needs at least one recogniser stage")
+        self.stages = tuple(stages)
+
+    @property
+    def landmark_ids(self) -> tuple[str, ...]:
+        return self.stages[0].landmark_ids
+
+    def evaluate(
+        self, frame_bgr: Any, candidates: Sequence[str], *, heading_ned_rad: float | None = None
+    ) -> Evaluation:
+        extract_s = match_s = 0.0
+        reasons = []
+        evaluation = self.stages[0].evaluate(frame_bgr, candidates, heading_ned_rad=heading_ned_rad)
+        for index, stage in enumerate(self.stages):
+            if index > 0:
+                evaluation = stage.evaluate(frame_bgr, candidates, heading_ned_rad=heading_ned_rad)
+            extract_s += evaluation.timing.extract_s
+            match_s += evaluation.timing.match_s
+            if evaluation.recognition is not None:
+                break
+            reasons.append(f"{stage.config.features.backend}: {evaluation.reason}")
+        reason = "" if evaluation.recognition is not None else "; ".join(reasons)
+        return Evaluation(evaluation.recognition, reason, evaluation.results, Timing(extract_s, match_s))
+
+    def recognise(
+        self, frame_bgr: Any, candidates: Sequence[str], *, heading_ned_rad: float | None = None
+    ) -> Recognition | None:
+        """As :meth:`LandmarkRecognizer.recognise`, stage by stage."""
+        return self.evaluate(frame_bgr, candidates, heading_ned_rad=heading_ned_rad).recognition
+
+
 def _inside(valid: NDArray[np.bool_], points_xy: NDArray[np.float32]) -> NDArray[np.bool_]:
     height, width = valid.shape
     cols = np.clip(np.rint(points_xy[:, 0]).astype(np.int64), 0, width - 1)
@@ -462,6 +502,7 @@ def _inside(valid: NDArray[np.bool_], points_xy: NDArray[np.float32]) -> NDArray
 __all__ = [
     "DEFAULT_PRESET",
     "PRESETS",
+    "CascadeRecognizer",
     "FrameCheckConfig",
     "LandmarkRecognizer",
     "RecognizerConfig",

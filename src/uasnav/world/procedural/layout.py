@@ -8,16 +8,17 @@ name                      array                  meaning
 ========================  =====================  ==============================================
 ``material``              uint8 [H, W]           surface material id (:class:`Material`), no trees
 ``canopy``                uint8 [H, W]           tree-canopy material id, 0 where no crown
-``surface_height_m``      float32 [H, W]         roofs, cars, hedges, fences above ground (m)
-``canopy_height_m``       float32 [H, W]         height of the crown surface, 0 where none (m)
+``surface_height_cm``     uint16 [H, W]          roofs, cars, hedges, fences above ground (cm)
+``canopy_height_cm``      uint16 [H, W]          height of the crown surface, 0 where none (cm)
 ``surface_normal_xy``     int8 [H, W, 2]         surface normal (x east, y south) * 127
 ``canopy_normal_xy``      int8 [H, W, 2]         crown normal (x east, y south) * 127
 ``ground_detail``         int8 [H, W]            texture (grass, asphalt grain, mowing stripes)
 ``canopy_detail``         int8 [H, W]            crown texture (clumps and gaps)
 ========================  =====================  ==============================================
 
-``semantic`` (uint8 [H, W], :class:`SemanticClass`) and ``height_m`` (float32 [H, W]) are
-derived. The grid's top-left is the north-west corner, north up; pixel ``(col, row)`` is
+``semantic`` (uint8 [H, W], :class:`SemanticClass`), ``height_m``, ``surface_height_m`` and
+``canopy_height_m`` (float32 [H, W], metres) are derived. Heights are kept in whole centimetres
+(half the memory of float32, and exact in files). The grid's top-left is the north-west corner, north up; pixel ``(col, row)`` is
 centred at ``((col + 0.5) * gsd_m, (row + 0.5) * gsd_m)`` layout metres (east, south).
 """
 
@@ -27,6 +28,7 @@ import dataclasses
 import json
 import logging
 import math
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -81,13 +83,28 @@ LAYOUT_FORMAT_VERSION = 1
 _RASTERS = (
     "material",
     "canopy",
-    "surface_height_m",
-    "canopy_height_m",
+    "surface_height_cm",
+    "canopy_height_cm",
     "surface_normal_xy",
     "canopy_normal_xy",
     "ground_detail",
     "canopy_detail",
 )
+
+
+def _to_cm(height_m: np.ndarray) -> np.ndarray:
+    return np.round(height_m * np.float32(100.0)).astype(np.uint16)
+
+
+def _from_cm(height_cm: np.ndarray) -> np.ndarray:
+    out = height_cm.astype(np.float32)
+    out /= np.float32(100.0)
+    return out
+
+
+def quantise_heights(height_m: np.ndarray) -> np.ndarray:
+    """float32 heights rounded to whole centimetres, exactly as a save/load round trip gives."""
+    return _from_cm(_to_cm(height_m))
 
 
 @dataclasses.dataclass(eq=False)
@@ -98,8 +115,8 @@ class Layout:
     objects: LayoutObjects
     material: np.ndarray
     canopy: np.ndarray
-    surface_height_m: np.ndarray
-    canopy_height_m: np.ndarray
+    surface_height_cm: np.ndarray
+    canopy_height_cm: np.ndarray
     surface_normal_xy: np.ndarray
     canopy_normal_xy: np.ndarray
     ground_detail: np.ndarray
@@ -126,7 +143,17 @@ class Layout:
     @property
     def height_m(self) -> np.ndarray:
         """float32 [H, W] height of the top surface above ground (roofs, crowns, cars), m."""
-        return np.maximum(self.surface_height_m, self.canopy_height_m)
+        return _from_cm(np.maximum(self.surface_height_cm, self.canopy_height_cm))
+
+    @property
+    def surface_height_m(self) -> np.ndarray:
+        """float32 [H, W] height of roofs, cars, hedges and fences above ground, m."""
+        return _from_cm(self.surface_height_cm)
+
+    @property
+    def canopy_height_m(self) -> np.ndarray:
+        """float32 [H, W] height of the crown surface (0 where no crown), m."""
+        return _from_cm(self.canopy_height_cm)
 
     @property
     def houses(self) -> tuple[Building, ...]:
@@ -154,6 +181,9 @@ class Layout:
         if key not in cache:
             for old in [k for k in cache if k.startswith("changed:")]:
                 del cache[old]  # keep one changed epoch: memory, not speed, is the limit
+            # Flights render the changed epoch from now on: drop this epoch's render caches.
+            for old in [k for k in cache if k not in ("noise", "semantic")]:
+                del cache[old]
             objects = apply_change(self.spec, self.objects, change)
             cache[key] = rasterize(self.spec, objects, noise=self._noise())
         return cache[key]  # type: ignore[no-any-return]
@@ -175,7 +205,14 @@ class Layout:
             "semantic_classes": {c.name.lower(): int(c) for c in SemanticClass},
         }
         (path / "layout.json").write_text(json.dumps(meta), encoding="utf-8")
-        np.savez_compressed(path / "layout.npz", **{n: getattr(self, n) for n in _RASTERS})
+        # An .npz (readable by numpy.load) written with fast deflate.
+        with zipfile.ZipFile(
+            path / "layout.npz", "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1
+        ) as archive:
+            for name in _RASTERS:
+                array = getattr(self, name)
+                with archive.open(name + ".npy", "w", force_zip64=True) as handle:
+                    np.lib.format.write_array(handle, np.ascontiguousarray(array), allow_pickle=False)
         return path
 
     @classmethod
@@ -415,13 +452,17 @@ def rasterize(
     canopy_detail = np.zeros(shape, dtype=np.int8)
     rasterize_trees(objects.trees, canopy, canopy_h, canopy_detail, clump, g, spec.seed)
     canopy_n = canopy_normals(canopy_h, canopy, g)
+    surface_cm = _to_cm(surface_h)
+    del surface_h
+    canopy_cm = _to_cm(canopy_h)
+    del canopy_h
     return Layout(
         spec=spec,
         objects=objects,
         material=material,
         canopy=canopy,
-        surface_height_m=surface_h,
-        canopy_height_m=canopy_h,
+        surface_height_cm=surface_cm,
+        canopy_height_cm=canopy_cm,
         surface_normal_xy=surface_n,
         canopy_normal_xy=canopy_n,
         ground_detail=detail,

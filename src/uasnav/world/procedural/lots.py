@@ -124,7 +124,8 @@ def generate_lots(spec: LayoutSpec, streets: tuple[Street, ...], rng: np.random.
                 centre = np.asarray(street.points_m[-1])
                 out = pts - centre
                 normal = out / np.hypot(out[:, 0], out[:, 1])[:, None]
-                offset = 0.0
+                # Lot fronts are chords of the circle: start them a little out so they clear it.
+                offset = 3.0
             for side in sides:
                 s = float(rng.uniform(0.0, 6.0))
                 while s < arc[-1]:
@@ -137,7 +138,13 @@ def generate_lots(spec: LayoutSpec, streets: tuple[Street, ...], rng: np.random.
                     p0, n0 = _point_normal(pts, arc, normal, s0)
                     p1, n1 = _point_normal(pts, arc, normal, s1)
                     placed = False
-                    for depth in (float(rng.uniform(dmin, dmax)), 0.8 * dmax, 0.65 * dmax, dmin * 0.75, dmin * 0.68):
+                    for depth in (
+                        float(rng.uniform(dmin, dmax)),
+                        0.8 * dmax,
+                        0.65 * dmax,
+                        dmin * 0.75,
+                        dmin * 0.68,
+                    ):
                         a = p0 + n0 * side * offset
                         b = p1 + n1 * side * offset
                         c = p1 + n1 * side * (offset + depth)

@@ -228,21 +228,26 @@ def _overlay_fallen_leaves(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarr
         )
         small = cv2.GaussianBlur(small, (0, 0), 2.5 / (8 * g))
         density = cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
-        sem = SEMANTIC_OF_MATERIAL[mat_vis]
-        ground_like = np.isin(
-            sem,
-            [
-                SemanticClass.LAWN,
-                SemanticClass.GRASS,
-                SemanticClass.SIDEWALK,
-                SemanticClass.DRIVEWAY,
-                SemanticClass.GARDEN_BED,
-            ],
-        )
-        speck = layout.ground_detail.astype(np.float32) * (1.0 / 127.0)
-        # Leaves lie where the crown was above and the fine texture is high.
-        mask = ground_like & (speck + 1.4 * density > 1.05)
-        idx = np.flatnonzero(mask).astype(np.int32)
+        ground_like_lut = np.zeros(256, dtype=np.uint8)
+        for cls in (
+            SemanticClass.LAWN,
+            SemanticClass.GRASS,
+            SemanticClass.SIDEWALK,
+            SemanticClass.DRIVEWAY,
+            SemanticClass.GARDEN_BED,
+        ):
+            ground_like_lut[np.equal(SEMANTIC_OF_MATERIAL, cls)] = 1
+        # Leaves lie where the crown was above and the fine texture is high (in row bands:
+        # float temporaries of the whole raster would add hundreds of MiB to the peak).
+        parts = []
+        for r0 in range(0, h, 512):
+            band = slice(r0, min(h, r0 + 512))
+            speck = layout.ground_detail[band].astype(np.float32) * np.float32(1.0 / 127.0)
+            speck += np.float32(1.4) * density[band]
+            hit = (speck > 1.05) & (cv2.LUT(mat_vis[band], ground_like_lut) > 0)
+            parts.append(np.flatnonzero(hit).astype(np.int32) + np.int32(r0 * w))
+        del density
+        idx = np.concatenate(parts)
         rng = np.random.default_rng(np.random.SeedSequence([layout.spec.seed, 21]))
         colours = np.array([[176, 98, 40], [150, 80, 40], [196, 150, 60], [120, 78, 48]], dtype=np.uint8)
         layout._cache[key] = (idx, colours[rng.integers(0, len(colours), idx.size)])
@@ -273,11 +278,9 @@ def _wet(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray, wetness: float
     factor[int(Material.ROOF_0) : int(Material.ROOF_TRIM_9) + 1] = 1.0 - 0.18 * wetness
     factor[int(Material.LAWN_0) : int(Material.LAWN_5) + 1] = 1.0 - 0.1 * wetness
     factor[Material.GRASS] = factor[Material.GRASS_ROUGH] = 1.0 - 0.1 * wetness
-    f = cv2.LUT(mat_vis, factor.reshape(1, 256))
-    for c in range(3):
-        ch = albedo[..., c].astype(np.float32)
-        ch *= f
-        albedo[..., c] = ch
+    f = cv2.LUT(mat_vis, np.round(factor * 255.0).astype(np.uint8).reshape(1, 256))
+    cv2.multiply(albedo, cv2.merge([f, f, f]), dst=albedo, scale=1.0 / 255.0)
+    del f
     # Puddles on the carriageway where the coarse texture is low (the road surface dips).
     road = (mat_vis == Material.ASPHALT) | (mat_vis == Material.ASPHALT_EDGE)
     puddles = road & (layout.ground_detail < -int(60 + 40 * (1.0 - wetness)))

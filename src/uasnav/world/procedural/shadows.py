@@ -69,7 +69,7 @@ def _elevated_receivers(layout: Layout, leaf_off: bool) -> np.ndarray:
     key = f"receivers:{leaf_off}"
     if key not in layout._cache:
         layout._cache.pop(f"receivers:{not leaf_off}", None)
-        high = layout.surface_height_m > 2.0
+        high = layout.surface_height_cm > 200
         if leaf_off:
             high |= layout.canopy >= int(Material.TREE_SPRUCE_0)
         else:
