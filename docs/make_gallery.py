@@ -61,6 +61,8 @@ def main() -> None:
         image = render_ground(layout, ground, **SITE)
         if name == "reference":
             _save_png(image, docs / "images" / "residential-block.png", 1200, 256)
+        if name in ("summer-noon-clouds", "winter-snow-noon-clear", "autumn-morning-clear"):
+            _save_png(image, docs / "images" / "gallery" / f"block-{name}.png", 600, 256)
         _save_png(
             image[y0 : y0 + h, x0 : x0 + w],
             docs / "images" / "gallery" / f"{name}.png",
@@ -87,6 +89,15 @@ def main() -> None:
         "![the whole block](images/residential-block.png)",
         "",
         "*The whole block, reference condition (summer noon, 2024).*",
+        "",
+        "| cloud shadows (cover 0.4) | winter, snow, noon | autumn morning |",
+        "|---|---|---|",
+        "| ![](images/gallery/block-summer-noon-clouds.png) | ![](images/gallery/block-winter-snow-noon-clear.png) "
+        "| ![](images/gallery/block-autumn-morning-clear.png) |",
+        "",
+        "Change over time: compare `reference` (the satellite epoch) with `summer-noon-clear` (a",
+        "flight a year later, same season and sun): cars have moved, houses were built or",
+        "demolished (bare construction sites), crowns grew by 0.4 m; lawn grain differs per date.",
         "",
         "| condition | season | sun elevation / azimuth | clouds | wet | picture |",
         "|---|---|---|---|---|---|",

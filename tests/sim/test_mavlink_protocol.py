@@ -92,7 +92,11 @@ def test_identity_commands_params_and_streams(tmp_path: Path) -> None:
             assert sync is not None and sync.tc1 > 0
             client.mav.ping_send(42, 7, 0, 0)
             pong = client.recv("PING", condition=lambda m: m.seq == 7)
-            assert pong is not None and (pong.time_usec, pong.target_system, pong.target_component) == (42, 245, 190)
+            assert pong is not None and (pong.time_usec, pong.target_system, pong.target_component) == (
+                42,
+                245,
+                190,
+            )
 
             # SET_MESSAGE_INTERVAL: ATTITUDE down to 2 Hz (sim time), then off.
             assert client.command(511, 30, 500_000).result == M.MAV_RESULT_ACCEPTED

@@ -174,3 +174,44 @@ def test_mission_upload_start_pause_resume_finish_then_return_and_disarm() -> No
         c.wait_for("armed", lambda a: not a, 60)
         assert horizontal_distance_m(sim.state.position_enu_m, sim.commander.home_enu_m) < 1.0
         assert sim.state.on_ground
+
+
+def test_asyncio_api_takeoff_and_land_like_the_official_example() -> None:
+    """The flow of MAVSDK's ``examples/asyncio/takeoff_and_land.py``, with bounded waits."""
+    import asyncio
+
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action import ActionAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+    async def first(generator, predicate, timeout_s: float):
+        async def scan():
+            async for value in generator:
+                if predicate(value):
+                    return value
+            return None
+
+        return await asyncio.wait_for(scan(), timeout_s)
+
+    async def fly(port: int, sim) -> None:
+        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        async with Mavsdk(config) as mavsdk:
+            await mavsdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+            drone = await mavsdk.first_autopilot(timeout_s=10.0)
+            assert drone is not None
+            action, telemetry = ActionAsync(drone), TelemetryAsync(drone)
+            assert await action.get_takeoff_altitude() == pytest.approx(4.0)
+            assert await action.get_return_to_launch_altitude() == pytest.approx(30.0)
+            await action.arm()
+            await action.takeoff()
+            await first(telemetry.subscribe_in_air(), bool, 10.0)
+            # In the air, Hold means the take-off has completed (it switches automatically).
+            await first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 20.0)
+            assert _height(sim) == pytest.approx(4.0, abs=0.4)
+            await action.land()
+            await first(telemetry.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND, 30.0)
+            await first(telemetry.subscribe_armed(), lambda armed: not armed, 10.0)
+
+    with running_sim(params={"MIS_TAKEOFF_ALT": 4.0}) as sim:
+        asyncio.run(asyncio.wait_for(fly(sim.endpoint.config.api_remote_port, sim), 60.0))
+        assert not sim.commander.armed and sim.state.on_ground

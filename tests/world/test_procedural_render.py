@@ -28,8 +28,7 @@ from uasnav.world.procedural import (
 from uasnav.world.procedural.appearance import palette
 from uasnav.world.procedural.geometry import rect_corners
 from uasnav.world.procedural.layout import rasterize
-from uasnav.world.procedural.render import _lambert_table as lambert_table
-from uasnav.world.procedural.render import lambert_reference, normal_code
+from uasnav.world.procedural.render import lambert_reference, lambert_table, normal_code
 from uasnav.world.procedural.shadows import shadow_masks
 from uasnav.world.sun import SunPosition
 
@@ -104,8 +103,13 @@ def test_change_over_time_is_seeded_and_visible(layout: Layout) -> None:
     b = render_ground(layout, changed, **SITE)
     b2 = render_ground(generate_layout(SMALL), changed, **SITE)
     assert np.array_equal(b, b2)
-    differs = np.any(a != b, axis=2)
+    # Outside lawns (whose grain differs per condition) the change is local: cars, houses, crowns.
+    changed_layout = layout.changed(ChangeSpec(moved_cars_fraction=0.8, changed_houses=2, seed=5))
+    grassy = (SemanticClass.LAWN, SemanticClass.GRASS)
+    stable = ~np.isin(layout.semantic, grassy) & ~np.isin(changed_layout.semantic, grassy)
+    differs = np.any(a != b, axis=2)[stable]
     assert 0.001 < differs.mean() < 0.3
+    assert np.any(changed_layout.semantic != layout.semantic)
 
 
 def test_cloud_shadows_darken_about_the_requested_fraction(layout: Layout) -> None:

@@ -38,6 +38,8 @@ class CameraFrame:
     timestamp_s: float
     image_bgr: ImageBGR
     sequence: int = 0
+    #: capture time on the vehicle's clock, when the camera stamps frames (the simulator does)
+    vehicle_time_s: float | None = None
 
     def __iter__(self) -> Iterator[object]:
         # Lets callers unpack ``timestamp_s, image_bgr = frame`` as the contract promises.
@@ -257,7 +259,7 @@ class MjpegStreamSource:
         self.url = url
         self._clock = clock
         self._condition = threading.Condition()
-        self._latest: tuple[float, bytes, int] | None = None
+        self._latest: tuple[float, bytes, int, float | None] | None = None
         self._delivered = -1
         self._stopped = threading.Event()
         self.frames_received = 0
@@ -310,8 +312,10 @@ class MjpegStreamSource:
                 if len(data) < length:
                     break
                 sequence = int(headers.get("x-frame-seq", self.frames_received))
+                stamp = headers.get("x-sim-timestamp", headers.get("x-timestamp"))
+                vehicle_time_s = float(stamp) if stamp else None
                 with self._condition:
-                    self._latest = (self._clock(), data, sequence)
+                    self._latest = (self._clock(), data, sequence, vehicle_time_s)
                     self.frames_received += 1
                     self._condition.notify_all()
         except (OSError, ValueError) as error:
@@ -331,12 +335,12 @@ class MjpegStreamSource:
                 if remaining <= 0.0 or self._stopped.is_set():
                     return None
                 self._condition.wait(remaining)
-            arrived_s, data, sequence = self._latest
+            arrived_s, data, sequence, vehicle_time_s = self._latest
             self._delivered = sequence
         image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
         if image is None:
             return None
-        return CameraFrame(arrived_s, image, sequence)
+        return CameraFrame(arrived_s, image, sequence, vehicle_time_s)
 
     def close(self) -> None:
         self._stopped.set()

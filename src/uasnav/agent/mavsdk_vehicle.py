@@ -131,8 +131,8 @@ class MavsdkVehicle:
         self._battery = math.nan
         self._last_update_s = math.nan
         self._subscriptions: list[tuple[Callable[[Any], None], Any]] = []
-        # (monotonic time, roll, pitch, yaw, altitude): the attitude a camera frame was taken at.
-        self._history: deque[tuple[float, float, float, float, float]] = deque(maxlen=400)
+        # (monotonic time, roll, pitch, yaw, altitude, vehicle time): the attitude a frame was taken at.
+        self._history: deque[tuple[float, float, float, float, float, float]] = deque(maxlen=400)
         self.velocity_rate_hz = velocity_rate_hz
 
     # --- connection ------------------------------------------------------------------------------
@@ -271,12 +271,22 @@ class MavsdkVehicle:
         A frame is processed some 100 ms after it was taken; the tilt correction of its match
         must use the attitude of that moment, not of now.
         """
+        return self._telemetry_near(time_s, 0)
+
+    def telemetry_at_vehicle_time(self, vehicle_time_s: float) -> Telemetry:
+        """As :meth:`telemetry_at`, for a time on the vehicle's clock (ATTITUDE's time_boot_ms).
+
+        Exact for frames the camera stamps with the vehicle's clock (the simulator's stream).
+        """
+        return self._telemetry_near(vehicle_time_s, 5)
+
+    def _telemetry_near(self, time_s: float, column: int) -> Telemetry:
         current = self.telemetry()
         with self._lock:
-            samples = list(self._history)
+            samples = [s for s in self._history if math.isfinite(s[column])]
         if not samples:
             return current
-        best = min(samples, key=lambda sample: abs(sample[0] - time_s))
+        best = min(samples, key=lambda sample: abs(sample[column] - time_s))
         return dataclasses.replace(
             current, roll_rad=best[1], pitch_rad=best[2], yaw_ned_rad=best[3], heading_ned_rad=best[3], altitude_m=best[4]
         )

@@ -27,13 +27,14 @@ Rules the implementation keeps:
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -168,6 +169,9 @@ class RecognitionRecord:
     latency_s: float
     state: str
     kind: str = "candidates"  # or "global"
+    #: the vehicle position this fix implies (ENU m, tilt-corrected); NaN when it gave none
+    estimate_east_m: float = math.nan
+    estimate_north_m: float = math.nan
 
 
 @dataclass
@@ -366,6 +370,17 @@ class Navigator:
             self.estimate = self.estimate.advanced(self._command, dt_s)
         self._command_time_s = now
 
+    def _telemetry_of(self, frame: CameraFrame | None) -> Any:
+        """The vehicle's attitude and altitude when ``frame`` was taken (as well as known)."""
+        if frame is not None:
+            by_vehicle_clock = getattr(self.vehicle, "telemetry_at_vehicle_time", None)
+            if frame.vehicle_time_s is not None and by_vehicle_clock is not None:
+                return by_vehicle_clock(frame.vehicle_time_s)
+            by_arrival = getattr(self.vehicle, "telemetry_at", None)
+            if by_arrival is not None:
+                return by_arrival(frame.timestamp_s)
+        return self.vehicle.telemetry()
+
     def _fix(self, sighting: Sighting, frame: CameraFrame | None = None) -> tuple[Landmark, float, float]:
         """Position fix from a recognition: (landmark, vehicle offset east, north) in metres."""
         landmark = self.grid.landmark(sighting.landmark_id)
@@ -374,8 +389,7 @@ class Navigator:
         offset_north = float(getattr(best, "offset_north_m", math.nan))
         if math.isfinite(offset_east) and math.isfinite(offset_north):
             # The match locates the image centre; the tilt of the body-fixed camera moves it.
-            at = getattr(self.vehicle, "telemetry_at", None)
-            t = at(frame.timestamp_s) if (at is not None and frame is not None) else self.vehicle.telemetry()
+            t = self._telemetry_of(frame)
             axis_north, axis_east = optical_axis_ground_offset_m(t.roll_rad, t.pitch_rad, t.yaw_ned_rad, t.altitude_m)
             offset_east -= axis_east
             offset_north -= axis_north
@@ -384,6 +398,11 @@ class Navigator:
             )
             self._travel_since_fix_m = 0.0
             self._last_fix_s = self.vehicle.now_s()
+            records = self.log.recognitions
+            if frame is not None and records and records[-1].frame_sequence == frame.sequence:
+                records[-1] = dataclasses.replace(
+                    records[-1], estimate_east_m=self.estimate.east_m, estimate_north_m=self.estimate.north_m
+                )
         return landmark, offset_east, offset_north
 
     # --- the loop ------------------------------------------------------------------------------

@@ -79,7 +79,9 @@ class TrainingConfig(FrozenModel):
     eval_interval_episodes: int = Field(default=10, ge=1)
     eval_pairs: int = Field(default=1000, ge=1, description="(start, goal) pairs per periodic evaluation")
     stop_when_optimal: bool = False
-    torch_threads: int | None = Field(default=None, ge=1)
+    # One intra-op thread: these small convolutions gain little from two, and on a shared CPU a
+    # second OpenMP thread spin-waiting for a busy core made forward passes ~8x slower (measured).
+    torch_threads: int | None = Field(default=1, ge=1, description="torch CPU threads (None: leave as is)")
     env: GridEnvConfig = GridEnvConfig()
     dcqn: DcqnConfig | None = None
 
@@ -99,7 +101,7 @@ PRESETS: dict[str, TrainingConfig] = {
     "paper": TrainingConfig(),
     # Any start to any goal: hindsight relabelling, more envs and episodes.
     "goal-conditioned": TrainingConfig(
-        episodes=6000,
+        episodes=3000,
         num_envs=16,
         updates_per_step=2,
         batch_size=256,

@@ -158,18 +158,38 @@ def footprint_polygons(building: Building) -> list[np.ndarray]:
     return [rect_corners(p.center_m, p.half_length_m, p.half_width_m, p.angle_rad) for p in building.parts]
 
 
+def shingle_texture(seed: int) -> np.ndarray:
+    """float32 [256, 256] tileable texture in (along-eave, up-slope) cells: shingle courses.
+
+    Rows are shingle courses (strong row-to-row change, dark gaps between courses); within a
+    row, tabs vary in tone. Sampled at 0.9 m per cell along the eaves and 0.25 m up the slope.
+    """
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 41]))
+    tabs = rng.standard_normal((256, 256)).astype(np.float32)
+    courses = rng.standard_normal((256, 1)).astype(np.float32) * 0.8
+    texture = 0.6 * tabs + courses
+    texture[::4, :] -= 1.2  # the shadowed lower edge of every fourth row: visible course lines
+    # Blur a wrapped copy so the texture stays tileable (cv2 blurs cannot wrap borders).
+    padded = np.pad(texture, 4, mode="wrap")
+    return np.ascontiguousarray(cv2.GaussianBlur(padded, (0, 0), 0.6)[4:-4, 4:-4])
+
+
 def rasterize_buildings(
     buildings: tuple[Building, ...],
     material: np.ndarray,
     height_m: np.ndarray,
     normal_xy: np.ndarray,
+    detail: np.ndarray,
     gsd_m: float,
+    seed: int,
 ) -> None:
-    """Draw roofs in place: material ids, surface height [H, W] and int8 normals [H, W, 2].
+    """Draw roofs in place: material ids, surface height [H, W], int8 normals [H, W, 2] and
+    int8 texture detail [H, W] (shingle courses parallel to the eaves).
 
     ``normal_xy`` holds the (x east, y south) components of the unit surface normal * 127.
     """
     shape = material.shape
+    shingles = shingle_texture(seed)
     for building in buildings:
         for part in building.parts:
             corners = rect_corners(part.center_m, part.half_length_m, part.half_width_m, part.angle_rad)
@@ -214,6 +234,16 @@ def rasterize_buildings(
             nxy = normal_xy[r0:r1, c0:c1]
             nxy[..., 0][write] = np.round(-gx / norm * 127.0)[write].astype(np.int8)
             nxy[..., 1][write] = np.round(-gy / norm * 127.0)[write].astype(np.int8)
+            # Shingle courses run along the eaves: sample the texture at (along, up-slope).
+            # (On a hip end the eave runs across the part, so the courses do too.)
+            eave_coord = np.where(along, v, u)
+            offset = float(building.index * 37 % 256)
+            map_x = (eave_coord * np.float32(1.0 / 0.9) + np.float32(offset)).astype(np.float32)
+            map_y = (dist * np.float32(1.0 / 0.25) + np.float32(offset * 0.5)).astype(np.float32)
+            sample = cv2.remap(shingles, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
+            window = detail[r0:r1, c0:c1]
+            mixed = window[write].astype(np.float32) * 0.5 + sample[write] * 28.0
+            window[write] = np.clip(mixed, -127, 127).astype(np.int8)
             mat = material[r0:r1, c0:c1]
             if building.kind == "shed":
                 mat[write] = Material.SHED_ROOF

@@ -440,10 +440,10 @@ def rasterize(
         mat = Material.SHRUB if hedge.points_m[0] == hedge.points_m[-1] else Material.HEDGE
         draw_polyline(material, hedge.points_m, g, int(mat), hedge.width_m)
         draw_polyline(surface_h, hedge.points_m, g, hedge.height_m, hedge.width_m)
-    rasterize_buildings(objects.buildings, material, surface_h, surface_n, g)
-    rasterize_cars(objects.cars, material, surface_h, surface_n, g)
-    # Ground texture: shared noise plus mowing stripes on each kept lawn.
+    # Ground texture: shared noise, shingle courses on roofs, mowing stripes on kept lawns.
     detail = ground_noise.copy()
+    rasterize_buildings(objects.buildings, material, surface_h, surface_n, detail, g, spec.seed)
+    rasterize_cars(objects.cars, material, surface_h, surface_n, g)
     for lot in objects.lots:
         if not lot.vacant:
             _mowing_stripes(detail, material, lot, g, spec.seed)

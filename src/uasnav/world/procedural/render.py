@@ -56,7 +56,7 @@ def render_ground(
     # Everything below is 8-bit fixed point through cv2 (LUTs, saturating multiplies): the
     # image is 22 Mpx and every float pass over it costs more than the maths.
     # Direct light: Lambert from a look-up over the quantised normals ...
-    shade = np.take(_lambert_table(sun), normal_code)
+    shade = np.take(lambert_table(sun), normal_code)
     # ... times the lit fraction (1 - cast shadow) ...
     lit = 255 - shadow_mask_u8(lay, sun, leaf_off=leaf_off)
     shade = cv2.multiply(shade, lit, scale=1.0 / 255.0)
@@ -93,6 +93,7 @@ def render_ground(
         del sky
     # Texture factor per pixel: 1 + amplitude(material) * detail (128 = 1.0), one look-up.
     tex_u8 = np.take(_texture_table(season), tex_code)
+    _epoch_grain(tex_u8, mat_vis, ground, lay.spec.seed)
     albedo = _albedo(lay, mat_vis, season, ground, leaf_off)
     lit_albedo = cv2.multiply(albedo, light_img, scale=1.0 / _LIGHT_SCALE)
     del albedo, light_img
@@ -107,7 +108,7 @@ def _texture_table(season: str) -> np.ndarray:
     return np.clip(np.round(table), 0, 255).astype(np.uint8).ravel()
 
 
-def _lambert_table(sun: SunPosition) -> np.ndarray:
+def lambert_table(sun: SunPosition) -> np.ndarray:
     """uint8 [65536]: max(0, n . s) * 180 for every int8 normal code ``(nx + 128) * 256 + (ny + 128)``."""
     sx = math.cos(sun.elevation_rad) * math.sin(sun.azimuth_rad)
     sy = -math.cos(sun.elevation_rad) * math.cos(sun.azimuth_rad)
@@ -120,7 +121,7 @@ def _lambert_table(sun: SunPosition) -> np.ndarray:
 
 
 def normal_code(normal_xy: np.ndarray) -> np.ndarray:
-    """uint16 [H, W] code of int8 normals [H, W, 2] for :func:`_lambert_table`."""
+    """uint16 [H, W] code of int8 normals [H, W, 2] for :func:`lambert_table`."""
     nx = (normal_xy[..., 0].astype(np.int16) + 128).astype(np.uint16)
     ny = (normal_xy[..., 1].astype(np.int16) + 128).astype(np.uint16)
     nx <<= 8
@@ -287,10 +288,31 @@ def _wet(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray, wetness: float
     albedo[puddles] = (128, 136, 146)
 
 
+def _condition_rng(ground: GroundCondition, seed: int, stream: int) -> np.random.Generator:
+    """A generator seeded by the layout seed and the whole ground condition (stable hash)."""
+    digest = hashlib.sha256(ground.model_dump_json().encode()).digest()
+    return np.random.default_rng(np.random.SeedSequence([seed, stream, int.from_bytes(digest[:8], "little")]))
+
+
+def _epoch_grain(tex_u8: np.ndarray, mat_vis: np.ndarray, ground: GroundCondition, seed: int) -> None:
+    """Per-condition grain on lawns and open grass, in place (uint8 texture factor, 128 = 1).
+
+    Blades and thatch at 0.1 m do not stay put between two dates, unlike streets and roofs:
+    each condition gets its own +-8 % grain there, so matching has to rely on structure.
+    """
+    rng = _condition_rng(ground, seed, 33)
+    grain = rng.integers(118, 139, tex_u8.shape, dtype=np.uint8)
+    lawn_lut = np.zeros(256, dtype=np.uint8)
+    lawn_lut[np.isin(SEMANTIC_OF_MATERIAL, [SemanticClass.LAWN, SemanticClass.GRASS])] = 1
+    other = cv2.LUT(mat_vis, lawn_lut) == 0
+    grain[other] = 128
+    del other
+    cv2.multiply(tex_u8, grain, dst=tex_u8, scale=1.0 / 128.0)
+
+
 def cloud_shadow(shape: tuple[int, int], gsd_m: float, ground: GroundCondition, seed: int) -> np.ndarray:
     """float32 [H, W] cloud-shadow cover (0 clear .. 1 shadowed), ``cloud_cover`` of the area."""
-    digest = hashlib.sha256(ground.model_dump_json().encode()).digest()
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 31, int.from_bytes(digest[:8], "little")]))
+    rng = _condition_rng(ground, seed, 31)
     rows, cols = shape
     # Build at 1/8 resolution (clouds have 50-200 m features), then upsample.
     small_shape = (rows // 8 + 1, cols // 8 + 1)
