@@ -139,6 +139,9 @@ def task_actions(grid: LandmarkGrid, images: LandmarkImages, seed: int, threads:
     for actions in (4, 8):
         base = PRESETS["paper"]
         config = base.replaced(seed=seed, torch_threads=threads, env=base.env.replaced(actions=actions))
+        if actions == 8:
+            # Twice the actions per state: 200 episodes leave ~2 % of starts unsolved (measured); give 400.
+            config = config.replaced(episodes=400, epsilon=EpsilonSchedule(decay_episodes=200))
         result, cpu_s = timed_train(grid, images, config)
         rows.append(describe(f"fixed goal actions={actions} seed={seed}", result, cpu_s))
     # The oracle over every (start, goal) pair, for scale.

@@ -138,7 +138,9 @@ _SEASON_DATE = {
     "winter-bare": dt.date(2025, 1, 20),
     "winter-snow": dt.date(2025, 1, 20),
 }
-TIMES_OF_DAY: dict[str, float] = {"morning": 8.5, "noon": 12.0, "evening": 16.5}
+# Local solar time. Evening is 16:00 so that the winter evening sun at 40 deg N stays near 8 deg
+# above the horizon (at 16:30 it is under 3 deg: twilight, no usable shadows).
+TIMES_OF_DAY: dict[str, float] = {"morning": 8.5, "noon": 12.0, "evening": 16.0}
 WEATHER: dict[str, ImageEffects] = {
     "clear": ImageEffects(),
     "haze": ImageEffects(haze=0.35, white_balance_k=7200.0),

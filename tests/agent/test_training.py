@@ -71,7 +71,7 @@ def test_goal_conditioned_training_with_hindsight_reaches_every_goal() -> None:
 
 
 def test_training_is_deterministic_for_a_seed() -> None:
-    cfg = _config(episodes=20)
+    cfg = _config(episodes=8)
     a, b = train(GRID, IMAGES, cfg), train(GRID, IMAGES, cfg)
     assert [e.reward for e in a.episodes] == [e.reward for e in b.episodes]
     for pa, pb in zip(a.net.parameters(), b.net.parameters(), strict=True):

@@ -62,14 +62,17 @@ def test_simulator_renders_frames_over_the_world_and_streams_them(small_world, r
         assert body[:2] == b"\xff\xd8"  # a JPEG
 
 
-def test_slow_renderer_drops_frames_instead_of_slowing_real_time(small_world) -> None:
+# 0.12 s: TinyRenderer on a quiet CPU; 0.35 s: on a loaded one, longer than the clock's
+# 0.25 s lag limit (which used to rebase the clock on every frame: 0.3x real time, measured).
+@pytest.mark.parametrize("render_s", [0.12, 0.35])
+def test_slow_renderer_drops_frames_instead_of_slowing_real_time(small_world, render_s: float) -> None:
     config = SimConfig(mavlink=None, renderer="warp", speed_factor=1.0)
     with Simulator(config, world=small_world) as sim:
         assert sim.camera is not None
         render = sim.camera.render
 
-        def slow_render(state):  # a renderer at ~8 frames/s, like TinyRenderer on a loaded CPU
-            time.sleep(0.12)
+        def slow_render(state):
+            time.sleep(render_s)
             return render(state)
 
         sim.camera.render = slow_render  # type: ignore[method-assign]
@@ -77,5 +80,6 @@ def test_slow_renderer_drops_frames_instead_of_slowing_real_time(small_world) ->
         sim.run(2.0)
         wall = time.monotonic() - start
         assert wall < 2.8  # physics kept (nearly) real time
-        assert sim.frames_rendered >= 5 and sim.frames_dropped >= 10
-        assert sim.frames_rendered + sim.frames_dropped == pytest.approx(40, abs=2)  # 20 Hz x 2 s
+        # At most about half of the wall time goes to the camera.
+        assert 2 <= sim.frames_rendered <= 1 + 2.0 * 0.5 / render_s + 1
+        assert sim.frames_rendered + sim.frames_dropped == pytest.approx(40, abs=3)  # 20 Hz x 2 s

@@ -33,3 +33,20 @@ def test_clock_rejects_bad_factors_and_rebases_after_a_stall() -> None:
     assert clock.time_until(0.0) == 0.0 and clock.overruns == 1
     assert clock.time_until(0.05) == pytest.approx(0.05, abs=0.02)  # no burst to catch up
     assert clock.link_time_s() == pytest.approx(0.3, abs=0.1)
+
+
+@pytest.mark.sitl
+def test_slow_motion_keeps_mavsdk_connected_with_wall_clock_heartbeats() -> None:
+    from sitl_support import mavsdk_client, running_sim
+
+    # At 0.2x, a heartbeat every simulated second would be one every 5 s of wall time, and
+    # MAVSDK drops a system after 3 s of wall time without one.
+    with running_sim(speed_factor=0.2) as sim, mavsdk_client(sim) as client:
+        sim_start_s, beats_start = sim.time_s, client.count("armed")  # one callback per heartbeat
+        wall_start = time.monotonic()
+        time.sleep(4.5)
+        wall_s = time.monotonic() - wall_start
+        assert client.system.is_connected()
+        assert sim.time_s - sim_start_s == pytest.approx(0.2 * wall_s, abs=0.3)
+        beats = client.count("armed") - beats_start
+        assert 3 <= beats <= 7, f"{beats} heartbeats in {wall_s:.1f} s of wall time (want about 1 Hz)"

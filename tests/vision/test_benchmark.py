@@ -80,3 +80,24 @@ def test_benchmark_scores_and_reports(small_world: SmallWorld, tmp_path) -> None
         rows = list(csv.DictReader(handle))
     assert {r["condition"] for r in rows} == {"summer-noon-haze", "summer-noon-sensor", "all"}
     assert "| sift | all | 12 |" in (out / "summary.md").read_text()
+
+
+def test_a_condition_that_cannot_render_is_skipped_not_fatal(small_world: SmallWorld, tmp_path) -> None:
+    from uasnav.errors import WorldError
+
+    source = _source(small_world)
+
+    def flight(name: str):
+        if name == "summer-noon-sensor":
+            raise WorldError("layout raster missing")
+        return small_world.flight
+
+    source.flight_mosaic = flight
+    config = BenchConfig(backends=("sift",), samples=2, threads=1, progress=False, relocalise_every=0)
+    outcomes, metadata = run_benchmark(source, config)
+    assert {o.condition for o in outcomes} == {"summer-noon-haze"}
+    assert "summer-noon-sensor" in metadata["skipped_conditions"]
+    assert (
+        "Skipped condition summer-noon-sensor"
+        in (write_report(outcomes, metadata, tmp_path) / "summary.md").read_text()
+    )

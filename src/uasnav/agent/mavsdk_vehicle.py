@@ -200,12 +200,11 @@ class MavsdkVehicle:
                 self._altitude_m = float(value.altitude_relative_m)
 
         def on_attitude(value: Any, user_data: Any = None) -> None:
+            rpy = (math.radians(value.roll_deg), math.radians(value.pitch_deg), math.radians(value.yaw_deg))
+            vehicle_time_s = float(value.timestamp_us) / 1e6 if value.timestamp_us else math.nan
             with self._lock:
-                self._rpy_rad = (
-                    math.radians(value.roll_deg),
-                    math.radians(value.pitch_deg),
-                    math.radians(value.yaw_deg),
-                )
+                self._rpy_rad = rpy
+                self._history.append((time.monotonic(), *rpy, self._altitude_m, vehicle_time_s))
 
         def on_battery(value: Any, user_data: Any = None) -> None:
             remaining = float(value.remaining_percent)

@@ -198,11 +198,8 @@ def _write_plots(
     fixes: list[tuple[float, float]] = []
     if outcome is not None:
         for record in outcome.log.recognitions:
-            if record.landmark_id is not None and math.isfinite(record.offset_east_m):
-                lm = grid.landmark(record.landmark_id)
-                fixes.append(
-                    (lm.center_east_m + record.offset_east_m, lm.center_north_m + record.offset_north_m)
-                )
+            if record.landmark_id is not None and math.isfinite(record.estimate_east_m):
+                fixes.append((record.estimate_east_m, record.estimate_north_m))
     status = "success" if result.success else "failed"
     plot_trajectory(
         out / "trajectory.png",

@@ -55,7 +55,16 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument(
         "--gps", choices=("on", "off"), default="on", help="off: GPS-denied (no position leaves)"
     )
-    parser.add_argument("--renderer", choices=("auto", "egl", "tiny", "warp"), default="auto")
+    parser.add_argument(
+        "--renderer",
+        choices=("auto", "egl", "tiny", "warp"),
+        default="auto",
+        help=(
+            "camera renderer: egl (PyBullet EGL, GPU or Mesa), tiny (TinyRenderer), warp (exact "
+            "homography of the flat ground, fastest), auto (egl if it works and no other EGL "
+            "scene is open in this process, else tiny)"
+        ),
+    )
     parser.add_argument("--airframe", default="x500", help="airframe preset (x500, cf2x)")
     parser.add_argument(
         "--signing-key", default=None, metavar="FILE", help="MAVLink 2 signing key (32 bytes or 64 hex)"
@@ -147,8 +156,17 @@ def _run_sim(args: argparse.Namespace) -> int:
                 f"; gps {'on' if config.gps else 'off'}; speed x{config.speed_factor:g}"
                 f"; renderer {sim.scene.renderer if sim.camera is not None else 'none'}"
             )
-            for name, url in sim.urls().items():
+            urls = sim.urls()
+            for name, url in urls.items():
                 print(f"  {name:14s} {url}")
+            if "mavsdk" in urls:
+                print(f'  MAVSDK:   Mavsdk(...).add_any_connection("{urls["mavsdk"]}")')
+            if "gcs" in urls:
+                print(
+                    f"  MAVProxy: mavproxy.py --master={urls['gcs']}   (QGroundControl: UDP {args.gcs_port})"
+                )
+            if "camera_stream" in urls:
+                print(f'  OpenCV:   cv2.VideoCapture("{urls["camera_stream"]}")')
             if sim.tlog is not None:
                 print(f"  {'logs':14s} {sim.tlog.path.parent}")
             print("Ctrl-C to stop.", flush=True)

@@ -12,7 +12,8 @@
 * Everything sent and every valid packet received goes to the ``.tlog`` when one is given.
 
 The endpoint is serviced from the simulator loop (:meth:`service`), single-threaded with the
-commander. Telemetry is scheduled on simulation time; link timeouts use ``link_time_s``.
+commander. Telemetry is scheduled on simulation time; HEARTBEAT and link timeouts on
+``link_time_s`` (wall time when paced), so slow-motion runs keep MAVSDK's 3 s watchdog fed.
 """
 
 from __future__ import annotations
@@ -56,6 +57,7 @@ from uasnav.sim.mavlink_telemetry import (
 )
 from uasnav.sim.mission_items import MavCmd, MavFrame
 from uasnav.sim.px4_params import ParamStore, ParamType, decode_param_value, encode_param_value
+from uasnav.sim.sensor_noise import TelemetryNoiseModel
 from uasnav.sim.state import VehicleState
 from uasnav.sim.telemetry_log import TlogWriter
 
@@ -168,8 +170,10 @@ class VehicleEndpoint:
         signing_key: bytes | None = None,
         tlog: TlogWriter | None = None,
         log_time_origin_s: float | None = None,
+        telemetry_noise: TelemetryNoiseModel | None = None,
     ) -> None:
         self.config = config
+        self.telemetry_noise = telemetry_noise
         self.commander = commander
         self.params = params
         self.georef = georef
@@ -180,6 +184,7 @@ class VehicleEndpoint:
         self._link_time_s = 0.0
         self._mission = MissionProtocol(commander)
         self._state: VehicleState | None = None
+        self._reported: VehicleState | None = None  # what telemetry says (noisy when configured)
         # (sender sysid, compid, command) -> (parameters, link time, outcome, vehicle state after)
         self._recent_commands: dict[
             tuple[int, int, int], tuple[tuple[object, ...], float, CommandOutcome, object]
@@ -228,6 +233,11 @@ class VehicleEndpoint:
     def gcs_port(self) -> int | None:
         return self._links[1].link.local_port if len(self._links) > 1 else None
 
+    @property
+    def reported_state(self) -> VehicleState | None:
+        """The state telemetry last reported: the truth, or the truth plus telemetry noise."""
+        return self._reported
+
     def link(self, name: str) -> UdpLink:
         for entry in self._links:
             if entry.link.config.name == name:
@@ -250,9 +260,11 @@ class VehicleEndpoint:
         """Read and handle everything pending, then send what is due (telemetry, events)."""
         self._sim_time_s = state.time_s
         self._state = state
+        noise = self.telemetry_noise
+        self._reported = reported = noise.apply(state) if noise is not None else state
         self.handle_incoming(link_time_s=link_time_s)
         self._mission.tick(link_time_s)
-        self._send_streams(state)
+        self._send_streams(reported)
 
     def handle_incoming(self, *, link_time_s: float) -> int:
         """Handle what has arrived (commands are ACKed at once); the number of messages."""
@@ -300,16 +312,23 @@ class VehicleEndpoint:
         key = (status.armed, status.mode)
         force_heartbeat = key != self._last_heartbeat_key
         self._last_heartbeat_key = key
+        link_t = self._link_time_s
         for entry in self._links:
             due = entry.stream.next_due_s
             for name, rate_hz in entry.stream.rates_hz.items():
                 if rate_hz <= 0:
                     continue
-                next_s = due.get(name, t)
-                if t < next_s and not (force_heartbeat and name == "HEARTBEAT"):
-                    continue
+                # HEARTBEAT goes on link time (wall time when paced, simulation time in
+                # lockstep): clients drop the link after 3 s of wall time without one, so at
+                # speed 0.25x a 1 Hz heartbeat on simulation time would lose MAVSDK.
+                now = link_t if name == "HEARTBEAT" else t
                 interval = 1.0 / rate_hz
-                due[name] = next_s + interval if t - next_s < interval else t + interval
+                next_s = due.get(name, now)
+                if next_s - now > interval:  # the timeline jumped back (lockstep after run())
+                    next_s = now
+                if now < next_s and not (force_heartbeat and name == "HEARTBEAT"):
+                    continue
+                due[name] = next_s + interval if now - next_s < interval else now + interval
                 if snap is None:
                     snap = self._context(state)
                 try:
@@ -494,9 +513,9 @@ class VehicleEndpoint:
             return CommandOutcome(CommandResult.DENIED, f"{name} not available without GPS"), None
 
         def send_once() -> None:
-            if self._state is None:
+            if self._reported is None:
                 return
-            msg = build(entry.link.mav, name, self._context(self._state))
+            msg = build(entry.link.mav, name, self._context(self._reported))
             if msg is not None:
                 self._send(entry, msg)
 

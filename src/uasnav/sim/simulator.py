@@ -38,6 +38,7 @@ from uasnav.sim.commander import Commander
 from uasnav.sim.mavlink_endpoint import MavlinkConfig, VehicleEndpoint
 from uasnav.sim.mavlink_link import read_signing_key
 from uasnav.sim.px4_params import ParamStore
+from uasnav.sim.sensor_noise import TelemetryNoise, TelemetryNoiseModel
 from uasnav.sim.state import ControlLimits, Frame, TrajectorySetpoint, VehicleState
 from uasnav.sim.telemetry_log import GroundTruthWriter, TlogWriter
 
@@ -48,6 +49,9 @@ if TYPE_CHECKING:
 logger = logging.getLogger(__name__)
 
 RendererChoice = Literal["auto", "egl", "tiny", "warp"]
+# In real time, the camera may use at most this share of the wall time; a slower renderer gets
+# a lower frame rate instead of slowing physics and MAVLink down.
+CAMERA_WALL_SHARE = 0.5
 # Default origin when no world is given: the Ohio State campus (the paper's home), 220 m AMSL.
 DEFAULT_ORIGIN = (40.0017, -83.0197, 220.0)
 
@@ -86,6 +90,9 @@ class SimConfig(FrozenModel):
     wind_steady_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     wind_gust_std_m_s: float = Field(default=0.0, ge=0.0, description="horizontal gust standard deviation")
     battery_initial_charge: float | None = Field(default=None, gt=0.0, le=1.0, description="None: full")
+    telemetry_noise: TelemetryNoise | None = Field(
+        default=None, description="seeded noise on reported position/velocity/attitude; None: truth"
+    )
 
     def model_post_init(self, __context: Any) -> None:
         ratio = self.physics_rate_hz / self.control_rate_hz
@@ -147,7 +154,7 @@ class Simulator:
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._error: BaseException | None = None
-        seeds = np.random.SeedSequence(config.seed).spawn(3)  # vehicle, camera, spare
+        seeds = np.random.SeedSequence(config.seed).spawn(3)  # vehicle, camera, telemetry noise
 
         if world is None and config.world is not None:
             world = resolve_world(config.world)
@@ -212,6 +219,11 @@ class Simulator:
                     signing_key=key,
                     tlog=self.tlog,
                     log_time_origin_s=log_origin,
+                    telemetry_noise=(
+                        TelemetryNoiseModel(config.telemetry_noise, seeds[2])
+                        if config.telemetry_noise is not None
+                        else None
+                    ),
                 )
             if wants_camera:
                 from uasnav.sim.camera import CameraConfig, DownwardCamera
@@ -238,6 +250,7 @@ class Simulator:
         self.cycles = 0
         self.frames_rendered = 0
         self.frames_dropped = 0  # real time only: frames skipped to keep pace
+        self._render_cost_s: float | None = None  # smoothed wall seconds per rendered frame
 
     def _load_ground(self, world: Any) -> Any:
         from uasnav.sim import pybullet_scene
@@ -309,14 +322,27 @@ class Simulator:
                 clock = self._clock
                 # In real time, a renderer slower than the camera rate drops frames instead of
                 # slowing physics and MAVLink (clients time out after 3 s without heartbeats).
-                late_s = -clock.time_until(state.time_s) if isinstance(clock, RealTimeClock) else 0.0
+                paced = isinstance(clock, RealTimeClock) and math.isfinite(clock.speed_factor)
+                late_s = -clock.time_until(state.time_s) if paced else 0.0
                 if late_s > 0.5 * period_s / clock.speed_factor:
                     self.frames_dropped += 1
                 else:
+                    started = time.perf_counter()
                     self._latest_frame = self.camera.render(state)
+                    cost_s = time.perf_counter() - started
                     self.frames_rendered += 1
                     if self.stream is not None:
                         self.stream.publish(self._latest_frame)
+                    ema = self._render_cost_s
+                    self._render_cost_s = cost_s if ema is None else 0.8 * ema + 0.2 * cost_s
+                    if paced:
+                        # Keep the renderer to CAMERA_WALL_SHARE of the wall time: a frame slower
+                        # than the clock's lag limit would otherwise rebase the clock on every
+                        # render and slow the whole simulation down (TinyRenderer: 0.3x, measured).
+                        gap_s = self._render_cost_s * clock.speed_factor / CAMERA_WALL_SHARE
+                        skipped = max(0, math.ceil(gap_s / period_s - 1e-9) - 1)
+                        self._next_frame_s += skipped * period_s
+                        self.frames_dropped += skipped
             if self.ground_truth is not None and state.time_s + 1e-9 >= self._next_truth_s:
                 self._next_truth_s = state.time_s + 1.0 / self.config.ground_truth_rate_hz
                 self.ground_truth.write(
@@ -353,7 +379,9 @@ class Simulator:
     def run(self, duration_s: float | None = None, *, stop: threading.Event | None = None) -> None:
         """Run paced at ``speed_factor`` x real time until ``duration_s`` (sim) or ``stop`` is set."""
         stop_event = stop if stop is not None else self._stop
-        clock = RealTimeClock(self.config.speed_factor)
+        # A stall up to 1 s (a slow frame, a loaded machine) is caught up in a burst of physics
+        # (about 50x real time); a longer one rebases the clock instead.
+        clock = RealTimeClock(self.config.speed_factor, max_lag_s=1.0)
         self._clock = clock
         clock.start(self._state.time_s)
         end_s = math.inf if duration_s is None else self._state.time_s + duration_s

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uasnav.errors import ConfigError, VisionError
+from uasnav.errors import ConfigError, UasnavError, VisionError
 from uasnav.frames import wrap_angle_rad
 from uasnav.perturbation import CONDITIONS, ImageEffects, Perturbation
 from uasnav.world.grid import LandmarkGrid
@@ -371,8 +371,17 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
 
         progress = tqdm(total=total, desc="vision benchmark", unit="frame")
     outcomes: list[SampleOutcome] = []
+    skipped: dict[str, str] = {}
     for name in conditions:
-        mosaic = source.flight_mosaic(name)
+        try:
+            mosaic = source.flight_mosaic(name)
+        except UasnavError as error:
+            # One condition the world cannot render must not throw away the others' results.
+            logger.warning("skipping condition %r: %s", name, error)
+            skipped[name] = str(error)
+            if progress is not None:
+                progress.update(config.samples)
+            continue
         frame_rng = np.random.default_rng(condition_seeds[name].spawn(2)[1])
         for sample in samples[name]:
             frame = _render(source, sample, mosaic, frame_rng)
@@ -392,7 +401,8 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
         "grid": [source.grid.rows, source.grid.cols, source.grid.spacing_east_m, source.grid.spacing_north_m],
         "tile_footprint_m": list(source.tile_footprint_m),
         "tile_size_px": list(source.tile_size_px),
-        "conditions": list(conditions),
+        "conditions": [c for c in conditions if c not in skipped],
+        "skipped_conditions": skipped,
         "samples_per_condition": config.samples,
         "heading_free": config.heading_free,
         "compass": config.compass,
@@ -635,6 +645,10 @@ def write_report(outcomes: Sequence[SampleOutcome], metadata: dict[str, Any], ou
         f"threads {metadata['threads']}, load average {metadata['load_average_1min_at_start']} -> "
         f"{metadata['load_average_1min_at_end']} on {os.cpu_count()} CPUs.\n\n## Overall\n\n{markdown_table(overall)}\n"
         f"## Per condition\n\n{markdown_table(per_condition)}\n## Aims\n\n{aims_text}\n"
+        + "".join(
+            f"\n**Skipped condition {name}**: {why}\n"
+            for name, why in metadata.get("skipped_conditions", {}).items()
+        )
     )
     (out / "summary.md").write_text(text, encoding="utf-8")
     result = {

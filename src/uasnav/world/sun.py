@@ -27,9 +27,8 @@ from uasnav.errors import ConfigError
 from uasnav.perturbation import SunSpec
 
 #: Below this elevation shadows are tens of times longer than the objects and the ground is
-#: effectively in twilight; a condition asking for it is a mistake. (2.5 rather than 3 deg: the
-#: preset winter evening, 16:30 solar time on 20 January at 40 deg N, has the sun at 2.98 deg.)
-MIN_ELEVATION_DEG = 2.5
+#: effectively in twilight; a condition asking for it is a mistake.
+MIN_ELEVATION_DEG = 3.0
 
 
 class SunPosition(NamedTuple):

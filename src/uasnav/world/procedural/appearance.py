@@ -97,6 +97,8 @@ _BASE: dict[int, RGB] = {
     Material.ASPHALT: (94, 96, 98),
     Material.ASPHALT_EDGE: (104, 104, 104),
     Material.ASPHALT_PATCH: (80, 82, 85),
+    Material.ASPHALT_MINOR: (94, 96, 98),
+    Material.ASPHALT_PATCH_MINOR: (80, 82, 85),
     Material.MARKING_YELLOW: (206, 176, 72),
     Material.MARKING_WHITE: (226, 226, 220),
     Material.CURB: (178, 175, 168),
@@ -126,6 +128,8 @@ _AMPLITUDE: dict[int, float] = {
     Material.ASPHALT: 0.07,
     Material.ASPHALT_EDGE: 0.07,
     Material.ASPHALT_PATCH: 0.05,
+    Material.ASPHALT_MINOR: 0.07,
+    Material.ASPHALT_PATCH_MINOR: 0.05,
     Material.SIDEWALK: 0.04,
     Material.CURB: 0.03,
     Material.DRIVEWAY_CONCRETE: 0.045,
@@ -213,7 +217,9 @@ def palette(season: str) -> np.ndarray:
             table[roof_material(i, trim=True)] = (192, 196, 202)
         # Ploughed streets: slushy lanes, the snow pushed into the parking strip.
         table[Material.ASPHALT] = _SLUSH
-        table[Material.ASPHALT_PATCH] = (100, 100, 102)
+        table[Material.ASPHALT_PATCH] = _SLUSH
+        table[Material.ASPHALT_PATCH_MINOR] = (172, 172, 174)
+        table[Material.ASPHALT_MINOR] = (172, 172, 174)  # packed snow; tyre tracks show as slush
         table[Material.ASPHALT_EDGE] = _SNOW_DIRTY
         table[Material.DRIVEWAY_CONCRETE] = (150, 150, 150)
         table[Material.DRIVEWAY_ASPHALT] = (96, 96, 98)
@@ -257,6 +263,7 @@ def amplitude(season: str) -> np.ndarray:
         for i in range(N_ROOF_COLOURS):
             amp[roof_material(i)] = 0.02
         amp[Material.ASPHALT] = 0.12
+        amp[Material.ASPHALT_MINOR] = 0.08
         amp[Material.ASPHALT_EDGE] = 0.09
     return amp
 

@@ -77,6 +77,8 @@ class Material(IntEnum):
     TREE_ORNAMENTAL_0 = 69  # ..2 (crabapple / cherry: blossoms in spring)
     TREE_SPRUCE_0 = 72  # ..2 (evergreen conifer)
     TREE_LAST = 74
+    ASPHALT_MINOR = 75  # lanes of local streets (ploughed last: packed snow in winter)
+    ASPHALT_PATCH_MINOR = 76  # patches on local-street lanes (hidden under packed snow)
 
 
 N_LAWN_VARIANTS = 6
@@ -122,6 +124,8 @@ def _semantic_table() -> np.ndarray:
         m.ASPHALT: c.ROAD,
         m.ASPHALT_EDGE: c.ROAD,
         m.ASPHALT_PATCH: c.ROAD,
+        m.ASPHALT_MINOR: c.ROAD,
+        m.ASPHALT_PATCH_MINOR: c.ROAD,
         m.MARKING_YELLOW: c.LANE_MARKING,
         m.MARKING_WHITE: c.LANE_MARKING,
         m.CURB: c.CURB,

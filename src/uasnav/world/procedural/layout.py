@@ -422,7 +422,10 @@ def rasterize(
     for item in objects.paved:
         if item.material == Material.ASPHALT_PATCH:
             fill_polygon(patches, item.polygon_m, g, 1)
-    material[(patches > 0) & (material == Material.ASPHALT)] = Material.ASPHALT_PATCH
+    patched = patches > 0
+    material[patched & (material == Material.ASPHALT)] = Material.ASPHALT_PATCH
+    material[patched & (material == Material.ASPHALT_MINOR)] = Material.ASPHALT_PATCH_MINOR
+    del patched
     del patches
     for item in objects.paved:
         if item.material != Material.ASPHALT_PATCH:

@@ -263,6 +263,8 @@ def _wet(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray, wetness: float
         Material.ASPHALT,
         Material.ASPHALT_EDGE,
         Material.ASPHALT_PATCH,
+        Material.ASPHALT_MINOR,
+        Material.ASPHALT_PATCH_MINOR,
         Material.DRIVEWAY_ASPHALT,
         Material.CURB,
         Material.SIDEWALK,
@@ -283,7 +285,11 @@ def _wet(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray, wetness: float
     cv2.multiply(albedo, cv2.merge([f, f, f]), dst=albedo, scale=1.0 / 255.0)
     del f
     # Puddles on the carriageway where the coarse texture is low (the road surface dips).
-    road = (mat_vis == Material.ASPHALT) | (mat_vis == Material.ASPHALT_EDGE)
+    road = (
+        (mat_vis == Material.ASPHALT)
+        | (mat_vis == Material.ASPHALT_EDGE)
+        | (mat_vis == Material.ASPHALT_MINOR)
+    )
     puddles = road & (layout.ground_detail < -int(60 + 40 * (1.0 - wetness)))
     albedo[puddles] = (128, 136, 146)
 

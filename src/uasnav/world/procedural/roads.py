@@ -118,6 +118,35 @@ def draw_streets(material: np.ndarray, streets: tuple[Street, ...], gsd_m: float
                 if value == Material.ASPHALT:
                     radius = street.bulb_radius_m - PARKING_STRIP_M
                 fill_circle(material, street.points_m[-1], radius, gsd_m, int(value))
+    # Local streets get their own lane surface and tyre tracks (the same colour as asphalt in
+    # summer; in winter packed snow with slushy tracks), then the collectors are redrawn so
+    # their junction boxes stay clear.
+    for street in streets:
+        if street.kind == "collector":
+            continue
+        pts = np.asarray(street.points_m)
+        lane_half = street.carriageway_m / 2.0 - PARKING_STRIP_M
+        draw_polyline(material, pts, gsd_m, int(Material.ASPHALT_MINOR), 2.0 * lane_half)
+        if street.bulb_radius_m > 0.0:
+            fill_circle(
+                material,
+                street.points_m[-1],
+                street.bulb_radius_m - PARKING_STRIP_M,
+                gsd_m,
+                int(Material.ASPHALT_MINOR),
+            )
+        _arc, _tangent, normal = polyline_frames(pts)
+        for offset in (
+            -0.5 * lane_half - 0.75,
+            -0.5 * lane_half + 0.75,
+            0.5 * lane_half - 0.75,
+            0.5 * lane_half + 0.75,
+        ):
+            draw_polyline(material, pts + normal * offset, gsd_m, int(Material.ASPHALT), 0.45)
+    for street in streets:
+        if street.kind == "collector":
+            half = street.carriageway_m / 2.0 - PARKING_STRIP_M
+            draw_polyline(material, np.asarray(street.points_m), gsd_m, int(Material.ASPHALT), 2.0 * half)
     draw_markings(material, streets, gsd_m)
 
 

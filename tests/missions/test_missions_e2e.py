@@ -1,0 +1,96 @@
+"""End-to-end missions on a 3 x 3 block: SITL through MAVSDK + the MJPEG stream, and lockstep.
+
+No mocks: the simulator (PyBullet physics, PX4-like commander, EGL/TinyRenderer camera), the
+vision recogniser and the navigator are the real ones. The block is small and the vehicle climbs
+and descends at 3 m/s so that each mission takes well under a minute of simulated time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from uasnav.missions.mavlink_relay import actuating_messages, read_tlog
+from uasnav.missions.runner import run_mission
+from uasnav.missions.spec import resolve_mission
+
+pytest.importorskip("uasnav.sim.simulator")
+
+SMALL = [
+    "world_overrides={area_width_m: 120.0, area_height_m: 90.0, grid: {rows: 3, cols: 3}}",
+    "start=r1c0",
+    "goal=r0c0",
+    "policy.kind=oracle",
+    "time_limit_s=240",
+    "sim.params={COM_OBL_RC_ACT: 4, MPC_TKO_SPEED: 3.0, MPC_Z_VEL_MAX_DN: 3.0, MPC_LAND_SPEED: 1.5}",
+]
+
+
+@pytest.fixture(autouse=True)
+def _cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    # One world cache for the whole module (built once, ~10 s).
+    root = Path(os.environ.get("UASNAV_TEST_CACHE", str(tmp_path_factory.getbasetemp() / "uasnav-cache")))
+    monkeypatch.setenv("UASNAV_CACHE", str(root))
+
+
+def _result(out: Path) -> dict:
+    return json.loads((out / "result.json").read_text())
+
+
+@pytest.mark.sitl
+def test_sitl_mission_through_mavsdk_and_the_camera_stream_reaches_its_goal(tmp_path: Path) -> None:
+    spec = resolve_mission("residential-block", SMALL)
+    result = run_mission(spec, tmp_path, mode="sitl", progress=False)
+    data = _result(tmp_path)
+    assert result.success, result.reason
+    assert data["landmarks_visited"] == ["r1c0", "r0c0"]
+    assert data["final_error_m"] < 3.0
+    assert data["path_ratio"] <= 1.3
+    for name in ("trajectory.png", "ground_truth.csv", "telemetry.tlog", "navigation.json", "camera.mp4"):
+        assert (tmp_path / name).is_file(), name
+    messages = read_tlog(tmp_path / "telemetry.tlog")
+    sent = {m.type for m in actuating_messages(messages)}
+    assert "SET_POSITION_TARGET_LOCAL_NED" in sent, "the agent flew through MAVLink offboard setpoints"
+    # GPS-denied: no message that carries a horizontal position ever reached the agent.
+    assert not [m for m in messages if m.source_system == 1 and m.type in ("GLOBAL_POSITION_INT", "ODOMETRY")]
+
+
+@pytest.mark.sitl
+def test_sitl_link_loss_engages_the_vehicle_failsafe_and_the_results_say_so(tmp_path: Path) -> None:
+    spec = resolve_mission("residential-block", [*SMALL, "faults.link_loss_at_s=26"])
+    result = run_mission(spec, tmp_path, mode="sitl", progress=False)
+    data = _result(tmp_path)
+    assert not result.success
+    assert "link" in data["reason"]
+    assert data["vehicle_failsafe"] == "land"  # COM_OBL_RC_ACT=4: offboard loss -> land
+    assert data["extra"]["vehicle_modes_after_link_loss"][0] == "land"
+    truth = (tmp_path / "ground_truth.csv").read_text().splitlines()
+    assert truth[-1].split(",")[-3] in ("False", "0", "false")  # disarmed at the end
+
+
+def test_lockstep_missions_are_deterministic_for_a_seed(tmp_path: Path) -> None:
+    spec = resolve_mission("residential-block", SMALL)
+    first = run_mission(spec, tmp_path / "a", mode="lockstep", progress=False)
+    second = run_mission(spec, tmp_path / "b", mode="lockstep", progress=False)
+    assert first.success, first.reason
+    nav_a = json.loads((tmp_path / "a" / "navigation.json").read_text())
+    nav_b = json.loads((tmp_path / "b" / "navigation.json").read_text())
+    assert nav_a["commands"] == nav_b["commands"]
+    assert (tmp_path / "a" / "ground_truth.csv").read_text() == (tmp_path / "b" / "ground_truth.csv").read_text()
+    assert first.final_error_m == second.final_error_m
+
+
+def test_blank_camera_mid_mission_holds_then_fails_safe_without_motion(tmp_path: Path) -> None:
+    spec = resolve_mission("residential-block", [*SMALL, "faults.blank_camera_at_s=24"])
+    result = run_mission(spec, tmp_path, mode="lockstep", progress=False)
+    nav = json.loads((tmp_path / "navigation.json").read_text())
+    states = [t["target"] for t in nav["transitions"]]
+    assert "holding_blind" in states and states.index("holding_blind") < states.index("failsafe")
+    assert result.failsafe_engaged == "land" and not result.success
+    blank_start = nav["transitions"][0]["time_s"] + 24.0  # mission time counts from take-off
+    moving = [c for c in nav["commands"] if c["time_s"] >= blank_start and (c["north_m_s"] or c["east_m_s"])]
+    assert moving == [], "no motion commanded from blank frames"
+    assert "camera blank" in result.reason
