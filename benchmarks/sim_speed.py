@@ -7,7 +7,10 @@
 3. MAVLink command round trip on 127.0.0.1 with the simulator running in real time:
    COMMAND_LONG -> COMMAND_ACK (pymavlink), and MAVSDK ``Param.set_param_float`` (answered by the PARAM_VALUE echo); median, p95.
 
-    python benchmarks/sim_speed.py [--flight-s 60] [--frames 40] [--round-trips 200]
+    python benchmarks/sim_speed.py [--flight-s 60] [--frames 40] [--round-trips 200] [--paced-s 10]
+
+``--paced-s S`` adds: ``--speed 1`` with the camera over a world, per renderer, for S wall
+seconds (achieved speed factor, frame rate, frames dropped to keep pace).
 """
 
 from __future__ import annotations
@@ -147,6 +150,22 @@ def round_trips(samples: int) -> dict[str, tuple[float, float]]:
     return out
 
 
+def paced_with_camera(world: str, renderer: str, wall_s: float) -> dict[str, float]:
+    """``--speed 1`` with the camera in the loop: achieved speed and frame rate (one process
+    per EGL scene, so call it once per renderer)."""
+    from uasnav.sim.simulator import SimConfig, Simulator
+
+    config = SimConfig(world=world, renderer=renderer, mavlink=None, speed_factor=1.0)  # type: ignore[arg-type]
+    with Simulator(config) as sim:
+        sim.start()
+        start, sim0 = time.monotonic(), sim.time_s
+        time.sleep(wall_s)
+        wall = time.monotonic() - start
+        sim_s, frames = sim.time_s - sim0, sim.frames_rendered
+        sim.stop()
+        return {"speed": sim_s / wall, "fps": frames / wall, "dropped": float(sim.frames_dropped)}
+
+
 def _median_p95(times: list[float]) -> tuple[float, float]:
     if not times:
         return (math.nan, math.nan)
@@ -159,6 +178,13 @@ def main() -> None:
     parser.add_argument("--flight-s", type=float, default=60.0)
     parser.add_argument("--frames", type=int, default=40)
     parser.add_argument("--round-trips", type=int, default=200)
+    parser.add_argument(
+        "--paced-s",
+        type=float,
+        default=0.0,
+        help="also run --speed 1 with the camera for this many wall seconds per renderer (0: skip)",
+    )
+    parser.add_argument("--world", default="residential-block", help="world for --paced-s")
     args = parser.parse_args()
     print("uasnav sim speed")
     rtf = physics_rtf(args.flight_s, with_endpoint=False)
@@ -169,6 +195,26 @@ def main() -> None:
         print(f"  camera {renderer:5s} 640x480 with effects: {fps:6.1f} frames/s ({1e3 / fps:5.1f} ms/frame)")
     for name, (median_ms, p95_ms) in round_trips(args.round_trips).items():
         print(f"  round trip {name}: median {median_ms:6.2f} ms, p95 {p95_ms:6.2f} ms")
+    if args.paced_s > 0:
+        import subprocess
+        import sys
+
+        # One process per renderer: PyBullet allows one EGL scene per process.
+        for renderer in ("egl", "tiny", "warp"):
+            code = (
+                "import sys; sys.path.insert(0, 'benchmarks'); import sim_speed as b; "
+                f"r = b.paced_with_camera({args.world!r}, {renderer!r}, {args.paced_s}); "
+                "print(f\"{r['speed']:.2f} {r['fps']:.1f} {r['dropped']:.0f}\")"
+            )
+            out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+            fields = out.stdout.strip().splitlines()[-1].split() if out.returncode == 0 else []
+            if len(fields) != 3:
+                print(f"  paced x1 + camera {renderer:5s}: failed ({out.stderr.strip().splitlines()[-1:]})")
+                continue
+            print(
+                f"  paced x1 + camera {renderer:5s} ({args.world}): x{fields[0]} real time, "
+                f"{fields[1]} frames/s, {fields[2]} frames dropped"
+            )
 
 
 if __name__ == "__main__":

@@ -13,7 +13,12 @@ from uasnav.cli import main
 
 def test_train_then_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "run"
-    assert main(["train", "--episodes", "2", "--seed", "3", "--actions", "8", "--goal", "r9c9", "--out", str(out)]) == 0
+    assert (
+        main(
+            ["train", "--episodes", "2", "--seed", "3", "--actions", "8", "--goal", "r9c9", "--out", str(out)]
+        )
+        == 0
+    )
     for name in ("training_curve.png", "policy.png", "result.json", "checkpoint/checkpoint.json"):
         assert (out / name).is_file(), name
     assert any((out / "tensorboard").iterdir())
@@ -23,7 +28,20 @@ def test_train_then_eval(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> 
     checkpoint = load_checkpoint(out / "checkpoint")
     assert checkpoint.config.env.goal == "r9c9" and checkpoint.config.seed == 3
     capsys.readouterr()
-    assert main(["eval", str(out / "checkpoint"), "--all-starts", "--no-fly", "r5c5", "--out", str(tmp_path / "ev")]) == 0
+    assert (
+        main(
+            [
+                "eval",
+                str(out / "checkpoint"),
+                "--all-starts",
+                "--no-fly",
+                "r5c5",
+                "--out",
+                str(tmp_path / "ev"),
+            ]
+        )
+        == 0
+    )
     printed = capsys.readouterr().out
     summary = json.loads(printed[: printed.rindex("}") + 1])
     assert summary["episodes"] == 98  # 99 starts minus the no-fly cell

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import threading
 import time
 
@@ -94,3 +95,33 @@ def test_callable_source_and_iteration() -> None:
     assert timestamp == 1.0 and int(image[0, 0, 0]) == 1  # type: ignore[index]
     with pytest.raises(ConfigError, match="uint8"):
         CallableFrameSource(lambda: (0.0, np.zeros((4, 4), np.float32))).read()
+
+
+def test_mjpeg_source_gets_the_newest_frame_with_the_vehicle_timestamp() -> None:
+    from uasnav.agent.frame_source import MjpegStreamSource, open_frame_source
+
+    server = camera_stream.CameraStreamServer(port=0).start()
+    stop = threading.Event()
+    thread = _publisher(server, stop, rate_hz=30.0)
+    try:
+        source = open_frame_source(server.stream_url, open_timeout_s=10.0)
+        assert isinstance(source, MjpegStreamSource)
+        try:
+            frames = []
+            for _ in range(4):
+                frame = source.read(timeout_s=2.0)
+                assert frame is not None
+                frames.append(frame)
+                time.sleep(0.2)
+            # The publisher stamps frames with time.monotonic(): the part headers carry it.
+            assert all(f.vehicle_time_s is not None for f in frames)
+            assert all(abs(f.timestamp_s - f.vehicle_time_s) < 0.5 for f in frames)  # type: ignore[operator]
+            sequences = [f.sequence for f in frames]
+            assert all(b - a >= 3 for a, b in itertools.pairwise(sequences)), sequences
+            assert frames[-1].image_bgr.shape == (120, 160, 3)
+        finally:
+            source.close()
+    finally:
+        stop.set()
+        thread.join(2.0)
+        server.close()

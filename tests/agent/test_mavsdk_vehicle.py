@@ -16,9 +16,14 @@ from uasnav.missions.mavlink_relay import free_udp_port
 
 
 def test_connection_urls_are_validated() -> None:
-    for url in ("udpin://127.0.0.1:14540", "udpout://10.0.0.2:14580", "serial:///dev/ttyUSB0:57600", "tcpout://1.2.3.4:5760"):
+    for url in (
+        "udpin://127.0.0.1:14540",
+        "udpout://10.0.0.2:14580",
+        "serial:///dev/ttyUSB0:57600",
+        "tcpout://1.2.3.4:5760",
+    ):
         assert validate_connection_url(url) == url
-    with pytest.raises(ConfigError, match="udpin://127.0.0.1:14540"):
+    with pytest.raises(ConfigError, match=r"udpin://127\.0\.0\.1:14540"):
         validate_connection_url("127.0.0.1:14540")
 
 
@@ -90,7 +95,9 @@ def test_arm_takeoff_velocity_land_through_mavsdk(sim_vehicle: tuple[Any, Mavsdk
 
 
 @pytest.mark.sitl
-def test_requests_to_a_vanished_vehicle_fail_within_their_deadline(sim_vehicle: tuple[Any, MavsdkVehicle]) -> None:
+def test_requests_to_a_vanished_vehicle_fail_within_their_deadline(
+    sim_vehicle: tuple[Any, MavsdkVehicle],
+) -> None:
     sim, vehicle = sim_vehicle
     sim.stop()  # the vehicle goes silent (its loop stops; sockets stay, nobody answers)
     started = time.monotonic()

@@ -188,3 +188,35 @@ def test_is_blank() -> None:
     assert is_blank(np.zeros((48, 64, 3), np.uint8), 3.0)
     assert is_blank(np.full((48, 64, 3), 200, np.uint8), 3.0)
     assert not is_blank(np.random.default_rng(0).integers(0, 255, (48, 64, 3), dtype=np.uint8), 3.0)
+
+
+def test_tilt_correction_of_a_body_fixed_nadir_camera() -> None:
+    from uasnav.agent.navigator import optical_axis_ground_offset_m
+
+    # Nose down 10 deg heading north (accelerating north): the camera looks back, 60 m x tan 10.
+    north, east = optical_axis_ground_offset_m(0.0, math.radians(-10.0), 0.0, 60.0)
+    assert math.isclose(north, -60.0 * math.tan(math.radians(10.0)), rel_tol=1e-9) and abs(east) < 1e-9
+    # Right side down (positive FRD roll): the camera looks left, i.e. west when heading north.
+    north, east = optical_axis_ground_offset_m(math.radians(5.0), 0.0, 0.0, 60.0)
+    assert abs(north) < 1e-9 and math.isclose(east, -60.0 * math.tan(math.radians(5.0)), rel_tol=1e-9)
+    # Heading east, nose down: looks west. Unknown attitude: no correction.
+    north, east = optical_axis_ground_offset_m(0.0, math.radians(-10.0), math.pi / 2, 60.0)
+    assert abs(north) < 1e-9 and east < -10.0
+    assert optical_axis_ground_offset_m(math.nan, 0.0, 0.0, 60.0) == (0.0, 0.0)
+
+
+def test_motion_commands_are_slew_limited() -> None:
+    import itertools
+
+    navigator, _ = _setup()
+    outcome = navigator.run()
+    limit = navigator.config.max_accel_m_s2
+    checked = 0
+    for previous, current in itertools.pairwise(outcome.log.commands):
+        if not (current.frame_recognised and current.is_motion):
+            continue
+        dt = current.time_s - previous.time_s
+        change = math.hypot(current.north_m_s - previous.north_m_s, current.east_m_s - previous.east_m_s)
+        assert change <= limit * max(dt, 1e-3) + 1e-6
+        checked += 1
+    assert checked > 50

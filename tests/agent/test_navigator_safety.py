@@ -10,7 +10,9 @@ from uasnav.agent.vehicle import VelocityCommand
 from uasnav.world.grid import LandmarkGrid
 
 GRID = LandmarkGrid(rows=3, cols=3)
-LIMITS = SafetyLimits(geofence=Geofence.around_grid(GRID, 10.0), max_speed_m_s=6.0, max_altitude_m=100.0, min_altitude_m=10.0)
+LIMITS = SafetyLimits(
+    geofence=Geofence.around_grid(GRID, 10.0), max_speed_m_s=6.0, max_altitude_m=100.0, min_altitude_m=10.0
+)
 
 
 def test_geofence_is_the_grid_area_plus_the_margin() -> None:
@@ -60,7 +62,9 @@ def test_navigator_respects_the_cap_in_flight() -> None:
     start = GRID.landmark("r2c0")
     vehicle.east_m, vehicle.north_m = start.center_east_m, start.center_north_m
     camera = FakeCamera(vehicle)
-    tight = SafetyLimits(geofence=Geofence.around_grid(GRID, 30.0), max_speed_m_s=3.0, max_altitude_m=120.0, min_altitude_m=5.0)
+    tight = SafetyLimits(
+        geofence=Geofence.around_grid(GRID, 30.0), max_speed_m_s=3.0, max_altitude_m=120.0, min_altitude_m=5.0
+    )
     navigator = Navigator(
         NavigatorConfig(start_id="r2c0", goal_id="r0c2", altitude_m=30.0, cruise_speed_m_s=5.0),
         vehicle=vehicle,

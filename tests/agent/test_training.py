@@ -55,10 +55,10 @@ def test_fixed_goal_training_reaches_the_goal_optimally_from_every_start() -> No
 def test_goal_conditioned_training_with_hindsight_reaches_every_goal() -> None:
     env_cfg = GridEnvConfig(goal=None, goal_conditioned=True, observation_size_px=SIZE, max_episode_steps=30)
     cfg = _config(
-        episodes=400,
+        episodes=250,
         env=env_cfg,
         relabel=RelabelSpec(reached_fraction=0.2, random_fraction=0.3),
-        epsilon=EpsilonSchedule(decay_episodes=200),
+        epsilon=EpsilonSchedule(decay_episodes=120),
         eval_interval_episodes=50,
     )
     result = train(GRID, IMAGES, cfg)

@@ -59,6 +59,7 @@ def test_sitl_mission_through_mavsdk_and_the_camera_stream_reaches_its_goal(tmp_
 
 
 @pytest.mark.sitl
+@pytest.mark.slow
 def test_sitl_link_loss_engages_the_vehicle_failsafe_and_the_results_say_so(tmp_path: Path) -> None:
     spec = resolve_mission("residential-block", [*SMALL, "faults.link_loss_at_s=26"])
     result = run_mission(spec, tmp_path, mode="sitl", progress=False)
@@ -71,6 +72,16 @@ def test_sitl_link_loss_engages_the_vehicle_failsafe_and_the_results_say_so(tmp_
     assert truth[-1].split(",")[-3] in ("False", "0", "false")  # disarmed at the end
 
 
+def test_lockstep_link_loss_engages_the_vehicle_failsafe(tmp_path: Path) -> None:
+    spec = resolve_mission("residential-block", [*SMALL, "faults.link_loss_at_s=24"])
+    result = run_mission(spec, tmp_path, mode="lockstep", progress=False)
+    data = _result(tmp_path)
+    assert not result.success and "link" in data["reason"]
+    assert data["vehicle_failsafe"] == "land"
+    assert data["extra"]["vehicle_failsafe_reason"]  # the commander names its failsafe
+    assert data["final_error_m"] is not None
+
+
 def test_lockstep_missions_are_deterministic_for_a_seed(tmp_path: Path) -> None:
     spec = resolve_mission("residential-block", SMALL)
     first = run_mission(spec, tmp_path / "a", mode="lockstep", progress=False)
@@ -79,7 +90,9 @@ def test_lockstep_missions_are_deterministic_for_a_seed(tmp_path: Path) -> None:
     nav_a = json.loads((tmp_path / "a" / "navigation.json").read_text())
     nav_b = json.loads((tmp_path / "b" / "navigation.json").read_text())
     assert nav_a["commands"] == nav_b["commands"]
-    assert (tmp_path / "a" / "ground_truth.csv").read_text() == (tmp_path / "b" / "ground_truth.csv").read_text()
+    assert (tmp_path / "a" / "ground_truth.csv").read_text() == (
+        tmp_path / "b" / "ground_truth.csv"
+    ).read_text()
     assert first.final_error_m == second.final_error_m
 
 

@@ -29,7 +29,9 @@ def test_path_length_counts_horizontal_travel_in_the_air_only() -> None:
     samples = [TruthSample(0.0, 0.0, 0.0, 0.0), TruthSample(1.0, 0.0, 0.0, 30.0)]  # climb: 0 m
     samples += [TruthSample(1.0 + i, 3.0 * i, 4.0 * i, 30.0) for i in range(1, 11)]  # 10 x 5 m
     rng = np.random.default_rng(0)
-    samples += [TruthSample(20.0 + i * 0.02, 30.0 + rng.normal(0, 0.005), 40.0, 30.0) for i in range(500)]  # hover jitter
+    samples += [
+        TruthSample(20.0 + i * 0.02, 30.0 + rng.normal(0, 0.005), 40.0, 30.0) for i in range(500)
+    ]  # hover jitter
     samples.append(TruthSample(40.0, 100.0, 100.0, 0.0))  # on the ground: not counted
     assert math.isclose(horizontal_path_length_m(samples), 50.0, abs_tol=0.2)
 
@@ -41,10 +43,16 @@ def test_latency_percentiles() -> None:
 
 
 def test_result_json_round_trip_and_schema_check(tmp_path: Path) -> None:
-    result = MissionResult(mission="m", mode="lockstep", condition="summer-noon-clear", seed=3, final_error_m=math.nan)
+    result = MissionResult(
+        mission="m", mode="lockstep", condition="summer-noon-clear", seed=3, final_error_m=math.nan
+    )
     path = write_result_json(tmp_path, result)
     data = read_result_json(path)
-    assert data["schema_version"] == RESULT_SCHEMA_VERSION and data["final_error_m"] is None and data["seed"] == 3
+    assert (
+        data["schema_version"] == RESULT_SCHEMA_VERSION
+        and data["final_error_m"] is None
+        and data["seed"] == 3
+    )
     path.write_text(json.dumps({**data, "schema_version": 999}))
     with pytest.raises(MissionError, match="schema_version"):
         read_result_json(path)

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from world_helpers import draw_marker, marker_centroid, textured_image
 
+import uasnav.world.builder as builder
 import uasnav.world.procedural as procedural
 from uasnav.config import validate_mapping
 from uasnav.errors import ConfigError, WorldError
@@ -104,6 +105,8 @@ def fake_procedural(monkeypatch: pytest.MonkeyPatch) -> FakeRenderer:
     monkeypatch.setattr(procedural, "generate_layout", FakeLayout, raising=False)
     monkeypatch.setattr(procedural, "Layout", FakeLayout, raising=False)
     monkeypatch.setattr(procedural, "render_ground", renderer, raising=False)
+    # The stand-in counts its calls in this process (forked workers would count their own).
+    monkeypatch.setattr(builder, "_worker_count", lambda workers, n_groups: 1)
     return renderer
 
 
@@ -409,3 +412,27 @@ def test_procedural_world_real_renderer(tmp_path: Path) -> None:
     assert float(snow.image_rgb.mean()) > float(reference.image_rgb.mean())  # snow is brighter than summer
     again = load_world(build_world(spec, tmp_path / "again"))
     assert np.array_equal(again.mosaic().image_rgb, reference.image_rgb)  # same seed, same world
+
+
+def test_workers_do_not_change_the_world(tmp_path: Path) -> None:
+    """The real generator: 2 forked render workers write byte-identical files to 1 in-process."""
+    spec = small_spec(
+        conditions=["reference", "summer-noon-clear", "winter-snow-evening-clear", "autumn-noon-wet"]
+    )
+    serial = build_world(spec, tmp_path / "serial", workers=1)
+    parallel = build_world(spec, tmp_path / "parallel", workers=2)
+    files = sorted(p.relative_to(serial) for p in serial.rglob("*") if p.is_file() and p.name != MANIFEST_NAME)
+    assert len(files) > 2 * 9 + 4
+    assert files == sorted(
+        p.relative_to(parallel) for p in parallel.rglob("*") if p.is_file() and p.name != MANIFEST_NAME
+    )
+    for rel in files:
+        assert (serial / rel).read_bytes() == (parallel / rel).read_bytes(), rel
+    a, b = load_world(serial), load_world(parallel)
+    assert a.manifest.conditions == b.manifest.conditions
+    assert a.manifest.landmarks == b.manifest.landmarks
+
+
+def test_workers_must_be_positive(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="workers=0"):
+        build_world(small_spec(), tmp_path / "w", workers=0)

@@ -14,6 +14,7 @@ flight); an in-process source returns whatever its renderer says (simulated time
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
 import time
@@ -340,14 +341,13 @@ class MjpegStreamSource:
         image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
         if image is None:
             return None
-        return CameraFrame(arrived_s, image, sequence, vehicle_time_s)
+        return CameraFrame(arrived_s, np.asarray(image, dtype=np.uint8), sequence, vehicle_time_s)
 
     def close(self) -> None:
         self._stopped.set()
-        try:
-            self._connection.sock and self._connection.sock.shutdown(2)  # unblocks the reader
-        except OSError:
-            pass
+        with contextlib.suppress(OSError):
+            if self._connection.sock is not None:
+                self._connection.sock.shutdown(2)  # unblocks the reader
         self._connection.close()
         self._thread.join(timeout=3.0)
 

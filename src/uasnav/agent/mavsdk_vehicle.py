@@ -287,7 +287,12 @@ class MavsdkVehicle:
             return current
         best = min(samples, key=lambda sample: abs(sample[column] - time_s))
         return dataclasses.replace(
-            current, roll_rad=best[1], pitch_rad=best[2], yaw_ned_rad=best[3], heading_ned_rad=best[3], altitude_m=best[4]
+            current,
+            roll_rad=best[1],
+            pitch_rad=best[2],
+            yaw_ned_rad=best[3],
+            heading_ned_rad=best[3],
+            altitude_m=best[4],
         )
 
     def now_s(self) -> float:

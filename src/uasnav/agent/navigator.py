@@ -390,12 +390,20 @@ class Navigator:
         if math.isfinite(offset_east) and math.isfinite(offset_north):
             # The match locates the image centre; the tilt of the body-fixed camera moves it.
             t = self._telemetry_of(frame)
-            axis_north, axis_east = optical_axis_ground_offset_m(t.roll_rad, t.pitch_rad, t.yaw_ned_rad, t.altitude_m)
+            axis_north, axis_east = optical_axis_ground_offset_m(
+                t.roll_rad, t.pitch_rad, t.yaw_ned_rad, t.altitude_m
+            )
             offset_east -= axis_east
             offset_north -= axis_north
-            self.estimate = PositionEstimate(
+            estimate = PositionEstimate(
                 landmark.center_east_m + offset_east, landmark.center_north_m + offset_north, 1.0
             )
+            if frame is not None:
+                # The fix is as old as the frame (stream + recognition latency, ~0.5 s on a busy
+                # CPU); the vehicle kept flying the active command meanwhile.
+                age_s = max(0.0, self.vehicle.now_s() - frame.timestamp_s)
+                estimate = estimate.advanced(self._command, min(age_s, 2.0))
+            self.estimate = estimate
             self._travel_since_fix_m = 0.0
             self._last_fix_s = self.vehicle.now_s()
             records = self.log.recognitions
@@ -469,7 +477,11 @@ class Navigator:
                 raise _AbortError("link to the vehicle lost; the autopilot's own failsafe takes over")
         else:
             self._disconnected_since_s = None
-        if telemetry.connected and telemetry.flight_mode is not FlightMode.OFFBOARD and self.state is not NavState.IDLE:
+        if (
+            telemetry.connected
+            and telemetry.flight_mode is not FlightMode.OFFBOARD
+            and self.state is not NavState.IDLE
+        ):
             raise _AbortError(
                 f"autopilot left offboard (now {telemetry.flight_mode.value}); "
                 "a failsafe or the pilot took over, the agent stops commanding"

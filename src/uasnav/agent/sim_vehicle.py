@@ -80,6 +80,10 @@ class SimVehicle:
     def close(self) -> None:
         self._streaming = False
 
+    @property
+    def link_cut(self) -> bool:
+        return self._link_cut
+
     def cut_link(self) -> None:
         """The link-loss fault: no more setpoints reach the vehicle, no more telemetry arrives."""
         if not self._link_cut:

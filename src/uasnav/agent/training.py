@@ -339,7 +339,7 @@ def _train_loop(
             episode_reward[k] += reward
             episode_collisions[k] += int(info["collided"])
             result.env_steps += 1
-            if terminated or truncated:
+            if (terminated or truncated) and episodes_done < cfg.episodes:
                 record = EpisodeRecord(
                     episode=episodes_done,
                     reward=float(episode_reward[k]),

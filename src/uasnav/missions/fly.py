@@ -72,7 +72,9 @@ class FlyReport:
     outcome: dict[str, Any] = field(default_factory=dict)
 
 
-def _camera_check(camera: VideoCaptureSource, options: FlyOptions, rate_hz: float) -> tuple[Check, CameraFrame | None]:
+def _camera_check(
+    camera: VideoCaptureSource, options: FlyOptions, rate_hz: float
+) -> tuple[Check, CameraFrame | None]:
     deadline = time.monotonic() + options.camera_sample_s
     frames: list[CameraFrame] = []
     while time.monotonic() < deadline:
@@ -80,7 +82,11 @@ def _camera_check(camera: VideoCaptureSource, options: FlyOptions, rate_hz: floa
         if frame is not None:
             frames.append(frame)
     if len(frames) < 2:
-        return Check("camera", False, f"{len(frames)} frame(s) in {options.camera_sample_s:.1f} s from {options.camera_url}"), None
+        return Check(
+            "camera",
+            False,
+            f"{len(frames)} frame(s) in {options.camera_sample_s:.1f} s from {options.camera_url}",
+        ), None
     span = frames[-1].timestamp_s - frames[0].timestamp_s
     measured_hz = (len(frames) - 1) / span if span > 0 else math.inf
     height, width = frames[-1].image_bgr.shape[:2]
@@ -88,7 +94,9 @@ def _camera_check(camera: VideoCaptureSource, options: FlyOptions, rate_hz: floa
     if measured_hz < 0.8 * rate_hz:
         problems.append(f"{measured_hz:.1f} frames/s < 80% of the expected {rate_hz:.1f}")
     if (width, height) != options.expected_size_px:
-        problems.append(f"size {width}x{height}, expected {options.expected_size_px[0]}x{options.expected_size_px[1]}")
+        problems.append(
+            f"size {width}x{height}, expected {options.expected_size_px[0]}x{options.expected_size_px[1]}"
+        )
     if is_blank(frames[-1].image_bgr, 3.0):
         problems.append("frames are blank (lens cap? exposure?)")
     detail = "; ".join(problems) or f"{measured_hz:.1f} frames/s at {width}x{height}"
@@ -121,7 +129,9 @@ def preflight(
         Check(
             "battery",
             math.isfinite(battery) and battery >= options.min_battery,
-            "no battery telemetry" if not math.isfinite(battery) else f"{100 * battery:.0f}% (minimum {100 * options.min_battery:.0f}%)",
+            "no battery telemetry"
+            if not math.isfinite(battery)
+            else f"{100 * battery:.0f}% (minimum {100 * options.min_battery:.0f}%)",
         )
     )
     camera_check, frame = _camera_check(camera, options, spec.vision.frame_rate_hz)
@@ -140,11 +150,26 @@ def preflight(
         else:
             seen = "nothing" if sighting is None else sighting.landmark_id
             note = "" if required else "; will be confirmed at altitude after take-off"
-            checks.append(Check("start landmark", False, f"{start.id} not recognised (saw {seen}){note}", required=required))
+            checks.append(
+                Check(
+                    "start landmark",
+                    False,
+                    f"{start.id} not recognised (saw {seen}){note}",
+                    required=required,
+                )
+            )
     return checks, frame
 
 
-def _dry_run(vehicle: Vehicle, camera: VideoCaptureSource, recogniser: Any, policy: Any, spec: MissionSpec, grid: Any, options: FlyOptions) -> list[dict[str, Any]]:
+def _dry_run(
+    vehicle: Vehicle,
+    camera: VideoCaptureSource,
+    recogniser: Any,
+    policy: Any,
+    spec: MissionSpec,
+    grid: Any,
+    options: FlyOptions,
+) -> list[dict[str, Any]]:
     """Recognise every frame and log what would be commanded; commands nothing."""
     start = grid.landmark(spec.start)
     goal = grid.landmark(spec.goal)
@@ -164,7 +189,10 @@ def _dry_run(vehicle: Vehicle, camera: VideoCaptureSource, recogniser: Any, poli
         else:
             best = sighting.best
             north, east = centring_velocity(
-                best.offset_east_m, best.offset_north_m, gain_per_s=spec.centering_gain_per_s, max_speed_m_s=spec.cruise_speed_m_s
+                best.offset_east_m,
+                best.offset_north_m,
+                gain_per_s=spec.centering_gain_per_s,
+                max_speed_m_s=spec.cruise_speed_m_s,
             )
             landmark = grid.landmark(sighting.landmark_id)
             action = policy.act(landmark.index, goal.index).name if landmark.index != goal.index else "LAND"
@@ -178,7 +206,9 @@ def _dry_run(vehicle: Vehicle, camera: VideoCaptureSource, recogniser: Any, poli
         _log.info("dry run: %s", decision["would"])
         decisions.append(decision)
     telemetry = vehicle.telemetry()
-    decisions.append({"time_s": time.monotonic(), "vehicle_mode": telemetry.flight_mode.value, "armed": telemetry.armed})
+    decisions.append(
+        {"time_s": time.monotonic(), "vehicle_mode": telemetry.flight_mode.value, "armed": telemetry.armed}
+    )
     return decisions
 
 
@@ -200,7 +230,9 @@ def fly(spec: MissionSpec, options: FlyOptions) -> FlyReport:
     try:
         vehicle.connect(timeout_s=options.connect_timeout_s)
         camera = VideoCaptureSource(options.camera_url, open_timeout_s=10.0)
-        recogniser = build_recogniser(world, spec.vision.backend, heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad)
+        recogniser = build_recogniser(
+            world, spec.vision.backend, heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad
+        )
         checks, _ = preflight(vehicle, camera, recogniser, spec, grid, options)
         report.checks = checks
         failed = [c for c in checks if c.required and not c.passed]
@@ -208,9 +240,15 @@ def fly(spec: MissionSpec, options: FlyOptions) -> FlyReport:
             _log.info("pre-flight %-15s %s: %s", check.name, "ok" if check.passed else "FAIL", check.detail)
         if options.dry_run:
             report.decisions = _dry_run(vehicle, camera, recogniser, policy, spec, grid, options)
-            verdict = "would arm" if not failed else "would refuse to arm: " + "; ".join(f"{c.name}: {c.detail}" for c in failed)
+            verdict = (
+                "would arm"
+                if not failed
+                else "would refuse to arm: " + "; ".join(f"{c.name}: {c.detail}" for c in failed)
+            )
             report.ok = True
-            report.summary = f"dry run: {len(report.decisions)} decisions logged, nothing commanded; {verdict}"
+            report.summary = (
+                f"dry run: {len(report.decisions)} decisions logged, nothing commanded; {verdict}"
+            )
             return report
         if failed:
             report.summary = "refusing to arm: " + "; ".join(f"{c.name}: {c.detail}" for c in failed)
@@ -244,7 +282,9 @@ def fly(spec: MissionSpec, options: FlyOptions) -> FlyReport:
         )
 
 
-def _fly(vehicle: Vehicle, camera: VideoCaptureSource, recogniser: Any, policy: Any, spec: MissionSpec, grid: Any) -> dict[str, Any]:
+def _fly(
+    vehicle: Vehicle, camera: VideoCaptureSource, recogniser: Any, policy: Any, spec: MissionSpec, grid: Any
+) -> dict[str, Any]:
     stop = threading.Event()
     previous = None
     if threading.current_thread() is threading.main_thread():

@@ -290,7 +290,8 @@ def actuating_messages(messages: list[TlogMessage], *, vehicle_system: int = 1) 
         if item.source_system == vehicle_system and item.source_component == 1:
             continue
         if item.type in ACTUATING_MESSAGES or (
-            item.type in ("COMMAND_LONG", "COMMAND_INT") and int(getattr(item.message, "command", -1)) in ACTUATING_COMMANDS
+            item.type in ("COMMAND_LONG", "COMMAND_INT")
+            and int(getattr(item.message, "command", -1)) in ACTUATING_COMMANDS
         ):
             found.append(item)
     return found

@@ -329,7 +329,7 @@ def _run_lockstep(spec: MissionSpec, out: Path, result: MissionResult, progress:
     )
     outcome: NavigationOutcome | None = None
     video = VideoRecorder(out / "camera.mp4", every_n=max(1, round(spec.vision.frame_rate_hz)), fps=5.0)
-    bar = _Progress(progress, None, f"{spec.name} lockstep")
+    bar = _Progress(progress, _optimal_visits(spec, grid), f"{spec.name} lockstep")
     with Simulator(config, world=world) as sim:
         if sim.camera is None:
             raise SimError("the lockstep simulator has no camera; the world must have a mosaic")
@@ -372,10 +372,21 @@ def _run_lockstep(spec: MissionSpec, out: Path, result: MissionResult, progress:
         frames.mission_start_s = vehicle.now_s()
         try:
             outcome = navigator.run()
-            if vehicle._link_cut:
-                # The agent is out of the loop: let the vehicle's own failsafe play out.
-                _settle(lambda: not sim.commander.armed, lambda d: sim.advance(d), vehicle.now_s, 180.0)
-                result.vehicle_failsafe = _mode_label(sim.commander.mode.name)
+            if vehicle.link_cut:
+                # The agent is out of the loop: let the vehicle's own failsafe play out, noting
+                # each mode it goes through (it ends in Hold once it has landed and disarmed).
+                modes: list[str] = []
+
+                def note_and_step(duration_s: float) -> None:
+                    label = _mode_label(sim.commander.mode.name)
+                    if not modes or modes[-1] != label:
+                        modes.append(label)
+                    sim.advance(duration_s)
+
+                _settle(lambda: not sim.commander.armed, note_and_step, vehicle.now_s, 180.0)
+                after = [m for m in modes if m != "offboard"]
+                result.vehicle_failsafe = after[0] if after else _mode_label(sim.commander.mode.name)
+                result.extra["vehicle_modes_after_link_loss"] = modes
                 result.extra["vehicle_failsafe_reason"] = sim.commander.failsafe
         finally:
             bar.close()
@@ -390,6 +401,14 @@ def _render_only_on_demand(sim: Any) -> None:
     # camera's own clock is pushed out of reach (a rate of one frame per ~11 days).
     camera = sim.camera
     camera.config = camera.config.replaced(rate_hz=1e-6)
+
+
+def _optimal_visits(spec: MissionSpec, grid: Any) -> int | None:
+    """Landmarks an optimal flight visits (the start included): the progress bar's total."""
+    from uasnav.agent.shortest_path import shortest_path
+
+    path = shortest_path(grid, spec.start, spec.goal)
+    return None if path is None else path.steps + 1
 
 
 def _mode_label(name: str) -> str:
@@ -534,7 +553,7 @@ def _run_sitl(spec: MissionSpec, out: Path, result: MissionResult, progress: boo
     recogniser_holder: dict[str, Any] = {}
     outcome: NavigationOutcome | None = None
     video = VideoRecorder(out / "camera.mp4", every_n=max(1, round(spec.vision.frame_rate_hz)), fps=5.0)
-    bar = _Progress(progress, None, f"{spec.name} sitl x{spec.sim.speed_factor:g}")
+    bar = _Progress(progress, _optimal_visits(spec, grid), f"{spec.name} sitl x{spec.sim.speed_factor:g}")
     relay = MavlinkRelay(tlog_path=out / "telemetry.tlog").start()
     try:
         with sitl_simulator(spec, world_dir, out, relay_port=relay.vehicle_port) as sim:

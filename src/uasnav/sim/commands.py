@@ -91,6 +91,11 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
+        "--telemetry-noise",
+        action="store_true",
+        help="add seeded estimator-like noise to reported position, velocity and attitude",
+    )
+    parser.add_argument(
         "--param",
         action="append",
         default=[],
@@ -116,6 +121,7 @@ def _parse_params(items: list[str]) -> dict[str, float]:
 def _run_sim(args: argparse.Namespace) -> int:
     from uasnav.sim.mavlink_endpoint import MavlinkConfig
     from uasnav.sim.px4_params import param_spec
+    from uasnav.sim.sensor_noise import TelemetryNoise
     from uasnav.sim.simulator import SimConfig, Simulator
 
     params = _parse_params(args.param)
@@ -142,6 +148,7 @@ def _run_sim(args: argparse.Namespace) -> int:
         log_dir=args.log_dir,
         seed=args.seed,
         params=params,
+        telemetry_noise=TelemetryNoise() if args.telemetry_noise else None,
     )
     stop = threading.Event()
 

@@ -251,6 +251,7 @@ class Simulator:
         self.frames_rendered = 0
         self.frames_dropped = 0  # real time only: frames skipped to keep pace
         self._render_cost_s: float | None = None  # smoothed wall seconds per rendered frame
+        self._camera_rest_until_s = 0.0  # real time: no frame before this (simulation time)
 
     def _load_ground(self, world: Any) -> Any:
         from uasnav.sim import pybullet_scene
@@ -323,8 +324,9 @@ class Simulator:
                 # In real time, a renderer slower than the camera rate drops frames instead of
                 # slowing physics and MAVLink (clients time out after 3 s without heartbeats).
                 paced = isinstance(clock, RealTimeClock) and math.isfinite(clock.speed_factor)
-                late_s = -clock.time_until(state.time_s) if paced else 0.0
-                if late_s > 0.5 * period_s / clock.speed_factor:
+                late_s = -clock.time_until(state.time_s) if isinstance(clock, RealTimeClock) else 0.0
+                resting = paced and state.time_s + 1e-9 < self._camera_rest_until_s
+                if resting or late_s > 0.5 * period_s / clock.speed_factor:
                     self.frames_dropped += 1
                 else:
                     started = time.perf_counter()
@@ -340,9 +342,7 @@ class Simulator:
                         # than the clock's lag limit would otherwise rebase the clock on every
                         # render and slow the whole simulation down (TinyRenderer: 0.3x, measured).
                         gap_s = self._render_cost_s * clock.speed_factor / CAMERA_WALL_SHARE
-                        skipped = max(0, math.ceil(gap_s / period_s - 1e-9) - 1)
-                        self._next_frame_s += skipped * period_s
-                        self.frames_dropped += skipped
+                        self._camera_rest_until_s = state.time_s + gap_s
             if self.ground_truth is not None and state.time_s + 1e-9 >= self._next_truth_s:
                 self._next_truth_s = state.time_s + 1.0 / self.config.ground_truth_rate_hz
                 self.ground_truth.write(

@@ -10,8 +10,7 @@ from uasnav.errors import ConfigError
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     """Add ``uasnav bench vision``."""
-    bench = subparsers.add_parser("bench", help="benchmarks that print and write figures")
-    bench_sub = bench.add_subparsers(dest="bench_command", metavar="BENCH")
+    bench_sub = bench_subparsers(subparsers)
     vision = bench_sub.add_parser(
         "vision",
         help="landmark recognition accuracy, false accepts, centring error and latency per backend and condition",
@@ -41,7 +40,23 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     vision.add_argument("--seed", type=int, default=0)
     vision.add_argument("--out", required=True, help="output folder (CSV, summary.md, result.json, plots)")
     vision.set_defaults(handler=_bench_vision)
-    bench.set_defaults(handler=lambda args: bench.print_help() or 2)
+
+
+def bench_subparsers(subparsers: argparse._SubParsersAction[Any]) -> argparse._SubParsersAction[Any]:
+    """The ``uasnav bench`` group's subparsers, created by the first subpackage that asks.
+
+    Other subpackages may add their own ``uasnav bench NAME``; this finds the existing group
+    instead of registering a conflicting second ``bench``.
+    """
+    bench = subparsers.choices.get("bench")
+    if bench is None:
+        bench = subparsers.add_parser("bench", help="benchmarks that print and write figures")
+        bench.add_subparsers(dest="bench_command", metavar="BENCH")
+        bench.set_defaults(handler=lambda args: bench.print_help() or 2)
+    for action in bench._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action
+    raise RuntimeError("the 'bench' command exists but has no subcommands group")  # pragma: no cover
 
 
 def _bench_vision(args: argparse.Namespace) -> int:

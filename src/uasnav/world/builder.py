@@ -16,9 +16,12 @@ from __future__ import annotations
 
 import logging
 import math
+import multiprocessing
+import os
 import shutil
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -124,16 +127,25 @@ class _Timer:
 
 
 def build_world(
-    spec: WorldSpec, out_dir: str | Path, *, overwrite: bool = True, progress: bool = False
+    spec: WorldSpec,
+    out_dir: str | Path,
+    *,
+    overwrite: bool = True,
+    progress: bool = False,
+    workers: int | None = None,
 ) -> Path:
     """Build the world folder for ``spec`` into ``out_dir``; returns the folder (see module docstring).
 
     ``overwrite`` allows rebuilding over an existing world folder (never over other files);
-    ``progress`` shows a tqdm bar over the steps.
+    ``progress`` shows a tqdm bar over the steps; ``workers``: processes that render procedural
+    ground conditions (default: up to 2, the CPUs this process may use; 1 renders in-process).
+    The result does not depend on ``workers``: each mosaic is a pure function of layout and condition.
     """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise WorldError(f"--out {str(out)!r} exists and is not a folder")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"workers={workers} must be at least 1")
     timer = _Timer()
     total_start = time.perf_counter()
 
@@ -141,7 +153,7 @@ def build_world(
     groups: dict[str, list[Perturbation]] = {}
     for p in perturbations:
         groups.setdefault(ground_key(p), []).append(p)
-    steps = 1 + len(groups) + spec.grid.rows * spec.grid.cols // 10 + 2
+    steps = 1 + len(groups) + 2
 
     source_mosaic: Mosaic | None = None
     layout: Any = None
@@ -221,6 +233,15 @@ def build_world(
     _prepare_folder(out, overwrite)
     bar = tqdm(total=steps, desc=f"world {spec.name}", unit="step", disable=not progress, leave=False)
     try:
+        grid = spec.grid.grid()
+        landmark_records = [_landmark_record(landmark, spec) for landmark in grid.landmarks]
+        area_bounds = (-area[0] / 2.0, -area[1] / 2.0, area[0] / 2.0, area[1] / 2.0)
+        products = _ReferenceProducts(spec, grid, area_bounds, out)
+        records: list[ConditionRecord] = []
+        reference_key = ground_key(CONDITIONS[spec.reference_condition])
+        for members in groups.values():
+            rel = f"mosaics/{members[0].name}.{spec.mosaic_format}"
+            records.extend(ConditionRecord(name=p.name, perturbation=p, mosaic=rel) for p in members)
         if spec.source.kind == "procedural":
             from uasnav.world.procedural import LayoutSpec, generate_layout
 
@@ -234,111 +255,35 @@ def build_world(
             )
             layout = generate_layout(layout_spec)
             layout_rel = "layout"
-            layout.save(out / layout_rel)
-        timer.add("source", start)
-        bar.update(1)
-
-        # One mosaic per distinct ground; image-space-only variants share it.
-        records: list[ConditionRecord] = []
-        reference: Mosaic | None = None
-        reference_key = ground_key(CONDITIONS[spec.reference_condition])
-
-        def write(mosaic: Mosaic, path: Path) -> None:
-            begin = time.perf_counter()
-            save_mosaic(mosaic, path, jpeg_quality=spec.jpeg_quality)
-            timer.add("write_mosaics", begin)
-
-        pending: Future[None] | None = None
-        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="uasnav-world-writer") as writer:
-            for key, members in groups.items():
-                name = members[0].name
-                bar.set_postfix_str(name)
-                start = time.perf_counter()
-                if layout is not None:
-                    from uasnav.world.procedural import render_ground
-
-                    image = render_ground(
-                        layout,
-                        members[0].ground,
-                        latitude_deg=origin.latitude_deg,
-                        longitude_deg=origin.longitude_deg,
-                    )
-                    if image.shape[:2] != (size_px[1], size_px[0]):
-                        raise WorldError(
-                            f"procedural renderer returned {image.shape} for condition {name!r}, expected "
-                            f"({size_px[1]}, {size_px[0]}, 3)"
-                        )
-                    mosaic = Mosaic(image, georef)
-                    timer.add("render", start)
-                elif spec.source.kind == "tiles":
-                    from uasnav.world.xyz_tiles import TileFetcher
-
-                    bar.set_postfix_str("fetching tiles")
-                    src = spec.source
-                    fetched = TileFetcher(src.tiles, src.fetch).mosaic(
-                        src.bbox, src.zoom, target=(georef, size_px)
-                    )
-                    mosaic = Mosaic(fetched.image_rgb, georef, attribution=attribution)
-                    timer.add("resample", start)
-                else:
-                    if source_mosaic is None:  # pragma: no cover - guarded by the spec
-                        raise WorldError("no source mosaic")
-                    e0 = georef.top_left_east_m
-                    n1 = georef.top_left_north_m
-                    mosaic = source_mosaic.crop(
-                        e0, n1 - size_px[1] * gsd_m, e0 + size_px[0] * gsd_m, n1, gsd_m=gsd_m
-                    )
-                    mosaic = Mosaic(mosaic.image_rgb, georef, attribution=attribution)
-                    timer.add("resample", start)
-                rel = f"mosaics/{name}.{spec.mosaic_format}"
-                # Encode and write on a background thread while the next ground renders; at most one
-                # write in flight, so at most one extra mosaic is held in memory.
-                if pending is not None:
-                    pending.result()
-                pending = writer.submit(write, mosaic, out / rel)
-                records.extend(ConditionRecord(name=p.name, perturbation=p, mosaic=rel) for p in members)
-                if key == reference_key:
-                    reference = mosaic
-                bar.update(1)
-            if pending is not None:
-                pending.result()
-        if reference is None:  # pragma: no cover - the spec requires the reference condition
-            raise WorldError(f"reference condition {spec.reference_condition!r} was not built")
-
-        start = time.perf_counter()
-        bar.set_postfix_str("landmark tiles")
-        grid = spec.grid.grid()
-        landmark_records: list[LandmarkRecord] = []
-        for i, landmark in enumerate(grid.landmarks):
-            raw, match = landmark_tiles(reference, landmark.center_enu_m, spec.tiles)
-            raw_rel = f"tiles/raw/{landmark.id}.{spec.tile_format}"
-            match_rel = f"tiles/match/{landmark.id}.{spec.tile_format}"
-            write_image_rgb(raw, out / raw_rel, jpeg_quality=spec.jpeg_quality)
-            write_image_rgb(match, out / match_rel, jpeg_quality=spec.jpeg_quality)
-            landmark_records.append(
-                LandmarkRecord(
-                    id=landmark.id,
-                    index=landmark.index,
-                    row=landmark.row,
-                    col=landmark.col,
-                    center_east_m=landmark.center_east_m,
-                    center_north_m=landmark.center_north_m,
-                    raw_tile=raw_rel,
-                    match_tile=match_rel,
-                    raw_bounds_enu_m=_bounds(landmark.center_enu_m, spec.tiles.raw_footprint_m),
-                    match_bounds_enu_m=_bounds(landmark.center_enu_m, spec.tiles.match_footprint_m),
-                )
+            n_workers = _worker_count(workers, len(groups))
+            timer.add("source", start)
+            job = _ProceduralJob(
+                layout=layout,
+                groups=list(groups.values()),
+                reference_key=reference_key,
+                georef=georef,
+                size_px=size_px,
+                origin=origin,
+                spec=spec,
+                out=out,
+                products=products,
             )
-            if i % 10 == 9:
-                bar.update(1)
-        timer.add("tiles", start)
-
-        area_bounds = (-area[0] / 2.0, -area[1] / 2.0, area[0] / 2.0, area[1] / 2.0)
-        start = time.perf_counter()
-        bar.set_postfix_str("preview")
-        preview = render_preview(reference, grid, area_bounds, tile_footprint_m=spec.tiles.raw_footprint_m)
-        write_preview(preview, out / "preview.png")
-        timer.add("preview", start)
+            _render_procedural(job, n_workers, timer, bar)
+        else:
+            timer.add("source", start)
+            _resample_sources(
+                spec,
+                groups,
+                source_mosaic,
+                georef,
+                size_px,
+                attribution,
+                reference_key,
+                out,
+                products,
+                timer,
+                bar,
+            )
         bar.update(1)
 
         timer.timings_s["total"] = time.perf_counter() - total_start
@@ -355,7 +300,7 @@ def build_world(
             gsd_m=gsd_m,
             mosaic_size_px=size_px,
             area_bounds_enu_m=area_bounds,
-            mosaic_bounds_enu_m=reference.bounds_enu_m(),
+            mosaic_bounds_enu_m=_mosaic_bounds(georef, size_px),
             grid=spec.grid,
             tiles=spec.tiles,
             reference_condition=spec.reference_condition,
@@ -371,6 +316,299 @@ def build_world(
         return out
     finally:
         bar.close()
+
+
+def _mosaic_bounds(georef: MosaicGeoref, size_px: tuple[int, int]) -> tuple[float, float, float, float]:
+    """ENU bounding box of the world mosaic's outer pixel corners (as :meth:`Mosaic.bounds_enu_m`)."""
+    w, h = size_px
+    east, north = georef.enu_from_pixel(
+        np.array([-0.5, w - 0.5, w - 0.5, -0.5]), np.array([-0.5, -0.5, h - 0.5, h - 0.5])
+    )
+    return (float(east.min()), float(north.min()), float(east.max()), float(north.max()))
+
+
+def _landmark_record(landmark: Any, spec: WorldSpec) -> LandmarkRecord:
+    return LandmarkRecord(
+        id=landmark.id,
+        index=landmark.index,
+        row=landmark.row,
+        col=landmark.col,
+        center_east_m=landmark.center_east_m,
+        center_north_m=landmark.center_north_m,
+        raw_tile=f"tiles/raw/{landmark.id}.{spec.tile_format}",
+        match_tile=f"tiles/match/{landmark.id}.{spec.tile_format}",
+        raw_bounds_enu_m=_bounds(landmark.center_enu_m, spec.tiles.raw_footprint_m),
+        match_bounds_enu_m=_bounds(landmark.center_enu_m, spec.tiles.match_footprint_m),
+    )
+
+
+@dataclass(frozen=True)
+class _ReferenceProducts:
+    """What is cut from the reference mosaic: landmark tiles and the preview."""
+
+    spec: WorldSpec
+    grid: Any
+    area_bounds_enu_m: tuple[float, float, float, float]
+    out: Path
+
+    def write(self, reference: Mosaic) -> dict[str, float]:
+        """Write the tiles and the preview; returns their times (s)."""
+        timings: dict[str, float] = {}
+        start = time.perf_counter()
+        for landmark in self.grid.landmarks:
+            raw, match = landmark_tiles(reference, landmark.center_enu_m, self.spec.tiles)
+            quality = self.spec.jpeg_quality
+            write_image_rgb(
+                raw, self.out / f"tiles/raw/{landmark.id}.{self.spec.tile_format}", jpeg_quality=quality
+            )
+            write_image_rgb(
+                match, self.out / f"tiles/match/{landmark.id}.{self.spec.tile_format}", jpeg_quality=quality
+            )
+        timings["tiles"] = time.perf_counter() - start
+        start = time.perf_counter()
+        preview = render_preview(
+            reference, self.grid, self.area_bounds_enu_m, tile_footprint_m=self.spec.tiles.raw_footprint_m
+        )
+        write_preview(preview, self.out / "preview.png")
+        timings["preview"] = time.perf_counter() - start
+        return timings
+
+
+@dataclass(frozen=True)
+class _ProceduralJob:
+    """Everything a render worker needs; inherited by forked workers (the layout copy-on-write)."""
+
+    layout: Any
+    groups: list[list[Perturbation]]
+    reference_key: str
+    georef: MosaicGeoref
+    size_px: tuple[int, int]
+    origin: GeoReference
+    spec: WorldSpec
+    out: Path
+    products: _ReferenceProducts
+
+    def render(self, index: int) -> Mosaic:
+        from uasnav.world.procedural import render_ground
+
+        members = self.groups[index]
+        image = render_ground(
+            self.layout,
+            members[0].ground,
+            latitude_deg=self.origin.latitude_deg,
+            longitude_deg=self.origin.longitude_deg,
+        )
+        if image.shape[:2] != (self.size_px[1], self.size_px[0]):
+            raise WorldError(
+                f"procedural renderer returned {image.shape} for condition {members[0].name!r}, expected "
+                f"({self.size_px[1]}, {self.size_px[0]}, 3)"
+            )
+        return Mosaic(image, self.georef)
+
+    def mosaic_path(self, index: int) -> Path:
+        return self.out / f"mosaics/{self.groups[index][0].name}.{self.spec.mosaic_format}"
+
+    def is_reference(self, index: int) -> bool:
+        return ground_key(self.groups[index][0]) == self.reference_key
+
+    def run_task(self, index: int) -> dict[str, float]:
+        """Render, write and (for the reference) cut tiles of group ``index``; -1 saves the layout."""
+        if index < 0:
+            start = time.perf_counter()
+            self.layout.save(self.out / "layout")
+            return {"save_layout": time.perf_counter() - start}
+        start = time.perf_counter()
+        mosaic = self.render(index)
+        timings = {"render": time.perf_counter() - start}
+        start = time.perf_counter()
+        save_mosaic(mosaic, self.mosaic_path(index), jpeg_quality=self.spec.jpeg_quality)
+        timings["write_mosaics"] = time.perf_counter() - start
+        if self.is_reference(index):
+            timings.update(self.products.write(mosaic))
+        return timings
+
+
+# The job of the forked render workers (set by the parent just before it forks them).
+_FORK_JOB: _ProceduralJob | None = None
+
+
+def _fork_task(index: int) -> tuple[int, dict[str, float], float]:
+    if _FORK_JOB is None:  # pragma: no cover - set before the pool forks
+        raise WorldError("render worker started without a job")
+    cpu = time.process_time()
+    timings = _FORK_JOB.run_task(index)
+    return index, timings, time.process_time() - cpu
+
+
+def _worker_count(workers: int | None, n_groups: int) -> int:
+    if workers is not None and workers < 1:
+        raise ConfigError(f"workers={workers} must be at least 1")
+    if "fork" not in multiprocessing.get_all_start_methods():
+        return 1  # workers share the layout copy-on-write, which needs fork
+    available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    wanted = workers if workers is not None else min(2, available)
+    return max(1, min(wanted, n_groups))
+
+
+def _task_order(job: _ProceduralJob) -> list[int]:
+    """Reference (longest: tiles, preview) and layout save first, then flights grouped by leaf state.
+
+    Grouping by leaf state lets a worker keep one cached composite; long tasks first balance the
+    workers' tails.
+    """
+    leaf_off = {"winter-bare", "winter-snow"}
+    flights = [i for i in range(len(job.groups)) if not job.is_reference(i)]
+    flights.sort(key=lambda i: job.groups[i][0].ground.season in leaf_off)
+    return [i for i in range(len(job.groups)) if job.is_reference(i)] + [-1] + flights
+
+
+def _render_procedural(job: _ProceduralJob, n_workers: int, timer: _Timer, bar: Any) -> None:
+    """Render and write every ground of ``job`` (and the reference products) with ``n_workers``.
+
+    In parallel: one forked process renders the reference (base layout) and writes its tiles,
+    preview and the layout archive while this process rasterises the changed (flight) epoch;
+    then ``n_workers`` forked workers, sharing both layouts copy-on-write, render the flights.
+    """
+    order = _task_order(job)
+    if n_workers <= 1:
+        for index in order:
+            bar.set_postfix_str("layout" if index < 0 else job.groups[index][0].name)
+            _add_timings(timer, job.run_task(index))
+            bar.update(1)
+        return
+    global _FORK_JOB
+    _FORK_JOB = job
+    context = multiprocessing.get_context("fork")
+    first = [i for i in order if i < 0 or job.is_reference(i)]
+    flights = [i for i in order if i not in first]
+    cpu_children = 0.0
+    try:
+        receiver, sender = context.Pipe(duplex=False)
+        # No thread of this process may run while it forks (a lock held by one would stay held).
+        reference_process = context.Process(
+            target=_reference_process, args=(first, sender), name="uasnav-world-reference", daemon=True
+        )
+        reference_process.start()
+        sender.close()
+        try:
+            start = time.perf_counter()
+            for members in job.groups:
+                job.layout.changed(members[0].ground.change)
+            timer.add("changed_layout", start)
+            if flights:
+                with context.Pool(min(n_workers, len(flights))) as pool:
+                    for index, timings, cpu_s in pool.imap_unordered(_fork_task, flights, chunksize=1):
+                        _add_timings(timer, timings)
+                        cpu_children += cpu_s
+                        bar.set_postfix_str(job.groups[index][0].name)
+                        bar.update(1)
+            result = receiver.recv()
+        except EOFError:
+            result = WorldError(
+                f"the reference render process died (exit code {reference_process.exitcode}); "
+                "is the machine out of memory? try --workers 1"
+            )
+        finally:
+            reference_process.join(timeout=60.0)
+            if reference_process.is_alive():  # pragma: no cover - only after an error above
+                reference_process.kill()
+                reference_process.join(timeout=10.0)
+            receiver.close()
+    finally:
+        _FORK_JOB = None
+    if isinstance(result, BaseException):
+        raise result
+    timings, cpu_s = result
+    _add_timings(timer, timings)
+    cpu_children += cpu_s
+    bar.update(len(first))
+    timer.timings_s["workers_cpu"] = cpu_children
+    logger.debug("rendered %d grounds in %d workers (%.1f s CPU)", len(job.groups), n_workers, cpu_children)
+
+
+def _add_timings(timer: _Timer, timings: dict[str, float]) -> None:
+    for name, seconds in timings.items():
+        timer.timings_s[name] = timer.timings_s.get(name, 0.0) + seconds
+
+
+def _reference_process(indices: list[int], sender: Any) -> None:
+    """Body of the forked reference process: run ``indices``, send (timings, CPU s) or the error."""
+    try:
+        if _FORK_JOB is None:  # pragma: no cover - set before the fork
+            raise WorldError("reference process started without a job")
+        cpu = time.process_time()
+        timings: dict[str, float] = {}
+        for index in indices:
+            for name, seconds in _FORK_JOB.run_task(index).items():
+                timings[name] = timings.get(name, 0.0) + seconds
+        sender.send((timings, time.process_time() - cpu))
+    except BaseException as error:  # sent to the parent, which raises it
+        sender.send(error)
+    finally:
+        sender.close()
+
+
+def _resample_sources(
+    spec: WorldSpec,
+    groups: dict[str, list[Perturbation]],
+    source_mosaic: Mosaic | None,
+    georef: MosaicGeoref,
+    size_px: tuple[int, int],
+    attribution: str | None,
+    reference_key: str,
+    out: Path,
+    products: _ReferenceProducts,
+    timer: _Timer,
+    bar: Any,
+) -> None:
+    """Resample a mosaic file or fetched tiles onto the world grid, once per ground group."""
+    gsd_m = georef.gsd_m
+    reference: Mosaic | None = None
+
+    def write(mosaic: Mosaic, path: Path) -> None:
+        begin = time.perf_counter()
+        save_mosaic(mosaic, path, jpeg_quality=spec.jpeg_quality)
+        timer.add("write_mosaics", begin)
+
+    pending: Future[None] | None = None
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="uasnav-world-writer") as writer:
+        for key, members in groups.items():
+            name = members[0].name
+            bar.set_postfix_str(name)
+            start = time.perf_counter()
+            if spec.source.kind == "tiles":
+                from uasnav.world.xyz_tiles import TileFetcher
+
+                bar.set_postfix_str("fetching tiles")
+                src = spec.source
+                fetched = TileFetcher(src.tiles, src.fetch).mosaic(
+                    src.bbox, src.zoom, target=(georef, size_px)
+                )
+                mosaic = Mosaic(fetched.image_rgb, georef, attribution=attribution)
+            else:
+                if source_mosaic is None:  # pragma: no cover - guarded by the spec
+                    raise WorldError("no source mosaic")
+                e0 = georef.top_left_east_m
+                n1 = georef.top_left_north_m
+                mosaic = source_mosaic.crop(
+                    e0, n1 - size_px[1] * gsd_m, e0 + size_px[0] * gsd_m, n1, gsd_m=gsd_m
+                )
+                mosaic = Mosaic(mosaic.image_rgb, georef, attribution=attribution)
+            timer.add("resample", start)
+            # Encode and write on a background thread while the next ground resamples; at most
+            # one write in flight, so at most one extra mosaic is held in memory.
+            if pending is not None:
+                pending.result()
+            pending = writer.submit(write, mosaic, out / f"mosaics/{name}.{spec.mosaic_format}")
+            if key == reference_key:
+                reference = mosaic
+            bar.update(1)
+        if pending is not None:
+            pending.result()
+    if reference is None:  # pragma: no cover - the spec requires the reference condition
+        raise WorldError(f"reference condition {spec.reference_condition!r} was not built")
+    for name, seconds in products.write(reference).items():
+        timer.timings_s[name] = timer.timings_s.get(name, 0.0) + seconds
 
 
 def _bounds(

@@ -70,6 +70,12 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     build.add_argument("--force", action="store_true", help="rebuild over an existing world folder")
     build.add_argument("--out", type=Path, required=True, help="world folder to write")
+    build.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes rendering procedural conditions (default: up to 2; the result is the same)",
+    )
     build.set_defaults(handler=_build)
 
     show = world_sub.add_parser("show", help="print a world's summary and write its preview")
@@ -161,7 +167,7 @@ def _build(args: argparse.Namespace) -> int:
     from uasnav.world.builder import build_world
 
     spec = spec_from_args(args)
-    out = build_world(spec, args.out, overwrite=args.force, progress=True)
+    out = build_world(spec, args.out, overwrite=args.force, progress=True, workers=args.workers)
     print(f"world {spec.name!r} written to {out} (preview: {out / 'preview.png'})")
     return 0
 

@@ -1,0 +1,17 @@
+# The issue's condition sweep (4 seasons x 3 times of day x {clear, haze}) on a 3 x 3 block
+# (4 steps, 140 m): small enough to run on a 2-core laptop in minutes. Lockstep, DCQN policy.
+#   uasnav sweep docs/sweeps/conditions-small-lockstep.yaml --out results/sweep-small
+mission: residential-block
+mode: lockstep
+conditions:
+  seasons: [spring, summer, autumn, winter-snow]
+  times_of_day: [morning, noon, evening]
+  weather: [clear, haze]
+pairs:
+  - [r2c0, r0c2]
+seeds: [0]
+overrides:
+  - "world_overrides={area_width_m: 120.0, area_height_m: 90.0, grid: {rows: 3, cols: 3}}"
+  - "time_limit_s=300"
+backend: local
+workers: 2

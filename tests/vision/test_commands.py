@@ -1,0 +1,18 @@
+"""`uasnav bench vision` argument handling (user errors are one line and exit 2)."""
+
+from __future__ import annotations
+
+import pytest
+
+from uasnav.cli import main
+
+
+def test_pair_needs_both_dates(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+    assert main(["bench", "vision", "--mosaic-a", str(tmp_path / "a.tif"), "--out", str(tmp_path)]) == 2
+    assert "--mosaic-b" in capsys.readouterr().err
+
+
+def test_unknown_backend_is_a_user_error(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+    args = ["bench", "vision", "--world", str(tmp_path), "--backends", "surf", "--out", str(tmp_path)]
+    assert main(args) == 2
+    assert "unknown backend 'surf'" in capsys.readouterr().err
