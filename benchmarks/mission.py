@@ -36,6 +36,10 @@ def main() -> int:
     parser.add_argument("--full", action="store_true", help="fly the full residential-block mission")
     parser.add_argument("--speeds", default="1,2,4,8", help="SITL speed factors to try, ascending")
     parser.add_argument("--backend", default="sift", help="vision preset")
+    parser.add_argument("--candidates", choices=("neighbours", "path"), default="neighbours")
+    parser.add_argument(
+        "--frame-rate", type=float, default=5.0, help="frames the navigator processes per second"
+    )
     parser.add_argument("--out", type=Path, default=None, help="keep the results folders here")
     parser.add_argument("--skip-sitl", action="store_true")
     args = parser.parse_args()
@@ -45,15 +49,25 @@ def main() -> int:
     from uasnav.missions.spec import resolve_mission
 
     overrides = [] if args.full else list(SMALL_OVERRIDES)
-    overrides.append(f"vision.backend={args.backend}")
+    overrides += [
+        f"vision.backend={args.backend}",
+        f"vision.candidates={args.candidates}",
+        f"vision.frame_rate_hz={args.frame_rate}",
+    ]
     out = args.out or Path(tempfile.mkdtemp(prefix="uasnav-bench-"))
     label = "residential-block (10x10, 18 steps)" if args.full else "3x3 block (4 steps)"
-    print(f"mission benchmark: {label}, vision {args.backend}; results under {out}")
+    print(
+        f"mission benchmark: {label}, vision {args.backend}, candidates {args.candidates}, "
+        f"{args.frame_rate:g} frames/s; results under {out}"
+    )
 
     spec = resolve_mission("residential-block", overrides)
     started = time.perf_counter()
+    cpu_started = time.process_time()
     result = run_mission(spec, out / "lockstep", mode="lockstep", progress=False)
     wall_s = time.perf_counter() - started
+    # CPU time as well: on a shared machine the wall clock measures the other tenants too.
+    cpu_s = time.process_time() - cpu_started
     sim_s = result.mission_time_s or float("nan")
     print(
         f"lockstep: {'success' if result.success else 'FAILED'}; mission {sim_s:.1f} s simulated in "
@@ -61,6 +75,7 @@ def main() -> int:
         f"final error {result.final_error_m:.2f} m; path ratio {result.path_ratio:.3f}; "
         f"frame latency p50 {result.latency_s.get('p50') or float('nan'):.3f} s"
     )
+    print(f"lockstep: {cpu_s:.1f} s of CPU (this process) -> {sim_s / cpu_s:.2f} x real time per CPU second")
     if args.skip_sitl:
         return 0
     best = None

@@ -40,6 +40,9 @@ def variants(include_learned: bool) -> dict[str, RecognizerConfig]:
         out[f"orb s{scale} k1500"] = PRESETS["orb"].replaced(
             features=FeatureConfig(backend="orb", scale=scale, max_keypoints=1500)
         )
+    # Decision thresholds: fewer inliers needed (the false-accept rate says whether that is safe).
+    for name in ("sift s0.5 k1000", "sift s1.0 k2000"):
+        out[f"{name} min12"] = out[name].replaced(min_inliers=12)
     if include_learned:
         for scale in (0.5, 1.0):
             out[f"xfeat s{scale} k1000"] = PRESETS["xfeat"].replaced(
@@ -62,6 +65,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--heading-free", action="store_true")
     parser.add_argument("--no-learned", action="store_true")
+    parser.add_argument("--variants", default=None, help="comma-separated subset of the variant names")
     args = parser.parse_args()
     if args.world:
         from uasnav.world import load_world
@@ -72,6 +76,12 @@ def main() -> None:
         source = source_from_mosaic_pair(args.mosaic_a, args.mosaic_b)
         conditions = source.conditions
     sweep = variants(not args.no_learned)
+    if args.variants:
+        wanted = [v.strip() for v in args.variants.split(",")]
+        unknown = [v for v in wanted if v not in sweep]
+        if unknown:
+            parser.error(f"unknown variants {unknown}; known: {list(sweep)}")
+        sweep = {v: sweep[v] for v in wanted}
     config = BenchConfig(
         backends=tuple(sweep),
         conditions=conditions,

@@ -17,6 +17,7 @@ benchmark and the policy environment).
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import os
 import resource
@@ -26,6 +27,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 
 class _PssSampler:
@@ -79,6 +81,32 @@ class _PssSampler:
             self._stop.wait(self.interval_s)
 
 
+class _BuildProfile(logging.Handler):
+    """Catches the builder's per-part CPU times (a DEBUG record's ``uasnav_build_cpu_s``)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.cpu_s: dict[str, Any] = {}
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.cpu_s.update(getattr(record, "uasnav_build_cpu_s", {}))
+
+
+def _idle_wall_estimate_s(cpu: dict[str, Any]) -> float:
+    """Wall time of the build's schedule on otherwise idle CPUs, from its parts' CPU times.
+
+    Layout (serial), then the reference process on one CPU while this process makes the flight
+    epoch on the other; then the flights go to the first free of ``workers`` CPUs, in order.
+    """
+    start = cpu.get("layout", 0.0)
+    free = [start + cpu.get("reference", 0.0), start + cpu.get("epochs", 0.0)]
+    free += [free[1]] * (int(cpu.get("workers", 2)) - 2)
+    for task_s in cpu.get("flights", []):
+        k = free.index(min(free))
+        free[k] += task_s
+    return max(free)
+
+
 def _cpu_s() -> tuple[float, float]:
     own = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -112,6 +140,10 @@ def main(argv: list[str] | None = None) -> int:
     out = args.keep or Path(tempfile.mkdtemp(prefix="uasnav-world-bench-")) / "world"
     rss_before_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     load_before = os.getloadavg()
+    profile = _BuildProfile()
+    builder_logger = logging.getLogger("uasnav.world.builder")
+    builder_logger.addHandler(profile)
+    builder_logger.setLevel(logging.DEBUG)
     own0, children0 = _cpu_s()
     start = time.perf_counter()
     try:
@@ -143,9 +175,15 @@ def main(argv: list[str] | None = None) -> int:
             + " ".join(f"{x:.2f}" for x in load_after)
             + " after (1, 5, 15 min)"
         )
+        if profile.cpu_s:
+            print(
+                f"idle-machine estimate {_idle_wall_estimate_s(profile.cpu_s):8.2f} s   (the parallel schedule replayed "
+                "with each part's measured CPU time; on a loaded machine CPU times are inflated, so this is conservative)"
+            )
         if sampler.available:
             print(
-                f"peak memory (PSS)     {sampler.peak_mb:8.0f} MB  (whole process tree, sampled every 100 ms)"
+                f"peak memory (PSS)     {sampler.peak_mb:8.0f} MB  (whole process tree, sampled every 100 ms; "
+                f"sampler CPU {sampler.cpu_s:.2f} s not counted above)"
             )
         print(
             f"peak resident memory  {peak_mb + child_peak_mb:8.0f} MB  (upper bound: this process "

@@ -183,6 +183,7 @@ class FakeRecogniser:
     relocalise_works: bool = True
     noise_m: float = 0.2
     calls: int = 0
+    candidate_counts: list[int] = field(default_factory=list)
 
     def _truth(self, image: np.ndarray) -> tuple[float, float]:
         # The newest frame is the one being asked about (frames are read one at a time).
@@ -211,6 +212,7 @@ class FakeRecogniser:
 
     def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> FakeRecognition | None:
         self.calls += 1
+        self.candidate_counts.append(len(candidates))
         if self._blind():
             return None
         return self._match(*self._truth(image_bgr), candidates)

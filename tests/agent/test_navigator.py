@@ -220,3 +220,14 @@ def test_motion_commands_are_slew_limited() -> None:
         assert change <= limit * max(dt, 1e-3) + 1e-6
         checked += 1
     assert checked > 50
+
+
+def test_path_candidates_match_only_current_and_target() -> None:
+    navigator, _ = _setup(candidates="path")
+    outcome = navigator.run()
+    assert outcome.reached_goal, outcome.reason
+    counts = navigator.recogniser.candidate_counts  # type: ignore[attr-defined]
+    assert max(counts[1:]) <= 2  # after the start confirmation: the current landmark and the target
+    paper, _ = _setup()
+    paper.run()
+    assert max(paper.recogniser.candidate_counts) >= 4  # type: ignore[attr-defined]

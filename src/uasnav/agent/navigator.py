@@ -113,6 +113,8 @@ class NavigatorConfig:
     #: switch from transit to centring once the target is this close (fraction of the step)
     capture_fraction: float = 0.6
     frame_rate_hz: float = 5.0
+    #: "neighbours" (the paper: the current landmark's 4 neighbours) or "path" (current + target)
+    candidates: str = "neighbours"
     travel_factor: float = 1.5
     max_relocalisations: int = 3
     relocalise_frames: int = 8
@@ -406,6 +408,7 @@ class Navigator:
             self.estimate = estimate
             self._travel_since_fix_m = 0.0
             self._last_fix_s = self.vehicle.now_s()
+            self._command_time_s = self._last_fix_s  # dead reckoning restarts from this fix
             records = self.log.recognitions
             if frame is not None and records and records[-1].frame_sequence == frame.sequence:
                 records[-1] = dataclasses.replace(
@@ -542,7 +545,10 @@ class Navigator:
 
     def _candidates(self) -> list[Landmark]:
         # The paper's candidates are the 4 neighbours; the current landmark is added so that a
-        # frame still over it gives a fix instead of a miss.
+        # frame still over it gives a fix instead of a miss. "path" keeps only the current
+        # landmark and the target: the fix is as good, at 2/5 of the matching cost.
+        if self.config.candidates == "path":
+            return [self.current] if self.target.index == self.current.index else [self.current, self.target]
         result = [self.current]
         result.extend(self.grid.neighbours(self.current, self.directions).values())
         if self.target.index not in {lm.index for lm in result}:

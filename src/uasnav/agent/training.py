@@ -97,8 +97,10 @@ class TrainingConfig(FrozenModel):
 
 #: Named presets (``uasnav train --preset NAME``).
 PRESETS: dict[str, TrainingConfig] = {
-    # The paper: fixed goal, 4 actions, 200 episodes.
-    "paper": TrainingConfig(),
+    # The paper: fixed goal, 4 actions, 200 episodes. Two updates per lockstep: on the default
+    # world's look-alike residential tiles one update left seed 2 unconverged at 200 episodes;
+    # with two, seeds 2 and 3 were optimal from episode 40 and 50 on (measured).
+    "paper": TrainingConfig(updates_per_step=2),
     # Any start to any goal: hindsight relabelling, more envs and episodes.
     "goal-conditioned": TrainingConfig(
         episodes=3000,

@@ -174,6 +174,7 @@ def navigator_config(spec: MissionSpec, *, failsafe: str | None = None) -> Navig
         centering_gain_per_s=spec.centering_gain_per_s,
         arrival_radius_m=spec.arrival_radius_m,
         frame_rate_hz=spec.vision.frame_rate_hz,
+        candidates=spec.vision.candidates,
         travel_factor=spec.lost.travel_factor,
         max_relocalisations=spec.lost.max_relocalisations,
         blank_frames_before_hold=spec.lost.blank_frames_before_hold,

@@ -264,17 +264,18 @@ def plot_trajectory(
             [s.north_m for s in truth],
             "-",
             color="red",
-            lw=1.6,
-            zorder=4,
+            lw=1.4,
+            zorder=5,
             label="true path",
         )
     if recognitions_enu_m:
         axes.scatter(
             [p[0] for p in recognitions_enu_m],
             [p[1] for p in recognitions_enu_m],
-            s=6,
+            s=4,
             c="cyan",
-            zorder=5,
+            alpha=0.6,
+            zorder=4,
             label="recognition fixes",
         )
     for lid, marker, colour in ((start_id, "s", "lime"), (goal_id, "*", "yellow")):

@@ -47,6 +47,9 @@ class PolicySpec(FrozenModel):
 class VisionSpec(FrozenModel):
     backend: str = Field(default="sift", min_length=1, description="feature backend of uasnav.vision")
     frame_rate_hz: float = Field(default=5.0, gt=0.0, le=60.0, description="frames the navigator processes")
+    candidates: Literal["neighbours", "path"] = Field(
+        default="neighbours", description="match against the 4 neighbours (paper) or current + target"
+    )
 
 
 class LostSpec(FrozenModel):

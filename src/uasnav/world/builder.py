@@ -121,6 +121,8 @@ def _prepare_folder(out: Path, overwrite: bool) -> None:
 class _Timer:
     def __init__(self) -> None:
         self.timings_s: dict[str, float] = {}
+        # CPU seconds of the parallel build's parts (for ``benchmarks/world_build.py``'s idle estimate).
+        self.cpu_s: dict[str, Any] = {"flights": []}
 
     def add(self, name: str, start_s: float) -> None:
         self.timings_s[name] = self.timings_s.get(name, 0.0) + time.perf_counter() - start_s
@@ -253,7 +255,9 @@ def build_world(
                 seed=spec.seed,
                 **spec.source.layout,
             )
+            layout_cpu = time.process_time()
             layout = generate_layout(layout_spec)
+            timer.cpu_s["layout"] = time.process_time() - layout_cpu
             layout_rel = "layout"
             n_workers = _worker_count(workers, len(groups))
             timer.add("source", start)
@@ -491,15 +495,28 @@ def _render_procedural(job: _ProceduralJob, n_workers: int, timer: _Timer, bar: 
         reference_process.start()
         sender.close()
         try:
+            # Meanwhile: the flight epochs and their render caches, once, for all workers to share.
+            from uasnav.world.procedural.render import warm_caches
+
             start = time.perf_counter()
-            for members in job.groups:
-                job.layout.changed(members[0].ground.change)
+            epoch_cpu = time.process_time()
+            epochs: dict[str, list[str]] = {}
+            for i in flights:
+                ground = job.groups[i][0].ground
+                epochs.setdefault(ground.change.model_dump_json(), []).append(ground.season)
+            for i in flights:
+                ground = job.groups[i][0].ground
+                seasons = epochs.pop(ground.change.model_dump_json(), None)
+                if seasons is not None:
+                    warm_caches(job.layout.changed(ground.change), seasons)
             timer.add("changed_layout", start)
+            timer.cpu_s["epochs"] = time.process_time() - epoch_cpu
             if flights:
                 with context.Pool(min(n_workers, len(flights))) as pool:
                     for index, timings, cpu_s in pool.imap_unordered(_fork_task, flights, chunksize=1):
                         _add_timings(timer, timings)
                         cpu_children += cpu_s
+                        timer.cpu_s["flights"].append(cpu_s)
                         bar.set_postfix_str(job.groups[index][0].name)
                         bar.update(1)
             result = receiver.recv()
@@ -521,9 +538,16 @@ def _render_procedural(job: _ProceduralJob, n_workers: int, timer: _Timer, bar: 
     timings, cpu_s = result
     _add_timings(timer, timings)
     cpu_children += cpu_s
+    timer.cpu_s["reference"] = cpu_s
     bar.update(len(first))
     timer.timings_s["workers_cpu"] = cpu_children
-    logger.debug("rendered %d grounds in %d workers (%.1f s CPU)", len(job.groups), n_workers, cpu_children)
+    logger.debug(
+        "rendered %d grounds in %d workers (%.1f s CPU)",
+        len(job.groups),
+        n_workers,
+        cpu_children,
+        extra={"uasnav_build_cpu_s": dict(timer.cpu_s, workers=n_workers)},
+    )
 
 
 def _add_timings(timer: _Timer, timings: dict[str, float]) -> None:

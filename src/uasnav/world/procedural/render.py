@@ -26,7 +26,7 @@ from uasnav.world.procedural.appearance import amplitude, palette
 from uasnav.world.procedural.classes import SEMANTIC_OF_MATERIAL, Material, SemanticClass
 from uasnav.world.procedural.layout import Layout
 from uasnav.world.procedural.noise import value_noise
-from uasnav.world.procedural.shadows import shadow_mask_u8
+from uasnav.world.procedural.shadows import KEEP_LEAF_STATES, elevated_receivers, shadow_mask_u8
 from uasnav.world.procedural.vegetation import draw_branches
 from uasnav.world.sun import SunPosition, sun_position
 
@@ -56,7 +56,8 @@ def render_ground(
     # Everything below is 8-bit fixed point through cv2 (LUTs, saturating multiplies): the
     # image is 22 Mpx and every float pass over it costs more than the maths.
     # Direct light: Lambert from a look-up over the quantised normals ...
-    shade = np.take(lambert_table(sun), normal_code)
+    # (fancy indexing: a 64 Ki-entry table gather, faster than np.take's bounds-checked path)
+    shade = lambert_table(sun)[normal_code]
     # ... times the lit fraction (1 - cast shadow) ...
     lit = 255 - shadow_mask_u8(lay, sun, leaf_off=leaf_off)
     shade = cv2.multiply(shade, lit, scale=1.0 / 255.0)
@@ -92,8 +93,8 @@ def render_ground(
         light_img = cv2.add(light_img, cv2.LUT(cv2.merge([sky, sky, sky]), sky_lut))
         del sky
     # Texture factor per pixel: 1 + amplitude(material) * detail (128 = 1.0), one look-up.
-    tex_u8 = np.take(_texture_table(season), tex_code)
-    _epoch_grain(tex_u8, mat_vis, ground, lay.spec.seed)
+    tex_u8 = _texture_table(season)[tex_code]
+    _epoch_grain(tex_u8, _lawn_mask(lay, leaf_off, mat_vis), ground, lay.spec.seed)
     albedo = _albedo(lay, mat_vis, season, ground, leaf_off)
     lit_albedo = cv2.multiply(albedo, light_img, scale=1.0 / _LIGHT_SCALE)
     del albedo, light_img
@@ -171,7 +172,9 @@ def _composite(layout: Layout, leaf_off: bool) -> tuple[np.ndarray, np.ndarray, 
     key = f"composite:{leaf_off}"
     if key not in layout._cache:
         # Keep one leaf state: conditions come grouped by season, memory is the limit.
-        layout._cache.pop(f"composite:{not leaf_off}", None)
+        if not layout._cache.get(KEEP_LEAF_STATES):
+            layout._cache.pop(f"composite:{not leaf_off}", None)
+            layout._cache.pop(f"lawn:{not leaf_off}", None)
         if leaf_off:
             visible = layout.canopy >= int(Material.TREE_SPRUCE_0)
         else:
@@ -205,19 +208,26 @@ def _albedo(
 
 
 def _overlay_branches(layout: Layout, albedo: np.ndarray, *, snow: bool) -> None:
-    key = "branches"
-    if key not in layout._cache:
-        density = draw_branches(layout.objects.trees, layout.shape, layout.gsd_m, layout.spec.seed)
-        idx = np.flatnonzero(density).astype(np.int32)
-        layout._cache[key] = (idx, density.ravel()[idx])
-    idx, values = layout._cache[key]
+    idx, values = _branch_cache(layout)
     flat = albedo.reshape(-1, 3)
     alpha = (values.astype(np.float32) * ((0.6 if snow else 0.75) / 255.0))[:, None]
     bark = np.array([74, 66, 58] if not snow else [96, 90, 86], dtype=np.float32)
     flat[idx] = (flat[idx] * (1.0 - alpha) + bark * alpha).astype(np.uint8)
 
 
-def _overlay_fallen_leaves(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray) -> None:
+def _branch_cache(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+    """(flat pixel indices, densities) of the leaf-off branch overlay (cached)."""
+    key = "branches"
+    if key not in layout._cache:
+        density = draw_branches(layout.objects.trees, layout.shape, layout.gsd_m, layout.spec.seed)
+        idx = np.flatnonzero(density).astype(np.int32)
+        layout._cache[key] = (idx, density.ravel()[idx])
+    return layout._cache[key]  # type: ignore[no-any-return]
+
+
+def _overlay_fallen_leaves(
+    layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray, *, warm_only: bool = False
+) -> None:
     """Scatter fallen leaves on lawns and paths near deciduous crowns."""
     key = "leaves"
     if key not in layout._cache:
@@ -252,6 +262,8 @@ def _overlay_fallen_leaves(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarr
         rng = np.random.default_rng(np.random.SeedSequence([layout.spec.seed, 21]))
         colours = np.array([[176, 98, 40], [150, 80, 40], [196, 150, 60], [120, 78, 48]], dtype=np.uint8)
         layout._cache[key] = (idx, colours[rng.integers(0, len(colours), idx.size)])
+    if warm_only:
+        return
     idx, colours = layout._cache[key]
     albedo.reshape(-1, 3)[idx] = colours
 
@@ -300,20 +312,47 @@ def _condition_rng(ground: GroundCondition, seed: int, stream: int) -> np.random
     return np.random.default_rng(np.random.SeedSequence([seed, stream, int.from_bytes(digest[:8], "little")]))
 
 
-def _epoch_grain(tex_u8: np.ndarray, mat_vis: np.ndarray, ground: GroundCondition, seed: int) -> None:
-    """Per-condition grain on lawns and open grass, in place (uint8 texture factor, 128 = 1).
+def _lawn_mask(layout: Layout, leaf_off: bool, mat_vis: np.ndarray) -> np.ndarray:
+    """uint8 [H, W] 1 where the visible surface is lawn or open grass (cached per leaf state)."""
+    key = f"lawn:{leaf_off}"
+    if key not in layout._cache:
+        lawn_lut = np.zeros(256, dtype=np.uint8)
+        lawn_lut[np.isin(SEMANTIC_OF_MATERIAL, [SemanticClass.LAWN, SemanticClass.GRASS])] = 1
+        layout._cache[key] = cv2.LUT(mat_vis, lawn_lut)
+    return layout._cache[key]  # type: ignore[no-any-return]
+
+
+def _epoch_grain(tex_u8: np.ndarray, lawn: np.ndarray, ground: GroundCondition, seed: int) -> None:
+    """Per-condition grain on lawns and open grass (``lawn`` 1), in place (uint8 factor, 128 = 1).
 
     Blades and thatch at 0.1 m do not stay put between two dates, unlike streets and roofs:
     each condition gets its own +-8 % grain there, so matching has to rely on structure.
     """
     rng = _condition_rng(ground, seed, 33)
     grain = rng.integers(118, 139, tex_u8.shape, dtype=np.uint8)
-    lawn_lut = np.zeros(256, dtype=np.uint8)
-    lawn_lut[np.isin(SEMANTIC_OF_MATERIAL, [SemanticClass.LAWN, SemanticClass.GRASS])] = 1
-    other = cv2.LUT(mat_vis, lawn_lut) == 0
-    grain[other] = 128
-    del other
-    cv2.multiply(tex_u8, grain, dst=tex_u8, scale=1.0 / 128.0)
+    neutral = np.full_like(grain, 128)
+    cv2.copyTo(grain, lawn, neutral)  # grain on lawns, 1.0 elsewhere
+    del grain
+    cv2.multiply(tex_u8, neutral, dst=tex_u8, scale=1.0 / 128.0)
+
+
+def warm_caches(layout: Layout, seasons: tuple[str, ...] | list[str]) -> None:
+    """Compute the per-layout render caches that ``seasons`` need, keeping both leaf states.
+
+    For forked render workers: caches made in the parent are shared copy-on-write instead of
+    being recomputed by every worker. Holds both leaf states' composites (about 130 MB more at
+    the default size than the one-state cache); rendering results do not change.
+    """
+    layout._cache[KEEP_LEAF_STATES] = True
+    for leaf_off in sorted({season in _LEAF_OFF for season in seasons}):
+        mat_vis, _, _ = _composite(layout, leaf_off)
+        _lawn_mask(layout, leaf_off, mat_vis)
+        elevated_receivers(layout, leaf_off)
+    if any(season in _LEAF_OFF for season in seasons) and "branches" not in layout._cache:
+        _branch_cache(layout)
+    if "autumn" in seasons:
+        leaf_on_material = _composite(layout, False)[0]
+        _overlay_fallen_leaves(layout, np.zeros((1, 1, 3), np.uint8), leaf_on_material, warm_only=True)
 
 
 def cloud_shadow(shape: tuple[int, int], gsd_m: float, ground: GroundCondition, seed: int) -> np.ndarray:
@@ -331,4 +370,4 @@ def cloud_shadow(shape: tuple[int, int], gsd_m: float, ground: GroundCondition, 
     return cv2.resize(soft, (cols, rows), interpolation=cv2.INTER_LINEAR)
 
 
-__all__ = ["AMBIENT", "DIRECT", "cloud_shadow", "render_ground"]
+__all__ = ["AMBIENT", "DIRECT", "cloud_shadow", "render_ground", "warm_caches"]

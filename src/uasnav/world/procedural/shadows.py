@@ -31,6 +31,8 @@ _RING12 = np.stack([np.cos(np.linspace(0, 2 * np.pi, 12)), np.sin(np.linspace(0,
 _FULL = 255
 _CANOPY = 225  # a leafy crown lets a little light through
 _BARE = 70  # leaf-off branches (a lace: about half the pixels of the crown's shadow)
+# A layout cache flag: keep both leaf states' render caches (set by ``render.warm_caches``).
+KEEP_LEAF_STATES = "keep-leaf-states"
 
 
 def shadow_vector_m(sun: SunPosition) -> np.ndarray:
@@ -57,18 +59,19 @@ def shadow_mask_u8(
 ) -> np.ndarray:
     """uint8 [H, W] cast-shadow strength (0 lit .. 255 fully shaded); see :func:`shadow_mask`."""
     ground, elevated = shadow_masks(layout, sun, leaf_off=leaf_off)
-    cv2.copyTo(elevated, _elevated_receivers(layout, leaf_off), ground)
+    cv2.copyTo(elevated, elevated_receivers(layout, leaf_off), ground)
     if soften:
         # The sun's 0.5 deg disc blurs edges by ~1 cm per metre of height: about a pixel.
         ground = cv2.GaussianBlur(ground, (0, 0), 0.8)
     return ground
 
 
-def _elevated_receivers(layout: Layout, leaf_off: bool) -> np.ndarray:
+def elevated_receivers(layout: Layout, leaf_off: bool) -> np.ndarray:
     """uint8 [H, W] 1 where the visible surface is a roof or crown (cached per leaf state)."""
     key = f"receivers:{leaf_off}"
     if key not in layout._cache:
-        layout._cache.pop(f"receivers:{not leaf_off}", None)
+        if not layout._cache.get(KEEP_LEAF_STATES):
+            layout._cache.pop(f"receivers:{not leaf_off}", None)
         high = layout.surface_height_cm > 200
         if leaf_off:
             high |= layout.canopy >= int(Material.TREE_SPRUCE_0)

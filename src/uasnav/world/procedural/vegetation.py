@@ -220,11 +220,12 @@ def canopy_normals(canopy_height_m: np.ndarray, canopy: np.ndarray, gsd_m: float
     inv = 127.0 / np.sqrt(1.0 + gx * gx + gy * gy)
     nx = cv2.resize(-gx * inv, (cols, rows), interpolation=cv2.INTER_LINEAR)
     ny = cv2.resize(-gy * inv, (cols, rows), interpolation=cv2.INTER_LINEAR)
-    out = np.zeros((*canopy.shape, 2), dtype=np.int8)
+    # Zero off the crowns (whole-raster casts and a masked merge: boolean gathers are slow).
     crown = canopy > 0
-    out[..., 0][crown] = nx[crown].astype(np.int8)
-    out[..., 1][crown] = ny[crown].astype(np.int8)
-    return out
+    zero = np.zeros(canopy.shape, dtype=np.int8)
+    nx_i8 = np.where(crown, nx.astype(np.int8), zero)
+    ny_i8 = np.where(crown, ny.astype(np.int8), zero)
+    return np.stack([nx_i8, ny_i8], axis=-1)
 
 
 def draw_branches(trees: tuple[Tree, ...], shape: tuple[int, int], gsd_m: float, seed: int) -> np.ndarray:
