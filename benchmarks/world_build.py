@@ -8,7 +8,7 @@ process's plus its children's (``RUSAGE_CHILDREN``). Peak memory is printed two 
 this process's and its largest child's maximum resident sets (``ru_maxrss``; an upper bound, as
 pages the children share copy-on-write with the parent are counted twice), and the peak of the
 sampled proportional set size (PSS, shared pages split between sharers) of the whole process tree,
-read from ``/proc`` every 100 ms (the sampler's own CPU time is not counted): the machine memory the build really needs. The load average is
+read from ``/proc`` every 200 ms (the sampler's own CPU time is not counted): the machine memory the build really needs. The load average is
 printed too: on a shared machine wall time depends on it. Also prints the on-disk size, the time to load a world
 mosaic and the cost of one ``Mosaic.view`` (a 640x480 nadir view, used per frame by the vision
 benchmark and the policy environment).
@@ -33,7 +33,7 @@ from typing import Any
 class _PssSampler:
     """Samples the PSS (MB) of this process and all its descendants from /proc (Linux only)."""
 
-    def __init__(self, interval_s: float = 0.1) -> None:
+    def __init__(self, interval_s: float = 0.2) -> None:
         self.interval_s = interval_s
         self.peak_mb = 0.0
         self.cpu_s = 0.0  # the sampler's own CPU time (reading smaps walks page tables), not the build's
@@ -182,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
             )
         if sampler.available:
             print(
-                f"peak memory (PSS)     {sampler.peak_mb:8.0f} MB  (whole process tree, sampled every 100 ms; "
+                f"peak memory (PSS)     {sampler.peak_mb:8.0f} MB  (whole process tree, sampled every 200 ms; "
                 f"sampler CPU {sampler.cpu_s:.2f} s not counted above)"
             )
         print(

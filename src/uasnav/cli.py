@@ -69,6 +69,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("uasnav: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # Output piped into a reader that stopped (``| head``): not an error of the command.
+        sys.stderr.close()
+        return 0
     return int(result or 0)
 
 

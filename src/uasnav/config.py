@@ -43,7 +43,9 @@ def format_validation_error(error: ValidationError, source: str) -> str:
         elif kind == "missing":
             message = f"missing required key {path!r}"
         else:
-            message = f"{path}: {item['msg']} (got {item.get('input')!r})"
+            got = repr(item.get("input"))
+            # A whole-model check's input is the whole mapping: not worth repeating on one line.
+            message = f"{path}: {item['msg']}" + (f" (got {got})" if len(got) <= 80 else "")
         lines.append(f"{source}: {message}")
     return "; ".join(lines)
 

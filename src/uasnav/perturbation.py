@@ -98,7 +98,9 @@ class ImageEffects(FrozenModel):
     haze: float = Field(default=0.0, ge=0.0, le=1.0, description="airlight blend; 1 = opaque fog")
     rain: float = Field(default=0.0, ge=0.0, le=1.0, description="streak density")
     snowfall: float = Field(default=0.0, ge=0.0, le=1.0, description="flake density")
-    noise_std: float = Field(default=0.0, ge=0.0, le=0.5, description="Gaussian noise, fraction of full scale")
+    noise_std: float = Field(
+        default=0.0, ge=0.0, le=0.5, description="Gaussian noise, fraction of full scale"
+    )
     blur_px: float = Field(default=0.0, ge=0.0, le=20.0, description="defocus blur sigma in pixels")
     motion_blur: bool = Field(default=True, description="blur along the image motion from body rates")
     vignetting: float = Field(default=0.0, ge=0.0, le=1.0)

@@ -421,7 +421,9 @@ def test_workers_do_not_change_the_world(tmp_path: Path) -> None:
     )
     serial = build_world(spec, tmp_path / "serial", workers=1)
     parallel = build_world(spec, tmp_path / "parallel", workers=2)
-    files = sorted(p.relative_to(serial) for p in serial.rglob("*") if p.is_file() and p.name != MANIFEST_NAME)
+    files = sorted(
+        p.relative_to(serial) for p in serial.rglob("*") if p.is_file() and p.name != MANIFEST_NAME
+    )
     assert len(files) > 2 * 9 + 4
     assert files == sorted(
         p.relative_to(parallel) for p in parallel.rglob("*") if p.is_file() and p.name != MANIFEST_NAME
@@ -436,3 +438,19 @@ def test_workers_do_not_change_the_world(tmp_path: Path) -> None:
 def test_workers_must_be_positive(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="workers=0"):
         build_world(small_spec(), tmp_path / "w", workers=0)
+
+
+def test_a_failing_render_worker_fails_the_build(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """An error in a forked worker reaches the caller as itself (no hang, no world.json)."""
+    real = procedural.render_ground
+
+    def render(layout: Any, ground: GroundCondition, **site: float) -> np.ndarray:
+        if ground.season == "winter-snow":
+            raise WorldError("snow renderer broke")
+        return real(layout, ground, **site)
+
+    monkeypatch.setattr(procedural, "render_ground", render)
+    spec = small_spec(conditions=["reference", "summer-noon-clear", "winter-snow-noon-clear"])
+    with pytest.raises(WorldError, match="snow renderer broke"):
+        build_world(spec, tmp_path / "w", workers=2)
+    assert not (tmp_path / "w" / MANIFEST_NAME).exists()

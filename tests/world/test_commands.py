@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from world_helpers import textured_image
 
@@ -121,3 +123,41 @@ def test_help_on_each_subcommand(capsys: pytest.CaptureFixture[str]) -> None:
             main([*sub, "--help"])
         assert info.value.code == 0
     assert "--tiles URL" in capsys.readouterr().out
+
+
+def _coarse_image(tmp_path: Path) -> Path:
+    """A 400 x 300 px PNG at 5 m/px (2 km x 1.5 km), like the shared NAIP mosaic's resolution."""
+    rng = np.random.default_rng(4)
+    path = write_image_rgb(rng.integers(0, 255, (300, 400, 3), dtype=np.uint8), tmp_path / "coarse.png")
+    (tmp_path / "coarse.json").write_text(
+        json.dumps({"gsd_m": 5.0, "origin_latitude_deg": 47.0, "origin_longitude_deg": -99.0})
+    )
+    return path
+
+
+def test_coarse_imagery_error_says_what_fits(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """5 m/px imagery cannot give 0.15 m/px landmark tiles; the suggested settings do build."""
+    image = _coarse_image(tmp_path)
+    assert main(["world", "build", "--mosaic", str(image), "--out", str(tmp_path / "w")]) == 2
+    message = _one_line_error(capsys)
+    assert "imagery at 5 m/px is too coarse" in message and "magnified 33.3x" in message
+    assert "or use imagery of at most 0.6 m/px" in message
+    suggested = re.search(r"what fits: (.*?) \(", message)
+    assert suggested is not None
+    args = [a for a in suggested.group(1).split() if a != "--set"]
+    assert any(a.startswith("tiles.match_footprint_m=") for a in args)
+    overrides = [x for a in args for x in ("--set", a)]
+    out = tmp_path / "fits"
+    assert main(["world", "build", "--mosaic", str(image), *overrides, "--out", str(out)]) == 0
+    world = load_world(out)
+    tiles = world.manifest.tiles
+    assert 5.0 / min(tiles.match_gsd_m) <= 4.0
+    assert world.grid.size >= 4
+
+
+def test_grid_larger_than_area_error_is_short(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A whole-spec check names the problem without echoing the whole spec back."""
+    assert main(["world", "build", "--set", "grid.rows=40", "--out", str(tmp_path / "w")]) == 2
+    message = _one_line_error(capsys)
+    assert "grid 40 x 10 at 40 m x 30 m covers 400 m x 1200 m" in message
+    assert "{" not in message and len(message) < 300

@@ -327,6 +327,7 @@ def test_cli_build_from_tiles_keeps_the_key_secret(
     args = ["world", "build", "--tiles", server.url("ok"), "--bbox", bbox, "--zoom", str(ZOOM)]
     args += ["--attribution", "Test tiles", "--tile-cache", str(tmp_path / "cache"), "--out", str(out)]
     args += ["--set", "grid.rows=3", "--set", "grid.cols=3", "--set", "margin_m=20"]
+    args += ["--set", "max_tile_upsampling=8"]  # z17 is 0.9 m/px: coarse for 0.15 m/px tiles
     assert main(args) == 0, capsys.readouterr().err
     manifest = (out / "world.json").read_text()
     assert "t0p-s3cret" not in manifest and '"api_key": "***"' in manifest

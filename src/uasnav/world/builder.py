@@ -1,15 +1,21 @@
 """Build a world folder from a :class:`~uasnav.world.spec.WorldSpec` (``uasnav world build``).
 
-Steps (each timed into the manifest's ``build_timings_s``):
+Steps (each timed into the manifest's ``build_timings_s``; times summed over processes, so the
+steps can sum to more than ``total``):
 
-1. ``source``: the procedural layout is generated (and saved under ``layout/``), or the mosaic file
-   is read, or the XYZ tiles are fetched;
+1. ``source``: the procedural layout is generated, or the mosaic file is read, or the XYZ tiles
+   are fetched;
 2. ``render`` / ``resample``: one ground mosaic per distinct ground condition, on the world's
    north-up ENU grid centred on the origin (area + margin on every side);
-3. ``write_mosaics``: each mosaic with its JSON sidecar (on a background thread, overlapping the
-   next render; its time is the writer's own, so the steps can sum to more than ``total``);
-4. ``tiles``: the reference condition's landmark tiles (raw and matching);
-5. ``preview`` and ``manifest`` (written last: a folder without ``world.json`` is not a world).
+3. ``write_mosaics``: each mosaic with its JSON sidecar;
+4. ``tiles``: the reference condition's landmark tiles (raw and matching); ``preview``;
+   ``save_layout`` (the procedural layout under ``layout/``);
+5. ``manifest`` (written last: a folder without ``world.json`` is not a world).
+
+Procedural worlds render in forked processes (``workers``, default up to 2), see
+:func:`_render_procedural`: ``changed_layout`` is the parent's time for the flight epoch and its
+render caches, ``workers_cpu`` the workers' CPU time. Imagery worlds resample in-process, writing
+on a background thread while the next ground resamples.
 """
 
 from __future__ import annotations
@@ -44,7 +50,13 @@ from uasnav.world.manifest import (
 from uasnav.world.mosaic import Mosaic
 from uasnav.world.mosaic_io import load_mosaic, save_mosaic, write_image_rgb
 from uasnav.world.preview import render_preview, write_preview
-from uasnav.world.spec import DEFAULT_ORIGIN_DEG, TileGeometry, WorldSpec, check_grid_fits
+from uasnav.world.spec import (
+    DEFAULT_ORIGIN_DEG,
+    TileGeometry,
+    WorldSpec,
+    check_grid_fits,
+    check_tile_resolution,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -218,6 +230,7 @@ def build_world(
                     f"the imagery ({imagery_size_m[0]:.0f} m x {imagery_size_m[1]:.0f} m) is smaller than "
                     f"twice margin_m={spec.margin_m:g}; use a smaller margin or larger imagery"
                 )
+    check_tile_resolution(spec, gsd_m, area)
     check_grid_fits(spec.grid, area[0], area[1])
     extent = (area[0] + 2.0 * spec.margin_m, area[1] + 2.0 * spec.margin_m)
     if spec.source.kind != "procedural":

@@ -326,7 +326,7 @@ def write_image_rgb(
         raise ConfigError(
             f"cannot write images of type {suffix!r} ({str(file_path)!r}); use .png, .jpg or .npy"
         )
-    ok = cv2.imwrite(str(file_path), np.ascontiguousarray(image_rgb[:, :, ::-1]), params)
+    ok = cv2.imwrite(str(file_path), cv2.cvtColor(np.ascontiguousarray(image_rgb), cv2.COLOR_RGB2BGR), params)
     if not ok:
         raise WorldError(f"could not write image {str(file_path)!r}")
     return file_path

@@ -9,6 +9,7 @@ default world); :func:`load_preset` finds them in the installed package.
 
 from __future__ import annotations
 
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -144,6 +145,12 @@ class WorldSpec(FrozenModel):
     mosaic_format: Literal["jpg", "png", "npy"] = "jpg"
     tile_format: Literal["jpg", "png"] = "jpg"
     jpeg_quality: int = Field(default=95, ge=50, le=100)
+    max_tile_upsampling: float = Field(
+        default=4.0,
+        ge=1.0,
+        le=100.0,
+        description="most a matching tile may magnify the imagery (match tile m/px vs mosaic m/px)",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> WorldSpec:
@@ -188,6 +195,59 @@ def check_grid_fits(grid: GridSpec, area_width_m: float, area_height_m: float) -
             f"{width:g} m x {height:g} m (centred at {grid.center_east_m:g}, {grid.center_north_m:g}), larger than "
             f"the area {area_width_m:g} m x {area_height_m:g} m; use fewer rows/cols, a smaller spacing or a larger area"
         )
+
+
+def check_tile_resolution(spec: WorldSpec, gsd_m: float, area_m: tuple[float, float]) -> None:
+    """ConfigError when the matching tiles would magnify the imagery more than ``max_tile_upsampling``.
+
+    A landmark tile of 96 m over 640 px (0.15 m/px) cut from 5 m/px imagery is 19 source pixels
+    wide blown up 33 times: nothing to match. The message says which tile sizes and grid
+    spacing (scaled together, so tiles overlap as before) fit the imagery and its area.
+    """
+    tiles, grid = spec.tiles, spec.grid
+    tile_gsd_m = min(tiles.match_gsd_m)
+    magnification = gsd_m / tile_gsd_m
+    if magnification <= spec.max_tile_upsampling * (1.0 + 1e-9):
+        return
+    k = magnification / spec.max_tile_upsampling
+
+    def nice(x_m: float) -> int:  # rounded up, to 10 m from 100 m on
+        return math.ceil(x_m / 10.0) * 10 if x_m >= 100.0 else math.ceil(x_m)
+
+    match = tuple(nice(x * k) for x in tiles.match_footprint_m)
+    raw = tuple(nice(x * k) for x in tiles.raw_footprint_m)
+    spacing = (nice(grid.spacing_east_m * k), nice(grid.spacing_north_m * k))
+    # As many of the spec's rows/cols as keep the cells in the area and the edge tiles on the mosaic.
+    half_extent = (area_m[0] / 2.0 + spec.margin_m, area_m[1] / 2.0 + spec.margin_m)
+    reach = (max(raw[0], match[0]) / 2.0, max(raw[1], match[1]) / 2.0)
+    cols, rows = (
+        min(
+            n,
+            math.floor(area_m[i] / spacing[i] + 1e-9),
+            math.floor(2.0 * (half_extent[i] - reach[i]) / spacing[i] + 1e-9) + 1,
+        )
+        for i, n in enumerate((grid.cols, grid.rows))
+    )
+    if rows >= 1 and cols >= 1:
+        fit = (
+            f"--set tiles.match_footprint_m=[{match[0]},{match[1]}] --set tiles.raw_footprint_m=[{raw[0]},{raw[1]}] "
+            f"--set grid.spacing_east_m={spacing[0]} --set grid.spacing_north_m={spacing[1]}"
+            + (
+                f" --set grid.rows={rows} --set grid.cols={cols}"
+                if (rows, cols) != (grid.rows, grid.cols)
+                else ""
+            )
+            + f" ({rows} x {cols} landmarks then cover {cols * spacing[0]} m x {rows * spacing[1]} m of the "
+            f"{area_m[0]:.0f} m x {area_m[1]:.0f} m area)"
+        )
+    else:
+        fit = f"no grid: even one {spacing[0]} m x {spacing[1]} m cell exceeds the {area_m[0]:.0f} m x {area_m[1]:.0f} m area"
+    raise ConfigError(
+        f"imagery at {gsd_m:.3g} m/px is too coarse for {tiles.match_footprint_m[0]:g} m x "
+        f"{tiles.match_footprint_m[1]:g} m matching tiles of {tiles.match_size_px[0]}x{tiles.match_size_px[1]} px "
+        f"({tile_gsd_m:.3g} m/px: magnified {magnification:.1f}x, max_tile_upsampling={spec.max_tile_upsampling:g}); "
+        f"what fits: {fit}; or use imagery of at most {tile_gsd_m * spec.max_tile_upsampling:.3g} m/px"
+    )
 
 
 # --- presets ----------------------------------------------------------------------------------

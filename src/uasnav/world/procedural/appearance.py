@@ -170,7 +170,7 @@ def palette(season: str) -> np.ndarray:
         roof = np.array(_ROOFS[i], dtype=np.float64)
         table[roof_material(i)] = roof
         # Ridge caps and eaves (gutters, fascia shadow) read darker than the field.
-        table[roof_material(i, trim=True)] = np.clip(roof * 0.8 + 8, 0, 255)
+        table[roof_material(i, trim=True)] = np.clip(roof * 0.74 + 2, 0, 255)
     for i in range(N_CAR_PAINTS):
         table[car_material(i)] = _CARS[i]
     trees = {**_TREES["summer"], **_TREES.get(season, {})}

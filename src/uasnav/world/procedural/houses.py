@@ -248,8 +248,11 @@ def rasterize_buildings(
             if building.kind == "shed":
                 mat[write] = Material.SHED_ROOF
             else:
-                # Ridge caps and eaves in the trim colour of the same roof.
+                # Ridge caps and eaves in the trim colour of the same roof; a hip roof also has
+                # caps along its ridge and its four hips (where two facets meet: dist_u == dist_v).
                 trim = (dist < 0.18) | (np.minimum(dist_v, a - np.abs(u)) < 0.12)
+                if part.kind == "hip":
+                    trim |= (np.abs(dist_u - dist_v) < 0.2) | ((np.abs(v) < 0.12) & ~along)
                 if part.kind == "gable":
                     trim = (dist_v > b - 0.14) | (dist_v < 0.12) | (a - np.abs(u) < 0.12)
                 mat[write] = roof_material(building.roof_colour)
