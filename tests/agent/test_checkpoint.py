@@ -137,3 +137,16 @@ def test_changed_landmark_images(tmp_path: Path) -> None:
     np.savez_compressed(path / "landmarks.npz", images_rgb=images)
     with pytest.raises(CheckpointError, match="changed since training"):
         load_checkpoint(path)
+
+
+def test_world_hash_reads_the_manifest_file_and_ignores_timings(tmp_path: Path) -> None:
+    def world_with(content: dict[str, object]) -> SimpleNamespace:
+        root = tmp_path / str(len(list(tmp_path.iterdir())))
+        root.mkdir()
+        (root / "world.json").write_text(json.dumps(content), encoding="utf-8")
+        return SimpleNamespace(root=root, manifest=_Manifest("ignored when the file exists"), grid=GRID)
+
+    a = world_with({"name": "block", "seed": 0, "build_timings_s": {"all": 1.0}})
+    b = world_with({"seed": 0, "name": "block", "build_timings_s": {"all": 9.0}})
+    c = world_with({"name": "block", "seed": 1})
+    assert world_manifest_hash(a) == world_manifest_hash(b) != world_manifest_hash(c)

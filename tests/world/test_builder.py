@@ -454,3 +454,12 @@ def test_a_failing_render_worker_fails_the_build(tmp_path: Path, monkeypatch: py
     with pytest.raises(WorldError, match="snow renderer broke"):
         build_world(spec, tmp_path / "w", workers=2)
     assert not (tmp_path / "w" / MANIFEST_NAME).exists()
+
+
+def test_workers_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(builder.WORKERS_ENV, "1")
+    assert builder._worker_count(None, 5) == 1
+    assert builder._worker_count(2, 5) == 2  # an explicit argument wins
+    monkeypatch.setenv(builder.WORKERS_ENV, "two")
+    with pytest.raises(ConfigError, match="UASNAV_WORLD_WORKERS='two'"):
+        builder._worker_count(None, 5)

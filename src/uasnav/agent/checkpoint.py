@@ -38,6 +38,8 @@ FORMAT = "uasnav.agent.checkpoint/1"
 META_NAME = "checkpoint.json"
 WEIGHTS_NAME = "weights.pt"
 LANDMARKS_NAME = "landmarks.npz"
+#: The world folder's manifest file (``uasnav.world.manifest.MANIFEST_NAME``).
+MANIFEST_FILE = "world.json"
 
 
 def _sha256(data: bytes) -> str:
@@ -52,12 +54,26 @@ def images_hash(images_rgb: npt.NDArray[np.uint8]) -> str:
 
 def world_manifest_hash(world: Any) -> str:
     """Identity of a world build: the world's own hash if it has one, else SHA-256 of its
-    manifest (canonical JSON, without build timings and the uasnav version)."""
+    ``world.json`` as written (canonical JSON, without build timings and the uasnav version).
+
+    The file, not the validated model, is hashed: a later uasnav that adds a defaulted field to
+    the manifest schema must not make every existing checkpoint look foreign.
+    """
     own = getattr(world, "manifest_hash", None)
     if isinstance(own, str) and own:
         return own
-    manifest = world.manifest
-    data = manifest.model_dump(mode="json") if hasattr(manifest, "model_dump") else dict(manifest)
+    data: Any = None
+    root = getattr(world, "root", None)
+    if root is not None and (Path(root) / MANIFEST_FILE).is_file():
+        try:
+            data = json.loads((Path(root) / MANIFEST_FILE).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise CheckpointError(
+                f"{Path(root) / MANIFEST_FILE}: cannot be read to identify the world ({error})"
+            ) from None
+    if not isinstance(data, dict):
+        manifest = world.manifest
+        data = manifest.model_dump(mode="json") if hasattr(manifest, "model_dump") else dict(manifest)
     for volatile in ("build_timings_s", "uasnav_version"):
         data.pop(volatile, None)
     return _sha256(json.dumps(data, sort_keys=True, separators=(",", ":")).encode())

@@ -60,6 +60,9 @@ from uasnav.world.spec import (
 
 logger = logging.getLogger(__name__)
 
+# Render processes when ``build_world(workers=None)``: set to 1 to render in-process (e.g. in a
+# process whose other threads must not be forked).
+WORKERS_ENV = "UASNAV_WORLD_WORKERS"
 _DEFAULT_PROCEDURAL_AREA_M = (400.0, 300.0)
 _DEFAULT_PROCEDURAL_GSD_M = 0.1
 _WORLD_SUBDIRS = ("mosaics", "tiles", "layout")
@@ -152,7 +155,9 @@ def build_world(
 
     ``overwrite`` allows rebuilding over an existing world folder (never over other files);
     ``progress`` shows a tqdm bar over the steps; ``workers``: processes that render procedural
-    ground conditions (default: up to 2, the CPUs this process may use; 1 renders in-process).
+    ground conditions (default: ``$UASNAV_WORLD_WORKERS``, else up to 2, the CPUs this process may
+    use; 1 renders in-process; more than 1 forks, so pass 1 from a process with threads that must
+    not be forked).
     The result does not depend on ``workers``: each mosaic is a pure function of layout and condition.
     """
     out = Path(out_dir)
@@ -463,6 +468,11 @@ def _worker_count(workers: int | None, n_groups: int) -> int:
     if "fork" not in multiprocessing.get_all_start_methods():
         return 1  # workers share the layout copy-on-write, which needs fork
     available = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if workers is None and os.environ.get(WORKERS_ENV):
+        value = os.environ[WORKERS_ENV]
+        if not value.isdigit() or int(value) < 1:
+            raise ConfigError(f"{WORKERS_ENV}={value!r} must be a whole number of at least 1")
+        workers = int(value)
     wanted = workers if workers is not None else min(2, available)
     return max(1, min(wanted, n_groups))
 
@@ -674,4 +684,4 @@ def _inner_bounds(mosaic: Mosaic) -> tuple[float, float, float, float]:
     return (e0 + shave_e, n0 + shave_n, e1 - shave_e, n1 - shave_n)
 
 
-__all__ = ["build_world", "ground_key", "landmark_tiles", "world_georef"]
+__all__ = ["WORKERS_ENV", "build_world", "ground_key", "landmark_tiles", "world_georef"]
