@@ -692,7 +692,7 @@ def _plots(outcomes: Sequence[SampleOutcome], per_condition: Sequence[Summary], 
     backends = sorted({s.backend for s in per_condition})
     conditions = list(dict.fromkeys(s.condition for s in per_condition))
     width = 0.8 / max(len(backends), 1)
-    fig, ax = plt.subplots(figsize=(max(8.0, 0.35 * len(conditions) * len(backends)), 4.5))
+    fig, ax = plt.subplots(figsize=(min(16.0, max(8.0, 0.12 * len(conditions) * len(backends))), 4.5))
     for i, backend in enumerate(backends):
         values = [
             next((100 * s.top1_4n for s in per_condition if s.backend == backend and s.condition == c), 0.0)
