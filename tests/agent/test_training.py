@@ -117,3 +117,9 @@ def test_random_no_fly_training_is_refused() -> None:
         train(
             GRID, IMAGES, _config(env=GridEnvConfig(goal="r0c0", observation_size_px=SIZE, random_no_fly=1))
         )
+
+
+def test_stop_when_optimal_returns_the_network_it_evaluated() -> None:
+    result = train(GRID, IMAGES, _config(episodes=300, stop_when_optimal=True, eval_interval_episodes=5))
+    assert result.converged_episode is not None and len(result.episodes) == result.converged_episode
+    assert result.final is not None and result.final.is_optimal

@@ -341,7 +341,8 @@ def _train_loop(
             episode_reward[k] += reward
             episode_collisions[k] += int(info["collided"])
             result.env_steps += 1
-            if (terminated or truncated) and episodes_done < cfg.episodes:
+            stopping = cfg.stop_when_optimal and result.converged_episode is not None
+            if (terminated or truncated) and episodes_done < cfg.episodes and not stopping:
                 record = EpisodeRecord(
                     episode=episodes_done,
                     reward=float(episode_reward[k]),
@@ -376,6 +377,8 @@ def _train_loop(
             observations[k] = obs
             infos[k] = info
         replay.add(cells, goals, actions.astype(np.int64), next_cells, collided)
+        if cfg.stop_when_optimal and result.converged_episode is not None:
+            break  # before any further update: the network returned is the one evaluated optimal
         if len(replay) >= cfg.learning_starts:
             for _ in range(cfg.updates_per_step):
                 loss = _update(
@@ -388,8 +391,6 @@ def _train_loop(
                         target_embeddings = target.embed(images)
                 if writer is not None and result.updates % 50 == 0:
                     writer.add_scalar("train/loss", loss, result.updates)
-        if cfg.stop_when_optimal and result.converged_episode is not None:
-            break
     if bar is not None:
         bar.close()
     result.wall_time_s = time.monotonic() - t0
