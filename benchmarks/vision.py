@@ -22,7 +22,7 @@ from uasnav.vision.benchmark import (
 )
 from uasnav.vision.features import FeatureConfig
 from uasnav.vision.matching import MatchConfig
-from uasnav.vision.recognizer import PRESETS, RecognizerConfig
+from uasnav.vision.recognizer import PRESETS, FrameCheckConfig, RecognizerConfig
 
 
 def variants(include_learned: bool) -> dict[str, RecognizerConfig]:
@@ -43,6 +43,17 @@ def variants(include_learned: bool) -> dict[str, RecognizerConfig]:
     # Decision thresholds: fewer inliers needed (the false-accept rate says whether that is safe).
     for name in ("sift s0.5 k1000", "sift s1.0 k2000"):
         out[f"{name} min12"] = out[name].replaced(min_inliers=12)
+    # Thresholds and contrast (haze, low sun): "min" inliers, "m" margin, "c" blank-frame grey std,
+    # "st" the grey std low-contrast frames are stretched to before extraction.
+    base = out["sift s0.5 k1000"]
+    hazy = FrameCheckConfig(min_contrast=3.0)
+    for min_inliers in (12, 15):
+        out[f"sift s0.5 k1000 min{min_inliers} c3"] = base.replaced(min_inliers=min_inliers, frame=hazy)
+        out[f"sift s0.5 k1000 min{min_inliers} c3 st40"] = base.replaced(
+            min_inliers=min_inliers, frame=hazy, stretch_contrast_to=40.0
+        )
+    out["sift s0.5 k1000 min12 m1.5 c3 st40"] = out["sift s0.5 k1000 min12 c3 st40"].replaced(min_margin=1.5)
+    out["sift s0.5 k1000 c3 st40"] = base.replaced(frame=hazy, stretch_contrast_to=40.0)
     if include_learned:
         for scale in (0.5, 1.0):
             out[f"xfeat s{scale} k1000"] = PRESETS["xfeat"].replaced(
@@ -66,6 +77,7 @@ def main() -> None:
     parser.add_argument("--heading-free", action="store_true")
     parser.add_argument("--no-learned", action="store_true")
     parser.add_argument("--variants", default=None, help="comma-separated subset of the variant names")
+    parser.add_argument("--per-condition", action="store_true", help="also print top-1 per condition")
     args = parser.parse_args()
     if args.world:
         from uasnav.world import load_world
@@ -107,6 +119,16 @@ def main() -> None:
             f"{s.backend:28s} {100 * s.top1_4n:5.1f}% {100 * worst:5.1f}% {100 * s.false_accept:4.1f}% {err50:>6s} {err95:>6s} "
             f"{s.extract_ms:7.1f} {s.match_ms:8.1f} {s.decision_ms:6.1f}"
         )
+    if args.per_condition:
+        print("top-1 4-nbr / false accept per condition:")
+        for condition in conditions:
+            cells = [
+                f"{100 * p.top1_4n:5.1f}%/{100 * p.false_accept:3.1f}%"
+                for name in sweep
+                for p in per_condition
+                if p.backend == name and p.condition == condition
+            ]
+            print(f"  {condition:28s} " + "  ".join(cells))
 
 
 if __name__ == "__main__":

@@ -42,7 +42,9 @@ def test_attitude_conversion_rotates_vectors_consistently() -> None:
         r_enu = frames.rotation_matrix_from_quat_wxyz(q_enu)
         r_ned = frames.rotation_matrix_from_quat_wxyz(frames.quat_ned_frd_from_enu_flu(q_enu))
         v_flu = rng.normal(size=3)
-        np.testing.assert_allclose(frames.ned_from_enu(r_enu @ v_flu), r_ned @ frames.frd_from_flu(v_flu), atol=1e-9)
+        np.testing.assert_allclose(
+            frames.ned_from_enu(r_enu @ v_flu), r_ned @ frames.frd_from_flu(v_flu), atol=1e-9
+        )
 
 
 def test_pitch_up_nose_is_positive_in_both_frames() -> None:
@@ -54,7 +56,9 @@ def test_pitch_up_nose_is_positive_in_both_frames() -> None:
 
 def test_euler_quaternion_round_trip() -> None:
     for rpy in [(0.1, -0.2, 0.3), (-1.0, 0.5, -3.0)]:
-        np.testing.assert_allclose(frames.euler_rpy_from_quat_wxyz(frames.quat_wxyz_from_euler_rpy(*rpy)), rpy, atol=1e-12)
+        np.testing.assert_allclose(
+            frames.euler_rpy_from_quat_wxyz(frames.quat_wxyz_from_euler_rpy(*rpy)), rpy, atol=1e-12
+        )
 
 
 def test_georeference_round_trip_metre_scale() -> None:

@@ -210,3 +210,18 @@ def test_cascade_falls_through_to_the_next_stage(
     alone = recognizer.evaluate(frame, CANDIDATES_R1C1)
     assert evaluation.timing.extract_s > alone.timing.extract_s * 0.5  # paid for both stages
     assert CascadeRecognizer([strict]).recognise(frame, CANDIDATES_R1C1) is None
+
+
+def test_hazy_low_contrast_frame_is_recognised_not_refused_as_blank(
+    small_world: SmallWorld, recognizer: LandmarkRecognizer
+) -> None:
+    """Thick haze (grey std ~5, like the default world's hazy evenings) is a frame, not a blank."""
+    frame = _at(small_world, "r1c1", 3.0, -2.0)
+    effects = CONDITIONS["reference"].image.replaced(haze=0.7)
+    hazy = apply_image_effects(frame, effects, np.random.default_rng(0))
+    std = float(cv2.cvtColor(hazy, cv2.COLOR_BGR2GRAY).std())
+    assert 3.0 < std < 10.0, std
+    result = recognizer.recognise(hazy, CANDIDATES_R1C1)
+    assert result is not None and result.landmark_id == "r1c1"
+    assert result.best.offset_east_m == pytest.approx(3.0, abs=0.5)
+    assert result.best.offset_north_m == pytest.approx(-2.0, abs=0.5)

@@ -43,6 +43,8 @@ def match_features(
     """
     if len(query) < 2 or len(train) < 2:
         return np.zeros((0, 2), np.int32)
+    if config.algorithm == "brute-force" and query.kind != "binary":
+        return _match_dense(query.descriptors, train.descriptors, config)
     matcher = _matcher(query.kind, config)
     knn = matcher.knnMatch(query.descriptors, train.descriptors, k=2)
     pairs = []
@@ -68,6 +70,30 @@ def match_features(
             nearest_query[m.queryIdx] = m.trainIdx
         result = result[nearest_query[result[:, 1]] == result[:, 0]]
     return result
+
+
+def _match_dense(query: NDArray[Any], train: NDArray[Any], config: MatchConfig) -> NDArray[np.int32]:
+    """Exact L2 brute force from one distance matrix ``[Nq, Nt]`` (one BLAS product).
+
+    Both directions of the mutual check read the same matrix, where OpenCV's matcher computes
+    it twice; this halves the matching time of float descriptors (``benchmarks/vision.py``).
+    """
+    q = np.ascontiguousarray(query, np.float32)
+    t = np.ascontiguousarray(train, np.float32)
+    squared = (q * q).sum(axis=1)[:, None] + (t * t).sum(axis=1)[None, :] - 2.0 * (q @ t.T)
+    np.maximum(squared, 0.0, out=squared)
+    rows = np.arange(q.shape[0])
+    nearest_query = np.argmin(squared, axis=0)  # before the masking below
+    best = np.argmin(squared, axis=1)
+    best_d = np.sqrt(squared[rows, best])
+    squared[rows, best] = np.inf
+    second_d = np.sqrt(squared.min(axis=1))
+    keep = best_d <= config.ratio * second_d
+    if config.max_distance is not None:
+        keep &= best_d <= config.max_distance
+    if config.mutual:
+        keep &= nearest_query[best] == rows
+    return np.stack([rows[keep], best[keep]], axis=1).astype(np.int32)
 
 
 def _matcher(kind: str, config: MatchConfig) -> Any:

@@ -54,8 +54,10 @@ class FrameCheckConfig(FrozenModel):
         default=None, description="(width, height) the camera gives"
     )
     min_size_px: int = Field(default=64, ge=16)
+    # Measured on the default world: hazy evening frames have a grey std of 5.4-10, fog (haze
+    # 0.9-1.0 over the ground) 0-1.6; 3 keeps the former and refuses the latter.
     min_contrast: float = Field(
-        default=6.0, ge=0.0, description="grey-level std below which a frame is blank"
+        default=3.0, ge=0.0, description="grey-level std below which a frame is blank"
     )
     min_sharpness: float = Field(
         default=8.0, ge=0.0, description="variance of the Laplacian (grey levels^2) at half resolution"
@@ -81,11 +83,22 @@ class RecognizerConfig(FrozenModel):
     cell_half_extent_m: tuple[float, float] | None = Field(
         default=None, description="(east, north) half cell size: the vehicle must be this close to the answer"
     )
+    stretch_contrast_to: float | None = Field(
+        default=None,
+        gt=0.0,
+        description="grey-level std a low-contrast (hazy, dim) live frame is stretched to before extraction",
+    )
 
 
 #: Named presets, chosen by measurement (docs/vision-benchmark.md).
 PRESETS: dict[str, RecognizerConfig] = {
-    "sift": RecognizerConfig(features=FeatureConfig(backend="sift", max_keypoints=1000, scale=0.5)),
+    # Half-resolution SIFT; hazy / low-sun frames stretched to a grey std of 40 and 15 inliers
+    # suffice (docs/vision-benchmark.md, "Tuning the sift preset": 0 false accepts either way).
+    "sift": RecognizerConfig(
+        features=FeatureConfig(backend="sift", max_keypoints=1000, scale=0.5),
+        min_inliers=15,
+        stretch_contrast_to=40.0,
+    ),
     "sift-full": RecognizerConfig(features=FeatureConfig(backend="sift", max_keypoints=2000, scale=1.0)),
     "orb": RecognizerConfig(
         features=FeatureConfig(backend="orb", max_keypoints=1500, scale=0.75), matching=MatchConfig(ratio=0.9)
@@ -150,6 +163,21 @@ def check_frame(frame_bgr: Any, config: FrameCheckConfig) -> tuple[NDArray[np.ui
     if sharpness < config.min_sharpness:
         return None, f"blurred frame (Laplacian variance {sharpness:.1f} < {config.min_sharpness})"
     return gray, ""
+
+
+def stretch_contrast(gray: NDArray[np.uint8], target_std: float) -> NDArray[np.uint8]:
+    """``gray`` ([H, W] uint8) with its std raised to ``target_std`` about its mean; never lowered.
+
+    Haze and a low sun compress the grey levels; detectors with absolute thresholds (SIFT's
+    contrast threshold) then find few keypoints. A linear stretch keeps descriptors comparable
+    (RootSIFT is normalised) while restoring the keypoint count.
+    """
+    std = float(gray.std())
+    if std <= 0.0 or std >= target_std:
+        return gray
+    mean = float(gray.mean())
+    stretched = (gray.astype(np.float32) - mean) * np.float32(target_std / std) + np.float32(mean)
+    return np.clip(np.rint(stretched), 0, 255).astype(np.uint8)
 
 
 def _derotate(
@@ -272,6 +300,8 @@ class LandmarkRecognizer:
         gray, reason = check_frame(frame_bgr, self.config.frame)
         if gray is None:
             return None, None, reason
+        if self.config.stretch_contrast_to is not None:
+            gray = stretch_contrast(gray, self.config.stretch_contrast_to)
         if heading_ned_rad is not None and self.config.derotate:
             rotated, northup_from_live, valid = _derotate(gray, heading_ned_rad)
             features = self.backend.extract(rotated)
@@ -509,4 +539,5 @@ __all__ = [
     "ReferenceTile",
     "check_frame",
     "preset",
+    "stretch_contrast",
 ]
