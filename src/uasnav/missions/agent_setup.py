@@ -105,7 +105,7 @@ def build_policy(spec: MissionSpec, world: Any, *, progress: bool = False) -> An
     grid = world.grid
     if spec.policy.kind == "oracle":
         return OraclePolicy(grid, directions)
-    from uasnav.agent.checkpoint import load_checkpoint, world_manifest_hash
+    from uasnav.agent.checkpoint import META_NAME, load_checkpoint, world_manifest_hash
 
     goal = grid.landmark(spec.goal)
     if spec.policy.checkpoint is not None:
@@ -116,7 +116,7 @@ def build_policy(spec: MissionSpec, world: Any, *, progress: bool = False) -> An
             / "policies"
             / f"{world_manifest_hash(world)[:12]}-{goal.id}-a{spec.policy.actions}-s{spec.seed}"
         )
-    if not (path / "meta.json").is_file() and not path.is_file():
+    if not (path / META_NAME).is_file() and not path.is_file():
         if not spec.policy.train_if_missing:
             raise CheckpointError(
                 f"mission {spec.name!r}: no policy checkpoint at {path}; train one (`uasnav train --world ... "
@@ -144,6 +144,8 @@ def _train_policy(spec: MissionSpec, world: Any, path: Path, *, progress: bool) 
     goal = world.grid.landmark(spec.goal)
     config = PRESETS["paper"]
     config = config.replaced(
+        # Measured (docs/policy.md): 8 actions need about 400 episodes where 4 need 200.
+        episodes=config.episodes if spec.policy.actions == 4 else max(config.episodes, 400),
         seed=spec.seed,
         torch_threads=1,
         env=config.env.replaced(goal=goal.id, goal_conditioned=False, actions=spec.policy.actions),

@@ -92,11 +92,11 @@ class RecognizerConfig(FrozenModel):
 
 #: Named presets, chosen by measurement (docs/vision-benchmark.md).
 PRESETS: dict[str, RecognizerConfig] = {
-    # Half-resolution SIFT; hazy / low-sun frames stretched to a grey std of 40 and 15 inliers
-    # suffice (docs/vision-benchmark.md, "Tuning the sift preset": 0 false accepts either way).
+    # Half-resolution SIFT; hazy / low-sun frames stretched to a grey std of 40; 12 inliers
+    # suffice (docs/vision-benchmark.md, "Tuning the sift preset": 0 false accepts in 240 frames).
     "sift": RecognizerConfig(
         features=FeatureConfig(backend="sift", max_keypoints=1000, scale=0.5),
-        min_inliers=15,
+        min_inliers=12,
         stretch_contrast_to=40.0,
     ),
     "sift-full": RecognizerConfig(features=FeatureConfig(backend="sift", max_keypoints=2000, scale=1.0)),
