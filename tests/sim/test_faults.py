@@ -12,7 +12,7 @@ import select
 import socket
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
@@ -82,6 +82,23 @@ class LossyRelay:
                     pass
 
 
+def _succeeds_despite_loss(call: Callable[[], object], done: Callable[[], bool], attempts: int = 3) -> int:
+    """Run a MAVSDK call as an application on a lossy link would: MAVSDK already sends each
+    command 4 times; with 20 % loss each way a command and all its ACKs are still lost about
+    1.7 % of the time, so a TIMEOUT is retried (bounded) unless the vehicle already did it.
+    Returns how many application-level retries were needed."""
+    for attempt in range(attempts):
+        try:
+            call()
+            return attempt
+        except Exception as error:  # MAVSDK raises one error class per plugin, all carry .result
+            if "TIMEOUT" not in str(error) or attempt == attempts - 1:
+                raise
+            if done():
+                return attempt + 1
+    raise AssertionError("unreachable")
+
+
 def test_commands_succeed_through_20_percent_packet_loss() -> None:
     from uasnav.sim.mavlink_endpoint import MavlinkConfig
     from uasnav.sim.simulator import SimConfig, Simulator
@@ -102,8 +119,11 @@ def test_commands_succeed_through_20_percent_packet_loss() -> None:
                 assert client.action.get_takeoff_altitude() == pytest.approx(4.0)
                 client.param.set_param_float("RTL_RETURN_ALT", 15.0)
                 assert sim.params.get("RTL_RETURN_ALT") == 15.0
-                client.action.arm()
-                client.action.takeoff()
+                retries = _succeeds_despite_loss(client.action.arm, lambda: sim.commander.armed)
+                retries += _succeeds_despite_loss(
+                    client.action.takeoff,
+                    lambda: sim.commander.mode is Px4Mode.AUTO_TAKEOFF or not sim.commander.landed,
+                )
                 client.wait_for(
                     "flight_mode",
                     lambda m: (
@@ -113,8 +133,12 @@ def test_commands_succeed_through_20_percent_packet_loss() -> None:
                     ),
                     25,
                 )
-                client.action.land()
+                retries += _succeeds_despite_loss(
+                    client.action.land, lambda: sim.commander.mode is Px4Mode.AUTO_LAND
+                )
                 client.wait_for("armed", lambda a: not a, 40)
+                # Almost every command gets through on MAVSDK's own retransmissions.
+                assert retries <= 1
             finally:
                 client.close()
             assert relay.dropped > 20 and relay.forwarded > 4 * relay.dropped * 0.8
