@@ -301,7 +301,6 @@ def run_sweep_job(job: Any, run_dir: Path) -> None:
 def _run_lockstep(spec: MissionSpec, out: Path, result: MissionResult, progress: bool) -> None:
     from uasnav.agent.frame_source import CallableFrameSource
     from uasnav.agent.sim_vehicle import SimVehicle
-    from uasnav.agent.vision_link import build_recogniser
     from uasnav.sim.commander import OffboardSetpoint
     from uasnav.sim.simulator import SimConfig, Simulator
     from uasnav.world import load_world
@@ -355,21 +354,7 @@ def _run_lockstep(spec: MissionSpec, out: Path, result: MissionResult, progress:
             video=video,
             on_frame=on_frame,
         )
-        recogniser = build_recogniser(
-            world, spec.vision.backend, heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad
-        )
-        navigator = Navigator(
-            navigator_config(spec),
-            vehicle=vehicle,
-            frames=frames,
-            recogniser=recogniser,
-            policy=policy,
-            grid=grid,
-            safety=safety_limits(spec, grid),
-            directions=policy.directions,
-        )
-        frames.navigator = navigator
-        frames.mission_start_s = vehicle.now_s()
+        navigator, _ = _assemble_navigator(spec, world, grid, policy, vehicle, frames)
         try:
             outcome = navigator.run()
             if vehicle.link_cut:
@@ -540,7 +525,6 @@ def sitl_simulator(
 def _run_sitl(spec: MissionSpec, out: Path, result: MissionResult, progress: bool) -> None:
     from uasnav.agent.frame_source import open_frame_source
     from uasnav.agent.mavsdk_vehicle import MavsdkVehicle
-    from uasnav.agent.vision_link import build_recogniser
     from uasnav.missions.mavlink_relay import MavlinkRelay
     from uasnav.world import load_world
 
@@ -580,22 +564,9 @@ def _run_sitl(spec: MissionSpec, out: Path, result: MissionResult, progress: boo
                     video=video,
                     on_frame=on_frame,
                 )
-                recogniser = build_recogniser(
-                    world, spec.vision.backend, heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad
+                navigator, recogniser_holder["r"] = _assemble_navigator(
+                    spec, world, grid, policy, vehicle, frames
                 )
-                recogniser_holder["r"] = recogniser
-                navigator = Navigator(
-                    navigator_config(spec),
-                    vehicle=vehicle,
-                    frames=frames,
-                    recogniser=recogniser,
-                    policy=policy,
-                    grid=grid,
-                    safety=safety_limits(spec, grid),
-                    directions=policy.directions,
-                )
-                frames.navigator = navigator
-                frames.mission_start_s = vehicle.now_s()
                 outcome = navigator.run()
                 if relay.is_cut:
                     # The agent lost the vehicle; watch (through the tap) what its failsafe does.
@@ -623,3 +594,27 @@ def _run_sitl(spec: MissionSpec, out: Path, result: MissionResult, progress: boo
 
 
 __all__ = ["run_mission", "run_sweep_job", "sitl_simulator"]
+
+
+def _assemble_navigator(
+    spec: MissionSpec, world: Any, grid: Any, policy: Any, vehicle: Any, frames: Any
+) -> tuple[Navigator, Any]:
+    """The one navigator both modes fly: the recogniser de-rotates by the vehicle's heading."""
+    from uasnav.agent.vision_link import build_recogniser
+
+    recogniser = build_recogniser(
+        world, spec.vision.backend, heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad
+    )
+    navigator = Navigator(
+        navigator_config(spec),
+        vehicle=vehicle,
+        frames=frames,
+        recogniser=recogniser,
+        policy=policy,
+        grid=grid,
+        safety=safety_limits(spec, grid),
+        directions=policy.directions,
+    )
+    frames.navigator = navigator
+    frames.mission_start_s = vehicle.now_s()
+    return navigator, recogniser
