@@ -11,8 +11,7 @@ Public names are imported lazily so that ``import uasnav.vision`` (and the CLI) 
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from uasnav._lazy import lazy_exports
 
 _EXPORTS: dict[str, str] = {
     "LandmarkRecognizer": "uasnav.vision.recognizer",
@@ -36,15 +35,6 @@ _EXPORTS: dict[str, str] = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'uasnav.vision' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_EXPORTS])
-
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
 
 __all__ = sorted(_EXPORTS)

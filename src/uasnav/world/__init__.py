@@ -7,8 +7,7 @@ The public names below are imported lazily (on first attribute access) so that
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from uasnav._lazy import lazy_exports
 
 _EXPORTS: dict[str, str] = {
     "World": "uasnav.world.folder",
@@ -36,15 +35,6 @@ _EXPORTS: dict[str, str] = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'uasnav.world' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def __dir__() -> list[str]:
-    return sorted([*globals(), *_EXPORTS])
-
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
 
 __all__ = sorted(_EXPORTS)
