@@ -42,7 +42,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, ValidationInfo, field_validator
 
 from uasnav.config import FrozenModel, load_yaml_model
 from uasnav.errors import ConfigError, MissionError
@@ -79,28 +79,13 @@ class ConditionProduct(FrozenModel):
     times_of_day: list[str] = Field(default_factory=lambda: ["noon"], min_length=1)
     weather: list[str] = Field(default_factory=lambda: ["clear"], min_length=1)
 
-    @field_validator("seasons")
+    @field_validator("seasons", "times_of_day", "weather")
     @classmethod
-    def _seasons(cls, value: list[str]) -> list[str]:
-        bad = [s for s in value if s not in SEASONS]
+    def _known_names(cls, value: list[str], info: ValidationInfo) -> list[str]:
+        known = {"seasons": SEASONS, "times_of_day": TIMES_OF_DAY, "weather": WEATHER}[info.field_name or ""]
+        bad = [name for name in value if name not in known]
         if bad:
-            raise ValueError(f"unknown seasons {bad}; known: {', '.join(SEASONS)}")
-        return value
-
-    @field_validator("times_of_day")
-    @classmethod
-    def _times(cls, value: list[str]) -> list[str]:
-        bad = [s for s in value if s not in TIMES_OF_DAY]
-        if bad:
-            raise ValueError(f"unknown times of day {bad}; known: {', '.join(TIMES_OF_DAY)}")
-        return value
-
-    @field_validator("weather")
-    @classmethod
-    def _weather(cls, value: list[str]) -> list[str]:
-        bad = [s for s in value if s not in WEATHER]
-        if bad:
-            raise ValueError(f"unknown weather {bad}; known: {', '.join(WEATHER)}")
+            raise ValueError(f"unknown {info.field_name} {bad}; known: {', '.join(known)}")
         return value
 
     def names(self) -> list[str]:
