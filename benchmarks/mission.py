@@ -40,6 +40,12 @@ def main() -> int:
     parser.add_argument(
         "--frame-rate", type=float, default=5.0, help="frames the navigator processes per second"
     )
+    parser.add_argument(
+        "--renderer", default="auto", help="camera renderer (auto: warp in lockstep, egl in sitl)"
+    )
+    parser.add_argument(
+        "--profile", type=Path, default=None, help="write a cProfile of the lockstep run here"
+    )
     parser.add_argument("--out", type=Path, default=None, help="keep the results folders here")
     parser.add_argument("--skip-sitl", action="store_true")
     args = parser.parse_args()
@@ -53,6 +59,7 @@ def main() -> int:
         f"vision.backend={args.backend}",
         f"vision.candidates={args.candidates}",
         f"vision.frame_rate_hz={args.frame_rate}",
+        f"sim.renderer={args.renderer}",
     ]
     out = args.out or Path(tempfile.mkdtemp(prefix="uasnav-bench-"))
     label = "residential-block (10x10, 18 steps)" if args.full else "3x3 block (4 steps)"
@@ -64,7 +71,14 @@ def main() -> int:
     spec = resolve_mission("residential-block", overrides)
     started = time.perf_counter()
     cpu_started = time.process_time()
-    result = run_mission(spec, out / "lockstep", mode="lockstep", progress=False)
+    if args.profile is not None:
+        import cProfile
+
+        profiler = cProfile.Profile()
+        result = profiler.runcall(run_mission, spec, out / "lockstep", mode="lockstep", progress=False)
+        profiler.dump_stats(str(args.profile))
+    else:
+        result = run_mission(spec, out / "lockstep", mode="lockstep", progress=False)
     wall_s = time.perf_counter() - started
     # CPU time as well: on a shared machine the wall clock measures the other tenants too.
     cpu_s = time.process_time() - cpu_started

@@ -54,6 +54,52 @@ def variants(include_learned: bool) -> dict[str, RecognizerConfig]:
         )
     out["sift s0.5 k1000 min12 m1.5 c3 st40"] = out["sift s0.5 k1000 min12 c3 st40"].replaced(min_margin=1.5)
     out["sift s0.5 k1000 c3 st40"] = base.replaced(frame=hazy, stretch_contrast_to=40.0)
+    # Snow and local contrast (docs/vision-benchmark.md): image transforms on top of the former
+    # default (now "sift-fast"), then the decision thresholds of the new default "sift".
+    tuned = PRESETS["sift-fast"]
+    for mode in ("gradient", "clahe"):
+        out[f"sift {mode}"] = tuned.replaced(features=tuned.features.replaced(preprocess=mode))
+        out[f"sift k2000 {mode}"] = tuned.replaced(
+            features=tuned.features.replaced(preprocess=mode, max_keypoints=2000)
+        )
+    out["sift-fast"] = tuned
+    for keypoints in (1500, 2000, 3000):
+        for clip in (2.0, 3.0, 5.0):
+            for tiles in (4, 8, 16):
+                out[f"sift k{keypoints} clahe{clip:g}x{tiles}"] = tuned.replaced(
+                    features=tuned.features.replaced(
+                        preprocess="clahe", max_keypoints=keypoints, clahe_clip_limit=clip, clahe_tiles=tiles
+                    )
+                )
+    for keypoints, clip, tiles in ((2000, 3.0, 8), (2000, 3.0, 4), (2000, 5.0, 8)):
+        clahe = out[f"sift k{keypoints} clahe{clip:g}x{tiles}"]
+        for size in (3, 5, 7):
+            out[f"sift k{keypoints} clahe{clip:g}x{tiles} ds{size}"] = clahe.replaced(
+                features=clahe.features.replaced(despeckle_px=size)
+            )
+        out[f"sift k{keypoints} clahe{clip:g}x{tiles} ds5 min10"] = out[
+            f"sift k{keypoints} clahe{clip:g}x{tiles} ds5"
+        ].replaced(min_inliers=10)
+    best = out["sift k2000 clahe3x4 ds5 min10"]
+    out["sift k2000 clahe3x4 ds5 min8"] = best.replaced(min_inliers=8)
+    out["sift k3000 clahe3x4 ds5 min10"] = best.replaced(features=best.features.replaced(max_keypoints=3000))
+    out["sift k2000 clahe4x4 ds5 min10"] = best.replaced(
+        features=best.features.replaced(clahe_clip_limit=4.0)
+    )
+    out["sift k2000 clahe3x4 ds5 min10 r0.9"] = best.replaced(matching=best.matching.replaced(ratio=0.9))
+    out["sift k2000 clahe3x4 ds5 min10 m1.5"] = best.replaced(min_margin=1.5)
+    default = PRESETS["sift"]
+    out["sift"] = default
+    out["sift default noscale"] = default.replaced(scale_range=None)
+    for min_inliers in (6, 7, 10):
+        out[f"sift default min{min_inliers}"] = default.replaced(min_inliers=min_inliers)
+        out[f"sift default min{min_inliers} noscale"] = default.replaced(
+            min_inliers=min_inliers, scale_range=None
+        )
+    for scale in (0.75, 1.0):
+        out[f"sift s{scale:g} k2000 clahe"] = tuned.replaced(
+            features=tuned.features.replaced(preprocess="clahe", max_keypoints=2000, scale=scale)
+        )
     if include_learned:
         for scale in (0.5, 1.0):
             out[f"xfeat s{scale} k1000"] = PRESETS["xfeat"].replaced(

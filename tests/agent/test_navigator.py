@@ -25,6 +25,7 @@ def _setup(
     relocalise_works: bool = True,
     link_lost_at_s: float | None = None,
     force: Direction | None = None,
+    noise_m: float = 0.2,
     **config_changes: object,
 ) -> tuple[Navigator, FakeVehicle]:
     vehicle = FakeVehicle(link_lost_at_s=link_lost_at_s)
@@ -37,6 +38,7 @@ def _setup(
         blind_after_s=blind_after_s,
         blind_until_s=blind_until_s,
         relocalise_works=relocalise_works,
+        noise_m=noise_m,
     )
     config = NavigatorConfig(start_id=start, goal_id=goal, altitude_m=30.0, **config_changes)  # type: ignore[arg-type]
     safety = SafetyLimits(
@@ -231,3 +233,26 @@ def test_path_candidates_match_only_current_and_target() -> None:
     paper, _ = _setup()
     paper.run()
     assert max(paper.recogniser.candidate_counts) >= 4  # type: ignore[attr-defined]
+
+
+def test_relocalisation_verifies_the_landmarks_around_the_estimate_when_retrieval_fails() -> None:
+    # Candidate matching is blind for a while, global retrieval never works: the vehicle gets
+    # lost, stops, and recovers from the landmarks around its dead-reckoned estimate.
+    navigator, _ = _setup(blind_after_s=12.0, blind_until_s=24.0, relocalise_works=False)
+    outcome = navigator.run()
+    assert outcome.log.relocalisations >= 1
+    reasons = [t.reason for t in outcome.log.transitions]
+    assert any(r.startswith("relocalised over") for r in reasons), reasons
+    assert outcome.reached_goal, outcome.reason
+
+
+def test_arrival_is_judged_on_the_mean_of_scattered_fixes() -> None:
+    # Weak matches place the vehicle with metres of scatter: no single fix is reliably within
+    # the 2 m radius, their mean is.
+    navigator, vehicle = _setup(noise_m=2.0)
+    outcome = navigator.run()
+    assert outcome.reached_goal, outcome.reason
+    arrivals = [t.reason for t in outcome.log.transitions if t.reason.startswith("arrived over")]
+    assert len(arrivals) == 5 and all("mean of" in r for r in arrivals)
+    goal = GRID.landmark("r0c2")
+    assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0

@@ -13,16 +13,8 @@ from uasnav.sim.simulator import SimConfig, Simulator
 
 
 @pytest.fixture(scope="module")
-def small_world(tmp_path_factory: pytest.TempPathFactory):
-    from uasnav.world import build_world, load_preset, load_world
-
-    spec = load_preset("residential-block").replaced(
-        area_width_m=80.0,
-        area_height_m=60.0,
-        grid={"rows": 2, "cols": 2, "spacing_east_m": 40.0, "spacing_north_m": 30.0},
-        conditions=["reference"],
-    )
-    return load_world(build_world(spec, tmp_path_factory.mktemp("world")))
+def small_world(tiny_world):
+    return tiny_world
 
 
 # The PyBullet renderers cost 45-125 ms a frame on a CPU (20 frames per simulated second):
@@ -83,3 +75,29 @@ def test_slow_renderer_drops_frames_instead_of_slowing_real_time(small_world, re
         # At most about half of the wall time goes to the camera.
         assert 2 <= sim.frames_rendered <= 1 + 2.0 * 0.5 / render_s + 1
         assert sim.frames_rendered + sim.frames_dropped == pytest.approx(40, abs=3)  # 20 Hz x 2 s
+
+
+@pytest.mark.parametrize("rate_hz", [5.0, 20.0])
+def test_camera_rate_sets_frames_per_simulated_second(small_world, rate_hz: float) -> None:
+    config = SimConfig(mavlink=None, renderer="warp", camera_rate_hz=rate_hz)
+    with Simulator(config, world=small_world) as sim:
+        sim.advance(2.0)
+        assert sim.frames_rendered == pytest.approx(2.0 * rate_hz, abs=1)
+
+
+def test_sim_cli_start_position_from_landmark_or_metres(small_world) -> None:
+    from uasnav.errors import ConfigError
+    from uasnav.sim.commands import _start_position
+
+    assert _start_position(None, None) == (0.0, 0.0, 0.0)
+    assert _start_position("20,-15", None) == (20.0, -15.0, 0.0)
+    landmark = small_world.grid.landmark("r0c1")
+    assert _start_position("r0c1", str(small_world.root)) == pytest.approx(
+        (landmark.center_east_m, landmark.center_north_m, 0.0)
+    )
+    with pytest.raises(ConfigError, match="needs --world"):
+        _start_position("r0c1", None)
+    with pytest.raises(ConfigError, match="two numbers"):
+        _start_position("a,b", None)
+    with pytest.raises(ConfigError, match="r<row>c<col>"):
+        _start_position("north", str(small_world.root))

@@ -43,7 +43,7 @@ from uasnav.agent.safety import PositionEstimate, SafetyLimits, limit_command
 from uasnav.agent.vehicle import FlightMode, Vehicle, VelocityCommand
 from uasnav.errors import LinkError
 from uasnav.frames import quat_wxyz_from_euler_rpy, rotation_matrix_from_quat_wxyz
-from uasnav.world.grid import CARDINAL_DIRECTIONS, Direction, Landmark, LandmarkGrid
+from uasnav.world.grid import ALL_DIRECTIONS, CARDINAL_DIRECTIONS, Direction, Landmark, LandmarkGrid
 
 _log = logging.getLogger(__name__)
 
@@ -110,6 +110,14 @@ class NavigatorConfig:
     max_vertical_speed_m_s: float = 1.5
     arrival_radius_m: float = 2.0
     arrival_frames: int = 2
+    #: arrival is judged on the mean of this many latest fixes: weak matches (snow, haze) place
+    #: the vehicle with metres of scatter, and one noisy fix must neither fake nor deny arrival
+    arrival_window: int = 4
+    #: centring: lost after this long without a fix (not a count of frames in the state)
+    centring_lost_s: float = 6.0
+    #: centring that has not converged after this long accepts a mean offset within twice the
+    #: arrival radius, otherwise the vehicle counts as lost
+    centring_timeout_s: float = 30.0
     #: switch from transit to centring once the target is this close (fraction of the step)
     capture_fraction: float = 0.6
     frame_rate_hz: float = 5.0
@@ -289,6 +297,7 @@ class Navigator:
         self._state_entered_s = 0.0
         self._travel_since_fix_m = 0.0
         self._arrival_count = 0
+        self._recent_offsets_m: list[tuple[float, float]] = []
         self._blank_count = 0
         self._failures = 0
         self._frames_in_state = 0
@@ -555,6 +564,14 @@ class Navigator:
             result.append(self.target)
         return result
 
+    def _local_candidates(self) -> list[Landmark]:
+        """The landmark nearest the dead-reckoned estimate and its 8 neighbours, plus the route's."""
+        if self.estimate is None:
+            return []
+        centre = self.grid.nearest(self.estimate.east_m, self.estimate.north_m)
+        around = [centre, *self.grid.neighbours(centre, ALL_DIRECTIONS).values()]
+        return list({lm.index: lm for lm in [*around, self.current, self.target]}.values())
+
     def _on_confirming_start(self, frame: CameraFrame) -> None:
         sighting = self._recognise(
             frame, [self.start, *self.grid.neighbours(self.start, self.directions).values()]
@@ -640,15 +657,21 @@ class Navigator:
         self._send(north, east, frame, recognised=True)
 
     def _on_centering(self, frame: CameraFrame, sighting: Sighting | None = None) -> None:
+        if self._frames_in_state == 0:
+            self._recent_offsets_m = []  # a new centring: forget the last landmark's fixes
         if sighting is None:
             sighting = self._recognise(frame, self._candidates())
+        now = self.vehicle.now_s()
         if sighting is None:
             self._arrival_count = 0
-            if self.vehicle.now_s() - self._last_fix_s > self.config.centring_grace_s:
+            if now - self._last_fix_s > self.config.centring_grace_s:
                 self._stop(frame)
             self._advance_estimate()
-            if self._frames_in_state > 3 * self.config.confirm_start_frames:
-                self._go_lost(frame, f"{self.target.id} not recognised while centring")
+            if now - max(self._last_fix_s, self._state_entered_s) > self.config.centring_lost_s:
+                self._go_lost(
+                    frame,
+                    f"{self.target.id} not recognised for {self.config.centring_lost_s:.0f} s while centring",
+                )
             return
         self._fix(sighting, frame)
         if self.estimate is None:
@@ -656,20 +679,39 @@ class Navigator:
             return
         offset_east = self.estimate.east_m - self.target.center_east_m
         offset_north = self.estimate.north_m - self.target.center_north_m
-        distance_m = math.hypot(offset_east, offset_north)
+        self._recent_offsets_m = [*self._recent_offsets_m, (offset_east, offset_north)][
+            -self.config.arrival_window :
+        ]
+        mean_east = float(np.mean([o[0] for o in self._recent_offsets_m]))
+        mean_north = float(np.mean([o[1] for o in self._recent_offsets_m]))
+        distance_m = math.hypot(mean_east, mean_north)
         if distance_m <= self.config.arrival_radius_m:
             self._arrival_count += 1
         else:
             self._arrival_count = 0
-        if self._arrival_count >= self.config.arrival_frames:
+        timed_out = now - self._state_entered_s > self.config.centring_timeout_s
+        if self._arrival_count >= self.config.arrival_frames or (
+            timed_out and distance_m <= 2.0 * self.config.arrival_radius_m
+        ):
             self._arrival_count = 0
             self.current = self.target
             self.log.visited.append(self.current.id)
+            how = "" if not timed_out else f" after {self.config.centring_timeout_s:.0f} s of centring"
             self._transition(
-                NavState.DECIDING, f"arrived over {self.current.id} ({distance_m:.2f} m off centre)"
+                NavState.DECIDING,
+                f"arrived over {self.current.id} ({distance_m:.2f} m off centre, mean of "
+                f"{len(self._recent_offsets_m)} fixes{how})",
             )
             self._stop(frame)
             return
+        if timed_out:
+            self._go_lost(
+                frame,
+                f"centring over {self.target.id} did not converge in {self.config.centring_timeout_s:.0f} s "
+                f"({distance_m:.1f} m off)",
+            )
+            return
+        # Servo on the latest fix: the mean lags a moving vehicle.
         north, east = centring_velocity(
             offset_east,
             offset_north,
@@ -697,9 +739,17 @@ class Navigator:
 
     def _on_relocalising(self, frame: CameraFrame) -> None:
         self._stop(frame)
-        started = time.perf_counter()
-        sighting = self.recogniser.relocalise(frame.image_bgr)
-        self._record(frame, sighting, time.perf_counter() - started, "global")
+        # Where dead reckoning says the vehicle is, the landmarks around it are verified one by
+        # one (the same decision as in flight); retrieval over all landmarks is the fallback,
+        # on every other frame, for a vehicle whose estimate is wrong or missing.
+        local = self._local_candidates()
+        sighting = None
+        if local and self._frames_in_state % 2 == 1:
+            sighting = self._recognise(frame, local)
+        elif not local or self._frames_in_state % 2 == 0:
+            started = time.perf_counter()
+            sighting = self.recogniser.relocalise(frame.image_bgr)
+            self._record(frame, sighting, time.perf_counter() - started, "global")
         if sighting is not None and sighting.confidence >= self.config.min_confidence:
             landmark, _, _ = self._fix(sighting, frame)
             self.current = landmark

@@ -40,20 +40,28 @@ class VisionRecogniser:
         if self._relocaliser is None:
             from uasnav.vision.relocalise import Relocaliser
 
-            self._relocaliser = Relocaliser(self.recognizer)
-        return self._relocaliser.relocalise(image_bgr, heading_ned_rad=self._heading_rad()).recognition
+            # A cascade relocalises stage by stage too: the first stage that recognises wins.
+            stages = getattr(self.recognizer, "stages", (self.recognizer,))
+            self._relocaliser = [Relocaliser(stage) for stage in stages]
+        heading = self._heading_rad()
+        for relocaliser in self._relocaliser:
+            recognition = relocaliser.relocalise(image_bgr, heading_ned_rad=heading).recognition
+            if recognition is not None:
+                return recognition
+        return None
 
 
 def build_recogniser(
     world: Any, backend: str, *, heading_ned_rad: Callable[[], float] | None = None
 ) -> VisionRecogniser:
-    """A recogniser for ``world`` with the named vision preset (``sift``, ``orb``, ``xfeat`` ...)."""
-    from uasnav.errors import ConfigError
-    from uasnav.vision.recognizer import PRESETS, LandmarkRecognizer
+    """A recogniser for ``world`` with the named vision preset (``sift``, ``orb``, ``xfeat`` ...).
 
-    if backend not in PRESETS:
-        raise ConfigError(f"vision backend {backend!r} is not a preset; known: {', '.join(sorted(PRESETS))}")
-    recognizer = LandmarkRecognizer.from_world(world, PRESETS[backend])
+    ``a>b`` (e.g. ``sift>xfeat``) is a cascade: ``b`` only sees the frames ``a`` did not recognise.
+    """
+    from uasnav.vision.recognizer import CascadeRecognizer, LandmarkRecognizer, preset_chain
+
+    stages = [LandmarkRecognizer.from_world(world, config) for config in preset_chain(backend)]
+    recognizer = stages[0] if len(stages) == 1 else CascadeRecognizer(stages)
     return VisionRecogniser(recognizer, heading_ned_rad=heading_ned_rad)
 
 

@@ -65,6 +65,7 @@ def _flatten(mapping: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]
 def ensure_world(spec: MissionSpec, *, progress: bool = False) -> Path:
     """The world folder of a mission (built into the cache on first use)."""
     from uasnav.world import build_world, load_world
+    from uasnav.world.builder import stale_reason
 
     folder = Path(spec.world).expanduser()
     if folder.is_dir():
@@ -75,14 +76,18 @@ def ensure_world(spec: MissionSpec, *, progress: bool = False) -> Path:
     ).hexdigest()[:12]
     target = cache_root() / "worlds" / f"{world_spec.name}-{digest}"
     if target.is_dir():
+        reason: str | None
         try:
             cached = load_world(target)
-            if cached.has_layout:
+            reason = stale_reason(cached, world_spec)
+            if reason is None and cached.has_layout:
                 cached.layout()  # a layout from an older uasnav fails here, not in the simulator
-            return target
         except Exception as error:  # a broken cache entry is rebuilt, not trusted
-            _log.warning("rebuilding cached world %s (%s)", target, error)
-            shutil.rmtree(target, ignore_errors=True)
+            reason = str(error)
+        if reason is None:
+            return target
+        _log.warning("rebuilding cached world %s (%s)", target, reason)
+        shutil.rmtree(target, ignore_errors=True)
     target.parent.mkdir(parents=True, exist_ok=True)
     temporary = target.parent / f".{target.name}.{os.getpid()}.tmp"
     shutil.rmtree(temporary, ignore_errors=True)

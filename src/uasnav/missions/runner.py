@@ -317,7 +317,9 @@ def _run_lockstep(spec: MissionSpec, out: Path, result: MissionResult, progress:
         condition=spec.condition_name,
         speed_factor=math.inf,
         gps=spec.sim.gps,
-        renderer=spec.sim.renderer,
+        # Lockstep frames are rendered on demand and nobody watches them: the exact flat-ground
+        # homography (the same frames as EGL within a pixel, tests/sim) costs ~2 ms instead of 19.
+        renderer="warp" if spec.sim.renderer == "auto" else spec.sim.renderer,
         stream_port=None,
         mavlink=None,
         log_dir=str(sim_dir),

@@ -67,8 +67,10 @@ def mission_sim_config(
         "params": dict(spec.sim.params),
         "start_position_enu_m": [start.center_east_m, start.center_north_m, 0.0],
         "start_heading_deg": 0.0,
-        # Not a SimConfig field: applied to the camera after start-up (see main()).
-        "camera_rate_hz": max(5.0, 2.0 * spec.vision.frame_rate_hz),
+        # Rendering costs a core on a CPU machine: render no faster than the agent can use.
+        "camera_rate_hz": spec.sim.camera_rate_hz
+        if spec.sim.camera_rate_hz is not None
+        else max(5.0, 2.0 * spec.vision.frame_rate_hz),
     }
 
 
@@ -112,7 +114,6 @@ def main(argv: list[str]) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         data = _config_from_args(argv)
-        camera_rate_hz = data.pop("camera_rate_hz", None)
         config = SimConfig.model_validate(data)
     except UasnavError as error:
         print(f"uasnav sim_process: error: {error}", file=sys.stderr)
@@ -125,9 +126,6 @@ def main(argv: list[str]) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
     with Simulator(config) as sim:
-        if camera_rate_hz is not None and sim.camera is not None:
-            # Rendering costs a core on a CPU machine: render no faster than the agent can use.
-            sim.camera.config = sim.camera.config.replaced(rate_hz=float(camera_rate_hz))
         print(READY_PREFIX + json.dumps(sim.urls()), flush=True)
         sim.run(None, stop=stop)
     return 0

@@ -45,11 +45,27 @@ class PolicySpec(FrozenModel):
 
 
 class VisionSpec(FrozenModel):
-    backend: str = Field(default="sift", min_length=1, description="feature backend of uasnav.vision")
+    backend: str = Field(
+        default="sift",
+        min_length=1,
+        description="uasnav.vision preset (sift, sift-fast, sift-full, orb, xfeat) or a cascade 'sift>xfeat'",
+    )
     frame_rate_hz: float = Field(default=5.0, gt=0.0, le=60.0, description="frames the navigator processes")
     candidates: Literal["neighbours", "path"] = Field(
         default="neighbours", description="match against the 4 neighbours (paper) or current + target"
     )
+
+    @field_validator("backend")
+    @classmethod
+    def _known_backend(cls, value: str) -> str:
+        from uasnav.errors import VisionError
+        from uasnav.vision.recognizer import preset_chain
+
+        try:
+            preset_chain(value)
+        except VisionError as error:
+            raise ValueError(str(error)) from None
+        return value
 
 
 class LostSpec(FrozenModel):
@@ -73,7 +89,15 @@ class SimSpec(FrozenModel):
     """Simulator options a mission may set (passed to ``uasnav.sim``)."""
 
     speed_factor: float = Field(default=1.0, gt=0.0, le=100.0, description="SITL real-time factor")
-    renderer: Literal["auto", "egl", "tiny"] = "auto"
+    # "warp" is the exact homography of the flat textured ground the PyBullet renderers draw
+    # (docs/camera.md): the same frames, about 20x cheaper, which is what lockstep sweeps need.
+    renderer: Literal["auto", "egl", "tiny", "warp"] = "auto"
+    camera_rate_hz: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=240.0,
+        description="sitl camera frames per second; None: 2 x vision.frame_rate_hz",
+    )
     mavlink_port: int = Field(default=14540, ge=1024, le=65535)
     gcs_port: int = Field(default=14550, ge=1024, le=65535)
     camera_port: int = Field(default=0, ge=0, le=65535, description="0 picks a free port")

@@ -234,6 +234,27 @@ def _run_local(
         for job in jobs:
             progress(execute_job(spec.run_function, job, str(out_dir)))
         return
+    # Each worker gets its share of the cores: N workers each running 2 BLAS and 2 OpenCV
+    # threads on 2 cores would fight for them. Spawned workers read these variables at start
+    # (OPENCV_FOR_THREADS_NUM: OpenCV's parallel_for pool).
+    threads = max(1, (os.cpu_count() or 1) // spec.workers)
+    blas_vars = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OPENCV_FOR_THREADS_NUM")
+    saved = {name: os.environ.get(name) for name in blas_vars}
+    for name in blas_vars:
+        os.environ.setdefault(name, str(threads))
+    try:
+        _run_pool(spec, jobs, out_dir, progress)
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def _run_pool(
+    spec: SweepSpec, jobs: Sequence[SweepJob], out_dir: Path, progress: Callable[[str], None]
+) -> None:
     # spawn: no fork of a process holding PyBullet/MAVSDK threads.
     with ProcessPoolExecutor(max_workers=spec.workers, mp_context=get_context("spawn")) as pool:
         pending: set[Future[str]] = {

@@ -84,6 +84,22 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     parser.add_argument("--no-camera", action="store_true", help="do not render or stream the camera")
     parser.add_argument(
+        "--camera-rate",
+        type=float,
+        default=20.0,
+        metavar="HZ",
+        help="camera frames per simulated second (20)",
+    )
+    parser.add_argument(
+        "--start",
+        default=None,
+        metavar="LANDMARK|E,N",
+        help="where the vehicle starts: a landmark id of the world (e.g. r9c0) or east,north metres (ENU)",
+    )
+    parser.add_argument(
+        "--heading", type=float, default=0.0, metavar="DEG", help="initial compass heading (0 = north)"
+    )
+    parser.add_argument(
         "--log-dir", default=None, metavar="DIR", help="write flight.tlog and ground_truth.csv here"
     )
     parser.add_argument(
@@ -118,6 +134,28 @@ def _parse_params(items: list[str]) -> dict[str, float]:
     return out
 
 
+def _start_position(text: str | None, world: str | None) -> tuple[float, float, float]:
+    """ENU start position from ``--start``: a landmark id of the world, or ``east,north`` metres."""
+    if text is None:
+        return (0.0, 0.0, 0.0)
+    parts = text.split(",")
+    if len(parts) == 2:
+        try:
+            return (float(parts[0]), float(parts[1]), 0.0)
+        except ValueError:
+            raise ConfigError(
+                f"--start {text!r}: east,north must be two numbers in metres, e.g. 20,-15"
+            ) from None
+    if world is None:
+        raise ConfigError(
+            f"--start {text!r} names a landmark, which needs --world; or give east,north metres"
+        )
+    from uasnav.sim.simulator import resolve_world
+
+    landmark = resolve_world(world).grid.landmark(text)
+    return (landmark.center_east_m, landmark.center_north_m, 0.0)
+
+
 def _run_sim(args: argparse.Namespace) -> int:
     from uasnav.sim.mavlink_endpoint import MavlinkConfig
     from uasnav.sim.px4_params import param_spec
@@ -127,6 +165,7 @@ def _run_sim(args: argparse.Namespace) -> int:
     params = _parse_params(args.param)
     for name in params:
         param_spec(name)  # unknown names fail here, with the valid ones listed
+    start_enu_m = _start_position(args.start, args.world)
     config = SimConfig(
         world=args.world,
         condition=args.condition,
@@ -135,6 +174,9 @@ def _run_sim(args: argparse.Namespace) -> int:
         gps=args.gps == "on",
         renderer=args.renderer,
         camera=not args.no_camera,
+        camera_rate_hz=args.camera_rate,
+        start_position_enu_m=start_enu_m,
+        start_heading_deg=args.heading,
         stream_port=None if args.no_camera else args.stream_port,
         mavlink=MavlinkConfig(
             bind_host=args.bind,

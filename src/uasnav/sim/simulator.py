@@ -72,6 +72,9 @@ class SimConfig(FrozenModel):
     gps: bool = True
     renderer: RendererChoice = "auto"
     camera: bool = True
+    camera_rate_hz: float = Field(
+        default=20.0, gt=0.0, le=240.0, description="frames rendered per simulated second"
+    )
     stream_port: int | None = Field(
         default=None, ge=0, le=65535, description="MJPEG server port; None: no server"
     )
@@ -121,18 +124,28 @@ def control_limits_from_params(params: ParamStore) -> ControlLimits:
 def resolve_world(name_or_dir: str) -> Any:
     """A :class:`uasnav.world.World` from a folder, or a preset built once into the user cache."""
     from uasnav.world import build_world, load_preset, load_world, preset_names
+    from uasnav.world.builder import stale_reason
 
     path = Path(name_or_dir).expanduser()
     if path.is_dir():
-        return load_world(path)
+        world = load_world(path)
+        reason = stale_reason(world)
+        if reason is not None:
+            logger.warning("world %s was %s; rebuild it for the current appearance", path, reason)
+        return world
     if name_or_dir in preset_names():
         cache = Path.home() / ".cache" / "uasnav" / "worlds" / name_or_dir
+        spec = load_preset(name_or_dir)
         if cache.is_dir():
             try:
-                return load_world(cache)
+                world = load_world(cache)
+                reason = stale_reason(world, spec)
+                if reason is None:
+                    return world
             except UasnavError as error:
-                logger.info("rebuilding world preset %s in %s (%s)", name_or_dir, cache, error)
-        build_world(load_preset(name_or_dir), cache, overwrite=True, progress=True)
+                reason = str(error)
+            logger.info("rebuilding world preset %s in %s (%s)", name_or_dir, cache, reason)
+        build_world(spec, cache, overwrite=True, progress=True)
         return load_world(cache)
     raise ConfigError(
         f"--world {name_or_dir!r} is neither a world folder nor a preset; presets: {', '.join(preset_names())}"
@@ -230,7 +243,11 @@ class Simulator:
 
                 effects = world.resolve_condition(config.condition).image if world is not None else None
                 self.camera = DownwardCamera(
-                    self.scene, CameraConfig(), ground=ground_texture, effects=effects, seed=seeds[1]
+                    self.scene,
+                    CameraConfig(rate_hz=config.camera_rate_hz),
+                    ground=ground_texture,
+                    effects=effects,
+                    seed=seeds[1],
                 )
             if config.stream_port is not None and self.camera is not None:
                 from uasnav.sim.camera_stream import CameraStreamServer

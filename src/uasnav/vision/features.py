@@ -32,6 +32,7 @@ logger = logging.getLogger(__name__)
 BackendName = Literal["sift", "orb", "xfeat"]
 BACKENDS: tuple[str, ...] = ("sift", "orb", "xfeat")
 DescriptorKind = Literal["float", "binary"]
+Preprocess = Literal["none", "gradient", "clahe"]
 
 
 class FeatureConfig(FrozenModel):
@@ -44,6 +45,17 @@ class FeatureConfig(FrozenModel):
     orb_fast_threshold: int = Field(default=10, ge=1, le=100)
     xfeat_detection_threshold: float = Field(default=0.05, gt=0.0, lt=1.0)
     weights_path: Path | None = Field(default=None, description="learned backends: a user weights file")
+    preprocess: Preprocess = Field(
+        default="none",
+        description="image transform applied to reference tiles and live frames alike before extraction",
+    )
+    clahe_clip_limit: float = Field(
+        default=3.0, gt=0.0, le=40.0, description="preprocess 'clahe': clip limit"
+    )
+    clahe_tiles: int = Field(default=8, ge=1, le=64, description="preprocess 'clahe': tiles per side")
+    despeckle_px: int = Field(
+        default=0, ge=0, le=15, description="remove bright specks (snowflakes) up to this size first; 0: off"
+    )
 
 
 @dataclass(frozen=True)
@@ -125,6 +137,54 @@ def _resized(image_gray: NDArray[np.uint8], scale: float) -> NDArray[np.uint8]:
     return cv2.resize(image_gray, size, interpolation=cv2.INTER_AREA)  # type: ignore[return-value]
 
 
+def preprocess_gray(
+    image_gray: NDArray[np.uint8], mode: Preprocess, clahe_clip_limit: float = 3.0, clahe_tiles: int = 8
+) -> NDArray[np.uint8]:
+    """The image a backend extracts from: ``none``, ``gradient`` or ``clahe``.
+
+    ``gradient`` is the smoothed gradient magnitude, scaled so its 99th percentile is 255. It
+    keeps edges and drops their polarity: snow turns dark lawns brighter than the paths beside
+    them, which flips the gradient direction of every such edge and with it the SIFT
+    descriptor, while the magnitude image keeps the same ridge. ``clahe`` equalises local
+    contrast (tiles of 8 x 8), for ground whose brightness changed unevenly.
+    """
+    if mode == "none":
+        return image_gray
+    if mode == "clahe":
+        clahe = cv2.createCLAHE(clipLimit=clahe_clip_limit, tileGridSize=(clahe_tiles, clahe_tiles))
+        return clahe.apply(image_gray)  # type: ignore[return-value]
+    smooth = cv2.GaussianBlur(image_gray, (0, 0), 1.0).astype(np.float32)
+    grad_x = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3)
+    grad_y = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
+    magnitude = cv2.magnitude(grad_x, grad_y)
+    top = float(np.percentile(magnitude, 99.0))
+    if top <= 0.0:
+        return np.zeros_like(image_gray)
+    return np.clip(magnitude * np.float32(255.0 / top), 0, 255).astype(np.uint8)
+
+
+def despeckle(image_gray: NDArray[np.uint8], size_px: int, min_step: int = 25) -> NDArray[np.uint8]:
+    """``image_gray`` with bright specks smaller than ``size_px`` replaced by their surroundings.
+
+    A grey opening with a disc of ``size_px`` removes every bright structure narrower than the
+    disc; only pixels that the opening lowered by more than ``min_step`` grey levels (a speck,
+    not texture) take the opened value. Falling snow covers a frame with such specks, each a
+    blob that SIFT would gladly detect and describe.
+    """
+    if size_px <= 1:
+        return image_gray
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size_px, size_px))
+    opened = cv2.morphologyEx(image_gray, cv2.MORPH_OPEN, kernel)
+    specks = cv2.subtract(image_gray, opened) > min_step
+    specks = cv2.dilate(specks.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    return np.where(specks, opened, image_gray).astype(np.uint8)
+
+
+def _prepared(image_gray: NDArray[np.uint8], config: FeatureConfig) -> NDArray[np.uint8]:
+    small = despeckle(_resized(image_gray, config.scale), config.despeckle_px)
+    return preprocess_gray(small, config.preprocess, config.clahe_clip_limit, config.clahe_tiles)
+
+
 def _to_original_px(
     points_xy: NDArray[np.float32], original: tuple[int, int], used: tuple[int, int]
 ) -> NDArray[np.float32]:
@@ -161,7 +221,7 @@ class SiftBackend:
     def extract(self, image_gray: NDArray[np.uint8]) -> Features:
         _check_gray(image_gray)
         original = (image_gray.shape[1], image_gray.shape[0])
-        small = _resized(image_gray, self.config.scale)
+        small = _prepared(image_gray, self.config)
         used = (small.shape[1], small.shape[0])
         keypoints, descriptors = self._sift.detectAndCompute(small, None)
         if descriptors is None or len(keypoints) == 0:
@@ -194,7 +254,7 @@ class OrbBackend:
     def extract(self, image_gray: NDArray[np.uint8]) -> Features:
         _check_gray(image_gray)
         original = (image_gray.shape[1], image_gray.shape[0])
-        small = _resized(image_gray, self.config.scale)
+        small = _prepared(image_gray, self.config)
         used = (small.shape[1], small.shape[0])
         keypoints, descriptors = self._orb.detectAndCompute(small, None)
         if descriptors is None or len(keypoints) == 0:
@@ -259,7 +319,7 @@ class XFeatBackend:
     def extract(self, image_gray: NDArray[np.uint8]) -> Features:
         _check_gray(image_gray)
         original = (image_gray.shape[1], image_gray.shape[0])
-        small = _resized(image_gray, self.config.scale)
+        small = _prepared(image_gray, self.config)
         used = (small.shape[1], small.shape[0])
         with self._torch.inference_mode():
             tensor = self._torch.from_numpy(np.ascontiguousarray(small)).float()[None, None]
@@ -305,9 +365,11 @@ __all__ = [
     "OrbBackend",
     "SiftBackend",
     "XFeatBackend",
+    "despeckle",
     "gray_from_rgb",
     "learned_backends_available",
     "make_backend",
     "packaged_xfeat_weights",
+    "preprocess_gray",
     "to_gray",
 ]

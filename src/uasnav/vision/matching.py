@@ -80,7 +80,11 @@ def _match_dense(query: NDArray[Any], train: NDArray[Any], config: MatchConfig) 
     """
     q = np.ascontiguousarray(query, np.float32)
     t = np.ascontiguousarray(train, np.float32)
-    squared = (q * q).sum(axis=1)[:, None] + (t * t).sum(axis=1)[None, :] - 2.0 * (q @ t.T)
+    # |q|^2 + |t|^2 - 2 q.t, in place on the product: no [Nq, Nt] temporaries.
+    squared = q @ t.T
+    squared *= -2.0
+    squared += (q * q).sum(axis=1)[:, None]
+    squared += (t * t).sum(axis=1)[None, :]
     np.maximum(squared, 0.0, out=squared)
     rows = np.arange(q.shape[0])
     nearest_query = np.argmin(squared, axis=0)  # before the masking below

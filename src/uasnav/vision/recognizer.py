@@ -33,7 +33,7 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from uasnav.config import FrozenModel
 from uasnav.errors import VisionError
@@ -67,6 +67,12 @@ class FrameCheckConfig(FrozenModel):
 class RecognizerConfig(FrozenModel):
     """Everything that decides a recognition; named presets in :data:`PRESETS`."""
 
+    @model_validator(mode="after")
+    def _ordered_scale_range(self) -> RecognizerConfig:
+        if self.scale_range is not None and not (0.0 < self.scale_range[0] < self.scale_range[1]):
+            raise ValueError(f"scale_range {self.scale_range} must be (low, high) with 0 < low < high")
+        return self
+
     features: FeatureConfig = FeatureConfig()
     matching: MatchConfig = MatchConfig()
     geometry: GeometryConfig = GeometryConfig()
@@ -80,6 +86,13 @@ class RecognizerConfig(FrozenModel):
         default=True, description="de-rotate the frame by a given heading before extraction"
     )
     max_heading_error_rad: float = Field(default=0.35, gt=0.0, le=math.pi)
+    scale_range: tuple[float, float] | None = Field(
+        default=(0.5, 2.0),
+        description=(
+            "tile pixels per live pixel a fit may have (the altitude ratio: 0.5..2 is half to twice "
+            "the tiles' altitude); fits outside are chance alignments. None: any scale"
+        ),
+    )
     cell_half_extent_m: tuple[float, float] | None = Field(
         default=None, description="(east, north) half cell size: the vehicle must be this close to the answer"
     )
@@ -92,9 +105,24 @@ class RecognizerConfig(FrozenModel):
 
 #: Named presets, chosen by measurement (docs/vision-benchmark.md).
 PRESETS: dict[str, RecognizerConfig] = {
-    # Half-resolution SIFT; hazy / low-sun frames stretched to a grey std of 40; 12 inliers
-    # suffice (docs/vision-benchmark.md, "Tuning the sift preset": 0 false accepts in 240 frames).
+    # Half-resolution SIFT on locally equalised (CLAHE) frames with snowflakes removed, 2000
+    # keypoints, 8 inliers: docs/vision-benchmark.md, "Snow and local contrast" (all 27 snow-free
+    # conditions at 100 %, snow 0 % -> 17-67 %, 0 false accepts north-up).
     "sift": RecognizerConfig(
+        features=FeatureConfig(
+            backend="sift",
+            max_keypoints=2000,
+            scale=0.5,
+            preprocess="clahe",
+            clahe_clip_limit=3.0,
+            clahe_tiles=4,
+            despeckle_px=5,
+        ),
+        min_inliers=8,
+        stretch_contrast_to=40.0,
+    ),
+    # The previous default: half the latency, blind to snow (docs/vision-benchmark.md).
+    "sift-fast": RecognizerConfig(
         features=FeatureConfig(backend="sift", max_keypoints=1000, scale=0.5),
         min_inliers=12,
         stretch_contrast_to=40.0,
@@ -118,6 +146,18 @@ def preset(name: str) -> RecognizerConfig:
         return PRESETS[name]
     except KeyError:
         raise VisionError(f"unknown recogniser preset {name!r}; choose one of {', '.join(PRESETS)}") from None
+
+
+def preset_chain(name: str) -> list[RecognizerConfig]:
+    """The stages a backend name asks for: a preset (``sift``), or a cascade ``sift>xfeat``."""
+    names = [part.strip() for part in name.split(">")]
+    unknown = [part for part in names if part not in PRESETS]
+    if unknown or len(set(names)) != len(names):
+        raise VisionError(
+            f"vision backend {name!r}: give a preset ({', '.join(PRESETS)}) or a cascade of distinct "
+            "presets joined by '>', e.g. 'sift>xfeat'"
+        )
+    return [PRESETS[part] for part in names]
 
 
 @dataclass(frozen=True)
@@ -414,7 +454,8 @@ class LandmarkRecognizer:
             error = abs(wrap_angle_rad(result.heading_ned_rad - heading_ned_rad))
             if error > self.config.max_heading_error_rad:
                 return False
-        return True
+        scale_range = self.config.scale_range
+        return not (scale_range is not None and not scale_range[0] <= result.scale <= scale_range[1])
 
     def _vehicle_position(self, result: MatchResult) -> tuple[float, float] | None:
         center = self.references[result.landmark_id].center_enu_m
@@ -539,5 +580,6 @@ __all__ = [
     "ReferenceTile",
     "check_frame",
     "preset",
+    "preset_chain",
     "stretch_contrast",
 ]

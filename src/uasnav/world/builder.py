@@ -63,6 +63,9 @@ logger = logging.getLogger(__name__)
 # Render processes when ``build_world(workers=None)``: set to 1 to render in-process (e.g. in a
 # process whose other threads must not be forked).
 WORKERS_ENV = "UASNAV_WORLD_WORKERS"
+#: Bump when the builder draws the same spec differently; cached worlds of older versions are
+#: rebuilt (see :func:`stale_reason`). 2: layouts with surface and canopy height rasters.
+BUILDER_VERSION = 2
 _DEFAULT_PROCEDURAL_AREA_M = (400.0, 300.0)
 _DEFAULT_PROCEDURAL_GSD_M = 0.1
 _WORLD_SUBDIRS = ("mosaics", "tiles", "layout")
@@ -311,6 +314,7 @@ def build_world(
         timer.timings_s["total"] = time.perf_counter() - total_start
         manifest = WorldManifest(
             uasnav_version=__version__,
+            builder_version=BUILDER_VERSION,
             name=spec.name,
             source_kind=spec.source.kind,
             spec=_without_secrets(spec),
@@ -684,4 +688,28 @@ def _inner_bounds(mosaic: Mosaic) -> tuple[float, float, float, float]:
     return (e0 + shave_e, n0 + shave_n, e1 - shave_e, n1 - shave_n)
 
 
-__all__ = ["WORKERS_ENV", "build_world", "ground_key", "landmark_tiles", "world_georef"]
+def stale_reason(world: Any, spec: WorldSpec | None = None) -> str | None:
+    """Why a cached world no longer matches what this uasnav would build, or None when current.
+
+    ``spec``: the spec the cache is meant to hold (a preset); differences in it, or a world
+    built by an older builder, make the cache stale.
+    """
+    manifest = world.manifest
+    if manifest.builder_version != BUILDER_VERSION:
+        return f"built by world builder version {manifest.builder_version}, this uasnav builds version {BUILDER_VERSION}"
+    if spec is not None and manifest.spec.model_dump(mode="json") != _without_secrets(spec).model_dump(
+        mode="json"
+    ):
+        return "built from a different world spec"
+    return None
+
+
+__all__ = [
+    "BUILDER_VERSION",
+    "WORKERS_ENV",
+    "build_world",
+    "ground_key",
+    "landmark_tiles",
+    "stale_reason",
+    "world_georef",
+]

@@ -61,6 +61,9 @@ class WorldManifest(FrozenModel):
 
     schema_version: Literal[1] = 1
     uasnav_version: str
+    # Bumped whenever the builder draws the same spec differently (layout, appearance): a cached
+    # world of an older builder is rebuilt instead of silently flying a different world.
+    builder_version: int = 1
     name: str
     source_kind: Literal["procedural", "mosaic", "tiles"]
     spec: WorldSpec

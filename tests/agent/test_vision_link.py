@@ -1,0 +1,56 @@
+"""The navigator's recogniser built from a world: presets, cascades, relocalisation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uasnav.agent.vision_link import build_recogniser
+from uasnav.errors import VisionError
+from uasnav.vision.features import learned_backends_available
+
+
+@pytest.fixture(scope="module")
+def world(tiny_world):
+    return tiny_world
+
+
+def _frame_over(world, landmark_id: str) -> np.ndarray:
+    from uasnav.vision.world_adapter import world_tiles
+
+    rgb = world_tiles(world).load_tile_rgb(landmark_id)
+    return np.ascontiguousarray(rgb[:, :, ::-1])
+
+
+@pytest.mark.parametrize(
+    "backend",
+    [
+        "sift",
+        "sift-fast",
+        pytest.param(
+            "sift-fast>xfeat",
+            marks=pytest.mark.skipif(not learned_backends_available(), reason="learned extra not installed"),
+        ),
+    ],
+)
+def test_recogniser_from_a_world_recognises_and_relocalises(world, backend: str) -> None:
+    recogniser = build_recogniser(world, backend, heading_ned_rad=lambda: 0.0)
+    landmarks = world.grid.landmarks
+    frame = _frame_over(world, "r0c1")
+    sighting = recogniser.recognise(frame, landmarks)
+    assert sighting is not None and sighting.landmark_id == "r0c1"
+    assert abs(sighting.best.offset_east_m) < 0.5 and abs(sighting.best.offset_north_m) < 0.5
+    relocated = recogniser.relocalise(_frame_over(world, "r1c0"))
+    assert relocated is not None and relocated.landmark_id == "r1c0"
+    # Never a landmark from a frame with nothing on it.
+    assert recogniser.recognise(np.zeros_like(frame), landmarks) is None
+
+
+def test_cascade_has_one_stage_per_preset_and_bad_names_are_refused(world) -> None:
+    if learned_backends_available():
+        recogniser = build_recogniser(world, "sift>xfeat")
+        assert [s.config.features.backend for s in recogniser.recognizer.stages] == ["sift", "xfeat"]
+    with pytest.raises(VisionError, match="'surf'"):
+        build_recogniser(world, "surf")
+    with pytest.raises(VisionError, match="distinct"):
+        build_recogniser(world, "sift>sift")
