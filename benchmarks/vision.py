@@ -96,6 +96,10 @@ def variants(include_learned: bool) -> dict[str, RecognizerConfig]:
         out[f"sift default min{min_inliers} noscale"] = default.replaced(
             min_inliers=min_inliers, scale_range=None
         )
+    # With compass and altimeter (--compass --altimeter) a chance fit must also agree in rotation
+    # and scale: fewer inliers are the same evidence.
+    for min_inliers in (4, 5, 6):
+        out[f"sift priors min{min_inliers}"] = default.replaced(min_inliers_with_priors=min_inliers)
     for scale in (0.75, 1.0):
         out[f"sift s{scale:g} k2000 clahe"] = tuned.replaced(
             features=tuned.features.replaced(preprocess="clahe", max_keypoints=2000, scale=scale)
@@ -121,6 +125,8 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=12)
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--heading-free", action="store_true")
+    parser.add_argument("--compass", action="store_true", help="give the recogniser the true heading")
+    parser.add_argument("--altimeter", action="store_true", help="give the recogniser the frame's GSD")
     parser.add_argument("--no-learned", action="store_true")
     parser.add_argument("--variants", default=None, help="comma-separated subset of the variant names")
     parser.add_argument("--per-condition", action="store_true", help="also print top-1 per condition")
@@ -145,6 +151,8 @@ def main() -> None:
         conditions=conditions,
         samples=args.samples,
         heading_free=args.heading_free,
+        compass=args.compass,
+        altimeter=args.altimeter,
         relocalise_every=0,
         threads=args.threads,
         extra_presets=sweep,

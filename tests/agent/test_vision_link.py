@@ -54,3 +54,15 @@ def test_cascade_has_one_stage_per_preset_and_bad_names_are_refused(world) -> No
         build_recogniser(world, "surf")
     with pytest.raises(VisionError, match="distinct"):
         build_recogniser(world, "sift>sift")
+
+
+def test_ground_sample_distance_from_altitude_and_field_of_view() -> None:
+    import math
+
+    from uasnav.agent.vision_link import VisionRecogniser
+
+    frame = np.zeros((480, 640, 3), np.uint8)
+    link = VisionRecogniser(None, altitude_m=lambda: 60.0, camera_hfov_rad=2.0 * math.atan(0.8))
+    assert link._gsd_m(frame) == pytest.approx(0.15)  # 96 m over 640 px
+    assert VisionRecogniser(None, altitude_m=lambda: 60.0)._gsd_m(frame) is None
+    assert VisionRecogniser(None, altitude_m=lambda: math.nan, camera_hfov_rad=1.3)._gsd_m(frame) is None

@@ -225,3 +225,33 @@ def test_hazy_low_contrast_frame_is_recognised_not_refused_as_blank(
     assert result is not None and result.landmark_id == "r1c1"
     assert result.best.offset_east_m == pytest.approx(3.0, abs=0.5)
     assert result.best.offset_north_m == pytest.approx(-2.0, abs=0.5)
+
+
+def test_a_known_ground_sample_distance_refuses_fits_of_the_wrong_scale(
+    small_world: SmallWorld, recognizer: LandmarkRecognizer
+) -> None:
+    frame = _at(small_world, "r1c1", 3.0, 2.0, scale=1.2)  # 20 % higher than the tiles' altitude
+    true_gsd_m = TILE_GSD_M * 1.2
+    right = recognizer.recognise(frame, CANDIDATES_R1C1, heading_ned_rad=0.0, gsd_m=true_gsd_m)
+    assert right is not None and right.landmark_id == "r1c1"
+    # An altimeter that disagrees by 40 % makes the (true) fit implausible: nothing is accepted.
+    assert recognizer.recognise(frame, CANDIDATES_R1C1, gsd_m=true_gsd_m / 1.4) is None
+    evaluation = recognizer.evaluate(frame, CANDIDATES_R1C1, gsd_m=true_gsd_m / 1.4)
+    assert evaluation.reason == "no candidate verified"
+
+
+def test_fewer_inliers_suffice_when_heading_and_scale_are_both_known(
+    small_world: SmallWorld, recognizer: LandmarkRecognizer
+) -> None:
+    frame = _at(small_world, "r1c1", 2.0, -1.0)
+    evaluation = recognizer.evaluate(frame, CANDIDATES_R1C1, heading_ned_rad=0.0, gsd_m=TILE_GSD_M)
+    results = evaluation.results
+    strict = recognizer.config.replaced(min_inliers=10_000, min_inliers_with_priors=None)
+    relaxed = strict.replaced(min_inliers_with_priors=4)
+    strict_recognizer = LandmarkRecognizer(recognizer.references, strict, backend=recognizer.backend)
+    relaxed_recognizer = LandmarkRecognizer(recognizer.references, relaxed, backend=recognizer.backend)
+    assert strict_recognizer.decide(results, heading_ned_rad=0.0, gsd_m=TILE_GSD_M)[0] is None
+    decided, _ = relaxed_recognizer.decide(results, heading_ned_rad=0.0, gsd_m=TILE_GSD_M)
+    assert decided is not None and decided.landmark_id == "r1c1"
+    # Without both priors the relaxed threshold does not apply.
+    assert relaxed_recognizer.decide(results, heading_ned_rad=0.0)[0] is None

@@ -113,6 +113,10 @@ class NavigatorConfig:
     #: arrival is judged on the mean of this many latest fixes: weak matches (snow, haze) place
     #: the vehicle with metres of scatter, and one noisy fix must neither fake nor deny arrival
     arrival_window: int = 4
+    #: arrival also needs the latest fix within 1.5 x the radius and the last command no faster
+    #: than this: the mean of fixes lags a vehicle that is still closing in (measured overshoot of
+    #: 5 m at 3 m/s in SITL at 2x real time without it)
+    arrival_max_speed_m_s: float = 1.5
     #: centring: lost after this long without a fix (not a count of frames in the state)
     centring_lost_s: float = 6.0
     #: centring that has not converged after this long accepts a mean offset within twice the
@@ -685,7 +689,11 @@ class Navigator:
         mean_east = float(np.mean([o[0] for o in self._recent_offsets_m]))
         mean_north = float(np.mean([o[1] for o in self._recent_offsets_m]))
         distance_m = math.hypot(mean_east, mean_north)
-        if distance_m <= self.config.arrival_radius_m:
+        settled = (
+            math.hypot(offset_east, offset_north) <= 1.5 * self.config.arrival_radius_m
+            and self._command.horizontal_speed_m_s <= self.config.arrival_max_speed_m_s
+        )
+        if distance_m <= self.config.arrival_radius_m and settled:
             self._arrival_count += 1
         else:
             self._arrival_count = 0

@@ -20,11 +20,30 @@ class VisionRecogniser:
     """``recognise``/``relocalise`` over a :class:`uasnav.vision.recognizer.LandmarkRecognizer`."""
 
     def __init__(
-        self, recognizer: Any, *, heading_ned_rad: Callable[[], float] | None = None, relocaliser: Any = None
+        self,
+        recognizer: Any,
+        *,
+        heading_ned_rad: Callable[[], float] | None = None,
+        altitude_m: Callable[[], float] | None = None,
+        camera_hfov_rad: float | None = None,
+        relocaliser: Any = None,
     ) -> None:
         self.recognizer = recognizer
         self._heading = heading_ned_rad
+        self._altitude = altitude_m
+        self._hfov_rad = camera_hfov_rad
         self._relocaliser = relocaliser
+
+    def _gsd_m(self, image_bgr: np.ndarray) -> float | None:
+        """Metres per pixel of a nadir frame: altitude (height above the take-off point, i.e. above
+        flat ground) x the calibrated camera's pixel angle; None without both."""
+        if self._altitude is None or self._hfov_rad is None:
+            return None
+        altitude = self._altitude()
+        if not (math.isfinite(altitude) and altitude > 1.0):
+            return None
+        width_px = image_bgr.shape[1]
+        return 2.0 * altitude * math.tan(self._hfov_rad / 2.0) / width_px
 
     def _heading_rad(self) -> float | None:
         if self._heading is None:
@@ -34,7 +53,9 @@ class VisionRecogniser:
 
     def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> Any:
         ids = list(dict.fromkeys(lm.id for lm in candidates))
-        return self.recognizer.recognise(image_bgr, ids, heading_ned_rad=self._heading_rad())
+        return self.recognizer.recognise(
+            image_bgr, ids, heading_ned_rad=self._heading_rad(), gsd_m=self._gsd_m(image_bgr)
+        )
 
     def relocalise(self, image_bgr: np.ndarray) -> Any:
         if self._relocaliser is None:
@@ -44,25 +65,35 @@ class VisionRecogniser:
             stages = getattr(self.recognizer, "stages", (self.recognizer,))
             self._relocaliser = [Relocaliser(stage) for stage in stages]
         heading = self._heading_rad()
+        gsd_m = self._gsd_m(image_bgr)
         for relocaliser in self._relocaliser:
-            recognition = relocaliser.relocalise(image_bgr, heading_ned_rad=heading).recognition
+            recognition = relocaliser.relocalise(image_bgr, heading_ned_rad=heading, gsd_m=gsd_m).recognition
             if recognition is not None:
                 return recognition
         return None
 
 
 def build_recogniser(
-    world: Any, backend: str, *, heading_ned_rad: Callable[[], float] | None = None
+    world: Any,
+    backend: str,
+    *,
+    heading_ned_rad: Callable[[], float] | None = None,
+    altitude_m: Callable[[], float] | None = None,
+    camera_hfov_rad: float | None = None,
 ) -> VisionRecogniser:
     """A recogniser for ``world`` with the named vision preset (``sift``, ``orb``, ``xfeat`` ...).
 
     ``a>b`` (e.g. ``sift>xfeat``) is a cascade: ``b`` only sees the frames ``a`` did not recognise.
+    With ``altitude_m`` and the camera's horizontal field of view, every frame's ground sample
+    distance is known and fits of the wrong scale are refused.
     """
     from uasnav.vision.recognizer import CascadeRecognizer, LandmarkRecognizer, preset_chain
 
     stages = [LandmarkRecognizer.from_world(world, config) for config in preset_chain(backend)]
     recognizer = stages[0] if len(stages) == 1 else CascadeRecognizer(stages)
-    return VisionRecogniser(recognizer, heading_ned_rad=heading_ned_rad)
+    return VisionRecogniser(
+        recognizer, heading_ned_rad=heading_ned_rad, altitude_m=altitude_m, camera_hfov_rad=camera_hfov_rad
+    )
 
 
 __all__ = ["VisionRecogniser", "build_recogniser"]

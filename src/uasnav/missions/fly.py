@@ -231,7 +231,13 @@ def fly(spec: MissionSpec, options: FlyOptions) -> FlyReport:
         vehicle.connect(timeout_s=options.connect_timeout_s)
         camera = VideoCaptureSource(options.camera_url, open_timeout_s=10.0)
         recogniser = build_recogniser(
-            world, spec.vision.backend, heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad
+            world,
+            spec.vision.backend,
+            heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad,
+            altitude_m=lambda: vehicle.telemetry().altitude_m,
+            camera_hfov_rad=None
+            if spec.vision.camera_hfov_deg is None
+            else math.radians(spec.vision.camera_hfov_deg),
         )
         checks, _ = preflight(vehicle, camera, recogniser, spec, grid, options)
         report.checks = checks

@@ -605,7 +605,13 @@ def _assemble_navigator(
     from uasnav.agent.vision_link import build_recogniser
 
     recogniser = build_recogniser(
-        world, spec.vision.backend, heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad
+        world,
+        spec.vision.backend,
+        heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad,
+        altitude_m=lambda: vehicle.telemetry().altitude_m,
+        camera_hfov_rad=None
+        if spec.vision.camera_hfov_deg is None
+        else math.radians(spec.vision.camera_hfov_deg),
     )
     navigator = Navigator(
         navigator_config(spec),

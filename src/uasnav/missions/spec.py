@@ -54,6 +54,14 @@ class VisionSpec(FrozenModel):
     candidates: Literal["neighbours", "path"] = Field(
         default="neighbours", description="match against the 4 neighbours (paper) or current + target"
     )
+    # 2 atan(48 / 60): the simulator's default camera, which sees a 96 m x 72 m tile from 60 m.
+    camera_hfov_deg: float | None = Field(
+        default=77.3196,
+        gt=1.0,
+        lt=170.0,
+        description="the camera's calibrated horizontal field of view; with the altitude it gives each "
+        "frame's ground sample distance (fits of the wrong scale are refused). null: unknown",
+    )
 
     @field_validator("backend")
     @classmethod

@@ -267,6 +267,7 @@ class BenchConfig:
     samples: int = 20
     heading_free: bool = False
     compass: bool = False  # give the recogniser the true heading (de-rotation), as a compass would
+    altimeter: bool = False  # give it the live frame's GSD, as altitude x a calibrated camera would
     relocalise_every: int = 2
     seed: int = 0
     threads: int = 2
@@ -387,7 +388,16 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
             frame = _render(source, sample, mosaic, frame_rng)
             for backend, recognizer in recognizers.items():
                 outcomes.append(
-                    _score(backend, recognizer, relocalisers[backend], frame, sample, config, source.grid)
+                    _score(
+                        backend,
+                        recognizer,
+                        relocalisers[backend],
+                        frame,
+                        sample,
+                        config,
+                        source.grid,
+                        source.tile_gsd_m,
+                    )
                 )
             if progress is not None:
                 progress.update(1)
@@ -406,6 +416,7 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
         "samples_per_condition": config.samples,
         "heading_free": config.heading_free,
         "compass": config.compass,
+        "altimeter": config.altimeter,
         "seed": config.seed,
         "threads": threads,
         "reference_build_s": build_s,
@@ -422,8 +433,11 @@ def _score(
     sample: Sample,
     config: BenchConfig,
     grid: LandmarkGrid,
+    tile_gsd_m: float,
 ) -> SampleOutcome:
     heading = sample.heading_ned_rad if config.compass else None
+    # The frame covers the tile footprint x the altitude ratio on as many pixels as a tile.
+    gsd_m = tile_gsd_m * sample.scale if config.altimeter else None
     start = time.perf_counter()
     features, features_from_live, reason = recognizer.extract(frame, heading_ned_rad=heading)
     extracted = time.perf_counter()
@@ -436,7 +450,7 @@ def _score(
         recognizer.match_one(features, lid, features_from_live=features_from_live)
         for lid in sample.candidates
     ]
-    recognition, reason = recognizer.decide(results, heading_ned_rad=heading)
+    recognition, reason = recognizer.decide(results, heading_ned_rad=heading, gsd_m=gsd_m)
     matched = time.perf_counter()
     decision_id = recognition.landmark_id if recognition is not None else ""
     by_matches = max(results, key=lambda r: r.num_matches).landmark_id
@@ -453,11 +467,11 @@ def _score(
         recognizer.match_one(features, lid, features_from_live=features_from_live)
         for lid in sample.false_candidates
     ]
-    false_recognition, _ = recognizer.decide(false_results, heading_ned_rad=heading)
+    false_recognition, _ = recognizer.decide(false_results, heading_ned_rad=heading, gsd_m=gsd_m)
     relocalise_id = ""
     relocalise_correct = False
     if config.relocalise_every > 0 and sample.index % config.relocalise_every == 0:
-        outcome = relocaliser.relocalise(frame, heading_ned_rad=heading)
+        outcome = relocaliser.relocalise(frame, heading_ned_rad=heading, gsd_m=gsd_m)
         relocalise_id = outcome.recognition.landmark_id if outcome.recognition is not None else "-"
         relocalise_correct = relocalise_id == sample.landmark_id
     return SampleOutcome(
@@ -641,7 +655,8 @@ def write_report(outcomes: Sequence[SampleOutcome], metadata: dict[str, Any], ou
         f"# Vision benchmark: {metadata['source']}\n\n"
         f"{metadata['samples_per_condition']} samples per condition, heading "
         f"{'free (±180°)' if metadata['heading_free'] else 'north-up (±5°)'}, "
-        f"{'compass heading given (frames de-rotated)' if metadata['compass'] else 'no compass'}, seed {metadata['seed']}, "
+        f"{'compass heading given (frames de-rotated)' if metadata['compass'] else 'no compass'}, "
+        f"{'altimeter GSD given' if metadata.get('altimeter') else 'no altimeter'}, seed {metadata['seed']}, "
         f"threads {metadata['threads']}, load average {metadata['load_average_1min_at_start']} -> "
         f"{metadata['load_average_1min_at_end']} on {os.cpu_count()} CPUs.\n\n## Overall\n\n{markdown_table(overall)}\n"
         f"## Per condition\n\n{markdown_table(per_condition)}\n## Aims\n\n{aims_text}\n"

@@ -34,6 +34,11 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--compass", action="store_true", help="give the recogniser the heading (it de-rotates)"
     )
     vision.add_argument(
+        "--altimeter",
+        action="store_true",
+        help="give the recogniser the frame's ground sample distance (altitude x calibrated camera)",
+    )
+    vision.add_argument(
         "--relocalise-every", type=int, default=2, help="relocalise every N-th sample (0: never)"
     )
     vision.add_argument("--threads", type=int, default=2)
@@ -91,6 +96,7 @@ def _bench_vision(args: argparse.Namespace) -> int:
         samples=args.samples,
         heading_free=args.heading_free,
         compass=args.compass,
+        altimeter=args.altimeter,
         relocalise_every=args.relocalise_every,
         seed=args.seed,
         threads=args.threads,

@@ -86,6 +86,20 @@ class RecognizerConfig(FrozenModel):
         default=True, description="de-rotate the frame by a given heading before extraction"
     )
     max_heading_error_rad: float = Field(default=0.35, gt=0.0, le=math.pi)
+    scale_tolerance: float = Field(
+        default=0.1,
+        gt=0.0,
+        lt=1.0,
+        description="with a known live GSD (altimeter + camera): fits whose scale is off by more are refused",
+    )
+    min_inliers_with_priors: int | None = Field(
+        default=None,
+        ge=4,
+        description=(
+            "inliers that suffice when both the heading and the live GSD are known: a chance fit must "
+            "then also agree in rotation and scale; None: min_inliers"
+        ),
+    )
     scale_range: tuple[float, float] | None = Field(
         default=(0.5, 2.0),
         description=(
@@ -404,7 +418,12 @@ class LandmarkRecognizer:
         )
 
     def evaluate(
-        self, frame_bgr: Any, candidates: Sequence[str], *, heading_ned_rad: float | None = None
+        self,
+        frame_bgr: Any,
+        candidates: Sequence[str],
+        *,
+        heading_ned_rad: float | None = None,
+        gsd_m: float | None = None,
     ) -> Evaluation:
         """Match a frame against candidates and decide; keeps every candidate's result and timing."""
         if len(candidates) == 0:
@@ -426,30 +445,43 @@ class LandmarkRecognizer:
         results = tuple(
             self.match_one(features, lid, features_from_live=features_from_live) for lid in candidates
         )
-        recognition, reason = self.decide(results, heading_ned_rad=heading_ned_rad)
+        recognition, reason = self.decide(results, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
         return Evaluation(
             recognition, reason, results, Timing(extracted - start, time.perf_counter() - extracted)
         )
 
     def recognise(
-        self, frame_bgr: Any, candidates: Sequence[str], *, heading_ned_rad: float | None = None
+        self,
+        frame_bgr: Any,
+        candidates: Sequence[str],
+        *,
+        heading_ned_rad: float | None = None,
+        gsd_m: float | None = None,
     ) -> Recognition | None:
         """The candidate landmark the vehicle is over, or None when no candidate is convincing.
 
         ``frame_bgr``: uint8 ``[H, W, 3]`` BGR from the downward camera; ``heading_ned_rad``: the
         vehicle heading when known (then the frame is de-rotated and fits that disagree with it
-        are rejected); without it the heading is estimated from the transform.
+        are rejected); without it the heading is estimated from the transform. ``gsd_m``: the
+        live frame's metres per pixel when known (altitude x the calibrated camera's pixel
+        angle); fits whose scale disagrees with it are rejected.
         """
-        evaluation = self.evaluate(frame_bgr, candidates, heading_ned_rad=heading_ned_rad)
+        evaluation = self.evaluate(frame_bgr, candidates, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
         if evaluation.recognition is None:
             logger.debug("no recognition: %s", evaluation.reason)
         return evaluation.recognition
 
     # --- decision -------------------------------------------------------------------------------
 
-    def _plausible(self, result: MatchResult, heading_ned_rad: float | None) -> bool:
+    def _plausible(
+        self, result: MatchResult, heading_ned_rad: float | None, gsd_m: float | None = None
+    ) -> bool:
         if not result.verified:
             return False
+        if gsd_m is not None:
+            expected = gsd_m / self.references[result.landmark_id].gsd_m
+            if abs(result.scale / expected - 1.0) > self.config.scale_tolerance:
+                return False
         if heading_ned_rad is not None:
             error = abs(wrap_angle_rad(result.heading_ned_rad - heading_ned_rad))
             if error > self.config.max_heading_error_rad:
@@ -473,17 +505,28 @@ class LandmarkRecognizer:
         return math.hypot(pa[0] - pb[0], pa[1] - pb[1]) <= tolerance_m
 
     def decide(
-        self, results: Sequence[MatchResult], *, heading_ned_rad: float | None = None
+        self,
+        results: Sequence[MatchResult],
+        *,
+        heading_ned_rad: float | None = None,
+        gsd_m: float | None = None,
     ) -> tuple[Recognition | None, str]:
         """The decision rule of the module docstring applied to per-candidate results."""
-        plausible = [r for r in results if self._plausible(r, heading_ned_rad)]
+        plausible = [r for r in results if self._plausible(r, heading_ned_rad, gsd_m)]
         if not plausible:
             return None, "no candidate verified"
+        min_inliers = self.config.min_inliers
+        if (
+            heading_ned_rad is not None
+            and gsd_m is not None
+            and self.config.min_inliers_with_priors is not None
+        ):
+            min_inliers = self.config.min_inliers_with_priors
         anchor = max(plausible, key=lambda r: r.num_inliers)
-        if anchor.num_inliers < self.config.min_inliers:
+        if anchor.num_inliers < min_inliers:
             return (
                 None,
-                f"best candidate {anchor.landmark_id} has {anchor.num_inliers} < {self.config.min_inliers} inliers",
+                f"best candidate {anchor.landmark_id} has {anchor.num_inliers} < {min_inliers} inliers",
             )
         support = [r for r in plausible if self._agree(anchor, r)]
         rivals = [r for r in plausible if not self._agree(anchor, r)]
@@ -494,7 +537,7 @@ class LandmarkRecognizer:
                 f"ambiguous: {anchor.landmark_id} has {anchor.num_inliers} inliers, a rival {rival_inliers} "
                 f"(margin {margin:.2f} < {self.config.min_margin})"
             )
-        strong = [r for r in support if r.num_inliers >= self.config.min_inliers]
+        strong = [r for r in support if r.num_inliers >= min_inliers]
         best = min(strong, key=lambda r: r.offset_m)
         half = self.config.cell_half_extent_m
         if half is not None and (abs(best.offset_east_m) > half[0] or abs(best.offset_north_m) > half[1]):
@@ -540,14 +583,23 @@ class CascadeRecognizer:
         return self.stages[0].landmark_ids
 
     def evaluate(
-        self, frame_bgr: Any, candidates: Sequence[str], *, heading_ned_rad: float | None = None
+        self,
+        frame_bgr: Any,
+        candidates: Sequence[str],
+        *,
+        heading_ned_rad: float | None = None,
+        gsd_m: float | None = None,
     ) -> Evaluation:
         extract_s = match_s = 0.0
         reasons = []
-        evaluation = self.stages[0].evaluate(frame_bgr, candidates, heading_ned_rad=heading_ned_rad)
+        evaluation = self.stages[0].evaluate(
+            frame_bgr, candidates, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m
+        )
         for index, stage in enumerate(self.stages):
             if index > 0:
-                evaluation = stage.evaluate(frame_bgr, candidates, heading_ned_rad=heading_ned_rad)
+                evaluation = stage.evaluate(
+                    frame_bgr, candidates, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m
+                )
             extract_s += evaluation.timing.extract_s
             match_s += evaluation.timing.match_s
             if evaluation.recognition is not None:
@@ -557,10 +609,15 @@ class CascadeRecognizer:
         return Evaluation(evaluation.recognition, reason, evaluation.results, Timing(extract_s, match_s))
 
     def recognise(
-        self, frame_bgr: Any, candidates: Sequence[str], *, heading_ned_rad: float | None = None
+        self,
+        frame_bgr: Any,
+        candidates: Sequence[str],
+        *,
+        heading_ned_rad: float | None = None,
+        gsd_m: float | None = None,
     ) -> Recognition | None:
         """As :meth:`LandmarkRecognizer.recognise`, stage by stage."""
-        return self.evaluate(frame_bgr, candidates, heading_ned_rad=heading_ned_rad).recognition
+        return self.evaluate(frame_bgr, candidates, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m).recognition
 
 
 def _inside(valid: NDArray[np.bool_], points_xy: NDArray[np.float32]) -> NDArray[np.bool_]:

@@ -89,7 +89,9 @@ class Relocaliser:
                 votes[label] += 1
         return votes
 
-    def relocalise(self, frame_bgr: Any, *, heading_ned_rad: float | None = None) -> Relocalisation:
+    def relocalise(
+        self, frame_bgr: Any, *, heading_ned_rad: float | None = None, gsd_m: float | None = None
+    ) -> Relocalisation:
         """Retrieve a short list for the frame, then verify it (see :meth:`LandmarkRecognizer.evaluate`)."""
         start = time.perf_counter()
         features, features_from_live, reason = self.recognizer.extract(
@@ -107,7 +109,7 @@ class Relocaliser:
             self.recognizer.match_one(features, lid, features_from_live=features_from_live)
             for lid in shortlist
         )
-        recognition, reason = self.recognizer.decide(results, heading_ned_rad=heading_ned_rad)
+        recognition, reason = self.recognizer.decide(results, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
         timing = Timing(extracted - start, time.perf_counter() - extracted)
         evaluation = Evaluation(recognition, reason, results, timing)
         return Relocalisation(
