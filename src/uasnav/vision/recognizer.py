@@ -133,6 +133,9 @@ PRESETS: dict[str, RecognizerConfig] = {
             despeckle_px=5,
         ),
         min_inliers=8,
+        # With compass and altimeter a chance fit must also agree in rotation (±20°) and scale
+        # (±10 %): 5 inliers are then the same evidence (docs/vision-benchmark.md, "priors").
+        min_inliers_with_priors=5,
         stretch_contrast_to=40.0,
     ),
     # The previous default: half the latency, blind to snow (docs/vision-benchmark.md).
