@@ -98,6 +98,7 @@ def variants(include_learned: bool) -> dict[str, RecognizerConfig]:
         )
     # With compass and altimeter (--compass --altimeter) a chance fit must also agree in rotation
     # and scale: fewer inliers are the same evidence.
+    out["sift nopriors"] = default.replaced(min_inliers_with_priors=None)
     for min_inliers in (4, 5, 6):
         out[f"sift priors min{min_inliers}"] = default.replaced(min_inliers_with_priors=min_inliers)
     for scale in (0.75, 1.0):

@@ -754,7 +754,7 @@ class Navigator:
         sighting = None
         if local and self._frames_in_state % 2 == 1:
             sighting = self._recognise(frame, local)
-        elif not local or self._frames_in_state % 2 == 0:
+        else:
             started = time.perf_counter()
             sighting = self.recogniser.relocalise(frame.image_bgr)
             self._record(frame, sighting, time.perf_counter() - started, "global")
