@@ -15,12 +15,13 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import math
 import os
 import shutil
 from pathlib import Path
 from typing import Any
 
-from uasnav.agent.navigator import NavigatorConfig
+from uasnav.agent.navigator import Navigator, NavigatorConfig
 from uasnav.agent.safety import Geofence, SafetyLimits
 from uasnav.errors import CheckpointError, ConfigError
 from uasnav.missions.spec import MissionSpec
@@ -190,6 +191,46 @@ def navigator_config(spec: MissionSpec, *, failsafe: str | None = None) -> Navig
     )
 
 
+def mission_recogniser(spec: MissionSpec, world: Any, vehicle: Any) -> Any:
+    """The mission's recogniser, fed the vehicle's compass heading and, with the camera's field
+    of view, each frame's ground sample distance from the altitude."""
+    from uasnav.agent.vision_link import build_recogniser
+
+    hfov_deg = spec.vision.camera_hfov_deg
+    return build_recogniser(
+        world,
+        spec.vision.backend,
+        heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad,
+        altitude_m=lambda: vehicle.telemetry().altitude_m,
+        camera_hfov_rad=None if hfov_deg is None else math.radians(hfov_deg),
+    )
+
+
+def mission_navigator(
+    spec: MissionSpec,
+    grid: Any,
+    policy: Any,
+    *,
+    vehicle: Any,
+    frames: Any,
+    recogniser: Any,
+    failsafe: str | None = None,
+    stop_requested: object = None,
+) -> Navigator:
+    """The navigator every mission flies (lockstep, SITL, a real drone)."""
+    return Navigator(
+        navigator_config(spec, failsafe=failsafe),
+        vehicle=vehicle,
+        frames=frames,
+        recogniser=recogniser,
+        policy=policy,
+        grid=grid,
+        safety=safety_limits(spec, grid),
+        directions=policy.directions,
+        stop_requested=stop_requested,
+    )
+
+
 def safety_limits(spec: MissionSpec, grid: Any) -> SafetyLimits:
     return SafetyLimits(
         geofence=Geofence.around_grid(grid, spec.safety.geofence_margin_m),
@@ -199,4 +240,12 @@ def safety_limits(spec: MissionSpec, grid: Any) -> SafetyLimits:
     )
 
 
-__all__ = ["build_policy", "cache_root", "ensure_world", "navigator_config", "safety_limits"]
+__all__ = [
+    "build_policy",
+    "cache_root",
+    "ensure_world",
+    "mission_navigator",
+    "mission_recogniser",
+    "navigator_config",
+    "safety_limits",
+]

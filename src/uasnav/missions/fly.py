@@ -30,10 +30,15 @@ from pathlib import Path
 from typing import Any, Literal
 
 from uasnav.agent.frame_source import CameraFrame, VideoCaptureSource
-from uasnav.agent.navigator import Navigator, centring_velocity, is_blank
+from uasnav.agent.navigator import centring_velocity, is_blank
 from uasnav.agent.vehicle import FlightMode, LandedState, Vehicle
 from uasnav.errors import LinkError, MissionError
-from uasnav.missions.agent_setup import build_policy, ensure_world, navigator_config, safety_limits
+from uasnav.missions.agent_setup import (
+    build_policy,
+    ensure_world,
+    mission_navigator,
+    mission_recogniser,
+)
 from uasnav.missions.spec import MissionSpec
 
 _log = logging.getLogger(__name__)
@@ -215,7 +220,6 @@ def _dry_run(
 def fly(spec: MissionSpec, options: FlyOptions) -> FlyReport:
     """Check, then fly (or dry-run) ``spec`` on the vehicle at ``options.connect_url``."""
     from uasnav.agent.mavsdk_vehicle import MavsdkVehicle, validate_connection_url
-    from uasnav.agent.vision_link import build_recogniser
     from uasnav.world import load_world
 
     validate_connection_url(options.connect_url)
@@ -230,15 +234,7 @@ def fly(spec: MissionSpec, options: FlyOptions) -> FlyReport:
     try:
         vehicle.connect(timeout_s=options.connect_timeout_s)
         camera = VideoCaptureSource(options.camera_url, open_timeout_s=10.0)
-        recogniser = build_recogniser(
-            world,
-            spec.vision.backend,
-            heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad,
-            altitude_m=lambda: vehicle.telemetry().altitude_m,
-            camera_hfov_rad=None
-            if spec.vision.camera_hfov_deg is None
-            else math.radians(spec.vision.camera_hfov_deg),
-        )
+        recogniser = mission_recogniser(spec, world, vehicle)
         checks, _ = preflight(vehicle, camera, recogniser, spec, grid, options)
         report.checks = checks
         failed = [c for c in checks if c.required and not c.passed]
@@ -297,15 +293,14 @@ def _fly(
         # Ctrl-C: the navigator holds, then lands (its failsafe is forced to land here).
         previous = signal.signal(signal.SIGINT, lambda signum, frame: stop.set())
     try:
-        navigator = Navigator(
-            navigator_config(spec, failsafe="land"),
+        navigator = mission_navigator(
+            spec,
+            grid,
+            policy,
             vehicle=vehicle,
             frames=camera,
             recogniser=recogniser,
-            policy=policy,
-            grid=grid,
-            safety=safety_limits(spec, grid),
-            directions=policy.directions,
+            failsafe="land",
             stop_requested=stop,
         )
         outcome = navigator.run()

@@ -41,7 +41,12 @@ import yaml
 from uasnav.agent.frame_source import CameraFrame, FrameSource
 from uasnav.agent.navigator import NavigationOutcome, Navigator
 from uasnav.errors import ConfigError, MissionError, SimError, UasnavError
-from uasnav.missions.agent_setup import build_policy, ensure_world, navigator_config, safety_limits
+from uasnav.missions.agent_setup import (
+    build_policy,
+    ensure_world,
+    mission_navigator,
+    mission_recogniser,
+)
 from uasnav.missions.results import (
     MissionResult,
     MosaicBackground,
@@ -601,28 +606,9 @@ __all__ = ["run_mission", "run_sweep_job", "sitl_simulator"]
 def _assemble_navigator(
     spec: MissionSpec, world: Any, grid: Any, policy: Any, vehicle: Any, frames: Any
 ) -> tuple[Navigator, Any]:
-    """The one navigator both modes fly: the recogniser de-rotates by the vehicle's heading."""
-    from uasnav.agent.vision_link import build_recogniser
-
-    recogniser = build_recogniser(
-        world,
-        spec.vision.backend,
-        heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad,
-        altitude_m=lambda: vehicle.telemetry().altitude_m,
-        camera_hfov_rad=None
-        if spec.vision.camera_hfov_deg is None
-        else math.radians(spec.vision.camera_hfov_deg),
-    )
-    navigator = Navigator(
-        navigator_config(spec),
-        vehicle=vehicle,
-        frames=frames,
-        recogniser=recogniser,
-        policy=policy,
-        grid=grid,
-        safety=safety_limits(spec, grid),
-        directions=policy.directions,
-    )
+    """The one navigator both modes fly, with the recogniser fed by the vehicle's telemetry."""
+    recogniser = mission_recogniser(spec, world, vehicle)
+    navigator = mission_navigator(spec, grid, policy, vehicle=vehicle, frames=frames, recogniser=recogniser)
     frames.navigator = navigator
     frames.mission_start_s = vehicle.now_s()
     return navigator, recogniser
