@@ -403,12 +403,121 @@ def _read_manifest(path: Path, key: str) -> GroundMesh | None:
         return None
 
 
+# --- object meshes (the 3D scene, issue 14) -----------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ObjectTile:
+    """One baked body of the 3D scene: many objects, one OBJ, one texture atlas."""
+
+    urdf_path: Path
+    obj_path: Path
+    texture_path: Path
+    triangle_count: int
+
+
+@dataclass(frozen=True)
+class ObjectMesh:
+    """The baked object bodies of a 3D scene."""
+
+    directory: Path
+    tiles: tuple[ObjectTile, ...]
+
+    @property
+    def triangle_count(self) -> int:
+        return sum(t.triangle_count for t in self.tiles)
+
+
+_OBJECT_FORMAT_VERSION = 1
+
+
+def bake_object_tiles(tiles: Any, out_dir: str | Path) -> ObjectMesh:
+    """Write object tiles (``uasnav.world.procedural.meshes.TileMesh``-like records) as OBJ/MTL/PNG/URDF.
+
+    Every face gets the normal (0, 0, 1): with the flat lighting of :mod:`.pybullet_scene` the
+    rendered colour is then the texel's on walls too (the light is baked into the atlas).
+    """
+    directory = Path(out_dir)
+    directory.mkdir(parents=True, exist_ok=True)
+    baked = []
+    for tile in tiles:
+        name = str(tile.name)
+        atlas = np.asarray(tile.atlas_rgb, dtype=np.uint8)
+        if atlas.shape[1] % 4:
+            raise SimError(f"object atlas {name} is {atlas.shape[1]} px wide; widths must be multiples of 4")
+        if max(atlas.shape[:2]) > MAX_TILE_PX:
+            raise SimError(f"object atlas {name} is {atlas.shape[1]}x{atlas.shape[0]} px, over {MAX_TILE_PX}")
+        texture_path = directory / f"{name}.png"
+        if not cv2.imwrite(
+            str(texture_path), np.ascontiguousarray(atlas[:, :, ::-1]), [cv2.IMWRITE_PNG_COMPRESSION, 1]
+        ):
+            raise SimError(f"could not write object texture {texture_path}")
+        obj_path = directory / f"{name}.obj"
+        faces = np.asarray(tile.faces, dtype=np.int64) + 1
+        with obj_path.open("w", encoding="ascii") as handle:
+            handle.write(f"# uasnav 3D scene tile {name}\nmtllib {name}.mtl\no {name}\n")
+            np.savetxt(handle, np.asarray(tile.vertices_enu_m, dtype=np.float64), fmt="v %.4f %.4f %.4f")
+            np.savetxt(handle, np.asarray(tile.uv, dtype=np.float64), fmt="vt %.7f %.7f")
+            handle.write("vn 0 0 1\nusemtl ground\n")
+            np.savetxt(handle, np.repeat(faces, 2, axis=1), fmt="f %d/%d/1 %d/%d/1 %d/%d/1")
+        (directory / f"{name}.mtl").write_text(_mtl_text(name), encoding="ascii")
+        urdf_path = directory / f"{name}.urdf"
+        urdf_path.write_text(_urdf_text(name), encoding="ascii")
+        baked.append(ObjectTile(urdf_path, obj_path, texture_path, int(faces.shape[0])))
+    mesh = ObjectMesh(directory, tuple(baked))
+    manifest = {
+        "format": _OBJECT_FORMAT_VERSION,
+        "tiles": [{"name": t.urdf_path.stem, "triangles": t.triangle_count} for t in mesh.tiles],
+    }
+    (directory / "objects.json").write_text(json.dumps(manifest, indent=1), encoding="utf-8")
+    return mesh
+
+
+def read_object_tiles(directory: str | Path) -> ObjectMesh | None:
+    """The object bake in ``directory``, or None when it is missing or incomplete."""
+    directory = Path(directory)
+    try:
+        data = json.loads((directory / "objects.json").read_text(encoding="utf-8"))
+        if data.get("format") != _OBJECT_FORMAT_VERSION:
+            return None
+        tiles = []
+        for t in data["tiles"]:
+            name = t["name"]
+            tile = ObjectTile(
+                directory / f"{name}.urdf",
+                directory / f"{name}.obj",
+                directory / f"{name}.png",
+                int(t["triangles"]),
+            )
+            if not (tile.urdf_path.is_file() and tile.obj_path.is_file() and tile.texture_path.is_file()):
+                return None
+            tiles.append(tile)
+        return ObjectMesh(directory, tuple(tiles))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def read_ground_mesh(directory: str | Path) -> GroundMesh | None:
+    """A complete ground bake in ``directory`` (whatever its key), or None."""
+    manifest_path = Path(directory) / "ground.json"
+    try:
+        key = json.loads(manifest_path.read_text(encoding="utf-8")).get("key")
+    except (OSError, ValueError):
+        return None
+    return _read_manifest(manifest_path, str(key)) if key is not None else None
+
+
 __all__ = [
     "DEFAULT_TILE_PX",
     "GroundMesh",
     "GroundTexture",
     "GroundTile",
+    "ObjectMesh",
+    "ObjectTile",
     "bake_ground_mesh",
+    "bake_object_tiles",
     "default_cache_dir",
     "prune_cache",
+    "read_ground_mesh",
+    "read_object_tiles",
 ]

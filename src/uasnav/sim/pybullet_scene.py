@@ -35,7 +35,7 @@ import pybullet as p
 from numpy.typing import NDArray
 
 from uasnav.errors import SimError
-from uasnav.sim.ground_mesh import GroundMesh
+from uasnav.sim.ground_mesh import GroundMesh, ObjectMesh
 
 logger = logging.getLogger(__name__)
 
@@ -228,12 +228,18 @@ def invisible_visual_shape(client_id: int) -> int:
     return int(shape)
 
 
-def load_ground(scene: PyBulletScene, mesh: GroundMesh) -> list[int]:
-    """Load every tile of a baked ground as a fixed, visual-only body; returns the body ids.
+def load_ground(scene: PyBulletScene, mesh: GroundMesh | ObjectMesh) -> list[int]:
+    """Load every tile of a baked ground (or of a 3D scene's objects) as a fixed, visual-only body.
 
-    With the ``warp`` renderer nothing needs to be drawn by PyBullet, so nothing is loaded.
+    Returns the body ids. With the ``warp`` renderer nothing needs to be drawn by PyBullet, so
+    no ground is loaded, and object meshes are refused: warp renders flat ground only.
     """
     if scene.renderer == "warp":
+        if isinstance(mesh, ObjectMesh):
+            raise SimError(
+                "the 'warp' renderer draws flat ground only (an exact homography) and ignores 3D objects; "
+                "render a 3D scene with renderer egl, tiny or auto"
+            )
         return []
     body_ids = []
     for tile in mesh.tiles:
@@ -253,7 +259,7 @@ def load_ground(scene: PyBulletScene, mesh: GroundMesh) -> list[int]:
     if body_ids:
         with _quiet_stdout():
             _camera_image(scene.client_id, scene.renderer, 16, 12, _identity16(), _probe_projection())
-    logger.debug("loaded %d ground tiles into client %d", len(body_ids), scene.client_id)
+    logger.debug("loaded %d tiles of %s into client %d", len(body_ids), mesh.directory, scene.client_id)
     return body_ids
 
 

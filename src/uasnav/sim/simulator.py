@@ -71,6 +71,9 @@ class SimConfig(FrozenModel):
     speed_factor: float = Field(default=1.0, gt=0.0, description="real-time factor of run(); inf = unpaced")
     gps: bool = True
     renderer: RendererChoice = "auto"
+    scene: Literal["flat", "3d"] = Field(
+        default="flat", description="flat: the ground mosaic; 3d: houses, trees and cars as geometry"
+    )
     camera: bool = True
     camera_rate_hz: float = Field(
         default=20.0, gt=0.0, le=240.0, description="frames rendered per simulated second"
@@ -103,6 +106,11 @@ class SimConfig(FrozenModel):
             raise ConfigError(
                 f"control_rate_hz {self.control_rate_hz:g} must divide physics_rate_hz {self.physics_rate_hz:g} "
                 "(e.g. 60 Hz control with 240 Hz physics)"
+            )
+        if self.scene == "3d" and self.renderer == "warp":
+            raise ConfigError(
+                "renderer 'warp' draws flat ground only (the exact ground homography) and ignores 3D geometry; "
+                "use renderer egl, tiny or auto with scene '3d', or scene 'flat' with warp"
             )
 
 
@@ -271,18 +279,14 @@ class Simulator:
         self._camera_rest_until_s = 0.0  # real time: no frame before this (simulation time)
 
     def _load_ground(self, world: Any) -> Any:
-        from uasnav.sim import pybullet_scene
-        from uasnav.sim.camera import DEFAULT_ALTITUDE_M, CameraConfig
-        from uasnav.sim.ground_mesh import GroundTexture, bake_ground_mesh
+        from uasnav.sim import world_scene
 
-        mosaic = world.mosaic(self.config.condition)
-        texture = GroundTexture.from_mosaic(mosaic)
-        if self.scene.renderer != "warp":
-            # Texels finer than the camera sees at the default altitude are never drawn.
-            camera_gsd = CameraConfig().intrinsics.gsd_m(DEFAULT_ALTITUDE_M)
-            mesh = bake_ground_mesh(texture, texture_gsd_m=max(texture.gsd_m, camera_gsd))
-            pybullet_scene.load_ground(self.scene, mesh)
-        return texture
+        prepared = world_scene.prepare_scene(
+            world, self.config.condition, scene=self.config.scene, renderer=self.scene.renderer
+        )
+        world_scene.load_scene(self.scene, prepared)
+        self.prepared_scene = prepared
+        return prepared.ground_texture
 
     # --- state -------------------------------------------------------------------------------
 

@@ -1,0 +1,361 @@
+"""What the camera sees of a world: the flat ground mosaic, or the 3D scene (issue 14).
+
+``scene="flat"``: the condition's mosaic on the ground plane (a true orthophoto: roofs and crowns
+painted on the ground). ``scene="3d"``: houses, trees and cars as geometry over the ground that
+lies under them (``uasnav.world.procedural.scene3d``): roofs lean away from the optical axis,
+walls show towards the frame edges, crowns hide what is under them, and all of it moves with
+the vehicle. A procedural world has its layout; an imagery world gets buildings from a
+``buildings.geojson`` in its folder (``uasnav.world.buildings``); a world with neither stays
+flat, with a warning.
+
+The ``warp`` renderer is the exact fast path of flat ground and ignores 3D geometry: a 3D scene
+refuses it (:class:`SimError`). TinyRenderer draws the 3D scene like EGL, several times slower.
+
+A 3D scene is built once per (world, condition, options) and cached in a content-addressed
+folder beside the baked flat grounds (``uasnav.sim.ground_mesh.default_cache_dir()``):
+``scene.json`` is written last, so an interrupted build is rebuilt.
+
+:class:`SceneRenderer` renders camera frames of a world at given poses without a vehicle (for
+the vision benchmark and tests): ``SceneRenderer(world, "summer-noon-clear", scene="3d").view(east, north)``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import shutil
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, get_args
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uasnav.errors import SimError
+from uasnav.frames import quat_wxyz_from_euler_rpy, yaw_enu_from_ned
+from uasnav.sim import pybullet_scene
+from uasnav.sim.ground_mesh import (
+    GroundMesh,
+    GroundTexture,
+    ObjectMesh,
+    bake_ground_mesh,
+    bake_object_tiles,
+    default_cache_dir,
+    read_ground_mesh,
+    read_object_tiles,
+)
+from uasnav.sim.state import Frame, VehicleState
+
+logger = logging.getLogger(__name__)
+
+SceneKind = Literal["flat", "3d"]
+SCENES: tuple[str, ...] = get_args(SceneKind)
+#: Bumped whenever the same world and condition bake a different 3D scene.
+SCENE3D_VERSION = 1
+
+
+@dataclass(frozen=True)
+class PreparedScene:
+    """A scene ready to load: baked ground (and objects), and the flat texture ``warp`` samples."""
+
+    kind: SceneKind
+    ground_texture: GroundTexture | None  # the texture of the ground mesh (None: a cached 3D scene)
+    ground: GroundMesh | None  # None with the warp renderer
+    objects: ObjectMesh | None  # 3D only
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def triangle_count(self) -> int:
+        ground = 2 * len(self.ground.tiles) if self.ground is not None else 0
+        return ground + (self.objects.triangle_count if self.objects is not None else 0)
+
+
+def check_scene(scene: str, renderer: str) -> None:
+    """Refuse an unknown scene kind, and ``warp`` with a 3D scene (it ignores 3D geometry)."""
+    if scene not in SCENES:
+        raise SimError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
+    if scene == "3d" and renderer == "warp":
+        raise SimError(
+            "renderer 'warp' draws flat ground only (the exact ground homography) and ignores 3D geometry; "
+            "use renderer egl, tiny or auto with scene '3d', or scene 'flat' with warp"
+        )
+
+
+def _camera_texture_gsd_m(texture: GroundTexture) -> float:
+    from uasnav.sim.camera import DEFAULT_ALTITUDE_M, CameraConfig
+
+    # Texels finer than the camera sees at the default altitude are never drawn.
+    return max(texture.gsd_m, CameraConfig().intrinsics.gsd_m(DEFAULT_ALTITUDE_M))
+
+
+def prepare_scene(
+    world: Any,
+    condition: Any = None,
+    *,
+    scene: SceneKind | str = "flat",
+    renderer: str = "egl",
+    mesh_options: Any = None,
+    cache_root: str | Path | None = None,
+) -> PreparedScene:
+    """Bake (or find in the cache) what ``renderer`` needs to draw ``world`` under ``condition``.
+
+    ``renderer`` is the resolved renderer of the scene the result will be loaded into.
+    """
+    check_scene(scene, renderer)
+    if scene == "3d":
+        source = scene_source(world)
+        if source is None:
+            logger.warning(
+                "world %r has no procedural layout and no buildings.geojson: the 3D scene is its flat ground",
+                getattr(world, "name", world),
+            )
+        else:
+            return _prepare_3d(world, condition, source, mesh_options, cache_root)
+    mosaic = world.mosaic(condition)
+    texture = GroundTexture.from_mosaic(mosaic)
+    if renderer == "warp":
+        return PreparedScene("flat", texture, None, None)
+    mesh = bake_ground_mesh(texture, texture_gsd_m=_camera_texture_gsd_m(texture))
+    return PreparedScene("flat", texture, mesh, None)
+
+
+def scene_source(world: Any) -> str | None:
+    """Where a world's 3D objects come from: ``"layout"``, ``"buildings"`` (GeoJSON), or None."""
+    if getattr(world, "has_layout", False):
+        return "layout"
+    root = getattr(world, "root", None)
+    if root is not None and (Path(root) / "buildings.geojson").is_file():
+        return "buildings"
+    return None
+
+
+def _scene_key(world: Any, condition: Any, source: str, options: Any) -> str:
+    h = hashlib.blake2b(digest_size=12)
+    h.update(f"uasnav-scene3d-{SCENE3D_VERSION}-{source}".encode())
+    root = Path(world.root)
+    h.update((root / "world.json").read_bytes())
+    if source == "buildings":
+        h.update((root / "buildings.geojson").read_bytes())
+    h.update(world.resolve_condition(condition).ground.model_dump_json().encode())
+    h.update(repr(options).encode())
+    return h.hexdigest()
+
+
+def _prepare_3d(
+    world: Any, condition: Any, source: str, options: Any, cache_root: str | Path | None
+) -> PreparedScene:
+    from uasnav.world.procedural.meshes import MeshOptions
+
+    options = options if options is not None else MeshOptions()
+    key = _scene_key(world, condition, source, options)
+    directory = Path(cache_root) if cache_root is not None else default_cache_dir()
+    directory = directory / f"scene3d-{key}"
+    manifest_path = directory / "scene.json"
+    if manifest_path.is_file():
+        ground = read_ground_mesh(directory / "ground")
+        objects = read_object_tiles(directory / "objects")
+        if ground is not None and objects is not None:
+            info = json.loads(manifest_path.read_text(encoding="utf-8"))
+            manifest_path.touch()
+            logger.debug("reusing the 3D scene in %s", directory)
+            return PreparedScene("3d", None, ground, objects, {**info, "cached": True})
+    started = time.perf_counter()
+    if directory.exists():
+        shutil.rmtree(directory)
+    perturbation = world.resolve_condition(condition)
+    mosaic = world.mosaic(condition)
+    flat = GroundTexture.from_mosaic(mosaic)
+    origin = world.georef
+    if source == "layout":
+        from uasnav.world.procedural.scene3d import build_scene_3d
+
+        built = build_scene_3d(
+            world.layout(),
+            perturbation.ground,
+            flat.image_rgb,
+            latitude_deg=origin.latitude_deg,
+            longitude_deg=origin.longitude_deg,
+            top_left_enu_m=(flat.top_left_east_m, flat.top_left_north_m),
+            options=options,
+        )
+        ground_rgb, tiles, counts, steps = (
+            built.ground_rgb,
+            built.meshes.tiles,
+            built.meshes.counts,
+            built.build_s,
+        )
+    else:
+        from uasnav.world.buildings import building_meshes, load_buildings
+
+        footprints = load_buildings(Path(world.root) / "buildings.geojson", origin)
+        meshes = building_meshes(
+            footprints, flat.image_rgb, flat.gsd_m, (flat.top_left_east_m, flat.top_left_north_m), options
+        )
+        ground_rgb, tiles, counts, steps = flat.image_rgb, meshes.tiles, meshes.counts, {}
+    texture = GroundTexture(
+        np.ascontiguousarray(ground_rgb), flat.gsd_m, flat.top_left_east_m, flat.top_left_north_m
+    )
+    t0 = time.perf_counter()
+    ground = bake_ground_mesh(texture, directory / "ground", texture_gsd_m=_camera_texture_gsd_m(texture))
+    objects = bake_object_tiles(tiles, directory / "objects")
+    steps = {**steps, "bake": time.perf_counter() - t0}
+    info = {
+        "scene3d_version": SCENE3D_VERSION,
+        "source": source,
+        "condition": perturbation.name,
+        "counts": counts,
+        "object_triangles": objects.triangle_count,
+        "object_bodies": len(objects.tiles),
+        "build_s": round(time.perf_counter() - started, 3),
+        "steps_s": {k: round(v, 3) for k, v in steps.items()},
+    }
+    manifest_path.write_text(json.dumps(info, indent=1), encoding="utf-8")  # last: marks a complete bake
+    logger.info(
+        "built the 3D scene of %r (%s) in %.1f s: %d object triangles in %d bodies",
+        getattr(world, "name", "?"),
+        perturbation.name,
+        info["build_s"],
+        objects.triangle_count,
+        len(objects.tiles),
+    )
+    return PreparedScene("3d", texture, ground, objects, {**info, "cached": False})
+
+
+def load_scene(scene: pybullet_scene.PyBulletScene, prepared: PreparedScene) -> list[int]:
+    """Load a prepared scene's bodies into a PyBullet scene; returns their ids."""
+    if prepared.kind == "3d":
+        check_scene("3d", scene.renderer)
+        if scene.renderer == "tiny":
+            logger.warning(
+                "TinyRenderer draws the 3D scene (%d triangles) in software: expect frames several times slower than EGL",
+                prepared.triangle_count,
+            )
+    bodies: list[int] = []
+    if prepared.ground is not None:
+        bodies += pybullet_scene.load_ground(scene, prepared.ground)
+    if prepared.objects is not None:
+        bodies += pybullet_scene.load_ground(scene, prepared.objects)
+    return bodies
+
+
+def nadir_state(
+    east_m: float,
+    north_m: float,
+    *,
+    altitude_m: float = 60.0,
+    heading_ned_rad: float = 0.0,
+    time_s: float = 0.0,
+) -> VehicleState:
+    """A level vehicle hovering at a pose (the camera then looks straight down, image up = heading)."""
+    q = quat_wxyz_from_euler_rpy(0.0, 0.0, yaw_enu_from_ned(heading_ned_rad))
+    return VehicleState(
+        time_s=time_s,
+        position_enu_m=(float(east_m), float(north_m), float(altitude_m)),
+        velocity_enu_m_s=(0.0, 0.0, 0.0),
+        quat_enu_flu_wxyz=(float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+        angular_velocity_flu_rad_s=(0.0, 0.0, 0.0),
+        on_ground=False,
+    )
+
+
+class SceneRenderer:
+    """A world's camera view at any pose, without a vehicle: one PyBullet scene, kept open.
+
+    ``effects=True`` applies the condition's image effects (seeded by ``seed``); frames are then
+    byte-identical for a seed and a sequence of poses on the same renderer. Only one EGL scene
+    can exist per process: close this one (or use it as a context manager) before another.
+    """
+
+    def __init__(
+        self,
+        world: Any,
+        condition: Any = None,
+        *,
+        scene: SceneKind | str = "3d",
+        renderer: str = "auto",
+        camera: Any = None,
+        effects: bool = True,
+        seed: int = 0,
+        mesh_options: Any = None,
+    ) -> None:
+        from uasnav.sim.camera import CameraConfig, DownwardCamera
+
+        check_scene(scene, renderer)
+        self.world = world
+        self.pyscene = pybullet_scene.connect(renderer)
+        try:
+            self.prepared = prepare_scene(
+                world, condition, scene=scene, renderer=self.pyscene.renderer, mesh_options=mesh_options
+            )
+            load_scene(self.pyscene, self.prepared)
+            image_effects = world.resolve_condition(condition).image if effects else None
+            self.camera = DownwardCamera(
+                self.pyscene,
+                camera if camera is not None else CameraConfig(),
+                ground=self.prepared.ground_texture,
+                effects=image_effects,
+                seed=seed,
+            )
+        except BaseException:
+            pybullet_scene.disconnect(self.pyscene)
+            raise
+
+    @property
+    def renderer(self) -> str:
+        return self.pyscene.renderer
+
+    def render(self, state: VehicleState) -> Frame:
+        """The frame of a vehicle state (BGR, effects applied when enabled)."""
+        return self.camera.render(state)
+
+    def view(
+        self, east_m: float, north_m: float, *, altitude_m: float = 60.0, heading_ned_rad: float = 0.0
+    ) -> NDArray[np.uint8]:
+        """The BGR frame of a level camera at ``altitude_m`` over ``(east_m, north_m)`` facing ``heading_ned_rad``."""
+        if not (math.isfinite(east_m) and math.isfinite(north_m) and altitude_m > 0):
+            raise SimError(f"bad pose: east {east_m!r} m, north {north_m!r} m, altitude {altitude_m!r} m")
+        state = nadir_state(east_m, north_m, altitude_m=altitude_m, heading_ned_rad=heading_ned_rad)
+        return np.asarray(self.camera.render(state).image_bgr, dtype=np.uint8)
+
+    def close(self) -> None:
+        pybullet_scene.disconnect(self.pyscene)
+
+    def __enter__(self) -> SceneRenderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def render_views(
+    world: Any,
+    poses: list[tuple[float, float, float]],
+    condition: Any = None,
+    *,
+    scene: SceneKind | str = "3d",
+    renderer: str = "auto",
+    altitude_m: float = 60.0,
+    effects: bool = True,
+    seed: int = 0,
+) -> list[NDArray[np.uint8]]:
+    """BGR frames of ``world`` at ``poses`` ``[(east_m, north_m, heading_ned_rad), ...]`` (deterministic per seed)."""
+    with SceneRenderer(world, condition, scene=scene, renderer=renderer, effects=effects, seed=seed) as views:
+        return [views.view(e, n, altitude_m=altitude_m, heading_ned_rad=h) for e, n, h in poses]
+
+
+__all__ = [
+    "SCENE3D_VERSION",
+    "SCENES",
+    "PreparedScene",
+    "SceneKind",
+    "SceneRenderer",
+    "check_scene",
+    "load_scene",
+    "nadir_state",
+    "prepare_scene",
+    "render_views",
+    "scene_source",
+]

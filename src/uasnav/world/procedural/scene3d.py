@@ -1,0 +1,146 @@
+"""The 3D scene of a procedural layout: object meshes plus the ground that lies under them.
+
+In the flat scene the camera sees the condition's mosaic, a true orthophoto: roofs and crowns
+are painted on the ground. In the 3D scene they are geometry (:mod:`.meshes`), so the ground
+texture must show what lies *under* them, or they would be drawn twice (a roof on the lawn next
+to its leaning house, a crown on the grass beside its tree). :func:`ground_under_objects`
+renders the layout without roofs and crowns (and without the bare branches that a leaf-off
+crown paints on the ground), with the same shading, cast shadows and lawn grain, and takes it
+where roofs and crowns were; everywhere else the ground mosaic is kept as it is, so flat and 3D
+scenes agree on ground away from objects (tests/world/test_meshes.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from uasnav.perturbation import GroundCondition
+from uasnav.world.procedural.classes import DECIDUOUS, Material
+from uasnav.world.procedural.geometry import fill_circle
+from uasnav.world.procedural.layout import Layout
+from uasnav.world.procedural.meshes import LEAF_OFF_SEASONS, MeshOptions, SceneMeshes, build_meshes
+from uasnav.world.procedural.render import render_ground
+
+#: Materials a roof is drawn with (the ground under them is never seen: walls enclose it).
+_ROOF_MATERIALS = np.zeros(256, dtype=np.uint8)
+_ROOF_MATERIALS[int(Material.ROOF_0) : int(Material.ROOF_TRIM_9) + 1] = 1
+for _m in (Material.SHED_ROOF, Material.ROOF_VENT, Material.SOLAR_PANEL):
+    _ROOF_MATERIALS[int(_m)] = 1
+del _m
+_MASK_GROW_PX = 2  # beyond the drawn outline: anti-aliased rims and texture filtering
+
+
+@dataclass(frozen=True)
+class Scene3D:
+    """What the simulator loads for a 3D scene: the ground under the objects, and the objects.
+
+    ``ground_rgb`` uint8 [H, W, 3] has the grid of the mosaic it was made from.
+    """
+
+    ground_rgb: NDArray[np.uint8]
+    meshes: SceneMeshes
+    build_s: dict[str, float]
+
+
+def covered_mask(layout: Layout, leaf_off: bool) -> NDArray[np.uint8]:
+    """uint8 [H, W] 1 where a roof or crown (or, leaf-off, a bare crown's branches) hides the ground from above."""
+    mask = cv2.LUT(layout.material, _ROOF_MATERIALS)
+    mask[layout.canopy > 0] = 1
+    if leaf_off:
+        for tree in layout.objects.trees:
+            if tree.species in DECIDUOUS:
+                fill_circle(mask, tree.center_m, tree.radius_m * 1.02, layout.gsd_m, 1)
+    kernel = np.ones((2 * _MASK_GROW_PX + 1, 2 * _MASK_GROW_PX + 1), np.uint8)
+    return np.asarray(cv2.dilate(mask, kernel), dtype=np.uint8)
+
+
+def _stripped(layout: Layout, leaf_off: bool) -> Layout:
+    """The layout without roofs and crowns (their shadows kept), for rendering what is under them.
+
+    Leaf-off deciduous trees are dropped from the objects too: their bare branches would be
+    painted on the ground (in 3D they are limbs) and their lace shadows are faint.
+    """
+    roof = cv2.LUT(layout.material, _ROOF_MATERIALS) > 0
+    material = layout.material.copy()
+    material[roof] = Material.PATIO  # a floor slab: never seen, walls enclose it
+    surface_cm = layout.surface_height_cm.copy()
+    surface_cm[roof] = 0
+    surface_n = layout.surface_normal_xy.copy()
+    surface_n[roof] = 0
+    objects = layout.objects
+    if leaf_off:
+        objects = dataclasses.replace(
+            objects, trees=tuple(t for t in objects.trees if t.species not in DECIDUOUS)
+        )
+    zeros_u8 = np.zeros_like(layout.canopy)
+    return Layout(
+        spec=layout.spec,
+        objects=objects,
+        material=material,
+        canopy=zeros_u8,
+        surface_height_cm=surface_cm,
+        canopy_height_cm=np.zeros_like(layout.canopy_height_cm),
+        surface_normal_xy=surface_n,
+        canopy_normal_xy=np.zeros_like(layout.canopy_normal_xy),
+        ground_detail=layout.ground_detail,
+        canopy_detail=np.zeros_like(layout.canopy_detail),
+    )
+
+
+def ground_under_objects(
+    layout: Layout,
+    ground: GroundCondition,
+    mosaic_rgb: NDArray[np.uint8],
+    *,
+    latitude_deg: float,
+    longitude_deg: float,
+) -> NDArray[np.uint8]:
+    """``mosaic_rgb`` (the condition's mosaic of ``layout``) with roofs and crowns replaced by the ground under them."""
+    lay = layout.changed(ground.change)
+    leaf_off = ground.season in LEAF_OFF_SEASONS
+    stripped = _stripped(lay, leaf_off)
+    # The stripped layout *is* the changed epoch: render_ground must not apply the change again
+    # (the condition, change included, still seeds the lawn grain, so it matches the mosaic's).
+    stripped._cache["changed:" + ground.change.model_dump_json()] = stripped
+    under = render_ground(stripped, ground, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
+    out = np.array(mosaic_rgb, dtype=np.uint8, copy=True)
+    cv2.copyTo(under, covered_mask(lay, leaf_off), out)
+    return out
+
+
+def build_scene_3d(
+    layout: Layout,
+    ground: GroundCondition,
+    mosaic_rgb: NDArray[np.uint8],
+    *,
+    latitude_deg: float,
+    longitude_deg: float,
+    top_left_enu_m: tuple[float, float],
+    options: MeshOptions | None = None,
+) -> Scene3D:
+    """The ground under the objects and the object meshes of ``layout`` under ``ground`` (deterministic)."""
+    t0 = time.perf_counter()
+    ground_rgb = ground_under_objects(
+        layout, ground, mosaic_rgb, latitude_deg=latitude_deg, longitude_deg=longitude_deg
+    )
+    t1 = time.perf_counter()
+    meshes = build_meshes(
+        layout,
+        ground,
+        mosaic_rgb,
+        latitude_deg=latitude_deg,
+        longitude_deg=longitude_deg,
+        top_left_enu_m=top_left_enu_m,
+        options=options,
+    )
+    t2 = time.perf_counter()
+    return Scene3D(ground_rgb, meshes, {"ground_under_objects": t1 - t0, "meshes": t2 - t1})
+
+
+__all__ = ["Scene3D", "build_scene_3d", "covered_mask", "ground_under_objects"]
