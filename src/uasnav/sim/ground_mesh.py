@@ -252,8 +252,9 @@ def prune_cache(
 ) -> int:
     """Delete old bakes from the default cache: all but the ``keep`` newest, if unused for ``min_age_s``.
 
-    Only folders holding a ``ground.json`` (a bake of this module) are touched; the age limit
-    leaves alone a bake another process may be about to load. Returns how many were removed.
+    Only folders holding a ``ground.json`` (a bake of this module) or a ``scene.json`` (a 3D
+    scene of ``uasnav.sim.world_scene``) are touched; the age limit leaves alone a bake another
+    process may be about to load. Returns how many were removed.
     """
     import shutil
     import time
@@ -263,9 +264,10 @@ def prune_cache(
         return 0
     bakes = []
     for child in root.iterdir():
-        manifest = child / "ground.json"
-        if child.is_dir() and manifest.is_file():
-            bakes.append((manifest.stat().st_mtime, child))
+        for manifest in (child / "ground.json", child / "scene.json"):
+            if child.is_dir() and manifest.is_file():
+                bakes.append((manifest.stat().st_mtime, child))
+                break
     bakes.sort(reverse=True)
     now = time.time()
     removed = 0

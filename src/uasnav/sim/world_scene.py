@@ -44,6 +44,7 @@ from uasnav.sim.ground_mesh import (
     bake_ground_mesh,
     bake_object_tiles,
     default_cache_dir,
+    prune_cache,
     read_ground_mesh,
     read_object_tiles,
 )
@@ -213,6 +214,8 @@ def _prepare_3d(
         "steps_s": {k: round(v, 3) for k, v in steps.items()},
     }
     manifest_path.write_text(json.dumps(info, indent=1), encoding="utf-8")  # last: marks a complete bake
+    if cache_root is None:
+        prune_cache()
     logger.info(
         "built the 3D scene of %r (%s) in %.1f s: %d object triangles in %d bodies",
         getattr(world, "name", "?"),
@@ -280,6 +283,7 @@ class SceneRenderer:
         effects: bool = True,
         seed: int = 0,
         mesh_options: Any = None,
+        cache_root: str | Path | None = None,
     ) -> None:
         from uasnav.sim.camera import CameraConfig, DownwardCamera
 
@@ -288,7 +292,12 @@ class SceneRenderer:
         self.pyscene = pybullet_scene.connect(renderer)
         try:
             self.prepared = prepare_scene(
-                world, condition, scene=scene, renderer=self.pyscene.renderer, mesh_options=mesh_options
+                world,
+                condition,
+                scene=scene,
+                renderer=self.pyscene.renderer,
+                mesh_options=mesh_options,
+                cache_root=cache_root,
             )
             load_scene(self.pyscene, self.prepared)
             image_effects = world.resolve_condition(condition).image if effects else None

@@ -32,8 +32,8 @@ Deterministic in (layout, condition, options).
 
 from __future__ import annotations
 
-import itertools
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Literal

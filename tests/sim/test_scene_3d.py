@@ -1,0 +1,277 @@
+"""The 3D scene in the simulator: geometry with parallax and occlusion, rendered by EGL and TinyRenderer.
+
+* a roof corner lands on the pinhole projection of its 3D point within 1 px, at the frame centre
+  and at its edge, where it leans ~6 m (~40 px) away from its footprint;
+* a tree crown hides a ground marker under it;
+* flat and 3D scenes agree on ground away from objects;
+* ``warp`` refuses 3D, TinyRenderer draws it, frames are byte-identical per seed.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import cv2
+import numpy as np
+import pytest
+from _camera_support import connect_or_skip
+
+from uasnav.errors import ConfigError, SimError
+from uasnav.perturbation import REFERENCE
+from uasnav.sim import pybullet_scene, world_scene
+from uasnav.sim.camera import (
+    CameraConfig,
+    DownwardCamera,
+    camera_pose,
+    project_ground_point,
+    warp_ground_view,
+)
+from uasnav.sim.ground_mesh import GroundTexture, bake_ground_mesh, bake_object_tiles
+from uasnav.sim.world_scene import SceneRenderer, nadir_state, prepare_scene
+from uasnav.world.buildings import triangulate_polygon
+from uasnav.world.procedural import LayoutObjects, LayoutSpec, Tree, render_ground
+from uasnav.world.procedural.layout import rasterize
+from uasnav.world.procedural.meshes import build_footprint_meshes
+from uasnav.world.procedural.scene3d import build_scene_3d, covered_mask
+from uasnav.world.sun import sun_position
+
+RENDERERS = ["egl", "tiny"]
+GSD_M = 0.1
+TOP_LEFT = (-60.0, 45.0)  # 120 m x 90 m of ground
+SIZE_PX = (1200, 900)
+
+
+def _scene_with(renderer: str, ground_rgb: np.ndarray, tiles, tmp_path, name: str):  # type: ignore[no-untyped-def]
+    ground = GroundTexture(np.ascontiguousarray(ground_rgb), GSD_M, *TOP_LEFT)
+    mesh = bake_ground_mesh(ground, tmp_path / f"{name}-ground", texture_gsd_m=0.15)
+    scene = connect_or_skip(renderer, mesh)
+    if tiles:
+        pybullet_scene.load_ground(scene, bake_object_tiles(tiles, tmp_path / f"{name}-objects"))
+    return scene
+
+
+def _boxes(footprints_enu: list[tuple[float, float, float, float]], height_m: float):  # type: ignore[no-untyped-def]
+    """Flat-roofed boxes (the GeoJSON extrusion path) with white roofs over black ground."""
+    image = np.zeros((SIZE_PX[1], SIZE_PX[0], 3), np.uint8)
+    solids = []
+    for west, south, east, north in footprints_enu:
+        ring_enu = np.array([[west, south], [east, south], [east, north], [west, north]])
+        ring = np.stack([ring_enu[:, 0] - TOP_LEFT[0], TOP_LEFT[1] - ring_enu[:, 1]], axis=1)
+        c0, c1 = round(ring[:, 0].min() / GSD_M), round(ring[:, 0].max() / GSD_M)
+        r0, r1 = round(ring[:, 1].min() / GSD_M), round(ring[:, 1].max() / GSD_M)
+        image[r0:r1, c0:c1] = 255
+        solids.append((ring, triangulate_polygon(ring_enu), height_m))
+    sun = sun_position(REFERENCE.ground.sun, latitude_deg=40.0, longitude_deg=-83.0)
+    meshes = build_footprint_meshes(solids, image, GSD_M, TOP_LEFT, sun, REFERENCE.ground)
+    return meshes.tiles
+
+
+@pytest.mark.parametrize("renderer", RENDERERS)
+def test_roof_corners_land_on_their_pinhole_projection(renderer: str, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    height = 8.0
+    centre_box = (1.0, 1.0, 5.0, 5.0)  # outer (north-east) corner near the principal point
+    edge_box = (32.0, 18.0, 38.0, 24.0)  # outer corner at (612, 55) px: near the top-right edge
+    tiles = _boxes([centre_box, edge_box], height)
+    scene = _scene_with(renderer, np.zeros((SIZE_PX[1], SIZE_PX[0], 3), np.uint8), tiles, tmp_path, "boxes")
+    try:
+        camera = DownwardCamera(scene)
+        state = nadir_state(0.0, 0.0, altitude_m=60.0)
+        gray = cv2.cvtColor(camera.render_rgb(state), cv2.COLOR_RGB2GRAY).astype(np.float32)
+        pose = camera_pose(state)
+        for box in (centre_box, edge_box):
+            corner = np.array([box[2], box[3], height])
+            expected = np.array(project_ground_point(corner, pose, camera.intrinsics))
+            found = cv2.cornerSubPix(
+                gray,
+                expected.reshape(1, 1, 2).astype(np.float32),
+                (4, 4),
+                (-1, -1),
+                (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.01),
+            ).reshape(2)
+            error = float(np.hypot(*(found - expected)))
+            assert error <= 1.0, (
+                f"{renderer}: roof corner {corner} at {found}, pinhole says {expected} ({error:.2f} px)"
+            )
+            footprint = np.array(
+                project_ground_point(np.array([box[2], box[3], 0.0]), pose, camera.intrinsics)
+            )
+            lean_px = float(np.hypot(*(expected - footprint)))
+            if box is edge_box:
+                # The lean is real: ~6 m at 48 m off axis, ~40 px, away from the optical axis.
+                assert lean_px > 35 and found[0] > footprint[0] and found[1] < footprint[1]
+                # The roof is white where it leans to, the footprint corner shows ground (or wall).
+                assert gray[round(expected[1]) + 3, round(expected[0]) - 3] > 200
+        # Walls facing the optical axis are drawn (siding colour, not ground black, not roof white).
+        wall_px = project_ground_point(np.array([32.0, 21.0, 3.0]), pose, camera.intrinsics)
+        assert wall_px is not None
+        assert 30 < gray[round(wall_px[1]), round(wall_px[0])] < 250
+    finally:
+        pybullet_scene.disconnect(scene)
+
+
+def _one_tree_scene():  # type: ignore[no-untyped-def]
+    """A 120 m x 90 m layout with one maple (radius 5 m, crown 4-14 m) at ENU (0, 0), and its 3D scene."""
+    spec = LayoutSpec(width_m=120.0, height_m=90.0, seed=2)
+    tree = Tree(
+        index=0,
+        center_m=(60.0, 45.0),
+        radius_m=5.0,
+        height_m=14.0,
+        crown_base_m=4.0,
+        species="maple",
+        variant=0,
+    )
+    layout = rasterize(spec, LayoutObjects(trees=(tree,)))
+    ground = REFERENCE.ground
+    mosaic = render_ground(layout, ground, latitude_deg=40.0, longitude_deg=-83.0)
+    scene = build_scene_3d(
+        layout, ground, mosaic, latitude_deg=40.0, longitude_deg=-83.0, top_left_enu_m=TOP_LEFT
+    )
+    return layout, mosaic, scene
+
+
+@pytest.mark.parametrize("renderer", RENDERERS)
+def test_a_tree_hides_a_ground_marker_under_it(renderer: str, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    _, _, built = _one_tree_scene()
+    ground = built.ground_rgb.copy()
+    # A 1.2 m magenta marker on the ground under the crown, 1.5 m from the trunk.
+    c, r = round((60.0 + 1.5) / GSD_M), round(45.0 / GSD_M)
+    ground[r - 6 : r + 6, c - 6 : c + 6] = (255, 0, 255)
+    marker_enu = np.array([1.5, 0.0, 0.0])
+
+    def magenta(image: np.ndarray) -> np.ndarray:
+        i = image.astype(int)
+        return (i[..., 0] > 200) & (i[..., 2] > 200) & (i[..., 1] < 80)
+
+    state = nadir_state(-25.0, 0.0, altitude_m=60.0)  # the line of sight passes through the crown
+    for with_objects in (False, True):
+        scene = _scene_with(
+            renderer, ground, built.meshes.tiles if with_objects else [], tmp_path, f"tree{with_objects}"
+        )
+        try:
+            camera = DownwardCamera(scene)
+            image = camera.render_rgb(state)
+            px = project_ground_point(marker_enu, camera_pose(state), camera.intrinsics)
+            assert px is not None
+            seen = magenta(image)
+            if with_objects:
+                assert seen.sum() == 0, f"{renderer}: {seen.sum()} marker pixels show through the crown"
+                crown = image[round(px[1]), round(px[0])].astype(int)
+                assert crown[1] > crown[0] and crown[1] > crown[2]  # foliage green where the marker is
+            else:
+                assert seen[round(px[1]) - 2 : round(px[1]) + 3, round(px[0]) - 2 : round(px[0]) + 3].all()
+        finally:
+            pybullet_scene.disconnect(scene)
+
+
+@pytest.mark.parametrize("renderer", RENDERERS)
+def test_flat_and_3d_agree_on_ground_away_from_objects(renderer: str, tiny_world, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    state = nadir_state(6.0, -4.0, altitude_m=60.0, heading_ned_rad=0.4)
+    frames = {}
+    for scene in ("flat", "3d"):
+        try:
+            with SceneRenderer(
+                tiny_world, scene=scene, renderer=renderer, effects=False, cache_root=tmp_path
+            ) as views:
+                frames[scene] = views.camera.render_rgb(state)
+                prepared = views.prepared
+        except SimError as error:
+            pytest.skip(f"renderer {renderer!r} unavailable: {error}")
+    # Where objects are drawn: render the objects alone (no ground: the background colour elsewhere).
+    only = connect_or_skip(renderer, None)
+    try:
+        assert prepared.objects is not None
+        pybullet_scene.load_ground(only, prepared.objects)
+        objects_rgb = DownwardCamera(only).render_rgb(state)
+    finally:
+        pybullet_scene.disconnect(only)
+    drawn = np.any(objects_rgb != np.array(pybullet_scene.BACKGROUND_RGB, np.uint8), axis=2)
+    # Where the flat mosaic shows roofs and crowns (the ground there differs by design).
+    mosaic = tiny_world.mosaic()
+    mask = covered_mask(tiny_world.layout(), False)
+    mask_texture = GroundTexture(
+        np.ascontiguousarray(np.repeat(mask[:, :, None] * 255, 3, axis=2)),
+        mosaic.georef.gsd_m,
+        mosaic.georef.top_left_east_m,
+        mosaic.georef.top_left_north_m,
+    )
+    covered = (
+        warp_ground_view(
+            mask_texture, camera_pose(state), CameraConfig().intrinsics, background_rgb=(255, 255, 255)
+        )[..., 0]
+        > 0
+    )
+    excluded = cv2.dilate((drawn | covered).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+    far = ~excluded
+    assert far.mean() > 0.25, f"only {far.mean():.0%} of the frame is ground away from objects"
+    diff = np.abs(frames["flat"].astype(int) - frames["3d"].astype(int)).max(axis=2)[far]
+    assert diff.mean() < 0.5 and np.percentile(diff, 99) <= 3, (diff.mean(), np.percentile(diff, 99))
+    # ... while the frames as a whole differ: the 3D scene shows walls, leaning roofs, trunks.
+    whole = np.abs(frames["flat"].astype(int) - frames["3d"].astype(int)).max(axis=2)
+    assert (whole > 30).mean() > 0.05
+
+
+def test_warp_refuses_a_3d_scene(tiny_world, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from uasnav.sim.simulator import SimConfig
+
+    # (pydantic reports the ConfigError of the validator as a ValidationError, a ValueError)
+    with pytest.raises((ConfigError, ValueError), match=r"'warp' draws flat ground only"):
+        SimConfig(scene="3d", renderer="warp")
+    with pytest.raises(SimError, match="flat ground only"):
+        prepare_scene(tiny_world, scene="3d", renderer="warp", cache_root=tmp_path)
+    prepared = prepare_scene(tiny_world, scene="3d", renderer="tiny", cache_root=tmp_path)
+    warp = pybullet_scene.connect("warp")
+    try:
+        with pytest.raises(SimError, match="ignores 3D"):
+            world_scene.load_scene(warp, prepared)
+    finally:
+        pybullet_scene.disconnect(warp)
+    with pytest.raises(SimError, match="unknown scene"):
+        prepare_scene(tiny_world, scene="2.5d", renderer="tiny")
+
+
+def test_without_egl_auto_falls_back_to_tiny_and_says_what_it_costs(
+    tiny_world, tmp_path, monkeypatch, caplog
+) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.setattr(pybullet_scene, "_egl_plugin_path", lambda: None)
+    caplog.set_level(logging.INFO, logger="uasnav.sim")
+    with SceneRenderer(tiny_world, scene="3d", renderer="auto", effects=False, cache_root=tmp_path) as views:
+        assert views.renderer == "tiny"
+        frame = views.view(0.0, 0.0)
+    assert frame.shape == (480, 640, 3) and frame.std() > 10
+    messages = " ".join(r.getMessage() for r in caplog.records)
+    assert "EGL unavailable" in messages and "TinyRenderer draws the 3D scene" in messages
+
+
+@pytest.mark.parametrize("renderer", RENDERERS)
+def test_3d_frames_are_byte_identical_per_seed(renderer: str, tiny_world, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    poses = [(0.0, 0.0, 0.0), (12.0, -5.0, 0.7), (-20.0, 10.0, 2.0)]
+    runs = []
+    for seed in (3, 3, 4):
+        try:
+            runs.append(
+                world_scene.render_views(
+                    tiny_world, poses, "summer-noon-sensor", scene="3d", renderer=renderer, seed=seed
+                )
+            )
+        except SimError as error:
+            pytest.skip(f"renderer {renderer!r} unavailable: {error}")
+    for a, b in zip(runs[0], runs[1], strict=True):
+        assert np.array_equal(a, b)
+    assert not np.array_equal(runs[0][0], runs[2][0])  # another seed: other sensor noise
+
+
+def test_simulator_flies_over_the_3d_scene(tiny_world) -> None:  # type: ignore[no-untyped-def]
+    from uasnav.sim.simulator import SimConfig, Simulator
+
+    config = SimConfig(
+        scene="3d", renderer="tiny", mavlink=None, camera_rate_hz=10.0, start_position_enu_m=(0.0, 0.0, 0.0)
+    )
+    with Simulator(config, world=tiny_world) as sim:
+        assert sim.prepared_scene.kind == "3d" and sim.prepared_scene.objects is not None
+        sim.advance(0.3)
+        frame = sim.render_frame()
+        assert frame.image_bgr.shape == (480, 640, 3) and sim.frames_rendered >= 3
+        assert sim.prepared_scene.triangle_count > 1000
+    assert math.isfinite(frame.timestamp_s)
