@@ -495,6 +495,22 @@ def _affine_plan(
     return _AffinePlan(scalar_gain, scalar_offset)
 
 
+@functools.lru_cache(maxsize=16)
+def _decode_affine_lut(
+    haze: float, exposure_ev: float, white_balance_k: float, order: ChannelOrder
+) -> F32Image:
+    """float32 [256, 1, 3] look-up: sRGB level -> linear light times the channel gain, plus the haze offset."""
+    gain, offset = _affine_plan(1, 1, haze, 0.0, exposure_ev, white_balance_k, order)
+    assert isinstance(gain, tuple)
+    lut = _DECODE_LUT[:, None, None] * np.array(gain[:3], dtype=np.float32)[None, None, :]
+    if offset is not None:
+        assert isinstance(offset, tuple)
+        lut = lut + np.array(offset[:3], dtype=np.float32)[None, None, :]
+    lut = np.ascontiguousarray(lut, dtype=np.float32)
+    lut.setflags(write=False)
+    return lut
+
+
 def _apply_affine(linear: F32Image, plan: _AffinePlan) -> F32Image:
     """``linear * gain + offset`` in place."""
     gain, offset = plan
@@ -653,8 +669,16 @@ def apply_image_effects(
     if needs_linear_stages(effects, blur_motion):
         height, width = image.shape[:2]
         ws = _workspace(height, width)
-        cv2.LUT(image, _DECODE_LUT, dst=ws.cur)
         particles = effects.rain > 0 or effects.snowfall > 0
+        # Without particles, the per-channel gains and the haze offset commute with the blurs
+        # (kernels summing to 1): fold them into the decoding look-up, one pass fewer.
+        folded = not particles
+        lut = (
+            _decode_affine_lut(effects.haze, effects.exposure_ev, effects.white_balance_k, order)
+            if folded
+            else _DECODE_LUT
+        )
+        cv2.LUT(image, lut, dst=ws.cur)
         if particles and effects.haze > 0:
             # Rain and snow fall in front of the haze: haze the ground first.
             plan = _affine_plan(height, width, effects.haze, 0.0, 0.0, NEUTRAL_WHITE_BALANCE_K, order)
@@ -670,15 +694,12 @@ def apply_image_effects(
             ws.advance()
         if blur_motion is not None:
             _motion_blur_fast(ws, blur_motion)
-        plan = _affine_plan(
-            height,
-            width,
-            0.0 if particles else effects.haze,
-            effects.vignetting,
-            effects.exposure_ev,
-            effects.white_balance_k,
-            order,
-        )
+        if folded:
+            plan = _affine_plan(height, width, 0.0, effects.vignetting, 0.0, NEUTRAL_WHITE_BALANCE_K, order)
+        else:
+            plan = _affine_plan(
+                height, width, 0.0, effects.vignetting, effects.exposure_ev, effects.white_balance_k, order
+            )
         _apply_affine(ws.cur, plan)
         if effects.noise_std > 0:
             noise, sign = _noise_crop(height, width, rng)
