@@ -52,7 +52,7 @@ def _scene_with(renderer: str, ground_rgb: np.ndarray, tiles, tmp_path, name: st
 
 
 def _boxes(footprints_enu: list[tuple[float, float, float, float]], height_m: float):  # type: ignore[no-untyped-def]
-    """Flat-roofed boxes (the GeoJSON extrusion path) with white roofs over black ground."""
+    """Flat-roofed boxes (the GeoJSON extrusion path) with yellow roofs (no blue) over black ground."""
     image = np.zeros((SIZE_PX[1], SIZE_PX[0], 3), np.uint8)
     solids = []
     for west, south, east, north in footprints_enu:
@@ -60,7 +60,7 @@ def _boxes(footprints_enu: list[tuple[float, float, float, float]], height_m: fl
         ring = np.stack([ring_enu[:, 0] - TOP_LEFT[0], TOP_LEFT[1] - ring_enu[:, 1]], axis=1)
         c0, c1 = round(ring[:, 0].min() / GSD_M), round(ring[:, 0].max() / GSD_M)
         r0, r1 = round(ring[:, 1].min() / GSD_M), round(ring[:, 1].max() / GSD_M)
-        image[r0:r1, c0:c1] = 255
+        image[r0:r1, c0:c1] = (255, 255, 0)
         solids.append((ring, triangulate_polygon(ring_enu), height_m))
     sun = sun_position(REFERENCE.ground.sun, latitude_deg=40.0, longitude_deg=-83.0)
     meshes = build_footprint_meshes(solids, image, GSD_M, TOP_LEFT, sun, REFERENCE.ground)
@@ -77,7 +77,8 @@ def test_roof_corners_land_on_their_pinhole_projection(renderer: str, tmp_path) 
     try:
         camera = DownwardCamera(scene)
         state = nadir_state(0.0, 0.0, altitude_m=60.0)
-        gray = cv2.cvtColor(camera.render_rgb(state), cv2.COLOR_RGB2GRAY).astype(np.float32)
+        rgb = camera.render_rgb(state)
+        gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
         pose = camera_pose(state)
         for box in (centre_box, edge_box):
             corner = np.array([box[2], box[3], height])
@@ -100,12 +101,12 @@ def test_roof_corners_land_on_their_pinhole_projection(renderer: str, tmp_path) 
             if box is edge_box:
                 # The lean is real: ~6 m at 48 m off axis, ~40 px, away from the optical axis.
                 assert lean_px > 35 and found[0] > footprint[0] and found[1] < footprint[1]
-                # The roof is white where it leans to, the footprint corner shows ground (or wall).
+                # The roof is yellow where it leans to.
                 assert gray[round(expected[1]) + 3, round(expected[0]) - 3] > 200
-        # Walls facing the optical axis are drawn (siding colour, not ground black, not roof white).
+        # Walls facing the optical axis are drawn (siding colour, not ground black, not the yellow roof).
         wall_px = project_ground_point(np.array([32.0, 21.0, 3.0]), pose, camera.intrinsics)
         assert wall_px is not None
-        assert 30 < gray[round(wall_px[1]), round(wall_px[0])] < 250
+        assert rgb[round(wall_px[1]), round(wall_px[0]), 2] > 25  # roof and ground have no blue
     finally:
         pybullet_scene.disconnect(scene)
 
@@ -275,3 +276,69 @@ def test_simulator_flies_over_the_3d_scene(tiny_world) -> None:  # type: ignore[
         assert frame.image_bgr.shape == (480, 640, 3) and sim.frames_rendered >= 3
         assert sim.prepared_scene.triangle_count > 1000
     assert math.isfinite(frame.timestamp_s)
+
+
+@pytest.mark.parametrize("renderer", RENDERERS)
+def test_true_and_perspective_orthophotos_of_the_3d_scene(renderer: str, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from uasnav.sim.orthophoto import lean_vector, render_ortho_view
+
+    height = 8.0
+    box = (1.0, 1.0, 5.0, 5.0)
+    scene = _scene_with(
+        renderer, np.zeros((SIZE_PX[1], SIZE_PX[0], 3), np.uint8), _boxes([box], height), tmp_path, "ortho"
+    )
+    try:
+        bounds = (-4.0, -4.0, 10.0, 10.0)  # 140 x 140 px at 0.1 m
+        for lean_deg, azimuth_deg in ((0.0, 0.0), (10.0, 135.0), (6.0, 300.0)):
+            image = render_ortho_view(scene, bounds, GSD_M, lean_deg=lean_deg, lean_azimuth_deg=azimuth_deg)
+            gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY).astype(np.float32)
+            shift = lean_vector(lean_deg, azimuth_deg) * height
+            for corner in ((box[0], box[1]), (box[2], box[3]), (box[0], box[3]), (box[2], box[1])):
+                east, north = corner[0] + shift[0], corner[1] + shift[1]
+                # Pixel of a ground point: (east - west) / gsd - 0.5 (pixel centres at integers).
+                expected = np.array([(east - bounds[0]) / GSD_M - 0.5, (bounds[3] - north) / GSD_M - 0.5])
+                found = cv2.cornerSubPix(
+                    gray,
+                    expected.reshape(1, 1, 2).astype(np.float32),
+                    (4, 4),
+                    (-1, -1),
+                    (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.01),
+                ).reshape(2)
+                # Corners on the lit side of a leaned box border its walls, not ground: check the others.
+                if lean_deg > 0 and float(np.dot([corner[0] - 3.0, corner[1] - 3.0], shift)) < 0:
+                    continue
+                assert np.hypot(*(found - expected)) <= 1.0, (renderer, lean_deg, corner, found, expected)
+            if lean_deg > 0:
+                # The wall facing the satellite shows between the footprint and the leaned roof:
+                # its middle (half the height up) lands half the lean away from its footprint.
+                edge = box[0] if shift[0] > 0 else box[2]
+                east, north = edge + 0.5 * shift[0], 3.0 + 0.5 * shift[1]
+                wall = image[
+                    round((bounds[3] - north) / GSD_M - 0.5), round((east - bounds[0]) / GSD_M - 0.5)
+                ]
+                assert wall[2] > 60, (
+                    renderer,
+                    lean_deg,
+                    wall,
+                )  # siding (has blue), not roof (none) or ground
+    finally:
+        pybullet_scene.disconnect(scene)
+
+
+def test_perspective_ortho_world_is_a_new_world_with_leaned_reference_tiles(tiny_world, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from uasnav.sim.orthophoto import perspective_ortho_world
+    from uasnav.world import load_world
+
+    original_tile = np.array(tiny_world.landmark_tile("r0c0"))
+    out = perspective_ortho_world(tiny_world, tmp_path / "leaned", lean_deg=12.0, renderer="auto")
+    leaned = load_world(out)
+    tile = leaned.landmark_tile("r0c0")
+    assert tile.shape == original_tile.shape
+    difference = np.abs(tile.astype(int) - original_tile).mean()
+    assert difference > 3.0  # roofs and crowns moved, walls appeared
+    assert np.array_equal(
+        np.array(tiny_world.landmark_tile("r0c0")), original_tile
+    )  # the original is untouched
+    assert (out / "ORTHO.txt").is_file()
+    with pytest.raises(SimError, match="exists"):
+        perspective_ortho_world(tiny_world, out)

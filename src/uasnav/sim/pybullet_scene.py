@@ -305,7 +305,13 @@ def tiny_renderer_projection(
     tests/sim/test_camera_geometry.py); shifting the frustum by half a pixel cancels it.
     """
     m = [float(v) for v in projection_matrix]
-    # Column-major: element (row 0, col 2) is m[8], (row 1, col 2) is m[9]; both offset NDC by -value.
+    if m[11] == 0.0:
+        # An orthographic projection (w = 1, e.g. uasnav.sim.orthophoto): shift the translation.
+        m[12] -= 1.0 / width_px
+        m[13] -= 1.0 / height_px
+        return m
+    # Column-major: element (row 0, col 2) is m[8], (row 1, col 2) is m[9]; both offset NDC by -value
+    # (a perspective projection divides by w = -z_eye).
     m[8] += 1.0 / width_px
     m[9] += 1.0 / height_px
     return m
