@@ -65,6 +65,12 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
             "scene is open in this process, else tiny)"
         ),
     )
+    parser.add_argument(
+        "--scene",
+        choices=("flat", "3d"),
+        default="flat",
+        help="flat: the ground mosaic; 3d: houses, trees and cars as geometry (egl/tiny; warp draws flat only)",
+    )
     parser.add_argument("--airframe", default="x500", help="airframe preset (x500, cf2x)")
     parser.add_argument(
         "--signing-key", default=None, metavar="FILE", help="MAVLink 2 signing key (32 bytes or 64 hex)"
@@ -173,6 +179,7 @@ def _run_sim(args: argparse.Namespace) -> int:
         speed_factor=args.speed,
         gps=args.gps == "on",
         renderer=args.renderer,
+        scene=args.scene,
         camera=not args.no_camera,
         camera_rate_hz=args.camera_rate,
         start_position_enu_m=start_enu_m,

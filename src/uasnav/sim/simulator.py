@@ -200,6 +200,7 @@ class Simulator:
         self.ground_truth: GroundTruthWriter | None = None
         self.endpoint: VehicleEndpoint | None = None
         self.camera: DownwardCamera | None = None
+        self.prepared_scene: Any = None  # what the camera draws (uasnav.sim.world_scene.PreparedScene)
         self.stream: CameraStreamServer | None = None
         try:
             add_ground_plane(self.scene.client_id)
