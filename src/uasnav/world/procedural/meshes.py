@@ -81,7 +81,7 @@ class MeshOptions:
 
     tile_m: float = 130.0
     crown: CrownStyle = "mesh"
-    crown_segments: int = 10
+    crown_segments: int = 8
     wall_texel_m: float = 0.2
     cars: bool = True
 
@@ -473,7 +473,7 @@ def _add_tree(tb: _TileBuilder, tree: Tree, seed: int, leaf_off: bool) -> None:
     trunk_r = max(0.12, tree.radius_m * 0.035)
     bare = leaf_off and tree.species in DECIDUOUS
     trunk_top = base + (0.5 if not bare else 0.35) * (top - base)
-    _prism(tb, np.array([*centre, 0.0]), np.array([*centre, trunk_top]), trunk_r, 5, BARK_RGB)
+    _prism(tb, np.array([*centre, 0.0]), np.array([*centre, trunk_top]), trunk_r, 3, BARK_RGB)
     if bare:
         rng = np.random.default_rng(np.random.SeedSequence([seed, 63, tree.index]))
         for angle in np.sort(rng.uniform(0, 2 * math.pi, int(rng.integers(4, 7)))):
@@ -512,7 +512,9 @@ def _add_tree(tb: _TileBuilder, tree: Tree, seed: int, leaf_off: bool) -> None:
         tb.add_ortho(verts, np.array(cone), np.array([centre[0], centre[1], base + 0.25 * (top - base)]))
         return
     # Ellipsoid: horizontal radius(bearing), vertical semi-axis (top - base) / 2 (the shadow model's).
-    polar = np.radians([0.0, 38.0, 70.0, 100.0, 140.0, 180.0])
+    # Three rings: ~6 k triangles per crown of k segments (48 at 8), enough at 0.15 m/px; the
+    # per-frame cost of EGL on a CPU grows with triangles (~0.1 us each, measured).
+    polar = np.radians([0.0, 42.0, 84.0, 128.0, 180.0])
     semi_z = 0.5 * (top - base)
     verts_list = []
     for theta in polar:
