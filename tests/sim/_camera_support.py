@@ -98,3 +98,14 @@ def connect_or_skip(renderer: str, mesh: GroundMesh | None) -> pybullet_scene.Py
     if mesh is not None:
         pybullet_scene.load_ground(scene, mesh)
     return scene
+
+
+def refine_corner(gray: np.ndarray, expected_px: np.ndarray) -> np.ndarray:
+    """The image corner nearest ``expected_px`` (col, row), refined to sub-pixel by ``cv2.cornerSubPix``."""
+    import cv2
+
+    start = np.asarray(expected_px, dtype=np.float32).reshape(1, 1, 2)
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.01)
+    return np.asarray(
+        cv2.cornerSubPix(np.asarray(gray, np.float32), start, (4, 4), (-1, -1), criteria)
+    ).reshape(2)

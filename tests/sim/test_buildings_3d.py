@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from _camera_support import refine_corner
 
 from uasnav.errors import SimError, WorldError
 from uasnav.frames import GeoReference
@@ -116,13 +117,7 @@ def test_footprints_are_extruded_to_their_height(renderer: str, geotiff_world, t
     intrinsics = views.camera.intrinsics
     ne = footprint.polygon_enu_m[np.argmax(footprint.polygon_enu_m.sum(axis=1))]  # the corner farthest out
     expected = np.array(project_ground_point(np.array([ne[0], ne[1], 9.0]), pose, intrinsics))
-    found = cv2.cornerSubPix(
-        gray,
-        expected.reshape(1, 1, 2).astype(np.float32),
-        (4, 4),
-        (-1, -1),
-        (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.01),
-    ).reshape(2)
+    found = refine_corner(gray, expected)
     # Within 1 px plus the imagery's pixel (0.25 m = 2 px at the roof): the roof texture is the imagery's.
     assert np.hypot(*(found - expected)) <= 1.5, (found, expected)
     at_ground = np.array(project_ground_point(np.array([ne[0], ne[1], 0.0]), pose, intrinsics))

@@ -15,7 +15,7 @@ import math
 import cv2
 import numpy as np
 import pytest
-from _camera_support import connect_or_skip
+from _camera_support import connect_or_skip, refine_corner
 
 from uasnav.errors import ConfigError, SimError
 from uasnav.perturbation import REFERENCE
@@ -83,13 +83,7 @@ def test_roof_corners_land_on_their_pinhole_projection(renderer: str, tmp_path) 
         for box in (centre_box, edge_box):
             corner = np.array([box[2], box[3], height])
             expected = np.array(project_ground_point(corner, pose, camera.intrinsics))
-            found = cv2.cornerSubPix(
-                gray,
-                expected.reshape(1, 1, 2).astype(np.float32),
-                (4, 4),
-                (-1, -1),
-                (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.01),
-            ).reshape(2)
+            found = refine_corner(gray, expected)
             error = float(np.hypot(*(found - expected)))
             assert error <= 1.0, (
                 f"{renderer}: roof corner {corner} at {found}, pinhole says {expected} ({error:.2f} px)"
@@ -297,13 +291,7 @@ def test_true_and_perspective_orthophotos_of_the_3d_scene(renderer: str, tmp_pat
                 east, north = corner[0] + shift[0], corner[1] + shift[1]
                 # Pixel of a ground point: (east - west) / gsd - 0.5 (pixel centres at integers).
                 expected = np.array([(east - bounds[0]) / GSD_M - 0.5, (bounds[3] - north) / GSD_M - 0.5])
-                found = cv2.cornerSubPix(
-                    gray,
-                    expected.reshape(1, 1, 2).astype(np.float32),
-                    (4, 4),
-                    (-1, -1),
-                    (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.01),
-                ).reshape(2)
+                found = refine_corner(gray, expected)
                 # Corners on the lit side of a leaned box border its walls, not ground: check the others.
                 if lean_deg > 0 and float(np.dot([corner[0] - 3.0, corner[1] - 3.0], shift)) < 0:
                     continue
