@@ -330,3 +330,20 @@ def test_perspective_ortho_world_is_a_new_world_with_leaned_reference_tiles(tiny
     assert (out / "ORTHO.txt").is_file()
     with pytest.raises(SimError, match="exists"):
         perspective_ortho_world(tiny_world, out)
+
+
+def test_egl_and_tiny_draw_the_same_3d_scene(tiny_world, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The light is baked and every face carries the up normal: both renderers draw the texels."""
+    state = nadir_state(-10.0, 8.0, altitude_m=60.0, heading_ned_rad=0.3)
+    frames = {}
+    for renderer in RENDERERS:
+        try:
+            with SceneRenderer(
+                tiny_world, scene="3d", renderer=renderer, effects=False, cache_root=tmp_path
+            ) as views:
+                frames[renderer] = views.camera.render_rgb(state).astype(int)
+        except SimError as error:
+            pytest.skip(f"renderer {renderer!r} unavailable: {error}")
+    diff = np.abs(frames["egl"] - frames["tiny"]).max(axis=2)
+    # Object silhouettes rasterise a pixel apart (coverage rules differ); everything else matches.
+    assert diff.mean() < 4.0 and np.median(diff) <= 2, (diff.mean(), np.median(diff))
