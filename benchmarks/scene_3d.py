@@ -31,14 +31,14 @@ def _load() -> str:
     return f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs"
 
 
-def build_world(build: bool, preset: str) -> tuple[Any, float | None]:
+def build_world(build: bool, preset: str, scratch: Path) -> tuple[Any, float | None]:
     from uasnav.sim.simulator import resolve_world
     from uasnav.world import build_world as build_folder
     from uasnav.world import load_preset, load_world
 
     if not build:
         return resolve_world(preset), None
-    out = Path(tempfile.mkdtemp(prefix="uasnav-bench-world-")) / preset
+    out = scratch / preset
     t0 = time.perf_counter()
     world = load_world(build_folder(load_preset(preset), out))
     return world, time.perf_counter() - t0
