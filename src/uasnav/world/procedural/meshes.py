@@ -83,6 +83,7 @@ class MeshOptions:
     crown: CrownStyle = "mesh"
     crown_segments: int = 8
     wall_texel_m: float = 0.2
+    ortho_gsd_m: float | None = None  # roof, crown and car-top texels; None: the mosaic's
     cars: bool = True
 
     def __post_init__(self) -> None:
@@ -582,6 +583,13 @@ def _finish_tile(
         c0 = r0 = 0
         c1 = r1 = 1
     ortho = mosaic_rgb[r0:r1, c0:c1]
+    # Texels of the ortho region: the mosaic's, or coarser (options.ortho_gsd_m), area-averaged.
+    scale = 1.0
+    texel_m = tb.options.ortho_gsd_m
+    if texel_m is not None and texel_m > g * (1 + 1e-9) and min(ortho.shape[:2]) > 4:
+        size = (max(2, round(ortho.shape[1] * g / texel_m)), max(2, round(ortho.shape[0] * g / texel_m)))
+        scale = size[0] / ortho.shape[1]
+        ortho = np.asarray(cv2.resize(ortho, size, interpolation=cv2.INTER_AREA), dtype=np.uint8)
     width = max(-(-max(ortho.shape[1], tb.cells.width_px) // 4) * 4, 4)
     height = ortho.shape[0] + tb.cells.height_px
     atlas = np.zeros((height, width, 3), dtype=np.uint8)
@@ -595,7 +603,8 @@ def _finish_tile(
         if in_cells:
             uv_px.append(uv + np.array([0.0, ortho.shape[0]]))
         else:  # clamped: an object on the mosaic's edge stretches its last texels
-            uv_px.append(np.clip(uv - np.array([c0, r0], dtype=np.float64), 0.0, ortho_max))
+            region = (uv - np.array([c0, r0], dtype=np.float64) + 0.5) * scale - 0.5
+            uv_px.append(np.clip(region, 0.0, ortho_max))
     uv_all = np.concatenate(uv_px)
     uv_obj = np.stack([(uv_all[:, 0] + 0.5) / width, 1.0 - (uv_all[:, 1] + 0.5) / height], axis=1)
     east0, north0 = top_left_enu_m
