@@ -347,3 +347,13 @@ def test_egl_and_tiny_draw_the_same_3d_scene(tiny_world, tmp_path) -> None:  # t
     diff = np.abs(frames["egl"] - frames["tiny"]).max(axis=2)
     # Object silhouettes rasterise a pixel apart (coverage rules differ); everything else matches.
     assert diff.mean() < 4.0 and np.median(diff) <= 2, (diff.mean(), np.median(diff))
+
+
+def test_the_sim_command_refuses_warp_with_3d_in_one_line(tiny_world, capsys) -> None:  # type: ignore[no-untyped-def]
+    from uasnav.cli import main
+
+    code = main(
+        ["sim", "--world", str(tiny_world.root), "--scene", "3d", "--renderer", "warp", "--duration", "0.1"]
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err[-1].startswith("uasnav: error: renderer 'warp' draws flat ground only")

@@ -172,6 +172,9 @@ def _run_sim(args: argparse.Namespace) -> int:
     for name in params:
         param_spec(name)  # unknown names fail here, with the valid ones listed
     start_enu_m = _start_position(args.start, args.world)
+    from uasnav.sim.world_scene import check_scene
+
+    check_scene(args.scene, args.renderer)  # warp + 3d: one line, not a validation traceback
     config = SimConfig(
         world=args.world,
         condition=args.condition,
