@@ -355,13 +355,18 @@ def main() -> int:
         print(
             f"\n3. image effects per 640x480 frame with motion blur, {threads} OpenCV thread(s): median (min) wall ms, CPU ms"
         )
-        print(f"  {'condition':28s} {'before':>16s} {'after':>16s} {'speed-up':>9s}")
+        print(
+            f"  {'condition':28s} {'before':>16s} {'after':>16s} {'speed-up':>9s} {'cpu before':>11s} {'cpu after':>10s}"
+        )
         for name, r in measure_effects_ms(threads=threads).items():
             before = r.get("before")
             after = r["after"]
             b = f"{before[0]:6.1f} ({before[1]:5.1f})" if before else " " * 14
             speedup = f"x{before[0] / after[0]:.1f}" if before else ""
-            print(f"  {name:28s} {b:>16s} {after[0]:6.1f} ({after[1]:5.1f})  {speedup:>7s}")
+            cpu_before = f"{before[2]:6.1f}" if before else ""
+            print(
+                f"  {name:28s} {b:>16s} {after[0]:6.1f} ({after[1]:5.1f})  {speedup:>7s} {cpu_before:>11s} {after[2]:10.1f}"
+            )
         print(f"  {_load('after effects')}")
     return 0
 
