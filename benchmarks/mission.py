@@ -56,7 +56,7 @@ def main() -> int:
 
     overrides = [] if args.full else list(SMALL_OVERRIDES)
     overrides += [
-        f"vision.backend={args.backend}",
+        f"vision.preset={args.backend}",
         f"vision.candidates={args.candidates}",
         f"vision.frame_rate_hz={args.frame_rate}",
         f"sim.renderer={args.renderer}",

@@ -1,7 +1,7 @@
-"""Small fakes of the vehicle, camera, recogniser and policy for navigator unit tests.
+"""Small fakes of the vehicle, camera, recognizer and policy for navigator unit tests.
 
 The fake vehicle is a kinematic point with a first-order velocity response (time constant
-``tau_s``) on a simulated clock; the fake recogniser sees the *true* position through the fake
+``tau_s``) on a simulated clock; the fake recognizer sees the *true* position through the fake
 camera (which stamps each frame with it) and reports the vehicle offset from the closest
 candidate whose 96 m x 72 m footprint contains it, like the real one. Nothing here is used by the
 library.
@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from uasnav.agent.frame_source import CameraFrame
-from uasnav.agent.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
+from uasnav.link.frame_source import CameraFrame
+from uasnav.link.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
 from uasnav.world.grid import Direction, Landmark, LandmarkGrid
 
 
@@ -62,6 +62,9 @@ class FakeVehicle:
             yaw_ned_rad=0.0,
             battery_remaining=0.9,
         )
+
+    def telemetry_at(self, time_s: float, *, on_vehicle_clock: bool = False) -> Telemetry:
+        return self.telemetry()
 
     def now_s(self) -> float:
         return self.time_s
@@ -129,7 +132,7 @@ class FakeVehicle:
 
 @dataclass
 class FakeCamera:
-    """Frames textured with noise; the true position rides along for the fake recogniser."""
+    """Frames textured with noise; the true position rides along for the fake recognizer."""
 
     vehicle: FakeVehicle
     blank_after_s: float | None = None
@@ -161,6 +164,7 @@ class FakeMatch:
     landmark_id: str
     offset_east_m: float
     offset_north_m: float
+    confidence: float = 0.9
 
 
 @dataclass(frozen=True)
@@ -172,9 +176,13 @@ class FakeRecognition:
     def landmark_id(self) -> str:
         return self.best.landmark_id
 
+    @property
+    def results(self) -> tuple[FakeMatch, ...]:
+        return (self.best,)
+
 
 @dataclass
-class FakeRecogniser:
+class FakeRecognizer:
     camera: FakeCamera
     grid: LandmarkGrid
     half_footprint_m: tuple[float, float] = (48.0, 36.0)

@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import uasnav.agent  # registers uasnav/Grid-v0
-from uasnav.agent.grid_env import GridEnv, GridEnvConfig, RewardSpec
+from uasnav.agent.grid_env import ENV_ID, GridEnv, GridEnvConfig, RewardSpec  # registers uasnav/Grid-v0
 from uasnav.agent.landmark_images import synthetic_landmarks
 from uasnav.errors import ConfigError
 from uasnav.world.grid import Direction, LandmarkGrid
@@ -40,7 +39,7 @@ def test_passes_gymnasium_env_checker(changes: dict[str, object]) -> None:
 
 
 def test_registered_id_makes_the_paper_env() -> None:
-    env = gym.make(uasnav.agent.GRID_ENV_ID, observation_size_px=(32, 24))
+    env = gym.make(ENV_ID, observation_size_px=(32, 24))
     obs, info = env.reset(seed=0)
     assert obs.shape == (24, 32, 3) and obs.dtype == np.uint8
     assert env.action_space.n == 4

@@ -5,9 +5,10 @@ from __future__ import annotations
 import math
 
 import pytest
-from nav_fakes import FakeCamera, FakeRecogniser, FakeVehicle, OraclePolicy
+from nav_fakes import FakeCamera, FakeRecognizer, FakeVehicle, OraclePolicy
 
-from uasnav.agent.navigator import Navigator, NavigatorConfig, NavState, centring_velocity, is_blank
+from uasnav.agent.navigation_log import NavState
+from uasnav.agent.navigator import Navigator, NavigatorConfig, centring_velocity, is_blank
 from uasnav.agent.safety import Geofence, SafetyLimits
 from uasnav.world.grid import Direction, LandmarkGrid
 
@@ -32,7 +33,7 @@ def _setup(
     start_lm = GRID.landmark(start)
     vehicle.east_m, vehicle.north_m = start_lm.center_east_m + 3.0, start_lm.center_north_m - 2.0
     camera = FakeCamera(vehicle, blank_after_s=blank_after_s, missing_after_s=missing_after_s)
-    recogniser = FakeRecogniser(
+    recognizer = FakeRecognizer(
         camera,
         GRID,
         blind_after_s=blind_after_s,
@@ -48,7 +49,7 @@ def _setup(
         config,
         vehicle=vehicle,
         frames=camera,
-        recogniser=recogniser,
+        recognizer=recognizer,
         policy=OraclePolicy(GRID, force=force),
         grid=GRID,
         safety=safety,
@@ -178,9 +179,9 @@ def test_time_limit_triggers_the_failsafe() -> None:
 
 
 def test_centring_velocity_points_back_and_is_capped() -> None:
-    north, east = centring_velocity(10.0, -4.0, gain_per_s=0.5, max_speed_m_s=100.0)
-    assert (north, east) == (2.0, -5.0)
-    north, east = centring_velocity(100.0, 0.0, gain_per_s=0.5, max_speed_m_s=5.0)
+    east, north = centring_velocity(10.0, -4.0, gain_per_s=0.5, max_speed_m_s=100.0)
+    assert (east, north) == (-5.0, 2.0)
+    east, north = centring_velocity(100.0, 0.0, gain_per_s=0.5, max_speed_m_s=5.0)
     assert math.isclose(math.hypot(north, east), 5.0) and east < 0.0
 
 
@@ -193,16 +194,16 @@ def test_is_blank() -> None:
 
 
 def test_tilt_correction_of_a_body_fixed_nadir_camera() -> None:
-    from uasnav.agent.navigator import optical_axis_ground_offset_m
+    from uasnav.agent.estimator import optical_axis_ground_offset_m
 
     # Nose down 10 deg heading north (accelerating north): the camera looks back, 60 m x tan 10.
-    north, east = optical_axis_ground_offset_m(0.0, math.radians(-10.0), 0.0, 60.0)
+    east, north = optical_axis_ground_offset_m(0.0, math.radians(-10.0), 0.0, 60.0)
     assert math.isclose(north, -60.0 * math.tan(math.radians(10.0)), rel_tol=1e-9) and abs(east) < 1e-9
     # Right side down (positive FRD roll): the camera looks left, i.e. west when heading north.
-    north, east = optical_axis_ground_offset_m(math.radians(5.0), 0.0, 0.0, 60.0)
+    east, north = optical_axis_ground_offset_m(math.radians(5.0), 0.0, 0.0, 60.0)
     assert abs(north) < 1e-9 and math.isclose(east, -60.0 * math.tan(math.radians(5.0)), rel_tol=1e-9)
     # Heading east, nose down: looks west. Unknown attitude: no correction.
-    north, east = optical_axis_ground_offset_m(0.0, math.radians(-10.0), math.pi / 2, 60.0)
+    east, north = optical_axis_ground_offset_m(0.0, math.radians(-10.0), math.pi / 2, 60.0)
     assert abs(north) < 1e-9 and east < -10.0
     assert optical_axis_ground_offset_m(math.nan, 0.0, 0.0, 60.0) == (0.0, 0.0)
 
@@ -228,11 +229,11 @@ def test_path_candidates_match_only_current_and_target() -> None:
     navigator, _ = _setup(candidates="path")
     outcome = navigator.run()
     assert outcome.reached_goal, outcome.reason
-    counts = navigator.recogniser.candidate_counts  # type: ignore[attr-defined]
+    counts = navigator.recognizer.candidate_counts  # type: ignore[attr-defined]
     assert max(counts[1:]) <= 2  # after the start confirmation: the current landmark and the target
     paper, _ = _setup()
     paper.run()
-    assert max(paper.recogniser.candidate_counts) >= 4  # type: ignore[attr-defined]
+    assert max(paper.recognizer.candidate_counts) >= 4  # type: ignore[attr-defined]
 
 
 def test_relocalisation_verifies_the_landmarks_around_the_estimate_when_retrieval_fails() -> None:

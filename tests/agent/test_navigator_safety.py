@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import math
 
+from uasnav.agent.estimator import PositionEstimate
 from uasnav.agent.navigator import Navigator
-from uasnav.agent.safety import Geofence, PositionEstimate, SafetyLimits, limit_command
-from uasnav.agent.vehicle import VelocityCommand
+from uasnav.agent.safety import Geofence, SafetyLimits, limit_command
+from uasnav.link.vehicle import VelocityCommand
 from uasnav.world.grid import LandmarkGrid
 
 GRID = LandmarkGrid(rows=3, cols=3)
@@ -54,7 +55,7 @@ def test_dead_reckoning_grows_the_uncertainty() -> None:
 
 
 def test_navigator_respects_the_cap_in_flight() -> None:
-    from nav_fakes import FakeCamera, FakeRecogniser, FakeVehicle, OraclePolicy
+    from nav_fakes import FakeCamera, FakeRecognizer, FakeVehicle, OraclePolicy
 
     from uasnav.agent.navigator import NavigatorConfig
 
@@ -69,7 +70,7 @@ def test_navigator_respects_the_cap_in_flight() -> None:
         NavigatorConfig(start_id="r2c0", goal_id="r0c2", altitude_m=30.0, cruise_speed_m_s=5.0),
         vehicle=vehicle,
         frames=camera,
-        recogniser=FakeRecogniser(camera, GRID),
+        recognizer=FakeRecognizer(camera, GRID),
         policy=OraclePolicy(GRID),
         grid=GRID,
         safety=tight,

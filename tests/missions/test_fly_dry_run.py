@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from uasnav.missions.agent_setup import ensure_world
 from uasnav.missions.mavlink_relay import MavlinkRelay, actuating_messages, read_tlog
+from uasnav.missions.plan import resolve_plan
 from uasnav.missions.spec import resolve_mission
 
 pytest.importorskip("uasnav.sim.simulator")
@@ -27,7 +27,7 @@ def test_fly_dry_run_commands_nothing(
     tmp_path: Path, tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from uasnav.cli import main
-    from uasnav.missions.runner import sitl_simulator
+    from uasnav.missions.sitl import sitl_simulator
 
     cache = os.environ.get("UASNAV_TEST_CACHE", str(tmp_path_factory.getbasetemp() / "uasnav-cache"))
     monkeypatch.setenv("UASNAV_CACHE", cache)
@@ -36,10 +36,10 @@ def test_fly_dry_run_commands_nothing(
     import yaml
 
     mission_file.write_text(yaml.safe_dump(spec.model_dump(mode="json")), encoding="utf-8")
-    world_dir = ensure_world(spec)
+    plan = resolve_plan(spec)
     relay = MavlinkRelay(tlog_path=tmp_path / "dry.tlog").start()
     try:
-        with sitl_simulator(spec, world_dir, tmp_path, relay_port=relay.vehicle_port) as sim:
+        with sitl_simulator(plan, tmp_path, relay_port=relay.vehicle_port) as sim:
             code = main(
                 [
                     "fly",

@@ -387,6 +387,14 @@ def make_grid_env(
     return GridEnv(grid, observations_rgb, cfg, render_mode=render_mode)
 
 
+# Importing this module registers the environment, the Gymnasium 1.x way for third-party envs:
+# ``import uasnav.agent.grid_env`` then ``gymnasium.make(ENV_ID)``, or in one step
+# ``gymnasium.make("uasnav.agent.grid_env:uasnav/Grid-v0")``. The package ``uasnav.agent`` itself
+# imports nothing, so the flying side never loads gymnasium.
+if ENV_ID not in gym.registry:
+    gym.register(id=ENV_ID, entry_point="uasnav.agent.grid_env:make_grid_env")
+
+
 __all__ = [
     "ENV_ID",
     "GridEnv",

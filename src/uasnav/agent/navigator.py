@@ -17,12 +17,15 @@ Rules the implementation keeps:
   a frame the recogniser matched; each :class:`CommandRecord` names that frame. An unrecognised
   frame may only keep the current transit command (decided at a recognised frame) until the
   lost budget runs out, or stop the vehicle.
-* **No horizontal position telemetry.** The position estimate is a recognised landmark plus the
-  match's centre offset, dead-reckoned with the commanded velocity between fixes; it feeds the
-  geofence and the lost test only.
+* **No horizontal position telemetry.** The position estimate
+  (:class:`~uasnav.agent.estimator.PositionEstimator`) is a recognised landmark plus the match's
+  centre offset, dead-reckoned with the commanded velocity between fixes; it feeds the geofence,
+  the lost test and the arrival rule (:class:`~uasnav.agent.arrival.ArrivalRule`).
 * North heading (``yaw_ned_rad = 0``) and the mission altitude are held throughout.
 * Time comes from the vehicle (:meth:`Vehicle.now_s`/:meth:`Vehicle.wait`), so a lockstep run is
   deterministic and a real run is paced by the wall clock.
+
+What it needs from recognition and the policy is declared in :mod:`uasnav.agent.sighting`.
 """
 
 from __future__ import annotations
@@ -32,67 +35,41 @@ import logging
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from enum import Enum
-from typing import Any, Protocol
+from dataclasses import dataclass
+from typing import Literal, Protocol
 
 import numpy as np
 
-from uasnav.agent.frame_source import CameraFrame, FrameSource
-from uasnav.agent.safety import PositionEstimate, SafetyLimits, limit_command
-from uasnav.agent.vehicle import FlightMode, Vehicle, VelocityCommand
+from uasnav.agent.arrival import ArrivalRule
+from uasnav.agent.estimator import PositionEstimate, PositionEstimator
+from uasnav.agent.navigation_log import (
+    TERMINAL_STATES,
+    AgentFailsafe,
+    CommandRecord,
+    NavigationLog,
+    NavigationOutcome,
+    NavState,
+    RecognitionRecord,
+    TransitionRecord,
+)
+from uasnav.agent.safety import SafetyLimits, limit_command
+from uasnav.agent.sighting import DirectionPolicy, Sighting, SightingRecognizer
 from uasnav.errors import LinkError
-from uasnav.frames import quat_wxyz_from_euler_rpy, rotation_matrix_from_quat_wxyz
+from uasnav.link.frame_source import CameraFrame, FrameSource
+from uasnav.link.vehicle import FlightMode, Telemetry, Vehicle, VelocityCommand
 from uasnav.world.grid import ALL_DIRECTIONS, CARDINAL_DIRECTIONS, Direction, Landmark, LandmarkGrid
 
 _log = logging.getLogger(__name__)
 
 
-class NavState(Enum):
-    IDLE = "idle"
-    TAKING_OFF = "taking_off"
-    CONFIRMING_START = "confirming_start"
-    DECIDING = "deciding"
-    TRANSIT = "transit"
-    CENTERING = "centering"
-    LOST = "lost"
-    HOLDING_BLIND = "holding_blind"
-    RELOCALISING = "relocalising"
-    LANDING = "landing"
-    FAILSAFE = "failsafe"
-    DONE = "done"
-    ABORTED = "aborted"
+#: the landmarks each frame is matched against (see :meth:`Navigator._candidates`)
+CandidateSet = Literal["neighbours", "path"]
 
 
-TERMINAL_STATES = (NavState.DONE, NavState.ABORTED)
+class StopRequest(Protocol):
+    """An operator's stop (``threading.Event`` fits: Ctrl-C in ``uasnav fly`` sets one)."""
 
-
-class Sighting(Protocol):
-    """What the navigator needs from a recognition (``uasnav.vision.records.Recognition`` fits)."""
-
-    @property
-    def landmark_id(self) -> str: ...
-
-    @property
-    def confidence(self) -> float: ...
-
-
-class LandmarkRecogniser(Protocol):
-    """Recognition against candidate landmarks, and global relocalisation.
-
-    ``recognise`` returns a recognition whose ``best`` match carries ``offset_east_m`` /
-    ``offset_north_m``: where the vehicle is relative to that landmark's centre, in metres.
-    """
-
-    def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> Sighting | None: ...
-
-    def relocalise(self, image_bgr: np.ndarray) -> Sighting | None: ...
-
-
-class DirectionPolicy(Protocol):
-    """The next move on the landmark grid (``uasnav.agent.policy.Policy`` fits)."""
-
-    def act(self, landmark_index: int, goal_index: int) -> Direction: ...
+    def is_set(self) -> bool: ...
 
 
 @dataclass(frozen=True)
@@ -126,7 +103,7 @@ class NavigatorConfig:
     capture_fraction: float = 0.6
     frame_rate_hz: float = 5.0
     #: "neighbours" (the paper: the current landmark's 4 neighbours) or "path" (current + target)
-    candidates: str = "neighbours"
+    candidates: CandidateSet = "neighbours"
     travel_factor: float = 1.5
     max_relocalisations: int = 3
     relocalise_frames: int = 8
@@ -134,7 +111,7 @@ class NavigatorConfig:
     blind_hold_s: float = 5.0
     confirm_start_frames: int = 15
     time_limit_s: float = 900.0
-    failsafe: str = "return"
+    failsafe: AgentFailsafe = "return"
     max_steps: int = 200
     min_confidence: float = 0.0
     #: frames whose pixel standard deviation is below this are blank (lens cap, dead sensor)
@@ -143,78 +120,6 @@ class NavigatorConfig:
     #: heartbeats may pause on a loaded machine; the link counts as lost after this long
     link_loss_grace_s: float = 3.0
     landing_timeout_s: float = 180.0
-
-
-@dataclass(frozen=True)
-class TransitionRecord:
-    time_s: float
-    source: str
-    target: str
-    reason: str
-
-
-@dataclass(frozen=True)
-class CommandRecord:
-    """A velocity setpoint the navigator sent; ``frame_sequence`` is the frame it came from."""
-
-    time_s: float
-    north_m_s: float
-    east_m_s: float
-    down_m_s: float
-    yaw_ned_rad: float
-    state: str
-    frame_sequence: int | None
-    frame_recognised: bool
-    limited_by: tuple[str, ...] = ()
-
-    @property
-    def is_motion(self) -> bool:
-        return math.hypot(self.north_m_s, self.east_m_s) > 1e-9
-
-
-@dataclass(frozen=True)
-class RecognitionRecord:
-    time_s: float
-    frame_sequence: int
-    landmark_id: str | None
-    offset_east_m: float
-    offset_north_m: float
-    confidence: float
-    latency_s: float
-    state: str
-    kind: str = "candidates"  # or "global"
-    #: the vehicle position this fix implies (ENU m, tilt-corrected); NaN when it gave none
-    estimate_east_m: float = math.nan
-    estimate_north_m: float = math.nan
-
-
-@dataclass
-class NavigationLog:
-    transitions: list[TransitionRecord] = field(default_factory=list)
-    commands: list[CommandRecord] = field(default_factory=list)
-    recognitions: list[RecognitionRecord] = field(default_factory=list)
-    visited: list[str] = field(default_factory=list)
-    actions: list[str] = field(default_factory=list)
-    frames_processed: int = 0
-    blank_frames: int = 0
-    relocalisations: int = 0
-
-
-@dataclass(frozen=True)
-class NavigationOutcome:
-    """How the flight ended, from the agent's point of view (ground truth is the runner's)."""
-
-    reached_goal: bool
-    final_state: NavState
-    reason: str
-    failsafe_engaged: str | None
-    start_time_s: float
-    end_time_s: float
-    log: NavigationLog
-
-    @property
-    def mission_time_s(self) -> float:
-        return self.end_time_s - self.start_time_s
 
 
 class _AbortError(Exception):
@@ -226,32 +131,13 @@ class _AbortError(Exception):
 def centring_velocity(
     offset_east_m: float, offset_north_m: float, *, gain_per_s: float, max_speed_m_s: float
 ) -> tuple[float, float]:
-    """(north, east) velocity that removes the vehicle's offset from a landmark (P law, capped)."""
+    """(east, north) velocity that removes the vehicle's offset from a landmark (P law, capped)."""
     north = -gain_per_s * offset_north_m
     east = -gain_per_s * offset_east_m
     speed = math.hypot(north, east)
     if speed > max_speed_m_s > 0.0:
         north, east = north * max_speed_m_s / speed, east * max_speed_m_s / speed
-    return north, east
-
-
-def optical_axis_ground_offset_m(
-    roll_rad: float, pitch_rad: float, yaw_ned_rad: float, altitude_m: float
-) -> tuple[float, float]:
-    """(north, east) from the vehicle to where a body-fixed nadir camera's axis meets flat ground.
-
-    A match locates the *image centre* on the ground; when the vehicle is tilted (it is, whenever
-    it accelerates) that point is ``altitude * tan(tilt)`` away from the vehicle: 10 degrees at
-    60 m is 10.6 m. Subtracting this offset gives the vehicle's own position. Attitude is FRD in
-    NED (roll, pitch, compass yaw); zero offset when any input is unknown or the axis points up.
-    """
-    if not all(math.isfinite(v) for v in (roll_rad, pitch_rad, yaw_ned_rad, altitude_m)):
-        return 0.0, 0.0
-    ned_from_frd = rotation_matrix_from_quat_wxyz(quat_wxyz_from_euler_rpy(roll_rad, pitch_rad, yaw_ned_rad))
-    axis_ned = ned_from_frd @ np.array([0.0, 0.0, 1.0])
-    if axis_ned[2] <= 0.1:
-        return 0.0, 0.0
-    return float(altitude_m * axis_ned[0] / axis_ned[2]), float(altitude_m * axis_ned[1] / axis_ned[2])
+    return east, north
 
 
 def is_blank(image_bgr: np.ndarray, std_threshold: float) -> bool:
@@ -269,22 +155,21 @@ class Navigator:
         *,
         vehicle: Vehicle,
         frames: FrameSource,
-        recogniser: LandmarkRecogniser,
+        recognizer: SightingRecognizer,
         policy: DirectionPolicy,
         grid: LandmarkGrid,
         safety: SafetyLimits,
         directions: tuple[Direction, ...] = CARDINAL_DIRECTIONS,
-        stop_requested: object = None,
+        stop_requested: StopRequest | None = None,
     ) -> None:
         self.config = config
         self.vehicle = vehicle
         self.frames = frames
-        self.recogniser = recogniser
+        self.recognizer = recognizer
         self.policy = policy
         self.grid = grid
         self.safety = safety
         self.directions = directions
-        # Anything with is_set() (threading.Event): Ctrl-C in `uasnav fly` sets it.
         self._stop_requested = stop_requested
         self.state = NavState.IDLE
         self.log = NavigationLog()
@@ -292,23 +177,28 @@ class Navigator:
         self.goal = grid.landmark(config.goal_id)
         self.current: Landmark = self.start
         self.target: Landmark = self.start
-        self.estimate: PositionEstimate | None = None
-        self._command = VelocityCommand(0.0, 0.0, 0.0, 0.0)
-        self._command_time_s = 0.0
+        self.estimator = PositionEstimator()
+        self.arrival = ArrivalRule(
+            radius_m=config.arrival_radius_m,
+            frames=config.arrival_frames,
+            window=config.arrival_window,
+            max_speed_m_s=config.arrival_max_speed_m_s,
+        )
         self._last_send_s = 0.0
-        self._last_fix_s = -math.inf
         self._disconnected_since_s: float | None = None
         self._state_entered_s = 0.0
-        self._travel_since_fix_m = 0.0
-        self._arrival_count = 0
-        self._recent_offsets_m: list[tuple[float, float]] = []
         self._blank_count = 0
         self._failures = 0
         self._frames_in_state = 0
-        self._failsafe_engaged: str | None = None
+        self._failsafe_engaged: AgentFailsafe | None = None
         self._reached_goal = False
         self._reason = ""
         self._period_s = 1.0 / config.frame_rate_hz
+
+    @property
+    def estimate(self) -> PositionEstimate | None:
+        """Where the navigator believes the vehicle is (None before the first fix)."""
+        return self.estimator.estimate
 
     # --- bookkeeping ---------------------------------------------------------------------------
 
@@ -321,7 +211,7 @@ class Navigator:
         self._state_entered_s = now
         self._frames_in_state = 0
 
-    def _send(self, north: float, east: float, frame: CameraFrame | None, recognised: bool) -> None:
+    def _send(self, east: float, north: float, frame: CameraFrame | None, recognised: bool) -> None:
         """Send a velocity command (altitude and north heading held), through the safety caps."""
         if (north != 0.0 or east != 0.0) and not recognised:
             # The invariant of this class; reaching here is a bug, so fail loudly and stop.
@@ -334,7 +224,7 @@ class Navigator:
             down = max(-self.config.max_vertical_speed_m_s, min(self.config.max_vertical_speed_m_s, down))
         now = self.vehicle.now_s()
         if recognised and self.config.max_accel_m_s2 > 0.0:
-            north, east = self._slewed(north, east, now)
+            east, north = self._slewed(east, north, now)
         self._last_send_s = now
         limited = limit_command(
             VelocityCommand(north, east, down, 0.0),
@@ -342,13 +232,13 @@ class Navigator:
             altitude_m=telemetry.altitude_m,
             estimate=self.estimate,
         )
-        self._advance_estimate()
-        self._command = limited.command
-        self._command_time_s = self.vehicle.now_s()
+        self.estimator.advance(self.vehicle.now_s())
+        sent_s = self.vehicle.now_s()
+        self.estimator.command_sent(limited.command, sent_s)
         self.vehicle.set_velocity_ned(limited.command)
         self.log.commands.append(
             CommandRecord(
-                time_s=self._command_time_s,
+                time_s=sent_s,
                 north_m_s=limited.command.north_m_s,
                 east_m_s=limited.command.east_m_s,
                 down_m_s=limited.command.down_m_s,
@@ -362,71 +252,59 @@ class Navigator:
         if limited.was_limited:
             _log.info("safety: %s", "; ".join(limited.reasons))
 
-    def _slewed(self, north: float, east: float, now: float) -> tuple[float, float]:
+    def _slewed(self, east: float, north: float, now: float) -> tuple[float, float]:
         """Limit the change from the last command to ``max_accel_m_s2`` x the time since it."""
         dt = max(now - self._last_send_s, 1e-3)
-        d_north, d_east = north - self._command.north_m_s, east - self._command.east_m_s
+        last = self.estimator.command
+        d_north, d_east = north - last.north_m_s, east - last.east_m_s
         change = math.hypot(d_north, d_east)
         allowed = self.config.max_accel_m_s2 * dt
         if change <= allowed:
-            return north, east
+            return east, north
         scale = allowed / change
-        return self._command.north_m_s + d_north * scale, self._command.east_m_s + d_east * scale
+        return last.east_m_s + d_east * scale, last.north_m_s + d_north * scale
 
     def _stop(self, frame: CameraFrame | None) -> None:
         self._send(0.0, 0.0, frame, recognised=False)
 
     def _advance_estimate(self) -> None:
-        """Dead-reckon the estimate with the command that was active until now."""
-        now = self.vehicle.now_s()
-        dt_s = max(0.0, now - self._command_time_s)
-        self._travel_since_fix_m += self._command.horizontal_speed_m_s * dt_s
-        if self.estimate is not None:
-            self.estimate = self.estimate.advanced(self._command, dt_s)
-        self._command_time_s = now
+        self.estimator.advance(self.vehicle.now_s())
 
-    def _telemetry_of(self, frame: CameraFrame | None) -> Any:
+    def _telemetry_of(self, frame: CameraFrame | None) -> Telemetry:
         """The vehicle's attitude and altitude when ``frame`` was taken (as well as known)."""
-        if frame is not None:
-            by_vehicle_clock = getattr(self.vehicle, "telemetry_at_vehicle_time", None)
-            if frame.vehicle_time_s is not None and by_vehicle_clock is not None:
-                return by_vehicle_clock(frame.vehicle_time_s)
-            by_arrival = getattr(self.vehicle, "telemetry_at", None)
-            if by_arrival is not None:
-                return by_arrival(frame.timestamp_s)
-        return self.vehicle.telemetry()
+        if frame is None:
+            return self.vehicle.telemetry()
+        if frame.vehicle_time_s is not None:
+            return self.vehicle.telemetry_at(frame.vehicle_time_s, on_vehicle_clock=True)
+        return self.vehicle.telemetry_at(frame.timestamp_s)
 
     def _fix(self, sighting: Sighting, frame: CameraFrame | None = None) -> tuple[Landmark, float, float]:
         """Position fix from a recognition: (landmark, vehicle offset east, north) in metres."""
         landmark = self.grid.landmark(sighting.landmark_id)
-        best = getattr(sighting, "best", sighting)
-        offset_east = float(getattr(best, "offset_east_m", math.nan))
-        offset_north = float(getattr(best, "offset_north_m", math.nan))
-        if math.isfinite(offset_east) and math.isfinite(offset_north):
-            # The match locates the image centre; the tilt of the body-fixed camera moves it.
-            t = self._telemetry_of(frame)
-            axis_north, axis_east = optical_axis_ground_offset_m(
-                t.roll_rad, t.pitch_rad, t.yaw_ned_rad, t.altitude_m
+        offset_east = float(sighting.best.offset_east_m)
+        offset_north = float(sighting.best.offset_north_m)
+        if not (math.isfinite(offset_east) and math.isfinite(offset_north)):
+            return landmark, offset_east, offset_north
+        now = self.vehicle.now_s()
+        offset_east, offset_north = self.estimator.fix(
+            landmark,
+            offset_east,
+            offset_north,
+            self._telemetry_of(frame),
+            frame_age_s=None if frame is None else now - frame.timestamp_s,
+            now_s=now,
+        )
+        estimate = self.estimator.estimate
+        records = self.log.recognitions
+        if (
+            estimate is not None
+            and frame is not None
+            and records
+            and records[-1].frame_sequence == frame.sequence
+        ):
+            records[-1] = dataclasses.replace(
+                records[-1], estimate_east_m=estimate.east_m, estimate_north_m=estimate.north_m
             )
-            offset_east -= axis_east
-            offset_north -= axis_north
-            estimate = PositionEstimate(
-                landmark.center_east_m + offset_east, landmark.center_north_m + offset_north, 1.0
-            )
-            if frame is not None:
-                # The fix is as old as the frame (stream + recognition latency, ~0.5 s on a busy
-                # CPU); the vehicle kept flying the active command meanwhile.
-                age_s = max(0.0, self.vehicle.now_s() - frame.timestamp_s)
-                estimate = estimate.advanced(self._command, min(age_s, 2.0))
-            self.estimate = estimate
-            self._travel_since_fix_m = 0.0
-            self._last_fix_s = self.vehicle.now_s()
-            self._command_time_s = self._last_fix_s  # dead reckoning restarts from this fix
-            records = self.log.recognitions
-            if frame is not None and records and records[-1].frame_sequence == frame.sequence:
-                records[-1] = dataclasses.replace(
-                    records[-1], estimate_east_m=self.estimate.east_m, estimate_north_m=self.estimate.north_m
-                )
         return landmark, offset_east, offset_north
 
     # --- the loop ------------------------------------------------------------------------------
@@ -480,7 +358,7 @@ class Navigator:
         self.vehicle.arm()
         self.vehicle.takeoff(self.config.altitude_m, timeout_s=self.config.takeoff_timeout_s)
         self.vehicle.start_velocity_control()
-        self._command_time_s = self.vehicle.now_s()
+        self.estimator.start(self.vehicle.now_s())
 
     def _check_vehicle(self, start_s: float) -> None:
         telemetry = self.vehicle.telemetry()
@@ -504,7 +382,7 @@ class Navigator:
             )
         if self.vehicle.now_s() - start_s > self.config.time_limit_s:
             self._fail(f"time limit {self.config.time_limit_s:.0f} s exceeded")
-        if self._stop_requested is not None and self._stop_requested.is_set():  # type: ignore[attr-defined]
+        if self._stop_requested is not None and self._stop_requested.is_set():
             self._fail("stop requested by the operator")
 
     def _fail(self, reason: str) -> None:
@@ -534,21 +412,20 @@ class Navigator:
 
     def _recognise(self, frame: CameraFrame, candidates: Sequence[Landmark]) -> Sighting | None:
         started = time.perf_counter()
-        sighting = self.recogniser.recognise(frame.image_bgr, candidates)
+        sighting = self.recognizer.recognise(frame.image_bgr, candidates)
         self._record(frame, sighting, time.perf_counter() - started, "candidates")
         if sighting is not None and sighting.confidence < self.config.min_confidence:
             return None
         return sighting
 
     def _record(self, frame: CameraFrame, sighting: Sighting | None, latency_s: float, kind: str) -> None:
-        best = getattr(sighting, "best", sighting)
         self.log.recognitions.append(
             RecognitionRecord(
                 time_s=self.vehicle.now_s(),
                 frame_sequence=frame.sequence,
                 landmark_id=None if sighting is None else sighting.landmark_id,
-                offset_east_m=float(getattr(best, "offset_east_m", math.nan)) if sighting else math.nan,
-                offset_north_m=float(getattr(best, "offset_north_m", math.nan)) if sighting else math.nan,
+                offset_east_m=math.nan if sighting is None else float(sighting.best.offset_east_m),
+                offset_north_m=math.nan if sighting is None else float(sighting.best.offset_north_m),
                 confidence=0.0 if sighting is None else float(sighting.confidence),
                 latency_s=latency_s,
                 state=self.state.value,
@@ -613,7 +490,7 @@ class Navigator:
             self._fail(f"policy chose {direction.name} at {self.current.id}, which leaves the grid")
             return
         self.target = neighbour
-        self._travel_since_fix_m = 0.0
+        self.estimator.reset_travel()
         self._transition(
             NavState.TRANSIT, f"policy: {direction.name} from {self.current.id} to {neighbour.id}"
         )
@@ -633,11 +510,12 @@ class Navigator:
             budget_m = self.config.travel_factor * expected_m
             # A time budget too: a vehicle that lost its fix while still accelerating creeps.
             budget_s = budget_m / self.config.cruise_speed_m_s + 2.0
-            since_fix_s = self.vehicle.now_s() - max(self._last_fix_s, self._state_entered_s)
-            if self._travel_since_fix_m > budget_m or since_fix_s > budget_s:
+            since_fix_s = self.vehicle.now_s() - max(self.estimator.last_fix_s, self._state_entered_s)
+            travel_m = self.estimator.travel_since_fix_m
+            if travel_m > budget_m or since_fix_s > budget_s:
                 self._go_lost(
                     frame,
-                    f"nothing recognised over {self._travel_since_fix_m:.1f} m / {since_fix_s:.1f} s "
+                    f"nothing recognised over {travel_m:.1f} m / {since_fix_s:.1f} s "
                     f"({self.config.travel_factor} x the expected {expected_m:.1f} m)",
                 )
             # Otherwise keep the transit command decided at the last recognised frame.
@@ -655,23 +533,23 @@ class Navigator:
             self._on_centering(frame, sighting)
             return
         # Cruise toward the target: direction from the fix, speed capped at cruise.
-        north, east = centring_velocity(
+        east, north = centring_velocity(
             to_target_east, to_target_north, gain_per_s=1e6, max_speed_m_s=self.config.cruise_speed_m_s
         )
-        self._send(north, east, frame, recognised=True)
+        self._send(east, north, frame, recognised=True)
 
     def _on_centering(self, frame: CameraFrame, sighting: Sighting | None = None) -> None:
         if self._frames_in_state == 0:
-            self._recent_offsets_m = []  # a new centring: forget the last landmark's fixes
+            self.arrival.start()  # a new centring: forget the last landmark's fixes
         if sighting is None:
             sighting = self._recognise(frame, self._candidates())
         now = self.vehicle.now_s()
         if sighting is None:
-            self._arrival_count = 0
-            if now - self._last_fix_s > self.config.centring_grace_s:
+            self.arrival.missed()
+            if now - self.estimator.last_fix_s > self.config.centring_grace_s:
                 self._stop(frame)
             self._advance_estimate()
-            if now - max(self._last_fix_s, self._state_entered_s) > self.config.centring_lost_s:
+            if now - max(self.estimator.last_fix_s, self._state_entered_s) > self.config.centring_lost_s:
                 self._go_lost(
                     frame,
                     f"{self.target.id} not recognised for {self.config.centring_lost_s:.0f} s while centring",
@@ -683,32 +561,21 @@ class Navigator:
             return
         offset_east = self.estimate.east_m - self.target.center_east_m
         offset_north = self.estimate.north_m - self.target.center_north_m
-        self._recent_offsets_m = [*self._recent_offsets_m, (offset_east, offset_north)][
-            -self.config.arrival_window :
-        ]
-        mean_east = float(np.mean([o[0] for o in self._recent_offsets_m]))
-        mean_north = float(np.mean([o[1] for o in self._recent_offsets_m]))
-        distance_m = math.hypot(mean_east, mean_north)
-        settled = (
-            math.hypot(offset_east, offset_north) <= 1.5 * self.config.arrival_radius_m
-            and self._command.horizontal_speed_m_s <= self.config.arrival_max_speed_m_s
-        )
-        if distance_m <= self.config.arrival_radius_m and settled:
-            self._arrival_count += 1
-        else:
-            self._arrival_count = 0
         timed_out = now - self._state_entered_s > self.config.centring_timeout_s
-        if self._arrival_count >= self.config.arrival_frames or (
-            timed_out and distance_m <= 2.0 * self.config.arrival_radius_m
-        ):
-            self._arrival_count = 0
+        judgement = self.arrival.update(
+            offset_east,
+            offset_north,
+            speed_m_s=self.estimator.command.horizontal_speed_m_s,
+            timed_out=timed_out,
+        )
+        if judgement.arrived:
             self.current = self.target
             self.log.visited.append(self.current.id)
             how = "" if not timed_out else f" after {self.config.centring_timeout_s:.0f} s of centring"
             self._transition(
                 NavState.DECIDING,
-                f"arrived over {self.current.id} ({distance_m:.2f} m off centre, mean of "
-                f"{len(self._recent_offsets_m)} fixes{how})",
+                f"arrived over {self.current.id} ({judgement.mean_distance_m:.2f} m off centre, mean of "
+                f"{judgement.fixes} fixes{how})",
             )
             self._stop(frame)
             return
@@ -716,17 +583,17 @@ class Navigator:
             self._go_lost(
                 frame,
                 f"centring over {self.target.id} did not converge in {self.config.centring_timeout_s:.0f} s "
-                f"({distance_m:.1f} m off)",
+                f"({judgement.mean_distance_m:.1f} m off)",
             )
             return
         # Servo on the latest fix: the mean lags a moving vehicle.
-        north, east = centring_velocity(
+        east, north = centring_velocity(
             offset_east,
             offset_north,
             gain_per_s=self.config.centering_gain_per_s,
             max_speed_m_s=self.config.cruise_speed_m_s,
         )
-        self._send(north, east, frame, recognised=True)
+        self._send(east, north, frame, recognised=True)
 
     def _go_lost(self, frame: CameraFrame | None, reason: str) -> None:
         self._stop(frame)
@@ -756,7 +623,7 @@ class Navigator:
             sighting = self._recognise(frame, local)
         else:
             started = time.perf_counter()
-            sighting = self.recogniser.relocalise(frame.image_bgr)
+            sighting = self.recognizer.relocalise(frame.image_bgr)
             self._record(frame, sighting, time.perf_counter() - started, "global")
         if sighting is not None and sighting.confidence >= self.config.min_confidence:
             landmark, _, _ = self._fix(sighting, frame)
@@ -794,7 +661,7 @@ class Navigator:
         self._transition(NavState.DONE, self._reason or "landed")
 
     def _engage_failsafe(self) -> None:
-        action = self.config.failsafe
+        action: AgentFailsafe = self.config.failsafe
         try:
             self.vehicle.hold()
         except LinkError as error:
@@ -830,19 +697,10 @@ class _FailsafeNowError(Exception):
 
 
 __all__ = [
-    "TERMINAL_STATES",
-    "CommandRecord",
-    "DirectionPolicy",
-    "LandmarkRecogniser",
-    "NavState",
-    "NavigationLog",
-    "NavigationOutcome",
+    "CandidateSet",
     "Navigator",
     "NavigatorConfig",
-    "RecognitionRecord",
-    "Sighting",
-    "TransitionRecord",
+    "StopRequest",
     "centring_velocity",
     "is_blank",
-    "optical_axis_ground_offset_m",
 ]

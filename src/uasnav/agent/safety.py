@@ -3,7 +3,7 @@
 The autopilot has its own failsafes; these are the agent's, and they hold on a real drone too.
 Without GPS the agent knows its horizontal position only from vision: the last recognised
 landmark plus the match's centre offset, dead-reckoned with the commanded velocity since then
-(:class:`PositionEstimate`). The geofence is checked against that estimate, which is why the
+(:class:`~uasnav.agent.estimator.PositionEstimate`). The geofence is checked against that estimate, which is why the
 margin around the landmark area should exceed the expected drift between two recognitions.
 
 All functions here are pure.
@@ -14,7 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from uasnav.agent.vehicle import VelocityCommand
+from uasnav.agent.estimator import PositionEstimate
+from uasnav.link.vehicle import VelocityCommand
 from uasnav.world.grid import LandmarkGrid
 
 
@@ -51,26 +52,6 @@ class SafetyLimits:
     max_altitude_m: float
     min_altitude_m: float
     max_vertical_speed_m_s: float = 2.0
-
-
-@dataclass(frozen=True)
-class PositionEstimate:
-    """The agent's belief of where it is (ENU metres) and how many metres it may be off."""
-
-    east_m: float
-    north_m: float
-    uncertainty_m: float
-
-    def advanced(
-        self, command: VelocityCommand, dt_s: float, drift_fraction: float = 0.1
-    ) -> PositionEstimate:
-        """Dead-reckon ``dt_s`` of ``command``; uncertainty grows with the distance flown."""
-        distance_m = command.horizontal_speed_m_s * dt_s
-        return PositionEstimate(
-            east_m=self.east_m + command.east_m_s * dt_s,
-            north_m=self.north_m + command.north_m_s * dt_s,
-            uncertainty_m=self.uncertainty_m + drift_fraction * distance_m,
-        )
 
 
 @dataclass(frozen=True)
@@ -135,4 +116,4 @@ def limit_command(
     return LimitedCommand(command=limited, reasons=tuple(reasons))
 
 
-__all__ = ["Geofence", "LimitedCommand", "PositionEstimate", "SafetyLimits", "limit_command"]
+__all__ = ["Geofence", "LimitedCommand", "SafetyLimits", "limit_command"]

@@ -1,4 +1,4 @@
-"""Connects :mod:`uasnav.vision` to the navigator's :class:`LandmarkRecogniser` protocol.
+"""Connects :mod:`uasnav.vision` to the navigator's :class:`~uasnav.agent.sighting.SightingRecognizer` protocol.
 
 The navigator asks with grid landmarks; the recogniser works with landmark ids and wants the
 vehicle heading (from telemetry: a compass heading is attitude, not position) to de-rotate
@@ -9,15 +9,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from uasnav.world.grid import Landmark
 
+if TYPE_CHECKING:
+    from uasnav.vision.records import Recognition
 
-class VisionRecogniser:
-    """``recognise``/``relocalise`` over a :class:`uasnav.vision.recognizer.LandmarkRecognizer`."""
+
+class VisionRecognizer:
+    """``recognise``/``relocalise`` over a :class:`uasnav.vision.recognizer.LandmarkRecognizer`
+    (or a :class:`~uasnav.vision.recognizer.CascadeRecognizer`): a
+    :class:`~uasnav.agent.sighting.SightingRecognizer` whose sightings are vision ``Recognition``s."""
 
     def __init__(
         self,
@@ -51,13 +56,13 @@ class VisionRecogniser:
         value = self._heading()
         return value if math.isfinite(value) else None
 
-    def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> Any:
+    def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> Recognition | None:
         ids = list(dict.fromkeys(lm.id for lm in candidates))
         return self.recognizer.recognise(
             image_bgr, ids, heading_ned_rad=self._heading_rad(), gsd_m=self._gsd_m(image_bgr)
         )
 
-    def relocalise(self, image_bgr: np.ndarray) -> Any:
+    def relocalise(self, image_bgr: np.ndarray) -> Recognition | None:
         if self._relocaliser is None:
             from uasnav.vision.relocalise import Relocaliser
 
@@ -73,15 +78,15 @@ class VisionRecogniser:
         return None
 
 
-def build_recogniser(
+def build_recognizer(
     world: Any,
-    backend: str,
+    preset: str,
     *,
     heading_ned_rad: Callable[[], float] | None = None,
     altitude_m: Callable[[], float] | None = None,
     camera_hfov_rad: float | None = None,
-) -> VisionRecogniser:
-    """A recogniser for ``world`` with the named vision preset (``sift``, ``orb``, ``xfeat`` ...).
+) -> VisionRecognizer:
+    """A recognizer for ``world`` with the named vision preset (``sift``, ``orb``, ``xfeat`` ...).
 
     ``a>b`` (e.g. ``sift>xfeat``) is a cascade: ``b`` only sees the frames ``a`` did not recognise.
     With ``altitude_m`` and the camera's horizontal field of view, every frame's ground sample
@@ -89,11 +94,11 @@ def build_recogniser(
     """
     from uasnav.vision.recognizer import CascadeRecognizer, LandmarkRecognizer, preset_chain
 
-    stages = [LandmarkRecognizer.from_world(world, config) for config in preset_chain(backend)]
+    stages = [LandmarkRecognizer.from_world(world, config) for config in preset_chain(preset)]
     recognizer = stages[0] if len(stages) == 1 else CascadeRecognizer(stages)
-    return VisionRecogniser(
+    return VisionRecognizer(
         recognizer, heading_ned_rad=heading_ned_rad, altitude_m=altitude_m, camera_hfov_rad=camera_hfov_rad
     )
 
 
-__all__ = ["VisionRecogniser", "build_recogniser"]
+__all__ = ["VisionRecognizer", "build_recognizer"]

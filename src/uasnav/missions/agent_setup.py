@@ -1,19 +1,15 @@
-"""From a mission spec to the agent's parts: world folder, policy, recogniser, navigator config.
+"""From a mission plan to the agent's parts: policy, recognizer, navigator and its safety caps.
 
-Shared by the runners (``sitl``/``lockstep``) and ``uasnav fly``.
+Shared by every backend (lockstep, SITL, a real drone): the navigator is assembled here once.
 
-* **World**: ``world`` is a folder, or a preset name built once into the cache
-  (``$UASNAV_CACHE/worlds/<name>-<hash>``, default ``~/.cache/uasnav``), keyed by the spec with
-  the mission's ``world_overrides``. The build goes to a temporary folder renamed into place, so
-  concurrent sweep workers never see half a world.
 * **Policy**: ``oracle`` (grid shortest path) or ``dcqn``: the given checkpoint, or a cached one
   for (world, goal), trained on the fly (the paper's fixed-goal preset) when absent and allowed.
+* **Recognizer**: the mission's vision preset, fed the vehicle's compass heading and, with the
+  camera's field of view, each frame's ground sample distance from the altitude.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
 import math
 import os
@@ -21,99 +17,31 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from uasnav.agent.navigator import Navigator, NavigatorConfig
+from uasnav.agent.navigation_log import AgentFailsafe
+from uasnav.agent.navigator import Navigator, NavigatorConfig, StopRequest
 from uasnav.agent.safety import Geofence, SafetyLimits
-from uasnav.errors import CheckpointError, ConfigError
+from uasnav.agent.sighting import DirectionPolicy
+from uasnav.agent.vision_link import VisionRecognizer
+from uasnav.errors import CheckpointError
+from uasnav.link.frame_source import FrameSource
+from uasnav.link.vehicle import Vehicle
+from uasnav.missions.plan import MissionPlan
 from uasnav.missions.spec import MissionSpec
+from uasnav.world.cache import cache_root
+from uasnav.world.grid import LandmarkGrid
 
 _log = logging.getLogger(__name__)
 
 
-def cache_root() -> Path:
-    return Path(os.environ.get("UASNAV_CACHE", Path.home() / ".cache" / "uasnav")).expanduser()
-
-
-def _world_spec(spec: MissionSpec) -> Any:
-    from uasnav.config import apply_overrides, validate_mapping
-    from uasnav.world.spec import WorldSpec, preset_data, preset_names
-
-    if spec.world not in preset_names():
-        raise ConfigError(
-            f"mission {spec.name!r}: world {spec.world!r} is neither a world folder nor a preset "
-            f"({', '.join(preset_names())})"
-        )
-    data = preset_data(spec.world)
-    overrides = [f"{key}={json.dumps(value)}" for key, value in _flatten(spec.world_overrides)]
-    data = apply_overrides(data, overrides)
-    # Only the reference is built: one cached world serves every flight condition of a sweep
-    # (the simulator renders a flight condition's ground on demand from the layout).
-    data["conditions"] = [spec.reference_condition]
-    data["reference_condition"] = spec.reference_condition
-    return validate_mapping(WorldSpec, data, source=f"mission {spec.name!r} world")
-
-
-def _flatten(mapping: dict[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    items: list[tuple[str, Any]] = []
-    for key, value in mapping.items():
-        path = f"{prefix}{key}"
-        if isinstance(value, dict):
-            items.extend(_flatten(value, path + "."))
-        else:
-            items.append((path, value))
-    return items
-
-
-def ensure_world(spec: MissionSpec, *, progress: bool = False) -> Path:
-    """The world folder of a mission (built into the cache on first use)."""
-    from uasnav.world import build_world, load_world
-    from uasnav.world.builder import stale_reason
-
-    folder = Path(spec.world).expanduser()
-    if folder.is_dir():
-        return folder
-    world_spec = _world_spec(spec)
-    digest = hashlib.sha256(
-        json.dumps(world_spec.model_dump(mode="json"), sort_keys=True).encode()
-    ).hexdigest()[:12]
-    target = cache_root() / "worlds" / f"{world_spec.name}-{digest}"
-    if target.is_dir():
-        reason: str | None
-        try:
-            cached = load_world(target)
-            reason = stale_reason(cached, world_spec)
-            if reason is None and cached.has_layout:
-                cached.layout()  # a layout from an older uasnav fails here, not in the simulator
-        except Exception as error:  # a broken cache entry is rebuilt, not trusted
-            reason = str(error)
-        if reason is None:
-            return target
-        _log.warning("rebuilding cached world %s (%s)", target, reason)
-        shutil.rmtree(target, ignore_errors=True)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    temporary = target.parent / f".{target.name}.{os.getpid()}.tmp"
-    shutil.rmtree(temporary, ignore_errors=True)
-    _log.info("building world %s into %s", world_spec.name, target)
-    build_world(world_spec, temporary, overwrite=True, progress=progress)
-    try:
-        temporary.rename(target)
-    except OSError:
-        # Another worker finished first: use theirs.
-        shutil.rmtree(temporary, ignore_errors=True)
-    return target
-
-
-def build_policy(spec: MissionSpec, world: Any, *, progress: bool = False) -> Any:
+def build_policy(plan: MissionPlan, *, progress: bool = False) -> Any:
     """The mission's policy (``uasnav.agent.policy.Policy``), training a DCQN if needed and allowed."""
     from uasnav.agent.policy import DcqnPolicy, OraclePolicy
-    from uasnav.world.grid import ALL_DIRECTIONS, CARDINAL_DIRECTIONS
 
-    directions = CARDINAL_DIRECTIONS if spec.policy.actions == 4 else ALL_DIRECTIONS
-    grid = world.grid
+    spec, world, grid, goal = plan.spec, plan.world, plan.grid, plan.goal
     if spec.policy.kind == "oracle":
-        return OraclePolicy(grid, directions)
+        return OraclePolicy(grid, plan.directions)
     from uasnav.agent.checkpoint import META_NAME, load_checkpoint, world_manifest_hash
 
-    goal = grid.landmark(spec.goal)
     if spec.policy.checkpoint is not None:
         path = Path(spec.policy.checkpoint).expanduser()
     else:
@@ -130,12 +58,18 @@ def build_policy(spec: MissionSpec, world: Any, *, progress: bool = False) -> An
             )
         _train_policy(spec, world, path, progress=progress)
     checkpoint = load_checkpoint(path, world=world)
-    fixed_goal = (
-        None if checkpoint.config.env.goal_conditioned else grid.landmark(checkpoint.config.env.goal).index
-    )
+    env = checkpoint.config.env
+    if not env.goal_conditioned and env.goal is None:
+        raise CheckpointError(f"checkpoint {path} has neither a fixed goal nor goal conditioning")
+    fixed_goal = None if env.goal_conditioned or env.goal is None else grid.landmark(env.goal).index
     if fixed_goal is not None and fixed_goal != goal.index:
         raise CheckpointError(
             f"checkpoint {path} was trained for goal {grid.landmark(fixed_goal).id}, the mission's goal is {goal.id}"
+        )
+    if tuple(checkpoint.config.env.directions) != plan.directions:
+        raise CheckpointError(
+            f"checkpoint {path} was trained with {len(checkpoint.config.env.directions)} actions, the mission's "
+            f"policy.actions is {spec.policy.actions}"
         )
     return DcqnPolicy(
         checkpoint.net, checkpoint.images_rgb, checkpoint.config.env.directions, fixed_goal=fixed_goal
@@ -173,7 +107,7 @@ def _train_policy(spec: MissionSpec, world: Any, path: Path, *, progress: bool) 
         shutil.rmtree(temporary, ignore_errors=True)
 
 
-def navigator_config(spec: MissionSpec, *, failsafe: str | None = None) -> NavigatorConfig:
+def navigator_config(spec: MissionSpec, *, failsafe: AgentFailsafe | None = None) -> NavigatorConfig:
     return NavigatorConfig(
         start_id=spec.start,
         goal_id=spec.goal,
@@ -191,15 +125,15 @@ def navigator_config(spec: MissionSpec, *, failsafe: str | None = None) -> Navig
     )
 
 
-def mission_recogniser(spec: MissionSpec, world: Any, vehicle: Any) -> Any:
-    """The mission's recogniser, fed the vehicle's compass heading and, with the camera's field
+def mission_recognizer(plan: MissionPlan, vehicle: Vehicle) -> VisionRecognizer:
+    """The mission's recognizer, fed the vehicle's compass heading and, with the camera's field
     of view, each frame's ground sample distance from the altitude."""
-    from uasnav.agent.vision_link import build_recogniser
+    from uasnav.agent.vision_link import build_recognizer
 
-    hfov_deg = spec.vision.camera_hfov_deg
-    return build_recogniser(
-        world,
-        spec.vision.backend,
+    hfov_deg = plan.spec.vision.camera_hfov_deg
+    return build_recognizer(
+        plan.world,
+        plan.spec.vision.preset,
         heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad,
         altitude_m=lambda: vehicle.telemetry().altitude_m,
         camera_hfov_rad=None if hfov_deg is None else math.radians(hfov_deg),
@@ -207,31 +141,30 @@ def mission_recogniser(spec: MissionSpec, world: Any, vehicle: Any) -> Any:
 
 
 def mission_navigator(
-    spec: MissionSpec,
-    grid: Any,
-    policy: Any,
+    plan: MissionPlan,
+    policy: DirectionPolicy,
     *,
-    vehicle: Any,
-    frames: Any,
-    recogniser: Any,
-    failsafe: str | None = None,
-    stop_requested: object = None,
+    vehicle: Vehicle,
+    frames: FrameSource,
+    recognizer: VisionRecognizer,
+    failsafe: AgentFailsafe | None = None,
+    stop_requested: StopRequest | None = None,
 ) -> Navigator:
     """The navigator every mission flies (lockstep, SITL, a real drone)."""
     return Navigator(
-        navigator_config(spec, failsafe=failsafe),
+        navigator_config(plan.spec, failsafe=failsafe),
         vehicle=vehicle,
         frames=frames,
-        recogniser=recogniser,
+        recognizer=recognizer,
         policy=policy,
-        grid=grid,
-        safety=safety_limits(spec, grid),
-        directions=policy.directions,
+        grid=plan.grid,
+        safety=safety_limits(plan.spec, plan.grid),
+        directions=plan.directions,
         stop_requested=stop_requested,
     )
 
 
-def safety_limits(spec: MissionSpec, grid: Any) -> SafetyLimits:
+def safety_limits(spec: MissionSpec, grid: LandmarkGrid) -> SafetyLimits:
     return SafetyLimits(
         geofence=Geofence.around_grid(grid, spec.safety.geofence_margin_m),
         max_speed_m_s=spec.safety.max_speed_m_s,
@@ -242,10 +175,8 @@ def safety_limits(spec: MissionSpec, grid: Any) -> SafetyLimits:
 
 __all__ = [
     "build_policy",
-    "cache_root",
-    "ensure_world",
     "mission_navigator",
-    "mission_recogniser",
+    "mission_recognizer",
     "navigator_config",
     "safety_limits",
 ]

@@ -1,8 +1,14 @@
 """A UDP MAVLink relay between the vehicle and the agent: the wiretap and the link-fault switch.
 
-In a SITL mission the simulator's API link sends to the relay instead of straight to MAVSDK::
+In a SITL mission (and in ``uasnav fly`` over UDP) the vehicle's API link sends to the relay
+instead of straight to MAVSDK::
 
-    simulator (udp local_port) <-> relay :vehicle_port | relay (ephemeral) <-> MAVSDK udpin :agent_port
+    vehicle (udp) <-> relay :vehicle_port | relay :agent_port <-> MAVSDK udpout://127.0.0.1:agent_port
+
+Both relay sockets are bound before anyone is told a port (port 0 unless a vehicle port is
+given), so no port is picked and released for someone else to grab: MAVSDK connects with
+``udpout`` to the relay's agent socket, and the relay learns MAVSDK's address from its first
+packet (``udpout`` sends heartbeats from the start). Vehicle packets before that are dropped.
 
 The relay forwards every datagram both ways unchanged, writes each one to a MAVLink ``.tlog``
 (8-byte big-endian microseconds since the Unix epoch, then the raw packet: the format MAVProxy,
@@ -31,6 +37,9 @@ from typing import BinaryIO
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from uasnav import ports
+from uasnav.errors import LinkError
+
 _log = logging.getLogger(__name__)
 
 # PX4 custom_mode main/sub -> our flight-mode names (mavlink-vehicle.md §1.2).
@@ -50,23 +59,13 @@ _PX4_MODES = {
 }
 
 
+FAILSAFE_TEXT_PREFIX = "Failsafe activated: "
+
+
 def px4_mode_name(custom_mode: int) -> str:
     main = (custom_mode >> 16) & 0xFF
     sub = (custom_mode >> 24) & 0xFF
     return _PX4_MODES.get((main, sub), _PX4_MODES.get((main, 0), f"unknown({main},{sub})"))
-
-
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    """A UDP port free right now (bound and released; a tiny race is accepted)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind((host, 0))
-        return int(probe.getsockname()[1])
-
-
-def free_tcp_port(host: str = "127.0.0.1") -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.bind((host, 0))
-        return int(probe.getsockname()[1])
 
 
 @dataclass
@@ -82,28 +81,45 @@ class RelayStats:
     to_agent: int = 0
     to_vehicle: int = 0
     dropped_after_cut: int = 0
+    #: vehicle packets that arrived before the agent's first packet (nowhere to send them yet)
+    dropped_before_agent: int = 0
     mode_changes: list[ModeChange] = field(default_factory=list)
 
 
 class MavlinkRelay:
-    """Forward MAVLink between a vehicle and an agent on 127.0.0.1 (see the module docstring)."""
+    """Forward MAVLink between a vehicle and an agent (see the module docstring).
+
+    ``host``:``vehicle_port`` is where the vehicle sends (``0.0.0.0`` and 14540 to stand in for
+    MAVSDK's ``udpin://0.0.0.0:14540`` in front of a real drone); the agent side is always on
+    ``agent_host`` (loopback).
+    """
 
     def __init__(
         self,
         *,
         vehicle_port: int | None = None,
-        agent_port: int | None = None,
-        host: str = "127.0.0.1",
+        host: str = ports.LOOPBACK,
+        agent_host: str = ports.LOOPBACK,
         tlog_path: Path | None = None,
     ) -> None:
         self.host = host
+        self.agent_host = agent_host
         self._vehicle_socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._vehicle_socket.bind((host, vehicle_port or 0))
-        self.vehicle_port = int(self._vehicle_socket.getsockname()[1])
         self._agent_socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._agent_socket.bind((host, 0))
-        self.agent_port = agent_port or free_udp_port(host)
+        try:
+            self._vehicle_socket.bind((host, vehicle_port or 0))
+            self._agent_socket.bind((agent_host, 0))
+        except OSError as error:
+            self._vehicle_socket.close()
+            self._agent_socket.close()
+            raise LinkError(
+                f"MAVLink relay cannot bind UDP {host}:{vehicle_port or 0} ({error}); is another agent "
+                "or ground station listening there?"
+            ) from None
+        self.vehicle_port = int(self._vehicle_socket.getsockname()[1])
+        self.agent_port = int(self._agent_socket.getsockname()[1])
         self._vehicle_address: tuple[str, int] | None = None
+        self._agent_address: tuple[str, int] | None = None
         self._tlog: BinaryIO | None = tlog_path.open("wb") if tlog_path is not None else None
         self.tlog_path = tlog_path
         self._parser = mavlink2.MAVLink(None)
@@ -114,13 +130,15 @@ class MavlinkRelay:
         self.stats = RelayStats()
         self.vehicle_mode: str | None = None
         self.vehicle_armed: bool | None = None
+        #: the reason of the vehicle's last failsafe, from its STATUSTEXT (None until one engages)
+        self.vehicle_failsafe_reason: str | None = None
         self.cut_time_s: float | None = None
         self._thread = threading.Thread(target=self._run, name="mavlink-relay", daemon=True)
 
     @property
     def agent_url(self) -> str:
-        """The MAVSDK URL the agent connects to."""
-        return f"udpin://{self.host}:{self.agent_port}"
+        """The MAVSDK URL the agent connects to (it sends first, so the relay learns where it is)."""
+        return f"udpout://{self.agent_host}:{self.agent_port}"
 
     def start(self) -> MavlinkRelay:
         self._thread.start()
@@ -147,7 +165,18 @@ class MavlinkRelay:
         except Exception:  # a malformed datagram is forwarded as is; only the tap skips it
             return
         for message in messages:
-            if message.get_type() != "HEARTBEAT" or message.get_srcComponent() != 1:
+            if message.get_srcComponent() != 1:
+                continue
+            if message.get_type() == "STATUSTEXT":
+                text = str(message.text)
+                if text.startswith(FAILSAFE_TEXT_PREFIX):
+                    # "Failsafe activated: <reason>, <action>" (PX4's wording, and the simulator's)
+                    with self._lock:
+                        self.vehicle_failsafe_reason = (
+                            text[len(FAILSAFE_TEXT_PREFIX) :].rsplit(",", 1)[0].strip()
+                        )
+                continue
+            if message.get_type() != "HEARTBEAT":
                 continue
             mode = px4_mode_name(int(message.custom_mode))
             armed = bool(message.base_mode & 128)
@@ -158,7 +187,6 @@ class MavlinkRelay:
 
     def _run(self) -> None:
         sockets = [self._vehicle_socket, self._agent_socket]
-        agent_address = (self.host, self.agent_port)
         while not self._stop.is_set():
             try:
                 readable, _, _ = select.select(sockets, [], [], 0.1)
@@ -173,9 +201,13 @@ class MavlinkRelay:
                 if sock is self._vehicle_socket:
                     self._vehicle_address = address
                     self._watch(data)
-                    target: tuple[str, int] | None = agent_address
+                    target = self._agent_address
                     out = self._agent_socket
+                    if target is None and not self._cut.is_set():
+                        self.stats.dropped_before_agent += 1
+                        continue
                 else:
+                    self._agent_address = address
                     target = self._vehicle_address
                     out = self._vehicle_socket
                 if self._cut.is_set() or target is None:
@@ -305,8 +337,6 @@ __all__ = [
     "RelayStats",
     "TlogMessage",
     "actuating_messages",
-    "free_tcp_port",
-    "free_udp_port",
     "px4_mode_name",
     "read_tlog",
 ]

@@ -3,7 +3,7 @@
 Layout (``out_dir``)::
 
     result.json        versioned, machine-readable summary (schema below, RESULT_SCHEMA_VERSION)
-    trajectory.png     true path and recognitions over the mosaic, with the landmark grid
+    trajectory.png     true path, estimated path and recognitions over the mosaic, with the landmark grid
     camera.mp4         downsampled camera video with the match overlay (when frames were kept)
     ground_truth.csv   time_s, east_m, north_m, up_m, velocities, yaw (the simulator's truth)
     telemetry.tlog     the MAVLink log of the run (sitl mode; copied from the simulator)
@@ -225,12 +225,19 @@ def plot_trajectory(
     truth: Sequence[TruthSample],
     landmarks_enu_m: Sequence[tuple[str, float, float]],
     recognitions_enu_m: Sequence[tuple[float, float]] = (),
+    estimated_enu_m: Sequence[tuple[float, float]] = (),
+    reported_enu_m: Sequence[tuple[float, float]] = (),
     start_id: str,
     goal_id: str,
     background: MosaicBackground | None = None,
     title: str = "",
 ) -> Path:
-    """``trajectory.png``: true path, recognition fixes, the grid, start and goal."""
+    """``trajectory.png``: the paths, recognition fixes, the grid, start and goal.
+
+    Paths (east, north metres): ``truth`` (the simulator's), ``estimated_enu_m`` (the
+    navigator's belief, from vision and dead reckoning) and ``reported_enu_m`` (the vehicle's own
+    position reports, e.g. a real drone's GPS in the tlog; the navigator never sees them).
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -268,6 +275,20 @@ def plot_trajectory(
             zorder=5,
             label="true path",
         )
+    for points, style, colour, label in (
+        (estimated_enu_m, "--", "orange", "estimated path"),
+        (reported_enu_m, ":", "magenta", "reported path (telemetry)"),
+    ):
+        if points:
+            axes.plot(
+                [p[0] for p in points],
+                [p[1] for p in points],
+                style,
+                color=colour,
+                lw=1.1,
+                zorder=5,
+                label=label,
+            )
     if recognitions_enu_m:
         axes.scatter(
             [p[0] for p in recognitions_enu_m],

@@ -2,7 +2,7 @@
 
 A mission says where to fly (world, start and goal landmarks), in which conditions (the
 reference epoch of the satellite tiles and the flight's :class:`~uasnav.perturbation.Perturbation`),
-how (altitude, cruise speed, policy, vision backend) and when to give up (time limit, lost
+how (altitude, cruise speed, policy, vision preset) and when to give up (time limit, lost
 handling, failsafe). Errors name the key, the value and the file (:func:`load_mission`).
 
 The catalog (``uasnav/missions/catalog/*.yaml``, package data) holds named missions;
@@ -11,7 +11,7 @@ The catalog (``uasnav/missions/catalog/*.yaml``, package data) holds named missi
 
 from __future__ import annotations
 
-import re
+import logging
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
@@ -21,8 +21,9 @@ from pydantic import Field, field_validator, model_validator
 from uasnav.config import FrozenModel, apply_overrides, read_yaml, validate_mapping
 from uasnav.errors import ConfigError
 from uasnav.perturbation import CONDITIONS, Perturbation
+from uasnav.world.grid import LANDMARK_ID_FORM, parse_landmark_id
 
-_LANDMARK_ID = re.compile(r"^r\d+c\d+$")
+_log = logging.getLogger(__name__)
 
 Failsafe = Literal["return", "land"]
 #: Faults a test (or a curious user) can inject into a run.
@@ -45,7 +46,13 @@ class PolicySpec(FrozenModel):
 
 
 class VisionSpec(FrozenModel):
-    backend: str = Field(
+    """How the agent recognises landmarks.
+
+    ``preset`` was called ``backend`` until "backend" came to mean where a mission flies
+    (lockstep, SITL, a real drone); the old key is still read, with a deprecation warning.
+    """
+
+    preset: str = Field(
         default="sift",
         min_length=1,
         description="uasnav.vision preset (sift, sift-fast, sift-full, orb, xfeat) or a cascade 'sift>xfeat'",
@@ -63,9 +70,25 @@ class VisionSpec(FrozenModel):
         "frame's ground sample distance (fits of the wrong scale are refused). null: unknown",
     )
 
-    @field_validator("backend")
+    @model_validator(mode="before")
     @classmethod
-    def _known_backend(cls, value: str) -> str:
+    def _renamed_backend(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "backend" in data:
+            if "preset" in data:
+                raise ValueError(
+                    "give vision.preset only: vision.backend is its old name "
+                    f"(got backend={data['backend']!r} and preset={data['preset']!r})"
+                )
+            _log.warning(
+                "mission key vision.backend is deprecated, call it vision.preset (backend=%r)",
+                data["backend"],
+            )
+            data = {("preset" if key == "backend" else key): value for key, value in data.items()}
+        return data
+
+    @field_validator("preset")
+    @classmethod
+    def _known_preset(cls, value: str) -> str:
         from uasnav.errors import VisionError
         from uasnav.vision.recognizer import preset_chain
 
@@ -106,12 +129,23 @@ class SimSpec(FrozenModel):
         le=240.0,
         description="sitl camera frames per second; None: 2 x vision.frame_rate_hz",
     )
-    mavlink_port: int = Field(default=14540, ge=1024, le=65535)
-    gcs_port: int = Field(default=14550, ge=1024, le=65535)
-    camera_port: int = Field(default=0, ge=0, le=65535, description="0 picks a free port")
     gps: bool = Field(default=False, description="GPS-denied by default, as in the paper")
     # Without GPS, PX4 cannot return home: lose the offboard stream -> land (COM_OBL_RC_ACT=4).
     params: dict[str, float] = Field(default_factory=lambda: {"COM_OBL_RC_ACT": 4.0})
+
+    @model_validator(mode="before")
+    @classmethod
+    def _removed_ports(cls, data: Any) -> Any:
+        removed = [
+            k for k in ("mavlink_port", "gcs_port", "camera_port") if isinstance(data, dict) and k in data
+        ]
+        if removed:
+            raise ValueError(
+                f"{', '.join('sim.' + key for key in removed)} no longer exist (they never took effect): "
+                "a SITL mission picks free ports itself; to serve a separate agent, give the simulator its "
+                "ports: python -m uasnav.missions.sim_process --api-port ... --stream-port ..."
+            )
+        return data
 
 
 class FaultSpec(FrozenModel):
@@ -152,8 +186,8 @@ class MissionSpec(FrozenModel):
     @field_validator("start", "goal")
     @classmethod
     def _landmark_id(cls, value: str) -> str:
-        if not _LANDMARK_ID.match(value):
-            raise ValueError("must be a landmark id of the form 'r<row>c<col>', e.g. 'r9c0'")
+        if parse_landmark_id(value) is None:
+            raise ValueError(f"must be a landmark id of the form {LANDMARK_ID_FORM}, e.g. 'r9c0'")
         return value
 
     @field_validator("reference_condition")

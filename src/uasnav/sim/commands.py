@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
-import threading
 from typing import Any
 
+from uasnav import ports
 from uasnav.errors import ConfigError
 
 
@@ -39,8 +38,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="run the SITL simulator headless (PX4-compatible MAVLink + camera stream)",
         description=(
             "Run the simulated quadrotor with a PX4-like autopilot. MAVSDK connects with "
-            "udpin://0.0.0.0:14540 (vehicle sends from 14580), ground stations listen on 14550 "
-            "(vehicle sends from 18570). Stops cleanly on Ctrl-C or SIGTERM."
+            f"udpin://0.0.0.0:{ports.API_CLIENT_PORT} (vehicle sends from {ports.API_VEHICLE_PORT}), "
+            f"ground stations listen on {ports.GCS_CLIENT_PORT} (vehicle sends from "
+            f"{ports.GCS_VEHICLE_PORT}). Stops cleanly on Ctrl-C or SIGTERM."
         ),
     )
     parser.add_argument(
@@ -69,18 +69,18 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.add_argument(
         "--signing-key", default=None, metavar="FILE", help="MAVLink 2 signing key (32 bytes or 64 hex)"
     )
-    parser.add_argument("--bind", default="127.0.0.1", help="address the vehicle binds (default 127.0.0.1)")
+    add_link_arguments(parser)
     parser.add_argument(
-        "--remote", default="127.0.0.1", help="address the vehicle sends to first (default 127.0.0.1)"
+        "--gcs-port",
+        type=_port,
+        default=ports.GCS_CLIENT_PORT,
+        help=f"ground-station port ({ports.GCS_CLIENT_PORT})",
     )
     parser.add_argument(
-        "--api-port", type=_port, default=14540, help="MAVSDK port the vehicle sends to (14540)"
-    )
-    parser.add_argument("--api-local-port", type=_port, default=14580, help="vehicle's API-link port (14580)")
-    parser.add_argument("--gcs-port", type=_port, default=14550, help="ground-station port (14550)")
-    parser.add_argument("--gcs-local-port", type=_port, default=18570, help="vehicle's GCS-link port (18570)")
-    parser.add_argument(
-        "--stream-port", type=_port, default=8090, help="camera MJPEG HTTP port (8090; 0: any free)"
+        "--gcs-local-port",
+        type=_port,
+        default=ports.GCS_VEHICLE_PORT,
+        help=f"vehicle's GCS-link port ({ports.GCS_VEHICLE_PORT})",
     )
     parser.add_argument("--no-camera", action="store_true", help="do not render or stream the camera")
     parser.add_argument(
@@ -121,6 +121,36 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     parser.set_defaults(handler=_run_sim)
 
 
+def add_link_arguments(parser: argparse.ArgumentParser) -> None:
+    """The vehicle's addresses and ports (``uasnav sim`` and ``python -m uasnav.missions.sim_process``)."""
+    parser.add_argument(
+        "--bind", default=ports.LOOPBACK, help=f"address the vehicle binds (default {ports.LOOPBACK})"
+    )
+    parser.add_argument(
+        "--remote",
+        default=ports.LOOPBACK,
+        help=f"address the vehicle sends to first, where MAVSDK listens (default {ports.LOOPBACK})",
+    )
+    parser.add_argument(
+        "--api-port",
+        type=_port,
+        default=ports.API_CLIENT_PORT,
+        help=f"MAVSDK port the vehicle sends to ({ports.API_CLIENT_PORT})",
+    )
+    parser.add_argument(
+        "--api-local-port",
+        type=_port,
+        default=ports.API_VEHICLE_PORT,
+        help=f"vehicle's API-link port ({ports.API_VEHICLE_PORT}; 0: any free)",
+    )
+    parser.add_argument(
+        "--stream-port",
+        type=_port,
+        default=ports.CAMERA_STREAM_PORT,
+        help=f"camera MJPEG HTTP port ({ports.CAMERA_STREAM_PORT}; 0: any free)",
+    )
+
+
 def _parse_params(items: list[str]) -> dict[str, float]:
     out: dict[str, float] = {}
     for item in items:
@@ -134,8 +164,8 @@ def _parse_params(items: list[str]) -> dict[str, float]:
     return out
 
 
-def _start_position(text: str | None, world: str | None) -> tuple[float, float, float]:
-    """ENU start position from ``--start``: a landmark id of the world, or ``east,north`` metres."""
+def _start_position(text: str | None, world: Any) -> tuple[float, float, float]:
+    """ENU start position from ``--start``: a landmark id of the (loaded) world, or ``east,north`` metres."""
     if text is None:
         return (0.0, 0.0, 0.0)
     parts = text.split(",")
@@ -150,13 +180,12 @@ def _start_position(text: str | None, world: str | None) -> tuple[float, float, 
         raise ConfigError(
             f"--start {text!r} names a landmark, which needs --world; or give east,north metres"
         )
-    from uasnav.sim.simulator import resolve_world
-
-    landmark = resolve_world(world).grid.landmark(text)
+    landmark = world.grid.landmark(text)
     return (landmark.center_east_m, landmark.center_north_m, 0.0)
 
 
 def _run_sim(args: argparse.Namespace) -> int:
+    from uasnav.signals import stop_on_signals
     from uasnav.sim.mavlink_endpoint import MavlinkConfig
     from uasnav.sim.px4_params import param_spec
     from uasnav.sim.sensor_noise import TelemetryNoise
@@ -165,9 +194,17 @@ def _run_sim(args: argparse.Namespace) -> int:
     params = _parse_params(args.param)
     for name in params:
         param_spec(name)  # unknown names fail here, with the valid ones listed
-    start_enu_m = _start_position(args.start, args.world)
+    world = world_dir = None
+    if args.world is not None:
+        # Resolved (and, for a preset, built) once: the simulator gets the loaded world.
+        from uasnav.world.cache import resolve_world
+        from uasnav.world.folder import load_world
+
+        world_dir = resolve_world(args.world, progress=True)
+        world = load_world(world_dir)
+    start_enu_m = _start_position(args.start, world)
     config = SimConfig(
-        world=args.world,
+        world=None if world_dir is None else str(world_dir),
         condition=args.condition,
         airframe=args.airframe,
         speed_factor=args.speed,
@@ -192,44 +229,32 @@ def _run_sim(args: argparse.Namespace) -> int:
         params=params,
         telemetry_noise=TelemetryNoise() if args.telemetry_noise else None,
     )
-    stop = threading.Event()
-
-    def on_signal(signum: int, frame: object) -> None:
-        stop.set()
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        with Simulator(config) as sim:
-            print(
-                f"uasnav sim: {config.airframe} at {sim.georef.latitude_deg:.6f}, {sim.georef.longitude_deg:.6f}"
-                f"; gps {'on' if config.gps else 'off'}; speed x{config.speed_factor:g}"
-                f"; renderer {sim.scene.renderer if sim.camera is not None else 'none'}"
-            )
-            urls = sim.urls()
-            for name, url in urls.items():
-                print(f"  {name:14s} {url}")
-            if "mavsdk" in urls:
-                print(f'  MAVSDK:   Mavsdk(...).add_any_connection("{urls["mavsdk"]}")')
-            if "gcs" in urls:
-                print(
-                    f"  MAVProxy: mavproxy.py --master={urls['gcs']}   (QGroundControl: UDP {args.gcs_port})"
-                )
-            if "camera_stream" in urls:
-                print(f'  OpenCV:   cv2.VideoCapture("{urls["camera_stream"]}")')
-            if sim.tlog is not None:
-                print(f"  {'logs':14s} {sim.tlog.path.parent}")
-            print("Ctrl-C to stop.", flush=True)
-            duration = args.duration if args.duration is None or math.isfinite(args.duration) else None
-            sim.run(duration, stop=stop)
-            stats = sim.endpoint.stats if sim.endpoint is not None else None
-        if stats is not None:
-            print(
-                f"uasnav sim: stopped at t={sim.time_s:.1f} s; {stats.commands_handled} commands, "
-                f"{stats.rejected_signature} unsigned/badly signed packets dropped",
-                flush=True,
-            )
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+    with stop_on_signals() as stop, Simulator(config, world=world) as sim:
+        print(
+            f"uasnav sim: {config.airframe} at {sim.georef.latitude_deg:.6f}, {sim.georef.longitude_deg:.6f}"
+            f"; gps {'on' if config.gps else 'off'}; speed x{config.speed_factor:g}"
+            f"; renderer {sim.scene.renderer if sim.camera is not None else 'none'}"
+        )
+        urls = sim.urls()
+        for name, url in urls.items():
+            print(f"  {name:14s} {url}")
+        if "mavsdk" in urls:
+            print(f'  MAVSDK:   Mavsdk(...).add_any_connection("{urls["mavsdk"]}")')
+        if "gcs" in urls:
+            print(f"  MAVProxy: mavproxy.py --master={urls['gcs']}   (QGroundControl: UDP {args.gcs_port})")
+        if "camera_stream" in urls:
+            print(f'  OpenCV:   cv2.VideoCapture("{urls["camera_stream"]}")')
+        if sim.tlog is not None:
+            print(f"  {'logs':14s} {sim.tlog.path.parent}")
+        print("Ctrl-C to stop.", flush=True)
+        duration = args.duration if args.duration is None or math.isfinite(args.duration) else None
+        sim.run(duration, stop=stop)
+        stats = sim.endpoint.stats if sim.endpoint is not None else None
+    if stats is not None:
+        print(
+            f"uasnav sim: stopped at t={sim.time_s:.1f} s; {stats.commands_handled} commands, "
+            f"{stats.rejected_signature} unsigned/badly signed packets dropped",
+            flush=True,
+        )
     sys.stdout.flush()
     return 0

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from uasnav import ports
 from uasnav.config import FrozenModel
 from uasnav.errors import ConfigError
 from uasnav.frames import GeoReference, enu_from_ned, flu_from_frd, yaw_enu_from_ned
@@ -80,13 +81,13 @@ _BODY_FRAMES = {M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_B
 class MavlinkConfig(FrozenModel):
     """Addresses and ports of the two links (PX4 SITL defaults, loopback only)."""
 
-    bind_host: str = "127.0.0.1"
-    remote_host: str = "127.0.0.1"
-    api_local_port: int = 14580
-    api_remote_port: int = 14540
+    bind_host: str = ports.LOOPBACK
+    remote_host: str = ports.LOOPBACK
+    api_local_port: int = ports.API_VEHICLE_PORT
+    api_remote_port: int = ports.API_CLIENT_PORT
     gcs_enabled: bool = True
-    gcs_local_port: int = 18570
-    gcs_remote_port: int = 14550
+    gcs_local_port: int = ports.GCS_VEHICLE_PORT
+    gcs_remote_port: int = ports.GCS_CLIENT_PORT
     max_datagrams_per_poll: int = 256
 
     def model_post_init(self, __context: object) -> None:
@@ -134,6 +135,19 @@ class EndpointStats:
     @property
     def bad_packets(self) -> int:
         return sum(s.bad_packets for s in self.links.values())
+
+
+@dataclass(frozen=True)
+class _RecentCommand:
+    """The last copy of one sender's command: enough to tell a retransmission from a repeat."""
+
+    #: the command's parameters, frame and encoding (repr'd: NaN equals NaN)
+    fingerprint: tuple[object, ...]
+    #: link time it arrived
+    link_time_s: float
+    outcome: CommandOutcome
+    #: the vehicle state it left behind (armed, mode, mission item)
+    state_key: object
 
 
 @dataclass(frozen=True)
@@ -185,10 +199,8 @@ class VehicleEndpoint:
         self._mission = MissionProtocol(commander)
         self._state: VehicleState | None = None
         self._reported: VehicleState | None = None  # what telemetry says (noisy when configured)
-        # (sender sysid, compid, command) -> (parameters, link time, outcome, vehicle state after)
-        self._recent_commands: dict[
-            tuple[int, int, int], tuple[tuple[object, ...], float, CommandOutcome, object]
-        ] = {}
+        # (sender sysid, compid, command) -> its last copy
+        self._recent_commands: dict[tuple[int, int, int], _RecentCommand] = {}
         self._last_heartbeat_key: tuple[bool, Px4Mode] | None = None
         self._links: list[_Link] = []
         raw = self._log_raw if tlog is not None else None
@@ -420,17 +432,17 @@ class VehicleEndpoint:
         # (e.g. take-off again after arming) runs again.
         if (
             previous is not None
-            and previous[0] == fingerprint
-            and now - previous[1] <= DUPLICATE_WINDOW_S
-            and previous[3] == self._state_key()
+            and previous.fingerprint == fingerprint
+            and now - previous.link_time_s <= DUPLICATE_WINDOW_S
+            and previous.state_key == self._state_key()
         ):
-            outcome = previous[2]
+            outcome = previous.outcome
             self.stats.duplicate_commands += 1
-            self._recent_commands[key] = (fingerprint, now, outcome, previous[3])
+            self._recent_commands[key] = _RecentCommand(fingerprint, now, outcome, previous.state_key)
             follow_up = None
         else:
             outcome, follow_up = self._run_command(entry, cmd)
-            self._recent_commands[key] = (fingerprint, now, outcome, self._state_key())
+            self._recent_commands[key] = _RecentCommand(fingerprint, now, outcome, self._state_key())
             self.stats.commands_handled += 1
         ack = entry.link.mav.command_ack_encode(cmd.command, int(outcome.result), 0, 0, client[0], client[1])
         self._send(entry, ack)

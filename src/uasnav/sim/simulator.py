@@ -9,7 +9,8 @@ ticks with it. Camera frames (at the camera rate, simulation time) and ground-tr
 Two ways to run:
 
 * **lockstep** (in-process): :meth:`Simulator.step` / :meth:`Simulator.advance` /
-  :meth:`Simulator.render_frame`, as fast as the CPU allows and deterministic for a seed;
+  :meth:`Simulator.render_frame`, as fast as the CPU allows and deterministic for a seed
+  (``render_on_demand``: the camera renders only in :meth:`Simulator.render_frame`);
 * **real time**: :meth:`Simulator.run` (blocking) or :meth:`Simulator.start` (a background
   thread), paced at ``speed_factor`` x real time for MAVLink clients.
 
@@ -31,7 +32,7 @@ import numpy as np
 from pydantic import Field
 
 from uasnav.config import FrozenModel
-from uasnav.errors import ConfigError, SimError, UasnavError
+from uasnav.errors import ConfigError, SimError
 from uasnav.frames import GeoReference, yaw_enu_from_ned
 from uasnav.sim.clock import LockstepClock, RealTimeClock
 from uasnav.sim.commander import Commander
@@ -74,6 +75,11 @@ class SimConfig(FrozenModel):
     camera: bool = True
     camera_rate_hz: float = Field(
         default=20.0, gt=0.0, le=240.0, description="frames rendered per simulated second"
+    )
+    render_on_demand: bool = Field(
+        default=False,
+        description="the camera renders only when asked (render_frame), never on its own clock; "
+        "lockstep runs, where the agent asks for each frame it processes",
     )
     stream_port: int | None = Field(
         default=None, ge=0, le=65535, description="MJPEG server port; None: no server"
@@ -121,37 +127,6 @@ def control_limits_from_params(params: ParamStore) -> ControlLimits:
     )
 
 
-def resolve_world(name_or_dir: str) -> Any:
-    """A :class:`uasnav.world.World` from a folder, or a preset built once into the user cache."""
-    from uasnav.world import build_world, load_preset, load_world, preset_names
-    from uasnav.world.builder import stale_reason
-
-    path = Path(name_or_dir).expanduser()
-    if path.is_dir():
-        world = load_world(path)
-        reason = stale_reason(world)
-        if reason is not None:
-            logger.warning("world %s was %s; rebuild it for the current appearance", path, reason)
-        return world
-    if name_or_dir in preset_names():
-        cache = Path.home() / ".cache" / "uasnav" / "worlds" / name_or_dir
-        spec = load_preset(name_or_dir)
-        if cache.is_dir():
-            try:
-                world = load_world(cache)
-                reason = stale_reason(world, spec)
-                if reason is None:
-                    return world
-            except UasnavError as error:
-                reason = str(error)
-            logger.info("rebuilding world preset %s in %s (%s)", name_or_dir, cache, reason)
-        build_world(spec, cache, overwrite=True, progress=True)
-        return load_world(cache)
-    raise ConfigError(
-        f"--world {name_or_dir!r} is neither a world folder nor a preset; presets: {', '.join(preset_names())}"
-    )
-
-
 class Simulator:
     """See the module docstring. ``world`` may be passed already loaded (tests, sweeps)."""
 
@@ -170,7 +145,10 @@ class Simulator:
         seeds = np.random.SeedSequence(config.seed).spawn(3)  # vehicle, camera, telemetry noise
 
         if world is None and config.world is not None:
-            world = resolve_world(config.world)
+            from uasnav.world.cache import resolve_world
+            from uasnav.world.folder import load_world
+
+            world = load_world(resolve_world(config.world, progress=True))
         self.world = world
         self.georef = (
             world.georef
@@ -334,7 +312,11 @@ class Simulator:
             self.cycles += 1
             if isinstance(self._clock, LockstepClock):
                 self._clock.pace(state.time_s)  # lockstep: link time is simulation time
-            if self.camera is not None and state.time_s + 1e-9 >= self._next_frame_s:
+            if (
+                self.camera is not None
+                and not self.config.render_on_demand
+                and state.time_s + 1e-9 >= self._next_frame_s
+            ):
                 period_s = 1.0 / self.camera.config.rate_hz
                 self._next_frame_s = state.time_s + period_s
                 clock = self._clock
@@ -500,4 +482,4 @@ class Simulator:
         self.close()
 
 
-__all__ = ["SimConfig", "Simulator", "control_limits_from_params", "resolve_world"]
+__all__ = ["SimConfig", "Simulator", "control_limits_from_params"]

@@ -56,7 +56,20 @@ ALL_DIRECTIONS: tuple[Direction, ...] = (
     Direction.SOUTH_WEST,
 )
 
-_ID_PATTERN = re.compile(r"^r(\d+)c(\d+)$")
+#: The one landmark-id format, ``r<row>c<col>`` (mission files are checked against it too).
+LANDMARK_ID_PATTERN = re.compile(r"^r(\d+)c(\d+)$")
+LANDMARK_ID_FORM = "'r<row>c<col>'"
+
+
+def landmark_id(row: int, col: int) -> str:
+    """The id of the landmark at ``row``, ``col``: ``r3c7``."""
+    return f"r{row}c{col}"
+
+
+def parse_landmark_id(text: str) -> tuple[int, int] | None:
+    """``(row, col)`` of a landmark id, or None when ``text`` is not of the form ``r<row>c<col>``."""
+    match = LANDMARK_ID_PATTERN.match(text)
+    return None if match is None else (int(match.group(1)), int(match.group(2)))
 
 
 @dataclass(frozen=True)
@@ -69,7 +82,7 @@ class Landmark:
 
     @property
     def id(self) -> str:
-        return f"r{self.row}c{self.col}"
+        return landmark_id(self.row, self.col)
 
     @property
     def center_enu_m(self) -> tuple[float, float]:
@@ -107,12 +120,12 @@ class LandmarkGrid:
     def landmark(self, key: int | str) -> Landmark:
         """Landmark by index (int) or id (``"r3c7"``); a ConfigError names bad keys."""
         if isinstance(key, str):
-            match = _ID_PATTERN.match(key)
-            if match is None:
+            parsed = parse_landmark_id(key)
+            if parsed is None:
                 if key.isdigit():
                     return self.landmark(int(key))
-                raise ConfigError(f"landmark id {key!r} is not of the form 'r<row>c<col>' (e.g. 'r0c0')")
-            row, col = int(match.group(1)), int(match.group(2))
+                raise ConfigError(f"landmark id {key!r} is not of the form {LANDMARK_ID_FORM} (e.g. 'r0c0')")
+            row, col = parsed
             if not (0 <= row < self.rows and 0 <= col < self.cols):
                 raise ConfigError(
                     f"landmark {key!r} is outside the {self.rows} x {self.cols} grid "
@@ -163,4 +176,14 @@ class LandmarkGrid:
         return math.hypot(direction.d_col * self.spacing_east_m, direction.d_row * self.spacing_north_m)
 
 
-__all__ = ["ALL_DIRECTIONS", "CARDINAL_DIRECTIONS", "Direction", "Landmark", "LandmarkGrid"]
+__all__ = [
+    "ALL_DIRECTIONS",
+    "CARDINAL_DIRECTIONS",
+    "LANDMARK_ID_FORM",
+    "LANDMARK_ID_PATTERN",
+    "Direction",
+    "Landmark",
+    "LandmarkGrid",
+    "landmark_id",
+    "parse_landmark_id",
+]

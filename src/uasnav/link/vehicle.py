@@ -1,8 +1,8 @@
 """The `Vehicle` protocol: what the agent may ask of a multirotor, and what it may read back.
 
-Two adapters implement it: :class:`~uasnav.agent.mavsdk_vehicle.MavsdkVehicle` (MAVSDK over any
+Two adapters implement it: :class:`~uasnav.link.mavsdk_vehicle.MavsdkVehicle` (MAVSDK over any
 MAVLink link: the simulator's UDP port or a real PX4 drone) and
-:class:`~uasnav.agent.sim_vehicle.SimVehicle` (in-process, lockstep with the simulator).
+:class:`~uasnav.missions.sim_vehicle.SimVehicle` (in-process, lockstep with the simulator).
 
 The telemetry deliberately has **no horizontal position**: the navigator flies by the camera
 alone, as in the paper. Commands are velocities in the local NED frame with a compass yaw
@@ -111,6 +111,16 @@ class Vehicle(Protocol):
 
     def telemetry(self) -> Telemetry:
         """The latest snapshot (never blocks)."""
+        ...
+
+    def telemetry_at(self, time_s: float, *, on_vehicle_clock: bool = False) -> Telemetry:
+        """The latest snapshot with attitude and altitude as they were at ``time_s`` (never blocks).
+
+        A frame is recognised some 100 ms after it was taken; the tilt correction of its fix needs
+        the attitude of that moment. ``time_s`` is on the agent's clock (:meth:`now_s`), or on the
+        vehicle's own clock with ``on_vehicle_clock`` (a camera that stamps frames with it, as the
+        simulator's stream does). An adapter without history returns :meth:`telemetry`.
+        """
         ...
 
     def now_s(self) -> float:

@@ -1,4 +1,4 @@
-"""`MavsdkVehicle`: the :class:`~uasnav.agent.vehicle.Vehicle` protocol over MAVSDK 4.x.
+"""`MavsdkVehicle`: the :class:`~uasnav.link.vehicle.Vehicle` protocol over MAVSDK 4.x.
 
 Uses the synchronous API of PyPI ``mavsdk`` 4.x (ctypes over libcmavsdk; no mavsdk_server, no
 gRPC). Every request goes through the ``*_async`` twin with a callback, and the caller waits on
@@ -26,10 +26,11 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
-from uasnav.agent.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
 from uasnav.errors import ConfigError, LinkError
+from uasnav.link.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
 
 _log = logging.getLogger(__name__)
 
@@ -98,6 +99,21 @@ def validate_connection_url(url: str) -> str:
     return url
 
 
+@dataclass(frozen=True)
+class AttitudeSample:
+    """One attitude report, kept so that a frame's fix uses the attitude it was taken at."""
+
+    #: ``time.monotonic()`` when the report arrived (the agent's clock)
+    arrival_time_s: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_ned_rad: float
+    #: the latest altitude report at that moment (m above home)
+    altitude_m: float
+    #: the vehicle's own timestamp of the report (ATTITUDE time_boot_ms); NaN when absent
+    vehicle_time_s: float
+
+
 class _Pending:
     """One outstanding MAVSDK request: the callback stores the result and wakes the waiter."""
 
@@ -131,8 +147,7 @@ class MavsdkVehicle:
         self._battery = math.nan
         self._last_update_s = math.nan
         self._subscriptions: list[tuple[Callable[[Any], None], Any]] = []
-        # (monotonic time, roll, pitch, yaw, altitude, vehicle time): the attitude a frame was taken at.
-        self._history: deque[tuple[float, float, float, float, float, float]] = deque(maxlen=400)
+        self._history: deque[AttitudeSample] = deque(maxlen=400)
         self.velocity_rate_hz = velocity_rate_hz
 
     # --- connection ------------------------------------------------------------------------------
@@ -204,7 +219,7 @@ class MavsdkVehicle:
             vehicle_time_s = float(value.timestamp_us) / 1e6 if value.timestamp_us else math.nan
             with self._lock:
                 self._rpy_rad = rpy
-                self._history.append((time.monotonic(), *rpy, self._altitude_m, vehicle_time_s))
+                self._history.append(AttitudeSample(time.monotonic(), *rpy, self._altitude_m, vehicle_time_s))
 
         def on_battery(value: Any, user_data: Any = None) -> None:
             remaining = float(value.remaining_percent)
@@ -264,35 +279,29 @@ class MavsdkVehicle:
                 battery_remaining=self._battery,
             )
 
-    def telemetry_at(self, time_s: float) -> Telemetry:
-        """The latest snapshot, with attitude and altitude as they were at ``time_s`` (monotonic).
+    def telemetry_at(self, time_s: float, *, on_vehicle_clock: bool = False) -> Telemetry:
+        """The latest snapshot, with attitude and altitude from the report nearest ``time_s``.
 
-        A frame is processed some 100 ms after it was taken; the tilt correction of its match
-        must use the attitude of that moment, not of now.
+        ``time_s`` is ``time.monotonic()`` (a frame's arrival), or, with ``on_vehicle_clock``, the
+        vehicle's clock (ATTITUDE's time_boot_ms): exact for frames the camera stamps with it
+        (the simulator's stream).
         """
-        return self._telemetry_near(time_s, 0)
-
-    def telemetry_at_vehicle_time(self, vehicle_time_s: float) -> Telemetry:
-        """As :meth:`telemetry_at`, for a time on the vehicle's clock (ATTITUDE's time_boot_ms).
-
-        Exact for frames the camera stamps with the vehicle's clock (the simulator's stream).
-        """
-        return self._telemetry_near(vehicle_time_s, 5)
-
-    def _telemetry_near(self, time_s: float, column: int) -> Telemetry:
         current = self.telemetry()
         with self._lock:
-            samples = [s for s in self._history if math.isfinite(s[column])]
+            if on_vehicle_clock:
+                samples = [(s.vehicle_time_s, s) for s in self._history if math.isfinite(s.vehicle_time_s)]
+            else:
+                samples = [(s.arrival_time_s, s) for s in self._history]
         if not samples:
             return current
-        best = min(samples, key=lambda sample: abs(sample[column] - time_s))
+        _, best = min(samples, key=lambda pair: abs(pair[0] - time_s))
         return dataclasses.replace(
             current,
-            roll_rad=best[1],
-            pitch_rad=best[2],
-            yaw_ned_rad=best[3],
-            heading_ned_rad=best[3],
-            altitude_m=best[4],
+            roll_rad=best.roll_rad,
+            pitch_rad=best.pitch_rad,
+            yaw_ned_rad=best.yaw_ned_rad,
+            heading_ned_rad=best.yaw_ned_rad,
+            altitude_m=best.altitude_m,
         )
 
     def now_s(self) -> float:
@@ -421,4 +430,4 @@ class MavsdkVehicle:
         self._action_request("disarm", timeout_s=timeout_s)
 
 
-__all__ = ["MavsdkVehicle", "validate_connection_url"]
+__all__ = ["AttitudeSample", "MavsdkVehicle", "validate_connection_url"]

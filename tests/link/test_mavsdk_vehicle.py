@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import math
+import socket
 import time
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
-from uasnav.agent.mavsdk_vehicle import MavsdkVehicle, validate_connection_url
-from uasnav.agent.vehicle import FlightMode, LandedState, VelocityCommand
 from uasnav.errors import ConfigError, LinkError
-from uasnav.missions.mavlink_relay import free_udp_port
+from uasnav.link.mavsdk_vehicle import MavsdkVehicle, validate_connection_url
+from uasnav.link.vehicle import FlightMode, LandedState, VelocityCommand
 
 
 def test_connection_urls_are_validated() -> None:
@@ -28,12 +28,14 @@ def test_connection_urls_are_validated() -> None:
 
 
 def test_connect_without_a_vehicle_times_out_within_its_deadline() -> None:
-    vehicle = MavsdkVehicle(f"udpin://127.0.0.1:{free_udp_port()}")
-    started = time.monotonic()
-    with pytest.raises(LinkError, match="no autopilot heartbeat") as info:
-        vehicle.connect(timeout_s=1.5)
-    elapsed = time.monotonic() - started
-    vehicle.close()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as silent:
+        silent.bind(("127.0.0.1", 0))  # a bound port where nothing answers
+        vehicle = MavsdkVehicle(f"udpout://127.0.0.1:{silent.getsockname()[1]}")
+        started = time.monotonic()
+        with pytest.raises(LinkError, match="no autopilot heartbeat") as info:
+            vehicle.connect(timeout_s=1.5)
+        elapsed = time.monotonic() - started
+        vehicle.close()
     assert 1.4 <= elapsed < 4.0
     assert info.value.result == "NO_SYSTEM"
 
@@ -43,16 +45,17 @@ def sim_vehicle() -> Iterator[tuple[Any, MavsdkVehicle]]:
     sim_mod = pytest.importorskip("uasnav.sim.simulator")
     from uasnav.sim.mavlink_endpoint import MavlinkConfig
 
-    port = free_udp_port()
     config = sim_mod.SimConfig(
         world=None,
         camera=False,
         gps=False,
         speed_factor=3.0,
-        mavlink=MavlinkConfig(api_local_port=free_udp_port(), api_remote_port=port, gcs_enabled=False),
+        # The vehicle binds any free port; MAVSDK sends to it first (udpout) and is answered.
+        mavlink=MavlinkConfig(api_local_port=0, gcs_enabled=False),
     )
     sim = sim_mod.Simulator(config).start()
-    vehicle = MavsdkVehicle(f"udpin://127.0.0.1:{port}")
+    assert sim.endpoint is not None
+    vehicle = MavsdkVehicle(f"udpout://127.0.0.1:{sim.endpoint.api_port}")
     try:
         vehicle.connect(timeout_s=20.0)
         yield sim, vehicle

@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from uasnav.agent.frame_source import CallableFrameSource, VideoCaptureSource, iterate_frames
 from uasnav.errors import ConfigError, LinkError
+from uasnav.link.frame_source import CallableFrameSource, VideoCaptureSource, iterate_frames
 
 camera_stream = pytest.importorskip("uasnav.sim.camera_stream")
 from uasnav.sim.state import Frame  # noqa: E402
@@ -98,7 +98,7 @@ def test_callable_source_and_iteration() -> None:
 
 
 def test_mjpeg_source_gets_the_newest_frame_with_the_vehicle_timestamp() -> None:
-    from uasnav.agent.frame_source import MjpegStreamSource, open_frame_source
+    from uasnav.link.frame_source import MjpegStreamSource, open_frame_source
 
     server = camera_stream.CameraStreamServer(port=0).start()
     stop = threading.Event()

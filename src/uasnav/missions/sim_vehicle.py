@@ -1,5 +1,5 @@
-"""`SimVehicle`: the :class:`~uasnav.agent.vehicle.Vehicle` protocol in-process, lockstep with
-the simulator.
+"""`SimVehicle`: the :class:`~uasnav.link.vehicle.Vehicle` protocol in-process, lockstep with
+the :class:`~uasnav.sim.simulator.Simulator`.
 
 Commands go straight to the simulator's PX4-like commander (the same mode machine, offboard
 admission and failsafes that MAVLink clients meet), and :meth:`SimVehicle.wait` advances the
@@ -10,20 +10,19 @@ Like MAVSDK, the adapter re-sends the current offboard setpoint every control cy
 velocity control is active; :meth:`SimVehicle.cut_link` stops that stream and the telemetry
 (the link-loss fault), after which the commander's offboard-loss failsafe engages on its own.
 
-Telemetry exposes no horizontal position, exactly like :class:`MavsdkVehicle`; the runner reads
-the simulator's ground truth separately, for evaluation only.
+Telemetry exposes no horizontal position, exactly like :class:`~uasnav.link.mavsdk_vehicle.MavsdkVehicle`;
+the lockstep backend reads the simulator's ground truth separately, for evaluation only.
 
-This module never imports :mod:`uasnav.sim` (the agent package must not depend on the
-simulator): the lockstep runner hands it the simulator and the commander's setpoint type.
+It lives in :mod:`uasnav.missions` because it imports both sides: the agent's link protocol and
+the simulator (``tests/test_architecture.py``: only missions may).
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from typing import Any
+from collections.abc import Callable
 
-from uasnav.agent.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
 from uasnav.errors import ConfigError, LinkError
 from uasnav.frames import (
     enu_from_ned,
@@ -31,42 +30,45 @@ from uasnav.frames import (
     quat_ned_frd_from_enu_flu,
     yaw_enu_from_ned,
 )
+from uasnav.link.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
+from uasnav.sim.commander import CommandOutcome, OffboardSetpoint
+from uasnav.sim.flight_modes import LandedState as SimLandedState
+from uasnav.sim.flight_modes import Px4Mode
+from uasnav.sim.simulator import Simulator
 
 _log = logging.getLogger(__name__)
 
-_MODE_NAMES = {
-    "MANUAL": FlightMode.MANUAL,
-    "ALTCTL": FlightMode.ALTCTL,
-    "POSCTL": FlightMode.POSCTL,
-    "AUTO_READY": FlightMode.READY,
-    "AUTO_TAKEOFF": FlightMode.TAKEOFF,
-    "AUTO_LOITER": FlightMode.HOLD,
-    "AUTO_MISSION": FlightMode.MISSION,
-    "AUTO_RTL": FlightMode.RETURN,
-    "AUTO_LAND": FlightMode.LAND,
-    "ACRO": FlightMode.ACRO,
-    "OFFBOARD": FlightMode.OFFBOARD,
-    "STABILIZED": FlightMode.STABILIZED,
+#: PX4 modes as the agent's link reports them (what MAVSDK decodes from the same custom_mode).
+FLIGHT_MODES: dict[Px4Mode, FlightMode] = {
+    Px4Mode.MANUAL: FlightMode.MANUAL,
+    Px4Mode.ALTCTL: FlightMode.ALTCTL,
+    Px4Mode.POSCTL: FlightMode.POSCTL,
+    Px4Mode.AUTO_READY: FlightMode.READY,
+    Px4Mode.AUTO_TAKEOFF: FlightMode.TAKEOFF,
+    Px4Mode.AUTO_LOITER: FlightMode.HOLD,
+    Px4Mode.AUTO_MISSION: FlightMode.MISSION,
+    Px4Mode.AUTO_RTL: FlightMode.RETURN,
+    Px4Mode.AUTO_LAND: FlightMode.LAND,
+    Px4Mode.ACRO: FlightMode.ACRO,
+    Px4Mode.OFFBOARD: FlightMode.OFFBOARD,
+    Px4Mode.STABILIZED: FlightMode.STABILIZED,
 }
-_LANDED_NAMES = {
-    "UNDEFINED": LandedState.UNKNOWN,
-    "ON_GROUND": LandedState.ON_GROUND,
-    "IN_AIR": LandedState.IN_AIR,
-    "TAKEOFF": LandedState.TAKING_OFF,
-    "LANDING": LandedState.LANDING,
+_LANDED_STATES: dict[SimLandedState, LandedState] = {
+    SimLandedState.UNDEFINED: LandedState.UNKNOWN,
+    SimLandedState.ON_GROUND: LandedState.ON_GROUND,
+    SimLandedState.IN_AIR: LandedState.IN_AIR,
+    SimLandedState.TAKEOFF: LandedState.TAKING_OFF,
+    SimLandedState.LANDING: LandedState.LANDING,
 }
 
 
 class SimVehicle:
-    """A vehicle that is the in-process :class:`uasnav.sim.simulator.Simulator` (lockstep)."""
+    """A vehicle that is the in-process :class:`~uasnav.sim.simulator.Simulator` (lockstep)."""
 
-    def __init__(self, simulator: Any, *, setpoint_type: Any) -> None:
+    def __init__(self, simulator: Simulator) -> None:
         self.sim = simulator
         self.commander = simulator.commander
-        # The commander's OffboardSetpoint record and its Px4Mode enum (taken from the instance).
-        self._setpoint_type = setpoint_type
-        self._modes = type(simulator.commander.mode)
-        self._setpoint: Any = None
+        self._setpoint: OffboardSetpoint | None = None
         self._streaming = False
         self._link_cut = False
         self._frozen: Telemetry | None = None
@@ -107,7 +109,7 @@ class SimVehicle:
         for _ in range(cycles):
             self._cycle()
 
-    def _wait_until(self, condition: Any, timeout_s: float, what: str) -> None:
+    def _wait_until(self, condition: Callable[[], bool], timeout_s: float, what: str) -> None:
         deadline = self.now_s() + timeout_s
         while not condition():
             if self.now_s() >= deadline:
@@ -144,8 +146,8 @@ class SimVehicle:
             time_s=state.time_s,
             connected=True,
             armed=status.armed,
-            flight_mode=_MODE_NAMES.get(status.mode.name, FlightMode.UNKNOWN),
-            landed_state=_LANDED_NAMES.get(status.landed_state.name, LandedState.UNKNOWN),
+            flight_mode=FLIGHT_MODES.get(status.mode, FlightMode.UNKNOWN),
+            landed_state=_LANDED_STATES.get(status.landed_state, LandedState.UNKNOWN),
             altitude_m=state.position_enu_m[2] - status.home_enu_m[2],
             heading_ned_rad=yaw,
             roll_rad=roll,
@@ -154,9 +156,14 @@ class SimVehicle:
             battery_remaining=state.battery_remaining,
         )
 
+    def telemetry_at(self, time_s: float, *, on_vehicle_clock: bool = False) -> Telemetry:
+        """The current telemetry: in lockstep a frame is rendered and recognised while simulated
+        time stands still, so the attitude at the frame's time is the one now."""
+        return self.telemetry()
+
     # --- commands ---------------------------------------------------------------------------------
 
-    def _check(self, name: str, outcome: Any) -> None:
+    def _check(self, name: str, outcome: CommandOutcome) -> None:
         self.commands_sent += 1
         if self._link_cut:
             raise LinkError(f"{name}: the link to the vehicle is down", result="CONNECTION_ERROR")
@@ -186,13 +193,13 @@ class SimVehicle:
 
     def start_velocity_control(self, *, timeout_s: float = 5.0) -> None:
         yaw_ned = self.telemetry().yaw_ned_rad
-        self._setpoint = self._setpoint_type(
+        self._setpoint = OffboardSetpoint(
             velocity_enu_m_s=(0.0, 0.0, 0.0), yaw_enu_rad=yaw_enu_from_ned(yaw_ned)
         )
         self._streaming = True
         # PX4 admits offboard only once setpoints stream (> 2 Hz): stream a few cycles first.
         self.wait(0.2)
-        self._check("offboard start", self.commander.set_mode(self._modes["OFFBOARD"]))
+        self._check("offboard start", self.commander.set_mode(Px4Mode.OFFBOARD))
         self._wait_until(
             lambda: self.telemetry().flight_mode is FlightMode.OFFBOARD, timeout_s, "the offboard mode"
         )
@@ -203,7 +210,7 @@ class SimVehicle:
         east, north, up = (
             float(v) for v in enu_from_ned((command.north_m_s, command.east_m_s, command.down_m_s))
         )
-        self._setpoint = self._setpoint_type(
+        self._setpoint = OffboardSetpoint(
             velocity_enu_m_s=(east, north, up), yaw_enu_rad=yaw_enu_from_ned(command.yaw_ned_rad)
         )
         self.commands_sent += 1
@@ -213,7 +220,7 @@ class SimVehicle:
 
     def hold(self, *, timeout_s: float = 5.0) -> None:
         self._leave_offboard()
-        self._check("hold", self.commander.set_mode(self._modes["AUTO_LOITER"]))
+        self._check("hold", self.commander.set_mode(Px4Mode.AUTO_LOITER))
 
     def land(self, *, timeout_s: float = 5.0) -> None:
         self._leave_offboard()
@@ -224,4 +231,4 @@ class SimVehicle:
         self._check("return", self.commander.return_to_launch())
 
 
-__all__ = ["SimVehicle"]
+__all__ = ["FLIGHT_MODES", "SimVehicle"]

@@ -1,0 +1,84 @@
+"""What the navigator needs from recognition and from the policy, declared as typed protocols.
+
+A **sighting** is one decision about one frame: which landmark the vehicle is over, where it is
+relative to that landmark's centre (metres east and north), how sure the decision is, and the
+evidence per candidate. :class:`uasnav.vision.records.Recognition` fits it as it is; so does a
+fused decision over several frames or recognisers, which is how an evidence filter plugs in
+between the recognizer and the navigator without the navigator changing.
+
+A **sighting recognizer** answers for a frame against candidate landmarks (``recognise``) or
+against all of them (``relocalise``); :class:`~uasnav.agent.vision_link.VisionRecognizer`
+adapts :mod:`uasnav.vision`. Its name is not the vision package's ``LandmarkRecognizer``: that
+class matches landmark ids, this protocol takes grid landmarks and telemetry-aware context.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+
+from uasnav.world.grid import Direction, Landmark
+
+
+class CandidateMatch(Protocol):
+    """One candidate landmark's evidence (``uasnav.vision.records.MatchResult`` fits).
+
+    ``offset_east_m`` / ``offset_north_m``: where the vehicle (the image centre of a nadir camera)
+    is relative to the landmark's centre, in metres; NaN when the match gave no position.
+    ``confidence`` in [0, 1]: the score the decision ranked candidates by.
+    """
+
+    @property
+    def landmark_id(self) -> str: ...
+
+    @property
+    def offset_east_m(self) -> float: ...
+
+    @property
+    def offset_north_m(self) -> float: ...
+
+    @property
+    def confidence(self) -> float: ...
+
+
+class Sighting(Protocol):
+    """A decision about one frame (``uasnav.vision.records.Recognition`` fits).
+
+    ``best`` is the chosen landmark's match (the navigator's fix comes from its offsets);
+    ``results`` every candidate's match in the order asked; ``confidence`` the decision's.
+    """
+
+    @property
+    def landmark_id(self) -> str: ...
+
+    @property
+    def best(self) -> CandidateMatch: ...
+
+    @property
+    def results(self) -> Sequence[CandidateMatch]: ...
+
+    @property
+    def confidence(self) -> float: ...
+
+
+class SightingRecognizer(Protocol):
+    """Recognition against candidate landmarks, and global relocalisation over all of them.
+
+    ``image_bgr`` is ``uint8 [H, W, 3]``. None means the frame was not recognised: the navigator
+    then never commands motion from it.
+    """
+
+    def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> Sighting | None: ...
+
+    def relocalise(self, image_bgr: np.ndarray) -> Sighting | None: ...
+
+
+class DirectionPolicy(Protocol):
+    """The next move on the landmark grid (``uasnav.agent.policy.Policy`` fits)."""
+
+    def act(self, landmark_index: int, goal_index: int) -> Direction: ...
+
+
+__all__ = ["CandidateMatch", "DirectionPolicy", "Sighting", "SightingRecognizer"]
