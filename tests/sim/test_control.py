@@ -13,7 +13,7 @@ from uasnav.errors import ConfigError, SimError
 from uasnav.sim import control as ctl
 from uasnav.sim import dynamics as dyn
 from uasnav.sim.airframe import CF2X, STANDARD_GRAVITY_M_S2, X500
-from uasnav.sim.state import ControlLimits, TrajectorySetpoint
+from uasnav.sim.state import ControlLimits, TrajectorySetpoint, VehicleState
 
 NAN = math.nan
 GAINS = ctl.ControlGains()
@@ -227,17 +227,17 @@ def test_rate_pid_torque_includes_inertia_and_gyroscopic_terms() -> None:
 
 def test_controller_idles_when_armed_without_setpoint() -> None:
     c = ctl.CascadedController(X500)
-    state = (
-        (0.0, 0.0, 0.1),
-        (0.0, 0.0, 0.0),
-        (0.0, 0.0, 0.0),
-        (1.0, 0.0, 0.0, 0.0),
-        LEVEL,
-        (0.0,) * 3,
-        (0.0,) * 3,
+    level = VehicleState(
+        time_s=0.0,
+        position_enu_m=(0.0, 0.0, 0.1),
+        velocity_enu_m_s=(0.0, 0.0, 0.0),
+        quat_enu_flu_wxyz=(1.0, 0.0, 0.0, 0.0),
+        angular_velocity_flu_rad_s=(0.0, 0.0, 0.0),
     )
-    cmd = c.update(None, *state, True)  # type: ignore[arg-type]
+    cmd = c.update(None, dataclasses.replace(level, on_ground=True))
     assert cmd == (X500.idle_rotor_speed_rad_s,) * 4
-    cmd = c.update(TrajectorySetpoint(velocity_enu_m_s=(0.0, 0.0, 0.0)), *state, False)  # type: ignore[arg-type]
+    cmd = c.update(
+        TrajectorySetpoint(velocity_enu_m_s=(0.0, 0.0, 0.0)), dataclasses.replace(level, on_ground=False)
+    )
     thrust = sum(X500.k_thrust_n_per_rad2_s2 * w * w for w in cmd)
     assert thrust == pytest.approx(X500.weight_n, rel=1e-9)

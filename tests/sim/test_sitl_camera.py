@@ -92,7 +92,7 @@ def test_sim_cli_start_position_from_landmark_or_metres(small_world) -> None:
     assert _start_position(None, None) == (0.0, 0.0, 0.0)
     assert _start_position("20,-15", None) == (20.0, -15.0, 0.0)
     landmark = small_world.grid.landmark("r0c1")
-    assert _start_position("r0c1", str(small_world.root)) == pytest.approx(
+    assert _start_position("r0c1", small_world) == pytest.approx(
         (landmark.center_east_m, landmark.center_north_m, 0.0)
     )
     with pytest.raises(ConfigError, match="needs --world"):
@@ -100,4 +100,4 @@ def test_sim_cli_start_position_from_landmark_or_metres(small_world) -> None:
     with pytest.raises(ConfigError, match="two numbers"):
         _start_position("a,b", None)
     with pytest.raises(ConfigError, match="r<row>c<col>"):
-        _start_position("north", str(small_world.root))
+        _start_position("north", small_world)

@@ -17,7 +17,8 @@ import numpy as np
 from uasnav.errors import SimError
 from uasnav.link.frame_source import CallableFrameSource
 from uasnav.missions.backend import MissionBackend, MissionLink, VehicleFailsafe
-from uasnav.missions.sim_vehicle import FLIGHT_MODES, SimVehicle
+from uasnav.missions.px4_modes import FLIGHT_MODES
+from uasnav.missions.sim_vehicle import SimVehicle
 from uasnav.sim.simulator import SimConfig, Simulator
 
 #: how long the failsafe watch lets the vehicle's own failsafe play out (simulated seconds)

@@ -39,33 +39,20 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from uasnav import ports
 from uasnav.errors import LinkError
+from uasnav.missions.px4_modes import FLIGHT_MODES
+from uasnav.sim.flight_modes import Px4Mode
 
 _log = logging.getLogger(__name__)
-
-# PX4 custom_mode main/sub -> our flight-mode names (mavlink-vehicle.md §1.2).
-_PX4_MODES = {
-    (1, 0): "manual",
-    (2, 0): "altctl",
-    (3, 0): "posctl",
-    (4, 1): "ready",
-    (4, 2): "takeoff",
-    (4, 3): "hold",
-    (4, 4): "mission",
-    (4, 5): "return",
-    (4, 6): "land",
-    (5, 0): "acro",
-    (6, 0): "offboard",
-    (7, 0): "stabilized",
-}
-
 
 FAILSAFE_TEXT_PREFIX = "Failsafe activated: "
 
 
 def px4_mode_name(custom_mode: int) -> str:
-    main = (custom_mode >> 16) & 0xFF
-    sub = (custom_mode >> 24) & 0xFF
-    return _PX4_MODES.get((main, sub), _PX4_MODES.get((main, 0), f"unknown({main},{sub})"))
+    """The flight-mode name (a :class:`~uasnav.link.vehicle.FlightMode` value) of a PX4 HEARTBEAT ``custom_mode``."""
+    mode = Px4Mode.from_custom_mode(custom_mode)
+    if mode is None:
+        return f"unknown({(custom_mode >> 16) & 0xFF},{(custom_mode >> 24) & 0xFF})"
+    return FLIGHT_MODES[mode].value
 
 
 @dataclass
@@ -165,7 +152,7 @@ class MavlinkRelay:
         except Exception:  # a malformed datagram is forwarded as is; only the tap skips it
             return
         for message in messages:
-            if message.get_srcComponent() != 1:
+            if message.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1:
                 continue
             if message.get_type() == "STATUSTEXT":
                 text = str(message.text)
@@ -179,7 +166,7 @@ class MavlinkRelay:
             if message.get_type() != "HEARTBEAT":
                 continue
             mode = px4_mode_name(int(message.custom_mode))
-            armed = bool(message.base_mode & 128)
+            armed = bool(message.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
             if mode != self.vehicle_mode or armed != self.vehicle_armed:
                 with self._lock:
                     self.vehicle_mode, self.vehicle_armed = mode, armed
@@ -289,16 +276,16 @@ def read_tlog(path: Path) -> list[TlogMessage]:
 #: Messages from a ground station that make the vehicle do something (what --dry-run must never send).
 ACTUATING_COMMANDS = frozenset(
     {
-        16,  # NAV_WAYPOINT
-        20,  # NAV_RETURN_TO_LAUNCH
-        21,  # NAV_LAND
-        22,  # NAV_TAKEOFF
-        176,  # DO_SET_MODE
-        178,  # DO_CHANGE_SPEED
-        179,  # DO_SET_HOME
-        192,  # DO_REPOSITION
-        300,  # MISSION_START
-        400,  # COMPONENT_ARM_DISARM
+        mavlink2.MAV_CMD_NAV_WAYPOINT,
+        mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+        mavlink2.MAV_CMD_NAV_LAND,
+        mavlink2.MAV_CMD_NAV_TAKEOFF,
+        mavlink2.MAV_CMD_DO_SET_MODE,
+        mavlink2.MAV_CMD_DO_CHANGE_SPEED,
+        mavlink2.MAV_CMD_DO_SET_HOME,
+        mavlink2.MAV_CMD_DO_REPOSITION,
+        mavlink2.MAV_CMD_MISSION_START,
+        mavlink2.MAV_CMD_COMPONENT_ARM_DISARM,
     }
 )
 ACTUATING_MESSAGES = frozenset(
@@ -319,7 +306,7 @@ def actuating_messages(messages: list[TlogMessage], *, vehicle_system: int = 1) 
     """Messages not from the vehicle that would command it (arm, modes, setpoints, missions)."""
     found = []
     for item in messages:
-        if item.source_system == vehicle_system and item.source_component == 1:
+        if item.source_system == vehicle_system and item.source_component == mavlink2.MAV_COMP_ID_AUTOPILOT1:
             continue
         if item.type in ACTUATING_MESSAGES or (
             item.type in ("COMMAND_LONG", "COMMAND_INT")

@@ -31,35 +31,12 @@ from uasnav.frames import (
     yaw_enu_from_ned,
 )
 from uasnav.link.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
+from uasnav.missions.px4_modes import FLIGHT_MODES, LANDED_STATES
 from uasnav.sim.commander import CommandOutcome, OffboardSetpoint
-from uasnav.sim.flight_modes import LandedState as SimLandedState
 from uasnav.sim.flight_modes import Px4Mode
 from uasnav.sim.simulator import Simulator
 
 _log = logging.getLogger(__name__)
-
-#: PX4 modes as the agent's link reports them (what MAVSDK decodes from the same custom_mode).
-FLIGHT_MODES: dict[Px4Mode, FlightMode] = {
-    Px4Mode.MANUAL: FlightMode.MANUAL,
-    Px4Mode.ALTCTL: FlightMode.ALTCTL,
-    Px4Mode.POSCTL: FlightMode.POSCTL,
-    Px4Mode.AUTO_READY: FlightMode.READY,
-    Px4Mode.AUTO_TAKEOFF: FlightMode.TAKEOFF,
-    Px4Mode.AUTO_LOITER: FlightMode.HOLD,
-    Px4Mode.AUTO_MISSION: FlightMode.MISSION,
-    Px4Mode.AUTO_RTL: FlightMode.RETURN,
-    Px4Mode.AUTO_LAND: FlightMode.LAND,
-    Px4Mode.ACRO: FlightMode.ACRO,
-    Px4Mode.OFFBOARD: FlightMode.OFFBOARD,
-    Px4Mode.STABILIZED: FlightMode.STABILIZED,
-}
-_LANDED_STATES: dict[SimLandedState, LandedState] = {
-    SimLandedState.UNDEFINED: LandedState.UNKNOWN,
-    SimLandedState.ON_GROUND: LandedState.ON_GROUND,
-    SimLandedState.IN_AIR: LandedState.IN_AIR,
-    SimLandedState.TAKEOFF: LandedState.TAKING_OFF,
-    SimLandedState.LANDING: LandedState.LANDING,
-}
 
 
 class SimVehicle:
@@ -147,7 +124,7 @@ class SimVehicle:
             connected=True,
             armed=status.armed,
             flight_mode=FLIGHT_MODES.get(status.mode, FlightMode.UNKNOWN),
-            landed_state=_LANDED_STATES.get(status.landed_state, LandedState.UNKNOWN),
+            landed_state=LANDED_STATES.get(status.landed_state, LandedState.UNKNOWN),
             altitude_m=state.position_enu_m[2] - status.home_enu_m[2],
             heading_ned_rad=yaw,
             roll_rad=roll,
@@ -231,4 +208,4 @@ class SimVehicle:
         self._check("return", self.commander.return_to_launch())
 
 
-__all__ = ["FLIGHT_MODES", "SimVehicle"]
+__all__ = ["SimVehicle"]

@@ -14,7 +14,10 @@ cascaded flight controller, the way PX4's commander + navigator + flight tasks d
   vehicle has no GPS.
 * **Failsafes:** offboard loss (``COM_OF_LOSS_T`` -> ``COM_OBL_RC_ACT``), data-link loss
   (``COM_DL_LOSS_T`` -> ``NAV_DLL_ACT``), geofence (``GF_MAX_HOR_DIST``/``GF_MAX_VER_DIST`` ->
-  ``GF_ACTION``), battery (``BAT_CRIT_THR``/``BAT_EMERGEN_THR`` -> ``COM_LOW_BAT_ACT``).
+  ``GF_ACTION``), battery (``BAT_CRIT_THR``/``BAT_EMERGEN_THR`` -> ``COM_LOW_BAT_ACT``): decided
+  by the pure :func:`~uasnav.sim.failsafes.check_failsafes`, applied here.
+* **Land detector** (:class:`~uasnav.sim.land_detector.LandDetector`) and **mission progress**
+  (:class:`~uasnav.sim.mission_progress.MissionProgress`) in their own modules.
 
 Two clocks: guidance runs on simulation time (``VehicleState.time_s``); the timeouts that
 judge the *link* (setpoint stream rate, offboard loss, data-link loss) run on ``link_time_s``,
@@ -27,11 +30,14 @@ Single-threaded by design: the simulator calls every method from its loop thread
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
+
+from pymavlink.dialects.v20 import common as mavlink2
 
 from uasnav.errors import SimError
 from uasnav.frames import (
@@ -40,9 +46,18 @@ from uasnav.frames import (
     euler_rpy_from_quat_wxyz,
     yaw_enu_from_ned,
 )
+from uasnav.sim.failsafes import (
+    FailsafeAction,
+    FailsafeEngage,
+    FailsafeLatches,
+    FailsafeStatus,
+    check_failsafes,
+)
 from uasnav.sim.flight_modes import CommandResult, LandedState, MissionState, Px4Mode, Severity
 from uasnav.sim.guidance import advance_carrot, braking_point_enu_m, landing_descent_m_s
-from uasnav.sim.mission_items import ACCEPTED_FRAMES, NAV_COMMANDS, MavCmd, MissionItem
+from uasnav.sim.land_detector import LandDetector, LandEvent
+from uasnav.sim.mission_items import NAV_COMMANDS, MavCmd, MissionItem
+from uasnav.sim.mission_progress import MissionProgress, check_mission
 from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.state import TrajectorySetpoint, VehicleState
 
@@ -54,12 +69,6 @@ NAN3: Vec3 = (NAN, NAN, NAN)
 
 # Offboard is admitted when a setpoint arrived within this window (PX4: "> 2 Hz").
 OFFBOARD_STREAM_WINDOW_S = 0.5
-# Land detector (PX4's multicopter land detector, simplified to what the truth offers).
-LANDED_HEIGHT_M = 0.15
-TAKEN_OFF_HEIGHT_M = 0.5
-LANDED_VZ_M_S = 0.25
-LANDED_VXY_M_S = 0.5
-LANDED_TRIGGER_S = 0.4
 # Guidance.
 CARROT_MAX_LEAD_M = 4.0
 TAKEOFF_ALT_ACCEPT_M = 0.3
@@ -68,13 +77,6 @@ MISSION_MAX_INSTANT_ITEMS = 1000  # bound on "do" items consumed in one cycle
 # Global targets farther than this from the world origin are refused (a typo, not a flight).
 MAX_TARGET_DISTANCE_M = 50_000.0
 MAX_TARGET_HEIGHT_M = 10_000.0
-
-MAV_MISSION_ACCEPTED = 0
-MAV_MISSION_UNSUPPORTED_FRAME = 3
-MAV_MISSION_NO_SPACE = 4
-MAV_MISSION_DENIED = 14
-MAV_MISSION_INVALID_PARAM5_X = 11
-MAX_MISSION_ITEMS = 2000
 
 
 @dataclass(frozen=True)
@@ -145,16 +147,6 @@ class _Goal:
     speed_m_s: float = NAN
 
 
-@dataclass
-class _MissionProgress:
-    items: list[MissionItem] = field(default_factory=list)
-    current: int = 0
-    state: MissionState = MissionState.NO_MISSION
-    speed_m_s: float = NAN
-    hold_until_s: float = NAN  # end of a waypoint's hold time, NaN when not holding
-    takeoff_first: bool = False  # the vehicle was landed when the mission started
-
-
 @dataclass(frozen=True)
 class CommanderStatus:
     """What telemetry reports about the commander (a snapshot)."""
@@ -192,7 +184,7 @@ class Commander:
         self.gps_enabled = gps_enabled
         self.armed = False
         self.mode = Px4Mode.AUTO_LOITER
-        self.landed = True
+        self.land_detector = LandDetector(landed=True)
         self.failsafe: str | None = None
         self._state = initial_state
         self._time_s = initial_state.time_s
@@ -211,19 +203,21 @@ class Commander:
         self._rtl_loiter_until_s = NAN
         self._offboard: OffboardSetpoint | None = None
         self._offboard_time_s = -math.inf  # link time of the last accepted setpoint
-        self._mission = _MissionProgress()
+        self._mission = MissionProgress()
         self._global_xy_cache: dict[tuple[int, int], tuple[float, float]] = {}
         self._arm_time_s = NAN
         self._took_off = False
-        self._landed_candidate_s = 0.0
         self._landed_since_s = NAN
         self._gcs_heartbeat_s = NAN
-        self._link_lost = False
-        self._geofence_breached = False
-        self._battery_level = 0  # 0 ok, 1 low, 2 critical, 3 emergency (highest reported)
+        self._failsafe_latches = FailsafeLatches()
         self._speed_override_m_s = NAN
 
     # --- read-only views --------------------------------------------------------------------
+
+    @property
+    def landed(self) -> bool:
+        """The land detector's verdict."""
+        return self.land_detector.landed
 
     @property
     def landed_state(self) -> LandedState:
@@ -330,12 +324,9 @@ class Commander:
             self._rtl_loiter_until_s = NAN
             self._hold_yaw_enu_rad = self._yaw_enu(state)
         elif mode is Px4Mode.AUTO_MISSION:
-            self._mission.state = MissionState.ACTIVE
-            self._mission.hold_until_s = NAN
-            self._mission.takeoff_first = self.landed
-        leaving_mission = previous is Px4Mode.AUTO_MISSION and mode is not Px4Mode.AUTO_MISSION
-        if leaving_mission and self._mission.state is MissionState.ACTIVE:
-            self._mission.state = MissionState.PAUSED
+            self._mission.start(landed=self.landed)
+        if previous is Px4Mode.AUTO_MISSION and mode is not Px4Mode.AUTO_MISSION:
+            self._mission.pause()
         if previous is not mode:
             logger.info("mode %s -> %s", previous.name, mode.name)
 
@@ -363,8 +354,7 @@ class Commander:
         self._took_off = not self.landed
         self._landed_since_s = NAN
         self.home_enu_m = self._state.position_enu_m
-        self._geofence_breached = False
-        self._battery_level = 0
+        self._failsafe_latches = FailsafeLatches()  # a new flight: every failsafe may act again
         if self._mission.state is MissionState.COMPLETE:
             self._set_mission_current(0)
             self._mission.state = MissionState.NOT_STARTED
@@ -542,31 +532,22 @@ class Commander:
         """A ground station or API client heartbeat arrived (data-link alive)."""
         self._gcs_heartbeat_s = link_time_s
         self._link_time_s = max(self._link_time_s, link_time_s)
-        if self._link_lost:
-            self._link_lost = False
+        if self._failsafe_latches.link_lost:
+            self._failsafe_latches = dataclasses.replace(self._failsafe_latches, link_lost=False)
             self._say(Severity.INFO, "Data link regained")
 
     # --- missions -----------------------------------------------------------------------------
 
     def set_mission(self, items: list[MissionItem]) -> int:
-        """Store an uploaded mission; returns a MAV_MISSION_RESULT (0 accepted)."""
-        if len(items) > MAX_MISSION_ITEMS:
-            return MAV_MISSION_NO_SPACE
-        for item in items:
-            if item.frame not in ACCEPTED_FRAMES and item.command in NAV_COMMANDS:
-                return MAV_MISSION_UNSUPPORTED_FRAME
-            positioned = item.has_position and item.command in NAV_COMMANDS
-            if positioned and not self._global_target_ok(item.latitude_deg, item.longitude_deg):
-                return MAV_MISSION_INVALID_PARAM5_X
+        """Store an uploaded mission; returns a MAV_MISSION_RESULT (MAV_MISSION_ACCEPTED: stored)."""
+        result = check_mission(items, self._global_target_ok)
+        if result != mavlink2.MAV_MISSION_ACCEPTED:
+            return result
         if self.mode is Px4Mode.AUTO_MISSION and self.armed and not self.landed:
             self._enter(Px4Mode.AUTO_LOITER)
-        self._mission = _MissionProgress(
-            items=list(items),
-            current=0,
-            state=MissionState.NOT_STARTED if items else MissionState.NO_MISSION,
-        )
+        self._mission = MissionProgress.uploaded(items)
         self._events.append(MissionCurrentChanged(0))
-        return MAV_MISSION_ACCEPTED
+        return result
 
     def clear_mission(self) -> None:
         self.set_mission([])
@@ -580,8 +561,7 @@ class Commander:
         return ACCEPTED
 
     def _set_mission_current(self, seq: int) -> None:
-        self._mission.current = seq
-        self._mission.hold_until_s = NAN
+        self._mission.set_current(seq)
         self._events.append(MissionCurrentChanged(seq))
 
     def start_mission(self, first_seq: int | None = None) -> CommandOutcome:
@@ -611,20 +591,12 @@ class Commander:
         return self._setpoint(state, dt_s)
 
     def _update_land_detector(self, state: VehicleState, dt_s: float) -> None:
-        height = self._height_m(state)
-        vx, vy, vz = state.velocity_enu_m_s
-        if self.landed:
-            if height > TAKEN_OFF_HEIGHT_M and not state.on_ground:
-                self.landed = False
-                self._landed_candidate_s = 0.0
-                if self.armed:
-                    self._took_off = True
-            return
-        resting = (state.on_ground or height < LANDED_HEIGHT_M) and abs(vz) < LANDED_VZ_M_S
-        resting = resting and math.hypot(vx, vy) < LANDED_VXY_M_S
-        self._landed_candidate_s = self._landed_candidate_s + dt_s if resting else 0.0
-        if self._landed_candidate_s >= LANDED_TRIGGER_S:
-            self.landed = True
+        event = self.land_detector.update(
+            self._height_m(state), state.velocity_enu_m_s, state.on_ground, dt_s
+        )
+        if event is LandEvent.TOOK_OFF and self.armed:
+            self._took_off = True
+        elif event is LandEvent.LANDED:
             self._landed_since_s = self._time_s
             self._say(Severity.INFO, "Landing detected")
 
@@ -646,84 +618,32 @@ class Commander:
             if delay > 0 and self._time_s - self._arm_time_s >= delay:
                 self._disarm("Disarmed by auto preflight disarming")
 
-    def _failsafe_to(self, action: str, reason: str) -> None:
-        """Engage a failsafe: ``action`` in {"hold", "return", "land", "disarm"}."""
-        if action == "return" and not self.gps_enabled:
-            action = "land"
-        if action == "disarm" and not self.landed:
-            action = "land"
+    def _engage_failsafe(self, action: FailsafeAction, reason: str) -> None:
+        """Engage a failsafe ``action`` (already resolved for this vehicle: see failsafes.py)."""
         self.failsafe = reason
-        self._say(Severity.CRITICAL, f"Failsafe activated: {reason}, {action}")
-        if action == "hold":
-            self._enter(Px4Mode.AUTO_LOITER)
-        elif action == "return":
-            self._enter(Px4Mode.AUTO_RTL)
-        elif action == "land":
-            self._enter(Px4Mode.AUTO_LAND)
-        elif action == "disarm":
+        self._say(Severity.CRITICAL, f"Failsafe activated: {reason}, {action.value}")
+        if action is FailsafeAction.DISARM:
             self._disarm("Disarmed by failsafe")
+        elif action.mode is not None:
+            self._enter(action.mode)
 
     def _check_failsafes(self, state: VehicleState) -> None:
-        p = self.params
-        # Offboard setpoint loss.
-        if self.mode is Px4Mode.OFFBOARD:
-            loss_s = p.get("COM_OF_LOSS_T")
-            if self._link_time_s - self._offboard_time_s > loss_s:
-                loss_action = {3: "return", 4: "land", 6: "land", 7: "disarm"}.get(
-                    p.get_int("COM_OBL_RC_ACT"), "hold"
-                )
-                self._failsafe_to(loss_action, "offboard setpoints lost")
-        in_flight = not self.landed
-        # Data-link loss (only once a link has been seen, only in flight, as PX4).
-        dll = p.get_int("NAV_DLL_ACT")
-        if (
-            dll in (1, 2, 3)
-            and in_flight
-            and not self._link_lost
-            and math.isfinite(self._gcs_heartbeat_s)
-            and self._link_time_s - self._gcs_heartbeat_s > p.get("COM_DL_LOSS_T")
-        ):
-            self._link_lost = True
-            if self.mode not in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL):
-                self._failsafe_to({1: "hold", 2: "return", 3: "land"}[dll], "data link lost")
-        # Geofence.
-        max_hor, max_ver = p.get("GF_MAX_HOR_DIST"), p.get("GF_MAX_VER_DIST")
-        pos, home = state.position_enu_m, self.home_enu_m
-        outside = (max_hor > 0 and math.hypot(pos[0] - home[0], pos[1] - home[1]) > max_hor) or (
-            max_ver > 0 and pos[2] - home[2] > max_ver
+        status = FailsafeStatus(
+            mode=self.mode,
+            landed=self.landed,
+            gps_enabled=self.gps_enabled,
+            link_time_s=self._link_time_s,
+            offboard_time_s=self._offboard_time_s,
+            gcs_heartbeat_s=self._gcs_heartbeat_s,
+            home_enu_m=self.home_enu_m,
         )
-        if outside and in_flight and not self._geofence_breached:
-            self._geofence_breached = True
-            fence_action = {2: "hold", 3: "return", 5: "land"}.get(p.get_int("GF_ACTION"))
-            if fence_action is None:
-                if p.get_int("GF_ACTION") == 1:
-                    self._say(Severity.WARNING, "Geofence violated")
-            elif self.mode not in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL):
-                self._failsafe_to(fence_action, "geofence violated")
-        elif not outside:
-            self._geofence_breached = False
-        # Battery.
-        remaining = state.battery_remaining
-        level = 0
-        if remaining < p.get("BAT_EMERGEN_THR"):
-            level = 3
-        elif remaining < p.get("BAT_CRIT_THR"):
-            level = 2
-        elif remaining < p.get("BAT_LOW_THR"):
-            level = 1
-        if level > self._battery_level:
-            self._battery_level = level
-            names = {1: "low", 2: "critical", 3: "emergency"}
-            act = p.get_int("COM_LOW_BAT_ACT")
-            action: str | None = None
-            if in_flight and act == 2 and level >= 2:
-                action = "land"
-            elif in_flight and act == 3:
-                action = "return" if level == 2 else "land" if level == 3 else None
-            if action is None or (action == "return" and self.mode is Px4Mode.AUTO_RTL):
-                self._say(Severity.WARNING, f"Battery {names[level]}: {remaining:.0%} remaining")
-            elif self.mode is not Px4Mode.AUTO_LAND:
-                self._failsafe_to(action, f"battery {names[level]} ({remaining:.0%})")
+        check = check_failsafes(self.params, status, state, self._failsafe_latches)
+        self._failsafe_latches = check.latches
+        for decision in check.decisions:
+            if isinstance(decision, FailsafeEngage):
+                self._engage_failsafe(decision.action, decision.reason)
+            else:
+                self._say(Severity.WARNING, decision.text)
 
     # --- setpoint generation ----------------------------------------------------------------
 
@@ -894,7 +814,7 @@ class Commander:
     def _mission_advance(self) -> None:
         mission = self._mission
         self._mission_reached(mission.current)
-        if mission.current + 1 >= len(mission.items):
+        if mission.on_last_item:
             mission.state = MissionState.COMPLETE
             self._say(Severity.INFO, "Mission finished, loitering")
             self._enter(Px4Mode.AUTO_LOITER)

@@ -48,7 +48,7 @@ from uasnav.sim.dynamics import (
     wrench_from_thrusts,
     yaw_from_rotation_matrix,
 )
-from uasnav.sim.state import ControlLimits, TrajectorySetpoint
+from uasnav.sim.state import ControlLimits, TrajectorySetpoint, VehicleState
 
 _MIN_VERTICAL_ACCEL_FRACTION = 0.1  # PX4's MPC_THR_MIN-like floor: always push up a little
 DEFAULT_MAX_POSITION_RATE_HZ = 100.0  # outer loops: PX4 runs them at its estimator rate, 50-100 Hz
@@ -365,7 +365,8 @@ def _saturation_sign(demanded: float, achieved: float) -> int:
 class CascadedController:
     """Sequences the laws at their rates and holds the integrators and held heading.
 
-    Call :meth:`update` once per physics tick with the true state; it returns commanded rotor
+    Call :meth:`update` once per physics tick with the true state (a :class:`VehicleState`, its
+    body rates' finite difference included); it returns commanded rotor
     speeds (rad/s, motors 0..3). ``setpoint=None`` while armed means idle (PX4: armed, no
     thrust demanded); integrators are cleared while landed and not asked to climb, as PX4 does.
     """
@@ -434,22 +435,13 @@ class CascadedController:
         self.torque_saturation: tuple[int, int, int] = (0, 0, 0)
         self._active = False
 
-    def update(
-        self,
-        setpoint: TrajectorySetpoint | None,
-        position_enu_m: Vec3,
-        velocity_enu_m_s: Vec3,
-        acceleration_enu_m_s2: Vec3,
-        quat_wxyz: Quat,
-        rotation_world_from_body: Mat3,
-        rate_flu_rad_s: Vec3,
-        angular_accel_flu_rad_s2: Vec3,
-        on_ground: bool,
-    ) -> Vec4:
-        """Commanded rotor speeds (rad/s) for this physics tick."""
+    def update(self, setpoint: TrajectorySetpoint | None, state: VehicleState) -> Vec4:
+        """Commanded rotor speeds (rad/s) for this physics tick, from the true ``state``."""
         tick = self.tick
         self.tick = tick + 1
-        r = rotation_world_from_body
+        q = state.quat_enu_flu_wxyz
+        r = rotation_matrix_from_quat(q[0], q[1], q[2], q[3])
+        on_ground = state.on_ground
         if setpoint is None:
             # Armed idle: rotors at idle, controller re-initialised on the current heading.
             if self._active:
@@ -464,19 +456,26 @@ class CascadedController:
             tick = 0
             self.tick = 1
         if tick % self.position_every == 0:
-            self._outer(setpoint, position_enu_m, velocity_enu_m_s, acceleration_enu_m_s2, r, on_ground)
+            self._outer(
+                setpoint,
+                state.position_enu_m,
+                state.velocity_enu_m_s,
+                state.acceleration_enu_m_s2,
+                r,
+                on_ground,
+            )
         if tick % self.attitude_every == 0:
             dt = self.dt_s * self.attitude_every
             self.rate_sp_flu_rad_s = rate_setpoint(
-                self.gains, quat_wxyz, r, self.attitude_sp_wxyz, self.yaw_rate_ff_rad_s
+                self.gains, q, r, self.attitude_sp_wxyz, self.yaw_rate_ff_rad_s
             )
             if on_ground and self.thrust_sp_n < self.airframe.weight_n:
                 self.rate_integral_rad_s2 = (0.0, 0.0, 0.0)
             torque, self.rate_integral_rad_s2 = torque_setpoint(
                 self.gains,
                 self.airframe.inertia_kg_m2,
-                rate_flu_rad_s,
-                angular_accel_flu_rad_s2,
+                state.angular_velocity_flu_rad_s,
+                state.angular_acceleration_flu_rad_s2,
                 self.rate_sp_flu_rad_s,
                 self.rate_integral_rad_s2,
                 dt,

@@ -3,11 +3,16 @@
 PX4 packs its mode into HEARTBEAT ``custom_mode`` as ``main_mode << 16 | sub_mode << 24``
 (``px4_custom_mode.h``); MAVSDK decodes it back into its ``FlightMode``. ``DO_SET_MODE`` carries
 the same (main, sub) pair in param2/param3.
+
+The MAVLink enumerations below take their values from pymavlink's common dialect (never copied
+by hand): named members where the code reads them, MAVLink's numbers on the wire.
 """
 
 from __future__ import annotations
 
 from enum import Enum, IntEnum
+
+from pymavlink.dialects.v20 import common as mavlink2
 
 
 class Px4Mode(Enum):
@@ -64,46 +69,46 @@ class Px4Mode(Enum):
 class LandedState(IntEnum):
     """MAV_LANDED_STATE."""
 
-    UNDEFINED = 0
-    ON_GROUND = 1
-    IN_AIR = 2
-    TAKEOFF = 3
-    LANDING = 4
+    UNDEFINED = mavlink2.MAV_LANDED_STATE_UNDEFINED
+    ON_GROUND = mavlink2.MAV_LANDED_STATE_ON_GROUND
+    IN_AIR = mavlink2.MAV_LANDED_STATE_IN_AIR
+    TAKEOFF = mavlink2.MAV_LANDED_STATE_TAKEOFF
+    LANDING = mavlink2.MAV_LANDED_STATE_LANDING
 
 
 class CommandResult(IntEnum):
     """MAV_RESULT."""
 
-    ACCEPTED = 0
-    TEMPORARILY_REJECTED = 1
-    DENIED = 2
-    UNSUPPORTED = 3
-    FAILED = 4
-    IN_PROGRESS = 5
+    ACCEPTED = mavlink2.MAV_RESULT_ACCEPTED
+    TEMPORARILY_REJECTED = mavlink2.MAV_RESULT_TEMPORARILY_REJECTED
+    DENIED = mavlink2.MAV_RESULT_DENIED
+    UNSUPPORTED = mavlink2.MAV_RESULT_UNSUPPORTED
+    FAILED = mavlink2.MAV_RESULT_FAILED
+    IN_PROGRESS = mavlink2.MAV_RESULT_IN_PROGRESS
 
 
 class MissionState(IntEnum):
     """MISSION_STATE (MISSION_CURRENT.mission_state, a MAVLink 2 extension)."""
 
-    UNKNOWN = 0
-    NO_MISSION = 1
-    NOT_STARTED = 2
-    ACTIVE = 3
-    PAUSED = 4
-    COMPLETE = 5
+    UNKNOWN = mavlink2.MISSION_STATE_UNKNOWN
+    NO_MISSION = mavlink2.MISSION_STATE_NO_MISSION
+    NOT_STARTED = mavlink2.MISSION_STATE_NOT_STARTED
+    ACTIVE = mavlink2.MISSION_STATE_ACTIVE
+    PAUSED = mavlink2.MISSION_STATE_PAUSED
+    COMPLETE = mavlink2.MISSION_STATE_COMPLETE
 
 
 class Severity(IntEnum):
     """MAV_SEVERITY for STATUSTEXT."""
 
-    EMERGENCY = 0
-    ALERT = 1
-    CRITICAL = 2
-    ERROR = 3
-    WARNING = 4
-    NOTICE = 5
-    INFO = 6
-    DEBUG = 7
+    EMERGENCY = mavlink2.MAV_SEVERITY_EMERGENCY
+    ALERT = mavlink2.MAV_SEVERITY_ALERT
+    CRITICAL = mavlink2.MAV_SEVERITY_CRITICAL
+    ERROR = mavlink2.MAV_SEVERITY_ERROR
+    WARNING = mavlink2.MAV_SEVERITY_WARNING
+    NOTICE = mavlink2.MAV_SEVERITY_NOTICE
+    INFO = mavlink2.MAV_SEVERITY_INFO
+    DEBUG = mavlink2.MAV_SEVERITY_DEBUG
 
 
 __all__ = ["CommandResult", "LandedState", "MissionState", "Px4Mode", "Severity"]

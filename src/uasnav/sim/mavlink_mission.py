@@ -18,8 +18,9 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from uasnav.sim.commander import MAX_MISSION_ITEMS, Commander
+from uasnav.sim.commander import Commander
 from uasnav.sim.mission_items import GLOBAL_FRAMES, MissionItem, deg_e7
+from uasnav.sim.mission_progress import MAX_MISSION_ITEMS
 
 logger = logging.getLogger(__name__)
 

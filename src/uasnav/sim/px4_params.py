@@ -19,14 +19,16 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from enum import IntEnum
 
+from pymavlink.dialects.v20 import common as mavlink2
+
 from uasnav.errors import ConfigError
 
 
 class ParamType(IntEnum):
     """MAV_PARAM_TYPE values PX4 uses."""
 
-    INT32 = 6
-    REAL32 = 9
+    INT32 = mavlink2.MAV_PARAM_TYPE_INT32
+    REAL32 = mavlink2.MAV_PARAM_TYPE_REAL32
 
 
 @dataclass(frozen=True)

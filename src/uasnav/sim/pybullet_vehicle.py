@@ -290,17 +290,7 @@ class PyBulletQuadrotor:
 
     def _tick(self, setpoint: TrajectorySetpoint | None, armed: bool) -> None:
         if armed:
-            command = self.controller.update(
-                setpoint,
-                self._position,
-                self._velocity,
-                self._acceleration,
-                self._quat_wxyz,
-                self._r,
-                self._rate_b,
-                self._angular_accel_b,
-                self._on_ground,
-            )
+            command = self.controller.update(setpoint, self.state)
             self._was_armed = True
         else:
             if self._was_armed:
@@ -400,6 +390,7 @@ class PyBulletQuadrotor:
             battery_voltage_v=self.battery.voltage_v,
             battery_remaining=self.battery.charge_fraction,
             battery_current_a=self.battery.current_a,
+            angular_acceleration_flu_rad_s2=self._angular_accel_b,
         )
 
     @property

@@ -30,6 +30,8 @@ class VehicleState:
     battery_voltage_v: float = NAN
     battery_remaining: float = 1.0  # fraction 0..1
     battery_current_a: float = NAN
+    #: finite difference of the body rates over the last physics tick (what a gyro-derivative sees)
+    angular_acceleration_flu_rad_s2: Vec3 = (0.0, 0.0, 0.0)
 
     @property
     def altitude_m(self) -> float:

@@ -1,0 +1,298 @@
+"""PX4's failsafes as one pure function: :func:`check_failsafes` (params, status, state) -> decisions.
+
+Checked in PX4's order, once per control cycle while armed:
+
+* **offboard loss**: in Offboard, no setpoint for ``COM_OF_LOSS_T`` -> ``COM_OBL_RC_ACT``;
+* **data-link loss**: in flight, no ground-station heartbeat for ``COM_DL_LOSS_T`` (once one has
+  been seen) -> ``NAV_DLL_ACT``;
+* **geofence**: in flight, farther than ``GF_MAX_HOR_DIST`` / higher than ``GF_MAX_VER_DIST``
+  from home -> ``GF_ACTION`` (once per breach);
+* **battery**: below ``BAT_LOW_THR`` / ``BAT_CRIT_THR`` / ``BAT_EMERGEN_THR`` -> ``COM_LOW_BAT_ACT``
+  (once per new level).
+
+Each parameter's values are PX4's own enumerations (:class:`OffboardLossAction`,
+:class:`DataLinkLossAction`, :class:`GeofenceAction`, :class:`LowBatteryAction`); battery levels
+are MAVLink's ``MAV_BATTERY_CHARGE_STATE``. A later check sees the mode an earlier one engaged
+(an offboard-loss land suppresses a data-link-loss return in the same cycle, as in PX4). The
+commander applies the decisions: it owns the modes, the function owns the rules.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum, IntEnum
+
+from pymavlink.dialects.v20 import common as mavlink2
+
+from uasnav.sim.flight_modes import Px4Mode
+from uasnav.sim.px4_params import ParamStore
+from uasnav.sim.state import VehicleState
+
+
+class FailsafeAction(Enum):
+    """What a failsafe makes the vehicle do."""
+
+    HOLD = "hold"
+    RETURN = "return"
+    LAND = "land"
+    DISARM = "disarm"
+
+    @property
+    def mode(self) -> Px4Mode | None:
+        """The mode it switches to (None: disarm)."""
+        return _ACTION_MODES[self]
+
+
+_ACTION_MODES = {
+    FailsafeAction.HOLD: Px4Mode.AUTO_LOITER,
+    FailsafeAction.RETURN: Px4Mode.AUTO_RTL,
+    FailsafeAction.LAND: Px4Mode.AUTO_LAND,
+    FailsafeAction.DISARM: None,
+}
+
+
+class OffboardLossAction(IntEnum):
+    """``COM_OBL_RC_ACT``: what PX4 does when the offboard setpoints stop."""
+
+    POSITION = 0
+    ALTITUDE = 1
+    MANUAL = 2
+    RETURN = 3
+    LAND = 4
+    HOLD = 5
+    TERMINATE = 6
+    DISARM = 7
+
+
+class DataLinkLossAction(IntEnum):
+    """``NAV_DLL_ACT``: what PX4 does when the ground station goes silent."""
+
+    DISABLED = 0
+    HOLD = 1
+    RETURN = 2
+    LAND = 3
+    TERMINATE = 5
+    DISARM = 6
+
+
+class GeofenceAction(IntEnum):
+    """``GF_ACTION``: what PX4 does when the geofence is breached."""
+
+    NONE = 0
+    WARNING = 1
+    HOLD = 2
+    RETURN = 3
+    TERMINATE = 4
+    LAND = 5
+
+
+class LowBatteryAction(IntEnum):
+    """``COM_LOW_BAT_ACT``: what PX4 does as the battery runs down."""
+
+    WARNING = 0
+    LAND = 2
+    RETURN_OR_LAND = 3  # return at the critical level, land at the emergency level
+
+
+class BatteryLevel(IntEnum):
+    """MAVLink ``MAV_BATTERY_CHARGE_STATE``, the levels the failsafe acts on (ordered)."""
+
+    OK = mavlink2.MAV_BATTERY_CHARGE_STATE_OK
+    LOW = mavlink2.MAV_BATTERY_CHARGE_STATE_LOW
+    CRITICAL = mavlink2.MAV_BATTERY_CHARGE_STATE_CRITICAL
+    EMERGENCY = mavlink2.MAV_BATTERY_CHARGE_STATE_EMERGENCY
+
+
+# PX4 has no terminate (motor cut) in SITL here: a terminate lands.
+_OFFBOARD_LOSS: dict[int, FailsafeAction] = {
+    OffboardLossAction.RETURN: FailsafeAction.RETURN,
+    OffboardLossAction.LAND: FailsafeAction.LAND,
+    OffboardLossAction.TERMINATE: FailsafeAction.LAND,
+    OffboardLossAction.DISARM: FailsafeAction.DISARM,
+}
+_DATA_LINK_LOSS: dict[int, FailsafeAction] = {
+    DataLinkLossAction.HOLD: FailsafeAction.HOLD,
+    DataLinkLossAction.RETURN: FailsafeAction.RETURN,
+    DataLinkLossAction.LAND: FailsafeAction.LAND,
+}
+_GEOFENCE: dict[int, FailsafeAction] = {
+    GeofenceAction.HOLD: FailsafeAction.HOLD,
+    GeofenceAction.RETURN: FailsafeAction.RETURN,
+    GeofenceAction.LAND: FailsafeAction.LAND,
+}
+
+
+@dataclass(frozen=True)
+class FailsafeLatches:
+    """What the checks remember between cycles (each failsafe acts once per event)."""
+
+    link_lost: bool = False
+    geofence_breached: bool = False
+    #: the worst battery level reported since arming
+    battery_level: BatteryLevel = BatteryLevel.OK
+
+
+@dataclass(frozen=True)
+class FailsafeStatus:
+    """The commander's side of the inputs: its mode, clocks and home."""
+
+    mode: Px4Mode
+    landed: bool
+    gps_enabled: bool
+    #: link time now, of the last offboard setpoint and of the last ground-station heartbeat (NaN: none yet)
+    link_time_s: float
+    offboard_time_s: float
+    gcs_heartbeat_s: float
+    home_enu_m: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class FailsafeEngage:
+    """Engage ``action`` (already resolved for this vehicle) because of ``reason``."""
+
+    action: FailsafeAction
+    reason: str
+
+
+@dataclass(frozen=True)
+class FailsafeWarning:
+    """Only tell the ground station (a STATUSTEXT warning)."""
+
+    text: str
+
+
+FailsafeDecision = FailsafeEngage | FailsafeWarning
+
+
+@dataclass(frozen=True)
+class FailsafeCheck:
+    """The decisions of one cycle, in order, and the latches for the next."""
+
+    decisions: tuple[FailsafeDecision, ...]
+    latches: FailsafeLatches
+
+
+def resolve_action(action: FailsafeAction, *, gps_enabled: bool, landed: bool) -> FailsafeAction:
+    """What the vehicle can actually do: no return without GPS, no disarm in the air (land)."""
+    if action is FailsafeAction.RETURN and not gps_enabled:
+        return FailsafeAction.LAND
+    if action is FailsafeAction.DISARM and not landed:
+        return FailsafeAction.LAND
+    return action
+
+
+def mode_after(action: FailsafeAction, mode: Px4Mode) -> Px4Mode:
+    """The mode once a (resolved) ``action`` is applied in ``mode``."""
+    target = action.mode
+    if target is not None:
+        return target
+    # Disarming leaves the auto modes that need a flying vehicle (see Commander._disarm).
+    if mode in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL, Px4Mode.AUTO_TAKEOFF, Px4Mode.OFFBOARD):
+        return Px4Mode.AUTO_LOITER
+    return mode
+
+
+def battery_level(params: ParamStore, remaining: float) -> BatteryLevel:
+    """The level a remaining charge fraction is at, by ``BAT_*_THR``."""
+    if remaining < params.get("BAT_EMERGEN_THR"):
+        return BatteryLevel.EMERGENCY
+    if remaining < params.get("BAT_CRIT_THR"):
+        return BatteryLevel.CRITICAL
+    if remaining < params.get("BAT_LOW_THR"):
+        return BatteryLevel.LOW
+    return BatteryLevel.OK
+
+
+def check_failsafes(
+    params: ParamStore, status: FailsafeStatus, state: VehicleState, latches: FailsafeLatches
+) -> FailsafeCheck:
+    """The failsafe decisions of one control cycle (see the module docstring). Pure."""
+    decisions: list[FailsafeDecision] = []
+    mode = status.mode
+
+    def engage(action: FailsafeAction, reason: str) -> None:
+        nonlocal mode
+        resolved = resolve_action(action, gps_enabled=status.gps_enabled, landed=status.landed)
+        decisions.append(FailsafeEngage(resolved, reason))
+        mode = mode_after(resolved, mode)
+
+    p = params
+    # Offboard setpoint loss.
+    if mode is Px4Mode.OFFBOARD and status.link_time_s - status.offboard_time_s > p.get("COM_OF_LOSS_T"):
+        engage(
+            _OFFBOARD_LOSS.get(p.get_int("COM_OBL_RC_ACT"), FailsafeAction.HOLD), "offboard setpoints lost"
+        )
+    in_flight = not status.landed
+    # Data-link loss (only once a link has been seen, only in flight, as PX4).
+    link_lost = latches.link_lost
+    dll = _DATA_LINK_LOSS.get(p.get_int("NAV_DLL_ACT"))
+    if (
+        dll is not None
+        and in_flight
+        and not link_lost
+        and math.isfinite(status.gcs_heartbeat_s)
+        and status.link_time_s - status.gcs_heartbeat_s > p.get("COM_DL_LOSS_T")
+    ):
+        link_lost = True
+        if mode not in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL):
+            engage(dll, "data link lost")
+    # Geofence.
+    max_hor, max_ver = p.get("GF_MAX_HOR_DIST"), p.get("GF_MAX_VER_DIST")
+    pos, home = state.position_enu_m, status.home_enu_m
+    outside = (max_hor > 0 and math.hypot(pos[0] - home[0], pos[1] - home[1]) > max_hor) or (
+        max_ver > 0 and pos[2] - home[2] > max_ver
+    )
+    breached = latches.geofence_breached
+    if outside and in_flight and not breached:
+        breached = True
+        fence = p.get_int("GF_ACTION")
+        fence_action = _GEOFENCE.get(fence)
+        if fence_action is None:
+            if fence == GeofenceAction.WARNING:
+                decisions.append(FailsafeWarning("Geofence violated"))
+        elif mode not in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL):
+            engage(fence_action, "geofence violated")
+    elif not outside:
+        breached = False
+    # Battery.
+    remaining = state.battery_remaining
+    level = battery_level(p, remaining)
+    worst = latches.battery_level
+    if level > worst:
+        worst = level
+        name = level.name.lower()
+        act = p.get_int("COM_LOW_BAT_ACT")
+        action: FailsafeAction | None = None
+        if in_flight and act == LowBatteryAction.LAND and level >= BatteryLevel.CRITICAL:
+            action = FailsafeAction.LAND
+        elif in_flight and act == LowBatteryAction.RETURN_OR_LAND:
+            action = {
+                BatteryLevel.CRITICAL: FailsafeAction.RETURN,
+                BatteryLevel.EMERGENCY: FailsafeAction.LAND,
+            }.get(level)
+        if action is None or (action is FailsafeAction.RETURN and mode is Px4Mode.AUTO_RTL):
+            decisions.append(FailsafeWarning(f"Battery {name}: {remaining:.0%} remaining"))
+        elif mode is not Px4Mode.AUTO_LAND:
+            engage(action, f"battery {name} ({remaining:.0%})")
+    return FailsafeCheck(tuple(decisions), FailsafeLatches(link_lost, breached, worst))
+
+
+__all__ = [
+    "BatteryLevel",
+    "DataLinkLossAction",
+    "FailsafeAction",
+    "FailsafeCheck",
+    "FailsafeDecision",
+    "FailsafeEngage",
+    "FailsafeLatches",
+    "FailsafeStatus",
+    "FailsafeWarning",
+    "GeofenceAction",
+    "LowBatteryAction",
+    "OffboardLossAction",
+    "battery_level",
+    "check_failsafes",
+    "mode_after",
+    "resolve_action",
+]
