@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import yaml
 
 from uasnav.errors import ConfigError
-from uasnav.missions.spec import catalog_names, load_mission, resolve_mission
+from uasnav.missions.spec import catalog_names, load_mission, mission_from_mapping, resolve_mission
 
 
 def test_catalog_has_the_paper_mission_and_variants() -> None:
@@ -90,3 +91,30 @@ def test_cli_reports_a_bad_mission_file_in_one_line(
     err = capsys.readouterr().err
     assert code == 2
     assert err.count("\n") == 1 and "altitud_m" in err and str(path) in err
+
+
+def test_vision_backend_is_read_as_vision_preset_with_a_deprecation_warning(caplog) -> None:
+    import logging
+
+    with caplog.at_level(logging.WARNING, logger="uasnav.missions.spec"):
+        spec = resolve_mission("residential-block", ["vision.backend=orb"])
+    assert spec.vision.preset == "orb"
+    assert "vision.backend is deprecated" in caplog.text
+    # A file that names both is ambiguous.
+    data = yaml.safe_load(_catalog_text())
+    data["vision"]["backend"] = "orb"
+    with pytest.raises(ConfigError, match=r"vision\.preset only"):
+        mission_from_mapping(data)
+    data["vision"].pop("preset")
+    assert mission_from_mapping(data).vision.preset == "orb"
+
+
+def _catalog_text() -> str:
+    from importlib import resources
+
+    return (resources.files("uasnav.missions") / "catalog" / "residential-block.yaml").read_text()
+
+
+def test_the_removed_sim_port_keys_say_what_to_do_instead() -> None:
+    with pytest.raises(ConfigError, match=r"sim\.mavlink_port no longer exist.*--api-port"):
+        resolve_mission("residential-block", ["sim.mavlink_port=14540"])

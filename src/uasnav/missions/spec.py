@@ -248,7 +248,18 @@ def load_mission(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) 
             f"{path}: a mission file must be a mapping of keys to values, got {type(data).__name__}"
         )
     source = str(path) if not overrides else f"{path} (with overrides {', '.join(overrides)})"
-    return validate_mapping(MissionSpec, apply_overrides(data, list(overrides)), source=source)
+    return validate_mapping(MissionSpec, apply_overrides(data, _renamed(overrides)), source=source)
+
+
+def _renamed(overrides: list[str] | tuple[str, ...]) -> list[str]:
+    """Overrides with renamed keys under their new names (``vision.backend`` -> ``vision.preset``)."""
+    renamed = []
+    for text in overrides:
+        if text.strip().startswith("vision.backend="):
+            _log.warning("mission key vision.backend is deprecated, call it vision.preset (%s)", text)
+            text = "vision.preset=" + text.split("=", 1)[1]
+        renamed.append(text)
+    return renamed
 
 
 def resolve_mission(name_or_path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> MissionSpec:
