@@ -3,7 +3,8 @@
 #
 #   docker compose -f docker/compose.yaml up --build --abort-on-container-exit
 #
-# Results (agent log, navigation.json, fly.json) and the simulator's tlog / ground truth land in
+# Results (the agent's results folder: result.json, navigation.json, camera.mp4, telemetry.tlog,
+# trajectory.png) and the simulator's tlog / ground truth land in
 # the `results` volume. Ports published on the host (loopback only) let QGroundControl or a
 # browser watch: MAVLink GCS link udp 14550, camera http://127.0.0.1:8080/stream.mjpg.
 name: uasnav-sitl

@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 import pytest
+from mission_helpers import SMALL_MISSION
 
 from uasnav.missions.mavlink_relay import MavlinkRelay, actuating_messages, read_tlog
 from uasnav.missions.plan import resolve_plan
@@ -14,12 +15,7 @@ from uasnav.missions.spec import resolve_mission
 
 pytest.importorskip("uasnav.sim.simulator")
 
-SMALL = [
-    "world_overrides={area_width_m: 120.0, area_height_m: 90.0, grid: {rows: 3, cols: 3}}",
-    "start=r1c0",
-    "goal=r0c0",
-    "policy.kind=oracle",
-]
+SMALL = SMALL_MISSION[:4]
 
 
 @pytest.mark.sitl

@@ -4,11 +4,11 @@ and the same results folder a simulated mission writes (all but ground truth).""
 from __future__ import annotations
 
 import json
-import os
 import socket
 from pathlib import Path
 
 import pytest
+from mission_helpers import SMALL_MISSION, use_shared_world_cache
 
 from uasnav.errors import ConfigError
 from uasnav.missions.mavlink_relay import actuating_messages, read_tlog
@@ -18,20 +18,12 @@ from uasnav.missions.spec import resolve_mission
 
 pytest.importorskip("uasnav.sim.simulator")
 
-SMALL = [
-    "world_overrides={area_width_m: 120.0, area_height_m: 90.0, grid: {rows: 3, cols: 3}}",
-    "start=r1c0",
-    "goal=r0c0",
-    "policy.kind=oracle",
-    "time_limit_s=240",
-    "sim.params={COM_OBL_RC_ACT: 4, MPC_TKO_SPEED: 3.0, MPC_Z_VEL_MAX_DN: 3.0, MPC_LAND_SPEED: 1.5}",
-]
+SMALL = SMALL_MISSION
 
 
 @pytest.fixture(autouse=True)
 def _cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
-    root = Path(os.environ.get("UASNAV_TEST_CACHE", str(tmp_path_factory.getbasetemp() / "uasnav-cache")))
-    monkeypatch.setenv("UASNAV_CACHE", str(root))
+    use_shared_world_cache(tmp_path_factory, monkeypatch)
 
 
 def test_relay_stands_in_for_udpin_links_only() -> None:

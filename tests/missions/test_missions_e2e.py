@@ -8,10 +8,10 @@ and descends at 3 m/s so that each mission takes well under a minute of simulate
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import pytest
+from mission_helpers import SMALL_MISSION, use_shared_world_cache
 
 from uasnav.missions.mavlink_relay import actuating_messages, read_tlog
 from uasnav.missions.runner import run_mission
@@ -19,21 +19,12 @@ from uasnav.missions.spec import resolve_mission
 
 pytest.importorskip("uasnav.sim.simulator")
 
-SMALL = [
-    "world_overrides={area_width_m: 120.0, area_height_m: 90.0, grid: {rows: 3, cols: 3}}",
-    "start=r1c0",
-    "goal=r0c0",
-    "policy.kind=oracle",
-    "time_limit_s=240",
-    "sim.params={COM_OBL_RC_ACT: 4, MPC_TKO_SPEED: 3.0, MPC_Z_VEL_MAX_DN: 3.0, MPC_LAND_SPEED: 1.5}",
-]
+SMALL = SMALL_MISSION
 
 
 @pytest.fixture(autouse=True)
 def _cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
-    # One world cache for the whole module (built once, ~10 s).
-    root = Path(os.environ.get("UASNAV_TEST_CACHE", str(tmp_path_factory.getbasetemp() / "uasnav-cache")))
-    monkeypatch.setenv("UASNAV_CACHE", str(root))
+    use_shared_world_cache(tmp_path_factory, monkeypatch)
 
 
 def _result(out: Path) -> dict:

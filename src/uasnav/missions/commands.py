@@ -68,8 +68,10 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     fly = subparsers.add_parser(
         "fly",
         help="fly a mission on a real (or simulated) PX4 vehicle through MAVSDK and a camera URL",
-        description="Pre-flight checks (heartbeat, mode, battery, camera rate and size, start landmark) refuse "
-        "to arm on failure. Ctrl-C or a lost camera: hold, then land. --dry-run commands nothing.",
+        description="The mission flow of `uasnav mission run` on a real vehicle: pre-flight checks (heartbeat, "
+        "mode, battery, camera rate and size, start landmark) refuse to arm on failure; Ctrl-C or a lost camera: "
+        "hold, then land. Writes the same results folder (result.json, navigation.json, camera.mp4, "
+        "telemetry.tlog for udpin:// links, trajectory.png). --dry-run commands nothing and writes fly.json.",
     )
     fly.add_argument(
         "--connect",
@@ -90,7 +92,8 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     fly.add_argument(
         "--min-battery", type=float, default=0.5, help="refuse to arm below this charge fraction"
     )
-    fly.add_argument("--out", type=Path, default=Path("results/fly"), help="log folder")
+    fly.add_argument("--out", type=Path, default=Path("results/fly"), help="results folder")
+    fly.add_argument("--no-progress", action="store_true", help="no progress display")
     fly.set_defaults(handler=_fly)
 
     demo = subparsers.add_parser(
@@ -199,10 +202,11 @@ def _fly(args: argparse.Namespace) -> int:
         dry_run_duration_s=args.duration,
         min_battery=args.min_battery,
         out_dir=args.out,
+        progress=not args.no_progress,
     )
     report = fly(spec, options)
     print(report.summary)
-    print(f"  log: {args.out.resolve()}")
+    print(f"  results: {args.out.resolve()}")
     return 0 if report.ok else 1
 
 
