@@ -98,3 +98,44 @@ def test_blank_camera_mid_mission_holds_then_fails_safe_without_motion(tmp_path:
     moving = [c for c in nav["commands"] if c["time_s"] >= blank_start and (c["north_m_s"] or c["east_m_s"])]
     assert moving == [], "no motion commanded from blank frames"
     assert "camera blank" in result.reason
+
+
+def test_an_interrupted_mission_still_writes_what_it_gathered(tmp_path: Path) -> None:
+    """Ctrl-C mid-flight: the one flow's finally writes result.json, navigation.json and the plot."""
+    from uasnav.link.frame_source import CameraFrame
+    from uasnav.missions.lockstep import LockstepBackend
+    from uasnav.missions.runner import fly_mission
+
+    class InterruptedFrames:
+        def __init__(self, source: object, after: int) -> None:
+            self.source, self.left = source, after
+
+        def read(self, *, timeout_s: float = 1.0) -> CameraFrame | None:
+            self.left -= 1
+            if self.left < 0:
+                raise KeyboardInterrupt
+            return self.source.read(timeout_s=timeout_s)  # type: ignore[attr-defined,no-any-return]
+
+        def close(self) -> None:
+            self.source.close()  # type: ignore[attr-defined]
+
+    class InterruptedBackend(LockstepBackend):
+        def _open(self, stack):  # type: ignore[no-untyped-def]
+            import dataclasses
+
+            link = super()._open(stack)
+            return dataclasses.replace(link, frames=InterruptedFrames(link.frames, after=25))
+
+    spec = resolve_mission("residential-block", SMALL)
+    with pytest.raises(KeyboardInterrupt):
+        fly_mission(
+            spec, tmp_path, lambda plan, out: InterruptedBackend(plan, out), mode="lockstep", progress=False
+        )
+    data = _result(tmp_path)
+    assert data["reason"] == "crashed: KeyboardInterrupt: " and not data["success"]
+    assert data["optimal_steps"] == 1  # the plan was evaluated
+    navigation = json.loads((tmp_path / "navigation.json").read_text())
+    assert [t["target"] for t in navigation["transitions"]][:2] == ["taking_off", "confirming_start"]
+    assert len(navigation["recognitions"]) >= 20
+    assert (tmp_path / "trajectory.png").is_file() and (tmp_path / "ground_truth.csv").is_file()
+    assert data["final_error_m"] is not None  # evaluated against the truth gathered so far

@@ -72,6 +72,12 @@ class StopRequest(Protocol):
     def is_set(self) -> bool: ...
 
 
+class NavigationObserver(Protocol):
+    """Told after every frame the navigator has handled (a recorder: video overlay, progress)."""
+
+    def frame_handled(self, navigator: Navigator, frame: CameraFrame) -> None: ...
+
+
 @dataclass(frozen=True)
 class NavigatorConfig:
     start_id: str
@@ -161,6 +167,7 @@ class Navigator:
         safety: SafetyLimits,
         directions: tuple[Direction, ...] = CARDINAL_DIRECTIONS,
         stop_requested: StopRequest | None = None,
+        observer: NavigationObserver | None = None,
     ) -> None:
         self.config = config
         self.vehicle = vehicle
@@ -171,6 +178,7 @@ class Navigator:
         self.safety = safety
         self.directions = directions
         self._stop_requested = stop_requested
+        self._observer = observer
         self.state = NavState.IDLE
         self.log = NavigationLog()
         self.start = grid.landmark(config.start_id)
@@ -227,7 +235,7 @@ class Navigator:
             east, north = self._slewed(east, north, now)
         self._last_send_s = now
         limited = limit_command(
-            VelocityCommand(north, east, down, 0.0),
+            VelocityCommand(north_m_s=north, east_m_s=east, down_m_s=down, yaw_ned_rad=0.0),
             self.safety,
             altitude_m=telemetry.altitude_m,
             estimate=self.estimate,
@@ -325,7 +333,11 @@ class Navigator:
                 try:
                     self._check_vehicle(start_s)
                     frame = self.frames.read(timeout_s=max(1.0, 3.0 * self._period_s))
-                    self._tick(frame)
+                    try:
+                        self._tick(frame)
+                    finally:
+                        if frame is not None and self._observer is not None:
+                            self._observer.frame_handled(self, frame)
                 except _FailsafeNowError:
                     break
                 next_tick_s += self._period_s
@@ -698,6 +710,7 @@ class _FailsafeNowError(Exception):
 
 __all__ = [
     "CandidateSet",
+    "NavigationObserver",
     "Navigator",
     "NavigatorConfig",
     "StopRequest",

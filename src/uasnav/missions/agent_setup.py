@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from uasnav.agent.navigation_log import AgentFailsafe
-from uasnav.agent.navigator import Navigator, NavigatorConfig, StopRequest
+from uasnav.agent.navigator import NavigationObserver, Navigator, NavigatorConfig, StopRequest
 from uasnav.agent.safety import Geofence, SafetyLimits
 from uasnav.agent.sighting import DirectionPolicy
 from uasnav.agent.vision_link import VisionRecognizer
@@ -149,6 +149,7 @@ def mission_navigator(
     recognizer: VisionRecognizer,
     failsafe: AgentFailsafe | None = None,
     stop_requested: StopRequest | None = None,
+    observer: NavigationObserver | None = None,
 ) -> Navigator:
     """The navigator every mission flies (lockstep, SITL, a real drone)."""
     return Navigator(
@@ -161,6 +162,7 @@ def mission_navigator(
         safety=safety_limits(plan.spec, plan.grid),
         directions=plan.directions,
         stop_requested=stop_requested,
+        observer=observer,
     )
 
 

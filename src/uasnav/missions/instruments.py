@@ -1,10 +1,13 @@
-"""What a mission wraps around the agent's camera: fault injection, the overlay video, the
-estimated track for the trajectory plot, and the progress display.
+"""What a mission puts around the agent: the camera and link faults in front of its frames, and a
+recorder behind its decisions.
 
-:class:`MissionFrames` is a :class:`~uasnav.link.frame_source.FrameSource` in front of the
-backend's: every frame the navigator reads passes through it, so the blank-camera fault, the
-link-loss fault (at a mission time), the video and the progress bar all see exactly what the
-agent saw, in every backend.
+* :class:`MissionFrames` is a :class:`~uasnav.link.frame_source.FrameSource` in front of the
+  backend's: from their mission times on, it blanks every frame (the blank-camera fault) and cuts
+  the backend's link (the link-loss fault), in every backend alike.
+* :class:`FlightRecorder` is the navigator's :class:`~uasnav.agent.navigator.NavigationObserver`:
+  after each frame the navigator handled, it adds the frame to the overlay video (with the
+  state and the match that frame gave), samples the navigator's estimated track for the
+  trajectory plot, and moves the progress bar.
 """
 
 from __future__ import annotations
@@ -22,48 +25,32 @@ from uasnav.link.frame_source import CameraFrame, FrameSource
 from uasnav.missions.results import VideoRecorder
 
 
-@dataclass(frozen=True)
-class TrackSample:
-    """Where the navigator believed the vehicle was, when a frame arrived (ENU metres)."""
-
-    time_s: float
-    east_m: float
-    north_m: float
-
-
 class MissionFrames:
-    """The backend's frames, with the mission's faults, recording and progress (module docstring)."""
+    """The backend's frames with the mission's faults (see the module docstring).
+
+    Mission time counts from ``start_s`` on ``clock`` (the vehicle's): take-off is about to begin.
+    """
 
     def __init__(
         self,
         source: FrameSource,
         *,
         clock: Callable[[], float],
+        start_s: float,
         blank_at_s: float | None,
         link_loss_at_s: float | None,
         cut_link: Callable[[], None],
-        video: VideoRecorder | None,
-        progress: Progress | None = None,
     ) -> None:
         self.source = source
         self._clock = clock
+        self.start_s = start_s
         self._blank_at_s = blank_at_s
         self._link_loss_at_s = link_loss_at_s
         self._cut_link = cut_link
-        self._video = video
-        self._progress = progress
-        self.mission_start_s: float | None = None
-        self.navigator: Navigator | None = None
         self.link_cut = False
-        self.track: list[TrackSample] = []
-
-    def start(self, navigator: Navigator) -> None:
-        """Mission time counts from now (take-off is about to begin); the overlay shows ``navigator``."""
-        self.navigator = navigator
-        self.mission_start_s = self._clock()
 
     def mission_time_s(self) -> float:
-        return 0.0 if self.mission_start_s is None else self._clock() - self.mission_start_s
+        return self._clock() - self.start_s
 
     def read(self, *, timeout_s: float = 1.0) -> CameraFrame | None:
         frame = self.source.read(timeout_s=timeout_s)
@@ -73,13 +60,6 @@ class MissionFrames:
             frame = CameraFrame(frame.timestamp_s, np.zeros_like(frame.image_bgr), frame.sequence)
         if self._link_loss_at_s is not None and self.mission_time_s() >= self._link_loss_at_s:
             self.cut_link()
-        if self._progress is not None:
-            self._progress.update(self.navigator)
-        estimate = None if self.navigator is None else self.navigator.estimate
-        if estimate is not None and math.isfinite(estimate.east_m):
-            self.track.append(TrackSample(frame.timestamp_s, estimate.east_m, estimate.north_m))
-        if self._video is not None:
-            self._video.add(frame.image_bgr, self._overlay())
         return frame
 
     def cut_link(self) -> None:
@@ -88,16 +68,47 @@ class MissionFrames:
             self.link_cut = True
             self._cut_link()
 
-    def _overlay(self) -> list[str]:
-        nav = self.navigator
-        if nav is None:
-            return []
+    def close(self) -> None:
+        self.source.close()
+
+
+@dataclass(frozen=True)
+class TrackSample:
+    """Where the navigator believed the vehicle was after a frame (ENU metres)."""
+
+    time_s: float
+    east_m: float
+    north_m: float
+
+
+class FlightRecorder:
+    """The navigator's observer: overlay video, estimated track, progress (module docstring)."""
+
+    def __init__(
+        self, *, mission_time_s: Callable[[], float], video: VideoRecorder | None, progress: Progress | None
+    ) -> None:
+        self._mission_time_s = mission_time_s
+        self._video = video
+        self._progress = progress
+        self.track: list[TrackSample] = []
+
+    def frame_handled(self, navigator: Navigator, frame: CameraFrame) -> None:
+        estimate = navigator.estimate
+        if estimate is not None and math.isfinite(estimate.east_m):
+            self.track.append(TrackSample(frame.timestamp_s, estimate.east_m, estimate.north_m))
+        if self._progress is not None:
+            self._progress.update(navigator)
+        if self._video is not None:
+            self._video.add(frame.image_bgr, self._overlay(navigator, frame))
+
+    def _overlay(self, nav: Navigator, frame: CameraFrame) -> list[str]:
         lines = [
-            f"t={self.mission_time_s():6.1f} s  {nav.state.value}",
+            f"t={self._mission_time_s():6.1f} s  {nav.state.value}",
             f"at {nav.current.id} -> {nav.target.id}",
         ]
-        if nav.log.recognitions:
-            last = nav.log.recognitions[-1]
+        recognitions = nav.log.recognitions
+        if recognitions and recognitions[-1].frame_sequence == frame.sequence:
+            last = recognitions[-1]
             if last.landmark_id is None:
                 lines.append("no match")
             else:
@@ -105,9 +116,6 @@ class MissionFrames:
                     f"match {last.landmark_id} ({last.offset_east_m:+.1f}, {last.offset_north_m:+.1f}) m"
                 )
         return lines
-
-    def close(self) -> None:
-        self.source.close()
 
 
 class Progress:
@@ -121,8 +129,8 @@ class Progress:
             self._bar = tqdm(total=total, desc=label, unit="landmark", file=sys.stderr, leave=True)
         self._shown = 0
 
-    def update(self, navigator: Navigator | None) -> None:
-        if self._bar is None or navigator is None:
+    def update(self, navigator: Navigator) -> None:
+        if self._bar is None:
             return
         visited = len(navigator.log.visited)
         if visited > self._shown:
@@ -137,4 +145,4 @@ class Progress:
             self._bar.close()
 
 
-__all__ = ["MissionFrames", "Progress", "TrackSample"]
+__all__ = ["FlightRecorder", "MissionFrames", "Progress", "TrackSample"]

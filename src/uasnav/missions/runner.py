@@ -7,7 +7,8 @@
     with backend as link:                             # lockstep | sitl | real (missions/backend.py)
         recognizer = mission_recognizer(plan, link.vehicle)
         backend.preflight(recognizer)                 # a real vehicle's checks; refuse to arm on failure
-        navigator = mission_navigator(plan, policy, vehicle=link.vehicle, frames=MissionFrames(link.frames), ...)
+        navigator = mission_navigator(plan, policy, vehicle=link.vehicle,
+                                      frames=MissionFrames(link.frames), observer=FlightRecorder(...))
         outcome = navigator.run()
         if the link was cut: vehicle_failsafe = link.watch_failsafe()
     finally: evaluate against ground truth (or telemetry), write navigation.json, trajectory.png, result.json
@@ -43,7 +44,7 @@ from uasnav.errors import ConfigError, MissionError, UasnavError
 from uasnav.link.vehicle import Telemetry
 from uasnav.missions.agent_setup import build_policy, mission_navigator, mission_recognizer
 from uasnav.missions.backend import BackendMode, MissionBackend
-from uasnav.missions.instruments import MissionFrames, Progress, TrackSample
+from uasnav.missions.instruments import FlightRecorder, MissionFrames, Progress, TrackSample
 from uasnav.missions.plan import MissionPlan, resolve_plan
 from uasnav.missions.results import (
     MissionResult,
@@ -74,10 +75,12 @@ class Flight:
 
     plan: MissionPlan | None = None
     navigator: Navigator | None = None
-    frames: MissionFrames | None = None
+    recorder: FlightRecorder | None = None
     outcome: NavigationOutcome | None = None
     #: the vehicle's telemetry when the navigator had finished (a real vehicle: whether it landed)
     final_telemetry: Telemetry | None = None
+    #: the simulator's ground truth, complete once the backend is left (None: a real vehicle)
+    truth_path: Path | None = None
     truth: list[TruthSample] = field(default_factory=list)
     #: whether ground truth exists for this backend (every simulator does; a real vehicle not)
     has_truth_source: bool = True
@@ -175,20 +178,23 @@ def _fly(
     try:
         with backend as link:
             result.extra.update(backend.report.extra)
-            truth_path = link.ground_truth_path
+            flight.truth_path = link.ground_truth_path
+            flight.has_truth_source = link.ground_truth_path is not None
             try:
                 recognizer = mission_recognizer(plan, link.vehicle)
                 backend.preflight(recognizer)
                 frames = MissionFrames(
                     link.frames,
                     clock=link.vehicle.now_s,
+                    start_s=link.vehicle.now_s(),  # mission time: take-off begins now
                     blank_at_s=spec.faults.blank_camera_at_s,
                     link_loss_at_s=spec.faults.link_loss_at_s,
                     cut_link=link.cut_link,
-                    video=video,
-                    progress=bar,
                 )
-                navigator = mission_navigator(
+                flight.recorder = FlightRecorder(
+                    mission_time_s=frames.mission_time_s, video=video, progress=bar
+                )
+                flight.navigator = mission_navigator(
                     plan,
                     policy,
                     vehicle=link.vehicle,
@@ -196,10 +202,9 @@ def _fly(
                     recognizer=recognizer,
                     failsafe=backend.failsafe,
                     stop_requested=backend.stop_requested,
+                    observer=flight.recorder,
                 )
-                flight.navigator, flight.frames = navigator, frames
-                frames.start(navigator)
-                flight.outcome = navigator.run()
+                flight.outcome = flight.navigator.run()
                 flight.final_telemetry = link.vehicle.telemetry()
                 if frames.link_cut:
                     failsafe = link.watch_failsafe()
@@ -212,10 +217,9 @@ def _fly(
     finally:
         result.extra.update(backend.report.extra)
         result.files.update(backend.report.files)
-    flight.has_truth_source = truth_path is not None
+    truth_path = flight.truth_path
     if truth_path is not None:
         flight.truth = read_truth_csv(truth_path) if truth_path.is_file() else []
-        result.files["ground_truth"] = copy_if_exists(truth_path, out, "ground_truth.csv") or ""
         if not flight.truth:
             raise MissionError(f"the simulator wrote no ground truth ({truth_path}); see {out / 'sim.log'}")
 
@@ -223,6 +227,11 @@ def _fly(
 def _finish(out: Path, result: MissionResult, flight: Flight, started_s: float) -> None:
     """Evaluate what was gathered, write navigation.json, trajectory.png and result.json."""
     try:
+        truth_path = flight.truth_path
+        if truth_path is not None:
+            if not flight.truth and truth_path.is_file():  # the run stopped before reading it
+                flight.truth = read_truth_csv(truth_path)
+            result.files["ground_truth"] = copy_if_exists(truth_path, out, "ground_truth.csv") or ""
         if flight.plan is not None:
             _evaluate(result, flight.plan, flight)
             log = flight.outcome.log if flight.outcome is not None else None
@@ -318,7 +327,7 @@ def _write_plots(out: Path, result: MissionResult, plan: MissionPlan, flight: Fl
         for record in outcome.log.recognitions:
             if record.landmark_id is not None and math.isfinite(record.estimate_east_m):
                 fixes.append((record.estimate_east_m, record.estimate_north_m))
-    track: list[TrackSample] = flight.frames.track if flight.frames is not None else []
+    track: list[TrackSample] = flight.recorder.track if flight.recorder is not None else []
     reported = _reported_track(out, plan) if not flight.has_truth_source else []
     status = "success" if result.success else "failed"
     plot_trajectory(
