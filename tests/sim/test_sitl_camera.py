@@ -77,6 +77,15 @@ def test_slow_renderer_drops_frames_instead_of_slowing_real_time(small_world, re
         assert sim.frames_rendered + sim.frames_dropped == pytest.approx(40, abs=3)  # 20 Hz x 2 s
 
 
+def test_render_on_demand_renders_only_when_asked(small_world) -> None:
+    config = SimConfig(mavlink=None, renderer="warp", camera_rate_hz=20.0, render_on_demand=True)
+    with Simulator(config, world=small_world) as sim:
+        sim.advance(2.0)
+        assert sim.frames_rendered == 0 and sim.latest_frame is None
+        frame = sim.render_frame()
+        assert frame.timestamp_s == pytest.approx(sim.time_s) and sim.latest_frame is frame
+
+
 @pytest.mark.parametrize("rate_hz", [5.0, 20.0])
 def test_camera_rate_sets_frames_per_simulated_second(small_world, rate_hz: float) -> None:
     config = SimConfig(mavlink=None, renderer="warp", camera_rate_hz=rate_hz)
