@@ -7,19 +7,15 @@ import os
 from pathlib import Path
 
 import pytest
+from mission_helpers import SMALL_MISSION
 
-from uasnav.missions.agent_setup import ensure_world
 from uasnav.missions.mavlink_relay import MavlinkRelay, actuating_messages, read_tlog
+from uasnav.missions.plan import resolve_plan
 from uasnav.missions.spec import resolve_mission
 
 pytest.importorskip("uasnav.sim.simulator")
 
-SMALL = [
-    "world_overrides={area_width_m: 120.0, area_height_m: 90.0, grid: {rows: 3, cols: 3}}",
-    "start=r1c0",
-    "goal=r0c0",
-    "policy.kind=oracle",
-]
+SMALL = SMALL_MISSION[:4]
 
 
 @pytest.mark.sitl
@@ -27,7 +23,7 @@ def test_fly_dry_run_commands_nothing(
     tmp_path: Path, tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     from uasnav.cli import main
-    from uasnav.missions.runner import sitl_simulator
+    from uasnav.missions.sitl import sitl_simulator
 
     cache = os.environ.get("UASNAV_TEST_CACHE", str(tmp_path_factory.getbasetemp() / "uasnav-cache"))
     monkeypatch.setenv("UASNAV_CACHE", cache)
@@ -36,10 +32,10 @@ def test_fly_dry_run_commands_nothing(
     import yaml
 
     mission_file.write_text(yaml.safe_dump(spec.model_dump(mode="json")), encoding="utf-8")
-    world_dir = ensure_world(spec)
+    plan = resolve_plan(spec)
     relay = MavlinkRelay(tlog_path=tmp_path / "dry.tlog").start()
     try:
-        with sitl_simulator(spec, world_dir, tmp_path, relay_port=relay.vehicle_port) as sim:
+        with sitl_simulator(plan, tmp_path, relay_port=relay.vehicle_port) as sim:
             code = main(
                 [
                     "fly",

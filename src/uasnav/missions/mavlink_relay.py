@@ -1,8 +1,14 @@
 """A UDP MAVLink relay between the vehicle and the agent: the wiretap and the link-fault switch.
 
-In a SITL mission the simulator's API link sends to the relay instead of straight to MAVSDK::
+In a SITL mission (and in ``uasnav fly`` over UDP) the vehicle's API link sends to the relay
+instead of straight to MAVSDK::
 
-    simulator (udp local_port) <-> relay :vehicle_port | relay (ephemeral) <-> MAVSDK udpin :agent_port
+    vehicle (udp) <-> relay :vehicle_port | relay :agent_port <-> MAVSDK udpout://127.0.0.1:agent_port
+
+Both relay sockets are bound before anyone is told a port (port 0 unless a vehicle port is
+given), so no port is picked and released for someone else to grab: MAVSDK connects with
+``udpout`` to the relay's agent socket, and the relay learns MAVSDK's address from its first
+packet (``udpout`` sends heartbeats from the start). Vehicle packets before that are dropped.
 
 The relay forwards every datagram both ways unchanged, writes each one to a MAVLink ``.tlog``
 (8-byte big-endian microseconds since the Unix epoch, then the raw packet: the format MAVProxy,
@@ -31,42 +37,22 @@ from typing import BinaryIO
 
 from pymavlink.dialects.v20 import common as mavlink2
 
+from uasnav import ports
+from uasnav.errors import LinkError
+from uasnav.missions.px4_modes import FLIGHT_MODES
+from uasnav.sim.flight_modes import Px4Mode
+
 _log = logging.getLogger(__name__)
 
-# PX4 custom_mode main/sub -> our flight-mode names (mavlink-vehicle.md §1.2).
-_PX4_MODES = {
-    (1, 0): "manual",
-    (2, 0): "altctl",
-    (3, 0): "posctl",
-    (4, 1): "ready",
-    (4, 2): "takeoff",
-    (4, 3): "hold",
-    (4, 4): "mission",
-    (4, 5): "return",
-    (4, 6): "land",
-    (5, 0): "acro",
-    (6, 0): "offboard",
-    (7, 0): "stabilized",
-}
+FAILSAFE_TEXT_PREFIX = "Failsafe activated: "
 
 
 def px4_mode_name(custom_mode: int) -> str:
-    main = (custom_mode >> 16) & 0xFF
-    sub = (custom_mode >> 24) & 0xFF
-    return _PX4_MODES.get((main, sub), _PX4_MODES.get((main, 0), f"unknown({main},{sub})"))
-
-
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    """A UDP port free right now (bound and released; a tiny race is accepted)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind((host, 0))
-        return int(probe.getsockname()[1])
-
-
-def free_tcp_port(host: str = "127.0.0.1") -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.bind((host, 0))
-        return int(probe.getsockname()[1])
+    """The flight-mode name (a :class:`~uasnav.link.vehicle.FlightMode` value) of a PX4 HEARTBEAT ``custom_mode``."""
+    mode = Px4Mode.from_custom_mode(custom_mode)
+    if mode is None:
+        return f"unknown({(custom_mode >> 16) & 0xFF},{(custom_mode >> 24) & 0xFF})"
+    return FLIGHT_MODES[mode].value
 
 
 @dataclass
@@ -82,28 +68,45 @@ class RelayStats:
     to_agent: int = 0
     to_vehicle: int = 0
     dropped_after_cut: int = 0
+    #: vehicle packets that arrived before the agent's first packet (nowhere to send them yet)
+    dropped_before_agent: int = 0
     mode_changes: list[ModeChange] = field(default_factory=list)
 
 
 class MavlinkRelay:
-    """Forward MAVLink between a vehicle and an agent on 127.0.0.1 (see the module docstring)."""
+    """Forward MAVLink between a vehicle and an agent (see the module docstring).
+
+    ``host``:``vehicle_port`` is where the vehicle sends (``0.0.0.0`` and 14540 to stand in for
+    MAVSDK's ``udpin://0.0.0.0:14540`` in front of a real drone); the agent side is always on
+    ``agent_host`` (loopback).
+    """
 
     def __init__(
         self,
         *,
         vehicle_port: int | None = None,
-        agent_port: int | None = None,
-        host: str = "127.0.0.1",
+        host: str = ports.LOOPBACK,
+        agent_host: str = ports.LOOPBACK,
         tlog_path: Path | None = None,
     ) -> None:
         self.host = host
+        self.agent_host = agent_host
         self._vehicle_socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._vehicle_socket.bind((host, vehicle_port or 0))
-        self.vehicle_port = int(self._vehicle_socket.getsockname()[1])
         self._agent_socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._agent_socket.bind((host, 0))
-        self.agent_port = agent_port or free_udp_port(host)
+        try:
+            self._vehicle_socket.bind((host, vehicle_port or 0))
+            self._agent_socket.bind((agent_host, 0))
+        except OSError as error:
+            self._vehicle_socket.close()
+            self._agent_socket.close()
+            raise LinkError(
+                f"MAVLink relay cannot bind UDP {host}:{vehicle_port or 0} ({error}); is another agent "
+                "or ground station listening there?"
+            ) from None
+        self.vehicle_port = int(self._vehicle_socket.getsockname()[1])
+        self.agent_port = int(self._agent_socket.getsockname()[1])
         self._vehicle_address: tuple[str, int] | None = None
+        self._agent_address: tuple[str, int] | None = None
         self._tlog: BinaryIO | None = tlog_path.open("wb") if tlog_path is not None else None
         self.tlog_path = tlog_path
         self._parser = mavlink2.MAVLink(None)
@@ -114,13 +117,15 @@ class MavlinkRelay:
         self.stats = RelayStats()
         self.vehicle_mode: str | None = None
         self.vehicle_armed: bool | None = None
+        #: the reason of the vehicle's last failsafe, from its STATUSTEXT (None until one engages)
+        self.vehicle_failsafe_reason: str | None = None
         self.cut_time_s: float | None = None
         self._thread = threading.Thread(target=self._run, name="mavlink-relay", daemon=True)
 
     @property
     def agent_url(self) -> str:
-        """The MAVSDK URL the agent connects to."""
-        return f"udpin://{self.host}:{self.agent_port}"
+        """The MAVSDK URL the agent connects to (it sends first, so the relay learns where it is)."""
+        return f"udpout://{self.agent_host}:{self.agent_port}"
 
     def start(self) -> MavlinkRelay:
         self._thread.start()
@@ -147,10 +152,21 @@ class MavlinkRelay:
         except Exception:  # a malformed datagram is forwarded as is; only the tap skips it
             return
         for message in messages:
-            if message.get_type() != "HEARTBEAT" or message.get_srcComponent() != 1:
+            if message.get_srcComponent() != mavlink2.MAV_COMP_ID_AUTOPILOT1:
+                continue
+            if message.get_type() == "STATUSTEXT":
+                text = str(message.text)
+                if text.startswith(FAILSAFE_TEXT_PREFIX):
+                    # "Failsafe activated: <reason>, <action>" (PX4's wording, and the simulator's)
+                    with self._lock:
+                        self.vehicle_failsafe_reason = (
+                            text[len(FAILSAFE_TEXT_PREFIX) :].rsplit(",", 1)[0].strip()
+                        )
+                continue
+            if message.get_type() != "HEARTBEAT":
                 continue
             mode = px4_mode_name(int(message.custom_mode))
-            armed = bool(message.base_mode & 128)
+            armed = bool(message.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
             if mode != self.vehicle_mode or armed != self.vehicle_armed:
                 with self._lock:
                     self.vehicle_mode, self.vehicle_armed = mode, armed
@@ -158,7 +174,6 @@ class MavlinkRelay:
 
     def _run(self) -> None:
         sockets = [self._vehicle_socket, self._agent_socket]
-        agent_address = (self.host, self.agent_port)
         while not self._stop.is_set():
             try:
                 readable, _, _ = select.select(sockets, [], [], 0.1)
@@ -173,9 +188,13 @@ class MavlinkRelay:
                 if sock is self._vehicle_socket:
                     self._vehicle_address = address
                     self._watch(data)
-                    target: tuple[str, int] | None = agent_address
+                    target = self._agent_address
                     out = self._agent_socket
+                    if target is None and not self._cut.is_set():
+                        self.stats.dropped_before_agent += 1
+                        continue
                 else:
+                    self._agent_address = address
                     target = self._vehicle_address
                     out = self._vehicle_socket
                 if self._cut.is_set() or target is None:
@@ -257,16 +276,16 @@ def read_tlog(path: Path) -> list[TlogMessage]:
 #: Messages from a ground station that make the vehicle do something (what --dry-run must never send).
 ACTUATING_COMMANDS = frozenset(
     {
-        16,  # NAV_WAYPOINT
-        20,  # NAV_RETURN_TO_LAUNCH
-        21,  # NAV_LAND
-        22,  # NAV_TAKEOFF
-        176,  # DO_SET_MODE
-        178,  # DO_CHANGE_SPEED
-        179,  # DO_SET_HOME
-        192,  # DO_REPOSITION
-        300,  # MISSION_START
-        400,  # COMPONENT_ARM_DISARM
+        mavlink2.MAV_CMD_NAV_WAYPOINT,
+        mavlink2.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+        mavlink2.MAV_CMD_NAV_LAND,
+        mavlink2.MAV_CMD_NAV_TAKEOFF,
+        mavlink2.MAV_CMD_DO_SET_MODE,
+        mavlink2.MAV_CMD_DO_CHANGE_SPEED,
+        mavlink2.MAV_CMD_DO_SET_HOME,
+        mavlink2.MAV_CMD_DO_REPOSITION,
+        mavlink2.MAV_CMD_MISSION_START,
+        mavlink2.MAV_CMD_COMPONENT_ARM_DISARM,
     }
 )
 ACTUATING_MESSAGES = frozenset(
@@ -287,7 +306,7 @@ def actuating_messages(messages: list[TlogMessage], *, vehicle_system: int = 1) 
     """Messages not from the vehicle that would command it (arm, modes, setpoints, missions)."""
     found = []
     for item in messages:
-        if item.source_system == vehicle_system and item.source_component == 1:
+        if item.source_system == vehicle_system and item.source_component == mavlink2.MAV_COMP_ID_AUTOPILOT1:
             continue
         if item.type in ACTUATING_MESSAGES or (
             item.type in ("COMMAND_LONG", "COMMAND_INT")
@@ -305,8 +324,6 @@ __all__ = [
     "RelayStats",
     "TlogMessage",
     "actuating_messages",
-    "free_tcp_port",
-    "free_udp_port",
     "px4_mode_name",
     "read_tlog",
 ]

@@ -1,0 +1,148 @@
+"""What a mission puts around the agent: the camera and link faults in front of its frames, and a
+recorder behind its decisions.
+
+* :class:`MissionFrames` is a :class:`~uasnav.link.frame_source.FrameSource` in front of the
+  backend's: from their mission times on, it blanks every frame (the blank-camera fault) and cuts
+  the backend's link (the link-loss fault), in every backend alike.
+* :class:`FlightRecorder` is the navigator's :class:`~uasnav.agent.navigator.NavigationObserver`:
+  after each frame the navigator handled, it adds the frame to the overlay video (with the
+  state and the match that frame gave), samples the navigator's estimated track for the
+  trajectory plot, and moves the progress bar.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from uasnav.agent.navigator import Navigator
+from uasnav.link.frame_source import CameraFrame, FrameSource
+from uasnav.missions.results import VideoRecorder
+
+
+class MissionFrames:
+    """The backend's frames with the mission's faults (see the module docstring).
+
+    Mission time counts from ``start_s`` on ``clock`` (the vehicle's): take-off is about to begin.
+    """
+
+    def __init__(
+        self,
+        source: FrameSource,
+        *,
+        clock: Callable[[], float],
+        start_s: float,
+        blank_at_s: float | None,
+        link_loss_at_s: float | None,
+        cut_link: Callable[[], None],
+    ) -> None:
+        self.source = source
+        self._clock = clock
+        self.start_s = start_s
+        self._blank_at_s = blank_at_s
+        self._link_loss_at_s = link_loss_at_s
+        self._cut_link = cut_link
+        self.link_cut = False
+
+    def mission_time_s(self) -> float:
+        return self._clock() - self.start_s
+
+    def read(self, *, timeout_s: float = 1.0) -> CameraFrame | None:
+        frame = self.source.read(timeout_s=timeout_s)
+        if frame is None:
+            return None
+        if self._blank_at_s is not None and self.mission_time_s() >= self._blank_at_s:
+            frame = CameraFrame(frame.timestamp_s, np.zeros_like(frame.image_bgr), frame.sequence)
+        if self._link_loss_at_s is not None and self.mission_time_s() >= self._link_loss_at_s:
+            self.cut_link()
+        return frame
+
+    def cut_link(self) -> None:
+        """The link-loss fault, once."""
+        if not self.link_cut:
+            self.link_cut = True
+            self._cut_link()
+
+    def close(self) -> None:
+        self.source.close()
+
+
+@dataclass(frozen=True)
+class TrackSample:
+    """Where the navigator believed the vehicle was after a frame (ENU metres)."""
+
+    time_s: float
+    east_m: float
+    north_m: float
+
+
+class FlightRecorder:
+    """The navigator's observer: overlay video, estimated track, progress (module docstring)."""
+
+    def __init__(
+        self, *, mission_time_s: Callable[[], float], video: VideoRecorder | None, progress: Progress | None
+    ) -> None:
+        self._mission_time_s = mission_time_s
+        self._video = video
+        self._progress = progress
+        self.track: list[TrackSample] = []
+
+    def frame_handled(self, navigator: Navigator, frame: CameraFrame) -> None:
+        estimate = navigator.estimate
+        if estimate is not None and math.isfinite(estimate.east_m):
+            self.track.append(TrackSample(frame.timestamp_s, estimate.east_m, estimate.north_m))
+        if self._progress is not None:
+            self._progress.update(navigator)
+        if self._video is not None:
+            self._video.add(frame.image_bgr, self._overlay(navigator, frame))
+
+    def _overlay(self, nav: Navigator, frame: CameraFrame) -> list[str]:
+        lines = [
+            f"t={self._mission_time_s():6.1f} s  {nav.state.value}",
+            f"at {nav.current.id} -> {nav.target.id}",
+        ]
+        recognitions = nav.log.recognitions
+        if recognitions and recognitions[-1].frame_sequence == frame.sequence:
+            last = recognitions[-1]
+            if last.landmark_id is None:
+                lines.append("no match")
+            else:
+                lines.append(
+                    f"match {last.landmark_id} ({last.offset_east_m:+.1f}, {last.offset_north_m:+.1f}) m"
+                )
+        return lines
+
+
+class Progress:
+    """A tqdm bar over the optimal number of landmark visits, showing the navigator's state."""
+
+    def __init__(self, enabled: bool, total: int | None, label: str) -> None:
+        self._bar: Any = None
+        if enabled:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=label, unit="landmark", file=sys.stderr, leave=True)
+        self._shown = 0
+
+    def update(self, navigator: Navigator) -> None:
+        if self._bar is None:
+            return
+        visited = len(navigator.log.visited)
+        if visited > self._shown:
+            self._bar.update(visited - self._shown)
+            self._shown = visited
+        self._bar.set_postfix_str(
+            f"{navigator.state.value} {navigator.current.id}->{navigator.target.id}", refresh=False
+        )
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+__all__ = ["FlightRecorder", "MissionFrames", "Progress", "TrackSample"]
