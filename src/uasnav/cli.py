@@ -1,8 +1,11 @@
 """The ``uasnav`` command: thin. It parses arguments and calls library functions.
 
 Each subpackage contributes its subcommands through a ``commands.register(subparsers)``
-function, so this file never grows with the features. User mistakes (any
-:class:`~uasnav.errors.UasnavError`) print one line on stderr and exit with code 2; no traceback.
+function, so this file never grows with the features. User mistakes print one line on stderr
+and exit with code 2, with no traceback, for every subcommand alike: any
+:class:`~uasnav.errors.UasnavError`, and a pydantic ``ValidationError`` from a config record
+built out of command-line values (named by the option that carried the value, e.g.
+``--camera-rate``).
 """
 
 from __future__ import annotations
@@ -10,8 +13,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
 from collections.abc import Sequence
+from typing import Any
+
+from pydantic import ValidationError
 
 from uasnav import __version__
 from uasnav.errors import UasnavError
@@ -54,6 +61,51 @@ def _configure_logging(verbosity: int) -> None:
     logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
 
 
+def _one_line(text: str) -> str:
+    """The message on one line (a multi-line message would read as several errors)."""
+    return "; ".join(line.strip() for line in text.splitlines() if line.strip()) or "(no message)"
+
+
+def _chosen_parser(parser: argparse.ArgumentParser, args: argparse.Namespace) -> argparse.ArgumentParser:
+    """The (sub)parser that parsed the chosen subcommand, e.g. the one of ``uasnav world build``."""
+    current = parser
+    for _ in range(8):  # subcommands nest two deep; bounded anyway
+        subparsers = [a for a in current._actions if isinstance(a, argparse._SubParsersAction)]
+        if not subparsers:
+            break
+        chosen = getattr(args, subparsers[0].dest or "", None)
+        if chosen not in subparsers[0].choices:
+            break
+        current = subparsers[0].choices[chosen]
+    return current
+
+
+def _option_for(parser: argparse.ArgumentParser, field: str) -> str | None:
+    """The option whose value became config field ``field`` (``camera_rate_hz`` <- ``--camera-rate``)."""
+    best: tuple[int, str] | None = None
+    for action in parser._actions:
+        dest = action.dest
+        if not action.option_strings or not dest or dest == "help":
+            continue
+        matches = field == dest or field.startswith(dest + "_")  # the field may add a unit suffix
+        if matches and (best is None or len(dest) > best[0]):
+            best = (len(dest), max(action.option_strings, key=len))
+    return best[1] if best is not None else None
+
+
+def validation_error_line(error: ValidationError, parser: argparse.ArgumentParser) -> str:
+    """A config ``ValidationError`` raised from CLI values, as one line naming the options."""
+    problems = []
+    for item in error.errors():
+        loc = [str(part) for part in item["loc"]]
+        option = _option_for(parser, loc[-1]) if loc else None
+        name = option or f"{error.title}.{'.'.join(loc) or '<root>'}"
+        got: Any = item.get("input")
+        shown = repr(got)
+        problems.append(f"{name}: {item['msg']}" + (f" (got {shown})" if len(shown) <= 80 else ""))
+    return f"{parser.prog}: " + "; ".join(problems)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -64,11 +116,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         result = args.handler(args)
     except UasnavError as error:
-        print(f"uasnav: error: {error}", file=sys.stderr)
+        print(f"uasnav: error: {_one_line(str(error))}", file=sys.stderr)
         return EXIT_USER_ERROR
-    except KeyboardInterrupt:
-        print("uasnav: interrupted", file=sys.stderr)
-        return 130
+    except ValidationError as error:
+        # A config record built directly from command-line values (SimConfig, SweepSpec, ...).
+        line = validation_error_line(error, _chosen_parser(parser, args))
+        print(f"uasnav: error: {_one_line(line)}", file=sys.stderr)
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt as interrupt:
+        # Ctrl-C, or SIGINT/SIGTERM turned into SignalInterrupt while a command was starting.
+        signum = getattr(interrupt, "signum", signal.SIGINT)
+        print(f"uasnav: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + int(signum)
     except BrokenPipeError:
         # Output piped into a reader that stopped (``| head``): not an error of the command.
         sys.stderr.close()

@@ -16,7 +16,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 
-from uasnav.config import FrozenModel, read_yaml, validate_mapping
+from uasnav.config import FrozenModel, parse_yaml, read_yaml, validate_mapping
 from uasnav.errors import ConfigError
 from uasnav.perturbation import CONDITIONS
 from uasnav.world.grid import LandmarkGrid
@@ -271,9 +271,7 @@ def preset_data(name: str) -> dict[str, Any]:
         raise ConfigError(
             f"unknown world preset {name!r}; presets: {', '.join(preset_names()) or '(none installed)'}"
         )
-    import yaml
-
-    data = yaml.safe_load(entry.read_text(encoding="utf-8"))
+    data = parse_yaml(entry.read_text(encoding="utf-8"), source=f"world preset {name!r}")
     if not isinstance(data, dict):
         raise ConfigError(f"world preset {name!r} is not a mapping")
     return data

@@ -1,0 +1,283 @@
+"""Bad input to any ``uasnav`` subcommand: exit 2, one line on stderr, no traceback (issue 11, #7).
+
+Property-style: every file input (mission, sweep and world spec YAML, mosaics, signing keys) and
+``--set`` value is fed random bytes, truncated YAML and wrong types, and the CLI must answer
+with one clear line and exit code 2, quickly and without a memory blow-up. The commands that
+would fly or build are replaced by a tripwire, so an input that happens to be valid is seen
+(and allowed) instead of starting a flight. Most cases run in-process (fast); a few run the
+installed command as a subprocess under a memory limit.
+"""
+
+from __future__ import annotations
+
+import resource
+import subprocess
+import sys
+import time
+import tracemalloc
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from uasnav.cli import EXIT_USER_ERROR, main
+
+CATALOG = Path(__file__).parents[1] / "src" / "uasnav" / "missions" / "catalog" / "residential-block.yaml"
+SWEEP = Path(__file__).parents[1] / "docs" / "sweeps" / "conditions-small-lockstep.yaml"
+# Required keys last: every strict prefix of these documents lacks one (or cuts its value short).
+MISSION_DOC = {
+    **{k: v for k, v in yaml.safe_load(CATALOG.read_text()).items() if k not in ("start", "goal", "name")},
+    "name": "fuzz",
+    "start": "r9c0",
+    "goal": "r0c9",
+}
+SWEEP_DOC = {**{k: v for k, v in yaml.safe_load(SWEEP.read_text()).items() if k != "mission"}}
+WORLD_DOC = {"name": "fuzz", "seed": 3, "grid": {"rows": 2, "cols": 2}, "area_width_m": 80.0}
+PER_CASE_S = 10.0  # generous: a refusal takes milliseconds; the old 50 MB mission took 120 s
+PER_CASE_BYTES = 200 << 20  # Python allocations of one case (the alias bomb once reached 7.8 GB)
+
+
+class ReachedTheRunnerError(Exception):
+    """The input was valid: the command got as far as flying or building."""
+
+
+def _real_build_world() -> Any:
+    from uasnav.world.builder import build_world
+
+    return build_world
+
+
+REAL_BUILD_WORLD = _real_build_world()
+
+
+@pytest.fixture(autouse=True)
+def tripwires(monkeypatch: pytest.MonkeyPatch) -> None:
+    def trip(*args: Any, **kwargs: Any) -> Any:
+        raise ReachedTheRunnerError
+
+    import uasnav.missions.fly
+    import uasnav.missions.runner
+    import uasnav.missions.sweep
+    import uasnav.world.builder
+
+    monkeypatch.setattr(uasnav.missions.runner, "run_mission", trip)
+    monkeypatch.setattr(uasnav.missions.sweep, "run_sweep", trip)
+    monkeypatch.setattr(uasnav.missions.fly, "fly", trip)
+    monkeypatch.setattr(uasnav.world.builder, "build_world", trip)
+
+
+def run_cli(argv: list[str], capsys: pytest.CaptureFixture[str], *, valid_allowed: bool = True) -> str:
+    """Run ``uasnav argv`` in-process; assert the one-line exit-2 contract; the error line."""
+    capsys.readouterr()  # what an earlier case left
+    started = time.monotonic()
+    tracemalloc.start()
+    try:
+        code = main(argv)
+    except ReachedTheRunnerError:
+        assert valid_allowed, f"accepted as valid: {argv}"
+        return ""
+    except SystemExit as exit_:  # argparse's own errors (usage + one line)
+        code = int(exit_.code or 0)
+    finally:
+        peak_bytes = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    elapsed = time.monotonic() - started
+    err = capsys.readouterr().err
+    assert code == EXIT_USER_ERROR, f"exit {code} for {argv}: {err}"
+    assert "Traceback" not in err
+    # argparse prints its usage block (first line "usage:", then indented lines) before the error.
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith(("usage:", " "))]
+    assert len(lines) == 1 and lines[0].startswith("uasnav"), err
+    assert elapsed < PER_CASE_S, f"{elapsed:.1f} s for {argv}"
+    assert peak_bytes < PER_CASE_BYTES, f"{peak_bytes / 1e6:.0f} MB allocated for {argv}"
+    return lines[0]
+
+
+def _dump(data: Any) -> str:
+    return yaml.safe_dump(data, sort_keys=False)
+
+
+def _wrong_typed(doc: dict[str, Any]) -> st.SearchStrategy[str]:
+    wrong = st.one_of(
+        st.text(max_size=20),
+        st.lists(st.integers(), max_size=3),
+        st.dictionaries(st.text(max_size=5), st.integers(), max_size=2),
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.integers(min_value=-(10**30), max_value=10**30),
+        st.none(),
+    )
+    return st.tuples(st.sampled_from(sorted(doc)), wrong).map(lambda kv: _dump({**doc, kv[0]: kv[1]}))
+
+
+def _truncated(text: str) -> st.SearchStrategy[str]:
+    return st.integers(min_value=0, max_value=len(text.rstrip()) - 2).map(lambda cut: text[:cut])
+
+
+def _file_inputs(doc: dict[str, Any]) -> st.SearchStrategy[bytes]:
+    text = _dump(doc)
+    return st.one_of(
+        st.binary(max_size=400),
+        _truncated(text).map(str.encode),
+        _wrong_typed(doc).map(str.encode),
+        st.text(max_size=200).map(str.encode),
+    )
+
+
+@pytest.fixture
+def case_dir(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    yield tmp_path_factory.mktemp("cli-fuzz")
+
+
+FUZZ = settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,  # the same cases every run: a failure reproduces
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
+
+
+@FUZZ
+@given(content=_file_inputs(MISSION_DOC))
+def test_mission_run_file_inputs(content: bytes, case_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = case_dir / "mission.yaml"
+    path.write_bytes(content)
+    run_cli(["mission", "run", str(path), "--out", str(case_dir / "out"), "--mode", "lockstep"], capsys)
+
+
+@FUZZ
+@given(content=_file_inputs(SWEEP_DOC | {"mission": "residential-block"}))
+def test_sweep_file_inputs(content: bytes, case_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = case_dir / "sweep.yaml"
+    path.write_bytes(content)
+    run_cli(["sweep", str(path), "--out", str(case_dir / "out")], capsys)
+
+
+@FUZZ
+@given(content=_file_inputs(WORLD_DOC | {"gsd_m": 0.2}))
+def test_world_build_spec_inputs(content: bytes, case_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = case_dir / "world.yaml"
+    path.write_bytes(content)
+    run_cli(["world", "build", "--spec", str(path), "--out", str(case_dir / "world")], capsys)
+
+
+@FUZZ
+@given(content=_file_inputs(MISSION_DOC))
+def test_fly_mission_inputs(content: bytes, case_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = case_dir / "fly.yaml"
+    path.write_bytes(content)
+    argv = ["fly", "--mission", str(path), "--connect", "udpin://127.0.0.1:9", "--camera", "0", "--dry-run"]
+    run_cli(argv, capsys)
+
+
+_SET_VALUES = st.one_of(
+    st.text(max_size=30),
+    st.sampled_from(
+        ["[1,", "{a: 1", "'x", '"x', "*nope", "&a [*a]", "!!python/object:os.system", "\x00", "{x: 1, x: 2}"]
+    ),
+)
+_SET_KEYS = st.one_of(
+    st.sampled_from(
+        ["altitude_m", "policy.kind", "world_overrides.grid.rows", "sim.params", "vision", "x..y"]
+    ),
+    st.text(max_size=12),
+)
+
+
+@FUZZ
+@given(key=_SET_KEYS, value=_SET_VALUES)
+def test_set_inputs_of_every_command(
+    key: str, value: str, case_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    override = f"{key}={value}"
+    out = str(case_dir / "out")
+    run_cli(["mission", "run", "residential-block", "--set", override, "--out", out], capsys)
+    run_cli(["demo", "--set", override, "--out", out], capsys)
+    run_cli(["world", "build", "--set", override, "--out", out], capsys)
+
+
+@FUZZ
+@given(content=st.binary(min_size=1, max_size=600))
+def test_mosaic_and_key_files_of_random_bytes(
+    content: bytes, case_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import uasnav.world.builder
+
+    # The real builder: the mosaic is read (and refused) before anything is written.
+    monkeypatch.setattr(uasnav.world.builder, "build_world", REAL_BUILD_WORLD)
+    for name in ("area.tif", "area.png"):
+        path = case_dir / name
+        path.write_bytes(content)
+        if name.endswith(".png"):
+            (case_dir / "area.json").write_bytes(content[::-1])
+        run_cli(["world", "build", "--mosaic", str(path), "--out", str(case_dir / "w"), "--force"], capsys)
+    if len(content) not in (32, 64):  # 32 raw bytes (or 64 hex) would be a valid key
+        key = case_dir / "key.bin"
+        key.write_bytes(content)
+        run_cli(
+            ["sim", "--signing-key", str(key), "--no-camera", "--duration", "0"], capsys, valid_allowed=False
+        )
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["sim", "--camera-rate", "0"], "uasnav sim: --camera-rate: Input should be greater than 0 (got 0.0)"),
+        (["sweep", str(SWEEP), "--out", "x", "--workers", "-3"], "--workers: Input should be greater than or equal to 1"),
+        (["mission", "run", "residential-block", "--set", "altitude_m=[1,", "--out", "x"], "not valid YAML"),
+        (["mission", "run", "residential-block", "--set", "altitude_m=2", "--out", "x"], "altitude_m: Input should be greater than 5"),
+    ],
+)  # fmt: skip
+def test_named_cases_of_the_issue(argv: list[str], expected: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert expected in run_cli(argv, capsys, valid_allowed=False)
+
+
+def _limited_memory() -> None:  # pragma: no cover - runs in the child
+    limit = 4 << 30  # the alias bomb used to reach 7.8 GB
+    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+
+def _uasnav(argv: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "uasnav.cli", *argv],
+        cwd=cwd,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=_limited_memory,
+    )
+
+
+@pytest.mark.parametrize("kind", ["alias-bomb", "huge", "garbage", "duplicate"])
+def test_installed_command_refuses_hostile_files_quickly(kind: str, tmp_path: Path) -> None:
+    from test_config_yaml import billion_laughs
+
+    path = tmp_path / "mission.yaml"
+    if kind == "alias-bomb":
+        path.write_text(
+            billion_laughs() + "name: x\nworld: residential-block\nstart: r0c0\ngoal: r0c1\n"
+            "world_overrides: {x: *a8}\n"
+        )
+    elif kind == "huge":
+        with path.open("w") as handle:
+            handle.write("name: x\ndescription: >\n")
+            for _ in range(60_000):
+                handle.write("  " + "lorem ipsum " * 8 + "\n")
+    elif kind == "garbage":
+        path.write_bytes(bytes(range(256)) * 8)
+    else:
+        path.write_text("name: a\nname: b\n")
+    started = time.monotonic()
+    result = _uasnav(
+        ["mission", "run", str(path), "--mode", "lockstep", "--out", str(tmp_path / "out")], tmp_path
+    )
+    elapsed = time.monotonic() - started
+    assert result.returncode == EXIT_USER_ERROR, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("uasnav: error: ") and str(path) in lines[0], result.stderr
+    assert elapsed < 60.0  # generous (interpreter start included); the bomb used to run for minutes
+    sweep = _uasnav(["sweep", str(path), "--out", str(tmp_path / "sweep")], tmp_path)
+    assert sweep.returncode == EXIT_USER_ERROR and len(sweep.stderr.strip().splitlines()) == 1
