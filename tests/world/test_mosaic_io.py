@@ -208,3 +208,39 @@ def test_corrupt_geotiff(tmp_path: Path) -> None:
     (tmp_path / "broken.tif").write_bytes(b"II*\x00 definitely not a tiff")
     with pytest.raises(WorldError, match=r"cannot read GeoTIFF .*broken\.tif"):
         load_mosaic(tmp_path / "broken.tif")
+
+
+def _write_geotiff(path: Path, crs: str, transform: object) -> None:
+    import rasterio
+
+    image = textured_image(80, 60)
+    with rasterio.open(
+        path, "w", driver="GTiff", width=80, height=60, count=3, dtype="uint8", crs=crs, transform=transform
+    ) as dst:
+        dst.write(np.transpose(image, (2, 0, 1)))
+
+
+def test_engineering_crs_geotiff_is_one_clear_error(tmp_path: Path) -> None:
+    from affine import Affine
+
+    wkt = 'LOCAL_CS["Site grid",UNIT["metre",1],AXIS["X",EAST],AXIS["Y",NORTH]]'
+    _write_geotiff(tmp_path / "site.tif", wkt, Affine(0.5, 0.0, 1000.0, 0.0, -0.5, 2000.0))
+    with pytest.raises(WorldError) as error:
+        load_mosaic(tmp_path / "site.tif")
+    message = str(error.value)
+    assert "site.tif" in message and "'Site grid'" in message and "engineering" in message
+    assert "sidecar 'site.json'" in message and "\n" not in message
+
+
+def test_truncated_geotiff_says_which_file_and_what_is_wrong(tmp_path: Path) -> None:
+    from affine import Affine
+
+    good = tmp_path / "good.tif"
+    _write_geotiff(good, "EPSG:32617", Affine(0.5, 0.0, 330000.0, 0.0, -0.5, 4430000.0))
+    data = good.read_bytes()
+    (tmp_path / "cut.tif").write_bytes(data[: len(data) // 2])
+    with pytest.raises(WorldError) as error:
+        load_mosaic(tmp_path / "cut.tif")
+    message = str(error.value)
+    assert "cut.tif" in message and "See previous exception" not in message
+    assert "Read error" in message and "truncated or corrupt" in message

@@ -33,6 +33,7 @@ import logging
 import math
 import warnings
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -207,7 +208,8 @@ def load_geotiff(path: str | Path, *, origin: GeoReference | None = None) -> Mos
         raise WorldError(f"GeoTIFF {str(file_path)!r} does not exist")
     try:
         import rasterio
-        from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
+        from rasterio._err import CPLE_BaseError
+        from rasterio.errors import NotGeoreferencedWarning, RasterioError
     except ImportError as error:  # pragma: no cover - the geo extra is installed in CI
         raise WorldError(
             "reading GeoTIFFs needs rasterio; install the geo extra: pip install 'uasnav[geo]'"
@@ -222,14 +224,56 @@ def load_geotiff(path: str | Path, *, origin: GeoReference | None = None) -> Mos
                 raise WorldError(
                     f"{str(file_path)!r} has no CRS (not a GeoTIFF); add a JSON sidecar {sidecar_path(file_path).name!r}"
                 )
+            if not (dataset.crs.is_geographic or dataset.crs.is_projected):
+                # An engineering (local) CRS: no link to latitude/longitude, so no ENU origin.
+                name = dataset.crs.to_wkt().split('"')[1] if '"' in dataset.crs.to_wkt() else "?"
+                raise WorldError(
+                    f"{str(file_path)!r}: its CRS {name!r} is a local (engineering) CRS, not tied to "
+                    "latitude/longitude; reproject it to a geographic or projected CRS (gdalwarp -t_srs "
+                    f"EPSG:...) or add a JSON sidecar {sidecar_path(file_path).name!r} with gsd_m and the origin"
+                )
             bands = [1, 2, 3] if dataset.count >= 3 else [1]
             data = dataset.read(bands)  # [bands, H, W]
             corner = dataset.transform
             crs = dataset.crs.to_string()
             is_geographic = bool(dataset.crs.is_geographic)
             tags = dataset.tags()
-    except RasterioIOError as error:
-        raise WorldError(f"cannot read GeoTIFF {str(file_path)!r}: {error}") from None
+    except (RasterioError, CPLE_BaseError) as error:
+        raise WorldError(
+            f"cannot read GeoTIFF {str(file_path)!r}: {_gdal_reason(error)} (truncated or corrupt file?)"
+        ) from None
+    try:
+        return _geotiff_mosaic(file_path, data, corner, crs, is_geographic, tags, origin)
+    except (RasterioError, CPLE_BaseError) as error:
+        raise WorldError(
+            f"GeoTIFF {str(file_path)!r}: its CRS {crs!r} cannot be converted to latitude/longitude: "
+            f"{_gdal_reason(error)}"
+        ) from None
+
+
+def _gdal_reason(error: BaseException) -> str:
+    """The most specific message in a GDAL error chain (rasterio's outer one says "see previous")."""
+    messages = []
+    current: BaseException | None = error
+    for _ in range(8):
+        if current is None:
+            break
+        text = " ".join(str(current).split())
+        if text and "see previous exception" not in text.lower():
+            messages.append(text)
+        current = current.__cause__ or current.__context__
+    return messages[-1] if messages else type(error).__name__
+
+
+def _geotiff_mosaic(
+    file_path: Path,
+    data: NDArray[np.generic],
+    corner: Any,
+    crs: str,
+    is_geographic: bool,
+    tags: dict[str, str],
+    origin: GeoReference | None,
+) -> Mosaic:
     image = _to_rgb8(np.transpose(data, (1, 2, 0)), str(file_path), bgr=False)
     height, width = image.shape[:2]
     # rasterio's affine addresses pixel corners; shift by half a pixel to our pixel-centre coordinates.
