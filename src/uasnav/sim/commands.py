@@ -10,6 +10,7 @@ import threading
 from typing import Any
 
 from uasnav.errors import ConfigError
+from uasnav.process_signals import SignalInterrupt
 
 
 def _speed(text: str) -> float:
@@ -162,6 +163,10 @@ def _run_sim(args: argparse.Namespace) -> int:
     from uasnav.sim.sensor_noise import TelemetryNoise
     from uasnav.sim.simulator import SimConfig, Simulator
 
+    if args.signing_key is not None:
+        from uasnav.sim.mavlink_link import read_signing_key
+
+        read_signing_key(args.signing_key)  # a bad key file fails here, before anything starts
     params = _parse_params(args.param)
     for name in params:
         param_spec(name)  # unknown names fail here, with the valid ones listed
@@ -193,13 +198,19 @@ def _run_sim(args: argparse.Namespace) -> int:
         telemetry_noise=TelemetryNoise() if args.telemetry_noise else None,
     )
     stop = threading.Event()
+    running = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
         stop.set()
+        if not running.is_set():
+            # Still starting (e.g. building the world on first use): unwind now, as Ctrl-C would;
+            # the builder's pool is terminated on the way out (uasnav.process_signals).
+            raise SignalInterrupt(signum)
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         with Simulator(config) as sim:
+            running.set()  # from here on a signal stops the loop below (results are kept)
             print(
                 f"uasnav sim: {config.airframe} at {sim.georef.latitude_deg:.6f}, {sim.georef.longitude_deg:.6f}"
                 f"; gps {'on' if config.gps else 'off'}; speed x{config.speed_factor:g}"
@@ -220,7 +231,8 @@ def _run_sim(args: argparse.Namespace) -> int:
                 print(f"  {'logs':14s} {sim.tlog.path.parent}")
             print("Ctrl-C to stop.", flush=True)
             duration = args.duration if args.duration is None or math.isfinite(args.duration) else None
-            sim.run(duration, stop=stop)
+            if not stop.is_set():
+                sim.run(duration, stop=stop)
             stats = sim.endpoint.stats if sim.endpoint is not None else None
         if stats is not None:
             print(

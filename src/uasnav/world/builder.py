@@ -38,6 +38,7 @@ from uasnav import __version__
 from uasnav.errors import ConfigError, WorldError
 from uasnav.frames import GeoReference
 from uasnav.perturbation import CONDITIONS, Perturbation
+from uasnav.process_signals import init_worker, signals_blocked
 from uasnav.world.georef import MosaicGeoref
 from uasnav.world.manifest import (
     MANIFEST_NAME,
@@ -513,13 +514,20 @@ def _render_procedural(job: _ProceduralJob, n_workers: int, timer: _Timer, bar: 
     first = [i for i in order if i < 0 or job.is_reference(i)]
     flights = [i for i in order if i not in first]
     cpu_children = 0.0
+    parent_pid = os.getpid()
     try:
         receiver, sender = context.Pipe(duplex=False)
         # No thread of this process may run while it forks (a lock held by one would stay held).
+        # Children start with the parent's signal handlers: they reset them first thing
+        # (uasnav.process_signals), and no signal may arrive before they have.
         reference_process = context.Process(
-            target=_reference_process, args=(first, sender), name="uasnav-world-reference", daemon=True
+            target=_reference_process,
+            args=(first, sender, parent_pid),
+            name="uasnav-world-reference",
+            daemon=True,
         )
-        reference_process.start()
+        with signals_blocked():
+            reference_process.start()
         sender.close()
         try:
             # Meanwhile: the flight epochs and their render caches, once, for all workers to share.
@@ -539,7 +547,11 @@ def _render_procedural(job: _ProceduralJob, n_workers: int, timer: _Timer, bar: 
             timer.add("changed_layout", start)
             timer.cpu_s["epochs"] = time.process_time() - epoch_cpu
             if flights:
-                with context.Pool(min(n_workers, len(flights))) as pool:
+                with signals_blocked():
+                    pool = context.Pool(
+                        min(n_workers, len(flights)), initializer=init_worker, initargs=(parent_pid,)
+                    )
+                with pool:  # leaving it (also on SIGINT/SIGTERM in this process) terminates the workers
                     for index, timings, cpu_s in pool.imap_unordered(_fork_task, flights, chunksize=1):
                         _add_timings(timer, timings)
                         cpu_children += cpu_s
@@ -552,6 +564,10 @@ def _render_procedural(job: _ProceduralJob, n_workers: int, timer: _Timer, bar: 
                 f"the reference render process died (exit code {reference_process.exitcode}); "
                 "is the machine out of memory? try --workers 1"
             )
+        except BaseException:
+            # Interrupted (a signal raised here) or failed: the reference render is not needed.
+            reference_process.terminate()
+            raise
         finally:
             reference_process.join(timeout=60.0)
             if reference_process.is_alive():  # pragma: no cover - only after an error above
@@ -582,8 +598,9 @@ def _add_timings(timer: _Timer, timings: dict[str, float]) -> None:
         timer.timings_s[name] = timer.timings_s.get(name, 0.0) + seconds
 
 
-def _reference_process(indices: list[int], sender: Any) -> None:
+def _reference_process(indices: list[int], sender: Any, parent_pid: int) -> None:
     """Body of the forked reference process: run ``indices``, send (timings, CPU s) or the error."""
+    init_worker(parent_pid)
     try:
         if _FORK_JOB is None:  # pragma: no cover - set before the fork
             raise WorldError("reference process started without a job")
