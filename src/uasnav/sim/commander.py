@@ -52,8 +52,6 @@ Vec3 = tuple[float, float, float]
 NAN = math.nan
 NAN3: Vec3 = (NAN, NAN, NAN)
 
-# Offboard is admitted when a setpoint arrived within this window (PX4: "> 2 Hz").
-OFFBOARD_STREAM_WINDOW_S = 0.5
 # Land detector (PX4's multicopter land detector, simplified to what the truth offers).
 LANDED_HEIGHT_M = 0.15
 TAKEN_OFF_HEIGHT_M = 0.5
@@ -70,10 +68,10 @@ MAX_TARGET_DISTANCE_M = 50_000.0
 MAX_TARGET_HEIGHT_M = 10_000.0
 
 MAV_MISSION_ACCEPTED = 0
-MAV_MISSION_UNSUPPORTED_FRAME = 3
+MAV_MISSION_UNSUPPORTED_FRAME = 2  # MAV_MISSION_RESULT values of common.xml
 MAV_MISSION_NO_SPACE = 4
 MAV_MISSION_DENIED = 14
-MAV_MISSION_INVALID_PARAM5_X = 11
+MAV_MISSION_INVALID_PARAM5_X = 10
 MAX_MISSION_ITEMS = 2000
 
 
@@ -423,7 +421,10 @@ class Commander:
             return self._reject("Switching to AUTO_READY denied", CommandResult.UNSUPPORTED)
         if mode is Px4Mode.OFFBOARD:
             if not self._offboard_stream_ok():
-                return self._reject("Switching to Offboard denied: no setpoint stream (needs > 2 Hz)")
+                return self._reject(
+                    "Switching to Offboard denied: no offboard setpoint within COM_OF_LOSS_T "
+                    f"({self.params.get('COM_OF_LOSS_T'):g} s)"
+                )
         elif mode is Px4Mode.AUTO_MISSION:
             if not self.gps_enabled:
                 return self._reject("Switching to Mission denied: no global position (GPS off)")
@@ -531,9 +532,10 @@ class Commander:
         return True
 
     def _offboard_stream_ok(self) -> bool:
-        return (
-            self._offboard is not None
-            and self._link_time_s - self._offboard_time_s <= OFFBOARD_STREAM_WINDOW_S
+        # As PX4's offboardCheck: admitted while the last setpoint is younger than COM_OF_LOSS_T
+        # (the same time-out as the offboard-loss failsafe), not on a tighter stream-rate test.
+        return self._offboard is not None and self._link_time_s - self._offboard_time_s < self.params.get(
+            "COM_OF_LOSS_T"
         )
 
     # --- link ---------------------------------------------------------------------------------
@@ -551,12 +553,17 @@ class Commander:
     def set_mission(self, items: list[MissionItem]) -> int:
         """Store an uploaded mission; returns a MAV_MISSION_RESULT (0 accepted)."""
         if len(items) > MAX_MISSION_ITEMS:
+            self._say(Severity.CRITICAL, f"Mission rejected: {len(items)} items, at most {MAX_MISSION_ITEMS}")
             return MAV_MISSION_NO_SPACE
         for item in items:
             if item.frame not in ACCEPTED_FRAMES and item.command in NAV_COMMANDS:
+                self._say(
+                    Severity.CRITICAL, f"Mission rejected: item {item.seq}: frame {item.frame} not supported"
+                )
                 return MAV_MISSION_UNSUPPORTED_FRAME
             positioned = item.has_position and item.command in NAV_COMMANDS
             if positioned and not self._global_target_ok(item.latitude_deg, item.longitude_deg):
+                self._say(Severity.CRITICAL, self._far_item_text(item))
                 return MAV_MISSION_INVALID_PARAM5_X
         if self.mode is Px4Mode.AUTO_MISSION and self.armed and not self.landed:
             self._enter(Px4Mode.AUTO_LOITER)
@@ -567,6 +574,20 @@ class Commander:
         )
         self._events.append(MissionCurrentChanged(0))
         return MAV_MISSION_ACCEPTED
+
+    def _far_item_text(self, item: MissionItem) -> str:
+        """Why a waypoint was refused: where it is, and where this vehicle's world is."""
+        lat, lon = item.latitude_deg, item.longitude_deg
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            return f"Mission rejected: item {item.seq}: invalid latitude/longitude {lat}, {lon}"
+        from uasnav.sim.home import great_circle_m
+
+        distance_km = great_circle_m(lat, lon, self.georef.latitude_deg, self.georef.longitude_deg) / 1000.0
+        return (
+            f"Mission rejected: item {item.seq} ({lat:.6f}, {lon:.6f}) is {distance_km:.0f} km "
+            f"from the vehicle's world at {self.georef.latitude_deg:.6f}, {self.georef.longitude_deg:.6f} "
+            f"(at most {MAX_TARGET_DISTANCE_M / 1000:.0f} km; place the home with PX4_HOME_LAT/LON or --home)"
+        )
 
     def clear_mission(self) -> None:
         self.set_mission([])

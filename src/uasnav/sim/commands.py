@@ -98,6 +98,16 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="where the vehicle starts: a landmark id of the world (e.g. r9c0) or east,north metres (ENU)",
     )
     parser.add_argument(
+        "--home",
+        default=None,
+        metavar="LAT,LON[,ALT]",
+        help=(
+            "the vehicle's home, as PX4 SITL's PX4_HOME_LAT/PX4_HOME_LON/PX4_HOME_ALT (which are read "
+            "too; this wins): degrees and metres AMSL. A procedural world (or none) moves there; a "
+            "world built from real imagery stays put and the home must lie over it"
+        ),
+    )
+    parser.add_argument(
         "--heading", type=float, default=0.0, metavar="DEG", help="initial compass heading (0 = north)"
     )
     parser.add_argument(
@@ -158,6 +168,7 @@ def _start_position(text: str | None, world: str | None) -> tuple[float, float, 
 
 
 def _run_sim(args: argparse.Namespace) -> int:
+    from uasnav.sim.home import home_from_environment, parse_home
     from uasnav.sim.mavlink_endpoint import MavlinkConfig
     from uasnav.sim.px4_params import param_spec
     from uasnav.sim.sensor_noise import TelemetryNoise
@@ -171,6 +182,7 @@ def _run_sim(args: argparse.Namespace) -> int:
     for name in params:
         param_spec(name)  # unknown names fail here, with the valid ones listed
     start_enu_m = _start_position(args.start, args.world)
+    home = parse_home(args.home) if args.home is not None else home_from_environment()
     config = SimConfig(
         world=args.world,
         condition=args.condition,
@@ -181,6 +193,9 @@ def _run_sim(args: argparse.Namespace) -> int:
         camera=not args.no_camera,
         camera_rate_hz=args.camera_rate,
         start_position_enu_m=start_enu_m,
+        home_latitude_deg=home.latitude_deg if home is not None else None,
+        home_longitude_deg=home.longitude_deg if home is not None else None,
+        home_altitude_m=home.altitude_m if home is not None else None,
         start_heading_deg=args.heading,
         stream_port=None if args.no_camera else args.stream_port,
         mavlink=MavlinkConfig(
@@ -211,8 +226,10 @@ def _run_sim(args: argparse.Namespace) -> int:
     try:
         with Simulator(config) as sim:
             running.set()  # from here on a signal stops the loop below (results are kept)
+            east, north, _ = sim.state.position_enu_m
+            lat, lon, alt = sim.georef.geodetic_from_enu_point(east, north, 0.0)  # the ground there
             print(
-                f"uasnav sim: {config.airframe} at {sim.georef.latitude_deg:.6f}, {sim.georef.longitude_deg:.6f}"
+                f"uasnav sim: {config.airframe} at home {lat:.6f}, {lon:.6f}, {alt:.1f} m AMSL"
                 f"; gps {'on' if config.gps else 'off'}; speed x{config.speed_factor:g}"
                 f"; renderer {sim.scene.renderer if sim.camera is not None else 'none'}"
             )

@@ -65,9 +65,13 @@ logger = logging.getLogger(__name__)
 
 M = mavlink2
 DUPLICATE_WINDOW_S = 1.0
+STATUSTEXT_CHUNK = 50  # characters in one STATUSTEXT
+MAX_STATUSTEXT_CHUNKS = 20
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that forces arming/disarming
 # REQUEST_MESSAGE ids QGroundControl asks for that this vehicle does not implement.
 _UNIMPLEMENTED_REQUESTS = {397, 435}
+# Queries change nothing: a repeat is answered again in full (a reply may have been lost).
+_QUERY_COMMANDS = {MavCmd.REQUEST_MESSAGE, MavCmd.REQUEST_AUTOPILOT_CAPABILITIES, MavCmd.GET_MESSAGE_INTERVAL}
 
 # SET_POSITION_TARGET type_mask bits (POSITION_TARGET_TYPEMASK).
 _IGNORE_X, _IGNORE_Y, _IGNORE_Z = 1, 2, 4
@@ -190,6 +194,7 @@ class VehicleEndpoint:
             tuple[int, int, int], tuple[tuple[object, ...], float, CommandOutcome, object]
         ] = {}
         self._last_heartbeat_key: tuple[bool, Px4Mode] | None = None
+        self._statustext_id = 0  # id of the last chunked STATUSTEXT
         self._links: list[_Link] = []
         raw = self._log_raw if tlog is not None else None
         try:
@@ -345,8 +350,9 @@ class VehicleEndpoint:
         for event in self.commander.drain_events():
             mav = self._links[0].link.mav
             if isinstance(event, StatusText):
-                text = event.text.encode("ascii", errors="replace")[:50]
-                self._broadcast(mav.statustext_encode(int(event.severity), text))
+                self._statustext_id = self._statustext_id % 0xFFFF + 1  # 1..65535; 0 = one chunk
+                for msg in statustext_messages(mav, event, self._statustext_id):
+                    self._broadcast(msg)
             elif isinstance(event, MissionItemReached):
                 self._broadcast(mav.mission_item_reached_encode(event.seq))
             elif isinstance(event, MissionCurrentChanged):
@@ -420,6 +426,7 @@ class VehicleEndpoint:
         # (e.g. take-off again after arming) runs again.
         if (
             previous is not None
+            and cmd.command not in _QUERY_COMMANDS
             and previous[0] == fingerprint
             and now - previous[1] <= DUPLICATE_WINDOW_S
             and previous[3] == self._state_key()
@@ -486,6 +493,8 @@ class VehicleEndpoint:
             return ACCEPTED, lambda: self._send(entry, autopilot_version(entry.link.mav))
         if command == MavCmd.SET_MESSAGE_INTERVAL:
             return self._set_message_interval(entry, int(_nan_to(p1, -1.0)), _nan_to(p2, 0.0)), None
+        if command == MavCmd.GET_MESSAGE_INTERVAL:
+            return self._get_message_interval(entry, p1), None
         return CommandOutcome(CommandResult.UNSUPPORTED, f"command {command} not supported"), None
 
     def _reposition(self, cmd: _Command) -> CommandOutcome:
@@ -536,6 +545,30 @@ class VehicleEndpoint:
         else:
             rates[name] = 1e6 / interval_us
         entry.stream.next_due_s.pop(name, None)
+        return ACCEPTED
+
+    def _get_message_interval(self, entry: _Link, param1: float) -> CommandOutcome:
+        """As PX4 answers it: MESSAGE_INTERVAL on this link (sent before the ACK), then ACCEPTED.
+
+        ``interval_us``: the stream's interval; -1 for a message this vehicle can stream but does
+        not (SET_MESSAGE_INTERVAL turns it on); 0 for one it cannot send (MAVLink's meanings).
+        """
+        if not (math.isfinite(param1) and 0 <= param1 <= 0xFFFF):
+            return CommandOutcome(CommandResult.DENIED, f"message id {param1!r} is not a MAVLink message id")
+        msg_id = round(param1)
+        name = message_name(msg_id)
+        rate_hz = entry.stream.rates_hz.get(name, 0.0) if name is not None else 0.0
+        streamable = (
+            name is not None
+            and buildable(name)
+            and name != "AUTOPILOT_VERSION"
+            and (self.commander.gps_enabled or name not in GPS_ONLY_MESSAGES)
+        )
+        if rate_hz > 0 and streamable:
+            interval_us = max(1, round(1e6 / rate_hz))
+        else:
+            interval_us = -1 if streamable else 0
+        self._send(entry, entry.link.mav.message_interval_encode(msg_id, interval_us))
         return ACCEPTED
 
     # --- offboard setpoints ------------------------------------------------------------------
@@ -654,10 +687,30 @@ class VehicleEndpoint:
             logger.debug("param %s = %g", spec.name, self.params.get(name))
 
 
+def statustext_messages(
+    mav: mavlink2.MAVLink, event: StatusText, text_id: int
+) -> list[mavlink2.MAVLink_statustext_message]:
+    """A STATUSTEXT as MAVLink sends a long one: chunks of 50 characters with ``id`` and ``chunk_seq``.
+
+    A text of up to 50 characters is one message with ``id`` 0 (shown at once). A longer one is
+    split; the receiver (MAVSDK, QGroundControl) joins the chunks of one ``id`` until a chunk
+    shorter than 50 characters, so a text whose length is a multiple of 50 ends with an empty
+    chunk. At most :data:`MAX_STATUSTEXT_CHUNKS` chunks.
+    """
+    data = event.text.encode("ascii", errors="replace")[: STATUSTEXT_CHUNK * MAX_STATUSTEXT_CHUNKS]
+    severity = int(event.severity)
+    if len(data) <= STATUSTEXT_CHUNK:
+        return [mav.statustext_encode(severity, data, 0, 0)]
+    chunks = [data[i : i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)]
+    if len(chunks[-1]) == STATUSTEXT_CHUNK:
+        chunks.append(b"")
+    return [mav.statustext_encode(severity, chunk, text_id, seq) for seq, chunk in enumerate(chunks)]
+
+
 def _param_name(raw: object) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", errors="replace")
     return str(raw).split("\x00", 1)[0].strip()
 
 
-__all__ = ["EndpointStats", "MavlinkConfig", "VehicleEndpoint"]
+__all__ = ["EndpointStats", "MavlinkConfig", "VehicleEndpoint", "statustext_messages"]

@@ -35,6 +35,7 @@ from uasnav.errors import ConfigError, SimError, UasnavError
 from uasnav.frames import GeoReference, yaw_enu_from_ned
 from uasnav.sim.clock import LockstepClock, RealTimeClock
 from uasnav.sim.commander import Commander
+from uasnav.sim.home import Home, place_vehicle
 from uasnav.sim.mavlink_endpoint import MavlinkConfig, VehicleEndpoint
 from uasnav.sim.mavlink_link import read_signing_key
 from uasnav.sim.px4_params import ParamStore
@@ -88,6 +89,11 @@ class SimConfig(FrozenModel):
     origin_latitude_deg: float = DEFAULT_ORIGIN[0]
     origin_longitude_deg: float = DEFAULT_ORIGIN[1]
     origin_altitude_m: float = DEFAULT_ORIGIN[2]
+    # PX4 SITL's home (PX4_HOME_LAT/LON/ALT, `uasnav sim --home`); None: the world's or the
+    # origin above. See uasnav.sim.home for how a world moves with it or refuses it.
+    home_latitude_deg: float | None = Field(default=None, ge=-90.0, le=90.0)
+    home_longitude_deg: float | None = Field(default=None, ge=-180.0, le=180.0)
+    home_altitude_m: float | None = Field(default=None, ge=-10_000.0, le=10_000.0)
     start_position_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     start_heading_deg: float = Field(default=0.0, description="initial compass heading (0 = north)")
     wind_steady_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -98,6 +104,8 @@ class SimConfig(FrozenModel):
     )
 
     def model_post_init(self, __context: Any) -> None:
+        if (self.home_latitude_deg is None) != (self.home_longitude_deg is None):
+            raise ConfigError("home_latitude_deg and home_longitude_deg go together (give both or neither)")
         ratio = self.physics_rate_hz / self.control_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ConfigError(
@@ -172,12 +180,20 @@ class Simulator:
         if world is None and config.world is not None:
             world = resolve_world(config.world)
         self.world = world
-        self.georef = (
+        default_origin = (
             world.georef
             if world is not None
             else GeoReference(
                 config.origin_latitude_deg, config.origin_longitude_deg, config.origin_altitude_m
             )
+        )
+        home = (
+            Home(config.home_latitude_deg, config.home_longitude_deg, config.home_altitude_m)
+            if config.home_latitude_deg is not None or config.home_altitude_m is not None
+            else None
+        )
+        self.georef, start_enu_m = place_vehicle(
+            home, default_origin=default_origin, start_enu_m=config.start_position_enu_m, world=world
         )
         overrides = dict(config.params)
         if not config.gps:
@@ -213,7 +229,7 @@ class Simulator:
                 wind=wind,
                 battery=battery,
                 seed=seeds[0],
-                initial_position_enu_m=config.start_position_enu_m,
+                initial_position_enu_m=start_enu_m,
                 initial_yaw_enu_rad=yaw_enu_from_ned(math.radians(config.start_heading_deg)),
             )
             self.commander = Commander(self.params, self.georef, self.vehicle.state, gps_enabled=config.gps)
