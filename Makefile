@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.uasnav-installed
 RESULTS ?= results/demo
 
-.PHONY: install demo test test-all lint format bench clean
+.PHONY: install demo test test-loaded test-all lint format bench clean
 
 $(STAMP): pyproject.toml requirements/constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,16 @@ demo: install
 
 test: install
 	$(BIN)/python -m pytest
+
+# The default suite beside BUSY busy-looping processes (a loaded machine: tests must judge in
+# simulated time or with generous bounds). The target starts them and always ends them, by PID.
+BUSY ?= 4
+test-loaded: install
+	@pids=""; \
+	trap 'kill $$pids 2>/dev/null; wait $$pids 2>/dev/null' EXIT INT TERM; \
+	for i in $$(seq $(BUSY)); do python3 -c 'while True: pass' & pids="$$pids $$!"; done; \
+	echo "test-loaded: $(BUSY) busy processes beside the suite (pids$$pids)"; \
+	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 test-all: install
 	$(BIN)/python -m pytest -m "not gpu"

@@ -19,7 +19,7 @@ def _heartbeat(mav: mavlink2.MAVLink, custom_mode: int, armed: bool) -> bytes:
     return bytes(msg.pack(mav))
 
 
-def _recv(sock: socket.socket, timeout_s: float = 2.0) -> bytes | None:
+def _recv(sock: socket.socket, timeout_s: float = 10.0) -> bytes | None:
     sock.settimeout(timeout_s)
     try:
         return sock.recvfrom(65535)[0]
@@ -48,7 +48,7 @@ def test_relay_forwards_records_and_cuts(tmp_path: Path) -> None:
             relay.cut()
             vehicle.sendto(_heartbeat(vehicle_mav, RTL, True), ("127.0.0.1", relay.vehicle_port))
             assert _recv(agent, 0.5) is None, "nothing crosses a cut link"
-            deadline = time.monotonic() + 2.0
+            deadline = time.monotonic() + 20.0  # generous: milliseconds when idle
             while relay.vehicle_mode != "return" and time.monotonic() < deadline:
                 time.sleep(0.02)
             assert relay.vehicle_mode == "return"

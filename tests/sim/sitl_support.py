@@ -1,8 +1,14 @@
 """Shared pieces of the SITL tests: free ports, a running simulator, a MAVSDK client, waits.
 
-Every wait is bounded by a ``time.monotonic()`` deadline; every simulator is closed (sockets,
-thread) by its context manager. Ports are picked free per test, so tests can run in parallel
-and never collide with a user's PX4 on 14540/14550.
+Every wait is bounded; every simulator is closed (sockets, thread) by its context manager. Ports
+are picked free per test, so tests can run in parallel and never collide with a user's PX4 on
+14540/14550.
+
+**Waits judge simulated time** wherever a simulator is at hand (``wait_until(..., sim=sim)``,
+``MavsdkClient.wait_for``): a timeout of T seconds means T x speed factor seconds of
+*simulation*, so a loaded machine that slows the simulator down also waits longer, and a
+generous wall-clock cap (:func:`wall_cap_s`) still ends a stuck test. Issue 11 (#14): the suite
+must pass beside 4 busy processes (``make test-loaded``).
 """
 
 from __future__ import annotations
@@ -29,16 +35,43 @@ def free_udp_port() -> int:
         return int(sock.getsockname()[1])
 
 
+def wall_cap_s(timeout_s: float) -> float:
+    """The wall-clock bound of a wait judged in simulated time (generous: 10x, plus 30 s)."""
+    return 10.0 * timeout_s + 30.0
+
+
 def wait_until(
-    predicate: Callable[[], bool], timeout_s: float, *, poll_s: float = 0.02, what: str = ""
+    predicate: Callable[[], bool],
+    timeout_s: float,
+    *,
+    poll_s: float = 0.02,
+    what: str = "",
+    sim: Simulator | None = None,
 ) -> None:
-    """Poll ``predicate`` until true; AssertionError naming ``what`` after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    """Poll ``predicate`` until true; AssertionError naming ``what`` after ``timeout_s``.
+
+    With ``sim``, ``timeout_s`` is wall time at the simulator's speed factor, judged on its
+    simulation clock (``timeout_s x speed`` simulated seconds), capped by :func:`wall_cap_s`.
+    """
+    wall_limit_s = wall_cap_s(timeout_s) if sim is not None else timeout_s
+    wall_deadline = time.monotonic() + wall_limit_s
+    sim_budget_s = timeout_s * min(sim.config.speed_factor, 1e6) if sim is not None else math.inf
+    sim_deadline = sim.time_s + sim_budget_s if sim is not None else math.inf
+    while time.monotonic() < wall_deadline:
         if predicate():
             return
+        if sim is not None and sim.time_s > sim_deadline:
+            if predicate():
+                return
+            raise AssertionError(f"not within {sim_budget_s:.1f} s of simulated time: {what or predicate}")
         time.sleep(poll_s)
-    raise AssertionError(f"timed out after {timeout_s:.1f} s waiting for {what or predicate}")
+    raise AssertionError(f"timed out after {wall_limit_s:.1f} s (wall clock) waiting for {what or predicate}")
+
+
+def sleep_sim(sim: Simulator, duration_s: float) -> None:
+    """Sleep until the simulator has run ``duration_s`` x speed factor simulated seconds (bounded)."""
+    target = sim.time_s + duration_s * sim.config.speed_factor
+    wait_until(lambda: sim.time_s >= target, duration_s * 2.0, sim=sim, what=f"{duration_s} s to pass")
 
 
 def sitl_config(**overrides: Any) -> SimConfig:
@@ -66,7 +99,8 @@ def running_sim(**overrides: Any) -> Iterator[Simulator]:
 class MavsdkClient:
     """A synchronous MAVSDK 4.x ground station connected to a simulator's API link."""
 
-    def __init__(self, port: int, *, timeout_s: float = 10.0) -> None:
+    def __init__(self, port: int, *, timeout_s: float = 10.0, sim: Simulator | None = None) -> None:
+        self.sim = sim  # waits judge its simulated time (module docstring)
         from mavsdk import ComponentType, Configuration, Mavsdk, log_subscribe
         from mavsdk.plugins.action import Action
         from mavsdk.plugins.mission import Mission
@@ -127,7 +161,7 @@ class MavsdkClient:
             value = self.latest(name)
             return value is not None and bool(predicate(value))
 
-        wait_until(ok, timeout_s, what=f"telemetry {name}")
+        wait_until(ok, timeout_s, what=f"telemetry {name}", sim=self.sim)
         return self.latest(name)
 
     def close(self) -> None:
@@ -144,9 +178,9 @@ class MavsdkClient:
 
 
 @contextlib.contextmanager
-def mavsdk_client(sim: Simulator, *, timeout_s: float = 10.0) -> Iterator[MavsdkClient]:
+def mavsdk_client(sim: Simulator, *, timeout_s: float = 30.0) -> Iterator[MavsdkClient]:
     assert sim.endpoint is not None
-    client = MavsdkClient(sim.endpoint.config.api_remote_port, timeout_s=timeout_s)
+    client = MavsdkClient(sim.endpoint.config.api_remote_port, timeout_s=timeout_s, sim=sim)
     try:
         yield client
     finally:

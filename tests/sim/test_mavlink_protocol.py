@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import math
 import struct
+import threading
 import time
 from pathlib import Path
 
 import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink2
-from sitl_support import running_sim
+from sitl_support import running_sim, wait_until
 
 from uasnav.sim.flight_modes import Px4Mode
 from uasnav.sim.mavlink_telemetry import carries_horizontal_position
@@ -39,7 +40,8 @@ class RawClient:
         if wait:
             assert self.conn.wait_heartbeat(timeout=5) is not None, "no heartbeat from the vehicle"
 
-    def recv(self, kind: str | list[str], timeout_s: float = 2.0, condition=None):
+    # Replies come within milliseconds on an idle machine; 5 s leaves room for a loaded one.
+    def recv(self, kind: str | list[str], timeout_s: float = 5.0, condition=None):
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             msg = self.conn.recv_match(
@@ -49,7 +51,7 @@ class RawClient:
                 return msg
         return None
 
-    def command(self, command: int, *params: float, timeout_s: float = 2.0):
+    def command(self, command: int, *params: float, timeout_s: float = 5.0):
         p = list(params) + [0.0] * (7 - len(params))
         self.mav.command_long_send(1, 1, command, 0, *p)
         return self.recv("COMMAND_ACK", timeout_s, lambda m: m.command == command)
@@ -130,7 +132,7 @@ def test_identity_commands_params_and_streams(tmp_path: Path) -> None:
             client.mav.param_request_list_send(1, 1)
             seen: dict[int, str] = {}
             count = len(sim.params)
-            deadline = time.monotonic() + 3.0
+            deadline = time.monotonic() + 20.0  # generous; about 0.1 s on an idle machine
             while len(seen) < count and time.monotonic() < deadline:
                 msg = client.recv("PARAM_VALUE", 0.5)
                 if msg is not None:
@@ -155,15 +157,34 @@ def test_identity_commands_params_and_streams(tmp_path: Path) -> None:
             assert sim.endpoint.stats.commands_handled == handled + 1
             assert sim.endpoint.stats.duplicate_commands >= 2
 
-            # Offboard body-velocity setpoints (type_mask as MAVSDK) admit OFFBOARD.
+            # Offboard body-velocity setpoints (type_mask as MAVSDK) admit OFFBOARD. Streamed at
+            # 20 Hz from a thread for as long as it takes, as MAVSDK streams them: a loaded machine
+            # may stretch the gaps, and PX4 (and this vehicle) admit any setpoint younger than
+            # COM_OF_LOSS_T, so the judgement no longer hangs on the stream's wall-clock rate.
             assert client.recv("HEARTBEAT", 10.0, lambda m: m.custom_mode == Px4Mode.AUTO_LOITER.custom_mode)
-            for _ in range(5):
-                client.mav.set_position_target_local_ned_send(
-                    0, 1, 1, M.MAV_FRAME_BODY_NED, 0x9C7 | 0x400, 0, 0, 0, 1.0, 0.0, 0.0, 0, 0, 0, 0, 0.0
+            streaming = threading.Event()
+            streaming.set()
+
+            def stream() -> None:
+                for _ in range(2000):  # bounded: 100 s at 20 Hz
+                    if not streaming.is_set():
+                        return
+                    client.mav.set_position_target_local_ned_send(
+                        0, 1, 1, M.MAV_FRAME_BODY_NED, 0x9C7 | 0x400, 0, 0, 0, 1.0, 0.0, 0.0, 0, 0, 0, 0, 0.0
+                    )
+                    time.sleep(0.05)
+
+            streamer = threading.Thread(target=stream, daemon=True)
+            streamer.start()
+            try:
+                wait_until(
+                    lambda: sim.endpoint.stats.offboard_setpoints >= 3, 10.0, what="setpoints", sim=sim
                 )
-                time.sleep(0.05)
-            assert client.command(176, 1, 6, 0).result == M.MAV_RESULT_ACCEPTED
-            assert client.recv("HEARTBEAT", 2.0, lambda m: m.custom_mode == Px4Mode.OFFBOARD.custom_mode)
+                assert client.command(176, 1, 6, 0).result == M.MAV_RESULT_ACCEPTED
+                assert client.recv("HEARTBEAT", 5.0, lambda m: m.custom_mode == Px4Mode.OFFBOARD.custom_mode)
+            finally:
+                streaming.clear()
+                streamer.join(5.0)
         finally:
             client.close()
     # The tlog replays through pymavlink and holds both directions.

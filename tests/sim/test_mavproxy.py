@@ -49,24 +49,27 @@ def test_mavproxy_connects_on_gcs_link_arms_takes_off_and_lands(tmp_path: Path) 
             process.stdin.flush()
 
         try:
+            # MAVProxy's own start-up and replies are wall-clock work: generous wall bounds; the
+            # flight itself is judged in simulated time (sim=sim).
             wait_until(
-                lambda: any("Detected vehicle 1:1" in line for line in lines), 15, what="MAVProxy connect"
+                lambda: any("Detected vehicle 1:1" in line for line in lines), 90, what="MAVProxy connect"
             )
             send("long DO_SET_MODE 1 4 3")
-            wait_until(lambda: sim.endpoint.link("gcs").peer_learned, 5, what="GCS peer")
+            wait_until(lambda: sim.endpoint.link("gcs").peer_learned, 30, what="GCS peer")
             send("arm throttle")
-            wait_until(lambda: sim.commander.armed, 10, what="armed by MAVProxy")
+            wait_until(lambda: sim.commander.armed, 30, what="armed by MAVProxy")
             send("takeoff 5")  # p7 = 5 (AMSL): raised to home + MIS_TAKEOFF_ALT, as PX4 does
-            wait_until(lambda: sim.commander.mode is Px4Mode.AUTO_TAKEOFF, 5, what="takeoff mode")
+            wait_until(lambda: sim.commander.mode is Px4Mode.AUTO_TAKEOFF, 30, what="takeoff mode")
             wait_until(
                 lambda: sim.commander.mode is Px4Mode.AUTO_LOITER and not sim.commander.landed,
                 20,
                 what="hold",
+                sim=sim,
             )
             height = sim.state.position_enu_m[2] - sim.commander.home_enu_m[2]
             assert height == pytest.approx(5.0, abs=0.4)
             send("long NAV_LAND")
-            wait_until(lambda: not sim.commander.armed, 40, what="landed and disarmed")
+            wait_until(lambda: not sim.commander.armed, 40, what="landed and disarmed", sim=sim)
             assert sim.state.on_ground
         finally:
             if process.stdin is not None:

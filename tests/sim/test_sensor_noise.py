@@ -83,7 +83,7 @@ def test_simulator_reports_noisy_telemetry_only_when_asked_and_the_physics_stays
             assert noisy.state == exact.state  # the noise never reaches the vehicle
             mav = mavlink2.MAVLink(None)
             reports = []
-            deadline = time.monotonic() + 2.0
+            deadline = time.monotonic() + 30.0  # lockstep: ends at 20 reports (well under 1 s idle)
             while time.monotonic() < deadline and len(reports) < 20:
                 try:
                     data = client.recv(65535)

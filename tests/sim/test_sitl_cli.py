@@ -31,23 +31,30 @@ def test_uasnav_sim_serves_mavlink_and_stops_cleanly_on_sigterm(tmp_path: Path) 
     reader = threading.Thread(target=lambda: lines.extend(iter(process.stdout.readline, "")), daemon=True)
     reader.start()
     try:
-        wait_until(lambda: any("Ctrl-C" in line for line in lines), 30, what="the banner")
+        wait_until(lambda: any("Ctrl-C" in line for line in lines), 90, what="the banner")
         banner = "".join(lines)
         assert f"udpin://127.0.0.1:{api_port}" in banner and f"udpin:127.0.0.1:{gcs_port}" in banner
         conn = mavutil.mavlink_connection(
             f"udpin:127.0.0.1:{api_port}", source_system=245, source_component=190
         )
         try:
-            assert conn.wait_heartbeat(timeout=5) is not None
+            assert conn.wait_heartbeat(timeout=20) is not None
             conn.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
-            value = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
+            value = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=10)
             assert value is not None and value.param_value == pytest.approx(7.0)
+            # At least 1 s of simulated time (judged on the vehicle's clock, not ours).
+            attitude = None
+            for _ in range(2000):  # bounded; ATTITUDE streams at 50 Hz
+                attitude = conn.recv_match(type="ATTITUDE", blocking=True, timeout=10)
+                if attitude is None or attitude.time_boot_ms >= 1000:
+                    break
+            assert attitude is not None and attitude.time_boot_ms >= 1000
         finally:
             conn.close()
         started = time.monotonic()
         process.send_signal(signal.SIGTERM)
-        assert process.wait(10) == 0
-        assert time.monotonic() - started < 10
+        assert process.wait(30) == 0
+        assert time.monotonic() - started < 30  # a bounded shutdown (about 0.1 s when idle)
     finally:
         if process.poll() is None:
             process.kill()

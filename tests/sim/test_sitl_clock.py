@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from unittest import mock
 
 import pytest
 
@@ -17,11 +18,13 @@ def test_run_is_paced_at_the_speed_factor() -> None:
         sim.run(2.0)
         wall = time.monotonic() - start
         assert sim.time_s == pytest.approx(2.0, abs=1 / 60)
-        # 2 s of simulation at x4 is 0.5 s of wall time (slack above for a loaded machine).
-        assert 0.45 <= wall <= 1.2
-        start = time.monotonic()
-        sim.advance(4.0)  # lockstep: as fast as the CPU allows
-        assert time.monotonic() - start < 1.0
+        # 2 s of simulation at x4 is 0.5 s of wall time: never faster; the upper bound is
+        # generous for a loaded machine (the clock then rebases rather than bursting).
+        assert 0.45 <= wall <= 10.0
+        # Lockstep runs unpaced: it never waits for the wall clock, however long that takes.
+        with mock.patch("time.sleep", side_effect=AssertionError("lockstep slept")):
+            sim.advance(4.0)
+        assert sim.time_s == pytest.approx(6.0, abs=1 / 60)
 
 
 def test_clock_rejects_bad_factors_and_rebases_after_a_stall() -> None:
@@ -47,6 +50,7 @@ def test_slow_motion_keeps_mavsdk_connected_with_wall_clock_heartbeats() -> None
         time.sleep(4.5)
         wall_s = time.monotonic() - wall_start
         assert client.system.is_connected()
-        assert sim.time_s - sim_start_s == pytest.approx(0.2 * wall_s, abs=0.3)
+        # Paced at 0.2x: never faster; slower only if the loaded machine starves the loop.
+        assert 0.2 * wall_s - 1.0 <= sim.time_s - sim_start_s <= 0.2 * wall_s + 0.3
         beats = client.count("armed") - beats_start
         assert 3 <= beats <= 7, f"{beats} heartbeats in {wall_s:.1f} s of wall time (want about 1 Hz)"

@@ -63,7 +63,7 @@ def test_gps_denied_flies_velocity_and_sends_no_position(tmp_path: Path) -> None
         c.offboard.start()
         c.wait_for("flight_mode", lambda m: m == FlightMode.OFFBOARD, 5)
         c.offboard.set_velocity_ned(VelocityNedYaw(1.5, 0.0, 0.0, 0.0))
-        wait_until(lambda: abs(sim.state.velocity_enu_m_s[1] - 1.5) < 0.1, 6, what="1.5 m/s north")
+        wait_until(lambda: abs(sim.state.velocity_enu_m_s[1] - 1.5) < 0.1, 6, what="1.5 m/s north", sim=sim)
         time.sleep(0.3)
         pv = c.latest("position_velocity_ned")
         assert math.isnan(pv.position.north_m) and math.isnan(pv.position.east_m)
@@ -73,7 +73,10 @@ def test_gps_denied_flies_velocity_and_sends_no_position(tmp_path: Path) -> None
             VelocityBodyYawspeed(0.0, 1.0, 0.0, 0.0)
         )  # right = east when facing north
         wait_until(
-            lambda: abs(sim.state.velocity_enu_m_s[0] - 1.0) < 0.1, 6, what="1 m/s to the right (east)"
+            lambda: abs(sim.state.velocity_enu_m_s[0] - 1.0) < 0.1,
+            6,
+            what="1 m/s to the right (east)",
+            sim=sim,
         )
         c.offboard.stop()
         c.action.land()

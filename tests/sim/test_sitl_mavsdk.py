@@ -7,14 +7,13 @@ keep the suite short. Ground truth comes from the simulator object in the same p
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 from mavsdk.plugins.action import ActionError, ActionResult
 from mavsdk.plugins.mission import MissionItem, MissionPlan
 from mavsdk.plugins.offboard import OffboardError, OffboardResult, PositionNedYaw, VelocityNedYaw
 from mavsdk.plugins.telemetry import FlightMode, LandedState
-from sitl_support import horizontal_distance_m, mavsdk_client, running_sim, wait_until
+from sitl_support import horizontal_distance_m, mavsdk_client, running_sim, sleep_sim, wait_until
 
 from uasnav.frames import euler_rpy_from_quat_wxyz, quat_ned_frd_from_enu_flu
 
@@ -64,7 +63,7 @@ def test_connect_params_takeoff_telemetry_offboard_goto_land() -> None:
         assert c.latest("in_air") is True
 
         # Telemetry matches ground truth (position within 0.3 m, attitude within 1 deg).
-        time.sleep(0.5)
+        sleep_sim(sim, 0.5)
         truth = sim.state
         position = c.latest("position")
         lat, lon, alt = sim.georef.geodetic_from_enu(truth.position_enu_m)
@@ -91,8 +90,8 @@ def test_connect_params_takeoff_telemetry_offboard_goto_land() -> None:
         c.offboard.start()
         c.wait_for("flight_mode", lambda m: m == FlightMode.OFFBOARD, 5)
         c.offboard.set_velocity_ned(VelocityNedYaw(2.0, 0.0, 0.0, 0.0))
-        wait_until(lambda: abs(sim.state.velocity_enu_m_s[1] - 2.0) < 0.1, 5, what="2 m/s north")
-        time.sleep(0.5)
+        wait_until(lambda: abs(sim.state.velocity_enu_m_s[1] - 2.0) < 0.1, 5, what="2 m/s north", sim=sim)
+        sleep_sim(sim, 0.5)
         assert sim.state.velocity_enu_m_s[1] == pytest.approx(2.0, abs=0.15)
         pv = c.latest("position_velocity_ned")
         assert pv.velocity.north_m_s == pytest.approx(2.0, abs=0.15)
@@ -103,6 +102,7 @@ def test_connect_params_takeoff_telemetry_offboard_goto_land() -> None:
             lambda: horizontal_distance_m(sim.state.position_enu_m, target) < 0.3,
             15,
             what="offboard position",
+            sim=sim,
         )
         assert _height(sim) == pytest.approx(8.0, abs=0.4)
         c.offboard.stop()
@@ -113,7 +113,10 @@ def test_connect_params_takeoff_telemetry_offboard_goto_land() -> None:
         home_amsl = sim.georef.altitude_m + sim.commander.home_enu_m[2]
         c.action.goto_location(float(glat), float(glon), home_amsl + 7.0, 0.0)
         wait_until(
-            lambda: horizontal_distance_m(sim.state.position_enu_m, (0.0, 15.0)) < 0.5, 20, what="go-to"
+            lambda: horizontal_distance_m(sim.state.position_enu_m, (0.0, 15.0)) < 0.5,
+            20,
+            what="go-to",
+            sim=sim,
         )
         assert _height(sim) == pytest.approx(7.0, abs=0.5)
         assert c.latest("flight_mode") == FlightMode.HOLD
@@ -155,17 +158,17 @@ def test_mission_upload_start_pause_resume_finish_then_return_and_disarm() -> No
         c.action.arm()
         c.mission.start_mission()
         c.wait_for("flight_mode", lambda m: m == FlightMode.MISSION, 5)
-        wait_until(lambda: c.mission.mission_progress().current >= 1, 30, what="first waypoint")
+        wait_until(lambda: c.mission.mission_progress().current >= 1, 30, what="first waypoint", sim=sim)
         assert horizontal_distance_m(sim.state.position_enu_m, corners[0]) < 2.5
         c.mission.pause_mission()
         c.wait_for("flight_mode", lambda m: m == FlightMode.HOLD, 5)
-        time.sleep(1.5)
+        sleep_sim(sim, 1.5)
         paused_at = sim.state.position_enu_m
-        time.sleep(1.0)
+        sleep_sim(sim, 1.0)
         assert horizontal_distance_m(sim.state.position_enu_m, paused_at) < 0.5  # really holding
         assert not c.mission.is_mission_finished()
         c.mission.start_mission()  # resume from the current item
-        wait_until(c.mission.is_mission_finished, 40, what="mission finished")
+        wait_until(c.mission.is_mission_finished, 40, what="mission finished", sim=sim)
         progress = c.mission.mission_progress()
         assert progress.current == progress.total == 3
         assert horizontal_distance_m(sim.state.position_enu_m, corners[2]) < 2.0
@@ -197,21 +200,21 @@ def test_asyncio_api_takeoff_and_land_like_the_official_example() -> None:
         config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
         async with Mavsdk(config) as mavsdk:
             await mavsdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-            drone = await mavsdk.first_autopilot(timeout_s=10.0)
+            drone = await mavsdk.first_autopilot(timeout_s=30.0)
             assert drone is not None
             action, telemetry = ActionAsync(drone), TelemetryAsync(drone)
             assert await action.get_takeoff_altitude() == pytest.approx(4.0)
             assert await action.get_return_to_launch_altitude() == pytest.approx(30.0)
             await action.arm()
             await action.takeoff()
-            await first(telemetry.subscribe_in_air(), bool, 10.0)
+            await first(telemetry.subscribe_in_air(), bool, 60.0)
             # In the air, Hold means the take-off has completed (it switches automatically).
-            await first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 20.0)
+            await first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 90.0)
             assert _height(sim) == pytest.approx(4.0, abs=0.4)
             await action.land()
-            await first(telemetry.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND, 30.0)
-            await first(telemetry.subscribe_armed(), lambda armed: not armed, 10.0)
+            await first(telemetry.subscribe_landed_state(), lambda s: s == LandedState.ON_GROUND, 120.0)
+            await first(telemetry.subscribe_armed(), lambda armed: not armed, 60.0)
 
     with running_sim(params={"MIS_TAKEOFF_ALT": 4.0}) as sim:
-        asyncio.run(asyncio.wait_for(fly(sim.endpoint.config.api_remote_port, sim), 60.0))
+        asyncio.run(asyncio.wait_for(fly(sim.endpoint.config.api_remote_port, sim), 300.0))
         assert not sim.commander.armed and sim.state.on_ground
