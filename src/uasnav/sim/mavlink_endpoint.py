@@ -66,6 +66,7 @@ logger = logging.getLogger(__name__)
 M = mavlink2
 DUPLICATE_WINDOW_S = 1.0
 STATUSTEXT_CHUNK = 50  # characters in one STATUSTEXT
+BATCH_DATAGRAMS = 1  # datagrams per turn of a budgeted read: handled before the next is read
 MAX_STATUSTEXT_CHUNKS = 20
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that forces arming/disarming
 # REQUEST_MESSAGE ids QGroundControl asks for that this vehicle does not implement.
@@ -92,6 +93,10 @@ class MavlinkConfig(FrozenModel):
     gcs_local_port: int = 18570
     gcs_remote_port: int = 14550
     max_datagrams_per_poll: int = 256
+    # Share of each control cycle's wall time (period / speed factor) that reading and handling
+    # incoming MAVLink may take when the simulator runs paced; None: unbudgeted (only the count
+    # bound above). A flood beyond it waits in, and overflows from, the kernel's socket buffer.
+    link_wall_share: float | None = 0.25
 
     def model_post_init(self, __context: object) -> None:
         for name in ("api_local_port", "api_remote_port", "gcs_local_port", "gcs_remote_port"):
@@ -102,6 +107,9 @@ class MavlinkConfig(FrozenModel):
             raise ConfigError(
                 f"mavlink.max_datagrams_per_poll must be >= 1, got {self.max_datagrams_per_poll}"
             )
+        share = self.link_wall_share
+        if share is not None and not (math.isfinite(share) and 0.0 < share <= 1.0):
+            raise ConfigError(f"mavlink.link_wall_share must be in (0, 1] or null, got {share!r}")
 
 
 @dataclass
@@ -125,6 +133,8 @@ class EndpointStats:
     offboard_setpoints: int = 0
     offboard_setpoints_rejected: int = 0
     build_errors: int = 0
+    incoming_wall_s: float = 0.0  # wall time spent reading and handling incoming traffic
+    budget_exhausted: int = 0  # reads cut short by the wall-time budget (traffic left pending)
     links: dict[str, LinkStats] = field(default_factory=dict)
 
     @property
@@ -175,8 +185,11 @@ class VehicleEndpoint:
         tlog: TlogWriter | None = None,
         log_time_origin_s: float | None = None,
         telemetry_noise: TelemetryNoiseModel | None = None,
+        wall_clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         self.config = config
+        self.wall_clock = wall_clock  # what the incoming-traffic budget is measured with
+        self.last_incoming_wall_s = 0.0
         self.telemetry_noise = telemetry_noise
         self.commander = commander
         self.params = params
@@ -261,29 +274,64 @@ class VehicleEndpoint:
 
     # --- the cycle ---------------------------------------------------------------------------
 
-    def service(self, state: VehicleState, *, link_time_s: float) -> None:
-        """Read and handle everything pending, then send what is due (telemetry, events)."""
+    def service(self, state: VehicleState, *, link_time_s: float, budget_s: float | None = None) -> None:
+        """Read and handle what is pending (within ``budget_s`` of wall time), then send what is due."""
         self._sim_time_s = state.time_s
         self._state = state
         noise = self.telemetry_noise
         self._reported = reported = noise.apply(state) if noise is not None else state
-        self.handle_incoming(link_time_s=link_time_s)
+        self.handle_incoming(link_time_s=link_time_s, budget_s=budget_s)
         self._mission.tick(link_time_s)
         self._send_streams(reported)
 
-    def handle_incoming(self, *, link_time_s: float) -> int:
-        """Handle what has arrived (commands are ACKed at once); the number of messages."""
+    def handle_incoming(self, *, link_time_s: float, budget_s: float | None = None) -> int:
+        """Handle what has arrived (commands are ACKed at once); the number of messages.
+
+        Without ``budget_s``: at most ``max_datagrams_per_poll`` per link. With it, the links
+        are read in turns of up to :data:`BATCH_DATAGRAMS` until each is drained or ``budget_s``
+        of wall time is spent (a flood on one link does not lock out the other); at least one
+        datagram of each link with traffic is read, so commands keep flowing under any load.
+        :attr:`last_incoming_wall_s` is the wall time this call took.
+        """
+        clock = self.wall_clock
+        started = clock()
         self._link_time_s = link_time_s
         handled = 0
-        for entry in self._links:
-            for msg, address in entry.link.poll():
-                handled += 1
-                try:
-                    self._handle(entry, msg, address)
-                except Exception:  # a malformed but parseable message must not kill the vehicle
-                    logger.exception("error handling %s from %s", msg.get_type(), address)
+        if budget_s is None:
+            for entry in self._links:
+                for msg, address in entry.link.poll():
+                    handled += 1
+                    self._handle_safely(entry, msg, address)
+        else:
+            deadline = started + max(budget_s, 0.0)
+            active = list(self._links)
+            left = {id(entry): self.config.max_datagrams_per_poll for entry in active}
+            for turn in range(self.config.max_datagrams_per_poll):  # bounded; usually one or two
+                for entry in list(active):
+                    batch, drained = entry.link.read_batch(
+                        min(BATCH_DATAGRAMS, left[id(entry)]), deadline_s=deadline, clock=clock
+                    )
+                    left[id(entry)] -= BATCH_DATAGRAMS
+                    for msg, address in batch:
+                        handled += 1
+                        self._handle_safely(entry, msg, address)
+                    if drained or left[id(entry)] <= 0:
+                        active.remove(entry)
+                if not active:
+                    break
+                if clock() >= deadline:
+                    self.stats.budget_exhausted += 1
+                    break
         self._send_events()
+        self.last_incoming_wall_s = clock() - started
+        self.stats.incoming_wall_s += self.last_incoming_wall_s
         return handled
+
+    def _handle_safely(self, entry: _Link, msg: mavlink2.MAVLink_message, address: tuple[str, int]) -> None:
+        try:
+            self._handle(entry, msg, address)
+        except Exception:  # a malformed but parseable message must not kill the vehicle
+            logger.exception("error handling %s from %s", msg.get_type(), address)
 
     def wait_readable(self, timeout_s: float) -> bool:
         """Block up to ``timeout_s`` until a link has data; whether one has."""

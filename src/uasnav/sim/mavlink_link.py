@@ -3,8 +3,10 @@
 Like PX4's ``mavlink -u LOCAL -o REMOTE``: the link binds ``local_port``, sends to a default
 remote (MAVSDK on 14540, a ground station on 14550) and, as soon as a valid packet arrives,
 answers whoever sent it (the peer's ip:port). Each datagram is parsed on its own (UDP carries
-whole packets; a truncated datagram must not corrupt the next one), at most
-``max_datagrams_per_poll`` per poll so that a flood cannot starve the physics loop.
+whole packets; a truncated datagram must not corrupt the next one). Reading is bounded twice:
+at most ``max_datagrams_per_poll`` per poll, and :meth:`UdpLink.read_batch` stops at a wall-clock
+deadline, which the endpoint sets from its per-cycle budget so that a flood cannot starve the
+physics loop (what is not read waits in, and overflows from, the kernel's socket buffer).
 
 Signing (MAVLink 2, key of 32 bytes): outgoing packets are signed; incoming packets without a
 valid signature are dropped and counted in :attr:`LinkStats.rejected_signature`.
@@ -117,15 +119,29 @@ class UdpLink:
             self._sock.close()
 
     def poll(self) -> list[tuple[mavlink2.MAVLink_message, tuple[str, int]]]:
-        """Read pending datagrams (bounded); valid messages with their source address."""
+        """Read pending datagrams (at most ``max_datagrams_per_poll``); valid messages with their source."""
+        return self.read_batch(self._max_datagrams)[0]
+
+    def read_batch(
+        self,
+        max_datagrams: int,
+        *,
+        deadline_s: float | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> tuple[list[tuple[mavlink2.MAVLink_message, tuple[str, int]]], bool]:
+        """Up to ``max_datagrams`` datagrams, stopping once ``clock()`` reaches ``deadline_s``.
+
+        Returns the valid messages with their source addresses, and whether the socket was
+        drained (nothing more pending).
+        """
         out: list[tuple[mavlink2.MAVLink_message, tuple[str, int]]] = []
         if self._closed:
-            return out
-        for _ in range(self._max_datagrams):
+            return out, True
+        for _ in range(max(0, min(max_datagrams, self._max_datagrams))):
             try:
                 data, address = self._sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
-                break
+                return out, True
             except OSError as error:  # e.g. ICMP port unreachable surfaced on Linux
                 logger.debug("%s link recv error: %s", self.config.name, error)
                 continue
@@ -135,7 +151,9 @@ class UdpLink:
                     # Valid packets only, one per record, so that mavlogfile replays the log.
                     self._raw_logger(bytes(msg.get_msgbuf()))
                 out.append((msg, address))
-        return out
+            if deadline_s is not None and clock() >= deadline_s:
+                break
+        return out, False
 
     def _parse_datagram(self, data: bytes) -> list[mavlink2.MAVLink_message]:
         mav = self._mav

@@ -285,6 +285,7 @@ class Simulator:
         self.frames_dropped = 0  # real time only: frames skipped to keep pace
         self._render_cost_s: float | None = None  # smoothed wall seconds per rendered frame
         self._camera_rest_until_s = 0.0  # real time: no frame before this (simulation time)
+        self._link_left_s: float | None = None  # wall seconds of this cycle's link budget left
 
     def _load_ground(self, world: Any) -> Any:
         from uasnav.sim import pybullet_scene
@@ -343,7 +344,11 @@ class Simulator:
             state = self._state
             link_time = self._clock.link_time_s()
             if self.endpoint is not None:
-                self.endpoint.service(state, link_time_s=link_time)
+                budget_s = self._link_budget_s()
+                self.endpoint.service(state, link_time_s=link_time, budget_s=budget_s)
+                self._link_left_s = (
+                    None if budget_s is None else budget_s - self.endpoint.last_incoming_wall_s
+                )
             self._setpoint = self.commander.update(state, link_time_s=link_time)
             state = self.vehicle.advance(self._setpoint, armed=self.commander.armed, ticks=self.control_every)
             self._state = state
@@ -385,6 +390,21 @@ class Simulator:
                     landed_state=self.commander.landed_state.name,
                 )
             return state
+
+    def _link_budget_s(self) -> float | None:
+        """Wall seconds incoming MAVLink may take in this control cycle (paced runs only).
+
+        A share (``MavlinkConfig.link_wall_share``) of the cycle's wall period, so that a
+        MAVLink flood cannot starve the physics (issue 11: simulated time advanced 15 s in 61 s
+        of wall time under a flood). Lockstep and unpaced runs are not budgeted: their
+        simulated time does not depend on the wall clock.
+        """
+        clock, mavlink = self._clock, self.config.mavlink
+        if mavlink is None or mavlink.link_wall_share is None or not isinstance(clock, RealTimeClock):
+            return None
+        if not math.isfinite(clock.speed_factor):
+            return None
+        return mavlink.link_wall_share / (self.config.control_rate_hz * clock.speed_factor)
 
     def advance(self, duration_s: float) -> VehicleState:
         """Run ``duration_s`` of simulation time in lockstep (rounded to control cycles)."""
@@ -440,11 +460,19 @@ class Simulator:
             if endpoint is None:
                 time.sleep(wait)
                 return
+            left_s = self._link_left_s
+            if left_s is not None and left_s <= 0:
+                # This cycle's link budget is spent: what arrives waits for the next cycle.
+                time.sleep(wait)
+                return
             if endpoint.wait_readable(wait):
                 with self._lock:
                     if self._closed:
                         return
-                    endpoint.handle_incoming(link_time_s=clock.link_time_s())
+                    budget_s = None if left_s is None else min(left_s, max(clock.time_until(sim_time_s), 0.0))
+                    endpoint.handle_incoming(link_time_s=clock.link_time_s(), budget_s=budget_s)
+                    if left_s is not None:
+                        self._link_left_s = left_s - endpoint.last_incoming_wall_s
 
     def start(self) -> Simulator:
         """Run in real time on a background thread until :meth:`stop` / :meth:`close`."""
