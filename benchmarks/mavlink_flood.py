@@ -5,7 +5,7 @@ floods its API link with valid MAVLink packets (PARAM_REQUEST_READ: each one par
 answered) as fast as it can. Three phases of ``--seconds`` each, in the same run:
 
 1. no flood: the baseline speed (simulated seconds per wall second);
-2. flood, link budgeted (``MavlinkConfig.link_wall_share``, default 0.25 of each control cycle);
+2. flood, link budgeted (``MavlinkConfig.link_wall_share``: ``--share``, default the config's);
 3. flood, unbudgeted (``link_wall_share=None``: only the 256-datagram count bound, as before
    issue 11), for comparison.
 
@@ -101,10 +101,14 @@ def main() -> None:
     )
     parser.add_argument("--seconds", type=float, default=10.0, help="wall seconds per phase")
     parser.add_argument("--speed", type=float, default=1.0, help="simulator speed factor")
+    parser.add_argument("--share", type=float, default=None, help="link_wall_share (default: the config's)")
     args = parser.parse_args()
     print(f"load average before: {', '.join(f'{v:.2f}' for v in os.getloadavg())}; speed x{args.speed:g}")
-    base = phase(args.speed, args.seconds, flood=False, share=0.25)
-    budgeted = phase(args.speed, args.seconds, flood=True, share=0.25)
+    from uasnav.sim.mavlink_endpoint import MavlinkConfig
+
+    share = args.share if args.share is not None else MavlinkConfig().link_wall_share
+    base = phase(args.speed, args.seconds, flood=False, share=share)
+    budgeted = phase(args.speed, args.seconds, flood=True, share=share)
     unbudgeted = phase(args.speed, args.seconds, flood=True, share=None)
     print(
         f"{'phase':34s} {'sim/wall':>9s} {'vs base':>8s} {'flood/s':>9s} {'handled/s':>10s} {'handled':>8s}"
@@ -112,7 +116,7 @@ def main() -> None:
     )
     for name, figures in (
         ("no flood (baseline)", base),
-        ("flood, link budget 0.25 of a cycle", budgeted),
+        (f"flood, link budget {share:g} of a cycle", budgeted),
         ("flood, unbudgeted (before)", unbudgeted),
     ):
         print(

@@ -61,7 +61,7 @@ def test_link_budget_bounds_each_cycle_and_commands_behind_a_flood_still_run() -
         attacker.sendto(_arm_packet(), target)  # a real command, behind the whole flood
         time.sleep(0.2)  # let the kernel deliver (loopback: microseconds)
         link = endpoint.stats.links["api"]
-        budget_s = 0.25 / 60.0  # the share of a 60 Hz cycle at speed 1
+        budget_s = 0.25 / 60.0  # a share of a 60 Hz cycle (a larger one than the default: more per cycle)
         sim._link_budget_s = lambda: budget_s  # type: ignore[method-assign]  # as when paced at x1
         per_cycle: list[int] = []
         for _ in range(FLOOD + 1):  # bounded: at least one message a cycle
@@ -90,7 +90,8 @@ def test_link_budget_bounds_each_cycle_and_commands_behind_a_flood_still_run() -
 
 def test_paced_simulator_budgets_a_share_of_each_cycle() -> None:
     with running_sim(speed_factor=2.0) as sim:
-        assert sim._link_budget_s() == pytest.approx(0.25 / (60.0 * 2.0))
+        share = sim.config.mavlink.link_wall_share
+        assert share is not None and sim._link_budget_s() == pytest.approx(share / (60.0 * 2.0))
     with Simulator(
         SimConfig(camera=False, mavlink=MavlinkConfig(api_local_port=0, gcs_enabled=False))
     ) as sim:
@@ -124,10 +125,12 @@ def _speed_over(sim: Simulator, seconds: float, sender: subprocess.Popen[str] | 
 def test_physics_keeps_advancing_under_a_real_flood() -> None:
     """Simulated seconds per wall second during a flood, against the same run's baseline.
 
-    At speed 4 (an idle-machine figure): about 0.85-0.95 of the baseline with the budget, 0.15
-    without it (``benchmarks/mavlink_flood.py``); 0.35 leaves room for a loaded machine.
+    At ``--speed 1`` the budgeted loop still sleeps between cycles, so the scheduler serves it
+    even on a loaded machine: 1.00 of the baseline with the budget, 0.45-0.71 without it, at load
+    7-10 (``benchmarks/mavlink_flood.py``); beside 4 busy processes the budget still keeps it
+    above 0.7 (``make test-loaded``), which the unbudgeted loop does not reach.
     """
-    with running_sim() as sim:
+    with running_sim(speed_factor=1.0) as sim:
         assert sim.endpoint is not None
         time.sleep(0.5)
         baseline = _speed_over(sim, 2.0)
@@ -138,9 +141,9 @@ def test_physics_keeps_advancing_under_a_real_flood() -> None:
         )
         flooded = _speed_over(sim, 3.0, sender)
         assert sim.running
-        assert flooded >= 0.35 * baseline, (
+        assert flooded >= 0.7 * baseline, (
             f"{flooded:.2f} simulated s per wall s under flood, {baseline:.2f} before"
         )
         assert sim.endpoint.stats.budget_exhausted > 0  # the budget did cut reads short
         after = _speed_over(sim, 1.0)
-        assert after >= 0.35 * baseline  # and it recovers
+        assert after >= 0.7 * baseline  # and it recovers

@@ -96,7 +96,11 @@ class MavlinkConfig(FrozenModel):
     # Share of each control cycle's wall time (period / speed factor) that reading and handling
     # incoming MAVLink may take when the simulator runs paced; None: unbudgeted (only the count
     # bound above). A flood beyond it waits in, and overflows from, the kernel's socket buffer.
-    link_wall_share: float | None = 0.25
+    # 0.05 by measurement (benchmarks/mavlink_flood.py, load 7-10 on 2 cores): the loop keeps
+    # its speed under a flood at x1 and x4 (0.25 kept x1 but fell to 0.6 of x4, and to 0.3 of x1
+    # beside 4 busy processes: long runs of link work get the process preempted), and still
+    # handles about 600-900 datagrams/s of a flood, far more than any client sends.
+    link_wall_share: float | None = 0.05
 
     def model_post_init(self, __context: object) -> None:
         for name in ("api_local_port", "api_remote_port", "gcs_local_port", "gcs_remote_port"):
@@ -306,7 +310,7 @@ class VehicleEndpoint:
             deadline = started + max(budget_s, 0.0)
             active = list(self._links)
             left = {id(entry): self.config.max_datagrams_per_poll for entry in active}
-            for turn in range(self.config.max_datagrams_per_poll):  # bounded; usually one or two
+            for _ in range(self.config.max_datagrams_per_poll):  # bounded: one datagram a link a turn
                 for entry in list(active):
                     batch, drained = entry.link.read_batch(
                         min(BATCH_DATAGRAMS, left[id(entry)]), deadline_s=deadline, clock=clock
