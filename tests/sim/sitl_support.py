@@ -15,7 +15,10 @@ from __future__ import annotations
 
 import contextlib
 import math
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -189,3 +192,56 @@ def mavsdk_client(sim: Simulator, *, timeout_s: float = 30.0) -> Iterator[Mavsdk
 
 def horizontal_distance_m(a: tuple[float, ...], b: tuple[float, ...]) -> float:
     return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+class SimProcess:
+    """``uasnav sim`` run as a user runs it (a subprocess), with its output collected."""
+
+    def __init__(self, args: list[str], env: dict[str, str] | None = None) -> None:
+        command = [sys.executable, "-m", "uasnav.cli", "sim", *args]
+        self.process = subprocess.Popen(
+            command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
+        self.lines: list[str] = []
+        stdout = self.process.stdout
+        assert stdout is not None
+        self._reader = threading.Thread(
+            target=lambda: self.lines.extend(iter(stdout.readline, "")), daemon=True
+        )
+        self._reader.start()
+
+    @property
+    def output(self) -> str:
+        return "".join(self.lines)
+
+    def wait_for_banner(self, timeout_s: float = 90.0) -> str:
+        """The start-up banner (it ends with "Ctrl-C to stop."); generous for a loaded machine."""
+        wait_until(
+            lambda: any("Ctrl-C" in line for line in self.lines), timeout_s, what="uasnav sim's banner"
+        )
+        return self.output
+
+    def stop(self, signum: int = signal.SIGINT, timeout_s: float = 30.0) -> int:
+        """Send ``signum`` and wait (bounded); kill it if it does not end. The exit code."""
+        if self.process.poll() is None:
+            self.process.send_signal(signum)
+        try:
+            return self.process.wait(timeout_s)
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+            self.process.wait(10)
+        self._reader.join(5)
+
+
+@contextlib.contextmanager
+def sim_process(args: list[str], env: dict[str, str] | None = None) -> Iterator[SimProcess]:
+    """A :class:`SimProcess`, always ended (killed if a test left it running)."""
+    sim = SimProcess(args, env)
+    try:
+        yield sim
+    finally:
+        sim.close()

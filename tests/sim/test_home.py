@@ -5,13 +5,11 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
-import threading
+import os
 
 import pytest
 from pymavlink import mavutil
-from sitl_support import free_udp_port, wait_until
+from sitl_support import free_udp_port, sim_process
 
 from uasnav.errors import ConfigError
 from uasnav.frames import GeoReference
@@ -64,14 +62,20 @@ def test_without_a_world_the_origin_moves_so_that_the_start_is_at_home() -> None
     )
 
 
-def test_a_procedural_world_moves_with_the_home(tiny_world) -> None:
-    config = SimConfig(
+def _at_home(latitude_deg: float, longitude_deg: float, altitude_m: float | None = None, **more) -> SimConfig:
+    """A simulator config (no MAVLink, no camera) with its home there."""
+    return SimConfig(
         mavlink=None,
         camera=False,
-        home_latitude_deg=PX4_DEFAULT_HOME[0],
-        home_longitude_deg=PX4_DEFAULT_HOME[1],
-        home_altitude_m=PX4_DEFAULT_HOME[2],
+        home_latitude_deg=latitude_deg,
+        home_longitude_deg=longitude_deg,
+        home_altitude_m=altitude_m,
+        **more,
     )
+
+
+def test_a_procedural_world_moves_with_the_home(tiny_world) -> None:
+    config = _at_home(*PX4_DEFAULT_HOME)
     with Simulator(config, world=tiny_world) as sim:
         assert (sim.georef.latitude_deg, sim.georef.longitude_deg, sim.georef.altitude_m) == pytest.approx(
             PX4_DEFAULT_HOME
@@ -122,14 +126,7 @@ def real_world(tmp_path_factory: pytest.TempPathFactory):
 def test_a_georeferenced_world_stays_and_the_vehicle_starts_at_a_home_over_it(real_world) -> None:
     world_origin = real_world.georef
     inside = world_origin.geodetic_from_enu_point(25.0, -12.0, 0.0)
-    config = SimConfig(
-        mavlink=None,
-        camera=False,
-        home_latitude_deg=float(inside[0]),
-        home_longitude_deg=float(inside[1]),
-        home_altitude_m=250.0,
-    )
-    with Simulator(config, world=real_world) as sim:
+    with Simulator(_at_home(float(inside[0]), float(inside[1]), 250.0), world=real_world) as sim:
         assert (sim.georef.latitude_deg, sim.georef.longitude_deg) == (
             world_origin.latitude_deg,
             world_origin.longitude_deg,
@@ -140,52 +137,32 @@ def test_a_georeferenced_world_stays_and_the_vehicle_starts_at_a_home_over_it(re
 
 
 def test_a_home_far_outside_a_georeferenced_world_is_refused(real_world) -> None:
-    far = SimConfig(
-        mavlink=None,
-        camera=False,
-        home_latitude_deg=PX4_DEFAULT_HOME[0],
-        home_longitude_deg=PX4_DEFAULT_HOME[1],
-    )
     with pytest.raises(ConfigError) as error:
-        Simulator(far, world=real_world)
+        Simulator(_at_home(*PX4_DEFAULT_HOME[:2]), world=real_world)
     message = str(error.value)
     assert "outside the georeferenced world 'imagery'" in message and "km from its origin" in message
     assert "40.0" in message and "PX4_HOME_LAT" in message
     inside = real_world.georef.geodetic_from_enu_point(5.0, 5.0, 0.0)
-    both = SimConfig(
-        mavlink=None,
-        camera=False,
-        home_latitude_deg=float(inside[0]),
-        home_longitude_deg=float(inside[1]),
-        start_position_enu_m=(10.0, 0.0, 0.0),
-    )
     with pytest.raises(ConfigError, match="not both"):
-        Simulator(both, world=real_world)
+        Simulator(
+            _at_home(float(inside[0]), float(inside[1]), start_position_enu_m=(10.0, 0.0, 0.0)),
+            world=real_world,
+        )
 
 
 @pytest.mark.sitl
 def test_uasnav_sim_reads_px4_home_variables_and_reports_them_in_home_position() -> None:
     api_port = free_udp_port()
-    env = {
-        **__import__("os").environ,
-        "PX4_HOME_LAT": "47.397742",
-        "PX4_HOME_LON": "8.545594",
-        "PX4_HOME_ALT": "488",
-    }
-    command = [sys.executable, "-m", "uasnav.cli", "sim", "--no-camera", "--api-port", str(api_port),
-               "--api-local-port", "0", "--gcs-local-port", "0", "--gcs-port", str(free_udp_port())]  # fmt: skip
-    process = subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(process.stdout.readline, "")), daemon=True)
-    reader.start()
-    try:
-        wait_until(lambda: any("Ctrl-C" in line for line in lines), 60, what="the banner")
-        assert "at home 47.397742, 8.545594, 488.0 m AMSL" in "".join(lines)
+    env = {**os.environ, "PX4_HOME_LAT": "47.397742", "PX4_HOME_LON": "8.545594", "PX4_HOME_ALT": "488"}
+    args = ["--no-camera", "--api-port", str(api_port), "--api-local-port", "0", "--gcs-local-port", "0",
+            "--gcs-port", str(free_udp_port())]  # fmt: skip
+    with sim_process(args, env) as sim:
+        assert "at home 47.397742, 8.545594, 488.0 m AMSL" in sim.wait_for_banner()
         conn = mavutil.mavlink_connection(
             f"udpin:127.0.0.1:{api_port}", source_system=245, source_component=190
         )
         try:
-            assert conn.wait_heartbeat(timeout=10) is not None
+            assert conn.wait_heartbeat(timeout=20) is not None
             conn.mav.command_long_send(1, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0)
             home = conn.recv_match(type="HOME_POSITION", blocking=True, timeout=10)
             assert home is not None
@@ -195,7 +172,4 @@ def test_uasnav_sim_reads_px4_home_variables_and_reports_them_in_home_position()
             assert home.altitude * 1e-3 == pytest.approx(488.0, abs=0.3)
         finally:
             conn.close()
-    finally:
-        process.terminate()
-        process.wait(20)
-        reader.join(5)
+        assert sim.stop() == 0

@@ -16,11 +16,10 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import pytest
-from sitl_support import free_udp_port, wait_until
+from sitl_support import free_udp_port, sim_process
 
 from uasnav.frames import GeoReference
 from uasnav.sim.telemetry_log import read_tlog
@@ -57,18 +56,12 @@ def test_official_mission_example_runs_unmodified_and_flies_its_waypoints(name: 
     example = EXAMPLES / name
     assert hashlib.sha256(example.read_bytes()).hexdigest() == SHA256[name], f"{example} was modified"
     api_port = free_udp_port()
-    sim_command = [
-        sys.executable, "-m", "uasnav.cli", "sim", "--no-camera", "--speed", str(SPEED_FACTOR),
-        "--api-port", str(api_port), "--api-local-port", "0",
+    args = [
+        "--no-camera", "--speed", str(SPEED_FACTOR), "--api-port", str(api_port), "--api-local-port", "0",
         "--gcs-port", str(free_udp_port()), "--gcs-local-port", "0", "--log-dir", str(tmp_path),
     ]  # fmt: skip
-    env = {**os.environ, **PX4_HOME}
-    sim = subprocess.Popen(sim_command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(sim.stdout.readline, "")), daemon=True)
-    reader.start()
-    try:
-        wait_until(lambda: any("Ctrl-C" in line for line in lines), 60, what="uasnav sim's banner")
+    with sim_process(args, {**os.environ, **PX4_HOME}) as sim:
+        sim.wait_for_banner()
         run = subprocess.run(
             [sys.executable, str(example), f"udpin://127.0.0.1:{api_port}"],
             capture_output=True,
@@ -76,17 +69,10 @@ def test_official_mission_example_runs_unmodified_and_flies_its_waypoints(name: 
             timeout=EXAMPLE_TIMEOUT_S,
             cwd=tmp_path,
         )
-    finally:
-        sim.send_signal(signal.SIGINT)
-        try:
-            sim.wait(30)
-        except subprocess.TimeoutExpired:
-            sim.kill()
-            sim.wait(10)
-        reader.join(5)
+        sim_exit = sim.stop(signal.SIGINT)
     assert run.returncode == 0, f"{name} failed:\n{run.stdout[-3000:]}\n{run.stderr[-2000:]}"
     assert "Disarmed, exiting." in run.stdout and "Pausing mission..." in run.stdout
-    assert sim.returncode == 0, "".join(lines)[-2000:]
+    assert sim_exit == 0, sim.output[-2000:]
 
     # What the vehicle did, from the simulator's own ground truth (ENU metres from the home).
     home = GeoReference(47.397742, 8.545594, 488.0)

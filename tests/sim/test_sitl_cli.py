@@ -5,13 +5,12 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
 from pymavlink import mavutil
-from sitl_support import free_udp_port, wait_until
+from sitl_support import free_udp_port, sim_process
 
 from uasnav.sim.telemetry_log import read_tlog
 
@@ -20,19 +19,13 @@ pytestmark = pytest.mark.sitl
 
 def test_uasnav_sim_serves_mavlink_and_stops_cleanly_on_sigterm(tmp_path: Path) -> None:
     api_port, gcs_port = free_udp_port(), free_udp_port()
-    command = [
-        sys.executable, "-m", "uasnav.cli", "sim", "--no-camera", "--speed", "2",
-        "--api-port", str(api_port), "--api-local-port", "0",
+    args = [
+        "--no-camera", "--speed", "2", "--api-port", str(api_port), "--api-local-port", "0",
         "--gcs-port", str(gcs_port), "--gcs-local-port", "0",
         "--log-dir", str(tmp_path), "--param", "MIS_TAKEOFF_ALT=7",
     ]  # fmt: skip
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(process.stdout.readline, "")), daemon=True)
-    reader.start()
-    try:
-        wait_until(lambda: any("Ctrl-C" in line for line in lines), 90, what="the banner")
-        banner = "".join(lines)
+    with sim_process(args) as sim:
+        banner = sim.wait_for_banner()
         assert f"udpin://127.0.0.1:{api_port}" in banner and f"udpin:127.0.0.1:{gcs_port}" in banner
         conn = mavutil.mavlink_connection(
             f"udpin:127.0.0.1:{api_port}", source_system=245, source_component=190
@@ -52,15 +45,9 @@ def test_uasnav_sim_serves_mavlink_and_stops_cleanly_on_sigterm(tmp_path: Path) 
         finally:
             conn.close()
         started = time.monotonic()
-        process.send_signal(signal.SIGTERM)
-        assert process.wait(30) == 0
+        assert sim.stop(signal.SIGTERM) == 0
         assert time.monotonic() - started < 30  # a bounded shutdown (about 0.1 s when idle)
-    finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait(5)
-        reader.join(2)
-    assert "stopped at t=" in "".join(lines)
+    assert "stopped at t=" in sim.output
     messages = read_tlog(tmp_path / "flight.tlog")  # flushed and closed on SIGTERM
     assert any(m.get_type() == "PARAM_REQUEST_READ" for m in messages)
     assert (tmp_path / "ground_truth.csv").read_text().count("\n") > 10
