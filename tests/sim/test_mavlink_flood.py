@@ -88,6 +88,38 @@ def test_link_budget_bounds_each_cycle_and_commands_behind_a_flood_still_run() -
         assert now[0] - started == pytest.approx(250 * COST_S)  # 60 cycles' worth of budget in one
 
 
+def test_a_flood_on_one_link_does_not_lock_out_the_other() -> None:
+    config = SimConfig(
+        camera=False,
+        mavlink=MavlinkConfig(
+            api_local_port=0,
+            api_remote_port=free_udp_port(),
+            gcs_local_port=0,
+            gcs_remote_port=free_udp_port(),
+        ),
+    )
+    with Simulator(config) as sim, socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+        endpoint = sim.endpoint
+        assert endpoint is not None and endpoint.gcs_port is not None
+        now = [0.0]
+        endpoint.wall_clock = lambda: now[0]
+        real_handle = endpoint._handle
+
+        def costly(entry, msg, address):
+            now[0] += COST_S
+            real_handle(entry, msg, address)
+
+        endpoint._handle = costly  # type: ignore[method-assign]
+        for _ in range(FLOOD):
+            sender.sendto(_flood_packet(), ("127.0.0.1", endpoint.api_port))
+        sender.sendto(_arm_packet(), ("127.0.0.1", endpoint.gcs_port))  # the ground station's command
+        time.sleep(0.2)
+        sim._link_budget_s = lambda: 3 * COST_S  # type: ignore[method-assign]
+        sim.step()  # one cycle: the links are read in turns, one datagram each
+        assert sim.commander.armed, "a flood on the API link locked the GCS link out"
+        assert endpoint.stats.links["api"].messages_received <= 3
+
+
 def test_paced_simulator_budgets_a_share_of_each_cycle() -> None:
     with running_sim(speed_factor=2.0) as sim:
         share = sim.config.mavlink.link_wall_share
