@@ -1,34 +1,84 @@
-"""One way for a long-running command to stop on SIGINT or SIGTERM: :func:`stop_on_signals`.
+"""Signals are part of the interface: SIGINT and SIGTERM end a run the same way, and no child
+process outlives or ignores them.
 
-Both signals end a run the same way: they set an event the run polls (the simulator loop, the
-navigator's operator stop), so that results are written and children ended by the code that
-owns them, not by an exception at an arbitrary line. Outside the main thread (where Python
-cannot install handlers) the event is returned unarmed.
+* :func:`stop_on_signals`: both signals set one stop event that a long-running command polls (the
+  simulator loop, the navigator's operator stop), so that results are written and children ended
+  by the code that owns them, not by an exception at an arbitrary line. While the command is
+  still starting up (building a world on first use, say) it may ask for the signal to unwind at
+  once instead: :class:`SignalInterrupt` (a ``KeyboardInterrupt``; the CLI exits with
+  ``128 + signal number``) until it calls ``stop.started()``. Outside the main thread (where
+  Python cannot install handlers) the event is returned unarmed.
+* Process pools never inherit the parent's handlers. A forked child starts with its parent's
+  Python signal handlers; when that handler only sets a stop flag, a forked pool worker ignores
+  SIGTERM the same way and ``multiprocessing.Pool.terminate()`` waits forever for it (issue 11:
+  the first ``uasnav sim --world residential-block`` hung while building the world). So every
+  process uasnav forks for work starts with :func:`init_worker`: SIGTERM -> default action
+  (``Pool.terminate()`` ends the worker at once); SIGINT -> ignored (Ctrl-C reaches the whole
+  process group and the parent decides: it raises, leaves its ``with Pool`` block, which
+  terminates the workers; a worker that died of Ctrl-C on its own would lose its task and leave
+  ``Pool.imap`` waiting forever); the parent's death delivers SIGTERM (Linux
+  ``PR_SET_PDEATHSIG``): no orphan keeps working after a ``kill -9`` of its parent. Fork inside
+  :func:`signals_blocked`, so that no signal can arrive between the fork and
+  :func:`init_worker`; the worker unblocks them once its own handlers are set.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import ctypes.util
+import logging
+import os
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from typing import Any
 
+logger = logging.getLogger(__name__)
+
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
+class SignalInterrupt(KeyboardInterrupt):
+    """SIGINT or SIGTERM received while a command was starting; unwinds like Ctrl-C."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class StopEvent(threading.Event):
+    """Set by a stop signal; see :func:`stop_on_signals`."""
+
+    def __init__(self, *, interrupt_while_starting: bool) -> None:
+        super().__init__()
+        self._interrupting = interrupt_while_starting
+
+    def started(self) -> None:
+        """Start-up is over: from now on a signal only sets the event."""
+        self._interrupting = False
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        self.set()
+        if self._interrupting:
+            raise SignalInterrupt(signum)
+
+
 @contextlib.contextmanager
-def stop_on_signals(signals: tuple[signal.Signals, ...] = STOP_SIGNALS) -> Iterator[threading.Event]:
-    """An event set by any of ``signals`` while the block runs; the previous handlers come back after."""
-    stop = threading.Event()
+def stop_on_signals(
+    signals: tuple[signal.Signals, ...] = STOP_SIGNALS, *, interrupt_while_starting: bool = False
+) -> Iterator[StopEvent]:
+    """An event set by any of ``signals`` while the block runs; the previous handlers come back after.
+
+    With ``interrupt_while_starting``, a signal before ``stop.started()`` also raises
+    :class:`SignalInterrupt`, so a start-up that takes long unwinds at once.
+    """
+    stop = StopEvent(interrupt_while_starting=interrupt_while_starting)
     if threading.current_thread() is not threading.main_thread():
         yield stop
         return
-
-    def on_signal(signum: int, frame: Any) -> None:
-        stop.set()
-
-    previous = {sig: signal.signal(sig, on_signal) for sig in signals}
+    previous = {sig: signal.signal(sig, stop._on_signal) for sig in signals}
     try:
         yield stop
     finally:
@@ -36,4 +86,56 @@ def stop_on_signals(signals: tuple[signal.Signals, ...] = STOP_SIGNALS) -> Itera
             signal.signal(sig, handler)
 
 
-__all__ = ["STOP_SIGNALS", "stop_on_signals"]
+_PR_SET_PDEATHSIG = 1
+
+
+@contextlib.contextmanager
+def signals_blocked() -> Iterator[None]:
+    """Block SIGINT and SIGTERM in this thread meanwhile (pending ones arrive on exit).
+
+    Threads started meanwhile (e.g. a pool's handler threads) keep them blocked for good, which
+    is harmless: Python runs signal handlers on the main thread only.
+    """
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def die_with_parent(parent_pid: int, signum: int = signal.SIGTERM) -> None:
+    """Have the kernel send ``signum`` to this process when its parent dies (Linux only).
+
+    ``parent_pid`` is the parent's pid as the parent saw it before forking: if it died before
+    the request took effect, this process ends now.
+    """
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, signum, 0, 0, 0) != 0:
+            logger.debug("prctl(PR_SET_PDEATHSIG) failed: errno %d", ctypes.get_errno())
+    except OSError as error:  # pragma: no cover - no libc: nothing to ask
+        logger.debug("no prctl: %s", error)
+        return
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        os.kill(os.getpid(), signum)
+
+
+def init_worker(parent_pid: int) -> None:
+    """First thing in a forked worker (a ``Pool`` initializer): see the module docstring."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent_pid)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+
+
+__all__ = [
+    "STOP_SIGNALS",
+    "SignalInterrupt",
+    "StopEvent",
+    "die_with_parent",
+    "init_worker",
+    "signals_blocked",
+    "stop_on_signals",
+]

@@ -146,11 +146,14 @@ def _item(
     )
 
 
-def test_mission_checks_answer_with_pymavlink_results() -> None:
+def test_mission_checks_answer_with_pymavlink_results_and_name_the_item() -> None:
     ok = lambda lat, lon: True  # noqa: E731
-    assert check_mission([_item(0), _item(1)], ok) == mavlink2.MAV_MISSION_ACCEPTED
-    assert check_mission([_item(0, frame=MavFrame.LOCAL_NED)], ok) == mavlink2.MAV_MISSION_UNSUPPORTED_FRAME
-    assert check_mission([_item(0)], lambda lat, lon: False) == mavlink2.MAV_MISSION_INVALID_PARAM5_X
-    assert (
-        check_mission([_item(i) for i in range(MAX_MISSION_ITEMS + 1)], ok) == mavlink2.MAV_MISSION_NO_SPACE
-    )
+    accepted = check_mission([_item(0), _item(1)], ok)
+    assert accepted.accepted and accepted.result == mavlink2.MAV_MISSION_ACCEPTED and accepted.item is None
+    frame = check_mission([_item(0), _item(1, frame=MavFrame.LOCAL_NED)], ok)
+    assert frame.result == mavlink2.MAV_MISSION_UNSUPPORTED_FRAME and frame.item is not None
+    assert frame.item.seq == 1
+    far = check_mission([_item(0)], lambda lat, lon: False)
+    assert far.result == mavlink2.MAV_MISSION_INVALID_PARAM5_X and far.item is not None and not far.accepted
+    full = check_mission([_item(i) for i in range(MAX_MISSION_ITEMS + 1)], ok)
+    assert full.result == mavlink2.MAV_MISSION_NO_SPACE and full.item is None

@@ -57,7 +57,7 @@ from uasnav.sim.flight_modes import CommandResult, LandedState, MissionState, Px
 from uasnav.sim.guidance import advance_carrot, braking_point_enu_m, landing_descent_m_s
 from uasnav.sim.land_detector import LandDetector, LandEvent
 from uasnav.sim.mission_items import NAV_COMMANDS, MavCmd, MissionItem
-from uasnav.sim.mission_progress import MissionProgress, check_mission
+from uasnav.sim.mission_progress import MAX_MISSION_ITEMS, MissionCheck, MissionProgress, check_mission
 from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.state import TrajectorySetpoint, VehicleState
 
@@ -67,8 +67,6 @@ Vec3 = tuple[float, float, float]
 NAN = math.nan
 NAN3: Vec3 = (NAN, NAN, NAN)
 
-# Offboard is admitted when a setpoint arrived within this window (PX4: "> 2 Hz").
-OFFBOARD_STREAM_WINDOW_S = 0.5
 # Guidance.
 CARROT_MAX_LEAD_M = 4.0
 TAKEOFF_ALT_ACCEPT_M = 0.3
@@ -413,7 +411,10 @@ class Commander:
             return self._reject("Switching to AUTO_READY denied", CommandResult.UNSUPPORTED)
         if mode is Px4Mode.OFFBOARD:
             if not self._offboard_stream_ok():
-                return self._reject("Switching to Offboard denied: no setpoint stream (needs > 2 Hz)")
+                return self._reject(
+                    "Switching to Offboard denied: no offboard setpoint within COM_OF_LOSS_T "
+                    f"({self.params.get('COM_OF_LOSS_T'):g} s)"
+                )
         elif mode is Px4Mode.AUTO_MISSION:
             if not self.gps_enabled:
                 return self._reject("Switching to Mission denied: no global position (GPS off)")
@@ -521,9 +522,10 @@ class Commander:
         return True
 
     def _offboard_stream_ok(self) -> bool:
-        return (
-            self._offboard is not None
-            and self._link_time_s - self._offboard_time_s <= OFFBOARD_STREAM_WINDOW_S
+        # As PX4's offboardCheck: admitted while the last setpoint is younger than COM_OF_LOSS_T
+        # (the same time-out as the offboard-loss failsafe), not on a tighter stream-rate test.
+        return self._offboard is not None and self._link_time_s - self._offboard_time_s < self.params.get(
+            "COM_OF_LOSS_T"
         )
 
     # --- link ---------------------------------------------------------------------------------
@@ -540,14 +542,38 @@ class Commander:
 
     def set_mission(self, items: list[MissionItem]) -> int:
         """Store an uploaded mission; returns a MAV_MISSION_RESULT (MAV_MISSION_ACCEPTED: stored)."""
-        result = check_mission(items, self._global_target_ok)
-        if result != mavlink2.MAV_MISSION_ACCEPTED:
-            return result
+        check = check_mission(items, self._global_target_ok)
+        if not check.accepted:
+            self._say(Severity.CRITICAL, self._refusal_text(check, len(items)))
+            return check.result
         if self.mode is Px4Mode.AUTO_MISSION and self.armed and not self.landed:
             self._enter(Px4Mode.AUTO_LOITER)
         self._mission = MissionProgress.uploaded(items)
         self._events.append(MissionCurrentChanged(0))
-        return result
+        return check.result
+
+    def _refusal_text(self, check: MissionCheck, count: int) -> str:
+        """The STATUSTEXT that says why an upload was refused."""
+        item = check.item
+        if item is None:
+            return f"Mission rejected: {count} items, at most {MAX_MISSION_ITEMS}"
+        if check.result == mavlink2.MAV_MISSION_UNSUPPORTED_FRAME:
+            return f"Mission rejected: item {item.seq}: frame {item.frame} not supported"
+        return self._far_item_text(item)
+
+    def _far_item_text(self, item: MissionItem) -> str:
+        """Why a waypoint was refused: where it is, and where this vehicle's world is."""
+        lat, lon = item.latitude_deg, item.longitude_deg
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            return f"Mission rejected: item {item.seq}: invalid latitude/longitude {lat}, {lon}"
+        from uasnav.sim.home import great_circle_m
+
+        distance_km = great_circle_m(lat, lon, self.georef.latitude_deg, self.georef.longitude_deg) / 1000.0
+        return (
+            f"Mission rejected: item {item.seq} ({lat:.6f}, {lon:.6f}) is {distance_km:.0f} km "
+            f"from the vehicle's world at {self.georef.latitude_deg:.6f}, {self.georef.longitude_deg:.6f} "
+            f"(at most {MAX_TARGET_DISTANCE_M / 1000:.0f} km; place the home with PX4_HOME_LAT/LON or --home)"
+        )
 
     def clear_mission(self) -> None:
         self.set_mission([])

@@ -5,10 +5,16 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from uasnav import ports
 from uasnav.errors import ConfigError
+
+if TYPE_CHECKING:
+    from uasnav.signals import StopEvent
+    from uasnav.sim.home import Home
+    from uasnav.world.folder import World
 
 
 def _speed(text: str) -> float:
@@ -103,6 +109,16 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="where the vehicle starts: a landmark id of the world (e.g. r9c0) or east,north metres (ENU)",
     )
     parser.add_argument(
+        "--home",
+        default=None,
+        metavar="LAT,LON[,ALT]",
+        help=(
+            "the vehicle's home, as PX4 SITL's PX4_HOME_LAT/PX4_HOME_LON/PX4_HOME_ALT (which are read "
+            "too; this wins): degrees and metres AMSL. A procedural world (or none) moves there; a "
+            "world built from real imagery stays put and the home must lie over it"
+        ),
+    )
+    parser.add_argument(
         "--heading", type=float, default=0.0, metavar="DEG", help="initial compass heading (0 = north)"
     )
     parser.add_argument(
@@ -192,26 +208,50 @@ def _start_position(text: str | None, world: Any) -> tuple[float, float, float]:
 
 def _run_sim(args: argparse.Namespace) -> int:
     from uasnav.signals import stop_on_signals
-    from uasnav.sim.mavlink_endpoint import MavlinkConfig
+    from uasnav.sim.home import home_from_environment, parse_home
     from uasnav.sim.px4_params import param_spec
-    from uasnav.sim.sensor_noise import TelemetryNoise
-    from uasnav.sim.simulator import SimConfig, Simulator
 
+    if args.signing_key is not None:
+        from uasnav.sim.mavlink_link import read_signing_key
+
+        read_signing_key(args.signing_key)  # a bad key file fails here, before anything starts
     params = _parse_params(args.param)
     for name in params:
         param_spec(name)  # unknown names fail here, with the valid ones listed
     from uasnav.sim.world_scene import check_scene
 
     check_scene(args.scene, args.renderer)  # warp + 3d: one line, not a validation traceback
-    world = world_dir = None
-    if args.world is not None:
-        # Resolved (and, for a preset, built) once: the simulator gets the loaded world.
-        from uasnav.world.cache import resolve_world
-        from uasnav.world.folder import load_world
+    home = parse_home(args.home) if args.home is not None else home_from_environment()
+    # A signal while starting (building a world on first use, a 3D scene) unwinds at once, as
+    # Ctrl-C would; the builder's pool is terminated on the way out (uasnav.signals). Once the
+    # simulator runs, a signal stops its loop and the results are kept.
+    with stop_on_signals(interrupt_while_starting=True) as stop:
+        world = world_dir = None
+        if args.world is not None:
+            # Resolved (and, for a preset, built) once: the simulator gets the loaded world.
+            from uasnav.world.cache import resolve_world
+            from uasnav.world.folder import load_world
 
-        world_dir = resolve_world(args.world, progress=True)
-        world = load_world(world_dir)
-    start_enu_m = _start_position(args.start, world)
+            world_dir = resolve_world(args.world, progress=True)
+            world = load_world(world_dir)
+        start_enu_m = _start_position(args.start, world)
+        return _serve(args, params, home, start_enu_m, world_dir, world, stop)
+
+
+def _serve(
+    args: argparse.Namespace,
+    params: dict[str, float],
+    home: Home | None,
+    start_enu_m: tuple[float, float, float] | None,
+    world_dir: Path | None,
+    world: World | None,
+    stop: StopEvent,
+) -> int:
+    """Run the simulator until ``--duration`` or a stop signal."""
+    from uasnav.sim.mavlink_endpoint import MavlinkConfig
+    from uasnav.sim.sensor_noise import TelemetryNoise
+    from uasnav.sim.simulator import SimConfig, Simulator
+
     config = SimConfig(
         world=None if world_dir is None else str(world_dir),
         condition=args.condition,
@@ -223,6 +263,9 @@ def _run_sim(args: argparse.Namespace) -> int:
         camera=not args.no_camera,
         camera_rate_hz=args.camera_rate,
         start_position_enu_m=start_enu_m,
+        home_latitude_deg=home.latitude_deg if home is not None else None,
+        home_longitude_deg=home.longitude_deg if home is not None else None,
+        home_altitude_m=home.altitude_m if home is not None else None,
         start_heading_deg=args.heading,
         stream_port=None if args.no_camera else args.stream_port,
         mavlink=MavlinkConfig(
@@ -239,9 +282,12 @@ def _run_sim(args: argparse.Namespace) -> int:
         params=params,
         telemetry_noise=TelemetryNoise() if args.telemetry_noise else None,
     )
-    with stop_on_signals() as stop, Simulator(config, world=world) as sim:
+    with Simulator(config, world=world) as sim:
+        stop.started()
+        east, north, _ = sim.state.position_enu_m
+        lat, lon, alt = sim.georef.geodetic_from_enu_point(east, north, 0.0)  # the ground there
         print(
-            f"uasnav sim: {config.airframe} at {sim.georef.latitude_deg:.6f}, {sim.georef.longitude_deg:.6f}"
+            f"uasnav sim: {config.airframe} at home {lat:.6f}, {lon:.6f}, {alt:.1f} m AMSL"
             f"; gps {'on' if config.gps else 'off'}; speed x{config.speed_factor:g}"
             f"; renderer {sim.scene.renderer if sim.camera is not None else 'none'}"
         )
@@ -258,7 +304,8 @@ def _run_sim(args: argparse.Namespace) -> int:
             print(f"  {'logs':14s} {sim.tlog.path.parent}")
         print("Ctrl-C to stop.", flush=True)
         duration = args.duration if args.duration is None or math.isfinite(args.duration) else None
-        sim.run(duration, stop=stop)
+        if not stop.is_set():
+            sim.run(duration, stop=stop)
         stats = sim.endpoint.stats if sim.endpoint is not None else None
     if stats is not None:
         print(

@@ -66,9 +66,14 @@ logger = logging.getLogger(__name__)
 
 M = mavlink2
 DUPLICATE_WINDOW_S = 1.0
+STATUSTEXT_CHUNK = 50  # characters in one STATUSTEXT
+BATCH_DATAGRAMS = 1  # datagrams per turn of a budgeted read: handled before the next is read
+MAX_STATUSTEXT_CHUNKS = 20
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that forces arming/disarming
 # REQUEST_MESSAGE ids QGroundControl asks for that this vehicle does not implement.
 _UNIMPLEMENTED_REQUESTS = {397, 435}
+# Queries change nothing: a repeat is answered again in full (a reply may have been lost).
+_QUERY_COMMANDS = {MavCmd.REQUEST_MESSAGE, MavCmd.REQUEST_AUTOPILOT_CAPABILITIES, MavCmd.GET_MESSAGE_INTERVAL}
 
 # SET_POSITION_TARGET type_mask bits (POSITION_TARGET_TYPEMASK).
 _IGNORE_X, _IGNORE_Y, _IGNORE_Z = (
@@ -104,6 +109,14 @@ class MavlinkConfig(FrozenModel):
     gcs_local_port: int = ports.GCS_VEHICLE_PORT
     gcs_remote_port: int = ports.GCS_CLIENT_PORT
     max_datagrams_per_poll: int = 256
+    # Share of each control cycle's wall time (period / speed factor) that reading and handling
+    # incoming MAVLink may take when the simulator runs paced; None: unbudgeted (only the count
+    # bound above). A flood beyond it waits in, and overflows from, the kernel's socket buffer.
+    # 0.05 by measurement (benchmarks/mavlink_flood.py, load 7-10 on 2 cores): the loop keeps
+    # its speed under a flood at x1 and x4 (0.25 kept x1 but fell to 0.6 of x4, and to 0.3 of x1
+    # beside 4 busy processes: long runs of link work get the process preempted), and still
+    # handles about 600-900 datagrams/s of a flood, far more than any client sends.
+    link_wall_share: float | None = 0.05
 
     def model_post_init(self, __context: object) -> None:
         for name in ("api_local_port", "api_remote_port", "gcs_local_port", "gcs_remote_port"):
@@ -114,6 +127,9 @@ class MavlinkConfig(FrozenModel):
             raise ConfigError(
                 f"mavlink.max_datagrams_per_poll must be >= 1, got {self.max_datagrams_per_poll}"
             )
+        share = self.link_wall_share
+        if share is not None and not (math.isfinite(share) and 0.0 < share <= 1.0):
+            raise ConfigError(f"mavlink.link_wall_share must be in (0, 1] or null, got {share!r}")
 
 
 @dataclass
@@ -137,6 +153,8 @@ class EndpointStats:
     offboard_setpoints: int = 0
     offboard_setpoints_rejected: int = 0
     build_errors: int = 0
+    incoming_wall_s: float = 0.0  # wall time spent reading and handling incoming traffic
+    budget_exhausted: int = 0  # reads cut short by the wall-time budget (traffic left pending)
     links: dict[str, LinkStats] = field(default_factory=dict)
 
     @property
@@ -200,8 +218,11 @@ class VehicleEndpoint:
         tlog: TlogWriter | None = None,
         log_time_origin_s: float | None = None,
         telemetry_noise: TelemetryNoiseModel | None = None,
+        wall_clock: Callable[[], float] = time.perf_counter,
     ) -> None:
         self.config = config
+        self.wall_clock = wall_clock  # what the incoming-traffic budget is measured with
+        self.last_incoming_wall_s = 0.0
         self.telemetry_noise = telemetry_noise
         self.commander = commander
         self.params = params
@@ -217,6 +238,7 @@ class VehicleEndpoint:
         # (sender sysid, compid, command) -> its last copy
         self._recent_commands: dict[tuple[int, int, int], _RecentCommand] = {}
         self._last_heartbeat_key: tuple[bool, Px4Mode] | None = None
+        self._statustext_id = 0  # id of the last chunked STATUSTEXT
         self._links: list[_Link] = []
         raw = self._log_raw if tlog is not None else None
         try:
@@ -283,29 +305,64 @@ class VehicleEndpoint:
 
     # --- the cycle ---------------------------------------------------------------------------
 
-    def service(self, state: VehicleState, *, link_time_s: float) -> None:
-        """Read and handle everything pending, then send what is due (telemetry, events)."""
+    def service(self, state: VehicleState, *, link_time_s: float, budget_s: float | None = None) -> None:
+        """Read and handle what is pending (within ``budget_s`` of wall time), then send what is due."""
         self._sim_time_s = state.time_s
         self._state = state
         noise = self.telemetry_noise
         self._reported = reported = noise.apply(state) if noise is not None else state
-        self.handle_incoming(link_time_s=link_time_s)
+        self.handle_incoming(link_time_s=link_time_s, budget_s=budget_s)
         self._mission.tick(link_time_s)
         self._send_streams(reported)
 
-    def handle_incoming(self, *, link_time_s: float) -> int:
-        """Handle what has arrived (commands are ACKed at once); the number of messages."""
+    def handle_incoming(self, *, link_time_s: float, budget_s: float | None = None) -> int:
+        """Handle what has arrived (commands are ACKed at once); the number of messages.
+
+        Without ``budget_s``: at most ``max_datagrams_per_poll`` per link. With it, the links
+        are read in turns of up to :data:`BATCH_DATAGRAMS` until each is drained or ``budget_s``
+        of wall time is spent (a flood on one link does not lock out the other); at least one
+        datagram of each link with traffic is read, so commands keep flowing under any load.
+        :attr:`last_incoming_wall_s` is the wall time this call took.
+        """
+        clock = self.wall_clock
+        started = clock()
         self._link_time_s = link_time_s
         handled = 0
-        for entry in self._links:
-            for msg, address in entry.link.poll():
-                handled += 1
-                try:
-                    self._handle(entry, msg, address)
-                except Exception:  # a malformed but parseable message must not kill the vehicle
-                    logger.exception("error handling %s from %s", msg.get_type(), address)
+        if budget_s is None:
+            for entry in self._links:
+                for msg, address in entry.link.poll():
+                    handled += 1
+                    self._handle_safely(entry, msg, address)
+        else:
+            deadline = started + max(budget_s, 0.0)
+            active = list(self._links)
+            left = {id(entry): self.config.max_datagrams_per_poll for entry in active}
+            for _ in range(self.config.max_datagrams_per_poll):  # bounded: one datagram a link a turn
+                for entry in list(active):
+                    batch, drained = entry.link.read_batch(
+                        min(BATCH_DATAGRAMS, left[id(entry)]), deadline_s=deadline, clock=clock
+                    )
+                    left[id(entry)] -= BATCH_DATAGRAMS
+                    for msg, address in batch:
+                        handled += 1
+                        self._handle_safely(entry, msg, address)
+                    if drained or left[id(entry)] <= 0:
+                        active.remove(entry)
+                if not active:
+                    break
+                if clock() >= deadline:
+                    self.stats.budget_exhausted += 1
+                    break
         self._send_events()
+        self.last_incoming_wall_s = clock() - started
+        self.stats.incoming_wall_s += self.last_incoming_wall_s
         return handled
+
+    def _handle_safely(self, entry: _Link, msg: mavlink2.MAVLink_message, address: tuple[str, int]) -> None:
+        try:
+            self._handle(entry, msg, address)
+        except Exception:  # a malformed but parseable message must not kill the vehicle
+            logger.exception("error handling %s from %s", msg.get_type(), address)
 
     def wait_readable(self, timeout_s: float) -> bool:
         """Block up to ``timeout_s`` until a link has data; whether one has."""
@@ -372,8 +429,9 @@ class VehicleEndpoint:
         for event in self.commander.drain_events():
             mav = self._links[0].link.mav
             if isinstance(event, StatusText):
-                text = event.text.encode("ascii", errors="replace")[:50]
-                self._broadcast(mav.statustext_encode(int(event.severity), text))
+                self._statustext_id = self._statustext_id % 0xFFFF + 1  # 1..65535; 0 = one chunk
+                for msg in statustext_messages(mav, event, self._statustext_id):
+                    self._broadcast(msg)
             elif isinstance(event, MissionItemReached):
                 self._broadcast(mav.mission_item_reached_encode(event.seq))
             elif isinstance(event, MissionCurrentChanged):
@@ -447,6 +505,7 @@ class VehicleEndpoint:
         # (e.g. take-off again after arming) runs again.
         if (
             previous is not None
+            and cmd.command not in _QUERY_COMMANDS
             and previous.fingerprint == fingerprint
             and now - previous.link_time_s <= DUPLICATE_WINDOW_S
             and previous.state_key == self._state_key()
@@ -513,6 +572,8 @@ class VehicleEndpoint:
             return ACCEPTED, lambda: self._send(entry, autopilot_version(entry.link.mav))
         if command == MavCmd.SET_MESSAGE_INTERVAL:
             return self._set_message_interval(entry, int(_nan_to(p1, -1.0)), _nan_to(p2, 0.0)), None
+        if command == MavCmd.GET_MESSAGE_INTERVAL:
+            return self._get_message_interval(entry, p1), None
         return CommandOutcome(CommandResult.UNSUPPORTED, f"command {command} not supported"), None
 
     def _reposition(self, cmd: _Command) -> CommandOutcome:
@@ -563,6 +624,30 @@ class VehicleEndpoint:
         else:
             rates[name] = 1e6 / interval_us
         entry.stream.next_due_s.pop(name, None)
+        return ACCEPTED
+
+    def _get_message_interval(self, entry: _Link, param1: float) -> CommandOutcome:
+        """As PX4 answers it: MESSAGE_INTERVAL on this link (sent before the ACK), then ACCEPTED.
+
+        ``interval_us``: the stream's interval; -1 for a message this vehicle can stream but does
+        not (SET_MESSAGE_INTERVAL turns it on); 0 for one it cannot send (MAVLink's meanings).
+        """
+        if not (math.isfinite(param1) and 0 <= param1 <= 0xFFFF):
+            return CommandOutcome(CommandResult.DENIED, f"message id {param1!r} is not a MAVLink message id")
+        msg_id = round(param1)
+        name = message_name(msg_id)
+        rate_hz = entry.stream.rates_hz.get(name, 0.0) if name is not None else 0.0
+        streamable = (
+            name is not None
+            and buildable(name)
+            and name != "AUTOPILOT_VERSION"
+            and (self.commander.gps_enabled or name not in GPS_ONLY_MESSAGES)
+        )
+        if rate_hz > 0 and streamable:
+            interval_us = max(1, round(1e6 / rate_hz))
+        else:
+            interval_us = -1 if streamable else 0
+        self._send(entry, entry.link.mav.message_interval_encode(msg_id, interval_us))
         return ACCEPTED
 
     # --- offboard setpoints ------------------------------------------------------------------
@@ -681,10 +766,30 @@ class VehicleEndpoint:
             logger.debug("param %s = %g", spec.name, self.params.get(name))
 
 
+def statustext_messages(
+    mav: mavlink2.MAVLink, event: StatusText, text_id: int
+) -> list[mavlink2.MAVLink_statustext_message]:
+    """A STATUSTEXT as MAVLink sends a long one: chunks of 50 characters with ``id`` and ``chunk_seq``.
+
+    A text of up to 50 characters is one message with ``id`` 0 (shown at once). A longer one is
+    split; the receiver (MAVSDK, QGroundControl) joins the chunks of one ``id`` until a chunk
+    shorter than 50 characters, so a text whose length is a multiple of 50 ends with an empty
+    chunk. At most :data:`MAX_STATUSTEXT_CHUNKS` chunks.
+    """
+    data = event.text.encode("ascii", errors="replace")[: STATUSTEXT_CHUNK * MAX_STATUSTEXT_CHUNKS]
+    severity = int(event.severity)
+    if len(data) <= STATUSTEXT_CHUNK:
+        return [mav.statustext_encode(severity, data, 0, 0)]
+    chunks = [data[i : i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)]
+    if len(chunks[-1]) == STATUSTEXT_CHUNK:
+        chunks.append(b"")
+    return [mav.statustext_encode(severity, chunk, text_id, seq) for seq, chunk in enumerate(chunks)]
+
+
 def _param_name(raw: object) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", errors="replace")
     return str(raw).split("\x00", 1)[0].strip()
 
 
-__all__ = ["EndpointStats", "MavlinkConfig", "VehicleEndpoint"]
+__all__ = ["EndpointStats", "MavlinkConfig", "VehicleEndpoint", "statustext_messages"]

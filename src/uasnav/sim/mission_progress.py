@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -20,21 +21,32 @@ from uasnav.sim.mission_items import ACCEPTED_FRAMES, NAV_COMMANDS, MissionItem
 MAX_MISSION_ITEMS = 2000
 
 
-def check_mission(items: Sequence[MissionItem], target_ok: Callable[[float, float], bool]) -> int:
-    """The ``MAV_MISSION_RESULT`` of an upload: accepted, or why not.
+class MissionCheck(NamedTuple):
+    """An upload's ``MAV_MISSION_RESULT`` and the item that decided a refusal (None: the whole list)."""
+
+    result: int
+    item: MissionItem | None = None
+
+    @property
+    def accepted(self) -> bool:
+        return self.result == mavlink2.MAV_MISSION_ACCEPTED
+
+
+def check_mission(items: Sequence[MissionItem], target_ok: Callable[[float, float], bool]) -> MissionCheck:
+    """The ``MAV_MISSION_RESULT`` of an upload: accepted, or why not (and which item).
 
     ``target_ok(latitude_deg, longitude_deg)`` says whether a navigation item's position can be
     flown to.
     """
     if len(items) > MAX_MISSION_ITEMS:
-        return int(mavlink2.MAV_MISSION_NO_SPACE)
+        return MissionCheck(int(mavlink2.MAV_MISSION_NO_SPACE))
     for item in items:
         if item.frame not in ACCEPTED_FRAMES and item.command in NAV_COMMANDS:
-            return int(mavlink2.MAV_MISSION_UNSUPPORTED_FRAME)
+            return MissionCheck(int(mavlink2.MAV_MISSION_UNSUPPORTED_FRAME), item)
         positioned = item.has_position and item.command in NAV_COMMANDS
         if positioned and not target_ok(item.latitude_deg, item.longitude_deg):
-            return int(mavlink2.MAV_MISSION_INVALID_PARAM5_X)
-    return int(mavlink2.MAV_MISSION_ACCEPTED)
+            return MissionCheck(int(mavlink2.MAV_MISSION_INVALID_PARAM5_X), item)
+    return MissionCheck(int(mavlink2.MAV_MISSION_ACCEPTED))
 
 
 @dataclass
@@ -76,4 +88,4 @@ class MissionProgress:
         return self.current + 1 >= len(self.items)
 
 
-__all__ = ["MAX_MISSION_ITEMS", "MissionProgress", "check_mission"]
+__all__ = ["MAX_MISSION_ITEMS", "MissionCheck", "MissionProgress", "check_mission"]

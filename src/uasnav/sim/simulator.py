@@ -36,6 +36,7 @@ from uasnav.errors import ConfigError, SimError
 from uasnav.frames import GeoReference, yaw_enu_from_ned
 from uasnav.sim.clock import LockstepClock, RealTimeClock
 from uasnav.sim.commander import Commander
+from uasnav.sim.home import Home, place_vehicle
 from uasnav.sim.mavlink_endpoint import MavlinkConfig, VehicleEndpoint
 from uasnav.sim.mavlink_link import read_signing_key
 from uasnav.sim.px4_params import ParamStore
@@ -97,6 +98,11 @@ class SimConfig(FrozenModel):
     origin_latitude_deg: float = DEFAULT_ORIGIN[0]
     origin_longitude_deg: float = DEFAULT_ORIGIN[1]
     origin_altitude_m: float = DEFAULT_ORIGIN[2]
+    # PX4 SITL's home (PX4_HOME_LAT/LON/ALT, `uasnav sim --home`); None: the world's or the
+    # origin above. See uasnav.sim.home for how a world moves with it or refuses it.
+    home_latitude_deg: float | None = Field(default=None, ge=-90.0, le=90.0)
+    home_longitude_deg: float | None = Field(default=None, ge=-180.0, le=180.0)
+    home_altitude_m: float | None = Field(default=None, ge=-10_000.0, le=10_000.0)
     start_position_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     start_heading_deg: float = Field(default=0.0, description="initial compass heading (0 = north)")
     wind_steady_enu_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -107,6 +113,8 @@ class SimConfig(FrozenModel):
     )
 
     def model_post_init(self, __context: Any) -> None:
+        if (self.home_latitude_deg is None) != (self.home_longitude_deg is None):
+            raise ConfigError("home_latitude_deg and home_longitude_deg go together (give both or neither)")
         ratio = self.physics_rate_hz / self.control_rate_hz
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ConfigError(
@@ -158,12 +166,20 @@ class Simulator:
 
             world = load_world(resolve_world(config.world, progress=True))
         self.world = world
-        self.georef = (
+        default_origin = (
             world.georef
             if world is not None
             else GeoReference(
                 config.origin_latitude_deg, config.origin_longitude_deg, config.origin_altitude_m
             )
+        )
+        home = (
+            Home(config.home_latitude_deg, config.home_longitude_deg, config.home_altitude_m)
+            if config.home_latitude_deg is not None or config.home_altitude_m is not None
+            else None
+        )
+        self.georef, start_enu_m = place_vehicle(
+            home, default_origin=default_origin, start_enu_m=config.start_position_enu_m, world=world
         )
         overrides = dict(config.params)
         if not config.gps:
@@ -200,7 +216,7 @@ class Simulator:
                 wind=wind,
                 battery=battery,
                 seed=seeds[0],
-                initial_position_enu_m=config.start_position_enu_m,
+                initial_position_enu_m=start_enu_m,
                 initial_yaw_enu_rad=yaw_enu_from_ned(math.radians(config.start_heading_deg)),
             )
             self.commander = Commander(self.params, self.georef, self.vehicle.state, gps_enabled=config.gps)
@@ -256,6 +272,7 @@ class Simulator:
         self.frames_dropped = 0  # real time only: frames skipped to keep pace
         self._render_cost_s: float | None = None  # smoothed wall seconds per rendered frame
         self._camera_rest_until_s = 0.0  # real time: no frame before this (simulation time)
+        self._link_left_s: float | None = None  # wall seconds of this cycle's link budget left
 
     def _load_ground(self, world: Any) -> Any:
         from uasnav.sim import world_scene
@@ -310,7 +327,11 @@ class Simulator:
             state = self._state
             link_time = self._clock.link_time_s()
             if self.endpoint is not None:
-                self.endpoint.service(state, link_time_s=link_time)
+                budget_s = self._link_budget_s()
+                self.endpoint.service(state, link_time_s=link_time, budget_s=budget_s)
+                self._link_left_s = (
+                    None if budget_s is None else budget_s - self.endpoint.last_incoming_wall_s
+                )
             self._setpoint = self.commander.update(state, link_time_s=link_time)
             state = self.vehicle.advance(self._setpoint, armed=self.commander.armed, ticks=self.control_every)
             self._state = state
@@ -356,6 +377,21 @@ class Simulator:
                     landed_state=self.commander.landed_state.name,
                 )
             return state
+
+    def _link_budget_s(self) -> float | None:
+        """Wall seconds incoming MAVLink may take in this control cycle (paced runs only).
+
+        A share (``MavlinkConfig.link_wall_share``) of the cycle's wall period, so that a
+        MAVLink flood cannot starve the physics (issue 11: simulated time advanced 15 s in 61 s
+        of wall time under a flood). Lockstep and unpaced runs are not budgeted: their
+        simulated time does not depend on the wall clock.
+        """
+        clock, mavlink = self._clock, self.config.mavlink
+        if mavlink is None or mavlink.link_wall_share is None or not isinstance(clock, RealTimeClock):
+            return None
+        if not math.isfinite(clock.speed_factor):
+            return None
+        return mavlink.link_wall_share / (self.config.control_rate_hz * clock.speed_factor)
 
     def advance(self, duration_s: float) -> VehicleState:
         """Run ``duration_s`` of simulation time in lockstep (rounded to control cycles)."""
@@ -411,11 +447,19 @@ class Simulator:
             if endpoint is None:
                 time.sleep(wait)
                 return
+            left_s = self._link_left_s
+            if left_s is not None and left_s <= 0:
+                # This cycle's link budget is spent: what arrives waits for the next cycle.
+                time.sleep(wait)
+                return
             if endpoint.wait_readable(wait):
                 with self._lock:
                     if self._closed:
                         return
-                    endpoint.handle_incoming(link_time_s=clock.link_time_s())
+                    budget_s = None if left_s is None else min(left_s, max(clock.time_until(sim_time_s), 0.0))
+                    endpoint.handle_incoming(link_time_s=clock.link_time_s(), budget_s=budget_s)
+                    if left_s is not None:
+                        self._link_left_s = left_s - endpoint.last_incoming_wall_s
 
     def start(self) -> Simulator:
         """Run in real time on a background thread until :meth:`stop` / :meth:`close`."""
