@@ -59,7 +59,7 @@ def test_gradient_preprocess_is_polarity_invariant() -> None:
 def test_preprocessing_is_part_of_the_reference_cache_key() -> None:
     plain = FeatureConfig(backend="sift")
     assert cache_key("w", plain) != cache_key("w", plain.replaced(preprocess="clahe"))
-    assert cache_key("w", plain) != cache_key("w", plain.replaced(despeckle_px=5))
+    assert cache_key("w", plain) != cache_key("w", plain.replaced(despeckle_fraction=5 / 320))
 
 
 @pytest.mark.parametrize("mode", ["none", "clahe", "gradient"])
@@ -68,7 +68,9 @@ def test_sift_keypoints_stay_in_original_pixels_with_preprocessing(mode: str) ->
     image = cv2.resize(
         rng.integers(0, 255, (24, 32)).astype(np.uint8), (320, 240), interpolation=cv2.INTER_NEAREST
     )
-    backend = make_backend(FeatureConfig(backend="sift", scale=0.5, preprocess=mode, despeckle_px=5))
+    backend = make_backend(
+        FeatureConfig(backend="sift", scale=0.5, preprocess=mode, despeckle_fraction=5 / 320)
+    )
     features = backend.extract(image)
     assert len(features) > 10
     assert features.image_size_px == (320, 240)

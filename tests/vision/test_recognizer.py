@@ -156,7 +156,7 @@ def test_cached_features_equal_fresh(
     small_world: SmallWorld, tmp_path, recognizer: LandmarkRecognizer
 ) -> None:
     cached = _recognizer(small_world, cache_dir=tmp_path, source_key="small-world-7")
-    directory = tmp_path / cache_key("small-world-7", cached.config.features)
+    directory = tmp_path / cache_key("small-world-7", cached.config.features, TILE_GSD_M)
     assert len(list(directory.glob("*.npz"))) == 9
     reloaded = _recognizer(small_world, cache_dir=tmp_path, source_key="small-world-7")
     for lid, ref in recognizer.references.items():

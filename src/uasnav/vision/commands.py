@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from typing import Any
 
 from uasnav.errors import ConfigError
@@ -20,10 +21,28 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     source.add_argument(
         "--mosaic-a", type=str, help="reference mosaic of a co-registered pair (GeoTIFF or image+sidecar)"
     )
-    vision.add_argument("--mosaic-b", type=str, help="the pair's second date (flights are rendered over it)")
+    vision.add_argument(
+        "--mosaic-b",
+        type=str,
+        action="append",
+        help="a flight date co-registered with --mosaic-a (repeat for several dates; frames are rendered over it)",
+    )
+    vision.add_argument(
+        "--dates",
+        default=None,
+        help="comma-separated YYYY-MM-DD of --mosaic-a then each --mosaic-b (default: from the file names)",
+    )
     vision.add_argument("--pair-tile-px", type=int, nargs=2, default=(256, 192), metavar=("W", "H"))
     vision.add_argument(
-        "--backends", default="sift,orb,xfeat", help="comma-separated presets (sift, sift-full, orb, xfeat)"
+        "--backends",
+        default="sift,orb,xfeat",
+        help="comma-separated presets or cascades (sift, dense, xfeat, aliked, dense>sift, ...)",
+    )
+    vision.add_argument(
+        "--sequence",
+        type=int,
+        default=0,
+        help="also fuse decisions over transits of N frames (uasnav.vision.fusion); --samples transits each",
     )
     vision.add_argument(
         "--conditions", default=None, help="comma-separated condition names (default: all of the world's)"
@@ -65,33 +84,45 @@ def bench_subparsers(subparsers: argparse._SubParsersAction[Any]) -> argparse._S
 
 
 def _bench_vision(args: argparse.Namespace) -> int:
-    from uasnav.vision.benchmark import (
+    from uasnav.vision.bench import (
         BenchConfig,
         derive_cascade,
         run_benchmark,
-        source_from_mosaic_pair,
+        run_sequences,
+        source_from_mosaics,
         source_from_world,
         write_report,
+        write_sequence_report,
     )
     from uasnav.vision.recognizer import PRESETS
 
     backends = tuple(b.strip() for b in args.backends.split(",") if b.strip())
-    for backend in backends:
+    cascades = [b for b in backends if ">" in b]
+    for backend in [part for b in backends for part in b.split(">")]:
         if backend not in PRESETS:
             raise ConfigError(f"--backends: unknown backend {backend!r}; choose from {', '.join(PRESETS)}")
     if args.samples < 1:
         raise ConfigError(f"--samples must be at least 1, got {args.samples}")
+    if args.sequence < 0:
+        raise ConfigError(f"--sequence must be 0 (off) or a number of frames, got {args.sequence}")
     conditions = tuple(c.strip() for c in args.conditions.split(",")) if args.conditions else None
     if args.world is not None:
         from uasnav.world import load_world  # type: ignore[attr-defined]
 
         source = source_from_world(load_world(args.world), conditions)
     else:
-        if args.mosaic_b is None:
-            raise ConfigError("--mosaic-a needs --mosaic-b (the second date of the co-registered pair)")
-        source = source_from_mosaic_pair(args.mosaic_a, args.mosaic_b, tile_size_px=tuple(args.pair_tile_px))
+        if not args.mosaic_b:
+            raise ConfigError("--mosaic-a needs at least one --mosaic-b (a co-registered flight date)")
+        source = source_from_mosaics(
+            args.mosaic_a,
+            args.mosaic_b,
+            dates=_dates(args.dates, [args.mosaic_a, *args.mosaic_b]),
+            tile_size_px=tuple(args.pair_tile_px),
+        )
+    # Cascades are derived exactly from their stages' outcomes on the same frames.
+    stages = tuple(dict.fromkeys(part for b in backends for part in b.split(">")))
     config = BenchConfig(
-        backends=backends,
+        backends=stages,
         conditions=conditions,
         samples=args.samples,
         heading_free=args.heading_free,
@@ -100,10 +131,37 @@ def _bench_vision(args: argparse.Namespace) -> int:
         relocalise_every=args.relocalise_every,
         seed=args.seed,
         threads=args.threads,
+        sequence=args.sequence,
     )
     outcomes, metadata = run_benchmark(source, config)
-    if "sift" in backends and "xfeat" in backends:
-        outcomes = [*outcomes, *derive_cascade(outcomes, "sift", "xfeat")]
+    for cascade in cascades:
+        first, *rest = cascade.split(">")
+        if len(rest) != 1:
+            raise ConfigError(f"--backends: the benchmark derives two-stage cascades only, got {cascade!r}")
+        outcomes = [*outcomes, *derive_cascade(outcomes, first, rest[0])]
+    outcomes = [o for o in outcomes if o.backend in backends]
     out = write_report(outcomes, metadata, args.out)
     print((out / "summary.md").read_text(encoding="utf-8"))
+    if args.sequence:
+        single = tuple(b for b in backends if ">" not in b)
+        sequences, seq_metadata = run_sequences(source, dataclasses.replace(config, backends=single))
+        write_sequence_report(sequences, seq_metadata, args.out)
+        print((out / "sequence_summary.md").read_text(encoding="utf-8"))
     return 0
+
+
+def _dates(text: str | None, paths: list[str]) -> dict[str, Any] | None:
+    """``--dates`` keyed by mosaic path, or None (dates from the file names)."""
+    if text is None:
+        return None
+    import datetime as dt
+
+    parts = [p.strip() for p in text.split(",")]
+    if len(parts) != len(paths):
+        raise ConfigError(
+            f"--dates gives {len(parts)} dates for {len(paths)} mosaics (--mosaic-a then each --mosaic-b)"
+        )
+    try:
+        return {path: dt.date.fromisoformat(part) for path, part in zip(paths, parts, strict=True)}
+    except ValueError as error:
+        raise ConfigError(f"--dates: {error}; give YYYY-MM-DD") from None

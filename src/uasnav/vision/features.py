@@ -40,7 +40,24 @@ class FeatureConfig(FrozenModel):
 
     backend: BackendName = "sift"
     max_keypoints: int = Field(default=1000, ge=16, le=20000)
-    scale: float = Field(default=1.0, gt=0.05, le=2.0, description="resize factor applied before extraction")
+    scale: float = Field(
+        default=1.0,
+        gt=0.05,
+        le=2.0,
+        description="resize factor applied before extraction (ignored when extraction_width_px is set)",
+    )
+    extraction_width_px: int | None = Field(
+        default=None,
+        ge=32,
+        le=4096,
+        description=(
+            "pixels across the image (the footprint) at which features are extracted: a resolution "
+            "relative to the footprint, so extraction means the same at every GSD; None: use scale"
+        ),
+    )
+    max_upscale: float = Field(
+        default=1.0, ge=1.0, le=4.0, description="with extraction_width_px: the most an image is enlarged"
+    )
     contrast_threshold: float = Field(default=0.02, gt=0.0, le=0.2, description="SIFT detector threshold")
     orb_fast_threshold: int = Field(default=10, ge=1, le=100)
     xfeat_detection_threshold: float = Field(default=0.05, gt=0.0, lt=1.0)
@@ -53,9 +70,18 @@ class FeatureConfig(FrozenModel):
         default=3.0, gt=0.0, le=40.0, description="preprocess 'clahe': clip limit"
     )
     clahe_tiles: int = Field(default=8, ge=1, le=64, description="preprocess 'clahe': tiles per side")
-    despeckle_px: int = Field(
-        default=0, ge=0, le=15, description="remove bright specks (snowflakes) up to this size first; 0: off"
+    despeckle_fraction: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=0.05,
+        description="remove bright specks (snowflakes) up to this size, x the extraction width, first; 0: off",
     )
+
+    def extraction_scale(self, width_px: int) -> float:
+        """The resize factor for an image ``width_px`` wide."""
+        if self.extraction_width_px is None:
+            return self.scale
+        return min(self.max_upscale, self.extraction_width_px / width_px)
 
 
 @dataclass(frozen=True)
@@ -181,7 +207,10 @@ def despeckle(image_gray: NDArray[np.uint8], size_px: int, min_step: int = 25) -
 
 
 def _prepared(image_gray: NDArray[np.uint8], config: FeatureConfig) -> NDArray[np.uint8]:
-    small = despeckle(_resized(image_gray, config.scale), config.despeckle_px)
+    small = _resized(image_gray, config.extraction_scale(image_gray.shape[1]))
+    # An odd disc, the fraction of the width the image is extracted at (5 px at 320 px across).
+    speck_px = round(config.despeckle_fraction * small.shape[1])
+    small = despeckle(small, speck_px + (speck_px % 2 == 0) if speck_px > 1 else 0)
     return preprocess_gray(small, config.preprocess, config.clahe_clip_limit, config.clahe_tiles)
 
 

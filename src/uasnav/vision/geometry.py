@@ -26,6 +26,12 @@ class GeometryConfig(FrozenModel):
     """RANSAC for a 4-dof similarity (OpenCV 5 offers no USAC variant for this model)."""
 
     reprojection_threshold_px: float = Field(default=4.0, gt=0.0, le=50.0)
+    reprojection_threshold_fraction: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=0.1,
+        description="the RANSAC threshold as a fraction of the live frame's width; overrides the pixels",
+    )
     max_iterations: int = Field(default=2000, ge=10, le=100000)
     confidence: float = Field(default=0.995, gt=0.5, lt=1.0)
     refine_iterations: int = Field(default=10, ge=0, le=100)

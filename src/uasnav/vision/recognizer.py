@@ -10,7 +10,8 @@ The decision, for a frame and a list of candidate landmarks:
 3. Neighbouring tiles overlap (96 m x 72 m tiles on a 40 m x 30 m grid), so a frame between two
    landmarks verifies against both, with fits that agree on where the vehicle is. The candidate
    with the most inliers anchors the decision; candidates whose fits place the vehicle within
-   ``consistency_px`` tile pixels of the anchor's placement support it, all others are rivals.
+   ``consistency_fraction`` of the tile footprint of the anchor's placement support it, all
+   others are rivals.
    Accept when the anchor has at least ``min_inliers`` and ``min_margin`` times the inliers of the best
    rival; report the supporting landmark nearest to the vehicle, and only when the vehicle is
    inside that landmark's grid cell (within half the spacing), so a frame of a place that is not
@@ -18,6 +19,16 @@ The decision, for a frame and a list of candidate landmarks:
 
 The paper picked the candidate with the most raw matches; ``benchmarks/vision.py`` compares the
 two rules.
+
+Two ways to verify a candidate (``RecognizerConfig.method``): ``features`` (local features,
+matching, RANSAC similarity; evidence = inliers) and ``dense`` (:mod:`uasnav.vision.dense`: with
+the compass heading and the altimeter GSD, FFT correlation of gradient-orientation fields over
+every translation; evidence = the correlation peak ratio). A ``dense`` recogniser without both
+priors falls back to its ``features`` configuration.
+
+Every image-space parameter is a fraction of the footprint or a resolution relative to it
+(``extraction_width_px`` pixels across the footprint), never bare pixels, so a preset decides
+the same on a 0.1 m/px world and on a 5 m/px mosaic (tests/vision/test_resolution.py).
 """
 
 from __future__ import annotations
@@ -28,7 +39,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import cv2
 import numpy as np
@@ -38,7 +49,23 @@ from pydantic import Field, model_validator
 from uasnav.config import FrozenModel
 from uasnav.errors import VisionError
 from uasnav.frames import wrap_angle_rad
-from uasnav.vision.features import FeatureBackend, FeatureConfig, Features, make_backend, to_gray
+from uasnav.vision.dense import (
+    DenseConfig,
+    DenseFrame,
+    DenseReference,
+    correlate,
+    dense_frame,
+    dense_reference,
+)
+from uasnav.vision.dense import tile_from_live as dense_tile_from_live
+from uasnav.vision.features import (
+    FeatureBackend,
+    FeatureConfig,
+    Features,
+    gray_from_rgb,
+    make_backend,
+    to_gray,
+)
 from uasnav.vision.geometry import GeometryConfig, apply_affine, compose_affine, estimate_similarity
 from uasnav.vision.matching import MatchConfig, match_features
 from uasnav.vision.records import Evaluation, MatchResult, Recognition, Timing
@@ -60,7 +87,14 @@ class FrameCheckConfig(FrozenModel):
         default=3.0, ge=0.0, description="grey-level std below which a frame is blank"
     )
     min_sharpness: float = Field(
-        default=8.0, ge=0.0, description="variance of the Laplacian (grey levels^2) at half resolution"
+        default=8.0,
+        ge=0.0,
+        description="variance of the Laplacian (grey levels^2) with the frame at sharpness_width_px across",
+    )
+    sharpness_width_px: int = Field(
+        default=320,
+        ge=32,
+        description="frames are judged for blur at this many pixels across (never enlarged)",
     )
 
 
@@ -79,11 +113,31 @@ class RecognizerConfig(FrozenModel):
     frame: FrameCheckConfig = FrameCheckConfig()
     min_inliers: int = Field(default=20, ge=4)
     min_margin: float = Field(default=2.0, ge=1.0, description="anchor inliers over the best rival's")
-    consistency_px: float = Field(
-        default=25.0, gt=0.0, description="fits placing the vehicle closer than this (tile pixels) agree"
+    method: Literal["features", "dense"] = Field(
+        default="features",
+        description="verify candidates by local features, or by dense correlation (needs heading and GSD)",
+    )
+    dense: DenseConfig = DenseConfig()
+    min_peak_ratio: float = Field(
+        default=1.5, gt=1.0, description="method 'dense': the correlation peak over the best away from it"
+    )
+    dense_min_margin: float = Field(
+        default=1.2, ge=1.0, description="method 'dense': the anchor's peak ratio over the best rival's"
+    )
+    consistency_fraction: float = Field(
+        default=25.0 / 640.0,
+        gt=0.0,
+        le=0.5,
+        description="fits placing the vehicle closer than this fraction of the tile footprint's width agree",
     )
     derotate: bool = Field(
         default=True, description="de-rotate the frame by a given heading before extraction"
+    )
+    derotate_border_fraction: float = Field(
+        default=15.0 / 640.0,
+        ge=0.0,
+        le=0.2,
+        description="keypoints this close to the rotated-in corners (x frame width) are dropped",
     )
     max_heading_error_rad: float = Field(default=0.35, gt=0.0, le=math.pi)
     scale_tolerance: float = Field(
@@ -117,21 +171,28 @@ class RecognizerConfig(FrozenModel):
     )
 
 
-#: Named presets, chosen by measurement (docs/vision-benchmark.md).
+#: RANSAC threshold as a fraction of the frame width: 4 px on the default 640 px frames.
+_RANSAC_FRACTION = 4.0 / 640.0
+_GEOMETRY = GeometryConfig(reprojection_threshold_fraction=_RANSAC_FRACTION)
+
+#: Named presets, chosen by measurement (docs/vision-benchmark.md). Image-space parameters are
+#: resolutions relative to the footprint (``extraction_width_px``) or fractions of it.
 PRESETS: dict[str, RecognizerConfig] = {
-    # Half-resolution SIFT on locally equalised (CLAHE) frames with snowflakes removed, 2000
-    # keypoints, 8 inliers: docs/vision-benchmark.md, "Snow and local contrast" (all 27 snow-free
-    # conditions at 100 %, snow 0 % -> 17-67 %, 0 false accepts north-up).
+    # SIFT at 320 px across the footprint (half resolution of the default 640 px tiles) on locally
+    # equalised (CLAHE) frames with snowflakes removed, 2000 keypoints, 8 inliers:
+    # docs/vision-benchmark.md, "Snow and local contrast" (all 27 snow-free conditions at 100 %,
+    # 0 false accepts north-up). On 256 px real tiles it now extracts at 256 px, not 128.
     "sift": RecognizerConfig(
         features=FeatureConfig(
             backend="sift",
             max_keypoints=2000,
-            scale=0.5,
+            extraction_width_px=320,
             preprocess="clahe",
             clahe_clip_limit=3.0,
             clahe_tiles=4,
-            despeckle_px=5,
+            despeckle_fraction=5.0 / 320.0,
         ),
+        geometry=_GEOMETRY,
         min_inliers=8,
         # With compass and altimeter a chance fit must also agree in rotation (±20°) and scale
         # (±10 %): 5 inliers are then the same evidence (docs/vision-benchmark.md, "priors").
@@ -140,17 +201,42 @@ PRESETS: dict[str, RecognizerConfig] = {
     ),
     # The previous default: half the latency, blind to snow (docs/vision-benchmark.md).
     "sift-fast": RecognizerConfig(
-        features=FeatureConfig(backend="sift", max_keypoints=1000, scale=0.5),
+        features=FeatureConfig(backend="sift", max_keypoints=1000, extraction_width_px=320),
+        geometry=_GEOMETRY,
         min_inliers=12,
         stretch_contrast_to=40.0,
     ),
-    "sift-full": RecognizerConfig(features=FeatureConfig(backend="sift", max_keypoints=2000, scale=1.0)),
+    "sift-full": RecognizerConfig(
+        features=FeatureConfig(backend="sift", max_keypoints=2000, extraction_width_px=640),
+        geometry=_GEOMETRY,
+    ),
     "orb": RecognizerConfig(
-        features=FeatureConfig(backend="orb", max_keypoints=1500, scale=0.75), matching=MatchConfig(ratio=0.9)
+        features=FeatureConfig(backend="orb", max_keypoints=1500, extraction_width_px=480),
+        matching=MatchConfig(ratio=0.9),
+        geometry=_GEOMETRY,
     ),
     "xfeat": RecognizerConfig(
-        features=FeatureConfig(backend="xfeat", max_keypoints=1000, scale=1.0),
+        features=FeatureConfig(backend="xfeat", max_keypoints=1000, extraction_width_px=640),
         matching=MatchConfig(ratio=0.95, max_distance=0.9),
+        geometry=_GEOMETRY,
+    ),
+    # Dense correlation of gradient-orientation fields with the compass and altimeter priors
+    # (uasnav.vision.dense); without both priors it falls back to the `sift` preset's features.
+    "dense": RecognizerConfig(
+        method="dense",
+        features=FeatureConfig(
+            backend="sift",
+            max_keypoints=2000,
+            extraction_width_px=320,
+            preprocess="clahe",
+            clahe_clip_limit=3.0,
+            clahe_tiles=4,
+            despeckle_fraction=5.0 / 320.0,
+        ),
+        geometry=_GEOMETRY,
+        min_inliers=8,
+        min_inliers_with_priors=5,
+        stretch_contrast_to=40.0,
     ),
 }
 DEFAULT_PRESET = "sift"
@@ -179,15 +265,33 @@ def preset_chain(name: str) -> list[RecognizerConfig]:
 
 @dataclass(frozen=True)
 class ReferenceTile:
-    """A landmark's reference: features of its tile, the tile's GSD and ENU centre."""
+    """A landmark's reference: features of its tile, the tile's GSD and ENU centre, and (method
+    ``dense``) its orientation-field spectra."""
 
     features: Features
     gsd_m: float
     center_enu_m: tuple[float, float] | None = None
+    dense: DenseReference | None = None
 
     @property
     def size_px(self) -> tuple[int, int]:
         return self.features.image_size_px
+
+
+@dataclass(frozen=True)
+class PreparedFrame:
+    """A checked live frame, ready to be matched against any candidate (extracted once).
+
+    ``features`` (live pixels) with ``features_from_live`` (the de-rotation, or None), or, for
+    the dense method with priors, ``dense``; ``heading_ned_rad`` and ``gsd_m`` are the priors.
+    """
+
+    features: Features | None
+    features_from_live: NDArray[np.float64] | None
+    dense: DenseFrame | None
+    size_px: tuple[int, int]
+    heading_ned_rad: float | None
+    gsd_m: float | None
 
 
 def check_frame(frame_bgr: Any, config: FrameCheckConfig) -> tuple[NDArray[np.uint8] | None, str]:
@@ -215,8 +319,12 @@ def check_frame(frame_bgr: Any, config: FrameCheckConfig) -> tuple[NDArray[np.ui
     contrast = float(gray.std())
     if contrast < config.min_contrast:
         return None, f"blank frame (grey std {contrast:.1f} < {config.min_contrast})"
-    half = cv2.resize(gray, (width // 2, height // 2), interpolation=cv2.INTER_AREA)
-    sharpness = float(cv2.Laplacian(half, cv2.CV_32F).var())
+    # Blur is judged at a fixed number of pixels across the footprint (the same at every GSD).
+    factor = min(1.0, config.sharpness_width_px / width)
+    judged = cv2.resize(
+        gray, (max(8, round(width * factor)), max(8, round(height * factor))), interpolation=cv2.INTER_AREA
+    )
+    sharpness = float(cv2.Laplacian(judged, cv2.CV_32F).var())
     if sharpness < config.min_sharpness:
         return None, f"blurred frame (Laplacian variance {sharpness:.1f} < {config.min_sharpness})"
     return gray, ""
@@ -238,7 +346,7 @@ def stretch_contrast(gray: NDArray[np.uint8], target_std: float) -> NDArray[np.u
 
 
 def _derotate(
-    gray: NDArray[np.uint8], heading_ned_rad: float
+    gray: NDArray[np.uint8], heading_ned_rad: float, border_fraction: float
 ) -> tuple[NDArray[np.uint8], NDArray[np.float64], NDArray[np.bool_]]:
     """North-up version of a frame taken at ``heading_ned_rad``, ``northup_from_live`` and valid mask."""
     height, width = gray.shape
@@ -250,7 +358,8 @@ def _derotate(
         np.full_like(gray, 255), northup_from_live, (width, height), flags=cv2.INTER_NEAREST
     )
     # Keypoints on the border of the rotated-in black corners describe the border, not the ground.
-    valid = np.asarray(cv2.erode(coverage, np.ones((15, 15), np.uint8)) > 0)
+    border = max(1, round(border_fraction * width))
+    valid = np.asarray(cv2.erode(coverage, np.ones((border, border), np.uint8)) > 0)
     return rotated, np.asarray(northup_from_live, np.float64), valid  # type: ignore[return-value]
 
 
@@ -274,6 +383,11 @@ class LandmarkRecognizer:
         self.config = config
         self.references = dict(references)
         self.backend = backend if backend is not None else make_backend(config.features)
+        if config.method == "dense" and any(r.dense is None for r in self.references.values()):
+            raise VisionError(
+                "method 'dense' needs every reference tile's dense field (build with from_tiles)"
+            )
+        self._geometry_by_width: dict[int, GeometryConfig] = {}
 
     # --- construction ---------------------------------------------------------------------
 
@@ -293,7 +407,7 @@ class LandmarkRecognizer:
         """Build from tiles (RGB uint8 ``[H, W, 3]``) at ``gsd_m`` metres per pixel.
 
         With ``cache_dir`` (and a ``source_key`` naming the tiles), reference features are
-        read from / written to the on-disk cache.
+        read from / written to the on-disk cache (keyed by the tiles, the config and the GSD).
         """
         if not (math.isfinite(gsd_m) and gsd_m > 0):
             raise VisionError(f"tile gsd_m must be a positive number of metres per pixel, got {gsd_m!r}")
@@ -304,12 +418,16 @@ class LandmarkRecognizer:
                 raise VisionError(
                     "a feature cache needs a source_key naming the tiles (e.g. the world manifest hash)"
                 )
-            cache = ReferenceCache(cache_dir, source_key=source_key, config=config.features)
+            cache = ReferenceCache(cache_dir, source_key=source_key, config=config.features, gsd_m=gsd_m)
         features = reference_features(landmark_ids, load_tile_rgb, backend, cache=cache, progress=progress)
-        references = {
-            lid: ReferenceTile(feat, gsd_m, None if centers_enu_m is None else centers_enu_m[lid])
-            for lid, feat in features.items()
-        }
+        references = {}
+        for lid, feat in features.items():
+            dense = None
+            if config.method == "dense":
+                # A few milliseconds per tile: computed, not cached.
+                dense = dense_reference(gray_from_rgb(load_tile_rgb(lid)), config.dense)
+            center = None if centers_enu_m is None else centers_enu_m[lid]
+            references[lid] = ReferenceTile(feat, gsd_m, center, dense)
         return cls(references, config, backend=backend)
 
     @classmethod
@@ -357,10 +475,17 @@ class LandmarkRecognizer:
         gray, reason = check_frame(frame_bgr, self.config.frame)
         if gray is None:
             return None, None, reason
+        return (*self._features(gray, heading_ned_rad), "")
+
+    def _features(
+        self, gray: NDArray[np.uint8], heading_ned_rad: float | None
+    ) -> tuple[Features, NDArray[np.float64] | None]:
         if self.config.stretch_contrast_to is not None:
             gray = stretch_contrast(gray, self.config.stretch_contrast_to)
         if heading_ned_rad is not None and self.config.derotate:
-            rotated, northup_from_live, valid = _derotate(gray, heading_ned_rad)
+            rotated, northup_from_live, valid = _derotate(
+                gray, heading_ned_rad, self.config.derotate_border_fraction
+            )
             features = self.backend.extract(rotated)
             keep = _inside(valid, features.keypoints_xy)
             features = Features(
@@ -370,8 +495,54 @@ class LandmarkRecognizer:
                 (gray.shape[1], gray.shape[0]),
                 features.kind,
             )
-            return features, northup_from_live, ""
-        return self.backend.extract(gray), None, ""
+            return features, northup_from_live
+        return self.backend.extract(gray), None
+
+    def uses_dense(self, heading_ned_rad: float | None, gsd_m: float | None) -> bool:
+        """Whether a frame with these priors is verified densely (method dense and both priors)."""
+        return self.config.method == "dense" and heading_ned_rad is not None and gsd_m is not None
+
+    def prepare(
+        self, frame_bgr: Any, *, heading_ned_rad: float | None = None, gsd_m: float | None = None
+    ) -> tuple[PreparedFrame | None, str]:
+        """Check the frame and extract what matching needs, once for any number of candidates."""
+        gray, reason = check_frame(frame_bgr, self.config.frame)
+        if gray is None:
+            return None, reason
+        size = (gray.shape[1], gray.shape[0])
+        if self.uses_dense(heading_ned_rad, gsd_m):
+            assert heading_ned_rad is not None and gsd_m is not None  # for the type checker
+            first = next(iter(self.references.values()))
+            assert first.dense is not None
+            frame = dense_frame(
+                gray,
+                heading_ned_rad=heading_ned_rad,
+                tile_px_per_live_px=gsd_m / first.gsd_m,
+                reference=first.dense,
+                config=self.config.dense,
+            )
+            return PreparedFrame(None, None, frame, size, heading_ned_rad, gsd_m), ""
+        features, features_from_live = self._features(gray, heading_ned_rad)
+        if len(features) < self.config.min_inliers:
+            return None, f"too few features ({len(features)} < {self.config.min_inliers})"
+        return PreparedFrame(features, features_from_live, None, size, heading_ned_rad, gsd_m), ""
+
+    def match_prepared(self, prepared: PreparedFrame, landmark_id: str) -> MatchResult:
+        """Verify one candidate against a prepared frame."""
+        if prepared.dense is not None:
+            return self._match_dense(prepared, landmark_id)
+        assert prepared.features is not None
+        return self.match_one(prepared.features, landmark_id, features_from_live=prepared.features_from_live)
+
+    def _geometry(self, width_px: int) -> GeometryConfig:
+        geometry = self.config.geometry
+        if geometry.reprojection_threshold_fraction is None:
+            return geometry
+        if width_px not in self._geometry_by_width:
+            self._geometry_by_width[width_px] = geometry.replaced(
+                reprojection_threshold_px=geometry.reprojection_threshold_fraction * width_px
+            )
+        return self._geometry_by_width[width_px]
 
     def match_one(
         self,
@@ -388,36 +559,77 @@ class LandmarkRecognizer:
         fit = estimate_similarity(
             features.keypoints_xy[pairs[:, 0]],
             reference.features.keypoints_xy[pairs[:, 1]],
-            self.config.geometry,
+            self._geometry(features.image_size_px[0]),
         )
         if fit is None:
             return MatchResult.unverified(landmark_id, int(pairs.shape[0]))
         tile_from_live = fit.tile_from_live
         if features_from_live is not None:
             tile_from_live = compose_affine(tile_from_live, features_from_live)
-        width, height = features.image_size_px
+        num_inliers = fit.num_inliers
+        ratio = num_inliers / max(int(pairs.shape[0]), 1)
+        return self._placed(
+            landmark_id,
+            tile_from_live,
+            features.image_size_px,
+            num_matches=int(pairs.shape[0]),
+            num_inliers=num_inliers,
+            inlier_ratio=ratio,
+            confidence=_match_confidence(num_inliers, ratio),
+        )
+
+    def _match_dense(self, prepared: PreparedFrame, landmark_id: str) -> MatchResult:
+        reference = self._reference(landmark_id)
+        assert reference.dense is not None and prepared.dense is not None
+        match = correlate(prepared.dense, reference.dense, self.config.dense)
+        if match is None:
+            return MatchResult.unverified(landmark_id, 0)
+        ratio = match.peak_ratio
+        return self._placed(
+            landmark_id,
+            dense_tile_from_live(match, prepared.dense, reference.dense),
+            prepared.size_px,
+            num_matches=0,
+            num_inliers=0,
+            inlier_ratio=0.0,
+            confidence=float(max(0.0, 1.0 - 1.0 / ratio)),
+            score=ratio,
+        )
+
+    def _placed(
+        self,
+        landmark_id: str,
+        tile_from_live: NDArray[np.float64],
+        live_size_px: tuple[int, int],
+        *,
+        num_matches: int,
+        num_inliers: int,
+        inlier_ratio: float,
+        confidence: float,
+        score: float = math.nan,
+    ) -> MatchResult:
+        """The match record of a verified ``tile_from_live``: where the vehicle is, heading, scale."""
+        reference = self.references[landmark_id]
+        width, height = live_size_px
         live_center = np.array([(width - 1) / 2.0, (height - 1) / 2.0])
         center_in_tile = apply_affine(tile_from_live, live_center)
         tile_w, tile_h = reference.size_px
         d_col = center_in_tile[0] - (tile_w - 1) / 2.0
         d_row = center_in_tile[1] - (tile_h - 1) / 2.0
-        scale = float(math.hypot(tile_from_live[0, 0], tile_from_live[1, 0]))
-        heading = wrap_angle_rad(math.atan2(tile_from_live[1, 0], tile_from_live[0, 0]))
-        num_inliers = fit.num_inliers
-        ratio = num_inliers / max(int(pairs.shape[0]), 1)
         return MatchResult(
             landmark_id=landmark_id,
-            num_matches=int(pairs.shape[0]),
+            num_matches=num_matches,
             num_inliers=num_inliers,
-            inlier_ratio=ratio,
+            inlier_ratio=inlier_ratio,
             tile_from_live=tile_from_live,
             live_center_in_tile_px=(float(center_in_tile[0]), float(center_in_tile[1])),
             # Tile rows grow southwards: a centre below the tile centre is south of the landmark.
             offset_east_m=float(d_col * reference.gsd_m),
             offset_north_m=float(-d_row * reference.gsd_m),
-            heading_ned_rad=heading,
-            scale=scale,
-            confidence=_match_confidence(num_inliers, ratio),
+            heading_ned_rad=wrap_angle_rad(math.atan2(tile_from_live[1, 0], tile_from_live[0, 0])),
+            scale=float(math.hypot(tile_from_live[0, 0], tile_from_live[1, 0])),
+            confidence=confidence,
+            score=score,
         )
 
     def evaluate(
@@ -434,20 +646,11 @@ class LandmarkRecognizer:
         for landmark_id in candidates:
             self._reference(landmark_id)
         start = time.perf_counter()
-        features, features_from_live, reason = self.extract(frame_bgr, heading_ned_rad=heading_ned_rad)
+        prepared, reason = self.prepare(frame_bgr, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
         extracted = time.perf_counter()
-        if features is None:
+        if prepared is None:
             return Evaluation(None, reason, (), Timing(extracted - start, 0.0))
-        if len(features) < self.config.min_inliers:
-            return Evaluation(
-                None,
-                f"too few features ({len(features)} < {self.config.min_inliers})",
-                (),
-                Timing(extracted - start, 0.0),
-            )
-        results = tuple(
-            self.match_one(features, lid, features_from_live=features_from_live) for lid in candidates
-        )
+        results = tuple(self.match_prepared(prepared, lid) for lid in candidates)
         recognition, reason = self.decide(results, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
         return Evaluation(
             recognition, reason, results, Timing(extracted - start, time.perf_counter() - extracted)
@@ -467,7 +670,7 @@ class LandmarkRecognizer:
         vehicle heading when known (then the frame is de-rotated and fits that disagree with it
         are rejected); without it the heading is estimated from the transform. ``gsd_m``: the
         live frame's metres per pixel when known (altitude x the calibrated camera's pixel
-        angle); fits whose scale disagrees with it are rejected.
+        angle); fits whose scale disagrees with it are rejected. The ``dense`` method needs both.
         """
         evaluation = self.evaluate(frame_bgr, candidates, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
         if evaluation.recognition is None:
@@ -504,8 +707,24 @@ class LandmarkRecognizer:
         pa, pb = self._vehicle_position(a), self._vehicle_position(b)
         if pa is None or pb is None:
             return False  # without grid positions, different landmarks are always rivals
-        tolerance_m = self.config.consistency_px * self.references[a.landmark_id].gsd_m
+        reference = self.references[a.landmark_id]
+        tolerance_m = self.config.consistency_fraction * reference.size_px[0] * reference.gsd_m
         return math.hypot(pa[0] - pb[0], pa[1] - pb[1]) <= tolerance_m
+
+    def _thresholds(
+        self, dense: bool, heading_ned_rad: float | None, gsd_m: float | None
+    ) -> tuple[float, float]:
+        """(least evidence, least margin over the best rival) for an accepted anchor."""
+        if dense:
+            return self.config.min_peak_ratio, self.config.dense_min_margin
+        min_inliers = self.config.min_inliers
+        if (
+            heading_ned_rad is not None
+            and gsd_m is not None
+            and self.config.min_inliers_with_priors is not None
+        ):
+            min_inliers = self.config.min_inliers_with_priors
+        return float(min_inliers), self.config.min_margin
 
     def decide(
         self,
@@ -518,29 +737,26 @@ class LandmarkRecognizer:
         plausible = [r for r in results if self._plausible(r, heading_ned_rad, gsd_m)]
         if not plausible:
             return None, "no candidate verified"
-        min_inliers = self.config.min_inliers
-        if (
-            heading_ned_rad is not None
-            and gsd_m is not None
-            and self.config.min_inliers_with_priors is not None
-        ):
-            min_inliers = self.config.min_inliers_with_priors
-        anchor = max(plausible, key=lambda r: r.num_inliers)
-        if anchor.num_inliers < min_inliers:
+        dense = any(math.isfinite(r.score) for r in plausible)
+        min_evidence, min_margin = self._thresholds(dense, heading_ned_rad, gsd_m)
+        anchor = max(plausible, key=lambda r: r.evidence)
+        if anchor.evidence < min_evidence:
             return (
                 None,
-                f"best candidate {anchor.landmark_id} has {anchor.num_inliers} < {min_inliers} inliers",
+                f"best candidate {anchor.landmark_id} has evidence {anchor.evidence:.2f} < {min_evidence:g}"
+                + (" (peak ratio)" if dense else " (inliers)"),
             )
         support = [r for r in plausible if self._agree(anchor, r)]
         rivals = [r for r in plausible if not self._agree(anchor, r)]
-        rival_inliers = max((r.num_inliers for r in rivals), default=0)
-        margin = anchor.num_inliers / max(rival_inliers, 1)
-        if margin < self.config.min_margin:
+        rival_evidence = max((r.evidence for r in rivals), default=0.0)
+        # Dense evidence is a ratio >= 1 for any candidate; feature evidence counts from 0.
+        margin = anchor.evidence / max(rival_evidence, 1.0)
+        if margin < min_margin:
             return None, (
-                f"ambiguous: {anchor.landmark_id} has {anchor.num_inliers} inliers, a rival {rival_inliers} "
-                f"(margin {margin:.2f} < {self.config.min_margin})"
+                f"ambiguous: {anchor.landmark_id} has evidence {anchor.evidence:.2f}, a rival {rival_evidence:.2f} "
+                f"(margin {margin:.2f} < {min_margin})"
             )
-        strong = [r for r in support if r.num_inliers >= min_inliers]
+        strong = [r for r in support if r.evidence >= min_evidence]
         best = min(strong, key=lambda r: r.offset_m)
         half = self.config.cell_half_extent_m
         if half is not None and (abs(best.offset_east_m) > half[0] or abs(best.offset_north_m) > half[1]):
@@ -553,7 +769,7 @@ class LandmarkRecognizer:
         recognition = Recognition(
             best=best,
             support_inliers=support_inliers,
-            rival_inliers=rival_inliers,
+            rival_inliers=max((r.num_inliers for r in rivals), default=0),
             results=tuple(results),
             confidence=float(confidence),
         )
@@ -636,6 +852,7 @@ __all__ = [
     "CascadeRecognizer",
     "FrameCheckConfig",
     "LandmarkRecognizer",
+    "PreparedFrame",
     "RecognizerConfig",
     "ReferenceTile",
     "check_frame",

@@ -33,6 +33,14 @@ class MatchResult:
     heading_ned_rad: float
     scale: float
     confidence: float
+    #: Evidence of a dense match (correlation peak ratio); NaN for feature matches, whose evidence
+    #: is the inlier count.
+    score: float = math.nan
+
+    @property
+    def evidence(self) -> float:
+        """What the decision rule ranks candidates by: the dense score, else the inlier count."""
+        return self.score if math.isfinite(self.score) else float(self.num_inliers)
 
     @property
     def verified(self) -> bool:

@@ -25,7 +25,7 @@ from uasnav.vision.features import FeatureBackend, FeatureConfig, Features, gray
 
 logger = logging.getLogger(__name__)
 
-CACHE_FORMAT_VERSION = 1
+CACHE_FORMAT_VERSION = 2
 
 
 def image_digest(image: NDArray[Any]) -> str:
@@ -36,10 +36,19 @@ def image_digest(image: NDArray[Any]) -> str:
     return digest.hexdigest()
 
 
-def cache_key(source_key: str, config: FeatureConfig) -> str:
-    """16 hex digits naming (tile source, feature config, cache format)."""
+def cache_key(source_key: str, config: FeatureConfig, gsd_m: float | None = None) -> str:
+    """16 hex digits naming (tile source, feature config, tile GSD, cache format).
+
+    The GSD is part of the key: the same tiles declared at another resolution are another
+    reference (a preset's parameters are derived from the GSD and the footprint).
+    """
     payload = json.dumps(
-        {"source": source_key, "features": config.model_dump(mode="json"), "format": CACHE_FORMAT_VERSION},
+        {
+            "source": source_key,
+            "features": config.model_dump(mode="json"),
+            "gsd_m": None if gsd_m is None else round(float(gsd_m), 9),
+            "format": CACHE_FORMAT_VERSION,
+        },
         sort_keys=True,
     )
     return hashlib.sha256(payload.encode()).hexdigest()[:16]
@@ -48,8 +57,10 @@ def cache_key(source_key: str, config: FeatureConfig) -> str:
 class ReferenceCache:
     """On-disk store of :class:`Features` per landmark id under ``root/<cache_key>/``."""
 
-    def __init__(self, root: str | Path, *, source_key: str, config: FeatureConfig) -> None:
-        self.directory = Path(root) / cache_key(source_key, config)
+    def __init__(
+        self, root: str | Path, *, source_key: str, config: FeatureConfig, gsd_m: float | None = None
+    ) -> None:
+        self.directory = Path(root) / cache_key(source_key, config, gsd_m)
 
     def _path(self, landmark_id: str) -> Path:
         return self.directory / f"{landmark_id}.npz"

@@ -105,10 +105,16 @@ class Relocaliser:
         order = np.argsort(-votes, kind="stable")[: self.config.shortlist]
         shortlist = tuple(self._ids[i] for i in order)
         retrieved = time.perf_counter()
-        results = tuple(
-            self.recognizer.match_one(features, lid, features_from_live=features_from_live)
-            for lid in shortlist
-        )
+        if self.recognizer.uses_dense(heading_ned_rad, gsd_m):
+            # The short list comes from features; the dense method verifies it.
+            prepared, _ = self.recognizer.prepare(frame_bgr, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
+            assert prepared is not None  # the frame passed the same check above
+            results = tuple(self.recognizer.match_prepared(prepared, lid) for lid in shortlist)
+        else:
+            results = tuple(
+                self.recognizer.match_one(features, lid, features_from_live=features_from_live)
+                for lid in shortlist
+            )
         recognition, reason = self.recognizer.decide(results, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
         timing = Timing(extracted - start, time.perf_counter() - extracted)
         evaluation = Evaluation(recognition, reason, results, timing)

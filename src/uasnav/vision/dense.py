@@ -1,0 +1,252 @@
+"""Dense correlation of a robust image representation, with the navigator's priors.
+
+With the compass heading and the altimeter's ground sample distance, rotation and scale between
+a live frame and a north-up reference tile are known; only the translation is left, and it can
+be searched exhaustively — every shift at once, by FFT cross-correlation — instead of being
+voted for by local features that years of change have made unlike each other.
+
+The representation is the doubled-angle gradient orientation field: for the gradient
+``g = (gx, gy)`` of the smoothed image, ``|g|^p * (cos 2θ, sin 2θ)``. Its correlation measures
+how well edge *directions* line up, ignoring contrast polarity (snow turns a dark lawn bright
+beside the same path; a field that was darker than its neighbour one year is lighter the next)
+and, for ``p < 1``, compressing edge strength (radiometry changes between cameras and years).
+Field boundaries, roads, shelterbelts and house outlines survive the years; crop texture and
+brightness do not.
+
+Everything is computed at ``analysis_width_px`` pixels across the tile footprint, and every
+length is a fraction of the footprint, so the method means the same on a 0.15 m/px tile and a
+5 m/px one. Evidence per candidate is the correlation peak over the best value away from it
+(``peak_ratio``): a unique alignment stands out, chance alignments do not.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import Field
+
+from uasnav.config import FrozenModel
+
+
+class DenseConfig(FrozenModel):
+    """Dense correlation parameters; lengths are fractions of the tile footprint's width."""
+
+    analysis_width_px: int = Field(
+        default=256, ge=32, le=2048, description="pixels across the footprint at which fields are correlated"
+    )
+    smoothing_fraction: float = Field(
+        default=1.0 / 256.0,
+        gt=0.0,
+        le=0.1,
+        description="Gaussian sigma before the gradient, x footprint width",
+    )
+    magnitude_power: float = Field(
+        default=0.5, ge=0.0, le=1.0, description="edge strength weight |g|^p (0: direction only)"
+    )
+    peak_exclusion_fraction: float = Field(
+        default=0.02, gt=0.0, le=0.5, description="radius around the peak excluded from the second peak"
+    )
+    max_frame_scale: float = Field(
+        default=1.3, gt=1.0, le=3.0, description="frames wider than this x the tile are cropped to it"
+    )
+    border_fraction: float = Field(
+        default=0.02, ge=0.0, le=0.2, description="rotated-in frame corners eroded by this, x width"
+    )
+
+
+@dataclass(frozen=True)
+class DenseReference:
+    """A tile's field spectrum at the correlation size, and the tile geometry in analysis pixels."""
+
+    spectra: tuple[NDArray[np.float32], NDArray[np.float32]]  # cv2.dft complex [N_h, N_w, 2] per channel
+    size_px: tuple[int, int]  # (width, height) of the tile in analysis pixels
+    analysis_from_tile: float  # analysis pixels per tile pixel
+
+
+@dataclass(frozen=True)
+class DenseFrame:
+    """A live frame's field spectra, and ``analysis_from_live`` ([2, 3]) that produced it."""
+
+    spectra: tuple[NDArray[np.float32], NDArray[np.float32]]
+    size_px: tuple[int, int]
+    analysis_from_live: NDArray[np.float64]
+
+
+def orientation_field(gray: NDArray[np.uint8], config: DenseConfig, width_px: int) -> NDArray[np.float32]:
+    """``[2, H, W]`` float32: ``|g|^p (cos 2θ, sin 2θ)`` of ``gray`` (``width_px`` = its footprint width)."""
+    sigma = max(0.3, config.smoothing_fraction * width_px)
+    smooth = cv2.GaussianBlur(gray.astype(np.float32), (0, 0), sigma)
+    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
+    squared = gx * gx + gy * gy
+    # |g|^2 (cos 2θ, sin 2θ) = (gx^2 - gy^2, 2 gx gy); rescale to |g|^p.
+    weight = np.power(squared + 1e-6, (config.magnitude_power - 2.0) / 2.0, dtype=np.float32)
+    return np.stack([(gx * gx - gy * gy) * weight, 2.0 * gx * gy * weight]).astype(np.float32)
+
+
+def correlation_size(tile_size_px: tuple[int, int], config: DenseConfig) -> tuple[int, int]:
+    """(width, height) of the FFT: a tile plus the largest frame, without circular wrap-around."""
+    width, height = tile_size_px
+    return (
+        cv2.getOptimalDFTSize(width + math.ceil(config.max_frame_scale * width)),
+        cv2.getOptimalDFTSize(height + math.ceil(config.max_frame_scale * height)),
+    )
+
+
+def _spectrum(channel: NDArray[np.float32], size: tuple[int, int]) -> NDArray[np.float32]:
+    padded = np.zeros((size[1], size[0]), np.float32)
+    padded[: channel.shape[0], : channel.shape[1]] = channel
+    return cv2.dft(padded, flags=cv2.DFT_COMPLEX_OUTPUT)  # type: ignore[return-value]
+
+
+def dense_reference(tile_gray: NDArray[np.uint8], config: DenseConfig) -> DenseReference:
+    """A tile's field at ``analysis_width_px`` across, and its spectra."""
+    height, width = tile_gray.shape
+    factor = config.analysis_width_px / width
+    size = (config.analysis_width_px, max(8, round(height * factor)))
+    small = (
+        tile_gray if size == (width, height) else cv2.resize(tile_gray, size, interpolation=cv2.INTER_AREA)
+    )
+    field = orientation_field(small, config, size[0])  # type: ignore[arg-type]
+    fft_size = correlation_size(size, config)
+    spectra = (_spectrum(field[0], fft_size), _spectrum(field[1], fft_size))
+    return DenseReference(spectra, size, factor)
+
+
+def dense_frame(
+    gray: NDArray[np.uint8],
+    *,
+    heading_ned_rad: float,
+    tile_px_per_live_px: float,
+    reference: DenseReference,
+    config: DenseConfig,
+) -> DenseFrame:
+    """A live frame, de-rotated to north-up and scaled to the tiles' analysis pixels.
+
+    ``tile_px_per_live_px``: the scale the altimeter gives (live GSD over tile GSD).
+    """
+    height, width = gray.shape
+    factor = tile_px_per_live_px * reference.analysis_from_tile
+    tile_w, tile_h = reference.size_px
+    # The frame's extent in analysis pixels, cropped to the largest the FFT size allows.
+    out_w = min(round(width * factor), math.floor(config.max_frame_scale * tile_w))
+    out_h = min(round(height * factor), math.floor(config.max_frame_scale * tile_h))
+    if factor < 1.0:
+        # Anti-alias first (warpAffine samples, it does not average).
+        small = cv2.resize(
+            gray,
+            (max(8, round(width * factor)), max(8, round(height * factor))),
+            interpolation=cv2.INTER_AREA,
+        )
+        fx, fy = small.shape[1] / width, small.shape[0] / height
+        # Pixel centres: small = (live + 0.5) * f - 0.5.
+        pre = np.array([[fx, 0.0, 0.5 * fx - 0.5], [0.0, fy, 0.5 * fy - 0.5]])
+    else:
+        small = gray
+        pre = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    rest = factor / pre[0, 0]
+    centre_in = ((small.shape[1] - 1) / 2.0, (small.shape[0] - 1) / 2.0)
+    centre_out = ((out_w - 1) / 2.0, (out_h - 1) / 2.0)
+    # North-up: the frame's image is turned by -heading (cv2 angles are counter-clockwise in y-down).
+    rotation = cv2.getRotationMatrix2D(centre_in, -math.degrees(heading_ned_rad), rest)
+    rotation[:, 2] += np.array(centre_out) - np.array(centre_in)
+    warped = cv2.warpAffine(small, rotation, (out_w, out_h), flags=cv2.INTER_LINEAR, borderValue=0)
+    coverage = cv2.warpAffine(np.full_like(small, 255), rotation, (out_w, out_h), flags=cv2.INTER_NEAREST)
+    border = max(1, round(config.border_fraction * tile_w))
+    valid = cv2.erode(coverage, np.ones((2 * border + 1, 2 * border + 1), np.uint8)) > 0
+    field = orientation_field(warped, config, tile_w) * valid[None].astype(np.float32)  # type: ignore[arg-type]
+    fft_size = (reference.spectra[0].shape[1], reference.spectra[0].shape[0])
+    spectra = (_spectrum(field[0], fft_size), _spectrum(field[1], fft_size))
+    analysis_from_live = _compose(np.asarray(rotation, np.float64), pre)
+    return DenseFrame(spectra, (out_w, out_h), analysis_from_live)
+
+
+def _compose(a_from_b: NDArray[np.float64], b_from_c: NDArray[np.float64]) -> NDArray[np.float64]:
+    return (np.vstack([a_from_b, [0, 0, 1]]) @ np.vstack([b_from_c, [0, 0, 1]]))[:2]
+
+
+@dataclass(frozen=True)
+class DenseMatch:
+    """Best shift (analysis pixels: frame pixel ``p`` lies at tile pixel ``p + shift``) and its evidence."""
+
+    shift_xy: tuple[float, float]
+    peak: float
+    second_peak: float
+
+    @property
+    def peak_ratio(self) -> float:
+        return self.peak / self.second_peak if self.second_peak > 0 else math.inf
+
+
+def correlate(frame: DenseFrame, reference: DenseReference, config: DenseConfig) -> DenseMatch | None:
+    """The shift that places the frame's centre inside the tile with the highest correlation."""
+    product = cv2.add(
+        cv2.mulSpectrums(reference.spectra[0], frame.spectra[0], 0, conjB=True),
+        cv2.mulSpectrums(reference.spectra[1], frame.spectra[1], 0, conjB=True),
+    )
+    surface = np.asarray(cv2.idft(product, flags=cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE), np.float32)
+    n_h, n_w = surface.shape
+    tile_w, tile_h = reference.size_px
+    frame_w, frame_h = frame.size_px
+    cx, cy = (frame_w - 1) / 2.0, (frame_h - 1) / 2.0
+    # Shifts u with the frame centre inside the tile: 0 <= cx + u <= tile_w - 1.
+    us = np.arange(math.ceil(-cx), math.floor(tile_w - 1 - cx) + 1)
+    vs = np.arange(math.ceil(-cy), math.floor(tile_h - 1 - cy) + 1)
+    if us.size < 3 or vs.size < 3:
+        return None
+    window = surface[np.ix_(vs % n_h, us % n_w)]
+    flat = int(np.argmax(window))
+    row, col = flat // window.shape[1], flat % window.shape[1]
+    peak = float(window[row, col])
+    if not peak > 0.0:
+        return None
+    radius = max(1, round(config.peak_exclusion_fraction * tile_w))
+    masked = window.copy()
+    masked[max(0, row - radius) : row + radius + 1, max(0, col - radius) : col + radius + 1] = -np.inf
+    second = float(masked.max()) if np.isfinite(masked).any() else 0.0
+    du = _parabolic(window, row, col, axis=1)
+    dv = _parabolic(window, row, col, axis=0)
+    return DenseMatch((float(us[col]) + du, float(vs[row]) + dv), peak, max(second, 1e-12))
+
+
+def _parabolic(surface: NDArray[np.float32], row: int, col: int, *, axis: int) -> float:
+    """Sub-pixel offset of a peak along one axis from a parabola through three samples."""
+    if axis == 1:
+        if not 0 < col < surface.shape[1] - 1:
+            return 0.0
+        left, centre, right = surface[row, col - 1], surface[row, col], surface[row, col + 1]
+    else:
+        if not 0 < row < surface.shape[0] - 1:
+            return 0.0
+        left, centre, right = surface[row - 1, col], surface[row, col], surface[row + 1, col]
+    denominator = float(left - 2.0 * centre + right)
+    if denominator >= 0.0:
+        return 0.0
+    return float(np.clip(0.5 * (left - right) / denominator, -0.5, 0.5))
+
+
+def tile_from_live(match: DenseMatch, frame: DenseFrame, reference: DenseReference) -> NDArray[np.float64]:
+    """``[2, 3]`` similarity from live pixels to tile pixels of a dense match."""
+    shift = np.array([[1.0, 0.0, match.shift_xy[0]], [0.0, 1.0, match.shift_xy[1]]])
+    back = 1.0 / reference.analysis_from_tile
+    # Pixel centres: tile = (analysis + 0.5) * back - 0.5.
+    tile_from_analysis = np.array([[back, 0.0, 0.5 * back - 0.5], [0.0, back, 0.5 * back - 0.5]])
+    return _compose(tile_from_analysis, _compose(shift, frame.analysis_from_live))
+
+
+__all__ = [
+    "DenseConfig",
+    "DenseFrame",
+    "DenseMatch",
+    "DenseReference",
+    "correlate",
+    "correlation_size",
+    "dense_frame",
+    "dense_reference",
+    "orientation_field",
+    "tile_from_live",
+]

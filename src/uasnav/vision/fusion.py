@@ -1,0 +1,267 @@
+"""Landmark evidence fused over frames: a Bayes filter over the vehicle's position on the grid.
+
+One frame's recognition can be missing (refused) or, rarely, wrong; a landmark decision that
+rests on several frames is both more available and more reliable. Between frames the vehicle
+moves by its velocity (commanded, or estimated by the navigator) times the frame interval, so
+the frames can be linked by a motion model and fused by a histogram (point-mass) Bayes filter:
+
+* **state** — the vehicle's horizontal position, as a probability raster over the landmark
+  grid's area with ``subdivisions`` raster cells per grid spacing (the landmark cells are
+  blocks of it);
+* **predict** — shift the raster by ``velocity x dt`` and blur it by the motion noise (a
+  fraction of the displacement for the velocity error, plus a floor per frame);
+* **update** — a recognition places the vehicle at the landmark's centre plus the measured
+  offset; its likelihood is a Gaussian around that position (``position_sigma_fraction`` of
+  the spacing) mixed with a uniform part (``1 - hit_probability``): a wrong recognition then
+  costs the other frames' evidence one factor, instead of overruling it;
+* **decide** — the landmark whose cell holds most probability; accepted when that
+  probability reaches ``accept_probability``.
+
+Every length is a fraction of the grid spacing (principle 17), so the filter means the same on
+a 40 m grid and on a 533 m grid of real 5 m/px imagery. The functions are pure (belief in,
+belief out); :class:`LandmarkFilter` holds one belief for a caller such as the navigator.
+
+What the navigator feeds it, per processed frame: the time since the previous frame and the
+velocity over that interval (east, north in m/s: the commanded velocity, or the estimator's),
+and the frame's :class:`~uasnav.vision.records.Recognition` (or None when it was refused). It
+returns a :class:`FusedDecision`: the landmark the vehicle is over, its probability, whether it
+is accepted, and the position estimate (mean of the belief) in ENU metres.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import Field
+from scipy import ndimage
+
+from uasnav.config import FrozenModel
+from uasnav.errors import VisionError
+from uasnav.world.grid import LandmarkGrid
+
+
+class FusionConfig(FrozenModel):
+    """The filter's noise model and decision threshold; lengths as fractions of the grid spacing."""
+
+    subdivisions: int = Field(default=8, ge=1, le=64, description="raster cells per grid spacing")
+    position_sigma_fraction: float = Field(
+        default=0.06, gt=0.0, le=1.0, description="std of a recognised position, x the spacing"
+    )
+    hit_probability: float = Field(
+        default=0.9, gt=0.0, lt=1.0, description="probability that an accepted recognition is right"
+    )
+    motion_sigma_fraction: float = Field(
+        default=0.02, ge=0.0, le=1.0, description="motion noise per frame, x the spacing"
+    )
+    velocity_error_fraction: float = Field(
+        default=0.2, ge=0.0, le=2.0, description="error of the velocity, x the displacement"
+    )
+    accept_probability: float = Field(
+        default=0.9, gt=0.0, le=1.0, description="cell probability at which the fused decision is accepted"
+    )
+
+
+@dataclass(frozen=True)
+class Belief:
+    """``probabilities`` float64 ``[rows * k, cols * k]`` (row 0 north, col 0 west), summing to 1."""
+
+    probabilities: NDArray[np.float64]
+    subdivisions: int
+
+    def cell_probabilities(self) -> NDArray[np.float64]:
+        """``[rows, cols]``: the probability that the vehicle is in each landmark's cell."""
+        k = self.subdivisions
+        rows, cols = self.probabilities.shape[0] // k, self.probabilities.shape[1] // k
+        return self.probabilities.reshape(rows, k, cols, k).sum(axis=(1, 3))
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """One frame's evidence: the vehicle position a recognition implies (ENU metres), or none."""
+
+    position_en_m: tuple[float, float] | None
+    landmark_id: str = ""
+
+    @staticmethod
+    def none() -> Evidence:
+        return Evidence(None)
+
+
+@dataclass(frozen=True)
+class FusedDecision:
+    """The fused landmark (its cell holds ``probability`` of the belief) and the position estimate."""
+
+    landmark_id: str
+    probability: float
+    accepted: bool
+    position_en_m: tuple[float, float]
+    frames: int
+
+
+def evidence_from_recognition(recognition: object, grid: LandmarkGrid) -> Evidence:
+    """The position a :class:`~uasnav.vision.records.Recognition` implies, or no evidence for None."""
+    if recognition is None:
+        return Evidence.none()
+    best = recognition.best  # type: ignore[attr-defined]
+    lm = grid.landmark(best.landmark_id)
+    return Evidence(
+        (lm.center_east_m + float(best.offset_east_m), lm.center_north_m + float(best.offset_north_m)),
+        best.landmark_id,
+    )
+
+
+def _raster_origin(grid: LandmarkGrid) -> tuple[float, float]:
+    """ENU of the raster's north-west corner (the grid's outer cell edges)."""
+    width, height = grid.extent_m
+    return (grid.center_east_m - width / 2.0, grid.center_north_m + height / 2.0)
+
+
+def _raster_step_m(grid: LandmarkGrid, k: int) -> tuple[float, float]:
+    return (grid.spacing_east_m / k, grid.spacing_north_m / k)
+
+
+def uniform_belief(grid: LandmarkGrid, config: FusionConfig) -> Belief:
+    """Nothing known: every position on the grid equally likely."""
+    k = config.subdivisions
+    shape = (grid.rows * k, grid.cols * k)
+    return Belief(np.full(shape, 1.0 / (shape[0] * shape[1])), k)
+
+
+def _gaussian_raster(
+    grid: LandmarkGrid, k: int, position_en_m: tuple[float, float], sigma_fraction: float
+) -> NDArray[np.float64]:
+    """Separable Gaussian mass per raster cell around a position (sigma in spacings per axis)."""
+    east0, north0 = _raster_origin(grid)
+    step_e, step_n = _raster_step_m(grid, k)
+    sigma_e, sigma_n = sigma_fraction * grid.spacing_east_m, sigma_fraction * grid.spacing_north_m
+
+    def mass(edges_m: NDArray[np.float64], centre_m: float, sigma_m: float) -> NDArray[np.float64]:
+        cdf = 0.5 * (1.0 + _erf((edges_m - centre_m) / (math.sqrt(2.0) * sigma_m)))
+        return np.abs(np.diff(cdf))
+
+    east_edges = east0 + step_e * np.arange(grid.cols * k + 1, dtype=np.float64)
+    north_edges = north0 - step_n * np.arange(grid.rows * k + 1, dtype=np.float64)
+    return np.outer(mass(north_edges, position_en_m[1], sigma_n), mass(east_edges, position_en_m[0], sigma_e))
+
+
+def _erf(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    from scipy.special import erf
+
+    return np.asarray(erf(x), np.float64)
+
+
+def _normalised(probabilities: NDArray[np.float64], k: int) -> Belief:
+    total = float(probabilities.sum())
+    if not (math.isfinite(total) and total > 0.0):
+        raise VisionError("the fused belief lost all its probability; reset the filter")
+    return Belief(probabilities / total, k)
+
+
+def predict(
+    belief: Belief,
+    grid: LandmarkGrid,
+    displacement_en_m: tuple[float, float],
+    config: FusionConfig,
+) -> Belief:
+    """The belief after the vehicle moved by ``displacement_en_m`` (velocity x dt, east/north)."""
+    k = belief.subdivisions
+    step_e, step_n = _raster_step_m(grid, k)
+    shift_rc = (-displacement_en_m[1] / step_n, displacement_en_m[0] / step_e)  # rows grow south
+    moved = ndimage.shift(belief.probabilities, shift_rc, order=1, mode="constant", cval=0.0)
+    # Motion noise: a floor per frame plus the velocity error over this displacement, per axis.
+    sigma_rc = tuple(
+        math.hypot(config.motion_sigma_fraction * k, config.velocity_error_fraction * abs(s))
+        for s in shift_rc
+    )
+    blurred = ndimage.gaussian_filter(moved, sigma_rc, mode="constant", cval=0.0, truncate=3.0)
+    if float(blurred.sum()) <= 1e-12:
+        # Every position moved off the grid: the vehicle left it; start again from nothing.
+        return uniform_belief(grid, config)
+    return _normalised(blurred, k)
+
+
+def update(belief: Belief, grid: LandmarkGrid, evidence: Evidence, config: FusionConfig) -> Belief:
+    """The belief after one frame's evidence (no evidence leaves it as it is)."""
+    if evidence.position_en_m is None:
+        return belief
+    k = belief.subdivisions
+    hit = _gaussian_raster(grid, k, evidence.position_en_m, config.position_sigma_fraction)
+    cells = belief.probabilities.size
+    likelihood = config.hit_probability * hit + (1.0 - config.hit_probability) / cells
+    return _normalised(belief.probabilities * likelihood, k)
+
+
+def decide(belief: Belief, grid: LandmarkGrid, config: FusionConfig, frames: int = 0) -> FusedDecision:
+    """The landmark whose cell holds the most probability, and the mean position."""
+    cells = belief.cell_probabilities()
+    row, col = np.unravel_index(int(np.argmax(cells)), cells.shape)
+    probability = float(cells[row, col])
+    k = belief.subdivisions
+    east0, north0 = _raster_origin(grid)
+    step_e, step_n = _raster_step_m(grid, k)
+    p = belief.probabilities
+    east = east0 + step_e * (float((p.sum(axis=0) * np.arange(p.shape[1])).sum()) + 0.5)
+    north = north0 - step_n * (float((p.sum(axis=1) * np.arange(p.shape[0])).sum()) + 0.5)
+    return FusedDecision(
+        landmark_id=grid.landmark(int(row) * grid.cols + int(col)).id,
+        probability=probability,
+        accepted=probability >= config.accept_probability,
+        position_en_m=(east, north),
+        frames=frames,
+    )
+
+
+class LandmarkFilter:
+    """One fused belief, stepped frame by frame (the navigator's and the benchmark's handle).
+
+    ``step(dt_s, velocity_en_m_s, recognition)``: predict by the velocity over ``dt_s`` (none
+    on the first frame), update with the recognition (None: refused), and decide.
+    """
+
+    def __init__(self, grid: LandmarkGrid, config: FusionConfig | None = None) -> None:
+        self.grid = grid
+        self.config = config if config is not None else FusionConfig()
+        self.reset()
+
+    def reset(self, belief: Belief | None = None) -> None:
+        """Forget everything (or start from ``belief``), e.g. after a relocalisation or a long gap."""
+        self.belief = belief if belief is not None else uniform_belief(self.grid, self.config)
+        self.frames = 0
+
+    def step(
+        self,
+        dt_s: float,
+        velocity_en_m_s: tuple[float, float],
+        recognition: object = None,
+        *,
+        evidence: Evidence | None = None,
+    ) -> FusedDecision:
+        if not (math.isfinite(dt_s) and dt_s >= 0.0):
+            raise VisionError(f"dt_s must be a finite, non-negative number of seconds, got {dt_s!r}")
+        if not all(math.isfinite(v) for v in velocity_en_m_s):
+            raise VisionError(f"velocity_en_m_s must be finite (east, north) m/s, got {velocity_en_m_s!r}")
+        if self.frames > 0 and dt_s > 0.0:
+            displacement = (velocity_en_m_s[0] * dt_s, velocity_en_m_s[1] * dt_s)
+            self.belief = predict(self.belief, self.grid, displacement, self.config)
+        if evidence is None:
+            evidence = evidence_from_recognition(recognition, self.grid)
+        self.belief = update(self.belief, self.grid, evidence, self.config)
+        self.frames += 1
+        return decide(self.belief, self.grid, self.config, self.frames)
+
+
+__all__ = [
+    "Belief",
+    "Evidence",
+    "FusedDecision",
+    "FusionConfig",
+    "LandmarkFilter",
+    "decide",
+    "evidence_from_recognition",
+    "predict",
+    "uniform_belief",
+    "update",
+]
