@@ -1,11 +1,13 @@
 """Pick the default recogniser by measurement: a sweep of backends and parameters.
 
 Prints, per variant, 4-neighbour top-1, false accepts, centre error and the latency of one
-decision (extract + match 5 candidates) on this machine, over a few conditions of a world (or a
-co-registered mosaic pair). The full per-condition tables come from ``uasnav bench vision``.
+decision (extract + match 5 candidates) on this machine, over a few conditions of a world, or
+over real flight dates against a reference (per date and year gap). The full tables come from
+``uasnav bench vision``. Latency is also given as a ratio to the ``sift`` preset when it is
+among the variants (the machine is shared: ratios travel, absolute times do not).
 
     python benchmarks/vision.py --world WORLD [--conditions a,b] [--samples 12] [--threads 2]
-    python benchmarks/vision.py --mosaic-a A.tif --mosaic-b B.tif
+    python benchmarks/vision.py --mosaic-a REF.tif --mosaic-b B1.tif [--mosaic-b B2.tif ...] --compass --altimeter
 """
 
 from __future__ import annotations
@@ -13,14 +15,16 @@ from __future__ import annotations
 import argparse
 import math
 
-from uasnav.vision.benchmark import (
+from uasnav.vision.bench import (
     BenchConfig,
+    derive_cascade,
     run_benchmark,
-    source_from_mosaic_pair,
+    source_from_mosaics,
     source_from_world,
     summarise,
 )
 from uasnav.vision.features import FeatureConfig
+from uasnav.vision.geometry import GeometryConfig
 from uasnav.vision.matching import MatchConfig
 from uasnav.vision.recognizer import PRESETS, FrameCheckConfig, RecognizerConfig
 
@@ -75,7 +79,7 @@ def variants(include_learned: bool) -> dict[str, RecognizerConfig]:
         clahe = out[f"sift k{keypoints} clahe{clip:g}x{tiles}"]
         for size in (3, 5, 7):
             out[f"sift k{keypoints} clahe{clip:g}x{tiles} ds{size}"] = clahe.replaced(
-                features=clahe.features.replaced(despeckle_px=size)
+                features=clahe.features.replaced(despeckle_fraction=size / 320.0)
             )
         out[f"sift k{keypoints} clahe{clip:g}x{tiles} ds5 min10"] = out[
             f"sift k{keypoints} clahe{clip:g}x{tiles} ds5"
@@ -105,11 +109,45 @@ def variants(include_learned: bool) -> dict[str, RecognizerConfig]:
         out[f"sift s{scale:g} k2000 clahe"] = tuned.replaced(
             features=tuned.features.replaced(preprocess="clahe", max_keypoints=2000, scale=scale)
         )
+    out.update(issue12_variants())
     if include_learned:
         for scale in (0.5, 1.0):
             out[f"xfeat s{scale} k1000"] = PRESETS["xfeat"].replaced(
                 features=FeatureConfig(backend="xfeat", scale=scale, max_keypoints=1000)
             )
+        for name in ("xfeat", "xfeat-lg", "aliked", "aliked-lg"):
+            out[name] = PRESETS[name]
+            # RANSAC threshold in bare pixels (4 px, the pre-issue-12 rule) instead of a fraction.
+            out[f"{name} px4"] = PRESETS[name].replaced(geometry=GeometryConfig())
+        out["aliked n16"] = PRESETS["aliked"].replaced(
+            features=PRESETS["aliked"].features.replaced(aliked_model="aliked-n16")
+        )
+        out["aliked k2000"] = PRESETS["aliked"].replaced(
+            features=PRESETS["aliked"].features.replaced(max_keypoints=2000)
+        )
+    return out
+
+
+def issue12_variants() -> dict[str, RecognizerConfig]:
+    """Issue 12: real imagery years apart. The dense method's parameters, and SIFT's resolution."""
+    out: dict[str, RecognizerConfig] = {"sift": PRESETS["sift"], "dense": PRESETS["dense"]}
+    out["sift px4"] = PRESETS["sift"].replaced(geometry=GeometryConfig())
+    out["sift w128"] = PRESETS["sift"].replaced(
+        features=PRESETS["sift"].features.replaced(extraction_width_px=128)
+    )
+    dense = PRESETS["dense"]
+    base = dense.dense
+    for width in (128, 192, 320, 384):
+        out[f"dense w{width}"] = dense.replaced(dense=base.replaced(analysis_width_px=width))
+    for power in (0.0, 0.25, 1.0):
+        out[f"dense p{power:g}"] = dense.replaced(dense=base.replaced(magnitude_power=power))
+    for sigma_px in (0.5, 2.0, 3.0):
+        out[f"dense s{sigma_px:g}"] = dense.replaced(dense=base.replaced(smoothing_fraction=sigma_px / 256.0))
+    for ratio in (1.2, 1.3, 1.4, 1.6, 1.8, 2.0):
+        out[f"dense r{ratio:g}"] = dense.replaced(min_peak_ratio=ratio)
+    for margin in (1.0, 1.1, 1.4):
+        out[f"dense m{margin:g}"] = dense.replaced(dense_min_margin=margin)
+    out["dense x0.04"] = dense.replaced(dense=base.replaced(peak_exclusion_fraction=0.04))
     return out
 
 
@@ -119,7 +157,7 @@ def main() -> None:
     )
     parser.add_argument("--world")
     parser.add_argument("--mosaic-a")
-    parser.add_argument("--mosaic-b")
+    parser.add_argument("--mosaic-b", action="append", help="a flight date (repeat for several)")
     parser.add_argument(
         "--conditions", default="summer-noon-clear,winter-snow-evening-haze,summer-noon-sensor"
     )
@@ -131,6 +169,9 @@ def main() -> None:
     parser.add_argument("--no-learned", action="store_true")
     parser.add_argument("--variants", default=None, help="comma-separated subset of the variant names")
     parser.add_argument("--per-condition", action="store_true", help="also print top-1 per condition")
+    parser.add_argument(
+        "--cascades", default="", help="comma-separated two-stage cascades of variants, e.g. 'dense>sift'"
+    )
     args = parser.parse_args()
     if args.world:
         from uasnav.world import load_world
@@ -138,7 +179,7 @@ def main() -> None:
         conditions = tuple(args.conditions.split(","))
         source = source_from_world(load_world(args.world), conditions)
     else:
-        source = source_from_mosaic_pair(args.mosaic_a, args.mosaic_b)
+        source = source_from_mosaics(args.mosaic_a, args.mosaic_b or [])
         conditions = source.conditions
     sweep = variants(not args.no_learned)
     if args.variants:
@@ -159,21 +200,41 @@ def main() -> None:
         extra_presets=sweep,
     )
     outcomes, metadata = run_benchmark(source, config)
+    for cascade in filter(None, (c.strip() for c in args.cascades.split(","))):
+        first, second = cascade.split(">")
+        outcomes += derive_cascade(outcomes, first, second)
     print(
-        f"source {metadata['source']}; conditions {', '.join(conditions)}; {args.samples} samples each; threads {metadata['threads']}"
+        f"source {metadata['source']}; conditions {', '.join(conditions)}; {args.samples} samples each; "
+        f"threads {metadata['threads']}; load {metadata['load_average_1min_at_start']} -> "
+        f"{metadata['load_average_1min_at_end']}; compass {args.compass}, altimeter {args.altimeter}"
     )
     print(
-        f"{'variant':28s} {'top1':>6s} {'worst':>6s} {'FA':>5s} {'err50':>6s} {'err95':>6s} {'ext ms':>7s} {'match ms':>8s} {'total':>6s}"
+        f"{'variant':28s} {'top1':>6s} {'worst':>6s} {'FA':>5s} {'err50':>6s} {'err95':>6s} {'ext ms':>7s} "
+        f"{'match ms':>8s} {'total':>6s} {'x sift':>6s}"
     )
-    per_condition = summarise(outcomes)
-    for s in summarise(outcomes, group_by_condition=False):
+    gaps = metadata.get("condition_gap_years") or {}
+    per_condition = summarise(outcomes, gap_years=gaps, tile_gsd_m=source.tile_gsd_m)
+    overall = summarise(outcomes, group_by_condition=False)
+    sift_ms = next((s.decision_ms for s in overall if s.backend == "sift"), math.nan)
+    for s in overall:
         worst = min(p.top1_4n for p in per_condition if p.backend == s.backend)
         err50 = "nan" if math.isnan(s.centre_error_median_m) else f"{s.centre_error_median_m:.2f}"
         err95 = "nan" if math.isnan(s.centre_error_p95_m) else f"{s.centre_error_p95_m:.2f}"
         print(
             f"{s.backend:28s} {100 * s.top1_4n:5.1f}% {100 * worst:5.1f}% {100 * s.false_accept:4.1f}% {err50:>6s} {err95:>6s} "
-            f"{s.extract_ms:7.1f} {s.match_ms:8.1f} {s.decision_ms:6.1f}"
+            f"{s.extract_ms:7.1f} {s.match_ms:8.1f} {s.decision_ms:6.1f} {s.decision_ms / sift_ms:6.2f}"
         )
+    if gaps:
+        print("top-1 / false accept per flight date (gap in years):")
+        names = list(dict.fromkeys(o.backend for o in outcomes))
+        for condition in conditions:
+            cells = [
+                f"{100 * p.top1_4n:5.1f}%/{100 * p.false_accept:3.1f}%"
+                for name in names
+                for p in per_condition
+                if p.backend == name and p.condition == condition
+            ]
+            print(f"  {condition:12s} ({gaps[condition]:4.1f} y) " + "  ".join(cells))
     if args.per_condition:
         print("top-1 4-nbr / false accept per condition:")
         for condition in conditions:

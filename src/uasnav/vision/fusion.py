@@ -25,7 +25,7 @@ What the navigator feeds it, per processed frame: the time since the previous fr
 velocity over that interval (east, north in m/s: the commanded velocity, or the estimator's),
 and the frame's :class:`~uasnav.vision.records.Recognition` (or None when it was refused). It
 returns a :class:`FusedDecision`: the landmark the vehicle is over, its probability, whether it
-is accepted, and the position estimate (mean of the belief) in ENU metres.
+is accepted, and the position estimate (the belief's mean inside that cell) in ENU metres.
 """
 
 from __future__ import annotations
@@ -202,9 +202,12 @@ def decide(belief: Belief, grid: LandmarkGrid, config: FusionConfig, frames: int
     k = belief.subdivisions
     east0, north0 = _raster_origin(grid)
     step_e, step_n = _raster_step_m(grid, k)
-    p = belief.probabilities
-    east = east0 + step_e * (float((p.sum(axis=0) * np.arange(p.shape[1])).sum()) + 0.5)
-    north = north0 - step_n * (float((p.sum(axis=1) * np.arange(p.shape[0])).sum()) + 0.5)
+    # The position is the belief's mean inside the decided cell: a mean over the whole raster
+    # would be pulled towards the grid's centre by the uniform part of wrong-answer mass.
+    block = belief.probabilities[row * k : (row + 1) * k, col * k : (col + 1) * k]
+    mass = max(float(block.sum()), 1e-300)
+    east = east0 + step_e * (col * k + float((block.sum(axis=0) * np.arange(k)).sum()) / mass + 0.5)
+    north = north0 - step_n * (row * k + float((block.sum(axis=1) * np.arange(k)).sum()) / mass + 0.5)
     return FusedDecision(
         landmark_id=grid.landmark(int(row) * grid.cols + int(col)).id,
         probability=probability,

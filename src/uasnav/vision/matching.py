@@ -20,7 +20,11 @@ from uasnav.vision.features import Features
 class MatchConfig(FrozenModel):
     """How putative correspondences are chosen."""
 
-    algorithm: Literal["brute-force", "flann"] = "brute-force"
+    algorithm: Literal["brute-force", "flann", "lightglue"] = Field(
+        default="brute-force",
+        description="lightglue: the learned matcher for ALIKED or XFeat descriptors (uasnav.vision.learned)",
+    )
+    lightglue_min_confidence: float = Field(default=0.1, gt=0.0, lt=1.0, description="LightGlue match filter")
     flann_checks: int = Field(default=32, ge=1, le=1024, description="FLANN leaves visited (speed/recall)")
     ratio: float = Field(default=0.9, gt=0.0, le=1.0, description="Lowe ratio; 1.0 disables the test")
     mutual: bool = True
@@ -43,6 +47,18 @@ def match_features(
     """
     if len(query) < 2 or len(train) < 2:
         return np.zeros((0, 2), np.int32)
+    if config.algorithm == "lightglue":
+        from uasnav.vision.learned import lightglue_match
+
+        return lightglue_match(
+            query.keypoints_xy,
+            query.descriptors,
+            query.image_size_px,
+            train.keypoints_xy,
+            train.descriptors,
+            train.image_size_px,
+            min_confidence=config.lightglue_min_confidence,
+        )
     if config.algorithm == "brute-force" and query.kind != "binary":
         return _match_dense(query.descriptors, train.descriptors, config)
     matcher = _matcher(query.kind, config)

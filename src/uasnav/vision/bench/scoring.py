@@ -24,6 +24,7 @@ from uasnav.errors import UasnavError
 from uasnav.frames import wrap_angle_rad
 from uasnav.vision.bench.sampling import Sample, Transit, draw_samples, draw_transits
 from uasnav.vision.bench.sources import BenchSource
+from uasnav.world.grid import LandmarkGrid
 
 logger = logging.getLogger(__name__)
 
@@ -236,6 +237,24 @@ def _priors(config: BenchConfig, sample: Sample, tile_gsd_m: float) -> tuple[flo
     return heading, gsd_m
 
 
+#: Ground truth is known to one tile pixel (the NAIP dates are co-registered "to within one
+#: pixel"): an answer whose cell holds the vehicle within this much is not wrong.
+TRUTH_TOLERANCE_PX = 1.0
+
+
+def answer_is_right(answer_id: str, sample: Sample, grid: LandmarkGrid, tolerance_m: float) -> bool:
+    """The true landmark, or one whose cell the vehicle is within ``tolerance_m`` of (a cell edge)."""
+    if answer_id == sample.landmark_id:
+        return True
+    if not answer_id:
+        return False
+    lm = grid.landmark(answer_id)
+    return (
+        abs(sample.east_m - lm.center_east_m) <= grid.spacing_east_m / 2.0 + tolerance_m
+        and abs(sample.north_m - lm.center_north_m) <= grid.spacing_north_m / 2.0 + tolerance_m
+    )
+
+
 def score_sample(
     backend: str,
     recognizer: Any,
@@ -244,8 +263,14 @@ def score_sample(
     sample: Sample,
     config: BenchConfig,
     tile_gsd_m: float,
+    grid: LandmarkGrid | None = None,
 ) -> SampleOutcome:
-    """One frame against its 4-neighbour candidates, its false candidates and (maybe) all landmarks."""
+    """One frame against its 4-neighbour candidates, its false candidates and (maybe) all landmarks.
+
+    With ``grid``, an answer for a vehicle within :data:`TRUTH_TOLERANCE_PX` tile pixels of the
+    answered landmark's cell is not counted wrong (the truth is no better than that).
+    """
+    tolerance_m = TRUTH_TOLERANCE_PX * tile_gsd_m
     heading, gsd_m = _priors(config, sample, tile_gsd_m)
     start = time.perf_counter()
     prepared, reason = recognizer.prepare(frame, heading_ned_rad=heading, gsd_m=gsd_m)
@@ -263,6 +288,7 @@ def score_sample(
     by_inliers = max(results, key=lambda r: r.evidence).landmark_id
     centre_error = heading_error = math.nan
     if recognition is not None and decision_id == sample.landmark_id:
+        # Centre errors are of the true landmark's answers (offsets from another centre differ).
         best = recognition.best
         centre_error = math.hypot(
             best.offset_east_m - sample.true_offset_east_m, best.offset_north_m - sample.true_offset_north_m
@@ -271,6 +297,12 @@ def score_sample(
     # False accept: the same frame against the true landmark's neighbours only (it is not there).
     false_results = [recognizer.match_prepared(prepared, lid) for lid in sample.false_candidates]
     false_recognition, _ = recognizer.decide(false_results, heading_ned_rad=heading, gsd_m=gsd_m)
+    false_accept = false_recognition is not None and not (
+        grid is not None and answer_is_right(false_recognition.landmark_id, sample, grid, tolerance_m)
+    )
+    decision_correct = decision_id == sample.landmark_id or (
+        grid is not None and answer_is_right(decision_id, sample, grid, tolerance_m)
+    )
     relocalise_id = ""
     relocalise_correct = False
     if (
@@ -287,10 +319,10 @@ def score_sample(
         index=sample.index,
         landmark_id=sample.landmark_id,
         decision_id=decision_id,
-        decision_correct=decision_id == sample.landmark_id,
+        decision_correct=decision_correct,
         raw_matches_correct=by_matches == sample.landmark_id,
         max_inliers_correct=by_inliers == sample.landmark_id,
-        false_accept=false_recognition is not None,
+        false_accept=false_accept,
         relocalise_id=relocalise_id,
         relocalise_correct=relocalise_correct,
         centre_error_m=centre_error,
@@ -391,6 +423,9 @@ def _score_transit(
     last = transit.frames[-1]
     fused_id = decision.landmark_id if decision.accepted else ""
     single_id = last_recognition.landmark_id if last_recognition is not None else ""
+    tolerance_m = TRUTH_TOLERANCE_PX * source.tile_gsd_m
+    fused_right = answer_is_right(fused_id, last, source.grid, tolerance_m)
+    single_right = answer_is_right(single_id, last, source.grid, tolerance_m)
     return SequenceOutcome(
         backend=backend,
         condition=transit.condition,
@@ -399,11 +434,11 @@ def _score_transit(
         frames=len(frames),
         fused_id=fused_id,
         fused_probability=decision.probability,
-        fused_correct=fused_id == transit.landmark_id,
-        fused_false_accept=fused_id not in ("", transit.landmark_id),
+        fused_correct=fused_right,
+        fused_false_accept=bool(fused_id) and not fused_right,
         single_id=single_id,
-        single_correct=single_id == transit.landmark_id,
-        single_false_accept=single_id not in ("", transit.landmark_id),
+        single_correct=single_right,
+        single_false_accept=bool(single_id) and not single_right,
         frames_recognised=recognised,
         fused_position_error_m=math.hypot(
             decision.position_en_m[0] - last.east_m, decision.position_en_m[1] - last.north_m

@@ -1,0 +1,117 @@
+"""Evidence fused over frames (uasnav.vision.fusion): the filter's algebra and what it buys."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from uasnav.errors import VisionError
+from uasnav.vision.fusion import (
+    Evidence,
+    FusionConfig,
+    LandmarkFilter,
+    decide,
+    predict,
+    uniform_belief,
+    update,
+)
+from uasnav.world.grid import LandmarkGrid
+
+GRID = LandmarkGrid(rows=6, cols=6)  # 40 m x 30 m spacing
+CONFIG = FusionConfig()
+
+
+def _mean_en(belief) -> tuple[float, float]:
+    return decide(belief, GRID, CONFIG).position_en_m
+
+
+def test_update_concentrates_the_belief_where_the_evidence_places_the_vehicle() -> None:
+    lm = GRID.landmark("r2c3")
+    belief = update(
+        uniform_belief(GRID, CONFIG), GRID, Evidence((lm.center_east_m + 5, lm.center_north_m - 4)), CONFIG
+    )
+    decision = decide(belief, GRID, CONFIG, 1)
+    assert decision.landmark_id == "r2c3"
+    # One frame: most of the mass within the cell (hit probability 0.9 plus the uniform part).
+    assert 0.85 < decision.probability < 0.95 and decision.accepted == (decision.probability >= 0.9)
+    assert decision.position_en_m[0] == pytest.approx(lm.center_east_m + 5, abs=2.0)
+    assert update(belief, GRID, Evidence.none(), CONFIG) is belief  # no evidence, no change
+    assert belief.probabilities.sum() == pytest.approx(1.0)
+
+
+def test_predict_moves_the_belief_by_the_displacement_and_blurs_it() -> None:
+    lm = GRID.landmark("r3c1")
+    belief = update(
+        uniform_belief(GRID, CONFIG), GRID, Evidence(lm.center_enu_m), CONFIG.replaced(hit_probability=0.999)
+    )
+    moved = predict(belief, GRID, (40.0, 30.0), CONFIG)  # one cell east, one north
+    before, after = _mean_en(belief), _mean_en(moved)
+    assert after[0] - before[0] == pytest.approx(40.0, abs=1.5)
+    assert after[1] - before[1] == pytest.approx(30.0, abs=1.5)
+    assert decide(moved, GRID, CONFIG).landmark_id == "r2c2"
+    assert moved.probabilities.max() < belief.probabilities.max()  # motion noise spreads it
+    assert moved.probabilities.sum() == pytest.approx(1.0)
+
+
+def test_filter_rejects_bad_input() -> None:
+    fused = LandmarkFilter(GRID)
+    with pytest.raises(VisionError, match="dt_s"):
+        fused.step(-1.0, (0.0, 0.0))
+    with pytest.raises(VisionError, match="velocity"):
+        fused.step(0.1, (math.nan, 0.0))
+
+
+def _synthetic_trials(seed: int, trials: int, frames: int, p_refuse: float, p_wrong: float):
+    """Transits with per-frame recognitions that are refused or wrong at the given rates."""
+    rng = np.random.default_rng(seed)
+    dt_s, speed = 0.5, 8.0
+    for _ in range(trials):
+        row, col = int(rng.integers(1, GRID.rows - 1)), int(rng.integers(1, GRID.cols - 1))
+        lm = GRID.landmark(row * GRID.cols + col)
+        end = np.array(lm.center_enu_m) + rng.uniform(-0.5, 0.5, 2) * [
+            GRID.spacing_east_m,
+            GRID.spacing_north_m,
+        ]
+        direction = np.array([1.0, 0.0]) if rng.uniform() < 0.5 else np.array([0.0, -1.0])
+        velocity = direction * speed
+        measured = velocity + rng.normal(0.0, 0.1 * speed, 2)
+        evidence = []
+        for k in range(frames):
+            position = end - (frames - 1 - k) * velocity * dt_s
+            draw = rng.uniform()
+            if draw < p_refuse:
+                evidence.append(Evidence.none())
+            elif draw < p_refuse + p_wrong:
+                # A confident wrong answer: another landmark's centre, not the vehicle's.
+                other = GRID.landmark(int(rng.integers(GRID.size)))
+                evidence.append(Evidence(other.center_enu_m, other.id))
+            else:
+                evidence.append(Evidence(tuple(position + rng.normal(0.0, 0.5, 2))))
+        yield lm.id, end, dt_s, tuple(measured), evidence
+
+
+def test_fused_decisions_beat_single_frames_with_injected_errors() -> None:
+    frames = 5
+    single_right = single_wrong = fused_right = fused_wrong = 0
+    trials = list(_synthetic_trials(seed=3, trials=150, frames=frames, p_refuse=0.3, p_wrong=0.08))
+    for truth, _end, dt_s, velocity, evidence in trials:
+        fused = LandmarkFilter(GRID)
+        for item in evidence:
+            decision = fused.step(dt_s, velocity, evidence=item)
+        last = evidence[-1]
+        if last.position_en_m is not None:
+            answer = GRID.nearest(*last.position_en_m).id
+            single_right += answer == truth
+            single_wrong += answer != truth
+        if decision.accepted:
+            fused_right += decision.landmark_id == truth
+            fused_wrong += decision.landmark_id != truth
+    n = len(trials)
+    # Single frames: right about 62 % of the time (30 % refused, 8 % wrong). Fused: right in about
+    # 79 %, wrong in none; the rest are vehicles at a cell edge, where the fused probability is
+    # split between two cells and stays under the acceptance threshold.
+    assert fused_right / n > single_right / n + 0.12
+    assert single_wrong >= 8 and fused_wrong <= single_wrong / 4
+    assert fused_right / n > 0.75
