@@ -167,6 +167,8 @@ def main() -> None:
     parser.add_argument("--compass", action="store_true", help="give the recogniser the true heading")
     parser.add_argument("--altimeter", action="store_true", help="give the recogniser the frame's GSD")
     parser.add_argument("--no-learned", action="store_true")
+    parser.add_argument("--compass-error-deg", type=float, default=0.0, help="std of the given heading")
+    parser.add_argument("--altimeter-error", type=float, default=0.0, help="relative std of the given GSD")
     parser.add_argument("--variants", default=None, help="comma-separated subset of the variant names")
     parser.add_argument("--per-condition", action="store_true", help="also print top-1 per condition")
     parser.add_argument(
@@ -198,6 +200,8 @@ def main() -> None:
         relocalise_every=0,
         threads=args.threads,
         extra_presets=sweep,
+        compass_sigma_rad=math.radians(args.compass_error_deg),
+        altimeter_sigma_fraction=args.altimeter_error,
     )
     outcomes, metadata = run_benchmark(source, config)
     for cascade in filter(None, (c.strip() for c in args.cascades.split(","))):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 from typing import Any
 
 from uasnav.errors import ConfigError
@@ -56,6 +57,12 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--altimeter",
         action="store_true",
         help="give the recogniser the frame's ground sample distance (altitude x calibrated camera)",
+    )
+    vision.add_argument(
+        "--compass-error-deg", type=float, default=0.0, help="std of the heading given with --compass"
+    )
+    vision.add_argument(
+        "--altimeter-error", type=float, default=0.0, help="relative std of the GSD given with --altimeter"
     )
     vision.add_argument(
         "--relocalise-every", type=int, default=2, help="relocalise every N-th sample (0: never)"
@@ -132,6 +139,8 @@ def _bench_vision(args: argparse.Namespace) -> int:
         seed=args.seed,
         threads=args.threads,
         sequence=args.sequence,
+        compass_sigma_rad=math.radians(args.compass_error_deg),
+        altimeter_sigma_fraction=args.altimeter_error,
     )
     outcomes, metadata = run_benchmark(source, config)
     for cascade in cascades:

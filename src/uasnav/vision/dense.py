@@ -22,6 +22,7 @@ length is a fraction of the footprint, so the method means the same on a 0.15 m/
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -56,15 +57,32 @@ class DenseConfig(FrozenModel):
     border_fraction: float = Field(
         default=0.02, ge=0.0, le=0.2, description="rotated-in frame corners eroded by this, x width"
     )
+    search_steps: int = Field(
+        default=5,
+        ge=1,
+        le=15,
+        description="hypotheses per axis around the priors' rotation, then scale (1: trust the priors exactly)",
+    )
+    search_rotation_rad: float = Field(
+        default=math.radians(4.0), ge=0.0, le=0.5, description="the outermost rotation hypothesis"
+    )
+    search_scale: float = Field(
+        default=0.06, ge=0.0, le=0.3, description="the outermost scale hypothesis, relative"
+    )
+    coarse_width_px: int = Field(
+        default=128, ge=32, le=1024, description="pixels across the footprint of the hypothesis search"
+    )
 
 
 @dataclass(frozen=True)
 class DenseReference:
-    """A tile's field spectrum at the correlation size, and the tile geometry in analysis pixels."""
+    """A tile's field spectra at the correlation size, the tile geometry in analysis pixels, and
+    the same at the hypothesis search's coarse width (``coarse``)."""
 
     spectra: tuple[NDArray[np.float32], NDArray[np.float32]]  # cv2.dft complex [N_h, N_w, 2] per channel
     size_px: tuple[int, int]  # (width, height) of the tile in analysis pixels
     analysis_from_tile: float  # analysis pixels per tile pixel
+    coarse: DenseReference | None = None
 
 
 @dataclass(frozen=True)
@@ -104,10 +122,20 @@ def _spectrum(channel: NDArray[np.float32], size: tuple[int, int]) -> NDArray[np
 
 
 def dense_reference(tile_gray: NDArray[np.uint8], config: DenseConfig) -> DenseReference:
-    """A tile's field at ``analysis_width_px`` across, and its spectra."""
+    """A tile's field at ``analysis_width_px`` across (and ``coarse_width_px``), and its spectra."""
+    coarse = None
+    if config.search_steps > 1:
+        coarse = _reference_at(tile_gray, config, config.coarse_width_px)
+    fine = _reference_at(tile_gray, config, config.analysis_width_px)
+    return DenseReference(fine.spectra, fine.size_px, fine.analysis_from_tile, coarse)
+
+
+def _reference_at(
+    tile_gray: NDArray[np.uint8], config: DenseConfig, analysis_width_px: int
+) -> DenseReference:
     height, width = tile_gray.shape
-    factor = config.analysis_width_px / width
-    size = (config.analysis_width_px, max(8, round(height * factor)))
+    factor = analysis_width_px / width
+    size = (analysis_width_px, max(8, round(height * factor)))
     small = (
         tile_gray if size == (width, height) else cv2.resize(tile_gray, size, interpolation=cv2.INTER_AREA)
     )
@@ -163,6 +191,88 @@ def dense_frame(
     spectra = (_spectrum(field[0], fft_size), _spectrum(field[1], fft_size))
     analysis_from_live = _compose(np.asarray(rotation, np.float64), pre)
     return DenseFrame(spectra, (out_w, out_h), analysis_from_live)
+
+
+class DenseQuery:
+    """A live frame with its priors, correlated against any number of tiles.
+
+    With ``search_steps > 1`` the priors are refined first (:meth:`choose_hypothesis`): at the
+    coarse width, ``search_steps`` rotations around the compass heading, then as many scales
+    around the altimeter's at the best rotation, each scored by the correlation peaks summed
+    over the given tiles, and a parabola through the best three of each. A compass a few
+    degrees off or an altimeter a few per cent off (wind, terrain, calibration) would otherwise
+    blur the correlation peak. The rotation and scale are the frame's, not a tile's, so they are
+    chosen once for all candidates.
+    """
+
+    def __init__(
+        self,
+        gray: NDArray[np.uint8],
+        *,
+        heading_ned_rad: float,
+        tile_px_per_live_px: float,
+        config: DenseConfig,
+    ) -> None:
+        self.gray = gray
+        self.heading_ned_rad = heading_ned_rad
+        self.tile_px_per_live_px = tile_px_per_live_px
+        self.config = config
+        self.hypothesis: tuple[float, float] | None = None  # (rotation offset rad, scale factor)
+        self._frames: dict[tuple[bool, float, float], DenseFrame] = {}
+
+    def _frame(self, reference: DenseReference, hypothesis: tuple[float, float], coarse: bool) -> DenseFrame:
+        key = (coarse, *hypothesis)
+        if key not in self._frames:
+            self._frames[key] = dense_frame(
+                self.gray,
+                heading_ned_rad=self.heading_ned_rad + hypothesis[0],
+                tile_px_per_live_px=self.tile_px_per_live_px * hypothesis[1],
+                reference=reference,
+                config=self.config,
+            )
+        return self._frames[key]
+
+    def _score(self, references: Sequence[DenseReference], hypothesis: tuple[float, float]) -> float:
+        total = 0.0
+        for reference in references:
+            assert reference.coarse is not None
+            found = correlate(self._frame(reference.coarse, hypothesis, True), reference.coarse, self.config)
+            total += found.peak if found is not None else 0.0
+        return total
+
+    def choose_hypothesis(self, references: Sequence[DenseReference]) -> tuple[float, float]:
+        """Refine the priors' rotation and scale on these tiles (see the class docstring)."""
+        config = self.config
+        if config.search_steps == 1 or not references or references[0].coarse is None:
+            self.hypothesis = (0.0, 1.0)
+            return self.hypothesis
+        steps = np.linspace(-1.0, 1.0, config.search_steps)
+        rotations = [float(x) * config.search_rotation_rad for x in steps]
+        rotation_scores = [self._score(references, (r, 1.0)) for r in rotations]
+        best_r = int(np.argmax(rotation_scores))
+        scales = [1.0 + float(x) * config.search_scale for x in steps]
+        scale_scores = [self._score(references, (rotations[best_r], c)) for c in scales]
+        best_c = int(np.argmax(scale_scores))
+        rotation = rotations[best_r] + _vertex(rotation_scores, best_r) * (rotations[1] - rotations[0])
+        scale = scales[best_c] + _vertex(scale_scores, best_c) * (scales[1] - scales[0])
+        self.hypothesis = (rotation, scale)
+        return self.hypothesis
+
+    def match(self, reference: DenseReference) -> tuple[DenseMatch, DenseFrame] | None:
+        """The best shift at the chosen hypothesis (this tile's own, if none was chosen)."""
+        hypothesis = self.hypothesis if self.hypothesis is not None else self.choose_hypothesis([reference])
+        frame = self._frame(reference, hypothesis, False)
+        found = correlate(frame, reference, self.config)
+        return None if found is None else (found, frame)
+
+
+def _vertex(values: Sequence[float], index: int) -> float:
+    """Offset in steps (-0.5..0.5) of a parabola's vertex through ``values[index - 1 : index + 2]``."""
+    if not 0 < index < len(values) - 1:
+        return 0.0
+    left, centre, right = values[index - 1], values[index], values[index + 1]
+    denominator = left - 2.0 * centre + right
+    return 0.0 if denominator >= 0.0 else float(np.clip(0.5 * (left - right) / denominator, -0.5, 0.5))
 
 
 def _compose(a_from_b: NDArray[np.float64], b_from_c: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -242,6 +352,7 @@ __all__ = [
     "DenseConfig",
     "DenseFrame",
     "DenseMatch",
+    "DenseQuery",
     "DenseReference",
     "correlate",
     "correlation_size",

@@ -49,14 +49,7 @@ from pydantic import Field, model_validator
 from uasnav.config import FrozenModel
 from uasnav.errors import VisionError
 from uasnav.frames import wrap_angle_rad
-from uasnav.vision.dense import (
-    DenseConfig,
-    DenseFrame,
-    DenseReference,
-    correlate,
-    dense_frame,
-    dense_reference,
-)
+from uasnav.vision.dense import DenseConfig, DenseQuery, DenseReference, dense_reference
 from uasnav.vision.dense import tile_from_live as dense_tile_from_live
 from uasnav.vision.features import (
     FeatureBackend,
@@ -305,7 +298,7 @@ class PreparedFrame:
 
     features: Features | None
     features_from_live: NDArray[np.float64] | None
-    dense: DenseFrame | None
+    dense: DenseQuery | None
     size_px: tuple[int, int]
     heading_ned_rad: float | None
     gsd_m: float | None
@@ -530,19 +523,25 @@ class LandmarkRecognizer:
         if self.uses_dense(heading_ned_rad, gsd_m):
             assert heading_ned_rad is not None and gsd_m is not None  # for the type checker
             first = next(iter(self.references.values()))
-            assert first.dense is not None
-            frame = dense_frame(
+            query = DenseQuery(
                 gray,
                 heading_ned_rad=heading_ned_rad,
                 tile_px_per_live_px=gsd_m / first.gsd_m,
-                reference=first.dense,
                 config=self.config.dense,
             )
-            return PreparedFrame(None, None, frame, size, heading_ned_rad, gsd_m), ""
+            return PreparedFrame(None, None, query, size, heading_ned_rad, gsd_m), ""
         features, features_from_live = self._features(gray, heading_ned_rad)
         if len(features) < self.config.min_inliers:
             return None, f"too few features ({len(features)} < {self.config.min_inliers})"
         return PreparedFrame(features, features_from_live, None, size, heading_ned_rad, gsd_m), ""
+
+    def match_candidates(self, prepared: PreparedFrame, candidates: Sequence[str]) -> tuple[MatchResult, ...]:
+        """Verify every candidate against a prepared frame (the dense method first refines the
+        priors' rotation and scale on all of them together)."""
+        if prepared.dense is not None:
+            references = [self._reference(lid).dense for lid in candidates]
+            prepared.dense.choose_hypothesis([r for r in references if r is not None])
+        return tuple(self.match_prepared(prepared, lid) for lid in candidates)
 
     def match_prepared(self, prepared: PreparedFrame, landmark_id: str) -> MatchResult:
         """Verify one candidate against a prepared frame."""
@@ -598,13 +597,14 @@ class LandmarkRecognizer:
     def _match_dense(self, prepared: PreparedFrame, landmark_id: str) -> MatchResult:
         reference = self._reference(landmark_id)
         assert reference.dense is not None and prepared.dense is not None
-        match = correlate(prepared.dense, reference.dense, self.config.dense)
-        if match is None:
+        found = prepared.dense.match(reference.dense)
+        if found is None:
             return MatchResult.unverified(landmark_id, 0)
+        match, frame = found
         ratio = match.peak_ratio
         return self._placed(
             landmark_id,
-            dense_tile_from_live(match, prepared.dense, reference.dense),
+            dense_tile_from_live(match, frame, reference.dense),
             prepared.size_px,
             num_matches=0,
             num_inliers=0,
@@ -667,7 +667,7 @@ class LandmarkRecognizer:
         extracted = time.perf_counter()
         if prepared is None:
             return Evaluation(None, reason, (), Timing(extracted - start, 0.0))
-        results = tuple(self.match_prepared(prepared, lid) for lid in candidates)
+        results = self.match_candidates(prepared, candidates)
         recognition, reason = self.decide(results, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
         return Evaluation(
             recognition, reason, results, Timing(extracted - start, time.perf_counter() - extracted)

@@ -109,7 +109,7 @@ class Relocaliser:
             # The short list comes from features; the dense method verifies it.
             prepared, _ = self.recognizer.prepare(frame_bgr, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
             assert prepared is not None  # the frame passed the same check above
-            results = tuple(self.recognizer.match_prepared(prepared, lid) for lid in shortlist)
+            results = self.recognizer.match_candidates(prepared, shortlist)
         else:
             results = tuple(
                 self.recognizer.match_one(features, lid, features_from_live=features_from_live)

@@ -88,6 +88,10 @@ class BenchConfig:
     sequence: int = 0
     sequence_step_fraction: float = 0.1
     fusion: Any = None  # a uasnav.vision.fusion.FusionConfig; None: its defaults
+    #: Errors of the priors given to the recogniser (Gaussian, seeded per frame): the compass
+    #: heading's std and the altimeter GSD's relative std.
+    compass_sigma_rad: float = 0.0
+    altimeter_sigma_fraction: float = 0.0
 
 
 def load_average() -> float | None:
@@ -144,6 +148,8 @@ def _metadata(
         "heading_free": config.heading_free,
         "compass": config.compass,
         "altimeter": config.altimeter,
+        "compass_sigma_deg": math.degrees(config.compass_sigma_rad),
+        "altimeter_sigma_fraction": config.altimeter_sigma_fraction,
         "seed": config.seed,
         "sequence": config.sequence,
         "threads": thread_settings(),
@@ -206,6 +212,7 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
                         sample,
                         config,
                         source.tile_gsd_m,
+                        source.grid,
                     )
                 )
             if progress is not None:
@@ -231,9 +238,16 @@ def _progress(config: BenchConfig, total: int) -> Any:
 
 
 def _priors(config: BenchConfig, sample: Sample, tile_gsd_m: float) -> tuple[float | None, float | None]:
-    heading = sample.heading_ned_rad if config.compass else None
+    """The compass heading and live GSD the recogniser is given (with the configured errors)."""
+    rng = np.random.default_rng([config.seed, sample.index, sum(map(ord, sample.condition))])
+    heading_error, scale_error = rng.normal(0.0, 1.0, 2)
+    heading = sample.heading_ned_rad + config.compass_sigma_rad * heading_error if config.compass else None
     # The frame covers the tile footprint x the altitude ratio on as many pixels as a tile.
-    gsd_m = tile_gsd_m * sample.scale if config.altimeter else None
+    gsd_m = (
+        tile_gsd_m * sample.scale * (1.0 + config.altimeter_sigma_fraction * scale_error)
+        if config.altimeter
+        else None
+    )
     return heading, gsd_m
 
 
@@ -263,11 +277,11 @@ def score_sample(
     sample: Sample,
     config: BenchConfig,
     tile_gsd_m: float,
-    grid: LandmarkGrid | None = None,
+    grid: LandmarkGrid,
 ) -> SampleOutcome:
     """One frame against its 4-neighbour candidates, its false candidates and (maybe) all landmarks.
 
-    With ``grid``, an answer for a vehicle within :data:`TRUTH_TOLERANCE_PX` tile pixels of the
+    An answer for a vehicle within :data:`TRUTH_TOLERANCE_PX` tile pixels of the
     answered landmark's cell is not counted wrong (the truth is no better than that).
     """
     tolerance_m = TRUTH_TOLERANCE_PX * tile_gsd_m
@@ -280,7 +294,7 @@ def score_sample(
             backend, sample.condition, sample.index, sample.landmark_id, "", False, False, False, False, "", False,
             math.nan, math.nan, extracted - start, 0.0, reason,
         )  # fmt: skip
-    results = [recognizer.match_prepared(prepared, lid) for lid in sample.candidates]
+    results = recognizer.match_candidates(prepared, sample.candidates)
     recognition, reason = recognizer.decide(results, heading_ned_rad=heading, gsd_m=gsd_m)
     matched = time.perf_counter()
     decision_id = recognition.landmark_id if recognition is not None else ""
@@ -295,14 +309,14 @@ def score_sample(
         )
         heading_error = abs(wrap_angle_rad(best.heading_ned_rad - sample.heading_ned_rad))
     # False accept: the same frame against the true landmark's neighbours only (it is not there).
-    false_results = [recognizer.match_prepared(prepared, lid) for lid in sample.false_candidates]
+    if prepared.dense is not None:
+        prepared.dense.hypothesis = None  # chosen again on the false candidates alone
+    false_results = recognizer.match_candidates(prepared, sample.false_candidates)
     false_recognition, _ = recognizer.decide(false_results, heading_ned_rad=heading, gsd_m=gsd_m)
-    false_accept = false_recognition is not None and not (
-        grid is not None and answer_is_right(false_recognition.landmark_id, sample, grid, tolerance_m)
+    false_accept = false_recognition is not None and not answer_is_right(
+        false_recognition.landmark_id, sample, grid, tolerance_m
     )
-    decision_correct = decision_id == sample.landmark_id or (
-        grid is not None and answer_is_right(decision_id, sample, grid, tolerance_m)
-    )
+    decision_correct = answer_is_right(decision_id, sample, grid, tolerance_m)
     relocalise_id = ""
     relocalise_correct = False
     if (
@@ -414,7 +428,7 @@ def _score_transit(
         prepared, _ = recognizer.prepare(frame, heading_ned_rad=heading, gsd_m=gsd_m)
         recognition = None
         if prepared is not None:
-            results = [recognizer.match_prepared(prepared, lid) for lid in sample.candidates]
+            results = recognizer.match_candidates(prepared, sample.candidates)
             recognition, _ = recognizer.decide(results, heading_ned_rad=heading, gsd_m=gsd_m)
         recognised += recognition is not None
         last_recognition = recognition
