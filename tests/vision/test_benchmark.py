@@ -101,3 +101,46 @@ def test_a_condition_that_cannot_render_is_skipped_not_fatal(small_world: SmallW
         "Skipped condition summer-noon-sensor"
         in (write_report(outcomes, metadata, tmp_path) / "summary.md").read_text()
     )
+
+
+def test_fused_transits_are_scored_against_the_last_frame(small_world: SmallWorld, tmp_path) -> None:
+    from uasnav.vision.bench import run_sequences, write_sequence_report
+
+    config = BenchConfig(
+        backends=("sift",), samples=3, seed=5, threads=1, progress=False, relocalise_every=0, sequence=3
+    )
+    outcomes, metadata = run_sequences(_source(small_world), config)
+    assert len(outcomes) == 6 and all(o.frames == 3 for o in outcomes)
+    for o in outcomes:
+        assert not (o.fused_correct and o.fused_false_accept)
+        assert 0.0 <= o.fused_probability <= 1.0 and 0 <= o.frames_recognised <= 3
+        if o.fused_correct:
+            assert o.fused_position_error_m < 5.0
+    assert sum(o.fused_correct for o in outcomes) >= 4
+    out = write_sequence_report(outcomes, metadata, tmp_path)
+    assert "| sift | summer-noon-haze |" in (out / "sequence_summary.md").read_text()
+
+
+def test_transits_end_in_the_landmarks_cell_and_move_by_the_velocity(small_world: SmallWorld) -> None:
+    from uasnav.vision.bench import draw_transits
+
+    grid = small_world.grid
+    for transit in draw_transits(grid, "x", 30, 4, np.random.default_rng(1)):
+        last = transit.frames[-1]
+        assert last.landmark_id == transit.landmark_id == grid.nearest(last.east_m, last.north_m).id
+        for a, b in zip(transit.frames, transit.frames[1:], strict=False):
+            assert b.east_m - a.east_m == pytest.approx(transit.velocity_en_m_s[0] * transit.dt_s)
+            assert b.north_m - a.north_m == pytest.approx(transit.velocity_en_m_s[1] * transit.dt_s)
+
+
+def test_flight_dates_come_from_file_names() -> None:
+    import datetime as dt
+
+    from uasnav.errors import ConfigError
+    from uasnav.vision.bench import date_from_name
+    from uasnav.vision.bench.sources import gap_years
+
+    assert date_from_name("m_4709963_se_14_1_20160816.tif") == dt.date(2016, 8, 16)
+    assert gap_years(dt.date(2020, 8, 31), dt.date(2010, 6, 29)) == pytest.approx(10.17, abs=0.01)
+    with pytest.raises(ConfigError, match="--dates"):
+        date_from_name("mosaic.tif")

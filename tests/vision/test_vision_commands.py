@@ -16,3 +16,9 @@ def test_unknown_backend_is_a_user_error(capsys: pytest.CaptureFixture[str], tmp
     args = ["bench", "vision", "--world", str(tmp_path), "--backends", "surf", "--out", str(tmp_path)]
     assert main(args) == 2
     assert "unknown backend 'surf'" in capsys.readouterr().err
+
+
+def test_dates_must_match_the_mosaics(capsys: pytest.CaptureFixture[str], tmp_path) -> None:
+    args = ["bench", "vision", "--mosaic-a", "a.tif", "--mosaic-b", "b.tif", "--dates", "2020-01-01"]
+    assert main([*args, "--out", str(tmp_path)]) == 2
+    assert "--dates gives 1 dates for 2 mosaics" in capsys.readouterr().err

@@ -840,7 +840,8 @@ class CascadeRecognizer:
             match_s += evaluation.timing.match_s
             if evaluation.recognition is not None:
                 break
-            reasons.append(f"{stage.config.features.backend}: {evaluation.reason}")
+            name = "dense" if stage.config.method == "dense" else stage.config.features.backend
+            reasons.append(f"{name}: {evaluation.reason}")
         reason = "" if evaluation.recognition is not None else "; ".join(reasons)
         return Evaluation(evaluation.recognition, reason, evaluation.results, Timing(extract_s, match_s))
 
