@@ -79,7 +79,7 @@ class DenseReference:
     """A tile's field spectra at the correlation size, the tile geometry in analysis pixels, and
     the same at the hypothesis search's coarse width (``coarse``)."""
 
-    spectra: tuple[NDArray[np.float32], NDArray[np.float32]]  # cv2.dft complex [N_h, N_w, 2] per channel
+    spectra: tuple[NDArray[np.float32], NDArray[np.float32]]  # cv2.dft packed (CCS) [N_h, N_w] per channel
     size_px: tuple[int, int]  # (width, height) of the tile in analysis pixels
     analysis_from_tile: float  # analysis pixels per tile pixel
     coarse: DenseReference | None = None
@@ -116,9 +116,11 @@ def correlation_size(tile_size_px: tuple[int, int], config: DenseConfig) -> tupl
 
 
 def _spectrum(channel: NDArray[np.float32], size: tuple[int, int]) -> NDArray[np.float32]:
+    """The DFT of a zero-padded channel, in OpenCV's packed (CCS) format: a real spectrum's
+    symmetric half, [N_h, N_w] float32, which mulSpectrums and idft take directly."""
     padded = np.zeros((size[1], size[0]), np.float32)
     padded[: channel.shape[0], : channel.shape[1]] = channel
-    return cv2.dft(padded, flags=cv2.DFT_COMPLEX_OUTPUT)  # type: ignore[return-value]
+    return cv2.dft(padded)  # type: ignore[return-value]
 
 
 def dense_reference(tile_gray: NDArray[np.uint8], config: DenseConfig) -> DenseReference:
@@ -219,6 +221,7 @@ class DenseQuery:
         self.config = config
         self.hypothesis: tuple[float, float] | None = None  # (rotation offset rad, scale factor)
         self._frames: dict[tuple[bool, float, float], DenseFrame] = {}
+        self._scores: dict[tuple[int, float, float], float] = {}
 
     def _frame(self, reference: DenseReference, hypothesis: tuple[float, float], coarse: bool) -> DenseFrame:
         key = (coarse, *hypothesis)
@@ -233,11 +236,15 @@ class DenseQuery:
         return self._frames[key]
 
     def _score(self, references: Sequence[DenseReference], hypothesis: tuple[float, float]) -> float:
+        key = (id(references), *hypothesis)
+        if key in self._scores:
+            return self._scores[key]
         total = 0.0
         for reference in references:
             assert reference.coarse is not None
             found = correlate(self._frame(reference.coarse, hypothesis, True), reference.coarse, self.config)
             total += found.peak if found is not None else 0.0
+        self._scores[key] = total
         return total
 
     def choose_hypothesis(self, references: Sequence[DenseReference]) -> tuple[float, float]:
@@ -256,6 +263,7 @@ class DenseQuery:
         rotation = rotations[best_r] + _vertex(rotation_scores, best_r) * (rotations[1] - rotations[0])
         scale = scales[best_c] + _vertex(scale_scores, best_c) * (scales[1] - scales[0])
         self.hypothesis = (rotation, scale)
+        self._scores.clear()
         return self.hypothesis
 
     def match(self, reference: DenseReference) -> tuple[DenseMatch, DenseFrame] | None:

@@ -344,30 +344,46 @@ class XFeatBackend:
         model = XFeat(
             weights=None, top_k=config.max_keypoints, detection_threshold=config.xfeat_detection_threshold
         )
-        model.dev = torch.device("cpu")
-        model.net = model.net.to(model.dev)
+        from uasnav.vision.learned import device
+
+        model.dev = device(config.device)
         try:
             state = torch.load(str(weights), map_location="cpu", weights_only=True)
             model.net.load_state_dict(state, strict=True)
         except (RuntimeError, OSError, KeyError, pickle.UnpicklingError, EOFError) as error:
             raise VisionError(f"cannot load XFeat weights from {str(weights)!r}: {error}") from None
-        model.net.eval()
+        model.net = model.net.to(model.dev).eval()
         self._model = model
 
     def extract(self, image_gray: NDArray[np.uint8]) -> Features:
-        _check_gray(image_gray)
-        original = (image_gray.shape[1], image_gray.shape[0])
-        small = _prepared(image_gray, self.config)
-        used = (small.shape[1], small.shape[0])
-        with self._torch.inference_mode():
-            tensor = self._torch.from_numpy(np.ascontiguousarray(small)).float()[None, None]
-            out = self._model.detectAndCompute(tensor, top_k=self.config.max_keypoints)[0]
-        points = out["keypoints"].cpu().numpy().astype(np.float32).reshape(-1, 2)
-        descriptors = out["descriptors"].cpu().numpy().astype(np.float32)
-        scores = out["scores"].cpu().numpy().astype(np.float32)
-        if points.shape[0] == 0:
-            return Features.empty(original, "float", self.descriptor_dim)
-        return Features(_to_original_px(points, original, used), descriptors, scores, original, "float")
+        def run(tensor: Any) -> tuple[Any, Any, Any]:
+            out = self._model.detectAndCompute(tensor.to(self._model.dev), top_k=self.config.max_keypoints)[0]
+            return out["keypoints"], out["descriptors"], out["scores"]
+
+        # XFeat normalises the image itself: it takes grey levels 0..255.
+        return _learned_extract(self, image_gray, run, scale=1.0)
+
+
+def _learned_extract(backend: Any, image_gray: NDArray[np.uint8], run: Any, *, scale: float) -> Features:
+    """Features from a torch network ``run(tensor [1, 1, H, W]) -> (keypoints, descriptors, scores)``."""
+    _check_gray(image_gray)
+    original = (image_gray.shape[1], image_gray.shape[0])
+    small = _prepared(image_gray, backend.config)
+    used = (small.shape[1], small.shape[0])
+    torch = backend._torch
+    with torch.inference_mode():
+        tensor = torch.from_numpy(np.ascontiguousarray(small)).float()[None, None] * scale
+        keypoints, descriptors, scores = run(tensor)
+    points = keypoints.cpu().numpy().astype(np.float32).reshape(-1, 2)
+    if points.shape[0] == 0:
+        return Features.empty(original, "float", backend.descriptor_dim)
+    return Features(
+        _to_original_px(points, original, used),
+        descriptors.cpu().numpy().astype(np.float32),
+        scores.cpu().numpy().astype(np.float32).reshape(-1),
+        original,
+        "float",
+    )
 
 
 class AlikedBackend:
@@ -390,19 +406,12 @@ class AlikedBackend:
         self.descriptor_dim = 64 if config.aliked_model == "aliked-t16" else 128
 
     def extract(self, image_gray: NDArray[np.uint8]) -> Features:
-        _check_gray(image_gray)
-        original = (image_gray.shape[1], image_gray.shape[0])
-        small = _prepared(image_gray, self.config)
-        used = (small.shape[1], small.shape[0])
-        with self._torch.inference_mode():
-            tensor = self._torch.from_numpy(np.ascontiguousarray(small)).float()[None, None] / 255.0
+        def run(tensor: Any) -> tuple[Any, Any, Any]:
             out = self._model(tensor.to(self._device))[0]
-        points = out.keypoints.cpu().numpy().astype(np.float32).reshape(-1, 2)
-        if points.shape[0] == 0:
-            return Features.empty(original, "float", self.descriptor_dim)
-        descriptors = out.descriptors.cpu().numpy().astype(np.float32)
-        scores = out.keypoint_scores.cpu().numpy().astype(np.float32).reshape(-1)
-        return Features(_to_original_px(points, original, used), descriptors, scores, original, "float")
+            return out.keypoints, out.descriptors, out.keypoint_scores
+
+        # ALIKED's weights were trained on images in [0, 1].
+        return _learned_extract(self, image_gray, run, scale=1.0 / 255.0)
 
 
 def make_backend(config: FeatureConfig | str) -> FeatureBackend:

@@ -25,6 +25,9 @@ class MatchConfig(FrozenModel):
         description="lightglue: the learned matcher for ALIKED or XFeat descriptors (uasnav.vision.learned)",
     )
     lightglue_min_confidence: float = Field(default=0.1, gt=0.0, lt=1.0, description="LightGlue match filter")
+    device: Literal["cpu", "cuda", "auto"] = Field(
+        default="cpu", description="lightglue: where the network runs (auto: CUDA when available)"
+    )
     flann_checks: int = Field(default=32, ge=1, le=1024, description="FLANN leaves visited (speed/recall)")
     ratio: float = Field(default=0.9, gt=0.0, le=1.0, description="Lowe ratio; 1.0 disables the test")
     mutual: bool = True
@@ -58,6 +61,7 @@ def match_features(
             train.descriptors,
             train.image_size_px,
             min_confidence=config.lightglue_min_confidence,
+            device_name=config.device,
         )
     if config.algorithm == "brute-force" and query.kind != "binary":
         return _match_dense(query.descriptors, train.descriptors, config)

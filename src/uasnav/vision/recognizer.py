@@ -168,6 +168,24 @@ class RecognizerConfig(FrozenModel):
 _RANSAC_FRACTION = 4.0 / 640.0
 _GEOMETRY = GeometryConfig(reprojection_threshold_fraction=_RANSAC_FRACTION)
 
+_SIFT = RecognizerConfig(
+    features=FeatureConfig(
+        backend="sift",
+        max_keypoints=2000,
+        extraction_width_px=320,
+        preprocess="clahe",
+        clahe_clip_limit=3.0,
+        clahe_tiles=4,
+        despeckle_fraction=5.0 / 320.0,
+    ),
+    geometry=_GEOMETRY,
+    min_inliers=8,
+    # With compass and altimeter a chance fit must also agree in rotation (±20°) and scale
+    # (±10 %): 5 inliers are then the same evidence (docs/vision-benchmark.md, "priors").
+    min_inliers_with_priors=5,
+    stretch_contrast_to=40.0,
+)
+
 #: Named presets, chosen by measurement (docs/vision-benchmark.md). Image-space parameters are
 #: resolutions relative to the footprint (``extraction_width_px``) or fractions of it.
 PRESETS: dict[str, RecognizerConfig] = {
@@ -175,23 +193,7 @@ PRESETS: dict[str, RecognizerConfig] = {
     # equalised (CLAHE) frames with snowflakes removed, 2000 keypoints, 8 inliers:
     # docs/vision-benchmark.md, "Snow and local contrast" (all 27 snow-free conditions at 100 %,
     # 0 false accepts north-up). On 256 px real tiles it now extracts at 256 px, not 128.
-    "sift": RecognizerConfig(
-        features=FeatureConfig(
-            backend="sift",
-            max_keypoints=2000,
-            extraction_width_px=320,
-            preprocess="clahe",
-            clahe_clip_limit=3.0,
-            clahe_tiles=4,
-            despeckle_fraction=5.0 / 320.0,
-        ),
-        geometry=_GEOMETRY,
-        min_inliers=8,
-        # With compass and altimeter a chance fit must also agree in rotation (±20°) and scale
-        # (±10 %): 5 inliers are then the same evidence (docs/vision-benchmark.md, "priors").
-        min_inliers_with_priors=5,
-        stretch_contrast_to=40.0,
-    ),
+    "sift": _SIFT,
     # The previous default: half the latency, blind to snow (docs/vision-benchmark.md).
     "sift-fast": RecognizerConfig(
         features=FeatureConfig(backend="sift", max_keypoints=1000, extraction_width_px=320),
@@ -232,22 +234,7 @@ PRESETS: dict[str, RecognizerConfig] = {
     ),
     # Dense correlation of gradient-orientation fields with the compass and altimeter priors
     # (uasnav.vision.dense); without both priors it falls back to the `sift` preset's features.
-    "dense": RecognizerConfig(
-        method="dense",
-        features=FeatureConfig(
-            backend="sift",
-            max_keypoints=2000,
-            extraction_width_px=320,
-            preprocess="clahe",
-            clahe_clip_limit=3.0,
-            clahe_tiles=4,
-            despeckle_fraction=5.0 / 320.0,
-        ),
-        geometry=_GEOMETRY,
-        min_inliers=8,
-        min_inliers_with_priors=5,
-        stretch_contrast_to=40.0,
-    ),
+    "dense": _SIFT.replaced(method="dense"),
 }
 DEFAULT_PRESET = "dense"
 #: Frozen, so one shared default instance is safe.
