@@ -148,6 +148,11 @@ def issue12_variants() -> dict[str, RecognizerConfig]:
     for margin in (1.0, 1.1, 1.4):
         out[f"dense m{margin:g}"] = dense.replaced(dense_min_margin=margin)
     out["dense x0.04"] = dense.replaced(dense=base.replaced(peak_exclusion_fraction=0.04))
+    # The search around the priors: none (trust compass and altimeter exactly), 3 or 7 steps per axis.
+    out["dense exact"] = dense.replaced(dense=base.replaced(search_steps=1))
+    for steps in (3, 7):
+        out[f"dense n{steps}"] = dense.replaced(dense=base.replaced(search_steps=steps))
+    out["dense c96"] = dense.replaced(dense=base.replaced(coarse_width_px=96))
     return out
 
 

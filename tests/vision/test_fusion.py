@@ -110,8 +110,8 @@ def test_fused_decisions_beat_single_frames_with_injected_errors() -> None:
             fused_wrong += decision.landmark_id != truth
     n = len(trials)
     # Single frames: right about 62 % of the time (30 % refused, 8 % wrong). Fused: right in about
-    # 79 %, wrong in none; the rest are vehicles at a cell edge, where the fused probability is
-    # split between two cells and stays under the acceptance threshold.
-    assert fused_right / n > single_right / n + 0.12
+    # 90 %, wrong in 2 %; the rest are refused (a wrong answer among the last frames splits the
+    # belief between two places).
+    assert fused_right / n > single_right / n + 0.2
     assert single_wrong >= 8 and fused_wrong <= single_wrong / 4
-    assert fused_right / n > 0.75
+    assert fused_right / n > 0.85

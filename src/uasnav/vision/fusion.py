@@ -14,8 +14,9 @@ the frames can be linked by a motion model and fused by a histogram (point-mass)
   offset; its likelihood is a Gaussian around that position (``position_sigma_fraction`` of
   the spacing) mixed with a uniform part (``1 - hit_probability``): a wrong recognition then
   costs the other frames' evidence one factor, instead of overruling it;
-* **decide** — the landmark whose cell holds most probability; accepted when that
-  probability reaches ``accept_probability``.
+* **decide** — the most probable position (the belief's mean near its mode) and the landmark
+  whose cell holds it; accepted when ``accept_probability`` of the belief lies within
+  ``accept_radius_fraction`` of the spacing around it.
 
 Every length is a fraction of the grid spacing (principle 17), so the filter means the same on
 a 40 m grid and on a 533 m grid of real 5 m/px imagery. The functions are pure (belief in,
@@ -24,8 +25,8 @@ belief out); :class:`LandmarkFilter` holds one belief for a caller such as the n
 What the navigator feeds it, per processed frame: the time since the previous frame and the
 velocity over that interval (east, north in m/s: the commanded velocity, or the estimator's),
 and the frame's :class:`~uasnav.vision.records.Recognition` (or None when it was refused). It
-returns a :class:`FusedDecision`: the landmark the vehicle is over, its probability, whether it
-is accepted, and the position estimate (the belief's mean inside that cell) in ENU metres.
+returns a :class:`FusedDecision`: the landmark the vehicle is over, the probability of the
+position estimate, whether it is accepted, and the position (ENU metres) itself.
 """
 
 from __future__ import annotations
@@ -46,9 +47,9 @@ from uasnav.world.grid import LandmarkGrid
 class FusionConfig(FrozenModel):
     """The filter's noise model and decision threshold; lengths as fractions of the grid spacing."""
 
-    subdivisions: int = Field(default=8, ge=1, le=64, description="raster cells per grid spacing")
+    subdivisions: int = Field(default=16, ge=1, le=64, description="raster cells per grid spacing")
     position_sigma_fraction: float = Field(
-        default=0.06, gt=0.0, le=1.0, description="std of a recognised position, x the spacing"
+        default=0.02, gt=0.0, le=1.0, description="std of a recognised position, x the spacing"
     )
     hit_probability: float = Field(
         default=0.9, gt=0.0, lt=1.0, description="probability that an accepted recognition is right"
@@ -60,7 +61,13 @@ class FusionConfig(FrozenModel):
         default=0.2, ge=0.0, le=2.0, description="error of the velocity, x the displacement"
     )
     accept_probability: float = Field(
-        default=0.9, gt=0.0, le=1.0, description="cell probability at which the fused decision is accepted"
+        default=0.9,
+        gt=0.0,
+        le=1.0,
+        description="probability within accept_radius_fraction of the estimate at which it is accepted",
+    )
+    accept_radius_fraction: float = Field(
+        default=0.1, gt=0.0, le=1.0, description="how close the estimate must be, x the spacing"
     )
 
 
@@ -195,21 +202,28 @@ def update(belief: Belief, grid: LandmarkGrid, evidence: Evidence, config: Fusio
 
 
 def decide(belief: Belief, grid: LandmarkGrid, config: FusionConfig, frames: int = 0) -> FusedDecision:
-    """The landmark whose cell holds the most probability, and the mean position."""
-    cells = belief.cell_probabilities()
-    row, col = np.unravel_index(int(np.argmax(cells)), cells.shape)
-    probability = float(cells[row, col])
+    """Where the vehicle most probably is, how sure, and the landmark whose cell holds that place.
+
+    The estimate is the belief's mean in a window of ``accept_radius_fraction`` around its mode;
+    it is accepted when that window holds ``accept_probability``. The landmark follows from the
+    position (the nearest one), so a vehicle on a cell edge is not refused for being split
+    between two cells: the position, which is what the navigator steers by, is still known.
+    """
     k = belief.subdivisions
+    p = belief.probabilities
+    row, col = np.unravel_index(int(np.argmax(p)), p.shape)
+    radius = max(1, round(config.accept_radius_fraction * k))
+    r0, r1 = max(0, int(row) - radius), min(p.shape[0], int(row) + radius + 1)
+    c0, c1 = max(0, int(col) - radius), min(p.shape[1], int(col) + radius + 1)
+    window = p[r0:r1, c0:c1]
+    probability = float(window.sum())
     east0, north0 = _raster_origin(grid)
     step_e, step_n = _raster_step_m(grid, k)
-    # The position is the belief's mean inside the decided cell: a mean over the whole raster
-    # would be pulled towards the grid's centre by the uniform part of wrong-answer mass.
-    block = belief.probabilities[row * k : (row + 1) * k, col * k : (col + 1) * k]
-    mass = max(float(block.sum()), 1e-300)
-    east = east0 + step_e * (col * k + float((block.sum(axis=0) * np.arange(k)).sum()) / mass + 0.5)
-    north = north0 - step_n * (row * k + float((block.sum(axis=1) * np.arange(k)).sum()) / mass + 0.5)
+    mass = max(probability, 1e-300)
+    east = east0 + step_e * (c0 + float((window.sum(axis=0) * np.arange(c1 - c0)).sum()) / mass + 0.5)
+    north = north0 - step_n * (r0 + float((window.sum(axis=1) * np.arange(r1 - r0)).sum()) / mass + 0.5)
     return FusedDecision(
-        landmark_id=grid.landmark(int(row) * grid.cols + int(col)).id,
+        landmark_id=grid.nearest(east, north).id,
         probability=probability,
         accepted=probability >= config.accept_probability,
         position_en_m=(east, north),
