@@ -37,7 +37,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -116,6 +116,10 @@ class RecognizerConfig(FrozenModel):
     )
     dense_min_margin: float = Field(
         default=1.2, ge=1.0, description="method 'dense': the anchor's peak ratio over the best rival's"
+    )
+    dense_fallback: bool = Field(
+        default=True,
+        description="method 'dense': when the dense evidence decides nothing, verify by features too",
     )
     consistency_fraction: float = Field(
         default=25.0 / 640.0,
@@ -233,8 +237,12 @@ PRESETS: dict[str, RecognizerConfig] = {
         geometry=_GEOMETRY,
     ),
     # Dense correlation of gradient-orientation fields with the compass and altimeter priors
-    # (uasnav.vision.dense); without both priors it falls back to the `sift` preset's features.
+    # (uasnav.vision.dense); without both priors, or when the dense evidence decides nothing, the
+    # `sift` preset's features (docs/vision-benchmark.md, "Why dense is the default").
     "dense": _SIFT.replaced(method="dense"),
+    # The dense method alone (no features when it decides nothing): measured as `dense` in the
+    # tables of docs/vision-benchmark.md made before the fallback existed.
+    "dense-only": _SIFT.replaced(method="dense", dense_fallback=False),
 }
 DEFAULT_PRESET = "dense"
 #: Frozen, so one shared default instance is safe.
@@ -289,6 +297,8 @@ class PreparedFrame:
     size_px: tuple[int, int]
     heading_ned_rad: float | None
     gsd_m: float | None
+    #: The same frame prepared for features, once the dense method needed its fallback.
+    fallback: dict[str, PreparedFrame | None] = field(default_factory=dict, compare=False)
 
 
 def check_frame(frame_bgr: Any, config: FrameCheckConfig) -> tuple[NDArray[np.uint8] | None, str]:
@@ -530,6 +540,35 @@ class LandmarkRecognizer:
             prepared.dense.choose_hypothesis([r for r in references if r is not None])
         return tuple(self.match_prepared(prepared, lid) for lid in candidates)
 
+    def verify(
+        self, prepared: PreparedFrame, candidates: Sequence[str]
+    ) -> tuple[Recognition | None, str, tuple[MatchResult, ...]]:
+        """Match and decide; a ``dense`` recogniser whose dense evidence decides nothing tries its
+        features (``dense_fallback``), as the cascade ``dense>sift`` would, on the same frame."""
+        heading, gsd_m = prepared.heading_ned_rad, prepared.gsd_m
+        results = self.match_candidates(prepared, candidates)
+        recognition, reason = self.decide(results, heading_ned_rad=heading, gsd_m=gsd_m)
+        if recognition is not None or prepared.dense is None or not self.config.dense_fallback:
+            return recognition, reason, results
+        if "features" not in prepared.fallback:
+            features, features_from_live = self._features(prepared.dense.gray, prepared.heading_ned_rad)
+            enough = len(features) >= self.config.min_inliers
+            prepared.fallback["features"] = (
+                PreparedFrame(features, features_from_live, None, prepared.size_px, heading, gsd_m)
+                if enough
+                else None
+            )
+        fallback = prepared.fallback["features"]
+        if fallback is None:
+            return None, f"{reason}; features: too few", results
+        feature_results = self.match_candidates(fallback, candidates)
+        feature_recognition, feature_reason = self.decide(
+            feature_results, heading_ned_rad=heading, gsd_m=gsd_m
+        )
+        if feature_recognition is not None:
+            return feature_recognition, "", feature_results
+        return None, f"dense: {reason}; features: {feature_reason}", results
+
     def match_prepared(self, prepared: PreparedFrame, landmark_id: str) -> MatchResult:
         """Verify one candidate against a prepared frame."""
         if prepared.dense is not None:
@@ -654,8 +693,7 @@ class LandmarkRecognizer:
         extracted = time.perf_counter()
         if prepared is None:
             return Evaluation(None, reason, (), Timing(extracted - start, 0.0))
-        results = self.match_candidates(prepared, candidates)
-        recognition, reason = self.decide(results, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
+        recognition, reason, results = self.verify(prepared, candidates)
         return Evaluation(
             recognition, reason, results, Timing(extracted - start, time.perf_counter() - extracted)
         )

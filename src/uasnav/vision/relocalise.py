@@ -109,13 +109,15 @@ class Relocaliser:
             # The short list comes from features; the dense method verifies it.
             prepared, _ = self.recognizer.prepare(frame_bgr, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
             assert prepared is not None  # the frame passed the same check above
-            results = self.recognizer.match_candidates(prepared, shortlist)
+            recognition, reason, results = self.recognizer.verify(prepared, shortlist)
         else:
             results = tuple(
                 self.recognizer.match_one(features, lid, features_from_live=features_from_live)
                 for lid in shortlist
             )
-        recognition, reason = self.recognizer.decide(results, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m)
+            recognition, reason = self.recognizer.decide(
+                results, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m
+            )
         timing = Timing(extracted - start, time.perf_counter() - extracted)
         evaluation = Evaluation(recognition, reason, results, timing)
         return Relocalisation(

@@ -294,8 +294,7 @@ def score_sample(
             backend, sample.condition, sample.index, sample.landmark_id, "", False, False, False, False, "", False,
             math.nan, math.nan, extracted - start, 0.0, reason,
         )  # fmt: skip
-    results = recognizer.match_candidates(prepared, sample.candidates)
-    recognition, reason = recognizer.decide(results, heading_ned_rad=heading, gsd_m=gsd_m)
+    recognition, reason, results = recognizer.verify(prepared, sample.candidates)
     matched = time.perf_counter()
     decision_id = recognition.landmark_id if recognition is not None else ""
     by_matches = max(results, key=lambda r: r.num_matches if r.num_matches else r.evidence).landmark_id
@@ -311,8 +310,7 @@ def score_sample(
     # False accept: the same frame against the true landmark's neighbours only (it is not there).
     if prepared.dense is not None:
         prepared.dense.hypothesis = None  # chosen again on the false candidates alone
-    false_results = recognizer.match_candidates(prepared, sample.false_candidates)
-    false_recognition, _ = recognizer.decide(false_results, heading_ned_rad=heading, gsd_m=gsd_m)
+    false_recognition, _, _ = recognizer.verify(prepared, sample.false_candidates)
     false_accept = false_recognition is not None and not answer_is_right(
         false_recognition.landmark_id, sample, grid, tolerance_m
     )
@@ -428,8 +426,7 @@ def _score_transit(
         prepared, _ = recognizer.prepare(frame, heading_ned_rad=heading, gsd_m=gsd_m)
         recognition = None
         if prepared is not None:
-            results = recognizer.match_candidates(prepared, sample.candidates)
-            recognition, _ = recognizer.decide(results, heading_ned_rad=heading, gsd_m=gsd_m)
+            recognition, _, _ = recognizer.verify(prepared, sample.candidates)
         recognised += recognition is not None
         last_recognition = recognition
         decision = fused.step(transit.dt_s, transit.measured_velocity_en_m_s, recognition)
