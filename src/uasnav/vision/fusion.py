@@ -14,9 +14,10 @@ the frames can be linked by a motion model and fused by a histogram (point-mass)
   offset; its likelihood is a Gaussian around that position (``position_sigma_fraction`` of
   the spacing) mixed with a uniform part (``1 - hit_probability``): a wrong recognition then
   costs the other frames' evidence one factor, instead of overruling it;
-* **decide** — the most probable position (the belief's mean near its mode) and the landmark
-  whose cell holds it; accepted when ``accept_probability`` of the belief lies within
-  ``accept_radius_fraction`` of the spacing around it.
+* **decide** — the most probable position (the belief's mean near its mode, or the latest
+  recognition's position where the belief agrees with it: the raster is coarser than a
+  recognition) and the landmark whose cell holds it; accepted when ``accept_probability`` of the
+  belief lies within ``accept_radius_fraction`` of the spacing around it.
 
 Every length is a fraction of the grid spacing (principle 17), so the filter means the same on
 a 40 m grid and on a 533 m grid of real 5 m/px imagery. The functions are pure (belief in,
@@ -201,7 +202,13 @@ def update(belief: Belief, grid: LandmarkGrid, evidence: Evidence, config: Fusio
     return _normalised(belief.probabilities * likelihood, k)
 
 
-def decide(belief: Belief, grid: LandmarkGrid, config: FusionConfig, frames: int = 0) -> FusedDecision:
+def decide(
+    belief: Belief,
+    grid: LandmarkGrid,
+    config: FusionConfig,
+    frames: int = 0,
+    latest: Evidence | None = None,
+) -> FusedDecision:
     """Where the vehicle most probably is, how sure, and the landmark whose cell holds that place.
 
     The estimate is the belief's mean in a window of ``accept_radius_fraction`` around its mode;
@@ -222,6 +229,15 @@ def decide(belief: Belief, grid: LandmarkGrid, config: FusionConfig, frames: int
     mass = max(probability, 1e-300)
     east = east0 + step_e * (c0 + float((window.sum(axis=0) * np.arange(c1 - c0)).sum()) / mass + 0.5)
     north = north0 - step_n * (r0 + float((window.sum(axis=1) * np.arange(r1 - r0)).sum()) / mass + 0.5)
+    if latest is not None and latest.position_en_m is not None:
+        # The raster is coarse (1/subdivisions of a spacing); the latest recognition, when the belief
+        # agrees with it, is the finer position (a vehicle near a cell edge keeps its side).
+        d_east, d_north = latest.position_en_m[0] - east, latest.position_en_m[1] - north
+        if (
+            abs(d_east) <= config.accept_radius_fraction * grid.spacing_east_m
+            and abs(d_north) <= config.accept_radius_fraction * grid.spacing_north_m
+        ):
+            east, north = latest.position_en_m
     return FusedDecision(
         landmark_id=grid.nearest(east, north).id,
         probability=probability,
@@ -267,7 +283,7 @@ class LandmarkFilter:
             evidence = evidence_from_recognition(recognition, self.grid)
         self.belief = update(self.belief, self.grid, evidence, self.config)
         self.frames += 1
-        return decide(self.belief, self.grid, self.config, self.frames)
+        return decide(self.belief, self.grid, self.config, self.frames, evidence)
 
 
 __all__ = [
