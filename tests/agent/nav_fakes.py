@@ -10,14 +10,20 @@ library.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from uasnav.agent.navigator import Navigator, NavigatorConfig
+from uasnav.agent.safety import Geofence, SafetyLimits
+from uasnav.agent.vision_link import FrameFusion
 from uasnav.link.frame_source import CameraFrame
 from uasnav.link.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
 from uasnav.world.grid import Direction, Landmark, LandmarkGrid
+
+#: the navigator tests' grid: 3 x 3 landmarks, 40 m x 30 m apart
+GRID = LandmarkGrid(rows=3, cols=3, spacing_east_m=40.0, spacing_north_m=30.0)
 
 
 @dataclass
@@ -181,6 +187,11 @@ class FakeRecognition:
         return (self.best,)
 
 
+#: a wrong answer to inject: (the call number, the candidates or None for relocalisation) -> a
+#: recognition to return instead of the true one, or None to answer truly
+WrongAnswer = Callable[[int, Sequence[Landmark] | None], "FakeRecognition | None"]
+
+
 @dataclass
 class FakeRecognizer:
     camera: FakeCamera
@@ -190,6 +201,7 @@ class FakeRecognizer:
     blind_until_s: float = math.inf
     relocalise_works: bool = True
     noise_m: float = 0.2
+    wrong: WrongAnswer | None = None
     calls: int = 0
     candidate_counts: list[int] = field(default_factory=list)
 
@@ -221,12 +233,18 @@ class FakeRecognizer:
     def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> FakeRecognition | None:
         self.calls += 1
         self.candidate_counts.append(len(candidates))
+        injected = None if self.wrong is None else self.wrong(self.calls, candidates)
+        if injected is not None:
+            return injected
         if self._blind():
             return None
         return self._match(*self._truth(image_bgr), candidates)
 
     def relocalise(self, image_bgr: np.ndarray) -> FakeRecognition | None:
         self.calls += 1
+        injected = None if self.wrong is None else self.wrong(self.calls, None)
+        if injected is not None:
+            return injected
         if not self.relocalise_works:
             return None
         return self._match(*self._truth(image_bgr), self.grid.landmarks)
@@ -250,3 +268,50 @@ class OraclePolicy:
         if goal.col > current.col:
             return Direction.EAST
         return Direction.WEST
+
+
+def setup_navigator(
+    *,
+    start: str = "r2c0",
+    goal: str = "r0c2",
+    blank_after_s: float | None = None,
+    missing_after_s: float | None = None,
+    blind_after_s: float | None = None,
+    blind_until_s: float = math.inf,
+    relocalise_works: bool = True,
+    link_lost_at_s: float | None = None,
+    force: Direction | None = None,
+    noise_m: float = 0.2,
+    wrong: WrongAnswer | None = None,
+    fused: bool = False,
+    **config_changes: object,
+) -> tuple[Navigator, FakeVehicle]:
+    """A navigator over the fakes on :data:`GRID`, starting 3 m east and 2 m south of ``start``."""
+    vehicle = FakeVehicle(link_lost_at_s=link_lost_at_s)
+    start_lm = GRID.landmark(start)
+    vehicle.east_m, vehicle.north_m = start_lm.center_east_m + 3.0, start_lm.center_north_m - 2.0
+    camera = FakeCamera(vehicle, blank_after_s=blank_after_s, missing_after_s=missing_after_s)
+    recognizer = FakeRecognizer(
+        camera,
+        GRID,
+        blind_after_s=blind_after_s,
+        blind_until_s=blind_until_s,
+        relocalise_works=relocalise_works,
+        noise_m=noise_m,
+        wrong=wrong,
+    )
+    config = NavigatorConfig(start_id=start, goal_id=goal, altitude_m=30.0, **config_changes)  # type: ignore[arg-type]
+    safety = SafetyLimits(
+        geofence=Geofence.around_grid(GRID, 30.0), max_speed_m_s=8.0, max_altitude_m=120.0, min_altitude_m=5.0
+    )
+    navigator = Navigator(
+        config,
+        vehicle=vehicle,
+        frames=camera,
+        recognizer=recognizer,
+        policy=OraclePolicy(GRID, force=force),
+        grid=GRID,
+        safety=safety,
+        fusion=FrameFusion(GRID) if fused else None,
+    )
+    return navigator, vehicle

@@ -5,56 +5,12 @@ from __future__ import annotations
 import math
 
 import pytest
-from nav_fakes import FakeCamera, FakeRecognizer, FakeVehicle, OraclePolicy
+from nav_fakes import GRID
+from nav_fakes import setup_navigator as _setup
 
 from uasnav.agent.navigation_log import NavState
-from uasnav.agent.navigator import Navigator, NavigatorConfig, centring_velocity, is_blank
-from uasnav.agent.safety import Geofence, SafetyLimits
-from uasnav.world.grid import Direction, LandmarkGrid
-
-GRID = LandmarkGrid(rows=3, cols=3, spacing_east_m=40.0, spacing_north_m=30.0)
-
-
-def _setup(
-    *,
-    start: str = "r2c0",
-    goal: str = "r0c2",
-    blank_after_s: float | None = None,
-    missing_after_s: float | None = None,
-    blind_after_s: float | None = None,
-    blind_until_s: float = math.inf,
-    relocalise_works: bool = True,
-    link_lost_at_s: float | None = None,
-    force: Direction | None = None,
-    noise_m: float = 0.2,
-    **config_changes: object,
-) -> tuple[Navigator, FakeVehicle]:
-    vehicle = FakeVehicle(link_lost_at_s=link_lost_at_s)
-    start_lm = GRID.landmark(start)
-    vehicle.east_m, vehicle.north_m = start_lm.center_east_m + 3.0, start_lm.center_north_m - 2.0
-    camera = FakeCamera(vehicle, blank_after_s=blank_after_s, missing_after_s=missing_after_s)
-    recognizer = FakeRecognizer(
-        camera,
-        GRID,
-        blind_after_s=blind_after_s,
-        blind_until_s=blind_until_s,
-        relocalise_works=relocalise_works,
-        noise_m=noise_m,
-    )
-    config = NavigatorConfig(start_id=start, goal_id=goal, altitude_m=30.0, **config_changes)  # type: ignore[arg-type]
-    safety = SafetyLimits(
-        geofence=Geofence.around_grid(GRID, 30.0), max_speed_m_s=8.0, max_altitude_m=120.0, min_altitude_m=5.0
-    )
-    navigator = Navigator(
-        config,
-        vehicle=vehicle,
-        frames=camera,
-        recognizer=recognizer,
-        policy=OraclePolicy(GRID, force=force),
-        grid=GRID,
-        safety=safety,
-    )
-    return navigator, vehicle
+from uasnav.agent.navigator import centring_velocity, is_blank
+from uasnav.world.grid import Direction
 
 
 def test_reaches_the_goal_along_the_optimal_path_and_lands_centred() -> None:

@@ -1,4 +1,4 @@
-"""Arrival from offset sequences, and global relocalisation over all landmarks."""
+"""Global relocalisation over all landmarks (the one arrival rule is uasnav.agent.arrival)."""
 
 from __future__ import annotations
 
@@ -6,51 +6,8 @@ import numpy as np
 import pytest
 from vision_synthetic import TILE_GSD_M, SmallWorld, draw_scene
 
-from uasnav.errors import VisionError
-from uasnav.vision.arrival import ArrivalConfig, ArrivalDetector
 from uasnav.vision.recognizer import PRESETS, LandmarkRecognizer
 from uasnav.vision.relocalise import Relocaliser
-
-
-def _fly_past(detector: ArrivalDetector, closest_m: float, speed_m: float = 0.5) -> int | None:
-    """Offsets of a straight pass with the given closest approach; index where arrival fired."""
-    for index, east in enumerate(np.arange(-12.0, 12.0 + 1e-9, speed_m)):
-        if detector.update(float(east), closest_m).arrived:
-            return index
-    return None
-
-
-def test_minimum_rule_fires_just_after_the_closest_point() -> None:
-    detector = ArrivalDetector(ArrivalConfig(rule="minimum", rise_m=0.75))
-    fired = _fly_past(detector, closest_m=3.0)
-    # Closest point at east 0 (index 24); the offset grows past min + 0.75 m a few samples later.
-    assert fired is not None and 24 < fired <= 30
-    assert detector.update(0.0, 0.0).arrived  # latched
-
-
-def test_minimum_far_away_is_not_arrival() -> None:
-    detector = ArrivalDetector(ArrivalConfig(rule="minimum", capture_m=8.0))
-    assert _fly_past(detector, closest_m=10.0) is None
-
-
-def test_radius_rule() -> None:
-    detector = ArrivalDetector(ArrivalConfig(rule="radius", radius_m=1.0))
-    assert _fly_past(detector, closest_m=3.0) is None
-    detector.reset()
-    fired = _fly_past(detector, closest_m=0.5)
-    assert fired is not None and fired <= 24
-
-
-def test_missed_frames_reset_the_track() -> None:
-    detector = ArrivalDetector(ArrivalConfig(rule="minimum", max_missed=3))
-    for east in (-3.0, -1.0, 0.0):
-        detector.update(east, 1.0)
-    for _ in range(3):
-        detector.update(None)
-    # The earlier minimum is forgotten: a far offset after the gap is not a "rise past it".
-    assert not detector.update(5.0, 1.0).arrived
-    with pytest.raises(VisionError):
-        detector.update(float("nan"), 0.0)
 
 
 @pytest.fixture(scope="module")

@@ -85,6 +85,9 @@ class PositionEstimator:
         self.last_fix_s = -math.inf
         #: metres flown (by dead reckoning) since the last fix
         self.travel_since_fix_m = 0.0
+        #: (east, north) metres flown since the start by dead reckoning, fixes or not: what links
+        #: consecutive frames for the evidence filter
+        self.odometry_en_m = (0.0, 0.0)
 
     def start(self, now_s: float) -> None:
         """Dead reckoning starts now (velocity control has just begun, at zero velocity)."""
@@ -92,11 +95,27 @@ class PositionEstimator:
 
     def advance(self, now_s: float) -> None:
         """Dead-reckon the estimate with the command that was active until ``now_s``."""
-        dt_s = max(0.0, now_s - self.command_time_s)
+        dt_s = self._integrate(now_s)
         self.travel_since_fix_m += self.command.horizontal_speed_m_s * dt_s
         if self.estimate is not None:
             self.estimate = self.estimate.advanced(self.command, dt_s)
         self.command_time_s = now_s
+
+    def _integrate(self, now_s: float) -> float:
+        """Add the active command's displacement up to ``now_s`` to the odometry; the interval (s)."""
+        dt_s = max(0.0, now_s - self.command_time_s)
+        east, north = self.odometry_en_m
+        self.odometry_en_m = (east + self.command.east_m_s * dt_s, north + self.command.north_m_s * dt_s)
+        return dt_s
+
+    def odometry_at(self, now_s: float, frame_age_s: float | None = None) -> tuple[float, float]:
+        """The odometry at a frame's moment: up to ``now_s``, less ``frame_age_s`` of the active command."""
+        age_s = min(max(0.0, frame_age_s or 0.0), MAX_FIX_AGE_S)
+        dt_s = max(0.0, now_s - self.command_time_s) - age_s
+        return (
+            self.odometry_en_m[0] + self.command.east_m_s * dt_s,
+            self.odometry_en_m[1] + self.command.north_m_s * dt_s,
+        )
 
     def command_sent(self, command: VelocityCommand, now_s: float) -> None:
         """``command`` is flown from ``now_s`` on (call :meth:`advance` first)."""
@@ -106,6 +125,17 @@ class PositionEstimator:
     def reset_travel(self) -> None:
         """A new leg starts: the lost budget counts from here."""
         self.travel_since_fix_m = 0.0
+
+    @staticmethod
+    def tilt_corrected(
+        offset_east_m: float, offset_north_m: float, attitude: Telemetry
+    ) -> tuple[float, float]:
+        """The vehicle's offset from a match's image-centre offset, with the frame's attitude."""
+        # The match locates the image centre; the tilt of the body-fixed camera moves it.
+        axis_east, axis_north = optical_axis_ground_offset_m(
+            attitude.roll_rad, attitude.pitch_rad, attitude.yaw_ned_rad, attitude.altitude_m
+        )
+        return offset_east_m - axis_east, offset_north_m - axis_north
 
     def fix(
         self,
@@ -125,12 +155,7 @@ class PositionEstimator:
         """
         if not (math.isfinite(offset_east_m) and math.isfinite(offset_north_m)):
             return offset_east_m, offset_north_m
-        # The match locates the image centre; the tilt of the body-fixed camera moves it.
-        axis_east, axis_north = optical_axis_ground_offset_m(
-            attitude.roll_rad, attitude.pitch_rad, attitude.yaw_ned_rad, attitude.altitude_m
-        )
-        offset_east_m -= axis_east
-        offset_north_m -= axis_north
+        offset_east_m, offset_north_m = self.tilt_corrected(offset_east_m, offset_north_m, attitude)
         estimate = PositionEstimate(
             landmark.center_east_m + offset_east_m,
             landmark.center_north_m + offset_north_m,
@@ -143,6 +168,7 @@ class PositionEstimator:
         self.estimate = estimate
         self.travel_since_fix_m = 0.0
         self.last_fix_s = now_s
+        self._integrate(now_s)
         self.command_time_s = now_s  # dead reckoning restarts from this fix
         return offset_east_m, offset_north_m
 

@@ -76,6 +76,11 @@ class RecognitionRecord:
     #: the vehicle position this fix implies (ENU m, tilt-corrected); NaN when it gave none
     estimate_east_m: float = math.nan
     estimate_north_m: float = math.nan
+    #: whether the navigator acted on it (a fix): recognised, and agreeing with the fused evidence
+    used: bool = False
+    #: the evidence filter after this frame (None / NaN without fusion)
+    fused_landmark_id: str | None = None
+    fused_probability: float = math.nan
 
 
 @dataclass
@@ -88,6 +93,8 @@ class NavigationLog:
     frames_processed: int = 0
     blank_frames: int = 0
     relocalisations: int = 0
+    #: recognised frames the navigator did not act on because the fused evidence outvoted them
+    fusion_rejections: int = 0
 
 
 @dataclass(frozen=True)

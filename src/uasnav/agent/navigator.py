@@ -21,6 +21,14 @@ Rules the implementation keeps:
   (:class:`~uasnav.agent.estimator.PositionEstimator`) is a recognised landmark plus the match's
   centre offset, dead-reckoned with the commanded velocity between fixes; it feeds the geofence,
   the lost test and the arrival rule (:class:`~uasnav.agent.arrival.ArrivalRule`).
+* **Decisions rest on the evidence of several frames** when the navigator has an evidence
+  fusion (:class:`~uasnav.agent.sighting.EvidenceFusion`, a Bayes filter over the grid stepped
+  with every frame and the commanded velocity between frames): a frame's sighting gives a fix
+  only when it agrees with the fused belief, so a wrong recognition (an outlier against the
+  frames before it) neither moves the estimate nor decides an arrival, a capture or a
+  relocalisation. Agreement costs no frame when the belief is right (the fix is the frame's own),
+  and two or three consistent frames overturn a belief that is wrong. Without a fusion every
+  recognised frame is a fix (per-frame decisions).
 * North heading (``yaw_ned_rad = 0``) and the mission altitude are held throughout.
 * Time comes from the vehicle (:meth:`Vehicle.now_s`/:meth:`Vehicle.wait`), so a lockstep run is
   deterministic and a real run is paced by the wall clock.
@@ -30,7 +38,6 @@ What it needs from recognition and the policy is declared in :mod:`uasnav.agent.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time
@@ -53,7 +60,7 @@ from uasnav.agent.navigation_log import (
     TransitionRecord,
 )
 from uasnav.agent.safety import SafetyLimits, limit_command
-from uasnav.agent.sighting import DirectionPolicy, Sighting, SightingRecognizer
+from uasnav.agent.sighting import DirectionPolicy, EvidenceFusion, FusedPosition, Sighting, SightingRecognizer
 from uasnav.errors import LinkError
 from uasnav.link.frame_source import CameraFrame, FrameSource
 from uasnav.link.vehicle import FlightMode, Telemetry, Vehicle, VelocityCommand
@@ -126,6 +133,9 @@ class NavigatorConfig:
     #: heartbeats may pause on a loaded machine; the link counts as lost after this long
     link_loss_grace_s: float = 3.0
     landing_timeout_s: float = 180.0
+    #: the evidence filter starts afresh after a longer gap between processed frames (a stalled
+    #: stream, a blind hold): its motion noise is per frame, not per second
+    fusion_max_gap_s: float = 2.0
 
 
 class _AbortError(Exception):
@@ -168,6 +178,7 @@ class Navigator:
         directions: tuple[Direction, ...] = CARDINAL_DIRECTIONS,
         stop_requested: StopRequest | None = None,
         observer: NavigationObserver | None = None,
+        fusion: EvidenceFusion | None = None,
     ) -> None:
         self.config = config
         self.vehicle = vehicle
@@ -179,6 +190,10 @@ class Navigator:
         self.directions = directions
         self._stop_requested = stop_requested
         self._observer = observer
+        self.fusion = fusion
+        #: the frame the filter last stepped with: (sequence, timestamp, odometry at its moment)
+        self._fused_frame: tuple[int, float, tuple[float, float]] | None = None
+        self._last_fused: FusedPosition | None = None
         self.state = NavState.IDLE
         self.log = NavigationLog()
         self.start = grid.landmark(config.start_id)
@@ -286,34 +301,65 @@ class Navigator:
             return self.vehicle.telemetry_at(frame.vehicle_time_s, on_vehicle_clock=True)
         return self.vehicle.telemetry_at(frame.timestamp_s)
 
-    def _fix(self, sighting: Sighting, frame: CameraFrame | None = None) -> tuple[Landmark, float, float]:
-        """Position fix from a recognition: (landmark, vehicle offset east, north) in metres."""
-        landmark = self.grid.landmark(sighting.landmark_id)
+    def _frame_position(self, sighting: Sighting, frame: CameraFrame) -> tuple[float, float] | None:
+        """Where ``sighting`` places the vehicle at the frame's moment (ENU m, tilt-corrected), or None."""
         offset_east = float(sighting.best.offset_east_m)
         offset_north = float(sighting.best.offset_north_m)
         if not (math.isfinite(offset_east) and math.isfinite(offset_north)):
-            return landmark, offset_east, offset_north
+            return None
+        landmark = self.grid.landmark(sighting.best.landmark_id)
+        offset_east, offset_north = self.estimator.tilt_corrected(
+            offset_east, offset_north, self._telemetry_of(frame)
+        )
+        return landmark.center_east_m + offset_east, landmark.center_north_m + offset_north
+
+    def _fix(self, sighting: Sighting, frame: CameraFrame) -> None:
+        """The position fix from a sighting the navigator acts on (aged to now by the frame's age)."""
         now = self.vehicle.now_s()
-        offset_east, offset_north = self.estimator.fix(
-            landmark,
-            offset_east,
-            offset_north,
+        self.estimator.fix(
+            self.grid.landmark(sighting.best.landmark_id),
+            float(sighting.best.offset_east_m),
+            float(sighting.best.offset_north_m),
             self._telemetry_of(frame),
-            frame_age_s=None if frame is None else now - frame.timestamp_s,
+            frame_age_s=now - frame.timestamp_s,
             now_s=now,
         )
-        estimate = self.estimator.estimate
-        records = self.log.recognitions
-        if (
-            estimate is not None
-            and frame is not None
-            and records
-            and records[-1].frame_sequence == frame.sequence
-        ):
-            records[-1] = dataclasses.replace(
-                records[-1], estimate_east_m=estimate.east_m, estimate_north_m=estimate.north_m
-            )
-        return landmark, offset_east, offset_north
+
+    def _fuse(self, frame: CameraFrame, position_en_m: tuple[float, float] | None, landmark_id: str) -> bool:
+        """Step the evidence filter with this frame; whether a frame's position may give a fix.
+
+        Without a fusion, any position may. With one, the position must agree with the belief
+        the frames so far built (and the belief be accepted); a position outside the filter's
+        area (beyond the grid's outer cells) cannot be judged and is taken as it is.
+        """
+        fusion = self.fusion
+        if fusion is None:
+            return position_en_m is not None
+        now = self.vehicle.now_s()
+        odometry = self.estimator.odometry_at(now, now - frame.timestamp_s)
+        previous = self._fused_frame
+        if previous is not None and previous[0] == frame.sequence and self._last_fused is not None:
+            fused = self._last_fused  # the same frame again: its evidence is in the belief already
+        else:
+            dt_s = 0.0 if previous is None else frame.timestamp_s - previous[1]
+            if previous is None or not 0.0 <= dt_s <= self.config.fusion_max_gap_s:
+                fusion.reset()
+                dt_s = 0.0
+            velocity = (0.0, 0.0)
+            if previous is not None and dt_s > 0.0:
+                velocity = ((odometry[0] - previous[2][0]) / dt_s, (odometry[1] - previous[2][1]) / dt_s)
+            outside = position_en_m is not None and not fusion.covers(position_en_m)
+            fused = fusion.step(dt_s, velocity, None if outside else position_en_m, landmark_id)
+            self._fused_frame = (frame.sequence, frame.timestamp_s, odometry)
+            self._last_fused = fused
+            if outside:
+                return True
+        if position_en_m is None:
+            return False
+        agrees = bool(fused.accepted and fused.evidence_agrees)
+        if not agrees:
+            self.log.fusion_rejections += 1
+        return agrees
 
     # --- the loop ------------------------------------------------------------------------------
 
@@ -422,15 +468,29 @@ class Navigator:
 
     # --- per-state handlers ----------------------------------------------------------------------
 
-    def _recognise(self, frame: CameraFrame, candidates: Sequence[Landmark]) -> Sighting | None:
-        started = time.perf_counter()
-        sighting = self.recognizer.recognise(frame.image_bgr, candidates)
-        self._record(frame, sighting, time.perf_counter() - started, "candidates")
-        if sighting is not None and sighting.confidence < self.config.min_confidence:
-            return None
-        return sighting
+    def _recognise(self, frame: CameraFrame, candidates: Sequence[Landmark] | None) -> Sighting | None:
+        """Recognise ``frame`` against ``candidates`` (None: global relocalisation), fuse it, fix.
 
-    def _record(self, frame: CameraFrame, sighting: Sighting | None, latency_s: float, kind: str) -> None:
+        Returns the sighting the navigator acts on, the estimate already fixed from it; None
+        when the frame was not recognised, is below ``min_confidence``, gave no position, or was
+        outvoted by the fused evidence of the frames before it.
+        """
+        started = time.perf_counter()
+        if candidates is None:
+            sighting = self.recognizer.relocalise(frame.image_bgr)
+        else:
+            sighting = self.recognizer.recognise(frame.image_bgr, candidates)
+        latency_s = time.perf_counter() - started
+        usable = (
+            sighting if sighting is not None and sighting.confidence >= self.config.min_confidence else None
+        )
+        position = None if usable is None else self._frame_position(usable, frame)
+        acted = self._fuse(frame, position, "" if usable is None else usable.best.landmark_id)
+        fused = self._last_fused if self.fusion is not None else None
+        estimate = None
+        if acted and usable is not None:
+            self._fix(usable, frame)
+            estimate = self.estimator.estimate
         self.log.recognitions.append(
             RecognitionRecord(
                 time_s=self.vehicle.now_s(),
@@ -441,9 +501,15 @@ class Navigator:
                 confidence=0.0 if sighting is None else float(sighting.confidence),
                 latency_s=latency_s,
                 state=self.state.value,
-                kind=kind,
+                kind="global" if candidates is None else "candidates",
+                estimate_east_m=math.nan if estimate is None else estimate.east_m,
+                estimate_north_m=math.nan if estimate is None else estimate.north_m,
+                used=acted and usable is not None,
+                fused_landmark_id=None if fused is None else fused.landmark_id,
+                fused_probability=math.nan if fused is None else float(fused.probability),
             )
         )
+        return usable if acted else None
 
     def _candidates(self) -> list[Landmark]:
         # The paper's candidates are the 4 neighbours; the current landmark is added so that a
@@ -470,7 +536,7 @@ class Navigator:
             frame, [self.start, *self.grid.neighbours(self.start, self.directions).values()]
         )
         if sighting is not None:
-            landmark, _, _ = self._fix(sighting, frame)
+            landmark = self.grid.landmark(sighting.landmark_id)
             self.current = self.start
             self.target = self.start
             self._transition(
@@ -532,7 +598,7 @@ class Navigator:
                 )
             # Otherwise keep the transit command decided at the last recognised frame.
             return
-        landmark, _, _ = self._fix(sighting, frame)
+        landmark = self.grid.landmark(sighting.landmark_id)
         if self.estimate is None:
             return
         to_target_east = self.estimate.east_m - self.target.center_east_m
@@ -567,7 +633,6 @@ class Navigator:
                     f"{self.target.id} not recognised for {self.config.centring_lost_s:.0f} s while centring",
                 )
             return
-        self._fix(sighting, frame)
         if self.estimate is None:
             self._stop(frame)
             return
@@ -630,15 +695,10 @@ class Navigator:
         # one (the same decision as in flight); retrieval over all landmarks is the fallback,
         # on every other frame, for a vehicle whose estimate is wrong or missing.
         local = self._local_candidates()
-        sighting = None
-        if local and self._frames_in_state % 2 == 1:
-            sighting = self._recognise(frame, local)
-        else:
-            started = time.perf_counter()
-            sighting = self.recognizer.relocalise(frame.image_bgr)
-            self._record(frame, sighting, time.perf_counter() - started, "global")
-        if sighting is not None and sighting.confidence >= self.config.min_confidence:
-            landmark, _, _ = self._fix(sighting, frame)
+        sighting = self._recognise(frame, local if local and self._frames_in_state % 2 == 1 else None)
+        if sighting is not None and self.estimate is not None:
+            # The landmark nearest the fix, not the tile that matched (tiles overlap their neighbours').
+            landmark = self.grid.nearest(self.estimate.east_m, self.estimate.north_m)
             self.current = landmark
             self.target = landmark
             self._transition(NavState.CENTERING, f"relocalised over {landmark.id}; centre, then resume")

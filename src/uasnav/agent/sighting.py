@@ -3,8 +3,11 @@
 A **sighting** is one decision about one frame: which landmark the vehicle is over, where it is
 relative to that landmark's centre (metres east and north), how sure the decision is, and the
 evidence per candidate. :class:`uasnav.vision.records.Recognition` fits it as it is; so does a
-fused decision over several frames or recognisers, which is how an evidence filter plugs in
-between the recognizer and the navigator without the navigator changing.
+fused decision over several frames or recognisers.
+
+An **evidence fusion** (:class:`EvidenceFusion`) is the filter the navigator steps with every
+frame: it links the frames by the vehicle's velocity and tells the navigator whether a frame's
+sighting agrees with the evidence of the frames before it (an outlier does not).
 
 A **sighting recognizer** answers for a frame against candidate landmarks (``recognise``) or
 against all of them (``relocalise``); :class:`~uasnav.agent.vision_link.VisionRecognizer`
@@ -75,10 +78,63 @@ class SightingRecognizer(Protocol):
     def relocalise(self, image_bgr: np.ndarray) -> Sighting | None: ...
 
 
+class FusedPosition(Protocol):
+    """The evidence filter's decision after a frame (``uasnav.vision.fusion.FusedDecision`` fits).
+
+    ``position_en_m`` is where the belief places the vehicle (ENU metres) and ``landmark_id`` the
+    landmark whose cell holds it; ``accepted`` whether the belief is concentrated enough there;
+    ``evidence_agrees`` whether the frame's own position lies where the belief is (None: the frame
+    gave none).
+    """
+
+    @property
+    def landmark_id(self) -> str: ...
+
+    @property
+    def probability(self) -> float: ...
+
+    @property
+    def accepted(self) -> bool: ...
+
+    @property
+    def position_en_m(self) -> tuple[float, float]: ...
+
+    @property
+    def evidence_agrees(self) -> bool | None: ...
+
+
+class EvidenceFusion(Protocol):
+    """Landmark evidence fused over consecutive frames (:class:`~uasnav.agent.vision_link.FrameFusion`).
+
+    ``step`` per processed frame: ``dt_s`` since the previous one, the velocity over it (east,
+    north m/s: commanded or estimated) and the position the frame's sighting implies (None: not
+    recognised). ``covers`` tells whether a position lies where the filter can judge it.
+    """
+
+    def reset(self) -> None: ...
+
+    def covers(self, position_en_m: tuple[float, float]) -> bool: ...
+
+    def step(
+        self,
+        dt_s: float,
+        velocity_en_m_s: tuple[float, float],
+        position_en_m: tuple[float, float] | None,
+        landmark_id: str = "",
+    ) -> FusedPosition: ...
+
+
 class DirectionPolicy(Protocol):
     """The next move on the landmark grid (``uasnav.agent.policy.Policy`` fits)."""
 
     def act(self, landmark_index: int, goal_index: int) -> Direction: ...
 
 
-__all__ = ["CandidateMatch", "DirectionPolicy", "Sighting", "SightingRecognizer"]
+__all__ = [
+    "CandidateMatch",
+    "DirectionPolicy",
+    "EvidenceFusion",
+    "FusedPosition",
+    "Sighting",
+    "SightingRecognizer",
+]

@@ -3,6 +3,7 @@
 The navigator asks with grid landmarks; the recogniser works with landmark ids and wants the
 vehicle heading (from telemetry: a compass heading is attitude, not position) to de-rotate
 frames. Global relocalisation uses the vision package's retrieval index over all landmarks.
+:class:`FrameFusion` gives the navigator the vision package's evidence filter.
 """
 
 from __future__ import annotations
@@ -13,9 +14,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from uasnav.world.grid import Landmark
+from uasnav.world.grid import Landmark, LandmarkGrid
 
 if TYPE_CHECKING:
+    from uasnav.vision.fusion import FusedDecision
     from uasnav.vision.records import Recognition
 
 
@@ -78,6 +80,44 @@ class VisionRecognizer:
         return None
 
 
+class FrameFusion:
+    """The navigator's :class:`~uasnav.agent.sighting.EvidenceFusion` over
+    :class:`uasnav.vision.fusion.LandmarkFilter` (a Bayes filter over the grid's area)."""
+
+    def __init__(self, grid: LandmarkGrid, config: Any = None) -> None:
+        from uasnav.vision.fusion import LandmarkFilter
+
+        self.filter = LandmarkFilter(grid, config)
+        self.grid = grid
+
+    @property
+    def config(self) -> Any:
+        return self.filter.config
+
+    def reset(self) -> None:
+        self.filter.reset()
+
+    def covers(self, position_en_m: tuple[float, float]) -> bool:
+        """Inside the grid's outer cell edges (the filter's raster)."""
+        width_m, height_m = self.grid.extent_m
+        return (
+            abs(position_en_m[0] - self.grid.center_east_m) < width_m / 2.0
+            and abs(position_en_m[1] - self.grid.center_north_m) < height_m / 2.0
+        )
+
+    def step(
+        self,
+        dt_s: float,
+        velocity_en_m_s: tuple[float, float],
+        position_en_m: tuple[float, float] | None,
+        landmark_id: str = "",
+    ) -> FusedDecision:
+        from uasnav.vision.fusion import Evidence
+
+        evidence = Evidence(position_en_m, landmark_id) if position_en_m is not None else Evidence.none()
+        return self.filter.step(dt_s, velocity_en_m_s, evidence=evidence)
+
+
 def build_recognizer(
     world: Any,
     preset: str,
@@ -101,4 +141,4 @@ def build_recognizer(
     )
 
 
-__all__ = ["VisionRecognizer", "build_recognizer"]
+__all__ = ["FrameFusion", "VisionRecognizer", "build_recognizer"]

@@ -6,6 +6,10 @@ Shared by every backend (lockstep, SITL, a real drone): the navigator is assembl
   for (world, goal), trained on the fly (the paper's fixed-goal preset) when absent and allowed.
 * **Recognizer**: the mission's vision preset, fed the vehicle's compass heading and, with the
   camera's field of view, each frame's ground sample distance from the altitude.
+* **Evidence fusion** (``vision.fusion``, on by default): the Bayes filter over the grid whose
+  belief the navigator's landmark decisions rest on; off, each frame decides alone.
+* **Threads**: :func:`agent_threads` sets the recogniser's libraries to the measured counts in
+  the process that runs the navigator (every backend runs it in the mission's own process).
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from uasnav.agent.navigation_log import AgentFailsafe
 from uasnav.agent.navigator import NavigationObserver, Navigator, NavigatorConfig, StopRequest
 from uasnav.agent.safety import Geofence, SafetyLimits
 from uasnav.agent.sighting import DirectionPolicy
-from uasnav.agent.vision_link import VisionRecognizer
+from uasnav.agent.vision_link import FrameFusion, VisionRecognizer
 from uasnav.errors import CheckpointError
 from uasnav.link.frame_source import FrameSource
 from uasnav.link.vehicle import Vehicle
@@ -140,6 +144,29 @@ def mission_recognizer(plan: MissionPlan, vehicle: Vehicle) -> VisionRecognizer:
     )
 
 
+def mission_fusion(plan: MissionPlan) -> FrameFusion | None:
+    """The evidence filter the navigator decides on (None: ``vision.fusion`` is off)."""
+    return FrameFusion(plan.grid) if plan.spec.vision.fusion else None
+
+
+def fusion_settings(navigator: Navigator) -> dict[str, Any]:
+    """What ``result.json`` records of the navigator's evidence fusion (on or off, its settings)."""
+    fusion = navigator.fusion
+    config = getattr(fusion, "config", None)
+    return {
+        "enabled": fusion is not None,
+        "config": None if config is None else config.model_dump(mode="json"),
+        "max_gap_s": navigator.config.fusion_max_gap_s,
+    }
+
+
+def agent_threads() -> dict[str, Any]:
+    """Set torch / OpenCV / BLAS threads for the recogniser in this process; the counts in force."""
+    from uasnav.vision.threads import configure_agent_threads
+
+    return configure_agent_threads()
+
+
 def mission_navigator(
     plan: MissionPlan,
     policy: DirectionPolicy,
@@ -163,6 +190,7 @@ def mission_navigator(
         directions=plan.directions,
         stop_requested=stop_requested,
         observer=observer,
+        fusion=mission_fusion(plan),
     )
 
 
@@ -176,7 +204,10 @@ def safety_limits(spec: MissionSpec, grid: LandmarkGrid) -> SafetyLimits:
 
 
 __all__ = [
+    "agent_threads",
     "build_policy",
+    "fusion_settings",
+    "mission_fusion",
     "mission_navigator",
     "mission_recognizer",
     "navigator_config",

@@ -42,7 +42,13 @@ from uasnav.agent.navigation_log import NavigationOutcome
 from uasnav.agent.navigator import Navigator
 from uasnav.errors import ConfigError, MissionError, UasnavError
 from uasnav.link.vehicle import Telemetry
-from uasnav.missions.agent_setup import build_policy, mission_navigator, mission_recognizer
+from uasnav.missions.agent_setup import (
+    agent_threads,
+    build_policy,
+    fusion_settings,
+    mission_navigator,
+    mission_recognizer,
+)
 from uasnav.missions.backend import BackendMode, MissionBackend
 from uasnav.missions.instruments import FlightRecorder, MissionFrames, Progress, TrackSample
 from uasnav.missions.plan import MissionPlan, resolve_plan
@@ -181,6 +187,7 @@ def _fly(
             flight.truth_path = link.ground_truth_path
             flight.has_truth_source = link.ground_truth_path is not None
             try:
+                result.extra["threads"] = agent_threads()
                 recognizer = mission_recognizer(plan, link.vehicle)
                 backend.preflight(recognizer)
                 frames = MissionFrames(
@@ -204,6 +211,7 @@ def _fly(
                     stop_requested=backend.stop_requested,
                     observer=flight.recorder,
                 )
+                result.extra["fusion"] = fusion_settings(flight.navigator)
                 flight.outcome = flight.navigator.run()
                 flight.final_telemetry = link.vehicle.telemetry()
                 if frames.link_cut:
@@ -276,6 +284,8 @@ def _evaluate(result: MissionResult, plan: MissionPlan, flight: Flight) -> None:
         result.steps_ratio = result.steps / result.optimal_steps
     result.mission_time_s = outcome.mission_time_s
     result.frames_processed = log.frames_processed
+    if isinstance(result.extra.get("fusion"), dict):
+        result.extra["fusion"]["rejected_frames"] = log.fusion_rejections
     result.latency_s = latency_percentiles([r.latency_s for r in log.recognitions])
     if not flight.has_truth_source:
         _evaluate_without_truth(result, spec, outcome, flight.final_telemetry)

@@ -53,11 +53,16 @@ class VisionSpec(FrozenModel):
     """
 
     preset: str = Field(
-        default="sift",
+        default="dense",
         min_length=1,
-        description="uasnav.vision preset (sift, sift-fast, sift-full, orb, xfeat) or a cascade 'sift>xfeat'",
+        description="uasnav.vision preset (dense, sift, sift-fast, sift-full, orb, xfeat ...) or a cascade "
+        "'sift>xfeat'",
     )
     frame_rate_hz: float = Field(default=5.0, gt=0.0, le=60.0, description="frames the navigator processes")
+    fusion: bool = Field(
+        default=True,
+        description="landmark decisions on the evidence fused over frames (false: on each frame alone)",
+    )
     candidates: Literal["neighbours", "path"] = Field(
         default="neighbours", description="match against the 4 neighbours (paper) or current + target"
     )

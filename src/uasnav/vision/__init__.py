@@ -1,10 +1,11 @@
-"""Landmark recognition by image matching: features, matching, recognition, arrival, relocalisation.
+"""Landmark recognition by image matching: features, matching, recognition, fusion, relocalisation.
 
 Modules, one concept each: ``features`` (backends by name: sift / orb / xfeat), ``matching``
 (mutual nearest neighbours + ratio test), ``geometry`` (RANSAC similarity), ``records`` (typed
 results), ``reference_cache`` (tile features cached on disk), ``recognizer``
 (:class:`LandmarkRecognizer`), ``relocalise`` (retrieval + verification over all landmarks),
-``arrival`` (offset sequence -> arrived), ``benchmark`` (``uasnav bench vision``).
+``fusion`` (evidence over frames: a Bayes filter over the grid), ``threads`` (the agent's thread
+counts), ``bench`` (``uasnav bench vision``). The arrival rule is the agent's (``uasnav.agent.arrival``).
 
 Public names are imported lazily so that ``import uasnav.vision`` (and the CLI) stay cheap.
 """
@@ -25,9 +26,6 @@ _EXPORTS: dict[str, str] = {
     "Evaluation": "uasnav.vision.records",
     "Relocaliser": "uasnav.vision.relocalise",
     "RelocaliseConfig": "uasnav.vision.relocalise",
-    "ArrivalDetector": "uasnav.vision.arrival",
-    "ArrivalConfig": "uasnav.vision.arrival",
-    "ArrivalState": "uasnav.vision.arrival",
     "FeatureConfig": "uasnav.vision.features",
     "make_backend": "uasnav.vision.features",
     "MatchConfig": "uasnav.vision.matching",

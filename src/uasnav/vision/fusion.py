@@ -9,7 +9,10 @@ the frames can be linked by a motion model and fused by a histogram (point-mass)
   grid's area with ``subdivisions`` raster cells per grid spacing (the landmark cells are
   blocks of it);
 * **predict** — shift the raster by ``velocity x dt`` and blur it by the motion noise (a
-  fraction of the displacement for the velocity error, plus a floor per frame);
+  fraction of the displacement for the velocity error, plus a floor per frame), and mix in a
+  small uniform part (``jump_probability``: the belief may be wrong altogether, e.g. after a
+  wrong first recognition; without it, many agreeing frames drive every other place to exactly
+  zero and no evidence could move the belief there again);
 * **update** — a recognition places the vehicle at the landmark's centre plus the measured
   offset; its likelihood is a Gaussian around that position (``position_sigma_fraction`` of
   the spacing) mixed with a uniform part (``1 - hit_probability``): a wrong recognition then
@@ -61,6 +64,14 @@ class FusionConfig(FrozenModel):
     velocity_error_fraction: float = Field(
         default=0.2, ge=0.0, le=2.0, description="error of the velocity, x the displacement"
     )
+    jump_probability: float = Field(
+        default=1e-3,
+        ge=0.0,
+        lt=1.0,
+        description="per predicted frame, that the belief is wrong altogether (a uniform floor): without "
+        "it a sharp belief that is wrong could never be overturned by evidence elsewhere; with 1e-3, "
+        "two or three consistent frames overturn it while one wrong frame is still outvoted",
+    )
     accept_probability: float = Field(
         default=0.9,
         gt=0.0,
@@ -100,13 +111,19 @@ class Evidence:
 
 @dataclass(frozen=True)
 class FusedDecision:
-    """The fused landmark (its cell holds ``probability`` of the belief) and the position estimate."""
+    """The fused landmark and position estimate; ``probability`` of the belief lies near it.
+
+    ``evidence_agrees``: whether the latest frame's evidence lies where the belief is (within
+    ``accept_radius_fraction``; the position is then that frame's own); None without evidence.
+    A frame whose evidence does not agree is an outlier the belief outvoted.
+    """
 
     landmark_id: str
     probability: float
     accepted: bool
     position_en_m: tuple[float, float]
     frames: int
+    evidence_agrees: bool | None = None
 
 
 def evidence_from_recognition(recognition: object, grid: LandmarkGrid) -> Evidence:
@@ -185,10 +202,12 @@ def predict(
         for s in shift_rc
     )
     blurred = ndimage.gaussian_filter(moved, sigma_rc, mode="constant", cval=0.0, truncate=3.0)
-    if float(blurred.sum()) <= 1e-12:
+    total = float(blurred.sum())
+    if total <= 1e-12:
         # Every position moved off the grid: the vehicle left it; start again from nothing.
         return uniform_belief(grid, config)
-    return _normalised(blurred, k)
+    jump = config.jump_probability
+    return _normalised((1.0 - jump) * blurred / total + jump / blurred.size, k)
 
 
 def update(belief: Belief, grid: LandmarkGrid, evidence: Evidence, config: FusionConfig) -> Belief:
@@ -229,14 +248,16 @@ def decide(
     mass = max(probability, 1e-300)
     east = east0 + step_e * (c0 + float((window.sum(axis=0) * np.arange(c1 - c0)).sum()) / mass + 0.5)
     north = north0 - step_n * (r0 + float((window.sum(axis=1) * np.arange(r1 - r0)).sum()) / mass + 0.5)
+    agrees: bool | None = None
     if latest is not None and latest.position_en_m is not None:
         # The raster is coarse (1/subdivisions of a spacing); the latest recognition, when the belief
         # agrees with it, is the finer position (a vehicle near a cell edge keeps its side).
         d_east, d_north = latest.position_en_m[0] - east, latest.position_en_m[1] - north
-        if (
+        agrees = (
             abs(d_east) <= config.accept_radius_fraction * grid.spacing_east_m
             and abs(d_north) <= config.accept_radius_fraction * grid.spacing_north_m
-        ):
+        )
+        if agrees:
             east, north = latest.position_en_m
     return FusedDecision(
         landmark_id=grid.nearest(east, north).id,
@@ -244,6 +265,7 @@ def decide(
         accepted=probability >= config.accept_probability,
         position_en_m=(east, north),
         frames=frames,
+        evidence_agrees=agrees,
     )
 
 

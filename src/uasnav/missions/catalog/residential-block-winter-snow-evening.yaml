@@ -13,7 +13,7 @@ policy:
   checkpoint: null
   train_if_missing: true
 vision:
-  preset: sift
+  preset: dense
 time_limit_s: 900.0
 success_radius_m: 3.0
 failsafe: land

@@ -14,7 +14,7 @@ policy:
   checkpoint: null
   train_if_missing: true
 vision:
-  preset: sift
+  preset: dense
   frame_rate_hz: 5.0
 time_limit_s: 900.0
 success_radius_m: 3.0

@@ -1,0 +1,146 @@
+"""The navigator deciding on evidence fused over frames, against per-frame decisions (fakes only).
+
+A fake recognizer answers truly except where a test injects one confident wrong answer; the
+same flight is flown with the evidence filter (``fused=True``) and without it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import pytest
+from nav_fakes import GRID, FakeMatch, FakeRecognition, WrongAnswer
+from nav_fakes import setup_navigator as _setup
+
+from uasnav.agent.navigation_log import NavState, RecognitionRecord
+from uasnav.agent.navigator import Navigator
+from uasnav.world.grid import Landmark
+
+
+def _wrong_in_state(
+    holder: list[Navigator], state: NavState, nth: int, answer: FakeMatch, *, relocalise: bool = False
+) -> WrongAnswer:
+    """Answer ``answer`` to the ``nth`` query made in ``state`` (a relocalisation query if asked)."""
+    seen = [0]
+
+    def wrong(call: int, candidates: Sequence[Landmark] | None) -> FakeRecognition | None:
+        if not holder or holder[0].state is not state or (candidates is None) != relocalise:
+            return None
+        seen[0] += 1
+        return FakeRecognition(answer, 0.9) if seen[0] == nth else None
+
+    return wrong
+
+
+def _injected(records: list[RecognitionRecord], answer: FakeMatch) -> RecognitionRecord:
+    hits = [
+        r
+        for r in records
+        if r.landmark_id == answer.landmark_id
+        and r.offset_east_m == answer.offset_east_m
+        and r.offset_north_m == answer.offset_north_m
+    ]
+    assert len(hits) == 1, "the wrong answer was injected exactly once"
+    return hits[0]
+
+
+def test_when_every_frame_agrees_fused_decisions_are_the_per_frame_ones() -> None:
+    # Not slower to react: the fused flight takes every fix the per-frame flight takes, at the
+    # same frame, so the two flights are the same command for command.
+    per_frame = _setup()[0].run()
+    fused = _setup(fused=True)[0].run()
+    assert fused.reached_goal and per_frame.reached_goal
+    assert fused.log.fusion_rejections == 0
+    assert fused.log.transitions == per_frame.log.transitions
+    assert fused.log.commands == per_frame.log.commands
+    assert all(r.used for r in fused.log.recognitions if r.landmark_id is not None)
+    assert all(0.9 <= r.fused_probability <= 1.0 for r in fused.log.recognitions if r.used)
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_a_wrong_recognition_mid_transit_moves_only_the_per_frame_navigator(fused: bool) -> None:
+    # The 6th frame of the first leg (r2c0 -> r1c0, north) is answered "over r2c1's centre":
+    # 40 m east of the truth, among the candidates.
+    answer = FakeMatch("r2c1", 0.0, 0.0)
+    holder: list[Navigator] = []
+    navigator, vehicle = _setup(fused=fused, wrong=_wrong_in_state(holder, NavState.TRANSIT, 6, answer))
+    holder.append(navigator)
+    outcome = navigator.run()
+    assert outcome.reached_goal, outcome.reason
+    record = _injected(outcome.log.recognitions, answer)
+    from_it = [c for c in outcome.log.commands if c.frame_sequence == record.frame_sequence and c.is_motion]
+    r2c1 = GRID.landmark("r2c1")
+    if fused:
+        # Outvoted by the frames before it: no fix, no command, the estimate stays with the truth.
+        assert not record.used and math.isnan(record.estimate_east_m)
+        assert record.fused_landmark_id in ("r2c0", "r1c0")
+        assert from_it == []
+        assert outcome.log.fusion_rejections == 1
+    else:
+        # Acted on: the estimate jumps to r2c1 and the vehicle is sent back west, toward r1c0.
+        assert record.used
+        assert record.estimate_east_m == pytest.approx(r2c1.center_east_m, abs=1.0)
+        assert len(from_it) == 1 and from_it[0].east_m_s < 0.0
+        assert outcome.log.fusion_rejections == 0
+    assert outcome.log.visited == ["r2c0", "r1c0", "r0c0", "r0c1", "r0c2"]
+    truth_east = [east for (_, east, _, up) in vehicle.trace if up > 25.0]
+    start_east = GRID.landmark("r2c0").center_east_m
+    # The per-frame navigator's one wrong command is slewed and short-lived; it never drives the
+    # vehicle far: neither flight strays more than a few metres west of the first column.
+    assert min(truth_east) > start_east - 5.0
+
+
+@pytest.mark.parametrize("fused", [True, False])
+def test_a_wrong_relocalisation_answer_is_outvoted_only_when_fused(fused: bool) -> None:
+    # Candidate matching goes blind mid-flight, so the vehicle gets lost; the first global
+    # retrieval answers the far corner r0c2 (wrong: retrieval's top-1 is the weak part of
+    # relocalisation), the following ones answer truly.
+    answer = FakeMatch("r0c2", 0.5, -0.5)
+    holder: list[Navigator] = []
+    navigator, _ = _setup(
+        fused=fused,
+        blind_after_s=12.0,
+        blind_until_s=24.0,
+        wrong=_wrong_in_state(holder, NavState.RELOCALISING, 1, answer, relocalise=True),
+    )
+    holder.append(navigator)
+    outcome = navigator.run()
+    record = _injected(outcome.log.recognitions, answer)
+    assert record.kind == "global"
+    relocalised = [t.reason for t in outcome.log.transitions if t.reason.startswith("relocalised over")]
+    assert relocalised, "the vehicle was lost and relocalised"
+    if fused:
+        assert not record.used
+        assert "r0c2" not in relocalised[0]
+    else:
+        assert record.used
+        assert relocalised[0].startswith("relocalised over r0c2")
+    assert outcome.reached_goal, outcome.reason
+
+
+def test_a_wrong_first_recognition_is_overturned_within_a_few_frames() -> None:
+    # The very first frame says "over r2c1": with nothing before it the belief takes it; the true
+    # frames that follow agree with each other and overturn it within three frames.
+    answer = FakeMatch("r2c1", 0.0, 0.0)
+    holder: list[Navigator] = []
+    navigator, vehicle = _setup(
+        fused=True, wrong=_wrong_in_state(holder, NavState.CONFIRMING_START, 1, answer)
+    )
+    holder.append(navigator)
+    outcome = navigator.run()
+    assert outcome.reached_goal, outcome.reason
+    assert _injected(outcome.log.recognitions, answer).used
+    assert 1 <= outcome.log.fusion_rejections <= 2
+    goal = GRID.landmark("r0c2")
+    assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0
+
+
+def test_fused_flights_are_deterministic() -> None:
+    first = _setup(fused=True, noise_m=1.0)[0].run()
+    second = _setup(fused=True, noise_m=1.0)[0].run()
+    assert first.log.commands == second.log.commands
+    # Every field but the wall-clock latency.
+    strip = [dataclasses.replace(r, latency_s=0.0) for r in first.log.recognitions]
+    assert strip == [dataclasses.replace(r, latency_s=0.0) for r in second.log.recognitions]
