@@ -85,6 +85,11 @@ def test_lockstep_missions_are_deterministic_for_a_seed(tmp_path: Path) -> None:
         tmp_path / "b" / "ground_truth.csv"
     ).read_text()
     assert first.final_error_m == second.final_error_m
+    # The agent's threads, set by measurement, and its evidence fusion are on record.
+    extra = _result(tmp_path / "a")["extra"]
+    assert extra["threads"] == {"opencv_threads": 1, "blas_threads": 1, "torch_threads": 1}
+    assert extra["fusion"]["enabled"] is True and extra["fusion"]["rejected_frames"] >= 0
+    assert extra["fusion"]["config"]["jump_probability"] > 0.0
 
 
 def test_blank_camera_mid_mission_holds_then_fails_safe_without_motion(tmp_path: Path) -> None:

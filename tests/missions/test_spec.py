@@ -29,6 +29,18 @@ def test_residential_block_is_the_paper_setup() -> None:
     assert spec.flight_condition.name == "summer-noon-clear"
 
 
+def test_missions_default_to_the_dense_preset_with_fused_decisions() -> None:
+    # The default chosen by measurement (docs/vision-benchmark.md, docs/sweep-results.md): every
+    # catalog mission flies it, and fusion can be turned off to compare with per-frame decisions.
+    for name in catalog_names():
+        vision = resolve_mission(name).vision
+        assert (vision.preset, vision.fusion) == ("dense", True), name
+    assert mission_from_mapping(yaml.safe_load(BASE)).vision.preset == "dense"
+    assert resolve_mission("residential-block", ["vision.fusion=false"]).vision.fusion is False
+    with pytest.raises(ConfigError, match="fusion"):
+        resolve_mission("residential-block", ["vision.fusion=sometimes"])
+
+
 def test_overrides_are_validated() -> None:
     spec = resolve_mission(
         "residential-block", ["altitude_m=50", "condition=autumn-evening-haze", "lost.max_relocalisations=1"]

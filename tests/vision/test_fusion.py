@@ -115,3 +115,37 @@ def test_fused_decisions_beat_single_frames_with_injected_errors() -> None:
     assert fused_right / n > single_right / n + 0.2
     assert single_wrong >= 8 and fused_wrong <= single_wrong / 4
     assert fused_right / n > 0.85
+
+
+def test_one_outlier_is_outvoted_and_consistent_evidence_overturns_a_wrong_belief() -> None:
+    # A hovering vehicle seen 40 times over r2c2; then evidence says r4c4, frame after frame.
+    here, there = GRID.landmark("r2c2").center_enu_m, GRID.landmark("r4c4").center_enu_m
+    fused = LandmarkFilter(GRID)
+    for _ in range(40):
+        decision = fused.step(0.2, (0.0, 0.0), evidence=Evidence(here))
+    assert decision.accepted and decision.evidence_agrees and decision.landmark_id == "r2c2"
+    # One wrong frame does not move the belief: it is outvoted.
+    decision = fused.step(0.2, (0.0, 0.0), evidence=Evidence(there))
+    assert decision.landmark_id == "r2c2" and decision.evidence_agrees is False
+    # Without evidence nothing is said about agreement.
+    assert fused.step(0.2, (0.0, 0.0)).evidence_agrees is None
+    # Evidence that keeps saying r4c4 wins within three frames (the jump probability's floor);
+    # without the floor 40 agreeing frames make the belief elsewhere vanish for good.
+    overturned = [fused.step(0.2, (0.0, 0.0), evidence=Evidence(there)) for _ in range(3)]
+    assert overturned[-1].landmark_id == "r4c4" and overturned[-1].evidence_agrees
+    assert overturned[-1].accepted
+    stuck = LandmarkFilter(GRID, CONFIG.replaced(jump_probability=0.0))
+    for _ in range(40):
+        stuck.step(0.2, (0.0, 0.0), evidence=Evidence(here))
+    for _ in range(3):
+        assert stuck.step(0.2, (0.0, 0.0), evidence=Evidence(there)).landmark_id == "r2c2"
+
+
+def test_the_first_recognition_is_accepted_at_once() -> None:
+    # Nothing known yet: one frame decides (fusion must not make the navigator slower to start).
+    for landmark in ("r0c0", "r3c2", "r5c5"):
+        lm = GRID.landmark(landmark)
+        decision = LandmarkFilter(GRID).step(
+            0.0, (0.0, 0.0), evidence=Evidence((lm.center_east_m + 3.0, lm.center_north_m - 2.0))
+        )
+        assert decision.accepted and decision.evidence_agrees and decision.landmark_id == landmark

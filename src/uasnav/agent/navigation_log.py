@@ -76,6 +76,10 @@ class RecognitionRecord:
     #: the vehicle position this fix implies (ENU m, tilt-corrected); NaN when it gave none
     estimate_east_m: float = math.nan
     estimate_north_m: float = math.nan
+    #: where the answer places the vehicle at the frame's moment (ENU m, tilt-corrected): the
+    #: evidence the fusion weighed; NaN without an answer
+    position_east_m: float = math.nan
+    position_north_m: float = math.nan
     #: whether the navigator acted on it (a fix): recognised, and agreeing with the fused evidence
     used: bool = False
     #: the evidence filter after this frame (None / NaN without fusion)

@@ -504,6 +504,8 @@ class Navigator:
                 kind="global" if candidates is None else "candidates",
                 estimate_east_m=math.nan if estimate is None else estimate.east_m,
                 estimate_north_m=math.nan if estimate is None else estimate.north_m,
+                position_east_m=math.nan if position is None else position[0],
+                position_north_m=math.nan if position is None else position[1],
                 used=acted and usable is not None,
                 fused_landmark_id=None if fused is None else fused.landmark_id,
                 fused_probability=math.nan if fused is None else float(fused.probability),

@@ -24,7 +24,7 @@ from typing import Any
 from uasnav.agent.navigation_log import AgentFailsafe
 from uasnav.agent.navigator import NavigationObserver, Navigator, NavigatorConfig, StopRequest
 from uasnav.agent.safety import Geofence, SafetyLimits
-from uasnav.agent.sighting import DirectionPolicy
+from uasnav.agent.sighting import DirectionPolicy, SightingRecognizer
 from uasnav.agent.vision_link import FrameFusion, VisionRecognizer
 from uasnav.errors import CheckpointError
 from uasnav.link.frame_source import FrameSource
@@ -149,15 +149,23 @@ def mission_fusion(plan: MissionPlan) -> FrameFusion | None:
     return FrameFusion(plan.grid) if plan.spec.vision.fusion else None
 
 
-def fusion_settings(navigator: Navigator) -> dict[str, Any]:
-    """What ``result.json`` records of the navigator's evidence fusion (on or off, its settings)."""
+def agent_report(navigator: Navigator) -> dict[str, Any]:
+    """What ``result.json`` records of the agent beyond the flight: its evidence fusion (on or off,
+    its settings, the recognitions it outvoted) and the injected faults."""
     fusion = navigator.fusion
     config = getattr(fusion, "config", None)
-    return {
-        "enabled": fusion is not None,
-        "config": None if config is None else config.model_dump(mode="json"),
-        "max_gap_s": navigator.config.fusion_max_gap_s,
+    report: dict[str, Any] = {
+        "fusion": {
+            "enabled": fusion is not None,
+            "config": None if config is None else config.model_dump(mode="json"),
+            "max_gap_s": navigator.config.fusion_max_gap_s,
+            "rejected_frames": navigator.log.fusion_rejections,
+        }
     }
+    injected = getattr(navigator.recognizer, "injected", None)
+    if injected is not None:
+        report["injected_wrong_recognitions"] = injected
+    return report
 
 
 def agent_threads() -> dict[str, Any]:
@@ -173,12 +181,20 @@ def mission_navigator(
     *,
     vehicle: Vehicle,
     frames: FrameSource,
-    recognizer: VisionRecognizer,
+    recognizer: SightingRecognizer,
     failsafe: AgentFailsafe | None = None,
     stop_requested: StopRequest | None = None,
     observer: NavigationObserver | None = None,
 ) -> Navigator:
-    """The navigator every mission flies (lockstep, SITL, a real drone)."""
+    """The navigator every mission flies (lockstep, SITL, a real drone), with the mission's
+    wrong-recognition fault in front of its recognizer when one is set."""
+    faults = plan.spec.faults
+    if faults.wrong_recognition_rate > 0.0:
+        from uasnav.missions.instruments import WrongRecognitions
+
+        recognizer = WrongRecognitions(
+            recognizer, plan.grid, rate=faults.wrong_recognition_rate, seed=plan.spec.seed
+        )
     return Navigator(
         navigator_config(plan.spec, failsafe=failsafe),
         vehicle=vehicle,
@@ -204,9 +220,9 @@ def safety_limits(spec: MissionSpec, grid: LandmarkGrid) -> SafetyLimits:
 
 
 __all__ = [
+    "agent_report",
     "agent_threads",
     "build_policy",
-    "fusion_settings",
     "mission_fusion",
     "mission_navigator",
     "mission_recognizer",

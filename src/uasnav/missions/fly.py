@@ -131,8 +131,9 @@ def _dry_run(
 def dry_run(spec: MissionSpec, options: FlyOptions) -> FlyReport:
     """Connect, check and watch; command nothing. Writes ``fly.json`` into ``options.out_dir``."""
     from uasnav.link.mavsdk_vehicle import MavsdkVehicle, validate_connection_url
-    from uasnav.missions.agent_setup import build_policy, mission_recognizer
+    from uasnav.missions.agent_setup import agent_threads, build_policy, mission_recognizer
 
+    agent_threads()  # the dry run recognises every frame, as the flight would
     link = options.link_options()
     validate_connection_url(options.connect_url)
     out = options.out_dir

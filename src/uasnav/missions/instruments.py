@@ -4,6 +4,9 @@ recorder behind its decisions.
 * :class:`MissionFrames` is a :class:`~uasnav.link.frame_source.FrameSource` in front of the
   backend's: from their mission times on, it blanks every frame (the blank-camera fault) and cuts
   the backend's link (the link-loss fault), in every backend alike.
+* :class:`WrongRecognitions` is a :class:`~uasnav.agent.sighting.SightingRecognizer` in front
+  of the mission's: it answers a seeded fraction of the recognised frames with a neighbouring
+  landmark (the wrong-recognition fault), to measure mission success against per-frame accuracy.
 * :class:`FlightRecorder` is the navigator's :class:`~uasnav.agent.navigator.NavigationObserver`:
   after each frame the navigator handled, it adds the frame to the overlay video (with the
   state and the match that frame gave), samples the navigator's estimated track for the
@@ -14,15 +17,17 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from uasnav.agent.navigator import Navigator
+from uasnav.agent.sighting import Sighting, SightingRecognizer
 from uasnav.link.frame_source import CameraFrame, FrameSource
 from uasnav.missions.results import VideoRecorder
+from uasnav.world.grid import Landmark, LandmarkGrid
 
 
 class MissionFrames:
@@ -70,6 +75,66 @@ class MissionFrames:
 
     def close(self) -> None:
         self.source.close()
+
+
+@dataclass(frozen=True)
+class InjectedMatch:
+    """A wrong candidate match: the true match's offsets, attributed to another landmark."""
+
+    landmark_id: str
+    offset_east_m: float
+    offset_north_m: float
+    confidence: float
+
+
+@dataclass(frozen=True)
+class InjectedSighting:
+    """A confident wrong answer (a :class:`~uasnav.agent.sighting.Sighting`)."""
+
+    best: InjectedMatch
+    confidence: float
+
+    @property
+    def landmark_id(self) -> str:
+        return self.best.landmark_id
+
+    @property
+    def results(self) -> tuple[InjectedMatch, ...]:
+        return (self.best,)
+
+
+class WrongRecognitions:
+    """The wrong-recognition fault (see the module docstring); ``injected`` counts the wrong answers.
+
+    A wrong answer keeps the frame's offsets and names a random 4-neighbour of the recognised
+    landmark: the vehicle's implied position jumps by one grid spacing, the error an aliased
+    tile (repeated houses, fields) makes. Deterministic for a seed.
+    """
+
+    def __init__(self, recognizer: SightingRecognizer, grid: LandmarkGrid, *, rate: float, seed: int) -> None:
+        self.recognizer = recognizer
+        self.grid = grid
+        self.rate = rate
+        self._rng = np.random.default_rng(np.random.SeedSequence([seed, 0x57524F4E47]))
+        self.injected = 0
+
+    def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> Sighting | None:
+        return self._maybe_wrong(self.recognizer.recognise(image_bgr, candidates))
+
+    def relocalise(self, image_bgr: np.ndarray) -> Sighting | None:
+        return self._maybe_wrong(self.recognizer.relocalise(image_bgr))
+
+    def _maybe_wrong(self, sighting: Sighting | None) -> Sighting | None:
+        if sighting is None or self._rng.uniform() >= self.rate:
+            return sighting
+        neighbours = list(self.grid.neighbours(self.grid.landmark(sighting.best.landmark_id)).values())
+        wrong = neighbours[int(self._rng.integers(len(neighbours)))]
+        self.injected += 1
+        best = sighting.best
+        match = InjectedMatch(
+            wrong.id, float(best.offset_east_m), float(best.offset_north_m), best.confidence
+        )
+        return InjectedSighting(match, sighting.confidence)
 
 
 @dataclass(frozen=True)

@@ -43,9 +43,9 @@ from uasnav.agent.navigator import Navigator
 from uasnav.errors import ConfigError, MissionError, UasnavError
 from uasnav.link.vehicle import Telemetry
 from uasnav.missions.agent_setup import (
+    agent_report,
     agent_threads,
     build_policy,
-    fusion_settings,
     mission_navigator,
     mission_recognizer,
 )
@@ -211,7 +211,6 @@ def _fly(
                     stop_requested=backend.stop_requested,
                     observer=flight.recorder,
                 )
-                result.extra["fusion"] = fusion_settings(flight.navigator)
                 flight.outcome = flight.navigator.run()
                 flight.final_telemetry = link.vehicle.telemetry()
                 if frames.link_cut:
@@ -284,8 +283,8 @@ def _evaluate(result: MissionResult, plan: MissionPlan, flight: Flight) -> None:
         result.steps_ratio = result.steps / result.optimal_steps
     result.mission_time_s = outcome.mission_time_s
     result.frames_processed = log.frames_processed
-    if isinstance(result.extra.get("fusion"), dict):
-        result.extra["fusion"]["rejected_frames"] = log.fusion_rejections
+    if flight.navigator is not None:
+        result.extra.update(agent_report(flight.navigator))
     result.latency_s = latency_percentiles([r.latency_s for r in log.recognitions])
     if not flight.has_truth_source:
         _evaluate_without_truth(result, spec, outcome, flight.final_telemetry)

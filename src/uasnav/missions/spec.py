@@ -158,6 +158,13 @@ class FaultSpec(FrozenModel):
 
     blank_camera_at_s: float | None = Field(default=None, ge=0.0)
     link_loss_at_s: float | None = Field(default=None, ge=0.0)
+    wrong_recognition_rate: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=1.0,
+        description="fraction of recognised frames answered with a neighbouring landmark (the right image "
+        "offset from the wrong tile: aliasing), seeded by the mission's seed",
+    )
 
 
 class MissionSpec(FrozenModel):
