@@ -3,9 +3,12 @@
 A :class:`Perturbation` has two halves that are applied in different places:
 
 * :class:`GroundCondition` (world space) changes what the ground looks like: season, sun (and so
-  shadows), cloud shadows, wet roads, and change over time (cars moved, houses built or
-  demolished, trees grown). The world builder renders a mosaic for it; the simulator textures
-  the ground with that mosaic.
+  shadows), cloud shadows, wet roads, change over time (cars moved, houses built or
+  demolished, trees grown) and ``epoch_years``: a flight that many years after the reference
+  imagery, with years of content change (renovations, trees, construction, cars) and another
+  acquisition (camera response, sun, off-nadir lean, misregistration), see
+  ``uasnav.world.procedural.epochs``. The world builder renders a mosaic for it; the simulator
+  textures the ground with that mosaic.
 * :class:`ImageEffects` (image space) is applied to each rendered frame: exposure, gamma, white
   balance, haze, falling rain/snow, sensor noise, blur, vignetting, JPEG compression.
 
@@ -13,20 +16,30 @@ The same spec drives the simulator, the vision benchmark and missions. Named pre
 :data:`CONDITIONS`; :func:`condition` looks one up with an error that lists the valid names.
 Angles in user-facing specs are in degrees and say so in their names; code reads the ``_rad``
 properties.
+
+**Epoch names.** ``<condition>+<N>y`` (e.g. ``summer-noon-clear+4y``, ``reference+10y``) is that
+condition ``N`` years later, for any whole ``N`` from 0 to :data:`MAX_EPOCH_YEARS`; the presets of
+:data:`EPOCH_PRESETS_YEARS` are listed by :func:`epoch_condition_names`. ``+0y`` has exactly the
+ground of the plain name. :data:`CONDITIONS` resolves such names on lookup (``name in CONDITIONS``,
+``CONDITIONS[name]``) without listing them when iterated.
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import math
-from typing import Literal
+import re
+from typing import Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
 from uasnav.config import FrozenModel
 from uasnav.errors import ConfigError
 
 Season = Literal["spring", "summer", "autumn", "winter-bare", "winter-snow"]
+#: The longest year gap an epoch may have (``epoch_years``), and the named presets.
+MAX_EPOCH_YEARS = 15
+EPOCH_PRESETS_YEARS: tuple[int, ...] = (1, 2, 4, 6, 10)
 SEASONS: tuple[str, ...] = ("spring", "summer", "autumn", "winter-bare", "winter-snow")
 
 
@@ -87,6 +100,21 @@ class GroundCondition(FrozenModel):
     cloud_cover: float = Field(default=0.0, ge=0.0, le=1.0, description="fraction under cloud shadow")
     wetness: float = Field(default=0.0, ge=0.0, le=1.0, description="0 dry, 1 soaked roads")
     change: ChangeSpec = ChangeSpec()
+    epoch_years: int = Field(
+        default=0,
+        ge=0,
+        le=MAX_EPOCH_YEARS,
+        description="years after the reference imagery: content change and another acquisition; 0 = none",
+    )
+
+    @model_serializer(mode="wrap")
+    def _omit_epoch_zero(self, handler: SerializerFunctionWrapHandler) -> Any:
+        # Epoch 0 serialises exactly as before epochs existed: the same ground keys, manifests
+        # and condition hashes (which seed lawn grain and clouds), so epoch 0 is today's world.
+        data = handler(self)
+        if isinstance(data, dict) and self.epoch_years == 0:
+            data.pop("epoch_years", None)
+        return data
 
 
 class ImageEffects(FrozenModel):
@@ -168,7 +196,68 @@ REFERENCE = Perturbation(
     ground=GroundCondition(season="summer", sun=SunSpec(date=dt.date(2024, 7, 1), solar_time_h=12.0)),
 )
 
-CONDITIONS: dict[str, Perturbation] = {"reference": REFERENCE}
+_EPOCH_NAME = re.compile(r"^(?P<base>.+)\+(?P<years>\d+)y$")
+
+
+def split_epoch(name: str) -> tuple[str, int]:
+    """(base condition name, epoch years) of ``name``: ``"summer-noon-clear+4y"`` -> (..., 4)."""
+    match = _EPOCH_NAME.match(name)
+    if match is None:
+        return name, 0
+    return match.group("base"), int(match.group("years"))
+
+
+def epoch_name(base: str, years: int) -> str:
+    """The condition name of ``base`` ``years`` later (the plain name for 0 years)."""
+    return base if years == 0 else f"{base}+{years}y"
+
+
+def with_epoch(base: Perturbation, years: int, *, name: str | None = None) -> Perturbation:
+    """``base`` flown ``years`` later (see :class:`GroundCondition.epoch_years`)."""
+    if not 0 <= years <= MAX_EPOCH_YEARS:
+        raise ConfigError(
+            f"epoch_years must be a whole number from 0 to {MAX_EPOCH_YEARS}, got {years} "
+            f"(condition {base.name!r})"
+        )
+    base_name, base_years = split_epoch(base.name)
+    return base.replaced(
+        name=name if name is not None else epoch_name(base_name, base_years + years),
+        ground=base.ground.replaced(epoch_years=base.ground.epoch_years + years),
+    )
+
+
+class ConditionCatalog(dict[str, Perturbation]):
+    """The named conditions; also resolves ``<name>+<N>y`` (0 <= N <= 15) on lookup.
+
+    Iterating lists only the named presets (an epoch variant of each would be hundreds of names);
+    ``in``, ``[]`` and ``get`` accept every epoch name as well.
+    """
+
+    def _epoch_variant(self, key: object) -> Perturbation | None:
+        if not isinstance(key, str):
+            return None
+        base, years = split_epoch(key)
+        if base == key or not dict.__contains__(self, base) or years > MAX_EPOCH_YEARS:
+            return None
+        return with_epoch(dict.__getitem__(self, base), years, name=key)
+
+    def __missing__(self, key: str) -> Perturbation:
+        variant = self._epoch_variant(key)
+        if variant is None:
+            raise KeyError(key)
+        return variant
+
+    def __contains__(self, key: object) -> bool:
+        return dict.__contains__(self, key) or self._epoch_variant(key) is not None
+
+    def get(self, key: str, default: Any = None) -> Any:  # type: ignore[override]
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+
+CONDITIONS: ConditionCatalog = ConditionCatalog({"reference": REFERENCE})
 for _season in SEASONS:
     for _time in TIMES_OF_DAY:
         for _weather in WEATHER:
@@ -200,27 +289,46 @@ SWEEP_SEASONS: tuple[str, ...] = ("spring", "summer", "autumn", "winter-snow")
 
 
 def condition(name: str) -> Perturbation:
-    """The named preset; a :class:`ConfigError` listing the valid names otherwise."""
-    try:
+    """The named preset (or an epoch of one); a :class:`ConfigError` naming what is valid otherwise."""
+    if name in CONDITIONS:
         return CONDITIONS[name]
-    except KeyError:
+    base, years = split_epoch(name)
+    if base != name and base in CONDITIONS:
         raise ConfigError(
-            f"unknown condition {name!r}; known conditions: {', '.join(sorted(CONDITIONS))}"
-        ) from None
+            f"condition {name!r}: epoch_years must be a whole number from 0 to {MAX_EPOCH_YEARS}, got {years}"
+        )
+    raise ConfigError(
+        f"unknown condition {name!r}; known conditions: {', '.join(sorted(CONDITIONS))}, each also as "
+        f"'<name>+<N>y' (N years later, 0 <= N <= {MAX_EPOCH_YEARS})"
+    )
+
+
+def epoch_condition_names(
+    bases: tuple[str, ...] | list[str] = ("reference",), years: tuple[int, ...] = EPOCH_PRESETS_YEARS
+) -> list[str]:
+    """Names of the epoch presets of ``bases``: ``reference+1y``, ``reference+2y``, ..."""
+    return [epoch_name(base, n) for base in bases for n in years]
 
 
 __all__ = [
     "CONDITIONS",
+    "EPOCH_PRESETS_YEARS",
+    "MAX_EPOCH_YEARS",
     "REFERENCE",
     "SEASONS",
     "SWEEP_SEASONS",
     "TIMES_OF_DAY",
     "WEATHER",
     "ChangeSpec",
+    "ConditionCatalog",
     "GroundCondition",
     "ImageEffects",
     "Perturbation",
     "Season",
     "SunSpec",
     "condition",
+    "epoch_condition_names",
+    "epoch_name",
+    "split_epoch",
+    "with_epoch",
 ]

@@ -69,6 +69,8 @@ BUILDER_VERSION = 2
 _DEFAULT_PROCEDURAL_AREA_M = (400.0, 300.0)
 _DEFAULT_PROCEDURAL_GSD_M = 0.1
 _WORLD_SUBDIRS = ("mosaics", "tiles", "layout")
+#: Mosaics rendered on demand (conditions and epochs not built) are cached here by ``World.mosaic``.
+RENDER_CACHE_DIR = "cache/mosaics"
 # What a build writes; a folder holding only these (and no manifest) is an interrupted build.
 _WORLD_ENTRIES = {*_WORLD_SUBDIRS, "preview.png", MANIFEST_NAME, MANIFEST_NAME + ".tmp", "cache"}
 
@@ -131,7 +133,7 @@ def _prepare_folder(out: Path, overwrite: bool) -> None:
             )
         # Rebuilding (or an interrupted build): remove what a build wrote, so no stale condition survives.
         (out / MANIFEST_NAME).unlink(missing_ok=True)
-        for name in _WORLD_SUBDIRS:
+        for name in (*_WORLD_SUBDIRS, RENDER_CACHE_DIR):
             shutil.rmtree(out / name, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
 

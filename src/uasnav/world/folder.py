@@ -1,15 +1,21 @@
 """A built world folder, loaded in one call: ``load_world(path) -> World``.
 
 ``World.mosaic(condition)`` reads a condition's ground mosaic from disk, or, for a condition that
-was not built (any :class:`~uasnav.perturbation.Perturbation` or preset name) in a world with a
-procedural layout, renders it on demand through the procedural renderer. Mosaics are cached in
+was not built (any :class:`~uasnav.perturbation.Perturbation` or preset name, epochs such as
+``summer-noon-clear+4y`` included) in a world with a procedural layout, renders it on demand
+through the procedural renderer and caches it under ``cache/mosaics/`` in the world folder
+(keyed by the builder version, the world spec, the ground condition and the epoch model). Mosaics are cached in
 memory (a few at a time: one default mosaic is ~65 MB). Image-space effects of a perturbation
 are *not* in the mosaic: they are applied per frame (``uasnav.image_effects``).
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
+import os
+import re
+import tempfile
 from collections import OrderedDict
 from pathlib import Path
 from typing import Any, Literal
@@ -17,15 +23,21 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from uasnav.errors import ConfigError, WorldError
+from uasnav.errors import ConfigError, UasnavError, WorldError
 from uasnav.frames import GeoReference
 from uasnav.perturbation import CONDITIONS, Perturbation
-from uasnav.world.builder import ground_key, landmark_tiles
+from uasnav.world.builder import RENDER_CACHE_DIR, ground_key, landmark_tiles
 from uasnav.world.georef import MosaicGeoref
 from uasnav.world.grid import Landmark, LandmarkGrid
 from uasnav.world.manifest import MANIFEST_NAME, WorldManifest, read_manifest
 from uasnav.world.mosaic import Mosaic
-from uasnav.world.mosaic_io import load_image_with_sidecar, read_image_rgb, read_sidecar, sidecar_path
+from uasnav.world.mosaic_io import (
+    load_image_with_sidecar,
+    read_image_rgb,
+    read_sidecar,
+    save_mosaic,
+    sidecar_path,
+)
 from uasnav.world.preview import render_preview, write_preview
 from uasnav.world.spec import TileGeometry
 
@@ -159,6 +171,14 @@ class World:
                 f"{', '.join(self.condition_names)}; condition {perturbation.name!r} cannot be rendered without a "
                 "procedural layout"
             )
+        cache_path = self._render_cache_path(perturbation)
+        if cache_path.is_file():
+            try:
+                cached = load_image_with_sidecar(cache_path)
+                if cached.shape_px == tuple(self.manifest.mosaic_size_px):
+                    return cached
+            except (OSError, ValueError, UasnavError) as error:
+                logger.warning("ignoring unreadable cached mosaic %s: %s", cache_path, error)
         from uasnav.world.procedural import render_ground
 
         logger.info("rendering condition %r of world %r on demand", perturbation.name, self.name)
@@ -168,7 +188,43 @@ class World:
             latitude_deg=self.georef.latitude_deg,
             longitude_deg=self.georef.longitude_deg,
         )
-        return Mosaic(image, self.mosaic_georef, attribution=self.manifest.attribution)
+        mosaic = Mosaic(image, self.mosaic_georef, attribution=self.manifest.attribution)
+        return self._cache_rendered(mosaic, cache_path)
+
+    def _render_cache_path(self, perturbation: Perturbation) -> Path:
+        """Where an on-demand mosaic of ``perturbation`` is cached: keyed by everything that draws it."""
+        from uasnav.world.builder import BUILDER_VERSION
+
+        parts = [str(BUILDER_VERSION), self.manifest.spec.model_dump_json(), ground_key(perturbation)]
+        if perturbation.ground.epoch_years > 0:
+            from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL
+
+            parts.append(DEFAULT_EPOCH_MODEL.key())
+        digest = hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
+        safe = re.sub(r"[^A-Za-z0-9_.+-]", "_", perturbation.name)[:80]
+        return self.root / RENDER_CACHE_DIR / f"{safe}-{digest}.{self.manifest.spec.mosaic_format}"
+
+    def _cache_rendered(self, mosaic: Mosaic, path: Path) -> Mosaic:
+        """Write an on-demand mosaic to the folder's cache and return it as read back.
+
+        Reading it back makes this process see exactly what later processes read from the cache
+        (a JPEG round trip), so a sweep's runs agree whichever rendered the mosaic. A folder that
+        cannot be written keeps nothing and returns the rendered mosaic.
+        """
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=path.parent, prefix=".tmp-") as scratch:
+                staged = save_mosaic(
+                    mosaic, Path(scratch) / path.name, jpeg_quality=self.manifest.spec.jpeg_quality
+                )
+                os.replace(sidecar_path(staged), sidecar_path(path))
+                os.replace(staged, path)
+            return load_image_with_sidecar(path)
+        except OSError as error:
+            logger.warning(
+                "could not cache the rendered mosaic in %s (%s); rendering again next time", path, error
+            )
+            return mosaic
 
     # --- landmarks --------------------------------------------------------------------------
 

@@ -130,16 +130,7 @@ def generate_house(
     panels: tuple[tuple[Point, ...], ...] = ()
     main = parts[0]
     if rng.random() < 0.1 and main.kind == "gable":
-        # Solar panels on the main roof's facet that faces south-ish (+y is south).
-        c, s = math.cos(main.angle_rad), math.sin(main.angle_rad)
-        across = np.array([-s, c])
-        sign = 1.0 if across[1] > 0 else -1.0
-        cx, cy = main.center_m
-        pc = np.array([cx, cy]) + across * sign * main.half_width_m * 0.5
-        corners = rect_corners(
-            (float(pc[0]), float(pc[1])), main.half_length_m * 0.6, main.half_width_m * 0.32, main.angle_rad
-        )
-        panels = (tuple((float(x), float(y)) for x, y in corners),)
+        panels = solar_panels(main)
     buildings = [Building(first_index, lot.index, "house", tuple(parts), colour, vents, panels)]
     plan = HousePlan(hu0, hu1, setback, v_back, gu0, gu1, garage_front)
     # A garden shed in a back corner.
@@ -151,6 +142,19 @@ def generate_house(
         shed = RoofPart(sc, sl, sw, round(angle_u, 6), 2.0, round(2.0 + sw * 0.5, 3), "gable")
         buildings.append(Building(first_index + 1, lot.index, "shed", (shed,), 0))
     return buildings, plan
+
+
+def solar_panels(main: RoofPart) -> tuple[tuple[Point, ...], ...]:
+    """An array of solar panels on the facet of a gable roof part that faces south-ish (+y)."""
+    c, s = math.cos(main.angle_rad), math.sin(main.angle_rad)
+    across = np.array([-s, c])
+    sign = 1.0 if across[1] > 0 else -1.0
+    cx, cy = main.center_m
+    pc = np.array([cx, cy]) + across * sign * main.half_width_m * 0.5
+    corners = rect_corners(
+        (float(pc[0]), float(pc[1])), main.half_length_m * 0.6, main.half_width_m * 0.32, main.angle_rad
+    )
+    return (tuple((float(x), float(y)) for x, y in corners),)
 
 
 def footprint_polygons(building: Building) -> list[np.ndarray]:
@@ -290,4 +294,4 @@ def _panel_grid(material: np.ndarray, quad: np.ndarray, gsd_m: float) -> None:
         )
 
 
-__all__ = ["footprint_polygons", "generate_house", "rasterize_buildings"]
+__all__ = ["footprint_polygons", "generate_house", "rasterize_buildings", "solar_panels"]

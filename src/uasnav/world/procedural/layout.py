@@ -392,9 +392,17 @@ def _lot_trees(
 
 
 def rasterize(
-    spec: LayoutSpec, objects: LayoutObjects, *, noise: tuple[np.ndarray, np.ndarray] | None = None
+    spec: LayoutSpec,
+    objects: LayoutObjects,
+    *,
+    noise: tuple[np.ndarray, np.ndarray] | None = None,
+    mowing_seed: int | None = None,
 ) -> Layout:
-    """Draw ``objects`` into the layout rasters (bottom layer first)."""
+    """Draw ``objects`` into the layout rasters (bottom layer first).
+
+    ``mowing_seed`` (default: the layout seed) lays out the mowing stripes of the lawns: another
+    year's lawns were mown another way (``epochs``).
+    """
     shape = spec.shape_px
     g = spec.gsd_m
     ground_noise, clump = noise if noise is not None else make_noise(spec)
@@ -449,7 +457,7 @@ def rasterize(
     rasterize_cars(objects.cars, material, surface_h, surface_n, g)
     for lot in objects.lots:
         if not lot.vacant:
-            _mowing_stripes(detail, material, lot, g, spec.seed)
+            _mowing_stripes(detail, material, lot, g, spec.seed if mowing_seed is None else mowing_seed)
     canopy = np.zeros(shape, dtype=np.uint8)
     canopy_h = np.zeros(shape, dtype=np.float32)
     canopy_detail = np.zeros(shape, dtype=np.int8)

@@ -45,7 +45,15 @@ _LEAF_OFF = frozenset({"winter-bare", "winter-snow"})
 def render_ground(
     layout: Layout, ground: GroundCondition, *, latitude_deg: float, longitude_deg: float
 ) -> np.ndarray:
-    """RGB uint8 [H, W, 3] of ``layout`` under ``ground`` at a site (deterministic)."""
+    """RGB uint8 [H, W, 3] of ``layout`` under ``ground`` at a site (deterministic).
+
+    A ground ``epoch_years`` after the reference renders that epoch's layout under its own
+    acquisition (``uasnav.world.procedural.epochs.render_epoch``).
+    """
+    if ground.epoch_years > 0:
+        from uasnav.world.procedural.epochs import render_epoch
+
+        return render_epoch(layout, ground, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
     season = ground.season
     if season not in SEASONS:
         raise ConfigError(f"unknown season {season!r}; seasons are: {', '.join(SEASONS)}")

@@ -1,0 +1,124 @@
+"""The parameters of years of change (epochs): how often things change, how another acquisition differs.
+
+An epoch of ``N`` years is a flight ``N`` years after the reference imagery. Two kinds of change
+separate it from the reference (``uasnav.world.procedural.epochs`` and ``.acquisition``):
+
+* **Content** (the scene itself): per-lot renovations, tree growth, removal and planting,
+  construction on empty lots, parked-car turnover. Each is a Poisson process in years with a
+  rate per lot (or per tree, per street metre); an event that happened by year ``N`` is in every
+  later epoch, so change accumulates.
+* **Acquisition** (how the ground is imaged): another camera response, sun position, off-nadir
+  lean of tall objects and local misregistration of the orthophoto. Each acquisition is its
+  own draw (seeded by the world seed and ``N``) with a strength :meth:`AcquisitionModel.strength`
+  that is 0 at ``N = 0`` and grows with the gap: the further apart two dates, the more likely
+  another sensor, another flying season window and another processing chain made them.
+
+The defaults are calibrated against real multi-date imagery (``docs/realism.md``): rates are
+round figures for a North-American suburb, scaled together by ``content_scale``; acquisition
+magnitudes are physical (degrees, metres, hours), scaled together by ``acquisition_scale``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+
+from pydantic import Field
+
+from uasnav.config import FrozenModel
+
+#: Bump when the same parameters draw a different epoch (cached epoch mosaics are then stale).
+EPOCH_MODEL_VERSION = 1
+
+
+class ContentChangeModel(FrozenModel):
+    """Annual rates of change of the scene (events per lot per year unless said otherwise)."""
+
+    content_scale: float = Field(default=1.0, ge=0.0, le=10.0, description="multiplies every rate below")
+    reroof_per_year: float = Field(default=0.045, ge=0.0, description="new roof covering (colour, shingles)")
+    solar_per_year: float = Field(default=0.012, ge=0.0, description="solar panels added")
+    extension_per_year: float = Field(default=0.012, ge=0.0, description="rear addition or sunroom")
+    shed_per_year: float = Field(default=0.02, ge=0.0, description="shed built (or an old one removed)")
+    pool_per_year: float = Field(default=0.008, ge=0.0, description="in-ground pool built (or filled in)")
+    patio_per_year: float = Field(default=0.025, ge=0.0, description="patio or deck rebuilt")
+    driveway_per_year: float = Field(default=0.04, ge=0.0, description="driveway resurfaced or widened")
+    fence_per_year: float = Field(default=0.035, ge=0.0, description="fence built, replaced or removed")
+    garden_per_year: float = Field(default=0.07, ge=0.0, description="lawn and beds redesigned")
+    planting_per_year: float = Field(default=0.1, ge=0.0, description="young trees planted")
+    construction_per_year: float = Field(default=0.08, ge=0.0, description="a vacant lot built on")
+    teardown_per_year: float = Field(default=0.004, ge=0.0, description="house torn down and rebuilt")
+    construction_years: float = Field(default=1.0, gt=0.0, le=5.0, description="site to finished house")
+    tree_removal_per_year: float = Field(default=0.018, ge=0.0, description="per tree")
+    tree_growth_scale: float = Field(default=1.0, ge=0.0, le=5.0, description="times each species' rate")
+    street_patches_per_km_year: float = Field(default=4.0, ge=0.0, description="asphalt repairs")
+    car_stay_years: float = Field(
+        default=3.0, gt=0.0, description="e-folding time of a parked car still standing where it stood"
+    )
+    # Surfaces weather: the fine grain (below half a metre) of each kind of surface decorrelates
+    # with these e-folding times (stains, cracks and sealing on paving; dirt, moss and granule
+    # loss on roofs; every lawn and every crown's leaves differ from one acquisition to the next).
+    paving_texture_years: float = Field(default=5.0, gt=0.0)
+    roof_texture_years: float = Field(default=8.0, gt=0.0)
+    lawn_texture_years: float = Field(default=1.0, gt=0.0)
+    crown_texture_years: float = Field(default=1.0, gt=0.0)
+
+    def rate(self, per_year: float) -> float:
+        return per_year * self.content_scale
+
+
+class AcquisitionModel(FrozenModel):
+    """How another year's orthophoto differs from the reference's (magnitudes at strength 1)."""
+
+    acquisition_scale: float = Field(default=1.0, ge=0.0, le=10.0, description="multiplies the strength")
+    time_constant_years: float = Field(
+        default=1.5, gt=0.0, le=50.0, description="strength rises as 1 - exp(-N / this)"
+    )
+    drift_per_year: float = Field(default=0.0, ge=0.0, le=1.0, description="plus this much per year")
+    solar_time_h: float = Field(default=2.0, ge=0.0, le=6.0, description="acquisition time off the base's")
+    date_days: float = Field(default=30.0, ge=0.0, le=120.0, description="acquisition date off the base's")
+    lean_deg: float = Field(default=8.0, ge=0.0, le=30.0, description="off-nadir view angle of the mosaic")
+    lean_variation: float = Field(
+        default=0.5, ge=0.0, le=2.0, description="spatial variation of the lean (seamlines), relative"
+    )
+    lean_wavelength_m: float = Field(default=250.0, gt=0.0)
+    misregistration_m: float = Field(default=0.5, ge=0.0, le=20.0, description="rms of the local warp")
+    misregistration_wavelength_m: float = Field(default=60.0, gt=0.0)
+    shift_m: float = Field(default=1.0, ge=0.0, le=50.0, description="global offset of the mosaic")
+    gamma_log_sigma: float = Field(default=0.15, ge=0.0, le=2.0)
+    white_balance_log_sigma: float = Field(default=0.06, ge=0.0, le=1.0)
+    saturation_log_sigma: float = Field(default=0.2, ge=0.0, le=2.0)
+    contrast_log_sigma: float = Field(default=0.12, ge=0.0, le=2.0)
+    blur_m: float = Field(default=0.08, ge=0.0, le=2.0, description="MTF blur sigma in ground metres")
+    noise_std: float = Field(default=0.012, ge=0.0, le=0.2, description="fraction of full scale")
+    jpeg_quality_min: int = Field(default=60, ge=5, le=100, description="JPEG quality at strength 1")
+
+    def strength(self, years: int) -> float:
+        """0 at the reference's own acquisition, rising with the year gap."""
+        if years <= 0:
+            return 0.0
+        rise = 1.0 - math.exp(-years / self.time_constant_years)
+        return self.acquisition_scale * (rise + self.drift_per_year * years)
+
+
+class EpochModel(FrozenModel):
+    """Everything that decides an epoch (with the world seed and the year gap)."""
+
+    content: ContentChangeModel = ContentChangeModel()
+    acquisition: AcquisitionModel = AcquisitionModel()
+
+    def key(self) -> str:
+        """A short stable hash of the parameters and the model version (cache keys)."""
+        text = f"{EPOCH_MODEL_VERSION}:{self.model_dump_json()}"
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+#: The calibrated model (docs/realism.md).
+DEFAULT_EPOCH_MODEL = EpochModel()
+
+__all__ = [
+    "DEFAULT_EPOCH_MODEL",
+    "EPOCH_MODEL_VERSION",
+    "AcquisitionModel",
+    "ContentChangeModel",
+    "EpochModel",
+]
