@@ -9,7 +9,7 @@ from uasnav.errors import ConfigError
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
-    """Add ``uasnav bench vision``."""
+    """Add ``uasnav bench vision`` and ``uasnav bench realism``."""
     bench_sub = bench_subparsers(subparsers)
     vision = bench_sub.add_parser(
         "vision",
@@ -45,6 +45,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     vision.add_argument("--seed", type=int, default=0)
     vision.add_argument("--out", required=True, help="output folder (CSV, summary.md, result.json, plots)")
     vision.set_defaults(handler=_bench_vision)
+    from uasnav.vision.realism_cli import add_parser as add_realism_parser
+
+    add_realism_parser(bench_sub)
 
 
 def bench_subparsers(subparsers: argparse._SubParsersAction[Any]) -> argparse._SubParsersAction[Any]:

@@ -1,0 +1,113 @@
+"""``uasnav bench realism``: the argument parsing of :mod:`uasnav.vision.realism` (thin)."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+from pathlib import Path
+from typing import Any
+
+from uasnav.errors import ConfigError
+
+
+def add_parser(bench_sub: argparse._SubParsersAction[Any]) -> None:
+    """Add ``uasnav bench realism`` to the ``uasnav bench`` group."""
+    from uasnav.vision.realism import DEFAULT_EPOCHS, MATCHERS
+
+    realism = bench_sub.add_parser(
+        "realism",
+        help="appearance gap of the world's conditions and epochs against real multi-date imagery",
+        description=(
+            "Median verified-inlier ratio of every synthetic condition and epoch against epoch 0, next to "
+            "the same ratio for real co-registered mosaics of several dates; verdict per epoch (±25 %)."
+        ),
+    )
+    realism.add_argument("--world", type=Path, help="a world folder (uasnav world build)")
+    realism.add_argument(
+        "--real",
+        type=Path,
+        nargs="+",
+        default=[],
+        metavar="TIF",
+        help="REF.tif B1.tif ...: co-registered dates",
+    )
+    realism.add_argument(
+        "--years", type=int, nargs="+", help="years of the --real files (default: from the names)"
+    )
+    realism.add_argument(
+        "--all-pairs",
+        action="store_true",
+        help="real: every ordered pair of dates, not only REF against each",
+    )
+    realism.add_argument(
+        "--matchers", default=",".join(MATCHERS), help="comma-separated: sift, xfeat or recogniser presets"
+    )
+    realism.add_argument("--conditions", default="reference", help="comma-separated base conditions")
+    realism.add_argument(
+        "--epochs", default=",".join(str(n) for n in DEFAULT_EPOCHS), help="comma-separated epochs (years)"
+    )
+    realism.add_argument("--frames", type=int, default=24, help="frames per synthetic condition and epoch")
+    realism.add_argument("--real-frames", type=int, default=18, help="frames per real pair of dates")
+    realism.add_argument(
+        "--tile-px", type=int, nargs=2, metavar=("W", "H"), help="tile size (default: the world's)"
+    )
+    realism.add_argument("--threads", type=int, default=1)
+    realism.add_argument("--seed", type=int, default=0)
+    realism.add_argument(
+        "--out", type=Path, required=True, help="output folder (result.json, table.md, plot)"
+    )
+    realism.set_defaults(handler=_run)
+
+
+def _csv(text: str) -> tuple[str, ...]:
+    return tuple(part.strip() for part in text.split(",") if part.strip())
+
+
+def _run(args: argparse.Namespace) -> int:
+    from uasnav.vision.realism import RealismConfig, markdown_table, run_realism
+
+    try:
+        epochs = tuple(int(n) for n in _csv(args.epochs))
+    except ValueError:
+        raise ConfigError(
+            f"--epochs must be comma-separated whole numbers of years, got {args.epochs!r}"
+        ) from None
+    for path in args.real:
+        if not path.is_file():
+            raise ConfigError(f"--real file {str(path)!r} does not exist")
+    from uasnav.config import validate_mapping
+
+    config = validate_mapping(
+        RealismConfig,
+        {
+            "matchers": _csv(args.matchers),
+            "conditions": _csv(args.conditions),
+            "epochs": epochs,
+            "frames": args.frames,
+            "real_frames": args.real_frames,
+            "tile_px": tuple(args.tile_px) if args.tile_px else None,
+            "all_pairs": args.all_pairs,
+            "seed": args.seed,
+            "threads": args.threads,
+        },
+        source="uasnav bench realism",
+    )
+    world = None
+    if args.world is not None:
+        from uasnav.world.folder import load_world
+
+        world = load_world(args.world)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends a run as SIGINT does
+    try:
+        result = run_realism(
+            config, args.out, world=world, real_paths=args.real, real_years=args.years, progress=print
+        )
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    print(markdown_table(result.rows, result.verdicts, config.tolerance))
+    print(f"written to {args.out}")
+    return 0
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
