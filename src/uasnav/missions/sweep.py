@@ -8,6 +8,7 @@ A sweep file (YAML, :class:`SweepSpec`)::
       seasons: [spring, summer, autumn, winter-snow]
       times_of_day: [morning, noon, evening]
       weather: [clear, haze]
+      epochs: [0, 2, 6]                 # years after the reference imagery (optional; default [0])
     pairs: [[r9c0, r0c9], [r5c5, r0c0]] # start/goal; empty = the mission's own
     seeds: [0]
     overrides: ["vision.frame_rate_hz=4"]
@@ -47,7 +48,15 @@ from pydantic import Field, ValidationInfo, field_validator
 from uasnav.config import FrozenModel, load_yaml_model
 from uasnav.errors import ConfigError, MissionError
 from uasnav.missions.results import RESULT_SCHEMA_VERSION
-from uasnav.perturbation import CONDITIONS, SEASONS, TIMES_OF_DAY, WEATHER
+from uasnav.perturbation import (
+    CONDITIONS,
+    MAX_EPOCH_YEARS,
+    SEASONS,
+    TIMES_OF_DAY,
+    WEATHER,
+    epoch_name,
+    split_epoch,
+)
 
 _log = logging.getLogger(__name__)
 
@@ -59,6 +68,7 @@ CSV_COLUMNS = (
     "season",
     "time_of_day",
     "weather",
+    "epoch_years",
     "start",
     "goal",
     "seed",
@@ -78,6 +88,16 @@ class ConditionProduct(FrozenModel):
     seasons: list[str] = Field(min_length=1)
     times_of_day: list[str] = Field(default_factory=lambda: ["noon"], min_length=1)
     weather: list[str] = Field(default_factory=lambda: ["clear"], min_length=1)
+    #: Years after the reference imagery (``<condition>+<N>y``; 0 is the plain condition).
+    epochs: list[int] = Field(default_factory=lambda: [0], min_length=1)
+
+    @field_validator("epochs")
+    @classmethod
+    def _known_epochs(cls, value: list[int]) -> list[int]:
+        bad = [n for n in value if not 0 <= n <= MAX_EPOCH_YEARS]
+        if bad:
+            raise ValueError(f"epochs {bad} must be whole numbers of years from 0 to {MAX_EPOCH_YEARS}")
+        return value
 
     @field_validator("seasons", "times_of_day", "weather")
     @classmethod
@@ -89,7 +109,13 @@ class ConditionProduct(FrozenModel):
         return value
 
     def names(self) -> list[str]:
-        return [f"{s}-{t}-{w}" for s in self.seasons for t in self.times_of_day for w in self.weather]
+        return [
+            epoch_name(f"{s}-{t}-{w}", n)
+            for s in self.seasons
+            for t in self.times_of_day
+            for w in self.weather
+            for n in self.epochs
+        ]
 
 
 class SweepSpec(FrozenModel):
@@ -164,7 +190,8 @@ def expand_jobs(spec: SweepSpec) -> list[SweepJob]:
 
 
 def split_condition(name: str) -> tuple[str, str, str]:
-    """(season, time of day, weather) of a ``season-time-weather`` name ('' where not of that form)."""
+    """(season, time of day, weather) of a ``season-time-weather[+Ny]`` name ('' where not of that form)."""
+    name, _ = split_epoch(name)
     for season in sorted(SEASONS, key=len, reverse=True):
         prefix = season + "-"
         if name.startswith(prefix):
@@ -317,6 +344,7 @@ def _row(job: SweepJob, data: dict[str, Any]) -> dict[str, Any]:
         "season": season,
         "time_of_day": time_of_day,
         "weather": weather,
+        "epoch_years": split_epoch(job.condition)[1],
         "start": job.start or data.get("extra", {}).get("start", ""),
         "goal": job.goal or data.get("extra", {}).get("goal", ""),
         "seed": job.seed,
