@@ -51,7 +51,7 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from uasnav.config import FrozenModel
 from uasnav.errors import ConfigError, VisionError
@@ -125,6 +125,27 @@ class RealismConfig(FrozenModel):
     tolerance: float = Field(default=TOLERANCE, gt=0.0, lt=1.0)
     seed: int = Field(default=0, ge=0)
     threads: int = Field(default=1, ge=1, le=64)
+
+    @field_validator("epochs")
+    @classmethod
+    def _whole_years(cls, value: tuple[int, ...]) -> tuple[int, ...]:
+        from uasnav.perturbation import MAX_EPOCH_YEARS
+
+        bad = [n for n in value if not 0 <= n <= MAX_EPOCH_YEARS]
+        if bad or not value:
+            raise ValueError(
+                f"epoch_years must be a whole number from 0 to {MAX_EPOCH_YEARS}, got {bad or 'none'}"
+            )
+        return value
+
+    @field_validator("matchers")
+    @classmethod
+    def _known_matchers(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        if not value:
+            raise ValueError("give at least one matcher")
+        for name in value:
+            matcher_spec(name)  # raises with the valid names
+        return value
 
 
 @dataclass(frozen=True)

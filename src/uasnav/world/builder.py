@@ -484,14 +484,17 @@ def _worker_count(workers: int | None, n_groups: int) -> int:
 
 
 def _task_order(job: _ProceduralJob) -> list[int]:
-    """Reference (longest: tiles, preview) and layout save first, then flights grouped by leaf state.
+    """Reference (longest: tiles, preview) and layout save first, then flights grouped by epoch and leaf state.
 
     Grouping by leaf state lets a worker keep one cached composite; long tasks first balance the
     workers' tails.
     """
     leaf_off = {"winter-bare", "winter-snow"}
     flights = [i for i in range(len(job.groups)) if not job.is_reference(i)]
-    flights.sort(key=lambda i: job.groups[i][0].ground.season in leaf_off)
+    # Epochs grouped too: a worker keeps one epoch's layout at a time (``epochs.epoch_layout``).
+    flights.sort(
+        key=lambda i: (job.groups[i][0].ground.epoch_years, job.groups[i][0].ground.season in leaf_off)
+    )
     return [i for i in range(len(job.groups)) if job.is_reference(i)] + [-1] + flights
 
 

@@ -96,40 +96,36 @@ def draw_acquisition(seed: int, years: int, model: AcquisitionModel) -> Acquisit
         return Acquisition(years=years, strength=0.0, seed=seed)
     rng = np.random.default_rng(np.random.SeedSequence([seed, _STREAM, years]))
 
+    # Magnitudes follow the strength; only signs and directions are drawn. (Drawn magnitudes
+    # made single epochs randomly easier or harder than their neighbours: noise, not years.)
     def signed(magnitude: float) -> float:
-        # At least 40 % of the magnitude: an acquisition that happens to equal the reference's is rare.
-        return float(rng.choice([-1.0, 1.0]) * rng.uniform(0.4, 1.0)) * magnitude
+        return float(rng.choice([-1.0, 1.0])) * magnitude
 
-    def log_normal(sigma: float) -> float:
-        return float(math.exp(rng.normal(0.0, sigma * a)))
-
-    time_offset = signed(model.solar_time_h * min(a, 1.5))
-    date_offset = float(rng.uniform(-1.0, 1.0)) * model.date_days * min(a, 1.5)
-    lean = math.tan(math.radians(min(45.0, model.lean_deg * a * float(rng.uniform(0.5, 1.0)))))
-    wb = np.exp(rng.normal(0.0, model.white_balance_log_sigma * a, 3))
+    capped = min(a, 1.5)  # the flying window bounds time and date however old the imagery
+    wb = np.exp(rng.choice([-1.0, 1.0], 3) * model.white_balance_log_sigma * a)
     wb /= wb[1]
-    quality = round(100 - min(1.0, a) * (100 - model.jpeg_quality_min) * float(rng.uniform(0.7, 1.0)))
+    shift = rng.uniform(0.0, 2.0 * math.pi)
     return Acquisition(
         years=years,
         strength=a,
         seed=seed,
-        solar_time_offset_h=time_offset,
-        date_offset_days=date_offset,
-        lean_tan=lean,
+        solar_time_offset_h=signed(model.solar_time_h * capped),
+        date_offset_days=signed(model.date_days * capped),
+        lean_tan=math.tan(math.radians(min(45.0, model.lean_deg * a))),
         lean_azimuth_rad=float(rng.uniform(0.0, 2.0 * math.pi)),
         lean_variation=model.lean_variation,
         lean_wavelength_m=model.lean_wavelength_m,
-        misregistration_m=model.misregistration_m * a * float(rng.uniform(0.6, 1.2)),
+        misregistration_m=model.misregistration_m * a,
         misregistration_wavelength_m=model.misregistration_wavelength_m,
-        shift_east_m=float(rng.normal(0.0, model.shift_m * a)),
-        shift_north_m=float(rng.normal(0.0, model.shift_m * a)),
-        gamma=log_normal(model.gamma_log_sigma),
-        contrast=log_normal(model.contrast_log_sigma),
+        shift_east_m=model.shift_m * a * math.sin(shift),
+        shift_north_m=model.shift_m * a * math.cos(shift),
+        gamma=math.exp(signed(model.gamma_log_sigma * a)),
+        contrast=math.exp(signed(model.contrast_log_sigma * a)),
         white_balance_rgb=(float(wb[0]), float(wb[1]), float(wb[2])),
-        saturation=log_normal(model.saturation_log_sigma),
-        blur_m=model.blur_m * a * float(rng.uniform(0.6, 1.2)),
-        noise_std=model.noise_std * a * float(rng.uniform(0.5, 1.0)),
-        jpeg_quality=max(5, min(100, quality)),
+        saturation=math.exp(signed(model.saturation_log_sigma * a)),
+        blur_m=model.blur_m * a + model.blur_per_year_m * years,
+        noise_std=model.noise_std * a + model.noise_per_year * years,
+        jpeg_quality=max(5, min(100, round(100 - min(1.0, a) * (100 - model.jpeg_quality_min)))),
     )
 
 

@@ -57,7 +57,7 @@ class ContentChangeModel(FrozenModel):
     # Surfaces weather: the fine grain (below half a metre) of each kind of surface decorrelates
     # with these e-folding times (stains, cracks and sealing on paving; dirt, moss and granule
     # loss on roofs; every lawn and every crown's leaves differ from one acquisition to the next).
-    paving_texture_years: float = Field(default=5.0, gt=0.0)
+    paving_texture_years: float = Field(default=6.0, gt=0.0)
     roof_texture_years: float = Field(default=8.0, gt=0.0)
     lawn_texture_years: float = Field(default=1.0, gt=0.0)
     crown_texture_years: float = Field(default=1.0, gt=0.0)
@@ -69,11 +69,11 @@ class ContentChangeModel(FrozenModel):
 class AcquisitionModel(FrozenModel):
     """How another year's orthophoto differs from the reference's (magnitudes at strength 1)."""
 
-    acquisition_scale: float = Field(default=1.0, ge=0.0, le=10.0, description="multiplies the strength")
+    acquisition_scale: float = Field(default=0.8, ge=0.0, le=10.0, description="multiplies the strength")
     time_constant_years: float = Field(
-        default=1.5, gt=0.0, le=50.0, description="strength rises as 1 - exp(-N / this)"
+        default=0.6, gt=0.0, le=50.0, description="strength rises as 1 - exp(-N / this)"
     )
-    drift_per_year: float = Field(default=0.0, ge=0.0, le=1.0, description="plus this much per year")
+    drift_per_year: float = Field(default=0.075, ge=0.0, le=1.0, description="plus this much per year")
     solar_time_h: float = Field(default=2.0, ge=0.0, le=6.0, description="acquisition time off the base's")
     date_days: float = Field(default=30.0, ge=0.0, le=120.0, description="acquisition date off the base's")
     lean_deg: float = Field(default=8.0, ge=0.0, le=30.0, description="off-nadir view angle of the mosaic")
@@ -84,12 +84,16 @@ class AcquisitionModel(FrozenModel):
     misregistration_m: float = Field(default=0.5, ge=0.0, le=20.0, description="rms of the local warp")
     misregistration_wavelength_m: float = Field(default=60.0, gt=0.0)
     shift_m: float = Field(default=1.0, ge=0.0, le=50.0, description="global offset of the mosaic")
-    gamma_log_sigma: float = Field(default=0.15, ge=0.0, le=2.0)
-    white_balance_log_sigma: float = Field(default=0.06, ge=0.0, le=1.0)
-    saturation_log_sigma: float = Field(default=0.2, ge=0.0, le=2.0)
-    contrast_log_sigma: float = Field(default=0.12, ge=0.0, le=2.0)
-    blur_m: float = Field(default=0.08, ge=0.0, le=2.0, description="MTF blur sigma in ground metres")
-    noise_std: float = Field(default=0.012, ge=0.0, le=0.2, description="fraction of full scale")
+    gamma_log_sigma: float = Field(default=0.15, ge=0.0, le=2.0, description="|log gamma| at strength 1")
+    white_balance_log_sigma: float = Field(default=0.06, ge=0.0, le=1.0, description="|log gain| per channel")
+    saturation_log_sigma: float = Field(default=0.2, ge=0.0, le=2.0, description="|log saturation|")
+    contrast_log_sigma: float = Field(default=0.12, ge=0.0, le=2.0, description="|log contrast|")
+    blur_m: float = Field(default=0.06, ge=0.0, le=2.0, description="MTF blur sigma in ground metres")
+    noise_std: float = Field(default=0.01, ge=0.0, le=0.2, description="fraction of full scale")
+    # Sensor generations: imagery further apart in time comes from cameras further apart in
+    # resolution and noise, on top of the per-date differences above (not scaled by the strength).
+    blur_per_year_m: float = Field(default=0.014, ge=0.0, le=0.2, description="more MTF blur per year of gap")
+    noise_per_year: float = Field(default=0.002, ge=0.0, le=0.02, description="more noise per year of gap")
     jpeg_quality_min: int = Field(default=60, ge=5, le=100, description="JPEG quality at strength 1")
 
     def strength(self, years: int) -> float:

@@ -240,8 +240,7 @@ class _Scene:
 
     def clear_trees(self, quad: np.ndarray, margin_m: float = 0.8) -> None:
         """Remove trees whose trunk stands within ``margin_m`` of ``quad`` (cleared for building)."""
-        centre = quad.mean(axis=0)
-        grown = centre + (quad - centre) * (1.0 + margin_m / max(float(np.hypot(*(quad[0] - centre))), 1e-6))
+        grown = _grown(quad, margin_m)
         keep = []
         for tree in self.trees:
             if _inside(grown, tree.center_m):
@@ -285,6 +284,14 @@ class _Scene:
 def _mid(points: tuple[Point, ...]) -> Point:
     p = np.asarray(points, dtype=np.float64)
     return (float(p[:, 0].mean()), float(p[:, 1].mean()))
+
+
+def _grown(polygon: np.ndarray, margin_m: float) -> np.ndarray:
+    """``polygon`` [N, 2] with every corner moved ``margin_m`` away from its centroid."""
+    centre = polygon.mean(axis=0)
+    out = polygon - centre
+    out *= (1.0 + margin_m / np.maximum(np.hypot(out[:, 0], out[:, 1]), 1e-6))[:, None]
+    return out + centre
 
 
 def _quad(frame: Any, u0: float, u1: float, v0: float, v1: float) -> np.ndarray:
@@ -374,6 +381,9 @@ def _shed(scene: _Scene, lot: Lot, rng: np.random.Generator, t: float) -> None:
     if existing is not None:
         if rng.random() < 0.4:
             scene.replace_building(existing, None)
+            part = existing.parts[0]
+            bare = rect_corners(part.center_m, part.half_length_m, part.half_width_m, part.angle_rad)
+            scene.paved.append(Paved(_as_points(bare), int(Material.BARE_SOIL), lot.index))
         return
     plan = scene.plan(lot)
     width, depth = lot_size_m(lot)
@@ -403,11 +413,11 @@ def _shed(scene: _Scene, lot: Lot, rng: np.random.Generator, t: float) -> None:
 def _pool(scene: _Scene, lot: Lot, rng: np.random.Generator, t: float) -> None:
     pools = [p for p in scene.pools if p.lot == lot.index]
     if pools:
-        if rng.random() < 0.35:  # filled in: lawn again where pool and deck were
+        if rng.random() < 0.35:  # filled in: new sod where pool and deck were
+            decks = [p for p in scene.paved if p.lot == lot.index and p.material == Material.POOL_DECK]
             scene.pools = [p for p in scene.pools if p.lot != lot.index]
-            scene.paved = [
-                p for p in scene.paved if not (p.lot == lot.index and p.material == Material.POOL_DECK)
-            ]
+            scene.paved = [p for p in scene.paved if not any(p is d for d in decks)]
+            scene.paved.extend(Paved(d.polygon_m, int(Material.GRASS_ROUGH), lot.index) for d in decks)
         return
     plan = scene.plan(lot)
     width, depth = lot_size_m(lot)
@@ -480,7 +490,11 @@ def _driveway(scene: _Scene, lot: Lot, rng: np.random.Generator, t: float) -> No
     if material == Material.DRIVEWAY_CONCRETE and rng.random() < 0.3:
         material = int(Material.DRIVEWAY_UNCLEARED)  # an owner who will not clear its snow
     ids = {id(p) for p in drives}
-    scene.paved = [dataclasses.replace(p, material=material) if id(p) in ids else p for p in scene.paved]
+    # A new slab: another material, its outline a little off the old one's.
+    scene.paved = [
+        Paved(_as_points(_grown(np.asarray(p.polygon_m), 0.15)), material, p.lot) if id(p) in ids else p
+        for p in scene.paved
+    ]
     if rng.random() < 0.35:
         # Widened by a parking pad along one side, from the sidewalk to the garage front.
         frame = lot_frame(lot)
@@ -850,8 +864,10 @@ def epoch_layout(layout: Layout, years: int, model: EpochModel = DEFAULT_EPOCH_M
     key = f"epoch:{years}:{model.key()}"
     cache = layout._cache
     if key not in cache:
-        for old in [k for k in cache if k.startswith("epoch:")]:
-            del cache[old]  # memory, not speed, is the limit
+        # Memory, not speed, is the limit: one epoch at a time, and the epoch is what renders
+        # from now on, so this layout's own render caches go too (as ``Layout.changed`` does).
+        for old in [k for k in cache if k not in ("noise", "semantic") and not k.startswith("changed:")]:
+            del cache[old]
         objects = epoch_objects(layout.spec, layout.objects, years, model)
         mowing = int(np.random.SeedSequence([layout.spec.seed, _STREAM, 60, years]).generate_state(1)[0])
         ground_noise, clump = layout._noise()
