@@ -576,14 +576,36 @@ def real_summary(rows: Sequence[RealismRow]) -> list[dict[str, Any]]:
     ]
 
 
+def real_trend(rows: Sequence[RealismRow]) -> dict[str, tuple[float, float]]:
+    """Per matcher: (log ratio at gap 0, log ratio per year) of a least-squares line through every real pairing.
+
+    The effect of the year gap itself, as every pair of dates sees it: a particular pair of dates
+    (a dry year, a camera change) moves its own gap's median, not the trend.
+    """
+    out = {}
+    for matcher in dict.fromkeys(r.matcher for r in rows if r.kind == "real"):
+        points = [
+            (r.gap_years, math.log(r.ratio))
+            for r in rows
+            if r.kind == "real" and r.matcher == matcher and r.ratio > 0
+        ]
+        if len({g for g, _ in points}) < 2:
+            continue
+        gaps, logs = np.array(points, dtype=np.float64).T
+        slope, intercept = np.polyfit(gaps, logs, 1)
+        out[matcher] = (float(intercept), float(slope))
+    return out
+
+
 def markdown_table(
     rows: Sequence[RealismRow], verdict_list: Sequence[Verdict], tolerance: float = TOLERANCE
 ) -> str:
     """The calibration table (reference condition, per gap) and the other synthetic conditions."""
+    trend = real_trend(rows)
     lines = [
         f"| matcher | gap (years) | synthetic ratio (median inliers) | real ratio: median [min, max] (pairings) | "
-        f"synthetic / real - 1 | verdict (±{100 * tolerance:.0f} %) |",
-        "|---|---|---|---|---|---|",
+        f"synthetic / real - 1 | verdict (±{100 * tolerance:.0f} %) | real trend (all pairings) |",
+        "|---|---|---|---|---|---|---|",
     ]
     synthetic = {
         (r.matcher, r.gap_years): r for r in rows if r.kind == "synthetic" and r.condition == "reference"
@@ -612,6 +634,12 @@ def markdown_table(
             )
             + " | "
             + (verdict.label if verdict else "")
+            + " | "
+            + (
+                f"{math.exp(trend[matcher][0] + trend[matcher][1] * gap):.3f}"
+                if matcher in trend and gap > 0
+                else ""
+            )
             + " |"
         )
     others = [r for r in rows if r.kind == "synthetic" and r.condition != "reference"]
@@ -628,8 +656,27 @@ def markdown_table(
     return "\n".join(lines) + "\n"
 
 
-def plot_ratios(rows: Sequence[RealismRow], path: Path, tolerance: float = TOLERANCE) -> Path:
-    """Ratio against year gap, synthetic against real, one panel per matcher (log scale)."""
+def chance_ratios(rows: Sequence[RealismRow], chance_inliers: dict[str, float]) -> dict[str, float]:
+    """Per ``kind:matcher``: the chance level (mirrored frames) as a ratio to that kind's baseline."""
+    out = {}
+    for key, value in chance_inliers.items():
+        kind, _, matcher = key.partition(":")
+        baselines = [r.baseline_median_inliers for r in rows if r.kind == kind and r.matcher == matcher]
+        if baselines and float(np.median(baselines)) > 0:
+            out[key] = value / float(np.median(baselines))
+    return out
+
+
+def plot_ratios(
+    rows: Sequence[RealismRow],
+    path: Path,
+    tolerance: float = TOLERANCE,
+    chance: dict[str, float] | None = None,
+) -> Path:
+    """Ratio against year gap, synthetic against real, one panel per matcher (log scale).
+
+    ``chance``: per ``kind:matcher``, the chance level as a ratio (dashed lines).
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=False)
@@ -688,6 +735,16 @@ def plot_ratios(rows: Sequence[RealismRow], path: Path, tolerance: float = TOLER
                 linewidth=2.0 if calibrating else 0.9,
                 marker="o" if calibrating else ".",
             )
+        for key, level in (chance or {}).items():
+            kind, _, name = key.partition(":")
+            if name == matcher:
+                axes.axhline(
+                    level,
+                    color="0.4" if kind == "real" else "tab:red",
+                    linestyle=":",
+                    linewidth=0.9,
+                    label=f"chance ({kind})",
+                )
         axes.set_yscale("log")
         axes.set_xlabel("year gap")
         axes.set_ylabel("median verified inliers / same-date median")
@@ -712,6 +769,9 @@ def write_report(result: RealismResult, out_dir: str | Path, *, tolerance: float
         "rows": [asdict(r) for r in result.rows],
         "verdicts": [asdict(v) | {"label": v.label} for v in result.verdicts],
         "real_summary": real_summary(result.rows),
+        "real_trend": {
+            m: {"log_ratio_at_0": a, "log_ratio_per_year": b} for m, (a, b) in real_trend(result.rows).items()
+        },
     }
     (out / "result.json").write_text(json.dumps(payload, indent=2, default=float), encoding="utf-8")
     with (out / "rows.csv").open("w", newline="", encoding="utf-8") as handle:
@@ -728,7 +788,7 @@ def write_report(result: RealismResult, out_dir: str | Path, *, tolerance: float
         else ""
     )
     (out / "table.md").write_text(f"# Realism benchmark\n{interrupted}\n{table}\n{notes}", encoding="utf-8")
-    plot_ratios(result.rows, out / "ratio_vs_gap.png", tolerance)
+    plot_ratios(result.rows, out / "ratio_vs_gap.png", tolerance, chance_ratios(result.rows, chance))
     return out
 
 
@@ -802,12 +862,14 @@ __all__ = [
     "RealismResult",
     "RealismRow",
     "Verdict",
+    "chance_ratios",
     "draw_poses",
     "markdown_table",
     "matcher_spec",
     "plot_ratios",
     "real_rows",
     "real_summary",
+    "real_trend",
     "run_realism",
     "synthetic_rows",
     "verdicts",

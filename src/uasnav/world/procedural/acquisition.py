@@ -123,8 +123,8 @@ def draw_acquisition(seed: int, years: int, model: AcquisitionModel) -> Acquisit
         contrast=math.exp(signed(model.contrast_log_sigma * a)),
         white_balance_rgb=(float(wb[0]), float(wb[1]), float(wb[2])),
         saturation=math.exp(signed(model.saturation_log_sigma * a)),
-        blur_m=model.blur_m * a + model.blur_per_year_m * years,
-        noise_std=model.noise_std * a + model.noise_per_year * years,
+        blur_m=model.blur_m * a + model.blur_per_year_m * model.sensor_drift_years(years),
+        noise_std=model.noise_std * a + model.noise_per_year * model.sensor_drift_years(years),
         jpeg_quality=max(5, min(100, round(100 - min(1.0, a) * (100 - model.jpeg_quality_min)))),
     )
 

@@ -57,8 +57,8 @@ class ContentChangeModel(FrozenModel):
     # Surfaces weather: the fine grain (below half a metre) of each kind of surface decorrelates
     # with these e-folding times (stains, cracks and sealing on paving; dirt, moss and granule
     # loss on roofs; every lawn and every crown's leaves differ from one acquisition to the next).
-    paving_texture_years: float = Field(default=6.0, gt=0.0)
-    roof_texture_years: float = Field(default=8.0, gt=0.0)
+    paving_texture_years: float = Field(default=4.0, gt=0.0)
+    roof_texture_years: float = Field(default=6.0, gt=0.0)
     lawn_texture_years: float = Field(default=1.0, gt=0.0)
     crown_texture_years: float = Field(default=1.0, gt=0.0)
 
@@ -71,7 +71,7 @@ class AcquisitionModel(FrozenModel):
 
     acquisition_scale: float = Field(default=0.8, ge=0.0, le=10.0, description="multiplies the strength")
     time_constant_years: float = Field(
-        default=0.6, gt=0.0, le=50.0, description="strength rises as 1 - exp(-N / this)"
+        default=0.35, gt=0.0, le=50.0, description="strength rises as 1 - exp(-N / this)"
     )
     drift_per_year: float = Field(default=0.075, ge=0.0, le=1.0, description="plus this much per year")
     solar_time_h: float = Field(default=2.0, ge=0.0, le=6.0, description="acquisition time off the base's")
@@ -90,10 +90,21 @@ class AcquisitionModel(FrozenModel):
     contrast_log_sigma: float = Field(default=0.12, ge=0.0, le=2.0, description="|log contrast|")
     blur_m: float = Field(default=0.06, ge=0.0, le=2.0, description="MTF blur sigma in ground metres")
     noise_std: float = Field(default=0.01, ge=0.0, le=0.2, description="fraction of full scale")
-    # Sensor generations: imagery further apart in time comes from cameras further apart in
-    # resolution and noise, on top of the per-date differences above (not scaled by the strength).
-    blur_per_year_m: float = Field(default=0.014, ge=0.0, le=0.2, description="more MTF blur per year of gap")
-    noise_per_year: float = Field(default=0.002, ge=0.0, le=0.02, description="more noise per year of gap")
+    # Sensor generations: imagery further apart in time than one generation of cameras comes from
+    # cameras further apart in resolution and noise, on top of the per-date differences above
+    # (not scaled by the strength).
+    sensor_generation_years: float = Field(default=3.0, ge=0.0, le=15.0, description="no sensor drift within")
+    blur_per_year_m: float = Field(
+        default=0.034, ge=0.0, le=0.2, description="more MTF blur per year of gap beyond a generation"
+    )
+    noise_per_year: float = Field(
+        default=0.004, ge=0.0, le=0.02, description="more noise per year of gap beyond a generation"
+    )
+
+    def sensor_drift_years(self, years: int) -> float:
+        """Years of the gap beyond one sensor generation."""
+        return max(0.0, years - self.sensor_generation_years)
+
     jpeg_quality_min: int = Field(default=60, ge=5, le=100, description="JPEG quality at strength 1")
 
     def strength(self, years: int) -> float:
