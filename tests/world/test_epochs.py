@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_builder import small_spec
 
 from uasnav.config import validate_mapping
 from uasnav.errors import ConfigError
@@ -199,26 +200,7 @@ def test_another_acquisition_grows_with_the_gap_and_keeps_the_sun_up() -> None:
 def test_world_renders_an_epoch_on_demand_and_caches_it(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    spec = validate_mapping(
-        WorldSpec,
-        {
-            "name": "tiny",
-            "seed": 3,
-            "area_width_m": 60.0,
-            "area_height_m": 45.0,
-            "margin_m": 14.0,
-            "gsd_m": 0.5,
-            "grid": {"rows": 3, "cols": 3, "spacing_east_m": 20.0, "spacing_north_m": 15.0},
-            "tiles": {
-                "raw_size_px": [64, 36],
-                "raw_footprint_m": [32.0, 18.0],
-                "match_size_px": [48, 36],
-                "match_footprint_m": [24.0, 18.0],
-            },
-            "conditions": ["reference", "summer-noon-clear+2y"],
-        },
-        source="tiny",
-    )
+    spec = small_spec(conditions=["reference", "summer-noon-clear+2y"], mosaic_format="jpg")
     root = build_world(spec, tmp_path / "w", workers=1)
     world = load_world(root)
     built = world.mosaic("summer-noon-clear+2y")  # built: from mosaics/

@@ -216,27 +216,30 @@ class _Scene:
             float(uv[:, 0].min()), float(uv[:, 0].max()), float(uv[:, 1].min()), float(uv[:, 1].max())
         )
 
-    def footprints(self, lot: int) -> list[np.ndarray]:
-        """Convex footprints [4, 2] of what stands on a lot: buildings, pools (with decks)."""
+    def footprints(self, lot: int, *, house: bool = True, pools: bool = True) -> list[np.ndarray]:
+        """Convex footprints [4, 2] of what stands on a lot: buildings (the house unless
+        ``house=False``, which an addition joins) and pools with their decks (``pools``)."""
         shapes = [
             rect_corners(p.center_m, p.half_length_m + 0.3, p.half_width_m + 0.3, p.angle_rad)
             for b in self.buildings
-            if b.lot == lot
+            if b.lot == lot and (house or b.kind != "house")
             for p in b.parts
         ]
-        shapes += [
-            rect_corners(p.center_m, p.half_length_m + 1.0, p.half_width_m + 1.0, p.angle_rad)
-            for p in self.pools
-            if p.lot == lot
-        ]
+        if pools:
+            shapes += [
+                rect_corners(p.center_m, p.half_length_m + 1.0, p.half_width_m + 1.0, p.angle_rad)
+                for p in self.pools
+                if p.lot == lot
+            ]
         return shapes
 
-    def free(self, lot: Lot, quad: np.ndarray) -> bool:
-        """Whether ``quad`` lies inside the lot and clear of its buildings and pools."""
+    def free(self, lot: Lot, quad: np.ndarray, *, house: bool = True, pools: bool = True) -> bool:
+        """Whether ``quad`` lies inside the lot and clear of its footprints (see :meth:`footprints`)."""
         polygon = np.asarray(lot.polygon_m)
         if not all(_inside(polygon, (float(x), float(y))) for x, y in quad):
             return False
-        return not any(_convex_overlap(quad, other) for other in self.footprints(lot.index))
+        others = self.footprints(lot.index, house=house, pools=pools)
+        return not any(_convex_overlap(quad, other) for other in others)
 
     def clear_trees(self, quad: np.ndarray, margin_m: float = 0.8) -> None:
         """Remove trees whose trunk stands within ``margin_m`` of ``quad`` (cleared for building)."""
@@ -344,20 +347,7 @@ def _extension(scene: _Scene, lot: Lot, rng: np.random.Generator, t: float) -> N
     frame = lot_frame(lot)
     v0 = plan.v1 - 0.4
     quad = _quad(frame, u_mid - width / 2, u_mid + width / 2, v0 + 0.5, v0 + extent)
-    others = [
-        rect_corners(p.center_m, p.half_length_m + 0.3, p.half_width_m + 0.3, p.angle_rad)
-        for b in scene.buildings
-        if b.lot == lot.index and b.kind != "house"
-        for p in b.parts
-    ] + [
-        rect_corners(p.center_m, p.half_length_m + 1.0, p.half_width_m + 1.0, p.angle_rad)
-        for p in scene.pools
-        if p.lot == lot.index
-    ]
-    polygon = np.asarray(lot.polygon_m)
-    if not all(_inside(polygon, (float(x), float(y))) for x, y in quad) or any(
-        _convex_overlap(quad, o) for o in others
-    ):
+    if not scene.free(lot, quad, house=False):
         return
     kind = "flat" if rng.random() < 0.25 else "gable"
     eave = float(rng.uniform(2.6, 3.1))
@@ -432,16 +422,7 @@ def _pool(scene: _Scene, lot: Lot, rng: np.random.Generator, t: float) -> None:
     deck = _quad(
         frame, cu - half_length - 1.0, cu + half_length + 1.0, cv - half_width - 1.0, cv + half_width + 1.0
     )
-    others = [
-        rect_corners(p.center_m, p.half_length_m + 0.3, p.half_width_m + 0.3, p.angle_rad)
-        for b in scene.buildings
-        if b.lot == lot.index
-        for p in b.parts
-    ]
-    polygon = np.asarray(lot.polygon_m)
-    if not all(_inside(polygon, (float(x), float(y))) for x, y in deck) or any(
-        _convex_overlap(deck, o) for o in others
-    ):
+    if not scene.free(lot, deck, pools=False):
         return
     scene.clear_trees(deck, margin_m=1.5)
     scene.paved.append(Paved(_as_points(deck), int(Material.POOL_DECK), lot.index))
