@@ -13,7 +13,14 @@ from test_builder import small_spec
 
 from uasnav.config import validate_mapping
 from uasnav.errors import ConfigError
-from uasnav.perturbation import CONDITIONS, GroundCondition, SunSpec, condition, epoch_condition_names
+from uasnav.perturbation import (
+    CONDITIONS,
+    ChangeSpec,
+    GroundCondition,
+    SunSpec,
+    condition,
+    epoch_condition_names,
+)
 from uasnav.world import build_world, load_world
 from uasnav.world.builder import ground_key
 from uasnav.world.procedural import Layout, LayoutObjects, LayoutSpec, generate_layout, render_ground
@@ -220,3 +227,20 @@ def test_world_renders_an_epoch_on_demand_and_caches_it(
     monkeypatch.undo()
     build_world(spec.replaced(conditions=("reference",)), root, workers=1)
     assert not list((root / "cache" / "mosaics").glob("*.jpg"))
+
+
+def test_an_epoch_scene_is_a_layout_and_a_plain_ground(layout: Layout) -> None:
+    """What a 3D scene takes from an epoch: its layout and a ground with nothing left to apply."""
+    from uasnav.world.procedural.acquisition import apply_acquisition
+    from uasnav.world.procedural.epochs import epoch_scene
+
+    ground = CONDITIONS["autumn-morning-clear+5y"].ground
+    scene = epoch_scene(layout, ground, latitude_deg=SITE["latitude_deg"])
+    assert scene.ground.epoch_years == 0 and scene.ground.change == ChangeSpec()
+    assert scene.ground.season == "autumn" and scene.ground.sun.is_direct
+    assert scene.layout.objects == epoch_objects(SMALL, layout.changed(ground.change).objects, 5)
+    image = render_ground(scene.layout, scene.ground, **SITE)
+    assert np.array_equal(
+        apply_acquisition(image, scene.layout, scene.acquisition, scene.sun),
+        render_ground(layout, ground, **SITE),
+    )

@@ -939,6 +939,46 @@ def _weather_surfaces(
     layout.ground_detail[...] = fine.astype(np.int8)
 
 
+@dataclasses.dataclass(frozen=True)
+class EpochScene:
+    """What an epoch is made of: its scene, the same ground as of today's rules, its acquisition.
+
+    ``layout``: the layout ``epoch_years`` later (change and epoch applied); ``ground``: the
+    condition at the acquisition's sun, with no change and no epoch left to apply (render it with
+    ``render_ground(layout, ground, ...)``); ``acquisition``: how the orthophoto images it
+    (:func:`~uasnav.world.procedural.acquisition.apply_acquisition`). A 3D scene takes ``layout``
+    (and ``ground`` for the light) and leaves the acquisition out: lean, misregistration and
+    camera response are an orthophoto's, its own camera makes the view.
+    """
+
+    layout: Layout
+    ground: GroundCondition
+    acquisition: Any  # acquisition.Acquisition (imported lazily: it imports this package's render)
+    sun: Any  # uasnav.world.sun.SunPosition
+
+
+def epoch_scene(
+    layout: Layout, ground: GroundCondition, *, latitude_deg: float, model: EpochModel = DEFAULT_EPOCH_MODEL
+) -> EpochScene:
+    """The :class:`EpochScene` of ``ground`` (any ``epoch_years``; 0 gives today's flight layout)."""
+    from uasnav.world.procedural.acquisition import acquisition_sun, draw_acquisition
+
+    years = ground.epoch_years
+    lay = epoch_layout(layout.changed(ground.change), years, model)
+    acquisition = draw_acquisition(layout.spec.seed, years, model.acquisition)
+    sun = acquisition_sun(ground.sun, acquisition, latitude_deg=latitude_deg)
+    if years > 0:
+        # The same ground at the acquisition's sun, with the change and the epoch already in ``lay``.
+        ground = ground.replaced(
+            sun=SunSpec(
+                elevation_deg=round(sun.elevation_deg, 6), azimuth_deg=round(sun.azimuth_deg, 6) % 360.0
+            ),
+            change=ChangeSpec(),
+            epoch_years=0,
+        )
+    return EpochScene(lay, ground, acquisition, sun)
+
+
 def render_epoch(
     layout: Layout,
     ground: GroundCondition,
@@ -948,21 +988,12 @@ def render_epoch(
     model: EpochModel = DEFAULT_EPOCH_MODEL,
 ) -> np.ndarray:
     """RGB uint8 [H, W, 3] of ``ground`` (with ``epoch_years > 0``): the epoch's layout under its acquisition."""
-    from uasnav.world.procedural.acquisition import acquisition_sun, apply_acquisition, draw_acquisition
+    from uasnav.world.procedural.acquisition import apply_acquisition
     from uasnav.world.procedural.render import render_ground
 
-    years = ground.epoch_years
-    lay = epoch_layout(layout.changed(ground.change), years, model)
-    acquisition = draw_acquisition(layout.spec.seed, years, model.acquisition)
-    sun = acquisition_sun(ground.sun, acquisition, latitude_deg=latitude_deg)
-    # The same ground at the acquisition's sun, with the change and the epoch already in ``lay``.
-    flight = ground.replaced(
-        sun=SunSpec(elevation_deg=round(sun.elevation_deg, 6), azimuth_deg=round(sun.azimuth_deg, 6) % 360.0),
-        change=ChangeSpec(),
-        epoch_years=0,
-    )
-    image = render_ground(lay, flight, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
-    return apply_acquisition(image, lay, acquisition, sun)
+    scene = epoch_scene(layout, ground, latitude_deg=latitude_deg, model=model)
+    image = render_ground(scene.layout, scene.ground, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
+    return apply_acquisition(image, scene.layout, scene.acquisition, scene.sun)
 
 
-__all__ = ["arrival_times", "epoch_layout", "epoch_objects", "render_epoch"]
+__all__ = ["EpochScene", "arrival_times", "epoch_layout", "epoch_objects", "epoch_scene", "render_epoch"]
