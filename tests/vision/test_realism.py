@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -188,3 +192,30 @@ def test_the_bench_runs_on_the_shared_naip_dates(tiny_world: Any, tmp_path: Path
     verdict = {v["gap_years"]: v for v in result["verdicts"]}
     assert isinstance(verdict[4]["inside"], bool) and isinstance(verdict[10]["inside"], bool)
     assert verdict[4]["real_pairings"] == 1
+
+
+def test_sigterm_writes_the_rows_measured_so_far(tiny_world: Any, tmp_path: Path) -> None:
+    out = tmp_path / "stopped"
+    command = [sys.executable, "-u", "-m", "uasnav.cli", "bench", "realism", "--world", str(tiny_world.root)]
+    command += ["--matchers", "sift", "--epochs", ",".join(str(n) for n in range(16)), "--frames", "4"]
+    process = subprocess.Popen(
+        [*command, "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        assert process.stdout is not None
+        deadline = time.monotonic() + 240.0
+        for line in process.stdout:  # bounded: the bench prints one line per epoch, then ends
+            if line.startswith("reference+1y:") or time.monotonic() > deadline:
+                break
+        process.send_signal(signal.SIGTERM)
+        code = process.wait(timeout=120.0)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=30.0)
+    assert code == 130, process.stderr.read() if process.stderr else ""
+    result = json.loads((out / "result.json").read_text())
+    assert result["metadata"]["interrupted"] is True
+    gaps = {r["gap_years"] for r in result["rows"]}
+    assert 0 in gaps and gaps != set(range(16)), "the rows so far, not all of them"
+    assert "Interrupted" in (out / "table.md").read_text()

@@ -44,7 +44,7 @@ import math
 import os
 import re
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -316,6 +316,17 @@ def synthetic_rows(
     metadata: dict[str, Any] | None = None,
 ) -> list[RealismRow]:
     """Rows of every matcher x condition x epoch of ``world`` (see the module docstring)."""
+    return list(iter_synthetic_rows(world, config, progress=progress, metadata=metadata))
+
+
+def iter_synthetic_rows(
+    world: Any,
+    config: RealismConfig,
+    *,
+    progress: Progress | None = None,
+    metadata: dict[str, Any] | None = None,
+) -> Iterator[RealismRow]:
+    """:func:`synthetic_rows`, each condition's rows as soon as they are measured (the baseline first)."""
     from uasnav.image_effects import apply_image_effects
     from uasnav.perturbation import epoch_name, split_epoch
 
@@ -382,28 +393,14 @@ def synthetic_rows(
                 + ", ".join(f"{m.name} {_median(inliers[(m.name, condition, years)]):.0f}" for m in matchers)
                 + f" median inliers (ground {rendered_s:.1f} s)"
             )
-    rows = []
-    for m in matchers:
-        baseline = _median(inliers[(m.name, "reference", 0)])
-        for condition, years in cells:
-            if (condition, years) == ("reference", 0) and "reference" not in config.conditions:
-                continue
-            if condition == "reference" and years not in config.epochs:
-                continue
+        if condition == "reference" and (years not in config.epochs or "reference" not in config.conditions):
+            continue  # the baseline only
+        for m in matchers:
+            baseline = _median(inliers[(m.name, "reference", 0)])
             value = _median(inliers[(m.name, condition, years)])
-            rows.append(
-                RealismRow(
-                    m.name,
-                    "synthetic",
-                    condition,
-                    years,
-                    _ratio(value, baseline),
-                    value,
-                    config.frames,
-                    baseline,
-                )
+            yield RealismRow(
+                m.name, "synthetic", condition, years, _ratio(value, baseline), value, config.frames, baseline
             )
-    return rows
 
 
 _DATE_IN_NAME = re.compile(r"(?<!\d)((?:19|20)\d{2})(?:[01]\d[0-3]\d)?(?!\d)")
@@ -427,6 +424,21 @@ def real_rows(
     metadata: dict[str, Any] | None = None,
 ) -> list[RealismRow]:
     """Rows of every matcher x (reference date, flight date) pairing of co-registered mosaics."""
+    return list(
+        iter_real_rows(paths, config, years=years, tile_px=tile_px, progress=progress, metadata=metadata)
+    )
+
+
+def iter_real_rows(
+    paths: Sequence[str | Path],
+    config: RealismConfig,
+    *,
+    years: Sequence[int] | None = None,
+    tile_px: tuple[int, int] = (640, 480),
+    progress: Progress | None = None,
+    metadata: dict[str, Any] | None = None,
+) -> Iterator[RealismRow]:
+    """:func:`real_rows`, each pairing's row as soon as it is measured."""
     from uasnav.world.mosaic_io import load_mosaic
 
     if len(paths) < 2:
@@ -475,7 +487,6 @@ def real_rows(
         "tile_centres": len(centres),
         "pairs": [[names[i], names[j]] for i, j in pairs],
     }
-    rows = []
     for m in matchers:
         tiles = {
             i: [m.extract(mosaics[i].view(e, n, footprint_m=footprint, size_px=tile_px)) for e, n in centres]
@@ -495,25 +506,23 @@ def real_rows(
         )
         for i, j in pairs:
             value = _median([m.inliers(features[j][k], tile_for(i, k)) for k in range(len(poses))])
-            rows.append(
-                RealismRow(
-                    m.name,
-                    "real",
-                    "reference",
-                    abs(int(years[j]) - int(years[i])),
-                    _ratio(value, baselines[i]),
-                    value,
-                    len(poses),
-                    baselines[i],
-                    reference=names[i],
-                    flight=names[j],
-                )
+            row = RealismRow(
+                m.name,
+                "real",
+                "reference",
+                abs(int(years[j]) - int(years[i])),
+                _ratio(value, baselines[i]),
+                value,
+                len(poses),
+                baselines[i],
+                reference=names[i],
+                flight=names[j],
             )
             if progress is not None:
                 progress(
-                    f"real {m.name}: {names[i]} -> {names[j]} ({rows[-1].gap_years} y): ratio {rows[-1].ratio:.3f}"
+                    f"real {m.name}: {names[i]} -> {names[j]} ({row.gap_years} y): ratio {row.ratio:.3f}"
                 )
-    return rows
+            yield row
 
 
 def _lattice(low: float, high: float, count: int = 3) -> list[float]:
@@ -820,13 +829,16 @@ def run_realism(
         tile_px: tuple[int, int] = tuple(config.tile_px) if config.tile_px is not None else (640, 480)  # type: ignore[assignment]
         if world is not None:
             metadata["world"] = str(getattr(world, "root", "world"))
-            rows += synthetic_rows(world, config, progress=progress, metadata=metadata)
             tile = world.landmark_tile(world.grid.landmarks[0])
             tile_px = (int(tile.shape[1]), int(tile.shape[0]))
+            # Row by row: an interrupted run keeps what it measured.
+            for row in iter_synthetic_rows(world, config, progress=progress, metadata=metadata):
+                rows.append(row)
         if real_paths:
-            rows += real_rows(
+            for row in iter_real_rows(
                 real_paths, config, years=real_years, tile_px=tile_px, progress=progress, metadata=metadata
-            )
+            ):
+                rows.append(row)
     except KeyboardInterrupt:
         metadata["interrupted"] = True
         if rows:
@@ -864,6 +876,8 @@ __all__ = [
     "Verdict",
     "chance_ratios",
     "draw_poses",
+    "iter_real_rows",
+    "iter_synthetic_rows",
     "markdown_table",
     "matcher_spec",
     "plot_ratios",
