@@ -32,13 +32,12 @@ import json
 import os
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
+from source_tree import extracted_src, strip_keys
+
 SMALL = [
     "world_overrides={area_width_m: 120.0, area_height_m: 90.0, grid: {rows: 3, cols: 3}}",
     "start=r2c0",
@@ -59,18 +58,9 @@ FULL_RUNS = {"default": ["seed=0"]}
 TIMING_KEYS = frozenset({"wall_time_s", "latency_s", "started_utc"})
 
 
-def _strip(value: Any, keys: frozenset[str]) -> Any:
-    """``value`` without the given keys at any depth (key order kept)."""
-    if isinstance(value, dict):
-        return {k: _strip(v, keys) for k, v in value.items() if k not in keys}
-    if isinstance(value, list):
-        return [_strip(v, keys) for v in value]
-    return value
-
-
 def _same_json(before: Path, after: Path, keys: frozenset[str]) -> tuple[bool, str]:
-    a = _strip(json.loads(before.read_text(encoding="utf-8")), keys)
-    b = _strip(json.loads(after.read_text(encoding="utf-8")), keys)
+    a = strip_keys(json.loads(before.read_text(encoding="utf-8")), keys)
+    b = strip_keys(json.loads(after.read_text(encoding="utf-8")), keys)
     # json.dumps keeps the key order, so a reordered document counts as different.
     if json.dumps(a) == json.dumps(b):
         return True, "identical" + (f" (ignoring {', '.join(sorted(keys))})" if keys else "")
@@ -140,18 +130,10 @@ def _fly(name: str, overrides: list[str], out: Path, python_path: str | None) ->
 
 
 def _fly_both(base: str, runs: dict[str, list[str]], out: Path) -> list[tuple[Path, Path]]:
-    with tempfile.TemporaryDirectory(prefix="uasnav-base-") as tree:
-        archive = subprocess.run(
-            ["git", "-C", str(ROOT), "archive", base, "src"], capture_output=True, check=True
-        ).stdout
-        with tempfile.TemporaryFile() as handle:
-            handle.write(archive)
-            handle.seek(0)
-            with tarfile.open(fileobj=handle) as tar:
-                tar.extractall(tree, filter="data")
+    with extracted_src(base) as src:
         print(f"flying {len(runs)} lockstep missions with {base} (before) and the working tree (after)")
         for name, overrides in runs.items():
-            _fly(f"{name} before", overrides, out / "before" / name, str(Path(tree) / "src"))
+            _fly(f"{name} before", overrides, out / "before" / name, str(src))
             _fly(f"{name} after", overrides, out / "after" / name, None)
     return [(out / "before" / name, out / "after" / name) for name in runs]
 
