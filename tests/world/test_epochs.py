@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import itertools
 import math
 from pathlib import Path
@@ -244,3 +245,35 @@ def test_an_epoch_scene_is_a_layout_and_a_plain_ground(layout: Layout) -> None:
         apply_acquisition(image, scene.layout, scene.acquisition, scene.sun),
         render_ground(layout, ground, **SITE),
     )
+
+
+# --- the same bytes as recorded ------------------------------------------------------------------
+
+#: sha256 of what SMALL draws at 4 and 10 years, recorded with the code as it was before
+#: ``epochs.py`` became a package (one concept per module): the objects (every lot event, tree,
+#: car and street patch) and the ``reference`` mosaic (content, textures and acquisition).
+RECORDED_EPOCHS = {
+    4: (
+        "0fed94808f7ff71febfc80ffef938c84e59c58c8a75f7c242e1d8e72517bdc69",
+        "80860efe73f35e08c7f4c141f8fc26e794c57946722802ab37ae586c3f60c994",
+    ),
+    10: (
+        "b3c363060ec1f34b1ca0bf0af74c4d03893acca3a89d2c915323bf21b3ab962e",
+        "1c36f8ad127e904519160d2c299d67341954add8072abe695918018b847e085f",
+    ),
+}
+
+
+@pytest.mark.parametrize("years", sorted(RECORDED_EPOCHS))
+def test_an_epoch_draws_the_recorded_bytes(layout: Layout, years: int) -> None:
+    """A change of what an epoch draws is a decision, never a side effect of tidying the code.
+
+    When it is meant (a recalibration, a new kind of change): bump ``BUILDER_VERSION`` (world
+    caches hold epoch mosaics), check the before/after with
+    ``python benchmarks/epoch_realism_identity.py`` and record the new digests here.
+    """
+    objects_sha, mosaic_sha = RECORDED_EPOCHS[years]
+    objects = epoch_objects(SMALL, layout.objects, years)
+    assert hashlib.sha256(repr(objects).encode()).hexdigest() == objects_sha
+    image = render_ground(layout, CONDITIONS[f"reference+{years}y"].ground, **SITE)
+    assert hashlib.sha256(np.ascontiguousarray(image).tobytes()).hexdigest() == mosaic_sha
