@@ -68,7 +68,7 @@ from uasnav.world.procedural.objects import (
     Pool,
     Tree,
 )
-from uasnav.world.procedural.roads import draw_streets, generate_streets
+from uasnav.world.procedural.roads import draw_streets, generate_streets, street_patch_corners
 from uasnav.world.procedural.spec import LayoutSpec
 from uasnav.world.procedural.vegetation import (
     canopy_normals,
@@ -332,13 +332,7 @@ def generate_layout(spec: LayoutSpec) -> Layout:
     for street in streets:
         pts = np.asarray(street.points_m)
         for _ in range(int(rng_misc.poisson(len(pts) * 2.0 / 90.0))):
-            k = int(rng_misc.integers(0, len(pts)))
-            corners = rect_corners(
-                (float(pts[k, 0]), float(pts[k, 1])),
-                float(rng_misc.uniform(1.0, 4.0)),
-                float(rng_misc.uniform(0.6, 1.8)),
-                float(rng_misc.uniform(0, math.pi)),
-            )
+            corners = street_patch_corners(pts, rng_misc, (1.0, 4.0), (0.6, 1.8))
             paved.insert(
                 0, Paved(tuple((float(x), float(y)) for x, y in corners), int(Material.ASPHALT_PATCH))
             )

@@ -17,6 +17,7 @@ from uasnav.world.procedural.geometry import (
     draw_polyline,
     fill_circle,
     polyline_frames,
+    rect_corners,
     sample_polyline,
     segment_intersections,
 )
@@ -236,6 +237,26 @@ def _runs(mask: np.ndarray) -> list[np.ndarray]:
     return [r for r in runs if r.size >= 2]
 
 
+def street_patch_corners(
+    points_m: np.ndarray,
+    rng: np.random.Generator,
+    half_length_m: tuple[float, float],
+    half_width_m: tuple[float, float],
+) -> np.ndarray:
+    """Corners [4, 2] of an asphalt repair around a random vertex of a street's centre line.
+
+    Its half length and half width are uniform in the given ranges, its angle uniform; the
+    draws come from ``rng`` in that order (vertex, length, width, angle).
+    """
+    j = int(rng.integers(0, len(points_m)))
+    return rect_corners(
+        (float(points_m[j, 0]), float(points_m[j, 1])),
+        float(rng.uniform(*half_length_m)),
+        float(rng.uniform(*half_width_m)),
+        float(rng.uniform(0, math.pi)),
+    )
+
+
 __all__ = [
     "BOULEVARD_M",
     "CURB_M",
@@ -246,4 +267,5 @@ __all__ = [
     "generate_streets",
     "intersections",
     "row_half_width_m",
+    "street_patch_corners",
 ]
