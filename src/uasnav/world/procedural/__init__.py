@@ -9,7 +9,9 @@ fences, hedges; trees of five species; parked cars) as typed objects plus raster
 Module map: ``spec`` (LayoutSpec), ``classes`` (semantic classes, materials), ``objects``
 (typed records), ``roads``, ``lots``, ``houses``, ``vegetation``, ``cars`` (generation and
 rasters of each), ``noise``, ``layout`` (Layout, generation, save/load, change over time),
-``appearance`` (season palettes), ``shadows``, ``render``.
+``appearance`` (season palettes), ``shadows``, ``render``; ``meshes`` and ``scene3d`` (the 3D
+scene); years later: ``epochs`` (a package: the layout ``N`` years on), ``acquisition`` (another
+year's orthophoto), ``epoch_model`` (their calibrated parameters).
 """
 
 from uasnav.world.procedural.classes import Material, SemanticClass
