@@ -15,8 +15,9 @@ import pytest
 from uasnav.cli import main
 from uasnav.config import validate_mapping
 from uasnav.errors import ConfigError
+from uasnav.vision.bench.sources import year_from_name
 from uasnav.vision.features import learned_backends_available
-from uasnav.vision.realism import RealismConfig, RealismRow, synthetic_rows, verdicts, year_of
+from uasnav.vision.realism import RealismConfig, RealismRow, synthetic_rows, verdicts
 from uasnav.world import build_world, load_world
 from uasnav.world.spec import WorldSpec
 
@@ -137,8 +138,11 @@ def test_bad_input_is_one_clear_error(
     )
     assert "epoch_years must be a whole number from 0 to 15" in capsys.readouterr().err
     with pytest.raises(ConfigError, match="no date in the file name"):
-        year_of("mosaic.tif")
-    assert year_of("m_4709963_se_14_1_20160816.tif") == 2016
+        year_from_name("mosaic.tif")
+    assert year_from_name("m_4709963_se_14_1_20160816.tif") == 2016
+    assert year_from_name("naip-2014-ortho.tif") == 2014  # a year alone will do
+    with pytest.raises(ConfigError, match=r"'20161350' in 'm_20161350.tif' is not a valid date; use --years"):
+        year_from_name("m_20161350.tif")
 
 
 def test_verdicts_compare_with_the_median_of_the_real_pairings() -> None:

@@ -4,7 +4,8 @@ Modules, one concept each: ``features`` (backends by name: sift / orb / xfeat), 
 (mutual nearest neighbours + ratio test), ``geometry`` (RANSAC similarity), ``records`` (typed
 results), ``reference_cache`` (tile features cached on disk), ``recognizer``
 (:class:`LandmarkRecognizer`), ``relocalise`` (retrieval + verification over all landmarks),
-``arrival`` (offset sequence -> arrived), ``benchmark`` (``uasnav bench vision``).
+``arrival`` (offset sequence -> arrived), ``bench`` (``uasnav bench vision``), ``realism``
+(``uasnav bench realism``: the simulator's appearance gap against real years).
 
 Public names are imported lazily so that ``import uasnav.vision`` (and the CLI) stay cheap.
 """

@@ -71,7 +71,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     vision.add_argument("--seed", type=int, default=0)
     vision.add_argument("--out", required=True, help="output folder (CSV, summary.md, result.json, plots)")
     vision.set_defaults(handler=_bench_vision)
-    from uasnav.vision.realism_cli import add_parser as add_realism_parser
+    from uasnav.vision.realism.cli import add_parser as add_realism_parser
 
     add_realism_parser(bench_sub)
 

@@ -125,25 +125,61 @@ def source_from_world(world: Any, conditions: Sequence[str] | None = None) -> Be
     )
 
 
-_DATE_IN_NAME = re.compile(r"(?<!\d)((?:19|20)\d{2})(\d{2})(\d{2})(?!\d)")
+#: A date (YYYYMMDD) or a year alone (YYYY) in a file name, never part of a longer number.
+_DATE_IN_NAME = re.compile(r"(?<!\d)((?:19|20)\d{2})(?:(\d{2})(\d{2}))?(?!\d)")
 
 
-def date_from_name(path: str | Path) -> dt.date:
-    """The acquisition date in a file name such as NAIP's ``m_4709963_se_14_1_20160816.tif``."""
-    match = _DATE_IN_NAME.search(Path(path).name)
+def date_from_name(path: str | Path, *, flag: str = "--dates") -> dt.date:
+    """The acquisition date in a file name such as NAIP's ``m_4709963_se_14_1_20160816.tif``.
+
+    The first date (YYYYMMDD) of the name; ``flag`` is the option the error message suggests.
+    """
+    name = Path(path).name
+    match = next((m for m in _DATE_IN_NAME.finditer(name) if m[2] is not None), None)
     if match is None:
-        raise ConfigError(
-            f"no date (YYYYMMDD) in the file name {Path(path).name!r}; give the dates with --dates"
-        )
+        raise ConfigError(f"no date (YYYYMMDD) in the file name {name!r}; give the dates with {flag}")
     try:
         return dt.date(int(match[1]), int(match[2]), int(match[3]))
     except ValueError:
-        raise ConfigError(f"{match[0]!r} in {Path(path).name!r} is not a valid date; use --dates") from None
+        raise ConfigError(f"{match[0]!r} in {name!r} is not a valid date; use {flag}") from None
+
+
+def year_from_name(path: str | Path) -> int:
+    """The acquisition year in a file name: its date's (``..._20160816.tif`` -> 2016), else its last year alone.
+
+    A name without either is a ConfigError that suggests ``--years``.
+    """
+    name = Path(path).name
+    matches = list(_DATE_IN_NAME.finditer(name))
+    if not matches:
+        raise ConfigError(f"no date in the file name {name!r}; give the years with --years")
+    if any(m[2] is not None for m in matches):
+        return date_from_name(path, flag="--years").year
+    return int(matches[-1][1])
 
 
 def gap_years(reference: dt.date, flight: dt.date) -> float:
     """|reference - flight| in years (365.25 days)."""
     return abs((reference - flight).days) / 365.25
+
+
+def load_coregistered(reference_path: str | Path, other_paths: Sequence[str | Path]) -> list[Mosaic]:
+    """Mosaics of one place at several dates, the reference first, all in the reference's ENU frame."""
+    from uasnav.world.mosaic_io import load_mosaic
+
+    reference = load_mosaic(reference_path)
+    return [reference] + [load_mosaic(path, origin=reference.georef.origin) for path in other_paths]
+
+
+def common_area_enu_m(mosaics: Sequence[Mosaic]) -> tuple[float, float, float, float]:
+    """``(east0, north0, east1, north1)`` (m): the area that every one of ``mosaics`` covers."""
+    bounds = [m.bounds_enu_m() for m in mosaics]
+    return (
+        max(b[0] for b in bounds),
+        max(b[1] for b in bounds),
+        min(b[2] for b in bounds),
+        min(b[3] for b in bounds),
+    )
 
 
 def source_from_mosaics(
@@ -163,32 +199,27 @@ def source_from_mosaics(
     (from ``dates`` keyed by path, else from the file name); ``same-date`` flies over the
     reference itself when ``same_date``.
     """
-    from uasnav.world.mosaic_io import load_mosaic
-
     if not flight_paths:
         raise ConfigError("give at least one flight mosaic (--mosaic-b)")
     dates = dict(dates or {})
     reference_date = dates.get(str(reference_path)) or date_from_name(reference_path)
-    reference = load_mosaic(reference_path)
-    flights: dict[str, Mosaic] = {}
     gaps: dict[str, float] = {}
     for path in flight_paths:
         date = dates.get(str(path)) or date_from_name(path)
         name = date.isoformat()
-        if name in flights or date == reference_date:
+        if name in gaps or date == reference_date:
             raise ConfigError(
                 f"flight mosaic {Path(path).name!r} has the date {name} of another mosaic; give distinct dates"
             )
-        flights[name] = load_mosaic(path, origin=reference.georef.origin)
         gaps[name] = gap_years(reference_date, date)
+    reference, *others = load_coregistered(reference_path, flight_paths)
+    flights = dict(zip(gaps, others, strict=True))
     if same_date:
         flights = {SAME_DATE: reference, **flights}
         gaps = {SAME_DATE: 0.0, **gaps}
     gsd_m = reference.gsd_m
     footprint = (tile_size_px[0] * gsd_m, tile_size_px[1] * gsd_m)
-    bounds = [m.bounds_enu_m() for m in (reference, *flights.values())]
-    east0, north0 = max(b[0] for b in bounds), max(b[1] for b in bounds)
-    east1, north1 = min(b[2] for b in bounds), min(b[3] for b in bounds)
+    east0, north0, east1, north1 = common_area_enu_m([reference, *flights.values()])
     spacing = (footprint[0] / spacing_tiles, footprint[1] / spacing_tiles)
     # Room for the largest jittered view (offset half a spacing, altitude +20 %, any heading).
     reach = 0.5 * math.hypot(footprint[0], footprint[1]) * 1.2 + 0.5 * max(spacing)
@@ -271,9 +302,12 @@ __all__ = [
     "SAME_DATE",
     "BenchSource",
     "FrameRenderer",
+    "common_area_enu_m",
     "date_from_name",
     "gap_years",
+    "load_coregistered",
     "source_from_mosaic_pair",
     "source_from_mosaics",
     "source_from_world",
+    "year_from_name",
 ]

@@ -1,0 +1,311 @@
+"""The measurement: seeded poses, frames, and the synthetic and real rows of verified-inlier ratios.
+
+* **Synthetic** rows: frames are exact nadir views of a condition's ground (``Mosaic.view``)
+  with the condition's image effects, at seeded poses around seeded landmarks, matched against
+  the landmark's reference tile (epoch 0); the baseline is ``reference`` at epoch 0.
+* **Real** rows: tiles cut from the reference date on a lattice over the area all dates cover,
+  frames cut from the other date at the same seeded poses (co-registered mosaics loaded by
+  ``uasnav.vision.bench.sources``, years from the file names there).
+
+Both yield each row as soon as it is measured, so an interrupted run keeps what it measured.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uasnav.errors import ConfigError
+from uasnav.vision.bench.sources import common_area_enu_m, load_coregistered, year_from_name
+from uasnav.vision.features import Features
+from uasnav.vision.realism.config import RealismConfig
+from uasnav.vision.realism.matchers import Matcher, chance_inliers, median, ratio_to
+from uasnav.vision.realism.rows import RealismRow
+from uasnav.world.mosaic import Mosaic
+
+Progress = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A frame's pose around a tile centre: offset (m), heading (rad), footprint scale."""
+
+    center_east_m: float
+    center_north_m: float
+    offset_east_m: float
+    offset_north_m: float
+    heading_ned_rad: float
+    scale: float
+
+
+def draw_poses(
+    centres_m: Sequence[tuple[float, float]],
+    count: int,
+    footprint_m: tuple[float, float],
+    config: RealismConfig,
+    rng: np.random.Generator,
+) -> list[Pose]:
+    """``count`` poses cycling over ``centres_m`` (each jittered by fractions of the footprint)."""
+    poses = []
+    for i in range(count):
+        east, north = centres_m[i % len(centres_m)]
+        poses.append(
+            Pose(
+                east,
+                north,
+                float(rng.uniform(-1, 1)) * config.offset_fraction * footprint_m[0],
+                float(rng.uniform(-1, 1)) * config.offset_fraction * footprint_m[1],
+                math.radians(float(rng.uniform(-1, 1)) * config.heading_deg),
+                1.0 + float(rng.uniform(-1, 1)) * config.scale_jitter,
+            )
+        )
+    return poses
+
+
+def pose_reach_m(footprint_m: tuple[float, float], config: RealismConfig) -> tuple[float, float]:
+    """Half extents (east, north) a jittered frame may cover around its tile centre."""
+    h = math.radians(config.heading_deg)
+    s = 1.0 + config.scale_jitter
+    w, d = footprint_m[0] / 2.0, footprint_m[1] / 2.0
+    return (
+        s * (w * math.cos(h) + d * math.sin(h)) + config.offset_fraction * footprint_m[0],
+        s * (w * math.sin(h) + d * math.cos(h)) + config.offset_fraction * footprint_m[1],
+    )
+
+
+def frame_of(
+    mosaic: Mosaic, pose: Pose, footprint_m: tuple[float, float], size_px: tuple[int, int]
+) -> NDArray[np.uint8]:
+    """RGB view of ``mosaic`` at ``pose`` (``size_px`` pixels over the scaled footprint)."""
+    return mosaic.view(
+        pose.center_east_m + pose.offset_east_m,
+        pose.center_north_m + pose.offset_north_m,
+        heading_ned_rad=pose.heading_ned_rad,
+        footprint_m=(footprint_m[0] * pose.scale, footprint_m[1] * pose.scale),
+        size_px=size_px,
+    )
+
+
+def synthetic_rows(
+    world: Any,
+    config: RealismConfig,
+    *,
+    progress: Progress | None = None,
+    metadata: dict[str, Any] | None = None,
+) -> list[RealismRow]:
+    """Rows of every matcher x condition x epoch of ``world`` (see the module docstring)."""
+    return list(iter_synthetic_rows(world, config, progress=progress, metadata=metadata))
+
+
+def iter_synthetic_rows(
+    world: Any,
+    config: RealismConfig,
+    *,
+    progress: Progress | None = None,
+    metadata: dict[str, Any] | None = None,
+) -> Iterator[RealismRow]:
+    """:func:`synthetic_rows`, each condition's rows as soon as they are measured (the baseline first)."""
+    from uasnav.image_effects import apply_image_effects
+    from uasnav.perturbation import epoch_name, split_epoch
+
+    for name in config.conditions:
+        _, years = split_epoch(name)
+        if years:
+            raise ConfigError(
+                f"--conditions names the season/time/weather part only; got {name!r} (use --epochs)"
+            )
+        world.resolve_condition(name)  # a clear error for an unknown name, before any work
+    grid = world.grid
+    first = world.landmark_tile(grid.landmarks[0])
+    tile_px = (int(first.shape[1]), int(first.shape[0]))
+    if config.tile_px is not None and tuple(config.tile_px) != tile_px:
+        raise ConfigError(
+            f"--tile-px {config.tile_px} differs from the world's matching tiles {tile_px}: the synthetic "
+            "rows use the world's own reference tiles"
+        )
+    footprint = tuple(world.tile_spec.match_footprint_m)
+    root = np.random.SeedSequence([config.seed, 13])
+    pose_rng, effects_seed = (np.random.default_rng(s) for s in root.spawn(2))
+    order = pose_rng.permutation(grid.size)
+    landmarks = [grid.landmarks[int(i)] for i in order[: min(config.frames, grid.size)]]
+    poses = draw_poses([lm.center_enu_m for lm in landmarks], config.frames, footprint, config, pose_rng)  # type: ignore[arg-type]
+    frame_landmarks = [landmarks[i % len(landmarks)] for i in range(config.frames)]
+    matchers = [Matcher(name) for name in config.matchers]
+    tiles = {
+        m.name: {lm.id: m.extract(np.asarray(world.landmark_tile(lm))) for lm in landmarks} for m in matchers
+    }
+    cells = [("reference", 0)] + [
+        (c, n) for c in config.conditions for n in config.epochs if (c, n) != ("reference", 0)
+    ]
+    inliers: dict[tuple[str, str, int], list[int]] = {}
+    meta = metadata if metadata is not None else {}
+    meta.setdefault("chance_inliers", {})
+    for condition, years in cells:
+        name = epoch_name(condition, years)
+        start = time.perf_counter()
+        mosaic = world.mosaic(name)
+        effects = world.resolve_condition(name).image
+        rendered_s = time.perf_counter() - start
+        effects_rng = np.random.default_rng(effects_seed.integers(1 << 62))
+        frames_rgb = []
+        for pose in poses:
+            rgb = frame_of(mosaic, pose, footprint, tile_px)  # type: ignore[arg-type]
+            if not effects.is_identity:
+                bgr = apply_image_effects(
+                    np.ascontiguousarray(rgb[..., ::-1]), effects, effects_rng, order="bgr"
+                )
+                rgb = np.ascontiguousarray(bgr[..., ::-1])
+            frames_rgb.append(rgb)
+        for m in matchers:
+            inliers[(m.name, condition, years)] = [
+                m.inliers(m.extract(frame), tiles[m.name][lm.id])
+                for frame, lm in zip(frames_rgb, frame_landmarks, strict=True)
+            ]
+            if (condition, years) == ("reference", 0):
+                meta["chance_inliers"][f"synthetic:{m.name}"] = chance_inliers(
+                    m, [tiles[m.name][lm.id] for lm in frame_landmarks], frames_rgb
+                )
+        if progress is not None:
+            progress(
+                f"{name}: "
+                + ", ".join(f"{m.name} {median(inliers[(m.name, condition, years)]):.0f}" for m in matchers)
+                + f" median inliers (ground {rendered_s:.1f} s)"
+            )
+        if condition == "reference" and (years not in config.epochs or "reference" not in config.conditions):
+            continue  # the baseline only
+        for m in matchers:
+            baseline = median(inliers[(m.name, "reference", 0)])
+            value = median(inliers[(m.name, condition, years)])
+            yield RealismRow(
+                m.name,
+                "synthetic",
+                condition,
+                years,
+                ratio_to(value, baseline),
+                value,
+                config.frames,
+                baseline,
+            )
+
+
+def real_rows(
+    paths: Sequence[str | Path],
+    config: RealismConfig,
+    *,
+    years: Sequence[int] | None = None,
+    tile_px: tuple[int, int] = (640, 480),
+    progress: Progress | None = None,
+    metadata: dict[str, Any] | None = None,
+) -> list[RealismRow]:
+    """Rows of every matcher x (reference date, flight date) pairing of co-registered mosaics."""
+    return list(
+        iter_real_rows(paths, config, years=years, tile_px=tile_px, progress=progress, metadata=metadata)
+    )
+
+
+def iter_real_rows(
+    paths: Sequence[str | Path],
+    config: RealismConfig,
+    *,
+    years: Sequence[int] | None = None,
+    tile_px: tuple[int, int] = (640, 480),
+    progress: Progress | None = None,
+    metadata: dict[str, Any] | None = None,
+) -> Iterator[RealismRow]:
+    """:func:`real_rows`, each pairing's row as soon as it is measured."""
+    if len(paths) < 2:
+        raise ConfigError(f"--real needs a reference and at least one other date, got {len(paths)} file(s)")
+    if years is None:
+        years = [year_from_name(p) for p in paths]
+    if len(years) != len(paths):
+        raise ConfigError(f"--years gives {len(years)} years for {len(paths)} --real files")
+    names = [Path(p).name for p in paths]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"--real names a file twice: {names}")
+    mosaics = load_coregistered(paths[0], paths[1:])
+    reference = mosaics[0]
+    gsd = reference.gsd_m
+    footprint = (tile_px[0] * gsd, tile_px[1] * gsd)
+    e0, n0, e1, n1 = common_area_enu_m(mosaics)
+    reach_e, reach_n = pose_reach_m(footprint, config)
+    centres_e = _lattice(e0 + reach_e, e1 - reach_e)
+    centres_n = _lattice(n0 + reach_n, n1 - reach_n)
+    if not centres_e or not centres_n:
+        raise ConfigError(
+            f"the common area of the --real mosaics ({e1 - e0:.0f} m x {n1 - n0:.0f} m) is smaller than one "
+            f"jittered {tile_px[0]}x{tile_px[1]} px frame ({2 * reach_e:.0f} m x {2 * reach_n:.0f} m at "
+            f"{gsd:g} m/px); use a smaller --tile-px or less jitter"
+        )
+    centres = [(e, n) for n in centres_n for e in centres_e]
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, 14]))
+    poses = draw_poses(centres, config.real_frames, footprint, config, rng)
+    if config.all_pairs:
+        pairs = [(i, j) for i, j in itertools.permutations(range(len(paths)), 2)]
+    else:
+        pairs = [(0, j) for j in range(1, len(paths))]
+    refs = sorted({i for i, _ in pairs})
+    flights = sorted({j for _, j in pairs} | set(refs))
+    matchers = [Matcher(name) for name in config.matchers]
+    meta = metadata if metadata is not None else {}
+    meta.setdefault("chance_inliers", {})
+    meta["real"] = {
+        "files": [str(p) for p in paths],
+        "years": list(years),
+        "gsd_m": gsd,
+        "tile_px": list(tile_px),
+        "tile_footprint_m": list(footprint),
+        "tile_centres": len(centres),
+        "pairs": [[names[i], names[j]] for i, j in pairs],
+    }
+    for m in matchers:
+        tiles = {
+            i: [m.extract(mosaics[i].view(e, n, footprint_m=footprint, size_px=tile_px)) for e, n in centres]
+            for i in refs
+        }
+        frames = {j: [frame_of(mosaics[j], pose, footprint, tile_px) for pose in poses] for j in flights}
+        features = {j: [m.extract(f) for f in frames[j]] for j in flights}
+
+        def tile_for(i: int, k: int, tiles: dict[int, list[Features]] = tiles) -> Features:
+            return tiles[i][k % len(centres)]
+
+        baselines = {
+            i: median([m.inliers(features[i][k], tile_for(i, k)) for k in range(len(poses))]) for i in refs
+        }
+        meta["chance_inliers"][f"real:{m.name}"] = chance_inliers(
+            m, [tile_for(refs[0], k) for k in range(len(poses))], frames[refs[0]]
+        )
+        for i, j in pairs:
+            value = median([m.inliers(features[j][k], tile_for(i, k)) for k in range(len(poses))])
+            row = RealismRow(
+                m.name,
+                "real",
+                "reference",
+                abs(int(years[j]) - int(years[i])),
+                ratio_to(value, baselines[i]),
+                value,
+                len(poses),
+                baselines[i],
+                reference=names[i],
+                flight=names[j],
+            )
+            if progress is not None:
+                progress(
+                    f"real {m.name}: {names[i]} -> {names[j]} ({row.gap_years} y): ratio {row.ratio:.3f}"
+                )
+            yield row
+
+
+def _lattice(low: float, high: float, count: int = 3) -> list[float]:
+    if high < low:
+        return []
+    if high - low < 1e-6:
+        return [low]
+    return [float(v) for v in np.linspace(low, high, count)]
