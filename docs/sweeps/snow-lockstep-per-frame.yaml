@@ -1,4 +1,4 @@
-# The six winter-snow runs of conditions-lockstep.yaml with per-frame decisions (fusion off):
+# The six winter-snow, epoch-0 runs of conditions-lockstep.yaml with per-frame decisions (fusion off):
 # what the fused evidence contributes where per-frame recognition is weakest.
 #   uasnav sweep docs/sweeps/snow-lockstep-per-frame.yaml --workers 2 --out results/sweep-snow-per-frame
 mission: residential-block

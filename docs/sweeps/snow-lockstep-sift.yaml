@@ -1,4 +1,4 @@
-# The six winter-snow runs of conditions-lockstep.yaml with the former default preset, `sift` (fusion on):
+# The six winter-snow, epoch-0 runs of conditions-lockstep.yaml with the former default preset, `sift` (fusion on):
 # what the `dense` preset contributes.
 #   uasnav sweep docs/sweeps/snow-lockstep-sift.yaml --workers 2 --out results/sweep-snow-sift
 mission: residential-block

@@ -5,7 +5,8 @@ Modules, one concept each: ``features`` (backends by name: sift / orb / xfeat), 
 results), ``reference_cache`` (tile features cached on disk), ``recognizer``
 (:class:`LandmarkRecognizer`), ``relocalise`` (retrieval + verification over all landmarks),
 ``fusion`` (evidence over frames: a Bayes filter over the grid), ``threads`` (the agent's thread
-counts), ``bench`` (``uasnav bench vision``). The arrival rule is the agent's (``uasnav.agent.arrival``).
+counts), ``bench`` (``uasnav bench vision``), ``realism`` (``uasnav bench realism``: the simulator's
+appearance gap against real years). The arrival rule is the agent's (``uasnav.agent.arrival``).
 
 Public names are imported lazily so that ``import uasnav.vision`` (and the CLI) stay cheap.
 """

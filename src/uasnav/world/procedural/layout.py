@@ -68,7 +68,7 @@ from uasnav.world.procedural.objects import (
     Pool,
     Tree,
 )
-from uasnav.world.procedural.roads import draw_streets, generate_streets
+from uasnav.world.procedural.roads import draw_streets, generate_streets, street_patch_corners
 from uasnav.world.procedural.spec import LayoutSpec
 from uasnav.world.procedural.vegetation import (
     canopy_normals,
@@ -332,13 +332,7 @@ def generate_layout(spec: LayoutSpec) -> Layout:
     for street in streets:
         pts = np.asarray(street.points_m)
         for _ in range(int(rng_misc.poisson(len(pts) * 2.0 / 90.0))):
-            k = int(rng_misc.integers(0, len(pts)))
-            corners = rect_corners(
-                (float(pts[k, 0]), float(pts[k, 1])),
-                float(rng_misc.uniform(1.0, 4.0)),
-                float(rng_misc.uniform(0.6, 1.8)),
-                float(rng_misc.uniform(0, math.pi)),
-            )
+            corners = street_patch_corners(pts, rng_misc, (1.0, 4.0), (0.6, 1.8))
             paved.insert(
                 0, Paved(tuple((float(x), float(y)) for x, y in corners), int(Material.ASPHALT_PATCH))
             )
@@ -392,9 +386,17 @@ def _lot_trees(
 
 
 def rasterize(
-    spec: LayoutSpec, objects: LayoutObjects, *, noise: tuple[np.ndarray, np.ndarray] | None = None
+    spec: LayoutSpec,
+    objects: LayoutObjects,
+    *,
+    noise: tuple[np.ndarray, np.ndarray] | None = None,
+    mowing_seed: int | None = None,
 ) -> Layout:
-    """Draw ``objects`` into the layout rasters (bottom layer first)."""
+    """Draw ``objects`` into the layout rasters (bottom layer first).
+
+    ``mowing_seed`` (default: the layout seed) lays out the mowing stripes of the lawns: another
+    year's lawns were mown another way (``epochs``).
+    """
     shape = spec.shape_px
     g = spec.gsd_m
     ground_noise, clump = noise if noise is not None else make_noise(spec)
@@ -449,7 +451,7 @@ def rasterize(
     rasterize_cars(objects.cars, material, surface_h, surface_n, g)
     for lot in objects.lots:
         if not lot.vacant:
-            _mowing_stripes(detail, material, lot, g, spec.seed)
+            _mowing_stripes(detail, material, lot, g, spec.seed if mowing_seed is None else mowing_seed)
     canopy = np.zeros(shape, dtype=np.uint8)
     canopy_h = np.zeros(shape, dtype=np.float32)
     canopy_detail = np.zeros(shape, dtype=np.int8)
