@@ -10,7 +10,8 @@ Reads lockstep run folders (``result.json``, ``navigation.json``, ``ground_truth
 * **wrong acted on**: wrong answers the navigator took as a fix;
 * **outvoted**: answers the fused evidence outvoted, and how many of them were right (the
   price of fusion: a right frame not used) — with fusion off there are none;
-* the mission's success, final error, path ratio and mission time.
+* the mission's success, final error, path ratio and mission time, and the per-frame recognition
+  latency (p50, p90 of the wall clock: say the machine's load beside it).
 
 Lockstep only: there the navigator's clock is the simulator's, so each recognition's time
 indexes the ground truth (SITL runs the agent on the wall clock).
@@ -91,6 +92,7 @@ def analyse(run: Path) -> dict[str, Any] | None:
             outvoted += 1
             outvoted_right += not is_wrong
     fusion = result.get("extra", {}).get("fusion", {})
+    latency = result.get("latency_s") or {}
     return {
         "run": run.name,
         "condition": result.get("condition"),
@@ -99,6 +101,8 @@ def analyse(run: Path) -> dict[str, Any] | None:
         "final_error_m": result.get("final_error_m"),
         "path_ratio": result.get("path_ratio"),
         "mission_time_s": result.get("mission_time_s"),
+        "latency_p50_ms": _ms(latency.get("p50")),
+        "latency_p90_ms": _ms(latency.get("p90")),
         "asked": asked,
         "recognised": answered / asked if asked else math.nan,
         "wrong": wrong / answered if answered else math.nan,
@@ -107,6 +111,11 @@ def analyse(run: Path) -> dict[str, Any] | None:
         "outvoted_right": outvoted_right,
         "injected": result.get("extra", {}).get("injected_wrong_recognitions"),
     }
+
+
+def _ms(seconds: Any) -> float | None:
+    """A per-frame latency (wall clock: depends on the machine's load) in milliseconds."""
+    return 1000.0 * seconds if _finite(seconds) else None
 
 
 def _fmt(value: Any) -> str:
