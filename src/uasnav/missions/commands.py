@@ -5,6 +5,9 @@
 * ``uasnav sweep SPEC [--workers N] [--backend local|ray] [--address ADDR] --out DIR``
 * ``uasnav fly --connect URL --camera URL --mission NAME|FILE [--dry-run] [--out DIR]``
 * ``uasnav demo --out DIR`` — the residential-block mission, headless, end to end through MAVSDK
+
+It also gives ``uasnav bench vision --scene 3d`` its frames (the simulator's camera over the 3D
+scene): vision never imports the simulator, this package assembles the two.
 """
 
 from __future__ import annotations
@@ -104,6 +107,28 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     demo.add_argument("--mode", choices=("sitl", "lockstep"), default="sitl")
     demo.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     demo.set_defaults(handler=_demo)
+    _install_scene_frames(subparsers)
+
+
+def _install_scene_frames(subparsers: argparse._SubParsersAction[Any]) -> None:
+    """Give ``uasnav bench vision --scene 3d`` the simulator's camera as its frame renderer.
+
+    The vision package may not import the simulator (the agent side flies real drones); this
+    package assembles the two, so it injects ``uasnav.sim.world_scene.SceneFrames`` here.
+    """
+    bench = subparsers.choices.get("bench")
+    vision = None
+    for action in bench._actions if bench is not None else []:
+        if isinstance(action, argparse._SubParsersAction):
+            vision = action.choices.get("vision")
+    if vision is not None:
+        vision.set_defaults(scene_frames=_scene_frames)
+
+
+def _scene_frames(world: Any, tile_footprint_m: Any, tile_size_px: Any, renderer: str) -> Any:
+    from uasnav.sim.world_scene import SceneFrames
+
+    return SceneFrames(world, tile_footprint_m, tile_size_px, scene="3d", renderer=renderer)
 
 
 def _help(parser: argparse.ArgumentParser) -> int:
@@ -164,8 +189,17 @@ def _print_table(table: list[dict[str, Any]]) -> None:
     from rich.table import Table
 
     view = Table(title="sweep summary")
-    for column in ("condition", "runs", "success", "median error (m)", "median path ratio"):
-        view.add_column(column, justify="right" if column != "condition" else "left")
+    scenes = any(row.get("scene") for row in table)
+    columns = (
+        "condition",
+        *(("scene",) if scenes else ()),
+        "runs",
+        "success",
+        "median error (m)",
+        "median path ratio",
+    )
+    for column in columns:
+        view.add_column(column, justify="left" if column in ("condition", "scene") else "right")
     total_runs = total_ok = 0
     for row in table:
         total_runs += row["runs"]
@@ -174,6 +208,7 @@ def _print_table(table: list[dict[str, Any]]) -> None:
         ratio = row["median_path_ratio"]
         view.add_row(
             row["condition"],
+            *((row.get("scene", ""),) if scenes else ()),
             str(row["runs"]),
             f"{row['successes']}/{row['runs']} ({100 * row['success_rate']:.0f}%)",
             "-" if error is None else f"{error:.2f}",
@@ -182,6 +217,7 @@ def _print_table(table: list[dict[str, Any]]) -> None:
     if table:
         view.add_row(
             "all",
+            *(("",) if scenes else ()),
             str(total_runs),
             f"{total_ok}/{total_runs} ({100 * total_ok / max(total_runs, 1):.0f}%)",
             "",

@@ -20,6 +20,7 @@ from uasnav.missions.backend import MissionBackend, MissionLink, VehicleFailsafe
 from uasnav.missions.px4_modes import FLIGHT_MODES
 from uasnav.missions.sim_vehicle import SimVehicle
 from uasnav.sim.simulator import SimConfig, Simulator
+from uasnav.sim.world_scene import flown_scene
 
 #: how long the failsafe watch lets the vehicle's own failsafe play out (simulated seconds)
 FAILSAFE_WATCH_S = 180.0
@@ -34,14 +35,21 @@ class LockstepBackend(MissionBackend):
 
     def sim_config(self) -> SimConfig:
         spec, start = self.plan.spec, self.plan.start
+        scene = flown_scene(self.plan.world, spec.sim.scene)
+        renderer = spec.sim.renderer
+        if renderer == "auto":
+            # Lockstep frames are rendered on demand and nobody watches them: for flat ground the
+            # exact homography (the same frames as EGL within a pixel, tests/sim) costs ~2 ms
+            # instead of 19. warp ignores 3D geometry, so a 3D scene gets EGL (or TinyRenderer).
+            renderer = "warp" if scene == "flat" else "auto"
+        self.report.extra["scene"] = scene
         return SimConfig(
             world=str(self.plan.world_dir),
             condition=spec.condition_name,
             speed_factor=math.inf,
             gps=spec.sim.gps,
-            # Lockstep frames are rendered on demand and nobody watches them: the exact flat-ground
-            # homography (the same frames as EGL within a pixel, tests/sim) costs ~2 ms instead of 19.
-            renderer="warp" if spec.sim.renderer == "auto" else spec.sim.renderer,
+            renderer=renderer,
+            scene=scene,
             render_on_demand=True,
             stream_port=None,
             mavlink=None,

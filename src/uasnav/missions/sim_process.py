@@ -27,6 +27,7 @@ from uasnav import ports
 from uasnav.missions.plan import MissionPlan
 from uasnav.sim.mavlink_endpoint import MavlinkConfig
 from uasnav.sim.simulator import SimConfig
+from uasnav.sim.world_scene import flown_scene
 
 READY_PREFIX = "UASNAV_SIM_READY "
 
@@ -51,6 +52,7 @@ def mission_sim_config(
         speed_factor=spec.sim.speed_factor if speed_factor is None else speed_factor,
         gps=spec.sim.gps,
         renderer=spec.sim.renderer,
+        scene=flown_scene(plan.world, spec.sim.scene),
         stream_port=stream_port,
         stream_host=bind_host,
         mavlink=MavlinkConfig(

@@ -50,6 +50,8 @@ class SimProcess:
     process: subprocess.Popen[str]
     urls: dict[str, str]
     log_path: Path
+    #: what the camera draws (``flat`` | ``3d``): the config's scene
+    scene: str = "flat"
 
 
 def _start_sim_process(config: SimConfig, out: Path) -> SimProcess:
@@ -90,7 +92,7 @@ def _start_sim_process(config: SimConfig, out: Path) -> SimProcess:
                 ) from None
             continue
         if line.startswith(READY_PREFIX):
-            return SimProcess(process, json.loads(line[len(READY_PREFIX) :]), log_path)
+            return SimProcess(process, json.loads(line[len(READY_PREFIX) :]), log_path, config.scene)
     stop_process(process)
     raise SimError(f"the simulator was not ready within {SIM_READY_TIMEOUT_S:.0f} s; see {log_path}")
 
@@ -146,6 +148,7 @@ class SitlBackend(MissionBackend):
         relay = stack.enter_context(MavlinkRelay(tlog_path=self.out / "telemetry.tlog"))
         sim = stack.enter_context(sitl_simulator(self.plan, self.out, relay_port=relay.vehicle_port))
         self.report.extra["sim_urls"] = sim.urls
+        self.report.extra["scene"] = sim.scene
         camera_url = sim.urls.get("camera_stream")
         if camera_url is None:
             raise SimError(f"the simulator offers no camera stream (urls: {sim.urls})")

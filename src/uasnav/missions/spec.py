@@ -123,6 +123,13 @@ class SimSpec(FrozenModel):
     # "warp" is the exact homography of the flat textured ground the PyBullet renderers draw
     # (docs/camera.md): the same frames, about 20x cheaper, which is what lockstep sweeps need.
     renderer: Literal["auto", "egl", "tiny", "warp"] = "auto"
+    # What the camera sees (docs/camera.md, "The 3D scene"): "3d" draws houses, trees and cars
+    # as geometry (parallax, occlusion, walls), "flat" the orthophoto on the ground plane. A world
+    # without 3D objects (imagery without buildings.geojson) is flown flat whatever this says.
+    scene: Literal["flat", "3d"] = Field(
+        default="flat",
+        description="flat: the ground mosaic; 3d: houses, trees and cars as geometry (not with renderer warp)",
+    )
     camera_rate_hz: float | None = Field(
         default=None,
         gt=0.0,
@@ -132,6 +139,15 @@ class SimSpec(FrozenModel):
     gps: bool = Field(default=False, description="GPS-denied by default, as in the paper")
     # Without GPS, PX4 cannot return home: lose the offboard stream -> land (COM_OBL_RC_ACT=4).
     params: dict[str, float] = Field(default_factory=lambda: {"COM_OBL_RC_ACT": 4.0})
+
+    @model_validator(mode="after")
+    def _renderer_draws_the_scene(self) -> SimSpec:
+        if self.scene == "3d" and self.renderer == "warp":
+            raise ValueError(
+                "sim.renderer 'warp' draws flat ground only (the exact ground homography) and ignores 3D "
+                "geometry; with sim.scene '3d' use renderer auto, egl or tiny, or set sim.scene 'flat'"
+            )
+        return self
 
     @model_validator(mode="before")
     @classmethod

@@ -10,6 +10,7 @@ A sweep file (YAML, :class:`SweepSpec`)::
       weather: [clear, haze]
     pairs: [[r9c0, r0c9], [r5c5, r0c0]] # start/goal; empty = the mission's own
     seeds: [0]
+    scenes: [flat, 3d]                  # what the camera sees (sim.scene); absent = the mission's own
     overrides: ["vision.frame_rate_hz=4"]
 
 Executors: local processes (``backend: local``, ``workers: N``) or Ray (``backend: ray``, with an
@@ -59,6 +60,7 @@ CSV_COLUMNS = (
     "season",
     "time_of_day",
     "weather",
+    "scene",
     "start",
     "goal",
     "seed",
@@ -98,6 +100,8 @@ class SweepSpec(FrozenModel):
     conditions: list[str] | ConditionProduct = Field(default_factory=lambda: ["summer-noon-clear"])
     pairs: list[tuple[str, str]] = Field(default_factory=list)
     seeds: list[int] = Field(default_factory=lambda: [0], min_length=1)
+    #: the camera's scene per run (``sim.scene``: flat orthophoto or 3D geometry); None: the mission's own
+    scenes: list[Literal["flat", "3d"]] | None = Field(default=None, min_length=1)
     overrides: list[str] = Field(default_factory=list)
     backend: Literal["local", "ray"] = "local"
     workers: int = Field(default=1, ge=1, le=256)
@@ -134,26 +138,34 @@ class SweepJob:
     goal: str | None
     seed: int
     overrides: tuple[str, ...]
+    #: ``sim.scene`` of this run; None: the mission's own (and no part of the job id)
+    scene: str | None = None
 
     @property
     def job_id(self) -> str:
         pair = "mission-pair" if self.start is None else f"{self.start}-{self.goal}"
-        return f"{self.condition}__{pair}__s{self.seed}"
+        scene = "" if self.scene is None else f"__{self.scene}"
+        return f"{self.condition}__{pair}__s{self.seed}{scene}"
 
     def mission_overrides(self) -> list[str]:
         """The ``--set`` overrides that turn the base mission into this job."""
         result = [*self.overrides, f"condition={self.condition}", f"seed={self.seed}"]
         if self.start is not None:
             result += [f"start={self.start}", f"goal={self.goal}"]
+        if self.scene is not None:
+            result.append(f"sim.scene={self.scene}")
         return result
 
 
 def expand_jobs(spec: SweepSpec) -> list[SweepJob]:
-    """The cartesian product, in a stable order (conditions, then pairs, then seeds)."""
+    """The cartesian product, in a stable order (conditions, then pairs, then seeds, then scenes)."""
     pairs: list[tuple[str | None, str | None]] = list(spec.pairs) or [(None, None)]
+    scenes: list[str | None] = list(spec.scenes) if spec.scenes is not None else [None]
     jobs = [
-        SweepJob(spec.mission, spec.mode, condition, start, goal, seed, tuple(spec.overrides))
-        for condition, (start, goal), seed in itertools.product(spec.condition_names(), pairs, spec.seeds)
+        SweepJob(spec.mission, spec.mode, condition, start, goal, seed, tuple(spec.overrides), scene)
+        for condition, (start, goal), seed, scene in itertools.product(
+            spec.condition_names(), pairs, spec.seeds, scenes
+        )
     ]
     ids = [j.job_id for j in jobs]
     if len(set(ids)) != len(ids):
@@ -317,6 +329,8 @@ def _row(job: SweepJob, data: dict[str, Any]) -> dict[str, Any]:
         "season": season,
         "time_of_day": time_of_day,
         "weather": weather,
+        # the scene flown (a world without 3D objects flies flat whatever was asked)
+        "scene": data.get("extra", {}).get("scene") or job.scene or "",
         "start": job.start or data.get("extra", {}).get("start", ""),
         "goal": job.goal or data.get("extra", {}).get("goal", ""),
         "seed": job.seed,
@@ -333,10 +347,10 @@ def _row(job: SweepJob, data: dict[str, Any]) -> dict[str, Any]:
 
 
 def summary_table(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per condition: runs, successes, success rate, median final error and path ratio."""
-    groups: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    """Per condition and scene: runs, successes, success rate, median final error and path ratio."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
     for row in rows:
-        groups[row["condition"]].append(row)
+        groups[(row["condition"], row.get("scene", ""))].append(row)
 
     def median(values: list[float]) -> float | None:
         clean = sorted(v for v in values if v is not None)
@@ -349,12 +363,13 @@ def summary_table(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
         )
 
     table = []
-    for condition in sorted(groups):
-        group = groups[condition]
+    for condition, scene in sorted(groups):
+        group = groups[(condition, scene)]
         successes = sum(1 for r in group if r["success"])
         table.append(
             {
                 "condition": condition,
+                "scene": scene,
                 "runs": len(group),
                 "successes": successes,
                 "success_rate": successes / len(group),
@@ -366,11 +381,11 @@ def summary_table(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def plot_heatmap(path: Path, rows: Sequence[dict[str, Any]]) -> Path | None:
-    """Success rate by season (rows) x time of day (columns); None when no row has both."""
-    cells: dict[tuple[str, str], list[bool]] = defaultdict(list)
+    """Success rate by season (rows) x time of day (columns), one panel per scene; None when no row has both."""
+    cells: dict[tuple[str, str, str], list[bool]] = defaultdict(list)
     for row in rows:
         if row["season"] and row["time_of_day"]:
-            cells[(row["season"], row["time_of_day"])].append(bool(row["success"]))
+            cells[(row.get("scene", ""), row["season"], row["time_of_day"])].append(bool(row["success"]))
     if not cells:
         return None
     import matplotlib
@@ -379,23 +394,26 @@ def plot_heatmap(path: Path, rows: Sequence[dict[str, Any]]) -> Path | None:
     import numpy as np
     from matplotlib.figure import Figure
 
-    seasons = [s for s in SEASONS if any(k[0] == s for k in cells)]
-    times = [t for t in TIMES_OF_DAY if any(k[1] == t for k in cells)]
-    rate = np.full((len(seasons), len(times)), np.nan)
-    for (season, time_of_day), outcomes in cells.items():
-        rate[seasons.index(season), times.index(time_of_day)] = sum(outcomes) / len(outcomes)
-    figure = Figure(figsize=(1.6 + 1.4 * len(times), 1.2 + 0.8 * len(seasons)), dpi=110)
-    axes = figure.add_subplot(1, 1, 1)
-    image = axes.imshow(rate, vmin=0.0, vmax=1.0, cmap="RdYlGn")
-    axes.set_xticks(range(len(times)), times)
-    axes.set_yticks(range(len(seasons)), seasons)
-    for i in range(len(seasons)):
-        for j in range(len(times)):
-            n = len(cells.get((seasons[i], times[j]), []))
-            label = "—" if n == 0 else f"{100 * rate[i, j]:.0f}%\n(n={n})"
-            axes.text(j, i, label, ha="center", va="center", fontsize=8)
-    axes.set_title("mission success rate")
-    figure.colorbar(image, ax=axes, fraction=0.046)
+    scenes = sorted({k[0] for k in cells})
+    seasons = [s for s in SEASONS if any(k[1] == s for k in cells)]
+    times = [t for t in TIMES_OF_DAY if any(k[2] == t for k in cells)]
+    figure = Figure(figsize=(len(scenes) * (1.6 + 1.4 * len(times)), 1.2 + 0.8 * len(seasons)), dpi=110)
+    for panel, scene in enumerate(scenes):
+        rate = np.full((len(seasons), len(times)), np.nan)
+        for (cell_scene, season, time_of_day), outcomes in cells.items():
+            if cell_scene == scene:
+                rate[seasons.index(season), times.index(time_of_day)] = sum(outcomes) / len(outcomes)
+        axes = figure.add_subplot(1, len(scenes), panel + 1)
+        image = axes.imshow(rate, vmin=0.0, vmax=1.0, cmap="RdYlGn")
+        axes.set_xticks(range(len(times)), times)
+        axes.set_yticks(range(len(seasons)), seasons)
+        for i in range(len(seasons)):
+            for j in range(len(times)):
+                n = len(cells.get((scene, seasons[i], times[j]), []))
+                label = "—" if n == 0 else f"{100 * rate[i, j]:.0f}%\n(n={n})"
+                axes.text(j, i, label, ha="center", va="center", fontsize=8)
+        axes.set_title("mission success rate" + (f" ({scene} scene)" if scene else ""))
+        figure.colorbar(image, ax=axes, fraction=0.046)
     figure.tight_layout()
     figure.savefig(path)
     return path

@@ -19,11 +19,16 @@ This module does not import PyBullet; :mod:`uasnav.sim.pybullet_scene` loads wha
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
 import math
+import os
+import secrets
+import shutil
 import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -245,6 +250,29 @@ def default_cache_dir() -> Path:
 
 CACHE_KEEP = 8
 CACHE_MIN_AGE_S = 3600.0
+_STAGING_MARK = ".tmp-"
+
+
+@contextlib.contextmanager
+def staged_directory(final: Path) -> Iterator[Path]:
+    """A fresh folder beside ``final`` to bake into, renamed to ``final`` when the block succeeds.
+
+    Two processes may bake the same key at once (two sweep workers flying conditions that share
+    a ground): each writes its own folder and the first rename wins; the other's identical bake
+    is dropped. Nobody ever reads a half-written bake, and a failed one leaves nothing behind.
+    """
+    final.parent.mkdir(parents=True, exist_ok=True)
+    staging = final.with_name(f"{final.name}{_STAGING_MARK}{os.getpid()}-{secrets.token_hex(4)}")
+    staging.mkdir()
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    try:
+        staging.rename(final)
+    except OSError:  # another process renamed its bake of the same key into place first
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 def prune_cache(
@@ -256,20 +284,24 @@ def prune_cache(
     scene of ``uasnav.sim.world_scene``) are touched; the age limit leaves alone a bake another
     process may be about to load. Returns how many were removed.
     """
-    import shutil
     import time
 
     root = root if root is not None else default_cache_dir()
     if not root.is_dir():
         return 0
     bakes = []
+    now = time.time()
     for child in root.iterdir():
+        if _STAGING_MARK in child.name and child.is_dir():
+            # A bake whose process died before renaming it into place.
+            if now - child.stat().st_mtime >= min_age_s:
+                shutil.rmtree(child, ignore_errors=True)
+            continue
         for manifest in (child / "ground.json", child / "scene.json"):
             if child.is_dir() and manifest.is_file():
                 bakes.append((manifest.stat().st_mtime, child))
                 break
     bakes.sort(reverse=True)
-    now = time.time()
     removed = 0
     for mtime, folder in bakes[keep:]:
         if now - mtime >= min_age_s:
@@ -303,8 +335,24 @@ def bake_ground_mesh(
             logger.debug("reusing baked ground in %s", directory)
             manifest_path.touch()  # recently used: pruning keeps it
             return mesh
-    directory.mkdir(parents=True, exist_ok=True)
+    if out_dir is not None:
+        directory.mkdir(parents=True, exist_ok=True)
+        return _bake_ground_tiles(texture, directory, key, tile_px)
+    if directory.exists() and _read_manifest(manifest_path, key) is None:
+        shutil.rmtree(directory, ignore_errors=True)  # an incomplete bake left by an older version
+    with staged_directory(directory) as staging:
+        _bake_ground_tiles(texture, staging, key, tile_px)
+    mesh = _read_manifest(manifest_path, key)
+    if mesh is None:
+        raise SimError(
+            f"the ground bake in {directory} is incomplete after baking; delete the folder and retry"
+        )
+    prune_cache()
+    return mesh
 
+
+def _bake_ground_tiles(texture: GroundTexture, directory: Path, key: str, tile_px: int) -> GroundMesh:
+    """Write the tiles and their manifest (last) into ``directory``."""
     gsd = texture.gsd_m
     east0, north0 = texture.top_left_east_m, texture.top_left_north_m
     # One replicated texel around the whole mosaic, so every tile can take a one-texel border.
@@ -341,9 +389,7 @@ def bake_ground_mesh(
                 )
             )
     mesh = GroundMesh(directory, tuple(tiles), gsd, texture.bounds_enu_m)
-    _write_manifest(manifest_path, key, mesh)
-    if out_dir is None:
-        prune_cache()
+    _write_manifest(directory / "ground.json", key, mesh)
     logger.info(
         "baked ground %dx%d px at %.3f m/px into %d tiles in %s",
         texture.width_px,
@@ -522,4 +568,5 @@ __all__ = [
     "prune_cache",
     "read_ground_mesh",
     "read_object_tiles",
+    "staged_directory",
 ]

@@ -47,6 +47,7 @@ from uasnav.sim.ground_mesh import (
     prune_cache,
     read_ground_mesh,
     read_object_tiles,
+    staged_directory,
 )
 from uasnav.sim.state import Frame, VehicleState
 
@@ -133,16 +134,54 @@ def scene_source(world: Any) -> str | None:
     return None
 
 
-def _scene_key(world: Any, condition: Any, source: str, options: Any) -> str:
+def flown_scene(world: Any, scene: SceneKind | str) -> SceneKind:
+    """The scene a camera over ``world`` really draws: ``"3d"`` only where the world has 3D objects.
+
+    An imagery world without ``buildings.geojson`` has nothing to extrude, so a 3D request is
+    flown flat (and can then use the exact ``warp`` renderer).
+    """
+    if scene not in SCENES:
+        raise SimError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
+    return "3d" if scene == "3d" and scene_source(world) is not None else "flat"
+
+
+def scene_key(world: Any, condition: Any, source: str, options: Any) -> str:
+    """The cache key of a 3D scene: the world, and everything of the condition but its name and image effects.
+
+    The scene is baked from the condition's mosaic and layout, so it is keyed on the same
+    identity as the world's mosaics (``uasnav.world.builder.ground_key``) and on every other
+    field of the condition except the per-frame image effects (applied after rendering) and the
+    name (conditions that differ only in haze or noise share one bake). A condition that changes
+    the ground or the layout in any way — another season, a change over time, a later epoch —
+    gets its own scene.
+    """
+    from uasnav.world.builder import ground_key
+
+    perturbation = world.resolve_condition(condition)
     h = hashlib.blake2b(digest_size=12)
     h.update(f"uasnav-scene3d-{SCENE3D_VERSION}-{source}".encode())
     root = Path(world.root)
     h.update((root / "world.json").read_bytes())
     if source == "buildings":
         h.update((root / "buildings.geojson").read_bytes())
-    h.update(world.resolve_condition(condition).ground.model_dump_json().encode())
+    h.update(ground_key(perturbation).encode())
+    h.update(perturbation.model_dump_json(exclude={"name", "image"}).encode())
     h.update(repr(options).encode())
     return h.hexdigest()
+
+
+def _read_scene(directory: Path) -> PreparedScene | None:
+    """A complete 3D scene bake in ``directory`` (its ``scene.json`` is written last), or None."""
+    manifest_path = directory / "scene.json"
+    if not manifest_path.is_file():
+        return None
+    ground = read_ground_mesh(directory / "ground")
+    objects = read_object_tiles(directory / "objects")
+    if ground is None or objects is None:
+        return None
+    info = json.loads(manifest_path.read_text(encoding="utf-8"))
+    manifest_path.touch()  # recently used: pruning keeps it
+    return PreparedScene("3d", None, ground, objects, {**info, "cached": True})
 
 
 def _prepare_3d(
@@ -151,21 +190,16 @@ def _prepare_3d(
     from uasnav.world.procedural.meshes import MeshOptions
 
     options = options if options is not None else MeshOptions()
-    key = _scene_key(world, condition, source, options)
+    key = scene_key(world, condition, source, options)
     directory = Path(cache_root) if cache_root is not None else default_cache_dir()
     directory = directory / f"scene3d-{key}"
-    manifest_path = directory / "scene.json"
-    if manifest_path.is_file():
-        ground = read_ground_mesh(directory / "ground")
-        objects = read_object_tiles(directory / "objects")
-        if ground is not None and objects is not None:
-            info = json.loads(manifest_path.read_text(encoding="utf-8"))
-            manifest_path.touch()
-            logger.debug("reusing the 3D scene in %s", directory)
-            return PreparedScene("3d", None, ground, objects, {**info, "cached": True})
+    cached = _read_scene(directory)
+    if cached is not None:
+        logger.debug("reusing the 3D scene in %s", directory)
+        return cached
     started = time.perf_counter()
     if directory.exists():
-        shutil.rmtree(directory)
+        shutil.rmtree(directory, ignore_errors=True)  # an incomplete bake left by an older version
     perturbation = world.resolve_condition(condition)
     mosaic = world.mosaic(condition)
     flat = GroundTexture.from_mosaic(mosaic)
@@ -200,20 +234,28 @@ def _prepare_3d(
         np.ascontiguousarray(ground_rgb), flat.gsd_m, flat.top_left_east_m, flat.top_left_north_m
     )
     t0 = time.perf_counter()
-    ground = bake_ground_mesh(texture, directory / "ground", texture_gsd_m=_camera_texture_gsd_m(texture))
-    objects = bake_object_tiles(tiles, directory / "objects")
-    steps = {**steps, "bake": time.perf_counter() - t0}
-    info = {
-        "scene3d_version": SCENE3D_VERSION,
-        "source": source,
-        "condition": perturbation.name,
-        "counts": counts,
-        "object_triangles": objects.triangle_count,
-        "object_bodies": len(objects.tiles),
-        "build_s": round(time.perf_counter() - started, 3),
-        "steps_s": {k: round(v, 3) for k, v in steps.items()},
-    }
-    manifest_path.write_text(json.dumps(info, indent=1), encoding="utf-8")  # last: marks a complete bake
+    # Baked beside the cache entry and renamed into place: concurrent bakes of one key (two
+    # sweep workers, conditions sharing a ground) never see each other's half-written files.
+    with staged_directory(directory) as staging:
+        bake_ground_mesh(texture, staging / "ground", texture_gsd_m=_camera_texture_gsd_m(texture))
+        objects = bake_object_tiles(tiles, staging / "objects")
+        steps = {**steps, "bake": time.perf_counter() - t0}
+        info = {
+            "scene3d_version": SCENE3D_VERSION,
+            "source": source,
+            "condition": perturbation.name,
+            "counts": counts,
+            "object_triangles": objects.triangle_count,
+            "object_bodies": len(objects.tiles),
+            "build_s": round(time.perf_counter() - started, 3),
+            "steps_s": {k: round(v, 3) for k, v in steps.items()},
+        }
+        (staging / "scene.json").write_text(json.dumps(info, indent=1), encoding="utf-8")
+    baked = _read_scene(directory)
+    if baked is None:
+        raise SimError(
+            f"the 3D scene bake in {directory} is incomplete after baking; delete the folder and retry"
+        )
     if cache_root is None:
         prune_cache()
     logger.info(
@@ -221,10 +263,10 @@ def _prepare_3d(
         getattr(world, "name", "?"),
         perturbation.name,
         info["build_s"],
-        objects.triangle_count,
-        len(objects.tiles),
+        info["object_triangles"],
+        info["object_bodies"],
     )
-    return PreparedScene("3d", texture, ground, objects, {**info, "cached": False})
+    return PreparedScene("3d", texture, baked.ground, baked.objects, {**info, "cached": False})
 
 
 def load_scene(scene: pybullet_scene.PyBulletScene, prepared: PreparedScene) -> list[int]:
@@ -339,6 +381,89 @@ class SceneRenderer:
         self.close()
 
 
+class SceneFrames:
+    """Frames of a world's conditions at any pose, from its flat or 3D scene: the vision benchmark's renderer.
+
+    Called as the benchmark's ``FrameRenderer``: ``frames(east_m, north_m, heading_ned_rad,
+    footprint_scale, condition, rng)`` renders a level camera whose ground footprint is the
+    landmark tile's x ``footprint_scale`` (the tile's pixel size, the default camera's field of
+    view: 60 m for the 96 m x 72 m tile), then applies the condition's image effects drawn from
+    ``rng`` exactly as the benchmark's flat frames get them, so flat and 3D frames differ only
+    in what the camera sees. One PyBullet scene is open at a time (one EGL scene per process):
+    a new condition closes the previous one, so conditions are best rendered one after another.
+    """
+
+    def __init__(
+        self,
+        world: Any,
+        tile_footprint_m: tuple[float, float],
+        tile_size_px: tuple[int, int],
+        *,
+        scene: SceneKind | str = "3d",
+        renderer: str = "auto",
+        mesh_options: Any = None,
+        cache_root: str | Path | None = None,
+    ) -> None:
+        from uasnav.sim.camera import CameraConfig
+
+        check_scene(scene, renderer)
+        self.world = world
+        self.scene = scene
+        self.renderer = renderer
+        self.camera = CameraConfig(width_px=int(tile_size_px[0]), height_px=int(tile_size_px[1]))
+        focal_px = self.camera.intrinsics.focal_px
+        #: the altitude at which the camera's footprint is exactly the tile's
+        self.tile_altitude_m = float(tile_footprint_m[0]) * focal_px / self.camera.width_px
+        self._mesh_options = mesh_options
+        self._cache_root = cache_root
+        self._condition: str | None = None
+        self._views: SceneRenderer | None = None
+        self._effects: Any = None
+
+    def _open(self, condition: str) -> SceneRenderer:
+        if self._views is None or self._condition != condition:
+            self.close()
+            self._views = SceneRenderer(
+                self.world,
+                condition,
+                scene=self.scene,
+                renderer=self.renderer,
+                camera=self.camera,
+                effects=False,
+                mesh_options=self._mesh_options,
+                cache_root=self._cache_root,
+            )
+            self._condition = condition
+            self._effects = self.world.resolve_condition(condition).image
+        return self._views
+
+    def __call__(
+        self,
+        east_m: float,
+        north_m: float,
+        heading_ned_rad: float,
+        footprint_scale: float,
+        condition: str,
+        rng: np.random.Generator,
+    ) -> NDArray[np.uint8]:
+        from uasnav.image_effects import apply_image_effects
+
+        views = self._open(condition)
+        bgr = views.view(
+            east_m,
+            north_m,
+            altitude_m=self.tile_altitude_m * footprint_scale,
+            heading_ned_rad=heading_ned_rad,
+        )
+        return apply_image_effects(bgr, self._effects, rng, order="bgr")
+
+    def close(self) -> None:
+        if self._views is not None:
+            self._views.close()
+            self._views = None
+            self._condition = None
+
+
 def render_views(
     world: Any,
     poses: list[tuple[float, float, float]],
@@ -359,12 +484,15 @@ __all__ = [
     "SCENE3D_VERSION",
     "SCENES",
     "PreparedScene",
+    "SceneFrames",
     "SceneKind",
     "SceneRenderer",
     "check_scene",
+    "flown_scene",
     "load_scene",
     "nadir_state",
     "prepare_scene",
     "render_views",
+    "scene_key",
     "scene_source",
 ]

@@ -48,6 +48,20 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     vision.add_argument(
         "--conditions", default=None, help="comma-separated condition names (default: all of the world's)"
     )
+    vision.add_argument(
+        "--scene",
+        choices=("flat", "3d"),
+        default="flat",
+        help="with --world: what the frames show: flat, the exact nadir view of the condition's mosaic "
+        "(an orthophoto); 3d, the simulator's camera over the 3D scene (houses, trees and cars as geometry: "
+        "roofs lean, walls show, crowns hide the ground)",
+    )
+    vision.add_argument(
+        "--renderer",
+        choices=("auto", "egl", "tiny"),
+        default="auto",
+        help="with --scene 3d: the simulator's renderer (auto: EGL when it loads, else TinyRenderer)",
+    )
     vision.add_argument("--samples", type=int, default=20, help="observations per condition")
     vision.add_argument("--heading-free", action="store_true", help="headings uniform over ±180°")
     vision.add_argument(
@@ -70,7 +84,10 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     vision.add_argument("--threads", type=int, default=2)
     vision.add_argument("--seed", type=int, default=0)
     vision.add_argument("--out", required=True, help="output folder (CSV, summary.md, result.json, plots)")
-    vision.set_defaults(handler=_bench_vision)
+    # ``scene_frames``: how --scene 3d renders, ``(world, tile_footprint_m, tile_size_px, renderer) ->
+    # FrameRenderer`` (closable). The vision package never imports the simulator; the layer that
+    # assembles both (uasnav.missions.commands) installs it.
+    vision.set_defaults(handler=_bench_vision, scene_frames=None)
 
 
 def bench_subparsers(subparsers: argparse._SubParsersAction[Any]) -> argparse._SubParsersAction[Any]:
@@ -113,10 +130,24 @@ def _bench_vision(args: argparse.Namespace) -> int:
     if args.sequence < 0:
         raise ConfigError(f"--sequence must be 0 (off) or a number of frames, got {args.sequence}")
     conditions = tuple(c.strip() for c in args.conditions.split(",")) if args.conditions else None
+    if args.scene != "flat" and args.world is None:
+        raise ConfigError(
+            f"--scene {args.scene} renders a world's scene: give --world (real mosaics are flat)"
+        )
     if args.world is not None:
         from uasnav.world import load_world  # type: ignore[attr-defined]
 
-        source = source_from_world(load_world(args.world), conditions)
+        world = load_world(args.world)
+        source = source_from_world(world, conditions)
+        if args.scene != "flat":
+            if args.scene_frames is None:
+                raise ConfigError(
+                    f"--scene {args.scene} needs the simulator's renderer, which is not installed here"
+                )
+            source.render_frame = args.scene_frames(
+                world, source.tile_footprint_m, source.tile_size_px, args.renderer
+            )
+            source.scene = args.scene
     else:
         if not args.mosaic_b:
             raise ConfigError("--mosaic-a needs at least one --mosaic-b (a co-registered flight date)")
@@ -142,7 +173,15 @@ def _bench_vision(args: argparse.Namespace) -> int:
         compass_sigma_rad=math.radians(args.compass_error_deg),
         altimeter_sigma_fraction=args.altimeter_error,
     )
-    outcomes, metadata = run_benchmark(source, config)
+    try:
+        outcomes, metadata = run_benchmark(source, config)
+        if args.sequence:
+            single = tuple(b for b in backends if ">" not in b)
+            sequences, seq_metadata = run_sequences(source, dataclasses.replace(config, backends=single))
+    finally:
+        close = getattr(source.render_frame, "close", None)
+        if close is not None:
+            close()  # the simulator's scene (one EGL scene per process)
     for cascade in cascades:
         first, *rest = cascade.split(">")
         if len(rest) != 1:
@@ -152,8 +191,6 @@ def _bench_vision(args: argparse.Namespace) -> int:
     out = write_report(outcomes, metadata, args.out)
     print((out / "summary.md").read_text(encoding="utf-8"))
     if args.sequence:
-        single = tuple(b for b in backends if ">" not in b)
-        sequences, seq_metadata = run_sequences(source, dataclasses.replace(config, backends=single))
         write_sequence_report(sequences, seq_metadata, args.out)
         print((out / "sequence_summary.md").read_text(encoding="utf-8"))
     return 0

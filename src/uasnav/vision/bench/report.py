@@ -237,7 +237,7 @@ def write_report(outcomes: Sequence[SampleOutcome], metadata: dict[str, Any], ou
 
 def _run_line(metadata: dict[str, Any]) -> str:
     return (
-        f"{metadata['samples_per_condition']} samples per condition, heading "
+        f"{metadata.get('scene', 'flat')} scene, {metadata['samples_per_condition']} samples per condition, heading "
         f"{'free (±180°)' if metadata['heading_free'] else 'north-up (±5°)'}, "
         f"{'compass heading given' if metadata['compass'] else 'no compass'}, "
         f"{'altimeter GSD given' if metadata.get('altimeter') else 'no altimeter'}, seed {metadata['seed']}, "

@@ -138,6 +138,7 @@ def _metadata(
 
     return {
         "source": source.name,
+        "scene": source.scene,
         "grid": [source.grid.rows, source.grid.cols, source.grid.spacing_east_m, source.grid.spacing_north_m],
         "tile_footprint_m": list(source.tile_footprint_m),
         "tile_size_px": list(source.tile_size_px),

@@ -55,6 +55,8 @@ class BenchSource:
     condition_gap_years: dict[str, float] = field(default_factory=dict)
     #: Replaces the mosaic view (e.g. frames rendered from a 3D scene); None: ``Mosaic.view``.
     render_frame: FrameRenderer | None = None
+    #: What the frames show: ``flat`` (the mosaic, an orthophoto) or ``3d`` (a 3D scene's camera view).
+    scene: str = "flat"
 
     @property
     def tile_gsd_m(self) -> float:
