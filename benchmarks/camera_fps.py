@@ -171,7 +171,7 @@ def measure_effects_ms(
     frames: int = 20, *, threads: int = 1
 ) -> dict[str, dict[str, tuple[float, float, float]]]:
     """Per distinct condition: ``{"before": (median, min, cpu) ms, "after": ...}`` on a 640x480 frame with motion blur."""
-    from uasnav.image_effects_reference import apply_image_effects_reference
+    from uasnav.image_effects.reference import apply_image_effects_reference
 
     previous = cv2.getNumThreads()
     cv2.setNumThreads(threads)

@@ -1,7 +1,7 @@
 """The frame-rate image effects match the stage-by-stage reference in their output statistics.
 
 ``uasnav.image_effects.apply_image_effects`` (fused gains, reused buffers, noise and particle
-fields drawn once and cropped per frame) against ``uasnav.image_effects_reference`` (the plain
+fields drawn once and cropped per frame) against ``uasnav.image_effects.reference`` (the plain
 composition of the stage functions, what the simulator ran before issue 14).
 
 Tolerances, and why:
@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from uasnav.image_effects import ImageMotion, apply_image_effects, encode_fast, to_linear, to_uint8
-from uasnav.image_effects_reference import apply_image_effects_reference
+from uasnav.image_effects.reference import apply_image_effects_reference
 from uasnav.perturbation import CONDITIONS, ImageEffects
 
 MOTION = ImageMotion(3.0, 1.0, 0.004, (319.5, 239.5))

@@ -1,18 +1,21 @@
 """The plain composition of the image-effect stages: the reference the frame-rate path is tested against.
 
-:func:`apply_image_effects_reference` runs the stage functions of :mod:`uasnav.image_effects`
+:func:`apply_image_effects_reference` runs the stage functions of :mod:`uasnav.image_effects.stages`
 one after the other, each a full pass in float32 numpy (per-pixel Gaussian noise drawn from
 ``rng`` every frame, the encoding through a 4096-entry table). It is what
 :func:`uasnav.image_effects.apply_image_effects` computed before the frame-rate rewrite
 (issue 14): tests assert that the fast path matches its output statistics, and
 ``benchmarks/camera_fps.py`` times both. Not for per-frame use (24-62 ms per 640x480 frame).
+
+It lives in the package, not under tests/, because ``benchmarks/camera_fps.py`` times the
+frame-rate path against it and a user changing a stage can check a variant against it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from uasnav.image_effects import (
+from uasnav.image_effects.stages import (
     ChannelOrder,
     ImageMotion,
     U8Image,
