@@ -129,10 +129,12 @@ def _affine_plan(
     exposure_ev: float,
     white_balance_k: float,
     order: ChannelOrder,
+    scale: float = 1.0,
 ) -> _AffinePlan:
-    """``out = lin * gain + offset``: haze (``haze`` > 0 only when folded here), vignetting, exposure, white balance."""
+    """``out = lin * gain + offset``: haze (``haze`` > 0 only when folded here), vignetting, exposure,
+    white balance, times ``scale`` (the ``1 / N`` of a motion blur's sum of ``N`` warps, folded here)."""
     index = list(_rgb_index(order))
-    channel = np.float32(2.0**exposure_ev) * np.ones(3, dtype=np.float32)
+    channel = np.float32(scale * 2.0**exposure_ev) * np.ones(3, dtype=np.float32)
     if abs(white_balance_k - NEUTRAL_WHITE_BALANCE_K) >= 1e-9:
         gains_rgb = white_balance_gains(white_balance_k)
         channel = channel * np.array([gains_rgb[i] for i in index], dtype=np.float32)
@@ -155,10 +157,10 @@ def _affine_plan(
 
 @functools.lru_cache(maxsize=16)
 def _decode_affine_lut(
-    haze: float, exposure_ev: float, white_balance_k: float, order: ChannelOrder
+    haze: float, exposure_ev: float, white_balance_k: float, order: ChannelOrder, scale: float = 1.0
 ) -> F32Image:
     """float32 [256, 1, 3] look-up: sRGB level -> linear light times the channel gain, plus the haze offset."""
-    gain, offset = _affine_plan(1, 1, haze, 0.0, exposure_ev, white_balance_k, order)
+    gain, offset = _affine_plan(1, 1, haze, 0.0, exposure_ev, white_balance_k, order, scale)
     assert isinstance(gain, tuple)
     lut = _DECODE_LUT[:, None, None] * np.array(gain[:3], dtype=np.float32)[None, None, :]
     if offset is not None:
@@ -237,21 +239,30 @@ def _composite_particles(ws: _Workspace, layer: F32Image, brightness: float) -> 
     ws.advance()
 
 
-def _motion_blur_fast(ws: _Workspace, motion: ImageMotion) -> None:
-    """:func:`apply_motion_blur` on the workspace, with replicated borders (cheaper than reflected ones)."""
+def _roll_samples(motion: ImageMotion, width_px: int, height_px: int) -> int:
+    """How many rotated copies :func:`apply_motion_blur` averages for ``motion``'s roll (0: none)."""
+    cx, cy = motion.center_px
+    radius = max(math.hypot(x - cx, y - cy) for x in (0, width_px - 1) for y in (0, height_px - 1))
+    arc_px = radius * abs(motion.rotation_rad)
+    return 0 if arc_px < 0.5 else min(_MAX_MOTION_SAMPLES, max(2, math.ceil(arc_px)))
+
+
+def _motion_blur_fast(ws: _Workspace, motion: ImageMotion, roll_samples: int) -> None:
+    """:func:`apply_motion_blur` on the workspace, with replicated borders (cheaper than reflected ones).
+
+    The roll's ``roll_samples`` rotated copies are summed, not averaged: the caller folds the
+    ``1 / roll_samples`` into a gain it applies anyway (the decoding look-up or the sensor gains).
+    """
     height, width = ws.cur.shape[:2]
     if motion.shift_px >= 0.5:
         kernel = linear_motion_kernel(motion.shift_x_px, motion.shift_y_px)
         cv2.filter2D(ws.cur, -1, kernel, dst=ws.spare(), borderType=cv2.BORDER_REPLICATE)
         ws.advance()
-    cx, cy = motion.center_px
-    radius = max(math.hypot(x - cx, y - cy) for x in (0, width - 1) for y in (0, height - 1))
-    arc_px = radius * abs(motion.rotation_rad)
-    if arc_px >= 0.5:
-        samples = min(_MAX_MOTION_SAMPLES, max(2, math.ceil(arc_px)))
+    if roll_samples:
         acc, scratch = ws.spare(1), ws.spare(2)
-        for k, angle in enumerate(np.linspace(-0.5, 0.5, samples) * motion.rotation_rad):
-            m = cv2.getRotationMatrix2D((cx, cy), math.degrees(float(angle)), 1.0)
+        for k, angle in enumerate(np.linspace(-0.5, 0.5, roll_samples) * motion.rotation_rad):
+            # cv2 angles are degrees, counter-clockwise on screen for y down; ours too.
+            m = cv2.getRotationMatrix2D(motion.center_px, math.degrees(float(angle)), 1.0)
             target = acc if k == 0 else scratch
             cv2.warpAffine(
                 ws.cur,
@@ -263,7 +274,6 @@ def _motion_blur_fast(ws: _Workspace, motion: ImageMotion) -> None:
             )
             if k > 0:
                 cv2.add(acc, scratch, dst=acc)
-        acc *= np.float32(1.0 / samples)  # (a bare float would be cv2.Scalar(s, 0, 0, 0): first channel only)
         ws.advance()
 
 
@@ -282,7 +292,11 @@ _SQRT8_MAX_GAMMA = 1.1
 
 
 def _encode_workspace(ws: _Workspace, gamma: float) -> U8Image:
-    linear = np.clip(ws.cur, 0.0, 1.0, out=ws.cur)
+    """The current frame encoded to uint8. Light above 1 saturates in the 8-bit conversion; light
+    below 0 is clipped first (square roots and powers of it would be NaN). Not only sensor noise
+    makes it: OpenCV filters large kernels (a long motion smear) through the DFT, whose rounding
+    leaves tiny negatives on black."""
+    linear = cv2.max(ws.cur, 0.0, dst=ws.cur)
     if gamma <= _SQRT8_MAX_GAMMA:
         cv2.sqrt(linear, dst=ws.spare())
         cv2.convertScaleAbs(ws.spare(), dst=ws.index_u8, alpha=255.0)
@@ -327,20 +341,29 @@ def apply_image_effects(
     if needs_linear_stages(effects, blur_motion):
         height, width = image.shape[:2]
         ws = _workspace(height, width)
+        roll = _roll_samples(blur_motion, width, height) if blur_motion is not None else 0
+        scale = 1.0 / roll if roll else 1.0  # the roll blur sums its copies: average them here
         particles = effects.rain > 0 or effects.snowfall > 0
-        # Without particles, the per-channel gains and the haze offset commute with the blurs
-        # (kernels summing to 1): fold them into the decoding look-up, one pass fewer.
-        folded = not particles
-        lut = (
-            _decode_affine_lut(effects.haze, effects.exposure_ev, effects.white_balance_k, order)
-            if folded
-            else _DECODE_LUT
-        )
+        # Haze comes first (it lies between the ground and any rain or snow): its gain and
+        # offset go into the decoding look-up. Without particles the per-channel sensor gains
+        # and the roll's 1 / N commute with the blurs (kernels summing to 1) and go there too;
+        # with particles they wait for the gain pass after the optics.
+        if particles:
+            lut = _decode_affine_lut(effects.haze, 0.0, NEUTRAL_WHITE_BALANCE_K, order)
+            post = _affine_plan(
+                height,
+                width,
+                0.0,
+                effects.vignetting,
+                effects.exposure_ev,
+                effects.white_balance_k,
+                order,
+                scale,
+            )
+        else:
+            lut = _decode_affine_lut(effects.haze, effects.exposure_ev, effects.white_balance_k, order, scale)
+            post = _affine_plan(height, width, 0.0, effects.vignetting, 0.0, NEUTRAL_WHITE_BALANCE_K, order)
         cv2.LUT(image, lut, dst=ws.cur)
-        if particles and effects.haze > 0:
-            # Rain and snow fall in front of the haze: haze the ground first.
-            plan = _affine_plan(height, width, effects.haze, 0.0, 0.0, NEUTRAL_WHITE_BALANCE_K, order)
-            _apply_affine(ws.cur, plan)
         if effects.rain > 0:
             layer = _particle_crop("rain", height, width, effects.rain, rng, ws.layer)
             _composite_particles(ws, layer, 0.85)
@@ -351,14 +374,8 @@ def apply_image_effects(
             cv2.GaussianBlur(ws.cur, (0, 0), effects.blur_px, dst=ws.spare(), borderType=cv2.BORDER_REPLICATE)
             ws.advance()
         if blur_motion is not None:
-            _motion_blur_fast(ws, blur_motion)
-        if folded:
-            plan = _affine_plan(height, width, 0.0, effects.vignetting, 0.0, NEUTRAL_WHITE_BALANCE_K, order)
-        else:
-            plan = _affine_plan(
-                height, width, 0.0, effects.vignetting, effects.exposure_ev, effects.white_balance_k, order
-            )
-        _apply_affine(ws.cur, plan)
+            _motion_blur_fast(ws, blur_motion, roll)
+        _apply_affine(ws.cur, post)
         if effects.noise_std > 0:
             noise, sign = _noise_crop(height, width, rng)
             cv2.scaleAdd(noise, sign * effects.noise_std, ws.cur, dst=ws.spare())
