@@ -233,9 +233,20 @@ def block_states(frames: int, *, altitude_m: float = DEFAULT_ALTITUDE_M) -> list
 
 
 def measure_scene(
-    world: Any, condition: str, renderer: str, scene: str, *, frames: int, crown: str = "mesh"
+    world: Any,
+    condition: str,
+    renderer: str,
+    scene: str,
+    *,
+    frames: int,
+    crown: str = "mesh",
+    composite: bool = True,
 ) -> SceneResult:
-    """Flat or 3D scene of ``world`` with ``renderer``: build, setup, frame time with and without effects."""
+    """Flat or 3D scene of ``world`` with ``renderer``: build, setup, frame time with and without effects.
+
+    ``composite`` (3D): the camera warps the ground and rasterises only the objects over it (the
+    default); False: the renderer draws the ground meshes too (the renderer before it).
+    """
     import tempfile
 
     from uasnav.sim import world_scene
@@ -256,9 +267,13 @@ def measure_scene(
             )
             build_s = time.perf_counter() - t1 if scene == "3d" else 0.0
             t2 = time.perf_counter()
-            world_scene.load_scene(pyscene, prepared)
+            by_warp = prepared.ground_by_warp and composite
+            world_scene.load_scene(pyscene, prepared, ground_meshes=not by_warp)
             camera = DownwardCamera(
-                pyscene, ground=prepared.ground_texture, effects=world.resolve_condition(condition).image
+                pyscene,
+                ground=prepared.ground_texture,
+                effects=world.resolve_condition(condition).image,
+                ground_by_warp=by_warp,
             )
             states = block_states(frames + 1)
             camera.render_rgb(states[0])
@@ -274,7 +289,7 @@ def measure_scene(
     )
     return SceneResult(
         pyscene.renderer,
-        scene,
+        scene + ("" if scene == "flat" else "+warp" if by_warp else "+mesh"),
         crown if scene == "3d" else "-",
         build_s,
         setup_s,
@@ -322,20 +337,32 @@ def main() -> int:
                 f"{r.first_frame_ms:9.1f} {r.setup_s:8.2f}"
             )
     if not args.skip_world:
-        from uasnav.sim.simulator import resolve_world
+        from uasnav.world import load_world
+        from uasnav.world.cache import resolve_world
 
-        world = resolve_world(args.world)
+        world = load_world(resolve_world(args.world))
         print(f"\n2. world {world.name} ({world.root}), condition {args.condition}: flat vs 3D scene")
         print(
-            f"{'renderer':8s} {'scene':5s} {'crown':5s} {'build s':>8s} {'setup s':>8s} {'triangles':>10s} {'bodies':>6s} "
+            f"{'renderer':8s} {'scene':8s} {'crown':5s} {'build s':>8s} {'setup s':>8s} {'triangles':>10s} {'bodies':>6s} "
             f"{'render ms':>10s} {'(min)':>6s} {'(cpu)':>6s} {'+effects ms':>12s} {'(min)':>6s}"
         )
         crowns = ["mesh", "cap"] if args.crown == "both" else [args.crown]
         for renderer in [r for r in args.renderers.split(",") if r != "warp"]:
             flat: SceneResult | None = None
-            for scene, crown in [("flat", "mesh")] + [("3d", c) for c in crowns]:
+            # 3d+warp: objects rasterised over the warped ground (the camera's default); 3d+mesh:
+            # the renderer draws the ground meshes too.
+            cells = [("flat", "mesh", False)] + [("3d", c, comp) for c in crowns for comp in (True, False)]
+            for scene, crown, composite in cells:
                 try:
-                    r = measure_scene(world, args.condition, renderer, scene, frames=args.frames, crown=crown)
+                    r = measure_scene(
+                        world,
+                        args.condition,
+                        renderer,
+                        scene,
+                        frames=args.frames,
+                        crown=crown,
+                        composite=composite,
+                    )
                 except SimError as error:
                     print(f"{renderer:8s} {scene:5s} unavailable: {error}")
                     break
@@ -346,7 +373,7 @@ def main() -> int:
                     else ""
                 )
                 print(
-                    f"{r.renderer:8s} {r.scene:5s} {r.crown:5s} {r.build_s:8.2f} {r.setup_s:8.2f} {r.triangles:10d} {r.bodies:6d} "
+                    f"{r.renderer:8s} {r.scene:8s} {r.crown:5s} {r.build_s:8.2f} {r.setup_s:8.2f} {r.triangles:10d} {r.bodies:6d} "
                     f"{r.render_ms[0]:10.1f} {r.render_ms[1]:6.1f} {r.render_ms[2]:6.1f} "
                     f"{r.with_effects_ms[0]:12.1f} {r.with_effects_ms[1]:6.1f}{ratio}"
                 )

@@ -21,8 +21,9 @@ import numpy as np
 def main() -> int:
     from uasnav.sim import pybullet_scene
     from uasnav.sim.orthophoto import render_ortho_view
-    from uasnav.sim.simulator import resolve_world
     from uasnav.sim.world_scene import SceneRenderer, load_scene, prepare_scene
+    from uasnav.world import load_world
+    from uasnav.world.cache import resolve_world
 
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -37,7 +38,7 @@ def main() -> int:
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    world = resolve_world(args.world)
+    world = load_world(resolve_world(args.world))
     frames = {}
     for scene in ("flat", "3d"):
         with SceneRenderer(
@@ -71,7 +72,7 @@ def main() -> int:
     # A landmark-sized tile (48 m x 36 m at 0.1 m/px), true and perspective ortho.
     scene = pybullet_scene.connect(args.renderer)
     try:
-        load_scene(scene, prepare_scene(world, None, scene="3d", renderer=scene.renderer))
+        load_scene(scene, prepare_scene(world, None, scene="3d", renderer=scene.renderer), ground_meshes=True)
         bounds = (args.east - 24.0, args.north - 18.0, args.east + 24.0, args.north + 18.0)
         true = render_ortho_view(scene, bounds, 0.1, lean_deg=0.0)
         leaned = render_ortho_view(scene, bounds, 0.1, lean_deg=10.0, lean_azimuth_deg=135.0)

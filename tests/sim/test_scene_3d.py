@@ -4,6 +4,8 @@
   and at its edge, where it leans ~6 m (~40 px) away from its footprint;
 * a tree crown hides a ground marker under it;
 * flat and 3D scenes agree on ground away from objects;
+* the 3D camera's composite (objects rasterised over the warped ground) looks like the renderer
+  drawing the ground meshes too;
 * ``warp`` refuses 3D, TinyRenderer draws it, frames are byte-identical per seed.
 """
 
@@ -164,15 +166,20 @@ def test_a_tree_hides_a_ground_marker_under_it(renderer: str, tmp_path) -> None:
 def test_flat_and_3d_agree_on_ground_away_from_objects(renderer: str, tiny_world, tmp_path) -> None:  # type: ignore[no-untyped-def]
     state = nadir_state(6.0, -4.0, altitude_m=60.0, heading_ned_rad=0.4)
     frames = {}
-    for scene in ("flat", "3d"):
-        try:
-            with SceneRenderer(
-                tiny_world, scene=scene, renderer=renderer, effects=False, cache_root=tmp_path
-            ) as views:
-                frames[scene] = views.camera.render_rgb(state)
-                prepared = views.prepared
-        except SimError as error:
-            pytest.skip(f"renderer {renderer!r} unavailable: {error}")
+    try:
+        with SceneRenderer(
+            tiny_world, scene="3d", renderer=renderer, effects=False, cache_root=tmp_path
+        ) as views:
+            frames["3d"] = views.camera.render_rgb(state)
+            prepared = views.prepared
+    except SimError as error:
+        pytest.skip(f"renderer {renderer!r} unavailable: {error}")
+    # The 3D camera warps its ground (the renderer draws only the objects): the flat scene drawn
+    # the same way, from the flat mosaic at the same texel size, is the like-for-like reference
+    # (EGL's and TinyRenderer's own flat ground against warp: tests/sim/test_camera_render.py).
+    assert prepared.ground_by_warp and prepared.ground_texture is not None
+    flat = GroundTexture.from_mosaic(tiny_world.mosaic()).resampled(prepared.ground_texture.gsd_m)
+    frames["flat"] = warp_ground_view(flat, camera_pose(state), CameraConfig().intrinsics)
     # Where objects are drawn: render the objects alone (no ground: the background colour elsewhere).
     only = connect_or_skip(renderer, None)
     try:
@@ -205,6 +212,34 @@ def test_flat_and_3d_agree_on_ground_away_from_objects(renderer: str, tiny_world
     # ... while the frames as a whole differ: the 3D scene shows walls, leaning roofs, trunks.
     whole = np.abs(frames["flat"].astype(int) - frames["3d"].astype(int)).max(axis=2)
     assert (whole > 30).mean() > 0.05
+
+
+@pytest.mark.parametrize("renderer", RENDERERS)
+def test_objects_over_the_warped_ground_look_like_drawing_everything(
+    renderer: str, tiny_world, tmp_path
+) -> None:  # type: ignore[no-untyped-def]
+    """The 3D camera's composite (warped ground, rasterised objects) against the renderer drawing
+    the ground meshes too: the tolerance of warp against EGL/TinyRenderer on flat ground."""
+    state = nadir_state(-7.0, 5.0, altitude_m=60.0, heading_ned_rad=-0.3)
+    try:
+        with SceneRenderer(
+            tiny_world, scene="3d", renderer=renderer, effects=False, cache_root=tmp_path
+        ) as views:
+            composite = views.camera.render_rgb(state)
+            prepared = views.prepared
+    except SimError as error:
+        pytest.skip(f"renderer {renderer!r} unavailable: {error}")
+    everything = connect_or_skip(renderer, None)
+    try:
+        world_scene.load_scene(everything, prepared, ground_meshes=True)
+        drawn = DownwardCamera(everything).render_rgb(state)
+    finally:
+        pybullet_scene.disconnect(everything)
+    diff = np.abs(composite.astype(int) - drawn.astype(int)).max(axis=2)
+    # warp against a renderer's texture sampling (mean < 3 on flat ground); the ground under the
+    # objects has sharp shadow and paving edges, where TinyRenderer's unfiltered texels differ most.
+    assert diff.mean() < 3.0 and np.percentile(diff, 99) <= 24, (diff.mean(), np.percentile(diff, 99))
+    assert (diff > 60).mean() < 0.002, "objects missing or misplaced in the composite"
 
 
 def test_warp_refuses_a_3d_scene(tiny_world, tmp_path) -> None:  # type: ignore[no-untyped-def]

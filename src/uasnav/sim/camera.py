@@ -294,8 +294,11 @@ class DownwardCamera:
 
     ``scene`` decides the renderer (``egl``, ``tiny`` or ``warp``). ``ground`` is the texture the
     ``warp`` renderer samples (PyBullet renderers draw the meshes loaded into the scene, see
-    :func:`uasnav.sim.pybullet_scene.load_ground`). Randomness (noise, rain, snow) comes from a
-    generator seeded by ``seed``, so a run is reproducible frame for frame.
+    :func:`uasnav.sim.pybullet_scene.load_ground`). ``ground_by_warp`` with a PyBullet renderer:
+    the ground is ``ground``'s exact homography and the renderer draws only the bodies in the
+    scene over it (the 3D scene's objects, whose ground is not loaded as meshes): the flat
+    ground costs the rasteriser nothing. Randomness (noise, rain, snow) comes from a generator
+    seeded by ``seed``, so a run is reproducible frame for frame.
     """
 
     def __init__(
@@ -306,16 +309,18 @@ class DownwardCamera:
         ground: GroundTexture | None = None,
         effects: ImageEffects | None = None,
         seed: int | np.random.SeedSequence = 0,
+        ground_by_warp: bool = False,
     ) -> None:
         self.scene = scene
         self.config = config if config is not None else CameraConfig()
         self.intrinsics = self.config.intrinsics
         self.effects = effects if effects is not None else ImageEffects()
-        if scene.renderer == "warp" and ground is None:
+        if (scene.renderer == "warp" or ground_by_warp) and ground is None:
             raise SimError(
-                "the 'warp' renderer needs the ground texture: pass ground=GroundTexture.from_mosaic(...)"
+                "warping the ground needs the ground texture: pass ground=GroundTexture.from_mosaic(...)"
             )
         self.ground = ground
+        self.ground_by_warp = ground_by_warp and scene.renderer != "warp"
         seed_seq = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         self._rng = np.random.default_rng(seed_seq)
         self._projection = projection_matrix_gl(self.intrinsics, self.config.near_m, self.config.far_m)
@@ -334,6 +339,11 @@ class DownwardCamera:
             if self.ground is None:  # only if someone cleared it after construction
                 raise SimError("the 'warp' renderer needs the ground texture (DownwardCamera.ground)")
             return warp_ground_view(self.ground, pose, self.intrinsics)
+        if self.ground_by_warp:
+            if self.ground is None:
+                raise SimError("the ground is warped from DownwardCamera.ground, which is gone")
+            under = warp_ground_view(self.ground, pose, self.intrinsics)
+            return pybullet_scene.render_rgb_over(self.scene, under, view_matrix_gl(pose), self._projection)
         return pybullet_scene.render_rgb(
             self.scene,
             self.intrinsics.width_px,
@@ -355,7 +365,7 @@ class DownwardCamera:
                 mount=self.config.mount,
                 exposure_time_s=self.config.exposure_time_s,
             )
-        image_bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+        image_bgr = np.asarray(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), dtype=np.uint8)  # 25x a ::-1 copy
         image_bgr = apply_image_effects(image_bgr, self.effects, self._rng, motion=motion, order="bgr")
         return Frame(timestamp_s=state.time_s, image_bgr=image_bgr)
 

@@ -401,6 +401,33 @@ def _bake_ground_tiles(texture: GroundTexture, directory: Path, key: str, tile_p
     return mesh
 
 
+def ground_texture_of(mesh: GroundMesh) -> GroundTexture:
+    """The texture a ground was baked from, at its bake GSD, put back together from its tiles.
+
+    Tiles are lossless PNGs of the (resampled) texture plus a one-texel border, so this is
+    exactly what was baked: a renderer that warps it sees the texels EGL samples.
+    """
+    west, _, _, north = mesh.bounds_enu_m
+    gsd = mesh.gsd_m
+    placed = []
+    for tile in mesh.tiles:
+        col0 = round((tile.west_m - west) / gsd)
+        row0 = round((north - tile.north_m) / gsd)
+        placed.append((row0, col0, tile))
+    height = max(row0 + tile.texture_size_px[1] for row0, _, tile in placed)
+    width = max(col0 + tile.texture_size_px[0] for _, col0, tile in placed)
+    image = np.zeros((height, width, 3), dtype=np.uint8)
+    for row0, col0, tile in placed:
+        png = cv2.imread(str(tile.texture_path), cv2.IMREAD_COLOR)
+        if png is None:
+            raise SimError(
+                f"cannot read the ground tile {tile.texture_path}; delete {mesh.directory} to bake it again"
+            )
+        w, h = tile.texture_size_px
+        image[row0 : row0 + h, col0 : col0 + w] = png[1 : 1 + h, 1 : 1 + w, ::-1]
+    return GroundTexture(image, gsd, west, north)
+
+
 def _write_manifest(path: Path, key: str, mesh: GroundMesh) -> None:
     data = {
         "format": _BAKE_FORMAT_VERSION,
@@ -565,6 +592,7 @@ __all__ = [
     "bake_ground_mesh",
     "bake_object_tiles",
     "default_cache_dir",
+    "ground_texture_of",
     "prune_cache",
     "read_ground_mesh",
     "read_object_tiles",

@@ -131,7 +131,7 @@ def render_orthophoto(
     scene = pybullet_scene.connect(renderer)
     try:
         prepared = prepare_scene(world, condition, scene="3d", renderer=scene.renderer)
-        load_scene(scene, prepared)
+        load_scene(scene, prepared, ground_meshes=True)  # a parallel projection: no warp
         for r0 in range(0, rows, chunk_px):
             for c0 in range(0, cols, chunk_px):
                 r1, c1 = min(rows, r0 + chunk_px), min(cols, c0 + chunk_px)

@@ -270,6 +270,7 @@ def _camera_image(
     height_px: int,
     view_matrix: Sequence[float],
     projection_matrix: Sequence[float],
+    under_rgb: NDArray[np.uint8] | None = None,
 ) -> NDArray[np.uint8]:
     # With the EGL plugin loaded PyBullet renders through it; the flag only matters without it.
     flag = p.ER_BULLET_HARDWARE_OPENGL if renderer == "egl" else p.ER_TINY_RENDERER
@@ -287,6 +288,12 @@ def _camera_image(
     )
     rgba_image = np.asarray(rgba, dtype=np.uint8).reshape(height_px, width_px, 4)
     image = np.asarray(cv2.cvtColor(rgba_image, cv2.COLOR_RGBA2RGB), dtype=np.uint8)
+    if under_rgb is not None:
+        # Where nothing was drawn the depth buffer keeps its clear value 1: the image under it shows.
+        drawn = np.asarray(np.asarray(depth, dtype=np.float32).reshape(height_px, width_px) < 1.0, np.uint8)
+        out = np.array(under_rgb, dtype=np.uint8, copy=True)
+        cv2.copyTo(image, drawn, out)
+        return out
     if renderer == "tiny":
         # Where nothing was drawn the depth buffer keeps its clear value 1. TinyRenderer clears
         # to white, EGL to BACKGROUND_RGB: paint EGL's colour so both renderers agree.
@@ -361,6 +368,28 @@ def render_rgb(
     return _camera_image(scene.client_id, scene.renderer, width_px, height_px, view_matrix, projection_matrix)
 
 
+def render_rgb_over(
+    scene: PyBulletScene,
+    under_rgb: NDArray[np.uint8],
+    view_matrix: Sequence[float],
+    projection_matrix: Sequence[float],
+) -> NDArray[np.uint8]:
+    """Render the scene's bodies over ``under_rgb`` (``uint8 [H, W, 3]`` RGB): a new image where
+    every pixel nothing was drawn on (depth buffer at its clear value) is ``under_rgb``'s.
+
+    The 3D scene draws its objects this way over the exact homography of the ground under them
+    (``uasnav.sim.camera``), so the rasteriser spends nothing on the ground.
+    """
+    if scene.renderer == "warp":
+        raise SimError("a 'warp' scene has no PyBullet renderer to draw bodies with")
+    height_px, width_px = under_rgb.shape[:2]
+    if scene.renderer == "tiny":
+        _hide_collision_planes(scene.client_id)
+    return _camera_image(
+        scene.client_id, scene.renderer, width_px, height_px, view_matrix, projection_matrix, under_rgb
+    )
+
+
 __all__ = [
     "BACKGROUND_RGB",
     "RENDERERS",
@@ -373,5 +402,6 @@ __all__ = [
     "invisible_visual_shape",
     "load_ground",
     "render_rgb",
+    "render_rgb_over",
     "tiny_renderer_projection",
 ]

@@ -251,6 +251,7 @@ class Simulator:
                     ground=ground_texture,
                     effects=effects,
                     seed=seeds[1],
+                    ground_by_warp=self.prepared_scene is not None and self.prepared_scene.ground_by_warp,
                 )
             if config.stream_port is not None and self.camera is not None:
                 from uasnav.sim.camera_stream import CameraStreamServer

@@ -21,6 +21,7 @@ the vision benchmark and tests): ``SceneRenderer(world, "summer-noon-clear", sce
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
@@ -44,6 +45,7 @@ from uasnav.sim.ground_mesh import (
     bake_ground_mesh,
     bake_object_tiles,
     default_cache_dir,
+    ground_texture_of,
     prune_cache,
     read_ground_mesh,
     read_object_tiles,
@@ -61,13 +63,23 @@ SCENE3D_VERSION = 1
 
 @dataclass(frozen=True)
 class PreparedScene:
-    """A scene ready to load: baked ground (and objects), and the flat texture ``warp`` samples."""
+    """A scene ready to load: baked ground (and objects), and the flat texture ``warp`` samples.
+
+    A 3D scene's camera warps its ground (``ground_texture``: the ground under the objects, at
+    the bake's GSD) and rasterises only the objects over it (``ground_by_warp``): the exact
+    homography of flat ground is ~2 ms, drawing it with EGL on a CPU ~10 ms more per frame.
+    """
 
     kind: SceneKind
-    ground_texture: GroundTexture | None  # the texture of the ground mesh (None: a cached 3D scene)
+    ground_texture: GroundTexture | None  # the texture of the ground (what warp samples)
     ground: GroundMesh | None  # None with the warp renderer
     objects: ObjectMesh | None  # 3D only
     info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ground_by_warp(self) -> bool:
+        """Whether a camera warps the ground and draws only the objects (3D scenes)."""
+        return self.kind == "3d" and self.ground_texture is not None
 
     @property
     def triangle_count(self) -> int:
@@ -181,7 +193,7 @@ def _read_scene(directory: Path) -> PreparedScene | None:
         return None
     info = json.loads(manifest_path.read_text(encoding="utf-8"))
     manifest_path.touch()  # recently used: pruning keeps it
-    return PreparedScene("3d", None, ground, objects, {**info, "cached": True})
+    return PreparedScene("3d", ground_texture_of(ground), ground, objects, {**info, "cached": True})
 
 
 def _prepare_3d(
@@ -266,11 +278,17 @@ def _prepare_3d(
         info["object_triangles"],
         info["object_bodies"],
     )
-    return PreparedScene("3d", texture, baked.ground, baked.objects, {**info, "cached": False})
+    return dataclasses.replace(baked, info={**info, "cached": False})
 
 
-def load_scene(scene: pybullet_scene.PyBulletScene, prepared: PreparedScene) -> list[int]:
-    """Load a prepared scene's bodies into a PyBullet scene; returns their ids."""
+def load_scene(
+    scene: pybullet_scene.PyBulletScene, prepared: PreparedScene, *, ground_meshes: bool | None = None
+) -> list[int]:
+    """Load a prepared scene's bodies into a PyBullet scene; returns their ids.
+
+    ``ground_meshes``: load the ground as meshes too (default: unless the camera warps it,
+    ``prepared.ground_by_warp``; a renderer that draws everything itself passes True).
+    """
     if prepared.kind == "3d":
         check_scene("3d", scene.renderer)
         if scene.renderer == "tiny":
@@ -279,7 +297,8 @@ def load_scene(scene: pybullet_scene.PyBulletScene, prepared: PreparedScene) -> 
                 prepared.triangle_count,
             )
     bodies: list[int] = []
-    if prepared.ground is not None:
+    with_ground = not prepared.ground_by_warp if ground_meshes is None else ground_meshes
+    if prepared.ground is not None and with_ground:
         bodies += pybullet_scene.load_ground(scene, prepared.ground)
     if prepared.objects is not None:
         bodies += pybullet_scene.load_ground(scene, prepared.objects)
@@ -349,6 +368,7 @@ class SceneRenderer:
                 ground=self.prepared.ground_texture,
                 effects=image_effects,
                 seed=seed,
+                ground_by_warp=self.prepared.ground_by_warp,
             )
         except BaseException:
             pybullet_scene.disconnect(self.pyscene)
