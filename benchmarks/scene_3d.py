@@ -32,12 +32,12 @@ def _load() -> str:
 
 
 def build_world(build: bool, preset: str, scratch: Path) -> tuple[Any, float | None]:
-    from uasnav.sim.simulator import resolve_world
     from uasnav.world import build_world as build_folder
     from uasnav.world import load_preset, load_world
+    from uasnav.world.cache import resolve_world
 
     if not build:
-        return resolve_world(preset), None
+        return load_world(resolve_world(preset)), None
     out = scratch / preset
     t0 = time.perf_counter()
     world = load_world(build_folder(load_preset(preset), out))

@@ -35,9 +35,10 @@ def _neighbours(grid: Any, landmark: Any) -> list[str]:
 
 
 def main() -> int:
-    from uasnav.sim.simulator import resolve_world
     from uasnav.sim.world_scene import SceneRenderer
     from uasnav.vision.recognizer import LandmarkRecognizer, preset
+    from uasnav.world import load_world
+    from uasnav.world.cache import resolve_world
 
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -51,7 +52,7 @@ def main() -> int:
     parser.add_argument("--renderer", default="egl")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
-    world = resolve_world(args.world)
+    world = load_world(resolve_world(args.world))
     grid = world.grid
     rng = np.random.default_rng(args.seed)
     interior = [lm for lm in grid.landmarks if 0 < lm.row < grid.rows - 1 and 0 < lm.col < grid.cols - 1]
