@@ -217,7 +217,7 @@ def test_sigterm_writes_the_rows_measured_so_far(tiny_world: Any, tmp_path: Path
         if process.poll() is None:
             process.kill()
             process.wait(timeout=30.0)
-    assert code == 130, process.stderr.read() if process.stderr else ""
+    assert code == 128 + signal.SIGTERM, process.stderr.read() if process.stderr else ""
     result = json.loads((out / "result.json").read_text())
     assert result["metadata"]["interrupted"] is True
     gaps = {r["gap_years"] for r in result["rows"]}

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import signal
 from pathlib import Path
 from typing import Any
 
 from uasnav.errors import ConfigError
+from uasnav.signals import stop_on_signals
 
 
 def add_parser(bench_sub: argparse._SubParsersAction[Any]) -> None:
@@ -97,17 +97,16 @@ def _run(args: argparse.Namespace) -> int:
         from uasnav.world.folder import load_world
 
         world = load_world(args.world)
-    previous = signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends a run as SIGINT does
-    try:
+    with stop_on_signals() as stop:  # SIGINT and SIGTERM alike: the rows so far are written
         result = run_realism(
-            config, args.out, world=world, real_paths=args.real, real_years=args.years, progress=print
+            config,
+            args.out,
+            world=world,
+            real_paths=args.real,
+            real_years=args.years,
+            progress=print,
+            stop=stop,
         )
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     print(markdown_table(result.rows, result.verdicts, config.tolerance))
     print(f"written to {args.out}")
     return 0
-
-
-def _interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt

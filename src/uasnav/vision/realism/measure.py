@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -111,8 +112,12 @@ def iter_synthetic_rows(
     *,
     progress: Progress | None = None,
     metadata: dict[str, Any] | None = None,
+    stop: threading.Event | None = None,
 ) -> Iterator[RealismRow]:
-    """:func:`synthetic_rows`, each condition's rows as soon as they are measured (the baseline first)."""
+    """:func:`synthetic_rows`, each condition's rows as soon as they are measured (the baseline first).
+
+    Once ``stop`` is set it ends early, after the frame it is on (see :func:`run_realism`).
+    """
     from uasnav.image_effects import apply_image_effects
     from uasnav.perturbation import epoch_name, split_epoch
 
@@ -149,6 +154,8 @@ def iter_synthetic_rows(
     meta = metadata if metadata is not None else {}
     meta.setdefault("chance_inliers", {})
     for condition, years in cells:
+        if _stopped(stop):
+            return
         name = epoch_name(condition, years)
         start = time.perf_counter()
         mosaic = world.mosaic(name)
@@ -157,6 +164,8 @@ def iter_synthetic_rows(
         effects_rng = np.random.default_rng(effects_seed.integers(1 << 62))
         frames_rgb = []
         for pose in poses:
+            if _stopped(stop):
+                return
             rgb = frame_of(mosaic, pose, footprint, tile_px)  # type: ignore[arg-type]
             if not effects.is_identity:
                 bgr = apply_image_effects(
@@ -165,6 +174,8 @@ def iter_synthetic_rows(
                 rgb = np.ascontiguousarray(bgr[..., ::-1])
             frames_rgb.append(rgb)
         for m in matchers:
+            if _stopped(stop):
+                return
             inliers[(m.name, condition, years)] = [
                 m.inliers(m.extract(frame), tiles[m.name][lm.id])
                 for frame, lm in zip(frames_rgb, frame_landmarks, strict=True)
@@ -219,8 +230,9 @@ def iter_real_rows(
     tile_px: tuple[int, int] = (640, 480),
     progress: Progress | None = None,
     metadata: dict[str, Any] | None = None,
+    stop: threading.Event | None = None,
 ) -> Iterator[RealismRow]:
-    """:func:`real_rows`, each pairing's row as soon as it is measured."""
+    """:func:`real_rows`, each pairing's row as soon as it is measured; ends early once ``stop`` is set."""
     if len(paths) < 2:
         raise ConfigError(f"--real needs a reference and at least one other date, got {len(paths)} file(s)")
     if years is None:
@@ -266,6 +278,8 @@ def iter_real_rows(
         "pairs": [[names[i], names[j]] for i, j in pairs],
     }
     for m in matchers:
+        if _stopped(stop):
+            return
         tiles = {
             i: [m.extract(mosaics[i].view(e, n, footprint_m=footprint, size_px=tile_px)) for e, n in centres]
             for i in refs
@@ -283,6 +297,8 @@ def iter_real_rows(
             m, [tile_for(refs[0], k) for k in range(len(poses))], frames[refs[0]]
         )
         for i, j in pairs:
+            if _stopped(stop):
+                return
             value = median([m.inliers(features[j][k], tile_for(i, k)) for k in range(len(poses))])
             row = RealismRow(
                 m.name,
@@ -301,6 +317,10 @@ def iter_real_rows(
                     f"real {m.name}: {names[i]} -> {names[j]} ({row.gap_years} y): ratio {row.ratio:.3f}"
                 )
             yield row
+
+
+def _stopped(stop: threading.Event | None) -> bool:
+    return stop is not None and stop.is_set()
 
 
 def _lattice(low: float, high: float, count: int = 3) -> list[float]:

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from uasnav.errors import ConfigError
+from uasnav.signals import SignalInterrupt
 from uasnav.vision.bench.scoring import load_average
 from uasnav.vision.realism.config import RealismConfig
 from uasnav.vision.realism.measure import Progress, iter_real_rows, iter_synthetic_rows
@@ -25,11 +28,15 @@ def run_realism(
     real_paths: Sequence[str | Path] = (),
     real_years: Sequence[int] | None = None,
     progress: Progress | None = None,
+    stop: threading.Event | None = None,
 ) -> RealismResult:
     """Measure the synthetic rows of ``world`` and the real rows of ``real_paths``; write the report.
 
-    Interrupted (SIGINT, or SIGTERM turned into it by the CLI), it writes what it measured so far
-    and re-raises.
+    Stopped (``stop`` set, by SIGINT or SIGTERM through :func:`uasnav.signals.stop_on_signals`,
+    or a ``KeyboardInterrupt``), it writes what it measured so far, marked interrupted, and raises
+    :class:`~uasnav.signals.SignalInterrupt` (the CLI exits ``128 + signal``). The stop is polled
+    between frames rather than raised by the signal handler: an exception raised at an arbitrary
+    line can land inside a library callback (pydantic's serialiser turned it into an error).
     """
     if world is None and not real_paths:
         raise ConfigError("give a world (--world) or real mosaics (--real), or both")
@@ -48,18 +55,29 @@ def run_realism(
             tile = world.landmark_tile(world.grid.landmarks[0])
             tile_px = (int(tile.shape[1]), int(tile.shape[0]))
             # Row by row: an interrupted run keeps what it measured.
-            for row in iter_synthetic_rows(world, config, progress=progress, metadata=metadata):
-                rows.append(row)
-        if real_paths:
-            for row in iter_real_rows(
-                real_paths, config, years=real_years, tile_px=tile_px, progress=progress, metadata=metadata
-            ):
-                rows.append(row)
+            rows.extend(iter_synthetic_rows(world, config, progress=progress, metadata=metadata, stop=stop))
+        if real_paths and not (stop is not None and stop.is_set()):
+            rows.extend(
+                iter_real_rows(
+                    real_paths,
+                    config,
+                    years=real_years,
+                    tile_px=tile_px,
+                    progress=progress,
+                    metadata=metadata,
+                    stop=stop,
+                )
+            )
     except KeyboardInterrupt:
         metadata["interrupted"] = True
         if rows:
             _finish(rows, metadata, config, out_dir, start)
         raise
+    if stop is not None and stop.is_set():
+        metadata["interrupted"] = True
+        if rows:
+            _finish(rows, metadata, config, out_dir, start)
+        raise SignalInterrupt(getattr(stop, "signum", None) or signal.SIGINT)
     return _finish(rows, metadata, config, out_dir, start)
 
 
