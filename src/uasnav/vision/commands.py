@@ -11,7 +11,7 @@ from uasnav.errors import ConfigError
 
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
-    """Add ``uasnav bench vision``."""
+    """Add ``uasnav bench vision`` and ``uasnav bench realism``."""
     bench_sub = bench_subparsers(subparsers)
     vision = bench_sub.add_parser(
         "vision",
@@ -88,6 +88,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     # FrameRenderer`` (closable). The vision package never imports the simulator; the layer that
     # assembles both (uasnav.missions.commands) installs it.
     vision.set_defaults(handler=_bench_vision, scene_frames=None)
+    from uasnav.vision.realism.cli import add_parser as add_realism_parser
+
+    add_realism_parser(bench_sub)
 
 
 def bench_subparsers(subparsers: argparse._SubParsersAction[Any]) -> argparse._SubParsersAction[Any]:

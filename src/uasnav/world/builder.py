@@ -70,6 +70,8 @@ BUILDER_VERSION = 2
 _DEFAULT_PROCEDURAL_AREA_M = (400.0, 300.0)
 _DEFAULT_PROCEDURAL_GSD_M = 0.1
 _WORLD_SUBDIRS = ("mosaics", "tiles", "layout")
+#: Mosaics rendered on demand (conditions and epochs not built) are cached here by ``World.mosaic``.
+RENDER_CACHE_DIR = "cache/mosaics"
 # What a build writes; a folder holding only these (and no manifest) is an interrupted build.
 _WORLD_ENTRIES = {*_WORLD_SUBDIRS, "preview.png", MANIFEST_NAME, MANIFEST_NAME + ".tmp", "cache"}
 
@@ -132,7 +134,7 @@ def _prepare_folder(out: Path, overwrite: bool) -> None:
             )
         # Rebuilding (or an interrupted build): remove what a build wrote, so no stale condition survives.
         (out / MANIFEST_NAME).unlink(missing_ok=True)
-        for name in _WORLD_SUBDIRS:
+        for name in (*_WORLD_SUBDIRS, RENDER_CACHE_DIR):
             shutil.rmtree(out / name, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
 
@@ -483,14 +485,17 @@ def _worker_count(workers: int | None, n_groups: int) -> int:
 
 
 def _task_order(job: _ProceduralJob) -> list[int]:
-    """Reference (longest: tiles, preview) and layout save first, then flights grouped by leaf state.
+    """Reference (longest: tiles, preview) and layout save first, then flights grouped by epoch and leaf state.
 
     Grouping by leaf state lets a worker keep one cached composite; long tasks first balance the
     workers' tails.
     """
     leaf_off = {"winter-bare", "winter-snow"}
     flights = [i for i in range(len(job.groups)) if not job.is_reference(i)]
-    flights.sort(key=lambda i: job.groups[i][0].ground.season in leaf_off)
+    # Epochs grouped too: a worker keeps one epoch's layout at a time (``epochs.epoch_layout``).
+    flights.sort(
+        key=lambda i: (job.groups[i][0].ground.epoch_years, job.groups[i][0].ground.season in leaf_off)
+    )
     return [i for i in range(len(job.groups)) if job.is_reference(i)] + [-1] + flights
 
 
