@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from uasnav.errors import WorldError
 from uasnav.perturbation import GroundCondition
-from uasnav.world.procedural.render import AMBIENT, DIRECT, SNOW_AMBIENT_GAIN, _illumination
+from uasnav.world.procedural.render import AMBIENT, DIRECT, SNOW_AMBIENT_GAIN, illumination
 from uasnav.world.sun import SunPosition
 
 CrownStyle = Literal["mesh", "cap"]
@@ -106,7 +106,7 @@ class Light:
 
     @classmethod
     def of(cls, sun: SunPosition, ground: GroundCondition) -> Light:
-        sun_tint, sky_tint, exposure = _illumination(sun)
+        sun_tint, sky_tint, exposure = illumination(sun)
         el, az = sun.elevation_rad, sun.azimuth_rad
         sun_enu = np.array([math.cos(el) * math.sin(az), math.cos(el) * math.cos(az), math.sin(el)])
         ambient = AMBIENT * (SNOW_AMBIENT_GAIN if ground.season == "winter-snow" else 1.0)

@@ -54,11 +54,25 @@ def render_ground(
         from uasnav.world.procedural.epochs import render_epoch
 
         return render_epoch(layout, ground, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
+    return render_layout(
+        layout.changed(ground.change), ground, latitude_deg=latitude_deg, longitude_deg=longitude_deg
+    )
+
+
+def render_layout(
+    lay: Layout, ground: GroundCondition, *, latitude_deg: float, longitude_deg: float
+) -> np.ndarray:
+    """RGB uint8 [H, W, 3] of ``lay`` as it is under ``ground``'s season, sun and weather.
+
+    Neither ``ground.change`` nor an epoch is applied (``lay`` is what the flight sees, e.g. a
+    changed or epoch layout with roofs stripped off, ``uasnav.world.procedural.scene3d``); the
+    condition, change included, still seeds the per-condition grain and clouds, so the pixels
+    match :func:`render_ground`'s of the same condition.
+    """
     season = ground.season
     if season not in SEASONS:
         raise ConfigError(f"unknown season {season!r}; seasons are: {', '.join(SEASONS)}")
     sun = sun_position(ground.sun, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
-    lay = layout.changed(ground.change)
     leaf_off = season in _LEAF_OFF
     mat_vis, tex_code, normal_code = _composite(lay, leaf_off)
     # Everything below is 8-bit fixed point through cv2 (LUTs, saturating multiplies): the
@@ -79,7 +93,7 @@ def render_ground(
         )
         sky = cv2.convertScaleAbs(cloud, alpha=-0.12 * 255, beta=255)
         del cloud
-    sun_tint, sky_tint, exposure = _illumination(sun)
+    sun_tint, sky_tint, exposure = illumination(sun)
     # Snow all around fills shadows with light reflected from the ground: more ambient.
     ambient = AMBIENT * (SNOW_AMBIENT_GAIN if season == "winter-snow" else 1.0)
     # light[c](shade, sky) = exposure * (ambient * sky_tint[c] * sky + direct * sun_tint[c] * shade)
@@ -138,8 +152,9 @@ def normal_code(normal_xy: np.ndarray) -> np.ndarray:
     return nx
 
 
-def _illumination(sun: SunPosition) -> tuple[np.ndarray, np.ndarray, float]:
-    """(sun colour [3], sky colour [3], exposure) for a sun elevation."""
+def illumination(sun: SunPosition) -> tuple[np.ndarray, np.ndarray, float]:
+    """(sun colour [3], sky colour [3], exposure) for a sun elevation: the light model the ground
+    is rendered with, which the 3D scene's baked light (``mesh_tiles``) shares."""
     el = sun.elevation_rad
     warm = float(np.clip((math.radians(28.0) - el) / math.radians(24.0), 0.0, 1.0))
     sun_tint = np.array([1.0, 1.0 - 0.07 * warm, 1.0 - 0.2 * warm])
@@ -378,4 +393,12 @@ def cloud_shadow(shape: tuple[int, int], gsd_m: float, ground: GroundCondition, 
     return cv2.resize(soft, (cols, rows), interpolation=cv2.INTER_LINEAR)
 
 
-__all__ = ["AMBIENT", "DIRECT", "cloud_shadow", "render_ground", "warm_caches"]
+__all__ = [
+    "AMBIENT",
+    "DIRECT",
+    "cloud_shadow",
+    "illumination",
+    "render_ground",
+    "render_layout",
+    "warm_caches",
+]
