@@ -11,8 +11,8 @@ import pytest
 from uasnav.errors import WorldError
 from uasnav.perturbation import CONDITIONS
 from uasnav.world.procedural import LayoutSpec, generate_layout, render_ground
-from uasnav.world.procedural.meshes import MeshOptions, build_meshes, crown_outline_factor
-from uasnav.world.procedural.scene3d import build_scene_3d, covered_mask, ground_under_objects
+from uasnav.world.procedural.meshes import MeshOptions, build_meshes, crown_outline_factor, flight_layout
+from uasnav.world.procedural.scene3d import build_scene_3d, covered_mask, ground_under_objects, scene_mosaic
 
 SITE = {"latitude_deg": 40.0, "longitude_deg": -83.02}
 TOP_LEFT = (-60.0, 45.0)
@@ -153,6 +153,54 @@ def test_flight_conditions_use_the_changed_epoch_and_leaf_state(layout) -> None:
     )
     # Leaf-off: bare deciduous trees are trunks and limbs, far fewer triangles than crowns.
     assert scene.meshes.triangle_count < 0.8 * summer_scene.meshes.triangle_count
+
+
+def test_an_epoch_is_what_the_3d_scene_shows(layout) -> None:  # type: ignore[no-untyped-def]
+    """``<cond>+4y`` in 3D: a house built and a shed torn down in those years are (not) meshes,
+    the ground under them is the epoch's, and the objects are those the epoch's mosaic draws."""
+    ground = CONDITIONS["summer-noon-clear+4y"].ground
+    epoch, plain = flight_layout(layout, ground, latitude_deg=SITE["latitude_deg"])
+    today = layout.changed(ground.change)  # the flight without the years
+
+    def on_area(p: tuple[float, float]) -> bool:
+        return 0 <= p[0] < layout.spec.width_m and 0 <= p[1] < layout.spec.height_m
+
+    def parts(lay):  # type: ignore[no-untyped-def]
+        return {
+            (p.center_m, p.ridge_m): p for b in lay.objects.buildings for p in b.parts if on_area(p.center_m)
+        }
+
+    built = [p for key, p in parts(epoch).items() if key not in parts(today)]
+    gone = [p for key, p in parts(today).items() if key not in parts(epoch)]
+    assert built and gone, "seed 5 at 4 years builds a house and removes a shed"
+    scene = build_scene_3d(
+        layout, ground, render_ground(layout, ground, **SITE), top_left_enu_m=TOP_LEFT, **SITE
+    )
+    vertices = np.concatenate([t.vertices_enu_m for t in scene.meshes.tiles])
+    x_m, y_m = vertices[:, 0] - TOP_LEFT[0], TOP_LEFT[1] - vertices[:, 1]
+
+    def roof_vertices(part) -> int:  # type: ignore[no-untyped-def]
+        near = (
+            np.hypot(x_m - part.center_m[0], y_m - part.center_m[1]) < part.half_length_m + part.half_width_m
+        )
+        return int((near & (np.abs(vertices[:, 2] - part.ridge_m) < 1e-4)).sum())
+
+    assert all(roof_vertices(p) > 0 for p in built) and all(roof_vertices(p) == 0 for p in gone)
+    counts = scene.meshes.counts
+    assert counts["buildings"] == sum(on_area(b.parts[0].center_m) for b in epoch.objects.buildings)
+    assert counts["trees"] == sum(on_area(t.center_m) for t in epoch.objects.trees)
+    assert counts["cars"] == sum(on_area(c.center_m) for c in epoch.objects.cars)
+    # The ground: the epoch rendered without another year's acquisition, roofs and crowns of the
+    # epoch taken off (the new house's roof is under it, the removed shed's site is ground).
+    mosaic = scene_mosaic(layout, ground, render_ground(layout, ground, **SITE), **SITE)
+    assert np.array_equal(mosaic, render_ground(epoch, plain, **SITE))
+    covered = covered_mask(epoch, False) > 0
+    assert np.array_equal(scene.ground_rgb[~covered], mosaic[~covered])
+
+    def pixel(part) -> tuple[int, int]:  # type: ignore[no-untyped-def]
+        return int(part.center_m[1] / layout.gsd_m), int(part.center_m[0] / layout.gsd_m)
+
+    assert all(covered[pixel(p)] and not covered_mask(today, False)[pixel(p)] for p in built)
 
 
 def test_crown_caps_are_cheaper(layout, summer) -> None:  # type: ignore[no-untyped-def]

@@ -58,7 +58,7 @@ logger = logging.getLogger(__name__)
 SceneKind = Literal["flat", "3d"]
 SCENES: tuple[str, ...] = get_args(SceneKind)
 #: Bumped whenever the same world and condition bake a different 3D scene.
-SCENE3D_VERSION = 1
+SCENE3D_VERSION = 2  # 2: epochs are their own layout in 3D (meshes.flight_layout)
 
 
 @dataclass(frozen=True)

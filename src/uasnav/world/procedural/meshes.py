@@ -401,17 +401,20 @@ def build_meshes(
     top_left_enu_m: tuple[float, float],
     options: MeshOptions | None = None,
 ) -> SceneMeshes:
-    """Meshes of ``layout`` after ``ground.change``, textured for ``ground`` from ``mosaic_rgb``.
+    """Meshes of what a flight under ``ground`` sees of ``layout`` (:func:`flight_layout`: the
+    change, or the epoch), textured for ``ground`` from ``mosaic_rgb``.
 
-    ``mosaic_rgb`` is the condition's ground mosaic (uint8 [H, W, 3], the layout raster's size
-    and grid: what ``render_ground(layout, ground, ...)`` or the world's mosaic gives).
+    ``mosaic_rgb`` is the flight layout's ground mosaic (uint8 [H, W, 3], the layout raster's
+    size and grid): ``render_ground(layout, ground, ...)`` or the world's mosaic, except for an
+    epoch, whose world mosaic is another year's orthophoto (leaned and misregistered): there it
+    is ``render_layout(*flight_layout(...), ...)``, as ``scene3d.build_scene_3d`` renders it.
     """
     options = options if options is not None else MeshOptions()
     if mosaic_rgb.shape[:2] != layout.shape:
         raise WorldError(
             f"mosaic is {mosaic_rgb.shape[:2]} px but the layout is {layout.shape}: pass the mosaic of this layout"
         )
-    lay = layout.changed(ground.change)
+    lay, ground = flight_layout(layout, ground, latitude_deg=latitude_deg)
     sun = sun_position(ground.sun, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
     light = Light.of(sun, ground)
     leaf_off = ground.season in LEAF_OFF_SEASONS
@@ -434,6 +437,26 @@ def build_meshes(
         "cars": len(objects.cars) if options.cars else 0,
     }
     return SceneMeshes(tiles.finish(mosaic_rgb, top_left_enu_m), counts)
+
+
+def flight_layout(
+    layout: Layout, ground: GroundCondition, *, latitude_deg: float
+) -> tuple[Layout, GroundCondition]:
+    """The layout a flight under ``ground`` flies over (cached on ``layout``), and the ground to
+    render and light it with (:func:`~uasnav.world.procedural.render.render_layout`).
+
+    ``ground.epoch_years > 0``: the epoch (:func:`~uasnav.world.procedural.epochs.epoch_scene`):
+    the layout years later, and the condition at the epoch acquisition's sun with no change or
+    epoch left; the acquisition's lean, misregistration and camera response are an
+    orthophoto's, not the drone camera's, and stay out of the 3D scene. Otherwise
+    ``layout.changed(ground.change)`` and ``ground`` itself.
+    """
+    if ground.epoch_years > 0:
+        from uasnav.world.procedural.epochs import epoch_scene
+
+        scene = epoch_scene(layout, ground, latitude_deg=latitude_deg)
+        return scene.layout, scene.ground
+    return layout.changed(ground.change), ground
 
 
 def _on_area(objects: LayoutObjects, width_m: float, height_m: float) -> LayoutObjects:
@@ -504,4 +527,5 @@ __all__ = [
     "build_footprint_meshes",
     "build_meshes",
     "crown_outline_factor",
+    "flight_layout",
 ]

@@ -8,6 +8,11 @@ renders the layout without roofs and crowns (and without the bare branches that 
 crown paints on the ground), with the same shading, cast shadows and lawn grain, and takes it
 where roofs and crowns were; everywhere else the ground mosaic is kept as it is, so flat and 3D
 scenes agree on ground away from objects (tests/world/test_meshes.py).
+
+A condition ``N`` years after the reference (``<condition>+Ny``) is its epoch in 3D as in the
+flat mosaic: the epoch's layout (houses built and torn down, trees grown and felled, other
+cars; ``uasnav.world.procedural.epochs.epoch_scene``) gives the meshes and the ground
+(:func:`~uasnav.world.procedural.meshes.flight_layout`, :func:`scene_mosaic`).
 """
 
 from __future__ import annotations
@@ -24,8 +29,14 @@ from uasnav.perturbation import GroundCondition
 from uasnav.world.procedural.classes import DECIDUOUS, Material
 from uasnav.world.procedural.geometry import fill_circle
 from uasnav.world.procedural.layout import Layout
-from uasnav.world.procedural.meshes import LEAF_OFF_SEASONS, MeshOptions, SceneMeshes, build_meshes
-from uasnav.world.procedural.render import render_ground
+from uasnav.world.procedural.meshes import (
+    LEAF_OFF_SEASONS,
+    MeshOptions,
+    SceneMeshes,
+    build_meshes,
+    flight_layout,
+)
+from uasnav.world.procedural.render import render_layout
 
 #: Materials a roof is drawn with (the ground under them is never seen: walls enclose it).
 _ROOF_MATERIALS = np.zeros(256, dtype=np.uint8)
@@ -101,17 +112,44 @@ def ground_under_objects(
     latitude_deg: float,
     longitude_deg: float,
 ) -> NDArray[np.uint8]:
-    """``mosaic_rgb`` (the condition's mosaic of ``layout``) with roofs and crowns replaced by the ground under them."""
-    lay = layout.changed(ground.change)
+    """``mosaic_rgb`` with roofs and crowns replaced by the ground under them.
+
+    ``mosaic_rgb`` is the ground mosaic of what a flight under ``ground`` sees
+    (:func:`~uasnav.world.procedural.meshes.flight_layout`: the condition's mosaic, or for an
+    epoch the epoch rendered without another year's acquisition, see :func:`scene_mosaic`).
+    """
+    lay, lit = flight_layout(layout, ground, latitude_deg=latitude_deg)
     leaf_off = ground.season in LEAF_OFF_SEASONS
-    stripped = _stripped(lay, leaf_off)
-    # The stripped layout *is* the changed epoch: render_ground must not apply the change again
-    # (the condition, change included, still seeds the lawn grain, so it matches the mosaic's).
-    stripped._cache["changed:" + ground.change.model_dump_json()] = stripped
-    under = render_ground(stripped, ground, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
+    # Rendered as it is: the change or epoch is in ``lay`` already (``lit`` still seeds the lawn
+    # grain as the mosaic's render did, so the two match).
+    under = render_layout(
+        _stripped(lay, leaf_off), lit, latitude_deg=latitude_deg, longitude_deg=longitude_deg
+    )
     out = np.array(mosaic_rgb, dtype=np.uint8, copy=True)
     cv2.copyTo(under, covered_mask(lay, leaf_off), out)
     return out
+
+
+def scene_mosaic(
+    layout: Layout,
+    ground: GroundCondition,
+    mosaic_rgb: NDArray[np.uint8],
+    *,
+    latitude_deg: float,
+    longitude_deg: float,
+) -> NDArray[np.uint8]:
+    """The ground mosaic a 3D scene of ``ground`` is textured from: the condition's mosaic
+    ``mosaic_rgb``, except for an epoch (``epoch_years > 0``).
+
+    An epoch's mosaic is another year's orthophoto: leaned, misregistered and with another
+    camera response (``uasnav.world.procedural.acquisition``), so its roofs are not where the
+    epoch's houses stand. The 3D scene is what the drone's own camera sees: the epoch's layout
+    rendered under its ground (the acquisition's sun), with no acquisition applied.
+    """
+    if ground.epoch_years <= 0:
+        return mosaic_rgb
+    lay, lit = flight_layout(layout, ground, latitude_deg=latitude_deg)
+    return render_layout(lay, lit, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
 
 
 def build_scene_3d(
@@ -124,8 +162,15 @@ def build_scene_3d(
     top_left_enu_m: tuple[float, float],
     options: MeshOptions | None = None,
 ) -> Scene3D:
-    """The ground under the objects and the object meshes of ``layout`` under ``ground`` (deterministic)."""
+    """The ground under the objects and the object meshes of ``layout`` under ``ground`` (deterministic).
+
+    ``mosaic_rgb``: the condition's mosaic (the world's); for an epoch the scene's own ground
+    replaces it (:func:`scene_mosaic`).
+    """
     t0 = time.perf_counter()
+    mosaic_rgb = scene_mosaic(
+        layout, ground, mosaic_rgb, latitude_deg=latitude_deg, longitude_deg=longitude_deg
+    )
     ground_rgb = ground_under_objects(
         layout, ground, mosaic_rgb, latitude_deg=latitude_deg, longitude_deg=longitude_deg
     )
@@ -143,4 +188,4 @@ def build_scene_3d(
     return Scene3D(ground_rgb, meshes, {"ground_under_objects": t1 - t0, "meshes": t2 - t1})
 
 
-__all__ = ["Scene3D", "build_scene_3d", "covered_mask", "ground_under_objects"]
+__all__ = ["Scene3D", "build_scene_3d", "covered_mask", "ground_under_objects", "scene_mosaic"]
