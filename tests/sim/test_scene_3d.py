@@ -242,6 +242,31 @@ def test_objects_over_the_warped_ground_look_like_drawing_everything(
     assert (diff > 60).mean() < 0.002, "objects missing or misplaced in the composite"
 
 
+def test_an_epoch_condition_flies_over_the_epoch_in_3d(tiny_world, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """``reference+4y`` bakes its own 3D scene, whose objects are the epoch's (what its mosaic draws)."""
+    from uasnav.world.procedural.meshes import flight_layout
+
+    today = prepare_scene(tiny_world, "reference", scene="3d", renderer="tiny", cache_root=tmp_path)
+    later = prepare_scene(tiny_world, "reference+4y", scene="3d", renderer="tiny", cache_root=tmp_path)
+    ground = tiny_world.resolve_condition("reference+4y").ground
+    epoch, _ = flight_layout(tiny_world.layout(), ground, latitude_deg=tiny_world.georef.latitude_deg)
+    spec = epoch.spec
+
+    def on_area(p: tuple[float, float]) -> int:
+        return int(0 <= p[0] < spec.width_m and 0 <= p[1] < spec.height_m)
+
+    objects = epoch.objects
+    assert later.info["counts"] == {
+        "buildings": sum(on_area(b.parts[0].center_m) for b in objects.buildings),
+        "roof_parts": sum(len(b.parts) for b in objects.buildings if on_area(b.parts[0].center_m)),
+        "trees": sum(on_area(t.center_m) for t in objects.trees),
+        "cars": sum(on_area(c.center_m) for c in objects.cars),
+    }
+    assert later.info["counts"] != today.info["counts"]
+    assert later.ground_texture is not None and today.ground_texture is not None
+    assert not np.array_equal(later.ground_texture.image_rgb, today.ground_texture.image_rgb)
+
+
 def test_warp_refuses_a_3d_scene(tiny_world, tmp_path) -> None:  # type: ignore[no-untyped-def]
     from uasnav.sim.simulator import SimConfig
 
