@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.uasnav-installed
 RESULTS ?= results/demo
 
-.PHONY: install demo test test-loaded test-all lint format bench clean
+.PHONY: install demo test test-loaded test-all lint format bench bench-camera clean
 
 $(STAMP): pyproject.toml requirements/constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -56,6 +56,10 @@ format: install
 
 bench: install
 	for script in benchmarks/*.py; do $(BIN)/python $$script || exit 1; done
+
+# The issue-14 camera aims (EGL 3D + effects <= 50 ms, effects <= 8 ms): re-measure on an idle machine.
+bench-camera: install
+	$(BIN)/python benchmarks/camera_fps.py
 
 clean:
 	rm -rf $(VENV) build dist .pytest_cache .mypy_cache .ruff_cache
