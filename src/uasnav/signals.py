@@ -8,6 +8,10 @@ process outlives or ignores them.
   once instead: :class:`SignalInterrupt` (a ``KeyboardInterrupt``; the CLI exits with
   ``128 + signal number``) until it calls ``stop.started()``. Outside the main thread (where
   Python cannot install handlers) the event is returned unarmed.
+* Stop scopes nest: a signal sets the innermost scope's event and every enclosing one (a sweep
+  running a mission in its own process stops starting runs when the mission is interrupted).
+  Only the first signal unwinds a command that is starting; later ones only set the events, so
+  the bounded teardown the first one started is not cut short.
 * Process pools never inherit the parent's handlers. A forked child starts with its parent's
   Python signal handlers; when that handler only sets a stop flag, a forked pool worker ignores
   SIGTERM the same way and ``multiprocessing.Pool.terminate()`` waits forever for it (issue 11:
@@ -49,19 +53,42 @@ class SignalInterrupt(KeyboardInterrupt):
 
 
 class StopEvent(threading.Event):
-    """Set by a stop signal; see :func:`stop_on_signals`."""
+    """Set by a stop signal; see :func:`stop_on_signals`. ``signum``: the first signal received."""
 
-    def __init__(self, *, interrupt_while_starting: bool) -> None:
+    def __init__(self, *, interrupt_while_starting: bool, outer: StopEvent | None = None) -> None:
         super().__init__()
         self._interrupting = interrupt_while_starting
+        self._outer = outer
+        self.signum: int | None = None
+
+    @property
+    def signal_name(self) -> str | None:
+        """``"SIGTERM"``, ``"SIGINT"`` ... (None before any signal)."""
+        return None if self.signum is None else signal.Signals(self.signum).name
 
     def started(self) -> None:
         """Start-up is over: from now on a signal only sets the event."""
         self._interrupting = False
 
-    def _on_signal(self, signum: int, frame: Any) -> None:
+    def reinstall(self) -> None:
+        """Make this event the handler of the stop signals again (after a library replaced it,
+        e.g. ``ray.init``); the scope still restores the handlers it found on exit."""
+        if threading.current_thread() is threading.main_thread():
+            for sig in STOP_SIGNALS:
+                signal.signal(sig, self._on_signal)
+
+    def stop(self, signum: int) -> None:
+        """What a signal does, minus the unwinding: set this event and every enclosing one."""
+        if self.signum is None:
+            self.signum = signum
         self.set()
+        if self._outer is not None:
+            self._outer.stop(signum)
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        self.stop(signum)
         if self._interrupting:
+            self._interrupting = False  # only the first signal unwinds (see the module docstring)
             raise SignalInterrupt(signum)
 
 
@@ -74,10 +101,14 @@ def stop_on_signals(
     With ``interrupt_while_starting``, a signal before ``stop.started()`` also raises
     :class:`SignalInterrupt`, so a start-up that takes long unwinds at once.
     """
-    stop = StopEvent(interrupt_while_starting=interrupt_while_starting)
     if threading.current_thread() is not threading.main_thread():
-        yield stop
+        yield StopEvent(interrupt_while_starting=False)
         return
+    enclosing = getattr(signal.getsignal(signals[0]), "__self__", None)
+    stop = StopEvent(
+        interrupt_while_starting=interrupt_while_starting,
+        outer=enclosing if isinstance(enclosing, StopEvent) else None,
+    )
     previous = {sig: signal.signal(sig, stop._on_signal) for sig in signals}
     try:
         yield stop
@@ -122,6 +153,25 @@ def die_with_parent(parent_pid: int, signum: int = signal.SIGTERM) -> None:
         os.kill(os.getpid(), signum)
 
 
+def watch_parent(parent_pid: int, stop: StopEvent, *, interval_s: float = 0.5) -> threading.Thread:
+    """Stop (as SIGTERM would) once ``parent_pid`` is no longer this process's parent.
+
+    The portable half of :func:`die_with_parent`: it also covers platforms without
+    ``PR_SET_PDEATHSIG``. A daemon thread polls ``os.getppid()`` every ``interval_s``.
+    """
+
+    def watch() -> None:
+        while not stop.wait(interval_s):
+            if os.getppid() != parent_pid:
+                logger.warning("parent process %d is gone: stopping", parent_pid)
+                stop.stop(signal.SIGTERM)
+                return
+
+    thread = threading.Thread(target=watch, name="parent-watch", daemon=True)
+    thread.start()
+    return thread
+
+
 def init_worker(parent_pid: int) -> None:
     """First thing in a forked worker (a ``Pool`` initializer): see the module docstring."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -138,4 +188,5 @@ __all__ = [
     "init_worker",
     "signals_blocked",
     "stop_on_signals",
+    "watch_parent",
 ]
