@@ -103,6 +103,8 @@ class FakeVehicle:
     def takeoff(self, altitude_m: float, *, timeout_s: float = 60.0) -> None:
         self.calls.append("takeoff")
         self.mode = FlightMode.TAKEOFF
+        if not self.armed:
+            self.arm()
         while self.up_m < altitude_m - 0.05:
             self.up_m = min(altitude_m, self.up_m + self.climb_m_s * self.dt_s)
             self.time_s += self.dt_s

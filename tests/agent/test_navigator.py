@@ -68,7 +68,7 @@ def test_reaches_the_goal_along_the_optimal_path_and_lands_centred() -> None:
     # Landed within the arrival radius (+ the fake's matching noise) of the goal.
     assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0
     assert not vehicle.armed and vehicle.up_m == 0.0
-    assert vehicle.calls[:3] == ["arm", "takeoff", "offboard"] and vehicle.calls[-1] == "land"
+    assert vehicle.calls[:3] == ["takeoff", "arm", "offboard"] and vehicle.calls[-1] == "land"
     # Altitude was held while flying (the setpoints hold 30 m; the fake tracks them).
     flying = [up for (t, _, _, up) in vehicle.trace if outcome.start_time_s < t < outcome.end_time_s - 40]
     assert max(abs(up - 30.0) for up in flying[: len(flying) // 2]) < 0.5

@@ -71,10 +71,12 @@ def test_arm_takeoff_velocity_land_through_mavsdk(sim_vehicle: tuple[Any, Mavsdk
     assert telemetry.connected and not telemetry.armed
     assert telemetry.landed_state is LandedState.ON_GROUND
     assert math.isnan(getattr(telemetry, "north_m", math.nan)), "no horizontal position in telemetry"
-    vehicle.arm()
+    # Take-off selects Takeoff mode and arms (PX4's order: a GPS-denied vehicle cannot arm in
+    # Hold), then holds at the top in Takeoff mode (Hold needs a global position).
     vehicle.takeoff(10.0, timeout_s=30.0)
     telemetry = vehicle.telemetry()
-    assert telemetry.flight_mode is FlightMode.HOLD
+    assert telemetry.armed and telemetry.flight_mode is FlightMode.TAKEOFF
+    assert telemetry.landed_state is LandedState.IN_AIR
     assert abs(telemetry.altitude_m - 10.0) < 1.0
     assert abs(sim.state.position_enu_m[2] - 10.0) < 1.0  # the truth agrees with the telemetry
     vehicle.start_velocity_control()

@@ -65,8 +65,11 @@ def test_takeoff_reaches_mis_takeoff_alt_then_holds_then_lands_and_disarms() -> 
 def test_rejections_as_px4() -> None:
     with _lockstep(MIS_TAKEOFF_ALT=5.0) as sim:
         c = sim.commander
-        outcome = c.takeoff()
-        assert outcome.result is CommandResult.TEMPORARILY_REJECTED and "disarm" in outcome.text
+        # Take-off only selects Takeoff mode while disarmed (PX4 v1.14 on): nothing moves.
+        assert c.takeoff().accepted and c.mode is Px4Mode.AUTO_TAKEOFF and not c.armed
+        sim.advance(1.0)
+        assert sim.state.on_ground and c.landed_state is LandedState.ON_GROUND
+        assert c.set_mode(Px4Mode.AUTO_LOITER).accepted
         assert c.set_mode(Px4Mode.OFFBOARD).result is CommandResult.TEMPORARILY_REJECTED
         assert c.set_mode(Px4Mode.AUTO_MISSION).result is CommandResult.TEMPORARILY_REJECTED  # no mission
         assert c.set_mode(Px4Mode.MANUAL).result is CommandResult.TEMPORARILY_REJECTED  # no RC
@@ -313,8 +316,21 @@ def test_wind_is_rejected_by_the_position_hold() -> None:
 def test_gps_denied_commander_rejects_position_but_flies_velocity() -> None:
     with Simulator(SimConfig(mavlink=None, camera=False, gps=False, params={"MIS_TAKEOFF_ALT": 4.0})) as sim:
         c = sim.commander
-        assert c.arm().accepted and c.takeoff().accepted
-        _run_until(sim, lambda s: s.commander.mode is Px4Mode.AUTO_LOITER, 15.0)
+        # PX4's mode requirements: Hold needs a global position, so no arming in Hold; take-off
+        # (local position only) selects Takeoff mode, and arming there climbs.
+        refused = c.arm()
+        assert (
+            refused.result is CommandResult.TEMPORARILY_REJECTED
+            and "Hold needs a global position" in refused.text
+        )
+        assert c.takeoff().accepted and c.arm().accepted
+        _run_until(sim, lambda s: _height(s) > 3.7 and s.commander.landed_state is LandedState.IN_AIR, 15.0)
+        sim.advance(3.0)
+        # At the top it stays in Takeoff (Hold cannot run), holding the take-off point.
+        assert c.mode is Px4Mode.AUTO_TAKEOFF and c.landed_state is LandedState.IN_AIR
+        assert _height(sim) == pytest.approx(4.0, abs=0.3) and math.hypot(*sim.state.velocity_enu_m_s) < 0.2
+        held = c.set_mode(Px4Mode.AUTO_LOITER)
+        assert held.result is CommandResult.TEMPORARILY_REJECTED and "global position" in held.text
         assert c.reposition(40.0, -83.0, 230.0).result is CommandResult.TEMPORARILY_REJECTED
         assert c.return_to_launch().result is CommandResult.TEMPORARILY_REJECTED
         assert not c.offboard_setpoint(

@@ -141,9 +141,13 @@ def test_identity_commands_params_and_streams(tmp_path: Path) -> None:
             assert sorted(seen) == list(range(count))
             assert {"MIS_TAKEOFF_ALT", "RTL_RETURN_ALT", "COM_OF_LOSS_T", "GF_ACTION"} <= set(seen.values())
 
-            # Offboard without setpoints is refused; arming then takes effect in the heartbeat.
+            # Offboard without setpoints is refused; take-off while disarmed selects Takeoff mode
+            # (PX4 v1.14 on: arming would then climb), so back to Hold; arming then takes effect in
+            # the heartbeat.
             assert client.command(176, 1, 6, 0).result == M.MAV_RESULT_TEMPORARILY_REJECTED
-            assert client.command(22, *([math.nan] * 7)).result == M.MAV_RESULT_TEMPORARILY_REJECTED
+            assert client.command(22, *([math.nan] * 7)).result == M.MAV_RESULT_ACCEPTED
+            assert sim.commander.mode is Px4Mode.AUTO_TAKEOFF and not sim.commander.armed
+            assert client.command(176, 1, 4, 3).result == M.MAV_RESULT_ACCEPTED
             assert client.command(400, 1).result == M.MAV_RESULT_ACCEPTED
             hb = client.recv("HEARTBEAT", condition=lambda m: m.base_mode & 128)
             assert hb is not None and hb.system_status == M.MAV_STATE_ACTIVE

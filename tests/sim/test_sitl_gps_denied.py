@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 from mavsdk.plugins.action import ActionError, ActionResult
 from mavsdk.plugins.mission import MissionError, MissionItem, MissionPlan
-from mavsdk.plugins.offboard import VelocityBodyYawspeed, VelocityNedYaw
+from mavsdk.plugins.offboard import OffboardError, VelocityBodyYawspeed, VelocityNedYaw
 from mavsdk.plugins.telemetry import FlightMode, LandedState
 from sitl_support import mavsdk_client, running_sim, wait_until
 
@@ -35,13 +35,23 @@ def test_gps_denied_flies_velocity_and_sends_no_position(tmp_path: Path) -> None
             and not health.is_home_position_ok
         )
 
-        c.action.arm()
+        # PX4's mode requirements: Hold needs a global position, so arming in Hold is refused;
+        # take-off first (Takeoff mode needs a local position only), then arm: it climbs.
+        with pytest.raises(ActionError) as hold_arm:
+            c.action.arm()
+        assert hold_arm.value.result == ActionResult.COMMAND_DENIED
         c.action.takeoff()
         c.wait_for("flight_mode", lambda m: m == FlightMode.TAKEOFF, 5)
-        c.wait_for("flight_mode", lambda m: m == FlightMode.HOLD, 20)
-        c.wait_for("landed_state", lambda s: s == LandedState.IN_AIR, 5)
+        c.action.arm()
+        # At the top it stays in Takeoff, holding (Hold cannot run), and reports in air.
+        c.wait_for("landed_state", lambda s: s == LandedState.IN_AIR, 30)
+        time.sleep(0.5)
+        assert c.latest("flight_mode") == FlightMode.TAKEOFF
         height = sim.state.position_enu_m[2] - sim.commander.home_enu_m[2]
         assert height == pytest.approx(6.0, abs=0.4)
+        with pytest.raises(ActionError) as hold:
+            c.action.hold()
+        assert hold.value.result == ActionResult.COMMAND_DENIED
         # Altitude and heading are still reported (ALTITUDE, ATTITUDE).
         time.sleep(0.3)
         assert c.latest("altitude").altitude_relative_m == pytest.approx(height, abs=0.3)
@@ -78,7 +88,11 @@ def test_gps_denied_flies_velocity_and_sends_no_position(tmp_path: Path) -> None
             what="1 m/s to the right (east)",
             sim=sim,
         )
-        c.offboard.stop()
+        # Leaving offboard for Hold is refused as well (MAVSDK's stop() asks for Hold); Land
+        # needs a local position only.
+        with pytest.raises(OffboardError) as stop:
+            c.offboard.stop()
+        assert "COMMAND_DENIED" in str(stop.value)
         c.action.land()
         c.wait_for("armed", lambda a: not a, 40)
 

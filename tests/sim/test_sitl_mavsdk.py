@@ -45,10 +45,13 @@ def test_connect_params_takeoff_telemetry_offboard_goto_land() -> None:
         names = {p.name for p in all_params.int_params} | {p.name for p in all_params.float_params}
         assert len(names) == len(sim.params) and "COM_OF_LOSS_T" in names
 
+        # Take-off while disarmed selects Takeoff mode (PX4 v1.14 on); back to Hold before arming.
+        c.action.takeoff()
+        c.wait_for("flight_mode", lambda m: m == FlightMode.TAKEOFF, 5)
+        assert not sim.commander.armed and sim.state.on_ground
+        c.action.hold()
+        c.wait_for("flight_mode", lambda m: m == FlightMode.HOLD, 5)
         # Rejections as PX4 rejects them.
-        with pytest.raises(ActionError) as denied:
-            c.action.takeoff()
-        assert denied.value.result == ActionResult.COMMAND_DENIED
         with pytest.raises(OffboardError) as no_setpoint:
             c.offboard.start()
         assert no_setpoint.value.result == OffboardResult.NO_SETPOINT_SET

@@ -118,6 +118,9 @@ class NavigatorConfig:
     confirm_start_frames: int = 15
     time_limit_s: float = 900.0
     failsafe: AgentFailsafe = "return"
+    #: what an operator's stop does: "failsafe" (hold, then the failsafe: a real vehicle must come
+    #: down) or "abort" (stop at once: a simulated vehicle is discarded with its simulator)
+    on_stop: Literal["failsafe", "abort"] = "failsafe"
     max_steps: int = 200
     min_confidence: float = 0.0
     #: frames whose pixel standard deviation is below this are blank (lens cap, dead sensor)
@@ -367,7 +370,6 @@ class Navigator:
 
     def _take_off(self) -> None:
         self._transition(NavState.TAKING_OFF, f"arm and climb to {self.config.altitude_m:.1f} m")
-        self.vehicle.arm()
         self.vehicle.takeoff(self.config.altitude_m, timeout_s=self.config.takeoff_timeout_s)
         self.vehicle.start_velocity_control()
         self.estimator.start(self.vehicle.now_s())
@@ -395,6 +397,8 @@ class Navigator:
         if self.vehicle.now_s() - start_s > self.config.time_limit_s:
             self._fail(f"time limit {self.config.time_limit_s:.0f} s exceeded")
         if self._stop_requested is not None and self._stop_requested.is_set():
+            if self.config.on_stop == "abort":
+                raise _AbortError("stop requested by the operator")
             self._fail("stop requested by the operator")
 
     def _fail(self, reason: str) -> None:

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from uasnav.errors import ConfigError, LinkError
-from uasnav.link.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
+from uasnav.link.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand, holding_after_takeoff
 
 _log = logging.getLogger(__name__)
 
@@ -363,13 +363,27 @@ class MavsdkVehicle:
         if not (math.isfinite(altitude_m) and altitude_m > 0.0):
             raise ConfigError(f"takeoff altitude_m must be a positive number, got {altitude_m!r}")
         deadline = time.monotonic() + timeout_s
+        step_s = min(5.0, timeout_s)
         # PX4's takeoff climbs to MIS_TAKEOFF_ALT: set it to the mission altitude first.
-        self._action_request("set_takeoff_altitude", float(altitude_m), timeout_s=min(5.0, timeout_s))
-        self._action_request("takeoff", timeout_s=min(5.0, timeout_s))
+        self._action_request("set_takeoff_altitude", float(altitude_m), timeout_s=step_s)
+        if self.telemetry().armed:
+            self._action_request("takeoff", timeout_s=step_s)
+        else:
+            # PX4's order (its `commander takeoff`): Takeoff mode, then arm; a GPS-denied vehicle
+            # can arm in no other mode it could take off in. An older PX4 refuses a take-off
+            # while disarmed: then arm first.
+            try:
+                self._action_request("takeoff", timeout_s=step_s)
+                self.arm(timeout_s=step_s)
+            except LinkError:
+                if self.telemetry().armed:
+                    raise
+                self.arm(timeout_s=step_s)
+                self._action_request("takeoff", timeout_s=step_s)
         self._wait_for(
-            lambda t: t.altitude_m >= altitude_m - 1.0 and t.flight_mode is FlightMode.HOLD,
+            lambda t: t.altitude_m >= altitude_m - 1.0 and holding_after_takeoff(t),
             deadline,
-            f"the climb to {altitude_m:.1f} m and the switch to hold",
+            f"the climb to {altitude_m:.1f} m and the hold at the top",
         )
 
     def start_velocity_control(self, *, timeout_s: float = 5.0) -> None:

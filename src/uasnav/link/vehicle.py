@@ -97,6 +97,14 @@ class VelocityCommand:
         return self.north_m_s == 0.0 and self.east_m_s == 0.0 and self.down_m_s == 0.0
 
 
+def holding_after_takeoff(telemetry: Telemetry) -> bool:
+    """At the top of a take-off: in Hold, or (no global position: PX4 cannot hold in Hold) still
+    in Takeoff mode and in the air."""
+    if telemetry.flight_mode is FlightMode.HOLD:
+        return True
+    return telemetry.flight_mode is FlightMode.TAKEOFF and telemetry.landed_state is LandedState.IN_AIR
+
+
 @runtime_checkable
 class Vehicle(Protocol):
     """What the agent needs from a multirotor. All blocking calls are bounded by ``timeout_s``."""
@@ -134,7 +142,12 @@ class Vehicle(Protocol):
     def arm(self, *, timeout_s: float = 5.0) -> None: ...
 
     def takeoff(self, altitude_m: float, *, timeout_s: float = 60.0) -> None:
-        """Climb to ``altitude_m`` above home and hold there; returns once it is reached."""
+        """Take off to ``altitude_m`` above home and hold there; returns once it is reached.
+
+        PX4's order: select Takeoff mode, then arm (if not armed yet). A vehicle without a global
+        position cannot arm in Hold (PX4's mode requirements), only in Takeoff or Offboard; it then
+        holds in Takeoff mode at the top, where one with GPS switches to Hold.
+        """
         ...
 
     def start_velocity_control(self, *, timeout_s: float = 5.0) -> None:
@@ -158,4 +171,4 @@ class Vehicle(Protocol):
         ...
 
 
-__all__ = ["FlightMode", "LandedState", "Telemetry", "Vehicle", "VelocityCommand"]
+__all__ = ["FlightMode", "LandedState", "Telemetry", "Vehicle", "VelocityCommand", "holding_after_takeoff"]

@@ -18,6 +18,7 @@ from uasnav.errors import SimError
 from uasnav.link.frame_source import CallableFrameSource
 from uasnav.missions.backend import MissionBackend, MissionLink, VehicleFailsafe
 from uasnav.missions.px4_modes import FLIGHT_MODES
+from uasnav.missions.sim_process import mission_params
 from uasnav.missions.sim_vehicle import SimVehicle
 from uasnav.sim.simulator import SimConfig, Simulator
 
@@ -47,7 +48,7 @@ class LockstepBackend(MissionBackend):
             mavlink=None,
             log_dir=str(self.out / "sim"),
             seed=spec.seed,
-            params=dict(spec.sim.params),
+            params=mission_params(spec),
             start_position_enu_m=(start.center_east_m, start.center_north_m, 0.0),
             start_heading_deg=0.0,
         )

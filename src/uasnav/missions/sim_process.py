@@ -14,6 +14,11 @@ simulator interactively, at the world origin.
 
 Once the simulator is up, one line ``UASNAV_SIM_READY {json urls}`` goes to stdout;
 SIGINT/SIGTERM stop it cleanly (logs flushed, sockets closed).
+
+Started by a mission (``UASNAV_PARENT_PID`` in its environment: the agent's pid), it never
+outlives the agent: the kernel sends it SIGTERM when the agent dies (``PR_SET_PDEATHSIG``, even
+after a ``kill -9``), and a watch on its parent pid stops it where that is not available. Either
+way it stops as on SIGTERM: logs closed, ports released.
 """
 
 from __future__ import annotations
@@ -25,10 +30,37 @@ from pathlib import Path
 
 from uasnav import ports
 from uasnav.missions.plan import MissionPlan
+from uasnav.missions.spec import MissionSpec
 from uasnav.sim.mavlink_endpoint import MavlinkConfig
 from uasnav.sim.simulator import SimConfig
 
 READY_PREFIX = "UASNAV_SIM_READY "
+#: the environment variable holding the pid of the agent that started this simulator
+PARENT_PID_ENV = "UASNAV_PARENT_PID"
+
+
+#: PX4's default COM_DL_LOSS_T: seconds without a ground-station heartbeat before NAV_DLL_ACT
+DATA_LINK_LOSS_TIMEOUT_S = 10.0
+
+
+def mission_params(spec: MissionSpec) -> dict[str, float]:
+    """The PX4 parameters a mission sets on its vehicle: the failsafes a deployment configures, then ``sim.params``.
+
+    Both link failsafes are set, as on a real drone: offboard loss (``COM_OBL_RC_ACT``: the agent
+    stops streaming setpoints) and data-link loss (``NAV_DLL_ACT`` after ``COM_DL_LOSS_T``: the
+    agent's heartbeats stop, e.g. it died before offboard started and the vehicle would hover at
+    its take-off altitude forever). Both land, or return with GPS when the mission's failsafe is
+    ``return``. ``sim.params`` overrides any of them.
+    """
+    from uasnav.sim.failsafes import DataLinkLossAction, OffboardLossAction
+
+    can_return = spec.sim.gps and spec.failsafe == "return"
+    base: dict[str, float] = {
+        "COM_OBL_RC_ACT": float(OffboardLossAction.RETURN if can_return else OffboardLossAction.LAND),
+        "NAV_DLL_ACT": float(DataLinkLossAction.RETURN if can_return else DataLinkLossAction.LAND),
+        "COM_DL_LOSS_T": DATA_LINK_LOSS_TIMEOUT_S,
+    }
+    return {**base, **spec.sim.params}
 
 
 def mission_sim_config(
@@ -62,7 +94,7 @@ def mission_sim_config(
         ),
         log_dir=log_dir,
         seed=spec.seed,
-        params=dict(spec.sim.params),
+        params=mission_params(spec),
         start_position_enu_m=(start.center_east_m, start.center_north_m, 0.0),
         start_heading_deg=0.0,
         # Rendering costs a core on a CPU machine: render no faster than the agent can use.
@@ -107,22 +139,32 @@ def _config_from_args(argv: list[str]) -> SimConfig:
 
 def main(argv: list[str]) -> int:
     import json
+    import os
 
     from pydantic import ValidationError
 
     from uasnav.errors import UasnavError
-    from uasnav.signals import stop_on_signals
+    from uasnav.signals import die_with_parent, stop_on_signals, watch_parent
     from uasnav.sim.simulator import Simulator
 
+    parent_text = os.environ.get(PARENT_PID_ENV, "")
+    parent_pid = int(parent_text) if parent_text.isdigit() else None
+    if parent_pid is not None:
+        die_with_parent(parent_pid)  # first: a kill -9 of the agent from here on ends this process too
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
         config = _config_from_args(argv)
     except (UasnavError, ValidationError, OSError) as error:
         print(f"uasnav sim_process: error: {error}", file=sys.stderr)
         return 2
-    with stop_on_signals() as stop, Simulator(config) as sim:
-        print(READY_PREFIX + json.dumps(sim.urls()), flush=True)
-        sim.run(None, stop=stop)
+    with stop_on_signals() as stop:
+        if parent_pid is not None:
+            watch_parent(parent_pid, stop)
+        with Simulator(config) as sim:
+            print(READY_PREFIX + json.dumps(sim.urls()), flush=True)
+            sim.run(None, stop=stop)
+        if stop.signal_name is not None:
+            logging.getLogger(__name__).info("stopped by %s", stop.signal_name)
     return 0
 
 

@@ -30,7 +30,7 @@ from uasnav.frames import (
     quat_ned_frd_from_enu_flu,
     yaw_enu_from_ned,
 )
-from uasnav.link.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand
+from uasnav.link.vehicle import FlightMode, LandedState, Telemetry, VelocityCommand, holding_after_takeoff
 from uasnav.missions.px4_modes import FLIGHT_MODES, LANDED_STATES
 from uasnav.sim.commander import CommandOutcome, OffboardSetpoint
 from uasnav.sim.flight_modes import Px4Mode
@@ -158,11 +158,13 @@ class SimVehicle:
     def takeoff(self, altitude_m: float, *, timeout_s: float = 60.0) -> None:
         if not (math.isfinite(altitude_m) and altitude_m > 0.0):
             raise ConfigError(f"takeoff altitude_m must be a positive number, got {altitude_m!r}")
+        # PX4's order: Takeoff mode, then arm (Vehicle.takeoff).
         self._check("takeoff", self.commander.takeoff(self.commander.home_amsl_m + altitude_m))
+        if not self.commander.armed:
+            self.arm(timeout_s=timeout_s)
         self._wait_until(
             lambda: (
-                self.telemetry().altitude_m >= altitude_m - 1.0
-                and self.telemetry().flight_mode is FlightMode.HOLD
+                self.telemetry().altitude_m >= altitude_m - 1.0 and holding_after_takeoff(self.telemetry())
             ),
             timeout_s,
             f"the climb to {altitude_m:.1f} m",

@@ -34,7 +34,8 @@ MissionMode = Literal["sitl", "lockstep"]
 class PolicySpec(FrozenModel):
     """Which policy chooses the next direction.
 
-    ``kind: dcqn`` loads ``checkpoint`` (trained on the fly when absent and ``train_if_missing``);
+    ``kind: dcqn`` loads ``checkpoint`` (which must exist when given); without one, a cached
+    checkpoint for the world and goal, trained on the fly when absent and ``train_if_missing``;
     ``kind: oracle`` uses the grid's shortest path (the upper bound a learned policy is measured
     against, and the default where no trained checkpoint ships).
     """
@@ -130,8 +131,22 @@ class SimSpec(FrozenModel):
         description="sitl camera frames per second; None: 2 x vision.frame_rate_hz",
     )
     gps: bool = Field(default=False, description="GPS-denied by default, as in the paper")
-    # Without GPS, PX4 cannot return home: lose the offboard stream -> land (COM_OBL_RC_ACT=4).
-    params: dict[str, float] = Field(default_factory=lambda: {"COM_OBL_RC_ACT": 4.0})
+    # On top of the failsafes every mission sets (missions/sim_process.py:mission_params: offboard
+    # loss and data-link loss land, or return with GPS and failsafe: return).
+    params: dict[str, float] = Field(
+        default_factory=dict, description="PX4 parameters of the vehicle, e.g. {MPC_XY_CRUISE: 6}"
+    )
+
+    @field_validator("params")
+    @classmethod
+    def _known_params(cls, value: dict[str, float]) -> dict[str, float]:
+        from uasnav.sim.px4_params import ParamStore
+
+        try:
+            ParamStore(value)  # every name known, every value in PX4's range
+        except ConfigError as error:
+            raise ValueError(str(error)) from None
+        return value
 
     @model_validator(mode="before")
     @classmethod

@@ -9,9 +9,11 @@ cascaded flight controller, the way PX4's commander + navigator + flight tasks d
   Position/Altitude (no sticks in SITL, so they hold), Offboard (track the client's setpoints,
   admitted only while setpoints stream), Mission, Land (descend on PX4's speed profile, then
   auto-disarm after ``COM_DISARM_LAND``), Return (climb to ``RTL_RETURN_ALT``, fly home, land).
-* **Rejections as PX4:** take-off while disarmed, disarm in the air without force, Offboard
-  without a setpoint stream, arming in Land/Return/Mission; position-based commands when the
-  vehicle has no GPS.
+* **Rejections as PX4:** disarm in the air without force, Offboard without a setpoint stream,
+  arming in Land/Return/Mission; position-based commands when the vehicle has no GPS; the mode
+  requirements of PX4's commander (``mode_requirements.py``): without a global position, armed
+  switches to Hold, Return or Mission are refused and so is arming in them; take-off selects
+  Takeoff mode armed or not (arming then climbs), and ends in Hold only where Hold can run.
 * **Failsafes:** offboard loss (``COM_OF_LOSS_T`` -> ``COM_OBL_RC_ACT``), data-link loss
   (``COM_DL_LOSS_T`` -> ``NAV_DLL_ACT``), geofence (``GF_MAX_HOR_DIST``/``GF_MAX_VER_DIST`` ->
   ``GF_ACTION``), battery (``BAT_CRIT_THR``/``BAT_EMERGEN_THR`` -> ``COM_LOW_BAT_ACT``): decided
@@ -58,6 +60,7 @@ from uasnav.sim.guidance import advance_carrot, braking_point_enu_m, landing_des
 from uasnav.sim.land_detector import LandDetector, LandEvent
 from uasnav.sim.mission_items import NAV_COMMANDS, MavCmd, MissionItem
 from uasnav.sim.mission_progress import MAX_MISSION_ITEMS, MissionCheck, MissionProgress, check_mission
+from uasnav.sim.mode_requirements import Estimates, can_run, describe, missing
 from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.state import TrajectorySetpoint, VehicleState
 
@@ -180,6 +183,7 @@ class Commander:
         self.params = params
         self.georef = georef
         self.gps_enabled = gps_enabled
+        self.estimates = Estimates.of_vehicle(gps_enabled=gps_enabled)
         self.armed = False
         self.mode = Px4Mode.AUTO_LOITER
         self.land_detector = LandDetector(landed=True)
@@ -196,6 +200,7 @@ class Commander:
         self._takeoff_xy: tuple[float, ...] = initial_state.position_enu_m[:2]
         self._hold_yaw_enu_rad = self._yaw_enu(initial_state)
         self._takeoff_alt_m = 0.0
+        self._takeoff_done = False  # at the take-off altitude, and Hold could not run: holding in Takeoff
         self._rtl_phase = _RtlPhase.CLIMB
         self._rtl_alt_m = 0.0
         self._rtl_loiter_until_s = NAN
@@ -223,7 +228,7 @@ class Commander:
             if self.armed and self.mode is Px4Mode.AUTO_TAKEOFF:
                 return LandedState.TAKEOFF
             return LandedState.ON_GROUND
-        if self.mode is Px4Mode.AUTO_TAKEOFF:
+        if self.mode is Px4Mode.AUTO_TAKEOFF and not self._takeoff_done:
             return LandedState.TAKEOFF
         if self.mode is Px4Mode.AUTO_LAND or (
             self.mode is Px4Mode.AUTO_RTL and self._rtl_phase is _RtlPhase.LAND
@@ -281,6 +286,16 @@ class Commander:
         self._say(Severity.CRITICAL, text)
         return CommandOutcome(result, text)
 
+    @staticmethod
+    def _mode_label(mode: Px4Mode) -> str:
+        return {
+            Px4Mode.AUTO_LOITER: "Hold",
+            Px4Mode.AUTO_RTL: "Return",
+            Px4Mode.AUTO_MISSION: "Mission",
+            Px4Mode.AUTO_TAKEOFF: "Takeoff",
+            Px4Mode.AUTO_LAND: "Land",
+        }.get(mode, mode.name)
+
     def _cruise_m_s(self) -> float:
         speed = self._speed_override_m_s
         if not math.isfinite(speed) or speed <= 0:
@@ -309,6 +324,7 @@ class Commander:
         self._carrot = position
         self._carrot_velocity = (0.0, 0.0, 0.0)
         self._goal = None  # reposition() sets its goal after entering Hold
+        self._takeoff_done = False
         if mode in (Px4Mode.AUTO_LOITER, Px4Mode.POSCTL, Px4Mode.ALTCTL):
             decel = self.params.get("MPC_ACC_HOR_MAX") if mode is Px4Mode.AUTO_LOITER else 1e9
             self._hold_target = braking_point_enu_m(position, state.velocity_enu_m_s, decel)
@@ -338,6 +354,12 @@ class Commander:
                 return self._reject(f"Arming denied: not possible in {self.mode.name} mode, switch to Hold")
             if self.mode in (Px4Mode.MANUAL, Px4Mode.ACRO, Px4Mode.STABILIZED):
                 return self._reject("Arming denied: manual mode without manual control input")
+            lacking = missing(self.mode, self.estimates)
+            if lacking:
+                return self._reject(
+                    f"Arming denied: {self._mode_label(self.mode)} needs {describe(lacking)} (GPS off); "
+                    "arm in Takeoff (NAV_TAKEOFF first) or Offboard"
+                )
             if self.mode is Px4Mode.OFFBOARD and not self._offboard_stream_ok():
                 return self._reject("Arming denied: no offboard setpoint stream")
             if not self.landed:
@@ -376,9 +398,11 @@ class Commander:
         self._say(Severity.INFO, text)
 
     def takeoff(self, altitude_amsl_m: float = NAN) -> CommandOutcome:
-        """``NAV_TAKEOFF``: param7 is AMSL (NaN: ``MIS_TAKEOFF_ALT``); never below ``MIS_TAKEOFF_ALT``."""
-        if not self.armed:
-            return self._reject("Takeoff denied: disarmed, arm first")
+        """``NAV_TAKEOFF``: param7 is AMSL (NaN: ``MIS_TAKEOFF_ALT``); never below ``MIS_TAKEOFF_ALT``.
+
+        As PX4 (v1.14 on) it selects Takeoff mode, armed or not: a disarmed vehicle climbs once it
+        is armed (the only way a GPS-denied one can arm outside Offboard, mode_requirements.py).
+        """
         target = self.params.get("MIS_TAKEOFF_ALT")
         if math.isfinite(altitude_amsl_m):
             target = max(target, altitude_amsl_m - self.home_amsl_m)
@@ -415,16 +439,15 @@ class Commander:
                     "Switching to Offboard denied: no offboard setpoint within COM_OF_LOSS_T "
                     f"({self.params.get('COM_OF_LOSS_T'):g} s)"
                 )
-        elif mode is Px4Mode.AUTO_MISSION:
-            if not self.gps_enabled:
-                return self._reject("Switching to Mission denied: no global position (GPS off)")
-            if not self._mission.items:
-                return self._reject("Switching to Mission denied: no valid mission")
-        elif mode is Px4Mode.AUTO_RTL:
-            if not self.gps_enabled:
-                return self._reject("Switching to Return denied: no global position (GPS off)")
+        elif mode is Px4Mode.AUTO_MISSION and not self._mission.items:
+            return self._reject("Switching to Mission denied: no valid mission")
         elif mode is Px4Mode.AUTO_TAKEOFF:
             return self.takeoff()
+        lacking = missing(mode, self.estimates)
+        if lacking and self.armed:  # PX4: any switch while disarmed; arming then checks the mode
+            return self._reject(
+                f"Switching to {self._mode_label(mode)} denied: it needs {describe(lacking)} (GPS off)"
+            )
         self.failsafe = None
         self._enter(mode)
         return ACCEPTED
@@ -759,9 +782,18 @@ class Commander:
         target = (x, y, self.home_enu_m[2] + self._takeoff_alt_m)
         speed_up = self.params.get("MPC_TKO_SPEED")
         z_err = target[2] - state.position_enu_m[2]
+        if self._takeoff_done:
+            self._carrot_to(state, self._hold_target, dt_s)
+            return self._carrot_setpoint(self._hold_yaw_enu_rad)
         if not self.landed and abs(z_err) < TAKEOFF_ALT_ACCEPT_M:
             self._say(Severity.INFO, "Takeoff complete, holding")
-            self._enter(Px4Mode.AUTO_LOITER)
+            if can_run(Px4Mode.AUTO_LOITER, self.estimates):
+                self._enter(Px4Mode.AUTO_LOITER)
+            else:
+                # PX4 switches to Hold only where Hold can run; otherwise the navigator keeps
+                # holding the take-off point in Takeoff mode (landed state: in air).
+                self._takeoff_done = True
+                self._carrot, self._carrot_velocity = state.position_enu_m, (0.0, 0.0, 0.0)
             self._hold_target = target
             return self._setpoint(state, dt_s)
         vz = math.copysign(min(speed_up, math.sqrt(2.0 * 1.0 * abs(z_err))), z_err)

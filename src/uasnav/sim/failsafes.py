@@ -3,8 +3,9 @@
 Checked in PX4's order, once per control cycle while armed:
 
 * **offboard loss**: in Offboard, no setpoint for ``COM_OF_LOSS_T`` -> ``COM_OBL_RC_ACT``;
-* **data-link loss**: in flight, no ground-station heartbeat for ``COM_DL_LOSS_T`` (once one has
-  been seen) -> ``NAV_DLL_ACT``;
+* **data-link loss**: armed, no ground-station (``MAV_TYPE_GCS``) heartbeat for ``COM_DL_LOSS_T``
+  (once one has been seen) -> ``NAV_DLL_ACT``, except while landing or in a mode
+  ``COM_DLL_EXCEPT`` excepts;
 * **geofence**: in flight, farther than ``GF_MAX_HOR_DIST`` / higher than ``GF_MAX_VER_DIST``
   from home -> ``GF_ACTION`` (once per breach);
 * **battery**: below ``BAT_LOW_THR`` / ``BAT_CRIT_THR`` / ``BAT_EMERGEN_THR`` -> ``COM_LOW_BAT_ACT``
@@ -21,11 +22,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum, IntEnum
+from enum import Enum, IntEnum, IntFlag
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from uasnav.sim.flight_modes import Px4Mode
+from uasnav.sim.mode_requirements import Estimates, can_run
 from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.state import VehicleState
 
@@ -115,6 +117,8 @@ _DATA_LINK_LOSS: dict[int, FailsafeAction] = {
     DataLinkLossAction.HOLD: FailsafeAction.HOLD,
     DataLinkLossAction.RETURN: FailsafeAction.RETURN,
     DataLinkLossAction.LAND: FailsafeAction.LAND,
+    DataLinkLossAction.TERMINATE: FailsafeAction.LAND,
+    DataLinkLossAction.DISARM: FailsafeAction.DISARM,
 }
 _GEOFENCE: dict[int, FailsafeAction] = {
     GeofenceAction.HOLD: FailsafeAction.HOLD,
@@ -173,13 +177,20 @@ class FailsafeCheck:
     latches: FailsafeLatches
 
 
+_FALLBACK_CHAIN = (FailsafeAction.HOLD, FailsafeAction.RETURN, FailsafeAction.LAND)
+
+
 def resolve_action(action: FailsafeAction, *, gps_enabled: bool, landed: bool) -> FailsafeAction:
-    """What the vehicle can actually do: no return without GPS, no disarm in the air (land)."""
-    if action is FailsafeAction.RETURN and not gps_enabled:
-        return FailsafeAction.LAND
-    if action is FailsafeAction.DISARM and not landed:
-        return FailsafeAction.LAND
-    return action
+    """What the vehicle can actually do: PX4's Hold -> Return -> Land fallback when a mode cannot
+    run (``mode_requirements``: without GPS neither Hold nor Return can), no disarm in the air (land)."""
+    if action is FailsafeAction.DISARM:
+        return FailsafeAction.LAND if not landed else action
+    estimates = Estimates.of_vehicle(gps_enabled=gps_enabled)
+    for candidate in _FALLBACK_CHAIN[_FALLBACK_CHAIN.index(action) :]:
+        mode = candidate.mode
+        if mode is not None and can_run(mode, estimates):
+            return candidate
+    return FailsafeAction.LAND  # needs only a local position, which every vehicle here has
 
 
 def mode_after(action: FailsafeAction, mode: Px4Mode) -> Px4Mode:
@@ -191,6 +202,24 @@ def mode_after(action: FailsafeAction, mode: Px4Mode) -> Px4Mode:
     if mode in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL, Px4Mode.AUTO_TAKEOFF, Px4Mode.OFFBOARD):
         return Px4Mode.AUTO_LOITER
     return mode
+
+
+class LinkLossException(IntFlag):
+    """``COM_DLL_EXCEPT`` bits: modes in which a data-link loss is ignored (PX4)."""
+
+    MISSION = 1
+    AUTO_MODES = 2  # Hold, Takeoff, Land, Return
+    OFFBOARD = 4
+
+
+def _dll_excepted(mode: Px4Mode, mask: int) -> bool:
+    if mode is Px4Mode.AUTO_MISSION:
+        return bool(mask & LinkLossException.MISSION)
+    if mode is Px4Mode.OFFBOARD:
+        return bool(mask & LinkLossException.OFFBOARD)
+    if mode in (Px4Mode.AUTO_LOITER, Px4Mode.AUTO_TAKEOFF, Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL):
+        return bool(mask & LinkLossException.AUTO_MODES)
+    return False
 
 
 def battery_level(params: ParamStore, remaining: float) -> BatteryLevel:
@@ -224,18 +253,20 @@ def check_failsafes(
             _OFFBOARD_LOSS.get(p.get_int("COM_OBL_RC_ACT"), FailsafeAction.HOLD), "offboard setpoints lost"
         )
     in_flight = not status.landed
-    # Data-link loss (only once a link has been seen, only in flight, as PX4).
+    # Data-link loss: once a ground station has been heard, armed (landed or not), unless the
+    # vehicle is landing or COM_DLL_EXCEPT excepts its mode (PX4's Failsafe::checkStateAndMode).
     link_lost = latches.link_lost
     dll = _DATA_LINK_LOSS.get(p.get_int("NAV_DLL_ACT"))
     if (
         dll is not None
-        and in_flight
         and not link_lost
         and math.isfinite(status.gcs_heartbeat_s)
         and status.link_time_s - status.gcs_heartbeat_s > p.get("COM_DL_LOSS_T")
     ):
         link_lost = True
-        if mode not in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL):
+        excepted = _dll_excepted(mode, p.get_int("COM_DLL_EXCEPT"))
+        flies = resolve_action(dll, gps_enabled=status.gps_enabled, landed=status.landed)
+        if mode is not Px4Mode.AUTO_LAND and not excepted and flies.mode is not mode:
             engage(dll, "data link lost")
     # Geofence.
     max_hor, max_ver = p.get("GF_MAX_HOR_DIST"), p.get("GF_MAX_VER_DIST")
@@ -289,6 +320,7 @@ __all__ = [
     "FailsafeStatus",
     "FailsafeWarning",
     "GeofenceAction",
+    "LinkLossException",
     "LowBatteryAction",
     "OffboardLossAction",
     "battery_level",

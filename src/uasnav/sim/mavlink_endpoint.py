@@ -458,7 +458,7 @@ class VehicleEndpoint:
         client = (msg.get_srcSystem(), msg.get_srcComponent())
         mav = entry.link.mav
         if kind == "HEARTBEAT":
-            if msg.type != M.MAV_TYPE_QUADROTOR or msg.autopilot == M.MAV_AUTOPILOT_INVALID:
+            if msg.type == M.MAV_TYPE_GCS:  # what PX4's data-link check counts (MAVSDK, QGC, MAVProxy)
                 self.commander.note_gcs_heartbeat(link_time_s=self._link_time_s)
             return
         if kind in ("COMMAND_LONG", "COMMAND_INT"):

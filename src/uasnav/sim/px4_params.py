@@ -54,7 +54,10 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("MIS_YAW_TMT", _F, -1.0, -1.0, 20.0, "s", "Time-out for reaching mission yaw"),
     ParamSpec("NAV_ACC_RAD", _F, 2.0, 0.05, 200.0, "m", "Default waypoint acceptance radius"),
     ParamSpec("NAV_MC_ALT_RAD", _F, 0.8, 0.05, 200.0, "m", "Waypoint vertical acceptance radius"),
-    ParamSpec("NAV_DLL_ACT", _I, 0, 0, 6, "", "Link-loss action: 0 off, 1 hold, 2 return, 3 land"),
+    ParamSpec("NAV_DLL_ACT", _I, 0, 0, 6, "", "Link-loss action: 0 off, 1 hold, 2 return, 3 land, 6 disarm"),
+    ParamSpec(
+        "COM_DLL_EXCEPT", _I, 0, 0, 31, "", "Link loss ignored in: 1 mission, 2 auto modes, 4 offboard"
+    ),
     ParamSpec("NAV_RCL_ACT", _I, 2, 0, 6, "", "RC-loss action (no RC in SITL; listed for GCSs)"),
     ParamSpec("COM_DL_LOSS_T", _F, 10.0, 5.0, 300.0, "s", "Data-link loss time-out"),
     ParamSpec("COM_OF_LOSS_T", _F, 1.0, 0.0, 60.0, "s", "Offboard setpoint loss time-out"),
