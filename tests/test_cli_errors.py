@@ -281,3 +281,75 @@ def test_installed_command_refuses_hostile_files_quickly(kind: str, tmp_path: Pa
     assert elapsed < 60.0  # generous (interpreter start included); the bomb used to run for minutes
     sweep = _uasnav(["sweep", str(path), "--out", str(tmp_path / "sweep")], tmp_path)
     assert sweep.returncode == EXIT_USER_ERROR and len(sweep.stderr.strip().splitlines()) == 1
+
+
+@pytest.fixture
+def earlier_run(tmp_path: Path) -> Path:
+    folder = tmp_path / "earlier"
+    folder.mkdir()
+    (folder / "result.json").write_text("{}")
+    (folder / "camera.mp4").write_bytes(b"old")
+    return folder
+
+
+@pytest.fixture
+def a_file(tmp_path: Path) -> Path:
+    path = tmp_path / "a-file"
+    path.write_text("not a folder")
+    return path
+
+
+_RUN = ["mission", "run", "residential-block", "--mode", "lockstep"]
+_FLY = ["fly", "--mission", "residential-block", "--connect", "udpin://127.0.0.1:9", "--camera", "0"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        # 8: values that were accepted without a word
+        ([*_RUN, "--set", "policy.kind=dcqn", "--set", "policy.checkpoint=/nonexistent", "--out", "OUT"], "policy.checkpoint '/nonexistent' does not exist"),
+        ([*_FLY, "--min-battery", "-5"], "--min-battery: must be a charge fraction in 0..1"),
+        ([*_FLY, "--min-battery", "1.5", "--dry-run"], "--min-battery: must be a charge fraction in 0..1"),
+        (["sim", "--no-camera", "--start", "1e9,1e9"], "--start '1e9,1e9' must be finite and within 50 km"),
+        (["sim", "--no-camera", "--start", "nan,0"], "must be finite"),
+        (["sim", "--no-camera", "--duration", "-5"], "--duration must be simulated seconds >= 0"),
+        (["sim", "--no-camera", "--condition", "nope"], "--condition 'nope' needs --world"),
+        (["sim", "--world", "residential-block", "--condition", "nope"], "unknown condition 'nope'"),
+        (["sim", "--no-camera", "--param", "NAV_DLL_ACT=9"], "NAV_DLL_ACT=9 out of range"),
+        # 9: load-time errors (exit 2, not a failed run)
+        ([*_RUN, "--set", "start=r99c99", "--out", "OUT"], "start: landmark 'r99c99' is outside the 10 x 10 grid"),
+        ([*_RUN, "--set", "goal=r0c10", "--out", "OUT"], "goal: landmark 'r0c10' is outside"),
+        ([*_RUN, "--set", "sim.params={NOPE_PARAM: 1}", "--out", "OUT"], "unknown PX4 parameter 'NOPE_PARAM'"),
+        ([*_RUN, "--set", "sim.params={COM_DL_LOSS_T: 1}", "--out", "OUT"], "COM_DL_LOSS_T=1 out of range [5, 300]"),
+        ([*_RUN, "--set", "world=/no/such/world", "--out", "OUT"], "world '/no/such/world' is neither a world folder"),
+        # 5: world_overrides validated against the world spec at load time
+        ([*_RUN, "--set", "world_overrides={grid: {rows: 0}}", "--out", "OUT"], "grid.rows"),
+        ([*_RUN, "--set", "world_overrides={no_such_key: 1}", "--out", "OUT"], "no_such_key"),
+        # 6 and 7: --out
+        ([*_RUN, "--out", "A_FILE"], "is a file, not a folder"),
+        ([*_RUN, "--out", "/proc/uasnav-results"], "is under /proc, a system file system"),
+        ([*_RUN, "--out", "/sys/x"], "is under /sys"),
+        ([*_RUN, "--out", "A_FILE/below"], "is a file, so no folder can be made there"),
+        ([*_RUN, "--out", "EARLIER"], "holds an earlier run (result.json); choose another folder, or pass --force"),
+        (["demo", "--out", "A_FILE"], "is a file"),
+        (["sweep", str(SWEEP), "--out", "A_FILE"], "is a file"),
+        (["sweep", str(SWEEP), "--out", "/proc/x"], "under /proc"),
+        ([*_FLY, "--out", "EARLIER"], "holds an earlier run"),
+    ],
+)  # fmt: skip
+def test_load_time_refusals(
+    argv: list[str],
+    expected: str,
+    tmp_path: Path,
+    earlier_run: Path,
+    a_file: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Issue 11 #5, #6, #8, #9: one line, exit 2, before anything is built or flown (quickly)."""
+    places = {"OUT": str(tmp_path / "out"), "A_FILE": str(a_file), "EARLIER": str(earlier_run)}
+    argv = [places.get(arg, arg).replace("A_FILE", str(a_file)) for arg in argv]
+    started = time.monotonic()
+    line = run_cli(argv, capsys, valid_allowed=False)
+    assert expected in line
+    assert time.monotonic() - started < 5.0, "refused at load time (well under a second when idle)"
+    assert (earlier_run / "camera.mp4").read_bytes() == b"old", "an earlier run is never touched"

@@ -101,7 +101,8 @@ def test_blank_camera_mid_mission_holds_then_fails_safe_without_motion(tmp_path:
 
 
 def test_an_interrupted_mission_still_writes_what_it_gathered(tmp_path: Path) -> None:
-    """Ctrl-C mid-flight: the one flow's finally writes result.json, navigation.json and the plot."""
+    """A KeyboardInterrupt mid-flight (as Ray's cancel raises): the one flow's finally writes
+    result.json, navigation.json and the plot."""
     from uasnav.link.frame_source import CameraFrame
     from uasnav.missions.lockstep import LockstepBackend
     from uasnav.missions.runner import fly_mission
@@ -132,7 +133,11 @@ def test_an_interrupted_mission_still_writes_what_it_gathered(tmp_path: Path) ->
             spec, tmp_path, lambda plan, out: InterruptedBackend(plan, out), mode="lockstep", progress=False
         )
     data = _result(tmp_path)
-    assert data["reason"] == "crashed: KeyboardInterrupt: " and not data["success"]
+    # Interrupted, not crashed, and with what was gathered so far (issue 11: it used to say
+    # landmarks_visited [], steps 0, frames_processed 0).
+    assert data["status"] == "interrupted" and data["signal"] == "SIGINT" and not data["success"]
+    assert data["reason"].startswith("interrupted by SIGINT in flight")
+    assert data["landmarks_visited"] == ["r1c0"] and data["frames_processed"] >= 20
     assert data["optimal_steps"] == 1  # the plan was evaluated
     navigation = json.loads((tmp_path / "navigation.json").read_text())
     assert [t["target"] for t in navigation["transitions"]][:2] == ["taking_off", "confirming_start"]

@@ -2,8 +2,9 @@
 
 Shared by every backend (lockstep, SITL, a real drone): the navigator is assembled here once.
 
-* **Policy**: ``oracle`` (grid shortest path) or ``dcqn``: the given checkpoint, or a cached one
-  for (world, goal), trained on the fly (the paper's fixed-goal preset) when absent and allowed.
+* **Policy**: ``oracle`` (grid shortest path) or ``dcqn``: the given checkpoint (which must
+  exist), or, when none is given, a cached one for (world, goal), trained on the fly (the paper's
+  fixed-goal preset) when absent and allowed.
 * **Recognizer**: the mission's vision preset, fed the vehicle's compass heading and, with the
   camera's field of view, each frame's ground sample distance from the altitude.
 """
@@ -15,7 +16,7 @@ import math
 import os
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from uasnav.agent.navigation_log import AgentFailsafe
 from uasnav.agent.navigator import NavigationObserver, Navigator, NavigatorConfig, StopRequest
@@ -32,6 +33,9 @@ from uasnav.world.grid import LandmarkGrid
 
 _log = logging.getLogger(__name__)
 
+#: what an operator's stop (SIGINT, SIGTERM) does to the navigator (NavigatorConfig.on_stop)
+StopAction = Literal["failsafe", "abort"]
+
 
 def build_policy(plan: MissionPlan, *, progress: bool = False) -> Any:
     """The mission's policy (``uasnav.agent.policy.Policy``), training a DCQN if needed and allowed."""
@@ -43,7 +47,13 @@ def build_policy(plan: MissionPlan, *, progress: bool = False) -> Any:
     from uasnav.agent.checkpoint import META_NAME, load_checkpoint, world_manifest_hash
 
     if spec.policy.checkpoint is not None:
+        # A path that was given must hold a checkpoint: training into it would hide a typo.
         path = Path(spec.policy.checkpoint).expanduser()
+        if not (path / META_NAME).is_file() and not path.is_file():
+            raise CheckpointError(
+                f"mission {spec.name!r}: policy.checkpoint {str(path)!r} holds no checkpoint; give a trained one "
+                "(`uasnav train`), or leave policy.checkpoint out to use (or train) the cached one"
+            )
     else:
         path = (
             cache_root()
@@ -107,7 +117,9 @@ def _train_policy(spec: MissionSpec, world: Any, path: Path, *, progress: bool) 
         shutil.rmtree(temporary, ignore_errors=True)
 
 
-def navigator_config(spec: MissionSpec, *, failsafe: AgentFailsafe | None = None) -> NavigatorConfig:
+def navigator_config(
+    spec: MissionSpec, *, failsafe: AgentFailsafe | None = None, on_stop: StopAction = "failsafe"
+) -> NavigatorConfig:
     return NavigatorConfig(
         start_id=spec.start,
         goal_id=spec.goal,
@@ -122,6 +134,7 @@ def navigator_config(spec: MissionSpec, *, failsafe: AgentFailsafe | None = None
         blank_frames_before_hold=spec.lost.blank_frames_before_hold,
         time_limit_s=spec.time_limit_s,
         failsafe=failsafe or spec.failsafe,
+        on_stop=on_stop,
     )
 
 
@@ -149,11 +162,12 @@ def mission_navigator(
     recognizer: VisionRecognizer,
     failsafe: AgentFailsafe | None = None,
     stop_requested: StopRequest | None = None,
+    on_stop: StopAction = "failsafe",
     observer: NavigationObserver | None = None,
 ) -> Navigator:
     """The navigator every mission flies (lockstep, SITL, a real drone)."""
     return Navigator(
-        navigator_config(plan.spec, failsafe=failsafe),
+        navigator_config(plan.spec, failsafe=failsafe, on_stop=on_stop),
         vehicle=vehicle,
         frames=frames,
         recognizer=recognizer,

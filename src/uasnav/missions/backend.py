@@ -24,10 +24,10 @@ from pathlib import Path
 from typing import Any, ClassVar, Literal
 
 from uasnav.agent.navigation_log import AgentFailsafe
-from uasnav.agent.navigator import StopRequest
 from uasnav.agent.sighting import SightingRecognizer
 from uasnav.link.frame_source import FrameSource
 from uasnav.link.vehicle import Vehicle
+from uasnav.missions.agent_setup import StopAction
 from uasnav.missions.plan import MissionPlan
 
 BackendMode = Literal["lockstep", "sitl", "real"]
@@ -74,6 +74,9 @@ class MissionBackend(abc.ABC):
     mode: ClassVar[BackendMode]
     #: the navigator's failsafe, when the backend overrides the mission's
     failsafe: AgentFailsafe | None = None
+    #: what SIGINT/SIGTERM does in flight: a simulated vehicle is dropped at once ("abort", the
+    #: simulator stops with it); a real one holds, then lands ("failsafe")
+    on_stop: ClassVar[StopAction] = "abort"
 
     def __init__(self, plan: MissionPlan, out: Path, *, progress: bool = False) -> None:
         self.plan = plan
@@ -86,11 +89,6 @@ class MissionBackend(abc.ABC):
     def label(self) -> str:
         """How the progress display names this run."""
         return self.mode
-
-    @property
-    def stop_requested(self) -> StopRequest | None:
-        """An operator's stop the navigator polls (a real flight's Ctrl-C), or None."""
-        return None
 
     def preflight(self, recognizer: SightingRecognizer) -> None:
         """Checks before arming, with the mission's recognizer; raise to refuse (default: none)."""

@@ -40,6 +40,11 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="override a mission key, e.g. altitude_m=50",
     )
     run.add_argument("--out", type=Path, required=True, help="results folder")
+    run.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier run in --out (swapped in once the new run is written)",
+    )
     run.add_argument("--no-progress", action="store_true", help="no progress display")
     run.set_defaults(handler=_run)
 
@@ -90,9 +95,15 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     fly.add_argument("--duration", type=float, default=60.0, help="with --dry-run: seconds to observe")
     fly.add_argument(
-        "--min-battery", type=float, default=0.5, help="refuse to arm below this charge fraction"
+        "--min-battery",
+        type=_fraction,
+        default=0.5,
+        help="refuse to arm below this charge fraction (0..1)",
     )
-    fly.add_argument("--out", type=Path, default=Path("results/fly"), help="results folder")
+    fly.add_argument(
+        "--out", type=Path, default=None, help="results folder (default: results/fly/<UTC time>, a new one)"
+    )
+    fly.add_argument("--force", action="store_true", help="replace an earlier run in --out")
     fly.add_argument("--no-progress", action="store_true", help="no progress display")
     fly.set_defaults(handler=_fly)
 
@@ -100,10 +111,22 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "demo",
         help="fly the residential-block mission headless, end to end through MAVSDK, and print the results",
     )
-    demo.add_argument("--out", type=Path, default=Path("results/demo"))
+    demo.add_argument(
+        "--out", type=Path, default=Path("results/demo"), help="results folder (an earlier demo is replaced)"
+    )
     demo.add_argument("--mode", choices=("sitl", "lockstep"), default="sitl")
     demo.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     demo.set_defaults(handler=_demo)
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a charge fraction in 0..1, got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be a charge fraction in 0..1 (0.5 = 50%), got {text!r}")
+    return value
 
 
 def _help(parser: argparse.ArgumentParser) -> int:
@@ -121,7 +144,7 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _print_result(result: Any, out: Path) -> None:
-    status = "SUCCESS" if result.success else "FAILED"
+    status = {"success": "SUCCESS", "interrupted": "INTERRUPTED"}.get(result.status, "FAILED")
     error = "n/a" if result.final_error_m is None else f"{result.final_error_m:.2f} m"
     ratio = "n/a" if result.path_ratio is None else f"{result.path_ratio:.3f}"
     print(f"{status}: {result.reason}")
@@ -129,34 +152,62 @@ def _print_result(result: Any, out: Path) -> None:
     print(f"  results: {out.resolve()}")
 
 
-def _run(args: argparse.Namespace) -> int:
-    from uasnav.missions.runner import run_mission
-    from uasnav.missions.spec import resolve_mission
+def _exit_code(result: Any) -> int:
+    """0 success, 1 failure, 128 + signal number for a run a signal interrupted (as the shell reports it)."""
+    import signal
 
-    spec = resolve_mission(args.mission, args.overrides)
-    result = run_mission(spec, args.out, mode=args.mode, progress=not args.no_progress)
-    _print_result(result, args.out)
+    if result.status == "interrupted" and result.signal in signal.Signals.__members__:
+        return 128 + int(signal.Signals[result.signal])
     return 0 if result.success else 1
 
 
+def _sim_mission(args: argparse.Namespace, name: str, *, force: bool) -> int:
+    """``mission run`` and ``demo``: load and check the mission (exit 2), then fly it into ``--out``."""
+    from uasnav.missions.plan import check_mission_inputs
+    from uasnav.missions.results_folder import results_folder
+    from uasnav.missions.runner import run_mission
+    from uasnav.missions.spec import resolve_mission
+
+    spec = resolve_mission(name, args.overrides)
+    check_mission_inputs(spec)
+    with results_folder(args.out, force=force) as out:
+        result = run_mission(spec, out, mode=args.mode, progress=not getattr(args, "no_progress", False))
+    _print_result(result, args.out)
+    return _exit_code(result)
+
+
+def _run(args: argparse.Namespace) -> int:
+    return _sim_mission(args, args.mission, force=args.force)
+
+
 def _sweep(args: argparse.Namespace) -> int:
-    from uasnav.missions.sweep import load_sweep, run_sweep
+    import signal
+
+    from tqdm import tqdm
+
+    from uasnav.missions.results_folder import check_out_path
+    from uasnav.missions.sweep import expand_jobs, load_sweep, run_sweep, validate_jobs
 
     spec = load_sweep(
         args.spec, workers=args.workers, backend=args.backend, address=args.address, mode=args.mode
     )
-    from tqdm import tqdm
-
-    from uasnav.missions.sweep import expand_jobs
-
+    out = check_out_path(args.out)  # a sweep folder is resumable: an earlier sweep there is its past
     jobs = expand_jobs(spec)
+    validate_jobs(jobs)  # one line and exit 2 before the progress bar, not under it
     with tqdm(total=len(jobs), desc="sweep", unit="run", file=sys.stderr) as bar:
-        summary = run_sweep(spec, args.out, progress=lambda job_id: bar.update(1))
+        summary = run_sweep(spec, out, progress=lambda job_id: bar.update(1))
     _print_table(summary.table)
     print(
         f"{len(summary.rows)} runs ({summary.skipped} resumed); table: {summary.csv_path}; heatmap: {summary.heatmap_path}"
     )
-    return 0
+    if summary.pending:
+        print(f"{len(summary.pending)} runs have no result yet (not started, or running in another process)")
+    if summary.crashed:
+        print(f"{len(summary.crashed)} runs crashed: {', '.join(summary.crashed[:5])}", file=sys.stderr)
+    if summary.interrupted_by is not None:
+        print(f"sweep interrupted by {summary.interrupted_by}; run it again to resume", file=sys.stderr)
+        return 128 + int(signal.Signals[summary.interrupted_by])
+    return 1 if summary.crashed or summary.pending else 0
 
 
 def _print_table(table: list[dict[str, Any]]) -> None:
@@ -191,34 +242,42 @@ def _print_table(table: list[dict[str, Any]]) -> None:
 
 
 def _fly(args: argparse.Namespace) -> int:
+    import datetime as dt
+
     from uasnav.missions.fly import FlyOptions, fly
+    from uasnav.missions.plan import check_mission_inputs
+    from uasnav.missions.results_folder import results_folder
     from uasnav.missions.spec import resolve_mission
 
+    if not (args.duration > 0 and args.duration < float("inf")):
+        from uasnav.errors import ConfigError
+
+        raise ConfigError(f"--duration must be a number of seconds > 0, got {args.duration}")
     spec = resolve_mission(args.mission, args.overrides)
-    options = FlyOptions(
-        connect_url=args.connect,
-        camera_url=args.camera,
-        dry_run=args.dry_run,
-        dry_run_duration_s=args.duration,
-        min_battery=args.min_battery,
-        out_dir=args.out,
-        progress=not args.no_progress,
-    )
-    report = fly(spec, options)
+    check_mission_inputs(spec)
+    target = args.out
+    if target is None:  # a new folder per flight: a second flight never meets the first one's files
+        target = Path("results") / "fly" / dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+    with results_folder(target, force=args.force) as out:
+        options = FlyOptions(
+            connect_url=args.connect,
+            camera_url=args.camera,
+            dry_run=args.dry_run,
+            dry_run_duration_s=args.duration,
+            min_battery=args.min_battery,
+            out_dir=out,
+            progress=not args.no_progress,
+        )
+        report = fly(spec, options)
     print(report.summary)
-    print(f"  results: {args.out.resolve()}")
+    print(f"  results: {target.resolve()}")
+    if report.interrupted_by is not None:
+        import signal
+
+        return 128 + int(signal.Signals[report.interrupted_by])
     return 0 if report.ok else 1
 
 
 def _demo(args: argparse.Namespace) -> int:
-    from uasnav.missions.runner import run_mission
-    from uasnav.missions.spec import resolve_mission
-
-    spec = resolve_mission("residential-block", args.overrides)
-    print(
-        f"uasnav demo: flying mission '{spec.name}' ({spec.start} -> {spec.goal}) in {args.mode} mode",
-        flush=True,
-    )
-    result = run_mission(spec, args.out, mode=args.mode, progress=True)
-    _print_result(result, args.out)
-    return 0 if result.success else 1
+    print(f"uasnav demo: flying mission 'residential-block' in {args.mode} mode", flush=True)
+    return _sim_mission(args, "residential-block", force=True)  # a demo replaces the previous demo

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from uasnav.agent.navigator import centring_velocity, is_blank
+from uasnav.agent.navigator import StopRequest, centring_velocity, is_blank
 from uasnav.agent.sighting import DirectionPolicy, SightingRecognizer
 from uasnav.errors import LinkError
 from uasnav.link.frame_source import FrameSource, open_frame_source
@@ -38,6 +38,7 @@ from uasnav.missions.real import (
     refused,
 )
 from uasnav.missions.spec import MissionSpec
+from uasnav.signals import stop_on_signals
 
 _log = logging.getLogger(__name__)
 
@@ -74,6 +75,8 @@ class FlyOptions:
 class FlyReport:
     ok: bool = False
     summary: str = ""
+    #: the signal (SIGINT, SIGTERM) that ended the flight or the dry run early, if one did
+    interrupted_by: str | None = None
     checks: list[Check] = field(default_factory=list)
     decisions: list[dict[str, Any]] = field(default_factory=list)
     outcome: dict[str, Any] = field(default_factory=dict)
@@ -86,12 +89,13 @@ def _dry_run(
     policy: DirectionPolicy,
     plan: MissionPlan,
     duration_s: float,
+    stop: StopRequest,
 ) -> list[dict[str, Any]]:
-    """Recognise every frame and log what would be commanded; commands nothing."""
+    """Recognise every frame and log what would be commanded, until ``duration_s`` or ``stop``; commands nothing."""
     spec, grid, start, goal = plan.spec, plan.grid, plan.start, plan.goal
     decisions: list[dict[str, Any]] = []
     deadline = time.monotonic() + duration_s
-    while time.monotonic() < deadline:
+    while time.monotonic() < deadline and not stop.is_set():
         frame = camera.read(timeout_s=min(2.0, max(0.1, deadline - time.monotonic())))
         if frame is None:
             decisions.append({"time_s": time.monotonic(), "would": "hold, then land (camera lost)"})
@@ -142,25 +146,37 @@ def dry_run(spec: MissionSpec, options: FlyOptions) -> FlyReport:
     policy = build_policy(plan)
     vehicle = MavsdkVehicle(options.connect_url)
     camera: FrameSource | None = None
-    try:
-        vehicle.connect(timeout_s=options.connect_timeout_s)
-        camera = open_frame_source(options.camera_url, open_timeout_s=link.camera_open_timeout_s)
-        recognizer = mission_recognizer(plan, vehicle)
-        report.checks, _ = preflight(vehicle, camera, recognizer, plan, link)
-        report.decisions = _dry_run(vehicle, camera, recognizer, policy, plan, options.dry_run_duration_s)
-        reason = refused(report.checks)
-        verdict = "would arm" if reason is None else f"would refuse to arm: {reason}"
-        report.ok = True
-        report.summary = f"dry run: {len(report.decisions)} decisions logged, nothing commanded; {verdict}"
-        return report
-    except LinkError as error:
-        report.summary = f"link problem: {error}"
-        return report
-    finally:
-        if camera is not None:
-            camera.close()
-        vehicle.close()
-        _write_fly_json(out, report)
+    # SIGINT/SIGTERM: while connecting and checking, unwind at once; while watching, end the
+    # watch early. fly.json is written either way.
+    with stop_on_signals(interrupt_while_starting=True) as stop:
+        try:
+            vehicle.connect(timeout_s=options.connect_timeout_s)
+            camera = open_frame_source(options.camera_url, open_timeout_s=link.camera_open_timeout_s)
+            recognizer = mission_recognizer(plan, vehicle)
+            report.checks, _ = preflight(vehicle, camera, recognizer, plan, link)
+            stop.started()
+            report.decisions = _dry_run(
+                vehicle, camera, recognizer, policy, plan, options.dry_run_duration_s, stop
+            )
+            reason = refused(report.checks)
+            verdict = "would arm" if reason is None else f"would refuse to arm: {reason}"
+            report.ok = True
+            report.summary = (
+                f"dry run: {len(report.decisions)} decisions logged, nothing commanded; {verdict}"
+            )
+            return report
+        except LinkError as error:
+            report.summary = f"link problem: {error}"
+            return report
+        finally:
+            stop.started()
+            report.interrupted_by = stop.signal_name
+            if stop.signal_name is not None:
+                report.summary += f" (interrupted by {stop.signal_name})"
+            if camera is not None:
+                camera.close()
+            vehicle.close()
+            _write_fly_json(out, report)
 
 
 def _write_fly_json(out: Path, report: FlyReport) -> None:
@@ -169,6 +185,7 @@ def _write_fly_json(out: Path, report: FlyReport) -> None:
             {
                 "ok": report.ok,
                 "summary": report.summary,
+                "interrupted_by": report.interrupted_by,
                 "dry_run": True,
                 "checks": [dataclasses.asdict(c) for c in report.checks],
                 "decisions": report.decisions,
@@ -199,6 +216,7 @@ def fly(spec: MissionSpec, options: FlyOptions) -> FlyReport:
     return FlyReport(
         ok=result.success,
         summary=f"flight ended: {result.reason}",
+        interrupted_by=result.signal if result.status == "interrupted" else None,
         checks=backends[0].checks if backends else [],
         outcome={
             "reached_goal": result.reached_goal,

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from uasnav.agent.shortest_path import ShortestPath, shortest_path
-from uasnav.errors import ConfigError
+from uasnav.errors import ConfigError, UasnavError
 from uasnav.missions.spec import MissionSpec
 from uasnav.world.folder import World
 from uasnav.world.grid import ALL_DIRECTIONS, CARDINAL_DIRECTIONS, Direction, Landmark, LandmarkGrid
@@ -78,10 +78,55 @@ def _landmark(grid: LandmarkGrid, spec: MissionSpec, key: str) -> Landmark:
         raise ConfigError(f"mission {spec.name!r}: {key}: {error}") from None
 
 
+def check_mission_inputs(spec: MissionSpec) -> LandmarkGrid:
+    """Refuse, in well under a second and before anything is built, what :func:`resolve_plan` would.
+
+    The world (a folder that exists, or a preset whose ``world_overrides`` validate against its
+    :class:`~uasnav.world.spec.WorldSpec`), start and goal inside its grid, and a given policy
+    checkpoint that exists. Raises :class:`~uasnav.errors.ConfigError` naming the mission and
+    the value (the CLI: one line, exit 2); returns the grid.
+    """
+    from uasnav.world.cache import preset_spec
+    from uasnav.world.folder import load_world
+    from uasnav.world.spec import preset_names
+
+    folder = Path(spec.world).expanduser()
+    if folder.is_dir():
+        if spec.world_overrides:
+            raise ConfigError(
+                f"mission {spec.name!r}: world {spec.world!r} is a built folder; world_overrides apply "
+                f"to presets only (got {spec.world_overrides})"
+            )
+        try:
+            grid = load_world(folder).grid
+        except UasnavError as error:
+            raise ConfigError(f"mission {spec.name!r}: world {spec.world!r}: {error}") from None
+    elif spec.world in preset_names():
+        world_spec = preset_spec(
+            spec.world, mission_world_overrides(spec), source=f"mission {spec.name!r} world_overrides"
+        )
+        grid = world_spec.grid.grid()
+    else:
+        raise ConfigError(
+            f"mission {spec.name!r}: world {spec.world!r} is neither a world folder (no such folder) nor a "
+            f"preset ({', '.join(preset_names())})"
+        )
+    for key in ("start", "goal"):
+        _landmark(grid, spec, key)
+    checkpoint = spec.policy.checkpoint
+    if spec.policy.kind == "dcqn" and checkpoint is not None and not Path(checkpoint).expanduser().exists():
+        raise ConfigError(
+            f"mission {spec.name!r}: policy.checkpoint {checkpoint!r} does not exist; give a trained "
+            "checkpoint, or leave policy.checkpoint out to use (or train) the cached one"
+        )
+    return grid
+
+
 def resolve_plan(spec: MissionSpec, *, progress: bool = False) -> MissionPlan:
     """Find (or build) the mission's world and look up what the spec names in it."""
     from uasnav.world.folder import load_world
 
+    check_mission_inputs(spec)
     world_dir = mission_world_dir(spec, progress=progress)
     world = load_world(world_dir)
     start = _landmark(world.grid, spec, "start")
@@ -98,4 +143,10 @@ def resolve_plan(spec: MissionSpec, *, progress: bool = False) -> MissionPlan:
     )
 
 
-__all__ = ["MissionPlan", "mission_world_dir", "mission_world_overrides", "resolve_plan"]
+__all__ = [
+    "MissionPlan",
+    "check_mission_inputs",
+    "mission_world_dir",
+    "mission_world_overrides",
+    "resolve_plan",
+]

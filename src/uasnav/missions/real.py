@@ -12,7 +12,9 @@
   ``start_check="ground"``; otherwise the navigator confirms it at altitude right after
   take-off and lands if it cannot). Any required failure refuses to arm.
 * **Flight**: the failsafe is forced to ``land`` (without GPS the vehicle cannot return home);
-  SIGINT or SIGTERM (Ctrl-C) -> hold, then land.
+  SIGINT or SIGTERM (Ctrl-C): before arming, the run unwinds at once (nothing flies); from
+  take-off on, the navigator holds, then lands, and the run ends ``interrupted`` once the vehicle
+  is down (a signal during the climb takes effect at the top of it).
 * **No ground truth**: success is the agent's arrival at the goal and the vehicle's landing;
   the trajectory plot shows the navigator's estimate (and the vehicle's own position reports,
   when the tlog has any).
@@ -31,7 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
-from uasnav.agent.navigator import StopRequest, is_blank
+from uasnav.agent.navigator import is_blank
 from uasnav.agent.sighting import SightingRecognizer
 from uasnav.errors import ConfigError, MissionError
 from uasnav.link.frame_source import CameraFrame, FrameSource, open_frame_source
@@ -181,6 +183,7 @@ class RealBackend(MissionBackend):
 
     mode = "real"
     failsafe = "land"
+    on_stop = "failsafe"
 
     def __init__(
         self, plan: MissionPlan, out: Path, options: RealLinkOptions, *, progress: bool = False
@@ -193,19 +196,13 @@ class RealBackend(MissionBackend):
                 f"(got {faults.model_dump(exclude_none=True)})"
             )
         self.options = options
-        self._stop: StopRequest | None = None
         self._vehicle: Vehicle | None = None
         self._camera: FrameSource | None = None
         self.checks: list[Check] = []
 
-    @property
-    def stop_requested(self) -> StopRequest | None:
-        return self._stop
-
     def _open(self, stack: contextlib.ExitStack) -> MissionLink:
         from uasnav.link.mavsdk_vehicle import MavsdkVehicle, validate_connection_url
         from uasnav.missions.mavlink_relay import MavlinkRelay
-        from uasnav.signals import stop_on_signals
 
         options = self.options
         url = validate_connection_url(options.connect_url)
@@ -224,8 +221,6 @@ class RealBackend(MissionBackend):
         vehicle.connect(timeout_s=options.connect_timeout_s)
         camera = open_frame_source(options.camera_url, open_timeout_s=options.camera_open_timeout_s)
         stack.callback(camera.close)
-        # Ctrl-C or SIGTERM: the navigator holds, then lands (its failsafe is forced to land).
-        self._stop = stack.enter_context(stop_on_signals())
         self._vehicle, self._camera = vehicle, camera
 
         def watch_failsafe() -> VehicleFailsafe:

@@ -10,10 +10,17 @@ Layout (``out_dir``)::
     navigation.json    every transition, command and recognition of the navigator
 
 ``result.json`` keys (schema version 1): ``schema_version, mission, mode, condition, seed,
-success, reason, reached_goal, failsafe_engaged, vehicle_failsafe, landmarks_visited, steps,
+success, status, signal, reason, reached_goal, failsafe_engaged, vehicle_failsafe, landmarks_visited, steps,
 optimal_steps, steps_ratio, path_length_m, optimal_path_length_m, path_ratio, final_error_m,
 success_radius_m, mission_time_s, wall_time_s, frames_processed, latency_s {p50, p90, p99,
 max}, started_utc, files``. Missing numbers are ``null`` (JSON has no NaN).
+
+``status`` says how the run ended (:data:`RUN_STATUSES`): ``success``; ``failed`` (it flew, and
+did not succeed: a mission outcome); ``error`` (a uasnav error stopped it: it could not start or
+could not go on, ``reason`` says why); ``interrupted`` (SIGINT or SIGTERM, named in ``signal``:
+what was gathered until then is kept); ``crashed`` (an unexpected exception, or its process
+died). A sweep resumes every run that was interrupted, and only those. (Results written before
+``status`` existed read as :func:`result_status` says.)
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +44,9 @@ from uasnav.errors import MissionError
 _log = logging.getLogger(__name__)
 
 RESULT_SCHEMA_VERSION = 1
+
+RunStatus = Literal["success", "failed", "error", "interrupted", "crashed"]
+RUN_STATUSES: tuple[str, ...] = get_args(RunStatus)
 
 TRUTH_COLUMNS = (
     "time_s",
@@ -138,6 +148,9 @@ class MissionResult:
     condition: str
     seed: int
     success: bool = False
+    status: RunStatus = "failed"
+    #: the stop signal of an interrupted run (``SIGINT``, ``SIGTERM``)
+    signal: str | None = None
     reason: str = ""
     reached_goal: bool = False
     failsafe_engaged: str | None = None
@@ -172,6 +185,16 @@ def write_result_json(out_dir: Path, result: MissionResult) -> Path:
     tmp.write_text(json.dumps(result.to_json(), indent=2, sort_keys=False) + "\n", encoding="utf-8")
     tmp.replace(path)  # atomic: a sweep never reads a half-written result
     return path
+
+
+def result_status(data: dict[str, Any]) -> str:
+    """The ``status`` of a result.json mapping (derived for results written before it existed)."""
+    status = data.get("status")
+    if status in RUN_STATUSES:
+        return str(status)
+    if data.get("success"):
+        return "success"
+    return "crashed" if str(data.get("reason", "")).startswith("crashed") else "failed"
 
 
 def read_result_json(path: Path) -> dict[str, Any]:
@@ -358,9 +381,11 @@ class VideoRecorder:
 
 __all__ = [
     "RESULT_SCHEMA_VERSION",
+    "RUN_STATUSES",
     "TRUTH_COLUMNS",
     "MissionResult",
     "MosaicBackground",
+    "RunStatus",
     "TruthSample",
     "VideoRecorder",
     "copy_if_exists",
@@ -369,6 +394,7 @@ __all__ = [
     "plot_trajectory",
     "read_result_json",
     "read_truth_csv",
+    "result_status",
     "write_navigation_log",
     "write_result_json",
     "write_truth_csv",

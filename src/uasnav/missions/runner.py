@@ -17,6 +17,17 @@ Everything the run gathers lives in one :class:`Flight` record, and the results 
 one ``finally``: a mission that fails, or is interrupted, still leaves a folder that says why
 and holds what was gathered up to then.
 
+**Signals** (SIGINT and SIGTERM alike, :func:`uasnav.signals.stop_on_signals`): the whole flow
+runs in one stop scope. While the run is starting (world build, policy training, simulator
+start, connection, take-off) a signal unwinds at once: every backend resource is closed on the
+way out (the SITL simulator gets its bounded teardown), the folder is written with status
+``interrupted``, and :class:`~uasnav.signals.SignalInterrupt` goes on up (the CLI exits with
+128 + the signal number). From the navigator's first tick on a signal only sets the stop event
+the navigator polls: on a simulator it stops at once (``on_stop="abort"``), on a real vehicle
+it holds, then lands (``"failsafe"``; there start-up ends before arming); the run then ends
+``interrupted`` with everything gathered: landmarks visited, steps, frames, navigation log,
+trajectory, ground truth and a finalised video.
+
 :func:`run_mission` picks the simulator backends (``lockstep``, ``sitl``); ``uasnav fly``
 (:mod:`uasnav.missions.fly`) passes a :class:`~uasnav.missions.real.RealBackend`.
 
@@ -30,6 +41,7 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import math
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -38,7 +50,7 @@ from typing import Any
 
 import yaml
 
-from uasnav.agent.navigation_log import NavigationOutcome
+from uasnav.agent.navigation_log import NavigationLog, NavigationOutcome
 from uasnav.agent.navigator import Navigator
 from uasnav.errors import ConfigError, MissionError, UasnavError
 from uasnav.link.vehicle import Telemetry
@@ -60,6 +72,7 @@ from uasnav.missions.results import (
     write_result_json,
 )
 from uasnav.missions.spec import MissionSpec
+from uasnav.signals import StopEvent, stop_on_signals
 
 _log = logging.getLogger(__name__)
 
@@ -84,6 +97,30 @@ class Flight:
     truth: list[TruthSample] = field(default_factory=list)
     #: whether ground truth exists for this backend (every simulator does; a real vehicle not)
     has_truth_source: bool = True
+    #: the stop signal that ended the run (``SIGINT``, ``SIGTERM``), None when none did
+    interrupted_by: str | None = None
+
+    @property
+    def log(self) -> NavigationLog | None:
+        """The navigation log: the outcome's, or what the navigator had logged when it was stopped."""
+        if self.outcome is not None:
+            return self.outcome.log
+        return self.navigator.log if self.navigator is not None else None
+
+
+class _PolledStop:
+    """The stop event as the navigator's :class:`~uasnav.agent.navigator.StopRequest`.
+
+    The navigator polls it from its first tick on: that first poll ends the start-up (a signal
+    stops unwinding and only sets the event, which the navigator acts on at its next tick).
+    """
+
+    def __init__(self, stop: StopEvent) -> None:
+        self._stop = stop
+
+    def is_set(self) -> bool:
+        self._stop.started()
+        return self._stop.is_set()
 
 
 # --- the public entry points ----------------------------------------------------------------------------
@@ -116,7 +153,12 @@ def fly_mission(
     mode: BackendMode,
     progress: bool = True,
 ) -> MissionResult:
-    """Fly ``spec`` on the backend ``backend(plan, out)`` makes; the results folder is written in every case."""
+    """Fly ``spec`` on the backend ``backend(plan, out)`` makes; the results folder is written in every case.
+
+    SIGINT and SIGTERM end the run as ``interrupted`` (see the module docstring): during start-up
+    they unwind at once (:class:`~uasnav.signals.SignalInterrupt` is re-raised once the folder is
+    written); in flight the navigator sees the stop and the run returns its result.
+    """
     if not isinstance(spec.condition, str):
         raise ConfigError(f"mission {spec.name!r}: the simulator needs a named condition, got an inline spec")
     out = Path(out_dir)
@@ -135,19 +177,25 @@ def fly_mission(
     )
     started = time.monotonic()
     flight = Flight()
-    try:
-        flight.plan = resolve_plan(spec, progress=progress)
-        _fly(flight.plan, backend(flight.plan, out), out, result, flight, progress=progress)
-    except UasnavError as error:
-        result.success = False
-        result.reason = f"{type(error).__name__}: {error}"
-        _log.error("mission %s failed: %s", spec.name, error)
-    except BaseException as error:
-        result.success = False
-        result.reason = f"crashed: {type(error).__name__}: {error}"
-        raise
-    finally:
-        _finish(out, result, flight, started)
+    with stop_on_signals(interrupt_while_starting=True) as stop:
+        try:
+            flight.plan = resolve_plan(spec, progress=progress)
+            _fly(flight.plan, backend(flight.plan, out), out, result, flight, stop, progress=progress)
+        except KeyboardInterrupt as interrupt:  # a signal while starting (SignalInterrupt), or Ctrl-C
+            signum = getattr(interrupt, "signum", None) or stop.signum or signal.SIGINT
+            flight.interrupted_by = signal.Signals(signum).name
+            raise
+        except UasnavError as error:
+            result.status = "error"
+            result.reason = f"{type(error).__name__}: {error}"
+            _log.error("mission %s failed: %s", spec.name, error)
+        except BaseException as error:
+            result.status = "crashed"
+            result.reason = f"crashed: {type(error).__name__}: {error}"
+            raise
+        finally:
+            stop.started()  # writing the results is never cut short by a signal
+            _finish(out, result, flight, started)
     return result
 
 
@@ -168,6 +216,7 @@ def _fly(
     out: Path,
     result: MissionResult,
     flight: Flight,
+    stop: StopEvent,
     *,
     progress: bool,
 ) -> None:
@@ -183,6 +232,9 @@ def _fly(
             try:
                 recognizer = mission_recognizer(plan, link.vehicle)
                 backend.preflight(recognizer)
+                if backend.on_stop == "failsafe":
+                    # A real vehicle is about to arm: from now on a signal lands it (no unwinding).
+                    stop.started()
                 frames = MissionFrames(
                     link.frames,
                     clock=link.vehicle.now_s,
@@ -201,10 +253,13 @@ def _fly(
                     frames=frames,
                     recognizer=recognizer,
                     failsafe=backend.failsafe,
-                    stop_requested=backend.stop_requested,
+                    stop_requested=_PolledStop(stop),
+                    on_stop=backend.on_stop,
                     observer=flight.recorder,
                 )
                 flight.outcome = flight.navigator.run()
+                if stop.is_set() and not flight.outcome.reached_goal:
+                    flight.interrupted_by = stop.signal_name or "SIGINT"
                 flight.final_telemetry = link.vehicle.telemetry()
                 if frames.link_cut:
                     failsafe = link.watch_failsafe()
@@ -234,9 +289,7 @@ def _finish(out: Path, result: MissionResult, flight: Flight, started_s: float) 
             result.files["ground_truth"] = copy_if_exists(truth_path, out, "ground_truth.csv") or ""
         if flight.plan is not None:
             _evaluate(result, flight.plan, flight)
-            log = flight.outcome.log if flight.outcome is not None else None
-            if log is None and flight.navigator is not None:
-                log = flight.navigator.log  # interrupted mid-flight: what was logged so far
+            log = flight.log  # interrupted mid-flight: what was logged so far
             if log is not None:
                 write_navigation_log(out, log)
                 result.files["navigation"] = "navigation.json"
@@ -246,8 +299,32 @@ def _finish(out: Path, result: MissionResult, flight: Flight, started_s: float) 
                 _log.warning("trajectory plot failed: %s", error)
         result.files = {k: v for k, v in result.files.items() if v}
     finally:
+        _label(result, flight)
         result.wall_time_s = time.monotonic() - started_s
         write_result_json(out, result)
+
+
+def _label(result: MissionResult, flight: Flight) -> None:
+    """The run's ``status`` (results.py), and the reason of an interrupted one."""
+    if flight.interrupted_by is not None:
+        result.status = "interrupted"
+        result.signal = flight.interrupted_by
+        result.success = False
+        log = flight.log
+        visited = len(log.visited) if log is not None else 0
+        navigator = flight.navigator
+        if navigator is None:
+            where = "while starting"
+        elif navigator.log.frames_processed == 0:
+            where = "while taking off"
+        else:
+            where = f"in flight, {visited} landmarks visited"
+        after = f"; {result.reason}" if result.reason else ""
+        result.reason = f"interrupted by {flight.interrupted_by} {where}{after}"
+    elif result.success:
+        result.status = "success"
+    elif result.status not in ("error", "crashed"):
+        result.status = "failed"
 
 
 def _evaluate(result: MissionResult, plan: MissionPlan, flight: Flight) -> None:
@@ -265,18 +342,22 @@ def _evaluate(result: MissionResult, plan: MissionPlan, flight: Flight) -> None:
         )
         if result.optimal_path_length_m:
             result.path_ratio = result.path_length_m / result.optimal_path_length_m
-    if outcome is None:
+    log = flight.log
+    if log is None:
         return
-    log = outcome.log
-    result.reached_goal = outcome.reached_goal
-    result.failsafe_engaged = outcome.failsafe_engaged
     result.landmarks_visited = list(log.visited)
     result.steps = len(log.actions)
     if result.optimal_steps:
         result.steps_ratio = result.steps / result.optimal_steps
-    result.mission_time_s = outcome.mission_time_s
     result.frames_processed = log.frames_processed
     result.latency_s = latency_percentiles([r.latency_s for r in log.recognitions])
+    if log.transitions:
+        result.mission_time_s = log.transitions[-1].time_s - log.transitions[0].time_s
+    if outcome is None:
+        return
+    result.reached_goal = outcome.reached_goal
+    result.failsafe_engaged = outcome.failsafe_engaged
+    result.mission_time_s = outcome.mission_time_s
     if not flight.has_truth_source:
         _evaluate_without_truth(result, spec, outcome, flight.final_telemetry)
         return
@@ -314,7 +395,7 @@ def _evaluate_without_truth(
 
 
 def _write_plots(out: Path, result: MissionResult, plan: MissionPlan, flight: Flight) -> None:
-    spec, world, outcome = plan.spec, plan.world, flight.outcome
+    spec, world = plan.spec, plan.world
     background = None
     try:
         mosaic = world.mosaic(spec.reference_condition)
@@ -323,8 +404,8 @@ def _write_plots(out: Path, result: MissionResult, plan: MissionPlan, flight: Fl
     except Exception as error:  # the plot is still useful without the ground
         _log.warning("no mosaic background for the trajectory plot: %s", error)
     fixes: list[tuple[float, float]] = []
-    if outcome is not None:
-        for record in outcome.log.recognitions:
+    if flight.log is not None:
+        for record in flight.log.recognitions:
             if record.landmark_id is not None and math.isfinite(record.estimate_east_m):
                 fixes.append((record.estimate_east_m, record.estimate_north_m))
     track: list[TrackSample] = flight.recorder.track if flight.recorder is not None else []

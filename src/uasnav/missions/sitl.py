@@ -53,7 +53,8 @@ class SimProcess:
 
 
 def _start_sim_process(config: SimConfig, out: Path) -> SimProcess:
-    from uasnav.missions.sim_process import READY_PREFIX
+    """Start the simulator process and wait for its ready line; it is stopped on any failure."""
+    from uasnav.missions.sim_process import PARENT_PID_ENV, READY_PREFIX
 
     config_path = out / "sim_config.json"
     config_path.write_text(config.model_dump_json(indent=2) + "\n", encoding="utf-8")
@@ -61,6 +62,7 @@ def _start_sim_process(config: SimConfig, out: Path) -> SimProcess:
     log_file = log_path.open("w", encoding="utf-8")
     env = dict(os.environ)
     env.setdefault("PYTHONUNBUFFERED", "1")
+    env[PARENT_PID_ENV] = str(os.getpid())  # it dies with this process (sim_process.py)
     process = subprocess.Popen(
         [sys.executable, "-m", "uasnav.missions.sim_process", str(config_path)],
         stdout=subprocess.PIPE,
@@ -79,6 +81,17 @@ def _start_sim_process(config: SimConfig, out: Path) -> SimProcess:
             lines.put(line.rstrip("\n"))
 
     threading.Thread(target=pump, name="sim-stdout", daemon=True).start()
+    try:
+        return SimProcess(process, _wait_until_ready(process, lines, log_path, READY_PREFIX), log_path)
+    except BaseException:  # not ready, or interrupted while waiting: nobody else will stop it
+        stop_process(process)
+        raise
+
+
+def _wait_until_ready(
+    process: subprocess.Popen[str], lines: queue.Queue[str], log_path: Path, prefix: str
+) -> dict[str, str]:
+    """The URLs of the simulator's ready line (SimError if it exits or is not ready in time)."""
     deadline = time.monotonic() + SIM_READY_TIMEOUT_S
     while time.monotonic() < deadline:
         try:
@@ -89,9 +102,8 @@ def _start_sim_process(config: SimConfig, out: Path) -> SimProcess:
                     f"the simulator process exited with code {process.returncode} before it was ready; see {log_path}"
                 ) from None
             continue
-        if line.startswith(READY_PREFIX):
-            return SimProcess(process, json.loads(line[len(READY_PREFIX) :]), log_path)
-    stop_process(process)
+        if line.startswith(prefix):
+            return json.loads(line[len(prefix) :])  # type: ignore[no-any-return]
     raise SimError(f"the simulator was not ready within {SIM_READY_TIMEOUT_S:.0f} s; see {log_path}")
 
 

@@ -27,6 +27,18 @@ def _speed(text: str) -> float:
     return value
 
 
+def _duration(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--duration must be simulated seconds >= 0, got {text!r}") from None
+    if not value >= 0:  # also NaN
+        raise argparse.ArgumentTypeError(
+            f"--duration must be simulated seconds >= 0 (or 'inf'), got {text!r}"
+        )
+    return value
+
+
 def _port(text: str) -> int:
     try:
         value = int(text)
@@ -125,7 +137,7 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--log-dir", default=None, metavar="DIR", help="write flight.tlog and ground_truth.csv here"
     )
     parser.add_argument(
-        "--duration", type=float, default=None, metavar="S", help="stop after S simulated seconds"
+        "--duration", type=_duration, default=None, metavar="S", help="stop after S simulated seconds"
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
@@ -187,17 +199,38 @@ def _parse_params(items: list[str]) -> dict[str, float]:
 
 
 def _start_position(text: str | None, world: Any) -> tuple[float, float, float]:
-    """ENU start position from ``--start``: a landmark id of the (loaded) world, or ``east,north`` metres."""
+    """ENU start position from ``--start``: a landmark id of the (loaded) world, or ``east,north`` metres.
+
+    East, north must lie over the world's ground (its mosaic), or without a world within
+    ``MAX_TARGET_DISTANCE_M`` of the origin (where the commander still accepts targets).
+    """
+    from uasnav.sim.commander import MAX_TARGET_DISTANCE_M
+
     if text is None:
         return (0.0, 0.0, 0.0)
     parts = text.split(",")
     if len(parts) == 2:
         try:
-            return (float(parts[0]), float(parts[1]), 0.0)
+            east, north = float(parts[0]), float(parts[1])
         except ValueError:
             raise ConfigError(
                 f"--start {text!r}: east,north must be two numbers in metres, e.g. 20,-15"
             ) from None
+        if world is not None:
+            e0, n0, e1, n1 = world.manifest.mosaic_bounds_enu_m
+            if not (e0 <= east <= e1 and n0 <= north <= n1):
+                raise ConfigError(
+                    f"--start {text!r} is outside world {world.name!r}: east {e0:.0f}..{e1:.0f} m, "
+                    f"north {n0:.0f}..{n1:.0f} m"
+                )
+        elif (
+            not (math.isfinite(east) and math.isfinite(north))
+            or math.hypot(east, north) > MAX_TARGET_DISTANCE_M
+        ):
+            raise ConfigError(
+                f"--start {text!r} must be finite and within {MAX_TARGET_DISTANCE_M / 1000:.0f} km of the origin"
+            )
+        return (east, north, 0.0)
     if world is None:
         raise ConfigError(
             f"--start {text!r} names a landmark, which needs --world; or give east,north metres"
@@ -209,7 +242,7 @@ def _start_position(text: str | None, world: Any) -> tuple[float, float, float]:
 def _run_sim(args: argparse.Namespace) -> int:
     from uasnav.signals import stop_on_signals
     from uasnav.sim.home import home_from_environment, parse_home
-    from uasnav.sim.px4_params import param_spec
+    from uasnav.sim.px4_params import ParamStore, param_spec
 
     if args.signing_key is not None:
         from uasnav.sim.mavlink_link import read_signing_key
@@ -218,6 +251,18 @@ def _run_sim(args: argparse.Namespace) -> int:
     params = _parse_params(args.param)
     for name in params:
         param_spec(name)  # unknown names fail here, with the valid ones listed
+    ParamStore(params)  # and values out of PX4's range
+    if args.condition is not None and args.world is None:
+        raise ConfigError(
+            f"--condition {args.condition!r} needs --world: without a world there is no ground to change"
+        )
+    if args.condition is not None and not Path(args.world).expanduser().is_dir():
+        from uasnav.perturbation import CONDITIONS
+
+        if args.condition not in CONDITIONS:  # a preset world has these only: refuse before building it
+            raise ConfigError(f"unknown condition {args.condition!r}; known: {', '.join(sorted(CONDITIONS))}")
+    if not math.isfinite(args.heading):
+        raise ConfigError(f"--heading must be a finite compass heading in degrees, got {args.heading}")
     from uasnav.sim.world_scene import check_scene
 
     check_scene(args.scene, args.renderer)  # warp + 3d: one line, not a validation traceback
@@ -234,6 +279,7 @@ def _run_sim(args: argparse.Namespace) -> int:
 
             world_dir = resolve_world(args.world, progress=True)
             world = load_world(world_dir)
+            world.resolve_condition(args.condition)  # an unknown condition fails before the simulator starts
         start_enu_m = _start_position(args.start, world)
         return _serve(args, params, home, start_enu_m, world_dir, world, stop)
 
