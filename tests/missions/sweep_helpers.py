@@ -35,3 +35,38 @@ def deterministic_run(job: SweepJob, run_dir: Path) -> None:
 
 def crashing_run(job: SweepJob, run_dir: Path) -> None:
     raise RuntimeError(f"boom in {job.job_id}")
+
+
+def slow_run(job: SweepJob, run_dir: Path) -> None:
+    """A run that takes ``SWEEP_RUN_S`` seconds (default 30) unless a stop signal ends it first.
+
+    Like a mission run: SIGINT/SIGTERM end it ``interrupted`` with its folder written. Each start
+    is appended to ``<sweep>/executions.log`` (job id and pid), and ``started`` marks its folder,
+    so that tests can count executions and wait for runs to be under way.
+    """
+    import time
+
+    from uasnav.signals import stop_on_signals
+
+    with (run_dir.parent.parent / "executions.log").open("a", encoding="utf-8") as log:
+        log.write(f"{job.job_id} {os.getpid()}\n")
+    (run_dir / "started").write_text(str(os.getpid()), encoding="utf-8")
+    with stop_on_signals() as stop:
+        deadline = time.monotonic() + float(os.environ.get("SWEEP_RUN_S", "30"))
+        while not stop.is_set() and time.monotonic() < deadline:
+            time.sleep(0.05)
+    interrupted = stop.signal_name is not None
+    write_result_json(
+        run_dir,
+        MissionResult(
+            mission=job.mission,
+            mode=job.mode,
+            condition=job.condition,
+            seed=job.seed,
+            success=not interrupted,
+            status="interrupted" if interrupted else "success",
+            signal=stop.signal_name,
+            reason=f"interrupted by {stop.signal_name}" if interrupted else "synthetic",
+            extra={"pid": os.getpid()},
+        ),
+    )

@@ -12,10 +12,14 @@ A sweep file (YAML, :class:`SweepSpec`)::
     seeds: [0]
     overrides: ["vision.frame_rate_hz=4"]
 
-Executors: local processes (``backend: local``, ``workers: N``) or Ray (``backend: ray``, with an
-``address`` for an existing cluster; without one a local Ray instance is started). Each run
-writes ``<out>/runs/<job_id>/result.json``; a run whose result already exists is skipped, so an
-interrupted sweep resumes where it stopped. At the end: ``<out>/sweep.csv`` (one row per run,
+Executors (``sweep_exec.py``): local processes (``backend: local``, ``workers: N``) or Ray
+(``backend: ray``, with an ``address`` for an existing cluster; without one a local Ray instance is
+started). Every run's mission and overrides are checked before the first run starts. Each run
+writes ``<out>/runs/<job_id>/result.json``, holding a ``running.json`` marker (pid and start
+time) meanwhile; a run whose result already exists is skipped, and one that was interrupted is
+run again, so an interrupted sweep resumes where it stopped; a run a live process still holds
+is left to it. SIGINT/SIGTERM stop the sweep: no queued run starts, the running ones end
+``interrupted``, the summary of what finished is written. At the end: ``<out>/sweep.csv`` (one row per run,
 sorted by job id), ``<out>/heatmap.png`` (success rate by season x time of day) and a summary
 table (returned, and printed by the CLI).
 
@@ -27,27 +31,33 @@ and the run folder and returns nothing (it must write ``result.json`` there).
 from __future__ import annotations
 
 import csv
-import importlib
 import itertools
 import json
 import logging
 import os
-import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import Field, ValidationInfo, field_validator
 
 from uasnav.config import FrozenModel, load_yaml_model
-from uasnav.errors import ConfigError, MissionError
-from uasnav.missions.results import RESULT_SCHEMA_VERSION
+from uasnav.errors import ConfigError
+from uasnav.missions.results import result_status
+from uasnav.missions.sweep_exec import (
+    LocalPool,
+    execute_job,
+    read_result,
+    resolve_function,
+    run_finished,
+    run_in_process,
+    run_on_ray,
+)
 from uasnav.perturbation import CONDITIONS, SEASONS, TIMES_OF_DAY, WEATHER
+from uasnav.signals import StopEvent, stop_on_signals
 
 _log = logging.getLogger(__name__)
 
@@ -62,6 +72,7 @@ CSV_COLUMNS = (
     "start",
     "goal",
     "seed",
+    "status",
     "success",
     "reached_goal",
     "final_error_m",
@@ -175,64 +186,32 @@ def split_condition(name: str) -> tuple[str, str, str]:
     return "", "", ""
 
 
-def resolve_function(text: str) -> Callable[[SweepJob, Path], None]:
-    module_name, _, attribute = text.partition(":")
-    if not module_name or not attribute:
-        raise ConfigError(f"run_function {text!r} must look like 'package.module:function'")
-    try:
-        module = importlib.import_module(module_name)
-        function = getattr(module, attribute)
-    except (ImportError, AttributeError) as error:
-        raise ConfigError(f"run_function {text!r} cannot be imported: {error}") from None
-    return function  # type: ignore[no-any-return]
+def validate_jobs(jobs: Sequence[SweepJob]) -> None:
+    """Every run's mission, with its overrides, refused before the first run starts (exit 2).
 
+    The same checks as ``uasnav mission run`` (``missions.plan.check_mission_inputs``): a bad
+    mission name, override, world or landmark fails the sweep at once instead of crashing every run.
+    """
+    from uasnav.missions.plan import check_mission_inputs
+    from uasnav.missions.spec import resolve_mission
 
-def _result_path(out_dir: Path, job: SweepJob) -> Path:
-    return out_dir / "runs" / job.job_id / "result.json"
-
-
-def _finished(out_dir: Path, job: SweepJob) -> bool:
-    path = _result_path(out_dir, job)
-    if not path.is_file():
-        return False
-    try:
-        return json.loads(path.read_text(encoding="utf-8")).get("schema_version") == RESULT_SCHEMA_VERSION
-    except (OSError, json.JSONDecodeError):
-        return False
-
-
-def execute_job(run_function: str, job: SweepJob, out_dir: str) -> str:
-    """Run one job in this process (what each worker calls); returns the job id."""
-    function = resolve_function(run_function)
-    run_dir = Path(out_dir) / "runs" / job.job_id
-    run_dir.mkdir(parents=True, exist_ok=True)
-    try:
-        function(job, run_dir)
-    except Exception as error:  # a crashed run is a failed run with a reason, not a lost sweep
-        _log.exception("run %s crashed", job.job_id)
-        _write_crash(run_dir, job, f"{type(error).__name__}: {error}")
-    if not (run_dir / "result.json").is_file():
-        _write_crash(run_dir, job, "the run function wrote no result.json")
-    return job.job_id
-
-
-def _write_crash(run_dir: Path, job: SweepJob, reason: str) -> None:
-    from uasnav.missions.results import MissionResult, write_result_json
-
-    write_result_json(
-        run_dir,
-        MissionResult(
-            mission=job.mission, mode=job.mode, condition=job.condition, seed=job.seed, reason=reason
-        ),
-    )
+    seen: set[tuple[str, tuple[str, ...]]] = set()
+    for job in jobs:
+        overrides = tuple(job.mission_overrides())
+        if (job.mission, overrides) in seen:
+            continue
+        seen.add((job.mission, overrides))
+        try:
+            check_mission_inputs(resolve_mission(job.mission, list(overrides)))
+        except ConfigError as error:
+            raise ConfigError(f"sweep run {job.job_id}: {error}") from None
 
 
 def _run_local(
-    spec: SweepSpec, jobs: Sequence[SweepJob], out_dir: Path, progress: Callable[[str], None]
+    spec: SweepSpec, jobs: Sequence[SweepJob], out_dir: Path, progress: Callable[[str], None], stop: StopEvent
 ) -> None:
     if spec.workers == 1:
-        for job in jobs:
-            progress(execute_job(spec.run_function, job, str(out_dir)))
+        run_in_process(spec.run_function, jobs, out_dir, progress, stop)
         return
     # Each worker gets its share of the cores: N workers each running 2 BLAS and 2 OpenCV
     # threads on 2 cores would fight for them. Spawned workers read these variables at start
@@ -243,60 +222,13 @@ def _run_local(
     for name in blas_vars:
         os.environ.setdefault(name, str(threads))
     try:
-        _run_pool(spec, jobs, out_dir, progress)
+        LocalPool(spec.workers, spec.run_function, out_dir).run(jobs, progress, stop)
     finally:
         for name, value in saved.items():
             if value is None:
                 os.environ.pop(name, None)
             else:
                 os.environ[name] = value
-
-
-def _run_pool(
-    spec: SweepSpec, jobs: Sequence[SweepJob], out_dir: Path, progress: Callable[[str], None]
-) -> None:
-    # spawn: no fork of a process holding PyBullet/MAVSDK threads.
-    with ProcessPoolExecutor(max_workers=spec.workers, mp_context=get_context("spawn")) as pool:
-        pending: set[Future[str]] = {
-            pool.submit(execute_job, spec.run_function, job, str(out_dir)) for job in jobs
-        }
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                progress(future.result())
-
-
-def _run_ray(
-    spec: SweepSpec, jobs: Sequence[SweepJob], out_dir: Path, progress: Callable[[str], None]
-) -> None:
-    try:
-        import ray
-    except ImportError:
-        raise ConfigError("backend 'ray' needs the ray extra: pip install 'uasnav[ray]'") from None
-    started_here = False
-    if not ray.is_initialized():
-        if spec.address:
-            ray.init(address=spec.address, log_to_driver=False)
-        else:
-            # A local instance: workers import the same modules as this process.
-            ray.init(
-                num_cpus=spec.workers,
-                include_dashboard=False,
-                log_to_driver=False,
-                runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}},
-            )
-        started_here = True
-    try:
-        remote = ray.remote(num_cpus=1)(execute_job)
-        refs = [remote.remote(spec.run_function, job, str(out_dir.resolve())) for job in jobs]
-        pending = list(refs)
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                progress(ray.get(ref))
-    finally:
-        if started_here:
-            ray.shutdown()
 
 
 @dataclass(frozen=True)
@@ -307,6 +239,15 @@ class SweepSummary:
     table: list[dict[str, Any]]
     skipped: int
     ran: int
+    #: the signal that stopped the sweep early (``SIGINT``, ``SIGTERM``), None when none did
+    interrupted_by: str | None = None
+    #: runs without a result: not started (a stop), or held by a live run elsewhere
+    pending: tuple[str, ...] = ()
+
+    @property
+    def crashed(self) -> list[str]:
+        """Runs that crashed or stopped on an error (the CLI then exits non-zero)."""
+        return [row["job_id"] for row in self.rows if row["status"] in ("crashed", "error")]
 
 
 def _row(job: SweepJob, data: dict[str, Any]) -> dict[str, Any]:
@@ -320,6 +261,7 @@ def _row(job: SweepJob, data: dict[str, Any]) -> dict[str, Any]:
         "start": job.start or data.get("extra", {}).get("start", ""),
         "goal": job.goal or data.get("extra", {}).get("goal", ""),
         "seed": job.seed,
+        "status": result_status(data),
         "success": bool(data.get("success")),
         "reached_goal": bool(data.get("reached_goal")),
         "final_error_m": data.get("final_error_m"),
@@ -416,12 +358,17 @@ def run_sweep(
     *,
     progress: Callable[[str], None] | None = None,
 ) -> SweepSummary:
-    """Run every unfinished job of ``spec`` and summarise all of them (see the module docstring)."""
+    """Run every unfinished job of ``spec`` and summarise all of them (see the module docstring).
+
+    SIGINT or SIGTERM stops it (``sweep_exec``): no queued run starts, running ones end
+    ``interrupted``, and what finished is summarised (``SweepSummary.interrupted_by``).
+    """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     resolve_function(spec.run_function)  # fail before starting workers
     jobs = expand_jobs(spec)
-    todo = [job for job in jobs if not _finished(out, job)]
+    validate_jobs(jobs)
+    out.mkdir(parents=True, exist_ok=True)
+    todo = [job for job in jobs if not run_finished(out / "runs" / job.job_id)]
     skipped = len(jobs) - len(todo)
     if skipped:
         _log.info("resuming: %d of %d runs already finished", skipped, len(jobs))
@@ -430,24 +377,32 @@ def run_sweep(
     )
     report = progress or (lambda job_id: None)
     started = time.monotonic()
-    if todo:
-        if spec.backend == "ray":
-            _run_ray(spec, todo, out, report)
-        else:
-            _run_local(spec, todo, out, report)
-    _log.info("%d runs in %.1f s", len(todo), time.monotonic() - started)
-    rows = []
+    with stop_on_signals() as stop:
+        if todo:
+            if spec.backend == "ray":
+                run_on_ray(
+                    spec.run_function, todo, out, report, stop, workers=spec.workers, address=spec.address
+                )
+            else:
+                _run_local(spec, todo, out, report, stop)
+    if stop.is_set():
+        _log.warning("sweep stopped by %s after %.1f s", stop.signal_name, time.monotonic() - started)
+    else:
+        _log.info("%d runs in %.1f s", len(todo), time.monotonic() - started)
+    rows, pending = [], []
     for job in jobs:
-        path = _result_path(out, job)
-        if not path.is_file():
-            raise MissionError(f"run {job.job_id} left no result at {path}")
-        rows.append(_row(job, json.loads(path.read_text(encoding="utf-8"))))
+        data = read_result(out / "runs" / job.job_id)
+        if data is None:
+            pending.append(job.job_id)
+        else:
+            rows.append(_row(job, data))
     rows.sort(key=lambda r: r["job_id"])
     csv_path = write_csv(out / "sweep.csv", rows)
     heatmap_path = plot_heatmap(out / "heatmap.png", rows)
     table = summary_table(rows)
     (out / "summary.json").write_text(json.dumps(table, indent=2) + "\n", encoding="utf-8")
-    return SweepSummary(rows, csv_path, heatmap_path, table, skipped, len(todo))
+    ran = len(todo) - len([j for j in todo if j.job_id in pending])
+    return SweepSummary(rows, csv_path, heatmap_path, table, skipped, ran, stop.signal_name, tuple(pending))
 
 
 def load_sweep(path: str | Path, **changes: Any) -> SweepSpec:
@@ -471,8 +426,10 @@ __all__ = [
     "expand_jobs",
     "load_sweep",
     "plot_heatmap",
+    "resolve_function",
     "run_sweep",
     "split_condition",
     "summary_table",
+    "validate_jobs",
     "write_csv",
 ]
