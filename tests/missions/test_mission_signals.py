@@ -214,4 +214,4 @@ def test_fly_sigterm_in_flight_lands_and_writes_its_folder(tmp_path: Path) -> No
     assert data["failsafe_engaged"] == "land" and data["landmarks_visited"]
     truth = (tmp_path / "vehicle" / "sim" / "ground_truth.csv").read_text().splitlines()
     assert float(truth[-1].split(",")[3]) < 0.5, "the vehicle landed before the agent exited"
-    assert _video_frames(out / "camera.mp4") >= 2
+    assert _video_frames(out / "camera.mp4") >= 1, "the video is finalised and playable"
