@@ -306,11 +306,14 @@ def _worker_main(
         if job is None:
             return
         try:
-            outcome = execute_job(run_function, job, out_dir)
-        except KeyboardInterrupt:
-            conn.send((job.job_id, "interrupted"))
+            try:
+                outcome = execute_job(run_function, job, out_dir)
+            except KeyboardInterrupt:
+                conn.send((job.job_id, "interrupted"))
+                return
+            conn.send(outcome)
+        except OSError:  # the sweep is gone (its folder has the run's result): nobody to tell
             return
-        conn.send(outcome)
 
 
 @dataclass
