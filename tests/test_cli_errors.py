@@ -315,6 +315,11 @@ _FLY = ["fly", "--mission", "residential-block", "--connect", "udpin://127.0.0.1
         (["sim", "--no-camera", "--duration", "-5"], "--duration must be simulated seconds >= 0"),
         (["sim", "--no-camera", "--condition", "nope"], "--condition 'nope' needs --world"),
         (["sim", "--world", "residential-block", "--condition", "nope"], "unknown condition 'nope'"),
+        (["sim", "--world", "residential-block", "--condition", "summer-noon-clear+99y"], "epoch_years must be a whole number from 0 to"),
+        ([*_FLY, "--min-battery", "nan"], "--min-battery: must be a charge fraction in 0..1"),
+        ([*_FLY, "--dry-run", "--duration", "0"], "--duration: --duration must be a number of seconds > 0, got '0'"),
+        (["sim", "--no-camera", "--speed", "-1"], "--speed must be a number > 0"),
+        (["sim", "--no-camera", "--duration", "nan"], "--duration must be simulated seconds >= 0"),
         (["sim", "--no-camera", "--param", "NAV_DLL_ACT=9"], "NAV_DLL_ACT=9 out of range"),
         # 9: load-time errors (exit 2, not a failed run)
         ([*_RUN, "--set", "start=r99c99", "--out", "OUT"], "start: landmark 'r99c99' is outside the 10 x 10 grid"),

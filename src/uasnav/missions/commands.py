@@ -14,6 +14,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from uasnav.cli import number_argument
+
 
 def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     """Add this subpackage's subcommands to the `uasnav` parser."""
@@ -93,10 +95,17 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     fly.add_argument(
         "--dry-run", action="store_true", help="recognise and decide on the live feed; log, command nothing"
     )
-    fly.add_argument("--duration", type=float, default=60.0, help="with --dry-run: seconds to observe")
+    fly.add_argument(
+        "--duration",
+        type=number_argument(
+            "--duration must be a number of seconds > 0", lambda value: 0 < value < float("inf")
+        ),
+        default=60.0,
+        help="with --dry-run: seconds to observe",
+    )
     fly.add_argument(
         "--min-battery",
-        type=_fraction,
+        type=number_argument("must be a charge fraction in 0..1 (0.5 = 50%)", lambda value: 0 <= value <= 1),
         default=0.5,
         help="refuse to arm below this charge fraction (0..1)",
     )
@@ -117,16 +126,6 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     demo.add_argument("--mode", choices=("sitl", "lockstep"), default="sitl")
     demo.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     demo.set_defaults(handler=_demo)
-
-
-def _fraction(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a charge fraction in 0..1, got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"must be a charge fraction in 0..1 (0.5 = 50%), got {text!r}")
-    return value
 
 
 def _help(parser: argparse.ArgumentParser) -> int:
@@ -249,10 +248,6 @@ def _fly(args: argparse.Namespace) -> int:
     from uasnav.missions.results_folder import results_folder
     from uasnav.missions.spec import resolve_mission
 
-    if not (args.duration > 0 and args.duration < float("inf")):
-        from uasnav.errors import ConfigError
-
-        raise ConfigError(f"--duration must be a number of seconds > 0, got {args.duration}")
     spec = resolve_mission(args.mission, args.overrides)
     check_mission_inputs(spec)
     target = args.out

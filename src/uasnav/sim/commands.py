@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from uasnav import ports
+from uasnav.cli import number_argument
 from uasnav.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -17,26 +18,8 @@ if TYPE_CHECKING:
     from uasnav.world.folder import World
 
 
-def _speed(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--speed must be a number > 0 (or 'inf'), got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"--speed must be > 0, got {text!r}")
-    return value
-
-
-def _duration(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--duration must be simulated seconds >= 0, got {text!r}") from None
-    if not value >= 0:  # also NaN
-        raise argparse.ArgumentTypeError(
-            f"--duration must be simulated seconds >= 0 (or 'inf'), got {text!r}"
-        )
-    return value
+_speed = number_argument("--speed must be a number > 0 (or 'inf' for unpaced)", lambda value: value > 0)
+_duration = number_argument("--duration must be simulated seconds >= 0 (or 'inf')", lambda value: value >= 0)
 
 
 def _port(text: str) -> int:
@@ -257,10 +240,10 @@ def _run_sim(args: argparse.Namespace) -> int:
             f"--condition {args.condition!r} needs --world: without a world there is no ground to change"
         )
     if args.condition is not None and not Path(args.world).expanduser().is_dir():
-        from uasnav.perturbation import CONDITIONS
+        from uasnav.perturbation import condition
 
-        if args.condition not in CONDITIONS:  # a preset world has these only: refuse before building it
-            raise ConfigError(f"unknown condition {args.condition!r}; known: {', '.join(sorted(CONDITIONS))}")
+        # A preset world has the presets (and their epochs) only: refuse before building it.
+        condition(args.condition)
     if not math.isfinite(args.heading):
         raise ConfigError(f"--heading must be a finite compass heading in degrees, got {args.heading}")
     from uasnav.sim.world_scene import check_scene
