@@ -13,7 +13,7 @@ from mission_helpers import SMALL_MISSION, use_shared_world_cache
 from uasnav.errors import ConfigError
 from uasnav.missions.mavlink_relay import actuating_messages, read_tlog
 from uasnav.missions.plan import resolve_plan
-from uasnav.missions.real import RealBackend, RealLinkOptions, relay_address
+from uasnav.missions.real import RealBackend, RealLinkOptions, battery_check, refused, relay_address
 from uasnav.missions.spec import resolve_mission
 
 pytest.importorskip("uasnav.sim.simulator")
@@ -32,6 +32,16 @@ def test_relay_stands_in_for_udpin_links_only() -> None:
     assert relay_address("udpout://10.0.0.2:14580") is None
     with pytest.raises(ConfigError, match="udpin://HOST:PORT"):
         relay_address("udpin://14540")
+
+
+def test_the_battery_check_refuses_to_arm_below_min_battery_or_without_telemetry() -> None:
+    """``uasnav fly --min-battery`` (a fraction in 0..1, checked by the CLI) is what arming needs."""
+    assert battery_check(0.51, 0.5).passed and battery_check(0.5, 0.5).passed
+    low = battery_check(0.42, 0.5)
+    assert not low.passed and low.detail == "42% (minimum 50%)"
+    assert refused([low]) == "battery: 42% (minimum 50%)"
+    assert not battery_check(float("nan"), 0.0).passed, "no telemetry refuses even at --min-battery 0"
+    assert battery_check(0.0, 0.0).passed
 
 
 def test_a_real_flight_refuses_injected_faults(tmp_path: Path) -> None:

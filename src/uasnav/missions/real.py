@@ -72,6 +72,17 @@ class Check:
     required: bool = True
 
 
+def battery_check(battery_remaining: float, min_battery: float) -> Check:
+    """The charge fraction reported (NaN: none) is at least ``min_battery``; no telemetry refuses."""
+    if not math.isfinite(battery_remaining):
+        return Check("battery", False, "no battery telemetry")
+    return Check(
+        "battery",
+        battery_remaining >= min_battery,
+        f"{100 * battery_remaining:.0f}% (minimum {100 * min_battery:.0f}%)",
+    )
+
+
 def _camera_check(
     camera: FrameSource, options: RealLinkOptions, rate_hz: float
 ) -> tuple[Check, CameraFrame | None]:
@@ -124,16 +135,7 @@ def preflight(
             f"mode {telemetry.flight_mode.value}, armed {telemetry.armed}, {telemetry.landed_state.value}",
         )
     )
-    battery = telemetry.battery_remaining
-    checks.append(
-        Check(
-            "battery",
-            math.isfinite(battery) and battery >= options.min_battery,
-            "no battery telemetry"
-            if not math.isfinite(battery)
-            else f"{100 * battery:.0f}% (minimum {100 * options.min_battery:.0f}%)",
-        )
-    )
+    checks.append(battery_check(telemetry.battery_remaining, options.min_battery))
     camera_check, frame = _camera_check(camera, options, spec.vision.frame_rate_hz)
     checks.append(camera_check)
     required = options.require_start_landmark or options.start_check == "ground"
@@ -252,4 +254,12 @@ class RealBackend(MissionBackend):
         self.report.files["tlog"] = "telemetry.tlog" if (self.out / "telemetry.tlog").is_file() else ""
 
 
-__all__ = ["Check", "RealBackend", "RealLinkOptions", "preflight", "refused", "relay_address"]
+__all__ = [
+    "Check",
+    "RealBackend",
+    "RealLinkOptions",
+    "battery_check",
+    "preflight",
+    "refused",
+    "relay_address",
+]
