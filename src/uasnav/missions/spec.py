@@ -34,7 +34,8 @@ MissionMode = Literal["sitl", "lockstep"]
 class PolicySpec(FrozenModel):
     """Which policy chooses the next direction.
 
-    ``kind: dcqn`` loads ``checkpoint`` (trained on the fly when absent and ``train_if_missing``);
+    ``kind: dcqn`` loads ``checkpoint`` (which must exist when given); without one, a cached
+    checkpoint for the world and goal, trained on the fly when absent and ``train_if_missing``;
     ``kind: oracle`` uses the grid's shortest path (the upper bound a learned policy is measured
     against, and the default where no trained checkpoint ships).
     """
@@ -128,6 +129,13 @@ class SimSpec(FrozenModel):
     # "warp" is the exact homography of the flat textured ground the PyBullet renderers draw
     # (docs/camera.md): the same frames, about 20x cheaper, which is what lockstep sweeps need.
     renderer: Literal["auto", "egl", "tiny", "warp"] = "auto"
+    # What the camera sees (docs/camera.md, "The 3D scene"): "3d" draws houses, trees and cars
+    # as geometry (parallax, occlusion, walls), "flat" the orthophoto on the ground plane. A world
+    # without 3D objects (imagery without buildings.geojson) is flown flat whatever this says.
+    scene: Literal["flat", "3d"] = Field(
+        default="flat",
+        description="flat: the ground mosaic; 3d: houses, trees and cars as geometry (not with renderer warp)",
+    )
     camera_rate_hz: float | None = Field(
         default=None,
         gt=0.0,
@@ -135,8 +143,31 @@ class SimSpec(FrozenModel):
         description="sitl camera frames per second; None: 2 x vision.frame_rate_hz",
     )
     gps: bool = Field(default=False, description="GPS-denied by default, as in the paper")
-    # Without GPS, PX4 cannot return home: lose the offboard stream -> land (COM_OBL_RC_ACT=4).
-    params: dict[str, float] = Field(default_factory=lambda: {"COM_OBL_RC_ACT": 4.0})
+    # On top of the failsafes every mission sets (missions/sim_process.py:mission_params: offboard
+    # loss and data-link loss land, or return with GPS and failsafe: return).
+    params: dict[str, float] = Field(
+        default_factory=dict, description="PX4 parameters of the vehicle, e.g. {MPC_XY_CRUISE: 6}"
+    )
+
+    @field_validator("params")
+    @classmethod
+    def _known_params(cls, value: dict[str, float]) -> dict[str, float]:
+        from uasnav.sim.px4_params import ParamStore
+
+        try:
+            ParamStore(value)  # every name known, every value in PX4's range
+        except ConfigError as error:
+            raise ValueError(str(error)) from None
+        return value
+
+    @model_validator(mode="after")
+    def _renderer_draws_the_scene(self) -> SimSpec:
+        if self.scene == "3d" and self.renderer == "warp":
+            raise ValueError(
+                "sim.renderer 'warp' draws flat ground only (the exact ground homography) and ignores 3D "
+                "geometry; with sim.scene '3d' use renderer auto, egl or tiny, or set sim.scene 'flat'"
+            )
+        return self
 
     @model_validator(mode="before")
     @classmethod

@@ -21,6 +21,7 @@ the vision benchmark and tests): ``SceneRenderer(world, "summer-noon-clear", sce
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import logging
@@ -44,9 +45,11 @@ from uasnav.sim.ground_mesh import (
     bake_ground_mesh,
     bake_object_tiles,
     default_cache_dir,
+    ground_texture_of,
     prune_cache,
     read_ground_mesh,
     read_object_tiles,
+    staged_directory,
 )
 from uasnav.sim.state import Frame, VehicleState
 
@@ -55,18 +58,28 @@ logger = logging.getLogger(__name__)
 SceneKind = Literal["flat", "3d"]
 SCENES: tuple[str, ...] = get_args(SceneKind)
 #: Bumped whenever the same world and condition bake a different 3D scene.
-SCENE3D_VERSION = 1
+SCENE3D_VERSION = 2  # 2: epochs are their own layout in 3D (meshes.flight_layout)
 
 
 @dataclass(frozen=True)
 class PreparedScene:
-    """A scene ready to load: baked ground (and objects), and the flat texture ``warp`` samples."""
+    """A scene ready to load: baked ground (and objects), and the flat texture ``warp`` samples.
+
+    A 3D scene's camera warps its ground (``ground_texture``: the ground under the objects, at
+    the bake's GSD) and rasterises only the objects over it (``ground_by_warp``): the exact
+    homography of flat ground is ~2 ms, drawing it with EGL on a CPU ~10 ms more per frame.
+    """
 
     kind: SceneKind
-    ground_texture: GroundTexture | None  # the texture of the ground mesh (None: a cached 3D scene)
+    ground_texture: GroundTexture | None  # the texture of the ground (what warp samples)
     ground: GroundMesh | None  # None with the warp renderer
     objects: ObjectMesh | None  # 3D only
     info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ground_by_warp(self) -> bool:
+        """Whether a camera warps the ground and draws only the objects (3D scenes)."""
+        return self.kind == "3d" and self.ground_texture is not None
 
     @property
     def triangle_count(self) -> int:
@@ -133,16 +146,54 @@ def scene_source(world: Any) -> str | None:
     return None
 
 
-def _scene_key(world: Any, condition: Any, source: str, options: Any) -> str:
+def flown_scene(world: Any, scene: SceneKind | str) -> SceneKind:
+    """The scene a camera over ``world`` really draws: ``"3d"`` only where the world has 3D objects.
+
+    An imagery world without ``buildings.geojson`` has nothing to extrude, so a 3D request is
+    flown flat (and can then use the exact ``warp`` renderer).
+    """
+    if scene not in SCENES:
+        raise SimError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
+    return "3d" if scene == "3d" and scene_source(world) is not None else "flat"
+
+
+def scene_key(world: Any, condition: Any, source: str, options: Any) -> str:
+    """The cache key of a 3D scene: the world, and everything of the condition but its name and image effects.
+
+    The scene is baked from the condition's mosaic and layout, so it is keyed on the same
+    identity as the world's mosaics (``uasnav.world.builder.ground_key``) and on every other
+    field of the condition except the per-frame image effects (applied after rendering) and the
+    name (conditions that differ only in haze or noise share one bake). A condition that changes
+    the ground or the layout in any way — another season, a change over time, a later epoch —
+    gets its own scene.
+    """
+    from uasnav.world.builder import ground_key
+
+    perturbation = world.resolve_condition(condition)
     h = hashlib.blake2b(digest_size=12)
     h.update(f"uasnav-scene3d-{SCENE3D_VERSION}-{source}".encode())
     root = Path(world.root)
     h.update((root / "world.json").read_bytes())
     if source == "buildings":
         h.update((root / "buildings.geojson").read_bytes())
-    h.update(world.resolve_condition(condition).ground.model_dump_json().encode())
+    h.update(ground_key(perturbation).encode())
+    h.update(perturbation.model_dump_json(exclude={"name", "image"}).encode())
     h.update(repr(options).encode())
     return h.hexdigest()
+
+
+def _read_scene(directory: Path) -> PreparedScene | None:
+    """A complete 3D scene bake in ``directory`` (its ``scene.json`` is written last), or None."""
+    manifest_path = directory / "scene.json"
+    if not manifest_path.is_file():
+        return None
+    ground = read_ground_mesh(directory / "ground")
+    objects = read_object_tiles(directory / "objects")
+    if ground is None or objects is None:
+        return None
+    info = json.loads(manifest_path.read_text(encoding="utf-8"))
+    manifest_path.touch()  # recently used: pruning keeps it
+    return PreparedScene("3d", ground_texture_of(ground), ground, objects, {**info, "cached": True})
 
 
 def _prepare_3d(
@@ -151,21 +202,16 @@ def _prepare_3d(
     from uasnav.world.procedural.meshes import MeshOptions
 
     options = options if options is not None else MeshOptions()
-    key = _scene_key(world, condition, source, options)
+    key = scene_key(world, condition, source, options)
     directory = Path(cache_root) if cache_root is not None else default_cache_dir()
     directory = directory / f"scene3d-{key}"
-    manifest_path = directory / "scene.json"
-    if manifest_path.is_file():
-        ground = read_ground_mesh(directory / "ground")
-        objects = read_object_tiles(directory / "objects")
-        if ground is not None and objects is not None:
-            info = json.loads(manifest_path.read_text(encoding="utf-8"))
-            manifest_path.touch()
-            logger.debug("reusing the 3D scene in %s", directory)
-            return PreparedScene("3d", None, ground, objects, {**info, "cached": True})
+    cached = _read_scene(directory)
+    if cached is not None:
+        logger.debug("reusing the 3D scene in %s", directory)
+        return cached
     started = time.perf_counter()
     if directory.exists():
-        shutil.rmtree(directory)
+        shutil.rmtree(directory, ignore_errors=True)  # an incomplete bake left by an older version
     perturbation = world.resolve_condition(condition)
     mosaic = world.mosaic(condition)
     flat = GroundTexture.from_mosaic(mosaic)
@@ -200,20 +246,28 @@ def _prepare_3d(
         np.ascontiguousarray(ground_rgb), flat.gsd_m, flat.top_left_east_m, flat.top_left_north_m
     )
     t0 = time.perf_counter()
-    ground = bake_ground_mesh(texture, directory / "ground", texture_gsd_m=_camera_texture_gsd_m(texture))
-    objects = bake_object_tiles(tiles, directory / "objects")
-    steps = {**steps, "bake": time.perf_counter() - t0}
-    info = {
-        "scene3d_version": SCENE3D_VERSION,
-        "source": source,
-        "condition": perturbation.name,
-        "counts": counts,
-        "object_triangles": objects.triangle_count,
-        "object_bodies": len(objects.tiles),
-        "build_s": round(time.perf_counter() - started, 3),
-        "steps_s": {k: round(v, 3) for k, v in steps.items()},
-    }
-    manifest_path.write_text(json.dumps(info, indent=1), encoding="utf-8")  # last: marks a complete bake
+    # Baked beside the cache entry and renamed into place: concurrent bakes of one key (two
+    # sweep workers, conditions sharing a ground) never see each other's half-written files.
+    with staged_directory(directory) as staging:
+        bake_ground_mesh(texture, staging / "ground", texture_gsd_m=_camera_texture_gsd_m(texture))
+        objects = bake_object_tiles(tiles, staging / "objects")
+        steps = {**steps, "bake": time.perf_counter() - t0}
+        info = {
+            "scene3d_version": SCENE3D_VERSION,
+            "source": source,
+            "condition": perturbation.name,
+            "counts": counts,
+            "object_triangles": objects.triangle_count,
+            "object_bodies": len(objects.tiles),
+            "build_s": round(time.perf_counter() - started, 3),
+            "steps_s": {k: round(v, 3) for k, v in steps.items()},
+        }
+        (staging / "scene.json").write_text(json.dumps(info, indent=1), encoding="utf-8")
+    baked = _read_scene(directory)
+    if baked is None:
+        raise SimError(
+            f"the 3D scene bake in {directory} is incomplete after baking; delete the folder and retry"
+        )
     if cache_root is None:
         prune_cache()
     logger.info(
@@ -221,14 +275,20 @@ def _prepare_3d(
         getattr(world, "name", "?"),
         perturbation.name,
         info["build_s"],
-        objects.triangle_count,
-        len(objects.tiles),
+        info["object_triangles"],
+        info["object_bodies"],
     )
-    return PreparedScene("3d", texture, ground, objects, {**info, "cached": False})
+    return dataclasses.replace(baked, info={**info, "cached": False})
 
 
-def load_scene(scene: pybullet_scene.PyBulletScene, prepared: PreparedScene) -> list[int]:
-    """Load a prepared scene's bodies into a PyBullet scene; returns their ids."""
+def load_scene(
+    scene: pybullet_scene.PyBulletScene, prepared: PreparedScene, *, ground_meshes: bool | None = None
+) -> list[int]:
+    """Load a prepared scene's bodies into a PyBullet scene; returns their ids.
+
+    ``ground_meshes``: load the ground as meshes too (default: unless the camera warps it,
+    ``prepared.ground_by_warp``; a renderer that draws everything itself passes True).
+    """
     if prepared.kind == "3d":
         check_scene("3d", scene.renderer)
         if scene.renderer == "tiny":
@@ -237,7 +297,8 @@ def load_scene(scene: pybullet_scene.PyBulletScene, prepared: PreparedScene) -> 
                 prepared.triangle_count,
             )
     bodies: list[int] = []
-    if prepared.ground is not None:
+    with_ground = not prepared.ground_by_warp if ground_meshes is None else ground_meshes
+    if prepared.ground is not None and with_ground:
         bodies += pybullet_scene.load_ground(scene, prepared.ground)
     if prepared.objects is not None:
         bodies += pybullet_scene.load_ground(scene, prepared.objects)
@@ -307,6 +368,7 @@ class SceneRenderer:
                 ground=self.prepared.ground_texture,
                 effects=image_effects,
                 seed=seed,
+                ground_by_warp=self.prepared.ground_by_warp,
             )
         except BaseException:
             pybullet_scene.disconnect(self.pyscene)
@@ -339,6 +401,89 @@ class SceneRenderer:
         self.close()
 
 
+class SceneFrames:
+    """Frames of a world's conditions at any pose, from its flat or 3D scene: the vision benchmark's renderer.
+
+    Called as the benchmark's ``FrameRenderer``: ``frames(east_m, north_m, heading_ned_rad,
+    footprint_scale, condition, rng)`` renders a level camera whose ground footprint is the
+    landmark tile's x ``footprint_scale`` (the tile's pixel size, the default camera's field of
+    view: 60 m for the 96 m x 72 m tile), then applies the condition's image effects drawn from
+    ``rng`` exactly as the benchmark's flat frames get them, so flat and 3D frames differ only
+    in what the camera sees. One PyBullet scene is open at a time (one EGL scene per process):
+    a new condition closes the previous one, so conditions are best rendered one after another.
+    """
+
+    def __init__(
+        self,
+        world: Any,
+        tile_footprint_m: tuple[float, float],
+        tile_size_px: tuple[int, int],
+        *,
+        scene: SceneKind | str = "3d",
+        renderer: str = "auto",
+        mesh_options: Any = None,
+        cache_root: str | Path | None = None,
+    ) -> None:
+        from uasnav.sim.camera import CameraConfig
+
+        check_scene(scene, renderer)
+        self.world = world
+        self.scene = scene
+        self.renderer = renderer
+        self.camera = CameraConfig(width_px=int(tile_size_px[0]), height_px=int(tile_size_px[1]))
+        focal_px = self.camera.intrinsics.focal_px
+        #: the altitude at which the camera's footprint is exactly the tile's
+        self.tile_altitude_m = float(tile_footprint_m[0]) * focal_px / self.camera.width_px
+        self._mesh_options = mesh_options
+        self._cache_root = cache_root
+        self._condition: str | None = None
+        self._views: SceneRenderer | None = None
+        self._effects: Any = None
+
+    def _open(self, condition: str) -> SceneRenderer:
+        if self._views is None or self._condition != condition:
+            self.close()
+            self._views = SceneRenderer(
+                self.world,
+                condition,
+                scene=self.scene,
+                renderer=self.renderer,
+                camera=self.camera,
+                effects=False,
+                mesh_options=self._mesh_options,
+                cache_root=self._cache_root,
+            )
+            self._condition = condition
+            self._effects = self.world.resolve_condition(condition).image
+        return self._views
+
+    def __call__(
+        self,
+        east_m: float,
+        north_m: float,
+        heading_ned_rad: float,
+        footprint_scale: float,
+        condition: str,
+        rng: np.random.Generator,
+    ) -> NDArray[np.uint8]:
+        from uasnav.image_effects import apply_image_effects
+
+        views = self._open(condition)
+        bgr = views.view(
+            east_m,
+            north_m,
+            altitude_m=self.tile_altitude_m * footprint_scale,
+            heading_ned_rad=heading_ned_rad,
+        )
+        return apply_image_effects(bgr, self._effects, rng, order="bgr")
+
+    def close(self) -> None:
+        if self._views is not None:
+            self._views.close()
+            self._views = None
+            self._condition = None
+
+
 def render_views(
     world: Any,
     poses: list[tuple[float, float, float]],
@@ -359,12 +504,15 @@ __all__ = [
     "SCENE3D_VERSION",
     "SCENES",
     "PreparedScene",
+    "SceneFrames",
     "SceneKind",
     "SceneRenderer",
     "check_scene",
+    "flown_scene",
     "load_scene",
     "nadir_state",
     "prepare_scene",
     "render_views",
+    "scene_key",
     "scene_source",
 ]
