@@ -7,6 +7,10 @@ Shared by every backend (lockstep, SITL, a real drone): the navigator is assembl
   fixed-goal preset) when absent and allowed.
 * **Recognizer**: the mission's vision preset, fed the vehicle's compass heading and, with the
   camera's field of view, each frame's ground sample distance from the altitude.
+* **Evidence fusion** (``vision.fusion``, on by default): the Bayes filter over the grid whose
+  belief the navigator's landmark decisions rest on; off, each frame decides alone.
+* **Threads**: :func:`agent_threads` sets the recogniser's libraries to the measured counts in
+  the process that runs the navigator (every backend runs it in the mission's own process).
 """
 
 from __future__ import annotations
@@ -21,8 +25,8 @@ from typing import Any, Literal
 from uasnav.agent.navigation_log import AgentFailsafe
 from uasnav.agent.navigator import NavigationObserver, Navigator, NavigatorConfig, StopRequest
 from uasnav.agent.safety import Geofence, SafetyLimits
-from uasnav.agent.sighting import DirectionPolicy
-from uasnav.agent.vision_link import VisionRecognizer
+from uasnav.agent.sighting import DirectionPolicy, SightingRecognizer
+from uasnav.agent.vision_link import FrameFusion, VisionRecognizer
 from uasnav.errors import CheckpointError
 from uasnav.link.frame_source import FrameSource
 from uasnav.link.vehicle import Vehicle
@@ -153,19 +157,58 @@ def mission_recognizer(plan: MissionPlan, vehicle: Vehicle) -> VisionRecognizer:
     )
 
 
+def mission_fusion(plan: MissionPlan) -> FrameFusion | None:
+    """The evidence filter the navigator decides on (None: ``vision.fusion`` is off)."""
+    return FrameFusion(plan.grid) if plan.spec.vision.fusion else None
+
+
+def agent_report(navigator: Navigator) -> dict[str, Any]:
+    """What ``result.json`` records of the agent beyond the flight: its evidence fusion (on or off,
+    its settings, the recognitions it outvoted) and the injected faults."""
+    fusion = navigator.fusion
+    config = getattr(fusion, "config", None)
+    report: dict[str, Any] = {
+        "fusion": {
+            "enabled": fusion is not None,
+            "config": None if config is None else config.model_dump(mode="json"),
+            "max_gap_s": navigator.config.fusion_max_gap_s,
+            "rejected_frames": navigator.log.fusion_rejections,
+        }
+    }
+    injected = getattr(navigator.recognizer, "injected", None)
+    if injected is not None:
+        report["injected_wrong_recognitions"] = injected
+    return report
+
+
+def agent_threads() -> dict[str, Any]:
+    """Set torch / OpenCV / BLAS threads for the recogniser in this process; the counts in force."""
+    from uasnav.vision.threads import configure_agent_threads
+
+    return configure_agent_threads()
+
+
 def mission_navigator(
     plan: MissionPlan,
     policy: DirectionPolicy,
     *,
     vehicle: Vehicle,
     frames: FrameSource,
-    recognizer: VisionRecognizer,
+    recognizer: SightingRecognizer,
     failsafe: AgentFailsafe | None = None,
     stop_requested: StopRequest | None = None,
     on_stop: StopAction = "failsafe",
     observer: NavigationObserver | None = None,
 ) -> Navigator:
-    """The navigator every mission flies (lockstep, SITL, a real drone)."""
+    """The navigator every mission flies (lockstep, SITL, a real drone), with the mission's
+    wrong-recognition fault in front of its recognizer when one is set."""
+    faults = plan.spec.faults
+    if faults.wrong_recognition_rate > 0.0:
+        from uasnav.missions.instruments import WrongRecognitions
+
+        recognizer = WrongRecognitions(
+            recognizer, plan.grid, rate=faults.wrong_recognition_rate, seed=plan.spec.seed
+        )
     return Navigator(
         navigator_config(plan.spec, failsafe=failsafe, on_stop=on_stop),
         vehicle=vehicle,
@@ -177,6 +220,7 @@ def mission_navigator(
         directions=plan.directions,
         stop_requested=stop_requested,
         observer=observer,
+        fusion=mission_fusion(plan),
     )
 
 
@@ -190,7 +234,10 @@ def safety_limits(spec: MissionSpec, grid: LandmarkGrid) -> SafetyLimits:
 
 
 __all__ = [
+    "agent_report",
+    "agent_threads",
     "build_policy",
+    "mission_fusion",
     "mission_navigator",
     "mission_recognizer",
     "navigator_config",

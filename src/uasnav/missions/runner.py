@@ -54,7 +54,13 @@ from uasnav.agent.navigation_log import NavigationLog, NavigationOutcome
 from uasnav.agent.navigator import Navigator
 from uasnav.errors import ConfigError, MissionError, UasnavError
 from uasnav.link.vehicle import Telemetry
-from uasnav.missions.agent_setup import build_policy, mission_navigator, mission_recognizer
+from uasnav.missions.agent_setup import (
+    agent_report,
+    agent_threads,
+    build_policy,
+    mission_navigator,
+    mission_recognizer,
+)
 from uasnav.missions.backend import BackendMode, MissionBackend
 from uasnav.missions.instruments import FlightRecorder, MissionFrames, Progress, TrackSample
 from uasnav.missions.plan import MissionPlan, resolve_plan
@@ -230,6 +236,7 @@ def _fly(
             flight.truth_path = link.ground_truth_path
             flight.has_truth_source = link.ground_truth_path is not None
             try:
+                result.extra["threads"] = agent_threads()
                 recognizer = mission_recognizer(plan, link.vehicle)
                 backend.preflight(recognizer)
                 if backend.on_stop == "failsafe":
@@ -350,6 +357,8 @@ def _evaluate(result: MissionResult, plan: MissionPlan, flight: Flight) -> None:
     if result.optimal_steps:
         result.steps_ratio = result.steps / result.optimal_steps
     result.frames_processed = log.frames_processed
+    if flight.navigator is not None:
+        result.extra.update(agent_report(flight.navigator))
     result.latency_s = latency_percentiles([r.latency_s for r in log.recognitions])
     if log.transitions:
         result.mission_time_s = log.transitions[-1].time_s - log.transitions[0].time_s
