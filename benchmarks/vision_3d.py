@@ -2,7 +2,8 @@
 
 Standalone (phase 2 of issue 14 puts a 3D column into ``uasnav bench vision`` and the sweeps):
 frames are rendered with :class:`uasnav.sim.world_scene.SceneRenderer` at seeded poses over
-interior landmarks (offsets up to +-8 m east, +-6 m north, north-up as the navigator flies),
+interior landmarks (offsets up to +-8 m east, +-6 m north, north-up as the navigator flies, and
+the frame's metres per pixel from the altitude as its altimeter gives them),
 with the condition's image effects, once from the flat and once from the 3D scene; the public
 ``uasnav.vision.recognizer.LandmarkRecognizer`` matches them against the world's (true-ortho)
 reference tiles with the landmark and its 4 neighbours as candidates.
@@ -10,7 +11,7 @@ reference tiles with the landmark and its 4 neighbours as candidates.
 Prints per (preset, condition, scene): recognised correctly, wrong, no fix; median position
 error of the correct fixes; ms per frame; and the 3D / flat ratio of correct fixes.
 
-    python benchmarks/vision_3d.py [--presets sift,orb] [--samples 12]
+    python benchmarks/vision_3d.py [--presets dense,sift,orb] [--samples 12]
         [--conditions summer-noon-clear,autumn-evening-haze,winter-snow-noon-clear] [--renderer egl]
 """
 
@@ -24,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+VIEW_ALTITUDE_M = 60.0  # the missions' cruise altitude
+
 
 def _neighbours(grid: Any, landmark: Any) -> list[str]:
     ids = [landmark.id]
@@ -35,6 +38,7 @@ def _neighbours(grid: Any, landmark: Any) -> list[str]:
 
 
 def main() -> int:
+    from uasnav.sim.camera import CameraConfig
     from uasnav.sim.world_scene import SceneRenderer
     from uasnav.vision.recognizer import LandmarkRecognizer, preset
     from uasnav.world import load_world
@@ -44,14 +48,21 @@ def main() -> int:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--world", default="residential-block")
-    parser.add_argument("--presets", default="sift,orb")
+    parser.add_argument("--presets", default="dense,sift,orb")
     parser.add_argument(
         "--conditions", default="summer-noon-clear,autumn-evening-haze,winter-snow-noon-clear"
     )
     parser.add_argument("--samples", type=int, default=12)
     parser.add_argument("--renderer", default="egl")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--no-altimeter",
+        dest="altimeter",
+        action="store_false",
+        help="heading prior only (the frames' metres per pixel not given; dense needs them)",
+    )
     args = parser.parse_args()
+    gsd_m = CameraConfig().intrinsics.gsd_m(VIEW_ALTITUDE_M)
     world = load_world(resolve_world(args.world))
     grid = world.grid
     rng = np.random.default_rng(args.seed)
@@ -75,7 +86,7 @@ def main() -> int:
                 world, condition, scene=scene, renderer=args.renderer, seed=args.seed
             ) as views:
                 frames[scene] = [
-                    views.view(lm.center_east_m + de, lm.center_north_m + dn)
+                    views.view(lm.center_east_m + de, lm.center_north_m + dn, altitude_m=VIEW_ALTITUDE_M)
                     for lm, (de, dn) in zip(chosen, offsets, strict=True)
                 ]
         for name, recognizer in recognizers.items():
@@ -85,7 +96,12 @@ def main() -> int:
                 errors, times = [], []
                 for lm, (de, dn), frame in zip(chosen, offsets, frames[scene], strict=True):
                     t0 = time.perf_counter()
-                    result = recognizer.recognise(frame, _neighbours(grid, lm), heading_ned_rad=0.0)
+                    result = recognizer.recognise(
+                        frame,
+                        _neighbours(grid, lm),
+                        heading_ned_rad=0.0,
+                        gsd_m=gsd_m if args.altimeter else None,
+                    )
                     times.append((time.perf_counter() - t0) * 1e3)
                     if result is None:
                         none += 1

@@ -30,6 +30,7 @@ from uasnav.image_effects.stages import (
     _rgb_index,
     _snow_layer,
     _streak_layer,
+    defocus_kernel_px,
     effective_motion,
     jpeg_roundtrip,
     linear_motion_kernel,
@@ -371,7 +372,10 @@ def apply_image_effects(
             layer = _particle_crop("snow", height, width, effects.snowfall, rng, ws.layer)
             _composite_particles(ws, layer, 0.95)
         if effects.blur_px > 0:
-            cv2.GaussianBlur(ws.cur, (0, 0), effects.blur_px, dst=ws.spare(), borderType=cv2.BORDER_REPLICATE)
+            size = defocus_kernel_px(effects.blur_px)
+            cv2.GaussianBlur(
+                ws.cur, (size, size), effects.blur_px, dst=ws.spare(), borderType=cv2.BORDER_REPLICATE
+            )
             ws.advance()
         if blur_motion is not None:
             _motion_blur_fast(ws, blur_motion, roll)
