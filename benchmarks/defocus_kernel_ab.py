@@ -1,4 +1,4 @@
-"""The defocus kernel's cost in the frame-rate image effects: the 3-sigma cut against OpenCV's default.
+"""The defocus kernel's cost in the frame-rate image effects: the 2.5-sigma cut against OpenCV's default.
 
 Interleaves ``apply_image_effects`` on one condition (default ``summer-noon-sensor``, blur 1.5 px)
 with the kernel of :func:`uasnav.image_effects.stages.defocus_kernel_px` and with OpenCV's own
@@ -32,7 +32,7 @@ def main() -> int:
     effects = CONDITIONS[args.condition].image
     rng = np.random.default_rng(0)
     image = (np.random.default_rng(1).random((480, 640, 3)) * 255).astype(np.uint8)
-    kernels = {"3-sigma cut": frame_rate.defocus_kernel_px, "opencv default": lambda sigma_px: 0}
+    kernels = {"2.5-sigma cut": frame_rate.defocus_kernel_px, "opencv default": lambda sigma_px: 0}
     times_s: dict[str, list[float]] = {name: [] for name in kernels}
     try:
         for i in range(args.frames):
@@ -43,12 +43,12 @@ def main() -> int:
                 frame_rate.apply_image_effects(image, effects, rng)
                 times_s[name].append(time.perf_counter() - start)
     finally:
-        frame_rate.defocus_kernel_px = kernels["3-sigma cut"]  # type: ignore[assignment]
+        frame_rate.defocus_kernel_px = kernels["2.5-sigma cut"]  # type: ignore[assignment]
     warm = slice(min(20, args.frames // 2), None)
     for name, values in times_s.items():
         print(f"{name:15s} median {1e3 * np.median(values[warm]):6.2f} ms   min {1e3 * min(values):6.2f} ms")
-    ratio = np.median(times_s["3-sigma cut"][warm]) / np.median(times_s["opencv default"][warm])
-    print(f"3-sigma cut / opencv default: x{ratio:.2f}   load average {os.getloadavg()[0]:.2f}")
+    ratio = np.median(times_s["2.5-sigma cut"][warm]) / np.median(times_s["opencv default"][warm])
+    print(f"2.5-sigma cut / opencv default: x{ratio:.2f}   load average {os.getloadavg()[0]:.2f}")
     return 0
 
 

@@ -199,3 +199,26 @@ def test_bad_images_are_rejected_with_a_message() -> None:
         apply_image_effects(np.zeros((4, 4), np.uint8), ImageEffects(), _rng())
     with pytest.raises(VisionError, match="channel order"):
         apply_image_effects(np.zeros((4, 4, 3), np.uint8), ImageEffects(), _rng(), order="hsv")  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("sigma_px", [0.1, 0.3, 0.5, 0.66, 1.0, 1.5, 2.2, 4.0, 7.3, 20.0])
+def test_the_defocus_kernel_keeps_all_but_a_sliver_of_the_gaussian_and_always_blurs(sigma_px: float) -> None:
+    from uasnav.image_effects.stages import apply_defocus, defocus_kernel_px
+
+    size = defocus_kernel_px(sigma_px)
+    assert size % 2 == 1 and size >= 3
+    radius_px = size // 2
+    # weight of a unit Gaussian beyond the cut, both tails, per axis
+    cut_off = math.erfc(radius_px / (sigma_px * math.sqrt(2.0)))
+    assert cut_off <= 0.0125
+    assert size <= 2 * math.ceil(2.5 * sigma_px) + 1 + 2  # no wider than it needs to be
+    impulse = np.zeros((161, 161, 3), dtype=np.float32)  # wider than the widest kernel: no border
+    impulse[80, 80] = 1.0
+    blurred = apply_defocus(impulse, sigma_px)
+    if sigma_px >= 0.3:  # a fraction of a pixel still spreads the light (0.1 px: e^-50, nothing)
+        assert blurred[80, 80, 0] < 0.99
+    assert math.isclose(float(blurred[..., 0].sum()), 1.0, rel_tol=1e-4)  # renormalised: no light lost
+    if sigma_px >= 1.0:  # the spread is the sigma asked for (cut tails move it by under 5 %)
+        xs = np.arange(161, dtype=np.float64)[None, :]
+        variance = float((blurred[..., 0] * (xs - 80.0) ** 2).sum())
+        assert math.isclose(math.sqrt(variance), sigma_px, rel_tol=0.05)

@@ -197,13 +197,14 @@ def _snow_layer(shape: tuple[int, int], density: float, rng: np.random.Generator
 
 
 def defocus_kernel_px(sigma_px: float) -> int:
-    """Odd kernel width of the defocus blur: the Gaussian cut at the last whole pixel within 3 sigma.
+    """Odd kernel width of the defocus blur: the Gaussian cut at the first whole pixel at or beyond 2.5 sigma.
 
-    OpenCV's default for float images reaches 4 sigma. The weight cut off is under 1 % (0.8 % per
-    axis at the sensor preset's 1.5 px, renormalised), and the blur costs a third fewer taps there
-    (9, not 13): 5.0 -> 3.8 ms per 640 x 480 frame on one thread, measured under load.
+    OpenCV's default for float images reaches 4 sigma. This cut leaves out at most 1.25 % of the
+    weight per axis (renormalised; 0.8 % at the sensor preset's 1.5 px, where it is 9 taps, not
+    13: x0.90 of that preset's frame-rate effects, ``benchmarks/defocus_kernel_ab.py``), and never
+    fewer than 3 taps, so a fraction of a pixel still blurs.
     """
-    return 2 * int(3.0 * sigma_px) + 1
+    return 2 * max(1, math.ceil(2.5 * sigma_px)) + 1
 
 
 def apply_defocus(linear: F32Image, sigma_px: float) -> F32Image:
