@@ -191,7 +191,7 @@ def test_flat_and_3d_agree_on_ground_away_from_objects(renderer: str, tiny_world
     drawn = np.any(objects_rgb != np.array(pybullet_scene.BACKGROUND_RGB, np.uint8), axis=2)
     # Where the flat mosaic shows roofs and crowns (the ground there differs by design).
     mosaic = tiny_world.mosaic()
-    mask = covered_mask(tiny_world.layout(), False)
+    mask = covered_mask(tiny_world.layout())
     mask_texture = GroundTexture(
         np.ascontiguousarray(np.repeat(mask[:, :, None] * 255, 3, axis=2)),
         mosaic.georef.gsd_m,

@@ -11,6 +11,7 @@ import pytest
 from uasnav.errors import WorldError
 from uasnav.perturbation import CONDITIONS
 from uasnav.world.procedural import LayoutSpec, generate_layout, render_ground
+from uasnav.world.procedural.classes import DECIDUOUS
 from uasnav.world.procedural.meshes import MeshOptions, build_meshes, crown_outline_factor, flight_layout
 from uasnav.world.procedural.scene3d import build_scene_3d, covered_mask, ground_under_objects, scene_mosaic
 
@@ -128,7 +129,7 @@ def test_ground_under_objects_keeps_the_mosaic_away_from_them(layout, summer) ->
     ground, mosaic = summer
     under = ground_under_objects(layout, ground, mosaic, **SITE)
     flight = layout.changed(ground.change)
-    covered = covered_mask(flight, False) > 0
+    covered = covered_mask(flight) > 0
     assert np.array_equal(under[~covered], mosaic[~covered])
     # Under roofs and crowns something else is drawn: not the crown's green nor the roof.
     assert np.abs(under[covered].astype(int) - mosaic[covered]).mean() > 10
@@ -153,6 +154,23 @@ def test_flight_conditions_use_the_changed_epoch_and_leaf_state(layout) -> None:
     )
     # Leaf-off: bare deciduous trees are trunks and limbs, far fewer triangles than crowns.
     assert scene.meshes.triangle_count < 0.8 * summer_scene.meshes.triangle_count
+    # A bare crown is see-through: the ground texture under it keeps the mosaic's twig lace
+    # (rendered again from the tree), so the snow under it is not a blank disc.
+    roofs = cv2.dilate((changed.material >= 32).astype(np.uint8), np.ones((9, 9))) > 0
+    g = layout.gsd_m
+    checked = 0
+    for tree in changed.objects.trees:
+        if tree.species not in DECIDUOUS or not (10 < tree.center_m[0] < 110 and 10 < tree.center_m[1] < 80):
+            continue
+        col, row = int(tree.center_m[0] / g), int(tree.center_m[1] / g)
+        r = max(1, int(0.6 * tree.radius_m / g))
+        window = (slice(row - r, row + r), slice(col - r, col + r))
+        if roofs[window].any():
+            continue  # a roof beside it is replaced by the ground under it
+        difference = np.abs(scene.ground_rgb[window].astype(int) - mosaic[window]).mean()
+        assert difference < 2.0 and mosaic[window].astype(float).std() > 8.0, (tree.index, difference)
+        checked += 1
+    assert checked >= 3
 
 
 def test_an_epoch_is_what_the_3d_scene_shows(layout) -> None:  # type: ignore[no-untyped-def]
@@ -194,13 +212,13 @@ def test_an_epoch_is_what_the_3d_scene_shows(layout) -> None:  # type: ignore[no
     # epoch taken off (the new house's roof is under it, the removed shed's site is ground).
     mosaic = scene_mosaic(layout, ground, render_ground(layout, ground, **SITE), **SITE)
     assert np.array_equal(mosaic, render_ground(epoch, plain, **SITE))
-    covered = covered_mask(epoch, False) > 0
+    covered = covered_mask(epoch) > 0
     assert np.array_equal(scene.ground_rgb[~covered], mosaic[~covered])
 
     def pixel(part) -> tuple[int, int]:  # type: ignore[no-untyped-def]
         return int(part.center_m[1] / layout.gsd_m), int(part.center_m[0] / layout.gsd_m)
 
-    assert all(covered[pixel(p)] and not covered_mask(today, False)[pixel(p)] for p in built)
+    assert all(covered[pixel(p)] and not covered_mask(today)[pixel(p)] for p in built)
 
 
 def test_crown_caps_are_cheaper(layout, summer) -> None:  # type: ignore[no-untyped-def]

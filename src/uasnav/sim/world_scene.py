@@ -58,7 +58,7 @@ logger = logging.getLogger(__name__)
 SceneKind = Literal["flat", "3d"]
 SCENES: tuple[str, ...] = get_args(SceneKind)
 #: Bumped whenever the same world and condition bake a different 3D scene.
-SCENE3D_VERSION = 2  # 2: epochs are their own layout in 3D (meshes.flight_layout)
+SCENE3D_VERSION = 3  # 2: epochs are their own layout in 3D (meshes.flight_layout); 3: bare crowns keep their lace
 
 
 @dataclass(frozen=True)

@@ -4,10 +4,18 @@ In the flat scene the camera sees the condition's mosaic, a true orthophoto: roo
 are painted on the ground. In the 3D scene they are geometry (:mod:`.meshes`), so the ground
 texture must show what lies *under* them, or they would be drawn twice (a roof on the lawn next
 to its leaning house, a crown on the grass beside its tree). :func:`ground_under_objects`
-renders the layout without roofs and crowns (and without the bare branches that a leaf-off
-crown paints on the ground), with the same shading, cast shadows and lawn grain, and takes it
-where roofs and crowns were; everywhere else the ground mosaic is kept as it is, so flat and 3D
-scenes agree on ground away from objects (tests/world/test_meshes.py).
+renders the layout without roofs and crowns, with the same shading, cast shadows and lawn
+grain, and takes it where roofs and crowns were; everywhere else the ground mosaic is kept as it
+is, so flat and 3D scenes agree on ground away from objects (tests/world/test_meshes.py).
+
+A bare (leaf-off) deciduous crown is not solid: from above the ground shows between its twigs,
+and the twigs are too fine for a mesh at these distances. So the ground under it is rendered
+with its lace (the trees stay in the stripped layout; the render draws a bare crown's twigs and
+their thin shadows from the tree, not from the canopy raster), and the mesh adds the trunk and
+the main limbs, which lean with height as the geometry says. Limbs alone (the lace taken off
+the ground, scene version 2) left five dark sticks per tree on a blank disc of snow, unlike any
+aerial view of a winter tree; `dense` recognised 52 of 78 snow frames over it, 64 with the lace
+(flat: 77; docs/camera.md).
 
 A condition ``N`` years after the reference (``<condition>+Ny``) is its epoch in 3D as in the
 flat mosaic: the epoch's layout (houses built and torn down, trees grown and felled, other
@@ -17,7 +25,6 @@ cars; ``uasnav.world.procedural.epochs.epoch_scene``) gives the meshes and the g
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -26,11 +33,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uasnav.perturbation import GroundCondition
-from uasnav.world.procedural.classes import DECIDUOUS, Material
-from uasnav.world.procedural.geometry import fill_circle
+from uasnav.world.procedural.classes import Material
 from uasnav.world.procedural.layout import Layout
 from uasnav.world.procedural.meshes import (
-    LEAF_OFF_SEASONS,
     MeshOptions,
     SceneMeshes,
     build_meshes,
@@ -59,24 +64,16 @@ class Scene3D:
     build_s: dict[str, float]
 
 
-def covered_mask(layout: Layout, leaf_off: bool) -> NDArray[np.uint8]:
-    """uint8 [H, W] 1 where a roof or crown (or, leaf-off, a bare crown's branches) hides the ground from above."""
+def covered_mask(layout: Layout) -> NDArray[np.uint8]:
+    """uint8 [H, W] 1 where a roof or a crown is drawn in the mosaic (replaced by the render of what is under it)."""
     mask = cv2.LUT(layout.material, _ROOF_MATERIALS)
     mask[layout.canopy > 0] = 1
-    if leaf_off:
-        for tree in layout.objects.trees:
-            if tree.species in DECIDUOUS:
-                fill_circle(mask, tree.center_m, tree.radius_m * 1.02, layout.gsd_m, 1)
     kernel = np.ones((2 * _MASK_GROW_PX + 1, 2 * _MASK_GROW_PX + 1), np.uint8)
     return np.asarray(cv2.dilate(mask, kernel), dtype=np.uint8)
 
 
-def _stripped(layout: Layout, leaf_off: bool) -> Layout:
-    """The layout without roofs and crowns (their shadows kept), for rendering what is under them.
-
-    Leaf-off deciduous trees are dropped from the objects too: their bare branches would be
-    painted on the ground (in 3D they are limbs) and their lace shadows are faint.
-    """
+def _stripped(layout: Layout) -> Layout:
+    """The layout without roofs and crowns (their shadows kept), for rendering what is under them."""
     roof = cv2.LUT(layout.material, _ROOF_MATERIALS) > 0
     material = layout.material.copy()
     material[roof] = Material.PATIO  # a floor slab: never seen, walls enclose it
@@ -85,10 +82,6 @@ def _stripped(layout: Layout, leaf_off: bool) -> Layout:
     surface_n = layout.surface_normal_xy.copy()
     surface_n[roof] = 0
     objects = layout.objects
-    if leaf_off:
-        objects = dataclasses.replace(
-            objects, trees=tuple(t for t in objects.trees if t.species not in DECIDUOUS)
-        )
     zeros_u8 = np.zeros_like(layout.canopy)
     return Layout(
         spec=layout.spec,
@@ -112,21 +105,18 @@ def ground_under_objects(
     latitude_deg: float,
     longitude_deg: float,
 ) -> NDArray[np.uint8]:
-    """``mosaic_rgb`` with roofs and crowns replaced by the ground under them.
+    """``mosaic_rgb`` with roofs and crowns replaced by the ground under them (a bare crown's lace kept).
 
     ``mosaic_rgb`` is the ground mosaic of what a flight under ``ground`` sees
     (:func:`~uasnav.world.procedural.meshes.flight_layout`: the condition's mosaic, or for an
     epoch the epoch rendered without another year's acquisition, see :func:`scene_mosaic`).
     """
     lay, lit = flight_layout(layout, ground, latitude_deg=latitude_deg)
-    leaf_off = ground.season in LEAF_OFF_SEASONS
     # Rendered as it is: the change or epoch is in ``lay`` already (``lit`` still seeds the lawn
     # grain as the mosaic's render did, so the two match).
-    under = render_layout(
-        _stripped(lay, leaf_off), lit, latitude_deg=latitude_deg, longitude_deg=longitude_deg
-    )
+    under = render_layout(_stripped(lay), lit, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
     out = np.array(mosaic_rgb, dtype=np.uint8, copy=True)
-    cv2.copyTo(under, covered_mask(lay, leaf_off), out)
+    cv2.copyTo(under, covered_mask(lay), out)
     return out
 
 
