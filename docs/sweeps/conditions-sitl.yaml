@@ -11,3 +11,4 @@ pairs:
 seeds: [0]
 backend: local
 workers: 1
+scenes: [flat]  # flown flat when published (missions default to 3d on procedural worlds since issue 14)

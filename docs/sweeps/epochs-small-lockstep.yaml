@@ -16,3 +16,4 @@ overrides:
   - "time_limit_s=300"
 backend: local
 workers: 2
+scenes: [flat]  # flown flat when published (missions default to 3d on procedural worlds since issue 14)

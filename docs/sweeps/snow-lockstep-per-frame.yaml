@@ -13,3 +13,4 @@ seeds: [0]
 overrides: [vision.fusion=false]
 backend: local
 workers: 2
+scenes: [flat]  # flown flat when published (missions default to 3d on procedural worlds since issue 14)

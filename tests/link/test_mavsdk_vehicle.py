@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import socket
 import time
@@ -65,7 +66,9 @@ def sim_vehicle() -> Iterator[tuple[Any, MavsdkVehicle]]:
 
 
 @pytest.mark.sitl
-def test_arm_takeoff_velocity_land_through_mavsdk(sim_vehicle: tuple[Any, MavsdkVehicle]) -> None:
+def test_arm_takeoff_velocity_land_through_mavsdk(
+    sim_vehicle: tuple[Any, MavsdkVehicle], caplog: pytest.LogCaptureFixture
+) -> None:
     sim, vehicle = sim_vehicle
     telemetry = vehicle.telemetry()
     assert telemetry.connected and not telemetry.armed
@@ -93,7 +96,13 @@ def test_arm_takeoff_velocity_land_through_mavsdk(sim_vehicle: tuple[Any, Mavsdk
     with pytest.raises(LinkError, match="COMMAND_DENIED") as info:
         vehicle.return_to_launch()
     assert info.value.result is not None and info.value.result.name == "COMMAND_DENIED"
-    vehicle.land()
+    assert vehicle.telemetry().flight_mode is FlightMode.OFFBOARD  # refused: still flying offboard
+    with caplog.at_level(logging.WARNING, logger="uasnav.link"):
+        vehicle.land()  # straight from Offboard: no Hold asked for (and refused) on the way
+    link_warnings = [
+        r for r in caplog.records if r.name.startswith("uasnav.link") and r.levelno >= logging.WARNING
+    ]
+    assert not link_warnings, caplog.text
     deadline = time.monotonic() + 120.0  # about 8 s on an idle machine
     while vehicle.telemetry().armed and time.monotonic() < deadline:
         time.sleep(0.1)

@@ -14,7 +14,7 @@ import json
 from pathlib import Path
 
 import pytest
-from mission_helpers import SMALL_MISSION, use_shared_world_cache
+from mission_helpers import SMALL_MISSION, SMALL_MISSION_ANY_SCENE, use_shared_world_cache
 
 from uasnav.errors import ConfigError
 from uasnav.missions.spec import resolve_mission
@@ -27,7 +27,8 @@ def _cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyP
 
 
 def test_the_scene_is_a_sim_key_and_refuses_warp_with_3d() -> None:
-    assert resolve_mission("residential-block").sim.scene == "flat"
+    assert resolve_mission("residential-block").sim.scene == "auto"
+    assert resolve_mission("residential-block", ["sim.scene=flat"]).sim.scene == "flat"
     assert resolve_mission("residential-block", ["sim.scene=3d"]).sim.scene == "3d"
     with pytest.raises(ConfigError, match=r"sim.renderer 'warp' draws flat ground only.*sim.scene"):
         resolve_mission("residential-block", ["sim.scene=3d", "sim.renderer=warp"])
@@ -44,6 +45,18 @@ def test_lockstep_and_sitl_simulators_get_the_scene(tmp_path: Path) -> None:
     flat = resolve_plan(resolve_mission("residential-block", SMALL_MISSION), progress=False)
     config = LockstepBackend(flat, tmp_path).sim_config()
     assert (config.scene, config.renderer) == ("flat", "warp")  # the exact fast path of flat ground
+    # The default (auto) is 3D on a procedural world, in lockstep and SITL alike ...
+    default = resolve_plan(resolve_mission("residential-block", SMALL_MISSION_ANY_SCENE), progress=False)
+    assert (LockstepBackend(default, tmp_path).sim_config().scene, default.spec.sim.scene) == ("3d", "auto")
+    assert mission_sim_config(default, stream_port=0).scene == "3d"
+    # ... and flat with the warp renderer asked for (it draws flat ground only).
+    warp = resolve_plan(
+        resolve_mission("residential-block", [*SMALL_MISSION_ANY_SCENE, "sim.renderer=warp"]), progress=False
+    )
+    assert (LockstepBackend(warp, tmp_path).sim_config().scene, mission_sim_config(warp).scene) == (
+        "flat",
+        "flat",
+    )
     spec_3d = resolve_mission("residential-block", [*SMALL_MISSION, "sim.scene=3d"])
     plan_3d = resolve_plan(spec_3d, progress=False)
     backend = LockstepBackend(plan_3d, tmp_path)
@@ -60,9 +73,10 @@ def test_lockstep_and_sitl_simulators_get_the_scene(tmp_path: Path) -> None:
 
 @pytest.mark.usefixtures("_cache")
 def test_a_lockstep_mission_over_the_3d_scene_reaches_its_goal(tmp_path: Path) -> None:
+    """The default scene of a procedural world is 3D: no sim.scene given."""
     from uasnav.missions.runner import run_mission
 
-    spec = resolve_mission("residential-block", [*SMALL_MISSION, "sim.scene=3d"])
+    spec = resolve_mission("residential-block", SMALL_MISSION_ANY_SCENE)
     result = run_mission(spec, tmp_path, mode="lockstep", progress=False)
     data = json.loads((tmp_path / "result.json").read_text())
     assert result.success, result.reason

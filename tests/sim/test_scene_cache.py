@@ -94,10 +94,15 @@ def test_flat_bakes_in_the_default_cache_are_renamed_into_place(tmp_path, monkey
 
 def test_a_world_without_3d_objects_is_flown_flat(tiny_world, tmp_path) -> None:  # type: ignore[no-untyped-def]
     imagery = types.SimpleNamespace(has_layout=False, root=tmp_path)
-    assert flown_scene(imagery, "3d") == "flat"
+    assert flown_scene(imagery, "3d") == flown_scene(imagery, "auto") == "flat"
     (tmp_path / "buildings.geojson").write_text('{"type": "FeatureCollection", "features": []}')
     assert flown_scene(imagery, "3d") == "3d"
-    assert flown_scene(tiny_world, "3d") == "3d"
-    assert flown_scene(tiny_world, "flat") == "flat"
+    # auto: 3D for a procedural world only (footprints over an orthophoto are asked for by name),
+    # and never with warp, which draws flat ground only.
+    assert flown_scene(imagery, "auto") == "flat"
+    assert flown_scene(tiny_world, "3d") == flown_scene(tiny_world, "auto") == "3d"
+    assert flown_scene(tiny_world, "auto", "warp") == flown_scene(tiny_world, "flat") == "flat"
+    with pytest.raises(SimError, match="renderer 'warp' draws flat ground only"):
+        flown_scene(tiny_world, "3d", "warp")
     with pytest.raises(SimError, match="unknown scene"):
         flown_scene(tiny_world, "2.5d")

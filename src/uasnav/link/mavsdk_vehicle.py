@@ -432,12 +432,14 @@ class MavsdkVehicle:
         self._stop_offboard(timeout_s)
         self._action_request("hold", timeout_s=timeout_s)
 
+    # Land and Return are asked for straight from Offboard, as PX4 allows: MAVSDK's offboard stop
+    # asks for Hold first, which PX4 refuses without a global position (a GPS-denied flight), so
+    # every landing logged a COMMAND_DENIED. MAVSDK stops its setpoint stream by itself once the
+    # heartbeat shows the vehicle out of Offboard.
     def land(self, *, timeout_s: float = 5.0) -> None:
-        self._stop_offboard(timeout_s)
         self._action_request("land", timeout_s=timeout_s)
 
     def return_to_launch(self, *, timeout_s: float = 5.0) -> None:
-        self._stop_offboard(timeout_s)
         self._action_request("return_to_launch", timeout_s=timeout_s)
 
     def disarm(self, *, timeout_s: float = 5.0) -> None:

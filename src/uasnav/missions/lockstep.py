@@ -36,7 +36,7 @@ class LockstepBackend(MissionBackend):
 
     def sim_config(self) -> SimConfig:
         spec, start = self.plan.spec, self.plan.start
-        scene = flown_scene(self.plan.world, spec.sim.scene)
+        scene = flown_scene(self.plan.world, spec.sim.scene, spec.sim.renderer)
         renderer = spec.sim.renderer
         if renderer == "auto":
             # Lockstep frames are rendered on demand and nobody watches them: for flat ground the

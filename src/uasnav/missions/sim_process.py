@@ -84,7 +84,7 @@ def mission_sim_config(
         speed_factor=spec.sim.speed_factor if speed_factor is None else speed_factor,
         gps=spec.sim.gps,
         renderer=spec.sim.renderer,
-        scene=flown_scene(plan.world, spec.sim.scene),
+        scene=flown_scene(plan.world, spec.sim.scene, spec.sim.renderer),
         stream_port=stream_port,
         stream_host=bind_host,
         mavlink=MavlinkConfig(

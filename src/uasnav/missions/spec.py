@@ -131,10 +131,12 @@ class SimSpec(FrozenModel):
     renderer: Literal["auto", "egl", "tiny", "warp"] = "auto"
     # What the camera sees (docs/camera.md, "The 3D scene"): "3d" draws houses, trees and cars
     # as geometry (parallax, occlusion, walls), "flat" the orthophoto on the ground plane. A world
-    # without 3D objects (imagery without buildings.geojson) is flown flat whatever this says.
-    scene: Literal["flat", "3d"] = Field(
-        default="flat",
-        description="flat: the ground mosaic; 3d: houses, trees and cars as geometry (not with renderer warp)",
+    # without 3D objects (imagery without buildings.geojson) is flown flat whatever this says;
+    # "auto" is 3d for a procedural world and flat otherwise (sim.world_scene.flown_scene).
+    scene: Literal["auto", "flat", "3d"] = Field(
+        default="auto",
+        description="flat: the ground mosaic; 3d: houses, trees and cars as geometry (not with renderer "
+        "warp); auto: 3d for a procedural world (unless renderer warp), flat for imagery",
     )
     camera_rate_hz: float | None = Field(
         default=None,

@@ -68,9 +68,10 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     parser.add_argument(
         "--scene",
-        choices=("flat", "3d"),
-        default="flat",
-        help="flat: the ground mosaic; 3d: houses, trees and cars as geometry (egl/tiny; warp draws flat only)",
+        choices=("auto", "flat", "3d"),
+        default="auto",
+        help="flat: the ground mosaic; 3d: houses, trees and cars as geometry (egl/tiny; warp draws flat "
+        "only); auto: 3d for a procedural world unless --renderer warp, flat for imagery",
     )
     parser.add_argument("--airframe", default="x500", help="airframe preset (x500, cf2x)")
     parser.add_argument(
@@ -319,6 +320,7 @@ def _serve(
             f"uasnav sim: {config.airframe} at home {lat:.6f}, {lon:.6f}, {alt:.1f} m AMSL"
             f"; gps {'on' if config.gps else 'off'}; speed x{config.speed_factor:g}"
             f"; renderer {sim.scene.renderer if sim.camera is not None else 'none'}"
+            + (f"; scene {sim.prepared_scene.kind}" if sim.prepared_scene is not None else "")
         )
         urls = sim.urls()
         for name, url in urls.items():

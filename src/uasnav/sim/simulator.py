@@ -73,8 +73,10 @@ class SimConfig(FrozenModel):
     speed_factor: float = Field(default=1.0, gt=0.0, description="real-time factor of run(); inf = unpaced")
     gps: bool = True
     renderer: RendererChoice = "auto"
-    scene: Literal["flat", "3d"] = Field(
-        default="flat", description="flat: the ground mosaic; 3d: houses, trees and cars as geometry"
+    scene: Literal["auto", "flat", "3d"] = Field(
+        default="auto",
+        description="flat: the ground mosaic; 3d: houses, trees and cars as geometry; auto: 3d for a "
+        "procedural world unless the renderer is warp, else flat (uasnav.sim.world_scene.flown_scene)",
     )
     camera: bool = True
     camera_rate_hz: float = Field(

@@ -57,8 +57,13 @@ logger = logging.getLogger(__name__)
 
 SceneKind = Literal["flat", "3d"]
 SCENES: tuple[str, ...] = get_args(SceneKind)
+#: What a config may ask for: a scene, or ``auto`` (:func:`flown_scene`).
+SceneChoice = Literal["auto", "flat", "3d"]
+SCENE_CHOICES: tuple[str, ...] = get_args(SceneChoice)
 #: Bumped whenever the same world and condition bake a different 3D scene.
-SCENE3D_VERSION = 3  # 2: epochs are their own layout in 3D (meshes.flight_layout); 3: bare crowns keep their lace
+SCENE3D_VERSION = (
+    3  # 2: epochs are their own layout in 3D (meshes.flight_layout); 3: bare crowns keep their lace
+)
 
 
 @dataclass(frozen=True)
@@ -88,9 +93,9 @@ class PreparedScene:
 
 
 def check_scene(scene: str, renderer: str) -> None:
-    """Refuse an unknown scene kind, and ``warp`` with a 3D scene (it ignores 3D geometry)."""
-    if scene not in SCENES:
-        raise SimError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
+    """Refuse an unknown scene choice, and ``warp`` with a 3D scene (it ignores 3D geometry)."""
+    if scene not in SCENE_CHOICES:
+        raise SimError(f"unknown scene {scene!r}; choose one of {', '.join(SCENE_CHOICES)}")
     if scene == "3d" and renderer == "warp":
         raise SimError(
             "renderer 'warp' draws flat ground only (the exact ground homography) and ignores 3D geometry; "
@@ -109,7 +114,7 @@ def prepare_scene(
     world: Any,
     condition: Any = None,
     *,
-    scene: SceneKind | str = "flat",
+    scene: SceneChoice | str = "flat",
     renderer: str = "egl",
     mesh_options: Any = None,
     cache_root: str | Path | None = None,
@@ -119,6 +124,8 @@ def prepare_scene(
     ``renderer`` is the resolved renderer of the scene the result will be loaded into.
     """
     check_scene(scene, renderer)
+    if scene == "auto":
+        scene = flown_scene(world, scene, renderer)
     if scene == "3d":
         source = scene_source(world)
         if source is None:
@@ -146,14 +153,19 @@ def scene_source(world: Any) -> str | None:
     return None
 
 
-def flown_scene(world: Any, scene: SceneKind | str) -> SceneKind:
+def flown_scene(world: Any, scene: SceneChoice | str, renderer: str = "auto") -> SceneKind:
     """The scene a camera over ``world`` really draws: ``"3d"`` only where the world has 3D objects.
 
     An imagery world without ``buildings.geojson`` has nothing to extrude, so a 3D request is
-    flown flat (and can then use the exact ``warp`` renderer).
+    flown flat (and can then use the exact ``warp`` renderer). ``auto`` (the default of missions
+    and ``uasnav sim``) is 3D for a procedural world, whose layout gives every house, tree and
+    car, and flat otherwise: an imagery world's footprints are extruded over an orthophoto that
+    still shows their roofs, a coarser model that is flown only when asked for (``3d``). With the
+    ``warp`` renderer, which draws flat ground only, ``auto`` is flat.
     """
-    if scene not in SCENES:
-        raise SimError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
+    check_scene(scene, renderer)
+    if scene == "auto":
+        return "3d" if renderer != "warp" and scene_source(world) == "layout" else "flat"
     return "3d" if scene == "3d" and scene_source(world) is not None else "flat"
 
 
@@ -503,7 +515,9 @@ def render_views(
 __all__ = [
     "SCENE3D_VERSION",
     "SCENES",
+    "SCENE_CHOICES",
     "PreparedScene",
+    "SceneChoice",
     "SceneFrames",
     "SceneKind",
     "SceneRenderer",
