@@ -255,3 +255,52 @@ def test_fewer_inliers_suffice_when_heading_and_scale_are_both_known(
     assert decided is not None and decided.landmark_id == "r1c1"
     # Without both priors the relaxed threshold does not apply.
     assert relaxed_recognizer.decide(results, heading_ned_rad=0.0)[0] is None
+
+
+def _dense_result(landmark_id: str, offset_east_m: float, offset_north_m: float, score: float):  # type: ignore[no-untyped-def]
+    from uasnav.vision.records import MatchResult
+
+    return MatchResult(
+        landmark_id=landmark_id,
+        num_matches=0,
+        num_inliers=0,
+        inlier_ratio=0.0,
+        tile_from_live=np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+        live_center_in_tile_px=(0.0, 0.0),
+        offset_east_m=offset_east_m,
+        offset_north_m=offset_north_m,
+        heading_ned_rad=0.0,
+        scale=1.0,
+        confidence=0.5,
+        score=score,
+    )
+
+
+def test_answer_from_support_names_the_cell_the_strong_fixes_place_the_vehicle_in(
+    small_world: SmallWorld,
+) -> None:
+    """Over r1c1 (0.5 m E, 0.2 m N), only the neighbours' tiles clear the peak ratio (the 3D snow
+    case: the landmark's own roofs lean out of its tile); r1c1's own fix agrees but is weak."""
+    results = [
+        _dense_result("r1c2", 0.5 - 40.0, 0.2, 1.7),  # strong, 39.5 m from its own centre
+        _dense_result("r1c0", 0.5 + 40.0, 0.2, 1.6),
+        _dense_result("r1c1", 0.6, 0.1, 1.3),  # agrees within the consistency tolerance
+        _dense_result("r0c1", 0.5, 0.2 - 30.0, 1.1),
+    ]
+    config = PRESETS["dense"].replaced(dense_fallback=False)
+    assert config.answer_from_support, "on in the default preset"
+    plain = _recognizer(small_world, config.replaced(answer_from_support=False))
+    recognition, reason = plain.decide(results)
+    assert recognition is None and "not over a candidate" in reason
+    answering = _recognizer(small_world, config.replaced(answer_from_support=True))
+    recognition, reason = answering.decide(results)
+    assert recognition is not None, reason
+    assert recognition.landmark_id == "r1c1"
+    assert (recognition.best.offset_east_m, recognition.best.offset_north_m) == (0.6, 0.1)
+    # The cell's own fix disagreeing (8 m off) is a rival, not support: nothing is answered.
+    disagreeing = [*results[:2], _dense_result("r1c1", 8.6, 0.1, 1.3), results[3]]
+    recognition, reason = answering.decide(disagreeing)
+    assert recognition is None and "not over a candidate" in reason
+    # ... nor when the vehicle's cell is not among the candidates (the strong fixes still agree).
+    recognition, reason = answering.decide([results[0], results[1], results[3]])
+    assert recognition is None and "not over a candidate" in reason

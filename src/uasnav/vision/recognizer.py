@@ -161,6 +161,12 @@ class RecognizerConfig(FrozenModel):
     cell_half_extent_m: tuple[float, float] | None = Field(
         default=None, description="(east, north) half cell size: the vehicle must be this close to the answer"
     )
+    answer_from_support: bool = Field(
+        default=False,
+        description="with cell_half_extent_m: when the strong fixes are all of neighbours' tiles, answer the "
+        "supporting candidate whose cell holds the vehicle (its own tile weaker) instead of refusing "
+        "(on in the dense preset, where it was measured)",
+    )
     stretch_contrast_to: float | None = Field(
         default=None,
         gt=0.0,
@@ -238,8 +244,10 @@ PRESETS: dict[str, RecognizerConfig] = {
     ),
     # Dense correlation of gradient-orientation fields with the compass and altimeter priors
     # (uasnav.vision.dense); without both priors, or when the dense evidence decides nothing, the
-    # `sift` preset's features (docs/vision-benchmark.md, "Why dense is the default").
-    "dense": _SIFT.replaced(method="dense"),
+    # `sift` preset's features (docs/vision-benchmark.md, "Why dense is the default"). A cell
+    # whose own tile is weak is answered from its neighbours' strong, agreeing fixes (issue 14:
+    # 3D snow frames 64 -> 75 of 78; real NAIP unchanged or better, no false accept; docs/camera.md).
+    "dense": _SIFT.replaced(method="dense", answer_from_support=True),
     # The dense method alone (no features when it decides nothing): measured as `dense` in the
     # tables of docs/vision-benchmark.md made before the fallback existed.
     "dense-only": _SIFT.replaced(method="dense", dense_fallback=False),
@@ -801,7 +809,17 @@ class LandmarkRecognizer:
         strong = [r for r in support if r.evidence >= min_evidence]
         best = min(strong, key=lambda r: r.offset_m)
         half = self.config.cell_half_extent_m
-        if half is not None and (abs(best.offset_east_m) > half[0] or abs(best.offset_north_m) > half[1]):
+
+        def outside(r: MatchResult) -> bool:
+            return half is not None and (abs(r.offset_east_m) > half[0] or abs(r.offset_north_m) > half[1])
+
+        if outside(best) and self.config.answer_from_support:
+            # The strong fixes (all of neighbours' tiles) place the vehicle; the candidate whose
+            # cell holds that place agrees with them, but its own tile's peak is weaker.
+            inside = [r for r in support if not outside(r)]
+            if inside:
+                best = min(inside, key=lambda r: r.offset_m)
+        if outside(best):
             return None, (
                 f"not over a candidate: nearest verified {best.landmark_id} is {best.offset_east_m:+.1f} m east, "
                 f"{best.offset_north_m:+.1f} m north of the vehicle's position"
