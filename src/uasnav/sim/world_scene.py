@@ -60,10 +60,9 @@ SCENES: tuple[str, ...] = get_args(SceneKind)
 #: What a config may ask for: a scene, or ``auto`` (:func:`flown_scene`).
 SceneChoice = Literal["auto", "flat", "3d"]
 SCENE_CHOICES: tuple[str, ...] = get_args(SceneChoice)
-#: Bumped whenever the same world and condition bake a different 3D scene.
-SCENE3D_VERSION = (
-    3  # 2: epochs are their own layout in 3D (meshes.flight_layout); 3: bare crowns keep their lace
-)
+#: Bumped whenever the same world and condition bake a different 3D scene. 2: epochs are their
+#: own layout in 3D (meshes.flight_layout); 3: bare crowns keep their twig lace on the ground.
+SCENE3D_VERSION = 3
 
 
 @dataclass(frozen=True)
