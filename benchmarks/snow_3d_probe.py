@@ -23,43 +23,40 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
 import tempfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from vision_3d import VIEW_ALTITUDE_M, _neighbours
+VIEW_ALTITUDE_M = 60.0  # the missions' cruise altitude
 
 ROUTE_LANDMARKS = ("r6c4", "r2c7", "r6c5", "r8c1", "r7c3")
 
 
 def _patch_trees() -> None:
-    """Bare deciduous trees as trunks only (an experiment; see the module docstring)."""
+    """Bare deciduous trees as trunks only (an experiment; see the module docstring): of the
+    prisms ``meshes._add_tree`` draws for a bare tree, the first (the trunk) is kept."""
     import uasnav.world.procedural.meshes as meshes
 
-    original = meshes._add_tree
-
-    def trunk(tb: Any, tree: Any) -> None:
-        centre = np.asarray(tree.center_m, dtype=np.float64)
-        top, base = tree.height_m, tree.crown_base_m
-        radius = max(0.12, tree.radius_m * 0.035)
-        meshes._prism(
-            tb,
-            np.array([*centre, 0.0]),
-            np.array([*centre, base + 0.35 * (top - base)]),
-            radius,
-            3,
-            meshes.BARK_RGB,
-        )
+    original_tree, original_prism = meshes._add_tree, meshes._prism
 
     def patched(tb: Any, tree: Any, seed: int, leaf_off: bool) -> None:
         if not (leaf_off and tree.species in meshes.DECIDUOUS):
-            original(tb, tree, seed, leaf_off)
+            original_tree(tb, tree, seed, leaf_off)
             return
-        trunk(tb, tree)
+        drawn = 0
+
+        def first_prism_only(*args: Any, **kwargs: Any) -> None:
+            nonlocal drawn
+            if drawn == 0:
+                original_prism(*args, **kwargs)
+            drawn += 1
+
+        meshes._prism = first_prism_only
+        try:
+            original_tree(tb, tree, seed, leaf_off)
+        finally:
+            meshes._prism = original_prism
 
     meshes._add_tree = patched
 
@@ -97,7 +94,6 @@ def main() -> int:
     ids = set(ROUTE_LANDMARKS) | {interior[int(i)].id for i in rng.choice(len(interior), 10, replace=False)}
     chosen = [lm for lm in grid.landmarks if lm.id in ids]
     offsets = [(float(rng.uniform(-8, 8)), float(rng.uniform(-6, 6))) for _ in range(6)]
-    by_id = {lm.id: lm for lm in grid.landmarks}
     correct = total = wrong = 0
     per_landmark: dict[str, int] = {}
     ratios: list[float] = []
@@ -113,13 +109,16 @@ def main() -> int:
             for de, dn in offsets:
                 frame = views.view(lm.center_east_m + de, lm.center_north_m + dn, altitude_m=VIEW_ALTITUDE_M)
                 evaluation = recognizer.evaluate(
-                    frame, _neighbours(grid, lm), heading_ned_rad=0.0, gsd_m=gsd_m
+                    frame,
+                    [lm.id, *(other.id for other in grid.neighbours(lm).values())],
+                    heading_ned_rad=0.0,
+                    gsd_m=gsd_m,
                 )
                 total += 1
                 for match in evaluation.results:
                     if not math.isfinite(match.score):
                         continue
-                    centre = by_id[match.landmark_id]
+                    centre = grid.landmark(match.landmark_id)
                     error_m = math.hypot(
                         centre.center_east_m + match.offset_east_m - lm.center_east_m - de,
                         centre.center_north_m + match.offset_north_m - lm.center_north_m - dn,

@@ -155,7 +155,7 @@ def issue12_variants() -> dict[str, RecognizerConfig]:
     out["dense c96"] = dense.replaced(dense=base.replaced(coarse_width_px=96))
     # Issue 14: answer the supporting candidate whose cell holds the vehicle when only neighbours'
     # tiles are strong (the 3D snow frames: roofs lean, the landmark's own peak weakens).
-    out["dense support"] = dense.replaced(answer_from_support=True)
+    # (`dense` itself has it on; this is dense before.)
     out["dense no-support"] = dense.replaced(answer_from_support=False)
     return out
 

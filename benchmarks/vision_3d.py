@@ -28,13 +28,9 @@ import numpy as np
 VIEW_ALTITUDE_M = 60.0  # the missions' cruise altitude
 
 
-def _neighbours(grid: Any, landmark: Any) -> list[str]:
-    ids = [landmark.id]
-    for d_row, d_col in ((-1, 0), (1, 0), (0, -1), (0, 1)):
-        row, col = landmark.row + d_row, landmark.col + d_col
-        if grid.contains(row, col):
-            ids.append(grid.landmark(row * grid.cols + col).id)
-    return ids
+def candidates(grid: Any, landmark: Any) -> list[str]:
+    """The landmark and its 4 neighbours, as the navigator asks over a landmark."""
+    return [landmark.id, *(other.id for other in grid.neighbours(landmark).values())]
 
 
 def main() -> int:
@@ -98,7 +94,7 @@ def main() -> int:
                     t0 = time.perf_counter()
                     result = recognizer.recognise(
                         frame,
-                        _neighbours(grid, lm),
+                        candidates(grid, lm),
                         heading_ned_rad=0.0,
                         gsd_m=gsd_m if args.altimeter else None,
                     )
