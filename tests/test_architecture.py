@@ -175,3 +175,58 @@ def test_long_modules_are_explained_in_the_architecture_doc() -> None:
         f"modules over {MAX_MODULE_LINES} lines without a line in docs/architecture.md saying why "
         f"(name them as `src/uasnav/...`): {unexplained}"
     )
+
+
+def _import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected groups of more than one module (Tarjan's algorithm, iteratively)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    cycles: list[list[str]] = []
+    for root in sorted(graph):
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        on_stack.add(root)
+        while work:
+            node, children = work[-1]
+            child = next(children, None)
+            if child is not None:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    on_stack.add(child)
+                    work.append((child, iter(sorted(graph[child]))))
+                elif child in on_stack:
+                    low[node] = min(low[node], index[child])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[node])
+            if low[node] == index[node]:
+                group = []
+                while True:
+                    member = stack.pop()
+                    on_stack.discard(member)
+                    group.append(member)
+                    if member == node:
+                        break
+                if len(group) > 1:
+                    cycles.append(sorted(group))
+    return cycles
+
+
+def test_no_import_circles() -> None:
+    """Two modules that import each other (at any depth) are one concept split badly: a shared
+    record module, or the function moved down, breaks the circle (issue 18: ``missions/sweep`` <->
+    ``missions/sweep_exec`` through ``SweepJob``, now in ``missions/sweep_job``)."""
+    modules = _modules()
+    graph = {
+        name: {dep for dep in imports if dep in modules and dep != name} for name, imports in modules.items()
+    }
+    # world/procedural/epochs <-> render is being broken by the procedural rewrite (issue 19).
+    cycles = [c for c in _import_cycles(graph) if not all(m.startswith("uasnav.world.procedural") for m in c)]
+    assert cycles == [], f"import circles: {cycles}"

@@ -285,10 +285,13 @@ def test_installed_command_refuses_hostile_files_quickly(kind: str, tmp_path: Pa
 
 @pytest.fixture
 def earlier_run(tmp_path: Path) -> Path:
+    from uasnav.missions.results_folder import write_run_marker
+
     folder = tmp_path / "earlier"
     folder.mkdir()
     (folder / "result.json").write_text("{}")
     (folder / "camera.mp4").write_bytes(b"old")
+    write_run_marker(folder, finished=True)
     return folder
 
 

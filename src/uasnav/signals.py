@@ -1,7 +1,12 @@
-"""Signals are part of the interface: SIGINT and SIGTERM end a run the same way, and no child
-process outlives or ignores them.
+"""Signals are part of the interface: SIGINT, SIGTERM and SIGHUP end a run the same way, and no
+child process outlives or ignores them.
 
-* :func:`stop_on_signals`: both signals set one stop event that a long-running command polls (the
+SIGHUP (the terminal was closed, or an ssh session dropped) is a stop like SIGTERM: its default
+action would kill a mission at once, without its ``result.json``, with an unfinalised
+``camera.mp4`` and no ``ground_truth.csv``. This module is the one place that says which signals
+stop a command (:data:`STOP_SIGNALS`).
+
+* :func:`stop_on_signals`: each of them sets one stop event that a long-running command polls (the
   simulator loop, the navigator's operator stop), so that results are written and children ended
   by the code that owns them, not by an exception at an arbitrary line. While the command is
   still starting up (building a world on first use, say) it may ask for the signal to unwind at
@@ -41,11 +46,12 @@ from typing import Any
 
 logger = logging.getLogger(__name__)
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: the signals that stop a long-running command (the first one received is the one reported)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 class SignalInterrupt(KeyboardInterrupt):
-    """SIGINT or SIGTERM received while a command was starting; unwinds like Ctrl-C."""
+    """A stop signal (SIGINT, SIGTERM, SIGHUP) received while a command was starting; unwinds like Ctrl-C."""
 
     def __init__(self, signum: int) -> None:
         super().__init__(signal.Signals(signum).name)
@@ -122,7 +128,7 @@ _PR_SET_PDEATHSIG = 1
 
 @contextlib.contextmanager
 def signals_blocked() -> Iterator[None]:
-    """Block SIGINT and SIGTERM in this thread meanwhile (pending ones arrive on exit).
+    """Block the stop signals in this thread meanwhile (pending ones arrive on exit).
 
     Threads started meanwhile (e.g. a pool's handler threads) keep them blocked for good, which
     is harmless: Python runs signal handlers on the main thread only.
@@ -175,7 +181,9 @@ def watch_parent(parent_pid: int, stop: StopEvent, *, interval_s: float = 0.5) -
 def init_worker(parent_pid: int) -> None:
     """First thing in a forked worker (a ``Pool`` initializer): see the module docstring."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # A hang-up, like Ctrl-C, reaches the whole process group: the parent decides.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     die_with_parent(parent_pid)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 

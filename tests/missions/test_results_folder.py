@@ -1,25 +1,42 @@
-"""``--out`` never mixes a new run with an earlier one (issue 11, #6): refuse, or swap in with --force."""
+"""``--out`` never mixes a new run with an earlier one (issue 11, #6), and ``--force`` replaces only a
+folder uasnav wrote (issue 18, #1): refuse, or swap in; every user file intact."""
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import pytest
 
 from uasnav.errors import ConfigError
-from uasnav.missions.results_folder import results_folder
+from uasnav.missions.results_folder import RUN_MARKER, results_folder, write_run_marker
 
 
 def _earlier(folder: Path) -> Path:
+    """A finished run's folder as a run leaves it: its files, and its marker recording them."""
     folder.mkdir()
     for name in ("result.json", "camera.mp4", "ground_truth.csv", "navigation.json", "trajectory.png"):
         (folder / name).write_text(f"old {name}")
+    (folder / "sim").mkdir()
+    (folder / "sim" / "flight.tlog").write_text("old tlog")
+    write_run_marker(folder, finished=True)
     return folder
 
 
-def test_a_new_or_empty_folder_is_used_as_it_is(tmp_path: Path) -> None:
+def checksums(folder: Path) -> dict[str, str]:
+    """Every file under ``folder`` (relative path -> sha256)."""
+    return {
+        p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_a_new_or_empty_folder_is_used_as_it_is_and_marked(tmp_path: Path) -> None:
     with results_folder(tmp_path / "new") as out:
         assert out == tmp_path / "new"
+        (out / "result.json").write_text("new")
+    assert sorted(p.name for p in out.iterdir()) == [RUN_MARKER, "result.json"]
     (tmp_path / "empty").mkdir()
     with results_folder(tmp_path / "empty") as out:
         assert out == tmp_path / "empty"
@@ -39,9 +56,12 @@ def test_force_swaps_the_new_run_in_once_it_is_written(tmp_path: Path) -> None:
         assert (folder / "camera.mp4").exists(), "the earlier run stays until the new one is written"
         (out / "result.json").write_text("new")
         (out / "navigation.json").write_text("new")
-    assert sorted(p.name for p in folder.iterdir()) == ["navigation.json", "result.json"]
+    assert sorted(p.name for p in folder.iterdir()) == [RUN_MARKER, "navigation.json", "result.json"]
     assert (folder / "result.json").read_text() == "new"
     assert [p.name for p in tmp_path.iterdir()] == ["run"], "no staging folder left"
+    with results_folder(folder, force=True) as out:  # the new run is the tool's own in turn
+        (out / "result.json").write_text("newer")
+    assert (folder / "result.json").read_text() == "newer"
 
 
 def test_a_forced_run_that_wrote_nothing_leaves_the_earlier_one(tmp_path: Path) -> None:
@@ -56,6 +76,59 @@ def test_a_folder_of_other_files_is_refused_even_with_force(tmp_path: Path) -> N
     folder = tmp_path / "mine"
     folder.mkdir()
     (folder / "thesis.tex").write_text("precious")
-    with pytest.raises(ConfigError, match="holds other files"), results_folder(folder, force=True):
+    with (
+        pytest.raises(ConfigError, match=r"not a uasnav run's \(thesis.tex\)"),
+        results_folder(folder, force=True),
+    ):
         pytest.fail("must not be entered")
     assert (folder / "thesis.tex").read_text() == "precious"
+
+
+def test_a_users_project_with_a_mission_file_is_never_taken_for_a_run(tmp_path: Path) -> None:
+    """Issue 18 #1: ``mission.yaml``, ``precious.txt`` and ``src/main.py`` survive ``--force``."""
+    project = tmp_path / "P"
+    (project / "src").mkdir(parents=True)
+    (project / "mission.yaml").write_text("name: mine\n")
+    (project / "precious.txt").write_text("x\n")
+    (project / "src" / "main.py").write_text("y\n")
+    before = checksums(project)
+    for force in (False, True):
+        with pytest.raises(ConfigError) as refused, results_folder(project, force=force):
+            pytest.fail("must not be entered")
+        line = str(refused.value)
+        assert "not a uasnav run's" in line and "--force" not in line, "no hint that leads to deleting them"
+        for name in ("mission.yaml", "precious.txt", "src/main.py"):
+            assert name in line, f"the refusal names {name}"
+    assert checksums(project) == before
+
+
+def test_force_refuses_a_run_folder_holding_a_users_file_and_names_it(tmp_path: Path) -> None:
+    folder = _earlier(tmp_path / "run")
+    (folder / "notes.md").write_text("my notes on this run")
+    (folder / "sim" / "analysis.ipynb").write_text("{}")
+    before = checksums(folder)
+    with pytest.raises(ConfigError) as refused, results_folder(folder, force=True):
+        pytest.fail("must not be entered")
+    assert "notes.md" in str(refused.value) and "sim/analysis.ipynb" in str(refused.value)
+    assert checksums(folder) == before
+
+
+def test_an_unfinished_run_is_replaced_only_if_it_holds_run_files(tmp_path: Path) -> None:
+    """A run killed before it recorded its files: the names a run writes are its own, nothing else."""
+    folder = tmp_path / "killed"
+    folder.mkdir()
+    write_run_marker(folder, finished=False)
+    (folder / "mission.yaml").write_text("spec")
+    (folder / "sim").mkdir()
+    (folder / "sim" / "ground_truth.csv").write_text("t,e,n,u\n")
+    with results_folder(folder, force=True) as out:
+        (out / "result.json").write_text("new")
+    assert sorted(p.name for p in folder.iterdir()) == [RUN_MARKER, "result.json"]
+    killed = tmp_path / "killed-with-mine"
+    killed.mkdir()
+    write_run_marker(killed, finished=False)
+    (killed / "result.json").write_text("old")
+    (killed / "mine.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="mine.txt"), results_folder(killed, force=True):
+        pytest.fail("must not be entered")
+    assert (killed / "mine.txt").read_text() == "mine"

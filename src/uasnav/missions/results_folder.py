@@ -1,15 +1,22 @@
-"""Where a run's results go (``--out``): checked before anything starts, never mixed with an earlier run.
+"""Where a run's results go (``--out``): checked before anything starts, never mixed with an earlier run,
+never replacing a file uasnav did not write.
 
 * :func:`check_out_path`: ``--out`` must name a folder that can be written: not a file, not under
   ``/proc``, ``/sys`` or ``/dev``, with a creatable parent. A :class:`~uasnav.errors.ConfigError`
   (one line, exit 2) otherwise.
-* :func:`results_folder` is where a run writes. A new or empty folder is used as it is. A folder
-  holding an earlier run (its ``result.json`` or ``mission.yaml``) is refused, unless ``force``:
-  then the new run is written into a fresh hidden sibling folder and swapped in when it is
-  written (two renames), so that its files never sit beside the old run's (issue 11: a failed
-  run's ``result.json`` next to the old ``camera.mp4`` and ``ground_truth.csv``), and a run
-  killed before it finished leaves the earlier one as it was. A folder holding anything else
-  is refused even with ``force``: replacing it would delete files that are not a run's.
+* :func:`results_folder` is where a run writes. It holds the folder's lock meanwhile
+  (``run_lock.py``, the sweep's run-folder lock): a second run into the same ``--out`` while the
+  first one runs is refused, naming the process. A new or empty folder is used as it is.
+* **Which folders are the tool's.** A run marks its folder with :data:`RUN_MARKER`
+  (``.uasnav-run``, JSON: the schema, the uasnav version, and, once the run has finished, the
+  list of the files it wrote). Only a marked folder is an earlier run. ``--force`` replaces an
+  earlier run, and only when every file in it is one the run recorded (a run that never
+  finished, e.g. a ``kill -9``, recorded none: then only the names a run writes count as its
+  own); anything else is refused, and the refusal names the files that are not the run's (a
+  user's ``mission.yaml``, notes, sources). The new run is written into a fresh hidden sibling
+  folder and swapped in when it is written (two renames), so that its files never sit beside
+  the old run's (issue 11), and a run killed before it finished leaves the earlier one as it
+  was. The old run's files are then deleted by name; a file that appeared meanwhile is kept.
 
 The choice (refuse, or swap in atomically with ``--force``) is documented in docs/missions.md.
 """
@@ -17,18 +24,46 @@ The choice (refuse, or swap in atomically with ``--force``) is documented in doc
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import os
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
+from uasnav import __version__
 from uasnav.errors import ConfigError
+from uasnav.missions.run_lock import MARKER_NAME, run_lock
 
 _log = logging.getLogger(__name__)
 
-#: files whose presence marks a folder as holding a run's results
-RUN_MARKERS = ("result.json", "mission.yaml")
+#: the marker a run writes into its folder: what makes a folder an earlier run that --force may replace
+RUN_MARKER = ".uasnav-run"
+RUN_MARKER_SCHEMA = 1
+#: the names a run writes at the top of its folder (how an unfinished run's files are known)
+RUN_PRODUCTS = frozenset(
+    {
+        RUN_MARKER,
+        RUN_MARKER + ".tmp",
+        MARKER_NAME,
+        "result.json",
+        "result.json.tmp",
+        "mission.yaml",
+        "navigation.json",
+        "trajectory.png",
+        "camera.mp4",
+        "ground_truth.csv",
+        "telemetry.tlog",
+        "sim.log",
+        "sim_config.json",
+        "fly.json",
+    }
+)
+#: folders a run writes whole (the simulator's own logs)
+RUN_PRODUCT_FOLDERS = ("sim",)
+#: at most this many foreign files are named in a refusal
+_NAMED_AT_MOST = 8
 #: pseudo file systems no result belongs in
 SYSTEM_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
 
@@ -52,48 +87,163 @@ def check_out_path(path: str | Path, *, option: str = "--out") -> Path:
     return out
 
 
+def read_run_marker(folder: Path) -> dict[str, Any] | None:
+    """The folder's :data:`RUN_MARKER` (a mapping), or None when it has none that uasnav wrote."""
+    try:
+        data = json.loads((folder / RUN_MARKER).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    if not isinstance(data, dict) or data.get("written_by") != "uasnav":
+        return None
+    files = data.get("files")
+    if files is not None and not (isinstance(files, list) and all(isinstance(f, str) for f in files)):
+        return None
+    return data
+
+
 def holds_run(folder: Path) -> bool:
-    """Whether ``folder`` holds the results of an earlier run."""
-    return any((folder / name).exists() for name in RUN_MARKERS)
+    """Whether ``folder`` holds an earlier run (a folder uasnav marked as its own)."""
+    return read_run_marker(folder) is not None
+
+
+def _files_under(folder: Path) -> list[str]:
+    """Every file (and link) under ``folder``, relative, sorted; the lock marker left out."""
+    found = []
+    for root, dirs, files in os.walk(folder):
+        base = Path(root).relative_to(folder)
+        for name in files + [d for d in dirs if (Path(root) / d).is_symlink()]:
+            rel = (base / name).as_posix()
+            if rel != MARKER_NAME:
+                found.append(rel)
+    return sorted(found)
+
+
+def write_run_marker(folder: Path, *, finished: bool) -> None:
+    """Mark ``folder`` as a run's (atomically); ``finished`` records every file in it as the run's."""
+    data = {
+        "schema_version": RUN_MARKER_SCHEMA,
+        "written_by": "uasnav",
+        "uasnav_version": __version__,
+        "files": [f for f in _files_under(folder) if f not in (RUN_MARKER, RUN_MARKER + ".tmp")]
+        if finished
+        else None,
+    }
+    tmp = folder / (RUN_MARKER + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
+    tmp.replace(folder / RUN_MARKER)
+
+
+def foreign_files(folder: Path) -> list[str]:
+    """The files under ``folder`` that no run recorded as its own (all of them in an unmarked folder)."""
+    marker = read_run_marker(folder)
+    files = _files_under(folder)
+    if marker is None:
+        return files
+    recorded = marker["files"]
+    if recorded is not None:
+        own = {*recorded, RUN_MARKER}
+        return [f for f in files if f not in own]
+    # An unfinished run (killed before it could record its files): only the names runs write.
+    return [f for f in files if f not in RUN_PRODUCTS and f.split("/", 1)[0] not in RUN_PRODUCT_FOLDERS]
+
+
+def _named(files: list[str]) -> str:
+    shown = ", ".join(files[:_NAMED_AT_MOST])
+    more = len(files) - _NAMED_AT_MOST
+    return shown + (f" and {more} more" if more > 0 else "")
 
 
 @contextlib.contextmanager
 def results_folder(path: str | Path, *, force: bool = False, option: str = "--out") -> Iterator[Path]:
     """The folder a run writes into (module docstring); an earlier run is replaced only once this one is written."""
     out = check_out_path(path, option=option)
-    if out.is_dir() and any(out.iterdir()):
+    shown = f"{option} {str(path)!r}"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(f"{shown}: cannot create the folder ({error.strerror or error})") from None
+    with run_lock(out) as holder:
+        if holder is not None:
+            raise ConfigError(
+                f"{shown} is being written by another run (process {holder.pid} on {holder.host}, "
+                f"started {holder.started_utc or 'earlier'}); wait for it to finish, or choose another folder"
+            )
+        files = _files_under(out)
+        if not files:
+            write_run_marker(out, finished=False)
+            try:
+                yield out
+            finally:
+                _finish_marker(out)
+            return
+        foreign = foreign_files(out)
         if not holds_run(out):
             raise ConfigError(
-                f"{option} {str(path)!r} is a folder that holds other files, not a run's results; "
-                "give a new or empty folder"
+                f"{shown} holds files that are not a uasnav run's ({_named(foreign)}); give a new or empty folder"
+            )
+        if foreign:
+            raise ConfigError(
+                f"{shown} holds an earlier run and files that are not its own ({_named(foreign)}); "
+                "--force never deletes them: move them away, or choose another folder"
             )
         if not force:
+            names = [n for n in ("result.json", "mission.yaml") if n in files] or files[:1]
             raise ConfigError(
-                f"{option} {str(path)!r} holds an earlier run ({', '.join(n for n in RUN_MARKERS if (out / n).exists())}); "
-                "choose another folder, or pass --force to replace it once the new run is written"
+                f"{shown} holds an earlier run ({', '.join(names)}); choose another folder, "
+                "or pass --force to replace it once the new run is written"
             )
         yield from _swapped_in(out)
-        return
-    yield out  # new or empty: the run creates it
+
+
+def _finish_marker(folder: Path) -> None:
+    try:
+        write_run_marker(folder, finished=True)
+    except OSError as error:  # a full disk: the run reports its unwritten products itself
+        _log.warning("could not record the run's files in %s: %s", folder / RUN_MARKER, error)
 
 
 def _swapped_in(out: Path) -> Iterator[Path]:
     """Write into a fresh sibling folder; replace ``out`` with it at the end (also after an error)."""
     staging = out.parent / f".{out.name}.new-{os.getpid()}"
-    shutil.rmtree(staging, ignore_errors=True)
+    if staging.exists() and read_run_marker(staging) is not None:
+        shutil.rmtree(staging, ignore_errors=True)  # this pid's own leftover staging folder
     staging.mkdir()
+    write_run_marker(staging, finished=False)
     try:
         yield staging
     finally:
-        if holds_run(staging):
+        _finish_marker(staging)
+        if (staging / "result.json").exists() or (staging / "mission.yaml").exists():
             old = out.parent / f".{out.name}.old-{os.getpid()}"
-            shutil.rmtree(old, ignore_errors=True)
             os.rename(out, old)
             os.rename(staging, out)
-            shutil.rmtree(old, ignore_errors=True)
+            _remove_run(old)
             _log.info("replaced the earlier run in %s", out)
         else:  # the new run wrote nothing: the earlier one stays
-            shutil.rmtree(staging, ignore_errors=True)
+            _remove_run(staging)
 
 
-__all__ = ["RUN_MARKERS", "check_out_path", "holds_run", "results_folder"]
+def _remove_run(folder: Path) -> None:
+    """Delete a run folder's own files by name (then its empty folders); anything else is kept."""
+    marker = read_run_marker(folder)
+    own = set(_files_under(folder)) - set(foreign_files(folder)) if marker is not None else set()
+    for rel in sorted(own | {MARKER_NAME}):
+        with contextlib.suppress(FileNotFoundError, IsADirectoryError):
+            (folder / rel).unlink()
+    for root, _dirs, _files in sorted(os.walk(folder, topdown=False), key=lambda t: -len(t[0])):
+        with contextlib.suppress(OSError):
+            os.rmdir(root)  # only when empty
+    if folder.exists():
+        _log.warning("kept %s: it holds files that are not the run's", folder)
+
+
+__all__ = [
+    "RUN_MARKER",
+    "RUN_PRODUCTS",
+    "check_out_path",
+    "foreign_files",
+    "holds_run",
+    "read_run_marker",
+    "results_folder",
+    "write_run_marker",
+]

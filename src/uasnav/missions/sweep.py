@@ -58,6 +58,7 @@ from uasnav.missions.sweep_exec import (
     run_in_process,
     run_on_ray,
 )
+from uasnav.missions.sweep_job import SweepJob
 from uasnav.perturbation import (
     CONDITIONS,
     MAX_EPOCH_YEARS,
@@ -162,36 +163,6 @@ class SweepSpec(FrozenModel):
             if isinstance(self.conditions, ConditionProduct)
             else list(self.conditions)
         )
-
-
-@dataclass(frozen=True)
-class SweepJob:
-    """One run of a sweep; ``job_id`` names its folder and its CSV row."""
-
-    mission: str
-    mode: str
-    condition: str
-    start: str | None
-    goal: str | None
-    seed: int
-    overrides: tuple[str, ...]
-    #: ``sim.scene`` of this run; None: the mission's own (and no part of the job id)
-    scene: str | None = None
-
-    @property
-    def job_id(self) -> str:
-        pair = "mission-pair" if self.start is None else f"{self.start}-{self.goal}"
-        scene = "" if self.scene is None else f"__{self.scene}"
-        return f"{self.condition}__{pair}__s{self.seed}{scene}"
-
-    def mission_overrides(self) -> list[str]:
-        """The ``--set`` overrides that turn the base mission into this job."""
-        result = [*self.overrides, f"condition={self.condition}", f"seed={self.seed}"]
-        if self.start is not None:
-            result += [f"start={self.start}", f"goal={self.goal}"]
-        if self.scene is not None:
-            result.append(f"sim.scene={self.scene}")
-        return result
 
 
 def expand_jobs(spec: SweepSpec) -> list[SweepJob]:

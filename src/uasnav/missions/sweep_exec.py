@@ -1,16 +1,12 @@
 """How a sweep's runs are executed: run-folder locks, the worker pool, Ray, and signals.
 
-**Locks.** A run folder being written holds an in-progress marker, ``running.json``: the pid of
-the process running it, that process's start time (``/proc/<pid>/stat`` field 22, in clock ticks
-since boot) and the boot id, so that a reused pid is never taken for the run's; and the host. A
-run whose marker names a live process is skipped (a resume started while an earlier sweep still
-runs never runs it a second time, never interleaves two simulators in one ``ground_truth.csv``);
-a marker of a dead process (a ``kill -9``, a crash) is stale and taken over. Markers are read
-and written under an ``flock`` of the run folder, so two resumes cannot both take over one. A
-marker from another host is taken as live (its process cannot be checked from here): delete it
-once that run is known to be dead. A run that starts clears its folder first (no leftovers of
-an interrupted attempt), and a crash record is written only where the run left no result, so a
-good ``result.json`` is never overwritten.
+**Locks** (``run_lock.py``, shared with ``uasnav mission run --out``). A run folder being
+written holds an in-progress marker, ``running.json``; a run whose marker names a live process
+is skipped (a resume started while an earlier sweep still runs never runs it a second time,
+never interleaves two simulators in one ``ground_truth.csv``); a marker of a dead process is
+stale and taken over. A run that starts clears its folder first (no leftovers of an interrupted
+attempt), and a crash record is written only where the run left no result, so a good
+``result.json`` is never overwritten.
 
 **Local pool.** ``workers == 1`` runs in this process. Otherwise each worker is a spawned
 process (no fork of a process holding PyBullet, EGL or MAVSDK threads) that starts with
@@ -29,7 +25,6 @@ force-cancelled after the same grace.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import importlib
 import json
 import logging
@@ -38,24 +33,21 @@ import multiprocessing.connection
 import os
 import shutil
 import signal
-import socket
 import time
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 from uasnav.errors import ConfigError
 from uasnav.missions.results import RESULT_SCHEMA_VERSION, MissionResult, result_status, write_result_json
+from uasnav.missions.run_lock import MARKER_NAME, Holder, holder_alive, read_marker, run_lock, this_process
+from uasnav.missions.sweep_job import SweepJob
 from uasnav.signals import StopEvent, init_worker, signals_blocked
-
-if TYPE_CHECKING:
-    from uasnav.missions.sweep import SweepJob
 
 _log = logging.getLogger(__name__)
 
-MARKER_NAME = "running.json"
 #: how long a stopping sweep waits for its running missions to write their folders
 STOP_GRACE_S = 60.0
 #: how often the pool looks at its workers and the stop event (seconds)
@@ -96,112 +88,6 @@ def run_finished(run_dir: Path) -> bool:
     """Whether the run has its result: any status but ``interrupted`` (a resume flies that again)."""
     data = read_result(run_dir)
     return data is not None and result_status(data) != "interrupted"
-
-
-# --- run-folder locks --------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Holder:
-    """Who runs a run folder (the content of its marker)."""
-
-    pid: int
-    start_ticks: int
-    boot_id: str
-    host: str
-    started_utc: str = ""
-
-
-def _boot_id() -> str:
-    try:
-        return Path("/proc/sys/kernel/random/boot_id").read_text().strip()
-    except OSError:  # pragma: no cover - not Linux
-        return ""
-
-
-def _start_ticks(pid: int) -> int | None:
-    """When process ``pid`` started (clock ticks since boot); None if it is gone or a zombie."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return None
-    fields = stat.rsplit(")", 1)[1].split()  # after "pid (comm)": state is field 3
-    if fields[0] in ("Z", "X"):
-        return None
-    return int(fields[19])  # field 22 of stat(5)
-
-
-def this_process() -> Holder:
-    import datetime as dt
-
-    pid = os.getpid()
-    return Holder(
-        pid=pid,
-        start_ticks=_start_ticks(pid) or 0,
-        boot_id=_boot_id(),
-        host=socket.gethostname(),
-        started_utc=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-    )
-
-
-def holder_alive(holder: Holder) -> bool:
-    """Whether the marker's process still runs (another host's: assumed so)."""
-    if holder.host != socket.gethostname():
-        return True
-    if holder.boot_id != _boot_id():
-        return False
-    return _start_ticks(holder.pid) == holder.start_ticks
-
-
-def _read_holder(marker: Path) -> Holder | None:
-    try:
-        data = json.loads(marker.read_text(encoding="utf-8"))
-        return Holder(**data)
-    except FileNotFoundError:
-        return None
-    except (OSError, ValueError, TypeError):  # garbage: nobody can hold it
-        return Holder(pid=0, start_ticks=0, boot_id="", host=socket.gethostname())
-
-
-@contextlib.contextmanager
-def _folder_locked(run_dir: Path) -> Iterator[None]:
-    fd = os.open(run_dir, os.O_RDONLY)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        yield
-    finally:
-        os.close(fd)  # releases the flock
-
-
-def read_marker(run_dir: Path) -> Holder | None:
-    return _read_holder(run_dir / MARKER_NAME)
-
-
-@contextlib.contextmanager
-def run_lock(run_dir: Path) -> Iterator[Holder | None]:
-    """Hold ``run_dir`` for this process meanwhile: yields the live holder that refused it, or None.
-
-    See the module docstring. The marker is removed on the way out (only if still ours).
-    """
-    run_dir.mkdir(parents=True, exist_ok=True)
-    marker = run_dir / MARKER_NAME
-    me = this_process()
-    with _folder_locked(run_dir):
-        holder = _read_holder(marker)
-        if holder is not None and holder.pid != me.pid and holder_alive(holder):
-            yield holder
-            return
-        if holder is not None and holder.pid != me.pid:
-            _log.warning("%s: taking over the marker of process %d, which is gone", run_dir, holder.pid)
-        tmp = marker.with_suffix(".tmp")
-        tmp.write_text(json.dumps(asdict(me)) + "\n", encoding="utf-8")
-        tmp.replace(marker)
-    try:
-        yield None
-    finally:
-        with _folder_locked(run_dir):
-            if _read_holder(marker) == me:
-                marker.unlink(missing_ok=True)
 
 
 def _clear(run_dir: Path) -> None:
