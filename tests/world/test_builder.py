@@ -374,9 +374,81 @@ def test_margin_too_small_for_tiles(tmp_path: Path, fake_procedural: FakeRendere
 
 def test_out_folder_that_is_not_a_world(tmp_path: Path) -> None:
     (tmp_path / "stuff.txt").write_text("mine")
-    with pytest.raises(WorldError, match="not empty and not a world folder"):
+    with pytest.raises(WorldError, match=r"holds files that no world build wrote \(stuff.txt\)"):
         build_world(small_spec(), tmp_path)
     assert (tmp_path / "stuff.txt").read_text() == "mine"
+
+
+def _checksums(folder: Path) -> dict[str, str]:
+    import hashlib
+
+    return {
+        p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+def test_a_folder_that_looks_like_an_interrupted_build_is_refused_untouched(tmp_path: Path) -> None:
+    """Issue 18 #2: ``tiles/holiday.jpg`` and ``cache/mosaics/keep.txt``, no manifest, no journal."""
+    out = tmp_path / "photos"
+    (out / "tiles").mkdir(parents=True)
+    (out / "cache" / "mosaics").mkdir(parents=True)
+    (out / "tiles" / "holiday.jpg").write_bytes(b"\xff\xd8 my holiday")
+    (out / "cache" / "mosaics" / "keep.txt").write_text("keep")
+    before = _checksums(out)
+    for overwrite in (False, True):
+        with pytest.raises(WorldError) as refused:
+            build_world(small_spec(), out, overwrite=overwrite)
+        assert "cache/mosaics/keep.txt" in str(refused.value) and "tiles/holiday.jpg" in str(refused.value)
+    assert _checksums(out) == before
+
+
+def test_a_rebuild_deletes_only_what_builds_wrote(tmp_path: Path, fake_procedural: FakeRenderer) -> None:
+    """A user's files inside a world folder (beside the build's, in its own subfolders) survive a
+    rebuild; the build's files of conditions no longer built, and on-demand mosaics, do not."""
+    out = build_world(small_spec(), tmp_path / "w")
+    load_world(out).mosaic("autumn-noon-clear")  # an on-demand mosaic, cached in the folder
+    cached = sorted((out / "cache" / "mosaics").glob("*.png"))
+    assert cached
+    (out / "notes.md").write_text("my notes")
+    (out / "tiles" / "raw" / "my-sketch.png").write_bytes(b"sketch")
+    (out / "mosaics" / "keep").mkdir()
+    (out / "mosaics" / "keep" / "x.txt").write_text("x")
+    mine = {
+        k: v
+        for k, v in _checksums(out).items()
+        if k in ("notes.md", "tiles/raw/my-sketch.png", "mosaics/keep/x.txt")
+    }
+    build_world(small_spec(conditions=["reference"]), out)
+    after = _checksums(out)
+    assert {k: after.get(k) for k in mine} == mine, "every user file intact"
+    assert not any(p.exists() for p in cached), "the on-demand mosaics of the old build are gone"
+    assert [p.name for p in (out / "mosaics").glob("*.png")] == ["reference.png"]
+
+
+def test_an_interrupted_build_is_resumed_over_its_own_files_only(
+    tmp_path: Path, fake_procedural: FakeRenderer
+) -> None:
+    out = build_world(small_spec(), tmp_path / "w")
+    (out / MANIFEST_NAME).unlink()  # as a build killed before its last step leaves it
+    (out / "tiles" / "mine.txt").write_text("mine")
+    build_world(small_spec(), out, overwrite=False)
+    assert (out / "tiles" / "mine.txt").read_text() == "mine"
+    assert load_world(out).condition_names
+
+
+def test_a_world_of_an_older_uasnav_without_a_journal_is_not_deleted(
+    tmp_path: Path, fake_procedural: FakeRenderer
+) -> None:
+    from uasnav.world.build_journal import JOURNAL_NAME
+
+    out = build_world(small_spec(), tmp_path / "w")
+    (out / JOURNAL_NAME).unlink()
+    before = _checksums(out)
+    with pytest.raises(WorldError, match="kept no record of the files it wrote"):
+        build_world(small_spec(), out, overwrite=True)
+    assert _checksums(out) == before
 
 
 def test_load_world_errors(tmp_path: Path, fake_procedural: FakeRenderer) -> None:
@@ -421,12 +493,22 @@ def test_workers_do_not_change_the_world(tmp_path: Path) -> None:
     )
     serial = build_world(spec, tmp_path / "serial", workers=1)
     parallel = build_world(spec, tmp_path / "parallel", workers=2)
-    files = sorted(
-        p.relative_to(serial) for p in serial.rglob("*") if p.is_file() and p.name != MANIFEST_NAME
-    )
+    from uasnav.world.build_journal import JOURNAL_NAME, recorded_paths
+
+    skip = (MANIFEST_NAME, JOURNAL_NAME)  # the journal's lines come in the workers' order
+    files = sorted(p.relative_to(serial) for p in serial.rglob("*") if p.is_file() and p.name not in skip)
     assert len(files) > 2 * 9 + 4
     assert files == sorted(
-        p.relative_to(parallel) for p in parallel.rglob("*") if p.is_file() and p.name != MANIFEST_NAME
+        p.relative_to(parallel) for p in parallel.rglob("*") if p.is_file() and p.name not in skip
+    )
+    assert (
+        recorded_paths(serial)
+        == recorded_paths(parallel)
+        == {p.as_posix() for p in files}
+        | {
+            MANIFEST_NAME,
+            MANIFEST_NAME + ".tmp",
+        }
     )
     for rel in files:
         assert (serial / rel).read_bytes() == (parallel / rel).read_bytes(), rel

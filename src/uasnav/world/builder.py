@@ -24,7 +24,6 @@ import logging
 import math
 import multiprocessing
 import os
-import shutil
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -39,6 +38,13 @@ from uasnav.errors import ConfigError, WorldError
 from uasnav.frames import GeoReference
 from uasnav.perturbation import CONDITIONS, Perturbation
 from uasnav.signals import init_worker, signals_blocked
+from uasnav.world.build_journal import (
+    BuildJournal,
+    files_under,
+    recorded_paths,
+    remove_recorded,
+    start_journal,
+)
 from uasnav.world.georef import MosaicGeoref
 from uasnav.world.manifest import (
     MANIFEST_NAME,
@@ -49,7 +55,7 @@ from uasnav.world.manifest import (
     write_manifest,
 )
 from uasnav.world.mosaic import Mosaic
-from uasnav.world.mosaic_io import load_mosaic, save_mosaic, write_image_rgb
+from uasnav.world.mosaic_io import load_mosaic, save_mosaic, sidecar_path, write_image_rgb
 from uasnav.world.preview import render_preview, write_preview
 from uasnav.world.spec import (
     DEFAULT_ORIGIN_DEG,
@@ -69,11 +75,8 @@ WORKERS_ENV = "UASNAV_WORLD_WORKERS"
 BUILDER_VERSION = 2
 _DEFAULT_PROCEDURAL_AREA_M = (400.0, 300.0)
 _DEFAULT_PROCEDURAL_GSD_M = 0.1
-_WORLD_SUBDIRS = ("mosaics", "tiles", "layout")
 #: Mosaics rendered on demand (conditions and epochs not built) are cached here by ``World.mosaic``.
 RENDER_CACHE_DIR = "cache/mosaics"
-# What a build writes; a folder holding only these (and no manifest) is an interrupted build.
-_WORLD_ENTRIES = {*_WORLD_SUBDIRS, "preview.png", MANIFEST_NAME, MANIFEST_NAME + ".tmp", "cache"}
 
 
 def ground_key(perturbation: Perturbation) -> str:
@@ -120,23 +123,36 @@ def _check_tiles_inside(spec: WorldSpec, extent_m: tuple[float, float]) -> None:
         )
 
 
-def _prepare_folder(out: Path, overwrite: bool) -> None:
+def _prepare_folder(out: Path, overwrite: bool) -> BuildJournal:
+    """Make ``out`` ready for a build: new, empty, or a build's own (its journal); never a user's files.
+
+    A folder an earlier build wrote (its journal, ``build_journal.py``) is rebuilt (``overwrite``)
+    or, without a manifest, resumed: only the files the journal records are deleted first, so
+    no stale condition survives and nothing else is touched. Any other non-empty folder is
+    refused, naming what it holds.
+    """
     if out.exists() and not out.is_dir():
         raise WorldError(f"--out {str(out)!r} exists and is not a folder")
     if out.is_dir() and any(out.iterdir()):
-        names = {p.name for p in out.iterdir()}
-        if (out / MANIFEST_NAME).is_file():
-            if not overwrite:
-                raise WorldError(f"{str(out)!r} already holds a world; pass --force to rebuild it")
-        elif not names <= _WORLD_ENTRIES:
+        has_manifest = (out / MANIFEST_NAME).is_file()
+        if recorded_paths(out) is None:
+            if has_manifest:
+                raise WorldError(
+                    f"--out {str(out)!r} holds a world built by an older uasnav, which kept no record of the "
+                    "files it wrote, so none is deleted; remove the folder yourself, or build into a new one"
+                )
+            files = files_under(out)
+            shown = ", ".join(files[:8]) + (f" and {len(files) - 8} more" if len(files) > 8 else "")
             raise WorldError(
-                f"--out {str(out)!r} is not empty and not a world folder; choose an empty or new folder"
+                f"--out {str(out)!r} holds files that no world build wrote ({shown}); "
+                "choose an empty or new folder"
             )
+        if has_manifest and not overwrite:
+            raise WorldError(f"{str(out)!r} already holds a world; pass --force to rebuild it")
         # Rebuilding (or an interrupted build): remove what a build wrote, so no stale condition survives.
-        (out / MANIFEST_NAME).unlink(missing_ok=True)
-        for name in (*_WORLD_SUBDIRS, RENDER_CACHE_DIR):
-            shutil.rmtree(out / name, ignore_errors=True)
+        remove_recorded(out)
     out.mkdir(parents=True, exist_ok=True)
+    return start_journal(out)
 
 
 class _Timer:
@@ -256,13 +272,13 @@ def build_world(
     georef, size_px = world_georef(origin, extent, gsd_m)
     layout_rel: str | None = None
     # Inputs are checked and imagery read before anything is written or a progress bar drawn.
-    _prepare_folder(out, overwrite)
+    journal = _prepare_folder(out, overwrite)
     bar = tqdm(total=steps, desc=f"world {spec.name}", unit="step", disable=not progress, leave=False)
     try:
         grid = spec.grid.grid()
         landmark_records = [_landmark_record(landmark, spec) for landmark in grid.landmarks]
         area_bounds = (-area[0] / 2.0, -area[1] / 2.0, area[0] / 2.0, area[1] / 2.0)
-        products = _ReferenceProducts(spec, grid, area_bounds, out)
+        products = _ReferenceProducts(spec, grid, area_bounds, out, journal)
         records: list[ConditionRecord] = []
         reference_key = ground_key(CONDITIONS[spec.reference_condition])
         for members in groups.values():
@@ -339,6 +355,7 @@ def build_world(
             attribution=attribution,
             build_timings_s={k: round(v, 4) for k, v in timer.timings_s.items()},
         )
+        journal.will_write(out / MANIFEST_NAME, out / (MANIFEST_NAME + ".tmp"))
         write_manifest(manifest, out)
         bar.update(1)
         logger.info("built world %r in %s (%.1f s)", spec.name, out, timer.timings_s["total"])
@@ -379,14 +396,21 @@ class _ReferenceProducts:
     grid: Any
     area_bounds_enu_m: tuple[float, float, float, float]
     out: Path
+    journal: BuildJournal
 
     def write(self, reference: Mosaic) -> dict[str, float]:
         """Write the tiles and the preview; returns their times (s)."""
         timings: dict[str, float] = {}
         start = time.perf_counter()
+        quality = self.spec.jpeg_quality
+        tiles = [
+            (landmark, self.out / f"tiles/{kind}/{landmark.id}.{self.spec.tile_format}")
+            for landmark in self.grid.landmarks
+            for kind in ("raw", "match")
+        ]
+        self.journal.will_write(*(path for _, path in tiles))
         for landmark in self.grid.landmarks:
             raw, match = landmark_tiles(reference, landmark.center_enu_m, self.spec.tiles)
-            quality = self.spec.jpeg_quality
             write_image_rgb(
                 raw, self.out / f"tiles/raw/{landmark.id}.{self.spec.tile_format}", jpeg_quality=quality
             )
@@ -398,6 +422,7 @@ class _ReferenceProducts:
         preview = render_preview(
             reference, self.grid, self.area_bounds_enu_m, tile_footprint_m=self.spec.tiles.raw_footprint_m
         )
+        self.journal.will_write(self.out / "preview.png")
         write_preview(preview, self.out / "preview.png")
         timings["preview"] = time.perf_counter() - start
         return timings
@@ -444,13 +469,18 @@ class _ProceduralJob:
         """Render, write and (for the reference) cut tiles of group ``index``; -1 saves the layout."""
         if index < 0:
             start = time.perf_counter()
-            self.layout.save(self.out / "layout")
+            layout_dir = self.out / "layout"
+            self.products.journal.will_write(layout_dir / "layout.json", layout_dir / "layout.npz")
+            self.layout.save(layout_dir)
+            self.products.journal.record_tree(layout_dir)  # whatever else the layout wrote
             return {"save_layout": time.perf_counter() - start}
         start = time.perf_counter()
         mosaic = self.render(index)
         timings = {"render": time.perf_counter() - start}
         start = time.perf_counter()
-        save_mosaic(mosaic, self.mosaic_path(index), jpeg_quality=self.spec.jpeg_quality)
+        path = self.mosaic_path(index)
+        self.products.journal.will_write(path, sidecar_path(path))
+        save_mosaic(mosaic, path, jpeg_quality=self.spec.jpeg_quality)
         timings["write_mosaics"] = time.perf_counter() - start
         if self.is_reference(index):
             timings.update(self.products.write(mosaic))
@@ -640,6 +670,7 @@ def _resample_sources(
 
     def write(mosaic: Mosaic, path: Path) -> None:
         begin = time.perf_counter()
+        products.journal.will_write(path, sidecar_path(path))
         save_mosaic(mosaic, path, jpeg_quality=spec.jpeg_quality)
         timer.add("write_mosaics", begin)
 

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from uasnav.errors import ConfigError, UasnavError, WorldError
 from uasnav.frames import GeoReference
 from uasnav.perturbation import CONDITIONS, Perturbation
+from uasnav.world.build_journal import BuildJournal
 from uasnav.world.builder import RENDER_CACHE_DIR, ground_key, landmark_tiles
 from uasnav.world.georef import MosaicGeoref
 from uasnav.world.grid import Landmark, LandmarkGrid
@@ -213,6 +214,9 @@ class World:
         """
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
+            journal = BuildJournal(self.root)
+            if journal.exists():  # a rebuild deletes it, and nothing that is not the build's
+                journal.will_write(path, sidecar_path(path))
             with tempfile.TemporaryDirectory(dir=path.parent, prefix=".tmp-") as scratch:
                 staged = save_mosaic(
                     mosaic, Path(scratch) / path.name, jpeg_quality=self.manifest.spec.jpeg_quality
