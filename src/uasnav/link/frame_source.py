@@ -26,8 +26,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uasnav.errors import ConfigError, LinkError
+from uasnav.image_decode import decode_image
 
 _log = logging.getLogger(__name__)
+
+#: the largest MJPEG part a stream may announce (a 4K JPEG is a few MB): a larger one ends the stream
+MAX_FRAME_BYTES = 32 << 20
+#: the longest header or boundary line read from a stream
+_MAX_HEADER_LINE_BYTES = 8192
 
 ImageBGR = NDArray[np.uint8]
 
@@ -294,14 +300,14 @@ class MjpegStreamSource:
         stream = self._response
         try:
             while not self._stopped.is_set():
-                line = stream.readline()
+                line = stream.readline(_MAX_HEADER_LINE_BYTES)
                 if not line:
                     break  # the server closed the stream
                 if not line.strip().startswith(self._boundary):
                     continue
                 headers: dict[str, str] = {}
                 while True:
-                    header = stream.readline()
+                    header = stream.readline(_MAX_HEADER_LINE_BYTES)
                     if not header or not header.strip():
                         break
                     name, _, value = header.decode("latin-1").partition(":")
@@ -309,6 +315,8 @@ class MjpegStreamSource:
                 length = int(headers.get("content-length", "0"))
                 if length <= 0:
                     continue
+                if length > MAX_FRAME_BYTES:  # never buffered: the stream is not a camera's
+                    raise ValueError(f"a frame of {length} bytes, over {MAX_FRAME_BYTES}")
                 data = stream.read(length)
                 if len(data) < length:
                     break
@@ -338,7 +346,11 @@ class MjpegStreamSource:
                 self._condition.wait(remaining)
             arrived_s, data, sequence, vehicle_time_s = self._latest
             self._delivered = sequence
-        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+        try:
+            image = decode_image(data, cv2.IMREAD_COLOR, what=f"a frame of {self.url}")
+        except ConfigError as error:  # not a JPEG, or over the decode cap: not a frame
+            _log.warning("%s", error)
+            return None
         if image is None:
             return None
         return CameraFrame(arrived_s, np.asarray(image, dtype=np.uint8), sequence, vehicle_time_s)

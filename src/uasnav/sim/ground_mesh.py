@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uasnav.errors import SimError, WorldError
+from uasnav.image_decode import read_image
 
 logger = logging.getLogger(__name__)
 
@@ -418,7 +419,7 @@ def ground_texture_of(mesh: GroundMesh) -> GroundTexture:
     width = max(col0 + tile.texture_size_px[0] for _, col0, tile in placed)
     image = np.zeros((height, width, 3), dtype=np.uint8)
     for row0, col0, tile in placed:
-        png = cv2.imread(str(tile.texture_path), cv2.IMREAD_COLOR)
+        png = read_image(tile.texture_path, cv2.IMREAD_COLOR)
         if png is None:
             raise SimError(
                 f"cannot read the ground tile {tile.texture_path}; delete {mesh.directory} to bake it again"

@@ -59,10 +59,13 @@ from uasnav.world.mosaic_io import load_mosaic, save_mosaic, sidecar_path, write
 from uasnav.world.preview import render_preview, write_preview
 from uasnav.world.spec import (
     DEFAULT_ORIGIN_DEG,
+    DEFAULT_PROCEDURAL_AREA_M,
+    DEFAULT_PROCEDURAL_GSD_M,
     TileGeometry,
     WorldSpec,
     check_grid_fits,
     check_tile_resolution,
+    check_world_raster,
 )
 
 logger = logging.getLogger(__name__)
@@ -73,8 +76,6 @@ WORKERS_ENV = "UASNAV_WORLD_WORKERS"
 #: Bump when the builder draws the same spec differently; cached worlds of older versions are
 #: rebuilt (see :func:`stale_reason`). 2: layouts with surface and canopy height rasters.
 BUILDER_VERSION = 2
-_DEFAULT_PROCEDURAL_AREA_M = (400.0, 300.0)
-_DEFAULT_PROCEDURAL_GSD_M = 0.1
 #: Mosaics rendered on demand (conditions and epochs not built) are cached here by ``World.mosaic``.
 RENDER_CACHE_DIR = "cache/mosaics"
 
@@ -206,11 +207,11 @@ def build_world(
             else DEFAULT_ORIGIN_DEG
         )
         origin = GeoReference(lat, lon, spec.origin_altitude_m)
-        gsd_m = spec.gsd_m or _DEFAULT_PROCEDURAL_GSD_M
+        gsd_m = spec.gsd_m or DEFAULT_PROCEDURAL_GSD_M
         area = (
             (spec.area_width_m, spec.area_height_m)
             if spec.area_width_m is not None and spec.area_height_m is not None
-            else _DEFAULT_PROCEDURAL_AREA_M
+            else DEFAULT_PROCEDURAL_AREA_M
         )
         attribution = None
     else:
@@ -270,6 +271,7 @@ def build_world(
             )
     _check_tiles_inside(spec, extent)
     georef, size_px = world_georef(origin, extent, gsd_m)
+    check_world_raster(size_px, gsd_m)  # before any raster of that size is drawn
     layout_rel: str | None = None
     # Inputs are checked and imagery read before anything is written or a progress bar drawn.
     journal = _prepare_folder(out, overwrite)

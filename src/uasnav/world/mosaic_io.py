@@ -43,6 +43,7 @@ from pydantic import Field
 from uasnav.config import FrozenModel, format_validation_error
 from uasnav.errors import ConfigError, WorldError
 from uasnav.frames import GeoReference
+from uasnav.image_decode import check_pixels, read_image
 from uasnav.world.georef import (
     LOCAL_ENU_CRS,
     MosaicGeoref,
@@ -163,15 +164,16 @@ def read_image_rgb(path: str | Path) -> NDArray[np.uint8]:
         raise WorldError(f"image file {str(file_path)!r} does not exist")
     if file_path.suffix.lower() == ".npy":
         try:
-            array = np.load(file_path, allow_pickle=False)
+            array = np.load(file_path, allow_pickle=False, mmap_mode="r")  # the header only, until copied
         except (OSError, ValueError) as error:
             raise WorldError(f"cannot read {str(file_path)!r} as a numpy array: {error}") from None
         if array.dtype != np.uint8 or array.ndim != 3 or array.shape[2] != 3:
             raise WorldError(
                 f"{str(file_path)!r} must hold an RGB uint8 [H, W, 3] array, got {array.dtype} {array.shape}"
             )
-        return np.ascontiguousarray(array)
-    image = cv2.imread(str(file_path), cv2.IMREAD_UNCHANGED)
+        check_pixels(int(array.shape[1]), int(array.shape[0]), what=f"image {str(file_path)!r}")
+        return np.array(array)
+    image = read_image(file_path)
     if image is None:
         raise WorldError(
             f"cannot read image {str(file_path)!r} (corrupt or not an image); re-export it as PNG or JPEG"
@@ -233,6 +235,8 @@ def load_geotiff(path: str | Path, *, origin: GeoReference | None = None) -> Mos
                     f"EPSG:...) or add a JSON sidecar {sidecar_path(file_path).name!r} with gsd_m and the origin"
                 )
             bands = [1, 2, 3] if dataset.count >= 3 else [1]
+            # Sized from the header before anything is read (an empty tiled file can declare 60 000 px).
+            check_pixels(dataset.width, dataset.height, what=f"GeoTIFF {str(file_path)!r}")
             data = dataset.read(bands)  # [bands, H, W]
             corner = dataset.transform
             crs = dataset.crs.to_string()

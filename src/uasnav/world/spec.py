@@ -18,6 +18,7 @@ from pydantic import Field, model_validator
 
 from uasnav.config import FrozenModel, parse_yaml, read_yaml, validate_mapping
 from uasnav.errors import ConfigError
+from uasnav.image_decode import check_pixels
 from uasnav.perturbation import CONDITIONS
 from uasnav.world.grid import LandmarkGrid
 from uasnav.world.xyz_tiles import BoundingBox, FetchSettings, TileSource
@@ -25,6 +26,11 @@ from uasnav.world.xyz_tiles import BoundingBox, FetchSettings, TileSource
 DEFAULT_PRESET = "residential-block"
 #: The paper's area (Columbus, Ohio) when a procedural spec names no origin.
 DEFAULT_ORIGIN_DEG = (40.0, -83.02)
+#: a procedural world's area and mosaic GSD when the spec gives none
+DEFAULT_PROCEDURAL_AREA_M = (400.0, 300.0)
+DEFAULT_PROCEDURAL_GSD_M = 0.1
+#: the longest side of a landmark tile (the default raw tile is 1280 px)
+MAX_TILE_SIDE_PX = 8192
 
 
 class GridSpec(FrozenModel):
@@ -67,6 +73,10 @@ class TileGeometry(FrozenModel):
             w, h = getattr(self, name)
             if not (w > 0 and h > 0):
                 raise ValueError(f"{name} must be two positive numbers, got {(w, h)}")
+        for name in ("raw_size_px", "match_size_px"):
+            w, h = getattr(self, name)
+            if max(w, h) > MAX_TILE_SIDE_PX:
+                raise ValueError(f"{name} {(w, h)} is larger than {MAX_TILE_SIDE_PX} px a side")
         return self
 
     @property
@@ -172,11 +182,34 @@ class WorldSpec(FrozenModel):
             )
         if self.area_width_m is not None and self.area_height_m is not None:
             check_grid_fits(self.grid, self.area_width_m, self.area_height_m)
+        if (
+            self.is_procedural
+        ):  # the mosaic's size follows from the spec alone: capped before anything is drawn
+            width_m, height_m = (
+                (self.area_width_m, self.area_height_m)
+                if self.area_width_m is not None and self.area_height_m is not None
+                else DEFAULT_PROCEDURAL_AREA_M
+            )
+            gsd_m = self.gsd_m or DEFAULT_PROCEDURAL_GSD_M
+            check_world_raster(
+                (round((width_m + 2 * self.margin_m) / gsd_m), round((height_m + 2 * self.margin_m) / gsd_m)),
+                gsd_m,
+            )
         return self
 
     @property
     def is_procedural(self) -> bool:
         return self.source.kind == "procedural"
+
+
+def check_world_raster(size_px: tuple[int, int], gsd_m: float) -> None:
+    """ConfigError when a world's mosaic of ``size_px`` is over the decode cap (``uasnav.image_decode``)."""
+    check_pixels(
+        size_px[0],
+        size_px[1],
+        what=f"the world mosaic (area plus margins at gsd_m={gsd_m:g} m/px)",
+        fix="use a larger gsd_m or a smaller area",
+    )
 
 
 def check_grid_fits(grid: GridSpec, area_width_m: float, area_height_m: float) -> None:

@@ -23,6 +23,7 @@ with whatever provider they are licensed to use.
 from __future__ import annotations
 
 import hashlib
+import io
 import logging
 import math
 import os
@@ -35,6 +36,7 @@ import urllib.request
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -45,6 +47,7 @@ from uasnav import __version__
 from uasnav.config import FrozenModel
 from uasnav.errors import ConfigError, WorldError
 from uasnav.frames import GeoReference
+from uasnav.image_decode import check_pixels, header_size
 from uasnav.world.georef import FloatArray, MosaicGeoref
 from uasnav.world.mosaic import Mosaic
 from uasnav.world.reproject import north_up_grid, resample_to_enu
@@ -54,6 +57,8 @@ logger = logging.getLogger(__name__)
 #: WGS84 semi-major axis, the sphere radius of Web Mercator.
 EARTH_RADIUS_M = 6378137.0
 MAX_MERCATOR_LATITUDE_DEG = 85.05112878
+#: the only URL schemes tiles are fetched over (a local file is a mosaic: ``--mosaic FILE``)
+TILE_SCHEMES = ("http", "https")
 
 
 class BoundingBox(FrozenModel):
@@ -117,6 +122,23 @@ class TileSource(FrozenModel):
     @field_validator("url_template")
     @classmethod
     def _has_xyz(cls, value: str) -> str:
+        bad = sorted({f"{ord(c):#04x}" for c in value if ord(c) < 0x20 or ord(c) == 0x7F or c.isspace()})
+        if bad:
+            raise ValueError(
+                f"URL template {value!r} holds whitespace or control characters ({', '.join(bad)}); "
+                "give one URL, percent-encoded"
+            )
+        sample = value.replace("{z}", "0").replace("{x}", "0").replace("{y}", "0")
+        sample = sample.replace("{s}", "a").replace("{apikey}", "key")
+        try:
+            parts = urllib.parse.urlsplit(sample)
+        except ValueError as error:
+            raise ValueError(f"URL template {value!r} is not a URL: {error}") from None
+        if parts.scheme.lower() not in TILE_SCHEMES or not parts.hostname:
+            raise ValueError(
+                f"URL template {value!r} must be an http:// or https:// URL with a host (got scheme "
+                f"{parts.scheme or 'none'!r}); local imagery goes through --mosaic FILE"
+            )
         missing = [k for k in ("{z}", "{x}", "{y}") if k not in value]
         if missing:
             raise ValueError(
@@ -127,6 +149,13 @@ class TileSource(FrozenModel):
             raise ValueError(
                 f"URL template {value!r} has unknown placeholders {sorted(unknown)}; use {{z}} {{x}} {{y}} {{s}} {{apikey}}"
             )
+        return value
+
+    @field_validator("api_key", "api_key_param", "user_agent")
+    @classmethod
+    def _one_line(cls, value: str | None) -> str | None:
+        if value is not None and any(ord(c) < 0x20 or ord(c) == 0x7F for c in value):
+            raise ValueError("must hold no control characters (CR, LF, ...)")
         return value
 
     @model_validator(mode="after")
@@ -169,6 +198,8 @@ class FetchSettings(FrozenModel):
     timeout_s: float = Field(default=10.0, gt=0.0, le=300.0)
     deadline_s: float = Field(default=600.0, gt=0.0, le=86400.0, description="whole fetch")
     max_tiles: int = Field(default=4096, ge=1, le=1_000_000)
+    #: the largest tile body read (a 1024 px PNG is a few MB); a longer body is refused, not buffered
+    max_tile_bytes: int = Field(default=8 << 20, ge=1024, le=256 << 20)
     cache_dir: Path | None = None
 
 
@@ -227,6 +258,51 @@ def tile_range(bbox: BoundingBox, zoom: int, tile_size_px: int = 256) -> tuple[i
 
 
 # --- fetching --------------------------------------------------------------------------------
+
+
+class _HttpOnlyRedirects(urllib.request.HTTPRedirectHandler):
+    """Redirects are followed to http(s) URLs only (never to ``file:`` or ``ftp:``)."""
+
+    def redirect_request(
+        self, req: urllib.request.Request, fp: Any, code: int, msg: str, headers: Any, newurl: str
+    ) -> Any:
+        if urllib.parse.urlsplit(newurl).scheme.lower() not in TILE_SCHEMES:
+            raise WorldError(f"tile {req.full_url} redirects to {newurl!r}, which is not http(s)")
+        return super().redirect_request(req, fp, code, msg, headers, newurl)
+
+
+# Only the http(s) handlers (and proxies from the environment): no file:, ftp: or data: URL is
+# ever opened; UnknownHandler refuses any other scheme.
+_OPENER = urllib.request.OpenerDirector()
+for _handler in (
+    urllib.request.ProxyHandler(),
+    urllib.request.UnknownHandler(),
+    urllib.request.HTTPHandler(),
+    urllib.request.HTTPSHandler(),
+    urllib.request.HTTPDefaultErrorHandler(),
+    _HttpOnlyRedirects(),
+    urllib.request.HTTPErrorProcessor(),
+):
+    _OPENER.add_handler(_handler)
+
+
+def _bounded_body(response: Any, max_bytes: int, shown: str) -> bytes:
+    """The body, read in chunks and refused once it passes ``max_bytes`` (never buffered whole)."""
+    length = response.headers.get("Content-Length") if response.headers else None
+    if length is not None and length.strip().isdigit() and int(length) > max_bytes:
+        raise WorldError(f"tile {shown} is {int(length)} bytes, over max_tile_bytes={max_bytes}")
+    chunks: list[bytes] = []
+    total = 0
+    while True:
+        chunk = response.read(min(1 << 16, max_bytes + 1 - total))
+        if not chunk:
+            return b"".join(chunks)
+        chunks.append(chunk)
+        total += len(chunk)
+        if total > max_bytes:
+            raise WorldError(
+                f"tile {shown} is over max_tile_bytes={max_bytes} bytes; is the URL template right?"
+            )
 
 
 class _RateLimiter:
@@ -297,8 +373,8 @@ class TileFetcher:
             self._count(requests=1)
             retry_after_s: float | None = None
             try:
-                with urllib.request.urlopen(request, timeout=s.timeout_s) as response:
-                    return bytes(response.read())
+                with _OPENER.open(request, timeout=s.timeout_s) as response:
+                    return _bounded_body(response, s.max_tile_bytes, shown)
             except urllib.error.HTTPError as error:
                 status = error.code
                 error.close()
@@ -333,14 +409,17 @@ class TileFetcher:
     def tile_rgb(self, z: int, x: int, y: int, *, deadline_s: float | None = None) -> NDArray[np.uint8]:
         """The decoded tile, RGB ``uint8 [T, T, 3]``."""
         data = self.tile_bytes(z, x, y, deadline_s=deadline_s)
-        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
         shown = self.source.redact(self.source.url(z, x, y))
+        t = self.source.tile_size_px
+        size = header_size(io.BytesIO(data))
+        if size is not None and size != (t, t):  # sized from its header, before decoding
+            raise WorldError(f"tile {shown} is {size[0]}x{size[1]} px, expected {t}x{t}; set tile_size_px")
+        image = None if size is None else cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
         if image is None:
             cache = self._cache_path(z, x, y)
             if cache is not None:
                 cache.unlink(missing_ok=True)
             raise WorldError(f"tile {shown} is not an image ({len(data)} bytes); is the URL template right?")
-        t = self.source.tile_size_px
         if image.shape[:2] != (t, t):
             raise WorldError(
                 f"tile {shown} is {image.shape[1]}x{image.shape[0]} px, expected {t}x{t}; set tile_size_px"
@@ -361,6 +440,11 @@ class TileFetcher:
                 "use a smaller box or a lower zoom"
             )
         t = src.tile_size_px
+        check_pixels(
+            (x_max - x_min + 1) * t,
+            (y_max - y_min + 1) * t,
+            what=f"the {count} tiles of the bbox at zoom {zoom}",
+        )
         canvas = np.zeros(((y_max - y_min + 1) * t, (x_max - x_min + 1) * t, 3), np.uint8)
         deadline = time.monotonic() + self.settings.deadline_s
         jobs = [(x, y) for y in range(y_min, y_max + 1) for x in range(x_min, x_max + 1)]
