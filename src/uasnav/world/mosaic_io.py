@@ -38,7 +38,7 @@ from typing import Any
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from uasnav.config import FrozenModel, format_validation_error
 from uasnav.errors import ConfigError, WorldError
@@ -61,19 +61,47 @@ SIDECAR_SCHEMA_VERSION = 1
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".npy", ".tif", ".tiff")
 GEOTIFF_SUFFIXES = (".tif", ".tiff")
 _FIT_TOLERANCE_PX = 0.1
+#: the coarsest sidecar GSD (1 km/px) and the farthest origin pixel: beyond them is a typo
+MAX_SIDECAR_GSD_M = 1000.0
+MAX_ORIGIN_PIXEL = 1e7
+#: the widest a mosaic (with its origin) may span on its local tangent plane
+MAX_MOSAIC_EXTENT_M = 500_000.0
 
 
 class MosaicSidecar(FrozenModel):
     """The JSON sidecar of an image mosaic (see the module docstring)."""
 
     schema_version: int = Field(default=SIDECAR_SCHEMA_VERSION, ge=1, le=SIDECAR_SCHEMA_VERSION)
-    gsd_m: float = Field(gt=0.0, description="metres per pixel")
+    # Every number is range-checked here, before the geodesy library sees it (issue 18: 1e300
+    # went through, and pymap3d printed a page of RuntimeWarnings before the one-line error).
+    gsd_m: float = Field(gt=0.0, le=MAX_SIDECAR_GSD_M, allow_inf_nan=False, description="metres per pixel")
     origin_latitude_deg: float = Field(ge=-90.0, le=90.0)
     origin_longitude_deg: float = Field(ge=-180.0, le=180.0)
-    origin_altitude_m: float = 0.0
+    origin_altitude_m: float = Field(default=0.0, ge=-12_000.0, le=100_000.0)
     rotation_deg: float = Field(default=0.0, ge=-360.0, le=360.0)
     origin_pixel: tuple[float, float] | None = None
     attribution: str | None = None
+
+    @field_validator("origin_pixel")
+    @classmethod
+    def _origin_pixel_in_range(cls, value: tuple[float, float] | None) -> tuple[float, float] | None:
+        if value is not None and not all(math.isfinite(v) and abs(v) <= MAX_ORIGIN_PIXEL for v in value):
+            raise ValueError(
+                f"must be two finite pixel coordinates within +-{MAX_ORIGIN_PIXEL:g} (col, row), got {list(value)}"
+            )
+        return value
+
+    def check_extent(self, size_px: tuple[int, int], source: str) -> None:
+        """ConfigError when the image (and its origin) span more than :data:`MAX_MOSAIC_EXTENT_M`:
+        a local tangent plane that large is no map, and the geodesy would overflow."""
+        col0, row0 = self.origin_pixel if self.origin_pixel is not None else (-0.5, -0.5)
+        span_px = max(size_px[0] + abs(col0), size_px[1] + abs(row0))
+        if span_px * self.gsd_m > MAX_MOSAIC_EXTENT_M:
+            raise ConfigError(
+                f"{source}: gsd_m={self.gsd_m:g} over {size_px[0]} x {size_px[1]} px with origin_pixel "
+                f"{[col0, row0]} spans {span_px * self.gsd_m / 1000:.0f} km, more than the "
+                f"{MAX_MOSAIC_EXTENT_M / 1000:g} km a mosaic may cover; check gsd_m and origin_pixel"
+            )
 
     def georef(self) -> MosaicGeoref:
         origin = GeoReference(self.origin_latitude_deg, self.origin_longitude_deg, self.origin_altitude_m)
@@ -200,6 +228,7 @@ def load_image_with_sidecar(path: str | Path) -> Mosaic:
     file_path = Path(path)
     sidecar = read_sidecar(sidecar_path(file_path))
     image = read_image_rgb(file_path)
+    sidecar.check_extent((int(image.shape[1]), int(image.shape[0])), str(sidecar_path(file_path)))
     return Mosaic(image, sidecar.georef(), attribution=sidecar.attribution)
 
 

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uasnav.errors import UasnavError
+from uasnav.errors import ConfigError, UasnavError
 from uasnav.frames import wrap_angle_rad
 from uasnav.vision.bench.sampling import Sample, Transit, draw_samples, draw_transits
 from uasnav.vision.bench.sources import BenchSource
@@ -159,6 +159,19 @@ def _metadata(
     }
 
 
+def bench_conditions(source: BenchSource, config: BenchConfig) -> tuple[str, ...]:
+    """The conditions to run: the config's, each one the source has (ConfigError naming the valid ones)."""
+    if not config.conditions:
+        return tuple(source.conditions)
+    unknown = [name for name in config.conditions if name not in source.conditions]
+    if unknown:
+        raise ConfigError(
+            f"--conditions: unknown condition{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}; "
+            f"choose from {', '.join(source.conditions)} (conditions are named by date)"
+        )
+    return tuple(config.conditions)
+
+
 def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[SampleOutcome], dict[str, Any]]:
     """Run every backend over every condition; per-sample outcomes and run metadata."""
     from uasnav.vision.relocalise import Relocaliser
@@ -166,7 +179,7 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
 
     set_threads(config.threads)
     load_before = load_average()
-    conditions = config.conditions if config.conditions else source.conditions
+    conditions = bench_conditions(source, config)
     root = np.random.SeedSequence(config.seed)
     condition_seeds = dict(zip(conditions, root.spawn(len(conditions)), strict=True))
     # The same samples (poses, noise) for every backend: differences are the backends'.
@@ -360,7 +373,7 @@ def run_sequences(source: BenchSource, config: BenchConfig) -> tuple[list[Sequen
 
     set_threads(config.threads)
     load_before = load_average()
-    conditions = config.conditions if config.conditions else source.conditions
+    conditions = bench_conditions(source, config)
     fusion = config.fusion if config.fusion is not None else FusionConfig()
     root = np.random.SeedSequence([config.seed, 1])
     condition_seeds = dict(zip(conditions, root.spawn(len(conditions)), strict=True))
