@@ -58,6 +58,10 @@ class MissionLink:
     watch_failsafe: Callable[[], VehicleFailsafe]
     #: the simulator's ground truth (complete once the backend is left); None for a real vehicle
     ground_truth_path: Path | None
+    #: why the vehicle's own process ended by itself (a simulator killed or crashed), or None while
+    #: it runs (or where the backend has no such process): the run is then an ``error`` that says
+    #: so, not a lost link
+    vehicle_process_ended: Callable[[], str | None] = lambda: None
 
 
 @dataclass

@@ -73,6 +73,13 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--address", default=None, help="Ray cluster address (default: start a local Ray instance)"
     )
     sweep.add_argument("--mode", choices=("sitl", "lockstep"), default=None, help="override the file's mode")
+    sweep.add_argument(
+        "--max-runs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run a sweep of more than 10000 runs (the cap that catches a typo in seeds)",
+    )
     sweep.set_defaults(handler=_sweep)
 
     fly = subparsers.add_parser(
@@ -168,7 +175,9 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _print_result(result: Any, out: Path) -> None:
-    status = {"success": "SUCCESS", "interrupted": "INTERRUPTED"}.get(result.status, "FAILED")
+    status = {"success": "SUCCESS", "interrupted": "INTERRUPTED", "error": "ERROR"}.get(
+        result.status, "FAILED"
+    )
     error = "n/a" if result.final_error_m is None else f"{result.final_error_m:.2f} m"
     ratio = "n/a" if result.path_ratio is None else f"{result.path_ratio:.3f}"
     print(f"{status}: {result.reason}")
@@ -177,12 +186,12 @@ def _print_result(result: Any, out: Path) -> None:
 
 
 def _exit_code(result: Any) -> int:
-    """0 success, 1 failure, 128 + signal number for a run a signal interrupted (as the shell reports it)."""
+    """0 success, 1 failure or error, 128 + signal number for a run a signal interrupted (as the shell reports it)."""
     import signal
 
     if result.status == "interrupted" and result.signal in signal.Signals.__members__:
         return 128 + int(signal.Signals[result.signal])
-    return 0 if result.success else 1
+    return 0 if result.success and result.status == "success" else 1
 
 
 def _sim_mission(args: argparse.Namespace, name: str, *, force: bool) -> int:
@@ -209,17 +218,43 @@ def _sweep(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
+    from uasnav.errors import ConfigError
     from uasnav.missions.results_folder import check_out_path
-    from uasnav.missions.sweep import expand_jobs, load_sweep, run_sweep, validate_jobs
+    from uasnav.missions.sweep import (
+        DEFAULT_MAX_RUNS,
+        check_run_count,
+        expand_jobs,
+        load_sweep,
+        run_sweep,
+        validate_jobs,
+    )
 
     spec = load_sweep(
         args.spec, workers=args.workers, backend=args.backend, address=args.address, mode=args.mode
     )
+    if args.max_runs is not None and args.max_runs < 1:
+        raise ConfigError(f"--max-runs must be at least 1, got {args.max_runs}")
+    max_runs = args.max_runs or DEFAULT_MAX_RUNS
     out = check_out_path(args.out)  # a sweep folder is resumable: an earlier sweep there is its past
-    jobs = expand_jobs(spec)
-    validate_jobs(jobs)  # one line and exit 2 before the progress bar, not under it
+    count = check_run_count(spec, max_runs)  # counted before anything is expanded
+    jobs = expand_jobs(spec, max_runs=max_runs)
+    # On a terminal only (disable=None): an error is then one line on a clean stderr.
+    with tqdm(
+        desc=f"checking the missions of {count} runs",
+        unit="mission",
+        file=sys.stderr,
+        leave=False,
+        disable=None,
+        mininterval=0.5,
+    ) as checking:
+
+        def checked(done: int, total: int) -> None:
+            checking.total = total
+            checking.update(done - checking.n)
+
+        validate_jobs(jobs, progress=checked)  # one line and exit 2 before the progress bar, not under it
     with tqdm(total=len(jobs), desc="sweep", unit="run", file=sys.stderr) as bar:
-        summary = run_sweep(spec, out, progress=lambda job_id: bar.update(1))
+        summary = run_sweep(spec, out, progress=lambda job_id: bar.update(1), max_runs=max_runs, checked=True)
     _print_table(summary.table)
     print(
         f"{len(summary.rows)} runs ({summary.skipped} resumed); table: {summary.csv_path}; heatmap: {summary.heatmap_path}"

@@ -346,6 +346,8 @@ class VideoRecorder:
         self._count = 0
         self._writer: Any = None
         self.frames_written = 0
+        #: why the video is not what was recorded (not written, or unreadable: a full disk), or None
+        self.problem: str | None = None
 
     def add(self, image_bgr: NDArray[np.uint8], lines: Sequence[str]) -> None:
         import cv2
@@ -373,10 +375,41 @@ class VideoRecorder:
             self.frames_written += 1
 
     def close(self) -> str | None:
+        """Finalise the file; its name, or None without frames or when it cannot be read back (``problem``)."""
         if self._writer:
             self._writer.release()
         self._writer = None
-        return self.path.name if self.frames_written else None
+        if not self.frames_written:
+            return None
+        problem = _mp4_problem(self.path)
+        if problem is not None:  # OpenCV's writer says nothing of a failed write
+            self.problem = problem
+            return None
+        return self.path.name
+
+
+def _mp4_problem(path: Path) -> str | None:
+    """Why an MP4 file is not whole (absent, a top-level box cut short, no ``moov`` index), or None."""
+    try:
+        size = path.stat().st_size
+        boxes = set()
+        with path.open("rb") as handle:
+            offset = 0
+            while offset < size:
+                handle.seek(offset)
+                head = handle.read(16)
+                if len(head) < 8:
+                    return "cut short"
+                length, kind = int.from_bytes(head[:4], "big"), head[4:8]
+                if length == 1 and len(head) == 16:  # a 64-bit size
+                    length = int.from_bytes(head[8:16], "big")
+                if length < 8 or offset + length > size:
+                    return "cut short"
+                boxes.add(kind)
+                offset += length
+    except OSError as error:
+        return error.strerror or str(error)
+    return None if b"moov" in boxes else "no index (moov): not finalised"
 
 
 __all__ = [

@@ -39,6 +39,7 @@ carrying anything in either direction).
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import logging
 import math
 import signal
@@ -52,7 +53,7 @@ import yaml
 
 from uasnav.agent.navigation_log import NavigationLog, NavigationOutcome
 from uasnav.agent.navigator import Navigator
-from uasnav.errors import ConfigError, MissionError, UasnavError
+from uasnav.errors import ConfigError, MissionError, SimError, UasnavError
 from uasnav.link.vehicle import Telemetry
 from uasnav.missions.agent_setup import (
     agent_report,
@@ -61,7 +62,7 @@ from uasnav.missions.agent_setup import (
     mission_navigator,
     mission_recognizer,
 )
-from uasnav.missions.backend import BackendMode, MissionBackend
+from uasnav.missions.backend import BackendMode, MissionBackend, MissionLink
 from uasnav.missions.instruments import FlightRecorder, MissionFrames, Progress, TrackSample
 from uasnav.missions.plan import MissionPlan, resolve_plan
 from uasnav.missions.results import (
@@ -105,6 +106,8 @@ class Flight:
     has_truth_source: bool = True
     #: the stop signal that ended the run (``SIGINT``, ``SIGTERM``), None when none did
     interrupted_by: str | None = None
+    #: the products that could not be written, each with why (a full disk): the run is an ``error``
+    unwritten: list[str] = field(default_factory=list)
 
     @property
     def log(self) -> NavigationLog | None:
@@ -168,10 +171,13 @@ def fly_mission(
     if not isinstance(spec.condition, str):
         raise ConfigError(f"mission {spec.name!r}: the simulator needs a named condition, got an inline spec")
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "mission.yaml").write_text(
-        yaml.safe_dump(spec.model_dump(mode="json"), sort_keys=False), encoding="utf-8"
-    )
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "mission.yaml").write_text(
+            yaml.safe_dump(spec.model_dump(mode="json"), sort_keys=False), encoding="utf-8"
+        )
+    except OSError as error:
+        raise MissionError(f"cannot write the results folder {out}: {_why(error)}") from None
     result = MissionResult(
         mission=spec.name,
         mode=mode,
@@ -195,6 +201,15 @@ def fly_mission(
             result.status = "error"
             result.reason = f"{type(error).__name__}: {error}"
             _log.error("mission %s failed: %s", spec.name, error)
+        except OSError as error:
+            if error.errno not in _DISK_ERRNOS:
+                result.status = "crashed"
+                result.reason = f"crashed: {type(error).__name__}: {error}"
+                raise
+            # The disk, not a bug: a full or read-only file system stops the run as an error.
+            result.status = "error"
+            result.reason = f"could not write the results: {_why(error)}"
+            _log.error("mission %s stopped: %s", spec.name, result.reason)
         except BaseException as error:
             result.status = "crashed"
             result.reason = f"crashed: {type(error).__name__}: {error}"
@@ -264,7 +279,12 @@ def _fly(
                     on_stop=backend.on_stop,
                     observer=flight.recorder,
                 )
-                flight.outcome = flight.navigator.run()
+                try:
+                    flight.outcome = flight.navigator.run()
+                except UasnavError:  # the link failed: because the simulator died?
+                    _raise_if_vehicle_process_ended(link)
+                    raise
+                _raise_if_vehicle_process_ended(link)
                 if stop.is_set() and not flight.outcome.reached_goal:
                     flight.interrupted_by = stop.signal_name or "SIGINT"
                 flight.final_telemetry = link.vehicle.telemetry()
@@ -276,6 +296,8 @@ def _fly(
             finally:
                 bar.close()
                 result.files["video"] = video.close() or ""
+                if video.problem is not None:
+                    flight.unwritten.append(f"camera.mp4 ({video.problem})")
     finally:
         result.extra.update(backend.report.extra)
         result.files.update(backend.report.files)
@@ -286,29 +308,76 @@ def _fly(
             raise MissionError(f"the simulator wrote no ground truth ({truth_path}); see {out / 'sim.log'}")
 
 
+def _raise_if_vehicle_process_ended(link: MissionLink) -> None:
+    """A simulator that died mid-flight ends the run as ``error`` naming it (not a lost link's ``failed``)."""
+    ended = link.vehicle_process_ended()
+    if ended is not None:
+        raise SimError(ended)
+
+
 def _finish(out: Path, result: MissionResult, flight: Flight, started_s: float) -> None:
-    """Evaluate what was gathered, write navigation.json, trajectory.png and result.json."""
+    """Evaluate what was gathered, write navigation.json, trajectory.png and result.json.
+
+    A product that cannot be written (a full disk) makes the run an ``error`` naming it; a
+    ``result.json`` that cannot be written is a :class:`MissionError` (one line, non-zero exit).
+    """
+
+    def attempt(name: str, write: Callable[[], object]) -> None:
+        try:
+            write()
+        except Exception as error:  # a problem with one product must not lose the others
+            _log.warning("%s not written: %s", name, _why(error))
+            flight.unwritten.append(f"{name} ({_why(error)})")
+
     try:
         truth_path = flight.truth_path
         if truth_path is not None:
             if not flight.truth and truth_path.is_file():  # the run stopped before reading it
                 flight.truth = read_truth_csv(truth_path)
-            result.files["ground_truth"] = copy_if_exists(truth_path, out, "ground_truth.csv") or ""
+
+            def copy_truth() -> None:
+                result.files["ground_truth"] = copy_if_exists(truth_path, out, "ground_truth.csv") or ""
+
+            attempt("ground_truth.csv", copy_truth)
         if flight.plan is not None:
             _evaluate(result, flight.plan, flight)
             log = flight.log  # interrupted mid-flight: what was logged so far
             if log is not None:
-                write_navigation_log(out, log)
-                result.files["navigation"] = "navigation.json"
-            try:
-                _write_plots(out, result, flight.plan, flight)
-            except Exception as error:  # a plotting problem must not lose the result
-                _log.warning("trajectory plot failed: %s", error)
+
+                def navigation() -> None:
+                    write_navigation_log(out, log)
+                    result.files["navigation"] = "navigation.json"
+
+                attempt("navigation.json", navigation)
+            plan = flight.plan
+            attempt("trajectory.png", lambda: _write_plots(out, result, plan, flight))
         result.files = {k: v for k, v in result.files.items() if v}
     finally:
         _label(result, flight)
+        if flight.unwritten:
+            result.success = False  # a run whose results are not all there is no success
+            if result.status != "interrupted":
+                result.status = "error"
+            written = f"; {result.reason}" if result.reason else ""
+            result.reason = f"results not written: {', '.join(flight.unwritten)}{written}"
         result.wall_time_s = time.monotonic() - started_s
-        write_result_json(out, result)
+        try:
+            write_result_json(out, result)
+        except OSError as error:
+            raise MissionError(
+                f"could not write {out / 'result.json'} ({_why(error)}); the run ended {result.status}: {result.reason}"
+            ) from None
+
+
+#: errno values that say the disk, not uasnav, failed a write
+_DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO})
+
+
+def _why(error: BaseException) -> str:
+    """An error as a short clause: ``No space left on device`` for an OSError, else its text."""
+    if isinstance(error, OSError) and error.strerror:
+        return error.strerror
+    return f"{type(error).__name__}: {error}"
 
 
 def _label(result: MissionResult, flight: Flight) -> None:
@@ -328,7 +397,7 @@ def _label(result: MissionResult, flight: Flight) -> None:
             where = f"in flight, {visited} landmarks visited"
         after = f"; {result.reason}" if result.reason else ""
         result.reason = f"interrupted by {flight.interrupted_by} {where}{after}"
-    elif result.success:
+    elif result.success and result.status != "error":
         result.status = "success"
     elif result.status not in ("error", "crashed"):
         result.status = "failed"

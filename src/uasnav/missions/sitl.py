@@ -148,6 +148,18 @@ def sitl_simulator(
         _log.info("simulator process stopped (exit code %s)", code)
 
 
+def simulator_ended(sim: SimProcess) -> str | None:
+    """Why the simulator process ended by itself (its exit code, and the signal that killed it), or None."""
+    code = sim.process.poll()
+    if code is None:
+        return None
+    how = f"killed by {signal.Signals(-code).name}" if code < 0 and -code in signal.valid_signals() else ""
+    return (
+        f"the simulator process exited during the flight (exit code {code}{', ' + how if how else ''}); "
+        f"the vehicle is gone, see {sim.log_path}"
+    )
+
+
 class SitlBackend(MissionBackend):
     """See the module docstring."""
 
@@ -190,6 +202,7 @@ class SitlBackend(MissionBackend):
             cut_link=relay.cut,
             watch_failsafe=watch_failsafe,
             ground_truth_path=self.out / "sim" / "ground_truth.csv",
+            vehicle_process_ended=lambda: simulator_ended(sim),
         )
 
     def _close(self) -> None:

@@ -73,6 +73,9 @@ from uasnav.signals import StopEvent, stop_on_signals
 _log = logging.getLogger(__name__)
 
 DEFAULT_RUN_FUNCTION = "uasnav.missions.runner:run_sweep_job"
+#: the most runs a sweep expands to unless told more (``uasnav sweep --max-runs``): a typo in
+#: ``seeds`` (20 000 instead of 20) is refused in a line instead of checked for minutes
+DEFAULT_MAX_RUNS = 10_000
 
 CSV_COLUMNS = (
     "job_id",
@@ -157,6 +160,24 @@ class SweepSpec(FrozenModel):
                 raise ValueError("give at least one condition")
         return value
 
+    @field_validator("seeds")
+    @classmethod
+    def _whole_seeds(cls, value: list[int]) -> list[int]:
+        bad = [s for s in value if s < 0]
+        if bad:
+            raise ValueError(f"seeds must be whole numbers >= 0, got {bad[:5]}")
+        return value
+
+    def run_count(self) -> int:
+        """How many runs the sweep expands to (counted, not expanded)."""
+        if isinstance(self.conditions, ConditionProduct):
+            c = self.conditions
+            conditions = len(c.seasons) * len(c.times_of_day) * len(c.weather) * len(c.epochs)
+        else:
+            conditions = len(self.conditions)
+        scenes = len(self.scenes) if self.scenes is not None else 1
+        return conditions * max(1, len(self.pairs)) * len(self.seeds) * scenes
+
     def condition_names(self) -> list[str]:
         return (
             self.conditions.names()
@@ -165,8 +186,25 @@ class SweepSpec(FrozenModel):
         )
 
 
-def expand_jobs(spec: SweepSpec) -> list[SweepJob]:
-    """The cartesian product, in a stable order (conditions, then pairs, then seeds, then scenes)."""
+def check_run_count(spec: SweepSpec, max_runs: int = DEFAULT_MAX_RUNS) -> int:
+    """The number of runs, counted before anything is expanded; ConfigError over ``max_runs``."""
+    count = spec.run_count()
+    if count > max_runs:
+        n_conditions = count // (max(1, len(spec.pairs)) * len(spec.seeds) * len(spec.scenes or [None]))
+        raise ConfigError(
+            f"the sweep has {count} runs ({n_conditions} conditions x {max(1, len(spec.pairs))} pairs x "
+            f"{len(spec.seeds)} seeds x {len(spec.scenes or [None])} scenes), more than the cap of {max_runs}; "
+            f"use fewer, or pass --max-runs {count} to run them all"
+        )
+    return count
+
+
+def expand_jobs(spec: SweepSpec, *, max_runs: int = DEFAULT_MAX_RUNS) -> list[SweepJob]:
+    """The cartesian product, in a stable order (conditions, then pairs, then seeds, then scenes).
+
+    The runs are counted first: more than ``max_runs`` is a ConfigError (nothing is expanded).
+    """
+    check_run_count(spec, max_runs)
     pairs: list[tuple[str | None, str | None]] = list(spec.pairs) or [(None, None)]
     scenes: list[str | None] = list(spec.scenes) if spec.scenes is not None else [None]
     jobs = [
@@ -196,25 +234,28 @@ def split_condition(name: str) -> tuple[str, str, str]:
     return "", "", ""
 
 
-def validate_jobs(jobs: Sequence[SweepJob]) -> None:
+def validate_jobs(jobs: Sequence[SweepJob], *, progress: Callable[[int, int], None] | None = None) -> None:
     """Every run's mission, with its overrides, refused before the first run starts (exit 2).
 
     The same checks as ``uasnav mission run`` (``missions.plan.check_mission_inputs``): a bad
     mission name, override, world or landmark fails the sweep at once instead of crashing every run.
+    Runs that differ only in their seed are one check (a seed >= 0 is valid in any mission: the
+    sweep spec checks that). ``progress(checked, total)`` is told of each distinct check.
     """
     from uasnav.missions.plan import check_mission_inputs
     from uasnav.missions.spec import resolve_mission
 
-    seen: set[tuple[str, tuple[str, ...]]] = set()
+    distinct: dict[tuple[str, tuple[str, ...]], SweepJob] = {}
     for job in jobs:
-        overrides = tuple(job.mission_overrides())
-        if (job.mission, overrides) in seen:
-            continue
-        seen.add((job.mission, overrides))
+        key = (job.mission, tuple(o for o in job.mission_overrides() if o != f"seed={job.seed}"))
+        distinct.setdefault(key, job)
+    for checked, job in enumerate(distinct.values(), start=1):
         try:
-            check_mission_inputs(resolve_mission(job.mission, list(overrides)))
+            check_mission_inputs(resolve_mission(job.mission, job.mission_overrides()))
         except ConfigError as error:
             raise ConfigError(f"sweep run {job.job_id}: {error}") from None
+        if progress is not None:
+            progress(checked, len(distinct))
 
 
 def _run_local(
@@ -374,16 +415,21 @@ def run_sweep(
     out_dir: str | Path,
     *,
     progress: Callable[[str], None] | None = None,
+    max_runs: int = DEFAULT_MAX_RUNS,
+    checked: bool = False,
 ) -> SweepSummary:
     """Run every unfinished job of ``spec`` and summarise all of them (see the module docstring).
 
     SIGINT or SIGTERM stops it (``sweep_exec``): no queued run starts, running ones end
     ``interrupted``, and what finished is summarised (``SweepSummary.interrupted_by``).
+    More than ``max_runs`` runs is refused before anything is expanded; ``checked``: the caller
+    has already validated the runs (``validate_jobs``).
     """
     out = Path(out_dir)
     resolve_function(spec.run_function)  # fail before starting workers
-    jobs = expand_jobs(spec)
-    validate_jobs(jobs)
+    jobs = expand_jobs(spec, max_runs=max_runs)
+    if not checked:
+        validate_jobs(jobs)
     out.mkdir(parents=True, exist_ok=True)
     todo = [job for job in jobs if not run_finished(out / "runs" / job.job_id)]
     skipped = len(jobs) - len(todo)
@@ -434,11 +480,13 @@ def job_as_dict(job: SweepJob) -> dict[str, Any]:
 
 __all__ = [
     "CSV_COLUMNS",
+    "DEFAULT_MAX_RUNS",
     "DEFAULT_RUN_FUNCTION",
     "ConditionProduct",
     "SweepJob",
     "SweepSpec",
     "SweepSummary",
+    "check_run_count",
     "execute_job",
     "expand_jobs",
     "load_sweep",
