@@ -5,14 +5,19 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.uasnav-installed
 RESULTS ?= results/demo
+# torch's CPU build: a wheel this machine's pip already holds is used when it is a CPU build,
+# else this index (override: make install TORCH_INDEX=https://...; an index not ending in /cpu,
+# e.g. .../whl/cu126, installs that build without the CPU check). See requirements/install_torch.py.
+TORCH_VERSION ?= 2.13.0
+TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 
 .PHONY: install demo test test-loaded test-all lint format bench bench-camera clean
 
-$(STAMP): pyproject.toml requirements/constraints.txt
+$(STAMP): pyproject.toml requirements/constraints.txt requirements/install_torch.py
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip wheel setuptools
-	# The CPU build of torch first: a bare torch requirement would pull a multi-GB CUDA build.
-	$(BIN)/python -m pip install --quiet torch==2.13.0
+	# The CPU build of torch first: a bare torch requirement from PyPI pulls the multi-GB CUDA build.
+	$(BIN)/python requirements/install_torch.py $(TORCH_VERSION) $(TORCH_INDEX)
 	$(BIN)/python -m pip install --quiet -c requirements/constraints.txt -e ".[dev,geo,learned,ray]"
 	# MAVProxy (test-only ground station): its declared deps pull opencv-python (clashes with the
 	# headless build) and VTK; a scripted session needs neither.

@@ -83,12 +83,15 @@ def test_a_failed_bake_leaves_nothing_and_stale_staging_is_pruned(tmp_path) -> N
 
 
 def test_flat_bakes_in_the_default_cache_are_renamed_into_place(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    # Issue 18: under the one cache ($UASNAV_CACHE/ground), not $TMPDIR/uasnav-ground shared by all users.
+    monkeypatch.setenv("UASNAV_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path / "tmp"))
     texture = GroundTexture(np.full((40, 60, 3), 90, np.uint8), 0.5, -15.0, 10.0)
     first = bake_ground_mesh(texture)
     again = bake_ground_mesh(texture)
     assert first.directory == again.directory
-    assert first.directory.parent == tmp_path / "uasnav-ground"
+    assert first.directory.parent == tmp_path / "cache" / "ground"
+    assert not (tmp_path / "tmp").exists()
     assert [p.name for p in first.directory.parent.iterdir()] == [first.directory.name]
 
 

@@ -27,7 +27,6 @@ import math
 import os
 import secrets
 import shutil
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -246,7 +245,11 @@ def _urdf_text(name: str) -> str:
 
 
 def default_cache_dir() -> Path:
-    return Path(tempfile.gettempdir()) / "uasnav-ground"
+    """Where baked grounds and 3D scenes are kept: ``ground/`` in the one cache (``$UASNAV_CACHE``,
+    ``uasnav.world.cache``), not a temp folder shared between users."""
+    from uasnav.world.cache import cache_root
+
+    return cache_root() / "ground"
 
 
 CACHE_KEEP = 8
@@ -321,7 +324,7 @@ def bake_ground_mesh(
     """Write ``texture`` as tiles of at most ``tile_px`` x ``tile_px`` texels; reuse an identical bake.
 
     ``texture_gsd_m`` resamples first (e.g. to the camera's 0.15 m/px at 60 m: finer texels are
-    never seen). ``out_dir`` defaults to a content-addressed folder under the temp directory.
+    never seen). ``out_dir`` defaults to a content-addressed folder under :func:`default_cache_dir`.
     """
     if not (16 <= tile_px <= MAX_TILE_PX):
         raise SimError(f"tile_px must be in [16, {MAX_TILE_PX}], got {tile_px!r}")

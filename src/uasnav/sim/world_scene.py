@@ -12,7 +12,8 @@ The ``warp`` renderer is the exact fast path of flat ground and ignores 3D geome
 refuses it (:class:`SimError`). TinyRenderer draws the 3D scene like EGL, several times slower.
 
 A 3D scene is built once per (world, condition, options) and cached in a content-addressed
-folder beside the baked flat grounds (``uasnav.sim.ground_mesh.default_cache_dir()``):
+folder beside the baked flat grounds (``uasnav.sim.ground_mesh.default_cache_dir()``:
+``$UASNAV_CACHE/ground``, the one cache):
 ``scene.json`` is written last, so an interrupted build is rebuilt.
 
 :class:`SceneRenderer` renders camera frames of a world at given poses without a vehicle (for
