@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pytest
@@ -545,3 +545,41 @@ def test_workers_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv(builder.WORKERS_ENV, "two")
     with pytest.raises(ConfigError, match="UASNAV_WORLD_WORKERS='two'"):
         builder._worker_count(None, 5)
+
+
+def test_the_progress_bar_shows_the_last_steps(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 18: with forked workers the bar stood still at 15/19 while the reference process wrote
+    the tiles, the preview and the layout; now each of those steps, and the manifest, moves it."""
+
+    class Recorder:
+        bars: ClassVar[list[Recorder]] = []
+
+        def __init__(self, *, total: int, **_: Any) -> None:
+            self.total, self.n, self.postfixes = total, 0, []
+            Recorder.bars.append(self)
+
+        def update(self, n: int = 1) -> None:
+            self.n += n
+            self.postfixes.append((self.n, self.postfix))
+
+        def set_postfix_str(self, text: str) -> None:
+            self.postfix = text
+
+        postfix = ""
+
+        def close(self) -> None:
+            pass
+
+    monkeypatch.setattr(builder, "tqdm", Recorder)
+    spec = small_spec(conditions=["reference", "summer-noon-clear", "winter-snow-evening-clear"])
+    build_world(spec, tmp_path / "w", workers=2, progress=True)
+    (bar,) = Recorder.bars
+    assert bar.n == bar.total
+    shown = [text for _, text in bar.postfixes]
+    assert shown[-4:] == [
+        "reference tiles and preview written",
+        "layout saved",
+        "manifest",
+        "written",
+    ] or shown[-4:] == ["layout saved", "reference tiles and preview written", "manifest", "written"]
+    assert [n for n, _ in bar.postfixes] == list(range(1, bar.total + 1)), "one step at a time, none skipped"

@@ -330,6 +330,7 @@ def build_world(
                 timer,
                 bar,
             )
+        bar.set_postfix_str("manifest")
         bar.update(1)
 
         timer.timings_s["total"] = time.perf_counter() - total_start
@@ -359,6 +360,7 @@ def build_world(
         )
         journal.will_write(out / MANIFEST_NAME, out / (MANIFEST_NAME + ".tmp"))
         write_manifest(manifest, out)
+        bar.set_postfix_str("written")
         bar.update(1)
         logger.info("built world %r in %s (%.1f s)", spec.name, out, timer.timings_s["total"])
         return out
@@ -595,7 +597,16 @@ def _render_procedural(job: _ProceduralJob, n_workers: int, timer: _Timer, bar: 
                         timer.cpu_s["flights"].append(cpu_s)
                         bar.set_postfix_str(job.groups[index][0].name)
                         bar.update(1)
-            result = receiver.recv()
+            # The reference process's last steps (tiles, preview, layout), shown as each ends.
+            bar.set_postfix_str("reference tiles and preview")
+            while True:
+                result = receiver.recv()
+                if not (isinstance(result, tuple) and len(result) == 2 and result[0] == _STEP_DONE):
+                    break
+                bar.set_postfix_str(
+                    "layout saved" if result[1] < 0 else "reference tiles and preview written"
+                )
+                bar.update(1)
         except EOFError:
             result = WorldError(
                 f"the reference render process died (exit code {reference_process.exitcode}); "
@@ -619,7 +630,6 @@ def _render_procedural(job: _ProceduralJob, n_workers: int, timer: _Timer, bar: 
     _add_timings(timer, timings)
     cpu_children += cpu_s
     timer.cpu_s["reference"] = cpu_s
-    bar.update(len(first))
     timer.timings_s["workers_cpu"] = cpu_children
     logger.debug(
         "rendered %d grounds in %d workers (%.1f s CPU)",
@@ -635,6 +645,10 @@ def _add_timings(timer: _Timer, timings: dict[str, float]) -> None:
         timer.timings_s[name] = timer.timings_s.get(name, 0.0) + seconds
 
 
+#: what the reference process sends after each of its steps (then its timings, or an error)
+_STEP_DONE = "step-done"
+
+
 def _reference_process(indices: list[int], sender: Any, parent_pid: int) -> None:
     """Body of the forked reference process: run ``indices``, send (timings, CPU s) or the error."""
     init_worker(parent_pid)
@@ -646,6 +660,7 @@ def _reference_process(indices: list[int], sender: Any, parent_pid: int) -> None
         for index in indices:
             for name, seconds in _FORK_JOB.run_task(index).items():
                 timings[name] = timings.get(name, 0.0) + seconds
+            sender.send((_STEP_DONE, index))  # the parent's progress bar moves on
         sender.send((timings, time.process_time() - cpu))
     except BaseException as error:  # sent to the parent, which raises it
         sender.send(error)
