@@ -10,6 +10,7 @@ installed command as a subprocess under a memory limit.
 
 from __future__ import annotations
 
+import json
 import resource
 import subprocess
 import sys
@@ -361,3 +362,224 @@ def test_load_time_refusals(
     assert expected in line
     assert time.monotonic() - started < 5.0, "refused at load time (well under a second when idle)"
     assert (earlier_run / "camera.mp4").read_bytes() == b"old", "an earlier run is never touched"
+
+
+# --- issue 18: never lose a user's files; bounded memory on every input -------------------------------
+#
+# Each case runs the installed command as a child (``run_measured``): exit 2, one line, no
+# traceback, a bounded peak RSS (the child's own, from ``wait4``), every user file intact.
+
+#: the peak RSS a refused input may take: the interpreter with numpy, OpenCV, pydantic and
+#: rasterio loaded (about 150-250 MB here); the decode bombs took 5.6 and 11.3 GB
+REFUSAL_RSS_MB = 600.0
+
+
+def _refused(result: Any, *expected: str) -> str:
+    """The one-line exit-2 contract of a child run; its line."""
+    assert result.code == EXIT_USER_ERROR, f"exit {result.code}: {result.stderr[-2000:]}"
+    assert "Traceback" not in result.stderr and "Warning" not in result.stderr, result.stderr
+    lines = result.error_lines
+    assert len(lines) == 1 and lines[0].startswith("uasnav"), result.stderr
+    for text in expected:
+        assert text in lines[0], lines[0]
+    assert result.peak_rss_mb < REFUSAL_RSS_MB, f"{result.peak_rss_mb:.0f} MB for {lines[0]}"
+    return str(lines[0])
+
+
+def test_force_never_deletes_a_users_folder(tmp_path: Path) -> None:
+    """Issue 18 #1: ``--out P --force`` where P holds the user's project and mission file."""
+    from data_safety_helpers import checksums, run_measured
+
+    project = tmp_path / "P"
+    (project / "src").mkdir(parents=True)
+    (project / "mission.yaml").write_text(CATALOG.read_text())
+    (project / "precious.txt").write_text("x\n")
+    (project / "src" / "main.py").write_text("y\n")
+    before = checksums(project)
+    for force in ([], ["--force"]):
+        argv = [
+            "mission",
+            "run",
+            str(project / "mission.yaml"),
+            "--mode",
+            "lockstep",
+            "--out",
+            str(project),
+            *force,
+        ]
+        line = _refused(run_measured(argv, tmp_path), "not a uasnav run's", "precious.txt", "src/main.py")
+        assert "mission.yaml" in line and "pass --force" not in line
+    assert checksums(project) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["P"], "no staging folder beside it"
+
+
+def test_world_build_never_deletes_files_it_did_not_write(tmp_path: Path) -> None:
+    """Issue 18 #2: a folder holding ``tiles/holiday.jpg`` and ``cache/mosaics/keep.txt``, no manifest."""
+    from data_safety_helpers import checksums, run_measured
+
+    out = tmp_path / "album"
+    (out / "tiles").mkdir(parents=True)
+    (out / "cache" / "mosaics").mkdir(parents=True)
+    (out / "tiles" / "holiday.jpg").write_bytes(b"\xff\xd8\xff\xe0 a holiday")
+    (out / "cache" / "mosaics" / "keep.txt").write_text("keep me")
+    before = checksums(out)
+    for force in ([], ["--force"]):
+        argv = ["world", "build", "--set", "grid.rows=2", "--set", "grid.cols=2", "--out", str(out), *force]
+        _refused(
+            run_measured(argv, tmp_path),
+            "no world build wrote",
+            "tiles/holiday.jpg",
+            "cache/mosaics/keep.txt",
+        )
+    assert checksums(out) == before
+
+
+def _geotiff_declaring(path: Path, size_px: int) -> None:
+    """An empty tiled GeoTIFF (no tile written: a few hundred KB) that declares ``size_px`` square."""
+    import rasterio
+    from rasterio.transform import from_origin
+
+    with rasterio.open(
+        path,
+        "w",
+        driver="GTiff",
+        width=size_px,
+        height=size_px,
+        count=3,
+        dtype="uint8",
+        tiled=True,
+        blockxsize=256,
+        blockysize=256,
+        sparse_ok=True,
+        crs="EPSG:32614",
+        transform=from_origin(500000.0, 5200000.0, 1.0, 1.0),
+    ):
+        pass
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["gsd-override", "tile-size", "png-header-100000", "geotiff-60000-empty", "png-25000-real", "npy-header"],
+)
+def test_memory_bombs_are_refused_before_allocating(case: str, tmp_path: Path) -> None:
+    """Issue 18 #4: one line and exit 2 before anything of that size is allocated."""
+    from data_safety_helpers import png_declaring, run_measured, zero_png
+
+    sidecar = json.dumps({"gsd_m": 0.1, "origin_latitude_deg": 40.0, "origin_longitude_deg": -83.0})
+    out = str(tmp_path / "out")
+    if case == "gsd-override":
+        argv = [*_RUN, "--set", "world_overrides.gsd_m=0.0001", "--out", out]
+        expected = ["5200000 x 4200000 px", "decode limit", "larger gsd_m"]
+    elif case == "tile-size":
+        argv = ["world", "build", "--set", "tiles.raw_size_px=[100000,100000]", "--out", out]
+        expected = ["raw_size_px", "8192 px"]
+    elif case == "npy-header":
+        import numpy as np
+
+        path = tmp_path / "area.npy"
+        np.lib.format.open_memmap(path, mode="w+", dtype=np.uint8, shape=(30000, 30000, 3)).flush()  # sparse
+        (tmp_path / "area.json").write_text(sidecar)
+        argv, expected = (
+            ["world", "build", "--mosaic", str(path), "--out", out],
+            ["30000 x 30000 px", "decode limit"],
+        )
+    else:
+        name = {
+            "png-header-100000": "area.png",
+            "geotiff-60000-empty": "area.tif",
+            "png-25000-real": "big.png",
+        }[case]
+        path = tmp_path / name
+        if case == "png-header-100000":
+            path.write_bytes(png_declaring(100_000, 100_000))
+            expected = ["100000 x 100000 px", "decode limit"]
+        elif case == "png-25000-real":
+            path.write_bytes(zero_png(25_000, 25_000))
+            assert 1.5e6 < path.stat().st_size < 2.5e6  # the issue's 1.8 MB file, accepted then at 5.6 GB
+            expected = ["25000 x 25000 px", "decode limit"]
+        else:
+            _geotiff_declaring(path, 60_000)
+            assert path.stat().st_size < 2e6
+            expected = ["60000 x 60000 px", "decode limit"]
+        if path.suffix == ".png":
+            path.with_suffix(".json").write_text(sidecar)
+        argv = ["world", "build", "--mosaic", str(path), "--out", out]
+    _refused(run_measured(argv, tmp_path), *expected)
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
+
+
+def test_the_decode_cap_is_configurable(tmp_path: Path) -> None:
+    """``UASNAV_MAX_IMAGE_PIXELS`` lowers (or raises) the one cap; a bad value is one line."""
+    from data_safety_helpers import run_measured, zero_png
+
+    (tmp_path / "area.png").write_bytes(zero_png(400, 300))
+    (tmp_path / "area.json").write_text(
+        json.dumps({"gsd_m": 1.0, "origin_latitude_deg": 40.0, "origin_longitude_deg": -83.0})
+    )
+    argv = ["world", "build", "--mosaic", str(tmp_path / "area.png"), "--out", str(tmp_path / "out")]
+    _refused(
+        run_measured(argv, tmp_path, env={"UASNAV_MAX_IMAGE_PIXELS": "100000"}), "400 x 300 px", "0.1 MP"
+    )
+    _refused(run_measured(argv, tmp_path, env={"UASNAV_MAX_IMAGE_PIXELS": "lots"}), "UASNAV_MAX_IMAGE_PIXELS")
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "expected"),
+    [
+        ("origin_pixel", [1e308, 0.0], "origin_pixel"),
+        ("gsd_m", 1e300, "gsd_m"),
+        ("gsd_m", float("inf"), "gsd_m"),
+        ("origin_altitude_m", -1e9, "origin_altitude_m"),
+    ],
+)
+def test_sidecar_numbers_are_range_checked_before_the_geodesy(
+    key: str, value: Any, expected: str, tmp_path: Path
+) -> None:
+    """Issue 18 #6: one line, and no RuntimeWarning from pymap3d before it."""
+    import cv2
+    import numpy as np
+
+    from data_safety_helpers import run_measured
+
+    cv2.imwrite(str(tmp_path / "area.png"), np.zeros((64, 64, 3), np.uint8))
+    data = {"gsd_m": 0.1, "origin_latitude_deg": 40.0, "origin_longitude_deg": -83.0, key: value}
+    (tmp_path / "area.json").write_text(json.dumps(data))
+    argv = ["world", "build", "--mosaic", str(tmp_path / "area.png"), "--out", str(tmp_path / "out")]
+    _refused(run_measured(argv, tmp_path), "area.json", expected)
+
+
+def test_a_huge_sweep_is_counted_and_capped_before_anything_is_expanded(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 18 #10: 24 conditions x 20 000 seeds (a 109 KB file) gave no output for 120 s."""
+    from uasnav.perturbation import CONDITIONS
+
+    path = tmp_path / "huge.yaml"
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "mission": "residential-block",
+                "conditions": sorted(CONDITIONS)[:24],
+                "seeds": list(range(20_000)),
+            }
+        )
+    )
+    assert path.stat().st_size > 100_000
+    line = run_cli(["sweep", str(path), "--out", str(tmp_path / "out")], capsys, valid_allowed=False)
+    assert "480000 runs" in line and "--max-runs 480000" in line
+    assert not (tmp_path / "out").exists(), "nothing written"
+    line = run_cli(
+        ["sweep", str(path), "--out", str(tmp_path / "out"), "--max-runs", "0"], capsys, valid_allowed=False
+    )
+    assert "--max-runs must be at least 1" in line
+
+
+def test_bench_vision_names_the_valid_conditions(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """Issue 18 #11: ``--conditions date-b`` over two dated mosaics was a KeyError traceback."""
+    shared = Path(__file__).parents[1] / ".." / "shared" / "data" / "naip-two-dates"
+    a, b = shared / "m_4709963_se_14_1_20160816.tif", shared / "m_4709963_se_14_1_20200831.tif"
+    if not (a.is_file() and b.is_file()):
+        pytest.skip("the shared NAIP imagery is not beside the checkout")
+    argv = ["bench", "vision", "--mosaic-a", str(a), "--mosaic-b", str(b), "--conditions", "date-b"]
+    line = run_cli([*argv, "--samples", "1", "--out", str(tmp_path / "bench")], capsys, valid_allowed=False)
+    assert "unknown condition 'date-b'" in line and "same-date, 2020-08-31" in line

@@ -129,6 +129,6 @@ def test_an_unfinished_run_is_replaced_only_if_it_holds_run_files(tmp_path: Path
     write_run_marker(killed, finished=False)
     (killed / "result.json").write_text("old")
     (killed / "mine.txt").write_text("mine")
-    with pytest.raises(ConfigError, match="mine.txt"), results_folder(killed, force=True):
+    with pytest.raises(ConfigError, match=r"mine\.txt"), results_folder(killed, force=True):
         pytest.fail("must not be entered")
     assert (killed / "mine.txt").read_text() == "mine"

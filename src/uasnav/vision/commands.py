@@ -159,6 +159,7 @@ def _bench_vision(args: argparse.Namespace) -> int:
             args.mosaic_b,
             dates=_dates(args.dates, [args.mosaic_a, *args.mosaic_b]),
             tile_size_px=tuple(args.pair_tile_px),
+            conditions=conditions,
         )
     # Cascades are derived exactly from their stages' outcomes on the same frames.
     stages = tuple(dict.fromkeys(part for b in backends for part in b.split(">")))

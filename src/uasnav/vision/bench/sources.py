@@ -192,6 +192,7 @@ def source_from_mosaics(
     tile_size_px: tuple[int, int] = (256, 192),
     spacing_tiles: float = 2.4,
     same_date: bool = True,
+    conditions: Sequence[str] | None = None,
 ) -> BenchSource:
     """Tiles from a reference mosaic, flights over co-registered mosaics of other dates.
 
@@ -214,6 +215,13 @@ def source_from_mosaics(
                 f"flight mosaic {Path(path).name!r} has the date {name} of another mosaic; give distinct dates"
             )
         gaps[name] = gap_years(reference_date, date)
+    names = [*([SAME_DATE] if same_date else []), *gaps]
+    unknown = [name for name in conditions or () if name not in names]
+    if unknown:  # before any mosaic is read
+        raise ConfigError(
+            f"--conditions: unknown condition{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}; "
+            f"choose from {', '.join(names)} (conditions are named by date)"
+        )
     reference, *others = load_coregistered(reference_path, flight_paths)
     flights = dict(zip(gaps, others, strict=True))
     if same_date:
