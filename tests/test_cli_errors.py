@@ -583,3 +583,122 @@ def test_bench_vision_names_the_valid_conditions(capsys: pytest.CaptureFixture[s
     argv = ["bench", "vision", "--mosaic-a", str(a), "--mosaic-b", str(b), "--conditions", "date-b"]
     line = run_cli([*argv, "--samples", "1", "--out", str(tmp_path / "bench")], capsys, valid_allowed=False)
     assert "unknown condition 'date-b'" in line and "same-date, 2020-08-31" in line
+
+
+class _EndlessTiles:
+    """An HTTP server on 127.0.0.1 whose tiles never end (at most ``max_bytes`` each, then it stops)."""
+
+    def __init__(self, *, declare_length: bool, max_bytes: int = 1 << 30) -> None:
+        import threading
+        from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+        self.requests = 0
+        owner = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def do_GET(self) -> None:
+                owner.requests += 1
+                self.send_response(200)
+                self.send_header("Content-Type", "image/png")
+                if declare_length:
+                    self.send_header("Content-Length", str(max_bytes))
+                self.end_headers()
+                chunk = b"\x89PNG\r\n\x1a\n" + bytes(65528)
+                sent = 0
+                try:
+                    while sent < max_bytes:  # bounded: the client stops reading long before
+                        self.wfile.write(chunk)
+                        sent += len(chunk)
+                except OSError:
+                    pass
+
+            def log_message(self, *args: Any) -> None:
+                pass
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.httpd.daemon_threads = True
+        self.thread = threading.Thread(target=self.httpd.serve_forever, daemon=True)
+        self.thread.start()
+
+    @property
+    def template(self) -> str:
+        return f"http://127.0.0.1:{self.httpd.server_address[1]}/{{z}}/{{x}}/{{y}}.png"
+
+    def close(self) -> None:
+        self.httpd.shutdown()
+        self.httpd.server_close()
+
+
+#: a box that holds the default 10 x 10 grid with its margins (about 670 m x 680 m: 6 x 6 tiles at zoom 18)
+_TILE_BOX = ["--bbox", "40.0,-83.024,40.006,-83.016", "--zoom", "18"]
+
+
+@pytest.mark.parametrize("declare_length", [False, True], ids=["endless-body", "huge-content-length"])
+def test_an_endless_tile_is_cut_at_the_byte_cap(declare_length: bool, tmp_path: Path) -> None:
+    """Issue 18 #5: a body without end reached 3.4 GB and a MemoryError; now a streamed per-tile cap."""
+    from data_safety_helpers import run_measured
+
+    server = _EndlessTiles(declare_length=declare_length)
+    try:
+        argv = ["world", "build", "--tiles", server.template, *_TILE_BOX, "--out", str(tmp_path / "w")]
+        result = run_measured(argv, tmp_path, timeout_s=120.0)
+    finally:
+        server.close()
+    _refused(result, "max_tile_bytes")
+    assert server.requests >= 1, "the tile was asked for"
+    assert result.peak_rss_mb < REFUSAL_RSS_MB
+
+
+@pytest.mark.parametrize(
+    ("template", "expected"),
+    [
+        ("javascript:alert({z}/{x}/{y})", "http:// or https://"),
+        ("ftp://127.0.0.1:9/{z}/{x}/{y}.png", "http:// or https://"),
+        ("file:///dev/zero?{z}{x}{y}", "--mosaic FILE"),
+        ("file:///etc/passwd#{z}{x}{y}", "--mosaic FILE"),
+        ("http://127.0.0.1:9/{z}/{x}/{y}.png\r\nHost: evil", "control characters"),
+        ("http:///{z}/{x}/{y}", "with a host"),
+        ("https://127.0.0.1:9/{z}/{x}/{y}/{q}.png", "unknown placeholders"),
+    ],
+)
+def test_tile_templates_are_checked_before_any_request(
+    template: str, expected: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 18 #5: other schemes were retried 5 times (16 s) and ``file:`` read local files."""
+    import uasnav.world.builder
+
+    uasnav.world.builder.build_world = REAL_BUILD_WORLD  # type: ignore[attr-defined]
+    started = time.monotonic()
+    argv = ["world", "build", "--tiles", template, *_TILE_BOX, "--out", str(tmp_path / "w")]
+    line = run_cli(argv, capsys, valid_allowed=False)
+    assert expected in line
+    assert time.monotonic() - started < 5.0, "no retries, no request"
+    assert not (tmp_path / "w").exists()
+
+
+def test_a_tile_redirected_to_a_local_file_is_refused(tmp_path: Path) -> None:
+    """Redirects are followed to http(s) only: a tile server cannot send uasnav to ``ftp:`` (or ``file:``)."""
+    import threading
+    from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+    from uasnav.errors import WorldError
+    from uasnav.world.xyz_tiles import FetchSettings, TileFetcher, TileSource
+
+    class Redirect(BaseHTTPRequestHandler):
+        def do_GET(self) -> None:
+            self.send_response(302)
+            self.send_header("Location", "ftp://127.0.0.1:9/etc/passwd")
+            self.end_headers()
+
+        def log_message(self, *args: Any) -> None:
+            pass
+
+    httpd = ThreadingHTTPServer(("127.0.0.1", 0), Redirect)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    try:
+        source = TileSource(url_template=f"http://127.0.0.1:{httpd.server_address[1]}/{{z}}/{{x}}/{{y}}.png")
+        with pytest.raises(WorldError, match="not http"):
+            TileFetcher(source, FetchSettings(max_retries=0)).tile_bytes(18, 0, 0)
+    finally:
+        httpd.shutdown()
+        httpd.server_close()

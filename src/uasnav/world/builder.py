@@ -275,7 +275,10 @@ def build_world(
     layout_rel: str | None = None
     # Inputs are checked and imagery read before anything is written or a progress bar drawn.
     journal = _prepare_folder(out, overwrite)
-    bar = tqdm(total=steps, desc=f"world {spec.name}", unit="step", disable=not progress, leave=False)
+    # On a terminal only (disable=None): a pipe or a log gets no carriage-return lines.
+    bar = tqdm(
+        total=steps, desc=f"world {spec.name}", unit="step", disable=None if progress else True, leave=False
+    )
     try:
         grid = spec.grid.grid()
         landmark_records = [_landmark_record(landmark, spec) for landmark in grid.landmarks]
