@@ -10,6 +10,7 @@ is left (``/proc``: its process tree, and whatever holds a file of the run open)
 from __future__ import annotations
 
 import json
+import os
 import signal
 import time
 from pathlib import Path
@@ -76,8 +77,8 @@ def _assert_nothing_left(run: UasnavProcess, started: list[int], out: Path) -> N
 
 @pytest.mark.parametrize(
     ("signum", "after_visits"),
-    [(signal.SIGTERM, 2), (signal.SIGINT, 2)],
-    ids=["SIGTERM-in-flight", "SIGINT-in-flight"],
+    [(signal.SIGTERM, 2), (signal.SIGINT, 2), (signal.SIGHUP, 2)],
+    ids=["SIGTERM-in-flight", "SIGINT-in-flight", "SIGHUP-in-flight"],  # SIGHUP: a closed terminal (issue 18)
 )
 def test_lockstep_mission_interrupted_in_flight_keeps_everything(
     tmp_path: Path, signum: int, after_visits: int
@@ -159,6 +160,30 @@ def test_kill_9_of_the_agent_ends_the_simulator_child(tmp_path: Path) -> None:
     size = (out / "sim" / "ground_truth.csv").stat().st_size
     time.sleep(1.0)
     assert (out / "sim" / "ground_truth.csv").stat().st_size == size, "nothing writes it any more"
+    assert processes_holding(out) == []
+
+
+@pytest.mark.sitl
+def test_kill_9_of_the_simulator_is_an_error_naming_it(tmp_path: Path) -> None:
+    """Issue 18 #8: the simulator child killed in flight; the result said the link was lost (``failed``)."""
+    out = tmp_path / "run"
+    run = _mission_run(out, "sitl", SMALL_MISSION)
+    try:
+        run.wait_for(lambda lines: any("arrived over" in x for x in lines), RUN_BOUND_S, "the first visit")
+        (simulator,) = [
+            p for p in descendants(run.pid) if "sim_process" in Path(f"/proc/{p}/cmdline").read_text()
+        ]
+        os.kill(simulator, signal.SIGKILL)
+        assert run.finish(STOP_BOUND_S) == 1
+    finally:
+        run.kill_tree()
+    data = json.loads((out / "result.json").read_text())
+    assert data["status"] == "error" and data["success"] is False, data["reason"]
+    assert (
+        "the simulator process exited during the flight (exit code -9, killed by SIGKILL)" in data["reason"]
+    )
+    assert "link to the vehicle lost" not in data["reason"]
+    assert (out / "navigation.json").is_file() and (out / "ground_truth.csv").is_file()
     assert processes_holding(out) == []
 
 

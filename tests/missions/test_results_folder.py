@@ -132,3 +132,106 @@ def test_an_unfinished_run_is_replaced_only_if_it_holds_run_files(tmp_path: Path
     with pytest.raises(ConfigError, match=r"mine\.txt"), results_folder(killed, force=True):
         pytest.fail("must not be entered")
     assert (killed / "mine.txt").read_text() == "mine"
+
+
+# --- the whole command: two runs into one folder, a full disk (issue 18 #3, #9) ----------------------
+
+
+@pytest.fixture
+def _world_cache(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    from mission_helpers import use_shared_world_cache
+
+    use_shared_world_cache(tmp_path_factory, monkeypatch)
+
+
+def _mission_args(out: Path) -> list[str]:
+    from mission_helpers import SMALL_MISSION
+
+    args = ["mission", "run", "residential-block", "--mode", "lockstep", "--no-progress", "--out", str(out)]
+    for item in SMALL_MISSION:
+        args += ["--set", item]
+    return args
+
+
+@pytest.mark.usefixtures("_world_cache")
+def test_a_second_run_into_the_same_out_is_refused_while_the_first_runs(tmp_path: Path) -> None:
+    """Issue 18 #3: started 0.3 s apart, both were accepted and wrote into one folder."""
+    import json
+    import signal
+    import time
+
+    from process_helpers import UasnavProcess
+
+    out = tmp_path / "run"
+    first = UasnavProcess(_mission_args(out))
+    time.sleep(0.3)
+    second = UasnavProcess(_mission_args(out))
+    try:
+        deadline = time.monotonic() + 120.0
+        while first.process.poll() is None and second.process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        refused, running = (second, first) if second.process.poll() is not None else (first, second)
+        assert refused.finish(30.0) == 2, "\n".join(refused.lines)
+        errors = [line for line in refused.lines if line.strip() and not line.startswith("pybullet")]
+        assert len(errors) == 1 and "is being written by another run (process" in errors[0], errors
+        assert str(running.pid) in errors[0], "the refusal names the run that holds the folder"
+        running.send(signal.SIGTERM)  # enough: the refusal is what this test is about
+        assert running.finish(90.0) == 128 + signal.SIGTERM
+    finally:
+        first.kill_tree()
+        second.kill_tree()
+    data = json.loads((out / "result.json").read_text())
+    assert data["status"] == "interrupted", "one run's result, written once"
+    assert not (out / "running.json").exists(), "the lock is released"
+
+
+def _mount_works() -> bool:
+    import subprocess
+
+    try:
+        probe = subprocess.run(
+            ["unshare", "-m", "sh", "-c", "mount -t tmpfs -o size=64k tmpfs /mnt && umount /mnt"],
+            capture_output=True,
+            timeout=20,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return probe.returncode == 0
+
+
+@pytest.mark.usefixtures("_world_cache")
+def test_a_full_disk_is_an_error_naming_the_products_not_written(tmp_path: Path) -> None:
+    """Issue 18 #9: ``--out`` on a 1 MB file system: ``success`` and exit 0 without ``trajectory.png``.
+
+    The run's ``--out`` is a real 1 MB tmpfs, mounted in a mount namespace of the run's own (so
+    nothing is left mounted whatever happens); what the run left is read back before it goes.
+    """
+    import json
+    import shlex
+    import subprocess
+    import sys
+
+    if not _mount_works():
+        pytest.skip("needs root and mount namespaces (unshare -m) for a small tmpfs")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    command = " ".join(
+        shlex.quote(a) for a in [sys.executable, "-m", "uasnav.cli", *_mission_args(disk / "run")]
+    )
+    script = (
+        f"mount -t tmpfs -o size=1m tmpfs {shlex.quote(str(disk))} || exit 99\n"
+        f"{command} 2>{shlex.quote(str(tmp_path / 'stderr.txt'))}\n"
+        'echo "exit=$?"\n'
+        f"cat {shlex.quote(str(disk / 'run' / 'result.json'))}\n"
+    )
+    done = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True, timeout=400)
+    assert done.returncode == 0, done.stdout + done.stderr
+    stdout = done.stdout
+    exit_line = next(line for line in stdout.splitlines() if line.startswith("exit="))
+    assert exit_line == "exit=1", stdout + (tmp_path / "stderr.txt").read_text()
+    data = json.loads(stdout[stdout.index("{") : stdout.rindex("}") + 1])
+    assert data["status"] == "error" and data["success"] is False
+    assert "results not written: trajectory.png (No space left on device)" in data["reason"]
+    assert "trajectory" not in data["files"]
+    assert "ERROR: results not written" in stdout
+    assert not any(disk.iterdir()), "the tmpfs went with its namespace"
