@@ -259,7 +259,8 @@ def decode_image(
     if size is None:
         return None
     check_pixels(*size, what=what, max_pixels=max_pixels)
-    return cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR if flags is None else flags)  # type: ignore[no-any-return]
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR if flags is None else flags)
+    return None if image is None else np.asarray(image, dtype=np.uint8)
 
 
 __all__ = [
