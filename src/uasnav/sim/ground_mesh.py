@@ -2,8 +2,7 @@
 
 Why files: PyBullet's EGL renderer ignores textures attached at run time with
 ``changeVisualShape``, but renders a texture referenced by an OBJ's MTL (``map_Kd``) under a
-white URDF material; TinyRenderer renders both. Baking once gives both renderers the same
-ground.
+white URDF material; TinyRenderer renders both. Baking once gives both renderers the same ground.
 
 Why tiles: GL drivers cap texture sizes (and a 4000x3000 texture is wasteful to upload in one
 piece); ``tile_px`` (default 1024) keeps every texture within any driver's limit.
@@ -11,10 +10,9 @@ piece); ``tile_px`` (default 1024) keeps every texture within any driver's limit
 Geometry (the pixel convention of docs/architecture.md): mosaic pixel ``(c, r)`` is centred at
 ENU ``(east0 + (c + 0.5) * gsd_m, north0 - (r + 0.5) * gsd_m)``, so a tile's quad spans the
 *edges* of its texels and its UVs run 0..1 over them (OBJ ``v`` = 0 at the image's bottom row).
-Each texture has a one-texel border from its neighbours (see :func:`_obj_text`).
-The ground is flat at z = 0 and visual only: the vehicle's collision plane is someone else's.
-
-This module does not import PyBullet; :mod:`uasnav.sim.pybullet_scene` loads what it bakes.
+Each texture has a one-texel border from its neighbours (see :func:`_obj_text`). The ground is
+flat at z = 0 and visual only: the vehicle's collision plane is someone else's. This module
+does not import PyBullet; :mod:`uasnav.sim.pybullet_scene` loads what it bakes.
 """
 
 from __future__ import annotations
@@ -38,6 +36,7 @@ from numpy.typing import NDArray
 
 from uasnav.errors import SimError, WorldError
 from uasnav.image_decode import read_image
+from uasnav.world.cache import cache_root
 
 logger = logging.getLogger(__name__)
 
@@ -245,10 +244,7 @@ def _urdf_text(name: str) -> str:
 
 
 def default_cache_dir() -> Path:
-    """Where baked grounds and 3D scenes are kept: ``ground/`` in the one cache (``$UASNAV_CACHE``,
-    ``uasnav.world.cache``), not a temp folder shared between users."""
-    from uasnav.world.cache import cache_root
-
+    """``$UASNAV_CACHE/ground``: baked grounds and 3D scenes live in the one cache, not in /tmp."""
     return cache_root() / "ground"
 
 
