@@ -2,8 +2,7 @@
 
 Why files: PyBullet's EGL renderer ignores textures attached at run time with
 ``changeVisualShape``, but renders a texture referenced by an OBJ's MTL (``map_Kd``) under a
-white URDF material; TinyRenderer renders both. Baking once gives both renderers the same
-ground.
+white URDF material; TinyRenderer renders both. Baking once gives both renderers the same ground.
 
 Why tiles: GL drivers cap texture sizes (and a 4000x3000 texture is wasteful to upload in one
 piece); ``tile_px`` (default 1024) keeps every texture within any driver's limit.
@@ -11,10 +10,9 @@ piece); ``tile_px`` (default 1024) keeps every texture within any driver's limit
 Geometry (the pixel convention of docs/architecture.md): mosaic pixel ``(c, r)`` is centred at
 ENU ``(east0 + (c + 0.5) * gsd_m, north0 - (r + 0.5) * gsd_m)``, so a tile's quad spans the
 *edges* of its texels and its UVs run 0..1 over them (OBJ ``v`` = 0 at the image's bottom row).
-Each texture has a one-texel border from its neighbours (see :func:`_obj_text`).
-The ground is flat at z = 0 and visual only: the vehicle's collision plane is someone else's.
-
-This module does not import PyBullet; :mod:`uasnav.sim.pybullet_scene` loads what it bakes.
+Each texture has a one-texel border from its neighbours (see :func:`_obj_text`). The ground is
+flat at z = 0 and visual only: the vehicle's collision plane is someone else's. This module
+does not import PyBullet; :mod:`uasnav.sim.pybullet_scene` loads what it bakes.
 """
 
 from __future__ import annotations
@@ -27,7 +25,6 @@ import math
 import os
 import secrets
 import shutil
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,6 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from uasnav.errors import SimError, WorldError
+from uasnav.image_decode import read_image
+from uasnav.world.cache import cache_root
 
 logger = logging.getLogger(__name__)
 
@@ -245,7 +244,8 @@ def _urdf_text(name: str) -> str:
 
 
 def default_cache_dir() -> Path:
-    return Path(tempfile.gettempdir()) / "uasnav-ground"
+    """``$UASNAV_CACHE/ground``: baked grounds and 3D scenes live in the one cache, not in /tmp."""
+    return cache_root() / "ground"
 
 
 CACHE_KEEP = 8
@@ -320,7 +320,7 @@ def bake_ground_mesh(
     """Write ``texture`` as tiles of at most ``tile_px`` x ``tile_px`` texels; reuse an identical bake.
 
     ``texture_gsd_m`` resamples first (e.g. to the camera's 0.15 m/px at 60 m: finer texels are
-    never seen). ``out_dir`` defaults to a content-addressed folder under the temp directory.
+    never seen). ``out_dir`` defaults to a content-addressed folder under :func:`default_cache_dir`.
     """
     if not (16 <= tile_px <= MAX_TILE_PX):
         raise SimError(f"tile_px must be in [16, {MAX_TILE_PX}], got {tile_px!r}")
@@ -418,7 +418,7 @@ def ground_texture_of(mesh: GroundMesh) -> GroundTexture:
     width = max(col0 + tile.texture_size_px[0] for _, col0, tile in placed)
     image = np.zeros((height, width, 3), dtype=np.uint8)
     for row0, col0, tile in placed:
-        png = cv2.imread(str(tile.texture_path), cv2.IMREAD_COLOR)
+        png = read_image(tile.texture_path, cv2.IMREAD_COLOR)
         if png is None:
             raise SimError(
                 f"cannot read the ground tile {tile.texture_path}; delete {mesh.directory} to bake it again"
