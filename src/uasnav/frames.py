@@ -194,6 +194,60 @@ def yaw_enu_from_ned(yaw_ned_rad: float) -> float:
     return wrap_angle_rad(math.pi / 2 - yaw_ned_rad)
 
 
+# --- cameras ----------------------------------------------------------------------------------
+#
+# Camera axes are OpenCV's: x to the image right, y to the image bottom, z along the optical axis.
+# A camera's attitude is given as gimbal angles (DJI's XMP ``Gimbal*Degree``, the ``--camera`` CSV,
+# a fixed mount on the body): roll, pitch, yaw applied as intrinsic Z-Y-X (yaw, then pitch, then
+# roll) to a *gimbal frame* whose x is the optical axis, y the image right and z the image bottom.
+# Relative to NED, pitch -90 deg looks straight down and yaw is the compass heading the camera
+# looks toward (for a nadir camera, where the image top points); relative to a body's FRD axes the
+# same angles describe a mount (pitch -90: the nadir camera, image top toward the nose).
+
+#: columns: the camera's x (right), y (down), z (optical axis) in gimbal axes (x optical axis, y right, z down)
+GIMBAL_FROM_CAMERA = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def rotation_from_gimbal_angles(roll_rad: float, pitch_rad: float, yaw_rad: float) -> FloatArray:
+    """``parent_from_camera`` (3x3, OpenCV camera axes) of gimbal angles relative to a NED or FRD parent.
+
+    ``R = Rz(yaw) Ry(pitch) Rx(roll) GIMBAL_FROM_CAMERA``: with a NED parent, ``(0, -pi/2, 0)``
+    looks straight down with the image top to the north, ``(0, -pi/2, pi/2)`` with it to the east.
+    """
+    for name, value in (("roll_rad", roll_rad), ("pitch_rad", pitch_rad), ("yaw_rad", yaw_rad)):
+        if not math.isfinite(value):
+            raise ConfigError(f"gimbal {name} must be finite, got {value!r}")
+    parent_from_gimbal = rotation_matrix_from_quat_wxyz(
+        quat_wxyz_from_euler_rpy(roll_rad, pitch_rad, yaw_rad)
+    )
+    return parent_from_gimbal @ GIMBAL_FROM_CAMERA
+
+
+def gimbal_angles_from_rotation(parent_from_camera: ArrayLike) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) in rad of a camera rotation: the inverse of :func:`rotation_from_gimbal_angles`.
+
+    At pitch +-90 deg yaw and roll turn about the same axis (gimbal lock): roll is then 0 and the
+    yaw carries the whole turn, which gives the same rotation back.
+    """
+    r = np.asarray(parent_from_camera, dtype=np.float64) @ GIMBAL_FROM_CAMERA.T
+    cos_pitch = math.hypot(r[0, 0], r[1, 0])
+    pitch = math.atan2(-r[2, 0], cos_pitch)
+    if cos_pitch < 1e-9:
+        return 0.0, pitch, math.atan2(-r[0, 1], r[1, 1])
+    return math.atan2(r[2, 1], r[2, 2]), pitch, math.atan2(r[1, 0], r[0, 0])
+
+
+def ned_from_body_camera(ned_from_frd: ArrayLike, frd_from_camera: ArrayLike) -> FloatArray:
+    """A body-mounted camera's ``ned_from_camera``: the body attitude (``ned_from_frd``) after the mount."""
+    return np.asarray(ned_from_frd, dtype=np.float64) @ np.asarray(frd_from_camera, dtype=np.float64)
+
+
+def ned_from_level_frd(yaw_ned_rad: float) -> FloatArray:
+    """``ned_from_frd`` of a level body (or a gimbal that levels the camera) at a compass heading."""
+    c, s = math.cos(yaw_ned_rad), math.sin(yaw_ned_rad)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 # --- geodetic ---------------------------------------------------------------------------------
 
 _WGS84_A = 6378137.0
@@ -289,6 +343,7 @@ __all__ = [
     "ENU_FROM_NED",
     "FLU_FROM_FRD",
     "FRD_FROM_FLU",
+    "GIMBAL_FROM_CAMERA",
     "NED_FROM_ENU",
     "GeoReference",
     "enu_from_heading_flu",
@@ -296,7 +351,10 @@ __all__ = [
     "euler_rpy_from_quat_wxyz",
     "flu_from_frd",
     "frd_from_flu",
+    "gimbal_angles_from_rotation",
+    "ned_from_body_camera",
     "ned_from_enu",
+    "ned_from_level_frd",
     "quat_enu_flu_from_ned_frd",
     "quat_multiply_wxyz",
     "quat_ned_frd_from_enu_flu",
@@ -305,6 +363,7 @@ __all__ = [
     "quat_wxyz_from_rotation_matrix",
     "quat_wxyz_from_xyzw",
     "quat_xyzw_from_wxyz",
+    "rotation_from_gimbal_angles",
     "rotation_matrix_from_quat_wxyz",
     "wrap_angle_rad",
     "yaw_enu_from_ned",

@@ -146,16 +146,19 @@ class PositionEstimator:
         *,
         frame_age_s: float | None,
         now_s: float,
+        camera_placed: bool = False,
     ) -> tuple[float, float]:
         """A fix from a match's centre offset from ``landmark``; returns the tilt-corrected offset.
 
         ``attitude`` is the telemetry of the frame's moment (roll, pitch, yaw, altitude);
         ``frame_age_s`` how long ago the frame was taken (None: no frame, no ageing). An offset
-        that is not finite gives no fix and is returned as it is.
+        that is not finite gives no fix and is returned as it is. ``camera_placed``: the offset
+        already places the camera (a frame rectified by attitude), so it is not tilt-corrected.
         """
         if not (math.isfinite(offset_east_m) and math.isfinite(offset_north_m)):
             return offset_east_m, offset_north_m
-        offset_east_m, offset_north_m = self.tilt_corrected(offset_east_m, offset_north_m, attitude)
+        if not camera_placed:
+            offset_east_m, offset_north_m = self.tilt_corrected(offset_east_m, offset_north_m, attitude)
         estimate = PositionEstimate(
             landmark.center_east_m + offset_east_m,
             landmark.center_north_m + offset_north_m,

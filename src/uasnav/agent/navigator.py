@@ -29,6 +29,10 @@ Rules the implementation keeps:
   relocalisation. Agreement costs no frame when the belief is right (the fix is the frame's own),
   and two or three consistent frames overturn a belief that is wrong. Without a fusion every
   recognised frame is a fix (per-frame decisions).
+* **Frames are rectified by attitude** when the recognizer can
+  (:class:`~uasnav.agent.sighting.RectifyingSightingRecognizer`): it gets the telemetry of each
+  frame's moment, takes the camera's tilt out, and its sightings place the camera, so no tilt
+  correction applies; otherwise the match's image-centre offset is tilt-corrected.
 * North heading (``yaw_ned_rad = 0``) and the mission altitude are held throughout.
 * Time comes from the vehicle (:meth:`Vehicle.now_s`/:meth:`Vehicle.wait`), so a lockstep run is
   deterministic and a real run is paced by the wall clock.
@@ -60,7 +64,14 @@ from uasnav.agent.navigation_log import (
     TransitionRecord,
 )
 from uasnav.agent.safety import SafetyLimits, limit_command
-from uasnav.agent.sighting import DirectionPolicy, EvidenceFusion, FusedPosition, Sighting, SightingRecognizer
+from uasnav.agent.sighting import (
+    DirectionPolicy,
+    EvidenceFusion,
+    FusedPosition,
+    RectifyingSightingRecognizer,
+    Sighting,
+    SightingRecognizer,
+)
 from uasnav.errors import LinkError
 from uasnav.link.frame_source import CameraFrame, FrameSource
 from uasnav.link.vehicle import FlightMode, Telemetry, Vehicle, VelocityCommand
@@ -187,6 +198,8 @@ class Navigator:
         self.vehicle = vehicle
         self.frames = frames
         self.recognizer = recognizer
+        #: frames are rectified by attitude and sightings place the camera (no tilt correction)
+        self._rectifying = isinstance(recognizer, RectifyingSightingRecognizer) and bool(recognizer.rectifies)
         self.policy = policy
         self.grid = grid
         self.safety = safety
@@ -311,9 +324,10 @@ class Navigator:
         if not (math.isfinite(offset_east) and math.isfinite(offset_north)):
             return None
         landmark = self.grid.landmark(sighting.best.landmark_id)
-        offset_east, offset_north = self.estimator.tilt_corrected(
-            offset_east, offset_north, self._telemetry_of(frame)
-        )
+        if not self._rectifying:  # a rectified frame's sighting already places the camera
+            offset_east, offset_north = self.estimator.tilt_corrected(
+                offset_east, offset_north, self._telemetry_of(frame)
+            )
         return landmark.center_east_m + offset_east, landmark.center_north_m + offset_north
 
     def _fix(self, sighting: Sighting, frame: CameraFrame) -> None:
@@ -326,6 +340,7 @@ class Navigator:
             self._telemetry_of(frame),
             frame_age_s=now - frame.timestamp_s,
             now_s=now,
+            camera_placed=self._rectifying,
         )
 
     def _fuse(self, frame: CameraFrame, position_en_m: tuple[float, float] | None, landmark_id: str) -> bool:
@@ -480,10 +495,18 @@ class Navigator:
         outvoted by the fused evidence of the frames before it.
         """
         started = time.perf_counter()
-        if candidates is None:
-            sighting = self.recognizer.relocalise(frame.image_bgr)
+        recognizer = self.recognizer
+        if self._rectifying and isinstance(recognizer, RectifyingSightingRecognizer):
+            # Rectified by the attitude of the frame's moment (the camera's tilt taken out).
+            attitude = self._telemetry_of(frame)
+            if candidates is None:
+                sighting = recognizer.relocalise_at(frame.image_bgr, attitude)
+            else:
+                sighting = recognizer.recognise_at(frame.image_bgr, candidates, attitude)
+        elif candidates is None:
+            sighting = recognizer.relocalise(frame.image_bgr)
         else:
-            sighting = self.recognizer.recognise(frame.image_bgr, candidates)
+            sighting = recognizer.recognise(frame.image_bgr, candidates)
         latency_s = time.perf_counter() - started
         usable = (
             sighting if sighting is not None and sighting.confidence >= self.config.min_confidence else None

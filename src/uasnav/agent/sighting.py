@@ -18,10 +18,11 @@ class matches landmark ids, this protocol takes grid landmarks and telemetry-awa
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from uasnav.link.vehicle import Telemetry
 from uasnav.world.grid import Direction, Landmark
 
 
@@ -76,6 +77,26 @@ class SightingRecognizer(Protocol):
     def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> Sighting | None: ...
 
     def relocalise(self, image_bgr: np.ndarray) -> Sighting | None: ...
+
+
+@runtime_checkable
+class RectifyingSightingRecognizer(Protocol):
+    """A recognizer that rectifies each frame by the attitude of the frame's moment
+    (:class:`~uasnav.agent.vision_link.VisionRecognizer` with a known camera).
+
+    When ``rectifies`` is true, the navigator calls ``recognise_at``/``relocalise_at`` with the
+    frame's telemetry, and the sightings' offsets place the camera itself (not the image
+    centre): no tilt correction applies to them.
+    """
+
+    @property
+    def rectifies(self) -> bool: ...
+
+    def recognise_at(
+        self, image_bgr: np.ndarray, candidates: Sequence[Landmark], attitude: Telemetry
+    ) -> Sighting | None: ...
+
+    def relocalise_at(self, image_bgr: np.ndarray, attitude: Telemetry) -> Sighting | None: ...
 
 
 class FusedPosition(Protocol):
@@ -135,6 +156,7 @@ __all__ = [
     "DirectionPolicy",
     "EvidenceFusion",
     "FusedPosition",
+    "RectifyingSightingRecognizer",
     "Sighting",
     "SightingRecognizer",
 ]

@@ -4,21 +4,33 @@ The navigator asks with grid landmarks; the recogniser works with landmark ids a
 vehicle heading (from telemetry: a compass heading is attitude, not position) to de-rotate
 frames. Global relocalisation uses the vision package's retrieval index over all landmarks.
 :class:`FrameFusion` gives the navigator the vision package's evidence filter.
+
+With the camera's field of view known, :class:`VisionRecognizer` **rectifies** every frame by
+the attitude and altitude of the frame's moment (``recognise_at``/``relocalise_at``, through
+:class:`uasnav.vision.rectified.RectifyingRecognizer`): the camera's mount pitch and roll, and
+the body's attitude for a body-fixed mount, are taken out before recognition, and the sighting
+places the camera (the vehicle) itself, so the navigator applies no tilt correction to it.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from uasnav.link.vehicle import Telemetry
 from uasnav.world.grid import Landmark, LandmarkGrid
 
 if TYPE_CHECKING:
     from uasnav.vision.fusion import FusedDecision
     from uasnav.vision.records import Recognition
+    from uasnav.vision.rectified import CameraView, RectifyingRecognizer
+
+#: the default downward camera's mount pitch (gimbal convention: -90 deg looks straight down)
+NADIR_PITCH_RAD = -math.pi / 2
+CameraMount = Literal["body", "gimbal"]
 
 
 class VisionRecognizer:
@@ -34,12 +46,84 @@ class VisionRecognizer:
         altitude_m: Callable[[], float] | None = None,
         camera_hfov_rad: float | None = None,
         relocaliser: Any = None,
+        camera_pitch_rad: float = NADIR_PITCH_RAD,
+        camera_mount: CameraMount = "body",
+        rectify: bool = True,
     ) -> None:
         self.recognizer = recognizer
         self._heading = heading_ned_rad
         self._altitude = altitude_m
         self._hfov_rad = camera_hfov_rad
         self._relocaliser = relocaliser
+        self.camera_pitch_rad = camera_pitch_rad
+        self.camera_mount = camera_mount
+        self._rectify = rectify and camera_hfov_rad is not None
+        self._rectifier: RectifyingRecognizer | None = None
+
+    @property
+    def rectifies(self) -> bool:
+        """Whether frames are rectified by attitude (``recognise_at``): the camera's field of view is known."""
+        return self._rectify
+
+    def _rectifying(self) -> RectifyingRecognizer:
+        if self._rectifier is None:
+            from uasnav.vision.rectified import RectifyingRecognizer
+
+            self._rectifier = RectifyingRecognizer(self.recognizer)
+        return self._rectifier
+
+    def camera_view(self, image_bgr: np.ndarray, attitude: Telemetry) -> CameraView | None:
+        """The frame's camera: intrinsics from the field of view, ``ned_from_camera`` from the
+        attitude and the mount, the altitude as height above the (flat) ground; None without a
+        field of view or an altitude. Unknown roll or pitch count as level; an unknown yaw as
+        unknown heading."""
+        if self._hfov_rad is None or not (math.isfinite(attitude.altitude_m) and attitude.altitude_m > 1.0):
+            return None
+        from uasnav.frames import (
+            ned_from_body_camera,
+            ned_from_level_frd,
+            quat_wxyz_from_euler_rpy,
+            rotation_from_gimbal_angles,
+            rotation_matrix_from_quat_wxyz,
+        )
+        from uasnav.vision.rectified import CameraView
+        from uasnav.vision.rectify import PinholeCamera
+
+        yaw = attitude.yaw_ned_rad
+        heading_known = math.isfinite(yaw)
+        yaw = yaw if heading_known else 0.0
+        if self.camera_mount == "gimbal":
+            ned_from_frd = ned_from_level_frd(yaw)
+        else:
+            roll = attitude.roll_rad if math.isfinite(attitude.roll_rad) else 0.0
+            pitch = attitude.pitch_rad if math.isfinite(attitude.pitch_rad) else 0.0
+            ned_from_frd = rotation_matrix_from_quat_wxyz(quat_wxyz_from_euler_rpy(roll, pitch, yaw))
+        mount = rotation_from_gimbal_angles(0.0, self.camera_pitch_rad, 0.0)
+        height, width = image_bgr.shape[:2]
+        return CameraView(
+            PinholeCamera.from_hfov(width, height, self._hfov_rad),
+            ned_from_body_camera(ned_from_frd, mount),
+            float(attitude.altitude_m),
+            heading_known=heading_known,
+        )
+
+    def recognise_at(
+        self, image_bgr: np.ndarray, candidates: Sequence[Landmark], attitude: Telemetry
+    ) -> Recognition | None:
+        """The frame rectified by ``attitude`` (the frame's moment), among ``candidates``; the
+        sighting places the camera. Without a view (no altitude yet) as :meth:`recognise`."""
+        view = self.camera_view(image_bgr, attitude) if self._rectify else None
+        if view is None:
+            return self.recognise(image_bgr, candidates)
+        ids = list(dict.fromkeys(lm.id for lm in candidates))
+        return self._rectifying().recognise(image_bgr, ids, view).recognition
+
+    def relocalise_at(self, image_bgr: np.ndarray, attitude: Telemetry) -> Recognition | None:
+        """Global relocalisation of the frame rectified by ``attitude``."""
+        view = self.camera_view(image_bgr, attitude) if self._rectify else None
+        if view is None:
+            return self.relocalise(image_bgr)
+        return self._rectifying().relocalise(image_bgr, view).recognition
 
     def _gsd_m(self, image_bgr: np.ndarray) -> float | None:
         """Metres per pixel of a nadir frame: altitude (height above the take-off point, i.e. above
@@ -125,20 +209,30 @@ def build_recognizer(
     heading_ned_rad: Callable[[], float] | None = None,
     altitude_m: Callable[[], float] | None = None,
     camera_hfov_rad: float | None = None,
+    camera_pitch_rad: float = NADIR_PITCH_RAD,
+    camera_mount: CameraMount = "body",
+    rectify: bool = True,
 ) -> VisionRecognizer:
     """A recognizer for ``world`` with the named vision preset (``sift``, ``orb``, ``xfeat`` ...).
 
     ``a>b`` (e.g. ``sift>xfeat``) is a cascade: ``b`` only sees the frames ``a`` did not recognise.
     With ``altitude_m`` and the camera's horizontal field of view, every frame's ground sample
-    distance is known and fits of the wrong scale are refused.
+    distance is known and fits of the wrong scale are refused; with the field of view, frames
+    are rectified by attitude (``rectify``) for a camera at ``camera_pitch_rad`` on its mount.
     """
     from uasnav.vision.recognizer import CascadeRecognizer, LandmarkRecognizer, preset_chain
 
     stages = [LandmarkRecognizer.from_world(world, config) for config in preset_chain(preset)]
     recognizer = stages[0] if len(stages) == 1 else CascadeRecognizer(stages)
     return VisionRecognizer(
-        recognizer, heading_ned_rad=heading_ned_rad, altitude_m=altitude_m, camera_hfov_rad=camera_hfov_rad
+        recognizer,
+        heading_ned_rad=heading_ned_rad,
+        altitude_m=altitude_m,
+        camera_hfov_rad=camera_hfov_rad,
+        camera_pitch_rad=camera_pitch_rad,
+        camera_mount=camera_mount,
+        rectify=rectify,
     )
 
 
-__all__ = ["FrameFusion", "VisionRecognizer", "build_recognizer"]
+__all__ = ["NADIR_PITCH_RAD", "CameraMount", "FrameFusion", "VisionRecognizer", "build_recognizer"]

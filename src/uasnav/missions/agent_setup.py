@@ -142,9 +142,18 @@ def navigator_config(
     )
 
 
-def mission_recognizer(plan: MissionPlan, vehicle: Vehicle) -> VisionRecognizer:
+def mission_camera_pitch_deg(spec: MissionSpec, *, simulated: bool = True) -> float:
+    """The camera mount pitch the agent rectifies with: ``vision.camera_pitch_deg``, else the
+    simulated camera's (``sim.camera_pitch_deg``), else nadir on a real drone."""
+    if spec.vision.camera_pitch_deg is not None:
+        return spec.vision.camera_pitch_deg
+    return spec.sim.camera_pitch_deg if simulated else -90.0
+
+
+def mission_recognizer(plan: MissionPlan, vehicle: Vehicle, *, simulated: bool = True) -> VisionRecognizer:
     """The mission's recognizer, fed the vehicle's compass heading and, with the camera's field
-    of view, each frame's ground sample distance from the altitude."""
+    of view, each frame's ground sample distance from the altitude and its rectification by the
+    attitude of the frame's moment (the camera's mount pitch: :func:`mission_camera_pitch_deg`)."""
     from uasnav.agent.vision_link import build_recognizer
 
     hfov_deg = plan.spec.vision.camera_hfov_deg
@@ -154,6 +163,7 @@ def mission_recognizer(plan: MissionPlan, vehicle: Vehicle) -> VisionRecognizer:
         heading_ned_rad=lambda: vehicle.telemetry().yaw_ned_rad,
         altitude_m=lambda: vehicle.telemetry().altitude_m,
         camera_hfov_rad=None if hfov_deg is None else math.radians(hfov_deg),
+        camera_pitch_rad=math.radians(mission_camera_pitch_deg(plan.spec, simulated=simulated)),
     )
 
 
@@ -237,6 +247,7 @@ __all__ = [
     "agent_report",
     "agent_threads",
     "build_policy",
+    "mission_camera_pitch_deg",
     "mission_fusion",
     "mission_navigator",
     "mission_recognizer",

@@ -153,7 +153,7 @@ def dry_run(spec: MissionSpec, options: FlyOptions) -> FlyReport:
         try:
             vehicle.connect(timeout_s=options.connect_timeout_s)
             camera = open_frame_source(options.camera_url, open_timeout_s=link.camera_open_timeout_s)
-            recognizer = mission_recognizer(plan, vehicle)
+            recognizer = mission_recognizer(plan, vehicle, simulated=False)
             report.checks, _ = preflight(vehicle, camera, recognizer, plan, link)
             stop.started()
             report.decisions = _dry_run(

@@ -24,8 +24,9 @@ from typing import Any
 import numpy as np
 
 from uasnav.agent.navigator import Navigator
-from uasnav.agent.sighting import Sighting, SightingRecognizer
+from uasnav.agent.sighting import RectifyingSightingRecognizer, Sighting, SightingRecognizer
 from uasnav.link.frame_source import CameraFrame, FrameSource
+from uasnav.link.vehicle import Telemetry
 from uasnav.missions.results import VideoRecorder
 from uasnav.world.grid import Landmark, LandmarkGrid
 
@@ -123,6 +124,26 @@ class WrongRecognitions:
 
     def relocalise(self, image_bgr: np.ndarray) -> Sighting | None:
         return self._maybe_wrong(self.recognizer.relocalise(image_bgr))
+
+    @property
+    def rectifies(self) -> bool:
+        """As the recognizer behind it (the navigator then passes each frame's attitude)."""
+        inner = self.recognizer
+        return isinstance(inner, RectifyingSightingRecognizer) and bool(inner.rectifies)
+
+    def recognise_at(
+        self, image_bgr: np.ndarray, candidates: Sequence[Landmark], attitude: Telemetry
+    ) -> Sighting | None:
+        inner = self.recognizer
+        if isinstance(inner, RectifyingSightingRecognizer):
+            return self._maybe_wrong(inner.recognise_at(image_bgr, candidates, attitude))
+        return self.recognise(image_bgr, candidates)
+
+    def relocalise_at(self, image_bgr: np.ndarray, attitude: Telemetry) -> Sighting | None:
+        inner = self.recognizer
+        if isinstance(inner, RectifyingSightingRecognizer):
+            return self._maybe_wrong(inner.relocalise_at(image_bgr, attitude))
+        return self.relocalise(image_bgr)
 
     def _maybe_wrong(self, sighting: Sighting | None) -> Sighting | None:
         if sighting is None or self._rng.uniform() >= self.rate:

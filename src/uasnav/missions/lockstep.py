@@ -59,6 +59,7 @@ class LockstepBackend(MissionBackend):
             params=mission_params(spec),
             start_position_enu_m=(start.center_east_m, start.center_north_m, 0.0),
             start_heading_deg=0.0,
+            camera_pitch_deg=spec.sim.camera_pitch_deg,
         )
 
     def _open(self, stack: contextlib.ExitStack) -> MissionLink:

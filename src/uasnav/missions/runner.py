@@ -237,7 +237,7 @@ def _fly(
             flight.has_truth_source = link.ground_truth_path is not None
             try:
                 result.extra["threads"] = agent_threads()
-                recognizer = mission_recognizer(plan, link.vehicle)
+                recognizer = mission_recognizer(plan, link.vehicle, simulated=backend.mode != "real")
                 backend.preflight(recognizer)
                 if backend.on_stop == "failsafe":
                     # A real vehicle is about to arm: from now on a signal lands it (no unwinding).

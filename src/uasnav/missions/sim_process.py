@@ -99,6 +99,7 @@ def mission_sim_config(
         params=mission_params(spec),
         start_position_enu_m=(start.center_east_m, start.center_north_m, 0.0),
         start_heading_deg=0.0,
+        camera_pitch_deg=spec.sim.camera_pitch_deg,
         # Rendering costs a core on a CPU machine: render no faster than the agent can use.
         camera_rate_hz=spec.sim.camera_rate_hz
         if spec.sim.camera_rate_hz is not None

@@ -73,7 +73,15 @@ class VisionSpec(FrozenModel):
         gt=1.0,
         lt=170.0,
         description="the camera's calibrated horizontal field of view; with the altitude it gives each "
-        "frame's ground sample distance (fits of the wrong scale are refused). null: unknown",
+        "frame's ground sample distance (fits of the wrong scale are refused) and frames are rectified by "
+        "attitude. null: unknown",
+    )
+    camera_pitch_deg: float | None = Field(
+        default=None,
+        ge=-90.0,
+        le=0.0,
+        description="the camera's pitch on its mount the agent rectifies with (-90 straight down); "
+        "null: sim.camera_pitch_deg on the simulator's backends, -90 on a real drone",
     )
 
     @model_validator(mode="before")
@@ -143,6 +151,13 @@ class SimSpec(FrozenModel):
         gt=0.0,
         le=240.0,
         description="sitl camera frames per second; None: 2 x vision.frame_rate_hz",
+    )
+    camera_pitch_deg: float = Field(
+        default=-90.0,
+        ge=-90.0,
+        le=0.0,
+        description="the simulated camera's pitch on its body mount: -90 straight down, -70 tilted 20 deg "
+        "toward the nose",
     )
     gps: bool = Field(default=False, description="GPS-denied by default, as in the paper")
     # On top of the failsafes every mission sets (missions/sim_process.py:mission_params: offboard

@@ -7,7 +7,9 @@ so the principal point of a W x H image is ``((W - 1) / 2, (H - 1) / 2)``.
 Nadir mount on the body (FLU): the optical axis is body -z (down), the image top is body +x
 (forward), the image right is body -y (the vehicle's right). A north-facing vehicle therefore
 sees north up and east right, like the north-up landmark tiles. The gimbal mount keeps the same
-axes but levels them: roll and pitch are removed, yaw follows the body.
+axes but levels them: roll and pitch are removed, yaw follows the body. ``pitch_deg`` tilts the
+camera on its mount in the gimbal convention of :mod:`uasnav.frames` (-90 = straight down, the
+default; -70 looks 20 deg ahead of the nadir, toward the nose).
 
 Three renderers give the same image of the flat ground:
 
@@ -34,7 +36,12 @@ from pydantic import Field
 
 from uasnav.config import FrozenModel
 from uasnav.errors import SimError
-from uasnav.frames import euler_rpy_from_quat_wxyz, rotation_matrix_from_quat_wxyz
+from uasnav.frames import (
+    FLU_FROM_FRD,
+    euler_rpy_from_quat_wxyz,
+    rotation_from_gimbal_angles,
+    rotation_matrix_from_quat_wxyz,
+)
 from uasnav.image_effects import ImageMotion, apply_image_effects, image_motion_from_rates
 from uasnav.perturbation import ImageEffects
 from uasnav.sim import pybullet_scene
@@ -55,8 +62,16 @@ DEFAULT_HFOV_DEG = math.degrees(DEFAULT_HFOV_RAD)
 
 CameraMount = Literal["body", "gimbal"]
 
-#: body FLU axes of the camera's (x right, y down, z optical axis): columns are camera axes in FLU.
+#: body FLU axes of the nadir camera's (x right, y down, z optical axis): columns are camera axes in FLU.
 BODY_FROM_CAMERA = np.array([[0.0, -1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+NADIR_PITCH_DEG = -90.0
+
+
+def body_from_camera(pitch_rad: float = math.radians(NADIR_PITCH_DEG)) -> FloatArray:
+    """FLU columns of a camera mounted at ``pitch_rad`` (gimbal convention; -pi/2: :data:`BODY_FROM_CAMERA`)."""
+    return np.asarray(FLU_FROM_FRD @ rotation_from_gimbal_angles(0.0, pitch_rad, 0.0), dtype=np.float64)
+
+
 # OpenGL eye axes (x right, y up, z backwards) from OpenCV camera axes.
 _GL_FROM_CV = np.diag([1.0, -1.0, -1.0])
 
@@ -126,6 +141,12 @@ class CameraConfig(FrozenModel):
     height_px: int = Field(default=DEFAULT_HEIGHT_PX, ge=2, le=8192)
     hfov_deg: float = Field(default=DEFAULT_HFOV_DEG, gt=1.0, lt=170.0)
     mount: CameraMount = "body"
+    pitch_deg: float = Field(
+        default=NADIR_PITCH_DEG,
+        ge=-90.0,
+        le=0.0,
+        description="the camera's pitch on its mount: -90 straight down, -70 tilted 20 deg toward the nose",
+    )
     rate_hz: float = Field(default=20.0, gt=0.0, le=240.0)
     exposure_time_s: float = Field(default=0.004, ge=0.0, le=0.5, description="shutter time for motion blur")
     offset_flu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -151,8 +172,9 @@ def camera_pose(
     *,
     mount: CameraMount = "body",
     offset_flu_m: ArrayLike = (0.0, 0.0, 0.0),
+    pitch_rad: float = math.radians(NADIR_PITCH_DEG),
 ) -> CameraPose:
-    """The camera pose of a vehicle state (pure function)."""
+    """The camera pose of a vehicle state (pure function); ``pitch_rad`` the mount's pitch."""
     world_from_body = rotation_matrix_from_quat_wxyz(state.quat_enu_flu_wxyz)
     position = np.asarray(state.position_enu_m, dtype=np.float64) + world_from_body @ np.asarray(
         offset_flu_m, dtype=np.float64
@@ -165,7 +187,8 @@ def camera_pose(
         world_from_mount = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     else:
         raise SimError(f"unknown camera mount {mount!r}; choose 'body' or 'gimbal'")
-    return CameraPose(position, world_from_mount @ BODY_FROM_CAMERA)
+    mounted = BODY_FROM_CAMERA if pitch_rad == math.radians(NADIR_PITCH_DEG) else body_from_camera(pitch_rad)
+    return CameraPose(position, world_from_mount @ mounted)
 
 
 def view_matrix_gl(pose: CameraPose) -> list[float]:
@@ -330,7 +353,12 @@ class DownwardCamera:
         return self.scene.renderer
 
     def pose(self, state: VehicleState) -> CameraPose:
-        return camera_pose(state, mount=self.config.mount, offset_flu_m=self.config.offset_flu_m)
+        return camera_pose(
+            state,
+            mount=self.config.mount,
+            offset_flu_m=self.config.offset_flu_m,
+            pitch_rad=math.radians(self.config.pitch_deg),
+        )
 
     def render_rgb(self, state: VehicleState) -> NDArray[np.uint8]:
         """The clean rendered view, ``uint8 [H, W, 3]`` RGB, before image effects."""
@@ -375,11 +403,13 @@ __all__ = [
     "DEFAULT_ALTITUDE_M",
     "DEFAULT_HFOV_DEG",
     "DEFAULT_HFOV_RAD",
+    "NADIR_PITCH_DEG",
     "CameraConfig",
     "CameraIntrinsics",
     "CameraMount",
     "CameraPose",
     "DownwardCamera",
+    "body_from_camera",
     "camera_pose",
     "image_from_ground_homography",
     "image_motion",

@@ -82,6 +82,12 @@ class SimConfig(FrozenModel):
     camera_rate_hz: float = Field(
         default=20.0, gt=0.0, le=240.0, description="frames rendered per simulated second"
     )
+    camera_pitch_deg: float = Field(
+        default=-90.0,
+        ge=-90.0,
+        le=0.0,
+        description="the camera's mount pitch: -90 straight down (nadir), -70 tilted 20 deg toward the nose",
+    )
     render_on_demand: bool = Field(
         default=False,
         description="the camera renders only when asked (render_frame), never on its own clock; "
@@ -249,7 +255,7 @@ class Simulator:
                 effects = world.resolve_condition(config.condition).image if world is not None else None
                 self.camera = DownwardCamera(
                     self.scene,
-                    CameraConfig(rate_hz=config.camera_rate_hz),
+                    CameraConfig(rate_hz=config.camera_rate_hz, pitch_deg=config.camera_pitch_deg),
                     ground=ground_texture,
                     effects=effects,
                     seed=seeds[1],

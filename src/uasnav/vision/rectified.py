@@ -1,0 +1,236 @@
+"""Recognition of a photo through its rectification, with the matches placed at the camera.
+
+:class:`RectifyingRecognizer` puts :mod:`uasnav.vision.rectify` in front of a recogniser (a
+:class:`~uasnav.vision.recognizer.LandmarkRecognizer` or a cascade, used through their public
+API as they are): a photo and its :class:`CameraView` become the level, heading-up view at the
+tiles' GSD, the recogniser matches that view with its heading and GSD as priors, every verified
+match is re-pointed from the view's centre to the camera's nadir point (:func:`placed_at_camera`),
+and the recogniser's own decision rule (``decide``) judges those matches: ``offset_east_m`` /
+``offset_north_m`` say where the *camera* is relative to the landmark, whatever its tilt, and the
+answer is the candidate whose cell holds the camera (a camera tilted 20 deg at 60 m sees a view
+centred 25-35 m ahead of it: a cell further on). The navigator (``uasnav.agent.vision_link``),
+``uasnav locate`` and ``uasnav replay`` all recognise through it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from uasnav.errors import VisionError
+from uasnav.vision.geometry import apply_affine
+from uasnav.vision.records import MatchResult, Recognition
+from uasnav.vision.rectify import (
+    DEFAULT_MAX_OFF_NADIR_RAD,
+    PinholeCamera,
+    Rectification,
+    plan_rectification,
+    rectify,
+)
+
+
+@dataclass(frozen=True)
+class CameraView:
+    """One photo's camera: intrinsics (for the photo's pixel size), ``ned_from_camera`` (OpenCV
+    camera axes, :mod:`uasnav.frames`) and the height above the ground under it, in metres.
+
+    ``heading_known``: whether the attitude's yaw is measured (a compass, a gimbal's yaw); without
+    it the view's rotation is left for the recogniser to find (features only: no dense method).
+    """
+
+    camera: PinholeCamera
+    ned_from_camera: NDArray[np.float64]
+    height_m: float
+    heading_known: bool = True
+
+
+@dataclass(frozen=True)
+class RectifiedRecognition:
+    """The outcome for one photo: the recognition (matches placed at the camera) or None and why,
+    every candidate's match, the rectification used (None when the photo could not be
+    rectified), and the seconds spent rectifying and recognising."""
+
+    recognition: Recognition | None
+    reason: str
+    results: tuple[MatchResult, ...]
+    plan: Rectification | None
+    rectify_s: float = 0.0
+    recognise_s: float = 0.0
+
+
+def placed_at_camera(
+    result: MatchResult, nadir_px: tuple[float, float], tile_size_px: tuple[int, int], tile_gsd_m: float
+) -> MatchResult:
+    """``result`` with the camera's nadir point (a view pixel) as the located point.
+
+    The match's ``tile_from_live`` places every view pixel in the tile; the recogniser reported
+    the view's centre, which for a tilted camera lies tens of metres ahead of it.
+    """
+    if result.tile_from_live is None:
+        return result
+    in_tile = apply_affine(result.tile_from_live, np.asarray(nadir_px, dtype=np.float64))
+    tile_w, tile_h = tile_size_px
+    d_col = float(in_tile[0]) - (tile_w - 1) / 2.0
+    d_row = float(in_tile[1]) - (tile_h - 1) / 2.0
+    return dataclasses.replace(
+        result,
+        live_center_in_tile_px=(float(in_tile[0]), float(in_tile[1])),
+        offset_east_m=d_col * tile_gsd_m,
+        # Tile rows grow southwards.
+        offset_north_m=-d_row * tile_gsd_m,
+    )
+
+
+def _stages(recognizer: Any) -> tuple[Any, ...]:
+    return tuple(getattr(recognizer, "stages", (recognizer,)))
+
+
+class RectifyingRecognizer:
+    """A recogniser (and its global relocalisers) behind the rectification (module docstring).
+
+    ``max_extent_m``: the largest view, (across, along the heading) in metres; by default the
+    tiles' footprint, so that a nadir frame of the tile's size passes through unchanged.
+    """
+
+    def __init__(
+        self,
+        recognizer: Any,
+        *,
+        max_extent_m: tuple[float, float] | None = None,
+        max_off_nadir_rad: float = DEFAULT_MAX_OFF_NADIR_RAD,
+        relocalisers: Sequence[Any] | None = None,
+    ) -> None:
+        self.recognizer = recognizer
+        first = _stages(recognizer)[0]
+        reference = next(iter(first.references.values()))
+        self.tile_gsd_m = float(reference.gsd_m)
+        self.tile_size_px = tuple(int(v) for v in reference.size_px)
+        footprint = (self.tile_size_px[0] * self.tile_gsd_m, self.tile_size_px[1] * self.tile_gsd_m)
+        self.max_extent_m = max_extent_m if max_extent_m is not None else footprint
+        self.max_off_nadir_rad = max_off_nadir_rad
+        self._relocalisers = list(relocalisers) if relocalisers is not None else None
+
+    @property
+    def landmark_ids(self) -> tuple[str, ...]:
+        return tuple(self.recognizer.landmark_ids)
+
+    def plan(self, view: CameraView) -> Rectification:
+        """Where the level view of ``view``'s photo lies (raises VisionError when it shows no ground)."""
+        return plan_rectification(
+            view.camera,
+            view.ned_from_camera,
+            view.height_m,
+            gsd_m=self.tile_gsd_m,
+            max_extent_m=self.max_extent_m,
+            max_off_nadir_rad=self.max_off_nadir_rad,
+        )
+
+    def _rectified(
+        self, image_bgr: NDArray[np.uint8], view: CameraView
+    ) -> tuple[NDArray[np.uint8], Rectification]:
+        plan = self.plan(view)
+        return rectify(image_bgr, plan), plan
+
+    def recognise(
+        self, image_bgr: NDArray[np.uint8], candidates: Sequence[str], view: CameraView
+    ) -> RectifiedRecognition:
+        """The photo among ``candidates`` (landmark ids); the matches place the camera."""
+        return self._run(image_bgr, view, candidates)
+
+    def relocalise(self, image_bgr: NDArray[np.uint8], view: CameraView) -> RectifiedRecognition:
+        """The photo among all landmarks (retrieval, then verification)."""
+        return self._run(image_bgr, view, None)
+
+    def _run(
+        self, image_bgr: NDArray[np.uint8], view: CameraView, candidates: Sequence[str] | None
+    ) -> RectifiedRecognition:
+        started = time.perf_counter()
+        try:
+            rectified, plan = self._rectified(image_bgr, view)
+        except VisionError as error:
+            return RectifiedRecognition(
+                None, f"not rectified: {error}", (), None, time.perf_counter() - started
+            )
+        rectified_s = time.perf_counter() - started
+        heading = plan.heading_ned_rad if view.heading_known else None
+        if min(rectified.shape[:2]) < 64:
+            return RectifiedRecognition(
+                None,
+                f"the usable view is {plan.size_px[0]}x{plan.size_px[1]} px: too small",
+                (),
+                plan,
+                rectified_s,
+            )
+        recognition, reason, results = self._decide(rectified, plan, heading, candidates)
+        return RectifiedRecognition(
+            recognition, reason, results, plan, rectified_s, time.perf_counter() - started - rectified_s
+        )
+
+    def _decide(
+        self,
+        rectified: NDArray[np.uint8],
+        plan: Rectification,
+        heading: float | None,
+        candidates: Sequence[str] | None,
+    ) -> tuple[Recognition | None, str, tuple[MatchResult, ...]]:
+        """Each stage (of a cascade) in turn: its matches of the view, re-pointed at the camera,
+        judged by its own decision rule (``decide``): the candidate whose cell holds the
+        *camera* answers, as the rule means by "the vehicle's position". For a nadir view the
+        camera is the view's centre and this is the recogniser's own answer."""
+        gsd_m = self.tile_gsd_m
+        stages = _stages(self.recognizer)
+        if candidates is None and self._relocalisers is None:
+            from uasnav.vision.relocalise import Relocaliser
+
+            self._relocalisers = [Relocaliser(stage) for stage in stages]
+        reasons = []
+        first_results: tuple[MatchResult, ...] = ()
+        for index, stage in enumerate(stages):
+            if candidates is not None:
+                ids = list(dict.fromkeys(candidates))
+                evaluation = stage.evaluate(rectified, ids, heading_ned_rad=heading, gsd_m=gsd_m)
+            else:
+                assert self._relocalisers is not None
+                relocaliser = self._relocalisers[index]
+                evaluation = relocaliser.relocalise(
+                    rectified, heading_ned_rad=heading, gsd_m=gsd_m
+                ).evaluation
+            placed = tuple(
+                placed_at_camera(r, plan.nadir_px, self.tile_size_px, self.tile_gsd_m)
+                for r in evaluation.results
+            )
+            first_results = first_results or placed
+            if not placed:
+                reasons.append(evaluation.reason)
+                continue
+            recognition, reason = stage.decide(placed, heading_ned_rad=heading, gsd_m=gsd_m)
+            if recognition is not None:
+                return recognition, "", placed
+            reasons.append(reason)
+        return None, "; ".join(r for r in reasons if r) or "not recognised", first_results
+
+
+def camera_position_en_m(
+    recognition: Recognition, landmark_center_en_m: tuple[float, float]
+) -> tuple[float, float]:
+    """The camera's (east, north) in the world of a camera-placed recognition."""
+    best = recognition.best
+    if not (math.isfinite(best.offset_east_m) and math.isfinite(best.offset_north_m)):
+        raise VisionError(f"the recognition of {best.landmark_id} gave no position")
+    return landmark_center_en_m[0] + best.offset_east_m, landmark_center_en_m[1] + best.offset_north_m
+
+
+__all__ = [
+    "CameraView",
+    "RectifiedRecognition",
+    "RectifyingRecognizer",
+    "camera_position_en_m",
+    "placed_at_camera",
+]
