@@ -111,7 +111,7 @@ class RectifyingRecognizer:
         first = _stages(recognizer)[0]
         reference = next(iter(first.references.values()))
         self.tile_gsd_m = float(reference.gsd_m)
-        self.tile_size_px = tuple(int(v) for v in reference.size_px)
+        self.tile_size_px: tuple[int, int] = (int(reference.size_px[0]), int(reference.size_px[1]))
         footprint = (self.tile_size_px[0] * self.tile_gsd_m, self.tile_size_px[1] * self.tile_gsd_m)
         self.max_extent_m = max_extent_m if max_extent_m is not None else footprint
         self.max_off_nadir_rad = max_off_nadir_rad
