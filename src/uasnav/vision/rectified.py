@@ -8,8 +8,12 @@ match is re-pointed from the view's centre to the camera's nadir point (:func:`p
 and the recogniser's own decision rule (``decide``) judges those matches: ``offset_east_m`` /
 ``offset_north_m`` say where the *camera* is relative to the landmark, whatever its tilt, and the
 answer is the candidate whose cell holds the camera (a camera tilted 20 deg at 60 m sees a view
-centred 25-35 m ahead of it: a cell further on). The navigator (``uasnav.agent.vision_link``),
-``uasnav locate`` and ``uasnav replay`` all recognise through it.
+centred 25-35 m ahead of it: a cell further on; at a map's edge that view may lie beyond every
+cell while the camera is over one). When the camera stands in no candidate's cell but the view
+does (a camera tilted 30 deg or more, whose view lies a cell or two ahead), the answer is the
+recogniser's own about the view, with the matches still placing the camera. Either way the
+evidence (verified matches, margins) is the recogniser's, unchanged. The navigator
+(``uasnav.agent.vision_link``), ``uasnav locate`` and ``uasnav replay`` all recognise through it.
 """
 
 from __future__ import annotations
@@ -211,10 +215,49 @@ class RectifyingRecognizer:
                 reasons.append(evaluation.reason)
                 continue
             recognition, reason = stage.decide(placed, heading_ned_rad=heading, gsd_m=gsd_m)
+            if recognition is None and candidates is None:
+                # Retrieval short-lists the landmarks the view shows; a tilted camera stands in
+                # another cell, behind the view: verify the landmarks around where it stands too.
+                around = self._around_camera(stage, placed)
+                if around:
+                    nearby = stage.evaluate(rectified, around, heading_ned_rad=heading, gsd_m=gsd_m)
+                    nearby_placed = tuple(
+                        placed_at_camera(r, plan.nadir_px, self.tile_size_px, self.tile_gsd_m)
+                        for r in nearby.results
+                    )
+                    recognition, _ = stage.decide(nearby_placed, heading_ned_rad=heading, gsd_m=gsd_m)
+                    if recognition is not None or nearby.recognition is not None:
+                        evaluation, placed = nearby, nearby_placed
+            if recognition is None and evaluation.recognition is not None:
+                # The camera stands in no candidate's cell, but the view lies in one: the
+                # recogniser's own answer about the view, its matches placing the camera.
+                native = evaluation.recognition
+                recognition = dataclasses.replace(
+                    native,
+                    best=placed_at_camera(native.best, plan.nadir_px, self.tile_size_px, self.tile_gsd_m),
+                    results=placed,
+                )
             if recognition is not None:
                 return recognition, "", placed
             reasons.append(reason)
         return None, "; ".join(r for r in reasons if r) or "not recognised", first_results
+
+    def _around_camera(self, stage: Any, placed: Sequence[MatchResult], count: int = 9) -> list[str]:
+        """The ``count`` landmarks nearest to where the strongest verified match puts the camera,
+        with that match's own landmark (empty without landmark centres or a verified match)."""
+        verified = [r for r in placed if r.verified and math.isfinite(r.offset_east_m)]
+        if not verified:
+            return []
+        best = max(verified, key=lambda r: r.evidence)
+        centre = stage.references[best.landmark_id].center_enu_m
+        if centre is None:
+            return []
+        east, north = centre[0] + best.offset_east_m, centre[1] + best.offset_north_m
+        centres = {
+            lid: ref.center_enu_m for lid, ref in stage.references.items() if ref.center_enu_m is not None
+        }
+        nearest = sorted(centres, key=lambda lid: math.hypot(centres[lid][0] - east, centres[lid][1] - north))
+        return list(dict.fromkeys([*nearest[:count], best.landmark_id]))
 
 
 def camera_position_en_m(
