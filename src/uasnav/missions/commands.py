@@ -5,6 +5,8 @@
 * ``uasnav sweep SPEC [--workers N] [--backend local|ray] [--address ADDR] --out DIR``
 * ``uasnav fly --connect URL --camera URL --mission NAME|FILE [--dry-run] [--out DIR]``
 * ``uasnav demo --out DIR`` — the residential-block mission, headless, end to end through MAVSDK
+* ``uasnav locate``, ``uasnav replay``, ``uasnav bench photos`` — real photos and recorded flights
+  (:mod:`uasnav.missions.recorded.commands`)
 
 It also gives ``uasnav bench vision --scene 3d`` its frames (the simulator's camera over the 3D
 scene): vision never imports the simulator, this package assembles the two.
@@ -130,6 +132,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     demo.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     demo.set_defaults(handler=_demo)
     _install_scene_frames(subparsers)
+    from uasnav.missions.recorded.commands import register as register_recorded
+
+    register_recorded(subparsers)  # uasnav locate, uasnav replay, uasnav bench photos
 
 
 def _install_scene_frames(subparsers: argparse._SubParsersAction[Any]) -> None:

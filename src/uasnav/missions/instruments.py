@@ -8,8 +8,8 @@ recorder behind its decisions.
   of the mission's: it answers a seeded fraction of the recognised frames with a neighbouring
   landmark (the wrong-recognition fault), to measure mission success against per-frame accuracy.
 * :class:`FlightRecorder` is the navigator's :class:`~uasnav.agent.navigator.NavigationObserver`:
-  after each frame the navigator handled, it adds the frame to the overlay video (with the
-  state and the match that frame gave), samples the navigator's estimated track for the
+  after each frame the navigator handled, it adds the frame to the video (its subtitles: the
+  state and the match that frame gave, and the frame's time on the vehicle's clock), samples the navigator's estimated track for the
   trajectory plot, and moves the progress bar.
 """
 
@@ -185,7 +185,8 @@ class FlightRecorder:
         if self._progress is not None:
             self._progress.update(navigator)
         if self._video is not None:
-            self._video.add(frame.image_bgr, self._overlay(navigator, frame))
+            time_s = frame.vehicle_time_s if frame.vehicle_time_s is not None else frame.timestamp_s
+            self._video.add(frame.image_bgr, self._overlay(navigator, frame), time_s=time_s)
 
     def _overlay(self, nav: Navigator, frame: CameraFrame) -> list[str]:
         lines = [

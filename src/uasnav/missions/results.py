@@ -4,7 +4,8 @@ Layout (``out_dir``)::
 
     result.json        versioned, machine-readable summary (schema below, RESULT_SCHEMA_VERSION)
     trajectory.png     true path, estimated path and recognitions over the mosaic, with the landmark grid
-    camera.mp4         downsampled camera video with the match overlay (when frames were kept)
+    camera.mp4         downsampled camera video, as the navigator saw it (when frames were kept)
+    camera.srt         its subtitles: each frame's state and match, and its time on the vehicle's clock
     ground_truth.csv   time_s, east_m, north_m, up_m, velocities, yaw (the simulator's truth)
     telemetry.tlog     the MAVLink log of the run (sitl mode; copied from the simulator)
     navigation.json    every transition, command and recognition of the navigator
@@ -336,18 +337,42 @@ def plot_trajectory(
 
 
 class VideoRecorder:
-    """Keeps every ``every_n``-th frame, downscaled, with a text overlay; writes ``camera.mp4``."""
+    """Keeps every ``every_n``-th frame, downscaled, as it was seen; writes ``camera.mp4`` and
+    ``camera.srt`` beside it.
 
-    def __init__(self, path: Path, *, every_n: int = 5, width_px: int = 320, fps: float = 5.0) -> None:
+    The frames are left clean (the navigator's view, which ``uasnav replay`` can recognise
+    again); what the overlay used to burn in goes into ``camera.srt``, subtitles every player
+    shows beside a video of the same name. Each subtitle also says the frame's time on the
+    vehicle's clock (``[time_s: ..]``, the clock of ``telemetry.tlog`` and ``ground_truth.csv``)
+    and, on the first frame, the camera (``[hfov_deg: ..] [pitch_deg: ..]``), which is what
+    ``uasnav replay`` needs to align and rectify the video. ``fps`` is the video's frame rate:
+    the rate frames are kept at, so that video time runs with flight time.
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        *,
+        every_n: int = 5,
+        width_px: int = 320,
+        fps: float = 5.0,
+        camera_hfov_deg: float | None = None,
+        camera_pitch_deg: float | None = None,
+    ) -> None:
         self.path = path
+        self.subtitles_path = path.with_suffix(".srt")
         self.every_n = max(1, every_n)
         self.width_px = width_px
         self.fps = fps
+        self.camera_hfov_deg = camera_hfov_deg
+        self.camera_pitch_deg = camera_pitch_deg
         self._count = 0
         self._writer: Any = None
+        self._subtitles: list[str] = []
         self.frames_written = 0
 
-    def add(self, image_bgr: NDArray[np.uint8], lines: Sequence[str]) -> None:
+    def add(self, image_bgr: NDArray[np.uint8], lines: Sequence[str], *, time_s: float | None = None) -> None:
+        """Keep the frame (every ``every_n``-th call); ``lines`` and ``time_s`` (vehicle clock) go to the SRT."""
         import cv2
 
         self._count += 1
@@ -356,11 +381,6 @@ class VideoRecorder:
         h, w = image_bgr.shape[:2]
         height_px = max(2, round(h * self.width_px / w) // 2 * 2)
         small = cv2.resize(image_bgr, (self.width_px, height_px), interpolation=cv2.INTER_AREA)
-        for i, line in enumerate(lines):
-            y = 14 + 14 * i
-            cv2.putText(small, line, (5, y), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
-            cv2.putText(small, line, (5, y), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
-        cv2.drawMarker(small, (self.width_px // 2, height_px // 2), (0, 0, 255), cv2.MARKER_CROSS, 12, 1)
         if self._writer is None:
             self._writer = cv2.VideoWriter(
                 str(self.path), cv2.VideoWriter.fourcc(*"mp4v"), self.fps, (self.width_px, height_px)
@@ -370,12 +390,33 @@ class VideoRecorder:
                 self._writer = False
         if self._writer:
             self._writer.write(small)
+            self._subtitle(self.frames_written, lines, time_s)
             self.frames_written += 1
+
+    def _subtitle(self, index: int, lines: Sequence[str], time_s: float | None) -> None:
+        def stamp(seconds: float) -> str:
+            ms = round(seconds * 1000.0)
+            return f"{ms // 3_600_000:02d}:{ms // 60_000 % 60:02d}:{ms // 1000 % 60:02d},{ms % 1000:03d}"
+
+        head = f"uasnav frame {index}"
+        if time_s is not None and math.isfinite(time_s):
+            head += f" [time_s: {time_s:.3f}]"
+        if index == 0:
+            if self.camera_hfov_deg is not None:
+                head += f" [hfov_deg: {self.camera_hfov_deg:.4f}]"
+            if self.camera_pitch_deg is not None:
+                head += f" [pitch_deg: {self.camera_pitch_deg:.3f}]"
+        text = "\n".join([head, *(line for line in lines if line.strip())])
+        self._subtitles.append(
+            f"{index + 1}\n{stamp(index / self.fps)} --> {stamp((index + 1) / self.fps)}\n{text}\n"
+        )
 
     def close(self) -> str | None:
         if self._writer:
             self._writer.release()
         self._writer = None
+        if self.frames_written and self._subtitles:
+            self.subtitles_path.write_text("\n".join(self._subtitles), encoding="utf-8")
         return self.path.name if self.frames_written else None
 
 

@@ -58,6 +58,7 @@ from uasnav.missions.agent_setup import (
     agent_report,
     agent_threads,
     build_policy,
+    mission_camera_pitch_deg,
     mission_navigator,
     mission_recognizer,
 )
@@ -228,7 +229,15 @@ def _fly(
 ) -> None:
     spec = plan.spec
     policy = build_policy(plan, progress=progress)
-    video = VideoRecorder(out / "camera.mp4", every_n=max(1, round(spec.vision.frame_rate_hz)), fps=5.0)
+    # Every frame the navigator handled, at its rate: the video is the flight's whole visual
+    # record, in flight time, which ``uasnav replay`` recognises again frame for frame.
+    video = VideoRecorder(
+        out / "camera.mp4",
+        every_n=1,
+        fps=spec.vision.frame_rate_hz,
+        camera_hfov_deg=spec.vision.camera_hfov_deg,
+        camera_pitch_deg=mission_camera_pitch_deg(spec, simulated=backend.mode != "real"),
+    )
     bar = Progress(progress, plan.optimal_visits, f"{spec.name} {backend.label}")
     try:
         with backend as link:
@@ -276,6 +285,8 @@ def _fly(
             finally:
                 bar.close()
                 result.files["video"] = video.close() or ""
+                if result.files["video"] and video.subtitles_path.is_file():
+                    result.files["video_subtitles"] = video.subtitles_path.name
     finally:
         result.extra.update(backend.report.extra)
         result.files.update(backend.report.files)
