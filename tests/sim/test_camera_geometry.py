@@ -93,6 +93,54 @@ def test_body_mount_tilts_with_the_vehicle_and_gimbal_stays_level() -> None:
     assert col - 319.5 == pytest.approx(400.0 * math.tan(0.1), rel=1e-9)
 
 
+def test_a_pitched_mount_looks_ahead_of_the_vehicle() -> None:
+    intrinsics = CameraConfig().intrinsics
+    # -70 deg: the optical axis meets the ground 60 tan(20 deg) = 21.8 m ahead (north, the nose).
+    pose = camera_pose(state_at((0.0, 0.0, 60.0)), pitch_rad=math.radians(-70.0))
+    ahead = 60.0 * math.tan(math.radians(20.0))
+    assert project_ground_point((0.0, ahead, 0.0), pose, intrinsics) == pytest.approx((319.5, 239.5))
+    # Image right stays the vehicle's right (east), and the ground under the vehicle is low in the image.
+    col, _ = project_ground_point((5.0, ahead, 0.0), pose, intrinsics)  # type: ignore[misc]
+    assert col > 319.5
+    _, row = project_ground_point((0.0, 0.0, 0.0), pose, intrinsics)  # type: ignore[misc]
+    assert row - 239.5 == pytest.approx(400.0 * math.tan(math.radians(20.0)), rel=1e-9)
+    assert CameraConfig(pitch_deg=-70.0).pitch_deg == -70.0
+    with pytest.raises(ValueError):
+        CameraConfig(pitch_deg=10.0)  # above the horizon
+
+
+def test_the_simulators_camera_is_the_rectifications_camera_model() -> None:
+    """The agent rectifies with gimbal angles (uasnav.frames) what the simulator renders with its mount."""
+    from uasnav.frames import (
+        NED_FROM_ENU,
+        ned_from_body_camera,
+        quat_ned_frd_from_enu_flu,
+        rotation_from_gimbal_angles,
+        rotation_matrix_from_quat_wxyz,
+    )
+    from uasnav.vision.rectify import PinholeCamera, ground_from_image, ground_points
+
+    intrinsics = CameraConfig().intrinsics
+    camera = PinholeCamera(
+        640, 480, intrinsics.focal_px, intrinsics.focal_px, intrinsics.cx_px, intrinsics.cy_px
+    )
+    for pitch_deg, pose_kwargs in ((-70.0, BODY_POSES[2]), (-60.0, BODY_POSES[3]), (-90.0, BODY_POSES[1])):
+        state = state_at(**pose_kwargs)  # type: ignore[arg-type]
+        pose = camera_pose(state, pitch_rad=math.radians(pitch_deg))
+        ned_from_frd = rotation_matrix_from_quat_wxyz(quat_ned_frd_from_enu_flu(state.quat_enu_flu_wxyz))
+        ned_from_camera = ned_from_body_camera(
+            ned_from_frd, rotation_from_gimbal_angles(0.0, math.radians(pitch_deg), 0.0)
+        )
+        np.testing.assert_allclose(NED_FROM_ENU @ pose.world_from_camera, ned_from_camera, atol=1e-12)
+        east0, north0, height = pose.position_enu_m
+        pixels = np.array([[100.0, 400.0], [319.5, 239.5], [600.0, 450.0]])
+        ground, sees = ground_points(ground_from_image(camera, ned_from_camera, height), pixels)
+        for (col, row), (east, north), seen in zip(pixels, ground, sees, strict=True):
+            if seen:
+                back = project_ground_point((east0 + east, north0 + north, 0.0), pose, intrinsics)
+                assert back == pytest.approx((col, row), abs=1e-6)
+
+
 def test_ground_homography_equals_point_projection() -> None:
     intrinsics = CameraConfig().intrinsics
     rng = np.random.default_rng(3)

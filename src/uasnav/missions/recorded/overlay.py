@@ -46,9 +46,9 @@ def _map_crop(world: Any, points_en_m: NDArray[np.float64]) -> tuple[NDArray[np.
 
     def to_px(en: NDArray[np.float64]) -> NDArray[np.int32]:
         c, r = mosaic.pixel_from_enu(en[:, 0], en[:, 1])
-        return np.round(
-            np.c_[(np.asarray(c) - c0 + 0.5) * scale - 0.5, (np.asarray(r) - r0 + 0.5) * scale - 0.5]
-        ).astype(np.int32)
+        cols_px = (np.asarray(c, np.float64) - c0 + 0.5) * scale - 0.5
+        rows_px = (np.asarray(r, np.float64) - r0 + 0.5) * scale - 0.5
+        return np.asarray(np.round(np.c_[cols_px, rows_px]), dtype=np.int32)
 
     return crop, to_px
 
