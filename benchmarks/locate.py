@@ -8,7 +8,8 @@ photo: 2.4 cm/px at 60 m). They are then located exactly as ``uasnav locate`` do
 files (header, reduced JPEG decoding, rectification, retrieval and verification over every
 landmark), with ``--threads`` for OpenCV/BLAS/torch.
 
-Prints the time per photo (median, p90, max), its parts (decode, rectify, recognise), the share
+Prints the time per photo (median, p90, max; wall and CPU: the machine is shared, and the CPU
+time is what an idle machine would take at most), its parts (decode, rectify, recognise), the share
 located within 5 m and the error percentiles, and, as the baseline measured in the same run, the
 plain relocalisation of a nadir 640 x 480 frame (the navigator's own) per photo: the ratio says
 what reading and rectifying a real photo costs on top.
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import tempfile
 import time
@@ -122,25 +124,27 @@ def main(argv: list[str] | None = None) -> int:
         locate_one(cameras[0], recognizer, world, None)
         rows = []
         for camera, (_, _e, _n, pitch, _heading) in zip(cameras, truth, strict=True):
-            started = time.perf_counter()
+            started, cpu = time.perf_counter(), time.process_time()
             result, outcome = locate_one(camera, recognizer, world, None)
             total = time.perf_counter() - started
-            rows.append((total, outcome.rectify_s, outcome.recognise_s, result, pitch))
+            rows.append((total, outcome.rectify_s, outcome.recognise_s, result, pitch, time.process_time() - cpu))
         # Baseline: the navigator's plain relocalisation of a nadir 640 x 480 frame, per photo.
         from uasnav.vision.relocalise import Relocaliser
 
         stage = getattr(recognizer.recognizer, "stages", (recognizer.recognizer,))[0]
         relocaliser = Relocaliser(stage)
         mosaic = world.mosaic()
-        baseline = []
+        baseline: list[float] = []
+        baseline_cpu: list[float] = []
         for _, e, n, _, heading in truth:
             frame = mosaic.view(
                 e, n, heading_ned_rad=math.radians(heading), footprint_m=(96.0, 72.0), size_px=(640, 480)
             )
             frame_bgr = np.ascontiguousarray(frame[:, :, ::-1])
-            started = time.perf_counter()
+            started, cpu = time.perf_counter(), time.process_time()
             relocaliser.relocalise(frame_bgr, heading_ned_rad=math.radians(heading), gsd_m=0.15)
             baseline.append(time.perf_counter() - started)
+            baseline_cpu.append(time.process_time() - cpu)
     totals = np.array([r[0] for r in rows])
     decode = totals - np.array([r[1] + r[2] for r in rows])
     located = [r for r in rows if r[3].status == "located"]

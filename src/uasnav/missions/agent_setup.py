@@ -164,6 +164,7 @@ def mission_recognizer(plan: MissionPlan, vehicle: Vehicle, *, simulated: bool =
         altitude_m=lambda: vehicle.telemetry().altitude_m,
         camera_hfov_rad=None if hfov_deg is None else math.radians(hfov_deg),
         camera_pitch_rad=math.radians(mission_camera_pitch_deg(plan.spec, simulated=simulated)),
+        rectify=plan.spec.vision.rectify,
     )
 
 

@@ -83,6 +83,11 @@ class VisionSpec(FrozenModel):
         description="the camera's pitch on its mount the agent rectifies with (-90 straight down); "
         "null: sim.camera_pitch_deg on the simulator's backends, -90 on a real drone",
     )
+    rectify: bool = Field(
+        default=True,
+        description="rectify every frame by the attitude of its moment (needs camera_hfov_deg); false: the "
+        "image centre's offset, tilt-corrected by the body's attitude only (a nadir camera)",
+    )
 
     @model_validator(mode="before")
     @classmethod

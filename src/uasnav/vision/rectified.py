@@ -215,7 +215,10 @@ class RectifyingRecognizer:
                 reasons.append(evaluation.reason)
                 continue
             recognition, reason = stage.decide(placed, heading_ned_rad=heading, gsd_m=gsd_m)
-            if recognition is None and candidates is None:
+            # The camera well away from the view's centre (a tilted camera): the cells that hold
+            # the camera and the view differ, and each may answer. At the centre both are one.
+            off_centre = _off_centre(plan) > 0.25
+            if recognition is None and candidates is None and off_centre:
                 # Retrieval short-lists the landmarks the view shows; a tilted camera stands in
                 # another cell, behind the view: verify the landmarks around where it stands too.
                 around = self._around_camera(stage, placed)
@@ -228,7 +231,7 @@ class RectifyingRecognizer:
                     recognition, _ = stage.decide(nearby_placed, heading_ned_rad=heading, gsd_m=gsd_m)
                     if recognition is not None or nearby.recognition is not None:
                         evaluation, placed = nearby, nearby_placed
-            if recognition is None and evaluation.recognition is not None:
+            if recognition is None and off_centre and evaluation.recognition is not None:
                 # The camera stands in no candidate's cell, but the view lies in one: the
                 # recogniser's own answer about the view, its matches placing the camera.
                 native = evaluation.recognition
@@ -258,6 +261,14 @@ class RectifyingRecognizer:
         }
         nearest = sorted(centres, key=lambda lid: math.hypot(centres[lid][0] - east, centres[lid][1] - north))
         return list(dict.fromkeys([*nearest[:count], best.landmark_id]))
+
+
+def _off_centre(plan: Rectification) -> float:
+    """How far the camera stands from the view's centre, as a fraction of the view's width."""
+    width, height = plan.size_px
+    dx = plan.nadir_px[0] - (width - 1) / 2.0
+    dy = plan.nadir_px[1] - (height - 1) / 2.0
+    return math.hypot(dx, dy) / max(width, 1)
 
 
 def camera_position_en_m(

@@ -307,7 +307,7 @@ def largest_rectangle(
     y_low, y_high = float(polygon_xy[:, 1].min()), float(polygon_xy[:, 1].max())
     if y_high - y_low <= step:
         return None
-    coarse = max(step, min(max_h, y_high - y_low) / 96.0)
+    coarse = max(step, min(max_h, y_high - y_low) / 48.0)
     ys = np.unique(np.r_[np.arange(y_low, y_high, coarse), y_high])
     bottom, top = np.meshgrid(ys, ys, indexing="ij")
     keep = (top > bottom) & (top - bottom <= max_h + 1e-9)
