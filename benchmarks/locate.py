@@ -127,7 +127,9 @@ def main(argv: list[str] | None = None) -> int:
             started, cpu = time.perf_counter(), time.process_time()
             result, outcome = locate_one(camera, recognizer, world, None)
             total = time.perf_counter() - started
-            rows.append((total, outcome.rectify_s, outcome.recognise_s, result, pitch, time.process_time() - cpu))
+            rows.append(
+                (total, outcome.rectify_s, outcome.recognise_s, result, pitch, time.process_time() - cpu)
+            )
         # Baseline: the navigator's plain relocalisation of a nadir 640 x 480 frame, per photo.
         from uasnav.vision.relocalise import Relocaliser
 
@@ -156,8 +158,15 @@ def main(argv: list[str] | None = None) -> int:
         f"(decode+camera {np.median(decode):.3f} s, rectify {np.median([r[1] for r in rows]):.3f} s, "
         f"recognise {np.median([r[2] for r in rows]):.3f} s)"
     )
+    cpu = np.array([r[5] for r in rows])
     print(
-        f"baseline (nadir 640x480 relocalisation): median {np.median(baseline):.3f} s; ratio {np.median(totals) / np.median(baseline):.2f}x"
+        f"  CPU time per photo (all threads): median {np.median(cpu):.3f} s; load average "
+        f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+    )
+    print(
+        f"baseline (nadir 640x480 relocalisation, same run): median {np.median(baseline):.3f} s "
+        f"(CPU {np.median(baseline_cpu):.3f} s); locate / baseline {np.median(totals) / np.median(baseline):.2f}x "
+        f"wall, {np.median(cpu) / np.median(baseline_cpu):.2f}x CPU"
     )
     print(f"located {len(located)}/{len(rows)}, within 5 m {right}/{len(rows)}", end="")
     if len(errors):
