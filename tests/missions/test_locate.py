@@ -289,3 +289,47 @@ def test_bad_inputs_give_one_line_and_exit_2_and_write_nothing(
         == 2
     )
     assert "--force" in _error_line(capsys)
+
+
+def test_sigterm_ends_locate_with_the_photos_so_far_written(
+    small_world: Path, oblique_photos: tuple[Path, Path], tmp_path: Path
+) -> None:
+    import os
+    import shutil
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    folder, cameras = oblique_photos
+    source = sorted(folder.iterdir())[0]
+    row = [line for line in cameras.read_text().splitlines() if line.startswith(source.name)][0]
+    many = tmp_path / "many"
+    many.mkdir()
+    lines = [CSV_HEADER]
+    for i in range(40):
+        shutil.copyfile(source, many / f"copy_{i:02d}.png")
+        lines.append(row.replace(source.name, f"copy_{i:02d}.png", 1))
+    (tmp_path / "many.csv").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "uasnav.cli", "locate", str(many), "--world", str(small_world)]
+    argv += ["--camera", str(tmp_path / "many.csv"), "--out", str(out), "--no-overlays"]
+    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
+    try:
+        assert process.stdout is not None
+        deadline = time.monotonic() + 240.0
+        while time.monotonic() < deadline:  # the first photo located: the loop is running
+            line = process.stdout.readline()
+            if not line or line.startswith("copy_00.png"):
+                break
+        process.send_signal(signal.SIGTERM)
+        process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(timeout=30)
+    assert process.returncode == 128 + signal.SIGTERM
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "interrupted" and result["signal"] == "SIGTERM"
+    written = _rows(out / "locate.csv")
+    assert 1 <= len(written) < 40 and len(result["photos"]) == len(written)

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from uasnav.errors import ConfigError
+from uasnav.signals import stop_on_signals
 
 logger = logging.getLogger(__name__)
 
@@ -141,7 +142,10 @@ def _locate(args: argparse.Namespace) -> int:
     check_out_path(args.out)
     photos = _expand(args.photos)
     world, cameras = _prepared(photos, args)
-    with results_folder(args.out, force=args.force) as out:
+    with (
+        stop_on_signals(interrupt_while_starting=True) as stop,
+        results_folder(args.out, force=args.force) as out,
+    ):
         report = locate_photos(
             cameras,
             world,
@@ -150,10 +154,11 @@ def _locate(args: argparse.Namespace) -> int:
             near=args.near,
             overlays=not args.no_overlays,
             progress=_print_row,
+            stop=stop,
         )
     print(summary_table(report))
     print(f"  results: {args.out}")
-    return 0
+    return _exit_code(report.interrupted_by)
 
 
 def _bench_photos(args: argparse.Namespace) -> int:
@@ -166,15 +171,28 @@ def _bench_photos(args: argparse.Namespace) -> int:
         check_out_path(args.out)
     photos = photos_in(args.folder)
     world, cameras = _prepared(photos, args)
-    if args.out is None:
-        report = locate_photos(cameras, world, None, preset=args.preset, near=args.near, progress=_print_row)
-    else:
-        with results_folder(args.out, force=args.force) as out:
+    with stop_on_signals(interrupt_while_starting=True) as stop:
+        if args.out is None:
             report = locate_photos(
-                cameras, world, out, preset=args.preset, near=args.near, progress=_print_row
+                cameras, world, None, preset=args.preset, near=args.near, progress=_print_row, stop=stop
             )
-            write_bench_summary(out, report)
+        else:
+            with results_folder(args.out, force=args.force) as out:
+                report = locate_photos(
+                    cameras, world, out, preset=args.preset, near=args.near, progress=_print_row, stop=stop
+                )
+                write_bench_summary(out, report)
     print(summary_table(report))
+    return _exit_code(report.interrupted_by)
+
+
+def _exit_code(interrupted_by: str | None) -> int:
+    """0, or 128 + the signal's number for a run a signal ended early (its results are written)."""
+    import signal
+
+    if interrupted_by is not None and interrupted_by in signal.Signals.__members__:
+        print(f"  interrupted by {interrupted_by}: the results so far are written")
+        return 128 + int(signal.Signals[interrupted_by])
     return 0
 
 

@@ -79,6 +79,8 @@ class LocateReport:
     photos: list[PhotoResult] = field(default_factory=list)
     wall_time_s: float = 0.0
     build_s: float = 0.0
+    #: the stop signal that ended the run early (``SIGINT``, ``SIGTERM``), or None
+    interrupted_by: str | None = None
 
     @property
     def located(self) -> list[PhotoResult]:
@@ -187,8 +189,12 @@ def locate_photos(
     near: str | None = None,
     overlays: bool = True,
     progress: Callable[[PhotoResult], None] | None = None,
+    stop: Any = None,
 ) -> LocateReport:
-    """Locate every photo (module docstring); write the results into ``out`` when given."""
+    """Locate every photo (module docstring); write the results into ``out`` when given.
+
+    ``stop`` (a :class:`uasnav.signals.StopEvent`): set by SIGINT/SIGTERM, the photos located so
+    far are written and the run ends (``status: interrupted``)."""
     started = time.perf_counter()
     candidates = near_candidates(world, near) if near is not None else None
     recognizer = build_recognizer(world, preset)
@@ -196,7 +202,12 @@ def locate_photos(
     report.build_s = time.perf_counter() - started
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
+    if stop is not None:
+        stop.started()  # from here a signal ends the loop, and what was located is written
     for photo in photos:
+        if stop is not None and stop.is_set():
+            report.interrupted_by = stop.signal_name or "SIGINT"
+            break
         result, outcome = locate_one(photo, recognizer, world, candidates)
         report.photos.append(result)
         if out is not None and overlays:
@@ -253,6 +264,8 @@ def write_locate_json(path: Path, report: LocateReport) -> None:
     data = {
         "schema_version": LOCATE_SCHEMA_VERSION,
         "kind": "locate",
+        "status": "interrupted" if report.interrupted_by else "complete",
+        "signal": report.interrupted_by,
         "world": report.world,
         "preset": report.preset,
         "near": report.near,

@@ -153,6 +153,8 @@ class ReplayReport:
     wall_time_s: float = 0.0
     velocity_source: str = ""
     notes: list[str] = field(default_factory=list)
+    #: the stop signal that ended the replay early (``SIGINT``, ``SIGTERM``), or None
+    interrupted_by: str | None = None
 
     @property
     def processed(self) -> list[ReplayFrame]:
@@ -254,8 +256,10 @@ def replay_flight(
     *,
     recognizer: RectifyingRecognizer | None = None,
     progress: Callable[[ReplayFrame], None] | None = None,
+    stop: Any = None,
 ) -> ReplayReport:
-    """Replay every ``options.every``-th frame (module docstring)."""
+    """Replay every ``options.every``-th frame (module docstring); ``stop`` (set by SIGINT or
+    SIGTERM) ends it after the current frame, with the frames so far kept."""
     started = time.perf_counter()
     recognizer = recognizer if recognizer is not None else build_recognizer(world, options.preset)
     fusion = FrameFusion(world.grid) if options.fusion else None
@@ -263,7 +267,12 @@ def replay_flight(
     last_time: float | None = None
     fused: Any = None
     sources: set[str] = set()
+    if stop is not None:
+        stop.started()
     for frame in video:
+        if stop is not None and stop.is_set():
+            report.interrupted_by = stop.signal_name or "SIGINT"
+            break
         report.video_frames += 1
         if options.max_frames is not None and len(report.frames) >= options.max_frames:
             break
@@ -374,6 +383,8 @@ def write_replay(out: Path, report: ReplayReport, info: dict[str, Any]) -> dict[
     data = {
         "schema_version": REPLAY_SCHEMA_VERSION,
         "kind": "replay",
+        "status": "interrupted" if report.interrupted_by else "complete",
+        "signal": report.interrupted_by,
         **info,
         "summary": report.summary(),
         "notes": report.notes,

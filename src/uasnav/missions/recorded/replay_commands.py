@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from uasnav.errors import ConfigError
+from uasnav.signals import stop_on_signals
 
 
 def add_replay_parser(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -156,8 +157,11 @@ def _replay(args: argparse.Namespace) -> int:
         fusion=not args.no_fusion,
         max_frames=args.max_frames,
     )
-    with results_folder(args.out, force=args.force) as out:
-        report = replay_flight(video, telemetry, truth, world, camera, clock, options)
+    with (
+        stop_on_signals(interrupt_while_starting=True) as stop,
+        results_folder(args.out, force=args.force) as out,
+    ):
+        report = replay_flight(video, telemetry, truth, world, camera, clock, options, stop=stop)
         report.notes.extend(notes)
         flight = flight_recognition_rate(args.video.parent / "navigation.json") if project else None
         info = {
@@ -196,7 +200,9 @@ def _replay(args: argparse.Namespace) -> int:
             f"  the flight itself recognised {100 * flight['recognition_rate']:.1f} % of {flight['frames']} frames"
         )
     print(f"  results: {args.out}")
-    return 0
+    from uasnav.missions.recorded.commands import _exit_code
+
+    return _exit_code(report.interrupted_by)
 
 
 def _is_uasnav_srt(path: Path) -> bool:
