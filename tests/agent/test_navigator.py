@@ -213,3 +213,83 @@ def test_arrival_is_judged_on_the_mean_of_scattered_fixes() -> None:
     assert len(arrivals) == 5 and all("mean of" in r for r in arrivals)
     goal = GRID.landmark("r0c2")
     assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0
+
+
+class _TiltedVehicle:
+    """The fake vehicle reporting a constant nose-down pitch (as in an acceleration)."""
+
+    def __init__(self, vehicle, pitch_rad: float) -> None:  # type: ignore[no-untyped-def]
+        self._vehicle, self.pitch_rad = vehicle, pitch_rad
+
+    def __getattr__(self, name: str):  # type: ignore[no-untyped-def]
+        return getattr(self._vehicle, name)
+
+    def telemetry(self):  # type: ignore[no-untyped-def]
+        import dataclasses
+
+        return dataclasses.replace(self._vehicle.telemetry(), pitch_rad=self.pitch_rad)
+
+    def telemetry_at(self, time_s: float, *, on_vehicle_clock: bool = False):  # type: ignore[no-untyped-def]
+        return self.telemetry()
+
+
+class _RectifyingRecognizer:
+    """A recognizer that rectifies by attitude: its sightings already place the camera."""
+
+    rectifies = True
+
+    def __init__(self, inner) -> None:  # type: ignore[no-untyped-def]
+        self.inner = inner
+        self.attitudes: list = []  # type: ignore[type-arg]
+        self.plain_calls = 0
+
+    def recognise(self, image_bgr, candidates):  # type: ignore[no-untyped-def]
+        self.plain_calls += 1
+        return self.inner.recognise(image_bgr, candidates)
+
+    def relocalise(self, image_bgr):  # type: ignore[no-untyped-def]
+        self.plain_calls += 1
+        return self.inner.relocalise(image_bgr)
+
+    def recognise_at(self, image_bgr, candidates, attitude):  # type: ignore[no-untyped-def]
+        self.attitudes.append(attitude)
+        return self.inner.recognise(image_bgr, candidates)
+
+    def relocalise_at(self, image_bgr, attitude):  # type: ignore[no-untyped-def]
+        self.attitudes.append(attitude)
+        return self.inner.relocalise(image_bgr)
+
+
+def test_a_rectifying_recognizer_gets_each_frames_attitude_and_its_fixes_are_not_tilt_corrected() -> None:
+    from uasnav.agent.navigator import Navigator
+
+    pitch = math.radians(-10.0)
+    for rectifying in (True, False):
+        plain, vehicle = _setup(noise_m=0.0)
+        tilted = _TiltedVehicle(vehicle, pitch)
+        recognizer = _RectifyingRecognizer(plain.recognizer) if rectifying else plain.recognizer
+        navigator = Navigator(
+            plain.config,
+            vehicle=tilted,  # type: ignore[arg-type]
+            frames=plain.frames,
+            recognizer=recognizer,
+            policy=plain.policy,
+            grid=plain.grid,
+            safety=plain.safety,
+        )
+        navigator.run()
+        record = next(r for r in navigator.log.recognitions if r.landmark_id is not None)
+        landmark = plain.grid.landmark(record.landmark_id)
+        implied = (
+            record.position_east_m - landmark.center_east_m,
+            record.position_north_m - landmark.center_north_m,
+        )
+        if rectifying:
+            # The sighting's offset is the camera's: taken as it is, with the frame's attitude passed on.
+            assert implied == pytest.approx((record.offset_east_m, record.offset_north_m))
+            assert recognizer.attitudes and all(a.pitch_rad == pitch for a in recognizer.attitudes)
+            assert recognizer.plain_calls == 0
+        else:
+            # The image centre's offset, corrected for the 10 deg tilt at 30 m: 5.3 m.
+            shift = record.offset_north_m - implied[1]
+            assert shift == pytest.approx(-30.0 * math.tan(math.radians(10.0)), rel=0.05)

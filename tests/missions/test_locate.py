@@ -303,7 +303,7 @@ def test_sigterm_ends_locate_with_the_photos_so_far_written(
 
     folder, cameras = oblique_photos
     source = sorted(folder.iterdir())[0]
-    row = [line for line in cameras.read_text().splitlines() if line.startswith(source.name)][0]
+    row = next(line for line in cameras.read_text().splitlines() if line.startswith(source.name))
     many = tmp_path / "many"
     many.mkdir()
     lines = [CSV_HEADER]
@@ -314,7 +314,9 @@ def test_sigterm_ends_locate_with_the_photos_so_far_written(
     out = tmp_path / "out"
     argv = [sys.executable, "-m", "uasnav.cli", "locate", str(many), "--world", str(small_world)]
     argv += ["--camera", str(tmp_path / "many.csv"), "--out", str(out), "--no-overlays"]
-    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
+    process = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ)
+    )
     try:
         assert process.stdout is not None
         deadline = time.monotonic() + 240.0

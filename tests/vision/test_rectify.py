@@ -170,3 +170,21 @@ def test_a_resized_camera_sees_the_same_rays() -> None:
     np.testing.assert_allclose(rays_small, rays_full, atol=1e-12)
     with pytest.raises(VisionError, match="fx_px"):
         PinholeCamera(640, 480, -1.0, 400.0, 319.5, 239.5)
+
+
+def test_a_match_is_placed_at_the_camera_not_the_view_centre() -> None:
+    from uasnav.vision.geometry import similarity_matrix
+    from uasnav.vision.records import MatchResult
+    from uasnav.vision.rectified import placed_at_camera
+
+    # A 640 x 480 view matched into a 640 x 480 tile at 0.15 m/px, shifted 100 px right, 40 px down
+    # (the view's centre 15 m east, 6 m south of the landmark); the camera stands 240 px below
+    # the view's centre (a tilted camera, 36 m further south).
+    tile_from_live = similarity_matrix(1.0, 0.0, (100.0, 40.0))
+    centre = MatchResult("r1c1", 50, 40, 0.8, tile_from_live, (419.5, 279.5), 15.0, -6.0, 0.0, 1.0, 0.7)
+    placed = placed_at_camera(centre, (319.5, 479.5), (640, 480), 0.15)
+    assert (placed.offset_east_m, placed.offset_north_m) == pytest.approx((15.0, -42.0))
+    assert placed.live_center_in_tile_px == pytest.approx((419.5, 519.5))
+    assert (placed.num_inliers, placed.confidence, placed.landmark_id) == (40, 0.7, "r1c1")
+    unverified = MatchResult.unverified("r0c0", 3)
+    assert placed_at_camera(unverified, (0.0, 0.0), (640, 480), 0.15) is unverified
