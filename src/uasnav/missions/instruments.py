@@ -8,8 +8,8 @@ recorder behind its decisions.
   of the mission's: it answers a seeded fraction of the recognised frames with a neighbouring
   landmark (the wrong-recognition fault), to measure mission success against per-frame accuracy.
 * :class:`FlightRecorder` is the navigator's :class:`~uasnav.agent.navigator.NavigationObserver`:
-  after each frame the navigator handled, it adds the frame to the overlay video (with the
-  state and the match that frame gave), samples the navigator's estimated track for the
+  after each frame the navigator handled, it adds the frame to the video (its subtitles: the
+  state and the match that frame gave, and the frame's time on the vehicle's clock), samples the navigator's estimated track for the
   trajectory plot, and moves the progress bar.
 """
 
@@ -24,8 +24,9 @@ from typing import Any
 import numpy as np
 
 from uasnav.agent.navigator import Navigator
-from uasnav.agent.sighting import Sighting, SightingRecognizer
+from uasnav.agent.sighting import RectifyingSightingRecognizer, Sighting, SightingRecognizer
 from uasnav.link.frame_source import CameraFrame, FrameSource
+from uasnav.link.vehicle import Telemetry
 from uasnav.missions.results import VideoRecorder
 from uasnav.world.grid import Landmark, LandmarkGrid
 
@@ -124,6 +125,26 @@ class WrongRecognitions:
     def relocalise(self, image_bgr: np.ndarray) -> Sighting | None:
         return self._maybe_wrong(self.recognizer.relocalise(image_bgr))
 
+    @property
+    def rectifies(self) -> bool:
+        """As the recognizer behind it (the navigator then passes each frame's attitude)."""
+        inner = self.recognizer
+        return isinstance(inner, RectifyingSightingRecognizer) and bool(inner.rectifies)
+
+    def recognise_at(
+        self, image_bgr: np.ndarray, candidates: Sequence[Landmark], attitude: Telemetry
+    ) -> Sighting | None:
+        inner = self.recognizer
+        if isinstance(inner, RectifyingSightingRecognizer):
+            return self._maybe_wrong(inner.recognise_at(image_bgr, candidates, attitude))
+        return self.recognise(image_bgr, candidates)
+
+    def relocalise_at(self, image_bgr: np.ndarray, attitude: Telemetry) -> Sighting | None:
+        inner = self.recognizer
+        if isinstance(inner, RectifyingSightingRecognizer):
+            return self._maybe_wrong(inner.relocalise_at(image_bgr, attitude))
+        return self.relocalise(image_bgr)
+
     def _maybe_wrong(self, sighting: Sighting | None) -> Sighting | None:
         if sighting is None or self._rng.uniform() >= self.rate:
             return sighting
@@ -164,7 +185,8 @@ class FlightRecorder:
         if self._progress is not None:
             self._progress.update(navigator)
         if self._video is not None:
-            self._video.add(frame.image_bgr, self._overlay(navigator, frame))
+            time_s = frame.vehicle_time_s if frame.vehicle_time_s is not None else frame.timestamp_s
+            self._video.add(frame.image_bgr, self._overlay(navigator, frame), time_s=time_s)
 
     def _overlay(self, nav: Navigator, frame: CameraFrame) -> list[str]:
         lines = [

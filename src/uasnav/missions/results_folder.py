@@ -53,6 +53,11 @@ RUN_PRODUCTS = frozenset(
         "navigation.json",
         "trajectory.png",
         "camera.mp4",
+        "camera.srt",
+        "locate.csv",
+        "replay.csv",
+        "replay.png",
+        "summary.md",
         "ground_truth.csv",
         "telemetry.tlog",
         "sim.log",
@@ -61,7 +66,7 @@ RUN_PRODUCTS = frozenset(
     }
 )
 #: folders a run writes whole (the simulator's own logs)
-RUN_PRODUCT_FOLDERS = ("sim",)
+RUN_PRODUCT_FOLDERS = ("sim", "overlays")
 #: at most this many foreign files are named in a refusal
 _NAMED_AT_MOST = 8
 #: pseudo file systems no result belongs in

@@ -59,6 +59,7 @@ from uasnav.missions.agent_setup import (
     agent_report,
     agent_threads,
     build_policy,
+    mission_camera_pitch_deg,
     mission_navigator,
     mission_recognizer,
 )
@@ -243,7 +244,15 @@ def _fly(
 ) -> None:
     spec = plan.spec
     policy = build_policy(plan, progress=progress)
-    video = VideoRecorder(out / "camera.mp4", every_n=max(1, round(spec.vision.frame_rate_hz)), fps=5.0)
+    # Every frame the navigator handled, at its rate: the video is the flight's whole visual
+    # record, in flight time, which ``uasnav replay`` recognises again frame for frame.
+    video = VideoRecorder(
+        out / "camera.mp4",
+        every_n=1,
+        fps=spec.vision.frame_rate_hz,
+        camera_hfov_deg=spec.vision.camera_hfov_deg,
+        camera_pitch_deg=mission_camera_pitch_deg(spec, simulated=backend.mode != "real"),
+    )
     bar = Progress(progress, plan.optimal_visits, f"{spec.name} {backend.label}")
     try:
         with backend as link:
@@ -252,7 +261,7 @@ def _fly(
             flight.has_truth_source = link.ground_truth_path is not None
             try:
                 result.extra["threads"] = agent_threads()
-                recognizer = mission_recognizer(plan, link.vehicle)
+                recognizer = mission_recognizer(plan, link.vehicle, simulated=backend.mode != "real")
                 backend.preflight(recognizer)
                 if backend.on_stop == "failsafe":
                     # A real vehicle is about to arm: from now on a signal lands it (no unwinding).
@@ -298,6 +307,8 @@ def _fly(
                 result.files["video"] = video.close() or ""
                 if video.problem is not None:
                     flight.unwritten.append(f"camera.mp4 ({video.problem})")
+                if result.files["video"] and video.subtitles_path.is_file():
+                    result.files["video_subtitles"] = video.subtitles_path.name
     finally:
         result.extra.update(backend.report.extra)
         result.files.update(backend.report.files)
