@@ -188,12 +188,20 @@ def init_worker(parent_pid: int) -> None:
     signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
 
 
+def signal_exit_code(signal_name: str | None) -> int | None:
+    """128 + the signal's number for a run the named signal ended (as the shell reports it), else None."""
+    if signal_name is not None and signal_name in signal.Signals.__members__:
+        return 128 + int(signal.Signals[signal_name])
+    return None
+
+
 __all__ = [
     "STOP_SIGNALS",
     "SignalInterrupt",
     "StopEvent",
     "die_with_parent",
     "init_worker",
+    "signal_exit_code",
     "signals_blocked",
     "stop_on_signals",
     "watch_parent",

@@ -11,7 +11,8 @@ import pytest
 
 from uasnav.errors import ConfigError
 from uasnav.frames import quat_enu_flu_from_ned_frd, quat_wxyz_from_euler_rpy
-from uasnav.link.recorded.flight_log import FlightLog, detect_format, read_flight_log
+from uasnav.link.recorded.flight_log import FlightLog, detect_format
+from uasnav.link.recorded.read_log import read_flight_log
 from uasnav.link.recorded.srt import read_srt, video_clock
 from uasnav.link.recorded.ulog import read_ulog
 

@@ -253,7 +253,7 @@ def test_bad_inputs_give_one_line_and_exit_2_and_write_nothing(
         )
         == 2
     )
-    assert "holds other files" in _error_line(capsys)
+    assert "holds files that are not a uasnav run's (notes.txt)" in _error_line(capsys)
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
     earlier = tmp_path / "earlier"
     assert (

@@ -201,9 +201,10 @@ def _mount_works() -> bool:
 
 @pytest.mark.usefixtures("_world_cache")
 def test_a_full_disk_is_an_error_naming_the_products_not_written(tmp_path: Path) -> None:
-    """Issue 18 #9: ``--out`` on a 1 MB file system: ``success`` and exit 0 without ``trajectory.png``.
+    """Issue 18 #9: ``--out`` on a full file system: ``success`` and exit 0 without ``trajectory.png``.
 
-    The run's ``--out`` is a real 1 MB tmpfs, mounted in a mount namespace of the run's own (so
+    The run's ``--out`` is a real 1.4 MB tmpfs (this small mission writes about 1.0 MB before its
+    0.8 MB plot: the video, the ground truth, the navigation log and the simulator's logs), mounted in a mount namespace of the run's own (so
     nothing is left mounted whatever happens); what the run left is read back before it goes.
     """
     import json
@@ -219,7 +220,7 @@ def test_a_full_disk_is_an_error_naming_the_products_not_written(tmp_path: Path)
         shlex.quote(a) for a in [sys.executable, "-m", "uasnav.cli", *_mission_args(disk / "run")]
     )
     script = (
-        f"mount -t tmpfs -o size=1m tmpfs {shlex.quote(str(disk))} || exit 99\n"
+        f"mount -t tmpfs -o size=1400k tmpfs {shlex.quote(str(disk))} || exit 99\n"
         f"{command} 2>{shlex.quote(str(tmp_path / 'stderr.txt'))}\n"
         'echo "exit=$?"\n'
         f"cat {shlex.quote(str(disk / 'run' / 'result.json'))}\n"

@@ -192,10 +192,11 @@ def _print_result(result: Any, out: Path) -> None:
 
 def _exit_code(result: Any) -> int:
     """0 success, 1 failure or error, 128 + signal number for a run a signal interrupted (as the shell reports it)."""
-    import signal
+    from uasnav.signals import signal_exit_code
 
-    if result.status == "interrupted" and result.signal in signal.Signals.__members__:
-        return 128 + int(signal.Signals[result.signal])
+    code = signal_exit_code(result.signal) if result.status == "interrupted" else None
+    if code is not None:
+        return code
     return 0 if result.success and result.status == "success" else 1
 
 

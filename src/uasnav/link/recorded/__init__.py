@@ -6,7 +6,7 @@
   optional truth) for photos without that metadata.
 * :mod:`.flight_log`: the typed record of a recorded flight (:class:`~.flight_log.FlightLog`:
   time-stamped channels of position, height, attitude, gimbal and velocity, interpolated at any
-  moment) and :func:`~.flight_log.read_flight_log`, which picks the reader by content:
+  moment) and :func:`~.read_log.read_flight_log`, which picks the reader by content:
   :mod:`.tlog` (MAVLink, QGroundControl / MAVProxy / the project's), :mod:`.ulog` (PX4),
   :mod:`.srt` (DJI video subtitles, and the project's ``camera.srt``), :mod:`.flight_csv`.
 * :mod:`.video`: a video file's frames in order, with their times.

@@ -196,27 +196,6 @@ def detect_format(path: Path) -> str:
     )
 
 
-def read_flight_log(path: str | Path, *, max_bytes: int = MAX_LOG_BYTES) -> FlightLog:
-    """The flight log at ``path``, whatever its format (module docstring)."""
-    file = check_log_file(path, max_bytes=max_bytes)
-    kind = detect_format(file)
-    if kind == "ulog":
-        from uasnav.link.recorded.ulog import read_ulog_flight
-
-        return read_ulog_flight(file, max_bytes=max_bytes)
-    if kind == "tlog":
-        from uasnav.link.recorded.tlog import read_tlog_flight
-
-        return read_tlog_flight(file)
-    if kind == "srt":
-        from uasnav.link.recorded.srt import read_srt_flight
-
-        return read_srt_flight(file)
-    from uasnav.link.recorded.flight_csv import read_csv_flight
-
-    return read_csv_flight(file)
-
-
 __all__ = [
     "ANGLE_CHANNELS",
     "CHANNELS",
@@ -226,5 +205,4 @@ __all__ = [
     "FlightState",
     "check_log_file",
     "detect_format",
-    "read_flight_log",
 ]

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from uasnav.errors import ConfigError
-from uasnav.signals import stop_on_signals
+from uasnav.signals import signal_exit_code, stop_on_signals
 
 logger = logging.getLogger(__name__)
 
@@ -188,12 +188,10 @@ def _bench_photos(args: argparse.Namespace) -> int:
 
 def _exit_code(interrupted_by: str | None) -> int:
     """0, or 128 + the signal's number for a run a signal ended early (its results are written)."""
-    import signal
-
-    if interrupted_by is not None and interrupted_by in signal.Signals.__members__:
+    code = signal_exit_code(interrupted_by)
+    if code is not None:
         print(f"  interrupted by {interrupted_by}: the results so far are written")
-        return 128 + int(signal.Signals[interrupted_by])
-    return 0
+    return code or 0
 
 
 __all__ = ["register"]

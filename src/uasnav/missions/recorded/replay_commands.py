@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from uasnav.errors import ConfigError
-from uasnav.signals import stop_on_signals
+from uasnav.signals import signal_exit_code, stop_on_signals
 
 
 def add_replay_parser(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -78,7 +78,7 @@ def _srt_camera(path: Path) -> dict[str, float]:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    from uasnav.link.recorded.flight_log import read_flight_log
+    from uasnav.link.recorded.read_log import read_flight_log
     from uasnav.link.recorded.srt import video_clock
     from uasnav.link.recorded.video import VideoFrames
     from uasnav.missions.recorded.replay import (
@@ -200,9 +200,11 @@ def _replay(args: argparse.Namespace) -> int:
             f"  the flight itself recognised {100 * flight['recognition_rate']:.1f} % of {flight['frames']} frames"
         )
     print(f"  results: {args.out}")
-    from uasnav.missions.recorded.commands import _exit_code
 
-    return _exit_code(report.interrupted_by)
+    code = signal_exit_code(report.interrupted_by)
+    if code is not None:
+        print(f"  interrupted by {report.interrupted_by}: the results so far are written")
+    return code or 0
 
 
 def _is_uasnav_srt(path: Path) -> bool:
