@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 import torch
@@ -123,3 +125,34 @@ def test_stop_when_optimal_returns_the_network_it_evaluated() -> None:
     result = train(GRID, IMAGES, _config(episodes=300, stop_when_optimal=True, eval_interval_episodes=5))
     assert result.converged_episode is not None and len(result.episodes) == result.converged_episode
     assert result.final is not None and result.final.is_optimal
+
+
+def test_image_effects_perturb_the_tiles_each_update_learns_from(monkeypatch: pytest.MonkeyPatch) -> None:
+    # GridEnvConfig.image_effects perturbs the env's observations and, at learning time, the tiles
+    # of every batch (the replay holds indices, so without this the network learns on clean tiles).
+    from uasnav.agent import training
+    from uasnav.perturbation import ImageEffects
+
+    calls = {"count": 0}
+    make = training.image_effects_perturber
+
+    def counting_perturber(effects: ImageEffects) -> Any:
+        perturb = make(effects)
+
+        def counted(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+            calls["count"] += 1
+            return perturb(image, rng)
+
+        return counted
+
+    monkeypatch.setattr(training, "image_effects_perturber", counting_perturber)
+    env = GridEnvConfig(
+        goal="r0c0",
+        observation_size_px=SIZE,
+        max_episode_steps=30,
+        image_effects=ImageEffects(noise_std=0.02),
+    )
+    result = train(GRID, IMAGES, _config(episodes=6, env=env))
+    assert result.updates > 0
+    # Each update perturbs the distinct tiles of its batch: at least one per update.
+    assert calls["count"] >= result.updates

@@ -169,7 +169,11 @@ def load_checkpoint(path: str | Path, *, world: Any = None, grid: LandmarkGrid |
         got = meta.get("format") if isinstance(meta, dict) else type(meta).__name__
         raise CheckpointError(f"{meta_path}: format {got!r} is not the supported {FORMAT!r}")
     try:
-        config = TrainingConfig.model_validate(meta["training"])
+        training = meta["training"]
+        if isinstance(training, dict) and "untried_first" not in training:
+            # Written before untried-first exploration existed: that run explored without it.
+            training = {**training, "untried_first": False}
+        config = TrainingConfig.model_validate(training)
         grid = _grid_from(meta["grid"], grid, meta_path)
         weights_sha = str(meta["weights_sha256"])
         images_sha = str(meta["images_sha256"])

@@ -36,6 +36,7 @@ from torch import nn
 
 from uasnav.agent.dcqn import Dcqn, DcqnConfig, images_to_tensor
 from uasnav.agent.evaluation import EvaluationReport, all_pairs, rollout_actions_table
+from uasnav.agent.exploration import EpsilonSchedule, untried_first
 from uasnav.agent.grid_env import GridEnv, GridEnvConfig, image_effects_perturber
 from uasnav.agent.landmark_images import LandmarkImages
 from uasnav.agent.replay import RelabelSpec, ReplayBuffer
@@ -45,18 +46,6 @@ from uasnav.errors import ConfigError
 from uasnav.world.grid import LandmarkGrid
 
 logger = logging.getLogger(__name__)
-
-
-class EpsilonSchedule(FrozenModel):
-    """Linear decay of the exploration rate over completed episodes."""
-
-    start: float = Field(default=1.0, ge=0.0, le=1.0)
-    end: float = Field(default=0.05, ge=0.0, le=1.0)
-    decay_episodes: int = Field(default=100, ge=1)
-
-    def value(self, episodes_done: int) -> float:
-        fraction = min(1.0, episodes_done / self.decay_episodes)
-        return self.start + (self.end - self.start) * fraction
 
 
 class TrainingConfig(FrozenModel):
@@ -73,6 +62,10 @@ class TrainingConfig(FrozenModel):
     updates_per_step: int = Field(default=1, ge=1, description="gradient updates per lockstep of all envs")
     target_update_interval: int = Field(default=50, ge=1, description="updates between target syncs")
     epsilon: EpsilonSchedule = EpsilonSchedule()
+    untried_first: bool = Field(
+        default=True,
+        description="over a landmark with an action never taken, take one of those (exploration.untried_first)",
+    )
     reward_scale: float = Field(default=10.0, gt=0.0)
     max_grad_norm: float = Field(default=10.0, gt=0.0)
     relabel: RelabelSpec = RelabelSpec()
@@ -154,6 +147,17 @@ class TrainingResult:
     env_steps: int = 0
     updates: int = 0
     final: EvaluationReport | None = None
+    #: ``[N, A]``: the (landmark, action) pairs taken during training (the replay holds them)
+    tried: npt.NDArray[np.bool_] | None = None
+    #: ``[N]``: the landmarks an episode can be at and leave (not blocked, not the fixed goal)
+    leavable: npt.NDArray[np.bool_] | None = None
+
+    @property
+    def untried_actions(self) -> int:
+        """(landmark, action) pairs never taken at a landmark an episode can leave."""
+        if self.tried is None or self.leavable is None:
+            return 0
+        return int((~self.tried[self.leavable]).sum())
 
     def summary(self) -> dict[str, Any]:
         final = self.final.summary() if self.final is not None else {}
@@ -163,6 +167,7 @@ class TrainingResult:
             "wall_time_s": self.wall_time_s,
             "env_steps": self.env_steps,
             "updates": self.updates,
+            "untried_actions": self.untried_actions,
             "final": final,
         }
 
@@ -323,6 +328,7 @@ def _train_loop(
     episode_collisions = np.zeros(cfg.num_envs, dtype=np.int64)
     target_embeddings = target.embed(images).detach()
     episodes_done = 0
+    tried = np.zeros((grid.size, env_cfg.actions), dtype=bool)  # (landmark, action) taken so far
     while episodes_done < cfg.episodes:
         epsilon = cfg.epsilon.value(episodes_done)
         with torch.no_grad():
@@ -331,6 +337,9 @@ def _train_loop(
         explore = explore_rng.random(cfg.num_envs) < epsilon
         actions = np.where(explore, explore_rng.integers(0, env_cfg.actions, size=cfg.num_envs), greedy)
         cells = np.array([i["landmark_index"] for i in infos], dtype=np.int64)
+        if cfg.untried_first:
+            actions = untried_first(actions, cells, tried, explore_rng)
+        tried[cells, actions] = True
         goals = np.array([i["goal_index"] for i in infos], dtype=np.int64)
         next_cells = np.empty(cfg.num_envs, dtype=np.int64)
         collided = np.zeros(cfg.num_envs, dtype=bool)
@@ -382,7 +391,16 @@ def _train_loop(
         if len(replay) >= cfg.learning_starts:
             for _ in range(cfg.updates_per_step):
                 loss = _update(
-                    cfg, net, target_embeddings, target, optimizer, replay, images, replay_rng, relabel
+                    cfg,
+                    net,
+                    target_embeddings,
+                    target,
+                    optimizer,
+                    replay,
+                    images,
+                    replay_rng,
+                    relabel,
+                    augment,
                 )
                 result.updates += 1
                 if result.updates % cfg.target_update_interval == 0:
@@ -394,6 +412,10 @@ def _train_loop(
     if bar is not None:
         bar.close()
     result.wall_time_s = time.monotonic() - t0
+    result.tried = tried
+    result.leavable = ~blocked
+    if env_cfg.goal is not None:
+        result.leavable[grid.landmark(env_cfg.goal).index] = False
     final_pairs = evaluation_pairs(grid, env_cfg, blocked, limit=None, seed=cfg.seed)
     result.final = rollout_actions_table(
         grid,

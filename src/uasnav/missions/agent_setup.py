@@ -4,7 +4,9 @@ Shared by every backend (lockstep, SITL, a real drone): the navigator is assembl
 
 * **Policy**: ``oracle`` (grid shortest path) or ``dcqn``: the given checkpoint (which must
   exist), or, when none is given, a cached one for (world, goal), trained on the fly (the paper's
-  fixed-goal preset) when absent and allowed.
+  fixed-goal preset) when absent and allowed. A DCQN policy that does not reach the goal from
+  every start of the mission's grid is refused (:func:`policy_refusal`): it is not flown, and a
+  freshly trained one is not cached.
 * **Recognizer**: the mission's vision preset, fed the vehicle's compass heading and, with the
   camera's field of view, each frame's ground sample distance from the altitude.
 * **Evidence fusion** (``vision.fusion``, on by default): the Bayes filter over the grid whose
@@ -85,9 +87,13 @@ def build_policy(plan: MissionPlan, *, progress: bool = False) -> Any:
             f"checkpoint {path} was trained with {len(checkpoint.config.env.directions)} actions, the mission's "
             f"policy.actions is {spec.policy.actions}"
         )
-    return DcqnPolicy(
+    policy = DcqnPolicy(
         checkpoint.net, checkpoint.images_rgb, checkpoint.config.env.directions, fixed_goal=fixed_goal
     )
+    refusal = policy_refusal(policy, grid, goal.index)
+    if refusal is not None:
+        raise CheckpointError(f"mission {spec.name!r}: the DCQN policy {path} {refusal}")
+    return policy
 
 
 def _train_policy(spec: MissionSpec, world: Any, path: Path, *, progress: bool) -> None:
@@ -108,10 +114,11 @@ def _train_policy(spec: MissionSpec, world: Any, path: Path, *, progress: bool) 
     _log.info("training a DCQN for goal %s (%d episodes) into %s", goal.id, config.episodes, path)
     result = train(world.grid, images, config, progress=progress)
     summary = result.summary()
-    if summary["final"]["success_rate"] < 1.0:
-        _log.warning(
-            "the trained policy reaches the goal from %.0f%% of starts",
-            100 * summary["final"]["success_rate"],
+    refusal = None if result.final is None else report_refusal(result.final, world.grid)
+    if refusal is not None:
+        # Not cached: the next run trains again instead of flying a policy known to fail.
+        raise CheckpointError(
+            f"mission {spec.name!r}: the DCQN trained for goal {goal.id} (seed {spec.seed}) {refusal}"
         )
     temporary = path.parent / f".{path.name}.{os.getpid()}.tmp"
     save_checkpoint(temporary, result.net, config, world.grid, images, world=world, summary=summary)
@@ -119,6 +126,33 @@ def _train_policy(spec: MissionSpec, world: Any, path: Path, *, progress: bool) 
         temporary.rename(path)
     except OSError:
         shutil.rmtree(temporary, ignore_errors=True)
+
+
+def report_refusal(report: Any, grid: LandmarkGrid) -> str | None:
+    """Why a policy must not fly, from its rollouts from every start (None: it arrives from all).
+
+    ``report`` is a ``uasnav.agent.evaluation.EvaluationReport`` over every start of ``grid``.
+    """
+    failed = [outcome.start for outcome in report.outcomes if not outcome.success]
+    if not failed:
+        return None
+    names = ", ".join(grid.landmark(cell).id for cell in failed[:8]) + (", ..." if len(failed) > 8 else "")
+    return (
+        f"does not reach the goal from {len(failed)} of {report.episodes} starts ({names}): a flight "
+        "from there would never arrive. Refusing to fly it; retrain (`uasnav train --world ... "
+        "--goal ... --seed S --out DIR`, then policy.checkpoint=DIR/checkpoint) or fly policy.kind=oracle"
+    )
+
+
+def policy_refusal(policy: Any, grid: LandmarkGrid, goal_index: int) -> str | None:
+    """:func:`report_refusal` for a ``DcqnPolicy``'s greedy moves from every start to ``goal_index``."""
+    from uasnav.agent.evaluation import all_pairs, rollout_actions_table
+
+    # A deterministic policy that has not arrived after visiting every landmark is looping.
+    report = rollout_actions_table(
+        grid, policy.directions, policy.greedy_actions(), all_pairs(grid, [goal_index]), max_steps=grid.size
+    )
+    return report_refusal(report, grid)
 
 
 def navigator_config(
@@ -241,5 +275,7 @@ __all__ = [
     "mission_navigator",
     "mission_recognizer",
     "navigator_config",
+    "policy_refusal",
+    "report_refusal",
     "safety_limits",
 ]
