@@ -168,7 +168,7 @@ def _train(args: argparse.Namespace) -> int:
         f"trained {summary['episodes']} episodes in {summary['wall_time_s']:.1f} s "
         f"(converged at episode {summary['converged_episode']}); greedy over {final['episodes']} start/goal pairs: "
         f"success {final['success_rate']:.3f}, steps/optimal {final['mean_steps_over_optimal']:.3f}; "
-        f"checkpoint {args.out / 'checkpoint'}"
+        f"{summary['untried_actions']} (landmark, action) pairs never tried; checkpoint {args.out / 'checkpoint'}"
     )
     return 0
 
