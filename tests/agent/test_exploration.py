@@ -9,6 +9,7 @@ import pytest
 
 from uasnav.agent.grid_env import GridEnv, GridEnvConfig
 from uasnav.agent.landmark_images import synthetic_landmarks
+from uasnav.agent.replay import RelabelSpec
 from uasnav.agent.training import EpsilonSchedule, TrainingConfig, train
 from uasnav.world.grid import LandmarkGrid
 
@@ -47,7 +48,16 @@ def test_untried_first_draws_every_untried_action() -> None:
     assert seen == set(range(8))
 
 
-def _short_training(**changes: Any) -> TrainingConfig:
+#: The paper's fixed-goal task, and the goal-conditioned 8-action task (every landmark a goal).
+TASKS = {
+    "fixed goal r0c4": GridEnvConfig(goal="r0c4", observation_size_px=SIZE, max_episode_steps=40),
+    "goal-conditioned, 8 actions": GridEnvConfig(
+        goal=None, goal_conditioned=True, actions=8, observation_size_px=SIZE, max_episode_steps=40
+    ),
+}
+
+
+def _short_training(task: str, **changes: Any) -> TrainingConfig:
     # Short on purpose: coverage is what is tested, not convergence.
     base = TrainingConfig(
         episodes=60,
@@ -59,14 +69,23 @@ def _short_training(**changes: Any) -> TrainingConfig:
         epsilon=EpsilonSchedule(decay_episodes=20),
         eval_interval_episodes=20,
         torch_threads=1,
-        env=GridEnvConfig(goal="r0c4", observation_size_px=SIZE, max_episode_steps=40),
+        relabel=RelabelSpec(reached_fraction=0.2, random_fraction=0.3),
+        env=TASKS[task],
     )
     return base.replaced(**changes)
 
 
+def _leavable(task: str) -> np.ndarray:
+    leavable = np.ones(GRID.size, dtype=bool)
+    goal = TASKS[task].goal
+    if goal is not None:
+        leavable[GRID.landmark(goal).index] = False  # an episode ends there
+    return leavable
+
+
 def _record_actions(monkeypatch: pytest.MonkeyPatch) -> np.ndarray:
     """Mark every (landmark, action) a training env takes, seen from the env's own step()."""
-    taken = np.zeros((GRID.size, 4), dtype=bool)
+    taken = np.zeros((GRID.size, 8), dtype=bool)
     step = GridEnv.step
 
     def recording_step(self: GridEnv, action: Any) -> Any:
@@ -77,23 +96,29 @@ def _record_actions(monkeypatch: pytest.MonkeyPatch) -> np.ndarray:
     return taken
 
 
-@pytest.mark.parametrize("seed", [0, 2])
-def test_training_takes_every_action_at_every_landmark(monkeypatch: pytest.MonkeyPatch, seed: int) -> None:
+@pytest.mark.parametrize(
+    ("task", "seed"), [("fixed goal r0c4", 0), ("fixed goal r0c4", 2), ("goal-conditioned, 8 actions", 0)]
+)
+def test_training_takes_every_action_at_every_landmark(
+    monkeypatch: pytest.MonkeyPatch, task: str, seed: int
+) -> None:
     """The cause of issue 23. An action never taken at a landmark has no transition in the
     replay. The network then copies its Q-value from look-alike tiles, such as r1c0's N at
-    r0c0, where N is a wall. With epsilon-greedy alone, 6 of seeds 0-7 of this run left 2-10
-    pairs untried (seed 0: r1c1 W, r2c1 N, r2c4 S; seed 2: 7 pairs)."""
+    r0c0, where N is a wall. With epsilon-greedy alone, this short fixed-goal run left 2-10
+    pairs untried in 6 of seeds 0-7 (seed 0: r1c1 W, r2c1 N, r2c4 S; seed 2: 7 pairs). The
+    goal-conditioned 8-action run left 4, 7 and 9 in seeds 0-2 (measured)."""
     taken = _record_actions(monkeypatch)
-    result = train(GRID, IMAGES, _short_training(seed=seed))
-    goal = GRID.landmark("r0c4").index
-    leavable = np.arange(GRID.size) != goal
+    actions = TASKS[task].actions
+    result = train(GRID, IMAGES, _short_training(task, seed=seed))
+    leavable = _leavable(task)
     untried = [
-        f"{GRID.landmark(cell).id}:{'NSEW'[action]}"
+        f"{GRID.landmark(cell).id}:{direction.name}"
         for cell in range(GRID.size)
-        for action in range(4)
+        for action, direction in enumerate(TASKS[task].directions)
         if leavable[cell] and not taken[cell, action]
     ]
     assert untried == []
+    assert not taken[:, actions:].any()
     # The run's own count agrees (result.json and `uasnav train` report it).
     assert getattr(result, "untried_actions", None) == 0
     assert result.summary().get("untried_actions") == 0
@@ -101,8 +126,8 @@ def test_training_takes_every_action_at_every_landmark(monkeypatch: pytest.Monke
 
 def test_without_untried_first_training_leaves_pairs_untried(monkeypatch: pytest.MonkeyPatch) -> None:
     # The same short run with plain epsilon-greedy: the gap the fix closes (and the counter sees it).
-    taken = _record_actions(monkeypatch)
-    result = train(GRID, IMAGES, _short_training(untried_first=False))
-    leavable = np.arange(GRID.size) != GRID.landmark("r0c4").index
+    taken = _record_actions(monkeypatch)[:, :4]
+    result = train(GRID, IMAGES, _short_training("fixed goal r0c4", untried_first=False))
+    leavable = _leavable("fixed goal r0c4")
     assert result.untried_actions == int((~taken[leavable]).sum()) > 0
     assert result.tried is not None and np.array_equal(result.tried, taken)

@@ -72,28 +72,6 @@ def test_goal_conditioned_training_with_hindsight_reaches_every_goal() -> None:
     assert report.mean_steps_over_optimal <= 1.02
 
 
-def test_goal_conditioned_8_action_training_reaches_every_goal_optimally() -> None:
-    # The fast path of the goal-conditioned 8-action policy (the default world's run is in
-    # test_training_default_world.py, marked slow): every start to every goal, optimal in steps.
-    env_cfg = GridEnvConfig(
-        goal=None, goal_conditioned=True, actions=8, observation_size_px=SIZE, max_episode_steps=30
-    )
-    cfg = _config(
-        episodes=300,
-        env=env_cfg,
-        relabel=RelabelSpec(reached_fraction=0.2, random_fraction=0.3),
-        epsilon=EpsilonSchedule(decay_episodes=150),
-        eval_interval_episodes=50,
-    )
-    result = train(GRID, IMAGES, cfg)
-    env = GridEnv(GRID, IMAGES, env_cfg)
-    policy = DcqnPolicy(result.net, IMAGES.images_rgb, env.directions)
-    report = evaluate_policy(policy, env, all_pairs(GRID))
-    assert report.episodes == 72
-    assert report.is_optimal, report.summary()
-    assert result.untried_actions == 0
-
-
 def test_training_is_deterministic_for_a_seed() -> None:
     cfg = _config(episodes=8)
     a, b = train(GRID, IMAGES, cfg), train(GRID, IMAGES, cfg)
