@@ -4,9 +4,10 @@ Epsilon-greedy alone leaves gaps. A landmark far from every greedy route (a corn
 the goal) is visited in a handful of episodes, and an action there may never be taken. The
 replay then holds no transition for it, and the network fills in that action's Q-value from
 similar tiles. At r0c0 with the goal at r0c9, the nearest tile is r1c0's, where N is optimal.
-So N wins at r0c0 too. It is a collision, and the vehicle stays. With the paper's default training
-(200 episodes, seed 0, goal r0c9) 11-38 (landmark, action) pairs were never tried (measured; see
-docs/policy.md). Dropping r0c0's two wall moves from the replay made seed 1 loop from r0c0 to r4c0.
+So N can win at r0c0 too. It is a collision, and the vehicle stays. On the default world, the
+paper preset for goal r0c9 left 1 (seed 0) and 3 (seed 1) pairs untried; goals r9c0 and r9c9 left
+5 and 4, and 8 actions left 15 (measured; see docs/policy.md). Keeping r0c0's two wall moves out
+of the replay made seed 1 loop from r0c0 to r4c0.
 
 :func:`untried_first` closes the gap. Its bookkeeping is one bit per (landmark, action): has the
 replay a transition for it? When the vehicle is over a landmark with an untried action, it takes

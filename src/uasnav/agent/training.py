@@ -15,7 +15,10 @@ Per update (Double DQN, van Hasselt et al. 2016)::
 ``terminated`` (goal reached) stops bootstrapping; truncation by the time limit does not.
 ``reward_scale`` multiplies the paper's rewards (0.1, -0.001, -0.0001) for the regression only;
 a positive scale does not change the optimal policy. Seeded: one ``SeedSequence`` gives the
-network initialisation, the envs, the replay sampling and the exploration.
+network initialisation, the envs, the replay sampling and the exploration. Exploration is
+epsilon-greedy, with untried actions first (:mod:`uasnav.agent.exploration`). Every
+(landmark, action) pair gets a transition in the replay; without that, a corner policy looped
+for ever (issue 23).
 """
 
 from __future__ import annotations
