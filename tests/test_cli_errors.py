@@ -386,7 +386,7 @@ def _refused(result: Any, *expected: str) -> str:
     return str(lines[0])
 
 
-def test_force_never_deletes_a_users_folder(tmp_path: Path) -> None:
+def test_force_never_deletes_a_users_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """Issue 18 #1: ``--out P --force`` where P holds the user's project and mission file."""
     from data_safety_helpers import checksums, run_measured
 
@@ -396,21 +396,51 @@ def test_force_never_deletes_a_users_folder(tmp_path: Path) -> None:
     (project / "precious.txt").write_text("x\n")
     (project / "src" / "main.py").write_text("y\n")
     before = checksums(project)
-    for force in ([], ["--force"]):
-        argv = [
-            "mission",
-            "run",
-            str(project / "mission.yaml"),
-            "--mode",
-            "lockstep",
-            "--out",
-            str(project),
-            *force,
-        ]
-        line = _refused(run_measured(argv, tmp_path), "not a uasnav run's", "precious.txt", "src/main.py")
+    argv = ["mission", "run", str(project / "mission.yaml"), "--mode", "lockstep", "--out", str(project)]
+    # With --force as the installed command; without it in-process (the same refusal, a child cheaper).
+    for line in (
+        _refused(
+            run_measured([*argv, "--force"], tmp_path), "not a uasnav run's", "precious.txt", "src/main.py"
+        ),
+        run_cli(argv, capsys, valid_allowed=False),
+    ):
+        assert "not a uasnav run's" in line and "precious.txt" in line and "src/main.py" in line
         assert "mission.yaml" in line and "pass --force" not in line
     assert checksums(project) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["P"], "no staging folder beside it"
+
+
+def test_a_sweep_never_writes_into_a_users_folder(tmp_path: Path) -> None:
+    """A sweep's ``--out`` holding the user's ``sweep.csv``, ``heatmap.png`` and ``summary.json``:
+    once overwritten; now refused naming them, and the folder is as it was."""
+    import os
+
+    from data_safety_helpers import checksums, run_measured
+
+    out = tmp_path / "analysis"
+    out.mkdir()
+    for name in ("sweep.csv", "heatmap.png", "summary.json", "notes.txt"):
+        (out / name).write_text(f"the user's own {name}\n")
+    spec = tmp_path / "sweep.yaml"
+    spec.write_text(
+        yaml.safe_dump(
+            {
+                "mission": "residential-block",
+                "conditions": ["summer-noon-clear"],
+                "seeds": [0],
+                "run_function": "sweep_helpers:deterministic_run",  # cheap, should the sweep start
+            }
+        )
+    )
+    helpers = str(Path(__file__).parent / "missions")
+    env = {"PYTHONPATH": os.pathsep.join([helpers, os.environ.get("PYTHONPATH", "")])}
+    before = checksums(out)
+    _refused(
+        run_measured(["sweep", str(spec), "--out", str(out)], tmp_path, env=env),
+        "not a uasnav sweep's",
+        "heatmap.png, notes.txt, summary.json, sweep.csv",
+    )
+    assert checksums(out) == before
 
 
 def test_world_build_never_deletes_files_it_did_not_write(tmp_path: Path) -> None:
@@ -546,6 +576,29 @@ def test_sidecar_numbers_are_range_checked_before_the_geodesy(
     (tmp_path / "area.json").write_text(json.dumps(data))
     argv = ["world", "build", "--mosaic", str(tmp_path / "area.png"), "--out", str(tmp_path / "out")]
     _refused(run_measured(argv, tmp_path), "area.json", expected)
+
+
+@pytest.mark.parametrize(
+    ("scale", "expected"),
+    [((1.0, -1.0, 0.0), "ModelPixelScaleTag (33550) holds [1, -1, 0]"), ((1e300, 1e300, 0.0), "1e+300 m")],
+    ids=["negative-scale", "scale-1e300"],
+)
+def test_geotiff_georeferencing_is_range_checked_before_the_geodesy(
+    scale: tuple[float, ...], expected: str, tmp_path: Path
+) -> None:
+    """A GeoTIFF's pixel scale as the sidecar's numbers: one line (a negative scale gave GDAL's
+    warning line first, and 1e300 a PROJ error that named no number)."""
+    import numpy as np
+    import tifffile
+
+    from data_safety_helpers import run_measured
+
+    keys = (1, 1, 0, 3, 1024, 0, 1, 1, 1025, 0, 1, 1, 3072, 0, 1, 32614)  # projected, EPSG:32614
+    tags = [(33550, 12, 3, scale, False), (33922, 12, 6, (0.0, 0.0, 0.0, 5e5, 5.2e6, 0.0), False)]
+    path = tmp_path / "area.tif"
+    tifffile.imwrite(path, np.zeros((256, 256, 3), np.uint8), extratags=[*tags, (34735, 3, 16, keys, False)])
+    argv = ["world", "build", "--mosaic", str(path), "--out", str(tmp_path / "out")]
+    _refused(run_measured(argv, tmp_path), "GeoTIFF", "area.tif", expected)
 
 
 def test_a_huge_sweep_is_counted_and_capped_before_anything_is_expanded(

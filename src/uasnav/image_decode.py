@@ -19,6 +19,7 @@ from __future__ import annotations
 import io
 import os
 import struct
+from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
@@ -37,6 +38,9 @@ KNOWN_FORMATS = "PNG, JPEG, TIFF, BMP, WebP or PNM"
 _JPEG_SOF = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
 _JPEG_STANDALONE = {0x01, *range(0xD0, 0xD9)}
 _TIFF_WIDTH, _TIFF_LENGTH = 256, 257
+_TIFF_DOUBLE = 12
+#: at most this many values of one DOUBLE tag are read (a GeoTIFF's tie points: 6 per point)
+_MAX_DOUBLE_VALUES = 6 * 64
 #: at most this many JPEG segments or TIFF entries are read before giving up on a header
 _MAX_HEADER_STEPS = 4096
 
@@ -107,7 +111,8 @@ def _jpeg_size(stream: IO[bytes]) -> tuple[int, int]:
     raise EOFError
 
 
-def _tiff_size(stream: IO[bytes]) -> tuple[int, int]:
+def _tiff_entries(stream: IO[bytes]) -> Iterator[tuple[str, int, int, int, bytes]]:
+    """The first IFD's entries of a TIFF or BigTIFF: (byte order, tag, type, count, value field)."""
     stream.seek(0)
     head = _read_exact(stream, 4)
     order = "<" if head[:2] == b"II" else ">"
@@ -122,9 +127,14 @@ def _tiff_size(stream: IO[bytes]) -> tuple[int, int]:
         raise EOFError
     stream.seek(offset)
     (count,) = struct.unpack(order + count_fmt, _read_exact(stream, struct.calcsize(count_fmt)))
-    found: dict[int, int] = {}
     for _ in range(min(count, _MAX_HEADER_STEPS)):
-        tag, kind, _n, value = struct.unpack(order + entry_fmt, _read_exact(stream, entry_size))
+        tag, kind, values, field = struct.unpack(order + entry_fmt, _read_exact(stream, entry_size))
+        yield order, tag, kind, values, field
+
+
+def _tiff_size(stream: IO[bytes]) -> tuple[int, int]:
+    found: dict[int, int] = {}
+    for order, tag, kind, _values, value in _tiff_entries(stream):
         if tag in (_TIFF_WIDTH, _TIFF_LENGTH):
             if kind == 3:  # SHORT
                 found[tag] = struct.unpack(order + "H", value[:2])[0]
@@ -135,6 +145,35 @@ def _tiff_size(stream: IO[bytes]) -> tuple[int, int]:
         if len(found) == 2:
             return found[_TIFF_WIDTH], found[_TIFF_LENGTH]
     raise EOFError
+
+
+def tiff_double_tags(
+    path: str | Path, tags: Collection[int], *, max_values: int = _MAX_DOUBLE_VALUES
+) -> dict[int, tuple[float, ...]]:
+    """The values of the DOUBLE-typed ``tags`` of a TIFF's first IFD (GeoTIFF's ModelPixelScale,
+    ModelTiepoint, ModelTransformation), read from the header without decoding anything: at most
+    ``max_values`` of each. Tags that are absent or not DOUBLE are left out; a file that is not a
+    readable TIFF gives ``{}`` (whoever opens it next says why)."""
+    found: dict[int, tuple[float, ...]] = {}
+    try:
+        with open(path, "rb") as stream:
+            head = stream.read(4)
+            if head not in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+"):
+                return {}
+            big = head[2:] in (b"+\x00", b"\x00+")
+            wanted = [e for e in _tiff_entries(stream) if e[1] in tags and e[2] == _TIFF_DOUBLE]
+            for order, tag, _kind, values, field in wanted:
+                count = min(values, max_values)
+                if values * 8 <= len(field):  # inline: BigTIFF's 8-byte field holds one double
+                    data = field[: 8 * count]
+                else:
+                    (offset,) = struct.unpack(order + ("Q" if big else "I"), field)
+                    stream.seek(offset)
+                    data = _read_exact(stream, 8 * count)
+                found[tag] = struct.unpack(f"{order}{count}d", data)
+    except (EOFError, struct.error, OSError, ValueError):
+        return {}
+    return found
 
 
 def _bmp_size(stream: IO[bytes]) -> tuple[int, int]:
@@ -272,4 +311,5 @@ __all__ = [
     "header_size",
     "max_image_pixels",
     "read_image",
+    "tiff_double_tags",
 ]

@@ -122,3 +122,30 @@ def test_requests_to_a_vanished_vehicle_fail_within_their_deadline(
         vehicle.arm(timeout_s=1.0)
     assert time.monotonic() - started < 15.0  # its 1 s deadline plus MAVSDK's retries; generous
     assert info.value.result is not None
+
+
+@pytest.mark.sitl
+def test_a_take_off_ends_soon_after_the_link_is_lost(sim_vehicle: tuple[Any, MavsdkVehicle]) -> None:
+    """The vehicle goes silent while it climbs: the take-off gave up only at its timeout (issue 18);
+    now once MAVSDK has declared the link lost and ``link_loss_grace_s`` (3 s) has passed."""
+    import threading
+
+    sim, vehicle = sim_vehicle
+    silenced_at_s: list[float] = []
+
+    def silence_in_the_climb() -> None:
+        deadline = time.monotonic() + 120.0
+        while not vehicle.telemetry().altitude_m > 2.0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        silenced_at_s.append(time.monotonic())
+        sim.stop()  # nothing answers any more, as a vehicle out of radio range
+
+    watcher = threading.Thread(target=silence_in_the_climb, daemon=True)
+    watcher.start()
+    with pytest.raises(LinkError, match="link to the vehicle lost") as info:
+        vehicle.takeoff(40.0, timeout_s=120.0)
+    watcher.join(5.0)
+    assert info.value.result == "CONNECTION_LOST"
+    assert silenced_at_s, "the climb began"
+    # MAVSDK's heartbeat timeout (3 s) and the grace (3 s): seconds, not the 120 s timeout.
+    assert time.monotonic() - silenced_at_s[0] < 60.0

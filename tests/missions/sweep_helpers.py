@@ -70,3 +70,13 @@ def slow_run(job: SweepJob, run_dir: Path) -> None:
             extra={"pid": os.getpid()},
         ),
     )
+
+
+def run_with_scratch(job: SweepJob, run_dir: Path) -> None:
+    """:func:`deterministic_run`, leaving a uniquely named file in ``scratch/`` as well: a run
+    flown again must find the earlier attempt's scratch gone (and nothing else)."""
+    import uuid
+
+    (run_dir / "scratch").mkdir(exist_ok=True)
+    (run_dir / "scratch" / f"{uuid.uuid4().hex}.bin").write_bytes(b"scratch")
+    deterministic_run(job, run_dir)

@@ -167,9 +167,10 @@ def test_kill_9_of_the_agent_ends_the_simulator_child(tmp_path: Path) -> None:
 def test_kill_9_of_the_simulator_is_an_error_naming_it(tmp_path: Path) -> None:
     """Issue 18 #8: the simulator child killed in flight; the result said the link was lost (``failed``)."""
     out = tmp_path / "run"
-    run = _mission_run(out, "sitl", SMALL_MISSION)
+    # In flight as soon as the navigator flies (its loop runs): a 20 m climb, not the mission's 60 m.
+    run = _mission_run(out, "sitl", [*SMALL_MISSION, "altitude_m=20"])
     try:
-        run.wait_for(lambda lines: any("arrived over" in x for x in lines), RUN_BOUND_S, "the first visit")
+        run.wait_for(lambda lines: any("-> confirming_start" in x for x in lines), RUN_BOUND_S, "the flight")
         (simulator,) = [
             p for p in descendants(run.pid) if "sim_process" in Path(f"/proc/{p}/cmdline").read_text()
         ]
@@ -184,6 +185,46 @@ def test_kill_9_of_the_simulator_is_an_error_naming_it(tmp_path: Path) -> None:
     )
     assert "link to the vehicle lost" not in data["reason"]
     assert (out / "navigation.json").is_file() and (out / "ground_truth.csv").is_file()
+    assert processes_holding(out) == []
+
+
+def _truth_altitude_m(out: Path) -> float:
+    """The simulator's latest whole ground-truth row's height (m), or NaN before there is one."""
+    path = out / "sim" / "ground_truth.csv"
+    if not path.is_file():
+        return float("nan")
+    rows = [line.split(",") for line in path.read_text().split("\n")[1:-1]]  # the last may be cut
+    return float(rows[-1][3]) if rows and len(rows[-1]) > 3 else float("nan")
+
+
+@pytest.mark.sitl
+def test_kill_9_of_the_simulator_during_take_off_ends_the_run_at_once(tmp_path: Path) -> None:
+    """The take-off waited out its 90 s timeout after the simulator died; now the wait ends at once,
+    and the run is an ``error`` naming the simulator's exit code."""
+    out = tmp_path / "run"
+    run = _mission_run(out, "sitl", SMALL_MISSION)
+    try:
+        run.wait_for(lambda lines: any("-> taking_off" in x for x in lines), RUN_BOUND_S, "the take-off")
+        run.wait_for(lambda _: _truth_altitude_m(out) > 3.0, RUN_BOUND_S, "the climb")
+        assert not any("-> confirming_start" in x for x in run.lines), "still taking off"
+        (simulator,) = [
+            p for p in descendants(run.pid) if "sim_process" in Path(f"/proc/{p}/cmdline").read_text()
+        ]
+        os.kill(simulator, signal.SIGKILL)
+        killed_at_s = time.monotonic()  # the navigator's clock on a real link (time.monotonic)
+        assert run.finish(STOP_BOUND_S) == 1
+    finally:
+        run.kill_tree()
+    data = json.loads((out / "result.json").read_text())
+    assert data["status"] == "error" and data["success"] is False, data["reason"]
+    assert (
+        "the simulator process exited during the flight (exit code -9, killed by SIGKILL)" in data["reason"]
+    )
+    (aborted,) = json.loads((out / "navigation.json").read_text())["transitions"][-1:]
+    assert (aborted["source"], aborted["target"]) == ("taking_off", "aborted")
+    assert "the simulator process exited" in aborted["reason"], aborted["reason"]
+    # The take-off's timeout is 90 s; the wait now ends within a poll of the exit (bound: load).
+    assert aborted["time_s"] - killed_at_s < 30.0, aborted
     assert processes_holding(out) == []
 
 

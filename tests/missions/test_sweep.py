@@ -90,3 +90,82 @@ def test_local_workers_and_ray_give_the_same_table(tmp_path: Path) -> None:
     ray_summary = run_sweep(_spec(backend="ray", workers=2), tmp_path / "ray")
     assert local.table == ray_summary.table
     assert _table_of(tmp_path / "local") == _table_of(tmp_path / "ray")
+
+
+# --- whose files a sweep's folder holds (issue 18: sweeps were not marked) ---------------------------
+
+
+def _one_condition(**changes: object) -> SweepSpec:
+    return _spec(**{"conditions": ["summer-noon-clear"], "pairs": [], "seeds": [0, 1], **changes})
+
+
+def test_a_sweep_refuses_a_folder_that_is_not_a_sweeps_and_leaves_it_untouched(tmp_path: Path) -> None:
+    from data_safety_helpers import checksums
+    from uasnav.errors import ConfigError
+    from uasnav.missions.results_folder import results_folder, write_run_marker
+
+    users = tmp_path / "mine"
+    users.mkdir()
+    for name in ("sweep.csv", "heatmap.png", "summary.json", "notes.txt"):
+        (users / name).write_text(f"the user's {name}\n")
+    before = checksums(users)
+    with pytest.raises(
+        ConfigError, match=r"not a uasnav sweep's \(heatmap\.png, notes\.txt, summary\.json, sweep\.csv\)"
+    ):
+        run_sweep(_one_condition(), users)
+    assert checksums(users) == before
+    # A mission run's folder is no sweep, and a sweep's folder is no mission run (not even with --force).
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "result.json").write_text("{}")
+    write_run_marker(run, finished=True)
+    with pytest.raises(ConfigError, match="holds a mission run"):
+        run_sweep(_one_condition(), run)
+    sweep = tmp_path / "sweep"
+    run_sweep(_one_condition(), sweep)
+    with pytest.raises(ConfigError, match="holds a sweep"), results_folder(sweep, force=True):
+        pass
+    assert sorted(p.name for p in (sweep / "runs").iterdir()) == sorted(
+        j.job_id for j in expand_jobs(_one_condition())
+    )
+
+
+def test_a_run_flown_again_deletes_only_what_runs_wrote_in_its_folder(tmp_path: Path) -> None:
+    from data_safety_helpers import checksums
+    from uasnav.missions.results_folder import foreign_files
+
+    spec, out = _one_condition(run_function="sweep_helpers:run_with_scratch"), tmp_path / "sweep"
+    first = run_sweep(spec, out)
+    assert first.ran == 2
+    again = out / "runs" / expand_jobs(spec)[0].job_id
+    (scratch,) = (again / "scratch").iterdir()
+    # That run is to be flown again (interrupted); the user added notes to it and to the sweep.
+    result = json.loads((again / "result.json").read_text())
+    (again / "result.json").write_text(json.dumps({**result, "status": "interrupted"}))
+    (again / "notes.txt").write_text("my notes\n")
+    (again / "mine").mkdir()
+    (again / "mine" / "data.txt").write_text("mine\n")
+    (out / "notes.md").write_text("about this sweep\n")
+    users = {**checksums(again / "mine"), "notes": (again / "notes.txt").read_bytes()}
+    second = run_sweep(spec, out)
+    assert (second.ran, second.skipped) == (1, 1)
+    assert not scratch.exists() and len(list((again / "scratch").iterdir())) == 1, "the old attempt's scratch"
+    assert {**checksums(again / "mine"), "notes": (again / "notes.txt").read_bytes()} == users
+    assert (out / "notes.md").read_text() == "about this sweep\n"
+    assert foreign_files(again) == ["mine/data.txt", "notes.txt"], (
+        "the user's files are not recorded as the run's"
+    )
+
+
+def test_a_run_folder_holding_files_but_no_marker_is_skipped_untouched(tmp_path: Path) -> None:
+    spec, out = _one_condition(seeds=[0]), tmp_path / "sweep"
+    run_sweep(spec, out)
+    wider = _one_condition(seeds=[0, 1])
+    (new_job,) = [j for j in expand_jobs(wider) if j.seed == 1]
+    photo = out / "runs" / new_job.job_id / "photo.jpg"
+    photo.parent.mkdir(parents=True)
+    photo.write_bytes(b"\xff\xd8 a photo")
+    summary = run_sweep(wider, out)
+    assert summary.pending == (new_job.job_id,) and summary.ran == 0
+    assert sorted(p.name for p in photo.parent.iterdir()) == ["photo.jpg"]
+    assert photo.read_bytes() == b"\xff\xd8 a photo"

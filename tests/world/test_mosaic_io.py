@@ -244,3 +244,135 @@ def test_truncated_geotiff_says_which_file_and_what_is_wrong(tmp_path: Path) -> 
     message = str(error.value)
     assert "cut.tif" in message and "See previous exception" not in message
     assert "Read error" in message and "truncated or corrupt" in message
+
+
+# --- a GeoTIFF's georeferencing is range-checked before the geodesy (issue 18: sidecars were) ----------
+
+#: GeoKeyDirectoryTag (34735): version 1.1.0, 3 keys: projected model, pixel-is-area, EPSG:32614 (UTM 14N)
+_UTM_14N_KEYS = (1, 1, 0, 3, 1024, 0, 1, 1, 1025, 0, 1, 1, 3072, 0, 1, 32614)
+#: ... geographic model, EPSG:4326
+_WGS84_KEYS = (1, 1, 0, 3, 1024, 0, 1, 2, 1025, 0, 1, 1, 2048, 0, 1, 4326)
+_NAN, _INF = float("nan"), float("inf")
+
+
+def _raw_geotiff(
+    path: Path,
+    *,
+    scale: tuple[float, ...] | None = (1.0, 1.0, 0.0),
+    tie: tuple[float, ...] = (0.0, 0.0, 0.0, 500_000.0, 5_200_000.0, 0.0),
+    matrix: tuple[float, ...] | None = None,
+    keys: tuple[int, ...] = _UTM_14N_KEYS,
+    size_px: int = 256,
+) -> Path:
+    """A ``size_px`` square GeoTIFF whose georeferencing tags hold exactly the numbers given (written by
+    tifffile, which checks none of them: ModelPixelScale 33550, ModelTiepoint 33922,
+    ModelTransformation 34264, GeoKeyDirectory 34735)."""
+    import tifffile
+
+    tags: list[tuple[int, int, int, tuple[float, ...] | tuple[int, ...], bool]] = [
+        (34735, 3, len(keys), keys, False)
+    ]
+    if matrix is not None:
+        tags.append((34264, 12, 16, matrix, False))
+    else:
+        tags.append((33922, 12, len(tie), tie, False))
+        if scale is not None:
+            tags.append((33550, 12, len(scale), scale, False))
+    tifffile.imwrite(path, textured_image(size_px, size_px), photometric="rgb", extratags=tags)
+    return path
+
+
+_ABSURD_GEOTIFFS = {
+    "scale-1e300": ({"scale": (1e300, 1e300, 0.0)}, "gives pixels of 1e+300 m"),
+    "scale-nan": (
+        {"scale": (_NAN, 1.0, 0.0)},
+        "ModelPixelScaleTag (33550) holds a number that is not finite",
+    ),
+    "scale-inf": (
+        {"scale": (1.0, _INF, 0.0)},
+        "ModelPixelScaleTag (33550) holds a number that is not finite",
+    ),
+    "scale-zero": ({"scale": (0.0, 0.0, 0.0)}, "ModelPixelScaleTag (33550) holds [0, 0, 0]"),
+    "scale-negative-x": ({"scale": (-1.0, 1.0, 0.0)}, "holds [-1, 1, 0]; pixel sizes must be above 0"),
+    "scale-negative-y": ({"scale": (1.0, -1.0, 0.0)}, "a negative one is against the GeoTIFF specification"),
+    "scale-1e-300": ({"scale": (1e-300, 1e-300, 0.0)}, "gives pixels of 1e-300 m"),
+    "scale-10-km": ({"scale": (1e4, 1e4, 0.0)}, "from 0.001 m to 1000 m are accepted"),
+    "tie-1e300": ({"tie": (0.0, 0.0, 0.0, 1e300, 5.2e6, 0.0)}, "corners reach 1e+300 m"),
+    "tie-nan": ({"tie": (0.0, 0.0, 0.0, _NAN, 5.2e6, 0.0)}, "ModelTiepointTag (33922) holds a number that"),
+    "latitude-4000": (
+        {"keys": _WGS84_KEYS, "scale": (1e-5, 1e-5, 0.0), "tie": (0.0, 0.0, 0.0, -83.0, 4000.0, 0.0)},
+        "latitudes 4000..4000",
+    ),
+    "geographic-1e300": (
+        {"keys": _WGS84_KEYS, "scale": (1e300, 1e300, 0.0), "tie": (0.0, 0.0, 0.0, -83.0, 40.0, 0.0)},
+        "off the globe",
+    ),
+    "matrix-nan": (
+        {"matrix": (1.0, 0, 0, 5e5, 0, -1.0, 0, _NAN, 0, 0, 0, 0, 0, 0, 0, 1)},
+        "ModelTransformationTag (34264) holds a number that is not finite",
+    ),
+    "matrix-degenerate": (
+        {"matrix": (1.0, 1.0, 0, 5e5, 1.0, 1.0, 0, 5.2e6, 0, 0, 0, 0, 0, 0, 0, 1)},
+        "is degenerate",
+    ),
+    "extent-600-km": (
+        {"scale": (1000.0, 1000.0, 0.0), "size_px": 600},
+        "more than the 500 km a mosaic may cover",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_ABSURD_GEOTIFFS))
+def test_absurd_geotiff_georeferencing_is_refused_before_the_geodesy(
+    case: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    """1e300, NaN, 0 or a negative pixel scale or tie point: one ConfigError naming the file and the
+    numbers, before any coordinate reaches the geodesy, with no warning (GDAL's nor numpy's)."""
+    import warnings
+
+    import uasnav.world.mosaic_io as mosaic_io
+
+    def geodesy(*args: object, **kwargs: object) -> object:
+        raise AssertionError(f"the geodesy saw {case}")
+
+    monkeypatch.setattr(mosaic_io, "crs_transform", geodesy)
+    tags, expected = _ABSURD_GEOTIFFS[case]
+    path = _raw_geotiff(tmp_path / f"{case}.tif", **tags)  # type: ignore[arg-type]
+    with warnings.catch_warnings(record=True) as caught, pytest.raises(ConfigError) as refused:
+        warnings.simplefilter("always")
+        load_mosaic(path)
+    message = str(refused.value)
+    assert f"GeoTIFF {str(path)!r}" in message and expected in message, message
+    assert "\n" not in message
+    assert [str(w.message) for w in caught] == []
+    assert [r.getMessage() for r in caplog.records if r.levelno >= 30] == []
+
+
+def test_sound_geotiffs_written_the_same_way_still_load(tmp_path: Path) -> None:
+    """The checks refuse the numbers above, not these files: north-up UTM, a rotated transform, WGS84."""
+    north_up = load_mosaic(_raw_geotiff(tmp_path / "utm.tif"))
+    assert north_up.georef.gsd_m == pytest.approx(1.0, rel=1e-3)  # UTM's scale factor: 1.0004
+    assert north_up.georef.rotation_rad == pytest.approx(0.0, abs=1e-3)  # grid convergence
+    c, s = math.cos(0.5), math.sin(0.5)
+    rotated = load_mosaic(
+        _raw_geotiff(
+            tmp_path / "rotated.tif", matrix=(c, -s, 0, 5e5, -s, -c, 0, 5.2e6, 0, 0, 0, 0, 0, 0, 0, 1)
+        )
+    )
+    assert rotated.georef.gsd_m == pytest.approx(1.0, rel=1e-3)
+    assert abs(rotated.georef.rotation_rad) == pytest.approx(0.5, abs=1e-3)
+    geographic = load_mosaic(
+        _raw_geotiff(
+            tmp_path / "wgs84.tif", keys=_WGS84_KEYS, scale=(1e-5, 1e-5, 0.0), tie=(0, 0, 0, -83.0, 40.0, 0)
+        )
+    )
+    assert geographic.georef.gsd_m == pytest.approx(1.11, rel=0.01)
+
+
+def test_a_mirrored_geotiff_is_refused_after_the_geodesy_says_so(tmp_path: Path) -> None:
+    """Columns running west in a north-up image: refused (it was a confusing "east 127.6..-127.6 m")."""
+    path = _raw_geotiff(
+        tmp_path / "mirror.tif", matrix=(-1.0, 0, 0, 5e5, 0, -1.0, 0, 5.2e6, 0, 0, 0, 0, 0, 0, 0, 1)
+    )
+    with pytest.raises(ConfigError, match=r"mirror\.tif.*is mirrored"):
+        load_mosaic(path)

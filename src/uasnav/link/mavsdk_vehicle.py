@@ -9,6 +9,13 @@ an event with a ``time.monotonic()`` deadline, so that no call can hang longer t
 Any MAVSDK connection URL works: ``udpin://127.0.0.1:14540`` (the simulator, PX4 SITL),
 ``udpout://192.168.1.10:14580``, ``serial:///dev/ttyUSB0:57600``, ``tcpout://...``.
 
+**A lost vehicle ends every wait.** A take-off (or any other wait on the vehicle's state) ends
+with a ``LinkError`` once no heartbeat has been heard for ``link_loss_grace_s`` after MAVSDK
+declared the link lost, as the navigator's own rule in flight, instead of waiting out its
+timeout. A host that knows more can say so at once: ``vehicle_gone`` (the SITL backend's check
+that the simulator process has exited) is polled during every wait, and its answer ends the wait
+with that reason.
+
 Telemetry is cached from subscriptions (callbacks on MAVSDK's thread, guarded by a lock). No
 position stream is subscribed at all: altitude comes from the ALTITUDE message (barometer,
 ``altitude_relative_m``) and heading from the attitude, both of which a GPS-denied PX4 still
@@ -72,6 +79,8 @@ _LANDED_STATES = {
 
 
 _mavsdk_log_hooked = False
+#: how often a wait looks at the vehicle's state and at ``vehicle_gone`` (seconds)
+_POLL_S = 0.05
 
 
 def _route_mavsdk_log() -> None:
@@ -129,7 +138,16 @@ class _Pending:
 class MavsdkVehicle:
     """A vehicle reached through MAVSDK (see the module docstring)."""
 
-    def __init__(self, url: str = "udpin://127.0.0.1:14540", *, velocity_rate_hz: float = 20.0) -> None:
+    def __init__(
+        self,
+        url: str = "udpin://127.0.0.1:14540",
+        *,
+        velocity_rate_hz: float = 20.0,
+        link_loss_grace_s: float = 3.0,
+        vehicle_gone: Callable[[], str | None] | None = None,
+    ) -> None:
+        """``link_loss_grace_s``: how long after MAVSDK declared the link lost a wait gives up;
+        ``vehicle_gone``: why the vehicle is gone for good, or None (module docstring)."""
         self.url = validate_connection_url(url)
         self._lock = threading.Lock()
         self._mavsdk: Any = None
@@ -138,6 +156,10 @@ class MavsdkVehicle:
         self._offboard: Any = None
         self._telemetry: Any = None
         self._connected = False
+        #: when MAVSDK declared the link lost (``time.monotonic()``), None while connected
+        self._lost_since_s: float | None = None
+        self._link_loss_grace_s = link_loss_grace_s
+        self._vehicle_gone = vehicle_gone
         self._armed = False
         self._mode = FlightMode.UNKNOWN
         self._landed = LandedState.UNKNOWN
@@ -194,6 +216,10 @@ class MavsdkVehicle:
         def on_connected(value: Any, user_data: Any = None) -> None:
             with self._lock:
                 self._connected = bool(value)
+                if not value and self._lost_since_s is None:
+                    self._lost_since_s = time.monotonic()
+                elif value:
+                    self._lost_since_s = None
             if not value:
                 _log.warning("MAVSDK: heartbeats from the vehicle timed out")
 
@@ -311,18 +337,35 @@ class MavsdkVehicle:
         if duration_s > 0.0:
             time.sleep(duration_s)
 
+    def _check_link(self, what: str) -> None:
+        """LinkError when the vehicle is gone (``vehicle_gone``) or its link has been lost for longer
+        than the grace: a wait for ``what`` would only run out its timeout."""
+        if self._vehicle_gone is not None:
+            gone = self._vehicle_gone()
+            if gone is not None:
+                raise LinkError(f"{what}: {gone}", result="VEHICLE_GONE")
+        with self._lock:
+            lost_since_s = self._lost_since_s
+        if lost_since_s is not None and time.monotonic() - lost_since_s >= self._link_loss_grace_s:
+            raise LinkError(
+                f"{what}: link to the vehicle lost (no heartbeat for {time.monotonic() - lost_since_s:.1f} s "
+                "since MAVSDK declared it lost)",
+                result="CONNECTION_LOST",
+            )
+
     def _wait_for(self, condition: Callable[[Telemetry], bool], deadline: float, what: str) -> Telemetry:
         while True:
             telemetry = self.telemetry()
             if condition(telemetry):
                 return telemetry
+            self._check_link(f"waiting for {what}")
             if time.monotonic() >= deadline:
                 raise LinkError(
                     f"timed out waiting for {what} (mode {telemetry.flight_mode.value}, armed {telemetry.armed}, "
                     f"altitude {telemetry.altitude_m:.1f} m, connected {telemetry.connected})",
                     result="TIMEOUT",
                 )
-            time.sleep(0.05)
+            time.sleep(_POLL_S)
 
     # --- requests ------------------------------------------------------------------------------------
 
@@ -337,8 +380,13 @@ class MavsdkVehicle:
         self._require()
         pending = _Pending()
         start(*args, pending.callback)
-        if not pending.event.wait(timeout_s):
-            raise LinkError(f"{name}: no answer from the vehicle within {timeout_s:.1f} s", result="TIMEOUT")
+        deadline = time.monotonic() + timeout_s
+        while not pending.event.wait(min(_POLL_S, max(0.0, deadline - time.monotonic()))):
+            if time.monotonic() >= deadline:
+                raise LinkError(
+                    f"{name}: no answer from the vehicle within {timeout_s:.1f} s", result="TIMEOUT"
+                )
+            self._check_link(name)
         if pending.result != success:
             result_name = getattr(pending.result, "name", str(pending.result))
             raise LinkError(f"{name} refused by the vehicle: {result_name}", result=pending.result)

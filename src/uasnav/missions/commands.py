@@ -219,7 +219,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from uasnav.errors import ConfigError
-    from uasnav.missions.results_folder import check_out_path
+    from uasnav.missions.results_folder import check_sweep_folder
     from uasnav.missions.sweep import (
         DEFAULT_MAX_RUNS,
         check_run_count,
@@ -235,7 +235,8 @@ def _sweep(args: argparse.Namespace) -> int:
     if args.max_runs is not None and args.max_runs < 1:
         raise ConfigError(f"--max-runs must be at least 1, got {args.max_runs}")
     max_runs = args.max_runs or DEFAULT_MAX_RUNS
-    out = check_out_path(args.out)  # a sweep folder is resumable: an earlier sweep there is its past
+    # New, empty or an earlier sweep's (resumed); a folder of anything else is refused naming its files.
+    out = check_sweep_folder(args.out)
     count = check_run_count(spec, max_runs)  # counted before anything is expanded
     jobs = expand_jobs(spec, max_runs=max_runs)
     # On a terminal only (disable=None): an error is then one line on a clean stderr.
@@ -260,7 +261,10 @@ def _sweep(args: argparse.Namespace) -> int:
         f"{len(summary.rows)} runs ({summary.skipped} resumed); table: {summary.csv_path}; heatmap: {summary.heatmap_path}"
     )
     if summary.pending:
-        print(f"{len(summary.pending)} runs have no result yet (not started, or running in another process)")
+        print(
+            f"{len(summary.pending)} runs have no result yet (not started, running in another process, "
+            "or refused: see the warnings)"
+        )
     if summary.crashed:
         print(f"{len(summary.crashed)} runs crashed: {', '.join(summary.crashed[:5])}", file=sys.stderr)
     if summary.interrupted_by is not None:

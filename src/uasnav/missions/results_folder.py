@@ -17,6 +17,14 @@ never replacing a file uasnav did not write.
   folder and swapped in when it is written (two renames), so that its files never sit beside
   the old run's (issue 11), and a run killed before it finished leaves the earlier one as it
   was. The old run's files are then deleted by name; a file that appeared meanwhile is kept.
+* **Sweeps** (``uasnav sweep --out``) follow the same rule: :func:`check_sweep_folder` accepts a
+  new or empty folder, or one marked as a sweep's (``"kind": "sweep"``: a resume); anything else
+  is refused naming the files (a user's folder holding a ``sweep.csv``, a mission run's folder).
+  :func:`claim_sweep_folder` marks it before the sweep writes anything. In a sweep's folder the
+  sweep owns the names it writes (``sweep.json``, ``sweep.csv``, ``heatmap.png``,
+  ``summary.json``, ``runs/``) and leaves other files alone. Each
+  run folder ``runs/<id>`` is a run's, marked like a mission run's; before a run is flown again
+  :func:`clear_run_folder` deletes only what runs wrote there.
 
 The choice (refuse, or swap in atomically with ``--force``) is documented in docs/missions.md.
 """
@@ -28,25 +36,29 @@ import json
 import logging
 import os
 import shutil
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from uasnav import __version__
 from uasnav.errors import ConfigError
-from uasnav.missions.run_lock import MARKER_NAME, run_lock
+from uasnav.missions.run_lock import MARKER_NAME, folder_locked, run_lock
 
 _log = logging.getLogger(__name__)
 
 #: the marker a run writes into its folder: what makes a folder an earlier run that --force may replace
 RUN_MARKER = ".uasnav-run"
 RUN_MARKER_SCHEMA = 1
+#: what a marked folder holds: one mission run, or a sweep (its runs under ``runs/``); a marker
+#: without a kind is a mission run's
+FolderKind = Literal["mission", "sweep"]
 #: the names a run writes at the top of its folder (how an unfinished run's files are known)
 RUN_PRODUCTS = frozenset(
     {
         RUN_MARKER,
         RUN_MARKER + ".tmp",
         MARKER_NAME,
+        Path(MARKER_NAME).with_suffix(".tmp").name,  # run_lock's own temporary
         "result.json",
         "result.json.tmp",
         "mission.yaml",
@@ -98,7 +110,14 @@ def read_run_marker(folder: Path) -> dict[str, Any] | None:
     files = data.get("files")
     if files is not None and not (isinstance(files, list) and all(isinstance(f, str) for f in files)):
         return None
+    if data.get("kind", "mission") not in ("mission", "sweep"):
+        return None
     return data
+
+
+def marker_kind(marker: dict[str, Any]) -> FolderKind:
+    """What a marked folder holds (a marker written before sweeps were marked: a mission run)."""
+    return "sweep" if marker.get("kind") == "sweep" else "mission"
 
 
 def holds_run(folder: Path) -> bool:
@@ -106,8 +125,12 @@ def holds_run(folder: Path) -> bool:
     return read_run_marker(folder) is not None
 
 
-def _files_under(folder: Path) -> list[str]:
-    """Every file (and link) under ``folder``, relative, sorted; the lock marker left out."""
+def _files_under(folder: Path, *, at_most: int | None = None) -> list[str]:
+    """Every file (and link) under ``folder``, relative, sorted; the lock marker left out.
+
+    ``at_most``: stop once more than that many are found (enough to name them, or to know the
+    folder is not empty, without walking a home folder).
+    """
     found = []
     for root, dirs, files in os.walk(folder):
         base = Path(root).relative_to(folder)
@@ -115,18 +138,23 @@ def _files_under(folder: Path) -> list[str]:
             rel = (base / name).as_posix()
             if rel != MARKER_NAME:
                 found.append(rel)
+        if at_most is not None and len(found) > at_most:
+            break
     return sorted(found)
 
 
-def write_run_marker(folder: Path, *, finished: bool) -> None:
-    """Mark ``folder`` as a run's (atomically); ``finished`` records every file in it as the run's."""
+def write_run_marker(
+    folder: Path, *, finished: bool, kind: FolderKind = "mission", not_ours: Collection[str] = ()
+) -> None:
+    """Mark ``folder`` as a run's (atomically); ``finished`` records every file in it as the run's,
+    except ``not_ours`` (files that were there before the run and are not a run's)."""
+    skipped = {RUN_MARKER, RUN_MARKER + ".tmp", *not_ours}
     data = {
         "schema_version": RUN_MARKER_SCHEMA,
         "written_by": "uasnav",
         "uasnav_version": __version__,
-        "files": [f for f in _files_under(folder) if f not in (RUN_MARKER, RUN_MARKER + ".tmp")]
-        if finished
-        else None,
+        "kind": kind,
+        "files": [f for f in _files_under(folder) if f not in skipped] if finished else None,
     }
     tmp = folder / (RUN_MARKER + ".tmp")
     tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
@@ -147,10 +175,13 @@ def foreign_files(folder: Path) -> list[str]:
     return [f for f in files if f not in RUN_PRODUCTS and f.split("/", 1)[0] not in RUN_PRODUCT_FOLDERS]
 
 
-def _named(files: list[str]) -> str:
+def _named(files: list[str], *, complete: bool = True) -> str:
+    """The first files of a refusal; ``complete``: ``files`` is the whole list (else: "and more")."""
     shown = ", ".join(files[:_NAMED_AT_MOST])
     more = len(files) - _NAMED_AT_MOST
-    return shown + (f" and {more} more" if more > 0 else "")
+    if more > 0:
+        return shown + (f" and {more} more" if complete else " and more")
+    return shown
 
 
 @contextlib.contextmanager
@@ -177,9 +208,15 @@ def results_folder(path: str | Path, *, force: bool = False, option: str = "--ou
                 _finish_marker(out)
             return
         foreign = foreign_files(out)
-        if not holds_run(out):
+        marker = read_run_marker(out)
+        if marker is None:
             raise ConfigError(
                 f"{shown} holds files that are not a uasnav run's ({_named(foreign)}); give a new or empty folder"
+            )
+        if marker_kind(marker) == "sweep":
+            raise ConfigError(
+                f"{shown} holds a sweep (uasnav sweep --out), not a mission run; --force never replaces "
+                "it: choose another folder"
             )
         if foreign:
             raise ConfigError(
@@ -223,26 +260,106 @@ def _swapped_in(out: Path) -> Iterator[Path]:
             _remove_run(staging)
 
 
-def _remove_run(folder: Path) -> None:
-    """Delete a run folder's own files by name (then its empty folders); anything else is kept."""
-    marker = read_run_marker(folder)
-    own = set(_files_under(folder)) - set(foreign_files(folder)) if marker is not None else set()
-    for rel in sorted(own | {MARKER_NAME}):
+def _delete_run_files(folder: Path, *, keep: Collection[str] = ()) -> list[str]:
+    """Delete a run folder's own files by name (then the folders they emptied, never ``folder``);
+    the files kept because they are not the run's. ``keep``: also keep these (the lock marker)."""
+    files = _files_under(folder)
+    foreign = foreign_files(folder) if read_run_marker(folder) is not None else files
+    for rel in sorted(set(files) - set(foreign) - set(keep)):
         with contextlib.suppress(FileNotFoundError, IsADirectoryError):
             (folder / rel).unlink()
     for root, _dirs, _files in sorted(os.walk(folder, topdown=False), key=lambda t: -len(t[0])):
-        with contextlib.suppress(OSError):
-            os.rmdir(root)  # only when empty
+        if Path(root) != folder:
+            with contextlib.suppress(OSError):
+                os.rmdir(root)  # only when empty
+    return foreign
+
+
+def _remove_run(folder: Path) -> None:
+    """Delete a run folder's own files by name (then its empty folders); anything else is kept."""
+    _delete_run_files(folder)
+    with contextlib.suppress(FileNotFoundError):
+        (folder / MARKER_NAME).unlink()
+    with contextlib.suppress(OSError):
+        os.rmdir(folder)  # only when empty
     if folder.exists():
         _log.warning("kept %s: it holds files that are not the run's", folder)
+
+
+def clear_run_folder(folder: Path) -> list[str]:
+    """Empty a run folder of what runs wrote there, before a run is flown in it again (a sweep's
+    ``runs/<id>``); returns the files kept, which are not a run's. The lock marker stays.
+
+    A folder holding files but no run marker is refused (ConfigError naming them): nothing in it
+    is known to be a run's, and the new run would write over it.
+    """
+    files = _files_under(folder, at_most=_NAMED_AT_MOST)
+    if not files:
+        return []
+    if read_run_marker(folder) is None:
+        raise ConfigError(
+            f"run folder {str(folder)!r} holds files that are not a uasnav run's "
+            f"({_named(files, complete=False)}); move them away to run it"
+        )
+    kept = _delete_run_files(folder)
+    if kept:
+        _log.warning("%s: kept %s (not a run's)", folder, _named(kept))
+    return kept
+
+
+def check_sweep_folder(path: str | Path, *, option: str = "--out") -> Path:
+    """``path`` as a sweep's folder (module docstring), checked without writing anything:
+    new, empty, or an earlier sweep's (a resume); ConfigError naming what is in it otherwise."""
+    out = check_out_path(path, option=option)
+    if not out.is_dir():
+        return out
+    shown = f"{option} {str(path)!r}"
+    marker = read_run_marker(out)
+    if marker is not None and marker_kind(marker) == "sweep":
+        return out
+    if marker is not None:
+        raise ConfigError(
+            f"{shown} holds a mission run (uasnav mission run --out), not a sweep; choose another folder"
+        )
+    files = _files_under(out, at_most=_NAMED_AT_MOST)
+    if files:
+        raise ConfigError(
+            f"{shown} holds files that are not a uasnav sweep's ({_named(files, complete=False)}); give a "
+            "new or empty folder, or the folder of an earlier sweep to resume it"
+        )
+    return out
+
+
+def claim_sweep_folder(path: str | Path, *, option: str = "--out") -> Path:
+    """Check ``path`` as a sweep's folder (:func:`check_sweep_folder`), create it and mark it as the
+    sweep's before anything is written there (under the folder's flock: two sweeps started
+    together both see it empty, or marked)."""
+    out = check_sweep_folder(path, option=option)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(
+            f"{option} {str(path)!r}: cannot create the folder ({error.strerror or error})"
+        ) from None
+    with folder_locked(out):
+        check_sweep_folder(path, option=option)
+        marker = read_run_marker(out)
+        if marker is None:
+            write_run_marker(out, finished=False, kind="sweep")
+    return out
 
 
 __all__ = [
     "RUN_MARKER",
     "RUN_PRODUCTS",
+    "FolderKind",
     "check_out_path",
+    "check_sweep_folder",
+    "claim_sweep_folder",
+    "clear_run_folder",
     "foreign_files",
     "holds_run",
+    "marker_kind",
     "read_run_marker",
     "results_folder",
     "write_run_marker",

@@ -91,7 +91,8 @@ def _read_holder(marker: Path) -> Holder | None:
 
 
 @contextlib.contextmanager
-def _folder_locked(run_dir: Path) -> Iterator[None]:
+def folder_locked(run_dir: Path) -> Iterator[None]:
+    """An exclusive ``flock`` of the folder meanwhile (what makes a check-then-mark of it atomic)."""
     fd = os.open(run_dir, os.O_RDONLY)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)
@@ -113,7 +114,7 @@ def run_lock(run_dir: Path) -> Iterator[Holder | None]:
     run_dir.mkdir(parents=True, exist_ok=True)
     marker = run_dir / MARKER_NAME
     me = this_process()
-    with _folder_locked(run_dir):
+    with folder_locked(run_dir):
         holder = _read_holder(marker)
         if holder is not None and holder.pid != me.pid and holder_alive(holder):
             yield holder
@@ -126,9 +127,17 @@ def run_lock(run_dir: Path) -> Iterator[Holder | None]:
     try:
         yield None
     finally:
-        with _folder_locked(run_dir):
+        with folder_locked(run_dir):
             if _read_holder(marker) == me:
                 marker.unlink(missing_ok=True)
 
 
-__all__ = ["MARKER_NAME", "Holder", "holder_alive", "read_marker", "run_lock", "this_process"]
+__all__ = [
+    "MARKER_NAME",
+    "Holder",
+    "folder_locked",
+    "holder_alive",
+    "read_marker",
+    "run_lock",
+    "this_process",
+]

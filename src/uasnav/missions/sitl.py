@@ -6,6 +6,10 @@ The simulator runs as ``python -m uasnav.missions.sim_process`` (real time x
 the link-loss switch), and reads the camera's MJPEG stream. The failsafe watch listens on the
 relay's tap, which keeps hearing the vehicle after the cut.
 
+If the simulator process exits by itself (a crash, a ``kill -9``), every wait on the vehicle ends
+at once (``MavsdkVehicle``'s ``vehicle_gone``), take-off included, and the run ends ``error``
+naming the exit code (:func:`simulator_ended`).
+
 The simulator process is always stopped (bounded teardown: SIGINT, then SIGTERM, then SIGKILL,
 :data:`TEARDOWN_STEP_S` apart at most).
 """
@@ -177,7 +181,9 @@ class SitlBackend(MissionBackend):
         camera_url = sim.urls.get("camera_stream")
         if camera_url is None:
             raise SimError(f"the simulator offers no camera stream (urls: {sim.urls})")
-        vehicle = MavsdkVehicle(relay.agent_url)
+        # A simulator that dies ends any wait on the vehicle at once (a take-off would wait out its
+        # timeout: issue 18), and the run ends ``error`` naming its exit code (runner.py).
+        vehicle = MavsdkVehicle(relay.agent_url, vehicle_gone=lambda: simulator_ended(sim))
         stack.callback(vehicle.close)
         vehicle.connect(timeout_s=CONNECT_TIMEOUT_S)
         camera = open_frame_source(camera_url, open_timeout_s=CONNECT_TIMEOUT_S)

@@ -49,6 +49,7 @@ from pydantic import Field, ValidationInfo, field_validator
 from uasnav.config import FrozenModel, load_yaml_model
 from uasnav.errors import ConfigError
 from uasnav.missions.results import result_status
+from uasnav.missions.results_folder import claim_sweep_folder
 from uasnav.missions.sweep_exec import (
     LocalPool,
     execute_job,
@@ -430,7 +431,7 @@ def run_sweep(
     jobs = expand_jobs(spec, max_runs=max_runs)
     if not checked:
         validate_jobs(jobs)
-    out.mkdir(parents=True, exist_ok=True)
+    claim_sweep_folder(out)  # new, empty or an earlier sweep's; marked as the sweep's before any write
     todo = [job for job in jobs if not run_finished(out / "runs" / job.job_id)]
     skipped = len(jobs) - len(todo)
     if skipped:

@@ -4,9 +4,12 @@
 written holds an in-progress marker, ``running.json``; a run whose marker names a live process
 is skipped (a resume started while an earlier sweep still runs never runs it a second time,
 never interleaves two simulators in one ``ground_truth.csv``); a marker of a dead process is
-stale and taken over. A run that starts clears its folder first (no leftovers of an interrupted
-attempt), and a crash record is written only where the run left no result, so a good
-``result.json`` is never overwritten.
+stale and taken over. A run folder is marked as a run's (``.uasnav-run``, ``results_folder.py``:
+at the end it records the files the run wrote). A run that starts again clears its folder of
+what runs wrote there (no leftovers of an interrupted attempt) and of nothing else; a folder
+holding files but no marker is not a run's, and its run is skipped (a warning names the files).
+A crash record is written only where the run left no result, so a good ``result.json`` is never
+overwritten.
 
 **Local pool.** ``workers == 1`` runs in this process. Otherwise each worker is a spawned
 process (no fork of a process holding PyBullet, EGL or MAVSDK threads) that starts with
@@ -31,7 +34,6 @@ import logging
 import multiprocessing
 import multiprocessing.connection
 import os
-import shutil
 import signal
 import time
 from collections import deque
@@ -42,6 +44,7 @@ from typing import Any, Literal
 
 from uasnav.errors import ConfigError
 from uasnav.missions.results import RESULT_SCHEMA_VERSION, MissionResult, result_status, write_result_json
+from uasnav.missions.results_folder import clear_run_folder, write_run_marker
 from uasnav.missions.run_lock import MARKER_NAME, Holder, holder_alive, read_marker, run_lock, this_process
 from uasnav.missions.sweep_job import SweepJob
 from uasnav.signals import StopEvent, init_worker, signals_blocked
@@ -54,7 +57,7 @@ STOP_GRACE_S = 60.0
 POLL_S = 0.25
 
 #: what became of a job handed to :func:`execute_job`
-JobOutcome = Literal["ran", "interrupted", "busy", "finished"]
+JobOutcome = Literal["ran", "interrupted", "busy", "finished", "refused"]
 ProgressFn = Callable[[str], None]
 
 
@@ -90,17 +93,6 @@ def run_finished(run_dir: Path) -> bool:
     return data is not None and result_status(data) != "interrupted"
 
 
-def _clear(run_dir: Path) -> None:
-    """Remove what an earlier attempt left in the run folder (not the marker)."""
-    for entry in run_dir.iterdir():
-        if entry.name in (MARKER_NAME,):
-            continue
-        if entry.is_dir() and not entry.is_symlink():
-            shutil.rmtree(entry, ignore_errors=True)
-        else:
-            entry.unlink(missing_ok=True)
-
-
 # --- one job ------------------------------------------------------------------------------------------
 
 
@@ -126,7 +118,8 @@ def write_record(
 def execute_job(run_function: str, job: SweepJob, out_dir: str) -> tuple[str, JobOutcome]:
     """Run one job in this process (what each worker calls); returns (job id, what became of it).
 
-    ``busy``: a live process holds the run folder; ``finished``: its result appeared meanwhile.
+    ``busy``: a live process holds the run folder; ``finished``: its result appeared meanwhile;
+    ``refused``: the folder holds files that are not a run's (module docstring).
     A signal while the run starts propagates (``KeyboardInterrupt``) once its folder is written.
     """
     function = resolve_function(run_function)
@@ -139,23 +132,38 @@ def execute_job(run_function: str, job: SweepJob, out_dir: str) -> tuple[str, Jo
             return job.job_id, "busy"
         if run_finished(run_dir):
             return job.job_id, "finished"
-        _clear(run_dir)
         try:
-            function(job, run_dir)
-        except Exception as error:  # a crashed run is a failed run with a reason, not a lost sweep
-            _log.exception("run %s crashed", job.job_id)
-            if read_result(run_dir) is None:
-                write_record(run_dir, job, "crashed", f"crashed: {type(error).__name__}: {error}")
-        except KeyboardInterrupt as interrupt:
-            name = signal.Signals(getattr(interrupt, "signum", signal.SIGINT)).name
-            if read_result(run_dir) is None:
-                write_record(run_dir, job, "interrupted", f"interrupted by {name}", name)
-            raise
-        data = read_result(run_dir)
-        if data is None:
-            write_record(run_dir, job, "crashed", "crashed: the run function wrote no result.json")
-            return job.job_id, "ran"
-        return job.job_id, "interrupted" if result_status(data) == "interrupted" else "ran"
+            kept = clear_run_folder(run_dir)
+        except ConfigError as refusal:
+            _log.warning("run %s skipped: %s", job.job_id, refusal)
+            return job.job_id, "refused"
+        write_run_marker(run_dir, finished=False)
+        try:
+            return job.job_id, _run_job(function, job, run_dir)
+        finally:
+            try:
+                write_run_marker(run_dir, finished=True, not_ours=kept)
+            except OSError as error:  # a full disk: the run's files count by their names then
+                _log.warning("could not record the files of run %s: %s", job.job_id, error)
+
+
+def _run_job(function: Callable[[SweepJob, Path], None], job: SweepJob, run_dir: Path) -> JobOutcome:
+    try:
+        function(job, run_dir)
+    except Exception as error:  # a crashed run is a failed run with a reason, not a lost sweep
+        _log.exception("run %s crashed", job.job_id)
+        if read_result(run_dir) is None:
+            write_record(run_dir, job, "crashed", f"crashed: {type(error).__name__}: {error}")
+    except KeyboardInterrupt as interrupt:
+        name = signal.Signals(getattr(interrupt, "signum", signal.SIGINT)).name
+        if read_result(run_dir) is None:
+            write_record(run_dir, job, "interrupted", f"interrupted by {name}", name)
+        raise
+    data = read_result(run_dir)
+    if data is None:
+        write_record(run_dir, job, "crashed", "crashed: the run function wrote no result.json")
+        return "ran"
+    return "interrupted" if result_status(data) == "interrupted" else "ran"
 
 
 # --- in this process ----------------------------------------------------------------------------------

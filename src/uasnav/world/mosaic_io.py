@@ -24,6 +24,14 @@ are RGB (a 4th band, alpha or NIR as in NAIP, is dropped; one band is grey). The
 to the raster centre. A projected raster keeps its pixels and its exact CRS transform; a raster
 whose pixels are not a similarity of ENU within 0.1 px (geographic CRS, strongly distorted
 projections) is resampled onto a north-up ENU grid at its north-south pixel size.
+
+A GeoTIFF's georeferencing is range-checked before the geodesy sees it (:func:`check_geotransform`,
+as the sidecar's numbers are): the raw ModelPixelScale, ModelTiepoint and ModelTransformation tags
+must hold finite numbers, and pixel sizes above 0 (a negative one is against the GeoTIFF
+specification, and GDAL would silently read it as north-up); the geotransform must give pixels of
+1 mm to 1 km that are not degenerate, corners on the globe (within +-1e8 m on a projection) and a
+mosaic of at most 500 km; and the pixels must not be mirrored. Each is one line naming the file
+and the numbers.
 """
 
 from __future__ import annotations
@@ -43,7 +51,7 @@ from pydantic import Field, field_validator
 from uasnav.config import FrozenModel, format_validation_error
 from uasnav.errors import ConfigError, WorldError
 from uasnav.frames import GeoReference
-from uasnav.image_decode import check_pixels, read_image
+from uasnav.image_decode import check_pixels, read_image, tiff_double_tags
 from uasnav.world.georef import (
     LOCAL_ENU_CRS,
     MosaicGeoref,
@@ -66,6 +74,14 @@ MAX_SIDECAR_GSD_M = 1000.0
 MAX_ORIGIN_PIXEL = 1e7
 #: the widest a mosaic (with its origin) may span on its local tangent plane
 MAX_MOSAIC_EXTENT_M = 500_000.0
+#: the finest GeoTIFF pixel accepted (1 mm: finer is a typo in its pixel scale)
+MIN_GEOTIFF_GSD_M = 1e-3
+#: the farthest a projected corner may lie from the projection's origin (the Earth is 4e7 m round)
+MAX_PROJECTED_COORDINATE_M = 1e8
+#: metres per degree of latitude (the bound used on geographic pixel sizes)
+_METRES_PER_DEGREE = 111_320.0
+#: GeoTIFF's georeferencing tags (GeoTIFF 1.1, section 7)
+_GEOTIFF_TAGS = {33550: "ModelPixelScaleTag", 33922: "ModelTiepointTag", 34264: "ModelTransformationTag"}
 
 
 class MosaicSidecar(FrozenModel):
@@ -237,6 +253,7 @@ def load_geotiff(path: str | Path, *, origin: GeoReference | None = None) -> Mos
     file_path = Path(path)
     if not file_path.is_file():
         raise WorldError(f"GeoTIFF {str(file_path)!r} does not exist")
+    check_geotiff_tags(file_path)  # before GDAL reads them (it would warn, or drop a zero scale silently)
     try:
         import rasterio
         from rasterio._err import CPLE_BaseError
@@ -266,6 +283,7 @@ def load_geotiff(path: str | Path, *, origin: GeoReference | None = None) -> Mos
             bands = [1, 2, 3] if dataset.count >= 3 else [1]
             # Sized from the header before anything is read (an empty tiled file can declare 60 000 px).
             check_pixels(dataset.width, dataset.height, what=f"GeoTIFF {str(file_path)!r}")
+            check_geotransform(file_path, dataset.transform, dataset.crs, dataset.width, dataset.height)
             data = dataset.read(bands)  # [bands, H, W]
             corner = dataset.transform
             crs = dataset.crs.to_string()
@@ -282,6 +300,90 @@ def load_geotiff(path: str | Path, *, origin: GeoReference | None = None) -> Mos
             f"GeoTIFF {str(file_path)!r}: its CRS {crs!r} cannot be converted to latitude/longitude: "
             f"{_gdal_reason(error)}"
         ) from None
+
+
+def _numbers(values: Any) -> str:
+    return "[" + ", ".join(f"{float(v):.6g}" for v in values) + "]"
+
+
+def check_geotiff_tags(file_path: Path) -> None:
+    """ConfigError when a GeoTIFF's raw georeferencing tags hold numbers no raster has (module docstring)."""
+    name = f"GeoTIFF {str(file_path)!r}"
+    tags = tiff_double_tags(file_path, _GEOTIFF_TAGS)
+    for code, values in tags.items():
+        if not all(math.isfinite(v) for v in values):
+            raise ConfigError(
+                f"{name}: its {_GEOTIFF_TAGS[code]} ({code}) holds a number that is not finite "
+                f"{_numbers(values[:16])}; fix its georeferencing or give a JSON sidecar {sidecar_path(file_path).name!r}"
+            )
+    scale = tags.get(33550)
+    if scale is not None and not (len(scale) >= 2 and scale[0] > 0.0 and scale[1] > 0.0):
+        negative = len(scale) >= 2 and min(scale[:2]) < 0.0
+        raise ConfigError(
+            f"{name}: its ModelPixelScaleTag (33550) holds {_numbers(scale)}; pixel sizes must be above 0"
+            + (
+                " (a negative one is against the GeoTIFF specification, and GDAL reads the image as north-up "
+                "whatever was meant: if it is, rewrite it with gdal_translate"
+                if negative
+                else " (check the software that wrote it"
+            )
+            + f"; or give a JSON sidecar {sidecar_path(file_path).name!r})"
+        )
+
+
+def check_geotransform(file_path: Path, transform: Any, crs: Any, width: int, height: int) -> None:
+    """ConfigError when the geotransform (rasterio's affine of pixel corners, in the CRS's units)
+    gives pixels, corners or an extent no mosaic has; checked before the geodesy (module docstring)."""
+    name = f"GeoTIFF {str(file_path)!r}"
+    a, b, c, d, e, f = (
+        float(v) for v in (transform.a, transform.b, transform.c, transform.d, transform.e, transform.f)
+    )
+    fix = "check its pixel scale and tie point"
+    if not all(math.isfinite(v) for v in (a, b, c, d, e, f)):
+        raise ConfigError(
+            f"{name}: its geotransform holds a number that is not finite {_numbers((a, b, c, d, e, f))}; {fix}"
+        )
+    corners = [(c + a * col + b * row, f + d * col + e * row) for col in (0, width) for row in (0, height)]
+    xs, ys = [x for x, _ in corners], [y for _, y in corners]
+    if crs.is_geographic:
+        if max(abs(y) for y in ys) > 90.0 or max(abs(x) for x in xs) > 540.0:
+            raise ConfigError(
+                f"{name}: its corners span latitudes {min(ys):.6g}..{max(ys):.6g} and longitudes "
+                f"{min(xs):.6g}..{max(xs):.6g} degrees, off the globe; {fix}"
+            )
+        east_m = _METRES_PER_DEGREE * max(math.cos(math.radians(sum(ys) / 4.0)), 1e-3)
+        north_m = _METRES_PER_DEGREE
+        unit = "degrees"
+    else:
+        try:
+            unit, metres = crs.linear_units_factor
+        except Exception:  # a CRS without linear units: taken as metres
+            unit, metres = "metre", 1.0
+        east_m = north_m = float(metres)
+    column_m, row_m = math.hypot(a * east_m, d * north_m), math.hypot(b * east_m, e * north_m)
+    for what, size_m in (("column", column_m), ("row", row_m)):
+        if not MIN_GEOTIFF_GSD_M <= size_m <= MAX_SIDECAR_GSD_M:
+            raise ConfigError(
+                f"{name}: its geotransform {_numbers((a, b, c, d, e, f))} ({unit}) gives pixels of {size_m:.3g} m "
+                f"along a {what}; from {MIN_GEOTIFF_GSD_M:g} m to {MAX_SIDECAR_GSD_M:g} m are accepted: {fix}"
+            )
+    if abs(a * e - b * d) * east_m * north_m < 1e-6 * column_m * row_m:
+        raise ConfigError(
+            f"{name}: its geotransform {_numbers((a, b, c, d, e, f))} is degenerate (rows along columns); {fix}"
+        )
+    if not crs.is_geographic:
+        far_m = max(max(abs(x) for x in xs), max(abs(y) for y in ys)) * east_m
+        if far_m > MAX_PROJECTED_COORDINATE_M:
+            raise ConfigError(
+                f"{name}: its corners reach {far_m:.3g} m from the origin of {crs.to_string()!r}, beyond the "
+                f"{MAX_PROJECTED_COORDINATE_M:g} m of any projection of the Earth; check its tie point"
+            )
+    span_m = max(width * column_m, height * row_m)
+    if span_m > MAX_MOSAIC_EXTENT_M:
+        raise ConfigError(
+            f"{name}: {width} x {height} px of {max(column_m, row_m):.3g} m span {span_m / 1000:.0f} km, more "
+            f"than the {MAX_MOSAIC_EXTENT_M / 1000:g} km a mosaic may cover; {fix}"
+        )
 
 
 def _gdal_reason(error: BaseException) -> str:
@@ -328,8 +430,21 @@ def _geotiff_mosaic(
     cols, rows = np.meshgrid(np.linspace(0, width - 1, 9), np.linspace(0, height - 1, 9))
     x, y = apply_affine(native_m, cols, rows)
     lon, lat = crs_transform(crs, "EPSG:4326", x, y)
+    if not (np.all(np.isfinite(lat)) and np.all(np.isfinite(lon))):
+        raise WorldError(
+            f"GeoTIFF {str(file_path)!r}: part of it lies outside the area its CRS {crs!r} covers"
+        )
     probe = MosaicGeoref(gsd_m=1.0, top_left_east_m=0.0, top_left_north_m=0.0, origin=origin)
     east, north = probe.enu_from_latlon(lat, lon)
+    # Down a column and along a row in ENU: a north-up raster turns clockwise (columns east, rows south).
+    turn = (east[0, 1] - east[0, 0]) * (north[1, 0] - north[0, 0]) - (north[0, 1] - north[0, 0]) * (
+        east[1, 0] - east[0, 0]
+    )
+    if turn > 0.0:
+        raise ConfigError(
+            f"GeoTIFF {str(file_path)!r}: its image is mirrored (turned north-up, its columns would run "
+            "west or its rows north); flip it (gdalwarp writes it north-up) or give a JSON sidecar"
+        )
     fit = fit_similarity(cols, rows, east, north)
     if not is_geographic and fit.max_residual_m < _FIT_TOLERANCE_PX * fit.gsd_m:
         georef = MosaicGeoref(
@@ -432,6 +547,8 @@ __all__ = [
     "IMAGE_SUFFIXES",
     "LOCAL_ENU_CRS",
     "MosaicSidecar",
+    "check_geotiff_tags",
+    "check_geotransform",
     "load_geotiff",
     "load_image_with_sidecar",
     "load_mosaic",
