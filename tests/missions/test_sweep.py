@@ -169,3 +169,28 @@ def test_a_run_folder_holding_files_but_no_marker_is_skipped_untouched(tmp_path:
     assert summary.pending == (new_job.job_id,) and summary.ran == 0
     assert sorted(p.name for p in photo.parent.iterdir()) == ["photo.jpg"]
     assert photo.read_bytes() == b"\xff\xd8 a photo"
+
+
+def test_a_sweep_of_an_earlier_uasnav_without_markers_is_resumed(tmp_path: Path) -> None:
+    """A sweep folder written before sweeps were marked: its sweep.json, and only a sweep's names."""
+    from uasnav.errors import ConfigError
+    from uasnav.missions.results_folder import RUN_MARKER, read_run_marker
+
+    spec, out = _one_condition(), tmp_path / "sweep"
+    run_sweep(spec, out)
+    for marker in out.rglob(RUN_MARKER):
+        marker.unlink()  # as the earlier uasnav left it
+    again = out / "runs" / expand_jobs(spec)[0].job_id
+    result = json.loads((again / "result.json").read_text())
+    (again / "result.json").write_text(json.dumps({**result, "status": "interrupted"}))
+    summary = run_sweep(spec, out)
+    assert (summary.ran, summary.skipped) == (1, 1)
+    marker = read_run_marker(out)
+    assert marker is not None and marker["kind"] == "sweep", "marked as a sweep's from now on"
+    # The same names without a sweep's sweep.json are not taken for a sweep.
+    lookalike = tmp_path / "lookalike"
+    (lookalike / "runs" / "a").mkdir(parents=True)
+    (lookalike / "runs" / "a" / "result.json").write_text("{}")
+    (lookalike / "sweep.json").write_text('{"mine": true}')
+    with pytest.raises(ConfigError, match=r"not a uasnav sweep's \(runs/a/result\.json, sweep\.json\)"):
+        run_sweep(spec, lookalike)

@@ -20,6 +20,8 @@ never replacing a file uasnav did not write.
 * **Sweeps** (``uasnav sweep --out``) follow the same rule: :func:`check_sweep_folder` accepts a
   new or empty folder, or one marked as a sweep's (``"kind": "sweep"``: a resume); anything else
   is refused naming the files (a user's folder holding a ``sweep.csv``, a mission run's folder).
+  An unmarked sweep of an earlier uasnav (its ``sweep.json``, and beside it only the names a
+  sweep and its runs write) is resumed, and marked.
   :func:`claim_sweep_folder` marks it before the sweep writes anything. In a sweep's folder the
   sweep owns the names it writes (``sweep.json``, ``sweep.csv``, ``heatmap.png``,
   ``summary.json``, ``runs/``) and leaves other files alone. Each
@@ -74,6 +76,11 @@ RUN_PRODUCTS = frozenset(
 )
 #: folders a run writes whole (the simulator's own logs)
 RUN_PRODUCT_FOLDERS = ("sim",)
+#: the names a sweep writes at the top of its folder (its runs go under ``runs/``)
+SWEEP_PRODUCTS = frozenset({"sweep.json", "sweep.csv", "heatmap.png", "summary.json"})
+#: keys every ``sweep.json`` a sweep wrote holds (``SweepSpec.model_dump``): with only a sweep's
+#: names beside it, they make an unmarked folder a sweep of a uasnav that did not mark sweeps yet
+_SWEEP_JSON_KEYS = frozenset({"mission", "conditions", "seeds", "run_function"})
 #: at most this many foreign files are named in a refusal
 _NAMED_AT_MOST = 8
 #: pseudo file systems no result belongs in
@@ -172,7 +179,12 @@ def foreign_files(folder: Path) -> list[str]:
         own = {*recorded, RUN_MARKER}
         return [f for f in files if f not in own]
     # An unfinished run (killed before it could record its files): only the names runs write.
-    return [f for f in files if f not in RUN_PRODUCTS and f.split("/", 1)[0] not in RUN_PRODUCT_FOLDERS]
+    return [f for f in files if not _run_product(f)]
+
+
+def _run_product(rel: str) -> bool:
+    """Whether ``rel`` (relative to a run folder) is a name a run writes."""
+    return rel in RUN_PRODUCTS or rel.split("/", 1)[0] in RUN_PRODUCT_FOLDERS
 
 
 def _named(files: list[str], *, complete: bool = True) -> str:
@@ -268,11 +280,16 @@ def _delete_run_files(folder: Path, *, keep: Collection[str] = ()) -> list[str]:
     for rel in sorted(set(files) - set(foreign) - set(keep)):
         with contextlib.suppress(FileNotFoundError, IsADirectoryError):
             (folder / rel).unlink()
+    _remove_empty_folders(folder)
+    return foreign
+
+
+def _remove_empty_folders(folder: Path) -> None:
+    """Remove the empty folders under ``folder`` (deepest first; never ``folder`` itself)."""
     for root, _dirs, _files in sorted(os.walk(folder, topdown=False), key=lambda t: -len(t[0])):
         if Path(root) != folder:
             with contextlib.suppress(OSError):
                 os.rmdir(root)  # only when empty
-    return foreign
 
 
 def _remove_run(folder: Path) -> None:
@@ -290,21 +307,47 @@ def clear_run_folder(folder: Path) -> list[str]:
     """Empty a run folder of what runs wrote there, before a run is flown in it again (a sweep's
     ``runs/<id>``); returns the files kept, which are not a run's. The lock marker stays.
 
-    A folder holding files but no run marker is refused (ConfigError naming them): nothing in it
-    is known to be a run's, and the new run would write over it.
+    An unmarked folder (a sweep's run from before runs were marked) counts only the names a run
+    writes as its own; one holding anything else is refused (ConfigError naming those files):
+    nothing in it is known to be a run's, and the new run would write over it.
     """
-    files = _files_under(folder, at_most=_NAMED_AT_MOST)
-    if not files:
-        return []
     if read_run_marker(folder) is None:
-        raise ConfigError(
-            f"run folder {str(folder)!r} holds files that are not a uasnav run's "
-            f"({_named(files, complete=False)}); move them away to run it"
-        )
+        files = _files_under(folder)
+        foreign = [f for f in files if not _run_product(f)]
+        if foreign:
+            raise ConfigError(
+                f"run folder {str(folder)!r} holds files that are not a uasnav run's ({_named(foreign)}); "
+                "move them away to run it"
+            )
+        for rel in files:
+            with contextlib.suppress(FileNotFoundError, IsADirectoryError):
+                (folder / rel).unlink()
+        _remove_empty_folders(folder)
+        return []
     kept = _delete_run_files(folder)
     if kept:
         _log.warning("%s: kept %s (not a run's)", folder, _named(kept))
     return kept
+
+
+def _not_a_sweeps(out: Path) -> list[str]:
+    """The files in an unmarked ``out`` that make it no sweep (``[]``: a sweep of a uasnav that did
+    not mark them yet: a ``sweep.json`` it wrote, and beside it only names a sweep writes)."""
+    files = _files_under(out)
+    try:
+        spec = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        spec = None
+    if not (isinstance(spec, dict) and _SWEEP_JSON_KEYS <= spec.keys()):
+        return files
+
+    def sweeps(rel: str) -> bool:
+        parts = rel.split("/", 2)
+        return rel in SWEEP_PRODUCTS or (
+            len(parts) == 3 and parts[0] == "runs" and (parts[2] == MARKER_NAME or _run_product(parts[2]))
+        )
+
+    return [f for f in files if not sweeps(f)]
 
 
 def check_sweep_folder(path: str | Path, *, option: str = "--out") -> Path:
@@ -321,10 +364,12 @@ def check_sweep_folder(path: str | Path, *, option: str = "--out") -> Path:
         raise ConfigError(
             f"{shown} holds a mission run (uasnav mission run --out), not a sweep; choose another folder"
         )
-    files = _files_under(out, at_most=_NAMED_AT_MOST)
-    if files:
+    if not _files_under(out, at_most=0):
+        return out
+    foreign = _not_a_sweeps(out)
+    if foreign:
         raise ConfigError(
-            f"{shown} holds files that are not a uasnav sweep's ({_named(files, complete=False)}); give a "
+            f"{shown} holds files that are not a uasnav sweep's ({_named(foreign)}); give a "
             "new or empty folder, or the folder of an earlier sweep to resume it"
         )
     return out
@@ -343,8 +388,9 @@ def claim_sweep_folder(path: str | Path, *, option: str = "--out") -> Path:
         ) from None
     with folder_locked(out):
         check_sweep_folder(path, option=option)
-        marker = read_run_marker(out)
-        if marker is None:
+        if read_run_marker(out) is None:
+            if _files_under(out, at_most=0):
+                _log.info("%s: a sweep of an earlier uasnav (unmarked): marked as a sweep's now", out)
             write_run_marker(out, finished=False, kind="sweep")
     return out
 
@@ -352,6 +398,7 @@ def claim_sweep_folder(path: str | Path, *, option: str = "--out") -> Path:
 __all__ = [
     "RUN_MARKER",
     "RUN_PRODUCTS",
+    "SWEEP_PRODUCTS",
     "FolderKind",
     "check_out_path",
     "check_sweep_folder",
