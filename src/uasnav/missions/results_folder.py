@@ -338,7 +338,7 @@ def _not_a_sweeps(out: Path) -> list[str]:
         spec = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         spec = None
-    if not (isinstance(spec, dict) and _SWEEP_JSON_KEYS <= spec.keys()):
+    if not (isinstance(spec, dict) and spec.keys() >= _SWEEP_JSON_KEYS):
         return files
 
     def sweeps(rel: str) -> bool:
