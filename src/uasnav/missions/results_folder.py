@@ -272,12 +272,11 @@ def _swapped_in(out: Path) -> Iterator[Path]:
             _remove_run(staging)
 
 
-def _delete_run_files(folder: Path, *, keep: Collection[str] = ()) -> list[str]:
+def _delete_run_files(folder: Path) -> list[str]:
     """Delete a run folder's own files by name (then the folders they emptied, never ``folder``);
-    the files kept because they are not the run's. ``keep``: also keep these (the lock marker)."""
-    files = _files_under(folder)
-    foreign = foreign_files(folder) if read_run_marker(folder) is not None else files
-    for rel in sorted(set(files) - set(foreign) - set(keep)):
+    the files kept because they are not the run's (all of them in an unmarked folder)."""
+    files, foreign = _files_under(folder), foreign_files(folder)
+    for rel in sorted(set(files) - set(foreign)):
         with contextlib.suppress(FileNotFoundError, IsADirectoryError):
             (folder / rel).unlink()
     _remove_empty_folders(folder)
@@ -330,16 +329,16 @@ def clear_run_folder(folder: Path) -> list[str]:
     return kept
 
 
-def _not_a_sweeps(out: Path) -> list[str]:
-    """The files in an unmarked ``out`` that make it no sweep (``[]``: a sweep of a uasnav that did
-    not mark them yet: a ``sweep.json`` it wrote, and beside it only names a sweep writes)."""
-    files = _files_under(out)
+def _not_a_sweeps(out: Path) -> tuple[list[str], bool]:
+    """The files in an unmarked, non-empty ``out`` that make it no sweep, and whether that list is
+    complete. None of them: a sweep of a uasnav that did not mark sweeps yet (a ``sweep.json`` it
+    wrote, and beside it only names a sweep writes). Without such a ``sweep.json`` the first few."""
     try:
         spec = json.loads((out / "sweep.json").read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         spec = None
     if not (isinstance(spec, dict) and spec.keys() >= _SWEEP_JSON_KEYS):
-        return files
+        return _files_under(out, at_most=_NAMED_AT_MOST), False  # never a walk of a home folder
 
     def sweeps(rel: str) -> bool:
         parts = rel.split("/", 2)
@@ -347,7 +346,7 @@ def _not_a_sweeps(out: Path) -> list[str]:
             len(parts) == 3 and parts[0] == "runs" and (parts[2] == MARKER_NAME or _run_product(parts[2]))
         )
 
-    return [f for f in files if not sweeps(f)]
+    return [f for f in _files_under(out) if not sweeps(f)], True
 
 
 def check_sweep_folder(path: str | Path, *, option: str = "--out") -> Path:
@@ -366,10 +365,10 @@ def check_sweep_folder(path: str | Path, *, option: str = "--out") -> Path:
         )
     if not _files_under(out, at_most=0):
         return out
-    foreign = _not_a_sweeps(out)
+    foreign, complete = _not_a_sweeps(out)
     if foreign:
         raise ConfigError(
-            f"{shown} holds files that are not a uasnav sweep's ({_named(foreign)}); give a "
+            f"{shown} holds files that are not a uasnav sweep's ({_named(foreign, complete=complete)}); give a "
             "new or empty folder, or the folder of an earlier sweep to resume it"
         )
     return out
