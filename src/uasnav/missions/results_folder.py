@@ -211,25 +211,26 @@ def results_folder(path: str | Path, *, force: bool = False, option: str = "--ou
                 f"{shown} is being written by another run (process {holder.pid} on {holder.host}, "
                 f"started {holder.started_utc or 'earlier'}); wait for it to finish, or choose another folder"
             )
-        files = _files_under(out)
-        if not files:
+        marker = read_run_marker(out)
+        first = _files_under(out, at_most=_NAMED_AT_MOST)  # never a walk of a whole home folder
+        if not first:
             write_run_marker(out, finished=False)
             try:
                 yield out
             finally:
                 _finish_marker(out)
             return
-        foreign = foreign_files(out)
-        marker = read_run_marker(out)
         if marker is None:
             raise ConfigError(
-                f"{shown} holds files that are not a uasnav run's ({_named(foreign)}); give a new or empty folder"
+                f"{shown} holds files that are not a uasnav run's ({_named(first, complete=False)}); "
+                "give a new or empty folder"
             )
         if marker_kind(marker) == "sweep":
             raise ConfigError(
                 f"{shown} holds a sweep (uasnav sweep --out), not a mission run; --force never replaces "
                 "it: choose another folder"
             )
+        files, foreign = _files_under(out), foreign_files(out)
         if foreign:
             raise ConfigError(
                 f"{shown} holds an earlier run and files that are not its own ({_named(foreign)}); "
