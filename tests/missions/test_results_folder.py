@@ -84,6 +84,31 @@ def test_a_folder_of_other_files_is_refused_even_with_force(tmp_path: Path) -> N
     assert (folder / "thesis.tex").read_text() == "precious"
 
 
+def test_a_refused_folder_is_refused_before_its_lock_is_written(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The lock (``running.json``) goes only into a folder a run may take: a ``kill -9`` between
+    writing it and refusing would otherwise leave it among a user's files."""
+    import contextlib
+
+    from uasnav.missions import results_folder as module
+
+    taken: list[Path] = []
+
+    @contextlib.contextmanager
+    def recording_lock(folder: Path):  # type: ignore[no-untyped-def]
+        taken.append(folder)
+        yield None
+
+    monkeypatch.setattr(module, "run_lock", recording_lock)
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "thesis.tex").write_text("precious")
+    with pytest.raises(ConfigError, match="not a uasnav run's"), results_folder(folder, force=True):
+        pytest.fail("must not be entered")
+    assert taken == [] and sorted(p.name for p in folder.iterdir()) == ["thesis.tex"]
+
+
 def test_a_users_project_with_a_mission_file_is_never_taken_for_a_run(tmp_path: Path) -> None:
     """Issue 18 #1: ``mission.yaml``, ``precious.txt`` and ``src/main.py`` survive ``--force``."""
     project = tmp_path / "P"

@@ -44,7 +44,7 @@ from typing import Any, Literal
 
 from uasnav import __version__
 from uasnav.errors import ConfigError
-from uasnav.missions.run_lock import MARKER_NAME, folder_locked, run_lock
+from uasnav.missions.run_lock import MARKER_NAME, folder_locked, holder_alive, read_marker, run_lock
 
 _log = logging.getLogger(__name__)
 
@@ -201,6 +201,37 @@ def _named(files: list[str], *, complete: bool = True) -> str:
     return shown
 
 
+def _refusal(out: Path, shown: str, *, force: bool) -> str | None:
+    """Why ``out`` may not take a run (module docstring), or None: empty, or an earlier run ``force`` replaces."""
+    first = _files_under(out, at_most=_NAMED_AT_MOST)  # never a walk of a whole home folder
+    if not first:
+        return None
+    marker = read_run_marker(out)
+    if marker is None:
+        return (
+            f"{shown} holds files that are not a uasnav run's ({_named(first, complete=False)}); "
+            "give a new or empty folder"
+        )
+    if marker_kind(marker) == "sweep":
+        return (
+            f"{shown} holds a sweep (uasnav sweep --out), not a mission run; --force never replaces "
+            "it: choose another folder"
+        )
+    files, foreign = _files_under(out), foreign_files(out)
+    if foreign:
+        return (
+            f"{shown} holds an earlier run and files that are not its own ({_named(foreign)}); "
+            "--force never deletes them: move them away, or choose another folder"
+        )
+    if not force:
+        names = [n for n in ("result.json", "mission.yaml") if n in files] or files[:1]
+        return (
+            f"{shown} holds an earlier run ({', '.join(names)}); choose another folder, "
+            "or pass --force to replace it once the new run is written"
+        )
+    return None
+
+
 @contextlib.contextmanager
 def results_folder(path: str | Path, *, force: bool = False, option: str = "--out") -> Iterator[Path]:
     """The folder a run writes into (module docstring); an earlier run is replaced only once this one is written."""
@@ -210,43 +241,27 @@ def results_folder(path: str | Path, *, force: bool = False, option: str = "--ou
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise ConfigError(f"{shown}: cannot create the folder ({error.strerror or error})") from None
+    writer = read_marker(out)
+    if writer is None or not holder_alive(writer):  # a live writer is named under the lock below
+        refusal = _refusal(out, shown, force=force)  # before the lock: nothing written into a refused folder
+        if refusal is not None:
+            raise ConfigError(refusal)
     with run_lock(out) as holder:
         if holder is not None:
             raise ConfigError(
                 f"{shown} is being written by another run (process {holder.pid} on {holder.host}, "
                 f"started {holder.started_utc or 'earlier'}); wait for it to finish, or choose another folder"
             )
-        marker = read_run_marker(out)
-        first = _files_under(out, at_most=_NAMED_AT_MOST)  # never a walk of a whole home folder
-        if not first:
+        refusal = _refusal(out, shown, force=force)  # again under the lock: the folder may have changed
+        if refusal is not None:
+            raise ConfigError(refusal)
+        if not _files_under(out, at_most=1):
             write_run_marker(out, finished=False)
             try:
                 yield out
             finally:
                 _finish_marker(out)
             return
-        if marker is None:
-            raise ConfigError(
-                f"{shown} holds files that are not a uasnav run's ({_named(first, complete=False)}); "
-                "give a new or empty folder"
-            )
-        if marker_kind(marker) == "sweep":
-            raise ConfigError(
-                f"{shown} holds a sweep (uasnav sweep --out), not a mission run; --force never replaces "
-                "it: choose another folder"
-            )
-        files, foreign = _files_under(out), foreign_files(out)
-        if foreign:
-            raise ConfigError(
-                f"{shown} holds an earlier run and files that are not its own ({_named(foreign)}); "
-                "--force never deletes them: move them away, or choose another folder"
-            )
-        if not force:
-            names = [n for n in ("result.json", "mission.yaml") if n in files] or files[:1]
-            raise ConfigError(
-                f"{shown} holds an earlier run ({', '.join(names)}); choose another folder, "
-                "or pass --force to replace it once the new run is written"
-            )
         yield from _swapped_in(out)
 
 
