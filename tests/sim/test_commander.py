@@ -14,6 +14,7 @@ import pytest
 from uasnav.frames import GeoReference
 from uasnav.sim.commander import Commander, MissionItemReached, OffboardSetpoint
 from uasnav.sim.flight_modes import CommandResult, LandedState, MissionState, Px4Mode
+from uasnav.sim.manual_control import StickInput
 from uasnav.sim.mission_items import MavCmd, MavFrame, MissionItem, deg_e7
 from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.simulator import SimConfig, Simulator
@@ -72,17 +73,27 @@ def test_rejections_as_px4() -> None:
         assert c.set_mode(Px4Mode.AUTO_LOITER).accepted
         assert c.set_mode(Px4Mode.OFFBOARD).result is CommandResult.TEMPORARILY_REJECTED
         assert c.set_mode(Px4Mode.AUTO_MISSION).result is CommandResult.TEMPORARILY_REJECTED  # no mission
-        assert c.set_mode(Px4Mode.MANUAL).result is CommandResult.TEMPORARILY_REJECTED  # no RC
+        # Disarmed, PX4 takes any mode; arming then checks it: Manual needs sticks (MANUAL_CONTROL).
+        assert c.set_mode(Px4Mode.MANUAL).accepted
+        outcome = c.arm()
+        assert outcome.result is CommandResult.TEMPORARILY_REJECTED and "manual control" in outcome.text
+        assert c.set_mode(Px4Mode.ACRO).result is CommandResult.UNSUPPORTED
         assert c.land().accepted
         assert c.arm().result is CommandResult.TEMPORARILY_REJECTED  # not in Land mode
         assert c.set_mode(Px4Mode.AUTO_LOITER).accepted
         assert c.arm().accepted and c.takeoff().accepted
         _run_until(sim, lambda s: s.commander.mode is Px4Mode.AUTO_LOITER, 15.0)
-        # Position and Altitude modes hold (no sticks in SITL).
+        # Position and Altitude need sticks: refused in the air without them, and hold with them centred.
         for mode in (Px4Mode.POSCTL, Px4Mode.ALTCTL):
+            refused = c.set_mode(mode)
+            assert refused.result is CommandResult.TEMPORARILY_REJECTED and "manual control" in refused.text
+        for mode in (Px4Mode.POSCTL, Px4Mode.ALTCTL):
+            c.manual_control(StickInput(0.0, 0.0, 0.0, 0.0), link_time_s=sim.time_s)
             assert c.set_mode(mode).accepted
             before = sim.state.position_enu_m
-            sim.advance(2.0)
+            for _ in range(20):  # sticks centred at 10 Hz, as a joystick sends them
+                c.manual_control(StickInput(0.0, 0.0, 0.0, 0.0), link_time_s=sim.time_s)
+                sim.advance(0.1)
             assert math.dist(sim.state.position_enu_m, before) < 0.3
         outcome = c.disarm()
         assert outcome.result is CommandResult.TEMPORARILY_REJECTED and "not landed" in outcome.text

@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 from uasnav.frames import euler_rpy_from_quat_wxyz
 from uasnav.sim.flight_modes import Px4Mode
 from uasnav.sim.mavlink_endpoint import MavlinkConfig
-from uasnav.sim.mavlink_telemetry import API_LINK_RATES_HZ
+from uasnav.sim.mavlink_telemetry import API_LINK_RATES_HZ, CONDITIONAL_MESSAGES
 from uasnav.sim.simulator import SimConfig, Simulator
 
 pytestmark = pytest.mark.sitl
@@ -75,7 +75,7 @@ def test_api_link_streams_at_px4_onboard_rates_in_simulated_time() -> None:
     # Rates above the 60 Hz control rate are capped by it; HEARTBEAT runs on link time, which
     # is simulation time in lockstep.
     for name, rate_hz in API_LINK_RATES_HZ.items():
-        expected = min(rate_hz, 60.0) * duration_s
+        expected = 0.0 if name in CONDITIONAL_MESSAGES else min(rate_hz, 60.0) * duration_s
         assert counts[name] == pytest.approx(expected, abs=max(1.5, 0.05 * expected)), name
 
 

@@ -19,7 +19,12 @@ cascaded flight controller, the way PX4's commander + navigator + flight tasks d
   ``GF_ACTION``), battery (``BAT_CRIT_THR``/``BAT_EMERGEN_THR`` -> ``COM_LOW_BAT_ACT``): decided
   by the pure :func:`~uasnav.sim.failsafes.check_failsafes`, applied here.
 * **Land detector** (:class:`~uasnav.sim.land_detector.LandDetector`) and **mission progress**
-  (:class:`~uasnav.sim.mission_progress.MissionProgress`) in their own modules.
+  (:class:`~uasnav.sim.mission_progress.MissionProgress`) in their own modules; so are the
+  modes' own guidance: the sticks (``manual_control.py``: Position, Altitude, Stabilized),
+  Orbit (``orbit.py``), Follow target (``follow_target.py``), and failure injection and
+  calibration (``failure_injection.py``, ``calibration.py``).
+* **Heading in auto modes** (missions, go-to, the return leg): ``MPC_YAW_MODE`` (PX4's default 0
+  faces the next waypoint) unless the item or command gives a yaw.
 
 Two clocks: guidance runs on simulation time (``VehicleState.time_s``); the timeouts that
 judge the *link* (setpoint stream rate, offboard loss, data-link loss) run on ``link_time_s``,
@@ -48,19 +53,35 @@ from uasnav.frames import (
     euler_rpy_from_quat_wxyz,
     yaw_enu_from_ned,
 )
+from uasnav.sim.calibration import CalibrationKind, Calibrations
 from uasnav.sim.failsafes import (
     FailsafeAction,
     FailsafeEngage,
     FailsafeLatches,
+    FailsafeRegained,
     FailsafeStatus,
     check_failsafes,
+    manual_control_present,
+    resolve_action,
 )
+from uasnav.sim.failure_injection import InjectedFailures
 from uasnav.sim.flight_modes import CommandResult, LandedState, MissionState, Px4Mode, Severity
+from uasnav.sim.follow_target import FollowTarget, TargetFix
 from uasnav.sim.guidance import advance_carrot, braking_point_enu_m, landing_descent_m_s
 from uasnav.sim.land_detector import LandDetector, LandEvent
+from uasnav.sim.manual_control import CENTRED, ManualFlight, StickInput, StickShaping
 from uasnav.sim.mission_items import NAV_COMMANDS, MavCmd, MissionItem
 from uasnav.sim.mission_progress import MAX_MISSION_ITEMS, MissionCheck, MissionProgress, check_mission
-from uasnav.sim.mode_requirements import Estimates, can_run, describe, missing
+from uasnav.sim.mode_requirements import Estimates, Needs, can_run, describe, missing
+from uasnav.sim.orbit import (
+    DEFAULT_SPEED_M_S,
+    MIN_RADIUS_M,
+    ON_CIRCLE_TOLERANCE_M,
+    Orbit,
+    OrbitYaw,
+    limited_speed_m_s,
+    orbit_setpoint,
+)
 from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.state import TrajectorySetpoint, VehicleState
 
@@ -74,6 +95,7 @@ NAN3: Vec3 = (NAN, NAN, NAN)
 CARROT_MAX_LEAD_M = 4.0
 TAKEOFF_ALT_ACCEPT_M = 0.3
 MISSION_MAX_INSTANT_ITEMS = 1000  # bound on "do" items consumed in one cycle
+AUTO_YAW_MIN_DISTANCE_M = 2.0  # MPC_YAW_MODE: nearer than this, the heading is kept
 
 # Global targets farther than this from the world origin are refused (a typo, not a flight).
 MAX_TARGET_DISTANCE_M = 50_000.0
@@ -86,6 +108,8 @@ class OffboardSetpoint:
 
     NaN components are not controlled. ``velocity_heading_flu_m_s`` (body-frame velocity, as
     ``MAV_FRAME_BODY_NED``) is rotated by the heading when used; it replaces the ENU velocity.
+    An attitude or body-rate setpoint (``SET_ATTITUDE_TARGET``) comes with a thrust fraction and
+    replaces the rest.
     """
 
     position_enu_m: Vec3 = NAN3
@@ -94,6 +118,9 @@ class OffboardSetpoint:
     velocity_heading_flu_m_s: Vec3 | None = None
     yaw_enu_rad: float = NAN
     yaw_rate_enu_rad_s: float = NAN
+    attitude_enu_flu_wxyz: tuple[float, float, float, float] | None = None
+    body_rate_flu_rad_s: Vec3 | None = None
+    thrust_fraction: float = NAN
 
     @property
     def has_horizontal_position(self) -> bool:
@@ -104,6 +131,8 @@ class OffboardSetpoint:
 class CommandOutcome:
     result: CommandResult
     text: str = ""
+    #: the text was already sent as a STATUSTEXT (refusals are always told: the endpoint tells the rest)
+    said: bool = False
 
     @property
     def accepted(self) -> bool:
@@ -161,6 +190,12 @@ class CommanderStatus:
     mission_count: int
     mission_state: MissionState
     gps_enabled: bool
+    #: the receiver has a fix (False without GPS, or with GPS failed by failure injection)
+    gps_fix: bool = True
+    #: the estimator has a global position (GPS, or dead reckoning for a while after losing it)
+    global_position_valid: bool = True
+    #: the orbit being flown in Orbit mode
+    orbit: Orbit | None = None
 
 
 class Commander:
@@ -183,7 +218,8 @@ class Commander:
         self.params = params
         self.georef = georef
         self.gps_enabled = gps_enabled
-        self.estimates = Estimates.of_vehicle(gps_enabled=gps_enabled)
+        self.failures = InjectedFailures()
+        self.calibrations = Calibrations(params)
         self.armed = False
         self.mode = Px4Mode.AUTO_LOITER
         self.land_detector = LandDetector(landed=True)
@@ -214,6 +250,41 @@ class Commander:
         self._gcs_heartbeat_s = NAN
         self._failsafe_latches = FailsafeLatches()
         self._speed_override_m_s = NAN
+        self._sticks: StickInput = CENTRED
+        self._sticks_time_s = NAN  # link time of the last manual control input
+        self._manual_lost_at_arming = True
+        self._manual = ManualFlight(initial_state)
+        self._orbit: Orbit | None = None
+        self._orbit_turned_rad = 0.0
+        self._orbit_last_angle_rad = NAN
+        self._follow = FollowTarget()
+        self._mode_before_hold: Px4Mode | None = None  # while a failsafe holds before acting
+
+    # --- what the vehicle knows ---------------------------------------------------------------
+
+    @property
+    def global_position_valid(self) -> bool:
+        """GPS on and a fix, or GPS failed less than ``EKF2_NOAID_TOUT`` ago (dead reckoning)."""
+        if not self.gps_enabled:
+            return False
+        if not self.failures.gps_off:
+            return True
+        return self._time_s - self.failures.gps_off_since_s < self.params.get("EKF2_NOAID_TOUT") * 1e-6
+
+    @property
+    def manual_control_ok(self) -> bool:
+        """Manual control input younger than ``COM_RC_LOSS_T`` (PX4's manual_control_signal_lost)."""
+        return manual_control_present(self.params, self._failsafe_status())
+
+    @property
+    def estimates(self) -> Estimates:
+        have_global = self.global_position_valid
+        return Estimates(
+            local_position=True,
+            global_position=have_global,
+            home_position=have_global,
+            manual_control=self.manual_control_ok,
+        )
 
     # --- read-only views --------------------------------------------------------------------
 
@@ -247,6 +318,9 @@ class Commander:
             mission_count=len(self._mission.items),
             mission_state=self._mission.state,
             gps_enabled=self.gps_enabled,
+            gps_fix=self.gps_enabled and not self.failures.gps_off,
+            global_position_valid=self.global_position_valid,
+            orbit=self._orbit if self.mode is Px4Mode.ORBIT else None,
         )
 
     @property
@@ -284,7 +358,7 @@ class Commander:
         self, text: str, result: CommandResult = CommandResult.TEMPORARILY_REJECTED
     ) -> CommandOutcome:
         self._say(Severity.CRITICAL, text)
-        return CommandOutcome(result, text)
+        return CommandOutcome(result, text, said=True)
 
     @staticmethod
     def _mode_label(mode: Px4Mode) -> str:
@@ -294,6 +368,12 @@ class Commander:
             Px4Mode.AUTO_MISSION: "Mission",
             Px4Mode.AUTO_TAKEOFF: "Takeoff",
             Px4Mode.AUTO_LAND: "Land",
+            Px4Mode.POSCTL: "Position",
+            Px4Mode.ALTCTL: "Altitude",
+            Px4Mode.STABILIZED: "Stabilized",
+            Px4Mode.MANUAL: "Manual",
+            Px4Mode.ORBIT: "Orbit",
+            Px4Mode.AUTO_FOLLOW_TARGET: "Follow target",
         }.get(mode, mode.name)
 
     def _cruise_m_s(self) -> float:
@@ -325,9 +405,17 @@ class Commander:
         self._carrot_velocity = (0.0, 0.0, 0.0)
         self._goal = None  # reposition() sets its goal after entering Hold
         self._takeoff_done = False
-        if mode in (Px4Mode.AUTO_LOITER, Px4Mode.POSCTL, Px4Mode.ALTCTL):
-            decel = self.params.get("MPC_ACC_HOR_MAX") if mode is Px4Mode.AUTO_LOITER else 1e9
+        if mode is Px4Mode.AUTO_LOITER:
+            decel = self.params.get("MPC_ACC_HOR_MAX")
             self._hold_target = braking_point_enu_m(position, state.velocity_enu_m_s, decel)
+            self._hold_yaw_enu_rad = self._yaw_enu(state)
+        elif mode.needs_manual_control:
+            self._manual.reset(state)
+        elif mode is Px4Mode.AUTO_FOLLOW_TARGET:
+            fix = self._follow.fix
+            self._follow.reset()
+            if fix is not None:
+                self._follow.observe(fix)
             self._hold_yaw_enu_rad = self._yaw_enu(state)
         elif mode is Px4Mode.AUTO_LAND:
             self._hold_target = position
@@ -341,6 +429,8 @@ class Commander:
             self._mission.start(landed=self.landed)
         if previous is Px4Mode.AUTO_MISSION and mode is not Px4Mode.AUTO_MISSION:
             self._mission.pause()
+        if mode is not Px4Mode.AUTO_LOITER:
+            self._mode_before_hold = None
         if previous is not mode:
             logger.info("mode %s -> %s", previous.name, mode.name)
 
@@ -352,13 +442,18 @@ class Commander:
         if not force:
             if self.mode in (Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL, Px4Mode.AUTO_MISSION):
                 return self._reject(f"Arming denied: not possible in {self.mode.name} mode, switch to Hold")
-            if self.mode in (Px4Mode.MANUAL, Px4Mode.ACRO, Px4Mode.STABILIZED):
-                return self._reject("Arming denied: manual mode without manual control input")
+            if self.calibrations.running:
+                return self._reject("Arming denied: calibration in progress")
             lacking = missing(self.mode, self.estimates)
+            if lacking == Needs.MANUAL_CONTROL:
+                return self._reject(
+                    f"Arming denied: {self._mode_label(self.mode)} needs manual control input "
+                    "(MANUAL_CONTROL, e.g. a joystick); none within COM_RC_LOSS_T"
+                )
             if lacking:
                 return self._reject(
-                    f"Arming denied: {self._mode_label(self.mode)} needs {describe(lacking)} (GPS off); "
-                    "arm in Takeoff (NAV_TAKEOFF first) or Offboard"
+                    f"Arming denied: {self._mode_label(self.mode)} needs {describe(lacking)} "
+                    f"({self._why_no_global()}); arm in Takeoff (NAV_TAKEOFF first) or Offboard"
                 )
             if self.mode is Px4Mode.OFFBOARD and not self._offboard_stream_ok():
                 return self._reject("Arming denied: no offboard setpoint stream")
@@ -375,6 +470,8 @@ class Commander:
         self._landed_since_s = NAN
         self.home_enu_m = self._state.position_enu_m
         self._failsafe_latches = FailsafeLatches()  # a new flight: every failsafe may act again
+        # PX4: manual control absent at arming is optional until it first arrives.
+        self._manual_lost_at_arming = not self.manual_control_ok
         if self._mission.state is MissionState.COMPLETE:
             self._set_mission_current(0)
             self._mission.state = MissionState.NOT_STARTED
@@ -423,13 +520,22 @@ class Commander:
     def return_to_launch(self) -> CommandOutcome:
         return self.set_mode(Px4Mode.AUTO_RTL)
 
+    def _why_no_global(self) -> str:
+        if not self.gps_enabled:
+            return "GPS off"
+        if self.failures.gps_off:
+            return "GPS failed"
+        return "no estimate"
+
     def set_mode(self, mode: Px4Mode) -> CommandOutcome:
         """``DO_SET_MODE``; admissibility as PX4 judges it."""
         if mode is self.mode and mode is not Px4Mode.AUTO_MISSION:
             return ACCEPTED
-        if mode in (Px4Mode.MANUAL, Px4Mode.ACRO, Px4Mode.STABILIZED):
+        if mode is Px4Mode.ACRO:
+            return self._reject("Switching to Acro denied: not simulated", CommandResult.UNSUPPORTED)
+        if mode is Px4Mode.ORBIT:
             return self._reject(
-                f"Switching to {mode.name} denied: no manual control input (COM_RC_IN_MODE=4)"
+                "Switching to Orbit denied: start an orbit with MAV_CMD_DO_ORBIT", CommandResult.UNSUPPORTED
             )
         if mode is Px4Mode.AUTO_READY:
             return self._reject("Switching to AUTO_READY denied", CommandResult.UNSUPPORTED)
@@ -445,8 +551,10 @@ class Commander:
             return self.takeoff()
         lacking = missing(mode, self.estimates)
         if lacking and self.armed:  # PX4: any switch while disarmed; arming then checks the mode
+            why = "COM_RC_IN_MODE 4" if self.params.get_int("COM_RC_IN_MODE") == 4 else "none received"
+            reason = why if lacking == Needs.MANUAL_CONTROL else self._why_no_global()
             return self._reject(
-                f"Switching to {self._mode_label(mode)} denied: it needs {describe(lacking)} (GPS off)"
+                f"Switching to {self._mode_label(mode)} denied: it needs {describe(lacking)} ({reason})"
             )
         self.failsafe = None
         self._enter(mode)
@@ -463,8 +571,8 @@ class Commander:
         change_mode: bool = True,
     ) -> CommandOutcome:
         """``DO_REPOSITION``: fly to a global point, then hold (NaN keeps that component)."""
-        if not self.gps_enabled:
-            return self._reject("Reposition denied: no global position (GPS off)")
+        if not self.global_position_valid:
+            return self._reject(f"Reposition denied: no global position ({self._why_no_global()})")
         if not change_mode:
             return CommandOutcome(CommandResult.UNSUPPORTED, "DO_REPOSITION needs param2 bit 0 (change mode)")
         if not self.armed or self.landed:
@@ -473,9 +581,9 @@ class Commander:
         east, north = here[0], here[1]
         if not (math.isnan(latitude_deg) and math.isnan(longitude_deg)):
             if not self._global_target_ok(latitude_deg, longitude_deg):
-                return CommandOutcome(
+                return self._reject(
+                    self._far_target_text("Reposition denied: target", latitude_deg, longitude_deg),
                     CommandResult.DENIED,
-                    f"reposition target {latitude_deg}, {longitude_deg} invalid or > {MAX_TARGET_DISTANCE_M:g} m away",
                 )
             east, north = self._enu_from_global(latitude_deg, longitude_deg)
         up = here[2]
@@ -509,8 +617,8 @@ class Commander:
         if use_current:
             self.home_enu_m = self._state.position_enu_m
             return ACCEPTED
-        if not self.gps_enabled:
-            return self._reject("Set home denied: no global position (GPS off)")
+        if not self.global_position_valid:
+            return self._reject(f"Set home denied: no global position ({self._why_no_global()})")
         if not (
             self._global_target_ok(latitude_deg, longitude_deg)
             and math.isfinite(altitude_amsl_m)
@@ -523,11 +631,139 @@ class Commander:
         self.home_enu_m = (east, north, altitude_amsl_m - self.georef.altitude_m)
         return ACCEPTED
 
+    # --- orbit, follow target, failure injection, calibration -------------------------------
+
+    def orbit(
+        self,
+        *,
+        radius_m: float,
+        speed_m_s: float,
+        yaw_behaviour: float,
+        turns: float,
+        latitude_deg: float,
+        longitude_deg: float,
+        altitude_amsl_m: float,
+    ) -> CommandOutcome:
+        """``MAV_CMD_DO_ORBIT`` (NaN keeps the current value or takes PX4's default; orbit.py)."""
+        if not self.global_position_valid:
+            return self._reject(f"Orbit denied: no global position ({self._why_no_global()})")
+        if not self.armed or self.landed:
+            return self._reject("Orbit denied: vehicle not flying")
+        here = self._state.position_enu_m
+        current = self._orbit if self.mode is Px4Mode.ORBIT else None
+        if math.isnan(latitude_deg) and math.isnan(longitude_deg):
+            center = current.center_enu_m if current is not None else (here[0], here[1])
+        elif self._global_target_ok(latitude_deg, longitude_deg):
+            center = self._enu_from_global(latitude_deg, longitude_deg)
+        else:
+            return self._reject(
+                self._far_target_text("Orbit denied: centre", latitude_deg, longitude_deg),
+                CommandResult.DENIED,
+            )
+        if math.isfinite(altitude_amsl_m):
+            up = self.home_enu_m[2] + (altitude_amsl_m - self.home_amsl_m)
+            if abs(up - self.home_enu_m[2]) > MAX_TARGET_HEIGHT_M:
+                return self._reject(
+                    f"Orbit denied: altitude {altitude_amsl_m} m is out of reach", CommandResult.DENIED
+                )
+        elif math.isnan(altitude_amsl_m):
+            up = current.up_m if current is not None else here[2]
+        else:
+            return self._reject(f"Orbit denied: altitude {altitude_amsl_m} invalid", CommandResult.DENIED)
+        radius_max = self.params.get("MC_ORBIT_RAD_MAX")
+        if math.isfinite(radius_m) and radius_m != 0.0:
+            radius, clockwise = abs(radius_m), radius_m > 0
+        elif current is not None:
+            radius, clockwise = current.radius_m, current.clockwise
+        else:  # PX4: the vehicle's distance from the centre, at least the minimum
+            radius, clockwise = max(MIN_RADIUS_M, math.hypot(here[0] - center[0], here[1] - center[1])), True
+        if not MIN_RADIUS_M <= radius <= radius_max:
+            return self._reject(
+                f"Orbit denied: radius {radius:g} m outside [{MIN_RADIUS_M:g}, {radius_max:g}] m (MC_ORBIT_RAD_MAX)",
+                CommandResult.DENIED,
+            )
+        if math.isfinite(speed_m_s) and speed_m_s != 0.0:
+            speed = abs(speed_m_s)
+        else:
+            speed = current.speed_m_s if current is not None else DEFAULT_SPEED_M_S
+        speed = limited_speed_m_s(
+            speed, radius, self.params.get("MPC_ACC_HOR"), self.params.get("MPC_XY_VEL_MAX")
+        )
+        if math.isfinite(yaw_behaviour):
+            try:
+                yaw = OrbitYaw(round(yaw_behaviour))
+            except ValueError:
+                return self._reject(
+                    f"Orbit denied: yaw behaviour {yaw_behaviour:g} unknown", CommandResult.DENIED
+                )
+        else:
+            yaw = OrbitYaw(self.params.get_int("MC_ORBIT_YAW_MOD"))
+        self._enter(Px4Mode.ORBIT)
+        self.failsafe = None
+        self._orbit = Orbit(
+            center_enu_m=center,
+            up_m=up,
+            radius_m=radius,
+            clockwise=clockwise,
+            speed_m_s=speed,
+            yaw=yaw,
+            initial_yaw_enu_rad=self._yaw_enu(self._state),
+            turns=turns if math.isfinite(turns) and turns > 0 else 0.0,
+        )
+        self._orbit_turned_rad = 0.0
+        self._orbit_last_angle_rad = NAN
+        return ACCEPTED
+
+    def follow_target_fix(self, fix: TargetFix) -> None:
+        """A ``FOLLOW_TARGET`` (already in ENU)."""
+        self._follow.observe(fix)
+        self._link_time_s = max(self._link_time_s, fix.link_time_s)
+
+    def manual_control(self, sticks: StickInput, *, link_time_s: float) -> bool:
+        """A ``MANUAL_CONTROL``; False (ignored) when ``COM_RC_IN_MODE`` takes no MAVLink sticks."""
+        if self.params.get_int("COM_RC_IN_MODE") not in (1, 2, 3) or self.failures.rc_signal_off:
+            return False
+        self._sticks = sticks
+        self._sticks_time_s = link_time_s
+        self._link_time_s = max(self._link_time_s, link_time_s)
+        return True
+
+    def inject_failure(self, unit: int, failure: int, instance: int) -> CommandOutcome:
+        """``MAV_CMD_INJECT_FAILURE`` (failure_injection.py); refused unless ``SYS_FAILURE_EN`` is 1."""
+        if self.params.get_int("SYS_FAILURE_EN") != 1:
+            return self._reject(
+                "Failure injection denied: set SYS_FAILURE_EN to 1 first", CommandResult.DENIED
+            )
+        result = self.failures.inject(unit, failure, instance, time_s=self._time_s)
+        if not result.supported:
+            return self._reject(result.text, CommandResult.UNSUPPORTED)
+        self._say(Severity.WARNING, result.text)
+        return ACCEPTED
+
+    @property
+    def failed_motors(self) -> frozenset[int]:
+        """Motors switched off by failure injection (0-based)."""
+        return self.failures.motors_off
+
+    def calibrate(self, kind: CalibrationKind | None, what: str) -> CommandOutcome:
+        """``MAV_CMD_PREFLIGHT_CALIBRATION`` of ``kind`` (None: one this vehicle cannot run, named ``what``)."""
+        if self.armed:
+            return self._reject("[cal] calibration denied: vehicle armed")
+        if self.calibrations.running:
+            return self._reject("[cal] calibration denied: another calibration is running")
+        if kind is None:
+            return self._reject(
+                f"[cal] calibration failed: {what} needs the vehicle turned by hand, not possible in simulation",
+                CommandResult.DENIED,
+            )
+        self._say(Severity.INFO, self.calibrations.start(kind, self._time_s))
+        return ACCEPTED
+
     # --- offboard -----------------------------------------------------------------------------
 
     def offboard_setpoint(self, setpoint: OffboardSetpoint, *, link_time_s: float) -> bool:
         """Take a client setpoint; False (and ignored) when the vehicle cannot use it."""
-        if not self.gps_enabled and setpoint.has_horizontal_position:
+        if not self.global_position_valid and setpoint.has_horizontal_position:
             return False
         values = (
             *setpoint.position_enu_m,
@@ -539,6 +775,11 @@ class Commander:
         )
         if any(math.isinf(v) for v in values):  # NaN means "not controlled"; infinity is garbage
             return False
+        attitude = (*(setpoint.attitude_enu_flu_wxyz or ()), *(setpoint.body_rate_flu_rad_s or ()))
+        if attitude and not (
+            all(math.isfinite(v) for v in attitude) and 0.0 <= setpoint.thrust_fraction <= 1.0
+        ):
+            return False  # an attitude or rate setpoint needs every component and a thrust in [0, 1]
         self._offboard = setpoint
         self._offboard_time_s = link_time_s
         self._link_time_s = max(self._link_time_s, link_time_s)
@@ -586,14 +827,19 @@ class Commander:
 
     def _far_item_text(self, item: MissionItem) -> str:
         """Why a waypoint was refused: where it is, and where this vehicle's world is."""
-        lat, lon = item.latitude_deg, item.longitude_deg
+        return self._far_target_text(
+            f"Mission rejected: item {item.seq}", item.latitude_deg, item.longitude_deg
+        )
+
+    def _far_target_text(self, what: str, lat: float, lon: float) -> str:
+        """``what`` at ``lat, lon`` is invalid or too far from the world: say where, and how to fix it."""
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
-            return f"Mission rejected: item {item.seq}: invalid latitude/longitude {lat}, {lon}"
+            return f"{what}: invalid latitude/longitude {lat}, {lon}"
         from uasnav.sim.home import great_circle_m
 
         distance_km = great_circle_m(lat, lon, self.georef.latitude_deg, self.georef.longitude_deg) / 1000.0
         return (
-            f"Mission rejected: item {item.seq} ({lat:.6f}, {lon:.6f}) is {distance_km:.0f} km "
+            f"{what} ({lat:.6f}, {lon:.6f}) is {distance_km:.0f} km "
             f"from the vehicle's world at {self.georef.latitude_deg:.6f}, {self.georef.longitude_deg:.6f} "
             f"(at most {MAX_TARGET_DISTANCE_M / 1000:.0f} km; place the home with PX4_HOME_LAT/LON or --home)"
         )
@@ -629,10 +875,16 @@ class Commander:
         self._time_s = state.time_s
         self._link_time_s = max(self._link_time_s, link_time_s)
         self._update_land_detector(state, dt_s)
+        if self.manual_control_ok or not self.armed:
+            self._manual_lost_at_arming = not self.manual_control_ok
+        for text in self.calibrations.tick(state):
+            self._say(Severity.CRITICAL if "failed" in text else Severity.INFO, text)
         if self.armed:
             self._check_auto_disarm()
         if self.armed:
             self._check_failsafes(state)
+        if self.armed:
+            self._check_mode_can_run()
         if not self.armed:
             return None
         if self.landed and not self._commands_climb():
@@ -653,6 +905,8 @@ class Commander:
         """Whether the active mode wants to leave the ground (otherwise the motors idle)."""
         if self.mode is Px4Mode.AUTO_TAKEOFF or self.mode is Px4Mode.OFFBOARD:
             return True
+        if self.mode.needs_manual_control:  # PX4: the throttle stick above centre takes off
+            return self.manual_control_ok and self._sticks.throttle > self.params.get("MPC_HOLD_DZ")
         return self.mode is Px4Mode.AUTO_MISSION and self._mission.state is MissionState.ACTIVE
 
     def _check_auto_disarm(self) -> None:
@@ -669,30 +923,59 @@ class Commander:
 
     def _engage_failsafe(self, action: FailsafeAction, reason: str) -> None:
         """Engage a failsafe ``action`` (already resolved for this vehicle: see failsafes.py)."""
+        previous = self.mode
         self.failsafe = reason
         self._say(Severity.CRITICAL, f"Failsafe activated: {reason}, {action.value}")
         if action is FailsafeAction.DISARM:
             self._disarm("Disarmed by failsafe")
         elif action.mode is not None:
             self._enter(action.mode)
+            if (
+                action is FailsafeAction.HOLD
+                and self._failsafe_latches.manual_control_action_at_s is not None
+            ):
+                self._mode_before_hold = previous  # held before acting: the mode to go back to
 
-    def _check_failsafes(self, state: VehicleState) -> None:
-        status = FailsafeStatus(
+    def _failsafe_status(self) -> FailsafeStatus:
+        return FailsafeStatus(
             mode=self.mode,
             landed=self.landed,
-            gps_enabled=self.gps_enabled,
+            gps_enabled=self.global_position_valid,
             link_time_s=self._link_time_s,
             offboard_time_s=self._offboard_time_s,
             gcs_heartbeat_s=self._gcs_heartbeat_s,
             home_enu_m=self.home_enu_m,
+            manual_control_time_s=self._sticks_time_s,
+            manual_control_lost_at_arming=self._manual_lost_at_arming,
         )
-        check = check_failsafes(self.params, status, state, self._failsafe_latches)
+
+    def _check_failsafes(self, state: VehicleState) -> None:
+        check = check_failsafes(self.params, self._failsafe_status(), state, self._failsafe_latches)
         self._failsafe_latches = check.latches
         for decision in check.decisions:
             if isinstance(decision, FailsafeEngage):
                 self._engage_failsafe(decision.action, decision.reason)
+            elif isinstance(decision, FailsafeRegained):
+                self._say(Severity.INFO, decision.text)
+                back = self._mode_before_hold
+                if back is not None and self.mode is Px4Mode.AUTO_LOITER and can_run(back, self.estimates):
+                    self.failsafe = None
+                    self._enter(back)
             else:
                 self._say(Severity.WARNING, decision.text)
+
+    def _check_mode_can_run(self) -> None:
+        """PX4's mode fallback: a mode that can no longer run (a global position lost) is left."""
+        mode = self.mode
+        if mode is Px4Mode.OFFBOARD or can_run(mode, self.estimates):
+            return
+        lacking = missing(mode, self.estimates)
+        if lacking == Needs.MANUAL_CONTROL:
+            return  # the manual-control loss failsafe decides (failsafes.py)
+        action = resolve_action(
+            FailsafeAction.HOLD, gps_enabled=self.global_position_valid, landed=self.landed
+        )
+        self._engage_failsafe(action, f"no {describe(lacking).removeprefix('a ')} ({self._why_no_global()})")
 
     # --- setpoint generation ----------------------------------------------------------------
 
@@ -734,19 +1017,91 @@ class Commander:
             return self._rtl_output(state, dt_s)
         if mode is Px4Mode.AUTO_MISSION:
             return self._mission_output(state, dt_s)
+        if mode is Px4Mode.ORBIT:
+            return self._orbit_output(state, dt_s)
+        if mode is Px4Mode.AUTO_FOLLOW_TARGET:
+            return self._follow.setpoint(
+                self.params,
+                state,
+                home_up_m=self.home_enu_m[2],
+                link_time_s=self._link_time_s,
+                dt_s=dt_s,
+                yaw_enu_rad=self._hold_yaw_enu_rad,
+            )
+        if mode.needs_manual_control:
+            sticks = self._sticks if self.manual_control_ok else CENTRED
+            return self._manual.setpoint(mode, sticks, state, StickShaping.from_params(self.params), dt_s)
         if mode is Px4Mode.AUTO_LOITER and self._goal is not None:
             goal = self._goal
             self._carrot_to(state, goal.position_enu_m, dt_s, goal.speed_m_s)
-            yaw = goal.yaw_enu_rad if math.isfinite(goal.yaw_enu_rad) else self._hold_yaw_enu_rad
+            yaw = goal.yaw_enu_rad
+            if not math.isfinite(yaw):
+                yaw = self._auto_yaw(state, goal.position_enu_m)
             return self._carrot_setpoint(yaw)
-        # Hold, Position, Altitude: hold the braking point.
+        # Hold: hold the braking point.
         self._carrot_to(state, self._hold_target, dt_s)
         return self._carrot_setpoint(self._hold_yaw_enu_rad)
+
+    def _auto_yaw(self, state: VehicleState, target_enu_m: Vec3) -> float:
+        """The heading of ``MPC_YAW_MODE`` flying to ``target_enu_m`` (PX4's default 0: face it).
+
+        Within :data:`AUTO_YAW_MIN_DISTANCE_M` of where it should point from, the heading is kept
+        (PX4 locks the yaw near a waypoint rather than spin over it).
+        """
+        pos, home = state.position_enu_m, self.home_enu_m
+        mode = self.params.get_int("MPC_YAW_MODE")
+        if mode == 1:
+            vector = (home[0] - pos[0], home[1] - pos[1])
+        elif mode == 2:
+            vector = (pos[0] - home[0], pos[1] - home[1])
+        elif mode == 3:
+            vector = (self._carrot_velocity[0], self._carrot_velocity[1])
+        else:  # 0 (and 4, which also turns first): towards the waypoint
+            vector = (target_enu_m[0] - pos[0], target_enu_m[1] - pos[1])
+        reach = 0.3 if mode == 3 else AUTO_YAW_MIN_DISTANCE_M
+        if math.hypot(*vector) > reach:
+            self._hold_yaw_enu_rad = math.atan2(vector[1], vector[0])
+        return self._hold_yaw_enu_rad
+
+    def _orbit_output(self, state: VehicleState, dt_s: float) -> TrajectorySetpoint:
+        orbit = self._orbit
+        if orbit is None:  # cannot happen: Orbit is entered through orbit() only
+            self._enter(Px4Mode.AUTO_LOITER)
+            return self._setpoint(state, dt_s)
+        pos = state.position_enu_m
+        if orbit.distance_from_circle_m(pos[0], pos[1]) > ON_CIRCLE_TOLERANCE_M:
+            # Off the circle: fly to its nearest point first (PX4's approach), facing the centre.
+            x, y = orbit.nearest_point_enu_m(pos[0], pos[1])
+            self._carrot_to(state, (x, y, orbit.up_m), dt_s)
+            self._orbit_last_angle_rad = NAN
+            yaw = math.atan2(orbit.center_enu_m[1] - pos[1], orbit.center_enu_m[0] - pos[0])
+            return self._carrot_setpoint(
+                yaw if orbit.yaw is OrbitYaw.FRONT_TO_CENTER else self._hold_yaw_enu_rad
+            )
+        angle = orbit.angle_rad(pos[0], pos[1])
+        if math.isfinite(self._orbit_last_angle_rad):
+            self._orbit_turned_rad += abs(math.remainder(angle - self._orbit_last_angle_rad, 2.0 * math.pi))
+        self._orbit_last_angle_rad = angle
+        if orbit.turns > 0 and self._orbit_turned_rad >= orbit.turns * 2.0 * math.pi:
+            self._say(Severity.INFO, f"Orbit finished after {orbit.turns:g} turns, holding")
+            self._enter(Px4Mode.AUTO_LOITER)
+            return self._setpoint(state, dt_s)
+        setpoint = orbit_setpoint(orbit, pos, self._yaw_enu(state))
+        self._carrot = setpoint.position_enu_m
+        self._carrot_velocity = setpoint.velocity_enu_m_s
+        return setpoint
 
     def _offboard_output(self, state: VehicleState) -> TrajectorySetpoint:
         sp = self._offboard
         if sp is None:  # cannot happen while admitted; hold in place rather than fail
             return TrajectorySetpoint(position_enu_m=state.position_enu_m, yaw_enu_rad=self._yaw_enu(state))
+        if sp.attitude_enu_flu_wxyz is not None or sp.body_rate_flu_rad_s is not None:
+            self._hold_yaw_enu_rad = self._yaw_enu(state)
+            return TrajectorySetpoint(
+                attitude_enu_flu_wxyz=sp.attitude_enu_flu_wxyz,
+                body_rate_flu_rad_s=sp.body_rate_flu_rad_s,
+                thrust_fraction=sp.thrust_fraction,
+            )
         velocity = sp.velocity_enu_m_s
         if sp.velocity_heading_flu_m_s is not None:
             v = enu_from_heading_flu(sp.velocity_heading_flu_m_s, self._yaw_enu(state))
@@ -838,7 +1193,7 @@ class Commander:
                 self._rtl_phase = _RtlPhase.LOITER
                 delay = self.params.get("RTL_LAND_DELAY")
                 self._rtl_loiter_until_s = self._time_s + max(delay, 0.0)
-            return self._carrot_setpoint(self._hold_yaw_enu_rad)
+            return self._carrot_setpoint(self._auto_yaw(state, target))
         if self._rtl_phase is _RtlPhase.LOITER:
             if self._time_s >= self._rtl_loiter_until_s:
                 self._rtl_phase = _RtlPhase.LAND
@@ -909,11 +1264,12 @@ class Commander:
             )
         command = item.command
         target = self._item_target(item, state)
-        yaw = (
-            yaw_enu_from_ned(math.radians(item.param4))
-            if math.isfinite(item.param4)
-            else self._hold_yaw_enu_rad
-        )
+        if math.isfinite(item.param4):
+            yaw = yaw_enu_from_ned(math.radians(item.param4))
+        elif item.command in (MavCmd.NAV_TAKEOFF, MavCmd.NAV_DELAY) or not item.has_position:
+            yaw = self._hold_yaw_enu_rad
+        else:
+            yaw = self._auto_yaw(state, target)
         if command == MavCmd.NAV_RETURN_TO_LAUNCH:
             self._mission_reached(mission.current)
             mission.state = MissionState.COMPLETE

@@ -455,7 +455,9 @@ class CascadedController:
             self.held_yaw_enu_rad = yaw_from_rotation_matrix(r)
             tick = 0
             self.tick = 1
-        if tick % self.position_every == 0:
+        if setpoint.is_attitude:
+            self._attitude_only(setpoint, r)
+        elif tick % self.position_every == 0:
             self._outer(
                 setpoint,
                 state.position_enu_m,
@@ -466,9 +468,18 @@ class CascadedController:
             )
         if tick % self.attitude_every == 0:
             dt = self.dt_s * self.attitude_every
-            self.rate_sp_flu_rad_s = rate_setpoint(
-                self.gains, q, r, self.attitude_sp_wxyz, self.yaw_rate_ff_rad_s
-            )
+            rates = setpoint.body_rate_flu_rad_s
+            if rates is not None:
+                m_rp, m_y = self.gains.max_rate_roll_pitch_rad_s, self.gains.max_rate_yaw_rad_s
+                self.rate_sp_flu_rad_s = (
+                    min(m_rp, max(-m_rp, rates[0])),
+                    min(m_rp, max(-m_rp, rates[1])),
+                    min(m_y, max(-m_y, rates[2])),
+                )
+            else:
+                self.rate_sp_flu_rad_s = rate_setpoint(
+                    self.gains, q, r, self.attitude_sp_wxyz, self.yaw_rate_ff_rad_s
+                )
             if on_ground and self.thrust_sp_n < self.airframe.weight_n:
                 self.rate_integral_rad_s2 = (0.0, 0.0, 0.0)
             torque, self.rate_integral_rad_s2 = torque_setpoint(
@@ -491,6 +502,30 @@ class CascadedController:
             )
             self.motor_command_rad_s = rotor_speeds_from_thrusts(self._k_thrust, thrusts)
         return self.motor_command_rad_s
+
+    def _attitude_only(self, setpoint: TrajectorySetpoint, r: Mat3) -> None:
+        """An attitude (or rate) setpoint with a normalised thrust: the outer loops rest.
+
+        The thrust fraction scales the rotors' present maximum (lowered by battery sag), as
+        PX4's normalised thrust scales its actuators; the velocity integrator is cleared so that
+        a return to position control starts clean, and the held heading follows the attitude.
+        """
+        fraction = setpoint.thrust_fraction
+        fraction = min(1.0, max(0.0, fraction)) if fraction == fraction else 0.0
+        self.thrust_sp_n = fraction * 4.0 * self._max_thrust_n
+        self.velocity_integral_m_s2 = (0.0, 0.0, 0.0)
+        self.velocity_sp_enu_m_s = (math.nan, math.nan, math.nan)
+        self.yaw_rate_ff_rad_s = 0.0
+        quat = setpoint.attitude_enu_flu_wxyz
+        if quat is not None and setpoint.body_rate_flu_rad_s is None:
+            self.attitude_sp_wxyz = quat
+            self.held_yaw_enu_rad = yaw_from_rotation_matrix(rotation_matrix_from_quat(*quat))
+        else:
+            self.held_yaw_enu_rad = yaw_from_rotation_matrix(r)
+            self.attitude_sp_wxyz = quat_from_rotation_matrix(r)
+        self.tilt_sp_rad = math.acos(
+            max(-1.0, min(1.0, rotation_matrix_from_quat(*self.attitude_sp_wxyz)[8]))
+        )
 
     def _outer(
         self,

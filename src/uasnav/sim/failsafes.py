@@ -3,6 +3,11 @@
 Checked in PX4's order, once per control cycle while armed:
 
 * **offboard loss**: in Offboard, no setpoint for ``COM_OF_LOSS_T`` -> ``COM_OBL_RC_ACT``;
+* **manual-control loss**: armed with manual control (``MANUAL_CONTROL``; not when it was already
+  absent at arming, as PX4's ``_manual_control_lost_at_arming``), none for ``COM_RC_LOSS_T`` ->
+  ``NAV_RCL_ACT``, except in the modes ``COM_RCL_EXCEPT`` excepts or with ``COM_RC_IN_MODE`` 4;
+  as PX4's framework, the vehicle first holds for ``COM_FAIL_ACT_T`` and goes back to its mode
+  if manual control returns in that time;
 * **data-link loss**: armed, no ground-station (``MAV_TYPE_GCS``) heartbeat for ``COM_DL_LOSS_T``
   (once one has been seen) -> ``NAV_DLL_ACT``, except while landing or in a mode
   ``COM_DLL_EXCEPT`` excepts;
@@ -135,6 +140,9 @@ class FailsafeLatches:
     geofence_breached: bool = False
     #: the worst battery level reported since arming
     battery_level: BatteryLevel = BatteryLevel.OK
+    manual_control_lost: bool = False
+    #: link time the held manual-control-loss action engages at (None: none pending)
+    manual_control_action_at_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -149,6 +157,10 @@ class FailsafeStatus:
     offboard_time_s: float
     gcs_heartbeat_s: float
     home_enu_m: tuple[float, float, float]
+    #: link time of the last manual control input (NaN: none yet)
+    manual_control_time_s: float = math.nan
+    #: no manual control when the vehicle armed: its loss is then no failsafe (PX4)
+    manual_control_lost_at_arming: bool = True
 
 
 @dataclass(frozen=True)
@@ -166,7 +178,14 @@ class FailsafeWarning:
     text: str
 
 
-FailsafeDecision = FailsafeEngage | FailsafeWarning
+@dataclass(frozen=True)
+class FailsafeRegained:
+    """The cause went away while the vehicle held before acting: back to the mode it was in."""
+
+    text: str
+
+
+FailsafeDecision = FailsafeEngage | FailsafeWarning | FailsafeRegained
 
 
 @dataclass(frozen=True)
@@ -212,14 +231,32 @@ class LinkLossException(IntFlag):
     OFFBOARD = 4
 
 
+_AUTO_MODES = (
+    Px4Mode.AUTO_LOITER,
+    Px4Mode.AUTO_TAKEOFF,
+    Px4Mode.AUTO_LAND,
+    Px4Mode.AUTO_RTL,
+    Px4Mode.AUTO_FOLLOW_TARGET,
+    Px4Mode.ORBIT,
+)
+
+
 def _dll_excepted(mode: Px4Mode, mask: int) -> bool:
+    """Whether ``COM_DLL_EXCEPT`` / ``COM_RCL_EXCEPT`` (same bits) excepts ``mode`` (PX4's isFailsafeIgnored)."""
     if mode is Px4Mode.AUTO_MISSION:
         return bool(mask & LinkLossException.MISSION)
     if mode is Px4Mode.OFFBOARD:
         return bool(mask & LinkLossException.OFFBOARD)
-    if mode in (Px4Mode.AUTO_LOITER, Px4Mode.AUTO_TAKEOFF, Px4Mode.AUTO_LAND, Px4Mode.AUTO_RTL):
+    if mode in _AUTO_MODES:
         return bool(mask & LinkLossException.AUTO_MODES)
     return False
+
+
+def manual_control_present(params: ParamStore, status: FailsafeStatus) -> bool:
+    """Manual control input younger than ``COM_RC_LOSS_T`` (and not disabled by ``COM_RC_IN_MODE`` 4)."""
+    if params.get_int("COM_RC_IN_MODE") == 4 or not math.isfinite(status.manual_control_time_s):
+        return False
+    return status.link_time_s - status.manual_control_time_s <= params.get("COM_RC_LOSS_T")
 
 
 def battery_level(params: ParamStore, remaining: float) -> BatteryLevel:
@@ -253,6 +290,43 @@ def check_failsafes(
             _OFFBOARD_LOSS.get(p.get_int("COM_OBL_RC_ACT"), FailsafeAction.HOLD), "offboard setpoints lost"
         )
     in_flight = not status.landed
+    # Manual control loss (PX4: "Manual control lost").
+    mc_lost, mc_action_at = latches.manual_control_lost, latches.manual_control_action_at_s
+    rc_action = _DATA_LINK_LOSS.get(p.get_int("NAV_RCL_ACT"))
+    present = manual_control_present(p, status)
+    watched = p.get_int("COM_RC_IN_MODE") != 4 and not status.manual_control_lost_at_arming
+    if not watched:
+        mc_lost, mc_action_at = False, None
+    elif not present and not mc_lost:
+        mc_lost = True
+        excepted = _dll_excepted(mode, p.get_int("COM_RCL_EXCEPT"))
+        if rc_action is None or excepted or not in_flight:
+            decisions.append(FailsafeWarning("Manual control lost"))
+        else:
+            resolved = resolve_action(rc_action, gps_enabled=status.gps_enabled, landed=status.landed)
+            delay_s = p.get("COM_FAIL_ACT_T")
+            if (
+                delay_s > 0.1
+                and resolved is not FailsafeAction.HOLD
+                and can_run(Px4Mode.AUTO_LOITER, Estimates.of_vehicle(gps_enabled=status.gps_enabled))
+            ):
+                mc_action_at = status.link_time_s + delay_s
+                engage(
+                    FailsafeAction.HOLD, f"manual control lost, holding; {resolved.value} in {delay_s:g} s"
+                )
+            else:
+                engage(rc_action, "manual control lost")
+    elif not present and mc_action_at is not None and status.link_time_s >= mc_action_at:
+        mc_action_at = None
+        if rc_action is not None:
+            engage(rc_action, "manual control lost")
+    elif present and mc_lost:
+        mc_lost = False
+        if mc_action_at is not None:
+            mc_action_at = None
+            decisions.append(FailsafeRegained("Manual control regained"))
+        else:
+            decisions.append(FailsafeWarning("Manual control regained"))
     # Data-link loss: once a ground station has been heard, armed (landed or not), unless the
     # vehicle is landing or COM_DLL_EXCEPT excepts its mode (PX4's Failsafe::checkStateAndMode).
     link_lost = latches.link_lost
@@ -306,7 +380,7 @@ def check_failsafes(
             decisions.append(FailsafeWarning(f"Battery {name}: {remaining:.0%} remaining"))
         elif mode is not Px4Mode.AUTO_LAND:
             engage(action, f"battery {name} ({remaining:.0%})")
-    return FailsafeCheck(tuple(decisions), FailsafeLatches(link_lost, breached, worst))
+    return FailsafeCheck(tuple(decisions), FailsafeLatches(link_lost, breached, worst, mc_lost, mc_action_at))
 
 
 __all__ = [
@@ -317,6 +391,7 @@ __all__ = [
     "FailsafeDecision",
     "FailsafeEngage",
     "FailsafeLatches",
+    "FailsafeRegained",
     "FailsafeStatus",
     "FailsafeWarning",
     "GeofenceAction",
@@ -325,6 +400,7 @@ __all__ = [
     "OffboardLossAction",
     "battery_level",
     "check_failsafes",
+    "manual_control_present",
     "mode_after",
     "resolve_action",
 ]

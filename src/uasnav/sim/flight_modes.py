@@ -21,12 +21,14 @@ class Px4Mode(Enum):
     MANUAL = (1, 0)
     ALTCTL = (2, 0)
     POSCTL = (3, 0)
+    ORBIT = (3, 1)  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT (MAV_CMD_DO_ORBIT)
     AUTO_READY = (4, 1)
     AUTO_TAKEOFF = (4, 2)
     AUTO_LOITER = (4, 3)  # "Hold"
     AUTO_MISSION = (4, 4)
     AUTO_RTL = (4, 5)
     AUTO_LAND = (4, 6)
+    AUTO_FOLLOW_TARGET = (4, 8)  # MAVSDK's FollowMe
     ACRO = (5, 0)
     OFFBOARD = (6, 0)
     STABILIZED = (7, 0)
@@ -48,6 +50,11 @@ class Px4Mode(Enum):
     def is_auto(self) -> bool:
         return self.main_mode == 4
 
+    @property
+    def needs_manual_control(self) -> bool:
+        """The modes flown from the sticks (PX4's ``mode_req_manual_control``)."""
+        return self in (Px4Mode.MANUAL, Px4Mode.ALTCTL, Px4Mode.POSCTL, Px4Mode.ACRO, Px4Mode.STABILIZED)
+
     @classmethod
     def from_main_sub(cls, main_mode: int, sub_mode: int) -> Px4Mode | None:
         """The mode of a ``DO_SET_MODE`` (main, sub) pair; None when PX4 has no such mode.
@@ -57,8 +64,12 @@ class Px4Mode(Enum):
         if main_mode == 4 and sub_mode == 0:
             return cls.AUTO_LOITER
         for mode in cls:
-            if mode.value == (main_mode, sub_mode) or (main_mode != 4 and mode.value == (main_mode, 0)):
+            if mode.value == (main_mode, sub_mode):
                 return mode
+        if main_mode != 4:  # outside AUTO the sub-mode is a variant (e.g. Position slow): the main mode
+            for mode in cls:
+                if mode.value == (main_mode, 0):
+                    return mode
         return None
 
     @classmethod

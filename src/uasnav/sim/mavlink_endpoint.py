@@ -9,6 +9,12 @@
   first result without running the command again; REQUEST_MESSAGE, SET_MESSAGE_INTERVAL;
   the parameter protocol; offboard setpoints; the mission protocol; PING and TIMESYNC replies;
   STATUSTEXT for the commander's messages.
+* ``SET_ATTITUDE_TARGET`` and the position targets (``mavlink_offboard.py``), ``MANUAL_CONTROL``,
+  ``FOLLOW_TARGET``; ``DO_ORBIT``, ``INJECT_FAILURE``, ``PREFLIGHT_CALIBRATION``.
+* The logs: the log protocol (``mavlink_logs.py``) and MAVLink FTP (``mavlink_ftp.py``) over the
+  log directory, and the shell (``SERIAL_CONTROL``, ``mavlink_shell.py``).
+* A command with NaN where PX4 reads a number is DENIED before anything changes; every refusal
+  (DENIED, TEMPORARILY_REJECTED, FAILED) is told in a STATUSTEXT.
 * Everything sent and every valid packet received goes to the ``.tlog`` when one is given.
 
 The endpoint is serviced from the simulator loop (:meth:`service`), single-threaded with the
@@ -25,13 +31,15 @@ import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink2
 
 from uasnav import ports
 from uasnav.config import FrozenModel
 from uasnav.errors import ConfigError
-from uasnav.frames import GeoReference, enu_from_ned, flu_from_frd, yaw_enu_from_ned
+from uasnav.frames import GeoReference, enu_from_ned
+from uasnav.sim.calibration import CalibrationKind
 from uasnav.sim.commander import (
     ACCEPTED,
     Commander,
@@ -42,12 +50,20 @@ from uasnav.sim.commander import (
     StatusText,
 )
 from uasnav.sim.flight_modes import CommandResult, Px4Mode, Severity
+from uasnav.sim.follow_target import TargetFix
+from uasnav.sim.manual_control import StickInput
+from uasnav.sim.mavlink_ftp import FtpServer
 from uasnav.sim.mavlink_link import VEHICLE_COMPONENT_ID, VEHICLE_SYSTEM_ID, LinkConfig, LinkStats, UdpLink
+from uasnav.sim.mavlink_logs import LogService
 from uasnav.sim.mavlink_mission import MissionProtocol
+from uasnav.sim.mavlink_offboard import attitude_target_setpoint, position_target_setpoint
+from uasnav.sim.mavlink_shell import Shell, shell_chunks
 from uasnav.sim.mavlink_telemetry import (
     API_LINK_RATES_HZ,
+    FLIGHT_SW_VERSION,
     GCS_LINK_RATES_HZ,
     GPS_ONLY_MESSAGES,
+    MAX_STREAM_RATE_HZ,
     TelemetryContext,
     TelemetrySnapshot,
     autopilot_version,
@@ -74,28 +90,6 @@ FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2 that forces arming/disarming
 _UNIMPLEMENTED_REQUESTS = {397, 435}
 # Queries change nothing: a repeat is answered again in full (a reply may have been lost).
 _QUERY_COMMANDS = {MavCmd.REQUEST_MESSAGE, MavCmd.REQUEST_AUTOPILOT_CAPABILITIES, MavCmd.GET_MESSAGE_INTERVAL}
-
-# SET_POSITION_TARGET type_mask bits (POSITION_TARGET_TYPEMASK).
-_IGNORE_X, _IGNORE_Y, _IGNORE_Z = (
-    M.POSITION_TARGET_TYPEMASK_X_IGNORE,
-    M.POSITION_TARGET_TYPEMASK_Y_IGNORE,
-    M.POSITION_TARGET_TYPEMASK_Z_IGNORE,
-)
-_IGNORE_VX, _IGNORE_VY, _IGNORE_VZ = (
-    M.POSITION_TARGET_TYPEMASK_VX_IGNORE,
-    M.POSITION_TARGET_TYPEMASK_VY_IGNORE,
-    M.POSITION_TARGET_TYPEMASK_VZ_IGNORE,
-)
-_IGNORE_AX, _IGNORE_AY, _IGNORE_AZ = (
-    M.POSITION_TARGET_TYPEMASK_AX_IGNORE,
-    M.POSITION_TARGET_TYPEMASK_AY_IGNORE,
-    M.POSITION_TARGET_TYPEMASK_AZ_IGNORE,
-)
-_IGNORE_YAW, _IGNORE_YAW_RATE = (
-    M.POSITION_TARGET_TYPEMASK_YAW_IGNORE,
-    M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE,
-)
-_BODY_FRAMES = {M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_BODY_FRD}
 
 
 class MavlinkConfig(FrozenModel):
@@ -204,6 +198,34 @@ def _nan_to(value: float, default: float) -> float:
     return default if not math.isfinite(value) else value
 
 
+# The parameters PX4 reads as numbers (0-based: param1 is 0; x/y of COMMAND_INT are 4/5): a NaN
+# there is garbage, and the command is DENIED before anything changes (issue 18: a fuzz of NaN
+# COMMAND_LONGs must not change a mode). NaN elsewhere keeps its MAVLink meaning ("default",
+# "current position", "no change").
+_REQUIRED_PARAMS: dict[int, tuple[int, ...]] = {
+    MavCmd.COMPONENT_ARM_DISARM: (0,),
+    MavCmd.DO_SET_MODE: (0, 1, 2),
+    MavCmd.DO_CHANGE_SPEED: (1,),
+    MavCmd.DO_SET_HOME: (0,),
+    MavCmd.DO_SET_MISSION_CURRENT: (0,),
+    MavCmd.DO_REPOSITION: (1,),
+    MavCmd.REQUEST_MESSAGE: (0,),
+    MavCmd.SET_MESSAGE_INTERVAL: (0, 1),
+    MavCmd.GET_MESSAGE_INTERVAL: (0,),
+    MavCmd.INJECT_FAILURE: (0, 1, 2),
+    MavCmd.PREFLIGHT_CALIBRATION: (0, 1, 2, 3, 4, 5, 6),
+}
+# Results that refuse a command the vehicle knows: each one is told in a STATUSTEXT.
+_REFUSALS = {CommandResult.DENIED, CommandResult.TEMPORARILY_REJECTED, CommandResult.FAILED}
+
+
+def _command_name(command: int) -> str:
+    try:
+        return MavCmd(command).name
+    except ValueError:
+        return str(command)
+
+
 class VehicleEndpoint:
     """See the module docstring. Construct, then call :meth:`service` every control cycle."""
 
@@ -219,6 +241,9 @@ class VehicleEndpoint:
         log_time_origin_s: float | None = None,
         telemetry_noise: TelemetryNoiseModel | None = None,
         wall_clock: Callable[[], float] = time.perf_counter,
+        log_dir: Path | None = None,
+        flush_logs: Callable[[], None] | None = None,
+        on_statustext: Callable[[int, str], None] | None = None,
     ) -> None:
         self.config = config
         self.wall_clock = wall_clock  # what the incoming-traffic budget is measured with
@@ -239,6 +264,17 @@ class VehicleEndpoint:
         self._recent_commands: dict[tuple[int, int, int], _RecentCommand] = {}
         self._last_heartbeat_key: tuple[bool, Px4Mode] | None = None
         self._statustext_id = 0  # id of the last chunked STATUSTEXT
+        self.on_statustext = on_statustext
+        self._ftp = FtpServer(log_dir, before_read=flush_logs)
+        self._logs = LogService(
+            log_dir, flush=flush_logs, notify=lambda text: commander.notify(Severity.WARNING, text)
+        )
+        version = (
+            (FLIGHT_SW_VERSION >> 24) & 0xFF,
+            (FLIGHT_SW_VERSION >> 16) & 0xFF,
+            (FLIGHT_SW_VERSION >> 8) & 0xFF,
+        )
+        self._shell = Shell(params, version=version)
         self._links: list[_Link] = []
         raw = self._log_raw if tlog is not None else None
         try:
@@ -296,6 +332,8 @@ class VehicleEndpoint:
         )
 
     def close(self) -> None:
+        self._ftp.close()
+        self._logs.close()
         for entry in self._links:
             entry.link.close()
 
@@ -313,6 +351,7 @@ class VehicleEndpoint:
         self._reported = reported = noise.apply(state) if noise is not None else state
         self.handle_incoming(link_time_s=link_time_s, budget_s=budget_s)
         self._mission.tick(link_time_s)
+        self._logs.tick()
         self._send_streams(reported)
 
     def handle_incoming(self, *, link_time_s: float, budget_s: float | None = None) -> int:
@@ -429,6 +468,8 @@ class VehicleEndpoint:
         for event in self.commander.drain_events():
             mav = self._links[0].link.mav
             if isinstance(event, StatusText):
+                if self.on_statustext is not None:
+                    self.on_statustext(int(event.severity), event.text)
                 self._statustext_id = self._statustext_id % 0xFFFF + 1  # 1..65535; 0 = one chunk
                 for msg in statustext_messages(mav, event, self._statustext_id):
                     self._broadcast(msg)
@@ -467,7 +508,34 @@ class VehicleEndpoint:
             return
         if kind in ("SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT"):
             if self._for_us(msg):
-                self._handle_setpoint(msg)
+                self._take_setpoint(position_target_setpoint(msg, self.georef, self.commander.home_enu_m[2]))
+            return
+        if kind == "SET_ATTITUDE_TARGET":
+            if self._for_us(msg):
+                self._take_setpoint(attitude_target_setpoint(msg))
+            return
+        if kind == "MANUAL_CONTROL":
+            sticks = StickInput.from_mavlink(msg.x, msg.y, msg.z, msg.r)
+            if msg.target in (0, VEHICLE_SYSTEM_ID) and sticks is not None:
+                self.commander.manual_control(sticks, link_time_s=self._link_time_s)
+            return
+        if kind == "FOLLOW_TARGET":
+            self._follow_target(msg)
+            return
+        if kind == "FILE_TRANSFER_PROTOCOL":
+            if msg.target_system in (0, VEHICLE_SYSTEM_ID) and msg.target_component in (
+                0,
+                VEHICLE_COMPONENT_ID,
+            ):
+                for reply in self._ftp.handle(bytes(msg.payload)):
+                    self._send(entry, mav.file_transfer_protocol_encode(0, client[0], client[1], list(reply)))
+            return
+        if kind.startswith("LOG_"):
+            if self._for_us(msg):
+                self._logs.handle(msg, lambda m: self._send(entry, m), mav)
+            return
+        if kind == "SERIAL_CONTROL":
+            self._shell_input(entry, msg)
             return
         if kind.startswith("PARAM_"):
             if self._for_us(msg):
@@ -485,7 +553,42 @@ class VehicleEndpoint:
             if msg.tc1 == 0:
                 self._send(entry, mav.timesync_encode(time.monotonic_ns(), msg.ts1))
             return
-        # REQUEST_DATA_STREAM (ignored by PX4 too), FTP, SET_ATTITUDE_TARGET, ...: not handled.
+        # REQUEST_DATA_STREAM is ignored (by PX4 too), and so is what this vehicle has no use for.
+
+    def _follow_target(self, msg: mavlink2.MAVLink_message) -> None:
+        """A ``FOLLOW_TARGET``: the target's latitude/longitude/altitude (AMSL) and NED velocity."""
+        lat, lon = msg.lat * 1e-7, msg.lon * 1e-7
+        if not (abs(lat) <= 90.0 and abs(lon) <= 180.0):
+            return
+        enu = self.georef.enu_from_geodetic(lat, lon, self.georef.altitude_m)
+        up = float(msg.alt) - self.georef.altitude_m if math.isfinite(msg.alt) else math.nan
+        velocity = tuple(float(v) if math.isfinite(v) else 0.0 for v in enu_from_ned(list(msg.vel)))
+        if not (math.isfinite(enu[0]) and math.isfinite(enu[1])):
+            return
+        self.commander.follow_target_fix(
+            TargetFix(
+                (float(enu[0]), float(enu[1]), up), (velocity[0], velocity[1], velocity[2]), self._link_time_s
+            )
+        )
+
+    def _shell_input(self, entry: _Link, msg: mavlink2.MAVLink_message) -> None:
+        """``SERIAL_CONTROL`` to the shell device: typed bytes in, the shell's output back in chunks."""
+        if int(msg.device) != M.SERIAL_CONTROL_DEV_SHELL:
+            return
+        count = max(0, min(int(msg.count), len(msg.data)))
+        output = self._shell.feed(bytes(msg.data[:count]))
+        for chunk in shell_chunks(output):
+            self._send(
+                entry,
+                entry.link.mav.serial_control_encode(
+                    M.SERIAL_CONTROL_DEV_SHELL,
+                    M.SERIAL_CONTROL_FLAG_REPLY,
+                    0,
+                    0,
+                    len(chunk),
+                    list(chunk.ljust(70, b"\0")),
+                ),
+            )
 
     # --- commands ----------------------------------------------------------------------------
 
@@ -530,12 +633,33 @@ class VehicleEndpoint:
         return (c.armed, c.mode, c.status().mission_current)
 
     def _run_command(self, entry: _Link, cmd: _Command) -> tuple[CommandOutcome, Callable[[], None] | None]:
+        outcome, follow_up = self._dispatch_command(entry, cmd)
+        if outcome.result in _REFUSALS and outcome.text and not outcome.said:
+            self.commander.notify(Severity.CRITICAL, outcome.text)  # every refusal says why
+        return outcome, follow_up
+
+    def _dispatch_command(
+        self, entry: _Link, cmd: _Command
+    ) -> tuple[CommandOutcome, Callable[[], None] | None]:
         c = self.commander
-        p1, p2, p3, _, _, _, p7 = cmd.params
+        p1, p2, p3, p4, p5, p6, p7 = cmd.params
         command = cmd.command
+        for index in _REQUIRED_PARAMS.get(command, ()):
+            value = cmd.params[index]
+            if not math.isfinite(value):
+                return CommandOutcome(
+                    CommandResult.DENIED,
+                    f"Command {_command_name(command)} denied: param{index + 1} is {value!r}; a number is required",
+                ), None
         if command == MavCmd.COMPONENT_ARM_DISARM:
-            force = int(_nan_to(p2, 0.0)) == FORCE_MAGIC
-            return (c.arm(force=force) if _nan_to(p1, 0.0) >= 0.5 else c.disarm(force=force)), None
+            force = math.isfinite(p2) and round(p2) == FORCE_MAGIC
+            action = round(p1)
+            if action not in (0, 1):
+                return CommandOutcome(
+                    CommandResult.DENIED,
+                    f"Arm/disarm denied: param1 {p1:g} is neither 1 (arm) nor 0 (disarm)",
+                ), None
+            return (c.arm(force=force) if action == 1 else c.disarm(force=force)), None
         if command == MavCmd.NAV_TAKEOFF:
             return c.takeoff(p7), None
         if command == MavCmd.NAV_LAND:
@@ -545,9 +669,14 @@ class VehicleEndpoint:
         if command == MavCmd.NAV_LOITER_UNLIM:
             return c.set_mode(Px4Mode.AUTO_LOITER), None
         if command == MavCmd.DO_SET_MODE:
-            mode = Px4Mode.from_main_sub(int(_nan_to(p2, 0.0)), int(_nan_to(p3, 0.0)))
+            if not round(p1) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                return CommandOutcome(
+                    CommandResult.DENIED,
+                    f"Mode change denied: base mode {p1:g} has no MAV_MODE_FLAG_CUSTOM_MODE_ENABLED (PX4 modes are custom)",
+                ), None
+            mode = Px4Mode.from_main_sub(round(p2), round(p3))
             if mode is None:
-                return CommandOutcome(CommandResult.UNSUPPORTED, f"unknown PX4 mode {p2}/{p3}"), None
+                return CommandOutcome(CommandResult.UNSUPPORTED, f"unknown PX4 mode {p2:g}/{p3:g}"), None
             return c.set_mode(mode), None
         if command == MavCmd.DO_REPOSITION:
             return self._reposition(cmd), None
@@ -574,7 +703,49 @@ class VehicleEndpoint:
             return self._set_message_interval(entry, int(_nan_to(p1, -1.0)), _nan_to(p2, 0.0)), None
         if command == MavCmd.GET_MESSAGE_INTERVAL:
             return self._get_message_interval(entry, p1), None
+        if command == MavCmd.DO_ORBIT:
+            alt = p7
+            if cmd.frame in (
+                MavFrame.GLOBAL_RELATIVE_ALT,
+                MavFrame.GLOBAL_RELATIVE_ALT_INT,
+            ) and math.isfinite(alt):
+                alt = alt + c.home_amsl_m
+            lat, lon = cmd.latitude_deg, cmd.longitude_deg
+            if cmd.is_int and p5 == 0 and p6 == 0:
+                lat = lon = math.nan  # 0/0: here
+            return c.orbit(
+                radius_m=p1,
+                speed_m_s=p2,
+                yaw_behaviour=p3,
+                turns=p4,
+                latitude_deg=lat,
+                longitude_deg=lon,
+                altitude_amsl_m=alt,
+            ), None
+        if command == MavCmd.INJECT_FAILURE:
+            return c.inject_failure(round(p1), round(p2), round(p3)), None
+        if command == MavCmd.PREFLIGHT_CALIBRATION:
+            return self._calibration(cmd), None
         return CommandOutcome(CommandResult.UNSUPPORTED, f"command {command} not supported"), None
+
+    def _calibration(self, cmd: _Command) -> CommandOutcome:
+        """``MAV_CMD_PREFLIGHT_CALIBRATION``: param1 1 gyro, param5 2 level horizon (calibration.py)."""
+        p1, p2, p3, p4, p5, p6, p7 = (round(v) for v in cmd.params)
+        c = self.commander
+        if p1 == 1:
+            return c.calibrate(CalibrationKind.GYRO, "gyro")
+        if p5 == 2:
+            return c.calibrate(CalibrationKind.LEVEL, "level")
+        named = {"mag": p2 == 1, "baro": p3 == 1, "radio": p4 == 1, "accel": p5 in (1, 4), "esc": p7 == 1}
+        asked = [name for name, wanted in named.items() if wanted]
+        if asked:
+            return c.calibrate(None, asked[0])
+        if not any((p1, p2, p3, p4, p5, p6, p7)):
+            text = c.calibrations.cancel()  # all zero: PX4 cancels a running calibration
+            if text is not None:
+                c.notify(Severity.INFO, text)
+            return ACCEPTED
+        return CommandOutcome(CommandResult.UNSUPPORTED, f"calibration {cmd.params} not supported")
 
     def _reposition(self, cmd: _Command) -> CommandOutcome:
         p1, p2, _, p4, _, _, z = cmd.params
@@ -599,6 +770,8 @@ class VehicleEndpoint:
             return CommandOutcome(CommandResult.UNSUPPORTED, f"message {msg_id} not available"), None
         if not self.commander.gps_enabled and name in GPS_ONLY_MESSAGES:
             return CommandOutcome(CommandResult.DENIED, f"{name} not available without GPS"), None
+        if not self.commander.global_position_valid and name in GPS_ONLY_MESSAGES:
+            return CommandOutcome(CommandResult.TEMPORARILY_REJECTED, f"{name}: no global position now"), None
 
         def send_once() -> None:
             if self._reported is None:
@@ -622,7 +795,8 @@ class VehicleEndpoint:
             defaults = API_LINK_RATES_HZ if entry is self._links[0] else GCS_LINK_RATES_HZ
             rates[name] = defaults.get(name, 1.0)
         else:
-            rates[name] = 1e6 / interval_us
+            # A stream runs at most once per control cycle (PX4 caps at its sensor rates too).
+            rates[name] = min(1e6 / interval_us, MAX_STREAM_RATE_HZ)
         entry.stream.next_due_s.pop(name, None)
         return ACCEPTED
 
@@ -652,66 +826,8 @@ class VehicleEndpoint:
 
     # --- offboard setpoints ------------------------------------------------------------------
 
-    def _handle_setpoint(self, msg: mavlink2.MAVLink_message) -> None:
-        mask = int(msg.type_mask)
-        frame = int(msg.coordinate_frame)
-
-        def pick(value: float, bit: int) -> float:
-            return math.nan if mask & bit else float(value)
-
-        if msg.get_type() == "SET_POSITION_TARGET_GLOBAL_INT":
-            north = east = math.nan
-            up = math.nan
-            has_xy = not (mask & _IGNORE_X or mask & _IGNORE_Y)
-            if has_xy and not (abs(msg.lat_int) <= 900_000_000 and abs(msg.lon_int) <= 1_800_000_000):
-                self.stats.offboard_setpoints_rejected += 1
-                return
-            if has_xy:
-                enu = self.georef.enu_from_geodetic(
-                    msg.lat_int * 1e-7, msg.lon_int * 1e-7, self.georef.altitude_m
-                )
-                east, north = float(enu[0]), float(enu[1])
-            if not mask & _IGNORE_Z:
-                if frame in (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL):
-                    up = msg.alt - self.georef.altitude_m
-                else:
-                    up = self.commander.home_enu_m[2] + msg.alt
-            position_enu = (east, north, up)
-        else:
-            if frame in _BODY_FRAMES and not (mask & _IGNORE_X and mask & _IGNORE_Y and mask & _IGNORE_Z):
-                self.stats.offboard_setpoints_rejected += 1
-                return  # body-frame positions: not supported (PX4 neither)
-            pos_ned = (pick(msg.x, _IGNORE_X), pick(msg.y, _IGNORE_Y), pick(msg.z, _IGNORE_Z))
-            e = enu_from_ned(pos_ned)
-            position_enu = (float(e[0]), float(e[1]), float(e[2]))
-        vel = (pick(msg.vx, _IGNORE_VX), pick(msg.vy, _IGNORE_VY), pick(msg.vz, _IGNORE_VZ))
-        acc = (pick(msg.afx, _IGNORE_AX), pick(msg.afy, _IGNORE_AY), pick(msg.afz, _IGNORE_AZ))
-        a = enu_from_ned(acc)
-        acc_enu = (float(a[0]), float(a[1]), float(a[2]))
-        yaw_ned = pick(msg.yaw, _IGNORE_YAW)
-        yaw_rate_ned = pick(msg.yaw_rate, _IGNORE_YAW_RATE)
-        yaw_enu = yaw_enu_from_ned(yaw_ned) if math.isfinite(yaw_ned) else math.nan
-        # NED yaw rate is clockwise seen from above; ENU yaw rate counter-clockwise.
-        yaw_rate_enu = -yaw_rate_ned if math.isfinite(yaw_rate_ned) else math.nan
-        if frame in _BODY_FRAMES:
-            v = flu_from_frd(vel)
-            setpoint = OffboardSetpoint(
-                position_enu_m=position_enu,
-                velocity_heading_flu_m_s=(float(v[0]), float(v[1]), float(v[2])),
-                acceleration_enu_m_s2=acc_enu,
-                yaw_enu_rad=yaw_enu,
-                yaw_rate_enu_rad_s=yaw_rate_enu,
-            )
-        else:
-            v = enu_from_ned(vel)
-            setpoint = OffboardSetpoint(
-                position_enu_m=position_enu,
-                velocity_enu_m_s=(float(v[0]), float(v[1]), float(v[2])),
-                acceleration_enu_m_s2=acc_enu,
-                yaw_enu_rad=yaw_enu,
-                yaw_rate_enu_rad_s=yaw_rate_enu,
-            )
-        if self.commander.offboard_setpoint(setpoint, link_time_s=self._link_time_s):
+    def _take_setpoint(self, setpoint: OffboardSetpoint | None) -> None:
+        if setpoint is not None and self.commander.offboard_setpoint(setpoint, link_time_s=self._link_time_s):
             self.stats.offboard_setpoints += 1
         else:
             self.stats.offboard_setpoints_rejected += 1
@@ -742,20 +858,30 @@ class VehicleEndpoint:
                 try:
                     index = self.params.index_of(name)
                 except ConfigError:
-                    logger.info("PARAM_REQUEST_READ for unknown parameter %r", name)
+                    # PX4 says so (its "[pm] unknown param"); there is no PARAM_VALUE to send.
+                    self.commander.notify(Severity.WARNING, f"[pm] unknown param: {name}")
                     return
             if 0 <= index < len(self.params):
                 self._send(entry, self._param_value(entry, index))
+            else:
+                self.commander.notify(Severity.WARNING, f"[pm] unknown param ID: {index}")
             return
         if kind == "PARAM_SET":
             name = _param_name(msg.param_id)
             try:
                 index = self.params.index_of(name)
             except ConfigError:
-                logger.info("PARAM_SET for unknown parameter %r", name)
+                self.commander.notify(Severity.WARNING, f"[pm] unknown param: {name}")
                 return
             spec = self.params.spec_at(index)
             wire_type = ParamType.REAL32 if int(msg.param_type) in (9, 10) else ParamType.INT32
+            # INT32 values travel bytewise: their float may be a NaN pattern (-1 is), only REAL32 is checked.
+            if wire_type is ParamType.REAL32 and not math.isfinite(msg.param_value):
+                self.commander.notify(
+                    Severity.WARNING, f"parameter {name} must be finite, got {msg.param_value!r}"
+                )
+                self._send(entry, self._param_value(entry, index))
+                return
             value = decode_param_value(float(msg.param_value), wire_type)
             try:
                 self.params.set(name, value)

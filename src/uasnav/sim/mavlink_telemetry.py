@@ -46,6 +46,13 @@ from uasnav.frames import (
 )
 from uasnav.sim.commander import CommanderStatus
 from uasnav.sim.flight_modes import Px4Mode
+from uasnav.sim.sensor_model import (
+    gyro_frd_rad_s,
+    magnetic_field_frd_gauss,
+    pressure_hpa,
+    specific_force_frd_m_s2,
+    temperature_degc,
+)
 from uasnav.sim.state import VehicleState
 
 M = mavlink2
@@ -69,6 +76,7 @@ API_LINK_RATES_HZ: dict[str, float] = {
     "BATTERY_STATUS": 0.5,
     "MISSION_CURRENT": 1.0,
     "SYSTEM_TIME": 1.0,
+    "ORBIT_EXECUTION_STATUS": 2.0,
 }
 # PX4 NORMAL-mode (ground station) rates.
 GCS_LINK_RATES_HZ: dict[str, float] = {
@@ -86,10 +94,17 @@ GCS_LINK_RATES_HZ: dict[str, float] = {
     "BATTERY_STATUS": 0.5,
     "MISSION_CURRENT": 1.0,
     "SYSTEM_TIME": 1.0,
+    "ORBIT_EXECUTION_STATUS": 2.0,
 }
 
 # Messages that would reveal a horizontal position: never built without GPS.
-GPS_ONLY_MESSAGES = frozenset({"GLOBAL_POSITION_INT", "HOME_POSITION", "ODOMETRY", "GPS_GLOBAL_ORIGIN"})
+GPS_ONLY_MESSAGES = frozenset(
+    {"GLOBAL_POSITION_INT", "HOME_POSITION", "ODOMETRY", "GPS_GLOBAL_ORIGIN", "ORBIT_EXECUTION_STATUS"}
+)
+# Streamed only in some state (Orbit mode): absent from a stream count of a vehicle that is not in it.
+CONDITIONAL_MESSAGES = frozenset({"ORBIT_EXECUTION_STATUS"})
+# Streams are scheduled once per control cycle: a faster SET_MESSAGE_INTERVAL gets this rate.
+MAX_STREAM_RATE_HZ = 60.0
 
 _GPS = M.MAV_SYS_STATUS_SENSOR_GPS
 _FLOW = M.MAV_SYS_STATUS_SENSOR_OPTICAL_FLOW
@@ -128,7 +143,7 @@ def carries_horizontal_position(msg: mavlink2.MAVLink_message) -> bool:
     kind = msg.get_type()
     if kind in ("GLOBAL_POSITION_INT", "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "HIL_STATE_QUATERNION"):
         return True
-    if kind in ("GLOBAL_POSITION_INT_COV", "HIL_GPS"):
+    if kind in ("GLOBAL_POSITION_INT_COV", "HIL_GPS", "ORBIT_EXECUTION_STATUS"):
         return True
     if kind in ("LOCAL_POSITION_NED", "ODOMETRY", "LOCAL_POSITION_NED_COV"):
         return math.isfinite(msg.x) or math.isfinite(msg.y)
@@ -231,8 +246,7 @@ def autopilot_version(mav: mavlink2.MAVLink) -> mavlink2.MAVLink_message:
 
 def build(mav: mavlink2.MAVLink, name: str, snap: TelemetrySnapshot) -> mavlink2.MAVLink_message | None:
     """The message ``name`` for this snapshot; None when the vehicle does not send it now."""
-    gps = snap.status.gps_enabled
-    if not gps and name in GPS_ONLY_MESSAGES:
+    if not snap.status.global_position_valid and name in GPS_ONLY_MESSAGES:
         return None
     builder = _BUILDERS.get(name)
     return builder(mav, snap) if builder is not None else None
@@ -246,6 +260,8 @@ def _sys_status(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink
     present = _SENSORS_BASE | _GPS
     if s.status.gps_enabled:
         enabled = health = present
+        if not s.status.gps_fix:  # GPS failed (failure injection): present and enabled, not healthy
+            health = present & ~_GPS
     else:
         present |= _FLOW
         enabled = present & ~_GPS
@@ -289,6 +305,32 @@ def _global_position_int(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink
         round(float(vd) * 100.0),
         hdg,
     )
+
+
+def _highres_imu(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink_message:
+    """IMU, magnetometer and barometer as PX4 streams them (``sensor_model.py``; FRD, SI, gauss, hPa)."""
+    ax, ay, az = specific_force_frd_m_s2(s.state)
+    gx, gy, gz = gyro_frd_rad_s(s.state)
+    mx, my, mz = magnetic_field_frd_gauss(s.state, s.ctx.georef.latitude_deg)
+    altitude = s.altitude_amsl_m
+    updated = 0x1FFF  # accel, gyro, mag (3 each), abs and diff pressure, pressure altitude, temperature
+    return mav.highres_imu_encode(
+        s.time_usec, ax, ay, az, gx, gy, gz, mx, my, mz, pressure_hpa(altitude), 0.0, altitude,
+        temperature_degc(altitude), updated, 0,
+    )  # fmt: skip
+
+
+def _orbit_execution_status(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink_message | None:
+    """While orbiting: the circle (radius signed: + clockwise), its centre and altitude (PX4 sends it)."""
+    orbit = s.status.orbit
+    if orbit is None:
+        return None
+    lat, lon, _ = s.ctx.georef.geodetic_from_enu_point(orbit.center_enu_m[0], orbit.center_enu_m[1], 0.0)
+    radius = orbit.radius_m if orbit.clockwise else -orbit.radius_m
+    return mav.orbit_execution_status_encode(
+        s.time_usec, radius, M.MAV_FRAME_GLOBAL, round(lat * 1e7), round(lon * 1e7),
+        s.ctx.georef.altitude_m + orbit.up_m,
+    )  # fmt: skip
 
 
 def _local_position_ned(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink_message:
@@ -346,7 +388,7 @@ def _vfr_hud(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink_me
 
 
 def _gps_raw_int(mav: mavlink2.MAVLink, s: TelemetrySnapshot) -> mavlink2.MAVLink_message:
-    if not s.status.gps_enabled:
+    if not s.status.gps_fix:
         return mav.gps_raw_int_encode(
             s.time_usec, M.GPS_FIX_TYPE_NO_GPS, 0, 0, 0, UINT16_MAX, UINT16_MAX, UINT16_MAX, UINT16_MAX, 0
         )
@@ -433,6 +475,8 @@ _BUILDERS = {
     "MISSION_CURRENT": _mission_current,
     "SYSTEM_TIME": _system_time,
     "AUTOPILOT_VERSION": _autopilot_version,
+    "HIGHRES_IMU": _highres_imu,
+    "ORBIT_EXECUTION_STATUS": _orbit_execution_status,
 }
 
 
@@ -445,6 +489,7 @@ def message_name(msg_id: int) -> str | None:
 __all__ = [
     "API_LINK_RATES_HZ",
     "CAPABILITIES",
+    "CONDITIONAL_MESSAGES",
     "GCS_LINK_RATES_HZ",
     "GPS_ONLY_MESSAGES",
     "TelemetryContext",

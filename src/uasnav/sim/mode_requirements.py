@@ -12,7 +12,9 @@ Mission              global position and a valid mission
 Takeoff              local position (rotary wing: no global position needed)
 Land                 local position (relaxed accuracy is enough); prevents arming
 Offboard             an offboard setpoint stream (checked by the commander, not here)
-Position, Altitude   local position / altitude (and manual control: handled by the commander)
+Position             local position and manual control (``MANUAL_CONTROL`` sticks)
+Altitude, Stabilized manual control
+Orbit, Follow target global position (their centre and target are latitude/longitude)
 ===================  =========================================================================
 
 PX4 applies them in three places, and so does the simulator's commander:
@@ -49,6 +51,7 @@ class Needs(Flag):
     LOCAL_POSITION = auto()
     GLOBAL_POSITION = auto()
     HOME_POSITION = auto()
+    MANUAL_CONTROL = auto()
 
 
 MODE_NEEDS: dict[Px4Mode, Needs] = {
@@ -57,28 +60,41 @@ MODE_NEEDS: dict[Px4Mode, Needs] = {
     Px4Mode.AUTO_MISSION: Needs.GLOBAL_POSITION | Needs.LOCAL_POSITION,
     Px4Mode.AUTO_TAKEOFF: Needs.LOCAL_POSITION,
     Px4Mode.AUTO_LAND: Needs.LOCAL_POSITION,
-    Px4Mode.POSCTL: Needs.LOCAL_POSITION,
+    Px4Mode.POSCTL: Needs.LOCAL_POSITION | Needs.MANUAL_CONTROL,
+    Px4Mode.ALTCTL: Needs.MANUAL_CONTROL,
+    Px4Mode.STABILIZED: Needs.MANUAL_CONTROL,
+    Px4Mode.MANUAL: Needs.MANUAL_CONTROL,
+    Px4Mode.ACRO: Needs.MANUAL_CONTROL,
+    Px4Mode.ORBIT: Needs.GLOBAL_POSITION | Needs.LOCAL_POSITION,
+    Px4Mode.AUTO_FOLLOW_TARGET: Needs.GLOBAL_POSITION | Needs.LOCAL_POSITION,
 }
 
 _WORDS = {
     Needs.GLOBAL_POSITION: "a global position",
     Needs.LOCAL_POSITION: "a local position",
     Needs.HOME_POSITION: "a home position",
+    Needs.MANUAL_CONTROL: "manual control input",
 }
 
 
 @dataclass(frozen=True)
 class Estimates:
-    """What the vehicle's estimator has."""
+    """What the vehicle's estimator has, and whether manual control input arrives."""
 
     local_position: bool = True
     global_position: bool = True
     home_position: bool = True
+    manual_control: bool = True
 
     @classmethod
-    def of_vehicle(cls, *, gps_enabled: bool) -> Estimates:
+    def of_vehicle(cls, *, gps_enabled: bool, manual_control: bool = True) -> Estimates:
         """GPS: everything; GPS-denied (flow + range finder): a local position only."""
-        return cls(local_position=True, global_position=gps_enabled, home_position=gps_enabled)
+        return cls(
+            local_position=True,
+            global_position=gps_enabled,
+            home_position=gps_enabled,
+            manual_control=manual_control,
+        )
 
     def has(self) -> Needs:
         have = Needs.NOTHING
@@ -88,6 +104,8 @@ class Estimates:
             have |= Needs.GLOBAL_POSITION
         if self.home_position:
             have |= Needs.HOME_POSITION
+        if self.manual_control:
+            have |= Needs.MANUAL_CONTROL
         return have
 
 

@@ -190,6 +190,7 @@ class PyBulletQuadrotor:
         if seed is not None:
             self._root_seed = _seed_sequence(seed)
         self._wind_changes = 0
+        self.failed_motors: frozenset[int] = frozenset()  # failure injection: these motors get no command
         self.wind = self._make_wind()
         self.battery.reset()
         self._update_rotor_ceiling(self.battery.voltage_v)
@@ -302,6 +303,10 @@ class PyBulletQuadrotor:
     def _physics(self, command: Vec4) -> None:
         a = self.airframe
         r = self._r
+        failed = self.failed_motors
+        if failed:
+            c0, c1, c2, c3 = (0.0 if i in failed else c for i, c in enumerate(command))
+            command = (c0, c1, c2, c3)
         w_max = self.max_rotor_speed_rad_s
         if command[0] > w_max or command[1] > w_max or command[2] > w_max or command[3] > w_max:
             command = (

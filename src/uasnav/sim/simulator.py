@@ -36,6 +36,7 @@ from uasnav.errors import ConfigError, SimError
 from uasnav.frames import GeoReference, yaw_enu_from_ned
 from uasnav.sim.clock import LockstepClock, RealTimeClock
 from uasnav.sim.commander import Commander
+from uasnav.sim.flight_ulog import FlightULog
 from uasnav.sim.home import Home, place_vehicle
 from uasnav.sim.mavlink_endpoint import MavlinkConfig, VehicleEndpoint
 from uasnav.sim.mavlink_link import read_signing_key
@@ -43,6 +44,7 @@ from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.sensor_noise import TelemetryNoise, TelemetryNoiseModel
 from uasnav.sim.state import ControlLimits, Frame, TrajectorySetpoint, VehicleState
 from uasnav.sim.telemetry_log import GroundTruthWriter, TlogWriter
+from uasnav.world.spec import DEFAULT_ORIGIN_DEG
 
 if TYPE_CHECKING:
     from uasnav.sim.camera import DownwardCamera
@@ -54,8 +56,9 @@ RendererChoice = Literal["auto", "egl", "tiny", "warp"]
 # In real time, the camera may use at most this share of the wall time; a slower renderer gets
 # a lower frame rate instead of slowing physics and MAVLink down.
 CAMERA_WALL_SHARE = 0.5
-# Default origin when no world is given: the Ohio State campus (the paper's home), 220 m AMSL.
-DEFAULT_ORIGIN = (40.0017, -83.0197, 220.0)
+# Default origin when no world is given: the paper's area in Columbus, Ohio (the procedural
+# world's default origin, so a bare-ground run and the default world share one home), 220 m AMSL.
+DEFAULT_ORIGIN = (DEFAULT_ORIGIN_DEG[0], DEFAULT_ORIGIN_DEG[1], 220.0)
 
 
 class SimConfig(FrozenModel):
@@ -194,6 +197,7 @@ class Simulator:
         self.scene = pybullet_scene.connect(renderer)
         self.tlog: TlogWriter | None = None
         self.ground_truth: GroundTruthWriter | None = None
+        self.ulog: FlightULog | None = None
         self.endpoint: VehicleEndpoint | None = None
         self.camera: DownwardCamera | None = None
         self.prepared_scene: Any = None  # what the camera draws (uasnav.sim.world_scene.PreparedScene)
@@ -223,10 +227,21 @@ class Simulator:
             )
             self.commander = Commander(self.params, self.georef, self.vehicle.state, gps_enabled=config.gps)
             log_origin = time.time()
-            if config.log_dir is not None:
-                log_dir = Path(config.log_dir)
+            log_dir = Path(config.log_dir) if config.log_dir is not None else None
+            if log_dir is not None:
                 self.tlog = TlogWriter(log_dir / "flight.tlog")
                 self.ground_truth = GroundTruthWriter(log_dir / "ground_truth.csv")
+                from uasnav.sim.mavlink_telemetry import FLIGHT_SW_VERSION
+
+                self.ulog = FlightULog(
+                    log_dir / "flight.ulg",
+                    self.params,
+                    self.georef,
+                    max_rotor_speed_rad_s=airframe.max_rotor_speed_rad_s,
+                    battery_capacity_mah=battery.capacity_ah * 1000.0,
+                    cell_count=battery.cell_count,
+                    software_version=f"{FLIGHT_SW_VERSION:08x}",
+                )
             if config.mavlink is not None:
                 key = read_signing_key(config.signing_key_file) if config.signing_key_file else None
                 self.endpoint = VehicleEndpoint(
@@ -242,6 +257,9 @@ class Simulator:
                         if config.telemetry_noise is not None
                         else None
                     ),
+                    log_dir=log_dir,
+                    flush_logs=self._flush_logs,
+                    on_statustext=self._log_statustext,
                 )
             if wants_camera:
                 from uasnav.sim.camera import CameraConfig, DownwardCamera
@@ -336,6 +354,9 @@ class Simulator:
                     None if budget_s is None else budget_s - self.endpoint.last_incoming_wall_s
                 )
             self._setpoint = self.commander.update(state, link_time_s=link_time)
+            self.vehicle.failed_motors = self.commander.failed_motors
+            if self.ulog is not None:
+                self.ulog.record(state, self.commander.status(), self._setpoint)
             state = self.vehicle.advance(self._setpoint, armed=self.commander.armed, ticks=self.control_every)
             self._state = state
             self.cycles += 1
@@ -380,6 +401,16 @@ class Simulator:
                     landed_state=self.commander.landed_state.name,
                 )
             return state
+
+    def _flush_logs(self) -> None:
+        """Make the log files current on disk (before a log download or an FTP read)."""
+        for log in (self.ulog, self.tlog, self.ground_truth):
+            if log is not None:
+                log.flush()
+
+    def _log_statustext(self, severity: int, text: str) -> None:
+        if self.ulog is not None:
+            self.ulog.log_text(severity, self._state.time_s, text)
 
     def _link_budget_s(self) -> float | None:
         """Wall seconds incoming MAVLink may take in this control cycle (paced runs only).
@@ -514,6 +545,8 @@ class Simulator:
             self.tlog.close()
         if self.ground_truth is not None:
             self.ground_truth.close()
+        if self.ulog is not None:
+            self.ulog.close()
         pybullet_scene.disconnect(self.scene)
 
     def close(self) -> None:

@@ -45,6 +45,10 @@ class TrajectorySetpoint:
 
     NaN in a component means "not controlled" for that component (PX4's convention): e.g. a
     velocity-only setpoint has NaN positions. ``yaw_enu_rad`` NaN holds the current heading.
+
+    An attitude or body-rate setpoint with a collective thrust (PX4's ``vehicle_attitude_setpoint``
+    / ``vehicle_rates_setpoint``: offboard ``SET_ATTITUDE_TARGET``, Stabilized) bypasses the
+    position and velocity loops; the trajectory fields are then ignored.
     """
 
     position_enu_m: Vec3 = (NAN, NAN, NAN)
@@ -52,6 +56,17 @@ class TrajectorySetpoint:
     acceleration_enu_m_s2: Vec3 = (NAN, NAN, NAN)
     yaw_enu_rad: float = NAN
     yaw_rate_rad_s: float = NAN
+    #: attitude to hold (ENU <- FLU, wxyz), with ``thrust_fraction``
+    attitude_enu_flu_wxyz: Quat | None = None
+    #: body rates to hold (FLU, rad/s), with ``thrust_fraction`` (wins over an attitude)
+    body_rate_flu_rad_s: Vec3 | None = None
+    #: collective thrust as a fraction of the rotors' maximum (PX4's normalised thrust, 0..1)
+    thrust_fraction: float = NAN
+
+    @property
+    def is_attitude(self) -> bool:
+        """An attitude or body-rate setpoint (the inner loops only)."""
+        return self.attitude_enu_flu_wxyz is not None or self.body_rate_flu_rad_s is not None
 
 
 @dataclass(frozen=True)

@@ -69,6 +69,10 @@ class TlogWriter:
         self._file.write(struct.pack(">Q", int(timestamp_s * 1e6)) + packet)
         self.records += 1
 
+    def flush(self) -> None:
+        if self._file is not None:
+            self._file.flush()
+
     def close(self) -> None:
         if self._file is not None:
             self._file.flush()
@@ -105,6 +109,10 @@ class GroundTruthWriter:
         row += [f"{state.battery_remaining:.4f}", int(armed), mode, landed_state]
         self._csv.writerow(row)
         self.rows += 1
+
+    def flush(self) -> None:
+        if self._file is not None:
+            self._file.flush()
 
     def close(self) -> None:
         if self._file is not None:
