@@ -704,12 +704,9 @@ class VehicleEndpoint:
         if command == MavCmd.GET_MESSAGE_INTERVAL:
             return self._get_message_interval(entry, p1), None
         if command == MavCmd.DO_ORBIT:
+            # PX4 reads the altitude as AMSL whatever the frame (MAVSDK's do_orbit sends frame 3,
+            # GLOBAL_RELATIVE_ALT, with its absolute_altitude_m): so does this vehicle.
             alt = p7
-            if cmd.frame in (
-                MavFrame.GLOBAL_RELATIVE_ALT,
-                MavFrame.GLOBAL_RELATIVE_ALT_INT,
-            ) and math.isfinite(alt):
-                alt = alt + c.home_amsl_m
             lat, lon = cmd.latitude_deg, cmd.longitude_deg
             if cmd.is_int and p5 == 0 and p6 == 0:
                 lat = lon = math.nan  # 0/0: here
