@@ -456,7 +456,7 @@ class CascadedController:
             tick = 0
             self.tick = 1
         if setpoint.is_attitude:
-            self._attitude_only(setpoint, r)
+            self._attitude_only(setpoint, state, r, run_vertical=tick % self.position_every == 0)
         elif tick % self.position_every == 0:
             self._outer(
                 setpoint,
@@ -503,18 +503,40 @@ class CascadedController:
             self.motor_command_rad_s = rotor_speeds_from_thrusts(self._k_thrust, thrusts)
         return self.motor_command_rad_s
 
-    def _attitude_only(self, setpoint: TrajectorySetpoint, r: Mat3) -> None:
-        """An attitude (or rate) setpoint with a normalised thrust: the outer loops rest.
+    def _attitude_only(
+        self, setpoint: TrajectorySetpoint, state: VehicleState, r: Mat3, *, run_vertical: bool
+    ) -> None:
+        """An attitude (or rate) setpoint with a thrust: the horizontal loops rest.
 
         The thrust fraction scales the rotors' present maximum (lowered by battery sag), as
-        PX4's normalised thrust scales its actuators; the velocity integrator is cleared so that
-        a return to position control starts clean, and the held heading follows the attitude.
+        PX4's normalised thrust scales its actuators. A NaN thrust fraction (PX4's Altitude
+        mode: attitude from the sticks, height held) takes the thrust from the vertical loops
+        instead, tilt-compensated so the tilted vehicle keeps its height. The horizontal
+        velocity integrator is cleared so a return to position control starts clean, and the
+        held heading follows the attitude.
         """
         fraction = setpoint.thrust_fraction
-        fraction = min(1.0, max(0.0, fraction)) if fraction == fraction else 0.0
-        self.thrust_sp_n = fraction * 4.0 * self._max_thrust_n
-        self.velocity_integral_m_s2 = (0.0, 0.0, 0.0)
-        self.velocity_sp_enu_m_s = (math.nan, math.nan, math.nan)
+        if fraction == fraction:
+            self.thrust_sp_n = min(1.0, max(0.0, fraction)) * 4.0 * self._max_thrust_n
+            self.velocity_integral_m_s2 = (0.0, 0.0, 0.0)
+            self.velocity_sp_enu_m_s = (math.nan, math.nan, math.nan)
+        elif run_vertical:
+            dt = self.dt_s * self.position_every
+            _, _, vz = velocity_setpoint(self.gains, self.limits, state.position_enu_m, setpoint)
+            self.velocity_sp_enu_m_s = (math.nan, math.nan, vz)
+            accel, integ = acceleration_setpoint(
+                self.gains,
+                self.limits,
+                state.velocity_enu_m_s,
+                state.acceleration_enu_m_s2,
+                (math.nan, math.nan, vz),
+                (0.0, 0.0, math.nan),
+                (0.0, 0.0, self.velocity_integral_m_s2[2]),
+                dt,
+            )
+            self.velocity_integral_m_s2 = (0.0, 0.0, integ[2])
+            vertical_n = self.airframe.mass_kg * (accel[2] + STANDARD_GRAVITY_M_S2)
+            self.thrust_sp_n = max(0.0, vertical_n) / max(r[8], 0.5)  # r[8]: body z up component
         self.yaw_rate_ff_rad_s = 0.0
         quat = setpoint.attitude_enu_flu_wxyz
         if quat is not None and setpoint.body_rate_flu_rad_s is None:

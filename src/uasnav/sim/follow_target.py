@@ -10,10 +10,12 @@ target (2), facing the target. It first reaches the follow altitude, then moves 
 it never goes lower than :data:`MINIMUM_SAFETY_HEIGHT_M` above home (PX4's emergency ascent).
 Without a target (none yet, or none for :data:`TARGET_TIMEOUT_S`) it holds its position.
 
-The filter here, after PX4's: a first-order lag whose time constant grows with the
-responsiveness parameter ``FLW_TGT_RS`` (lower is more responsive), then PX4's second-order
-pose filter (natural frequency :data:`POSE_FILTER_NATURAL_FREQUENCY_RAD_S`, damping
-:data:`POSE_FILTER_DAMPING`). All ENU metres, link time for the target's age.
+The filter here, after PX4's: each fix is carried forward by its velocity to now (the target
+estimator's prediction), then a second-order filter with the fix's velocity as its rate
+reference (so a target moving steadily is tracked without lag), damping
+:data:`POSE_FILTER_DAMPING`, natural frequency ``0.1 / FLW_TGT_RS`` rad/s (1 rad/s at PX4's
+default 0.1, :data:`POSE_FILTER_NATURAL_FREQUENCY_RAD_S`; lower ``FLW_TGT_RS`` is more
+responsive). All ENU metres, link time for the target's age.
 """
 
 from __future__ import annotations
@@ -49,7 +51,6 @@ class FollowTarget:
 
     def __init__(self) -> None:
         self.fix: TargetFix | None = None
-        self._smoothed: list[float] | None = None
         self._filtered: list[float] | None = None
         self._filtered_rate: list[float] = [0.0, 0.0, 0.0]
         self._orientation_rad = 0.0  # the target's course (ENU); north until it moves
@@ -67,20 +68,24 @@ class FollowTarget:
         """The filtered target position, once there is one."""
         return None if self._filtered is None else (self._filtered[0], self._filtered[1], self._filtered[2])
 
-    def _filter(self, fix: TargetFix, responsiveness: float, dt_s: float) -> None:
-        raw = [v if math.isfinite(v) else 0.0 for v in fix.position_enu_m]
-        if self._smoothed is None or self._filtered is None:
-            self._smoothed = list(raw)
+    def _filter(self, fix: TargetFix, responsiveness: float, link_time_s: float, dt_s: float) -> None:
+        velocity = [v if math.isfinite(v) else 0.0 for v in fix.velocity_enu_m_s]
+        age_s = max(0.0, link_time_s - fix.link_time_s)
+        raw = [
+            (p if math.isfinite(p) else 0.0) + v * age_s
+            for p, v in zip(fix.position_enu_m, velocity, strict=True)
+        ]
+        if self._filtered is None:
             self._filtered = list(raw)
-            self._filtered_rate = [v if math.isfinite(v) else 0.0 for v in fix.velocity_enu_m_s]
+            self._filtered_rate = list(velocity)
             return
-        tau_s = 2.0 * min(max(responsiveness, 0.0), 0.99) / (1.0 - min(max(responsiveness, 0.0), 0.99))
-        alpha = 1.0 if tau_s <= 0 else min(1.0, dt_s / tau_s)
-        w, zeta = POSE_FILTER_NATURAL_FREQUENCY_RAD_S, POSE_FILTER_DAMPING
+        w = POSE_FILTER_NATURAL_FREQUENCY_RAD_S * 0.1 / max(responsiveness, 0.01)
+        w = min(w, 0.5 / max(dt_s, 1e-3))  # stable for the step (semi-implicit Euler)
+        zeta = POSE_FILTER_DAMPING
         for k in range(3):
-            self._smoothed[k] += alpha * (raw[k] - self._smoothed[k])
-            error = self._smoothed[k] - self._filtered[k]
-            accel = w * w * error - 2.0 * zeta * w * self._filtered_rate[k]
+            accel = w * w * (raw[k] - self._filtered[k]) + 2.0 * zeta * w * (
+                velocity[k] - self._filtered_rate[k]
+            )
             self._filtered_rate[k] += accel * dt_s
             self._filtered[k] += self._filtered_rate[k] * dt_s
 
@@ -104,7 +109,7 @@ class FollowTarget:
             floor = home_up_m + MINIMUM_SAFETY_HEIGHT_M
             return TrajectorySetpoint(position_enu_m=(hx, hy, max(pz, floor)), yaw_enu_rad=yaw_enu_rad)
         self._hold_enu_m = None
-        self._filter(fix, p.get("FLW_TGT_RS"), dt_s)
+        self._filter(fix, p.get("FLW_TGT_RS"), link_time_s, dt_s)
         assert self._filtered is not None
         tx, ty, tz = self._filtered
         vx, vy, _ = self._filtered_rate

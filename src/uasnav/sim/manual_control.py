@@ -9,12 +9,13 @@ the sticks into a setpoint as PX4's flight tasks do (``FlightTaskManualAccelerat
 
 * **Position** (``POSCTL``): the pitch/roll sticks ask for a horizontal velocity in the heading
   frame, up to ``MPC_VEL_MANUAL``, approached at ``MPC_ACC_HOR``; sticks centred, the vehicle
-  brakes and holds its position. The throttle asks for a climb rate up to ``MPC_Z_VEL_MAX_UP``
+  brakes at the same rate and then holds its position. The throttle asks for a climb rate up to ``MPC_Z_VEL_MAX_UP``
   (descent ``MPC_Z_VEL_MAX_DN``), centred it holds the altitude; the yaw stick asks for a yaw
   rate up to ``MPC_MAN_Y_MAX``. Each stick has PX4's dead zone (``MPC_HOLD_DZ``) and expo
   (``MPC_XY_MAN_EXPO``, ``MPC_Z_MAN_EXPO``, ``MPC_YAW_EXPO``).
 * **Altitude** (``ALTCTL``): the pitch/roll sticks tilt the vehicle (up to ``MPC_MAN_TILT_MAX``),
-  so it accelerates horizontally and drifts with the wind; height and yaw as in Position.
+  so it accelerates horizontally and drifts with the wind; the height loops give the thrust
+  (tilt-compensated), the throttle and yaw sticks act as in Position.
 * **Stabilized** (``STABILIZED``, and ``MANUAL``, which a multicopter flies the same way): the
   sticks give the attitude and the throttle the collective thrust (mid stick at ``MPC_THR_HOVER``,
   from ``MPC_MANTHR_MIN`` to ``MPC_THR_MAX``).
@@ -29,14 +30,13 @@ import math
 from dataclasses import dataclass
 
 from uasnav.frames import euler_rpy_from_quat_wxyz, quat_wxyz_from_euler_rpy
-from uasnav.sim.airframe import STANDARD_GRAVITY_M_S2
 from uasnav.sim.flight_modes import Px4Mode
 from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.state import TrajectorySetpoint, VehicleState
 
 NAN = math.nan
 MANUAL_CONTROL_FULL_SCALE = 1000.0
-#: below this horizontal speed with the sticks centred, Position mode locks the position
+#: below this horizontal speed, stopped with the sticks centred, Position mode locks the position
 POSITION_LOCK_SPEED_M_S = 0.3
 
 
@@ -190,17 +190,14 @@ class ManualFlight:
             return self._stabilized(sticks, shaping)
         z_position, z_velocity = self._vertical(sticks, state, shaping)
         if mode is Px4Mode.ALTCTL:
-            roll = expo_deadzone(sticks.roll, shaping.xy_expo, shaping.deadzone) * shaping.tilt_max_rad
-            pitch = expo_deadzone(sticks.pitch, shaping.xy_expo, shaping.deadzone) * shaping.tilt_max_rad
-            # A tilt of angle a accelerates g tan(a): forward for pitch, right for roll.
-            forward, right = STANDARD_GRAVITY_M_S2 * math.tan(pitch), STANDARD_GRAVITY_M_S2 * math.tan(roll)
-            ax, ay = _heading_to_enu(forward, right, self.yaw_enu_rad)
+            # The sticks tilt the vehicle; the thrust (NaN here) comes from the height loops.
+            roll = sticks.roll * shaping.tilt_max_rad
+            pitch = sticks.pitch * shaping.tilt_max_rad
+            w, x, y, z = (float(v) for v in quat_wxyz_from_euler_rpy(roll, pitch, self.yaw_enu_rad))
             return TrajectorySetpoint(
                 position_enu_m=(NAN, NAN, z_position),
                 velocity_enu_m_s=(NAN, NAN, z_velocity),
-                acceleration_enu_m_s2=(ax, ay, NAN),
-                yaw_enu_rad=self.yaw_enu_rad,
-                yaw_rate_rad_s=yaw_rate,
+                attitude_enu_flu_wxyz=(w, x, y, z),
             )
         return self._position(sticks, state, shaping, dt_s, z_position, z_velocity, yaw_rate)
 
@@ -236,8 +233,9 @@ class ManualFlight:
             dx, dy = dx * step / gap, dy * step / gap
         vx, vy = vx + dx, vy + dy
         self.velocity_sp_enu_m_s = (vx, vy)
-        centred = goal == (0.0, 0.0)
-        if centred and math.hypot(vx, vy) < POSITION_LOCK_SPEED_M_S:
+        # Released sticks brake at the same acceleration; once stopped, the position is held.
+        stopped = (vx, vy) == (0.0, 0.0) and math.hypot(*state.velocity_enu_m_s[:2]) < POSITION_LOCK_SPEED_M_S
+        if goal == (0.0, 0.0) and stopped:
             if self.position_lock_enu_m is None:
                 self.position_lock_enu_m = (state.position_enu_m[0], state.position_enu_m[1])
             self.velocity_sp_enu_m_s = (0.0, 0.0)
