@@ -41,6 +41,7 @@ import dataclasses
 import logging
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
@@ -259,6 +260,8 @@ class Commander:
         self._orbit_last_angle_rad = NAN
         self._follow = FollowTarget()
         self._mode_before_hold: Px4Mode | None = None  # while a failsafe holds before acting
+        #: told every STATUSTEXT as it is queued (the simulator logs them in its ULog)
+        self.on_statustext: Callable[[int, str], None] | None = None
 
     # --- what the vehicle knows ---------------------------------------------------------------
 
@@ -347,6 +350,8 @@ class Commander:
 
     def _say(self, severity: Severity, text: str) -> None:
         self._events.append(StatusText(severity, text))
+        if self.on_statustext is not None:
+            self.on_statustext(int(severity), text)
         log = logger.warning if severity <= Severity.WARNING else logger.info
         log("%s", text)
 

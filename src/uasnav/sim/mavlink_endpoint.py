@@ -243,7 +243,6 @@ class VehicleEndpoint:
         wall_clock: Callable[[], float] = time.perf_counter,
         log_dir: Path | None = None,
         flush_logs: Callable[[], None] | None = None,
-        on_statustext: Callable[[int, str], None] | None = None,
     ) -> None:
         self.config = config
         self.wall_clock = wall_clock  # what the incoming-traffic budget is measured with
@@ -264,7 +263,6 @@ class VehicleEndpoint:
         self._recent_commands: dict[tuple[int, int, int], _RecentCommand] = {}
         self._last_heartbeat_key: tuple[bool, Px4Mode] | None = None
         self._statustext_id = 0  # id of the last chunked STATUSTEXT
-        self.on_statustext = on_statustext
         self._ftp = FtpServer(log_dir, before_read=flush_logs)
         self._logs = LogService(
             log_dir, flush=flush_logs, notify=lambda text: commander.notify(Severity.WARNING, text)
@@ -468,8 +466,6 @@ class VehicleEndpoint:
         for event in self.commander.drain_events():
             mav = self._links[0].link.mav
             if isinstance(event, StatusText):
-                if self.on_statustext is not None:
-                    self.on_statustext(int(event.severity), event.text)
                 self._statustext_id = self._statustext_id % 0xFFFF + 1  # 1..65535; 0 = one chunk
                 for msg in statustext_messages(mav, event, self._statustext_id):
                     self._broadcast(msg)

@@ -226,6 +226,7 @@ class Simulator:
                 initial_yaw_enu_rad=yaw_enu_from_ned(math.radians(config.start_heading_deg)),
             )
             self.commander = Commander(self.params, self.georef, self.vehicle.state, gps_enabled=config.gps)
+            self.commander.on_statustext = self._log_statustext
             log_origin = time.time()
             log_dir = Path(config.log_dir) if config.log_dir is not None else None
             if log_dir is not None:
@@ -259,7 +260,6 @@ class Simulator:
                     ),
                     log_dir=log_dir,
                     flush_logs=self._flush_logs,
-                    on_statustext=self._log_statustext,
                 )
             if wants_camera:
                 from uasnav.sim.camera import CameraConfig, DownwardCamera
