@@ -9,11 +9,16 @@ deadline, which the endpoint sets from its per-cycle budget so that a flood cann
 physics loop (what is not read waits in, and overflows from, the kernel's socket buffer).
 
 Signing (MAVLink 2, key of 32 bytes): outgoing packets are signed; incoming packets without a
-valid signature are dropped and counted in :attr:`LinkStats.rejected_signature`.
+valid signature are dropped and counted in :attr:`LinkStats.rejected_signature`. A signature is
+checked before its timestamp is believed (:func:`check_signature`): pymavlink 2.4 records a new
+stream's timestamp before it verifies the signature, so one forged packet with a future
+timestamp and a client's ids locked that client out ("old timestamp") - issue 18's "correctly
+signed ARM and DISARM got no COMMAND_ACK".
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import socket
 import time
@@ -97,6 +102,10 @@ class UdpLink:
             self._mav.signing.sign_outgoing = True
             self._mav.signing.link_id = 0
             self._mav.signing.timestamp = int((time.time() - _SIGNING_EPOCH_S) * 100_000)
+            mav = self._mav
+            mav.check_signature = lambda buf, system, component: check_signature(  # type: ignore[method-assign]
+                mav, buf, system, component
+            )
         self.signing = signing_key is not None
         self._closed = False
 
@@ -207,6 +216,38 @@ class UdpLink:
         return buf
 
 
+# A new stream may start at most this far (10 us units) behind our timestamp: one minute (MAVLink).
+_NEW_STREAM_LAG = 6000 * 1000
+
+
+def check_signature(mav: mavlink2.MAVLink, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+    """MAVLink 2 signature check that believes a timestamp only once the signature is right.
+
+    As the MAVLink signing spec: the signature (SHA-256 of key + packet, first 6 bytes) first;
+    then the timestamp must be newer than the last one of its stream (link id, system,
+    component), and a new stream's at most a minute behind ours; only then are the stream's
+    timestamp and ours advanced.
+    """
+    signing = mav.signing
+    key = signing.secret_key
+    if key is None or len(msgbuf) < 13:
+        return False
+    digest = hashlib.sha256(bytes(key) + bytes(msgbuf[:-6])).digest()[:6]
+    if digest != bytes(msgbuf[-6:]):
+        return False
+    low, high = mav.mav_sign_unpacker.unpack(msgbuf[-12:-6])
+    timestamp = low + (high << 32)
+    stream = (msgbuf[-13], src_system, src_component)
+    last = signing.stream_timestamps.get(stream)
+    if last is not None and timestamp <= last:
+        return False  # a replay
+    if last is None and timestamp + _NEW_STREAM_LAG < signing.timestamp:
+        return False
+    signing.stream_timestamps[stream] = timestamp
+    signing.timestamp = max(signing.timestamp, timestamp)
+    return True
+
+
 def read_signing_key(path: str) -> bytes:
     """A 32-byte signing key from a file: raw 32 bytes, or 64 hex characters."""
     from pathlib import Path
@@ -237,5 +278,6 @@ __all__ = [
     "LinkConfig",
     "LinkStats",
     "UdpLink",
+    "check_signature",
     "read_signing_key",
 ]
