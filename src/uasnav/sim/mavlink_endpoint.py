@@ -780,7 +780,9 @@ class VehicleEndpoint:
         if name is None or not buildable(name) or name == "AUTOPILOT_VERSION":
             return CommandOutcome(CommandResult.UNSUPPORTED, f"message {msg_id} cannot be streamed")
         if name == "HEARTBEAT":  # clients drop a vehicle without one: not a stream to configure
-            return CommandOutcome(CommandResult.DENIED, "SET_MESSAGE_INTERVAL denied: HEARTBEAT is always 1 Hz")
+            return CommandOutcome(
+                CommandResult.DENIED, "SET_MESSAGE_INTERVAL denied: HEARTBEAT is always 1 Hz"
+            )
         if not self.commander.gps_enabled and name in GPS_ONLY_MESSAGES:
             return CommandOutcome(CommandResult.DENIED, f"{name} not available without GPS")
         rates = entry.stream.rates_hz
