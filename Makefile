@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.uasnav-installed
 RESULTS ?= results/demo
 
-.PHONY: install demo test test-loaded test-all lint format bench bench-camera clean
+.PHONY: install mavsdk3 demo test test-loaded test-all lint format bench bench-camera clean
 
 $(STAMP): pyproject.toml requirements/constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,18 @@ $(STAMP): pyproject.toml requirements/constraints.txt
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# MAVSDK-Python 3.x (gRPC; ships its own mavsdk_server) for the tests that run its official
+# examples unmodified (tests/sim/test_mavsdk_python_examples.py). It cannot share a venv with the
+# 4.x binding the project uses, so it gets its own; without it those tests skip, saying so.
+MAVSDK3_VENV ?= .venv-mavsdk3
+MAVSDK3_STAMP := $(MAVSDK3_VENV)/.uasnav-installed
+$(MAVSDK3_STAMP):
+	test -x $(MAVSDK3_VENV)/bin/python || $(PYTHON) -m venv $(MAVSDK3_VENV)
+	$(MAVSDK3_VENV)/bin/python -m pip install --quiet mavsdk==3.15.3
+	touch $(MAVSDK3_STAMP)
+
+mavsdk3: $(MAVSDK3_STAMP)
 
 demo: install
 	$(BIN)/uasnav demo --out $(RESULTS)
@@ -62,4 +74,4 @@ bench-camera: install
 	$(BIN)/python benchmarks/camera_fps.py
 
 clean:
-	rm -rf $(VENV) build dist .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(MAVSDK3_VENV) build dist .pytest_cache .mypy_cache .ruff_cache
