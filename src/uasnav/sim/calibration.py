@@ -13,7 +13,9 @@ Two calibrations need nothing but a vehicle at rest, and run here:
 * **level horizon** (param5 = 2): the mean roll and pitch go to ``SENS_BOARD_X_OFF/Y_OFF`` (deg).
 
 The accelerometer and magnetometer calibrations need the vehicle turned by hand through six
-orientations, which no one can do to a simulated vehicle: they are refused with a STATUSTEXT.
+orientations, which no one can do to a simulated vehicle: they are refused with a STATUSTEXT
+(*[cal] calibration failed: accel, not in simulation*: one STATUSTEXT chunk, as calibration
+parsers read them).
 """
 
 from __future__ import annotations

@@ -758,7 +758,7 @@ class Commander:
             return self._reject("[cal] calibration denied: another calibration is running")
         if kind is None:
             return self._reject(
-                f"[cal] calibration failed: {what} needs the vehicle turned by hand, not possible in simulation",
+                f"[cal] calibration failed: {what}, not in simulation",
                 CommandResult.DENIED,
             )
         self._say(Severity.INFO, self.calibrations.start(kind, self._time_s))

@@ -213,7 +213,7 @@ _REQUIRED_PARAMS: dict[int, tuple[int, ...]] = {
     MavCmd.SET_MESSAGE_INTERVAL: (0, 1),
     MavCmd.GET_MESSAGE_INTERVAL: (0,),
     MavCmd.INJECT_FAILURE: (0, 1, 2),
-    MavCmd.PREFLIGHT_CALIBRATION: (0, 1, 2, 3, 4, 5, 6),
+    MavCmd.PREFLIGHT_CALIBRATION: (0, 1, 2, 3, 4),  # MAVSDK sends NaN in param6 and param7 (unused)
 }
 # Results that refuse a command the vehicle knows: each one is told in a STATUSTEXT.
 _REFUSALS = {CommandResult.DENIED, CommandResult.TEMPORARILY_REJECTED, CommandResult.FAILED}
@@ -723,7 +723,7 @@ class VehicleEndpoint:
 
     def _calibration(self, cmd: _Command) -> CommandOutcome:
         """``MAV_CMD_PREFLIGHT_CALIBRATION``: param1 1 gyro, param5 2 level horizon (calibration.py)."""
-        p1, p2, p3, p4, p5, p6, p7 = (round(v) for v in cmd.params)
+        p1, p2, p3, p4, p5, p6, p7 = (round(_nan_to(v, 0.0)) for v in cmd.params)
         c = self.commander
         if p1 == 1:
             return c.calibrate(CalibrationKind.GYRO, "gyro")
