@@ -508,12 +508,9 @@ class CascadedController:
     ) -> None:
         """An attitude (or rate) setpoint with a thrust: the horizontal loops rest.
 
-        The thrust fraction scales the rotors' present maximum (lowered by battery sag), as
-        PX4's normalised thrust scales its actuators. A NaN thrust fraction (PX4's Altitude
-        mode: attitude from the sticks, height held) takes the thrust from the vertical loops
-        instead, tilt-compensated so the tilted vehicle keeps its height. The horizontal
-        velocity integrator is cleared so a return to position control starts clean, and the
-        held heading follows the attitude.
+        The thrust fraction scales the rotors' present maximum (battery sag included), as PX4's
+        normalised thrust; NaN (Altitude mode) takes it from the vertical loops, tilt-compensated.
+        The held heading follows the attitude.
         """
         fraction = setpoint.thrust_fraction
         if fraction == fraction:
