@@ -380,3 +380,25 @@ def test_goto_without_a_yaw_faces_the_target_as_mpc_yaw_mode_0() -> None:
         sim.advance(4.0)
         x, y, _ = sim.state.position_enu_m
         assert _heading_deg(sim) == pytest.approx(math.degrees(math.atan2(-y, -x)), abs=6.0)
+
+
+def test_mission_waypoints_without_a_yaw_are_flown_facing_them() -> None:
+    from uasnav.sim.mission_items import MavCmd, MavFrame, MissionItem, deg_e7
+
+    with _sim() as sim:
+        c = sim.commander
+        g = sim.georef
+
+        def waypoint(seq: int, east: float, north: float) -> MissionItem:
+            lat, lon, _ = g.geodetic_from_enu_point(east, north, 0.0)
+            return MissionItem(
+                seq, MavFrame.GLOBAL_RELATIVE_ALT, MavCmd.NAV_WAYPOINT, int(seq == 0), 1,
+                0.0, 1.0, 0.0, math.nan, deg_e7(lat), deg_e7(lon), 10.0,
+            )  # fmt: skip
+
+        assert c.set_mission([waypoint(0, 40.0, 0.0), waypoint(1, 40.0, 40.0)]) == 0
+        assert c.arm().accepted and c.start_mission().accepted
+        _run_until(sim, lambda s: s.state.position_enu_m[0] > 15.0, 40.0)
+        assert abs(_heading_deg(sim)) < 8.0  # towards the first waypoint: east (ENU 0)
+        _run_until(sim, lambda s: s.state.position_enu_m[1] > 15.0, 40.0)
+        assert _heading_deg(sim) == pytest.approx(90.0, abs=8.0)  # towards the second: north
