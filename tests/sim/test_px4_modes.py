@@ -370,6 +370,12 @@ def test_goto_without_a_yaw_faces_the_target_as_mpc_yaw_mode_0() -> None:
     with _sim() as sim:
         _airborne(sim)
         c = sim.commander
+        _texts(sim)
+        far = c.reposition(40.0, -83.02, math.nan)  # 6 400 km away: refused, and told why
+        assert far.result is CommandResult.DENIED and far.said
+        assert any(
+            "Reposition denied: target" in t and "km from the vehicle's world" in t for t in _texts(sim)
+        )
         lat, lon, _ = sim.georef.geodetic_from_enu_point(-30.0, -30.0, 0.0)  # south-west
         assert c.reposition(lat, lon, math.nan).accepted
         sim.advance(4.0)
