@@ -23,10 +23,11 @@ import numpy as np
 import torch
 
 from uasnav.agent.dcqn import Dcqn, images_to_tensor
+from uasnav.agent.dcqn_policy import DcqnPolicy
 from uasnav.agent.evaluation import evaluate_policy
 from uasnav.agent.grid_env import GridEnv
 from uasnav.agent.landmark_images import LandmarkImages, from_world, synthetic_landmarks
-from uasnav.agent.policy import DcqnPolicy, OraclePolicy
+from uasnav.agent.policy import OraclePolicy
 from uasnav.agent.shortest_path import blocked_mask
 from uasnav.agent.training import (
     PRESETS,

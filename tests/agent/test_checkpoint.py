@@ -13,9 +13,9 @@ import torch
 
 from uasnav.agent.checkpoint import WEIGHTS_NAME, load_checkpoint, save_checkpoint, world_manifest_hash
 from uasnav.agent.dcqn import Dcqn
+from uasnav.agent.dcqn_policy import DcqnPolicy
 from uasnav.agent.grid_env import GridEnvConfig
 from uasnav.agent.landmark_images import synthetic_landmarks
-from uasnav.agent.policy import DcqnPolicy
 from uasnav.agent.training import TrainingConfig
 from uasnav.errors import CheckpointError
 from uasnav.world.grid import LandmarkGrid

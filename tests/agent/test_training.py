@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import torch
 
+from uasnav.agent.dcqn_policy import DcqnPolicy
 from uasnav.agent.evaluation import all_pairs, evaluate_policy
 from uasnav.agent.grid_env import GridEnv, GridEnvConfig
 from uasnav.agent.landmark_images import synthetic_landmarks
-from uasnav.agent.policy import DcqnPolicy
 from uasnav.agent.replay import RelabelSpec, ReplayBuffer
 from uasnav.agent.training import EpsilonSchedule, TrainingConfig, train
 from uasnav.errors import ConfigError

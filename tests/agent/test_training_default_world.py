@@ -12,10 +12,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from uasnav.agent.dcqn_policy import DcqnPolicy
 from uasnav.agent.evaluation import all_pairs, evaluate_policy
 from uasnav.agent.grid_env import GridEnv
 from uasnav.agent.landmark_images import from_world
-from uasnav.agent.policy import DcqnPolicy
 from uasnav.agent.training import PRESETS, train
 
 pytestmark = pytest.mark.slow

@@ -175,10 +175,10 @@ def _train(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     from uasnav.agent.checkpoint import load_checkpoint
+    from uasnav.agent.dcqn_policy import DcqnPolicy
     from uasnav.agent.evaluation import all_pairs, evaluate_policy, plot_policy_arrows
     from uasnav.agent.grid_env import GridEnv
     from uasnav.agent.landmark_images import LandmarkImages, synthetic_landmarks
-    from uasnav.agent.policy import DcqnPolicy
     from uasnav.agent.shortest_path import blocked_mask, optimal_actions
 
     world = None

@@ -45,12 +45,13 @@ StopAction = Literal["failsafe", "abort"]
 
 def build_policy(plan: MissionPlan, *, progress: bool = False) -> Any:
     """The mission's policy (``uasnav.agent.policy.Policy``), training a DCQN if needed and allowed."""
-    from uasnav.agent.policy import DcqnPolicy, OraclePolicy
+    from uasnav.agent.policy import OraclePolicy
 
     spec, world, grid, goal = plan.spec, plan.world, plan.grid, plan.goal
     if spec.policy.kind == "oracle":
         return OraclePolicy(grid, plan.directions)
     from uasnav.agent.checkpoint import META_NAME, load_checkpoint, world_manifest_hash
+    from uasnav.agent.dcqn_policy import DcqnPolicy  # torch: only for a learned policy
 
     if spec.policy.checkpoint is not None:
         # A path that was given must hold a checkpoint: training into it would hide a typo.
