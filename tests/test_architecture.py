@@ -230,3 +230,17 @@ def test_no_import_circles() -> None:
     # world/procedural/epochs <-> render is being broken by the procedural rewrite (issue 19).
     cycles = [c for c in _import_cycles(graph) if not all(m.startswith("uasnav.world.procedural") for m in c)]
     assert cycles == [], f"import circles: {cycles}"
+
+
+def test_test_module_names_are_unique() -> None:
+    """The tests have no package root (rootdir imports): two ``test_x.py`` in different folders stop
+    pytest at collection ("import file mismatch"), which only a whole-suite run shows."""
+    seen: dict[str, Path] = {}
+    clashes = []
+    for path in sorted((ROOT / "tests").rglob("*.py")):
+        if "third_party" in path.parts:
+            continue
+        if path.name in seen and path.name != "__init__.py":
+            clashes.append(f"{seen[path.name].relative_to(ROOT)} and {path.relative_to(ROOT)}")
+        seen.setdefault(path.name, path)
+    assert clashes == [], f"test modules with the same name: {clashes}"
