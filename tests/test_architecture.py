@@ -240,7 +240,7 @@ def test_test_module_names_are_unique() -> None:
     for path in sorted((ROOT / "tests").rglob("*.py")):
         if "third_party" in path.parts:
             continue
-        if path.name in seen and path.name != "__init__.py":
+        if path.name in seen and path.name not in ("__init__.py", "conftest.py"):
             clashes.append(f"{seen[path.name].relative_to(ROOT)} and {path.relative_to(ROOT)}")
         seen.setdefault(path.name, path)
     assert clashes == [], f"test modules with the same name: {clashes}"
