@@ -2,7 +2,10 @@
 user runs it, with its peak memory measured; checksums of every file a user owns; hostile files.
 
 * :func:`run_measured`: ``python -m uasnav.cli ARGS`` in a child under a 4 GB address-space limit;
-  its exit code, stdout, stderr and peak RSS (``os.wait4``: that child's own ``ru_maxrss``).
+  its exit code, stdout, stderr and peak RSS: the child's own ``VmHWM`` (``/proc/self/status``),
+  written by the child as it exits. Not ``ru_maxrss``: Linux carries a forked child's
+  high-water mark over from its parent, through ``exec`` too, so under a pytest process that has
+  grown to 2 GB every child would "peak" at 2 GB.
 * :func:`checksums`: relative path -> sha256 of every file under a folder.
 * :func:`png_declaring`, :func:`zero_png`: a PNG whose header declares a size (and nothing else),
   and a real, decodable all-black PNG of any size built from repeated deflate blocks in
@@ -28,6 +31,23 @@ from pathlib import Path
 CHILD_MEMORY_LIMIT_BYTES = 4 << 30
 
 
+#: the child: ``python -c RUN_AND_REPORT ARGS`` runs ``python -m uasnav.cli ARGS`` and, whatever the
+#: exit, writes its own peak RSS (kB) to the file named by ``$UASNAV_TEST_PEAK_RSS_FILE``
+RUN_AND_REPORT = """
+import atexit, os, runpy, sys
+
+def report():
+    with open("/proc/self/status") as status:
+        kb = next(line.split()[1] for line in status if line.startswith("VmHWM:"))
+    with open(os.environ["UASNAV_TEST_PEAK_RSS_FILE"], "w") as out:
+        out.write(kb)
+
+atexit.register(report)
+sys.argv[0] = "uasnav"
+runpy.run_module("uasnav.cli", run_name="__main__", alter_sys=True)
+"""
+
+
 @dataclass(frozen=True)
 class Measured:
     code: int
@@ -50,14 +70,19 @@ def run_measured(
 ) -> Measured:
     """``uasnav ARGS`` as a child process; killed (and the test fails) after ``timeout_s``."""
     started = time.monotonic()
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+    with (
+        tempfile.TemporaryFile() as out,
+        tempfile.TemporaryFile() as err,
+        tempfile.TemporaryDirectory() as scratch,
+    ):
+        peak_file = Path(scratch) / "peak_rss_kb"
         process = subprocess.Popen(
-            [sys.executable, "-m", "uasnav.cli", *argv],
+            [sys.executable, "-c", RUN_AND_REPORT, *argv],
             cwd=cwd,
             stdout=out,
             stderr=err,
             stdin=subprocess.DEVNULL,
-            env={**os.environ, **(env or {})},
+            env={**os.environ, **(env or {}), "UASNAV_TEST_PEAK_RSS_FILE": str(peak_file)},
             preexec_fn=_limited_memory,
         )
         while True:
@@ -72,11 +97,15 @@ def run_measured(
         process.returncode = os.waitstatus_to_exitcode(status)
         out.seek(0)
         err.seek(0)
+        try:
+            peak_rss_mb = int(peak_file.read_text()) / 1024.0
+        except (OSError, ValueError):  # killed before its exit handlers ran: the bound still holds
+            peak_rss_mb = usage.ru_maxrss / 1024.0
         return Measured(
             process.returncode,
             out.read().decode("utf-8", "replace"),
             err.read().decode("utf-8", "replace"),
-            usage.ru_maxrss / 1024.0,
+            peak_rss_mb,
             time.monotonic() - started,
         )
 

@@ -228,24 +228,39 @@ def _mount_works() -> bool:
 def test_a_full_disk_is_an_error_naming_the_products_not_written(tmp_path: Path) -> None:
     """Issue 18 #9: ``--out`` on a full file system: ``success`` and exit 0 without ``trajectory.png``.
 
-    The run's ``--out`` is a real 1.4 MB tmpfs (this small mission writes about 1.0 MB before its
-    0.8 MB plot: the video, the ground truth, the navigation log and the simulator's logs), mounted in a mount namespace of the run's own (so
-    nothing is left mounted whatever happens); what the run left is read back before it goes.
+    The run's ``--out`` is a real tmpfs, mounted in a mount namespace of the run's own (so nothing
+    is left mounted whatever happens), sized from the same run flown first onto the ordinary disk:
+    room for everything written before the plot and half of the plot. What the run left is read
+    back before the tmpfs goes.
     """
     import json
     import shlex
     import subprocess
     import sys
 
+    from uasnav.cli import main
+
     if not _mount_works():
         pytest.skip("needs root and mount namespaces (unshare -m) for a small tmpfs")
+    reference = tmp_path / "reference"
+    assert main(_mission_args(reference)) == 0
+
+    def pages(size_bytes: int) -> int:  # what a file takes on a tmpfs
+        return -(-size_bytes // 4096) * 4096
+
+    plot_bytes = (reference / "trajectory.png").stat().st_size
+    after_plot = {"trajectory.png", "result.json", RUN_MARKER}
+    before_plot = sum(
+        pages(p.stat().st_size) for p in reference.rglob("*") if p.is_file() and p.name not in after_plot
+    )
+    size_kib = (before_plot + pages(plot_bytes) // 2) // 1024
     disk = tmp_path / "disk"
     disk.mkdir()
     command = " ".join(
         shlex.quote(a) for a in [sys.executable, "-m", "uasnav.cli", *_mission_args(disk / "run")]
     )
     script = (
-        f"mount -t tmpfs -o size=1400k tmpfs {shlex.quote(str(disk))} || exit 99\n"
+        f"mount -t tmpfs -o size={size_kib}k tmpfs {shlex.quote(str(disk))} || exit 99\n"
         f"{command} 2>{shlex.quote(str(tmp_path / 'stderr.txt'))}\n"
         'echo "exit=$?"\n'
         f"cat {shlex.quote(str(disk / 'run' / 'result.json'))}\n"

@@ -339,6 +339,9 @@ def _finish(out: Path, result: MissionResult, flight: Flight, started_s: float) 
         except Exception as error:  # a problem with one product must not lose the others
             _log.warning("%s not written: %s", name, _why(error))
             flight.unwritten.append(f"{name} ({_why(error)})")
+            if isinstance(error, OSError) and error.errno in _DISK_ERRNOS:
+                # The run's own half-written file: gone, it leaves room for result.json.
+                (out / name).unlink(missing_ok=True)
 
     try:
         truth_path = flight.truth_path
