@@ -34,6 +34,7 @@ M = mavlink2
 NAN = math.nan
 FUZZ_DATAGRAMS = 1500
 WALL_LIMIT_S = 60.0
+FUZZ_IN_FLIGHT = 32  # datagrams sent and not yet read by the vehicle
 
 # (command, params with NaN where PX4 needs a number): each must be DENIED, changing nothing.
 NAN_REQUIRED = [
@@ -167,9 +168,17 @@ def test_bounded_fuzz_leaves_every_request_answered(tmp_path: Path) -> None:
             vehicle = ("127.0.0.1", sim.endpoint.api_port)
             deadline = time.monotonic() + WALL_LIMIT_S
             armed_before = sim.commander.armed
+            link = sim.endpoint.stats.links["api"]
+            sent = 0
             for _ in range(FUZZ_DATAGRAMS):
                 if time.monotonic() > deadline:
                     break
+                # Flow control: odd contents, not a flood (test_mavlink_flood.py floods). A
+                # loaded machine reads slower than any fixed pace, so wait for the vehicle to
+                # read what is in flight before sending more; nothing is lost in the kernel.
+                while sent - link.datagrams_received > FUZZ_IN_FLIGHT and time.monotonic() < deadline:
+                    time.sleep(0.002)
+                sent += 1
                 roll = rng.random()
                 if roll < 0.4:
                     command, params = _random_command(rng)
@@ -188,17 +197,14 @@ def test_bounded_fuzz_leaves_every_request_answered(tmp_path: Path) -> None:
                     raw.sendto(rng.randbytes(rng.randint(1, 300)), vehicle)
                     continue
                 raw.sendto(bytes(msg.pack(fuzzer)), vehicle)
-                # Paced (about 1000 datagrams/s): odd contents, not a flood (test_mavlink_flood.py
-                # floods), so every datagram is read rather than lost in the kernel's buffer.
-                time.sleep(0.001)
-            link = sim.endpoint.stats.links["api"]
             settle = time.monotonic() + 10.0
             while time.monotonic() < settle:  # until the vehicle has read everything sent
                 seen = link.datagrams_received
                 time.sleep(0.5)
                 if link.datagrams_received == seen:
                     break
-            assert link.bad_packets > 0 and link.datagrams_received > FUZZ_DATAGRAMS // 2
+            assert sent > FUZZ_DATAGRAMS // 2, f"only {sent} datagrams sent in {WALL_LIMIT_S} s"
+            assert link.bad_packets > 0 and link.datagrams_received >= 0.9 * sent
             # Still answering, and in the state it should be (no fuzzed arm flew it).
             assert sim.commander.armed == armed_before or not sim.commander.armed
 
