@@ -188,7 +188,7 @@ def _start_position(text: str | None, world: Any) -> tuple[float, float, float]:
     East, north must lie over the world's ground (its mosaic), or without a world within
     ``MAX_TARGET_DISTANCE_M`` of the origin (where the commander still accepts targets).
     """
-    from uasnav.sim.commander import MAX_TARGET_DISTANCE_M
+    from uasnav.sim.global_targets import MAX_TARGET_DISTANCE_M
 
     if text is None:
         return (0.0, 0.0, 0.0)

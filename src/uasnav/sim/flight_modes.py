@@ -55,6 +55,11 @@ class Px4Mode(Enum):
         """The modes flown from the sticks (PX4's ``mode_req_manual_control``)."""
         return self in (Px4Mode.MANUAL, Px4Mode.ALTCTL, Px4Mode.POSCTL, Px4Mode.ACRO, Px4Mode.STABILIZED)
 
+    @property
+    def label(self) -> str:
+        """The name PX4's messages and QGroundControl give the mode ("Hold", "Return", ...)."""
+        return _MODE_LABELS.get(self, self.name)
+
     @classmethod
     def from_main_sub(cls, main_mode: int, sub_mode: int) -> Px4Mode | None:
         """The mode of a ``DO_SET_MODE`` (main, sub) pair; None when PX4 has no such mode.
@@ -75,6 +80,21 @@ class Px4Mode(Enum):
     @classmethod
     def from_custom_mode(cls, custom_mode: int) -> Px4Mode | None:
         return cls.from_main_sub((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
+
+
+_MODE_LABELS = {
+    Px4Mode.AUTO_LOITER: "Hold",
+    Px4Mode.AUTO_RTL: "Return",
+    Px4Mode.AUTO_MISSION: "Mission",
+    Px4Mode.AUTO_TAKEOFF: "Takeoff",
+    Px4Mode.AUTO_LAND: "Land",
+    Px4Mode.POSCTL: "Position",
+    Px4Mode.ALTCTL: "Altitude",
+    Px4Mode.STABILIZED: "Stabilized",
+    Px4Mode.MANUAL: "Manual",
+    Px4Mode.ORBIT: "Orbit",
+    Px4Mode.AUTO_FOLLOW_TARGET: "Follow target",
+}
 
 
 class LandedState(IntEnum):

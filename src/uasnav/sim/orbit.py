@@ -22,7 +22,9 @@ from enum import IntEnum
 
 from pymavlink.dialects.v20 import common as mavlink2
 
-from uasnav.sim.state import TrajectorySetpoint
+from uasnav.sim.auto_guidance import AutoGuidance
+from uasnav.sim.px4_params import ParamStore
+from uasnav.sim.state import TrajectorySetpoint, VehicleState
 
 DEFAULT_RADIUS_M = 1.0  # PX4's FlightTaskOrbit default, raised to at least the vehicle's distance
 DEFAULT_SPEED_M_S = 1.0
@@ -112,13 +114,102 @@ def orbit_setpoint(
     )
 
 
+def plan_orbit(
+    params: ParamStore,
+    *,
+    center_enu_m: tuple[float, float],
+    up_m: float,
+    here_enu_m: tuple[float, float, float],
+    current: Orbit | None,
+    radius_m: float,
+    speed_m_s: float,
+    yaw_behaviour: float,
+    turns: float,
+    yaw_enu_rad: float,
+) -> Orbit | str:
+    """The orbit a ``DO_ORBIT`` asks for (NaN keeps ``current``'s value or takes PX4's), or why not.
+
+    ``center_enu_m`` and ``up_m`` are already resolved from the command; ``here_enu_m`` and
+    ``yaw_enu_rad`` are the vehicle's position and heading now.
+    """
+    radius_max = params.get("MC_ORBIT_RAD_MAX")
+    if math.isfinite(radius_m) and radius_m != 0.0:
+        radius, clockwise = abs(radius_m), radius_m > 0
+    elif current is not None:
+        radius, clockwise = current.radius_m, current.clockwise
+    else:  # PX4: the vehicle's distance from the centre, at least the minimum
+        distance = math.hypot(here_enu_m[0] - center_enu_m[0], here_enu_m[1] - center_enu_m[1])
+        radius, clockwise = max(MIN_RADIUS_M, distance), True
+    if not MIN_RADIUS_M <= radius <= radius_max:
+        return f"Orbit denied: radius {radius:g} m outside [{MIN_RADIUS_M:g}, {radius_max:g}] m (MC_ORBIT_RAD_MAX)"
+    if math.isfinite(speed_m_s) and speed_m_s != 0.0:
+        speed = abs(speed_m_s)
+    else:
+        speed = current.speed_m_s if current is not None else DEFAULT_SPEED_M_S
+    speed = limited_speed_m_s(speed, radius, params.get("MPC_ACC_HOR"), params.get("MPC_XY_VEL_MAX"))
+    if math.isfinite(yaw_behaviour):
+        try:
+            yaw = OrbitYaw(round(yaw_behaviour))
+        except ValueError:
+            return f"Orbit denied: yaw behaviour {yaw_behaviour:g} unknown"
+    else:
+        yaw = OrbitYaw(params.get_int("MC_ORBIT_YAW_MOD"))
+    return Orbit(
+        center_enu_m=center_enu_m,
+        up_m=up_m,
+        radius_m=radius,
+        clockwise=clockwise,
+        speed_m_s=speed,
+        yaw=yaw,
+        initial_yaw_enu_rad=yaw_enu_rad,
+        turns=turns if math.isfinite(turns) and turns > 0 else 0.0,
+    )
+
+
+class OrbitFlight:
+    """An orbit being flown: the approach to the circle, then the circle, counting the turns."""
+
+    def __init__(self, orbit: Orbit) -> None:
+        self.orbit = orbit
+        self.turned_rad = 0.0
+        self._last_angle_rad = math.nan
+
+    def output(
+        self, guidance: AutoGuidance, state: VehicleState, *, yaw_enu_rad: float, dt_s: float
+    ) -> TrajectorySetpoint | None:
+        """This cycle's setpoint; None once the orbit's turns are flown (then Hold)."""
+        orbit = self.orbit
+        pos = state.position_enu_m
+        if orbit.distance_from_circle_m(pos[0], pos[1]) > ON_CIRCLE_TOLERANCE_M:
+            # Off the circle: fly to its nearest point first (PX4's approach), facing the centre.
+            x, y = orbit.nearest_point_enu_m(pos[0], pos[1])
+            guidance.carrot_to(state, (x, y, orbit.up_m), dt_s)
+            self._last_angle_rad = math.nan
+            facing = math.atan2(orbit.center_enu_m[1] - pos[1], orbit.center_enu_m[0] - pos[0])
+            return guidance.carrot_setpoint(
+                facing if orbit.yaw is OrbitYaw.FRONT_TO_CENTER else guidance.hold_yaw_enu_rad
+            )
+        angle = orbit.angle_rad(pos[0], pos[1])
+        if math.isfinite(self._last_angle_rad):
+            self.turned_rad += abs(math.remainder(angle - self._last_angle_rad, 2.0 * math.pi))
+        self._last_angle_rad = angle
+        if orbit.turns > 0 and self.turned_rad >= orbit.turns * 2.0 * math.pi:
+            return None
+        setpoint = orbit_setpoint(orbit, pos, yaw_enu_rad)
+        guidance.carrot = setpoint.position_enu_m
+        guidance.carrot_velocity = setpoint.velocity_enu_m_s
+        return setpoint
+
+
 __all__ = [
     "DEFAULT_RADIUS_M",
     "DEFAULT_SPEED_M_S",
     "MIN_RADIUS_M",
     "ON_CIRCLE_TOLERANCE_M",
     "Orbit",
+    "OrbitFlight",
     "OrbitYaw",
     "limited_speed_m_s",
     "orbit_setpoint",
+    "plan_orbit",
 ]
