@@ -8,6 +8,7 @@ import math
 import socket
 from typing import Any
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
 
@@ -185,3 +186,39 @@ def test_offboard_velocity_from_the_ground_climbs_and_turns_like_the_mavsdk_exam
             assert landed_states[-1] == mavlink2.MAV_LANDED_STATE_IN_AIR
     finally:
         client.close()
+
+
+@pytest.mark.parametrize(("asked_hz", "expected_hz"), [(200.0, 200.0), (1000.0, 240.0)])
+def test_highres_imu_streams_at_the_asked_rate_up_to_the_physics_rate(
+    asked_hz: float, expected_hz: float
+) -> None:
+    """SET_MESSAGE_INTERVAL for HIGHRES_IMU at 200 Hz gets 200 Hz of simulated time, each sample a
+    physics tick (PX4 SITL streams at the asked rate up to its sensors' rate: here the 240 Hz
+    physics); faster than that is capped."""
+    client = LockstepClient()
+    try:
+        with _sim(client) as sim:
+            sim.step()
+            client.drain()
+            interval_us = 1e6 / asked_hz
+            client.send(mavlink2.MAVLink_command_long_message(1, 1, 511, 0, 105, interval_us, 0, 0, 0, 0, 0))
+            sim.advance(0.5)
+            acks = [m for m in client.drain() if m.get_type() == "COMMAND_ACK"]
+            assert [(a.command, a.result) for a in acks] == [(511, 0)]
+            times_us: list[int] = []
+            for _ in range(round(4.0 * sim.config.control_rate_hz)):
+                sim.step()
+                times_us += [m.time_usec for m in client.drain() if m.get_type() == "HIGHRES_IMU"]
+            # GET_MESSAGE_INTERVAL reports the rate granted.
+            client.send(mavlink2.MAVLink_command_long_message(1, 1, 510, 0, 105, 0, 0, 0, 0, 0, 0))
+            sim.step()
+            granted = [m for m in client.drain() if m.get_type() == "MESSAGE_INTERVAL"]
+    finally:
+        client.close()
+    times_s = np.array(times_us) * 1e-6
+    assert len(times_s) == pytest.approx(4.0 * expected_hz, abs=2)
+    rate_hz = (len(times_s) - 1) / (times_s[-1] - times_s[0])
+    assert rate_hz == pytest.approx(expected_hz, rel=0.01)
+    assert np.all(np.diff(times_s) > 0)  # each from its own tick, in order
+    assert np.diff(times_s).max() <= 1.0 / expected_hz + 1.0 / 240.0 + 1e-5
+    assert granted and granted[-1].interval_us == round(1e6 / expected_hz)

@@ -29,7 +29,7 @@ import math
 import select
 import struct
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -243,8 +243,12 @@ class VehicleEndpoint:
         wall_clock: Callable[[], float] = time.perf_counter,
         log_dir: Path | None = None,
         flush_logs: Callable[[], None] | None = None,
+        max_stream_rate_hz: float = MAX_STREAM_RATE_HZ,
     ) -> None:
         self.config = config
+        #: the fastest a SET_MESSAGE_INTERVAL may ask (the simulator's physics rate: streams
+        #: faster than the control cycle sample its physics ticks)
+        self.max_stream_rate_hz = max_stream_rate_hz
         self.wall_clock = wall_clock  # what the incoming-traffic budget is measured with
         self.last_incoming_wall_s = 0.0
         self.telemetry_noise = telemetry_noise
@@ -341,16 +345,49 @@ class VehicleEndpoint:
 
     # --- the cycle ---------------------------------------------------------------------------
 
-    def service(self, state: VehicleState, *, link_time_s: float, budget_s: float | None = None) -> None:
-        """Read and handle what is pending (within ``budget_s`` of wall time), then send what is due."""
+    def service(
+        self,
+        state: VehicleState,
+        *,
+        link_time_s: float,
+        budget_s: float | None = None,
+        tick_states: Sequence[VehicleState] = (),
+    ) -> None:
+        """Read and handle what is pending (within ``budget_s`` of wall time), then send what is due.
+
+        ``tick_states``: the state after each physics tick of the last control cycle, ``state``
+        last; a stream faster than the control cycle sends from them (HIGHRES_IMU at 200 Hz).
+        """
         self._sim_time_s = state.time_s
         self._state = state
+        ticks = list(tick_states) if tick_states and tick_states[-1] is state else [state]
+        if len(ticks) > 1 and not self._sub_cycle_streams(ticks):
+            ticks = [state]
         noise = self.telemetry_noise
-        self._reported = reported = noise.apply(state) if noise is not None else state
+        if noise is not None:
+            ticks = [noise.apply(tick) for tick in ticks]
+        self._reported = ticks[-1]
         self.handle_incoming(link_time_s=link_time_s, budget_s=budget_s)
         self._mission.tick(link_time_s)
         self._logs.tick()
-        self._send_streams(reported)
+        self._send_streams(ticks)
+
+    @staticmethod
+    def _cycle_s(ticks: Sequence[VehicleState]) -> float:
+        """The control cycle's length, from its physics ticks (0 for a single state)."""
+        if len(ticks) < 2:
+            return 0.0
+        return (ticks[-1].time_s - ticks[0].time_s) * len(ticks) / (len(ticks) - 1)
+
+    def _sub_cycle_streams(self, ticks: Sequence[VehicleState]) -> bool:
+        """Whether any stream is due more than once a control cycle."""
+        cycle_s = self._cycle_s(ticks)
+        return any(
+            rate_hz * cycle_s > 1.0 + 1e-9
+            for entry in self._links
+            for name, rate_hz in entry.stream.rates_hz.items()
+            if name != "HEARTBEAT"
+        )
 
     def handle_incoming(self, *, link_time_s: float, budget_s: float | None = None) -> int:
         """Handle what has arrived (commands are ACKed at once); the number of messages.
@@ -426,41 +463,50 @@ class VehicleEndpoint:
     def _context(self, state: VehicleState) -> TelemetrySnapshot:
         return TelemetrySnapshot(TelemetryContext(state, self.commander.status(), self.georef))
 
-    def _send_streams(self, state: VehicleState) -> None:
-        t = state.time_s
-        snap: TelemetrySnapshot | None = None
+    def _send_streams(self, ticks: Sequence[VehicleState]) -> None:
+        """Send every stream that is due; ``ticks``: the cycle's reported states, the newest last.
+
+        A stream due at most once a cycle sends from the newest state; a faster one (up to the
+        physics rate) from each physics tick at or after its due times, stamped with its time.
+        """
+        snaps: dict[int, TelemetrySnapshot] = {}
         status = self.commander.status()
         key = (status.armed, status.mode)
         force_heartbeat = key != self._last_heartbeat_key
         self._last_heartbeat_key = key
         link_t = self._link_time_s
+        cycle_s = self._cycle_s(ticks)
+        newest = (len(ticks) - 1,)
         for entry in self._links:
             due = entry.stream.next_due_s
             for name, rate_hz in entry.stream.rates_hz.items():
                 if rate_hz <= 0:
                     continue
-                # HEARTBEAT goes on link time (wall time when paced, simulation time in
-                # lockstep): clients drop the link after 3 s of wall time without one, so at
-                # speed 0.25x a 1 Hz heartbeat on simulation time would lose MAVSDK.
-                now = link_t if name == "HEARTBEAT" else t
                 interval = 1.0 / rate_hz
-                next_s = due.get(name, now)
-                if next_s - now > interval:  # the timeline jumped back (lockstep after run())
-                    next_s = now
-                if now < next_s and not (force_heartbeat and name == "HEARTBEAT"):
-                    continue
-                due[name] = next_s + interval if now - next_s < interval else now + interval
-                if snap is None:
-                    snap = self._context(state)
-                try:
-                    msg = build(entry.link.mav, name, snap)
-                except (ValueError, OverflowError, struct.error) as error:
-                    # A non-finite state must not stop the link (e.g. after a crash into NaN).
-                    self.stats.build_errors += 1
-                    logger.debug("cannot build %s: %s", name, error)
-                    continue
-                if msg is not None:
-                    self._send(entry, msg)
+                sampled = range(len(ticks)) if rate_hz * cycle_s > 1.0 + 1e-9 else newest
+                for index in sampled:
+                    # HEARTBEAT goes on link time (wall time when paced, simulation time in
+                    # lockstep): clients drop the link after 3 s of wall time without one, so at
+                    # speed 0.25x a 1 Hz heartbeat on simulation time would lose MAVSDK.
+                    now = link_t if name == "HEARTBEAT" else ticks[index].time_s
+                    next_s = due.get(name, now)
+                    if next_s - now > interval:  # the timeline jumped back (lockstep after run())
+                        next_s = now
+                    if now < next_s and not (force_heartbeat and name == "HEARTBEAT"):
+                        continue
+                    due[name] = next_s + interval if now - next_s < interval else now + interval
+                    snap = snaps.get(index)
+                    if snap is None:
+                        snap = snaps[index] = self._context(ticks[index])
+                    try:
+                        msg = build(entry.link.mav, name, snap)
+                    except (ValueError, OverflowError, struct.error) as error:
+                        # A non-finite state must not stop the link (e.g. after a crash into NaN).
+                        self.stats.build_errors += 1
+                        logger.debug("cannot build %s: %s", name, error)
+                        continue
+                    if msg is not None:
+                        self._send(entry, msg)
 
     def _send_events(self) -> None:
         for event in self.commander.drain_events():
@@ -792,8 +838,9 @@ class VehicleEndpoint:
             defaults = API_LINK_RATES_HZ if entry is self._links[0] else GCS_LINK_RATES_HZ
             rates[name] = defaults.get(name, 1.0)
         else:
-            # A stream runs at most once per control cycle (PX4 caps at its sensor rates too).
-            rates[name] = min(1e6 / interval_us, MAX_STREAM_RATE_HZ)
+            # At most the physics rate (PX4 caps at its sensor rates too): a stream faster than
+            # the control cycle samples the cycle's physics ticks (_send_streams).
+            rates[name] = min(1e6 / interval_us, self.max_stream_rate_hz)
         entry.stream.next_due_s.pop(name, None)
         return ACCEPTED
 

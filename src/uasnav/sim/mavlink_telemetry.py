@@ -103,8 +103,9 @@ GPS_ONLY_MESSAGES = frozenset(
 )
 # Streamed only in some state (Orbit mode): absent from a stream count of a vehicle that is not in it.
 CONDITIONAL_MESSAGES = frozenset({"ORBIT_EXECUTION_STATUS"})
-# Streams are scheduled once per control cycle: a faster SET_MESSAGE_INTERVAL gets this rate.
-MAX_STREAM_RATE_HZ = 60.0
+# The fastest stream an endpoint without a physics rate streams (the simulator gives its
+# physics rate: a stream faster than the control cycle samples the cycle's physics ticks).
+MAX_STREAM_RATE_HZ = 240.0
 
 _GPS = M.MAV_SYS_STATUS_SENSOR_GPS
 _FLOW = M.MAV_SYS_STATUS_SENSOR_OPTICAL_FLOW

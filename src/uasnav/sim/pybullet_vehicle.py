@@ -265,13 +265,29 @@ class PyBulletQuadrotor:
         self._tick(setpoint, armed)
         return self.state
 
-    def advance(self, setpoint: TrajectorySetpoint | None, *, armed: bool, ticks: int) -> VehicleState:
-        """``ticks`` physics ticks with the same setpoint; the state at the end (lockstep use)."""
+    def advance(
+        self,
+        setpoint: TrajectorySetpoint | None,
+        *,
+        armed: bool,
+        ticks: int,
+        tick_states: list[VehicleState] | None = None,
+    ) -> VehicleState:
+        """``ticks`` physics ticks with the same setpoint; the state at the end (lockstep use).
+
+        ``tick_states``, when given, receives the state after every tick (the last one is the
+        state returned): what the logs and the sensor streams faster than the control rate sample.
+        """
         if ticks < 1:
             raise SimError(f"ticks must be >= 1, got {ticks!r}")
+        if tick_states is None:
+            for _ in range(ticks):
+                self._tick(setpoint, armed)
+            return self.state
         for _ in range(ticks):
             self._tick(setpoint, armed)
-        return self.state
+            tick_states.append(self.state)
+        return tick_states[-1]
 
     def step_motor_commands(self, rotor_speeds_rad_s: Vec4) -> VehicleState:
         """One tick with the rotor speeds commanded directly (controller bypassed; actuator tests).

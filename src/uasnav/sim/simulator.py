@@ -44,7 +44,7 @@ from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.sensor_noise import TelemetryNoise, TelemetryNoiseModel
 from uasnav.sim.state import ControlLimits, Frame, TrajectorySetpoint, VehicleState
 from uasnav.sim.telemetry_log import GroundTruthWriter, TlogWriter
-from uasnav.world.spec import DEFAULT_ORIGIN_DEG
+from uasnav.world.spec import DEFAULT_ORIGIN_ALTITUDE_M, DEFAULT_ORIGIN_DEG
 
 if TYPE_CHECKING:
     from uasnav.sim.camera import DownwardCamera
@@ -56,9 +56,10 @@ RendererChoice = Literal["auto", "egl", "tiny", "warp"]
 # In real time, the camera may use at most this share of the wall time; a slower renderer gets
 # a lower frame rate instead of slowing physics and MAVLink down.
 CAMERA_WALL_SHARE = 0.5
-# Default origin when no world is given: the paper's area in Columbus, Ohio (the procedural
-# world's default origin, so a bare-ground run and the default world share one home), 220 m AMSL.
-DEFAULT_ORIGIN = (DEFAULT_ORIGIN_DEG[0], DEFAULT_ORIGIN_DEG[1], 220.0)
+# Default origin when no world is given: the paper's area in Columbus, Ohio, at its ground's
+# altitude (the default world's origin too, so a bare-ground run and the default world share one
+# home: tests/sim/test_home.py).
+DEFAULT_ORIGIN = (DEFAULT_ORIGIN_DEG[0], DEFAULT_ORIGIN_DEG[1], DEFAULT_ORIGIN_ALTITUDE_M)
 
 
 class SimConfig(FrozenModel):
@@ -266,6 +267,7 @@ class Simulator:
                     ),
                     log_dir=log_dir,
                     flush_logs=self._flush_logs,
+                    max_stream_rate_hz=config.physics_rate_hz,
                 )
             if wants_camera:
                 from uasnav.sim.camera import CameraConfig, DownwardCamera
@@ -291,6 +293,7 @@ class Simulator:
         self._clock: LockstepClock | RealTimeClock = LockstepClock()
         self._setpoint: TrajectorySetpoint | None = None
         self._state: VehicleState = self.vehicle.state
+        self._tick_states: list[VehicleState] = [self._state]  # every physics tick of the last cycle
         self._next_frame_s = 0.0
         self._next_truth_s = 0.0
         self._latest_frame: Frame | None = None
@@ -355,7 +358,9 @@ class Simulator:
             link_time = self._clock.link_time_s()
             if self.endpoint is not None:
                 budget_s = self._link_budget_s()
-                self.endpoint.service(state, link_time_s=link_time, budget_s=budget_s)
+                self.endpoint.service(
+                    state, link_time_s=link_time, budget_s=budget_s, tick_states=self._tick_states
+                )
                 self._link_left_s = (
                     None if budget_s is None else budget_s - self.endpoint.last_incoming_wall_s
                 )
@@ -363,8 +368,12 @@ class Simulator:
             self.vehicle.failed_motors = self.commander.failed_motors
             if self.ulog is not None:
                 self.ulog.record(state, self.commander.status(), self._setpoint)
-            state = self.vehicle.advance(self._setpoint, armed=self.commander.armed, ticks=self.control_every)
+            ticks: list[VehicleState] = []
+            state = self.vehicle.advance(
+                self._setpoint, armed=self.commander.armed, ticks=self.control_every, tick_states=ticks
+            )
             self._state = state
+            self._tick_states = ticks
             self.cycles += 1
             if isinstance(self._clock, LockstepClock):
                 self._clock.pace(state.time_s)  # lockstep: link time is simulation time
@@ -398,15 +407,24 @@ class Simulator:
                         # render and slow the whole simulation down (TinyRenderer: 0.3x, measured).
                         gap_s = self._render_cost_s * clock.speed_factor / CAMERA_WALL_SHARE
                         self._camera_rest_until_s = state.time_s + gap_s
-            if self.ground_truth is not None and state.time_s + 1e-9 >= self._next_truth_s:
-                self._next_truth_s = state.time_s + 1.0 / self.config.ground_truth_rate_hz
-                self.ground_truth.write(
-                    state,
-                    armed=self.commander.armed,
-                    mode=self.commander.mode.name,
-                    landed_state=self.commander.landed_state.name,
-                )
+            if self.ground_truth is not None:
+                self._write_ground_truth(ticks)
             return state
+
+    def _write_ground_truth(self, ticks: list[VehicleState]) -> None:
+        """Rows at ``ground_truth_rate_hz`` of simulated time: the first physics tick at or after
+        each due time (a grid, so 50 Hz is 50 rows a second whatever the control rate; each row
+        is the true state at its own tick, within one physics tick of the grid)."""
+        writer = self.ground_truth
+        if writer is None:
+            return
+        rate_hz = self.config.ground_truth_rate_hz
+        mode, landed_state = self.commander.mode.name, self.commander.landed_state.name
+        for tick in ticks:
+            if tick.time_s + 1e-9 < self._next_truth_s:
+                continue
+            writer.write(tick, armed=self.commander.armed, mode=mode, landed_state=landed_state)
+            self._next_truth_s = (math.floor(tick.time_s * rate_hz + 1e-6) + 1) / rate_hz
 
     def _flush_logs(self) -> None:
         """Make the log files current on disk (before a log download or an FTP read)."""
