@@ -62,6 +62,25 @@ def test_without_a_world_the_origin_moves_so_that_the_start_is_at_home() -> None
     )
 
 
+def test_the_default_world_and_a_run_without_a_world_share_one_home(tiny_world) -> None:
+    """One documented home: 40.000000, -83.020000 at the ground's 220 m AMSL (the paper's area, as
+    PX4 SITL's home is its ground's AMSL altitude), with the default world (a small build of its
+    preset here) or without a world."""
+    from uasnav.world.spec import DEFAULT_PRESET, load_preset
+
+    spec = load_preset(DEFAULT_PRESET)
+    documented = (40.0, -83.02, 220.0)
+    assert (spec.origin_latitude_deg, spec.origin_longitude_deg, spec.origin_altitude_m) == documented
+    bare = SimConfig(mavlink=None, camera=False)
+    with Simulator(bare) as without_world, Simulator(bare, world=tiny_world) as with_world:
+        for sim in (without_world, with_world):
+            georef = sim.georef
+            assert (georef.latitude_deg, georef.longitude_deg, georef.altitude_m) == pytest.approx(documented)
+            # HOME_POSITION's altitude: the vehicle standing on that ground (its centre 0.1 m up).
+            assert sim.commander.home_amsl_m == pytest.approx(220.0, abs=0.2)
+        assert without_world.commander.home_amsl_m == with_world.commander.home_amsl_m
+
+
 def _at_home(latitude_deg: float, longitude_deg: float, altitude_m: float | None = None, **more) -> SimConfig:
     """A simulator config (no MAVLink, no camera) with its home there."""
     return SimConfig(

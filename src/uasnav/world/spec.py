@@ -26,6 +26,10 @@ from uasnav.world.xyz_tiles import BoundingBox, FetchSettings, TileSource
 DEFAULT_PRESET = "residential-block"
 #: The paper's area (Columbus, Ohio) when a procedural spec names no origin.
 DEFAULT_ORIGIN_DEG = (40.0, -83.02)
+#: The ground's altitude there (metres AMSL, about that of the Olentangy valley by Ohio State): the
+#: home of the default world and of a run without a world, as PX4 SITL's PX4_HOME_ALT is its
+#: home's ground (488 m at Zurich).
+DEFAULT_ORIGIN_ALTITUDE_M = 220.0
 #: a procedural world's area and mosaic GSD when the spec gives none
 DEFAULT_PROCEDURAL_AREA_M = (400.0, 300.0)
 DEFAULT_PROCEDURAL_GSD_M = 0.1
@@ -321,6 +325,7 @@ def load_spec_file(path: str | Path) -> WorldSpec:
 
 
 __all__ = [
+    "DEFAULT_ORIGIN_ALTITUDE_M",
     "DEFAULT_ORIGIN_DEG",
     "DEFAULT_PRESET",
     "GridSpec",

@@ -9,7 +9,7 @@ name: residential-block
 seed: 0
 origin_latitude_deg: 40.0
 origin_longitude_deg: -83.02
-origin_altitude_m: 0.0
+origin_altitude_m: 220.0  # the ground there, m AMSL (DEFAULT_ORIGIN_ALTITUDE_M): the simulator's default home
 area_width_m: 400.0
 area_height_m: 300.0
 margin_m: 60.0
