@@ -304,6 +304,57 @@ def test_follow_target_keeps_distance_and_angle_from_a_moving_target_facing_it()
         assert math.dist(held, sim.state.position_enu_m) < 0.5
 
 
+def _follow_still_target(
+    sim: Simulator, target_enu_m: tuple[float, float, float], duration_s: float
+) -> list[float]:
+    """Follow a target standing at ``target_enu_m`` (fixes at 2 Hz); the heights above home flown."""
+    c = sim.commander
+    assert c.set_mode(Px4Mode.AUTO_FOLLOW_TARGET).accepted
+    heights = []
+    for _ in range(round(duration_s / 0.5)):
+        c.follow_target_fix(TargetFix(target_enu_m, (0.0, 0.0, 0.0), sim.time_s))
+        for _ in range(30):
+            sim.step()
+            heights.append(sim.state.position_enu_m[2] - c.home_enu_m[2])
+    return heights
+
+
+@pytest.mark.parametrize(
+    ("altitude_mode", "target_up_m", "expected_height_m"),
+    [
+        (0, 30.0, 8.0),  # FLW_TGT_HT above home, whatever the target's altitude (and entered at 20 m)
+        (2, 5.0, 13.0),  # FLW_TGT_HT above the target's own altitude (3D tracking)
+    ],
+)
+def test_follow_height_is_flw_tgt_ht_above_home_or_above_the_target(
+    altitude_mode: int, target_up_m: float, expected_height_m: float
+) -> None:
+    """PX4 (1.14 on): mode 0 flies FLW_TGT_HT above the home exactly (not "at least": entered at 20 m
+    it descends), mode 2 FLW_TGT_HT above the target's altitude."""
+    with _sim(FLW_TGT_DST=6.0, FLW_TGT_HT=8.0, FLW_TGT_ALT_M=altitude_mode) as sim:
+        _airborne(sim, 20.0)
+        home_up = sim.commander.home_enu_m[2]
+        heights = _follow_still_target(sim, (15.0, 0.0, home_up + target_up_m), 25.0)
+        assert heights[-1] == pytest.approx(expected_height_m, abs=0.3)
+        x, y, _ = sim.state.position_enu_m
+        assert math.hypot(x - 15.0, y) == pytest.approx(6.0, abs=0.5)
+
+
+def test_follow_target_below_the_ground_is_followed_at_the_safety_height() -> None:
+    """MAVSDK's follow_me_example.py: FLW_TGT_ALT_M 2, FLW_TGT_HT 8 m and a target 8 m below the
+    home's ground, so PX4 aims at the ground; its emergency ascent (below 1 m: no horizontal
+    motion, climb at 0.5 m/s) keeps the vehicle about 1 m up, never lower."""
+    with _sim(FLW_TGT_DST=6.0, FLW_TGT_HT=8.0, FLW_TGT_ALT_M=2) as sim:
+        _airborne(sim, 5.0)
+        home_up = sim.commander.home_enu_m[2]
+        heights = _follow_still_target(sim, (15.0, 0.0, home_up - 8.0), 30.0)
+        settled = heights[len(heights) // 2 :]
+        assert min(settled) > 0.8 and max(settled) < 1.3
+        assert sim.commander.armed and not sim.commander.landed
+        x, y, _ = sim.state.position_enu_m
+        assert math.hypot(x - 15.0, y) == pytest.approx(6.0, abs=1.0)  # it still follows, low
+
+
 # --- failure injection ------------------------------------------------------------------------
 
 

@@ -6,9 +6,12 @@ second. PX4 (``FlightTaskAutoFollowTarget`` with its ``TargetEstimator``) filter
 places the vehicle ``FLW_TGT_DST`` metres from it at the follow angle ``FLW_TGT_FA`` (0 in front
 of the target's course, 90 on its right, 180 behind), turning round the target no faster than
 ``FLW_TGT_MAX_VEL``, at ``FLW_TGT_HT`` above home (``FLW_TGT_ALT_M`` 0), the ground (1) or the
-target (2), facing the target. It first reaches the follow altitude, then moves horizontally;
-it never goes lower than :data:`MINIMUM_SAFETY_HEIGHT_M` above home (PX4's emergency ascent).
-Without a target (none yet, or none for :data:`TARGET_TIMEOUT_S`) it holds its position.
+target's altitude (2), facing the target (:func:`follow_altitude_enu_m`). It first reaches the
+follow altitude, then moves horizontally. Below :data:`MINIMUM_SAFETY_HEIGHT_M` above home it
+stops moving horizontally and climbs at :data:`EMERGENCY_ASCENT_SPEED_M_S` (PX4's emergency
+ascent): a target reported below the ground (MAVSDK's ``follow_me_example.py`` sends 480 m
+AMSL to PX4 SITL's 488 m home, with ``FLW_TGT_HT`` 8 m in mode 2) is followed about 1 m up, as
+on PX4. Without a target (none yet, or none for :data:`TARGET_TIMEOUT_S`) it holds its position.
 
 The filter here, after PX4's: each fix is carried forward by its velocity to now (the target
 estimator's prediction), then a second-order filter with the fix's velocity as its rate
@@ -34,6 +37,7 @@ POSE_FILTER_DAMPING = 0.7
 ORIENTATION_DEADZONE_M_S = 1.0
 ALTITUDE_ACCEPTANCE_M = 3.0
 MINIMUM_SAFETY_HEIGHT_M = 1.0
+EMERGENCY_ASCENT_SPEED_M_S = 0.5
 MIN_DISTANCE_FOR_YAW_M = 1.0
 
 
@@ -127,21 +131,22 @@ class FollowTarget:
         )
         desired_x = tx + distance * math.cos(self._orbit_angle_rad)
         desired_y = ty + distance * math.sin(self._orbit_angle_rad)
-        height = p.get("FLW_TGT_HT")
-        mode = p.get_int("FLW_TGT_ALT_M")
-        if mode == 2 and math.isfinite(fix.position_enu_m[2]):
-            desired_z = tz + height
-        elif mode == 1:
-            desired_z = home_up_m + height  # flat ground: the terrain is the home's height
-        else:
-            desired_z = max(pz, home_up_m + height)
-        desired_z = max(desired_z, home_up_m + MINIMUM_SAFETY_HEIGHT_M)
+        desired_z = follow_altitude_enu_m(
+            p.get_int("FLW_TGT_ALT_M"), p.get("FLW_TGT_HT"), home_up_m=home_up_m, target_up_m=tz
+        )
         to_target = (tx - px, ty - py)
         yaw = (
             math.atan2(to_target[1], to_target[0])
             if math.hypot(*to_target) > MIN_DISTANCE_FOR_YAW_M
             else yaw_enu_rad
         )
+        if pz - home_up_m < MINIMUM_SAFETY_HEIGHT_M:
+            # PX4's emergency ascent: too near the ground, stop moving horizontally and climb.
+            return TrajectorySetpoint(
+                position_enu_m=(NAN, NAN, NAN),
+                velocity_enu_m_s=(0.0, 0.0, EMERGENCY_ASCENT_SPEED_M_S),
+                yaw_enu_rad=yaw,
+            )
         if abs(desired_z - pz) < ALTITUDE_ACCEPTANCE_M:
             return TrajectorySetpoint(
                 position_enu_m=(desired_x, desired_y, desired_z),
@@ -152,4 +157,24 @@ class FollowTarget:
         return TrajectorySetpoint(position_enu_m=(px, py, desired_z), yaw_enu_rad=yaw)
 
 
-__all__ = ["MINIMUM_SAFETY_HEIGHT_M", "TARGET_TIMEOUT_S", "FollowTarget", "TargetFix"]
+def follow_altitude_enu_m(
+    altitude_mode: int, height_m: float, *, home_up_m: float, target_up_m: float
+) -> float:
+    """The height PX4 (1.14 on, ``FlightTaskAutoFollowTarget``) follows at: ``FLW_TGT_HT`` above
+    the home (``FLW_TGT_ALT_M`` 0, the target taken to be at the home's altitude), the ground
+    (1: flat here, at the home's height) or the target's own altitude (2, 3D tracking: its
+    ``FOLLOW_TARGET`` altitude, taken as AMSL). No floor: a height below the ground is what the
+    emergency ascent catches."""
+    if altitude_mode == 2 and math.isfinite(target_up_m):
+        return target_up_m + height_m
+    return home_up_m + height_m
+
+
+__all__ = [
+    "EMERGENCY_ASCENT_SPEED_M_S",
+    "MINIMUM_SAFETY_HEIGHT_M",
+    "TARGET_TIMEOUT_S",
+    "FollowTarget",
+    "TargetFix",
+    "follow_altitude_enu_m",
+]
