@@ -31,13 +31,13 @@ $(STAMP): pyproject.toml requirements/constraints.txt requirements/install_torch
 install: $(STAMP)
 
 # MAVSDK-Python 3.x (gRPC; ships its own mavsdk_server) for the tests that run its official
-# examples unmodified (tests/sim/test_mavsdk_python_examples.py). It cannot share a venv with the
+# examples unmodified (tests/sim/test_mavsdk_python_examples.py; upload_params.py also needs tqdm and anyio). It cannot share a venv with the
 # 4.x binding the project uses, so it gets its own; without it those tests skip, saying so.
 MAVSDK3_VENV ?= .venv-mavsdk3
 MAVSDK3_STAMP := $(MAVSDK3_VENV)/.uasnav-installed
 $(MAVSDK3_STAMP):
 	test -x $(MAVSDK3_VENV)/bin/python || $(PYTHON) -m venv $(MAVSDK3_VENV)
-	$(MAVSDK3_VENV)/bin/python -m pip install --quiet mavsdk==3.15.3
+	$(MAVSDK3_VENV)/bin/python -m pip install --quiet mavsdk==3.15.3 "tqdm>=4.60" "anyio>=4"
 	touch $(MAVSDK3_STAMP)
 
 mavsdk3: $(MAVSDK3_STAMP)

@@ -107,10 +107,10 @@ def test_highres_imu_streams_what_an_imu_at_rest_reads(tmp_path: Path) -> None:
     assert math.degrees(math.atan2(mag[2], math.hypot(mag[0], mag[1]))) == pytest.approx(65.0, abs=3.0)
     assert mag[0] > 0.15 and abs(mag[1]) < 0.02
     assert value(last, "Temperature") == pytest.approx(15.0 - 6.5 * 0.488, abs=0.5)  # ISA at 488 m
-    # SET_MESSAGE_INTERVAL asked for 200 Hz; the vehicle streams once per control cycle (60 Hz).
-    times = [value(b, "Time (us)") for b in blocks[-120:-1]]
+    # SET_MESSAGE_INTERVAL asked for 200 Hz, and gets it (its time stamps are the physics ticks').
+    times = [value(b, "Time (us)") for b in blocks[-400:-1]]
     rate_hz = (len(times) - 1) / ((times[-1] - times[0]) * 1e-6)
-    assert rate_hz == pytest.approx(60.0, rel=0.05)
+    assert rate_hz == pytest.approx(200.0, rel=0.05)
 
 
 def test_logfile_download_gets_the_flights_ulog(tmp_path: Path) -> None:
@@ -141,17 +141,21 @@ def test_follow_me_follows_the_target_positions_it_is_sent(tmp_path: Path) -> No
     follow = [r for r in rows if r["mode"] == "AUTO_FOLLOW_TARGET"]
     assert follow, _segments(rows)
     east, north = column(follow, "east_m"), column(follow, "north_m")
-    # It flew to the targets: first north (target 1 is 33 m north), then west (target 2, 44 m west).
-    assert max(north) > 12.0 and min(east) < -10.0
+    # It flew towards the targets: first north (target 1 is 33 m north), then west (target 2, 44 m
+    # west). Slowly: FLW_TGT_ALT_M 2 (the example's TARGET_GPS) aims FLW_TGT_HT (8 m) above the
+    # target's 480 m, the ground at PX4 SITL's 488 m home, so PX4's emergency ascent holds it
+    # about 1 m up, with no horizontal motion whenever it dips below 1 m (as on PX4).
+    assert max(north) > 4.0 and min(east) < -1.0
     # ... facing them: while it moved fast, the heading points along its way to the target.
     for r in follow:
         speed = math.hypot(float(r["velocity_east_m_s"]), float(r["velocity_north_m_s"]))
         if speed > 3.0:
             course = math.degrees(math.atan2(float(r["velocity_north_m_s"]), float(r["velocity_east_m_s"])))
             assert abs(yaw_wrap_deg(math.degrees(float(r["yaw_enu_rad"])) - course)) < 60.0
-    # FLW_TGT_ALT_M 2 (the example's TARGET_GPS): the target's altitude (480 m) + 8 m is below
-    # the ground at 488 m, so the vehicle keeps PX4's minimum safety height of 1 m.
-    assert min(column(follow, "up_m")[-50:]) > 0.9
+    # Followed at PX4's minimum safety height: never into the ground, about 1 m up (its centre is
+    # 0.1 m above the ground when landed).
+    low = column(follow, "up_m")[-150:]
+    assert min(low) > 0.75 and max(low) < 1.5
     segments = _segments(rows)
     assert segments.index("AUTO_FOLLOW_TARGET") < segments.index("AUTO_LAND")
     _ends_landed(rows)

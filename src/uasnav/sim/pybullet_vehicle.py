@@ -280,14 +280,15 @@ class PyBulletQuadrotor:
         """
         if ticks < 1:
             raise SimError(f"ticks must be >= 1, got {ticks!r}")
-        if tick_states is None:
-            for _ in range(ticks):
-                self._tick(setpoint, armed)
-            return self.state
+        # The state after a tick is the controller's input for the next: built once, shared.
+        keep = tick_states is not None
+        state = self.state if armed else None
         for _ in range(ticks):
-            self._tick(setpoint, armed)
-            tick_states.append(self.state)
-        return tick_states[-1]
+            self._tick(setpoint, armed, state)
+            state = self.state if armed or keep else None
+            if tick_states is not None and state is not None:
+                tick_states.append(state)
+        return state if state is not None else self.state
 
     def step_motor_commands(self, rotor_speeds_rad_s: Vec4) -> VehicleState:
         """One tick with the rotor speeds commanded directly (controller bypassed; actuator tests).
@@ -305,9 +306,12 @@ class PyBulletQuadrotor:
         self._physics((c0, c1, c2, c3))
         return self.state
 
-    def _tick(self, setpoint: TrajectorySetpoint | None, armed: bool) -> None:
+    def _tick(
+        self, setpoint: TrajectorySetpoint | None, armed: bool, state: VehicleState | None = None
+    ) -> None:
+        """One physics tick; ``state``: the state now when the caller has it (else built here)."""
         if armed:
-            command = self.controller.update(setpoint, self.state)
+            command = self.controller.update(setpoint, state if state is not None else self.state)
             self._was_armed = True
         else:
             if self._was_armed:
