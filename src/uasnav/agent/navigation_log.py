@@ -85,6 +85,10 @@ class RecognitionRecord:
     #: the evidence filter after this frame (None / NaN without fusion)
     fused_landmark_id: str | None = None
     fused_probability: float = math.nan
+    #: a frame the recogniser refused alone whose placement counted toward the fused belief, weighed
+    #: by its likelihood ratio (NaN: none); ``landmark_id`` stays None for it
+    weak_landmark_id: str | None = None
+    weak_likelihood_ratio: float = math.nan
 
 
 @dataclass

@@ -60,7 +60,15 @@ from uasnav.agent.navigation_log import (
     TransitionRecord,
 )
 from uasnav.agent.safety import SafetyLimits, limit_command
-from uasnav.agent.sighting import DirectionPolicy, EvidenceFusion, FusedPosition, Sighting, SightingRecognizer
+from uasnav.agent.sighting import (
+    DirectionPolicy,
+    EvidenceFusion,
+    EvidenceRecognizer,
+    EvidenceSighting,
+    FusedPosition,
+    Sighting,
+    SightingRecognizer,
+)
 from uasnav.errors import LinkError
 from uasnav.link.frame_source import CameraFrame, FrameSource
 from uasnav.link.vehicle import FlightMode, Telemetry, Vehicle, VelocityCommand
@@ -328,16 +336,25 @@ class Navigator:
             now_s=now,
         )
 
-    def _fuse(self, frame: CameraFrame, position_en_m: tuple[float, float] | None, landmark_id: str) -> bool:
+    def _fuse(
+        self,
+        frame: CameraFrame,
+        position_en_m: tuple[float, float] | None,
+        landmark_id: str,
+        likelihood_ratio: float = math.inf,
+    ) -> bool:
         """Step the evidence filter with this frame; whether a frame's position may give a fix.
 
-        Without a fusion, any position may. With one, the position must agree with the belief
-        the frames so far built (and the belief be accepted); a position outside the filter's
-        area (beyond the grid's outer cells) cannot be judged and is taken as it is.
+        Without a fusion, any accepted position may. With one, the position must agree with the
+        belief the frames so far built (and the belief be accepted); a position outside the
+        filter's area (beyond the grid's outer cells) cannot be judged and is taken as it is when
+        the frame was accepted alone. A refused frame's placement (finite ``likelihood_ratio``)
+        weighs into the belief by its likelihood ratio, and gives a fix only where the belief agrees.
         """
+        weak = math.isfinite(likelihood_ratio)
         fusion = self.fusion
         if fusion is None:
-            return position_en_m is not None
+            return position_en_m is not None and not weak
         now = self.vehicle.now_s()
         odometry = self.estimator.odometry_at(now, now - frame.timestamp_s)
         previous = self._fused_frame
@@ -352,11 +369,17 @@ class Navigator:
             if previous is not None and dt_s > 0.0:
                 velocity = ((odometry[0] - previous[2][0]) / dt_s, (odometry[1] - previous[2][1]) / dt_s)
             outside = position_en_m is not None and not fusion.covers(position_en_m)
-            fused = fusion.step(dt_s, velocity, None if outside else position_en_m, landmark_id)
+            fused = fusion.step(
+                dt_s,
+                velocity,
+                None if outside else position_en_m,
+                landmark_id,
+                likelihood_ratio=likelihood_ratio,
+            )
             self._fused_frame = (frame.sequence, frame.timestamp_s, odometry)
             self._last_fused = fused
             if outside:
-                return True
+                return not weak
         if position_en_m is None:
             return False
         agrees = bool(fused.accepted and fused.evidence_agrees)
@@ -480,20 +503,30 @@ class Navigator:
         outvoted by the fused evidence of the frames before it.
         """
         started = time.perf_counter()
+        weak: EvidenceSighting | None = None
+        sighting: Sighting | None
         if candidates is None:
             sighting = self.recognizer.relocalise(frame.image_bgr)
+        elif self.fusion is not None and isinstance(self.recognizer, EvidenceRecognizer):
+            # A frame refused alone still tells where it would place the vehicle, and how strongly.
+            evidence = self.recognizer.recognise_evidence(frame.image_bgr, candidates)
+            sighting = evidence
+            if evidence is not None and not evidence.accepted:
+                sighting, weak = None, evidence
         else:
             sighting = self.recognizer.recognise(frame.image_bgr, candidates)
         latency_s = time.perf_counter() - started
         usable = (
             sighting if sighting is not None and sighting.confidence >= self.config.min_confidence else None
         )
-        position = None if usable is None else self._frame_position(usable, frame)
-        acted = self._fuse(frame, position, "" if usable is None else usable.best.landmark_id)
+        placed = usable if usable is not None else weak
+        weight = math.inf if usable is not None or weak is None else float(weak.likelihood_ratio)
+        position = None if placed is None else self._frame_position(placed, frame)
+        acted = self._fuse(frame, position, "" if placed is None else placed.best.landmark_id, weight)
         fused = self._last_fused if self.fusion is not None else None
         estimate = None
-        if acted and usable is not None:
-            self._fix(usable, frame)
+        if acted and placed is not None:
+            self._fix(placed, frame)
             estimate = self.estimator.estimate
         self.log.recognitions.append(
             RecognitionRecord(
@@ -510,12 +543,14 @@ class Navigator:
                 estimate_north_m=math.nan if estimate is None else estimate.north_m,
                 position_east_m=math.nan if position is None else position[0],
                 position_north_m=math.nan if position is None else position[1],
-                used=acted and usable is not None,
+                used=acted and placed is not None,
                 fused_landmark_id=None if fused is None else fused.landmark_id,
                 fused_probability=math.nan if fused is None else float(fused.probability),
+                weak_landmark_id=None if weak is None else weak.landmark_id,
+                weak_likelihood_ratio=math.nan if weak is None else weight,
             )
         )
-        return usable if acted else None
+        return placed if acted else None
 
     def _candidates(self) -> list[Landmark]:
         # The paper's candidates are the 4 neighbours; the current landmark is added so that a

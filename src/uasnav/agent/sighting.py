@@ -17,8 +17,9 @@ class matches landmark ids, this protocol takes grid landmarks and telemetry-awa
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -78,6 +79,32 @@ class SightingRecognizer(Protocol):
     def relocalise(self, image_bgr: np.ndarray) -> Sighting | None: ...
 
 
+class EvidenceSighting(Sighting, Protocol):
+    """A sighting that says whether its frame was accepted alone, and how strong its placement is."""
+
+    @property
+    def accepted(self) -> bool: ...
+
+    @property
+    def likelihood_ratio(self) -> float: ...
+
+
+@runtime_checkable
+class EvidenceRecognizer(SightingRecognizer, Protocol):
+    """A recogniser that also tells what a refused frame saw (``VisionRecognizer`` fits).
+
+    ``recognise_evidence`` returns the accepted sighting, or for a refused frame its best
+    placement with ``accepted`` False and its ``likelihood_ratio`` (how much more likely the frame
+    is with the vehicle there than by chance), or None. The navigator weighs such a placement into
+    its fused belief, and acts on it only when the belief, built with the motion from the frames
+    before, is accepted and agrees with it.
+    """
+
+    def recognise_evidence(
+        self, image_bgr: np.ndarray, candidates: Sequence[Landmark]
+    ) -> EvidenceSighting | None: ...
+
+
 class FusedPosition(Protocol):
     """The evidence filter's decision after a frame (``uasnav.vision.fusion.FusedDecision`` fits).
 
@@ -109,6 +136,8 @@ class EvidenceFusion(Protocol):
     ``step`` per processed frame: ``dt_s`` since the previous one, the velocity over it (east,
     north m/s: commanded or estimated) and the position the frame's sighting implies (None: not
     recognised). ``covers`` tells whether a position lies where the filter can judge it.
+    ``likelihood_ratio``: inf for an accepted sighting; finite for a refused frame's placement,
+    which then weighs that much (:class:`EvidenceRecognizer`).
     """
 
     def reset(self) -> None: ...
@@ -121,6 +150,8 @@ class EvidenceFusion(Protocol):
         velocity_en_m_s: tuple[float, float],
         position_en_m: tuple[float, float] | None,
         landmark_id: str = "",
+        *,
+        likelihood_ratio: float = math.inf,
     ) -> FusedPosition: ...
 
 
@@ -134,6 +165,8 @@ __all__ = [
     "CandidateMatch",
     "DirectionPolicy",
     "EvidenceFusion",
+    "EvidenceRecognizer",
+    "EvidenceSighting",
     "FusedPosition",
     "Sighting",
     "SightingRecognizer",

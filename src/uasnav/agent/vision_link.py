@@ -64,6 +64,18 @@ class VisionRecognizer:
             image_bgr, ids, heading_ned_rad=self._heading_rad(), gsd_m=self._gsd_m(image_bgr)
         )
 
+    def recognise_evidence(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> Recognition | None:
+        """The accepted recognition, or a refused frame's best placement (``accepted`` False, with its
+        likelihood ratio; recognisers with decision "calibrated"), or None."""
+        ids = list(dict.fromkeys(lm.id for lm in candidates))
+        evaluation = self.recognizer.evaluate(
+            image_bgr, ids, heading_ned_rad=self._heading_rad(), gsd_m=self._gsd_m(image_bgr)
+        )
+        if evaluation.recognition is not None:
+            return evaluation.recognition
+        evidence = evaluation.evidence
+        return evidence if evidence is not None and math.isfinite(evidence.likelihood_ratio) else None
+
     def relocalise(self, image_bgr: np.ndarray) -> Recognition | None:
         if self._relocaliser is None:
             from uasnav.vision.relocalise import Relocaliser
@@ -111,10 +123,16 @@ class FrameFusion:
         velocity_en_m_s: tuple[float, float],
         position_en_m: tuple[float, float] | None,
         landmark_id: str = "",
+        *,
+        likelihood_ratio: float = math.inf,
     ) -> FusedDecision:
         from uasnav.vision.fusion import Evidence
 
-        evidence = Evidence(position_en_m, landmark_id) if position_en_m is not None else Evidence.none()
+        evidence = (
+            Evidence(position_en_m, landmark_id, likelihood_ratio)
+            if position_en_m is not None
+            else Evidence.none()
+        )
         return self.filter.step(dt_s, velocity_en_m_s, evidence=evidence)
 
 

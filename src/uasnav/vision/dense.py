@@ -132,6 +132,12 @@ def dense_reference(tile_gray: NDArray[np.uint8], config: DenseConfig) -> DenseR
     return DenseReference(fine.spectra, fine.size_px, fine.analysis_from_tile, coarse)
 
 
+def dense_chance_reference(tile_gray: NDArray[np.uint8], config: DenseConfig) -> DenseReference:
+    """The tile mirrored left-right, at ``analysis_width_px``: correlated with a frame it gives the
+    chance level of the peak ratio (no similarity aligns a frame with a mirrored tile)."""
+    return _reference_at(np.ascontiguousarray(tile_gray[:, ::-1]), config, config.analysis_width_px)
+
+
 def _reference_at(
     tile_gray: NDArray[np.uint8], config: DenseConfig, analysis_width_px: int
 ) -> DenseReference:
@@ -364,6 +370,7 @@ __all__ = [
     "DenseReference",
     "correlate",
     "correlation_size",
+    "dense_chance_reference",
     "dense_frame",
     "dense_reference",
     "orientation_field",

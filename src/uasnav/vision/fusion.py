@@ -81,6 +81,12 @@ class FusionConfig(FrozenModel):
     accept_radius_fraction: float = Field(
         default=0.1, gt=0.0, le=1.0, description="how close the estimate must be, x the spacing"
     )
+    max_weak_likelihood_ratio: float = Field(
+        default=1e4,
+        gt=1.0,
+        description="a refused frame's placement weighs at most this much (accepted recognitions weigh "
+        "by hit_probability): several weak frames must agree before the belief is accepted",
+    )
 
 
 @dataclass(frozen=True)
@@ -99,10 +105,18 @@ class Belief:
 
 @dataclass(frozen=True)
 class Evidence:
-    """One frame's evidence: the vehicle position a recognition implies (ENU metres), or none."""
+    """One frame's evidence: the vehicle position a recognition implies (ENU metres), or none.
+
+    ``likelihood_ratio``: inf for an accepted recognition (right with ``hit_probability``); finite
+    for a placement the frame's own decision refused, weighed by how much more likely the frame is
+    with the vehicle there than by chance (:mod:`uasnav.vision.evidence`): the likelihood is then
+    ``1 + (LR - 1) x`` a Gaussian bump of peak 1 around the position, so a frame at chance level
+    (LR 1) changes nothing and several weak frames that agree, linked by the motion, add up.
+    """
 
     position_en_m: tuple[float, float] | None
     landmark_id: str = ""
+    likelihood_ratio: float = math.inf
 
     @staticmethod
     def none() -> Evidence:
@@ -127,14 +141,19 @@ class FusedDecision:
 
 
 def evidence_from_recognition(recognition: object, grid: LandmarkGrid) -> Evidence:
-    """The position a :class:`~uasnav.vision.records.Recognition` implies, or no evidence for None."""
+    """The position a :class:`~uasnav.vision.records.Recognition` implies, or no evidence for None.
+
+    A refused Recognition (``accepted`` False) is weighed by its likelihood ratio.
+    """
     if recognition is None:
         return Evidence.none()
     best = recognition.best  # type: ignore[attr-defined]
     lm = grid.landmark(best.landmark_id)
+    accepted = bool(getattr(recognition, "accepted", True))
     return Evidence(
         (lm.center_east_m + float(best.offset_east_m), lm.center_north_m + float(best.offset_north_m)),
         best.landmark_id,
+        math.inf if accepted else float(recognition.likelihood_ratio),  # type: ignore[attr-defined]
     )
 
 
@@ -216,6 +235,12 @@ def update(belief: Belief, grid: LandmarkGrid, evidence: Evidence, config: Fusio
         return belief
     k = belief.subdivisions
     hit = _gaussian_raster(grid, k, evidence.position_en_m, config.position_sigma_fraction)
+    if math.isfinite(evidence.likelihood_ratio):
+        peak = float(hit.max())
+        if evidence.likelihood_ratio <= 1.0 or peak <= 0.0:
+            return belief
+        ratio = min(evidence.likelihood_ratio, config.max_weak_likelihood_ratio)
+        return _normalised(belief.probabilities * (1.0 + (ratio - 1.0) * hit / peak), k)
     cells = belief.probabilities.size
     likelihood = config.hit_probability * hit + (1.0 - config.hit_probability) / cells
     return _normalised(belief.probabilities * likelihood, k)

@@ -49,8 +49,22 @@ from pydantic import Field, model_validator
 from uasnav.config import FrozenModel
 from uasnav.errors import VisionError
 from uasnav.frames import wrap_angle_rad
-from uasnav.vision.dense import DenseConfig, DenseQuery, DenseReference, dense_reference
+from uasnav.vision.dense import (
+    DenseConfig,
+    DenseQuery,
+    DenseReference,
+    correlate,
+    dense_chance_reference,
+    dense_reference,
+)
 from uasnav.vision.dense import tile_from_live as dense_tile_from_live
+from uasnav.vision.evidence import (
+    EvidenceCalibration,
+    EvidenceKind,
+    chance_level,
+    likelihood_ratio,
+    placement_posterior,
+)
 from uasnav.vision.features import (
     FeatureBackend,
     FeatureConfig,
@@ -160,6 +174,16 @@ class RecognizerConfig(FrozenModel):
     )
     cell_half_extent_m: tuple[float, float] | None = Field(
         default=None, description="(east, north) half cell size: the vehicle must be this close to the answer"
+    )
+    decision: Literal["thresholds", "calibrated"] = Field(
+        default="thresholds",
+        description="thresholds: fixed evidence and margin (min_inliers, min_peak_ratio, min_margin); "
+        "calibrated: every candidate's evidence against its chance level (the frame against the tile "
+        "mirrored) and the runner-up, as a posterior over placements (uasnav.vision.evidence)",
+    )
+    calibration: EvidenceCalibration = Field(
+        default=EvidenceCalibration(),
+        description="decision 'calibrated': the null models of chance and the posterior that accepts",
     )
     answer_from_support: bool = Field(
         default=False,
@@ -285,6 +309,9 @@ class ReferenceTile:
     gsd_m: float
     center_enu_m: tuple[float, float] | None = None
     dense: DenseReference | None = None
+    #: The same of the tile mirrored left-right (the chance level; decision "calibrated" only).
+    chance_features: Features | None = None
+    chance_dense: DenseReference | None = None
 
     @property
     def size_px(self) -> tuple[int, int]:
@@ -402,6 +429,14 @@ class LandmarkRecognizer:
             raise VisionError(
                 "method 'dense' needs every reference tile's dense field (build with from_tiles)"
             )
+        if config.decision == "calibrated" and any(
+            r.chance_features is None or (config.method == "dense" and r.chance_dense is None)
+            for r in self.references.values()
+        ):
+            raise VisionError(
+                "decision 'calibrated' needs every reference tile's mirrored features (the chance level; "
+                "build with from_tiles)"
+            )
         self._geometry_by_width: dict[int, GeometryConfig] = {}
 
     # --- construction ---------------------------------------------------------------------
@@ -435,14 +470,30 @@ class LandmarkRecognizer:
                 )
             cache = ReferenceCache(cache_dir, source_key=source_key, config=config.features, gsd_m=gsd_m)
         features = reference_features(landmark_ids, load_tile_rgb, backend, cache=cache, progress=progress)
+        chance = config.decision == "calibrated"
+        mirrored: dict[str, Features] = {}
+        if chance:
+
+            def load_mirrored(lid: str) -> NDArray[np.uint8]:
+                return np.ascontiguousarray(load_tile_rgb(lid)[:, ::-1])
+
+            mirrored_cache = None
+            if cache_dir is not None and source_key is not None:
+                mirrored_cache = ReferenceCache(
+                    cache_dir, source_key=f"{source_key}|mirrored", config=config.features, gsd_m=gsd_m
+                )
+            mirrored = reference_features(landmark_ids, load_mirrored, backend, cache=mirrored_cache)
         references = {}
         for lid, feat in features.items():
-            dense = None
+            dense = chance_dense = None
             if config.method == "dense":
                 # A few milliseconds per tile: computed, not cached.
-                dense = dense_reference(gray_from_rgb(load_tile_rgb(lid)), config.dense)
+                gray = gray_from_rgb(load_tile_rgb(lid))
+                dense = dense_reference(gray, config.dense)
+                if chance:
+                    chance_dense = dense_chance_reference(gray, config.dense)
             center = None if centers_enu_m is None else centers_enu_m[lid]
-            references[lid] = ReferenceTile(feat, gsd_m, center, dense)
+            references[lid] = ReferenceTile(feat, gsd_m, center, dense, mirrored.get(lid), chance_dense)
         return cls(references, config, backend=backend)
 
     @classmethod
@@ -553,11 +604,21 @@ class LandmarkRecognizer:
     ) -> tuple[Recognition | None, str, tuple[MatchResult, ...]]:
         """Match and decide; a ``dense`` recogniser whose dense evidence decides nothing tries its
         features (``dense_fallback``), as the cascade ``dense>sift`` would, on the same frame."""
+        recognition, reason, results, _ = self.verify_with_evidence(prepared, candidates)
+        return recognition, reason, results
+
+    def verify_with_evidence(
+        self, prepared: PreparedFrame, candidates: Sequence[str]
+    ) -> tuple[Recognition | None, str, tuple[MatchResult, ...], Recognition | None]:
+        """:meth:`verify`, and the best placement's evidence whether accepted or not (the
+        stronger of the dense and the feature evidence when the dense evidence decided nothing)."""
         heading, gsd_m = prepared.heading_ned_rad, prepared.gsd_m
         results = self.match_candidates(prepared, candidates)
-        recognition, reason = self.decide(results, heading_ned_rad=heading, gsd_m=gsd_m)
+        recognition, reason, evidence = self.decide_with_evidence(
+            results, heading_ned_rad=heading, gsd_m=gsd_m
+        )
         if recognition is not None or prepared.dense is None or not self.config.dense_fallback:
-            return recognition, reason, results
+            return recognition, reason, results, evidence
         if "features" not in prepared.fallback:
             features, features_from_live = self._features(prepared.dense.gray, prepared.heading_ned_rad)
             enough = len(features) >= self.config.min_inliers
@@ -568,14 +629,18 @@ class LandmarkRecognizer:
             )
         fallback = prepared.fallback["features"]
         if fallback is None:
-            return None, f"{reason}; features: too few", results
+            return None, f"{reason}; features: too few", results, evidence
         feature_results = self.match_candidates(fallback, candidates)
-        feature_recognition, feature_reason = self.decide(
+        feature_recognition, feature_reason, feature_evidence = self.decide_with_evidence(
             feature_results, heading_ned_rad=heading, gsd_m=gsd_m
         )
         if feature_recognition is not None:
-            return feature_recognition, "", feature_results
-        return None, f"dense: {reason}; features: {feature_reason}", results
+            return feature_recognition, "", feature_results, feature_recognition
+        if feature_evidence is not None and (
+            evidence is None or feature_evidence.likelihood_ratio > evidence.likelihood_ratio
+        ):
+            evidence = feature_evidence
+        return None, f"dense: {reason}; features: {feature_reason}", results, evidence
 
     def match_prepared(self, prepared: PreparedFrame, landmark_id: str) -> MatchResult:
         """Verify one candidate against a prepared frame."""
@@ -603,16 +668,18 @@ class LandmarkRecognizer:
     ) -> MatchResult:
         """Match live features against one landmark's reference and verify geometrically."""
         reference = self._reference(landmark_id)
+        geometry = self._geometry(features.image_size_px[0])
+        chance = math.nan
+        if reference.chance_features is not None:
+            chance = float(self._inliers(features, reference.chance_features, geometry))
         pairs = match_features(features, reference.features, self.config.matching)
         if pairs.shape[0] < 3:
-            return MatchResult.unverified(landmark_id, int(pairs.shape[0]))
+            return MatchResult.unverified(landmark_id, int(pairs.shape[0]), chance)
         fit = estimate_similarity(
-            features.keypoints_xy[pairs[:, 0]],
-            reference.features.keypoints_xy[pairs[:, 1]],
-            self._geometry(features.image_size_px[0]),
+            features.keypoints_xy[pairs[:, 0]], reference.features.keypoints_xy[pairs[:, 1]], geometry
         )
         if fit is None:
-            return MatchResult.unverified(landmark_id, int(pairs.shape[0]))
+            return MatchResult.unverified(landmark_id, int(pairs.shape[0]), chance)
         tile_from_live = fit.tile_from_live
         if features_from_live is not None:
             tile_from_live = compose_affine(tile_from_live, features_from_live)
@@ -626,7 +693,19 @@ class LandmarkRecognizer:
             num_inliers=num_inliers,
             inlier_ratio=ratio,
             confidence=_match_confidence(num_inliers, ratio),
+            chance=chance,
         )
+
+    def _inliers(self, features: Features, tile: Features, geometry: GeometryConfig) -> int:
+        """Verified inliers of live features against a tile's (0 without a fit): the chance level
+        when the tile is mirrored."""
+        pairs = match_features(features, tile, self.config.matching)
+        if pairs.shape[0] < 3:
+            return 0
+        fit = estimate_similarity(
+            features.keypoints_xy[pairs[:, 0]], tile.keypoints_xy[pairs[:, 1]], geometry
+        )
+        return 0 if fit is None else fit.num_inliers
 
     def _match_dense(self, prepared: PreparedFrame, landmark_id: str) -> MatchResult:
         reference = self._reference(landmark_id)
@@ -636,6 +715,10 @@ class LandmarkRecognizer:
             return MatchResult.unverified(landmark_id, 0)
         match, frame = found
         ratio = match.peak_ratio
+        chance = math.nan
+        if reference.chance_dense is not None:
+            mirrored = correlate(frame, reference.chance_dense, self.config.dense)
+            chance = 1.0 if mirrored is None else mirrored.peak_ratio
         return self._placed(
             landmark_id,
             dense_tile_from_live(match, frame, reference.dense),
@@ -645,6 +728,7 @@ class LandmarkRecognizer:
             inlier_ratio=0.0,
             confidence=float(max(0.0, 1.0 - 1.0 / ratio)),
             score=ratio,
+            chance=chance,
         )
 
     def _placed(
@@ -658,6 +742,7 @@ class LandmarkRecognizer:
         inlier_ratio: float,
         confidence: float,
         score: float = math.nan,
+        chance: float = math.nan,
     ) -> MatchResult:
         """The match record of a verified ``tile_from_live``: where the vehicle is, heading, scale."""
         reference = self.references[landmark_id]
@@ -681,6 +766,7 @@ class LandmarkRecognizer:
             scale=float(math.hypot(tile_from_live[0, 0], tile_from_live[1, 0])),
             confidence=confidence,
             score=score,
+            chance=chance,
         )
 
     def evaluate(
@@ -701,9 +787,13 @@ class LandmarkRecognizer:
         extracted = time.perf_counter()
         if prepared is None:
             return Evaluation(None, reason, (), Timing(extracted - start, 0.0))
-        recognition, reason, results = self.verify(prepared, candidates)
+        recognition, reason, results, evidence = self.verify_with_evidence(prepared, candidates)
         return Evaluation(
-            recognition, reason, results, Timing(extracted - start, time.perf_counter() - extracted)
+            recognition,
+            reason,
+            results,
+            Timing(extracted - start, time.perf_counter() - extracted),
+            evidence=evidence,
         )
 
     def recognise(
@@ -784,10 +874,93 @@ class LandmarkRecognizer:
         gsd_m: float | None = None,
     ) -> tuple[Recognition | None, str]:
         """The decision rule of the module docstring applied to per-candidate results."""
+        recognition, reason, _ = self.decide_with_evidence(
+            results, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m
+        )
+        return recognition, reason
+
+    def decide_with_evidence(
+        self,
+        results: Sequence[MatchResult],
+        *,
+        heading_ned_rad: float | None = None,
+        gsd_m: float | None = None,
+    ) -> tuple[Recognition | None, str, Recognition | None]:
+        """:meth:`decide`, and the best placement's evidence (a refused Recognition, decision
+        "calibrated" only) for the fusion over frames."""
         plausible = [r for r in results if self._plausible(r, heading_ned_rad, gsd_m)]
         if not plausible:
-            return None, "no candidate verified"
+            return None, "no candidate verified", None
         dense = any(math.isfinite(r.score) for r in plausible)
+        if self.config.decision == "calibrated":
+            return self._decide_calibrated(results, plausible, dense)
+        recognition, reason = self._decide_thresholds(results, plausible, dense, heading_ned_rad, gsd_m)
+        return recognition, reason, recognition
+
+    def _outside(self, result: MatchResult) -> bool:
+        """Whether the vehicle lies outside ``result``'s landmark cell (never without cells)."""
+        half = self.config.cell_half_extent_m
+        return half is not None and (
+            abs(result.offset_east_m) > half[0] or abs(result.offset_north_m) > half[1]
+        )
+
+    def _decide_calibrated(
+        self, results: Sequence[MatchResult], plausible: Sequence[MatchResult], dense: bool
+    ) -> tuple[Recognition | None, str, Recognition | None]:
+        """Evidence against chance and the rivals (uasnav.vision.evidence): a posterior over placements."""
+        calibration = self.config.calibration
+        kind: EvidenceKind = "peak_ratio" if dense else "inliers"
+        level = chance_level([r.chance for r in results if math.isfinite(r.score) == dense], kind)
+        ratios = {id(r): likelihood_ratio(r.evidence, level, kind, calibration) for r in plausible}
+        anchor = max(plausible, key=lambda r: ratios[id(r)])
+        support = [r for r in plausible if self._agree(anchor, r)]
+        rivals = [ratios[id(r)] for r in plausible if not self._agree(anchor, r)]
+        posterior = placement_posterior(ratios[id(anchor)], rivals, calibration.none_weight)
+        inside = [r for r in support if not self._outside(r)]
+        if not inside:
+            return (
+                None,
+                (
+                    f"not over a candidate: {anchor.landmark_id} places the vehicle {anchor.offset_east_m:+.1f} m east, "
+                    f"{anchor.offset_north_m:+.1f} m north of it, outside its cell (posterior {posterior:.3f})"
+                ),
+                None,
+            )
+        best = max(inside, key=lambda r: ratios[id(r)])
+        evidence = Recognition(
+            best=best,
+            support_inliers=sum(r.num_inliers for r in support),
+            rival_inliers=max((r.num_inliers for r in plausible if not self._agree(anchor, r)), default=0),
+            results=tuple(results),
+            confidence=float(posterior),
+            accepted=posterior >= calibration.accept_posterior,
+            # The rivals' evidence spread as if it were anywhere else: the placement's weight in a
+            # belief over positions (uasnav.vision.fusion).
+            likelihood_ratio=float(
+                ratios[id(anchor)] * calibration.none_weight / (calibration.none_weight + sum(rivals))
+            ),
+            posterior=float(posterior),
+        )
+        if not evidence.accepted:
+            return (
+                None,
+                (
+                    f"{anchor.landmark_id}: posterior {posterior:.3f} < {calibration.accept_posterior} "
+                    f"(likelihood ratio {ratios[id(anchor)]:.3g} against chance, rivals {sum(rivals):.3g})"
+                ),
+                evidence,
+            )
+        return evidence, "", evidence
+
+    def _decide_thresholds(
+        self,
+        results: Sequence[MatchResult],
+        plausible: Sequence[MatchResult],
+        dense: bool,
+        heading_ned_rad: float | None,
+        gsd_m: float | None,
+    ) -> tuple[Recognition | None, str]:
+        """Fixed evidence and margin thresholds (the presets before issue 21)."""
         min_evidence, min_margin = self._thresholds(dense, heading_ned_rad, gsd_m)
         anchor = max(plausible, key=lambda r: r.evidence)
         if anchor.evidence < min_evidence:
@@ -808,11 +981,7 @@ class LandmarkRecognizer:
             )
         strong = [r for r in support if r.evidence >= min_evidence]
         best = min(strong, key=lambda r: r.offset_m)
-        half = self.config.cell_half_extent_m
-
-        def outside(r: MatchResult) -> bool:
-            return half is not None and (abs(r.offset_east_m) > half[0] or abs(r.offset_north_m) > half[1])
-
+        outside = self._outside
         if outside(best) and self.config.answer_from_support:
             # The strong fixes (all of neighbours' tiles) place the vehicle; the candidate whose
             # cell holds that place agrees with them, but its own tile's peak is weaker.
@@ -871,6 +1040,7 @@ class CascadeRecognizer:
     ) -> Evaluation:
         extract_s = match_s = 0.0
         reasons = []
+        evidence = None
         evaluation = self.stages[0].evaluate(
             frame_bgr, candidates, heading_ned_rad=heading_ned_rad, gsd_m=gsd_m
         )
@@ -881,12 +1051,19 @@ class CascadeRecognizer:
                 )
             extract_s += evaluation.timing.extract_s
             match_s += evaluation.timing.match_s
+            if evaluation.evidence is not None and (
+                evidence is None or evaluation.evidence.likelihood_ratio > evidence.likelihood_ratio
+            ):
+                evidence = evaluation.evidence
             if evaluation.recognition is not None:
+                evidence = evaluation.recognition
                 break
             name = "dense" if stage.config.method == "dense" else stage.config.features.backend
             reasons.append(f"{name}: {evaluation.reason}")
         reason = "" if evaluation.recognition is not None else "; ".join(reasons)
-        return Evaluation(evaluation.recognition, reason, evaluation.results, Timing(extract_s, match_s))
+        return Evaluation(
+            evaluation.recognition, reason, evaluation.results, Timing(extract_s, match_s), evidence=evidence
+        )
 
     def recognise(
         self,

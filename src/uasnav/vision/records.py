@@ -36,6 +36,10 @@ class MatchResult:
     #: Evidence of a dense match (correlation peak ratio); NaN for feature matches, whose evidence
     #: is the inlier count.
     score: float = math.nan
+    #: The chance level of this candidate: the same evidence (inliers, or peak ratio) of the frame
+    #: against the candidate's tile mirrored left-right, which no similarity aligns; NaN when not
+    #: measured (``RecognizerConfig.decision`` "thresholds").
+    chance: float = math.nan
 
     @property
     def evidence(self) -> float:
@@ -57,9 +61,11 @@ class MatchResult:
         return (self.offset_north_m, self.offset_east_m)
 
     @staticmethod
-    def unverified(landmark_id: str, num_matches: int) -> MatchResult:
+    def unverified(landmark_id: str, num_matches: int, chance: float = math.nan) -> MatchResult:
         nan = float("nan")
-        return MatchResult(landmark_id, num_matches, 0, 0.0, None, None, nan, nan, nan, nan, 0.0)
+        return MatchResult(
+            landmark_id, num_matches, 0, 0.0, None, None, nan, nan, nan, nan, 0.0, chance=chance
+        )
 
 
 @dataclass(frozen=True)
@@ -78,6 +84,15 @@ class Recognition:
     rival_inliers: int
     results: tuple[MatchResult, ...]
     confidence: float
+    #: Whether the decision accepted it. A refused frame's best placement (decision "calibrated")
+    #: is a Recognition with ``accepted`` False: evidence for the fusion over frames, never a fix.
+    accepted: bool = True
+    #: How much more likely the frame's evidence is with the vehicle at ``best``'s placement than by
+    #: chance, the rivals' evidence counted against it (``uasnav.vision.evidence``); inf for the
+    #: thresholds rule, which measures no chance level.
+    likelihood_ratio: float = math.inf
+    #: The placement's posterior against chance and the rivals (NaN for the thresholds rule).
+    posterior: float = math.nan
 
     @property
     def landmark_id(self) -> str:
@@ -114,6 +129,9 @@ class Evaluation:
     reason: str
     results: tuple[MatchResult, ...]
     timing: Timing
+    #: The best placement's evidence whether accepted or not (the recognition itself when
+    #: accepted; a refused Recognition with its likelihood ratio; None when nothing was placed).
+    evidence: Recognition | None = None
 
 
 __all__ = ["Evaluation", "MatchResult", "Recognition", "Timing"]

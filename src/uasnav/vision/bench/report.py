@@ -28,6 +28,20 @@ AIM_REAL_FALSE_ACCEPT = 0.005
 AIM_REAL_CENTRE_ERROR_PX = 1.5
 AIM_LATENCY_S = 0.150
 AIM_FUSED_FALSE_ACCEPT = 0.001
+#: The ground sample distances a drone's camera sees at 40-100 m (issue 21: 0.05-0.3 m/px); a
+#: figure measured at a coarser GSD (the 5 m/px NAIP dates) says little about a drone.
+DRONE_SCALE_MAX_GSD_M = 0.3
+
+
+def scale_label(tile_gsd_m: float, tile_footprint_m: tuple[float, float] | None = None) -> str:
+    """``96 x 72 m @ 0.15 m/px (drone scale)``: the tile's footprint, its GSD and whether a drone sees it."""
+    if not math.isfinite(tile_gsd_m):
+        return "scale unknown"
+    footprint = (
+        "" if tile_footprint_m is None else f"{tile_footprint_m[0]:.4g} x {tile_footprint_m[1]:.4g} m @ "
+    )
+    kind = "drone scale" if tile_gsd_m <= DRONE_SCALE_MAX_GSD_M else "not drone scale"
+    return f"{footprint}{tile_gsd_m:.3g} m/px ({kind})"
 
 
 def aim_real_top1(gap_years: float) -> float:
@@ -65,6 +79,13 @@ class Summary:
     extract_ms: float
     match_ms: float
     decision_ms: float
+    tile_gsd_m: float = math.nan
+    tile_footprint_m: tuple[float, float] = (math.nan, math.nan)
+
+    @property
+    def scale(self) -> str:
+        """The tile footprint and GSD this row was measured at, and whether that is a drone's scale."""
+        return scale_label(self.tile_gsd_m, self.tile_footprint_m)
 
     @property
     def real(self) -> bool:
@@ -97,6 +118,7 @@ def summarise(
     *,
     gap_years: dict[str, float] | None = None,
     tile_gsd_m: float = math.nan,
+    tile_footprint_m: tuple[float, float] = (math.nan, math.nan),
 ) -> list[Summary]:
     """One summary per (backend, condition), or per backend over all conditions."""
     gaps = gap_years or {}
@@ -132,6 +154,8 @@ def summarise(
                 extract_ms=1e3 * float(np.median([o.extract_s for o in items])),
                 match_ms=1e3 * float(np.median([o.match_s for o in items])),
                 decision_ms=1e3 * float(np.median([o.extract_s + o.match_s for o in items])),
+                tile_gsd_m=tile_gsd_m,
+                tile_footprint_m=(float(tile_footprint_m[0]), float(tile_footprint_m[1])),
             )
         )
     return summaries
@@ -149,9 +173,10 @@ def _aims(summary: Summary) -> str:
 def markdown_table(summaries: Sequence[Summary]) -> str:
     """The full table (world conditions)."""
     header = (
-        "| backend | condition | n | top-1 4-nbr | accepted | raw-match rule | max-evidence rule | false accept | "
-        "reloc top-1 | centre err median / p95 (m) | heading err median / p95 (deg) | extract / match / total (ms) | aims |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| backend | condition | tile footprint @ GSD | n | top-1 4-nbr | accepted | raw-match rule | max-evidence rule | "
+        "false accept | reloc top-1 | centre err median / p95 (m) | heading err median / p95 (deg) | "
+        "extract / match / total (ms) | aims |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for s in summaries:
@@ -161,7 +186,7 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
             else f"{100 * s.relocalise_top1:.0f} % ({s.relocalise_samples})"
         )
         rows.append(
-            f"| {s.backend} | {s.condition} | {s.samples} | {_pct(s.top1_4n)} | {_pct(s.accepted)} | "
+            f"| {s.backend} | {s.condition} | {s.scale} | {s.samples} | {_pct(s.top1_4n)} | {_pct(s.accepted)} | "
             f"{_pct(s.top1_raw_matches)} | {_pct(s.top1_max_inliers)} | {_pct(s.false_accept)} | {reloc} | "
             f"{s.centre_error_median_m:.2f} / {s.centre_error_p95_m:.2f} | "
             f"{math.degrees(s.heading_error_median_rad):.2f} / {math.degrees(s.heading_error_p95_rad):.2f} | "
@@ -173,14 +198,14 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
 def gap_table(summaries: Sequence[Summary]) -> str:
     """Per backend and year gap (real dates): the issue's columns, sorted by backend then gap."""
     header = (
-        "| backend | flight date | gap (years) | n | top-1 | accepted | false accepts | "
+        "| backend | flight date | gap (years) | tile footprint @ GSD | n | top-1 | accepted | false accepts | "
         "centre err median (m / px) | extract / match / total (ms) | aims |\n"
-        "|---|---|---|---|---|---|---|---|---|---|\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for s in sorted(summaries, key=lambda s: (s.backend, s.gap_years)):
         rows.append(
-            f"| {s.backend} | {s.condition} | {s.gap_years:.1f} | {s.samples} | {_pct(s.top1_4n)} | "
+            f"| {s.backend} | {s.condition} | {s.gap_years:.1f} | {s.scale} | {s.samples} | {_pct(s.top1_4n)} | "
             f"{_pct(s.accepted)} | {_pct(s.false_accept)} | "
             f"{s.centre_error_median_m:.2f} / {s.centre_error_median_px:.2f} | "
             f"{s.extract_ms:.0f} / {s.match_ms:.0f} / {s.decision_ms:.0f} | {_aims(s)} |"
@@ -197,12 +222,17 @@ def write_report(outcomes: Sequence[SampleOutcome], metadata: dict[str, Any], ou
     _write_csv(out / "samples.csv", [asdict(o) for o in outcomes])
     gaps = metadata.get("condition_gap_years") or {}
     gsd = float(metadata.get("tile_gsd_m", math.nan))
-    per_condition = summarise(outcomes, gap_years=gaps, tile_gsd_m=gsd)
-    overall = summarise(outcomes, group_by_condition=False, tile_gsd_m=gsd)
+    footprint = tuple(metadata.get("tile_footprint_m", (math.nan, math.nan)))
+    per_condition = summarise(outcomes, gap_years=gaps, tile_gsd_m=gsd, tile_footprint_m=footprint)  # type: ignore[arg-type]
+    overall = summarise(outcomes, group_by_condition=False, tile_gsd_m=gsd, tile_footprint_m=footprint)  # type: ignore[arg-type]
     _write_csv(
         out / "summary.csv",
         [
-            {**asdict(s), "aims_missed": ";".join(k for k, ok in s.aims_met.items() if not ok)}
+            {
+                **asdict(s),
+                "scale": s.scale,
+                "aims_missed": ";".join(k for k, ok in s.aims_met.items() if not ok),
+            }
             for s in [*per_condition, *overall]
         ],
     )
@@ -242,8 +272,12 @@ def _run_line(metadata: dict[str, Any]) -> str:
         f"{'compass heading given' if metadata['compass'] else 'no compass'}, "
         f"{'altimeter GSD given' if metadata.get('altimeter') else 'no altimeter'}, seed {metadata['seed']}, "
         f"threads {metadata['threads']}, load average {metadata.get('load_average_1min_at_start')} -> "
-        f"{metadata.get('load_average_1min_at_end')} on {metadata.get('cpus')} CPUs; tile GSD "
-        f"{metadata.get('tile_gsd_m', math.nan):.3g} m/px."
+        f"{metadata.get('load_average_1min_at_end')} on {metadata.get('cpus')} CPUs; tiles "
+        + scale_label(
+            float(metadata.get("tile_gsd_m", math.nan)),
+            tuple(metadata.get("tile_footprint_m", (math.nan, math.nan))),  # type: ignore[arg-type]
+        )
+        + f", decision {metadata.get('decision', 'preset')}."
     )
 
 
@@ -373,6 +407,7 @@ class SequenceSummary:
     single_false_accept: float
     frames_recognised: float
     fused_position_error_median_m: float
+    scale: str = "scale unknown"
 
     @property
     def aims_met(self) -> dict[str, bool]:
@@ -384,7 +419,10 @@ class SequenceSummary:
 
 
 def summarise_sequences(
-    outcomes: Sequence[SequenceOutcome], *, gap_years: dict[str, float] | None = None
+    outcomes: Sequence[SequenceOutcome],
+    *,
+    gap_years: dict[str, float] | None = None,
+    scale: str = "scale unknown",
 ) -> list[SequenceSummary]:
     gaps = gap_years or {}
     groups: dict[tuple[str, str], list[SequenceOutcome]] = {}
@@ -406,6 +444,7 @@ def summarise_sequences(
                 single_false_accept=sum(o.single_false_accept for o in items) / n,
                 frames_recognised=float(np.mean([o.frames_recognised / o.frames for o in items])),
                 fused_position_error_median_m=float(np.median([o.fused_position_error_m for o in items])),
+                scale=scale,
             )
         )
     return out
@@ -413,9 +452,10 @@ def summarise_sequences(
 
 def sequence_table(summaries: Sequence[SequenceSummary]) -> str:
     header = (
-        "| backend | condition | gap (years) | transits x frames | fused correct | fused false accepts | "
-        "last frame alone correct | last frame alone false | frames recognised | fused position err median (m) | aims |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| backend | condition | gap (years) | tile footprint @ GSD | transits x frames | fused correct | "
+        "fused false accepts | last frame alone correct | last frame alone false | frames recognised | "
+        "fused position err median (m) | aims |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for s in sorted(
@@ -424,7 +464,7 @@ def sequence_table(summaries: Sequence[SequenceSummary]) -> str:
         missed = [k for k, ok in s.aims_met.items() if not ok]
         gap = "" if math.isnan(s.gap_years) else f"{s.gap_years:.1f}"
         rows.append(
-            f"| {s.backend} | {s.condition} | {gap} | {s.transits} x {s.frames} | {_pct(s.fused_correct)} | "
+            f"| {s.backend} | {s.condition} | {gap} | {s.scale} | {s.transits} x {s.frames} | {_pct(s.fused_correct)} | "
             f"{_pct(s.fused_false_accept)} | {_pct(s.single_correct)} | {_pct(s.single_false_accept)} | "
             f"{_pct(s.frames_recognised)} | {s.fused_position_error_median_m:.2f} | "
             f"{'met' if not missed else 'NOT MET: ' + ', '.join(missed)} |"
@@ -441,7 +481,14 @@ def write_sequence_report(
     if not outcomes:
         raise VisionError("the sequence benchmark produced no outcomes to report")
     _write_csv(out / "sequences.csv", [asdict(o) for o in outcomes])
-    summaries = summarise_sequences(outcomes, gap_years=metadata.get("condition_gap_years"))
+    summaries = summarise_sequences(
+        outcomes,
+        gap_years=metadata.get("condition_gap_years"),
+        scale=scale_label(
+            float(metadata.get("tile_gsd_m", math.nan)),
+            tuple(metadata.get("tile_footprint_m", (math.nan, math.nan))),  # type: ignore[arg-type]
+        ),
+    )
     text = (
         f"# Fused decisions over {metadata['sequence']} frames: {metadata['source']}\n\n{_run_line(metadata)}\n\n"
         f"{sequence_table(summaries)}"
@@ -458,12 +505,14 @@ def write_sequence_report(
 
 
 __all__ = [
+    "DRONE_SCALE_MAX_GSD_M",
     "SequenceSummary",
     "Summary",
     "aim_fused_correct",
     "aim_real_top1",
     "gap_table",
     "markdown_table",
+    "scale_label",
     "sequence_table",
     "summarise",
     "summarise_sequences",

@@ -425,12 +425,17 @@ def _score_transit(
     for frame, sample in zip(frames, transit.frames, strict=True):
         heading, gsd_m = _priors(config, sample, source.tile_gsd_m)
         prepared, _ = recognizer.prepare(frame, heading_ned_rad=heading, gsd_m=gsd_m)
-        recognition = None
+        recognition = evidence = None
         if prepared is not None:
-            recognition, _, _ = recognizer.verify(prepared, sample.candidates)
+            # A refused frame's placement still counts, weighed by its likelihood ratio.
+            recognition, _, _, evidence = recognizer.verify_with_evidence(prepared, sample.candidates)
         recognised += recognition is not None
         last_recognition = recognition
-        decision = fused.step(transit.dt_s, transit.measured_velocity_en_m_s, recognition)
+        decision = fused.step(
+            transit.dt_s,
+            transit.measured_velocity_en_m_s,
+            recognition if recognition is not None else evidence,
+        )
     assert decision is not None
     last = transit.frames[-1]
     fused_id = decision.landmark_id if decision.accepted else ""

@@ -219,9 +219,49 @@ def source_from_mosaics(
     if same_date:
         flights = {SAME_DATE: reference, **flights}
         gaps = {SAME_DATE: 0.0, **gaps}
-    gsd_m = reference.gsd_m
+    # The tiles come from the reference alone: its bytes and the tile geometry name them.
+    digest = hashlib.sha256(Path(reference_path).read_bytes())
+    digest.update(json.dumps([tile_size_px, spacing_tiles]).encode())
+    return source_over_mosaics(
+        name=f"{Path(reference_path).name} ({reference_date.isoformat()}) -> "
+        + ", ".join(n for n in flights if n != SAME_DATE),
+        reference=reference,
+        flights=flights,
+        gaps_years=gaps,
+        tile_size_px=tile_size_px,
+        spacing_tiles=spacing_tiles,
+        source_key=digest.hexdigest(),
+    )
+
+
+def source_over_mosaics(
+    *,
+    name: str,
+    reference: Mosaic,
+    flights: Mapping[str, Mosaic] | Callable[[str], Mosaic],
+    tile_size_px: tuple[int, int],
+    spacing_tiles: float,
+    source_key: str,
+    gaps_years: Mapping[str, float] | None = None,
+    conditions: Sequence[str] | None = None,
+    tile_gsd_m: float | None = None,
+    image_effects: Callable[[str], ImageEffects] | None = None,
+    flight_bounds: Sequence[Mosaic] = (),
+) -> BenchSource:
+    """A landmark grid laid over the area every mosaic covers, tiles cut from ``reference``.
+
+    Tiles of ``tile_size_px`` at ``tile_gsd_m`` (default: the reference's own GSD), spaced by the
+    tile footprint over ``spacing_tiles`` (2.4 as in the default world, 96 m tiles on a 40 m
+    grid); each flight mosaic is one condition. ``flights`` is a mapping, or a function of the
+    condition name (mosaics rendered on demand; ``flight_bounds`` then gives the area they cover,
+    default the reference's).
+    """
+    gsd_m = reference.gsd_m if tile_gsd_m is None else tile_gsd_m
+    if not (math.isfinite(gsd_m) and gsd_m > 0):
+        raise ConfigError(f"tile GSD must be a positive number of metres per pixel, got {gsd_m!r}")
     footprint = (tile_size_px[0] * gsd_m, tile_size_px[1] * gsd_m)
-    east0, north0, east1, north1 = common_area_enu_m([reference, *flights.values()])
+    covering = [reference, *(flights.values() if isinstance(flights, Mapping) else flight_bounds)]
+    east0, north0, east1, north1 = common_area_enu_m(covering)
     spacing = (footprint[0] / spacing_tiles, footprint[1] / spacing_tiles)
     # Room for the largest jittered view (offset half a spacing, altitude +20 %, any heading).
     reach = 0.5 * math.hypot(footprint[0], footprint[1]) * 1.2 + 0.5 * max(spacing)
@@ -230,7 +270,7 @@ def source_from_mosaics(
     if cols < 3 or rows < 3:
         raise ConfigError(
             f"the common area of the mosaics ({east1 - east0:.0f} m x {north1 - north0:.0f} m) holds only a "
-            f"{cols} x {rows} grid of {footprint[0]:.0f} m tiles; use smaller --pair-tile-px"
+            f"{cols} x {rows} grid of {footprint[0]:.0f} m tiles; use smaller tiles (--pair-tile-px / --tile-px)"
         )
     grid = LandmarkGrid(
         rows=rows,
@@ -247,21 +287,54 @@ def source_from_mosaics(
             lm.center_east_m, lm.center_north_m, footprint_m=footprint, size_px=tile_size_px
         )
 
-    # The tiles come from the reference alone: its bytes and the tile geometry name them.
-    digest = hashlib.sha256(Path(reference_path).read_bytes())
-    digest.update(json.dumps([tile_size_px, spacing_tiles]).encode())
+    names = tuple(conditions) if conditions is not None else tuple(flights)  # type: ignore[arg-type]
+    flight = flights.__getitem__ if isinstance(flights, Mapping) else flights
+    key = hashlib.sha256(json.dumps([source_key, tile_size_px, spacing_tiles, gsd_m]).encode()).hexdigest()
     return BenchSource(
-        name=f"{Path(reference_path).name} ({reference_date.isoformat()}) -> "
-        + ", ".join(n for n in flights if n != SAME_DATE),
+        name=name,
         grid=grid,
         tile_footprint_m=footprint,
         tile_size_px=tile_size_px,
         load_tile_rgb=tile,
-        flight_mosaic=lambda name: flights[name],
-        image_effects=lambda name: ImageEffects(),
-        conditions=tuple(flights),
-        source_key=digest.hexdigest(),
-        condition_gap_years=gaps,
+        flight_mosaic=flight,
+        image_effects=image_effects if image_effects is not None else (lambda name: ImageEffects()),
+        conditions=names,
+        source_key=key if tile_gsd_m is not None else source_key,
+        condition_gap_years=dict(gaps_years or {}),
+    )
+
+
+def source_from_world_mosaics(
+    world: Any,
+    conditions: Sequence[str] | None = None,
+    *,
+    tile_size_px: tuple[int, int],
+    tile_gsd_m: float | None = None,
+    spacing_tiles: float = 2.4,
+) -> BenchSource:
+    """Orthophoto against orthophoto on a world: tiles of ``tile_size_px`` cut from the world's
+    reference mosaic (at ``tile_gsd_m``, default the world's matching-tile GSD), flights over each
+    condition's mosaic with its image effects, on a grid of the default tile/spacing proportions.
+
+    The issue-21 proxy of a real drone-scale pair: smaller tiles (256 x 192, 352 x 264) hold less
+    ground, so the evidence of the right tile comes closer to chance, as it did on the real pair.
+    """
+    from uasnav.vision.world_adapter import world_tiles
+
+    base = source_from_world(world, conditions)
+    tiles = world_tiles(world)
+    gsd_m = tile_gsd_m if tile_gsd_m is not None else tiles.gsd_m
+    reference = world.mosaic(world.reference_condition.name)
+    return source_over_mosaics(
+        name=f"{base.name} (reference mosaic, {tile_size_px[0]}x{tile_size_px[1]} px tiles)",
+        reference=reference,
+        flights=base.flight_mosaic,
+        conditions=base.conditions,
+        tile_size_px=tile_size_px,
+        spacing_tiles=spacing_tiles,
+        source_key=f"{base.source_key}|mosaic",
+        tile_gsd_m=gsd_m,
+        image_effects=base.image_effects,
     )
 
 
@@ -311,5 +384,7 @@ __all__ = [
     "source_from_mosaic_pair",
     "source_from_mosaics",
     "source_from_world",
+    "source_from_world_mosaics",
+    "source_over_mosaics",
     "year_from_name",
 ]
