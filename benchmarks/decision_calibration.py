@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import math
 import sys
 from pathlib import Path
@@ -202,9 +203,15 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out")
     parser.add_argument("--fit", nargs="+", default=None, help="CSV files written by a dump run")
+    parser.add_argument(
+        "--evaluate",
+        nargs="+",
+        default=None,
+        help="replay the fitted decision on these CSV files instead (held out)",
+    )
     args = parser.parse_args()
     if args.fit:
-        fit(args.fit)
+        fit(args.fit, evaluate_paths=args.evaluate)
     else:
         if not args.out:
             parser.error("--out is required for a dump run")
@@ -215,6 +222,10 @@ def main() -> None:
 
 #: Placements closer than this fraction of the tile width agree (RecognizerConfig.consistency_fraction).
 CONSISTENCY_FRACTION = 25.0 / 640.0
+#: A placement this far from the truth (x the tile width: a lot or a street away) is wrong; one
+#: this close is right (an epoch's misregistration and lean move the truth by a metre or so).
+WRONG_FRACTION = 0.2
+RIGHT_FRACTION = 0.08
 
 
 def _read(paths: list[str]) -> dict[tuple[str, ...], list[dict[str, Any]]]:
@@ -246,56 +257,115 @@ def _kind(method: str) -> Any:
     return "peak_ratio" if method == "dense" else "inliers"
 
 
-def fit_null(frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str) -> Any:
-    """The null model of one kind of evidence from leave-one-out chance draws (module docstring)."""
-    from scipy import stats
+def _placements(
+    frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(transformed evidence, frame chance level, right, wrong) of every plausible placement."""
+    from uasnav.vision.evidence import transformed
 
-    from uasnav.vision.evidence import NullModel, transformed
-
-    levels, residuals = [], []
+    values, levels, right, wrong = [], [], [], []
     for key, rows in frames.items():
         if _kind(key[5]) != kind:
             continue
-        draws = np.array([transformed(r["chance"], kind) for r in rows if math.isfinite(r["chance"])])
-        n = draws.size
-        if n < 3:
+        draws = [transformed(r["chance"], kind) for r in rows if math.isfinite(r["chance"])]
+        if len(draws) < 2:
             continue
-        for j in range(n):
-            rest = np.delete(draws, j).mean()
-            # A new draw against the mean of n - 1 others spreads sqrt(n / (n - 1)) wider than one draw.
-            residuals.append((draws[j] - rest) * math.sqrt((n - 1) / n))
-            levels.append(draws.mean())
-    levels_a, residuals_a = np.array(levels), np.array(residuals)
-    # Spread against level: robust (MAD) spread in level quintiles, a straight line through them.
-    edges = np.quantile(levels_a, np.linspace(0, 1, 6))
+        level = float(np.mean(draws))
+        for r in rows:
+            if not (r["plausible"] and r["verified"]):
+                continue
+            error = r["placement_error_m"] / r["tile_width_m"]
+            values.append(transformed(r["evidence"], kind))
+            levels.append(level)
+            right.append(error <= RIGHT_FRACTION)
+            wrong.append(error > WRONG_FRACTION)
+    return np.array(values), np.array(levels), np.array(right, bool), np.array(wrong, bool)
+
+
+def fit_model(frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str) -> Any:
+    """The evidence model of one kind (``uasnav.vision.evidence``).
+
+    The null's offset and spread: the median of wrong placements' evidence above the frame's
+    chance level, and a line through their robust (MAD) spreads in five level bins. The
+    likelihood ratio: a logistic regression of right (placed within RIGHT_FRACTION of the tile
+    width of the truth) against wrong placements on the excess, its intercept less the sample's
+    prior log odds (a density ratio, not a posterior).
+    """
+    from scipy import optimize
+
+    from uasnav.vision.evidence import EvidenceCalibration, EvidenceModel, excess
+
+    values, levels, right, wrong = _placements(frames, kind)
+    if wrong.sum() < 20 or right.sum() < 20:
+        raise SystemExit(
+            f"{kind}: {right.sum()} right and {wrong.sum()} wrong placements; measure more frames"
+        )
+    res, lev = values[wrong] - levels[wrong], levels[wrong]
+    offset = float(np.median(res))
+    edges = np.quantile(lev, np.linspace(0, 1, 6))
     centres, spreads = [], []
-    for low, high in zip(edges[:-1], edges[1:], strict=True):
-        sel = (levels_a >= low) & (levels_a <= high)
-        centres.append(float(levels_a[sel].mean()))
-        spreads.append(1.4826 * float(np.median(np.abs(residuals_a[sel] - np.median(residuals_a[sel])))))
-    slope, intercept = np.polyfit(centres, spreads, 1)
-    if kind == "inliers" or slope < 0:
-        slope, intercept = 0.0, float(np.median(spreads))
-    intercept = max(float(intercept), 1e-3)
-    z = residuals_a / (intercept + slope * np.maximum(levels_a, 0.0))
-    dof = float(stats.t.fit(z, floc=0.0, fscale=1.0)[0])
-    print(
-        f"{kind}: {z.size} chance draws; spread {intercept:.4f} + {slope:.3f} x level "
-        f"(levels {edges[0]:.3f}..{edges[-1]:.3f}); t tail dof {dof:.2f}; "
-        + ", ".join(f"P(z>{t}) {np.mean(z > t):.4f} (t: {stats.t.sf(t, dof):.4f})" for t in (2, 3, 4))
+    for low, high in itertools.pairwise(edges):
+        sel = (lev >= low) & (lev <= high)
+        centres.append(float(lev[sel].mean()))
+        spreads.append(1.4826 * float(np.median(np.abs(res[sel] - np.median(res[sel])))))
+    slope_level, intercept = np.polyfit(centres, spreads, 1)
+    if kind == "inliers" or slope_level < 0:
+        slope_level, intercept = 0.0, float(np.median(spreads))
+    standard = EvidenceModel(
+        offset=offset,
+        spread=max(float(intercept), 1e-3),
+        spread_per_level=float(slope_level),
+        slope=1.0,
+        even_excess=0.0,
     )
-    return NullModel(spread=intercept, spread_per_level=float(slope), tail_dof=min(max(dof, 1.0), 30.0))
+    calibration = EvidenceCalibration(**{kind: standard})
+    sel = right | wrong
+    # Inverse transform is not needed: excess() takes the raw evidence, so rebuild it from x.
+    raw = (np.exp(values) if kind == "peak_ratio" else (values / 2.0) ** 2 - 0.375)[sel]
+    z = np.array(
+        [excess(float(v), float(m), kind, calibration) for v, m in zip(raw, levels[sel], strict=True)]
+    )
+    y = right[sel].astype(float)
+
+    def loss(params: np.ndarray) -> float:
+        logit = params[0] * (z - params[1])
+        return float(np.sum(np.logaddexp(0.0, logit) - y * logit))
+
+    a, b = optimize.minimize(loss, [0.5, 1.0], method="Nelder-Mead").x
+    prior_log_odds = math.log(y.sum() / (len(y) - y.sum()))
+    # ln LR = a (z - b) - prior_log_odds = a (z - even), even = b + prior_log_odds / a.
+    even = float(b + prior_log_odds / a)
+    print(
+        f"{kind}: {int(right.sum())} right, {int(wrong.sum())} wrong placements; null offset {offset:.4f}, spread "
+        f"{standard.spread:.4f} + {slope_level:.3f} x level (levels {edges[0]:.3f}..{edges[-1]:.3f}); "
+        f"ln LR = {a:.3f} (z - {even:.2f}) (prior odds {math.exp(prior_log_odds):.2f})"
+    )
+    for low, high in ((-1e9, 0), (0, 2), (2, 4), (4, 6), (6, 8), (8, 12), (12, 1e9)):
+        inside = (z > low) & (z <= high)
+        if inside.any():
+            n_right, n_wrong = int(y[inside].sum()), int(inside.sum() - y[inside].sum())
+            mid = float(np.median(z[inside]))
+            print(
+                f"   z {max(low, -99):4.0f}..{min(high, 99):<4.0f} right {n_right:4d} wrong {n_wrong:4d}: empirical LR "
+                f"{(n_right + 0.5) / (n_wrong + 0.5) / math.exp(prior_log_odds):8.2f}, model {math.exp(a * (mid - even)):8.2f}"
+            )
+    return standard.replaced(slope=float(a), even_excess=even)
 
 
-def replay(rows: list[dict[str, Any]], calibration: Any, rule: str, preset: str) -> tuple[str, bool]:
-    """The decision on one frame's candidate rows: (answered landmark or "", right)."""
-    from uasnav.vision.evidence import chance_level, likelihood_ratio, placement_posterior
+def replay(rows: list[dict[str, Any]], calibration: Any, rule: str, preset: str) -> tuple[str, bool, bool]:
+    """The decision on one frame's candidate rows: (answered landmark or "", right, wrong place).
+
+    Right: the vehicle is inside the answered landmark's cell (to one tile pixel), as the bench
+    scores it. Wrong place: the answer places the vehicle more than RIGHT_FRACTION of the tile
+    width from the truth (a recognition failure, not a cell edge missed by a metre).
+    """
+    from uasnav.vision.evidence import chance_level, likelihood_ratio, placement_posterior, placement_weight
 
     method = rows[0]["method"]
     kind = _kind(method)
     plausible = [r for r in rows if r["plausible"] and r["verified"]]
     if not plausible:
-        return "", False
+        return "", False, False
     tolerance_m = CONSISTENCY_FRACTION * rows[0]["tile_width_m"]
 
     def agree(a: dict[str, Any], b: dict[str, Any]) -> bool:
@@ -309,10 +379,25 @@ def replay(rows: list[dict[str, Any]], calibration: Any, rule: str, preset: str)
         level = chance_level([r["chance"] for r in rows], kind)
         for r in plausible:
             r["lr"] = likelihood_ratio(r["evidence"], level, kind, calibration)
-        anchor = max(plausible, key=lambda r: r["lr"])
-        rivals = [r["lr"] for r in plausible if not agree(anchor, r)]
-        if placement_posterior(anchor["lr"], rivals, calibration.none_weight) < calibration.accept_posterior:
-            return "", False
+        clusters: list[list[dict[str, Any]]] = []
+        for r in sorted(plausible, key=lambda r: -r["lr"]):
+            home = next((c for c in clusters if agree(c[0], r)), None)
+            if home is None:
+                clusters.append([r])
+            else:
+                home.append(r)
+        weights = [
+            placement_weight(c[0]["lr"], [r["lr"] for r in c[1:]], calibration.support_power)
+            for c in clusters
+        ]
+        best_index = int(np.argmax(weights))
+        anchor = clusters[best_index][0]
+        rivals = [w for k, w in enumerate(weights) if k != best_index]
+        if (
+            placement_posterior(weights[best_index], rivals, calibration.none_weight)
+            < calibration.accept_posterior
+        ):
+            return "", False, False
         strength = "lr"
     else:  # the thresholds rule of the presets
         min_evidence, margin = (
@@ -323,7 +408,7 @@ def replay(rows: list[dict[str, Any]], calibration: Any, rule: str, preset: str)
         anchor = max(plausible, key=lambda r: r["evidence"])
         rival = max((r["evidence"] for r in plausible if not agree(anchor, r)), default=0.0)
         if anchor["evidence"] < min_evidence or anchor["evidence"] / max(rival, 1.0) < margin:
-            return "", False
+            return "", False, False
         strength = "evidence"
     half_e, half_n = rows[0]["spacing_east_m"] / 2.0, rows[0]["spacing_north_m"] / 2.0
     inside = [
@@ -332,40 +417,45 @@ def replay(rows: list[dict[str, Any]], calibration: Any, rule: str, preset: str)
         if agree(anchor, r) and abs(r["offset_east_m"]) <= half_e and abs(r["offset_north_m"]) <= half_n
     ]
     if not inside:
-        return "", False
+        return "", False, False
     answer = max(inside, key=lambda r: r[strength])
     # Right: the vehicle is within the answered landmark's cell, to one tile pixel.
     cx = answer["placed_east_m"] - answer["offset_east_m"]
     cy = answer["placed_north_m"] - answer["offset_north_m"]
     tol = rows[0]["tile_gsd_m"]
     right = abs(answer["east_m"] - cx) <= half_e + tol and abs(answer["north_m"] - cy) <= half_n + tol
-    return answer["landmark"], right
+    return answer["landmark"], right, answer["placement_error_m"] > RIGHT_FRACTION * answer["tile_width_m"]
 
 
 def evaluate(
     frames: dict[tuple[str, ...], list[dict[str, Any]]], calibration: Any, rule: str
 ) -> dict[Any, list[int]]:
-    """Per (source, preset, set): [frames, accepted, right] (dense presets fall back to features)."""
+    """Per (source, preset, set): [frames, accepted, right, wrong place] (dense falls back to features)."""
     counts: dict[Any, list[int]] = {}
     keys = sorted({k[:5] for k in frames})
     for key in keys:
         preset = key[4]
         methods = ["dense", "features"] if preset.startswith("dense") else ["features"]
-        answer, right = "", False
+        answer, right, wrong_place = "", False, False
         for method in methods:
             rows = frames.get((*key, method))
             if rows:
-                answer, right = replay(rows, calibration, rule, preset)
+                answer, right, wrong_place = replay(rows, calibration, rule, preset)
                 if answer:
                     break
-        cell = counts.setdefault((key[0], preset, key[3]), [0, 0, 0])
+        cell = counts.setdefault((key[0], preset, key[3]), [0, 0, 0, 0])
         cell[0] += 1
         cell[1] += bool(answer)
         cell[2] += bool(answer) and right
+        cell[3] += bool(answer) and wrong_place
     return counts
 
 
-def fit(paths: list[str], accept_levels: tuple[float, ...] = (0.9, 0.95, 0.99, 0.995, 0.999)) -> None:
+def fit(
+    paths: list[str],
+    accept_levels: tuple[float, ...] = (0.9, 0.95, 0.99, 0.995, 0.999),
+    evaluate_paths: list[str] | None = None,
+) -> None:
     from uasnav.vision.evidence import EvidenceCalibration
 
     frames = _read(paths)
@@ -373,24 +463,28 @@ def fit(paths: list[str], accept_levels: tuple[float, ...] = (0.9, 0.95, 0.99, 0
         f"{sum(len(v) for v in frames.values())} candidate rows, {len(frames)} candidate sets, {len(paths)} files"
     )
     calibration = EvidenceCalibration(
-        peak_ratio=fit_null(frames, "peak_ratio"), inliers=fit_null(frames, "inliers")
+        peak_ratio=fit_model(frames, "peak_ratio"), inliers=fit_model(frames, "inliers")
     )
     print(f"fitted: {calibration.model_dump_json()}")
+    if evaluate_paths:
+        frames = _read(evaluate_paths)
+        print(f"replayed on {len(frames)} held-out candidate sets of {len(evaluate_paths)} files")
     rules: list[tuple[str, str, Any]] = [("thresholds", "thresholds", calibration)]
     rules += [
         (f"calibrated p>={p}", "calibrated", calibration.replaced(accept_posterior=p)) for p in accept_levels
     ]
     print(
-        f"{'rule':24s} {'source':60s} {'preset':8s} {'right (true set)':>18s} {'wrong (true)':>12s} {'false accepts':>14s}"
+        f"{'rule':24s} {'source':40s} {'preset':8s} {'right (true set)':>18s} {'wrong / place':>13s} "
+        f"{'false accepts / place':>22s}"
     )
     for name, rule, cal in rules:
         counts = evaluate(frames, cal, rule)
         for source, preset in sorted({(k[0], k[1]) for k in counts}):
-            true = counts.get((source, preset, "true"), [0, 0, 0])
-            false = counts.get((source, preset, "false"), [0, 0, 0])
+            true = counts.get((source, preset, "true"), [0, 0, 0, 0])
+            false = counts.get((source, preset, "false"), [0, 0, 0, 0])
             print(
-                f"{name:24s} {source[-60:]:60s} {preset:8s} {true[2]:5d}/{true[0]:<5d} {100 * true[2] / max(true[0], 1):5.1f} % "
-                f"{true[1] - true[2]:5d} {false[1] - false[2]:6d}/{false[0]:<5d}"
+                f"{name:24s} {source[-40:]:40s} {preset:8s} {true[2]:5d}/{true[0]:<5d} {100 * true[2] / max(true[0], 1):5.1f} % "
+                f"{true[1] - true[2]:5d} / {true[3]:<5d} {false[1] - false[2]:6d} / {false[3]:<3d} of {false[0]:<5d}"
             )
 
 

@@ -35,6 +35,29 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     vision.add_argument("--pair-tile-px", type=int, nargs=2, default=(256, 192), metavar=("W", "H"))
     vision.add_argument(
+        "--tile-px",
+        type=int,
+        nargs=2,
+        default=None,
+        metavar=("W", "H"),
+        help="with --world: orthophoto against orthophoto, tiles of W x H px cut from the world's reference mosaic "
+        "at --tile-gsd on a grid of the default proportions (a drone-scale proxy: 256 192 or 352 264 hold less "
+        "ground than the world's own 640 x 480 tiles)",
+    )
+    vision.add_argument(
+        "--tile-gsd",
+        type=float,
+        default=None,
+        help="with --tile-px: metres per pixel of those tiles (default: the world's)",
+    )
+    vision.add_argument(
+        "--decision",
+        choices=("preset", "thresholds", "calibrated"),
+        default="preset",
+        help="every backend's decision rule: its preset's own, fixed thresholds, or calibrated by chance and the "
+        "runner-up (uasnav.vision.evidence)",
+    )
+    vision.add_argument(
         "--backends",
         default="sift,orb,xfeat",
         help="comma-separated presets or cascades (sift, dense, xfeat, aliked, dense>sift, ...)",
@@ -118,6 +141,7 @@ def _bench_vision(args: argparse.Namespace) -> int:
         run_sequences,
         source_from_mosaics,
         source_from_world,
+        source_from_world_mosaics,
         write_report,
         write_sequence_report,
     )
@@ -141,7 +165,19 @@ def _bench_vision(args: argparse.Namespace) -> int:
         from uasnav.world import load_world  # type: ignore[attr-defined]
 
         world = load_world(args.world)
-        source = source_from_world(world, conditions)
+        if args.tile_px is not None:
+            if args.scene != "flat":
+                raise ConfigError("--tile-px cuts tiles from the world's mosaics: it needs --scene flat")
+            if min(args.tile_px) < 32 or (args.tile_gsd is not None and not args.tile_gsd > 0):
+                raise ConfigError(
+                    f"--tile-px {args.tile_px} / --tile-gsd {args.tile_gsd}: give at least 32 px a side and a "
+                    "positive GSD in metres per pixel"
+                )
+            source = source_from_world_mosaics(
+                world, conditions, tile_size_px=tuple(args.tile_px), tile_gsd_m=args.tile_gsd
+            )
+        else:
+            source = source_from_world(world, conditions)
         if args.scene != "flat":
             if args.scene_frames is None:
                 raise ConfigError(
@@ -175,6 +211,7 @@ def _bench_vision(args: argparse.Namespace) -> int:
         sequence=args.sequence,
         compass_sigma_rad=math.radians(args.compass_error_deg),
         altimeter_sigma_fraction=args.altimeter_error,
+        decision=None if args.decision == "preset" else args.decision,
     )
     try:
         outcomes, metadata = run_benchmark(source, config)

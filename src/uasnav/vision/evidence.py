@@ -9,38 +9,39 @@ mirrored left-right (no similarity aligns a frame with a mirrored tile;
 :attr:`uasnav.vision.records.MatchResult.chance`).
 
 For candidate ``j`` with evidence ``e_j`` (RANSAC inliers, or the dense correlation's peak ratio)
-and chance draws ``c_1..c_n`` (one per candidate tile, the frame's own null sample):
+and chance draws ``c_1..c_n`` (one per candidate tile: the frame's own null sample):
 
-1. **Transform** to a scale on which chance is homoscedastic: ``x = 2 sqrt(k + 3/8)`` for an
-   inlier count ``k`` (Anscombe: unit variance for a Poisson count), ``x = ln r`` for a peak
-   ratio ``r``.
-2. **Chance level** of the frame: ``m = mean_j x(c_j)``; **excess** ``z_j = (x(e_j) - m) / s(m)``
-   with the null's spread ``s(m) = spread + spread_per_level * m`` (the dense null widens with its
-   level: frames of regular street grids correlate more by chance, and more variably).
-3. **p-value** ``p_j = P0(Z >= z_j)`` under a Student-t null with ``tail_dof`` degrees of freedom
-   (heavier than Gaussian: repeated structure - lots, roofs - makes the wrong-place tail fat).
-4. **Likelihood ratio** from the p-value, by the calibration of Sellke, Bayarri and Berger (2001,
-   "Calibration of p values for testing precise null hypotheses"): ``LR_j = 1 / (-e p_j ln p_j)``
-   for ``p_j < 1/e``, else 1 - the largest Bayes factor against chance that a p-value can carry
-   under any alternative whose p-values have a decreasing density. It needs no model of how the
-   right tile's evidence is distributed, which is what changes with the season and the years;
-   only chance, which is measured on every frame.
-5. **Posterior over placements.** The candidate with the largest ``LR`` anchors; candidates whose
-   fits place the vehicle where the anchor's does support it (one placement), the others are
-   rivals. With equal priors for "the vehicle is where candidate ``j`` places it" and for "none
-   of them" (weight ``none_weight``), and the candidates' evidences independent given the
-   placement, ``P(anchor) = LR_a / (none_weight + LR_a + sum_rivals LR_r)``: the runner-up
-   enters through its own likelihood ratio, chance through the ``none`` term.
-6. **Accept** when ``P(anchor) >= accept_posterior``; the answer is then the supporting candidate
-   whose grid cell holds the vehicle (a frame between cells, or of a place that is no candidate's
-   cell, is refused as before).
+1. **Transform** to a scale on which chance spreads evenly: ``x = 2 sqrt(k + 3/8)`` for an inlier
+   count ``k`` (Anscombe: unit variance for a Poisson count), ``x = ln r`` for a peak ratio ``r``.
+2. **Chance level** of the frame ``m = mean_j x(c_j)``, and the **excess**
+   ``z_j = (x(e_j) - m - offset) / (spread + spread_per_level * m)``: how far the evidence stands
+   above chance, in units of how far wrong placements spread. ``offset`` and the spread are those
+   of *wrong placements* (plausible fits that put the vehicle a lot or a street away from the
+   truth): repeated lots, roofs and street grids align more often than a mirrored tile does, so
+   the mirror gives each frame its level and the wrong placements give the null its width.
+3. **Likelihood ratio** ``LR_j = exp(slope * (z_j - even_excess))``: how much more often a right
+   placement than a wrong one shows this excess. ``slope`` and ``even_excess`` (where the ratio is
+   1) are a logistic fit of right against wrong placements over the simulator's conditions,
+   epochs and scenes, divided by the prior odds of that sample (a density ratio). The excess, not
+   the raw evidence, is what is fitted, so the ratio travels between textured and bare frames,
+   tile sizes and ground sample distances.
+4. **Placements.** Candidates are grouped, strongest first, with the first group whose fit puts
+   the vehicle at the same place (neighbouring tiles overlap: the right placement is usually seen
+   by two or three of them). A placement's ratio is its strongest candidate's times each other
+   member's that exceeds 1 (``support_power``): ``LR_S = LR_head prod max(1, LR_j)``.
+5. **Posterior.** With equal priors for "the vehicle is at placement ``S``" and for "at none of
+   them" (weight ``none_weight``), and the evidence of different placements independent,
+   ``P(S_best) = LR_best / (none_weight + LR_best + sum_rivals LR_r)``: the runner-up enters
+   through its own likelihood ratio, chance through the ``none`` term.
+6. **Accept** when ``P(S_best) >= accept_posterior`` (chosen on the simulator for the rate of
+   wrong answers it allows); the answer is then the supporting candidate whose grid cell holds
+   the vehicle (a frame between cells, or of a place that is no candidate's cell, is refused).
 
-A frame refused alone still carries its placements' likelihood ratios: the fusion over frames
-(:mod:`uasnav.vision.fusion`) weighs them into the belief (``Evidence.likelihood_ratio``).
+A frame refused alone still carries its placement's likelihood ratio (the rivals' counted
+against it: ``LR_best none_weight / (none_weight + sum_rivals LR_r)``); the fusion over frames
+(:mod:`uasnav.vision.fusion`) weighs it into the belief (``Evidence.likelihood_ratio``).
 
-The parameters of :class:`EvidenceCalibration` come from ``benchmarks/decision_calibration.py``
-(the null's spread and tail from chance draws and wrong placements of the simulator's conditions,
-epochs and scenes; the acceptance level from the rate of wrong answers it allows).
+The parameters of :class:`EvidenceCalibration` are fitted by ``benchmarks/decision_calibration.py``.
 """
 
 from __future__ import annotations
@@ -50,30 +51,35 @@ from collections.abc import Sequence
 from typing import Literal
 
 from pydantic import Field
-from scipy import stats
 
 from uasnav.config import FrozenModel
 
 EvidenceKind = Literal["inliers", "peak_ratio"]
 
 
-class NullModel(FrozenModel):
-    """How one kind of evidence spreads by chance around the frame's chance level (transformed scale)."""
+class EvidenceModel(FrozenModel):
+    """One kind of evidence: how wrong placements spread above the chance level, and the
+    likelihood ratio of the excess (module docstring)."""
 
-    spread: float = Field(gt=0.0, description="the null's spread at chance level 0")
+    offset: float = Field(default=0.0, description="wrong placements' median above the frame's chance level")
+    spread: float = Field(gt=0.0, description="their robust spread at chance level 0 (transformed scale)")
     spread_per_level: float = Field(default=0.0, ge=0.0, description="growth of the spread with the level")
-    tail_dof: float = Field(
-        default=4.0, gt=0.5, description="Student-t degrees of freedom of the null's tail"
-    )
+    slope: float = Field(gt=0.0, description="d ln(LR) / d excess: the logistic fit's slope")
+    even_excess: float = Field(description="the excess at which a right and a wrong placement are as likely")
 
 
 class EvidenceCalibration(FrozenModel):
-    """The calibrated decision's parameters (module docstring): null models and acceptance."""
+    """The calibrated decision's parameters (module docstring), from benchmarks/decision_calibration.py."""
 
-    peak_ratio: NullModel = NullModel(spread=0.005, spread_per_level=0.8, tail_dof=4.0)
-    inliers: NullModel = NullModel(spread=1.0, tail_dof=4.0)
+    # Fitted on the default world's flat frames at 640 x 480 and 256 x 192 px tiles (0.15 m/px), six
+    # season-and-epoch conditions (docs/vision-benchmark.md, "The calibrated decision"); the 5 m NAIP
+    # dates and the 3D scene were held out.
+    peak_ratio: EvidenceModel = EvidenceModel(
+        offset=-0.0069, spread=0.0452, spread_per_level=0.164, slope=0.735, even_excess=2.11
+    )
+    inliers: EvidenceModel = EvidenceModel(offset=0.255, spread=0.555, slope=0.966, even_excess=1.89)
     accept_posterior: float = Field(
-        default=0.99,
+        default=0.95,
         gt=0.5,
         lt=1.0,
         description="posterior of the anchor's placement at which it is accepted",
@@ -81,11 +87,16 @@ class EvidenceCalibration(FrozenModel):
     none_weight: float = Field(
         default=1.0, gt=0.0, description="prior weight of 'the vehicle is at no candidate's placement'"
     )
-    max_likelihood_ratio: float = Field(
-        default=1e12, gt=1.0, description="likelihood ratios are capped here (p-values underflow)"
+    max_likelihood_ratio: float = Field(default=1e12, gt=1.0, description="likelihood ratios are capped here")
+    support_power: float = Field(
+        default=1.0,
+        ge=0.0,
+        le=1.0,
+        description="how a placement's other supporting candidates multiply its likelihood ratio (1: as "
+        "independent evidence; 0: the strongest candidate alone)",
     )
 
-    def null(self, kind: EvidenceKind) -> NullModel:
+    def model(self, kind: EvidenceKind) -> EvidenceModel:
         return self.peak_ratio if kind == "peak_ratio" else self.inliers
 
 
@@ -103,34 +114,30 @@ def chance_level(chances: Sequence[float], kind: EvidenceKind) -> float:
 
 
 def excess(value: float, level: float, kind: EvidenceKind, calibration: EvidenceCalibration) -> float:
-    """``z``: the transformed evidence above the frame's chance level, in units of the null's spread."""
-    model = calibration.null(kind)
+    """``z``: the transformed evidence above the frame's chance level, in wrong placements' spreads."""
+    model = calibration.model(kind)
     spread = model.spread + model.spread_per_level * max(level, 0.0)
-    return (transformed(value, kind) - level) / spread
-
-
-def null_p_value(z: float, kind: EvidenceKind, calibration: EvidenceCalibration) -> float:
-    """``P0(Z >= z)``: how often chance reaches this excess."""
-    return float(stats.t.sf(z, calibration.null(kind).tail_dof))
-
-
-def likelihood_ratio_from_p(p: float, cap: float = 1e12) -> float:
-    """The Sellke-Bayarri-Berger calibration ``1 / (-e p ln p)`` (1 for ``p >= 1/e``), capped."""
-    if not p < 1.0 / math.e:
-        return 1.0
-    if p <= 0.0:
-        return cap
-    return min(cap, 1.0 / (-math.e * p * math.log(p)))
+    return (transformed(value, kind) - level - model.offset) / spread
 
 
 def likelihood_ratio(
     value: float, level: float, kind: EvidenceKind, calibration: EvidenceCalibration
 ) -> float:
-    """How much more likely this evidence is where the candidate places the vehicle than by chance."""
+    """How much more likely this evidence is where the candidate places the vehicle than elsewhere."""
     if not (math.isfinite(level) and not math.isnan(value)):
         return 1.0
-    z = excess(value, level, kind, calibration)
-    return likelihood_ratio_from_p(null_p_value(z, kind, calibration), calibration.max_likelihood_ratio)
+    model = calibration.model(kind)
+    log_ratio = model.slope * (excess(value, level, kind, calibration) - model.even_excess)
+    return min(calibration.max_likelihood_ratio, math.exp(min(log_ratio, 700.0)))
+
+
+def placement_weight(head_lr: float, supporter_lrs: Sequence[float], support_power: float) -> float:
+    """A placement's likelihood ratio: its strongest candidate's, times each other supporting
+    candidate's that exceeds 1, to ``support_power`` (other tiles that see the same placement)."""
+    weight = head_lr
+    for ratio in supporter_lrs:
+        weight *= max(1.0, ratio) ** support_power
+    return weight
 
 
 def placement_posterior(anchor_lr: float, rival_lrs: Sequence[float], none_weight: float) -> float:
@@ -141,12 +148,11 @@ def placement_posterior(anchor_lr: float, rival_lrs: Sequence[float], none_weigh
 __all__ = [
     "EvidenceCalibration",
     "EvidenceKind",
-    "NullModel",
+    "EvidenceModel",
     "chance_level",
     "excess",
     "likelihood_ratio",
-    "likelihood_ratio_from_p",
-    "null_p_value",
     "placement_posterior",
+    "placement_weight",
     "transformed",
 ]

@@ -64,6 +64,7 @@ from uasnav.vision.evidence import (
     chance_level,
     likelihood_ratio,
     placement_posterior,
+    placement_weight,
 )
 from uasnav.vision.features import (
     FeatureBackend,
@@ -671,7 +672,13 @@ class LandmarkRecognizer:
         geometry = self._geometry(features.image_size_px[0])
         chance = math.nan
         if reference.chance_features is not None:
-            chance = float(self._inliers(features, reference.chance_features, geometry))
+            # Any scale: a chance fit's scale is as random as its rotation, and the scale guard
+            # would hide how many inliers chance gathers.
+            chance = float(
+                self._inliers(
+                    features, reference.chance_features, geometry.replaced(min_scale=1e-3, max_scale=1e3)
+                )
+            )
         pairs = match_features(features, reference.features, self.config.matching)
         if pairs.shape[0] < 3:
             return MatchResult.unverified(landmark_id, int(pairs.shape[0]), chance)
@@ -912,10 +919,22 @@ class LandmarkRecognizer:
         kind: EvidenceKind = "peak_ratio" if dense else "inliers"
         level = chance_level([r.chance for r in results if math.isfinite(r.score) == dense], kind)
         ratios = {id(r): likelihood_ratio(r.evidence, level, kind, calibration) for r in plausible}
-        anchor = max(plausible, key=lambda r: ratios[id(r)])
-        support = [r for r in plausible if self._agree(anchor, r)]
-        rivals = [ratios[id(r)] for r in plausible if not self._agree(anchor, r)]
-        posterior = placement_posterior(ratios[id(anchor)], rivals, calibration.none_weight)
+        # Placements: candidates grouped, strongest first, with the first whose fit agrees.
+        clusters: list[list[MatchResult]] = []
+        for result in sorted(plausible, key=lambda r: -ratios[id(r)]):
+            home = next((c for c in clusters if self._agree(c[0], result)), None)
+            if home is None:
+                clusters.append([result])
+            else:
+                home.append(result)
+        weights = [
+            placement_weight(ratios[id(c[0])], [ratios[id(r)] for r in c[1:]], calibration.support_power)
+            for c in clusters
+        ]
+        best_index = max(range(len(clusters)), key=lambda k: weights[k])
+        support, anchor = clusters[best_index], clusters[best_index][0]
+        rivals = [w for k, w in enumerate(weights) if k != best_index]
+        posterior = placement_posterior(weights[best_index], rivals, calibration.none_weight)
         inside = [r for r in support if not self._outside(r)]
         if not inside:
             return (
@@ -930,14 +949,14 @@ class LandmarkRecognizer:
         evidence = Recognition(
             best=best,
             support_inliers=sum(r.num_inliers for r in support),
-            rival_inliers=max((r.num_inliers for r in plausible if not self._agree(anchor, r)), default=0),
+            rival_inliers=max((r.num_inliers for c in clusters if c is not support for r in c), default=0),
             results=tuple(results),
             confidence=float(posterior),
             accepted=posterior >= calibration.accept_posterior,
             # The rivals' evidence spread as if it were anywhere else: the placement's weight in a
             # belief over positions (uasnav.vision.fusion).
             likelihood_ratio=float(
-                ratios[id(anchor)] * calibration.none_weight / (calibration.none_weight + sum(rivals))
+                weights[best_index] * calibration.none_weight / (calibration.none_weight + sum(rivals))
             ),
             posterior=float(posterior),
         )
@@ -946,7 +965,7 @@ class LandmarkRecognizer:
                 None,
                 (
                     f"{anchor.landmark_id}: posterior {posterior:.3f} < {calibration.accept_posterior} "
-                    f"(likelihood ratio {ratios[id(anchor)]:.3g} against chance, rivals {sum(rivals):.3g})"
+                    f"(likelihood ratio {weights[best_index]:.3g} against chance, rivals {sum(rivals):.3g})"
                 ),
                 evidence,
             )

@@ -32,6 +32,7 @@ from uasnav.vision.bench.sources import (
     source_from_mosaic_pair,
     source_from_mosaics,
     source_from_world,
+    source_from_world_mosaics,
 )
 
 __all__ = [
@@ -54,6 +55,7 @@ __all__ = [
     "source_from_mosaic_pair",
     "source_from_mosaics",
     "source_from_world",
+    "source_from_world_mosaics",
     "summarise",
     "summarise_sequences",
     "write_report",

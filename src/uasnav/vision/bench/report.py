@@ -81,6 +81,9 @@ class Summary:
     decision_ms: float
     tile_gsd_m: float = math.nan
     tile_footprint_m: tuple[float, float] = (math.nan, math.nan)
+    #: Accepted answers of the wrong place (WRONG_PLACE_FRACTION of a spacing off), on the
+    #: 4-neighbour and on the false candidate sets: what the issue-21 aim of <= 0.5 % counts.
+    wrong_place: float = 0.0
 
     @property
     def scale(self) -> str:
@@ -156,6 +159,7 @@ def summarise(
                 decision_ms=1e3 * float(np.median([o.extract_s + o.match_s for o in items])),
                 tile_gsd_m=tile_gsd_m,
                 tile_footprint_m=(float(tile_footprint_m[0]), float(tile_footprint_m[1])),
+                wrong_place=sum(o.wrong_place or o.false_wrong_place for o in items) / n,
             )
         )
     return summaries
@@ -174,9 +178,9 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
     """The full table (world conditions)."""
     header = (
         "| backend | condition | tile footprint @ GSD | n | top-1 4-nbr | accepted | raw-match rule | max-evidence rule | "
-        "false accept | reloc top-1 | centre err median / p95 (m) | heading err median / p95 (deg) | "
+        "false accept | wrong place | reloc top-1 | centre err median / p95 (m) | heading err median / p95 (deg) | "
         "extract / match / total (ms) | aims |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for s in summaries:
@@ -187,7 +191,8 @@ def markdown_table(summaries: Sequence[Summary]) -> str:
         )
         rows.append(
             f"| {s.backend} | {s.condition} | {s.scale} | {s.samples} | {_pct(s.top1_4n)} | {_pct(s.accepted)} | "
-            f"{_pct(s.top1_raw_matches)} | {_pct(s.top1_max_inliers)} | {_pct(s.false_accept)} | {reloc} | "
+            f"{_pct(s.top1_raw_matches)} | {_pct(s.top1_max_inliers)} | {_pct(s.false_accept)} | "
+            f"{_pct(s.wrong_place)} | {reloc} | "
             f"{s.centre_error_median_m:.2f} / {s.centre_error_p95_m:.2f} | "
             f"{math.degrees(s.heading_error_median_rad):.2f} / {math.degrees(s.heading_error_p95_rad):.2f} | "
             f"{s.extract_ms:.0f} / {s.match_ms:.0f} / {s.decision_ms:.0f} | {_aims(s)} |"
@@ -199,14 +204,14 @@ def gap_table(summaries: Sequence[Summary]) -> str:
     """Per backend and year gap (real dates): the issue's columns, sorted by backend then gap."""
     header = (
         "| backend | flight date | gap (years) | tile footprint @ GSD | n | top-1 | accepted | false accepts | "
-        "centre err median (m / px) | extract / match / total (ms) | aims |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "wrong place | centre err median (m / px) | extract / match / total (ms) | aims |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for s in sorted(summaries, key=lambda s: (s.backend, s.gap_years)):
         rows.append(
             f"| {s.backend} | {s.condition} | {s.gap_years:.1f} | {s.scale} | {s.samples} | {_pct(s.top1_4n)} | "
-            f"{_pct(s.accepted)} | {_pct(s.false_accept)} | "
+            f"{_pct(s.accepted)} | {_pct(s.false_accept)} | {_pct(s.wrong_place)} | "
             f"{s.centre_error_median_m:.2f} / {s.centre_error_median_px:.2f} | "
             f"{s.extract_ms:.0f} / {s.match_ms:.0f} / {s.decision_ms:.0f} | {_aims(s)} |"
         )

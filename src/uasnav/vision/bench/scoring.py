@@ -47,6 +47,11 @@ class SampleOutcome:
     extract_s: float
     match_s: float
     reason: str
+    #: An accepted answer (4-neighbour or false candidates) that places the vehicle more than
+    #: WRONG_PLACE_FRACTION of the grid spacing from the truth: a recognition of the wrong place,
+    #: not a cell edge missed by the metre an epoch's misregistration moves the truth.
+    wrong_place: bool = False
+    false_wrong_place: bool = False
 
 
 @dataclass
@@ -82,6 +87,8 @@ class BenchConfig:
     threads: int = 2
     progress: bool = True
     recognizer_overrides: dict[str, Any] = field(default_factory=dict)
+    #: Every backend's decision rule ("thresholds" or "calibrated"); None: each preset's own.
+    decision: str | None = None
     #: Named recogniser configs beyond the built-in presets (parameter sweeps); looked up first.
     extra_presets: dict[str, Any] = field(default_factory=dict)
     #: Fused decisions over transits of this many frames (0: single frames only).
@@ -109,9 +116,12 @@ def _recognisers(source: BenchSource, config: BenchConfig) -> tuple[dict[str, An
     build_s = {}
     for backend in config.backends:
         base = config.extra_presets[backend] if backend in config.extra_presets else preset(backend)
+        overrides = dict(config.recognizer_overrides)
+        if config.decision is not None:
+            overrides["decision"] = config.decision
         recognizer_config = base.replaced(
             cell_half_extent_m=(source.grid.spacing_east_m / 2.0, source.grid.spacing_north_m / 2.0),
-            **config.recognizer_overrides,
+            **overrides,
         )
         start = time.perf_counter()
         recognizers[backend] = LandmarkRecognizer.from_tiles(
@@ -152,6 +162,7 @@ def _metadata(
         "compass_sigma_deg": math.degrees(config.compass_sigma_rad),
         "altimeter_sigma_fraction": config.altimeter_sigma_fraction,
         "seed": config.seed,
+        "decision": config.decision or "preset",
         "sequence": config.sequence,
         "threads": thread_settings(),
         "cpus": os.cpu_count(),
@@ -252,6 +263,23 @@ def _priors(config: BenchConfig, sample: Sample, tile_gsd_m: float) -> tuple[flo
     return heading, gsd_m
 
 
+#: An answer placing the vehicle farther than this (x the smaller grid spacing) from the truth is
+#: a recognition of the wrong place.
+WRONG_PLACE_FRACTION = 0.25
+
+
+def is_wrong_place(recognition: Any, sample: Sample, grid: LandmarkGrid) -> bool:
+    """Whether an answer places the vehicle more than WRONG_PLACE_FRACTION of a spacing from the truth."""
+    if recognition is None:
+        return False
+    lm = grid.landmark(recognition.best.landmark_id)
+    error = math.hypot(
+        lm.center_east_m + recognition.best.offset_east_m - sample.east_m,
+        lm.center_north_m + recognition.best.offset_north_m - sample.north_m,
+    )
+    return not error <= WRONG_PLACE_FRACTION * min(grid.spacing_east_m, grid.spacing_north_m)
+
+
 #: Ground truth is known to one tile pixel (the NAIP dates are co-registered "to within one
 #: pixel"): an answer whose cell holds the vehicle within this much is not wrong.
 TRUTH_TOLERANCE_PX = 1.0
@@ -316,6 +344,8 @@ def score_sample(
         false_recognition.landmark_id, sample, grid, tolerance_m
     )
     decision_correct = answer_is_right(decision_id, sample, grid, tolerance_m)
+    wrong_place = not decision_correct and is_wrong_place(recognition, sample, grid)
+    false_wrong_place = false_accept and is_wrong_place(false_recognition, sample, grid)
     relocalise_id = ""
     relocalise_correct = False
     if (
@@ -343,6 +373,8 @@ def score_sample(
         extract_s=extracted - start,
         match_s=matched - extracted,
         reason=reason,
+        wrong_place=wrong_place,
+        false_wrong_place=false_wrong_place,
     )
 
 
@@ -500,6 +532,8 @@ def derive_cascade(outcomes: Sequence[SampleOutcome], first: str, second: str) -
                 extract_s=o.extract_s + (other.extract_s if not o.decision_id else 0.0),
                 match_s=o.match_s + (other.match_s if not o.decision_id else 0.0),
                 reason=use.reason,
+                wrong_place=use.wrong_place,
+                false_wrong_place=o.false_wrong_place or other.false_wrong_place,
             )
         )
     return derived
@@ -510,6 +544,7 @@ __all__ = [
     "SampleOutcome",
     "SequenceOutcome",
     "derive_cascade",
+    "is_wrong_place",
     "load_average",
     "run_benchmark",
     "run_sequences",
