@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -31,7 +32,7 @@ def test_counts_are_read_against_the_frames_chance_level_not_a_fixed_threshold()
     assert likelihood_ratio(12, textured, "inliers", CALIBRATION) < 1.0
     # Monotone in the evidence, and 1 exactly where the fitted ratio says right and wrong are even.
     values = [likelihood_ratio(k, bare, "inliers", CALIBRATION) for k in range(0, 40)]
-    assert all(b >= a for a, b in zip(values, values[1:], strict=False))
+    assert all(b >= a for a, b in itertools.pairwise(values))
     model = CALIBRATION.inliers
     spread = model.spread + model.spread_per_level * bare
     even_x = bare + model.offset + model.even_excess * spread  # transformed evidence at LR 1
