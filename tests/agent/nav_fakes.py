@@ -179,6 +179,9 @@ class FakeMatch:
 class FakeRecognition:
     best: FakeMatch
     confidence: float
+    #: False for a frame refused alone whose placement is evidence only (EvidenceRecognizer)
+    accepted: bool = True
+    likelihood_ratio: float = math.inf
 
     @property
     def landmark_id(self) -> str:
@@ -286,6 +289,7 @@ def setup_navigator(
     noise_m: float = 0.2,
     wrong: WrongAnswer | None = None,
     fused: bool = False,
+    changed_ground: bool = False,
     **config_changes: object,
 ) -> tuple[Navigator, FakeVehicle]:
     """A navigator over the fakes on :data:`GRID`, starting 3 m east and 2 m south of ``start``."""
@@ -293,7 +297,7 @@ def setup_navigator(
     start_lm = GRID.landmark(start)
     vehicle.east_m, vehicle.north_m = start_lm.center_east_m + 3.0, start_lm.center_north_m - 2.0
     camera = FakeCamera(vehicle, blank_after_s=blank_after_s, missing_after_s=missing_after_s)
-    recognizer = FakeRecognizer(
+    recognizer = (FakeEvidenceRecognizer if changed_ground else FakeRecognizer)(
         camera,
         GRID,
         blind_after_s=blind_after_s,
@@ -317,3 +321,31 @@ def setup_navigator(
         fusion=FrameFusion(GRID) if fused else None,
     )
     return navigator, vehicle
+
+
+@dataclass
+class FakeEvidenceRecognizer(FakeRecognizer):
+    """Over changed ground: only every ``accept_every``-th frame is accepted alone; the others are
+    refused but still place the vehicle truly with likelihood ratio ``weak_ratio``, and every
+    ``chance_every``-th of those is a chance placement at a random candidate (ratio 1.5)."""
+
+    accept_every: int = 20
+    weak_ratio: float = 30.0
+    chance_every: int = 4
+
+    def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> FakeRecognition | None:
+        evidence = self.recognise_evidence(image_bgr, candidates)
+        return evidence if evidence is not None and evidence.accepted else None
+
+    def recognise_evidence(
+        self, image_bgr: np.ndarray, candidates: Sequence[Landmark]
+    ) -> FakeRecognition | None:
+        found = super().recognise(image_bgr, candidates)
+        if found is None or self.calls % self.accept_every == 0:
+            return found
+        if self.calls % self.chance_every == 0:
+            rng = np.random.default_rng(1000 + self.calls)
+            lm = candidates[int(rng.integers(len(candidates)))]
+            offset = rng.uniform(-15.0, 15.0, 2)
+            return FakeRecognition(FakeMatch(lm.id, float(offset[0]), float(offset[1])), 0.2, False, 1.5)
+        return FakeRecognition(found.best, 0.5, False, self.weak_ratio)

@@ -144,3 +144,29 @@ def test_fused_flights_are_deterministic() -> None:
     # Every field but the wall-clock latency.
     strip = [dataclasses.replace(r, latency_s=0.0) for r in first.log.recognitions]
     assert strip == [dataclasses.replace(r, latency_s=0.0) for r in second.log.recognitions]
+
+
+def test_over_changed_ground_refused_frames_keep_the_fused_position_fixed() -> None:
+    # Only one frame in 20 is accepted alone; the others place the vehicle truly with a likelihood
+    # ratio of 30, and one in four of those is a chance placement at a random candidate (ratio 1.5).
+    # Weighed into the fused belief and linked by the motion, the true placements add up; the
+    # per-frame navigator only has the rare accepted frames.
+    fused = _setup(fused=True, changed_ground=True)[0].run()
+    per_frame = _setup(changed_ground=True)[0].run()
+    assert fused.reached_goal, fused.reason
+    weak_fixes = [r for r in fused.log.recognitions if r.used and r.weak_landmark_id is not None]
+    accepted_fixes = [r for r in fused.log.recognitions if r.used and r.weak_landmark_id is None]
+    assert len(weak_fixes) > 5 * len(accepted_fixes)
+    assert all(r.landmark_id is None and r.weak_likelihood_ratio == 30.0 for r in weak_fixes)
+    # The chance placements (ratio 1.5, a random candidate and offset) never became a fix.
+    chance = [r for r in fused.log.recognitions if r.weak_likelihood_ratio == 1.5]
+    assert chance and not any(r.used for r in chance)
+    # With the rare accepted frames alone the centring never converges: lost, then the failsafe.
+    assert not per_frame.reached_goal and per_frame.log.relocalisations >= 3
+
+
+def test_without_fusion_a_refused_frame_never_moves_the_vehicle() -> None:
+    navigator, _ = _setup(changed_ground=True)
+    outcome = navigator.run()
+    assert all(r.weak_landmark_id is None for r in outcome.log.recognitions)
+    assert all(c.frame_recognised for c in outcome.log.commands if c.is_motion)

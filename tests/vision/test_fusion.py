@@ -149,3 +149,29 @@ def test_the_first_recognition_is_accepted_at_once() -> None:
             0.0, (0.0, 0.0), evidence=Evidence((lm.center_east_m + 3.0, lm.center_north_m - 2.0))
         )
         assert decision.accepted and decision.evidence_agrees and decision.landmark_id == landmark
+
+
+def test_weak_placements_add_up_over_frames_and_chance_changes_nothing() -> None:
+    # A frame refused alone weighs by its likelihood ratio: one placement with ratio 20 is not a
+    # decision, five that agree along the motion are; a ratio of 1 (chance) leaves the belief as it is.
+    lm = GRID.landmark("r2c2")
+    velocity = (8.0, 0.0)
+    dt_s = 0.5
+    fused = LandmarkFilter(GRID)
+    start = np.array([lm.center_east_m - 12.0, lm.center_north_m + 3.0])
+    decisions = []
+    for k in range(5):
+        position = start + k * dt_s * np.array(velocity)
+        decisions.append(fused.step(dt_s, velocity, evidence=Evidence(tuple(position), "r2c2", 20.0)))
+    assert not decisions[0].accepted
+    assert decisions[-1].accepted and decisions[-1].landmark_id == "r2c2"
+    assert decisions[-1].position_en_m == pytest.approx(tuple(start + 4 * dt_s * np.array(velocity)), abs=0.5)
+    belief = fused.belief
+    assert update(belief, GRID, Evidence((0.0, 0.0), "r2c2", 1.0), CONFIG) is belief
+    # Weak placements scattered at random (no two agree along the motion) never make a decision.
+    rng = np.random.default_rng(4)
+    scattered = LandmarkFilter(GRID)
+    for _ in range(30):
+        where = (float(rng.uniform(-100, 100)), float(rng.uniform(-75, 75)))
+        decision = scattered.step(dt_s, velocity, evidence=Evidence(where, "", 20.0))
+        assert not decision.accepted

@@ -147,6 +147,10 @@ class NavigatorConfig:
     #: the evidence filter starts afresh after a longer gap between processed frames (a stalled
     #: stream, a blind hold): its motion noise is per frame, not per second
     fusion_max_gap_s: float = 2.0
+    #: a frame refused alone still weighs into the fused belief by its likelihood ratio; it gives a
+    #: fix (where the accepted belief agrees with it) only from this ratio on: a placement barely
+    #: above chance may agree with the belief by luck, and its offset is no better than the belief
+    min_weak_likelihood_ratio: float = 3.0
 
 
 class _AbortError(Exception):
@@ -383,6 +387,8 @@ class Navigator:
         if position_en_m is None:
             return False
         agrees = bool(fused.accepted and fused.evidence_agrees)
+        if weak:
+            return agrees and likelihood_ratio >= self.config.min_weak_likelihood_ratio
         if not agrees:
             self.log.fusion_rejections += 1
         return agrees
