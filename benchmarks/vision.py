@@ -21,8 +21,10 @@ from uasnav.vision.bench import (
     run_benchmark,
     source_from_mosaics,
     source_from_world,
+    source_from_world_mosaics,
     summarise,
 )
+from uasnav.vision.bench.report import scale_label
 from uasnav.vision.features import FeatureConfig
 from uasnav.vision.geometry import GeometryConfig
 from uasnav.vision.matching import MatchConfig
@@ -110,6 +112,7 @@ def variants(include_learned: bool) -> dict[str, RecognizerConfig]:
             features=tuned.features.replaced(preprocess="clahe", max_keypoints=2000, scale=scale)
         )
     out.update(issue12_variants())
+    out.update(issue21_variants())
     if include_learned:
         for scale in (0.5, 1.0):
             out[f"xfeat s{scale} k1000"] = PRESETS["xfeat"].replaced(
@@ -160,6 +163,35 @@ def issue12_variants() -> dict[str, RecognizerConfig]:
     return out
 
 
+def issue21_variants() -> dict[str, RecognizerConfig]:
+    """Issue 21: drone scale, another date and season. The calibrated decision against the
+    thresholds it replaced, and dense correlation of structure rather than texture."""
+    dense = PRESETS["dense"]
+    base = dense.dense
+    out: dict[str, RecognizerConfig] = {
+        "dense": dense,
+        "dense-thresholds": PRESETS["dense-thresholds"],
+        "sift": PRESETS["sift"],
+        "sift-thresholds": PRESETS["sift"].replaced(decision="thresholds"),
+    }
+    # The structure tensor: orientations averaged over 2 or 4 analysis pixels, weighted by coherence.
+    for rho in (2, 4):
+        for power in (1.0, 2.0):
+            out[f"dense coh{rho}q{power:g}"] = dense.replaced(
+                dense=base.replaced(integration_fraction=rho / 256.0, coherence_power=power)
+            )
+    # Strong edges only: heavier smoothing and |g|^1.
+    out["dense s3p1"] = dense.replaced(
+        dense=base.replaced(smoothing_fraction=3.0 / 256.0, magnitude_power=1.0)
+    )
+    # More context from altitude: frames up to twice the tile (with --altitude-scale above 1.3).
+    out["dense wide"] = dense.replaced(dense=base.replaced(max_frame_scale=2.0))
+    for name in ("xfeat", "xfeat-lg", "aliked-lg"):
+        out[name] = PRESETS[name]
+        out[f"{name}-thresholds"] = PRESETS[name].replaced(decision="thresholds")
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -183,14 +215,26 @@ def main() -> None:
     parser.add_argument(
         "--cascades", default="", help="comma-separated two-stage cascades of variants, e.g. 'dense>sift'"
     )
+    parser.add_argument(
+        "--tile-px", type=int, nargs=2, default=None, help="with --world: orthophoto tiles of W x H px"
+    )
+    parser.add_argument("--pair-tile-px", type=int, nargs=2, default=(256, 192), help="with --mosaic-a")
+    parser.add_argument("--altitude-scale", type=float, nargs=2, default=(0.8, 1.2))
+    parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     if args.world:
         from uasnav.world import load_world
 
         conditions = tuple(args.conditions.split(","))
-        source = source_from_world(load_world(args.world), conditions)
+        world = load_world(args.world)
+        if args.tile_px:
+            source = source_from_world_mosaics(world, conditions, tile_size_px=tuple(args.tile_px))
+        else:
+            source = source_from_world(world, conditions)
     else:
-        source = source_from_mosaics(args.mosaic_a, args.mosaic_b or [])
+        source = source_from_mosaics(
+            args.mosaic_a, args.mosaic_b or [], tile_size_px=tuple(args.pair_tile_px)
+        )
         conditions = source.conditions
     sweep = variants(not args.no_learned)
     if args.variants:
@@ -211,6 +255,8 @@ def main() -> None:
         extra_presets=sweep,
         compass_sigma_rad=math.radians(args.compass_error_deg),
         altimeter_sigma_fraction=args.altimeter_error,
+        scale_range=tuple(args.altitude_scale),
+        seed=args.seed,
     )
     outcomes, metadata = run_benchmark(source, config)
     for cascade in filter(None, (c.strip() for c in args.cascades.split(","))):
@@ -219,10 +265,12 @@ def main() -> None:
     print(
         f"source {metadata['source']}; conditions {', '.join(conditions)}; {args.samples} samples each; "
         f"threads {metadata['threads']}; load {metadata['load_average_1min_at_start']} -> "
-        f"{metadata['load_average_1min_at_end']}; compass {args.compass}, altimeter {args.altimeter}"
+        f"{metadata['load_average_1min_at_end']}; compass {args.compass}, altimeter {args.altimeter}; tiles "
+        f"{scale_label(source.tile_gsd_m, source.tile_footprint_m)}; altitude x{args.altitude_scale[0]:g}.."
+        f"{args.altitude_scale[1]:g}"
     )
     print(
-        f"{'variant':28s} {'top1':>6s} {'worst':>6s} {'FA':>5s} {'err50':>6s} {'err95':>6s} {'ext ms':>7s} "
+        f"{'variant':28s} {'top1':>6s} {'worst':>6s} {'FA':>5s} {'wrong':>5s} {'err50':>6s} {'err95':>6s} {'ext ms':>7s} "
         f"{'match ms':>8s} {'total':>6s} {'x sift':>6s}"
     )
     gaps = metadata.get("condition_gap_years") or {}
@@ -234,7 +282,8 @@ def main() -> None:
         err50 = "nan" if math.isnan(s.centre_error_median_m) else f"{s.centre_error_median_m:.2f}"
         err95 = "nan" if math.isnan(s.centre_error_p95_m) else f"{s.centre_error_p95_m:.2f}"
         print(
-            f"{s.backend:28s} {100 * s.top1_4n:5.1f}% {100 * worst:5.1f}% {100 * s.false_accept:4.1f}% {err50:>6s} {err95:>6s} "
+            f"{s.backend:28s} {100 * s.top1_4n:5.1f}% {100 * worst:5.1f}% {100 * s.false_accept:4.1f}% "
+            f"{100 * s.wrong_place:4.1f}% {err50:>6s} {err95:>6s} "
             f"{s.extract_ms:7.1f} {s.match_ms:8.1f} {s.decision_ms:6.1f} {s.decision_ms / sift_ms:6.2f}"
         )
     if gaps:

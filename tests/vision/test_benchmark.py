@@ -79,7 +79,13 @@ def test_benchmark_scores_and_reports(small_world: SmallWorld, tmp_path) -> None
     with (out / "summary.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert {r["condition"] for r in rows} == {"summer-noon-haze", "summer-noon-sensor", "all"}
-    assert "| sift | all | 12 |" in (out / "summary.md").read_text()
+    summary = (out / "summary.md").read_text()
+    # Every row says the tile footprint and GSD it was measured at, and whether a drone sees that.
+    scale = "96 x 72 m @ 0.15 m/px (drone scale)"
+    assert f"| sift | all | {scale} | 12 |" in summary
+    rows = [line for line in summary.splitlines() if line.startswith("| sift |")]
+    assert len(rows) == 3 and all(f"| {scale} |" in line for line in rows)
+    assert "tiles 96 x 72 m @ 0.15 m/px (drone scale)" in summary
 
 
 def test_a_condition_that_cannot_render_is_skipped_not_fatal(small_world: SmallWorld, tmp_path) -> None:

@@ -246,7 +246,10 @@ def test_fewer_inliers_suffice_when_heading_and_scale_are_both_known(
     frame = _at(small_world, "r1c1", 2.0, -1.0)
     evaluation = recognizer.evaluate(frame, CANDIDATES_R1C1, heading_ned_rad=0.0, gsd_m=TILE_GSD_M)
     results = evaluation.results
-    strict = recognizer.config.replaced(min_inliers=10_000, min_inliers_with_priors=None)
+    # The fixed-threshold rule (decision "thresholds"; the calibrated rule has no inlier count).
+    strict = recognizer.config.replaced(
+        decision="thresholds", min_inliers=10_000, min_inliers_with_priors=None
+    )
     relaxed = strict.replaced(min_inliers_with_priors=4)
     strict_recognizer = LandmarkRecognizer(recognizer.references, strict, backend=recognizer.backend)
     relaxed_recognizer = LandmarkRecognizer(recognizer.references, relaxed, backend=recognizer.backend)
@@ -257,7 +260,9 @@ def test_fewer_inliers_suffice_when_heading_and_scale_are_both_known(
     assert relaxed_recognizer.decide(results, heading_ned_rad=0.0)[0] is None
 
 
-def _dense_result(landmark_id: str, offset_east_m: float, offset_north_m: float, score: float):  # type: ignore[no-untyped-def]
+def _dense_result(
+    landmark_id: str, offset_east_m: float, offset_north_m: float, score: float, chance: float = math.nan
+):  # type: ignore[no-untyped-def]
     from uasnav.vision.records import MatchResult
 
     return MatchResult(
@@ -273,6 +278,7 @@ def _dense_result(landmark_id: str, offset_east_m: float, offset_north_m: float,
         scale=1.0,
         confidence=0.5,
         score=score,
+        chance=chance,
     )
 
 
@@ -287,7 +293,7 @@ def test_answer_from_support_names_the_cell_the_strong_fixes_place_the_vehicle_i
         _dense_result("r1c1", 0.6, 0.1, 1.3),  # agrees within the consistency tolerance
         _dense_result("r0c1", 0.5, 0.2 - 30.0, 1.1),
     ]
-    config = PRESETS["dense"].replaced(dense_fallback=False)
+    config = PRESETS["dense"].replaced(dense_fallback=False, decision="thresholds")
     assert config.answer_from_support, "on in the default preset"
     plain = _recognizer(small_world, config.replaced(answer_from_support=False))
     recognition, reason = plain.decide(results)
@@ -304,3 +310,36 @@ def test_answer_from_support_names_the_cell_the_strong_fixes_place_the_vehicle_i
     # ... nor when the vehicle's cell is not among the candidates (the strong fixes still agree).
     recognition, reason = answering.decide([results[0], results[1], results[3]])
     assert recognition is None and "not over a candidate" in reason
+
+
+def test_the_calibrated_rule_answers_the_supporter_whose_cell_holds_the_vehicle(
+    small_world: SmallWorld,
+) -> None:
+    """The same frame under the calibrated decision: the neighbours' strong, agreeing fixes and
+    r1c1's weaker one are one placement, answered by r1c1 (whose cell holds it); a disagreeing own
+    fix, or no candidate whose cell holds the vehicle, is refused."""
+    chance = 1.04  # what the mirrored tiles give: every fix here stands far above it
+    results = [
+        _dense_result("r1c2", 0.5 - 40.0, 0.2, 1.7, chance),
+        _dense_result("r1c0", 0.5 + 40.0, 0.2, 1.6, chance),
+        _dense_result("r1c1", 0.6, 0.1, 1.3, chance),
+        _dense_result("r0c1", 0.5, 0.2 - 30.0, 1.05, chance),
+    ]
+    calibrated = _recognizer(small_world, PRESETS["dense"].replaced(dense_fallback=False))
+    assert calibrated.config.decision == "calibrated"
+    recognition, reason = calibrated.decide(results)
+    assert recognition is not None, reason
+    assert (
+        recognition.landmark_id == "r1c1"
+        and recognition.posterior >= calibrated.config.calibration.accept_posterior
+    )
+    assert (recognition.best.offset_east_m, recognition.best.offset_north_m) == (0.6, 0.1)
+    disagreeing = [*results[:2], _dense_result("r1c1", 8.6, 0.1, 1.3, chance), results[3]]
+    assert calibrated.decide(disagreeing)[0] is None
+    recognition, reason = calibrated.decide([results[0], results[1], results[3]])
+    assert recognition is None and "not over a candidate" in reason
+    # Evidence at the chance level decides nothing, however it ranks.
+    at_chance = [
+        _dense_result(r.landmark_id, r.offset_east_m, r.offset_north_m, 1.05, chance) for r in results
+    ]
+    assert calibrated.decide(at_chance)[0] is None

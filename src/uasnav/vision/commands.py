@@ -51,6 +51,15 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         help="with --tile-px: metres per pixel of those tiles (default: the world's)",
     )
     vision.add_argument(
+        "--altitude-scale",
+        type=float,
+        nargs=2,
+        default=(0.8, 1.2),
+        metavar=("LOW", "HIGH"),
+        help="the frames' altitude over the tiles' (their footprint scale), drawn uniformly: more context from "
+        "altitude with e.g. 1.3 1.7",
+    )
+    vision.add_argument(
         "--decision",
         choices=("preset", "thresholds", "calibrated"),
         default="preset",
@@ -212,6 +221,7 @@ def _bench_vision(args: argparse.Namespace) -> int:
         compass_sigma_rad=math.radians(args.compass_error_deg),
         altimeter_sigma_fraction=args.altimeter_error,
         decision=None if args.decision == "preset" else args.decision,
+        scale_range=_scale_range(args.altitude_scale),
     )
     try:
         outcomes, metadata = run_benchmark(source, config)
@@ -251,3 +261,12 @@ def _dates(text: str | None, paths: list[str]) -> dict[str, Any] | None:
         return {path: dt.date.fromisoformat(part) for path, part in zip(paths, parts, strict=True)}
     except ValueError as error:
         raise ConfigError(f"--dates: {error}; give YYYY-MM-DD") from None
+
+
+def _scale_range(values: Any) -> tuple[float, float]:
+    low, high = float(values[0]), float(values[1])
+    if not (0.2 <= low <= high <= 5.0):
+        raise ConfigError(
+            f"--altitude-scale {low:g} {high:g}: give 0.2 <= LOW <= HIGH <= 5 (1 is the tiles' altitude)"
+        )
+    return (low, high)

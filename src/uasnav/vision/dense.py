@@ -48,6 +48,21 @@ class DenseConfig(FrozenModel):
     magnitude_power: float = Field(
         default=0.5, ge=0.0, le=1.0, description="edge strength weight |g|^p (0: direction only)"
     )
+    integration_fraction: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=0.1,
+        description="structure over texture (issue 21): the doubled-angle field is averaged over this "
+        "Gaussian sigma (x footprint width) - the structure tensor - so that only orientations that "
+        "persist over a neighbourhood (road edges, roof outlines, long lines) survive; 0: pixel-wise",
+    )
+    coherence_power: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=8.0,
+        description="with integration_fraction: weight of the structure tensor's coherence "
+        "((l1 - l2) / (l1 + l2): 1 on a straight edge, 0 on isotropic texture), to this power",
+    )
     peak_exclusion_fraction: float = Field(
         default=0.02, gt=0.0, le=0.5, description="radius around the peak excluded from the second peak"
     )
@@ -102,8 +117,21 @@ def orientation_field(gray: NDArray[np.uint8], config: DenseConfig, width_px: in
     gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3)
     squared = gx * gx + gy * gy
     # |g|^2 (cos 2θ, sin 2θ) = (gx^2 - gy^2, 2 gx gy); rescale to |g|^p.
+    cos2, sin2 = gx * gx - gy * gy, 2.0 * gx * gy
+    if config.integration_fraction > 0.0:
+        rho = max(0.5, config.integration_fraction * width_px)
+        cos2 = cv2.GaussianBlur(cos2, (0, 0), rho)
+        sin2 = cv2.GaussianBlur(sin2, (0, 0), rho)
+        trace = cv2.GaussianBlur(squared, (0, 0), rho)
+        anisotropy = np.sqrt(cos2 * cos2 + sin2 * sin2) + 1e-6
+        # Unit doubled-angle direction x |g|^p (of the neighbourhood) x coherence^q.
+        coherence = np.clip(anisotropy / (trace + 1e-6), 0.0, 1.0)
+        weight = (np.power(trace + 1e-6, config.magnitude_power / 2.0) / anisotropy).astype(np.float32)
+        if config.coherence_power > 0.0:
+            weight *= np.power(coherence, config.coherence_power).astype(np.float32)
+        return np.stack([cos2 * weight, sin2 * weight]).astype(np.float32)
     weight = np.power(squared + 1e-6, (config.magnitude_power - 2.0) / 2.0, dtype=np.float32)
-    return np.stack([(gx * gx - gy * gy) * weight, 2.0 * gx * gy * weight]).astype(np.float32)
+    return np.stack([cos2 * weight, sin2 * weight]).astype(np.float32)
 
 
 def correlation_size(tile_size_px: tuple[int, int], config: DenseConfig) -> tuple[int, int]:

@@ -222,8 +222,11 @@ _SIFT = RecognizerConfig(
 )
 
 #: Named presets, chosen by measurement (docs/vision-benchmark.md). Image-space parameters are
-#: resolutions relative to the footprint (``extraction_width_px``) or fractions of it.
-PRESETS: dict[str, RecognizerConfig] = {
+#: resolutions relative to the footprint (``extraction_width_px``) or fractions of it. Every preset
+#: decides by its evidence against chance and the runner-up (decision "calibrated", issue 21:
+#: docs/vision-benchmark.md "The calibrated decision"); ``<preset>`` with ``decision="thresholds"``
+#: (``uasnav bench vision --decision thresholds``) is the fixed-threshold rule it replaced.
+_THRESHOLD_PRESETS: dict[str, RecognizerConfig] = {
     # SIFT at 320 px across the footprint (half resolution of the default 640 px tiles) on locally
     # equalised (CLAHE) frames with snowflakes removed, 2000 keypoints, 8 inliers:
     # docs/vision-benchmark.md, "Snow and local contrast" (all 27 snow-free conditions at 100 %,
@@ -277,6 +280,12 @@ PRESETS: dict[str, RecognizerConfig] = {
     # tables of docs/vision-benchmark.md made before the fallback existed.
     "dense-only": _SIFT.replaced(method="dense", dense_fallback=False),
 }
+PRESETS: dict[str, RecognizerConfig] = {
+    name: config.replaced(decision="calibrated") for name, config in _THRESHOLD_PRESETS.items()
+}
+# The issue-12/14 default as it was, fixed thresholds and all (the baseline of issue 21's table).
+PRESETS["dense-thresholds"] = _THRESHOLD_PRESETS["dense"]
+
 DEFAULT_PRESET = "dense"
 #: Frozen, so one shared default instance is safe.
 DEFAULT_CONFIG = RecognizerConfig()

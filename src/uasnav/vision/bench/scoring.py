@@ -99,6 +99,9 @@ class BenchConfig:
     #: heading's std and the altimeter GSD's relative std.
     compass_sigma_rad: float = 0.0
     altimeter_sigma_fraction: float = 0.0
+    #: The frames' footprint over the tile's (the altitude over the tiles' altitude): 0.8..1.2 by
+    #: default; higher ranges give every frame more context than its tile holds.
+    scale_range: tuple[float, float] = (0.8, 1.2)
 
 
 def load_average() -> float | None:
@@ -163,6 +166,7 @@ def _metadata(
         "altimeter_sigma_fraction": config.altimeter_sigma_fraction,
         "seed": config.seed,
         "decision": config.decision or "preset",
+        "scale_range": list(config.scale_range),
         "sequence": config.sequence,
         "threads": thread_settings(),
         "cpus": os.cpu_count(),
@@ -188,6 +192,7 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
             config.samples,
             np.random.default_rng(condition_seeds[name].spawn(1)[0]),
             heading_free=config.heading_free,
+            scale_range=config.scale_range,
         )
         for name in conditions
     }
@@ -410,6 +415,7 @@ def run_sequences(source: BenchSource, config: BenchConfig) -> tuple[list[Sequen
             rng,
             step_fraction=config.sequence_step_fraction,
             heading_free=config.heading_free,
+            scale_range=config.scale_range,
         )
         frame_rng = np.random.default_rng(condition_seeds[name].spawn(2)[1])
         for transit in transits:
