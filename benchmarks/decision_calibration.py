@@ -261,16 +261,15 @@ def _placements(
     frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(transformed evidence, frame chance level, right, wrong) of every plausible placement."""
-    from uasnav.vision.evidence import transformed
+    from uasnav.vision.evidence import chance_level, transformed
 
     values, levels, right, wrong = [], [], [], []
     for key, rows in frames.items():
         if _kind(key[5]) != kind:
             continue
-        draws = [transformed(r["chance"], kind) for r in rows if math.isfinite(r["chance"])]
-        if len(draws) < 2:
+        if sum(math.isfinite(r["chance"]) for r in rows) < 2:
             continue
-        level = float(np.mean(draws))
+        level = chance_level([r["chance"] for r in rows], kind)
         for r in rows:
             if not (r["plausible"] and r["verified"]):
                 continue

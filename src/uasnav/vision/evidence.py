@@ -77,7 +77,7 @@ class EvidenceCalibration(FrozenModel):
     peak_ratio: EvidenceModel = EvidenceModel(
         offset=-0.0069, spread=0.0452, spread_per_level=0.164, slope=0.735, even_excess=2.11
     )
-    inliers: EvidenceModel = EvidenceModel(offset=0.255, spread=0.555, slope=0.966, even_excess=1.89)
+    inliers: EvidenceModel = EvidenceModel(offset=0.0, spread=0.398, slope=1.017, even_excess=2.02)
     accept_posterior: float = Field(
         default=0.95,
         gt=0.5,
@@ -107,9 +107,16 @@ def transformed(value: float, kind: EvidenceKind) -> float:
     return 2.0 * math.sqrt(max(value, 0.0) + 0.375)
 
 
+#: The fewest inliers a verified fit has (``geometry.estimate_similarity``): a mirrored tile that
+#: gave no fit at all is read as this, so that chance and evidence are counted on one scale (a
+#: 3-inlier fit is as little as any fit can be, not 3 above "nothing").
+MIN_FIT_INLIERS = 3
+
+
 def chance_level(chances: Sequence[float], kind: EvidenceKind) -> float:
     """The frame's chance level: the mean transformed chance draw (NaN draws skipped; NaN of none)."""
-    values = [transformed(c, kind) for c in chances if math.isfinite(c)]
+    floor = MIN_FIT_INLIERS if kind == "inliers" else 1.0
+    values = [transformed(max(c, floor), kind) for c in chances if math.isfinite(c)]
     return sum(values) / len(values) if values else math.nan
 
 
@@ -146,6 +153,7 @@ def placement_posterior(anchor_lr: float, rival_lrs: Sequence[float], none_weigh
 
 
 __all__ = [
+    "MIN_FIT_INLIERS",
     "EvidenceCalibration",
     "EvidenceKind",
     "EvidenceModel",
