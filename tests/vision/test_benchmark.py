@@ -150,3 +150,37 @@ def test_flight_dates_come_from_file_names() -> None:
     assert gap_years(dt.date(2020, 8, 31), dt.date(2010, 6, 29)) == pytest.approx(10.17, abs=0.01)
     with pytest.raises(ConfigError, match="--dates"):
         date_from_name("mosaic.tif")
+
+
+def test_smaller_orthophoto_tiles_keep_the_default_proportions_at_drone_scale(
+    small_world: SmallWorld,
+) -> None:
+    # The issue-21 proxy of a real drone-scale pair: 256 x 192 px tiles at 0.15 m/px cut from the
+    # reference mosaic, on a grid of the default tile/spacing proportions (2.4).
+    from uasnav.vision.bench.sources import source_over_mosaics
+
+    source = source_over_mosaics(
+        name="small world at 256 px",
+        reference=small_world.reference,
+        flights={"date-b": small_world.flight},
+        tile_size_px=(256, 192),
+        spacing_tiles=2.4,
+        source_key="small-world-7",
+        tile_gsd_m=0.15,
+    )
+    assert source.tile_footprint_m == pytest.approx((38.4, 28.8))
+    assert source.tile_gsd_m == pytest.approx(0.15)
+    assert source.grid.spacing_east_m == pytest.approx(38.4 / 2.4)
+    assert source.grid.rows >= 3 and source.grid.cols >= 3
+    assert source.source_key != "small-world-7"  # another tile geometry: other cached features
+    lm = source.grid.landmarks[4]
+    tile = source.load_tile_rgb(lm.id)
+    assert tile.shape == (192, 256, 3)
+    expected = small_world.reference.view(
+        lm.center_east_m, lm.center_north_m, footprint_m=(38.4, 28.8), size_px=(256, 192)
+    )
+    assert np.array_equal(tile, expected)
+    frame = source.frame(
+        lm.center_east_m, lm.center_north_m, 0.0, 1.0, "date-b", None, np.random.default_rng(0)
+    )
+    assert frame.shape == (192, 256, 3)

@@ -165,6 +165,17 @@ def _bench_vision(args: argparse.Namespace) -> int:
         raise ConfigError(f"--samples must be at least 1, got {args.samples}")
     if args.sequence < 0:
         raise ConfigError(f"--sequence must be 0 (off) or a number of frames, got {args.sequence}")
+    scale_range = _scale_range(args.altitude_scale)
+    if args.tile_px is not None:
+        if args.world is None or args.scene != "flat":
+            raise ConfigError(
+                "--tile-px cuts tiles from a world's mosaics: it needs --world and --scene flat"
+            )
+        if min(args.tile_px) < 32 or (args.tile_gsd is not None and not args.tile_gsd > 0):
+            raise ConfigError(
+                f"--tile-px {args.tile_px[0]} {args.tile_px[1]} / --tile-gsd {args.tile_gsd}: give at least 32 px "
+                "a side and a positive GSD in metres per pixel"
+            )
     conditions = tuple(c.strip() for c in args.conditions.split(",")) if args.conditions else None
     if args.scene != "flat" and args.world is None:
         raise ConfigError(
@@ -175,13 +186,6 @@ def _bench_vision(args: argparse.Namespace) -> int:
 
         world = load_world(args.world)
         if args.tile_px is not None:
-            if args.scene != "flat":
-                raise ConfigError("--tile-px cuts tiles from the world's mosaics: it needs --scene flat")
-            if min(args.tile_px) < 32 or (args.tile_gsd is not None and not args.tile_gsd > 0):
-                raise ConfigError(
-                    f"--tile-px {args.tile_px} / --tile-gsd {args.tile_gsd}: give at least 32 px a side and a "
-                    "positive GSD in metres per pixel"
-                )
             source = source_from_world_mosaics(
                 world, conditions, tile_size_px=tuple(args.tile_px), tile_gsd_m=args.tile_gsd
             )
@@ -221,7 +225,7 @@ def _bench_vision(args: argparse.Namespace) -> int:
         compass_sigma_rad=math.radians(args.compass_error_deg),
         altimeter_sigma_fraction=args.altimeter_error,
         decision=None if args.decision == "preset" else args.decision,
-        scale_range=_scale_range(args.altitude_scale),
+        scale_range=scale_range,
     )
     try:
         outcomes, metadata = run_benchmark(source, config)
