@@ -22,6 +22,7 @@ import argparse
 import csv
 import itertools
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -462,7 +463,9 @@ def fit(
         f"{sum(len(v) for v in frames.values())} candidate rows, {len(frames)} candidate sets, {len(paths)} files"
     )
     calibration = EvidenceCalibration(
-        peak_ratio=fit_model(frames, "peak_ratio"), inliers=fit_model(frames, "inliers")
+        peak_ratio=fit_model(frames, "peak_ratio"),
+        inliers=fit_model(frames, "inliers"),
+        max_likelihood_ratio=float(os.environ.get("MAX_LR", EvidenceCalibration().max_likelihood_ratio)),
     )
     print(f"fitted: {calibration.model_dump_json()}")
     if evaluate_paths:

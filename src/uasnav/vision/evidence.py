@@ -87,7 +87,13 @@ class EvidenceCalibration(FrozenModel):
     none_weight: float = Field(
         default=1.0, gt=0.0, description="prior weight of 'the vehicle is at no candidate's placement'"
     )
-    max_likelihood_ratio: float = Field(default=1e12, gt=1.0, description="likelihood ratios are capped here")
+    max_likelihood_ratio: float = Field(
+        default=1e4,
+        gt=1.0,
+        description="a candidate's likelihood ratio is capped here: the calibration's ~2,300 wrong placements "
+        "cannot show a larger one (the logistic fit beyond them is extrapolation); no decision measured "
+        "changed between 1e4 and 1e12",
+    )
     support_power: float = Field(
         default=1.0,
         ge=0.0,
