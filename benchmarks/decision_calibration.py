@@ -254,19 +254,31 @@ def _read(paths: list[str]) -> dict[tuple[str, ...], list[dict[str, Any]]]:
     return frames
 
 
+def _matcher(key: tuple[str, ...]) -> str:
+    """The matcher of a candidate set: "dense", or the preset's feature matcher (a dense preset's
+    fallback features are its own, SIFT)."""
+    from uasnav.vision.evidence import matcher_name
+    from uasnav.vision.recognizer import PRESETS
+
+    if key[5] == "dense":
+        return "dense"
+    config = PRESETS[key[4]]
+    return matcher_name(config.features.backend, config.matching.algorithm)
+
+
 def _kind(method: str) -> Any:
     return "peak_ratio" if method == "dense" else "inliers"
 
 
 def _placements(
-    frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str
+    frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str, matcher: str | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(transformed evidence, frame chance level, right, wrong) of every plausible placement."""
     from uasnav.vision.evidence import chance_level, transformed
 
     values, levels, right, wrong = [], [], [], []
     for key, rows in frames.items():
-        if _kind(key[5]) != kind:
+        if _kind(key[5]) != kind or (matcher is not None and _matcher(key) != matcher):
             continue
         if sum(math.isfinite(r["chance"]) for r in rows) < 2:
             continue
@@ -282,7 +294,23 @@ def _placements(
     return np.array(values), np.array(levels), np.array(right, bool), np.array(wrong, bool)
 
 
-def fit_model(frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str) -> Any:
+#: A matcher is fitted on its own only with this many wrong placements; else the pooled model.
+MIN_WRONG_PLACEMENTS = 50
+
+
+def _enough(frames: dict[tuple[str, ...], list[dict[str, Any]]], matcher: str) -> bool:
+    wrong = _placements(frames, "inliers", matcher)[3]
+    if wrong.sum() < MIN_WRONG_PLACEMENTS:
+        print(
+            f"inliers ({matcher}): {int(wrong.sum())} wrong placements, too few to fit alone: the pooled model"
+        )
+        return False
+    return True
+
+
+def fit_model(
+    frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str, matcher: str | None = None
+) -> Any:
     """The evidence model of one kind (``uasnav.vision.evidence``).
 
     The null's offset and spread: the median of wrong placements' evidence above the frame's
@@ -295,8 +323,8 @@ def fit_model(frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str) ->
 
     from uasnav.vision.evidence import EvidenceCalibration, EvidenceModel, excess
 
-    values, levels, right, wrong = _placements(frames, kind)
-    if wrong.sum() < 20 or right.sum() < 20:
+    values, levels, right, wrong = _placements(frames, kind, matcher)
+    if wrong.sum() < 5 or right.sum() < 20:
         raise SystemExit(
             f"{kind}: {right.sum()} right and {wrong.sum()} wrong placements; measure more frames"
         )
@@ -336,7 +364,7 @@ def fit_model(frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str) ->
     # ln LR = a (z - b) - prior_log_odds = a (z - even), even = b + prior_log_odds / a.
     even = float(b + prior_log_odds / a)
     print(
-        f"{kind}: {int(right.sum())} right, {int(wrong.sum())} wrong placements; null offset {offset:.4f}, spread "
+        f"{kind} ({matcher or 'pooled'}): {int(right.sum())} right, {int(wrong.sum())} wrong placements; null offset {offset:.4f}, spread "
         f"{standard.spread:.4f} + {slope_level:.3f} x level (levels {edges[0]:.3f}..{edges[-1]:.3f}); "
         f"ln LR = {a:.3f} (z - {even:.2f}) (prior odds {math.exp(prior_log_odds):.2f})"
     )
@@ -350,6 +378,10 @@ def fit_model(frames: dict[tuple[str, ...], list[dict[str, Any]]], kind: str) ->
                 f"{(n_right + 0.5) / (n_wrong + 0.5) / math.exp(prior_log_odds):8.2f}, model {math.exp(a * (mid - even)):8.2f}"
             )
     return standard.replaced(slope=float(a), even_excess=even)
+
+
+def key_of(row: dict[str, Any]) -> tuple[str, ...]:
+    return (row["source"], row["condition"], row["sample"], row["set"], row["preset"], row["method"])
 
 
 def replay(rows: list[dict[str, Any]], calibration: Any, rule: str, preset: str) -> tuple[str, bool, bool]:
@@ -378,7 +410,7 @@ def replay(rows: list[dict[str, Any]], calibration: Any, rule: str, preset: str)
     if rule == "calibrated":
         level = chance_level([r["chance"] for r in rows], kind)
         for r in plausible:
-            r["lr"] = likelihood_ratio(r["evidence"], level, kind, calibration)
+            r["lr"] = likelihood_ratio(r["evidence"], level, kind, calibration, _matcher(key_of(rows[0])))
         clusters: list[list[dict[str, Any]]] = []
         for r in sorted(plausible, key=lambda r: -r["lr"]):
             home = next((c for c in clusters if agree(c[0], r)), None)
@@ -462,9 +494,11 @@ def fit(
     print(
         f"{sum(len(v) for v in frames.values())} candidate rows, {len(frames)} candidate sets, {len(paths)} files"
     )
+    matchers = sorted({_matcher(k) for k in frames if k[5] != "dense"})
     calibration = EvidenceCalibration(
         peak_ratio=fit_model(frames, "peak_ratio"),
         inliers=fit_model(frames, "inliers"),
+        inliers_by_matcher={m: fit_model(frames, "inliers", m) for m in matchers if _enough(frames, m)},
         max_likelihood_ratio=float(os.environ.get("MAX_LR", EvidenceCalibration().max_likelihood_ratio)),
     )
     print(f"fitted: {calibration.model_dump_json()}")

@@ -78,6 +78,16 @@ class EvidenceCalibration(FrozenModel):
         offset=-0.0069, spread=0.0452, spread_per_level=0.164, slope=0.735, even_excess=2.11
     )
     inliers: EvidenceModel = EvidenceModel(offset=0.0, spread=0.398, slope=1.017, even_excess=2.02)
+    #: Matchers whose inliers were fitted on their own (``matcher_name``): with the compass and
+    #: altimeter a wrong SIFT fit is rarely plausible, while XFeat's mutual matches gather more by
+    #: chance; the pooled ``inliers`` model serves the others (ORB, ALIKED, LightGlue).
+    inliers_by_matcher: dict[str, EvidenceModel] = Field(
+        default_factory=lambda: {
+            # 206 wrong placements; SIFT's 14 (with both priors its wrong fits are rarely plausible)
+            # are too few to fit alone, so SIFT reads the pooled model.
+            "xfeat": EvidenceModel(offset=0.0, spread=0.5115, slope=1.117, even_excess=1.74),
+        }
+    )
     accept_posterior: float = Field(
         default=0.95,
         gt=0.5,
@@ -102,8 +112,11 @@ class EvidenceCalibration(FrozenModel):
         "independent evidence; 0: the strongest candidate alone)",
     )
 
-    def model(self, kind: EvidenceKind) -> EvidenceModel:
-        return self.peak_ratio if kind == "peak_ratio" else self.inliers
+    def model(self, kind: EvidenceKind, matcher: str | None = None) -> EvidenceModel:
+        """The model of a kind of evidence; for inliers, the matcher's own where one was fitted."""
+        if kind == "peak_ratio":
+            return self.peak_ratio
+        return self.inliers_by_matcher.get(matcher or "", self.inliers)
 
 
 def transformed(value: float, kind: EvidenceKind) -> float:
@@ -126,21 +139,36 @@ def chance_level(chances: Sequence[float], kind: EvidenceKind) -> float:
     return sum(values) / len(values) if values else math.nan
 
 
-def excess(value: float, level: float, kind: EvidenceKind, calibration: EvidenceCalibration) -> float:
+def matcher_name(backend: str, algorithm: str) -> str:
+    """The name an inlier model is fitted under: the feature backend, ``-lightglue`` for LightGlue."""
+    return f"{backend}-lightglue" if algorithm == "lightglue" else backend
+
+
+def excess(
+    value: float,
+    level: float,
+    kind: EvidenceKind,
+    calibration: EvidenceCalibration,
+    matcher: str | None = None,
+) -> float:
     """``z``: the transformed evidence above the frame's chance level, in wrong placements' spreads."""
-    model = calibration.model(kind)
+    model = calibration.model(kind, matcher)
     spread = model.spread + model.spread_per_level * max(level, 0.0)
     return (transformed(value, kind) - level - model.offset) / spread
 
 
 def likelihood_ratio(
-    value: float, level: float, kind: EvidenceKind, calibration: EvidenceCalibration
+    value: float,
+    level: float,
+    kind: EvidenceKind,
+    calibration: EvidenceCalibration,
+    matcher: str | None = None,
 ) -> float:
     """How much more likely this evidence is where the candidate places the vehicle than elsewhere."""
     if not (math.isfinite(level) and not math.isnan(value)):
         return 1.0
-    model = calibration.model(kind)
-    log_ratio = model.slope * (excess(value, level, kind, calibration) - model.even_excess)
+    model = calibration.model(kind, matcher)
+    log_ratio = model.slope * (excess(value, level, kind, calibration, matcher) - model.even_excess)
     return min(calibration.max_likelihood_ratio, math.exp(min(log_ratio, 700.0)))
 
 
@@ -166,6 +194,7 @@ __all__ = [
     "chance_level",
     "excess",
     "likelihood_ratio",
+    "matcher_name",
     "placement_posterior",
     "placement_weight",
     "transformed",

@@ -63,6 +63,7 @@ from uasnav.vision.evidence import (
     EvidenceKind,
     chance_level,
     likelihood_ratio,
+    matcher_name,
     placement_posterior,
     placement_weight,
 )
@@ -927,7 +928,8 @@ class LandmarkRecognizer:
         calibration = self.config.calibration
         kind: EvidenceKind = "peak_ratio" if dense else "inliers"
         level = chance_level([r.chance for r in results if math.isfinite(r.score) == dense], kind)
-        ratios = {id(r): likelihood_ratio(r.evidence, level, kind, calibration) for r in plausible}
+        matcher = matcher_name(self.config.features.backend, self.config.matching.algorithm)
+        ratios = {id(r): likelihood_ratio(r.evidence, level, kind, calibration, matcher) for r in plausible}
         # Placements: candidates grouped, strongest first, with the first whose fit agrees.
         clusters: list[list[MatchResult]] = []
         for result in sorted(plausible, key=lambda r: -ratios[id(r)]):
