@@ -183,6 +183,12 @@ class RecognizerConfig(FrozenModel):
         "calibrated: every candidate's evidence against its chance level (the frame against the tile "
         "mirrored) and the runner-up, as a posterior over placements (uasnav.vision.evidence)",
     )
+    chance_candidates: int = Field(
+        default=3,
+        ge=1,
+        description="decision 'calibrated', local features: the chance level is measured on this many "
+        "candidates' mirrored tiles (the first asked); the dense method measures it on all (it is cheap)",
+    )
     calibration: EvidenceCalibration = Field(
         default=EvidenceCalibration(),
         description="decision 'calibrated': the null models of chance and the posterior that accepts",
@@ -608,7 +614,17 @@ class LandmarkRecognizer:
         if prepared.dense is not None:
             references = [self._reference(lid).dense for lid in candidates]
             prepared.dense.choose_hypothesis([r for r in references if r is not None])
-        return tuple(self.match_prepared(prepared, lid) for lid in candidates)
+            return tuple(self.match_prepared(prepared, lid) for lid in candidates)
+        assert prepared.features is not None
+        # The frame's chance level is a mean over candidates' mirrored tiles: a few of them measure
+        # it (a mirrored match costs as much as a real one), in the order asked.
+        limit = self.config.chance_candidates
+        return tuple(
+            self.match_one(
+                prepared.features, lid, features_from_live=prepared.features_from_live, chance=k < limit
+            )
+            for k, lid in enumerate(candidates)
+        )
 
     def verify(
         self, prepared: PreparedFrame, candidates: Sequence[str]
@@ -676,27 +692,29 @@ class LandmarkRecognizer:
         landmark_id: str,
         *,
         features_from_live: NDArray[np.float64] | None = None,
+        chance: bool = True,
     ) -> MatchResult:
-        """Match live features against one landmark's reference and verify geometrically."""
+        """Match live features against one landmark's reference and verify geometrically (and,
+        with ``chance``, against the mirrored tile: :attr:`MatchResult.chance`)."""
         reference = self._reference(landmark_id)
         geometry = self._geometry(features.image_size_px[0])
-        chance = math.nan
-        if reference.chance_features is not None:
+        chance_inliers = math.nan
+        if chance and reference.chance_features is not None:
             # Any scale: a chance fit's scale is as random as its rotation, and the scale guard
             # would hide how many inliers chance gathers.
-            chance = float(
+            chance_inliers = float(
                 self._inliers(
                     features, reference.chance_features, geometry.replaced(min_scale=1e-3, max_scale=1e3)
                 )
             )
         pairs = match_features(features, reference.features, self.config.matching)
         if pairs.shape[0] < 3:
-            return MatchResult.unverified(landmark_id, int(pairs.shape[0]), chance)
+            return MatchResult.unverified(landmark_id, int(pairs.shape[0]), chance_inliers)
         fit = estimate_similarity(
             features.keypoints_xy[pairs[:, 0]], reference.features.keypoints_xy[pairs[:, 1]], geometry
         )
         if fit is None:
-            return MatchResult.unverified(landmark_id, int(pairs.shape[0]), chance)
+            return MatchResult.unverified(landmark_id, int(pairs.shape[0]), chance_inliers)
         tile_from_live = fit.tile_from_live
         if features_from_live is not None:
             tile_from_live = compose_affine(tile_from_live, features_from_live)
@@ -710,7 +728,7 @@ class LandmarkRecognizer:
             num_inliers=num_inliers,
             inlier_ratio=ratio,
             confidence=_match_confidence(num_inliers, ratio),
-            chance=chance,
+            chance=chance_inliers,
         )
 
     def _inliers(self, features: Features, tile: Features, geometry: GeometryConfig) -> int:
