@@ -75,13 +75,14 @@ def calibrated(small_world: SmallWorld) -> LandmarkRecognizer:
     )
 
 
-def test_every_candidate_carries_its_chance_level(
-    small_world: SmallWorld, calibrated: LandmarkRecognizer
-) -> None:
+def test_candidates_carry_their_chance_level(small_world: SmallWorld, calibrated: LandmarkRecognizer) -> None:
     lm = small_world.grid.landmark("r1c1")
     frame = small_world.observe(lm.center_east_m + 3.0, lm.center_north_m - 2.0)
     evaluation = calibrated.evaluate(frame, ["r1c1", "r0c1", "r1c0", "r1c2", "r2c1"], heading_ned_rad=0.0)
-    assert all(math.isfinite(r.chance) for r in evaluation.results)
+    # The chance level is measured on the first chance_candidates candidates' mirrored tiles.
+    limit = calibrated.config.chance_candidates
+    assert all(math.isfinite(r.chance) for r in evaluation.results[:limit])
+    assert all(math.isnan(r.chance) for r in evaluation.results[limit:])
     recognition = evaluation.recognition
     assert recognition is not None and recognition.landmark_id == "r1c1"
     assert recognition.accepted and recognition.posterior >= CALIBRATION.accept_posterior
