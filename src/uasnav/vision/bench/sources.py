@@ -247,6 +247,7 @@ def source_over_mosaics(
     tile_gsd_m: float | None = None,
     image_effects: Callable[[str], ImageEffects] | None = None,
     flight_bounds: Sequence[Mosaic] = (),
+    cache_dir: Path | None = None,
 ) -> BenchSource:
     """A landmark grid laid over the area every mosaic covers, tiles cut from ``reference``.
 
@@ -301,6 +302,7 @@ def source_over_mosaics(
         conditions=names,
         source_key=key if tile_gsd_m is not None else source_key,
         condition_gap_years=dict(gaps_years or {}),
+        cache_dir=cache_dir,
     )
 
 
@@ -335,6 +337,7 @@ def source_from_world_mosaics(
         source_key=f"{base.source_key}|mosaic",
         tile_gsd_m=gsd_m,
         image_effects=base.image_effects,
+        cache_dir=tiles.cache_dir,
     )
 
 
