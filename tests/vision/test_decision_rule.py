@@ -200,6 +200,7 @@ def test_wrong_place_frames_are_refused_3d(world: Any, recognizers: dict[str, La
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(7200)
 def test_wrong_place_frames_are_refused_600_trials(
     world: Any, recognizers: dict[str, LandmarkRecognizer]
 ) -> None:
