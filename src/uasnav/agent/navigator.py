@@ -67,6 +67,8 @@ from uasnav.agent.safety import SafetyLimits, limit_command
 from uasnav.agent.sighting import (
     DirectionPolicy,
     EvidenceFusion,
+    EvidenceRecognizer,
+    EvidenceSighting,
     FusedPosition,
     RectifyingSightingRecognizer,
     Sighting,
@@ -150,6 +152,10 @@ class NavigatorConfig:
     #: the evidence filter starts afresh after a longer gap between processed frames (a stalled
     #: stream, a blind hold): its motion noise is per frame, not per second
     fusion_max_gap_s: float = 2.0
+    #: a frame refused alone still weighs into the fused belief by its likelihood ratio; it gives a
+    #: fix (where the accepted belief agrees with it) only from this ratio on: a placement barely
+    #: above chance may agree with the belief by luck, and its offset is no better than the belief
+    min_weak_likelihood_ratio: float = 3.0
 
 
 class _AbortError(Exception):
@@ -343,16 +349,25 @@ class Navigator:
             camera_placed=self._rectifying,
         )
 
-    def _fuse(self, frame: CameraFrame, position_en_m: tuple[float, float] | None, landmark_id: str) -> bool:
+    def _fuse(
+        self,
+        frame: CameraFrame,
+        position_en_m: tuple[float, float] | None,
+        landmark_id: str,
+        likelihood_ratio: float = math.inf,
+    ) -> bool:
         """Step the evidence filter with this frame; whether a frame's position may give a fix.
 
-        Without a fusion, any position may. With one, the position must agree with the belief
-        the frames so far built (and the belief be accepted); a position outside the filter's
-        area (beyond the grid's outer cells) cannot be judged and is taken as it is.
+        Without a fusion, any accepted position may. With one, the position must agree with the
+        belief the frames so far built (and the belief be accepted); a position outside the
+        filter's area (beyond the grid's outer cells) cannot be judged and is taken as it is when
+        the frame was accepted alone. A refused frame's placement (finite ``likelihood_ratio``)
+        weighs into the belief by its likelihood ratio, and gives a fix only where the belief agrees.
         """
+        weak = math.isfinite(likelihood_ratio)
         fusion = self.fusion
         if fusion is None:
-            return position_en_m is not None
+            return position_en_m is not None and not weak
         now = self.vehicle.now_s()
         odometry = self.estimator.odometry_at(now, now - frame.timestamp_s)
         previous = self._fused_frame
@@ -367,14 +382,22 @@ class Navigator:
             if previous is not None and dt_s > 0.0:
                 velocity = ((odometry[0] - previous[2][0]) / dt_s, (odometry[1] - previous[2][1]) / dt_s)
             outside = position_en_m is not None and not fusion.covers(position_en_m)
-            fused = fusion.step(dt_s, velocity, None if outside else position_en_m, landmark_id)
+            fused = fusion.step(
+                dt_s,
+                velocity,
+                None if outside else position_en_m,
+                landmark_id,
+                likelihood_ratio=likelihood_ratio,
+            )
             self._fused_frame = (frame.sequence, frame.timestamp_s, odometry)
             self._last_fused = fused
             if outside:
-                return True
+                return not weak
         if position_en_m is None:
             return False
         agrees = bool(fused.accepted and fused.evidence_agrees)
+        if weak:
+            return agrees and likelihood_ratio >= self.config.min_weak_likelihood_ratio
         if not agrees:
             self.log.fusion_rejections += 1
         return agrees
@@ -496,27 +519,40 @@ class Navigator:
         """
         started = time.perf_counter()
         recognizer = self.recognizer
-        if self._rectifying and isinstance(recognizer, RectifyingSightingRecognizer):
-            # Rectified by the attitude of the frame's moment (the camera's tilt taken out).
-            attitude = self._telemetry_of(frame)
-            if candidates is None:
+        weak: EvidenceSighting | None = None
+        sighting: Sighting | None
+        # Rectified by the attitude of the frame's moment (the camera's tilt taken out).
+        rectifying = self._rectifying and isinstance(recognizer, RectifyingSightingRecognizer)
+        attitude = self._telemetry_of(frame) if rectifying else None
+        if candidates is None:
+            if rectifying:
+                assert isinstance(recognizer, RectifyingSightingRecognizer) and attitude is not None
                 sighting = recognizer.relocalise_at(frame.image_bgr, attitude)
             else:
-                sighting = recognizer.recognise_at(frame.image_bgr, candidates, attitude)
-        elif candidates is None:
-            sighting = recognizer.relocalise(frame.image_bgr)
+                sighting = recognizer.relocalise(frame.image_bgr)
+        elif self.fusion is not None and isinstance(recognizer, EvidenceRecognizer):
+            # A frame refused alone still tells where it would place the vehicle, and how strongly.
+            evidence = recognizer.recognise_evidence(frame.image_bgr, candidates, attitude)
+            sighting = evidence
+            if evidence is not None and not evidence.accepted:
+                sighting, weak = None, evidence
+        elif rectifying:
+            assert isinstance(recognizer, RectifyingSightingRecognizer) and attitude is not None
+            sighting = recognizer.recognise_at(frame.image_bgr, candidates, attitude)
         else:
             sighting = recognizer.recognise(frame.image_bgr, candidates)
         latency_s = time.perf_counter() - started
         usable = (
             sighting if sighting is not None and sighting.confidence >= self.config.min_confidence else None
         )
-        position = None if usable is None else self._frame_position(usable, frame)
-        acted = self._fuse(frame, position, "" if usable is None else usable.best.landmark_id)
+        placed = usable if usable is not None else weak
+        weight = math.inf if usable is not None or weak is None else float(weak.likelihood_ratio)
+        position = None if placed is None else self._frame_position(placed, frame)
+        acted = self._fuse(frame, position, "" if placed is None else placed.best.landmark_id, weight)
         fused = self._last_fused if self.fusion is not None else None
         estimate = None
-        if acted and usable is not None:
-            self._fix(usable, frame)
+        if acted and placed is not None:
+            self._fix(placed, frame)
             estimate = self.estimator.estimate
         self.log.recognitions.append(
             RecognitionRecord(
@@ -533,12 +569,14 @@ class Navigator:
                 estimate_north_m=math.nan if estimate is None else estimate.north_m,
                 position_east_m=math.nan if position is None else position[0],
                 position_north_m=math.nan if position is None else position[1],
-                used=acted and usable is not None,
+                used=acted and placed is not None,
                 fused_landmark_id=None if fused is None else fused.landmark_id,
                 fused_probability=math.nan if fused is None else float(fused.probability),
+                weak_landmark_id=None if weak is None else weak.landmark_id,
+                weak_likelihood_ratio=math.nan if weak is None else weight,
             )
         )
-        return usable if acted else None
+        return placed if acted else None
 
     def _candidates(self) -> list[Landmark]:
         # The paper's candidates are the 4 neighbours; the current landmark is added so that a

@@ -67,6 +67,9 @@ class RectifiedRecognition:
     plan: Rectification | None
     rectify_s: float = 0.0
     recognise_s: float = 0.0
+    #: the best placement whether accepted or not (a refused Recognition with its likelihood
+    #: ratio; recognisers with decision "calibrated"), for the fusion over frames
+    evidence: Recognition | None = None
 
 
 def placed_at_camera(
@@ -172,9 +175,15 @@ class RectifyingRecognizer:
                 plan,
                 rectified_s,
             )
-        recognition, reason, results = self._decide(rectified, plan, heading, candidates)
+        recognition, reason, results, evidence = self._decide(rectified, plan, heading, candidates)
         return RectifiedRecognition(
-            recognition, reason, results, plan, rectified_s, time.perf_counter() - started - rectified_s
+            recognition,
+            reason,
+            results,
+            plan,
+            rectified_s,
+            time.perf_counter() - started - rectified_s,
+            evidence=recognition if recognition is not None else evidence,
         )
 
     def _decide(
@@ -183,11 +192,12 @@ class RectifyingRecognizer:
         plan: Rectification,
         heading: float | None,
         candidates: Sequence[str] | None,
-    ) -> tuple[Recognition | None, str, tuple[MatchResult, ...]]:
+    ) -> tuple[Recognition | None, str, tuple[MatchResult, ...], Recognition | None]:
         """Each stage (of a cascade) in turn: its matches of the view, re-pointed at the camera,
         judged by its own decision rule (``decide``): the candidate whose cell holds the
         *camera* answers, as the rule means by "the vehicle's position". For a nadir view the
-        camera is the view's centre and this is the recogniser's own answer."""
+        camera is the view's centre and this is the recogniser's own answer. Also the strongest
+        refused placement of any stage (its likelihood ratio), for the fusion over frames."""
         gsd_m = self.tile_gsd_m
         stages = _stages(self.recognizer)
         if candidates is None and self._relocalisers is None:
@@ -196,6 +206,7 @@ class RectifyingRecognizer:
             self._relocalisers = [Relocaliser(stage) for stage in stages]
         reasons = []
         first_results: tuple[MatchResult, ...] = ()
+        strongest: Recognition | None = None
         for index, stage in enumerate(stages):
             if candidates is not None:
                 ids = list(dict.fromkeys(candidates))
@@ -214,7 +225,11 @@ class RectifyingRecognizer:
             if not placed:
                 reasons.append(evaluation.reason)
                 continue
-            recognition, reason = stage.decide(placed, heading_ned_rad=heading, gsd_m=gsd_m)
+            recognition, reason, evidence = _decide_with_evidence(stage, placed, heading, gsd_m)
+            if evidence is not None and (
+                strongest is None or evidence.likelihood_ratio > strongest.likelihood_ratio
+            ):
+                strongest = evidence
             # The camera well away from the view's centre (a tilted camera): the cells that hold
             # the camera and the view differ, and each may answer. At the centre both are one.
             off_centre = _off_centre(plan) > 0.25
@@ -241,9 +256,9 @@ class RectifyingRecognizer:
                     results=placed,
                 )
             if recognition is not None:
-                return recognition, "", placed
+                return recognition, "", placed, recognition
             reasons.append(reason)
-        return None, "; ".join(r for r in reasons if r) or "not recognised", first_results
+        return None, "; ".join(r for r in reasons if r) or "not recognised", first_results, strongest
 
     def _around_camera(self, stage: Any, placed: Sequence[MatchResult], count: int = 9) -> list[str]:
         """The ``count`` landmarks nearest to where the strongest verified match puts the camera,
@@ -261,6 +276,22 @@ class RectifyingRecognizer:
         }
         nearest = sorted(centres, key=lambda lid: math.hypot(centres[lid][0] - east, centres[lid][1] - north))
         return list(dict.fromkeys([*nearest[:count], best.landmark_id]))
+
+
+def _decide_with_evidence(
+    stage: Any, placed: Sequence[MatchResult], heading: float | None, gsd_m: float
+) -> tuple[Recognition | None, str, Recognition | None]:
+    """``stage``'s decision on ``placed``, with the best placement's evidence where the stage
+    tells it (a recogniser deciding "calibrated"); a stage without it decides alone."""
+    if hasattr(stage, "decide_with_evidence"):
+        recognition, reason, evidence = stage.decide_with_evidence(
+            placed, heading_ned_rad=heading, gsd_m=gsd_m
+        )
+    else:
+        recognition, reason = stage.decide(placed, heading_ned_rad=heading, gsd_m=gsd_m)
+        evidence = recognition
+    finite = evidence is not None and math.isfinite(getattr(evidence, "likelihood_ratio", math.nan))
+    return recognition, reason, evidence if finite or evidence is recognition else None
 
 
 def _off_centre(plan: Rectification) -> float:
