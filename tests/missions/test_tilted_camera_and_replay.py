@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 from pathlib import Path
 
@@ -62,7 +63,15 @@ def test_a_lockstep_mission_with_a_20_degree_tilted_camera_reaches_its_goal_and_
     assert summary["frames_processed"] >= 0.9 * len(
         json.loads((flight / "navigation.json").read_text())["recognitions"]
     )
-    assert abs(summary["recognition_rate"] - _flight_rate(flight)) <= 0.05
+    # camera.mp4 holds every frame the navigator decided on, in order (and may end with one
+    # written after the last decision): the rates are compared over the same frames.
+    decided = len(json.loads((flight / "navigation.json").read_text())["recognitions"])
+    with (tmp_path / "replay" / "replay.csv").open(newline="") as stream:
+        replayed = list(csv.DictReader(stream))
+    assert decided <= len(replayed) <= decided + 2
+    same_frames_rate = sum(r["status"] == "recognised" for r in replayed[:decided]) / decided
+    assert abs(same_frames_rate - _flight_rate(flight)) <= 0.05
+    assert abs(summary["recognition_rate"] - _flight_rate(flight)) <= 0.05 + 2 / decided
     assert replay["flight"]["recognition_rate"] == pytest.approx(_flight_rate(flight))
     assert summary["fused_error_m"]["p50"] < 1.0  # the camera's position, tilted 20 deg at 60 m
     assert (tmp_path / "replay" / "replay.png").stat().st_size > 5000
@@ -79,5 +88,13 @@ def test_replay_of_a_sitl_results_folder_reproduces_the_flights_recognition_rate
     summary = replay["summary"]
     assert replay["telemetry_format"] == "tlog"
     assert replay["truth"].endswith("ground_truth.csv")  # a GPS-denied tlog has no position
-    assert abs(summary["recognition_rate"] - _flight_rate(flight)) <= 0.05
+    # camera.mp4 holds every frame the navigator decided on, in order (and may end with one
+    # written after the last decision): the rates are compared over the same frames.
+    decided = len(json.loads((flight / "navigation.json").read_text())["recognitions"])
+    with (tmp_path / "replay" / "replay.csv").open(newline="") as stream:
+        replayed = list(csv.DictReader(stream))
+    assert decided <= len(replayed) <= decided + 2
+    same_frames_rate = sum(r["status"] == "recognised" for r in replayed[:decided]) / decided
+    assert abs(same_frames_rate - _flight_rate(flight)) <= 0.05
+    assert abs(summary["recognition_rate"] - _flight_rate(flight)) <= 0.05 + 2 / decided
     assert summary["fused_error_m"]["p50"] < 1.0
