@@ -53,6 +53,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     train.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     train.add_argument("--out", type=Path, required=True, help="output folder (checkpoint and plots)")
+    train.add_argument(
+        "--force", action="store_true", help="replace an earlier training run in --out (only its own files)"
+    )
     train.set_defaults(handler=_train)
 
     evaluate = subparsers.add_parser(
@@ -73,6 +76,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     evaluate.add_argument("--no-fly", default=None, metavar="ID,ID", help="obstacles placed after training")
     evaluate.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
     evaluate.add_argument("--out", type=Path, default=None, help="write evaluation.json and policy.png here")
+    evaluate.add_argument(
+        "--force", action="store_true", help="replace an earlier evaluation in --out (only its own files)"
+    )
     evaluate.set_defaults(handler=_eval)
 
 
@@ -98,11 +104,9 @@ def _load_world_images(
 
 
 def _train(args: argparse.Namespace) -> int:
-    from uasnav.agent.checkpoint import load_checkpoint, save_checkpoint
-    from uasnav.agent.dcqn import images_to_tensor
-    from uasnav.agent.evaluation import plot_policy_arrows
-    from uasnav.agent.shortest_path import blocked_mask, optimal_actions
-    from uasnav.agent.training import PRESETS, greedy_action_table, plot_training_curves, train
+    from uasnav.agent.checkpoint import load_checkpoint
+    from uasnav.agent.training import PRESETS
+    from uasnav.results_folder import TRAIN, refuse_unless_free, results_folder
 
     preset_name = args.preset or ("goal-conditioned" if args.goal_conditioned else "paper")
     if preset_name not in PRESETS:
@@ -131,38 +135,13 @@ def _train(args: argparse.Namespace) -> int:
         changes["torch_threads"] = args.threads
     if changes:
         config = config.replaced(**changes)
-    if args.out.exists() and any(args.out.iterdir()):
-        logger.warning("output folder %s is not empty; files will be replaced", args.out)
+    refuse_unless_free(args.out, TRAIN, force=args.force)  # before the world and the training
     world, grid, images = _load_world_images(args.world, config.env.observation_size_px)
     init_net = None
     if args.init is not None:
         init_net = load_checkpoint(args.init, world=world, grid=grid).net
-    args.out.mkdir(parents=True, exist_ok=True)
-    result = train(grid, images, config, init_net=init_net, log_dir=args.out / "tensorboard", progress=True)
-    summary = result.summary()
-    save_checkpoint(args.out / "checkpoint", result.net, config, grid, images, world=world, summary=summary)
-    plot_training_curves(args.out / "training_curve.png", result)
-    table = greedy_action_table(result.net, images_to_tensor(images.images_rgb))
-    blocked = blocked_mask(grid, config.env.no_fly)
-    goal = grid.landmark(config.env.goal).index if config.env.goal is not None else 0
-    actions = table if table.ndim == 1 else table[goal]
-    plot_policy_arrows(
-        args.out / "policy.png",
-        grid,
-        config.env.directions,
-        actions,
-        goal,
-        images=images,
-        blocked=blocked,
-        optimal=optimal_actions(grid, goal, config.env.directions, blocked),
-    )
-    (args.out / "result.json").write_text(
-        json.dumps(
-            {"schema": "uasnav.agent.train/1", "config": config.model_dump(mode="json"), **summary}, indent=2
-        )
-        + "\n",
-        encoding="utf-8",
-    )
+    with results_folder(args.out, TRAIN, force=args.force) as out:
+        summary = _train_into(out, config, grid, images, world, init_net)
     final = summary["final"]
     print(
         f"trained {summary['episodes']} episodes in {summary['wall_time_s']:.1f} s "
@@ -173,6 +152,42 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train_into(out: Path, config: Any, grid: Any, images: Any, world: Any, init_net: Any) -> dict[str, Any]:
+    """Train, and write the checkpoint, the plots and result.json into ``out``; the run's summary."""
+    from uasnav.agent.checkpoint import save_checkpoint
+    from uasnav.agent.dcqn import images_to_tensor
+    from uasnav.agent.evaluation import plot_policy_arrows
+    from uasnav.agent.shortest_path import blocked_mask, optimal_actions
+    from uasnav.agent.training import greedy_action_table, plot_training_curves, train
+
+    result = train(grid, images, config, init_net=init_net, log_dir=out / "tensorboard", progress=True)
+    summary = result.summary()
+    save_checkpoint(out / "checkpoint", result.net, config, grid, images, world=world, summary=summary)
+    plot_training_curves(out / "training_curve.png", result)
+    table = greedy_action_table(result.net, images_to_tensor(images.images_rgb))
+    blocked = blocked_mask(grid, config.env.no_fly)
+    goal = grid.landmark(config.env.goal).index if config.env.goal is not None else 0
+    actions = table if table.ndim == 1 else table[goal]
+    plot_policy_arrows(
+        out / "policy.png",
+        grid,
+        config.env.directions,
+        actions,
+        goal,
+        images=images,
+        blocked=blocked,
+        optimal=optimal_actions(grid, goal, config.env.directions, blocked),
+    )
+    (out / "result.json").write_text(
+        json.dumps(
+            {"schema": "uasnav.agent.train/1", "config": config.model_dump(mode="json"), **summary}, indent=2
+        )
+        + "\n",
+        encoding="utf-8",
+    )
+    return summary
+
+
 def _eval(args: argparse.Namespace) -> int:
     from uasnav.agent.checkpoint import load_checkpoint
     from uasnav.agent.dcqn_policy import DcqnPolicy
@@ -180,7 +195,10 @@ def _eval(args: argparse.Namespace) -> int:
     from uasnav.agent.grid_env import GridEnv
     from uasnav.agent.landmark_images import LandmarkImages, synthetic_landmarks
     from uasnav.agent.shortest_path import blocked_mask, optimal_actions
+    from uasnav.results_folder import EVALUATION, refuse_unless_free, results_folder
 
+    if args.out is not None:
+        refuse_unless_free(args.out, EVALUATION, force=args.force)  # before the checkpoint is loaded
     world = None
     if args.world is not None:
         from uasnav.world import load_world
@@ -207,28 +225,28 @@ def _eval(args: argparse.Namespace) -> int:
     summary = report.summary()
     print(json.dumps(summary, indent=2))
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        report.write_json(args.out / "evaluation.json", extra={"checkpoint": str(checkpoint.path)})
-        if checkpoint.images_source.startswith("synthetic:seed="):
-            seed = int(checkpoint.images_source.split("=", 1)[1])
-            decor = synthetic_landmarks(grid, seed=seed, size_px=env_cfg.observation_size_px)
-        elif world is not None:
-            from uasnav.agent.landmark_images import from_world
+        with results_folder(args.out, EVALUATION, force=args.force) as out:
+            report.write_json(out / "evaluation.json", extra={"checkpoint": str(checkpoint.path)})
+            if checkpoint.images_source.startswith("synthetic:seed="):
+                seed = int(checkpoint.images_source.split("=", 1)[1])
+                decor = synthetic_landmarks(grid, seed=seed, size_px=env_cfg.observation_size_px)
+            elif world is not None:
+                from uasnav.agent.landmark_images import from_world
 
-            decor = from_world(world, env_cfg.observation_size_px)
-        else:
-            decor = LandmarkImages(checkpoint.images_rgb)
-        goal = 0 if fixed_goal is None else fixed_goal
-        actions = policy.greedy_actions()
-        plot_policy_arrows(
-            args.out / "policy.png",
-            grid,
-            env_cfg.directions,
-            actions if actions.ndim == 1 else actions[goal],
-            goal,
-            images=decor,
-            blocked=blocked,
-            optimal=optimal_actions(grid, goal, env_cfg.directions, blocked),
-        )
+                decor = from_world(world, env_cfg.observation_size_px)
+            else:
+                decor = LandmarkImages(checkpoint.images_rgb)
+            goal = 0 if fixed_goal is None else fixed_goal
+            actions = policy.greedy_actions()
+            plot_policy_arrows(
+                out / "policy.png",
+                grid,
+                env_cfg.directions,
+                actions if actions.ndim == 1 else actions[goal],
+                goal,
+                images=decor,
+                blocked=blocked,
+                optimal=optimal_actions(grid, goal, env_cfg.directions, blocked),
+            )
         print(f"wrote {args.out / 'evaluation.json'} and {args.out / 'policy.png'}")
     return 0

@@ -45,8 +45,8 @@ from typing import Any, Literal
 from uasnav.errors import ConfigError
 from uasnav.missions.results import RESULT_SCHEMA_VERSION, MissionResult, result_status, write_result_json
 from uasnav.missions.results_folder import clear_run_folder, write_run_marker
-from uasnav.missions.run_lock import MARKER_NAME, Holder, holder_alive, read_marker, run_lock, this_process
 from uasnav.missions.sweep_job import SweepJob
+from uasnav.run_lock import MARKER_NAME, Holder, holder_alive, read_marker, run_lock, this_process
 from uasnav.signals import StopEvent, init_worker, signals_blocked
 
 _log = logging.getLogger(__name__)

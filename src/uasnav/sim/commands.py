@@ -121,6 +121,11 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--log-dir", default=None, metavar="DIR", help="write flight.tlog and ground_truth.csv here"
     )
     parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier simulator's logs in --log-dir (only its own files)",
+    )
+    parser.add_argument(
         "--duration", type=_duration, default=None, metavar="S", help="stop after S simulated seconds"
     )
     parser.add_argument("--seed", type=int, default=0)
@@ -228,6 +233,12 @@ def _run_sim(args: argparse.Namespace) -> int:
     from uasnav.sim.home import home_from_environment, parse_home
     from uasnav.sim.px4_params import ParamStore, param_spec
 
+    if args.log_dir is not None:
+        from uasnav.results_folder import SIM_LOGS, refuse_unless_free
+
+        refuse_unless_free(
+            args.log_dir, SIM_LOGS, force=args.force, option="--log-dir"
+        )  # before anything starts
     if args.signing_key is not None:
         from uasnav.sim.mavlink_link import read_signing_key
 
@@ -265,7 +276,12 @@ def _run_sim(args: argparse.Namespace) -> int:
             world = load_world(world_dir)
             world.resolve_condition(args.condition)  # an unknown condition fails before the simulator starts
         start_enu_m = _start_position(args.start, world)
-        return _serve(args, params, home, start_enu_m, world_dir, world, stop)
+        if args.log_dir is None:
+            return _serve(args, params, home, start_enu_m, world_dir, world, stop, None)
+        from uasnav.results_folder import SIM_LOGS, results_folder
+
+        with results_folder(args.log_dir, SIM_LOGS, force=args.force, option="--log-dir") as log_dir:
+            return _serve(args, params, home, start_enu_m, world_dir, world, stop, log_dir)
 
 
 def _serve(
@@ -276,8 +292,9 @@ def _serve(
     world_dir: Path | None,
     world: World | None,
     stop: StopEvent,
+    log_dir: Path | None,
 ) -> int:
-    """Run the simulator until ``--duration`` or a stop signal."""
+    """Run the simulator until ``--duration`` or a stop signal (logs into ``log_dir``, when given)."""
     from uasnav.sim.mavlink_endpoint import MavlinkConfig
     from uasnav.sim.sensor_noise import TelemetryNoise
     from uasnav.sim.simulator import SimConfig, Simulator
@@ -307,7 +324,7 @@ def _serve(
             gcs_remote_port=args.gcs_port,
         ),
         signing_key_file=args.signing_key,
-        log_dir=args.log_dir,
+        log_dir=None if log_dir is None else str(log_dir),
         seed=args.seed,
         params=params,
         telemetry_noise=TelemetryNoise() if args.telemetry_noise else None,

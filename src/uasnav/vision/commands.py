@@ -116,6 +116,11 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     vision.add_argument("--threads", type=int, default=2)
     vision.add_argument("--seed", type=int, default=0)
     vision.add_argument("--out", required=True, help="output folder (CSV, summary.md, result.json, plots)")
+    vision.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier vision benchmark in --out (only its own files)",
+    )
     # ``scene_frames``: how --scene 3d renders, ``(world, tile_footprint_m, tile_size_px, renderer) ->
     # FrameRenderer`` (closable). The vision package never imports the simulator; the layer that
     # assembles both (uasnav.missions.commands) installs it.
@@ -143,6 +148,7 @@ def bench_subparsers(subparsers: argparse._SubParsersAction[Any]) -> argparse._S
 
 
 def _bench_vision(args: argparse.Namespace) -> int:
+    from uasnav.results_folder import BENCH_VISION, refuse_unless_free, results_folder
     from uasnav.vision.bench import (
         BenchConfig,
         derive_cascade,
@@ -181,6 +187,7 @@ def _bench_vision(args: argparse.Namespace) -> int:
         raise ConfigError(
             f"--scene {args.scene} renders a world's scene: give --world (real mosaics are flat)"
         )
+    refuse_unless_free(args.out, BENCH_VISION, force=args.force)  # before the sources are loaded
     if args.world is not None:
         from uasnav.world import load_world  # type: ignore[attr-defined]
 
@@ -243,11 +250,14 @@ def _bench_vision(args: argparse.Namespace) -> int:
             raise ConfigError(f"--backends: the benchmark derives two-stage cascades only, got {cascade!r}")
         outcomes = [*outcomes, *derive_cascade(outcomes, first, rest[0])]
     outcomes = [o for o in outcomes if o.backend in backends]
-    out = write_report(outcomes, metadata, args.out)
-    print((out / "summary.md").read_text(encoding="utf-8"))
-    if args.sequence:
-        write_sequence_report(sequences, seq_metadata, args.out)
-        print((out / "sequence_summary.md").read_text(encoding="utf-8"))
+    with results_folder(args.out, BENCH_VISION, force=args.force) as out:
+        write_report(outcomes, metadata, out)
+        summaries = [(out / "summary.md").read_text(encoding="utf-8")]
+        if args.sequence:
+            write_sequence_report(sequences, seq_metadata, out)
+            summaries.append((out / "sequence_summary.md").read_text(encoding="utf-8"))
+    for text in summaries:
+        print(text)
     return 0
 
 

@@ -24,6 +24,7 @@ import os
 from pathlib import Path
 
 from uasnav import __version__
+from uasnav.run_lock import MARKER_NAME as LOCK_MARKER
 
 logger = logging.getLogger(__name__)
 
@@ -97,14 +98,18 @@ def recorded_paths(root: Path) -> set[str] | None:
     return paths
 
 
+#: the journal, and the lock of a build in progress (``uasnav.run_lock``: ``running.json``)
+_NOT_LISTED = (JOURNAL_NAME, JOURNAL_NAME + ".tmp", LOCK_MARKER, str(Path(LOCK_MARKER).with_suffix(".tmp")))
+
+
 def files_under(root: Path) -> list[str]:
-    """Every file (and link) under ``root``, folder-relative, sorted; the journal left out."""
+    """Every file (and link) under ``root``, folder-relative, sorted; the journal and the lock left out."""
     found = []
     for folder, dirs, files in os.walk(root):
         base = Path(folder).relative_to(root)
         for name in files + [d for d in dirs if (Path(folder) / d).is_symlink()]:
             rel = (base / name).as_posix()
-            if rel not in (JOURNAL_NAME, JOURNAL_NAME + ".tmp"):
+            if rel not in _NOT_LISTED:
                 found.append(rel)
     return sorted(found)
 

@@ -124,32 +124,42 @@ def _check_tiles_inside(spec: WorldSpec, extent_m: tuple[float, float]) -> None:
         )
 
 
+def check_build_folder(out: Path, overwrite: bool) -> bool:
+    """Whether ``out`` holds an earlier build to clear first (False: new or empty); WorldError when
+    it may not take a build: a file, or a folder of files no build wrote (named), or a world
+    without ``overwrite``. Writes nothing (``uasnav world build`` calls it before taking the
+    folder's lock)."""
+    if out.exists() and not out.is_dir():
+        raise WorldError(f"--out {str(out)!r} exists and is not a folder")
+    if not (out.is_dir() and files_under(out)):
+        return False
+    has_manifest = (out / MANIFEST_NAME).is_file()
+    if recorded_paths(out) is None:
+        if has_manifest:
+            raise WorldError(
+                f"--out {str(out)!r} holds a world built by an older uasnav, which kept no record of the "
+                "files it wrote, so none is deleted; remove the folder yourself, or build into a new one"
+            )
+        files = files_under(out)
+        shown = ", ".join(files[:8]) + (f" and {len(files) - 8} more" if len(files) > 8 else "")
+        raise WorldError(
+            f"--out {str(out)!r} holds files that no world build wrote ({shown}); "
+            "choose an empty or new folder"
+        )
+    if has_manifest and not overwrite:
+        raise WorldError(f"{str(out)!r} already holds a world; pass --force to rebuild it")
+    return True
+
+
 def _prepare_folder(out: Path, overwrite: bool) -> BuildJournal:
     """Make ``out`` ready for a build: new, empty, or a build's own (its journal); never a user's files.
 
     A folder an earlier build wrote (its journal, ``build_journal.py``) is rebuilt (``overwrite``)
     or, without a manifest, resumed: only the files the journal records are deleted first, so
     no stale condition survives and nothing else is touched. Any other non-empty folder is
-    refused, naming what it holds.
+    refused, naming what it holds (:func:`check_build_folder`).
     """
-    if out.exists() and not out.is_dir():
-        raise WorldError(f"--out {str(out)!r} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()):
-        has_manifest = (out / MANIFEST_NAME).is_file()
-        if recorded_paths(out) is None:
-            if has_manifest:
-                raise WorldError(
-                    f"--out {str(out)!r} holds a world built by an older uasnav, which kept no record of the "
-                    "files it wrote, so none is deleted; remove the folder yourself, or build into a new one"
-                )
-            files = files_under(out)
-            shown = ", ".join(files[:8]) + (f" and {len(files) - 8} more" if len(files) > 8 else "")
-            raise WorldError(
-                f"--out {str(out)!r} holds files that no world build wrote ({shown}); "
-                "choose an empty or new folder"
-            )
-        if has_manifest and not overwrite:
-            raise WorldError(f"{str(out)!r} already holds a world; pass --force to rebuild it")
+    if check_build_folder(out, overwrite):
         # Rebuilding (or an interrupted build): remove what a build wrote, so no stale condition survives.
         remove_recorded(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -781,6 +791,7 @@ __all__ = [
     "BUILDER_VERSION",
     "WORKERS_ENV",
     "build_world",
+    "check_build_folder",
     "ground_key",
     "landmark_tiles",
     "stale_reason",

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 from pathlib import Path
 from typing import Any
@@ -82,6 +83,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     show.add_argument("folder", type=Path, help="world folder")
     show.add_argument(
         "--preview", type=Path, default=None, help="where to write the preview (default: DIR/preview.png)"
+    )
+    show.add_argument(
+        "--force", action="store_true", help="replace an earlier preview uasnav wrote at --preview PATH"
     )
     show.set_defaults(handler=_show)
 
@@ -164,10 +168,26 @@ def spec_from_args(args: argparse.Namespace) -> Any:
 
 
 def _build(args: argparse.Namespace) -> int:
-    from uasnav.world.builder import build_world
+    from uasnav.results_folder import check_out_path
+    from uasnav.run_lock import run_lock
+    from uasnav.world.builder import build_world, check_build_folder
 
+    check_out_path(args.out)  # /proc, a file, no permission: one line before the spec is read
     spec = spec_from_args(args)
-    out = build_world(spec, args.out, overwrite=args.force, progress=True, workers=args.workers)
+    check_build_folder(args.out, args.force)  # a refused folder gets no lock file
+    created = not args.out.exists()
+    try:
+        with run_lock(args.out) as holder:  # one build at a time into a folder
+            if holder is not None:
+                raise ConfigError(
+                    f"--out {str(args.out)!r} is being written by another build (process {holder.pid} on "
+                    f"{holder.host}, started {holder.started_utc or 'earlier'}); wait for it, or choose another folder"
+                )
+            out = build_world(spec, args.out, overwrite=args.force, progress=True, workers=args.workers)
+    finally:
+        if created:  # a build refused on its input leaves no empty folder behind
+            with contextlib.suppress(OSError):
+                args.out.rmdir()  # only when empty
     print(f"world {spec.name!r} written to {out} (preview: {out / 'preview.png'})")
     return 0
 
@@ -175,11 +195,36 @@ def _build(args: argparse.Namespace) -> int:
 def _show(args: argparse.Namespace) -> int:
     from uasnav.world.folder import load_world
 
+    if args.preview is not None:  # before the world is loaded: a refused path fails at once
+        root = args.folder.parent if args.folder.name == "world.json" else args.folder
+        _check_preview_target(args.preview, root / "preview.png", force=args.force)
     world = load_world(args.folder)
     print(world.summary())
     preview = world.write_preview(args.preview)
     print(f"preview      {preview}")
     return 0
+
+
+def _check_preview_target(path: Path, own: Path, *, force: bool) -> None:
+    """``--preview PATH`` may be new, the world's own preview, or (with ``--force``) a preview uasnav
+    wrote (its PNG mark); any other file is never replaced (ConfigError naming it)."""
+    from uasnav.results_folder import check_out_file
+    from uasnav.world.preview import is_uasnav_preview
+
+    shown = f"--preview {str(path)!r}"
+    check_out_file(path, option="--preview")
+    if path.suffix.lower() != ".png":
+        raise ConfigError(f"{shown}: the preview is a PNG; give a file name ending in .png")
+    if not path.exists() or path.resolve() == own.resolve():
+        return
+    if not is_uasnav_preview(path):
+        raise ConfigError(
+            f"{shown} is a file uasnav did not write; --force never replaces it: give a new file name"
+        )
+    if not force:
+        raise ConfigError(
+            f"{shown} holds an earlier preview; pass --force to replace it, or give a new file name"
+        )
 
 
 def _presets(args: argparse.Namespace) -> int:

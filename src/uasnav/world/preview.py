@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import struct
+import zlib
 from pathlib import Path
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from uasnav.errors import WorldError
 from uasnav.world.grid import LandmarkGrid
 from uasnav.world.mosaic import Mosaic
 from uasnav.world.mosaic_io import write_image_rgb
@@ -74,8 +77,43 @@ def render_preview(
     return image
 
 
+#: the PNG text chunk that marks a preview as uasnav's (``Software``, right after the header), so
+#: that ``uasnav world show --preview PATH --force`` replaces only a preview it wrote
+PREVIEW_SOFTWARE = b"uasnav world preview"
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_IHDR_END = 8 + 4 + 4 + 13 + 4  # signature, then IHDR: length, type, 13 bytes, CRC
+
+
+def _text_chunk(keyword: bytes, text: bytes) -> bytes:
+    body = b"tEXt" + keyword + b"\0" + text
+    return struct.pack(">I", len(body) - 4) + body + struct.pack(">I", zlib.crc32(body))
+
+
+_MARK = _text_chunk(b"Software", PREVIEW_SOFTWARE)
+
+
+def is_uasnav_preview(path: Path) -> bool:
+    """Whether ``path`` is a PNG preview uasnav wrote (its mark right after the PNG header)."""
+    try:
+        with path.open("rb") as handle:
+            head = handle.read(_IHDR_END + len(_MARK))
+    except OSError:
+        return False
+    return head.startswith(_PNG_SIGNATURE) and head[_IHDR_END:] == _MARK
+
+
 def write_preview(image_rgb: NDArray[np.uint8], path: Path) -> Path:
-    return write_image_rgb(image_rgb, path, png_level=3)
+    """Write the preview; a ``.png`` carries the mark of :func:`is_uasnav_preview`."""
+    if path.suffix.lower() != ".png":
+        return write_image_rgb(image_rgb, path, png_level=3)
+    bgr = cv2.cvtColor(np.ascontiguousarray(image_rgb), cv2.COLOR_RGB2BGR)
+    ok, encoded = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    if not ok:  # pragma: no cover - OpenCV encodes any uint8 RGB image
+        raise WorldError(f"could not encode the preview for {str(path)!r}")
+    data = encoded.tobytes()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(data[:_IHDR_END] + _MARK + data[_IHDR_END:])
+    return path
 
 
-__all__ = ["render_preview", "write_preview"]
+__all__ = ["PREVIEW_SOFTWARE", "is_uasnav_preview", "render_preview", "write_preview"]

@@ -56,6 +56,11 @@ def add_parser(bench_sub: argparse._SubParsersAction[Any]) -> None:
     realism.add_argument(
         "--out", type=Path, required=True, help="output folder (result.json, table.md, plot)"
     )
+    realism.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an earlier realism benchmark in --out (only its own files)",
+    )
     realism.set_defaults(handler=_run)
 
 
@@ -64,6 +69,7 @@ def _csv(text: str) -> tuple[str, ...]:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from uasnav.results_folder import BENCH_REALISM, refuse_unless_free, results_folder
     from uasnav.vision.realism import RealismConfig, markdown_table, run_realism
 
     try:
@@ -92,15 +98,19 @@ def _run(args: argparse.Namespace) -> int:
         },
         source="uasnav bench realism",
     )
+    refuse_unless_free(args.out, BENCH_REALISM, force=args.force)  # before the world is loaded
     world = None
     if args.world is not None:
         from uasnav.world.folder import load_world
 
         world = load_world(args.world)
-    with stop_on_signals() as stop:  # SIGINT and SIGTERM alike: the rows so far are written
+    with (
+        stop_on_signals() as stop,  # SIGINT and SIGTERM alike: the rows so far are written
+        results_folder(args.out, BENCH_REALISM, force=args.force) as out,
+    ):
         result = run_realism(
             config,
-            args.out,
+            out,
             world=world,
             real_paths=args.real,
             real_years=args.years,

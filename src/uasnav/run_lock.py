@@ -1,4 +1,4 @@
-"""Run-folder locks: one process writes a run folder at a time (sweep runs and ``mission run --out``).
+"""Folder locks: one process writes a results folder at a time (sweep runs, and every ``--out``).
 
 A folder being written holds an in-progress marker, ``running.json``: the pid of the process
 writing it, that process's start time (``/proc/<pid>/stat`` field 22, in clock ticks since boot)
