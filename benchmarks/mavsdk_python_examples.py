@@ -36,6 +36,9 @@ GRPC = REPO / "tests" / "third_party" / "mavsdk_python_examples"
 NEW = REPO / "tests" / "third_party" / "mavsdk_examples"
 HOME_ENV = {"PX4_HOME_LAT": "47.397742", "PX4_HOME_LON": "8.545594", "PX4_HOME_ALT": "488"}
 HOME = (47.397742, 8.545594)
+#: the simulator's log folder inside a run's folder (``uasnav sim --log-dir`` takes only a folder
+#: of its own: the run's folder holds sim.out before the simulator starts)
+LOGS = "sim"
 Rows = list[dict[str, str]]
 
 
@@ -207,7 +210,7 @@ def _tlog_count(folder: Path, message: str, where: Callable[[Any], bool] = lambd
     """How many ``message`` packets the simulator's tlog holds (what it sent and received)."""
     from pymavlink import mavutil
 
-    log = mavutil.mavlink_connection(str(folder / "flight.tlog"), dialect="common")
+    log = mavutil.mavlink_connection(str(folder / LOGS / "flight.tlog"), dialect="common")
     count = 0
     while (msg := log.recv_match(type=message)) is not None:
         count += bool(where(msg))
@@ -386,7 +389,7 @@ def run(example: Example, folder: Path, timeout_s: float) -> tuple[str, float, s
     path = (GRPC if example.grpc else NEW) / example.name
     folder.mkdir(parents=True, exist_ok=True)
     sim = subprocess.Popen(
-        [sys.executable, "-m", "uasnav.cli", "sim", "--no-camera", "--log-dir", str(folder)],
+        [sys.executable, "-m", "uasnav.cli", "sim", "--no-camera", "--log-dir", str(folder / LOGS)],
         env={**os.environ, **HOME_ENV},
         stdout=(folder / "sim.out").open("w"),
         stderr=subprocess.STDOUT,
@@ -431,7 +434,7 @@ def run(example: Example, folder: Path, timeout_s: float) -> tuple[str, float, s
     finally:
         _end_group(sim)  # type: ignore[arg-type]
     text = output.read_text(errors="replace") + probed
-    with (folder / "ground_truth.csv").open(newline="") as handle:
+    with (folder / LOGS / "ground_truth.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))
     exit_ok = exit_code in (0, None) or example.name == "calibration.py"
     why = example.check(text, rows) if exit_ok else f"exit code {exit_code}"

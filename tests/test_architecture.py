@@ -244,3 +244,30 @@ def test_test_module_names_are_unique() -> None:
             clashes.append(f"{seen[path.name].relative_to(ROOT)} and {path.relative_to(ROOT)}")
         seen.setdefault(path.name, path)
     assert clashes == [], f"test modules with the same name: {clashes}"
+
+
+#: the base layer (docs/architecture.md): modules every subpackage may import, importing none of them
+BASE_LAYER = {
+    "frames",
+    "errors",
+    "config",
+    "ports",
+    "signals",
+    "perturbation",
+    "image_effects",
+    "image_decode",
+    "results_folder",
+    "run_lock",
+}
+
+
+def test_the_base_layer_imports_no_subpackage() -> None:
+    """``uasnav.results_folder`` (every command's ``--out`` rule) sits below every command's package."""
+    offenders = []
+    for module, imports in _modules().items():
+        if _subpackage(module) not in BASE_LAYER:
+            continue
+        bad = sorted(name for name in imports if _subpackage(name) not in BASE_LAYER | {None, "__version__"})
+        if bad:
+            offenders.append(f"{module} -> {', '.join(bad)}")
+    assert offenders == [], f"base modules importing a subpackage: {offenders}"

@@ -307,8 +307,9 @@ def _refusal(out: Path, shown: str, kind: OutputKind, *, force: bool) -> str | N
         )
     if not force:
         names = [n for n in kind.key_files if n in files or any(f.startswith(n + "/") for f in files)]
+        shown_files = [f for f in files if f not in MARKER_FILES] or files
         return (
-            f"{shown} holds an earlier run ({', '.join(names or files[:1])}); choose another folder, "
+            f"{shown} holds an earlier run ({', '.join(names or shown_files[:1])}); choose another folder, "
             "or pass --force to replace it once the new run is written"
         )
     return None

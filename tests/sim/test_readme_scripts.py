@@ -34,7 +34,8 @@ def readme_script(marker: str) -> str:
 def _fly(python: str, script: str, tmp_path: Path) -> None:
     path = tmp_path / "fly.py"
     path.write_text(script)
-    with sim_process(["--no-camera", "--log-dir", str(tmp_path)], dict(os.environ)) as sim:
+    logs = tmp_path / "logs"  # the simulator's own folder: it refuses one holding the script
+    with sim_process(["--no-camera", "--log-dir", str(logs)], dict(os.environ)) as sim:
         sim.wait_for_banner()
         run = subprocess.run(
             [python, str(path)],
@@ -47,7 +48,7 @@ def _fly(python: str, script: str, tmp_path: Path) -> None:
         assert sim.stop(signal.SIGINT) == 0, sim.output[-2000:]
     assert run.returncode == 0, f"{run.stdout[-2000:]}\n{run.stderr[-2000:]}"
     assert run.stdout.strip().endswith("landed")
-    with (tmp_path / "ground_truth.csv").open(newline="") as handle:
+    with (logs / "ground_truth.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert max(float(r["up_m"]) for r in rows) > 2.0  # it took off ...
     assert rows[-1]["armed"] == "0" and rows[-1]["on_ground"] == "1"  # ... and landed, disarmed

@@ -44,6 +44,7 @@ from uasnav.results_folder import (
     marker_kind,
     named,
     read_run_marker,
+    refuse_unless_free,
     register_kind,
     remove_empty_folders,
     write_run_marker,
@@ -122,6 +123,12 @@ def holds_run(folder: Path) -> bool:
 def _run_product(rel: str) -> bool:
     """Whether ``rel`` (relative to a run folder) is a name a run writes."""
     return MISSION.owns(rel)
+
+
+def check_run_folder(path: str | Path, *, force: bool = False, option: str = "--out") -> Path:
+    """Check ``path`` for a run without writing anything (what :func:`results_folder` will refuse,
+    refused now: before a command's long set-up)."""
+    return refuse_unless_free(path, MISSION, force=force, option=option)
 
 
 @contextlib.contextmanager
@@ -231,6 +238,7 @@ __all__ = [
     "SWEEP_PRODUCTS",
     "FolderKind",
     "check_out_path",
+    "check_run_folder",
     "check_sweep_folder",
     "claim_sweep_folder",
     "clear_run_folder",

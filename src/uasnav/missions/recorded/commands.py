@@ -137,9 +137,9 @@ def _print_row(result: Any) -> None:
 def _locate(args: argparse.Namespace) -> int:
     from uasnav.missions.recorded.bench_photos import summary_table
     from uasnav.missions.recorded.locate import locate_photos
-    from uasnav.missions.results_folder import check_out_path, results_folder
+    from uasnav.missions.results_folder import check_run_folder, results_folder
 
-    check_out_path(args.out)
+    check_run_folder(args.out, force=args.force)  # a refused folder fails before the inputs are read
     photos = _expand(args.photos)
     world, cameras = _prepared(photos, args)
     with (
@@ -165,10 +165,10 @@ def _bench_photos(args: argparse.Namespace) -> int:
     from uasnav.missions.recorded.bench_photos import summary_table, write_bench_summary
     from uasnav.missions.recorded.locate import locate_photos
     from uasnav.missions.recorded.photo_cameras import photos_in
-    from uasnav.missions.results_folder import check_out_path, results_folder
+    from uasnav.missions.results_folder import check_run_folder, results_folder
 
     if args.out is not None:
-        check_out_path(args.out)
+        check_run_folder(args.out, force=args.force)  # a refused folder fails before the inputs are read
     photos = photos_in(args.folder)
     world, cameras = _prepared(photos, args)
     with stop_on_signals(interrupt_while_starting=True) as stop:

@@ -90,12 +90,12 @@ def _replay(args: argparse.Namespace) -> int:
         replay_flight,
         write_replay,
     )
-    from uasnav.missions.results_folder import check_out_path, results_folder
+    from uasnav.missions.results_folder import check_run_folder, results_folder
     from uasnav.vision.recognizer import preset_chain
     from uasnav.world import load_world  # type: ignore[attr-defined]
     from uasnav.world.cache import resolve_world
 
-    check_out_path(args.out)
+    check_run_folder(args.out, force=args.force)  # a refused folder fails before the inputs are read
     if args.every < 1:
         raise ConfigError(f"--every must be at least 1, got {args.every}")
     if args.max_frames is not None and args.max_frames < 1:
