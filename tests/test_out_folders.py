@@ -148,8 +148,15 @@ def test_force_replaces_a_kinds_own_output_and_keeps_a_users_file(tmp_path: Path
     out = tmp_path / "bench"
     with results_folder(out, BENCH_VISION) as folder:
         (folder / "summary.md").write_text("first\n")
+        (folder / "mine.txt").write_text("put there by the user while it ran\n")
     marker = read_run_marker(out)
     assert marker is not None and marker["kind"] == "bench-vision" and marker["files"] == ["summary.md"]
+    with (
+        pytest.raises(ConfigError, match=r"not its own \(mine.txt\)"),
+        results_folder(out, BENCH_VISION, force=True),
+    ):
+        pytest.fail("must not be entered")
+    (out / "mine.txt").unlink()
     with (
         pytest.raises(ConfigError, match=r"holds an earlier run \(summary.md\).*pass --force"),
         results_folder(out, BENCH_VISION),

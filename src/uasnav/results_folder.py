@@ -24,7 +24,8 @@ The rule is the same for every command that writes a folder (``mission run``, ``
   earlier output as it was. The old output's files are then deleted by name; a file that appeared
   meanwhile is kept. A kind whose files must be readable where they are while it runs (the
   simulator's logs) is written in place instead: ``--force`` then deletes the earlier output's
-  own files by name first.
+  own files by name first. A finished marker records only the names its kind writes, so that a
+  file a user puts into the folder while the command runs is never taken for the command's.
 """
 
 from __future__ import annotations
@@ -62,9 +63,12 @@ SYSTEM_ROOTS = (Path("/proc"), Path("/sys"), Path("/dev"))
 class OutputKind:
     """What a command writes into its ``--out``: how its marker and its refusals name it.
 
-    ``products`` and ``product_folders``: the names it writes at the top of its folder (what counts
-    as its own in a folder it never finished); ``key_files``: the files a refusal names to show
-    what the earlier output is; ``in_place``: written where it is (no swap), see the module docstring.
+    ``products`` and ``product_folders``: the names it writes at the top of its folder (what its
+    finished marker records as its own, and what counts as its own in a folder it never
+    finished); ``records_everything``: its marker records every file found at the end instead
+    (a mission run, whose run function may write any name); ``key_files``: the files a refusal
+    names to show what the earlier output is; ``in_place``: written where it is (no swap), see
+    the module docstring.
     """
 
     name: str
@@ -74,6 +78,7 @@ class OutputKind:
     product_folders: tuple[str, ...] = ()
     key_files: tuple[str, ...] = ("result.json",)
     in_place: bool = False
+    records_everything: bool = False
     #: whether a new output was written into a staging folder (then it replaces the earlier one)
     written: Callable[[Path], bool] | None = field(default=None, compare=False)
 
@@ -376,8 +381,9 @@ def results_folder(
 
 
 def _finish_marker(folder: Path, kind: OutputKind) -> None:
-    # Written in place, the folder is the user's to read meanwhile: only the kind's own names are its.
-    not_ours = [f for f in files_under(folder) if not kind.owns(f)] if kind.in_place else []
+    # Only the kind's own names are recorded as its own (a file a user put there meanwhile stays the
+    # user's), unless the kind records everything it finds (a mission run: its run function's files).
+    not_ours = [] if kind.records_everything else [f for f in files_under(folder) if not kind.owns(f)]
     try:
         write_run_marker(folder, finished=True, kind=kind.name, not_ours=not_ours)
     except OSError as error:  # a full disk: the command reports its unwritten products itself

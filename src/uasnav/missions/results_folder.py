@@ -100,6 +100,7 @@ MISSION = register_kind(
         products=RUN_PRODUCTS,
         product_folders=RUN_PRODUCT_FOLDERS,
         key_files=("result.json", "mission.yaml"),
+        records_everything=True,
         written=_run_written,
     )
 )
