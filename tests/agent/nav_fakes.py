@@ -290,14 +290,18 @@ def setup_navigator(
     wrong: WrongAnswer | None = None,
     fused: bool = False,
     changed_ground: bool = False,
+    recognizer_type: type[FakeRecognizer] | None = None,
     **config_changes: object,
 ) -> tuple[Navigator, FakeVehicle]:
-    """A navigator over the fakes on :data:`GRID`, starting 3 m east and 2 m south of ``start``."""
+    """A navigator over the fakes on :data:`GRID`, starting 3 m east and 2 m south of ``start``
+    (``recognizer_type``: the fake recognizer's class, by default as ``changed_ground`` says)."""
     vehicle = FakeVehicle(link_lost_at_s=link_lost_at_s)
     start_lm = GRID.landmark(start)
     vehicle.east_m, vehicle.north_m = start_lm.center_east_m + 3.0, start_lm.center_north_m - 2.0
     camera = FakeCamera(vehicle, blank_after_s=blank_after_s, missing_after_s=missing_after_s)
-    recognizer = (FakeEvidenceRecognizer if changed_ground else FakeRecognizer)(
+    if recognizer_type is None:
+        recognizer_type = FakeEvidenceRecognizer if changed_ground else FakeRecognizer
+    recognizer = recognizer_type(
         camera,
         GRID,
         blind_after_s=blind_after_s,
@@ -349,3 +353,39 @@ class FakeEvidenceRecognizer(FakeRecognizer):
             offset = rng.uniform(-15.0, 15.0, 2)
             return FakeRecognition(FakeMatch(lm.id, float(offset[0]), float(offset[1])), 0.2, False, 1.5)
         return FakeRecognition(found.best, 0.5, False, self.weak_ratio)
+
+
+@dataclass
+class FakeLapsingGroundRecognizer(FakeEvidenceRecognizer):
+    """Frames are accepted alone until ``lapse_after_s``; then nothing is placed until the navigator
+    relocalises (``relocalising``, set by the test); from then on every frame is refused alone:
+    the true placement with likelihood ratio ``weak_ratio``, or (a seeded ``chance_fraction`` of the
+    frames) a chance placement at a random candidate (ratio 1.5). Global retrieval finds nothing,
+    as over ground changed since the map."""
+
+    lapse_after_s: float = 13.0
+    chance_fraction: float = 0.5
+    relocalising: Callable[[], bool] = lambda: False
+    _relocalised_once: bool = False
+
+    def relocalise(self, image_bgr: np.ndarray) -> FakeRecognition | None:
+        self.calls += 1
+        return None
+
+    def recognise_evidence(
+        self, image_bgr: np.ndarray, candidates: Sequence[Landmark], attitude: object = None
+    ) -> FakeRecognition | None:
+        self.calls += 1
+        self.candidate_counts.append(len(candidates))
+        self._relocalised_once = self._relocalised_once or self.relocalising()
+        truth = self._match(*self._truth(image_bgr), candidates)
+        if self.camera.vehicle.time_s < self.lapse_after_s:
+            return truth
+        if not self._relocalised_once:
+            return None
+        rng = np.random.default_rng(10_000 + self.camera.sequence)
+        if truth is None or rng.random() < self.chance_fraction:
+            lm = candidates[int(rng.integers(len(candidates)))]
+            offset = rng.uniform(-15.0, 15.0, 2)
+            return FakeRecognition(FakeMatch(lm.id, float(offset[0]), float(offset[1])), 0.2, False, 1.5)
+        return FakeRecognition(truth.best, 0.5, False, self.weak_ratio)

@@ -170,3 +170,43 @@ def test_without_fusion_a_refused_frame_never_moves_the_vehicle() -> None:
     outcome = navigator.run()
     assert all(r.weak_landmark_id is None for r in outcome.log.recognitions)
     assert all(c.frame_recognised for c in outcome.log.commands if c.is_motion)
+
+
+@pytest.mark.parametrize("gather", [True, False])
+def test_relocalisation_over_changed_ground_gathers_refused_frames_on_every_frame(gather: bool) -> None:
+    # Mid-transit the frames stop placing the vehicle: it is lost and relocalises, with one try
+    # left. From then on every frame is refused alone: half place it truly (likelihood ratio 4),
+    # half are chance placements (ratio 1.5), and global retrieval finds nothing. Alternating
+    # retrieval with the local candidates, 8 frames hold 4 local ones (about 2 true placements):
+    # too few to add up. Matching the local candidates on every frame while their refused frames
+    # keep placing the vehicle, the belief adds up and gives the fix; gather=False is the old rule.
+    from nav_fakes import FakeLapsingGroundRecognizer
+
+    changes = {} if gather else {"relocalise_gather_frames": 0}
+    navigator, vehicle = _setup(
+        fused=True,
+        recognizer_type=FakeLapsingGroundRecognizer,
+        max_relocalisations=1,
+        **changes,  # type: ignore[arg-type]
+    )
+    recognizer = navigator.recognizer
+    assert isinstance(recognizer, FakeLapsingGroundRecognizer)
+    recognizer.weak_ratio = 4.0
+    recognizer.relocalising = lambda: navigator.state is NavState.RELOCALISING
+    outcome = navigator.run()
+    relocalising = [r for r in outcome.log.recognitions if r.state == NavState.RELOCALISING.value]
+    assert relocalising, "the vehicle was lost"
+    if not gather:
+        assert not outcome.reached_goal and "relocalisation failed" in outcome.reason
+        assert {r.kind for r in relocalising} == {"global", "candidates"}
+        return
+    assert outcome.reached_goal, outcome.reason
+    assert outcome.log.relocalisations == 1
+    # The first frame of the try is local; from its refused placement on every frame is local.
+    assert all(r.kind == "candidates" for r in relocalising)
+    fix = relocalising[-1]
+    assert fix.used and fix.weak_landmark_id is not None and fix.weak_likelihood_ratio == 4.0
+    truth = recognizer.camera.positions[fix.frame_sequence]
+    assert math.hypot(fix.estimate_east_m - truth[0], fix.estimate_north_m - truth[1]) < 2.0
+    goal = GRID.landmark("r0c2")
+    assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0

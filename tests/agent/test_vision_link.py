@@ -78,7 +78,9 @@ def _tilted_photo(world, vision, camera_en_m: tuple[float, float], attitude) -> 
     mosaic = world.mosaic()
     view = vision.camera_view(np.zeros((480, 640, 3), np.uint8), attitude)
     image_from_camera_en = image_from_ground(view.camera, view.ned_from_camera, view.height_m)
-    camera_en_from_world = np.array([[1.0, 0.0, -camera_en_m[0]], [0.0, 1.0, -camera_en_m[1]], [0.0, 0.0, 1.0]])
+    camera_en_from_world = np.array(
+        [[1.0, 0.0, -camera_en_m[0]], [0.0, 1.0, -camera_en_m[1]], [0.0, 0.0, 1.0]]
+    )
     world_from_mosaic_px = np.vstack([mosaic.georef.enu_from_pixel_matrix(), [0.0, 0.0, 1.0]])
     image_from_mosaic_px = image_from_camera_en @ camera_en_from_world @ world_from_mosaic_px
     ground_bgr = np.ascontiguousarray(mosaic.image_rgb[:, :, ::-1])

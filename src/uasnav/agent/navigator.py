@@ -133,6 +133,13 @@ class NavigatorConfig:
     travel_factor: float = 1.5
     max_relocalisations: int = 3
     relocalise_frames: int = 8
+    #: with a fusion, while the local candidates' refused frames keep placing the vehicle (a ratio of
+    #: at least ``min_weak_likelihood_ratio`` in the last ``relocalise_gather_gap_frames`` frames),
+    #: every relocalisation frame is matched locally (global retrieval carries no weak evidence) and
+    #: the try lasts up to this many frames: over changed ground the fused belief needs more refused
+    #: frames to add up than 8 frames alternating with retrieval give (0: always alternate)
+    relocalise_gather_frames: int = 40
+    relocalise_gather_gap_frames: int = 3
     blank_frames_before_hold: int = 10
     blind_hold_s: float = 5.0
     confirm_start_frames: int = 15
@@ -235,6 +242,8 @@ class Navigator:
         self._blank_count = 0
         self._failures = 0
         self._frames_in_state = 0
+        #: the frame (count in the state) of the latest refused frame whose placement could give a fix
+        self._weak_frame_in_state: int | None = None
         self._failsafe_engaged: AgentFailsafe | None = None
         self._reached_goal = False
         self._reason = ""
@@ -255,6 +264,7 @@ class Navigator:
         self.state = new_state
         self._state_entered_s = now
         self._frames_in_state = 0
+        self._weak_frame_in_state = None
 
     def _send(self, east: float, north: float, frame: CameraFrame | None, recognised: bool) -> None:
         """Send a velocity command (altitude and north heading held), through the safety caps."""
@@ -760,9 +770,14 @@ class Navigator:
         self._stop(frame)
         # Where dead reckoning says the vehicle is, the landmarks around it are verified one by
         # one (the same decision as in flight); retrieval over all landmarks is the fallback,
-        # on every other frame, for a vehicle whose estimate is wrong or missing.
+        # on every other frame, for a vehicle whose estimate is wrong or missing. While the local
+        # candidates' refused frames are adding up in the fused belief, every frame is local.
         local = self._local_candidates()
-        sighting = self._recognise(frame, local if local and self._frames_in_state % 2 == 1 else None)
+        gathering = self._gathering_weak_evidence()
+        use_local = bool(local) and (gathering or self._frames_in_state % 2 == 1)
+        sighting = self._recognise(frame, local if use_local else None)
+        if use_local:
+            self._note_weak_evidence()
         if sighting is not None and self.estimate is not None:
             # The landmark nearest the fix, not the tile that matched (tiles overlap their neighbours').
             landmark = self.grid.nearest(self.estimate.east_m, self.estimate.north_m)
@@ -771,8 +786,31 @@ class Navigator:
             self._transition(NavState.CENTERING, f"relocalised over {landmark.id}; centre, then resume")
             self._on_centering(frame, sighting)
             return
-        if self._frames_in_state >= self.config.relocalise_frames:
+        budget = self.config.relocalise_frames
+        if self._gathering_weak_evidence():
+            budget = max(budget, self.config.relocalise_gather_frames)
+        if self._frames_in_state >= budget:
             self._go_lost(frame, f"relocalisation failed over {self._frames_in_state} frames")
+
+    def _note_weak_evidence(self) -> None:
+        """Remember this frame if it was refused alone but placed the vehicle strongly enough to fix."""
+        record = self.log.recognitions[-1] if self.log.recognitions else None
+        if (
+            record is not None
+            and record.weak_landmark_id is not None
+            and record.weak_likelihood_ratio >= self.config.min_weak_likelihood_ratio
+        ):
+            self._weak_frame_in_state = self._frames_in_state
+
+    def _gathering_weak_evidence(self) -> bool:
+        """Whether the fused belief is gathering refused frames' placements (see ``relocalise_gather_frames``)."""
+        return (
+            self.fusion is not None
+            and self.config.relocalise_gather_frames > 0
+            and self._weak_frame_in_state is not None
+            and self._frames_in_state - self._weak_frame_in_state <= self.config.relocalise_gather_gap_frames
+            and self._frames_in_state < self.config.relocalise_gather_frames
+        )
 
     def _on_blank(self, frame: CameraFrame | None) -> None:
         self.log.blank_frames += 1
