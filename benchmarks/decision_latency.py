@@ -4,7 +4,8 @@ On a shared machine absolute milliseconds move with the load; two presets timed 
 frame by frame, on the same frames, give a ratio that travels. Prints per condition and preset the
 median and p90 of one decision (``LandmarkRecognizer.evaluate``: the frame's preparation and the
 candidates the navigator asks, the fallback included), the frames accepted, and each preset's
-median over the first's.
+median over the first's; and the CPU time of the same decisions (``time.thread_time``: with
+``--threads 1`` what the decision costs on an idle core, whatever the machine's load).
 
     python benchmarks/decision_latency.py --world WORLD --conditions summer-noon-clear,winter-snow-noon-clear+2y \
         --presets dense-thresholds,dense [--samples 12] [--repeats 2] [--threads 1]
@@ -57,23 +58,26 @@ def main() -> None:
             for s in samples
         ]
         times: dict[str, list[float]] = {name: [] for name in names}
+        cpu_times: dict[str, list[float]] = {name: [] for name in names}
         accepted = dict.fromkeys(names, 0)
         for repeat in range(args.repeats):
             for sample, frame in zip(samples, frames, strict=True):
                 heading, gsd_m = _priors(priors, sample, source.tile_gsd_m)
                 for name, recognizer in recognizers.items():
-                    start = time.perf_counter()
+                    start, start_cpu = time.perf_counter(), time.thread_time()
                     evaluation = recognizer.evaluate(
                         frame, list(sample.candidates), heading_ned_rad=heading, gsd_m=gsd_m
                     )
                     times[name].append(time.perf_counter() - start)
+                    cpu_times[name].append(time.thread_time() - start_cpu)
                     accepted[name] += repeat == 0 and evaluation.recognition is not None
         base = float(np.median(times[names[0]]))
         for name in names:
             median = float(np.median(times[name]))
             print(
                 f"{condition:28s} {name:18s} median {1e3 * median:6.0f} ms  p90 {1e3 * np.quantile(times[name], 0.9):6.0f} ms  "
-                f"accepted {accepted[name]:3d}/{len(samples)}  x{median / base:.2f}"
+                f"accepted {accepted[name]:3d}/{len(samples)}  x{median / base:.2f}  "
+                f"cpu median {1e3 * np.median(cpu_times[name]):5.0f} ms  p90 {1e3 * np.quantile(cpu_times[name], 0.9):5.0f} ms"
             )
     print(f"load average {os.getloadavg()[0]:.2f}")
 
