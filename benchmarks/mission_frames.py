@@ -10,8 +10,12 @@ Reads lockstep run folders (``result.json``, ``navigation.json``, ``ground_truth
 * **wrong acted on**: wrong answers the navigator took as a fix;
 * **outvoted**: answers the fused evidence outvoted, and how many of them were right (the
   price of fusion: a right frame not used) — with fusion off there are none;
+* **weak fixes**: fixes from frames refused alone (their placement agreed with the fused belief),
+  with their position error against the ground truth (p50, p95, max, in metres), and the
+  relocalisations (how often the vehicle was lost);
 * the mission's success, final error, path ratio and mission time, and the per-frame recognition
-  latency (p50, p90 of the wall clock: say the machine's load beside it).
+  latency (p50, p90 of the wall clock: say the machine's load beside it) and, where the run
+  recorded it, its CPU time on the navigator's thread (p50, p90: the cost on an idle core).
 
 Lockstep only: there the navigator's clock is the simulator's, so each recognition's time
 indexes the ground truth (SITL runs the agent on the wall clock).
@@ -74,8 +78,16 @@ def analyse(run: Path) -> dict[str, Any] | None:
     grid = resolve_plan(load_mission(run / "mission.yaml"), progress=False).grid
     times, positions = _truth(truth_path)
     asked = answered = wrong = wrong_used = outvoted = outvoted_right = 0
-    for record in json.loads(nav_path.read_text())["recognitions"]:
+    weak_errors: list[float] = []
+    navigation = json.loads(nav_path.read_text())
+    for record in navigation["recognitions"]:
         asked += 1
+        weak_fix = record["landmark_id"] is None and record.get("used") and record.get("weak_landmark_id")
+        if weak_fix and _finite(record.get("position_east_m"), record.get("position_north_m")):
+            true = _at(times, positions, record["time_s"])
+            weak_errors.append(
+                math.hypot(record["position_east_m"] - true[0], record["position_north_m"] - true[1])
+            )
         if record["landmark_id"] is None or record["offset_east_m"] is None:
             continue
         answered += 1
@@ -91,6 +103,7 @@ def analyse(run: Path) -> dict[str, Any] | None:
         if not used and record.get("fused_landmark_id") is not None:
             outvoted += 1
             outvoted_right += not is_wrong
+    cpu = [r["cpu_s"] for r in navigation["recognitions"] if _finite(r.get("cpu_s"))]
     fusion = result.get("extra", {}).get("fusion", {})
     latency = result.get("latency_s") or {}
     return {
@@ -110,7 +123,25 @@ def analyse(run: Path) -> dict[str, Any] | None:
         "outvoted": outvoted,
         "outvoted_right": outvoted_right,
         "injected": result.get("extra", {}).get("injected_wrong_recognitions"),
+        "weak_fixes": len(weak_errors),
+        "weak_fix_error_p50_m": _quantile(weak_errors, 0.5),
+        "weak_fix_error_p95_m": _quantile(weak_errors, 0.95),
+        "weak_fix_error_max_m": max(weak_errors) if weak_errors else math.nan,
+        "lost": sum(t["target"] == "lost" for t in navigation.get("transitions", [])),
+        "cpu_p50_ms": _ms(_quantile(cpu, 0.5)),
+        "cpu_p90_ms": _ms(_quantile(cpu, 0.9)),
     }
+
+
+def _quantile(values: list[float], q: float) -> float:
+    """The ``q`` quantile of ``values`` (linear between order statistics), NaN for none."""
+    if not values:
+        return math.nan
+    ordered = sorted(values)
+    position = q * (len(ordered) - 1)
+    low = math.floor(position)
+    high = min(low + 1, len(ordered) - 1)
+    return ordered[low] + (ordered[high] - ordered[low]) * (position - low)
 
 
 def _ms(seconds: Any) -> float | None:

@@ -141,9 +141,11 @@ def test_fused_flights_are_deterministic() -> None:
     first = _setup(fused=True, noise_m=1.0)[0].run()
     second = _setup(fused=True, noise_m=1.0)[0].run()
     assert first.log.commands == second.log.commands
-    # Every field but the wall-clock latency.
-    strip = [dataclasses.replace(r, latency_s=0.0) for r in first.log.recognitions]
-    assert strip == [dataclasses.replace(r, latency_s=0.0) for r in second.log.recognitions]
+    # Every field but the wall-clock latency and the CPU time.
+    strip = [dataclasses.replace(r, latency_s=0.0, cpu_s=0.0) for r in first.log.recognitions]
+    assert strip == [dataclasses.replace(r, latency_s=0.0, cpu_s=0.0) for r in second.log.recognitions]
+    # The CPU time is the recognition's own, never more than the wall clock it took.
+    assert all(0.0 <= r.cpu_s <= r.latency_s + 1e-3 for r in first.log.recognitions)
 
 
 def test_over_changed_ground_refused_frames_keep_the_fused_position_fixed() -> None:

@@ -89,6 +89,9 @@ class RecognitionRecord:
     #: by its likelihood ratio (NaN: none); ``landmark_id`` stays None for it
     weak_landmark_id: str | None = None
     weak_likelihood_ratio: float = math.nan
+    #: CPU seconds the recognition took on the navigator's thread (``latency_s`` is the wall clock,
+    #: which on a loaded machine waits for a core; with one vision thread this is the idle cost)
+    cpu_s: float = math.nan
 
 
 @dataclass

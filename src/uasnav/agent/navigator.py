@@ -527,7 +527,7 @@ class Navigator:
         when the frame was not recognised, is below ``min_confidence``, gave no position, or was
         outvoted by the fused evidence of the frames before it.
         """
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.thread_time()
         recognizer = self.recognizer
         weak: EvidenceSighting | None = None
         sighting: Sighting | None
@@ -552,6 +552,7 @@ class Navigator:
         else:
             sighting = recognizer.recognise(frame.image_bgr, candidates)
         latency_s = time.perf_counter() - started
+        cpu_s = time.thread_time() - started_cpu
         usable = (
             sighting if sighting is not None and sighting.confidence >= self.config.min_confidence else None
         )
@@ -584,6 +585,7 @@ class Navigator:
                 fused_probability=math.nan if fused is None else float(fused.probability),
                 weak_landmark_id=None if weak is None else weak.landmark_id,
                 weak_likelihood_ratio=math.nan if weak is None else weight,
+                cpu_s=cpu_s,
             )
         )
         return placed if acted else None
