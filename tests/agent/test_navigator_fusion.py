@@ -212,3 +212,32 @@ def test_relocalisation_over_changed_ground_gathers_refused_frames_on_every_fram
     assert math.hypot(fix.estimate_east_m - truth[0], fix.estimate_north_m - truth[1]) < 2.0
     goal = GRID.landmark("r0c2")
     assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0
+
+
+def test_a_start_seen_only_in_refused_frames_is_relocalised_around_the_start() -> None:
+    # Over changed ground from take-off on: the start is never accepted alone, so confirming it
+    # fails before any fix, and global retrieval finds nothing. The vehicle has not been moved
+    # (no motion without a recognised frame): relocalisation matches the landmarks around the
+    # start, whose refused frames add up in the fused belief (the old rule had no estimate, so
+    # no local candidates: retrieval alone, lost 4 times).
+    from nav_fakes import FakeLapsingGroundRecognizer
+
+    navigator, vehicle = _setup(fused=True, recognizer_type=FakeLapsingGroundRecognizer)
+    recognizer = navigator.recognizer
+    assert isinstance(recognizer, FakeLapsingGroundRecognizer)
+    recognizer.lapse_after_s = 0.0
+    recognizer.weak_ratio = 4.0
+    recognizer.relocalising = lambda: navigator.state is NavState.RELOCALISING
+    outcome = navigator.run()
+    assert outcome.reached_goal, outcome.reason
+    reasons = [t.reason for t in outcome.log.transitions]
+    assert any(r.startswith("start landmark r2c0 not recognised") for r in reasons)
+    first_fix = next(r for r in outcome.log.recognitions if r.used)
+    assert first_fix.state == NavState.RELOCALISING.value and first_fix.kind == "candidates"
+    assert first_fix.weak_landmark_id is not None
+    truth = recognizer.camera.positions[first_fix.frame_sequence]
+    assert math.hypot(first_fix.estimate_east_m - truth[0], first_fix.estimate_north_m - truth[1]) < 2.0
+    # Nothing moved the vehicle before that fix.
+    assert all(not c.is_motion for c in outcome.log.commands if c.time_s < first_fix.time_s)
+    goal = GRID.landmark("r0c2")
+    assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0

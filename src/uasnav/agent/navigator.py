@@ -603,10 +603,15 @@ class Navigator:
         return result
 
     def _local_candidates(self) -> list[Landmark]:
-        """The landmark nearest the dead-reckoned estimate and its 8 neighbours, plus the route's."""
+        """The landmark nearest the dead-reckoned estimate and its 8 neighbours, plus the route's.
+
+        Before the first fix the vehicle has never been moved (no motion without a recognised
+        frame): it is where it took off, over the start landmark if the mission is right, so the
+        start stands in for the estimate (a start that was wrong is left to global retrieval)."""
         if self.estimate is None:
-            return []
-        centre = self.grid.nearest(self.estimate.east_m, self.estimate.north_m)
+            centre = self.start
+        else:
+            centre = self.grid.nearest(self.estimate.east_m, self.estimate.north_m)
         around = [centre, *self.grid.neighbours(centre, ALL_DIRECTIONS).values()]
         return list({lm.index: lm for lm in [*around, self.current, self.target]}.values())
 
