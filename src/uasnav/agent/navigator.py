@@ -133,6 +133,13 @@ class NavigatorConfig:
     travel_factor: float = 1.5
     max_relocalisations: int = 3
     relocalise_frames: int = 8
+    #: with a fusion, while the local candidates' refused frames keep placing the vehicle (a ratio of
+    #: at least ``min_weak_likelihood_ratio`` in the last ``relocalise_gather_gap_frames`` frames),
+    #: every relocalisation frame is matched locally (global retrieval carries no weak evidence) and
+    #: the try lasts up to this many frames: over changed ground the fused belief needs more refused
+    #: frames to add up than 8 frames alternating with retrieval give (0: always alternate)
+    relocalise_gather_frames: int = 40
+    relocalise_gather_gap_frames: int = 3
     blank_frames_before_hold: int = 10
     blind_hold_s: float = 5.0
     confirm_start_frames: int = 15
@@ -235,6 +242,8 @@ class Navigator:
         self._blank_count = 0
         self._failures = 0
         self._frames_in_state = 0
+        #: the frame (count in the state) of the latest refused frame whose placement could give a fix
+        self._weak_frame_in_state: int | None = None
         self._failsafe_engaged: AgentFailsafe | None = None
         self._reached_goal = False
         self._reason = ""
@@ -255,6 +264,7 @@ class Navigator:
         self.state = new_state
         self._state_entered_s = now
         self._frames_in_state = 0
+        self._weak_frame_in_state = None
 
     def _send(self, east: float, north: float, frame: CameraFrame | None, recognised: bool) -> None:
         """Send a velocity command (altitude and north heading held), through the safety caps."""
@@ -517,7 +527,7 @@ class Navigator:
         when the frame was not recognised, is below ``min_confidence``, gave no position, or was
         outvoted by the fused evidence of the frames before it.
         """
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.thread_time()
         recognizer = self.recognizer
         weak: EvidenceSighting | None = None
         sighting: Sighting | None
@@ -542,6 +552,7 @@ class Navigator:
         else:
             sighting = recognizer.recognise(frame.image_bgr, candidates)
         latency_s = time.perf_counter() - started
+        cpu_s = time.thread_time() - started_cpu
         usable = (
             sighting if sighting is not None and sighting.confidence >= self.config.min_confidence else None
         )
@@ -574,6 +585,7 @@ class Navigator:
                 fused_probability=math.nan if fused is None else float(fused.probability),
                 weak_landmark_id=None if weak is None else weak.landmark_id,
                 weak_likelihood_ratio=math.nan if weak is None else weight,
+                cpu_s=cpu_s,
             )
         )
         return placed if acted else None
@@ -591,10 +603,15 @@ class Navigator:
         return result
 
     def _local_candidates(self) -> list[Landmark]:
-        """The landmark nearest the dead-reckoned estimate and its 8 neighbours, plus the route's."""
+        """The landmark nearest the dead-reckoned estimate and its 8 neighbours, plus the route's.
+
+        Before the first fix the vehicle has never been moved (no motion without a recognised
+        frame): it is where it took off, over the start landmark if the mission is right, so the
+        start stands in for the estimate (a start that was wrong is left to global retrieval)."""
         if self.estimate is None:
-            return []
-        centre = self.grid.nearest(self.estimate.east_m, self.estimate.north_m)
+            centre = self.start
+        else:
+            centre = self.grid.nearest(self.estimate.east_m, self.estimate.north_m)
         around = [centre, *self.grid.neighbours(centre, ALL_DIRECTIONS).values()]
         return list({lm.index: lm for lm in [*around, self.current, self.target]}.values())
 
@@ -760,9 +777,14 @@ class Navigator:
         self._stop(frame)
         # Where dead reckoning says the vehicle is, the landmarks around it are verified one by
         # one (the same decision as in flight); retrieval over all landmarks is the fallback,
-        # on every other frame, for a vehicle whose estimate is wrong or missing.
+        # on every other frame, for a vehicle whose estimate is wrong or missing. While the local
+        # candidates' refused frames are adding up in the fused belief, every frame is local.
         local = self._local_candidates()
-        sighting = self._recognise(frame, local if local and self._frames_in_state % 2 == 1 else None)
+        gathering = self._gathering_weak_evidence()
+        use_local = bool(local) and (gathering or self._frames_in_state % 2 == 1)
+        sighting = self._recognise(frame, local if use_local else None)
+        if use_local:
+            self._note_weak_evidence()
         if sighting is not None and self.estimate is not None:
             # The landmark nearest the fix, not the tile that matched (tiles overlap their neighbours').
             landmark = self.grid.nearest(self.estimate.east_m, self.estimate.north_m)
@@ -771,8 +793,31 @@ class Navigator:
             self._transition(NavState.CENTERING, f"relocalised over {landmark.id}; centre, then resume")
             self._on_centering(frame, sighting)
             return
-        if self._frames_in_state >= self.config.relocalise_frames:
+        budget = self.config.relocalise_frames
+        if self._gathering_weak_evidence():
+            budget = max(budget, self.config.relocalise_gather_frames)
+        if self._frames_in_state >= budget:
             self._go_lost(frame, f"relocalisation failed over {self._frames_in_state} frames")
+
+    def _note_weak_evidence(self) -> None:
+        """Remember this frame if it was refused alone but placed the vehicle strongly enough to fix."""
+        record = self.log.recognitions[-1] if self.log.recognitions else None
+        if (
+            record is not None
+            and record.weak_landmark_id is not None
+            and record.weak_likelihood_ratio >= self.config.min_weak_likelihood_ratio
+        ):
+            self._weak_frame_in_state = self._frames_in_state
+
+    def _gathering_weak_evidence(self) -> bool:
+        """Whether the fused belief is gathering refused frames' placements (see ``relocalise_gather_frames``)."""
+        return (
+            self.fusion is not None
+            and self.config.relocalise_gather_frames > 0
+            and self._weak_frame_in_state is not None
+            and self._frames_in_state - self._weak_frame_in_state <= self.config.relocalise_gather_gap_frames
+            and self._frames_in_state < self.config.relocalise_gather_frames
+        )
 
     def _on_blank(self, frame: CameraFrame | None) -> None:
         self.log.blank_frames += 1
