@@ -18,13 +18,11 @@ from typing import Any
 
 import numpy as np
 import pytest
+from vision_synthetic import build_drone_scale_block
 
-from uasnav.config import validate_mapping
 from uasnav.image_effects import apply_image_effects
 from uasnav.vision.recognizer import LandmarkRecognizer, preset
-from uasnav.world import build_world, load_world
 from uasnav.world.grid import ALL_DIRECTIONS
-from uasnav.world.spec import WorldSpec
 
 #: Conditions of the flight against the summer reference map: seasons, sun, haze and the years.
 CONDITIONS = (
@@ -41,27 +39,9 @@ INSIDE_FRACTION = 0.2  # the vehicle is at least this far (x the spacing) inside
 @pytest.fixture(scope="module")
 def world(tmp_path_factory: pytest.TempPathFactory) -> Any:
     """A 5 x 5 procedural block, 20 m x 15 m apart, 320 x 240 px tiles over 48 m x 36 m (0.15 m/px)."""
-    spec = validate_mapping(
-        WorldSpec,
-        {
-            "name": "decision-rule",
-            "seed": 5,
-            "area_width_m": 100.0,
-            "area_height_m": 75.0,
-            "margin_m": 30.0,
-            "gsd_m": 0.1,
-            "grid": {"rows": 5, "cols": 5, "spacing_east_m": 20.0, "spacing_north_m": 15.0},
-            "tiles": {
-                "raw_size_px": [640, 360],
-                "raw_footprint_m": [64.0, 36.0],
-                "match_size_px": [320, 240],
-                "match_footprint_m": [48.0, 36.0],
-            },
-            "conditions": ["reference"],
-        },
-        source="decision-rule test world",
+    return build_drone_scale_block(
+        tmp_path_factory.mktemp("decision-rule"), name="decision-rule", seed=5, rows=5, cols=5, margin_m=30.0
     )
-    return load_world(build_world(spec, tmp_path_factory.mktemp("decision-rule") / "world", workers=1))
 
 
 @pytest.fixture(scope="module")

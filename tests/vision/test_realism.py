@@ -11,15 +11,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from vision_synthetic import build_drone_scale_block
 
 from uasnav.cli import main
-from uasnav.config import validate_mapping
 from uasnav.errors import ConfigError
 from uasnav.vision.bench.sources import year_from_name
 from uasnav.vision.features import learned_backends_available
 from uasnav.vision.realism import RealismConfig, RealismRow, synthetic_rows, verdicts
-from uasnav.world import build_world, load_world
-from uasnav.world.spec import WorldSpec
 
 SHARED_DATA = Path(__file__).parents[2] / ".." / "shared" / "data"
 NAIP = {
@@ -33,27 +31,9 @@ ROW_KEYS = {"matcher", "kind", "condition", "gap_years", "ratio", "median_inlier
 @pytest.fixture(scope="module")
 def tiny_world(tmp_path_factory: pytest.TempPathFactory) -> Any:
     """A procedural block of 3 x 3 landmarks with 320 x 240 px matching tiles (0.15 m/px)."""
-    spec = validate_mapping(
-        WorldSpec,
-        {
-            "name": "tiny-realism",
-            "seed": 2,
-            "area_width_m": 60.0,
-            "area_height_m": 45.0,
-            "margin_m": 24.0,
-            "gsd_m": 0.1,
-            "grid": {"rows": 3, "cols": 3, "spacing_east_m": 20.0, "spacing_north_m": 15.0},
-            "tiles": {
-                "raw_size_px": [640, 360],
-                "raw_footprint_m": [64.0, 36.0],
-                "match_size_px": [320, 240],
-                "match_footprint_m": [48.0, 36.0],
-            },
-            "conditions": ["reference"],
-        },
-        source="tiny realism world",
+    return build_drone_scale_block(
+        tmp_path_factory.mktemp("realism"), name="tiny-realism", seed=2, rows=3, cols=3, margin_m=24.0
     )
-    return load_world(build_world(spec, tmp_path_factory.mktemp("realism") / "world", workers=1))
 
 
 def _ratios(rows: list[RealismRow], matcher: str) -> dict[int, float]:

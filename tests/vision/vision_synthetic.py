@@ -9,15 +9,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from uasnav.config import validate_mapping
 from uasnav.frames import GeoReference
+from uasnav.world import build_world, load_world
 from uasnav.world.georef import MosaicGeoref
 from uasnav.world.grid import LandmarkGrid
 from uasnav.world.mosaic import Mosaic
+from uasnav.world.spec import WorldSpec
 
 GSD_M = 0.1
 TILE_FOOTPRINT_M = (96.0, 72.0)
@@ -142,3 +147,32 @@ def make_small_world(seed: int = 7) -> SmallWorld:
     reference = Mosaic(draw_scene(seed, size_px, car_seed=1, lawn_tint=(80, 130, 60)), georef)
     flight = Mosaic(draw_scene(seed, size_px, car_seed=2, lawn_tint=(110, 125, 70)), georef)
     return SmallWorld(grid, reference, flight)
+
+
+def build_drone_scale_block(
+    folder: Path, *, name: str, seed: int, rows: int, cols: int, margin_m: float
+) -> Any:
+    """A procedural block of ``rows`` x ``cols`` landmarks 20 m x 15 m apart, built in ``folder``
+    and loaded: 320 x 240 px matching tiles over 48 m x 36 m (0.15 m/px, a drone's scale), the
+    ``reference`` condition only (the test adds the conditions it renders)."""
+    spec = validate_mapping(
+        WorldSpec,
+        {
+            "name": name,
+            "seed": seed,
+            "area_width_m": 20.0 * cols,
+            "area_height_m": 15.0 * rows,
+            "margin_m": margin_m,
+            "gsd_m": 0.1,
+            "grid": {"rows": rows, "cols": cols, "spacing_east_m": 20.0, "spacing_north_m": 15.0},
+            "tiles": {
+                "raw_size_px": [640, 360],
+                "raw_footprint_m": [64.0, 36.0],
+                "match_size_px": [320, 240],
+                "match_footprint_m": [48.0, 36.0],
+            },
+            "conditions": ["reference"],
+        },
+        source=f"{name} test world",
+    )
+    return load_world(build_world(spec, folder / "world", workers=1))
