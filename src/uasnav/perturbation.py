@@ -37,6 +37,9 @@ from uasnav.config import FrozenModel
 from uasnav.errors import ConfigError
 
 Season = Literal["spring", "summer", "autumn", "winter-bare", "winter-snow"]
+#: What images the ground: an orthophoto programme (the map, and other years' orthophotos of it)
+#: or the flight's own drone camera (``GroundCondition.imagery``).
+Imagery = Literal["orthophoto", "drone"]
 #: The longest year gap an epoch may have (``epoch_years``), and the named presets.
 MAX_EPOCH_YEARS = 15
 EPOCH_PRESETS_YEARS: tuple[int, ...] = (1, 2, 4, 6, 10)
@@ -106,11 +109,19 @@ class GroundCondition(FrozenModel):
         le=MAX_EPOCH_YEARS,
         description="years after the reference imagery: content change and another acquisition; 0 = none",
     )
+    imagery: Imagery = Field(
+        default="drone",
+        description=(
+            "what images the ground: 'orthophoto' (a survey's orthophoto on a terrain model: its own lean, "
+            "resolution and, N years on, time of day and camera) or 'drone' (the flight's own camera, at the "
+            "flight's date and time)"
+        ),
+    )
 
     @model_serializer(mode="wrap")
     def _omit_epoch_zero(self, handler: SerializerFunctionWrapHandler) -> Any:
-        # Epoch 0 serialises exactly as before epochs existed: the same ground keys, manifests
-        # and condition hashes (which seed lawn grain and clouds), so epoch 0 is today's world.
+        # Epoch 0 serialises exactly as the plain condition: ``+0y`` has the same ground keys,
+        # manifests and condition hashes (which seed lawn grain and clouds) as the plain name.
         data = handler(self)
         if isinstance(data, dict) and self.epoch_years == 0:
             data.pop("epoch_years", None)
@@ -131,6 +142,12 @@ class ImageEffects(FrozenModel):
     )
     blur_px: float = Field(default=0.0, ge=0.0, le=20.0, description="defocus blur sigma in pixels")
     motion_blur: bool = Field(default=True, description="blur along the image motion from body rates")
+    rolling_shutter_s: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=0.1,
+        description="sensor readout time, top row to bottom row: rows see the moving scene at different times",
+    )
     vignetting: float = Field(default=0.0, ge=0.0, le=1.0)
     jpeg_quality: int | None = Field(default=None, ge=5, le=100)
 
@@ -147,6 +164,7 @@ class ImageEffects(FrozenModel):
             and self.blur_px == 0.0
             and self.vignetting == 0.0
             and self.jpeg_quality is None
+            and self.rolling_shutter_s == 0.0
         )
 
 
@@ -171,12 +189,22 @@ _SEASON_DATE = {
 # Local solar time. Evening is 16:00 so that the winter evening sun at 40 deg N stays near 8 deg
 # above the horizon (at 16:30 it is under 3 deg: twilight, no usable shadows).
 TIMES_OF_DAY: dict[str, float] = {"morning": 8.5, "noon": 12.0, "evening": 16.0}
+#: The flight's own camera, as a small drone's video stream records the ground: a soft lens and
+#: the stream's scaling (defocus 0.6 px), sensor noise after noise reduction (1 % of full scale),
+#: frame compression (JPEG 85), a picture profile that lifts mid-tones (encoding gamma 1.1) and an
+#: automatic white balance that errs warm of the map's (5800 K), a CMOS sensor read out row by
+#: row in 30 ms (rolling shutter), and motion blur from the body rates. The map's camera is the
+#: reference: a flight differs from it in all of these, on every flight (docs/realism.md).
+DRONE_CAMERA = ImageEffects(
+    gamma=1.1, white_balance_k=5800.0, noise_std=0.01, blur_px=0.6, jpeg_quality=85, rolling_shutter_s=0.03
+)
 WEATHER: dict[str, ImageEffects] = {
-    "clear": ImageEffects(),
-    "haze": ImageEffects(haze=0.35, white_balance_k=7200.0),
+    "clear": DRONE_CAMERA,
+    "haze": DRONE_CAMERA.replaced(haze=0.35, white_balance_k=7200.0),
 }
-# Flights happen a year after the satellite epoch: some cars moved, a few houses changed.
-_FLIGHT_CHANGE = ChangeSpec(moved_cars_fraction=0.6, changed_houses=3, tree_growth_m=0.4, seed=1)
+# Flights happen a year after the satellite epoch, on another day: every parked car moved or gone,
+# the garden clutter moved, a few houses changed.
+_FLIGHT_CHANGE = ChangeSpec(moved_cars_fraction=1.0, changed_houses=3, tree_growth_m=0.4, seed=1)
 
 
 def _flight(season: str, time_of_day: str, weather: str) -> Perturbation:
@@ -191,9 +219,13 @@ def _flight(season: str, time_of_day: str, weather: str) -> Perturbation:
     )
 
 
+#: The map: a summer orthophoto (with its own lean, resolution and noon shadows), a year before
+#: the flights (``+Ny`` of it is another year's orthophoto of the same programme).
 REFERENCE = Perturbation(
     name="reference",
-    ground=GroundCondition(season="summer", sun=SunSpec(date=dt.date(2024, 7, 1), solar_time_h=12.0)),
+    ground=GroundCondition(
+        season="summer", sun=SunSpec(date=dt.date(2024, 7, 1), solar_time_h=12.0), imagery="orthophoto"
+    ),
 )
 
 _EPOCH_NAME = re.compile(r"^(?P<base>.+)\+(?P<years>\d+)y$")
@@ -270,7 +302,7 @@ CONDITIONS["summer-noon-clouds"] = Perturbation(
 CONDITIONS["autumn-noon-wet"] = Perturbation(
     name="autumn-noon-wet",
     ground=CONDITIONS["autumn-noon-clear"].ground.replaced(wetness=0.8, cloud_cover=0.3),
-    image=ImageEffects(rain=0.3, exposure_ev=-0.5, white_balance_k=7500.0),
+    image=DRONE_CAMERA.replaced(rain=0.3, exposure_ev=-0.5, white_balance_k=7500.0),
 )
 CONDITIONS["summer-noon-sensor"] = Perturbation(
     name="summer-noon-sensor",
@@ -280,7 +312,7 @@ CONDITIONS["summer-noon-sensor"] = Perturbation(
 CONDITIONS["winter-snow-noon-snowfall"] = Perturbation(
     name="winter-snow-noon-snowfall",
     ground=CONDITIONS["winter-snow-noon-clear"].ground,
-    image=ImageEffects(snowfall=0.3, haze=0.2),
+    image=DRONE_CAMERA.replaced(snowfall=0.3, haze=0.2),
 )
 del _season, _time, _weather, _p
 
@@ -312,6 +344,7 @@ def epoch_condition_names(
 
 __all__ = [
     "CONDITIONS",
+    "DRONE_CAMERA",
     "EPOCH_PRESETS_YEARS",
     "MAX_EPOCH_YEARS",
     "REFERENCE",
@@ -323,6 +356,7 @@ __all__ = [
     "ConditionCatalog",
     "GroundCondition",
     "ImageEffects",
+    "Imagery",
     "Perturbation",
     "Season",
     "SunSpec",

@@ -8,6 +8,8 @@ that care about channel order take ``order="bgr"`` (camera frames, OpenCV) or ``
 differs from the field order of :class:`~uasnav.perturbation.ImageEffects` — working on linear
 intensities (sRGB decoded with gamma 2.2) in float32:
 
+0. readout: a rolling shutter reads the rows at different moments of the image motion
+   (``readout_motion``: the motion over the sensor's readout time);
 1. atmosphere: haze (airlight blend), falling rain streaks, snowflakes;
 2. optics: defocus blur, motion blur (from body rates, velocity and exposure time), vignetting;
 3. sensor: exposure (a gain of 2**EV), white balance error, Gaussian noise, clipping;
@@ -35,6 +37,7 @@ from uasnav.image_effects.stages import (
     apply_exposure,
     apply_haze,
     apply_motion_blur,
+    apply_rolling_shutter,
     apply_vignetting,
     apply_white_balance,
     blackbody_rgb,
@@ -62,6 +65,7 @@ __all__ = [
     "apply_haze",
     "apply_image_effects",
     "apply_motion_blur",
+    "apply_rolling_shutter",
     "apply_vignetting",
     "apply_white_balance",
     "blackbody_rgb",

@@ -28,6 +28,7 @@ from uasnav.image_effects.stages import (
     U8Image,
     _check_image,
     _rgb_index,
+    apply_rolling_shutter,
     _snow_layer,
     _streak_layer,
     defocus_kernel_px,
@@ -325,6 +326,7 @@ def apply_image_effects(
     rng: np.random.Generator,
     *,
     motion: ImageMotion | None = None,
+    readout_motion: ImageMotion | None = None,
     order: ChannelOrder = "bgr",
 ) -> U8Image:
     """Apply ``effects`` (and motion blur when ``motion`` is given and ``effects.motion_blur``).
@@ -337,6 +339,8 @@ def apply_image_effects(
     """
     _check_image(image)
     _rgb_index(order)
+    if readout_motion is not None and effects.rolling_shutter_s > 0:
+        image = apply_rolling_shutter(image, readout_motion)
     blur_motion = effective_motion(image, effects, motion)
     out = image
     if needs_linear_stages(effects, blur_motion):

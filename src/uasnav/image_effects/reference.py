@@ -21,6 +21,7 @@ from uasnav.image_effects.stages import (
     U8Image,
     _check_image,
     _rgb_index,
+    apply_rolling_shutter,
     add_rain,
     add_sensor_noise,
     add_snowfall,
@@ -45,11 +46,14 @@ def apply_image_effects_reference(
     rng: np.random.Generator,
     *,
     motion: ImageMotion | None = None,
+    readout_motion: ImageMotion | None = None,
     order: ChannelOrder = "bgr",
 ) -> U8Image:
     """Same contract as :func:`uasnav.image_effects.apply_image_effects`, stage by stage."""
     _check_image(image)
     _rgb_index(order)
+    if readout_motion is not None and effects.rolling_shutter_s > 0:
+        image = apply_rolling_shutter(image, readout_motion)
     blur_motion = effective_motion(image, effects, motion)
     out = image
     if needs_linear_stages(effects, blur_motion):

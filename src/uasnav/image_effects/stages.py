@@ -3,6 +3,8 @@
 Each stage is a pure function on linear-light float32 images (sRGB decoded with display gamma
 2.2) or on the 8-bit frame, skipped when its parameter is neutral. In the order light meets them:
 
+0. readout: a rolling shutter reads the rows at different times of the motion (geometric, on
+   the rendered frame);
 1. atmosphere: haze (airlight blend), falling rain streaks, snowflakes;
 2. optics: defocus blur, motion blur (from body rates, velocity and exposure time), vignetting;
 3. sensor: exposure (a gain of 2**EV), white balance error, Gaussian noise, clipping;
@@ -265,6 +267,41 @@ def apply_motion_blur(linear: F32Image, motion: ImageMotion) -> F32Image:
             )
         out = acc / np.float32(samples)
     return out
+
+
+@functools.lru_cache(maxsize=4)
+def _pixel_grid(height_px: int, width_px: int) -> tuple[F32Image, F32Image, F32Image]:
+    """(x, y, row time in -0.5..0.5) float32 [H, W] of every pixel (cached, read-only)."""
+    yy, xx = np.mgrid[0:height_px, 0:width_px].astype(np.float32)
+    tau = (yy - np.float32((height_px - 1) / 2.0)) / np.float32(max(1, height_px - 1))
+    for array in (xx, yy, tau):
+        array.setflags(write=False)
+    return xx, yy, tau
+
+
+def apply_rolling_shutter(image: U8Image, readout: ImageMotion) -> U8Image:
+    """The frame of a sensor read out row by row while the image moves by ``readout`` (top to bottom).
+
+    ``readout`` is the image motion over the readout time (``image_motion_from_rates`` with the
+    readout as the exposure). Row ``y`` is read at ``tau = y / (H - 1) - 0.5`` of it, when the
+    scene the global-shutter frame shows at ``q`` stood at ``c + R(theta tau) (q - c) + s tau``:
+    each output pixel samples the global-shutter frame there (skewed lines when translating,
+    bent ones when yawing). Skipped when nothing moves by a quarter pixel.
+    """
+    height, width = image.shape[:2]
+    cx, cy = readout.center_px
+    radius = math.hypot(max(cx, width - 1 - cx), max(cy, height - 1 - cy))
+    if 0.5 * (readout.shift_px + abs(readout.rotation_rad) * radius) < 0.25:
+        return image
+    xx, yy, tau = _pixel_grid(height, width)
+    angle = tau * np.float32(readout.rotation_rad)
+    cos_a, sin_a = np.cos(angle), np.sin(angle)
+    dx, dy = xx - np.float32(cx), yy - np.float32(cy)
+    map_x = np.float32(cx) + dx * cos_a - dy * sin_a - np.float32(readout.shift_x_px) * tau
+    map_y = np.float32(cy) + dx * sin_a + dy * cos_a - np.float32(readout.shift_y_px) * tau
+    return np.asarray(
+        cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT), dtype=np.uint8
+    )
 
 
 @functools.lru_cache(maxsize=8)

@@ -6,8 +6,9 @@
 * ``uasnav fly --connect URL --camera URL --mission NAME|FILE [--dry-run] [--out DIR]``
 * ``uasnav demo --out DIR`` — the residential-block mission, headless, end to end through MAVSDK
 
-It also gives ``uasnav bench vision --scene 3d`` its frames (the simulator's camera over the 3D
-scene): vision never imports the simulator, this package assembles the two.
+It also gives ``uasnav bench vision --scene 3d`` and ``uasnav bench realism --scene 3d`` their
+frames (the simulator's camera over the 3D scene): vision never imports the simulator, this
+package assembles the two.
 """
 
 from __future__ import annotations
@@ -139,17 +140,28 @@ def _install_scene_frames(subparsers: argparse._SubParsersAction[Any]) -> None:
     package assembles the two, so it injects ``uasnav.sim.world_scene.SceneFrames`` here.
     """
     bench = subparsers.choices.get("bench")
-    vision = None
     for action in bench._actions if bench is not None else []:
         if isinstance(action, argparse._SubParsersAction):
-            vision = action.choices.get("vision")
-    if vision is not None:
-        vision.set_defaults(scene_frames=_scene_frames)
+            for name in ("vision", "realism"):
+                command = action.choices.get(name)
+                if command is not None:
+                    command.set_defaults(scene_frames=_scene_frames)
 
 
 def _scene_frames(world: Any, tile_footprint_m: Any, tile_size_px: Any, renderer: str) -> Any:
-    from uasnav.sim.world_scene import SceneFrames
+    """The simulator's camera over a world's 3D scene, as a benchmark's frame renderer.
 
+    A tile smaller than the world's matching tile (``uasnav bench realism --tile-px``) is the
+    centre of the mission camera's own frame (the world's tile footprint from the cruise
+    altitude), so its lean and parallax are the flight's, not those of a camera flown lower.
+    """
+    from uasnav.sim.world_scene import CroppedSceneFrames, SceneFrames
+
+    world_px = tuple(int(v) for v in world.tile_spec.match_size_px)
+    size = (int(tile_size_px[0]), int(tile_size_px[1]))
+    if size[0] < world_px[0] and size[1] < world_px[1]:
+        full = SceneFrames(world, world.tile_spec.match_footprint_m, world_px, scene="3d", renderer=renderer)
+        return CroppedSceneFrames(full, size)
     return SceneFrames(world, tile_footprint_m, tile_size_px, scene="3d", renderer=renderer)
 
 

@@ -365,8 +365,20 @@ class DownwardCamera:
                 mount=self.config.mount,
                 exposure_time_s=self.config.exposure_time_s,
             )
+        readout = None
+        if self.effects.rolling_shutter_s > 0:
+            # The image motion over the sensor's readout: the rows see it at different moments.
+            readout = image_motion(
+                state,
+                pose,
+                self.intrinsics,
+                mount=self.config.mount,
+                exposure_time_s=self.effects.rolling_shutter_s,
+            )
         image_bgr = np.asarray(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), dtype=np.uint8)  # 25x a ::-1 copy
-        image_bgr = apply_image_effects(image_bgr, self.effects, self._rng, motion=motion, order="bgr")
+        image_bgr = apply_image_effects(
+            image_bgr, self.effects, self._rng, motion=motion, readout_motion=readout, order="bgr"
+        )
         return Frame(timestamp_s=state.time_s, image_bgr=image_bgr)
 
 

@@ -61,8 +61,9 @@ SCENES: tuple[str, ...] = get_args(SceneKind)
 SceneChoice = Literal["auto", "flat", "3d"]
 SCENE_CHOICES: tuple[str, ...] = get_args(SceneChoice)
 #: Bumped whenever the same world and condition bake a different 3D scene. 2: epochs are their
-#: own layout in 3D (meshes.flight_layout); 3: bare crowns keep their twig lace on the ground.
-SCENE3D_VERSION = 3
+#: own layout in 3D (meshes.flight_layout); 3: bare crowns keep their twig lace on the ground;
+#: 4: worlds of builder version 3 (days, seasons, the map an orthophoto: its ground rendered unleaned).
+SCENE3D_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -495,6 +496,32 @@ class SceneFrames:
             self._condition = None
 
 
+class CroppedSceneFrames:
+    """A :class:`SceneFrames`' frames cut to their centre ``size_px`` (the same metres per pixel)."""
+
+    def __init__(self, frames: SceneFrames, size_px: tuple[int, int]) -> None:
+        self.frames = frames
+        self.size_px = (int(size_px[0]), int(size_px[1]))
+
+    def __call__(
+        self,
+        east_m: float,
+        north_m: float,
+        heading_ned_rad: float,
+        footprint_scale: float,
+        condition: str,
+        rng: np.random.Generator,
+    ) -> NDArray[np.uint8]:
+        full = self.frames(east_m, north_m, heading_ned_rad, footprint_scale, condition, rng)
+        h, w = full.shape[:2]
+        cw, ch = self.size_px
+        x0, y0 = (w - cw) // 2, (h - ch) // 2
+        return np.ascontiguousarray(full[y0 : y0 + ch, x0 : x0 + cw])
+
+    def close(self) -> None:
+        self.frames.close()
+
+
 def render_views(
     world: Any,
     poses: list[tuple[float, float, float]],
@@ -513,6 +540,7 @@ def render_views(
 
 __all__ = [
     "SCENE3D_VERSION",
+    "CroppedSceneFrames",
     "SCENES",
     "SCENE_CHOICES",
     "PreparedScene",

@@ -65,8 +65,9 @@ logger = logging.getLogger(__name__)
 # process whose other threads must not be forked).
 WORKERS_ENV = "UASNAV_WORLD_WORKERS"
 #: Bump when the builder draws the same spec differently; cached worlds of older versions are
-#: rebuilt (see :func:`stale_reason`). 2: layouts with surface and canopy height rasters.
-BUILDER_VERSION = 2
+#: rebuilt (see :func:`stale_reason`). 2: layouts with surface and canopy height rasters; 3: the map
+#: an orthophoto with its own lean and resolution, days (cars, clutter), seasons (lawns, leaves), courts.
+BUILDER_VERSION = 3
 _DEFAULT_PROCEDURAL_AREA_M = (400.0, 300.0)
 _DEFAULT_PROCEDURAL_GSD_M = 0.1
 _WORLD_SUBDIRS = ("mosaics", "tiles", "layout")

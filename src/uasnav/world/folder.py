@@ -195,11 +195,15 @@ class World:
         """Where an on-demand mosaic of ``perturbation`` is cached: keyed by everything that draws it."""
         from uasnav.world.builder import BUILDER_VERSION
 
-        parts = [str(BUILDER_VERSION), self.manifest.spec.model_dump_json(), ground_key(perturbation)]
-        if perturbation.ground.epoch_years > 0:
-            from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL
+        from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL
 
-            parts.append(DEFAULT_EPOCH_MODEL.key())
+        # The model draws every ground now (the map's lean, the day, the season), not epochs alone.
+        parts = [
+            str(BUILDER_VERSION),
+            self.manifest.spec.model_dump_json(),
+            ground_key(perturbation),
+            DEFAULT_EPOCH_MODEL.key(),
+        ]
         digest = hashlib.sha256("\n".join(parts).encode()).hexdigest()[:16]
         safe = re.sub(r"[^A-Za-z0-9_.+-]", "_", perturbation.name)[:80]
         return self.root / RENDER_CACHE_DIR / f"{safe}-{digest}.{self.manifest.spec.mosaic_format}"

@@ -51,12 +51,32 @@ def add_parser(bench_sub: argparse._SubParsersAction[Any]) -> None:
     realism.add_argument(
         "--tile-px", type=int, nargs=2, metavar=("W", "H"), help="tile size (default: the world's)"
     )
+    realism.add_argument(
+        "--scene",
+        choices=("flat", "3d"),
+        default="flat",
+        help="3d: every synthetic cell also from the simulator's 3D camera (lean, parallax, occlusion)",
+    )
+    realism.add_argument(
+        "--renderer",
+        choices=("auto", "egl", "tiny"),
+        default="auto",
+        help="with --scene 3d: the simulator's renderer (auto: EGL when it loads, else TinyRenderer)",
+    )
+    realism.add_argument(
+        "--recogniser",
+        default="default",
+        help="recogniser preset whose per-frame recognition rate is a column ('default', 'none' or a preset)",
+    )
     realism.add_argument("--threads", type=int, default=1)
     realism.add_argument("--seed", type=int, default=0)
     realism.add_argument(
         "--out", type=Path, required=True, help="output folder (result.json, table.md, plot)"
     )
-    realism.set_defaults(handler=_run)
+    # ``scene_frames``: how --scene 3d renders, ``(world, tile_footprint_m, tile_size_px, renderer) ->
+    # FrameRenderer`` (closable). The vision package never imports the simulator; the layer that
+    # assembles both (uasnav.missions.commands) installs it.
+    realism.set_defaults(handler=_run, scene_frames=None)
 
 
 def _csv(text: str) -> tuple[str, ...]:
@@ -89,9 +109,22 @@ def _run(args: argparse.Namespace) -> int:
             "all_pairs": args.all_pairs,
             "seed": args.seed,
             "threads": args.threads,
+            "scenes": ("flat", "3d") if args.scene == "3d" else ("flat",),
+            "recogniser": args.recogniser,
         },
         source="uasnav bench realism",
     )
+    if args.scene == "3d" and args.world is None:
+        raise ConfigError("--scene 3d renders a world's 3D scene: give --world (real mosaics are flat)")
+    scene_frames = None
+    if args.scene == "3d":
+        if args.scene_frames is None:
+            raise ConfigError("--scene 3d needs the simulator's camera, which this installation does not provide")
+        renderer = args.renderer
+
+        def scene_frames(world: Any, footprint_m: Any, size_px: Any) -> Any:
+            return args.scene_frames(world, footprint_m, size_px, renderer)
+
     world = None
     if args.world is not None:
         from uasnav.world.folder import load_world
@@ -106,6 +139,7 @@ def _run(args: argparse.Namespace) -> int:
             real_years=args.years,
             progress=print,
             stop=stop,
+            scene_frames=scene_frames,
         )
     print(markdown_table(result.rows, result.verdicts, config.tolerance))
     print(f"written to {args.out}")

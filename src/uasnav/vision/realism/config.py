@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field, field_validator
 
 from uasnav.config import FrozenModel
@@ -35,6 +37,14 @@ class RealismConfig(FrozenModel):
     tolerance: float = Field(default=TOLERANCE, gt=0.0, lt=1.0)
     seed: int = Field(default=0, ge=0)
     threads: int = Field(default=1, ge=1, le=64)
+    scenes: tuple[Literal["flat", "3d"], ...] = Field(
+        default=("flat",), description="synthetic frames: nadir views of the mosaic, and the 3D camera's"
+    )
+    recogniser: str = Field(
+        default="default",
+        description="recogniser preset whose per-frame recognition rate is reported ('default': the "
+        "recogniser's default preset; 'none': no recognition column)",
+    )
 
     @field_validator("epochs")
     @classmethod
@@ -46,6 +56,35 @@ class RealismConfig(FrozenModel):
             raise ValueError(
                 f"epoch_years must be a whole number from 0 to {MAX_EPOCH_YEARS}, got {bad or 'none'}"
             )
+        return value
+
+    @field_validator("recogniser")
+    @classmethod
+    def _known_preset(cls, value: str) -> str:
+        from uasnav.vision.recognizer import PRESETS
+
+        if value not in ("default", "none") and value not in PRESETS:
+            raise ValueError(
+                f"unknown recogniser preset {value!r}; choose 'default', 'none' or one of {', '.join(PRESETS)}"
+            )
+        return value
+
+    @property
+    def recogniser_preset(self) -> str | None:
+        """The preset whose recognition rate is measured (None: none)."""
+        if self.recogniser == "none":
+            return None
+        if self.recogniser == "default":
+            from uasnav.vision.recognizer import DEFAULT_PRESET
+
+            return DEFAULT_PRESET
+        return self.recogniser
+
+    @field_validator("scenes")
+    @classmethod
+    def _some_scene(cls, value: tuple[str, ...]) -> tuple[str, ...]:
+        if not value:
+            raise ValueError("give at least one scene")
         return value
 
     @field_validator("matchers")

@@ -29,10 +29,14 @@ from uasnav.vision.bench.sources import common_area_enu_m, load_coregistered, ye
 from uasnav.vision.features import Features
 from uasnav.vision.realism.config import RealismConfig
 from uasnav.vision.realism.matchers import Matcher, chance_inliers, median, ratio_to
+from uasnav.vision.realism.recognition import RecognitionFrame, RecognitionProbe
 from uasnav.vision.realism.rows import RealismRow
 from uasnav.world.mosaic import Mosaic
 
 Progress = Callable[[str], None]
+#: ``(world, tile footprint m, tile size px) -> FrameRenderer`` (closable): how 3D frames are
+#: rendered (``uasnav.vision.bench.sources.FrameRenderer``; installed by ``uasnav.missions``).
+SceneFramesFactory = Callable[[Any, tuple[float, float], tuple[int, int]], Any]
 
 
 @dataclass(frozen=True)
@@ -95,6 +99,32 @@ def frame_of(
     )
 
 
+def synthetic_tiles(
+    world: Any, config: RealismConfig
+) -> tuple[tuple[int, int], tuple[float, float], Callable[[Any], NDArray[np.uint8]]]:
+    """(tile size px, tile footprint m, landmark -> reference tile) of the synthetic rows.
+
+    The world's own matching tiles; with ``config.tile_px`` of another size, tiles of that many
+    pixels at the same ground sample distance (a smaller or larger footprint, as ``--tile-px``
+    gives real mosaics), cut from the world's reference mosaic as the world's own tiles are.
+    """
+    first = world.landmark_tile(world.grid.landmarks[0])
+    world_px = (int(first.shape[1]), int(first.shape[0]))
+    world_footprint = (float(world.tile_spec.match_footprint_m[0]), float(world.tile_spec.match_footprint_m[1]))
+    if config.tile_px is None or tuple(config.tile_px) == world_px:
+        return world_px, world_footprint, world.landmark_tile
+    tile_px = (int(config.tile_px[0]), int(config.tile_px[1]))
+    gsd_m = world_footprint[0] / world_px[0]
+    footprint = (tile_px[0] * gsd_m, tile_px[1] * gsd_m)
+    reference = world.mosaic(getattr(world, "reference_condition", "reference"))
+
+    def tile_of(landmark: Any) -> NDArray[np.uint8]:
+        east, north = landmark.center_enu_m
+        return reference.view(east, north, footprint_m=footprint, size_px=tile_px)
+
+    return tile_px, footprint, tile_of
+
+
 def synthetic_rows(
     world: Any,
     config: RealismConfig,
@@ -113,10 +143,16 @@ def iter_synthetic_rows(
     progress: Progress | None = None,
     metadata: dict[str, Any] | None = None,
     stop: threading.Event | None = None,
+    scene_frames: SceneFramesFactory | None = None,
 ) -> Iterator[RealismRow]:
     """:func:`synthetic_rows`, each condition's rows as soon as they are measured (the baseline first).
 
-    Once ``stop`` is set it ends early, after the frame it is on (see :func:`run_realism`).
+    ``config.scenes`` with ``"3d"``: every cell also from the simulator's 3D camera, rendered by
+    ``scene_frames(world, footprint_m, size_px)`` (a ``FrameRenderer``, e.g.
+    ``uasnav.sim.world_scene.SceneFrames``: the vision package never imports the simulator), at
+    the same poses with the same image effects; the ratio is always to the flat baseline (the
+    map's own imagery). Once ``stop`` is set it ends early, after the frame it is on (see
+    :func:`run_realism`).
     """
     from uasnav.image_effects import apply_image_effects
     from uasnav.perturbation import epoch_name, split_epoch
@@ -128,15 +164,13 @@ def iter_synthetic_rows(
                 f"--conditions names the season/time/weather part only; got {name!r} (use --epochs)"
             )
         world.resolve_condition(name)  # a clear error for an unknown name, before any work
-    grid = world.grid
-    first = world.landmark_tile(grid.landmarks[0])
-    tile_px = (int(first.shape[1]), int(first.shape[0]))
-    if config.tile_px is not None and tuple(config.tile_px) != tile_px:
+    if "3d" in config.scenes and scene_frames is None:
         raise ConfigError(
-            f"--tile-px {config.tile_px} differs from the world's matching tiles {tile_px}: the synthetic "
-            "rows use the world's own reference tiles"
+            "--scene 3d renders frames with the simulator's camera: run it through the uasnav command "
+            "(uasnav bench realism), which installs the renderer"
         )
-    footprint = tuple(world.tile_spec.match_footprint_m)
+    grid = world.grid
+    tile_px, footprint, tile_of = synthetic_tiles(world, config)
     root = np.random.SeedSequence([config.seed, 13])
     pose_rng, effects_seed = (np.random.default_rng(s) for s in root.spawn(2))
     order = pose_rng.permutation(grid.size)
@@ -144,67 +178,147 @@ def iter_synthetic_rows(
     poses = draw_poses([lm.center_enu_m for lm in landmarks], config.frames, footprint, config, pose_rng)  # type: ignore[arg-type]
     frame_landmarks = [landmarks[i % len(landmarks)] for i in range(config.frames)]
     matchers = [Matcher(name) for name in config.matchers]
-    tiles = {
-        m.name: {lm.id: m.extract(np.asarray(world.landmark_tile(lm))) for lm in landmarks} for m in matchers
-    }
-    cells = [("reference", 0)] + [
+    tiles = {m.name: {lm.id: m.extract(np.asarray(tile_of(lm))) for lm in landmarks} for m in matchers}
+    probe = _world_probe(world, config, landmarks, tile_of, footprint, tile_px)
+    flat_cells = [("reference", 0)] + [
         (c, n) for c in config.conditions for n in config.epochs if (c, n) != ("reference", 0)
     ]
-    inliers: dict[tuple[str, str, int], list[int]] = {}
+    cells = [("flat", c, n) for c, n in flat_cells]
+    if "3d" in config.scenes:
+        cells += [("3d", c, n) for c in config.conditions for n in config.epochs]
+    inliers: dict[tuple[str, str, str, int], list[int]] = {}
     meta = metadata if metadata is not None else {}
     meta.setdefault("chance_inliers", {})
-    for condition, years in cells:
-        if _stopped(stop):
-            return
-        name = epoch_name(condition, years)
-        start = time.perf_counter()
-        mosaic = world.mosaic(name)
-        effects = world.resolve_condition(name).image
-        rendered_s = time.perf_counter() - start
-        effects_rng = np.random.default_rng(effects_seed.integers(1 << 62))
-        frames_rgb = []
-        for pose in poses:
+    renderer: Any = None
+    try:
+        for scene, condition, years in cells:
             if _stopped(stop):
                 return
-            rgb = frame_of(mosaic, pose, footprint, tile_px)  # type: ignore[arg-type]
-            if not effects.is_identity:
-                bgr = apply_image_effects(
-                    np.ascontiguousarray(rgb[..., ::-1]), effects, effects_rng, order="bgr"
+            name = epoch_name(condition, years)
+            start = time.perf_counter()
+            effects = world.resolve_condition(name).image
+            effects_rng = np.random.default_rng(effects_seed.integers(1 << 62))
+            frames_rgb = []
+            if scene == "flat":
+                mosaic = world.mosaic(name)
+                rendered_s = time.perf_counter() - start
+                for pose in poses:
+                    if _stopped(stop):
+                        return
+                    rgb = frame_of(mosaic, pose, footprint, tile_px)  # type: ignore[arg-type]
+                    if not effects.is_identity:
+                        bgr = apply_image_effects(
+                            np.ascontiguousarray(rgb[..., ::-1]), effects, effects_rng, order="bgr"
+                        )
+                        rgb = np.ascontiguousarray(bgr[..., ::-1])
+                    frames_rgb.append(rgb)
+            else:
+                if renderer is None:
+                    assert scene_frames is not None  # checked above
+                    renderer = scene_frames(world, footprint, tile_px)  # type: ignore[arg-type]
+                for pose in poses:
+                    if _stopped(stop):
+                        return
+                    bgr = renderer(
+                        pose.center_east_m + pose.offset_east_m,
+                        pose.center_north_m + pose.offset_north_m,
+                        pose.heading_ned_rad,
+                        pose.scale,
+                        name,
+                        effects_rng,
+                    )
+                    frames_rgb.append(np.ascontiguousarray(bgr[..., ::-1]))
+                rendered_s = time.perf_counter() - start
+            for m in matchers:
+                if _stopped(stop):
+                    return
+                inliers[(m.name, scene, condition, years)] = [
+                    m.inliers(m.extract(frame), tiles[m.name][lm.id])
+                    for frame, lm in zip(frames_rgb, frame_landmarks, strict=True)
+                ]
+                if (scene, condition, years) == ("flat", "reference", 0):
+                    meta["chance_inliers"][f"synthetic:{m.name}"] = chance_inliers(
+                        m, [tiles[m.name][lm.id] for lm in frame_landmarks], frames_rgb
+                    )
+            rate = None
+            if probe is not None:
+                rate = probe.rate(
+                    [
+                        RecognitionFrame(
+                            np.ascontiguousarray(rgb[..., ::-1]),
+                            lm.id,
+                            _candidates(grid, lm),
+                            pose.heading_ned_rad,
+                            footprint[0] * pose.scale / tile_px[0],
+                        )
+                        for rgb, lm, pose in zip(frames_rgb, frame_landmarks, poses, strict=True)
+                    ]
                 )
-                rgb = np.ascontiguousarray(bgr[..., ::-1])
-            frames_rgb.append(rgb)
-        for m in matchers:
-            if _stopped(stop):
-                return
-            inliers[(m.name, condition, years)] = [
-                m.inliers(m.extract(frame), tiles[m.name][lm.id])
-                for frame, lm in zip(frames_rgb, frame_landmarks, strict=True)
-            ]
-            if (condition, years) == ("reference", 0):
-                meta["chance_inliers"][f"synthetic:{m.name}"] = chance_inliers(
-                    m, [tiles[m.name][lm.id] for lm in frame_landmarks], frames_rgb
+            if progress is not None:
+                progress(
+                    f"{name} ({scene}): "
+                    + ", ".join(
+                        f"{m.name} {median(inliers[(m.name, scene, condition, years)]):.0f}" for m in matchers
+                    )
+                    + " median inliers"
+                    + (f", {probe.preset_name} recognises {100 * rate:.0f} %" if probe and rate is not None else "")
+                    + f" (frames {rendered_s:.1f} s)"
                 )
-        if progress is not None:
-            progress(
-                f"{name}: "
-                + ", ".join(f"{m.name} {median(inliers[(m.name, condition, years)]):.0f}" for m in matchers)
-                + f" median inliers (ground {rendered_s:.1f} s)"
+            baseline_only = (
+                scene == "flat"
+                and condition == "reference"
+                and (years not in config.epochs or "reference" not in config.conditions)
             )
-        if condition == "reference" and (years not in config.epochs or "reference" not in config.conditions):
-            continue  # the baseline only
-        for m in matchers:
-            baseline = median(inliers[(m.name, "reference", 0)])
-            value = median(inliers[(m.name, condition, years)])
-            yield RealismRow(
-                m.name,
-                "synthetic",
-                condition,
-                years,
-                ratio_to(value, baseline),
-                value,
-                config.frames,
-                baseline,
-            )
+            if baseline_only:
+                continue
+            for m in matchers:
+                baseline = median(inliers[(m.name, "flat", "reference", 0)])
+                value = median(inliers[(m.name, scene, condition, years)])
+                yield RealismRow(
+                    m.name,
+                    "synthetic",
+                    condition,
+                    years,
+                    ratio_to(value, baseline),
+                    value,
+                    config.frames,
+                    baseline,
+                    scene=scene,
+                    recognition_rate=rate,
+                )
+    finally:
+        if renderer is not None and hasattr(renderer, "close"):
+            renderer.close()
+
+
+def _candidates(grid: Any, landmark: Any) -> tuple[str, ...]:
+    """The landmark and its 4 neighbours, as the navigator asks over a landmark."""
+    return (landmark.id, *(other.id for other in grid.neighbours(landmark).values()))
+
+
+def _world_probe(
+    world: Any,
+    config: RealismConfig,
+    landmarks: Sequence[Any],
+    tile_of: Callable[[Any], NDArray[np.uint8]],
+    footprint: tuple[float, float],
+    tile_px: tuple[int, int],
+) -> RecognitionProbe | None:
+    """The recognition probe over the benchmark's tiles of the frames' landmarks and their neighbours."""
+    preset_name = config.recogniser_preset
+    if preset_name is None:
+        return None
+    grid = world.grid
+    needed = {c for lm in landmarks for c in _candidates(grid, lm)}
+    by_id = {lm.id: lm for lm in grid.landmarks if lm.id in needed}
+    return RecognitionProbe(
+        preset_name,
+        lambda landmark_id: np.asarray(tile_of(by_id[landmark_id])),
+        sorted(by_id),
+        gsd_m=footprint[0] / tile_px[0],
+        centers_enu_m={i: lm.center_enu_m for i, lm in by_id.items()},
+        cell_half_extent_m=(grid.spacing_east_m / 2.0, grid.spacing_north_m / 2.0),
+    )
 
 
 def real_rows(
@@ -277,6 +391,7 @@ def iter_real_rows(
         "tile_centres": len(centres),
         "pairs": [[names[i], names[j]] for i, j in pairs],
     }
+    rates = _real_recognition(mosaics, centres, poses, pairs, footprint, tile_px, config, stop)
     for m in matchers:
         if _stopped(stop):
             return
@@ -311,12 +426,60 @@ def iter_real_rows(
                 baselines[i],
                 reference=names[i],
                 flight=names[j],
+                recognition_rate=rates.get((i, j)),
             )
             if progress is not None:
                 progress(
                     f"real {m.name}: {names[i]} -> {names[j]} ({row.gap_years} y): ratio {row.ratio:.3f}"
                 )
             yield row
+
+
+def _real_recognition(
+    mosaics: Sequence[Mosaic],
+    centres: Sequence[tuple[float, float]],
+    poses: Sequence[Pose],
+    pairs: Sequence[tuple[int, int]],
+    footprint: tuple[float, float],
+    tile_px: tuple[int, int],
+    config: RealismConfig,
+    stop: threading.Event | None,
+) -> dict[tuple[int, int], float]:
+    """Per (reference date, flight date): the preset's recognition rate, every lattice tile a candidate."""
+    preset_name = config.recogniser_preset
+    if preset_name is None:
+        return {}
+    ids = [f"t{k}" for k in range(len(centres))]
+    spacing = [abs(b - a) for a, b in itertools.pairwise(sorted({e for e, _ in centres}))] or [footprint[0]]
+    rates: dict[tuple[int, int], float] = {}
+    probes: dict[int, RecognitionProbe] = {}
+    for i, j in pairs:
+        if _stopped(stop):
+            break
+        if i not in probes:
+            reference = mosaics[i]
+            probes[i] = RecognitionProbe(
+                preset_name,
+                lambda lid, ref=reference: ref.view(
+                    *centres[int(lid[1:])], footprint_m=footprint, size_px=tile_px
+                ),
+                ids,
+                gsd_m=footprint[0] / tile_px[0],
+                centers_enu_m=dict(zip(ids, centres, strict=True)),
+                cell_half_extent_m=(min(spacing) / 2.0, min(spacing) / 2.0),
+            )
+        frames = [
+            RecognitionFrame(
+                np.ascontiguousarray(frame_of(mosaics[j], pose, footprint, tile_px)[..., ::-1]),
+                ids[k % len(centres)],
+                tuple(ids),
+                pose.heading_ned_rad,
+                footprint[0] * pose.scale / tile_px[0],
+            )
+            for k, pose in enumerate(poses)
+        ]
+        rates[(i, j)] = probes[i].rate(frames)
+    return rates
 
 
 def _stopped(stop: threading.Event | None) -> bool:

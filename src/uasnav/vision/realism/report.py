@@ -36,11 +36,18 @@ def markdown_table(
     trend = real_trend(rows)
     lines = [
         f"| matcher | gap (years) | synthetic ratio (median inliers) | real ratio: median [min, max] (pairings) | "
-        f"synthetic / real - 1 | verdict (±{100 * tolerance:.0f} %) | real trend (all pairings) |",
-        "|---|---|---|---|---|---|---|",
+        f"synthetic / real - 1 | verdict (±{100 * tolerance:.0f} %) | real trend (all pairings) | "
+        "recognised per frame: synthetic / real median |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    real_rates: dict[tuple[str, int], list[float]] = {}
+    for r in rows:
+        if r.kind == "real" and r.recognition_rate is not None:
+            real_rates.setdefault((r.matcher, r.gap_years), []).append(r.recognition_rate)
     synthetic = {
-        (r.matcher, r.gap_years): r for r in rows if r.kind == "synthetic" and r.condition == "reference"
+        (r.matcher, r.gap_years): r
+        for r in rows
+        if r.kind == "synthetic" and r.condition == "reference" and r.scene == "flat"
     }
     summary = {(s["matcher"], s["gap_years"]): s for s in real_summary(rows)}
     by_key = {(v.matcher, v.gap_years): v for v in verdict_list}
@@ -72,20 +79,32 @@ def markdown_table(
                 if matcher in trend and gap > 0
                 else ""
             )
+            + " | "
+            + _rates(syn.recognition_rate if syn else None, real_rates.get((matcher, gap)))
             + " |"
         )
-    others = [r for r in rows if r.kind == "synthetic" and r.condition != "reference"]
+    others = [r for r in rows if r.kind == "synthetic" and (r.condition != "reference" or r.scene != "flat")]
     if others:
         lines += [
             "",
-            "| matcher | condition | epoch (years) | ratio | median inliers |",
-            "|---|---|---|---|---|",
+            "| matcher | condition | epoch (years) | scene | ratio | median inliers | recognised per frame |",
+            "|---|---|---|---|---|---|---|",
         ]
         lines += [
-            f"| {r.matcher} | {r.condition} | {r.gap_years} | {r.ratio:.3f} | {r.median_inliers:.0f} |"
-            for r in sorted(others, key=lambda r: (r.matcher, r.condition, r.gap_years))
+            f"| {r.matcher} | {r.condition} | {r.gap_years} | {r.scene} | {r.ratio:.3f} | {r.median_inliers:.0f} | "
+            + (f"{100 * r.recognition_rate:.0f} %" if r.recognition_rate is not None else "")
+            + " |"
+            for r in sorted(others, key=lambda r: (r.matcher, r.condition, r.gap_years, r.scene))
         ]
     return "\n".join(lines) + "\n"
+
+
+def _rates(synthetic: float | None, real: list[float] | None) -> str:
+    parts = [
+        f"{100 * synthetic:.0f} %" if synthetic is not None else "",
+        f"{100 * float(np.median(real)):.0f} %" if real else "",
+    ]
+    return " / ".join(parts) if any(parts) else ""
 
 
 def plot_ratios(

@@ -34,6 +34,8 @@ class RealismRow:
     baseline_median_inliers: float
     reference: str = ""  # real: the reference date's file
     flight: str = ""  # real: the flight date's file
+    scene: str = "flat"  # synthetic: "flat" (nadir views of the mosaic) or "3d" (the simulator's camera)
+    recognition_rate: float | None = None  # the recogniser preset's correct recognitions per frame
 
 
 @dataclass(frozen=True)
@@ -68,7 +70,7 @@ def verdicts(rows: Sequence[RealismRow], tolerance: float = TOLERANCE) -> list[V
     """Every synthetic ``reference`` epoch (> 0) against the median real ratio at its gap."""
     out = []
     for row in rows:
-        if row.kind != "synthetic" or row.condition != "reference" or row.gap_years == 0:
+        if row.kind != "synthetic" or row.condition != "reference" or row.gap_years == 0 or row.scene != "flat":
             continue
         real = [
             r.ratio

@@ -14,7 +14,7 @@ from uasnav.errors import ConfigError
 from uasnav.signals import SignalInterrupt
 from uasnav.vision.bench.scoring import load_average
 from uasnav.vision.realism.config import RealismConfig
-from uasnav.vision.realism.measure import Progress, iter_real_rows, iter_synthetic_rows
+from uasnav.vision.realism.measure import Progress, SceneFramesFactory, iter_real_rows, iter_synthetic_rows
 from uasnav.vision.realism.report import write_report
 from uasnav.vision.realism.rows import RealismResult, RealismRow, verdicts
 from uasnav.vision.threads import set_threads
@@ -29,8 +29,12 @@ def run_realism(
     real_years: Sequence[int] | None = None,
     progress: Progress | None = None,
     stop: threading.Event | None = None,
+    scene_frames: SceneFramesFactory | None = None,
 ) -> RealismResult:
     """Measure the synthetic rows of ``world`` and the real rows of ``real_paths``; write the report.
+
+    ``scene_frames``: how the 3D rows' frames are rendered (``config.scenes`` with ``"3d"``; see
+    :func:`~uasnav.vision.realism.measure.iter_synthetic_rows`).
 
     Stopped (``stop`` set, by SIGINT or SIGTERM through :func:`uasnav.signals.stop_on_signals`,
     or a ``KeyboardInterrupt``), it writes what it measured so far, marked interrupted, and raises
@@ -52,10 +56,15 @@ def run_realism(
         tile_px: tuple[int, int] = tuple(config.tile_px) if config.tile_px is not None else (640, 480)  # type: ignore[assignment]
         if world is not None:
             metadata["world"] = str(getattr(world, "root", "world"))
-            tile = world.landmark_tile(world.grid.landmarks[0])
-            tile_px = (int(tile.shape[1]), int(tile.shape[0]))
+            if config.tile_px is None:
+                tile = world.landmark_tile(world.grid.landmarks[0])
+                tile_px = (int(tile.shape[1]), int(tile.shape[0]))
             # Row by row: an interrupted run keeps what it measured.
-            rows.extend(iter_synthetic_rows(world, config, progress=progress, metadata=metadata, stop=stop))
+            rows.extend(
+                iter_synthetic_rows(
+                    world, config, progress=progress, metadata=metadata, stop=stop, scene_frames=scene_frames
+                )
+            )
         if real_paths and not (stop is not None and stop.is_set()):
             rows.extend(
                 iter_real_rows(

@@ -30,7 +30,7 @@ from uasnav.world.procedural.objects import (
     Street,
     Tree,
 )
-from uasnav.world.procedural.render import render_ground
+from uasnav.world.procedural.ground import render_ground
 from uasnav.world.procedural.shadows import shadow_mask, shadow_vector_m
 from uasnav.world.procedural.spec import LayoutSpec
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from uasnav.perturbation import SunSpec
 from uasnav.world.procedural.classes import SEMANTIC_OF_MATERIAL, Material, SemanticClass
-from uasnav.world.procedural.epoch_model import AcquisitionModel
+from uasnav.world.procedural.epoch_model import AcquisitionModel, BasemapModel
 from uasnav.world.procedural.layout import Layout
 from uasnav.world.procedural.noise import value_noise
 from uasnav.world.sun import MIN_ELEVATION_DEG, SunPosition, solar_position
@@ -61,11 +61,19 @@ _SIDING: tuple[tuple[int, int, int], ...] = (
 
 @dataclasses.dataclass(frozen=True)
 class Acquisition:
-    """One drawn acquisition (``strength`` 0: the reference's own; all fields neutral)."""
+    """One drawn acquisition (``strength`` 0 and ``imagery`` drone: nothing to apply).
+
+    ``imagery`` ``orthophoto``: the map's programme, whose own lean (``base_lean_*``) and
+    resolution (in ``blur_m``) every orthophoto of it has, plus, ``years`` on, the differences
+    drawn with ``strength``. ``drone``: the flight's own camera images the ground; in the flat
+    mosaic only the registration between map and flight (``misregistration_m``, ``shift_*``)
+    is left, the camera's effects being the flight's image effects.
+    """
 
     years: int
     strength: float
     seed: int
+    imagery: str = "orthophoto"
     solar_time_offset_h: float = 0.0
     date_offset_days: float = 0.0
     lean_tan: float = 0.0  # tan of the off-nadir angle at the block centre
@@ -83,17 +91,74 @@ class Acquisition:
     blur_m: float = 0.0
     noise_std: float = 0.0
     jpeg_quality: int | None = None
+    base_lean_tan: float = 0.0  # the map programme's own lean (every orthophoto of it)
+    base_lean_azimuth_rad: float = 0.0
+    base_lean_variation: float = 0.0
+    base_lean_wavelength_m: float = 250.0
+
+    @property
+    def has_geometry(self) -> bool:
+        """Whether the acquisition moves anything (lean, misregistration, shift)."""
+        return (
+            self.lean_tan > 0.0
+            or self.base_lean_tan > 0.0
+            or self.misregistration_m > 0.0
+            or self.shift_east_m != 0.0
+            or self.shift_north_m != 0.0
+        )
 
     @property
     def is_identity(self) -> bool:
-        return self.strength == 0.0
+        return not self.has_geometry and (
+            self.gamma == 1.0
+            and self.contrast == 1.0
+            and self.white_balance_rgb == (1.0, 1.0, 1.0)
+            and self.saturation == 1.0
+            and self.blur_m == 0.0
+            and self.noise_std == 0.0
+            and self.jpeg_quality is None
+        )
+
+    def mean_lean_xy(self) -> tuple[float, float]:
+        """The mean displacement (x east, y south) per metre of height, base and difference together."""
+        x = math.sin(self.lean_azimuth_rad) * self.lean_tan + math.sin(self.base_lean_azimuth_rad) * self.base_lean_tan
+        y = -math.cos(self.lean_azimuth_rad) * self.lean_tan - math.cos(self.base_lean_azimuth_rad) * self.base_lean_tan
+        return x, y
 
 
-def draw_acquisition(seed: int, years: int, model: AcquisitionModel) -> Acquisition:
-    """The acquisition of a flight ``years`` after the reference (deterministic in seed and years)."""
+_BASEMAP = 0xBA5E  # the stream of the map programme's own lean (the same for every orthophoto of it)
+
+
+def draw_acquisition(
+    seed: int,
+    years: int,
+    model: AcquisitionModel,
+    *,
+    imagery: str = "orthophoto",
+    basemap: BasemapModel | None = None,
+) -> Acquisition:
+    """The acquisition of a ground ``years`` after the reference (deterministic in seed, years, imagery).
+
+    ``orthophoto`` (the map, and other years' orthophotos): the programme's lean and resolution
+    (``basemap``) plus, ``years`` on, the differences of ``model``; ``drone``: only the
+    registration between the map and the flight (see :class:`Acquisition`).
+    """
+    basemap = basemap if basemap is not None else BasemapModel()
+    base: dict[str, float] = {}
+    base_blur = 0.0
+    if imagery == "orthophoto" and basemap.lean_deg > 0.0:
+        base_rng = np.random.default_rng(np.random.SeedSequence([seed, _STREAM, _BASEMAP]))
+        base = {
+            "base_lean_tan": math.tan(math.radians(basemap.lean_deg)),
+            "base_lean_azimuth_rad": float(base_rng.uniform(0.0, 2.0 * math.pi)),
+            "base_lean_variation": basemap.lean_variation,
+            "base_lean_wavelength_m": basemap.lean_wavelength_m,
+        }
+    if imagery == "orthophoto":
+        base_blur = basemap.mtf_m
     a = model.strength(years)
     if a <= 0.0:
-        return Acquisition(years=years, strength=0.0, seed=seed)
+        return Acquisition(years=years, strength=0.0, seed=seed, imagery=imagery, blur_m=base_blur, **base)  # type: ignore[arg-type]
     rng = np.random.default_rng(np.random.SeedSequence([seed, _STREAM, years]))
 
     # Magnitudes follow the strength; only signs and directions are drawn. (Drawn magnitudes
@@ -102,30 +167,47 @@ def draw_acquisition(seed: int, years: int, model: AcquisitionModel) -> Acquisit
         return float(rng.choice([-1.0, 1.0])) * magnitude
 
     capped = min(a, 1.5)  # the flying window bounds time and date however old the imagery
+    # (The order of the draws is the calibrated one: each epoch keeps its signs and directions.)
     wb = np.exp(rng.choice([-1.0, 1.0], 3) * model.white_balance_log_sigma * a)
     wb /= wb[1]
     shift = rng.uniform(0.0, 2.0 * math.pi)
+    time_offset = signed(model.solar_time_h * capped)
+    date_offset = signed(model.date_days * capped)
+    lean_azimuth = float(rng.uniform(0.0, 2.0 * math.pi))
+    registration = {
+        "misregistration_m": model.misregistration_m * a,
+        "misregistration_wavelength_m": model.misregistration_wavelength_m,
+        "shift_east_m": model.shift_m * a * math.sin(shift),
+        "shift_north_m": model.shift_m * a * math.cos(shift),
+    }
+    if imagery == "drone":
+        # The flight's own camera at the flight's own time: only the registration is left.
+        return Acquisition(years=years, strength=a, seed=seed, imagery=imagery, **registration)  # type: ignore[arg-type]
+    gamma = math.exp(signed(model.gamma_log_sigma * a))
+    contrast = math.exp(signed(model.contrast_log_sigma * a))
+    saturation = math.exp(signed(model.saturation_log_sigma * a))
+    # The programme's resolution and the difference's blur compose (Gaussians: in quadrature).
+    blur = model.blur_m * a + model.blur_per_year_m * model.sensor_drift_years(years)
     return Acquisition(
         years=years,
         strength=a,
         seed=seed,
-        solar_time_offset_h=signed(model.solar_time_h * capped),
-        date_offset_days=signed(model.date_days * capped),
+        imagery=imagery,
+        solar_time_offset_h=time_offset,
+        date_offset_days=date_offset,
         lean_tan=math.tan(math.radians(min(45.0, model.lean_deg * a))),
-        lean_azimuth_rad=float(rng.uniform(0.0, 2.0 * math.pi)),
+        lean_azimuth_rad=lean_azimuth,
         lean_variation=model.lean_variation,
         lean_wavelength_m=model.lean_wavelength_m,
-        misregistration_m=model.misregistration_m * a,
-        misregistration_wavelength_m=model.misregistration_wavelength_m,
-        shift_east_m=model.shift_m * a * math.sin(shift),
-        shift_north_m=model.shift_m * a * math.cos(shift),
-        gamma=math.exp(signed(model.gamma_log_sigma * a)),
-        contrast=math.exp(signed(model.contrast_log_sigma * a)),
+        gamma=gamma,
+        contrast=contrast,
         white_balance_rgb=(float(wb[0]), float(wb[1]), float(wb[2])),
-        saturation=math.exp(signed(model.saturation_log_sigma * a)),
-        blur_m=model.blur_m * a + model.blur_per_year_m * model.sensor_drift_years(years),
+        saturation=saturation,
+        blur_m=math.hypot(base_blur, blur),
         noise_std=model.noise_std * a + model.noise_per_year * model.sensor_drift_years(years),
         jpeg_quality=max(5, min(100, round(100 - min(1.0, a) * (100 - model.jpeg_quality_min)))),
+        **registration,  # type: ignore[arg-type]
+        **base,  # type: ignore[arg-type]
     )
 
 
@@ -163,13 +245,28 @@ def _smooth_field(shape: tuple[int, int], wavelength_px: float, rng: np.random.G
 def _lean_field(
     shape: tuple[int, int], gsd_m: float, acquisition: Acquisition, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(x east, y south) ground displacement per metre of height, float32 [H, W] each."""
+    """(x east, y south) ground displacement per metre of height, float32 [H, W] each.
+
+    The map programme's own lean (drawn from its own stream, so every orthophoto of it has the
+    same) plus the acquisition's difference from it (drawn from ``rng``).
+    """
     dx = math.sin(acquisition.lean_azimuth_rad) * acquisition.lean_tan
     dy = -math.cos(acquisition.lean_azimuth_rad) * acquisition.lean_tan
     wavelength = acquisition.lean_wavelength_m / gsd_m
     vary = acquisition.lean_variation * acquisition.lean_tan
     lx = _smooth_field(shape, wavelength, rng) * np.float32(vary) + np.float32(dx)
     ly = _smooth_field(shape, wavelength, rng) * np.float32(vary) + np.float32(dy)
+    if acquisition.base_lean_tan > 0.0:
+        base_rng = np.random.default_rng(np.random.SeedSequence([acquisition.seed, _STREAM, _BASEMAP, 1]))
+        tan_base = acquisition.base_lean_tan
+        wavelength = acquisition.base_lean_wavelength_m / gsd_m
+        vary = acquisition.base_lean_variation * tan_base
+        lx += _smooth_field(shape, wavelength, base_rng) * np.float32(vary) + np.float32(
+            math.sin(acquisition.base_lean_azimuth_rad) * tan_base
+        )
+        ly += _smooth_field(shape, wavelength, base_rng) * np.float32(vary) - np.float32(
+            math.cos(acquisition.base_lean_azimuth_rad) * tan_base
+        )
     return lx, ly
 
 
@@ -248,7 +345,7 @@ def apply_acquisition(
         return image_rgb
     rng = np.random.default_rng(np.random.SeedSequence([acquisition.seed, _STREAM, acquisition.years, 1]))
     g = layout.gsd_m
-    image = _warp(image_rgb, layout, acquisition, sun, rng)
+    image = _warp(image_rgb, layout, acquisition, sun, rng) if acquisition.has_geometry else image_rgb
     if acquisition.blur_m / g > 0.15:
         image = cv2.GaussianBlur(image, (0, 0), acquisition.blur_m / g)
     image = _camera_response(image, acquisition)
@@ -301,9 +398,10 @@ def _warp(
     small_shape = (rows // factor + 1, cols // factor + 1)
     g_small = g * factor
     lean_x, lean_y = _lean_field(small_shape, g_small, acquisition, rng)
+    leans = acquisition.lean_tan > 0.0 or acquisition.base_lean_tan > 0.0
     height_full = layout.height_m
     height = cv2.resize(height_full, (small_shape[1], small_shape[0]), interpolation=cv2.INTER_NEAREST)
-    t_small = lean_heights(height, lean_x, lean_y, g_small)
+    t_small = lean_heights(height, lean_x, lean_y, g_small) if leans else np.zeros_like(height)
     del height
     mis = np.float32(acquisition.misregistration_m / g)
     wavelength = acquisition.misregistration_wavelength_m / g_small
@@ -314,27 +412,29 @@ def _warp(
     out = np.empty_like(image_rgb)
     for r0 in range(0, rows, _BAND_ROWS):
         band = range(r0, min(rows, r0 + _BAND_ROWS))
-        lean_band_x = _upsampled(lean_x, factor, band, cols, cv2.INTER_LINEAR)
-        lean_band_y = _upsampled(lean_y, factor, band, cols, cv2.INTER_LINEAR)
-        t, wall = _refined_heights(
-            height_full,
-            _upsampled(t_small, factor, band, cols, cv2.INTER_NEAREST),
-            lean_band_x,
-            lean_band_y,
-            r0,
-        )
         map_x = np.arange(cols, dtype=np.float32)[None, :] - _upsampled(
             warp_x, factor, band, cols, cv2.INTER_LINEAR
         )
         map_y = np.arange(band.start, band.stop, dtype=np.float32)[:, None] - _upsampled(
             warp_y, factor, band, cols, cv2.INTER_LINEAR
         )
-        map_x -= lean_band_x * t
-        map_y -= lean_band_y * t
+        wall = None
+        if leans:
+            lean_band_x = _upsampled(lean_x, factor, band, cols, cv2.INTER_LINEAR)
+            lean_band_y = _upsampled(lean_y, factor, band, cols, cv2.INTER_LINEAR)
+            t, wall = _refined_heights(
+                height_full,
+                _upsampled(t_small, factor, band, cols, cv2.INTER_NEAREST),
+                lean_band_x,
+                lean_band_y,
+                r0,
+            )
+            map_x -= lean_band_x * t
+            map_y -= lean_band_y * t
         out[band.start : band.stop] = cv2.remap(
             image_rgb, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT
         )
-        if wall.any():
+        if wall is not None and wall.any():
             _paint_walls(out, wall, r0, layout, map_x, map_y, acquisition, sun)
     return out
 
@@ -368,8 +468,9 @@ def _paint_walls(
     )
     siding = np.asarray(_SIDING, dtype=np.float32)[colour_index]
     # The seen walls face the camera's nadir: against the lean. Lit when they also face the sun.
-    face_x = -math.sin(acquisition.lean_azimuth_rad)
-    face_y = math.cos(acquisition.lean_azimuth_rad)  # (x east, y south)
+    lean_x, lean_y = acquisition.mean_lean_xy()
+    norm = max(math.hypot(lean_x, lean_y), 1e-9)
+    face_x, face_y = -lean_x / norm, -lean_y / norm  # (x east, y south)
     sun_x = math.sin(sun.azimuth_rad) * math.cos(sun.elevation_rad)
     sun_y = -math.cos(sun.azimuth_rad) * math.cos(sun.elevation_rad)
     light = 0.42 + 0.7 * max(0.0, face_x * sun_x + face_y * sun_y)

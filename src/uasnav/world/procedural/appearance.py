@@ -22,6 +22,7 @@ from uasnav.world.procedural.classes import (
     car_material,
     lawn_material,
     roof_material,
+    roof_repair_material,
     tree_material,
 )
 
@@ -116,11 +117,22 @@ _BASE: dict[int, RGB] = {
     Material.FENCE_VINYL: (226, 223, 216),
     Material.HEDGE: (54, 84, 40),
     Material.SHRUB: (62, 92, 46),
+    Material.SHRUB_DECIDUOUS: (80, 106, 54),
     Material.SHED_ROOF: (120, 102, 88),
     Material.ROOF_VENT: (52, 52, 54),
     Material.SOLAR_PANEL: (34, 40, 56),
     Material.CAR_GLASS: (32, 36, 42),
+    Material.TRAMPOLINE_MAT: (28, 29, 31),
+    Material.TARP: (40, 92, 168),
+    Material.COURT_LINE: (228, 228, 222),
 }
+#: Colours of the clutter families (index 0.. of each family's materials).
+_PADS: tuple[RGB, ...] = ((34, 92, 170), (46, 120, 64), (92, 94, 98))
+_FURNITURE: tuple[RGB, ...] = ((222, 220, 212), (58, 50, 44), (150, 108, 70), (120, 122, 124))
+_UMBRELLAS: tuple[RGB, ...] = ((206, 190, 156), (176, 44, 38), (48, 106, 70), (36, 48, 86))
+_BINS: tuple[RGB, ...] = ((40, 88, 52), (34, 35, 38), (40, 74, 140), (118, 120, 122))
+_PLAY: tuple[RGB, ...] = ((196, 52, 40), (150, 112, 74))
+_COURTS: tuple[RGB, ...] = ((62, 110, 78), (52, 92, 142), (160, 88, 64))
 #: Texture strength (relative brightness change per unit of detail noise std).
 _AMPLITUDE: dict[int, float] = {
     Material.GRASS: 0.13,
@@ -143,6 +155,7 @@ _AMPLITUDE: dict[int, float] = {
     Material.BARE_SOIL: 0.14,
     Material.HEDGE: 0.22,
     Material.SHRUB: 0.22,
+    Material.SHRUB_DECIDUOUS: 0.25,
     Material.SHED_ROOF: 0.05,
 }
 _SNOW: RGB = (204, 208, 214)  # lit by sun + snow-bright sky this reads near white
@@ -173,6 +186,20 @@ def palette(season: str) -> np.ndarray:
         table[roof_material(i, trim=True)] = np.clip(roof * 0.74 + 2, 0, 255)
     for i in range(N_CAR_PAINTS):
         table[car_material(i)] = _CARS[i]
+    for base, colours in (
+        (Material.TRAMPOLINE_PAD_0, _PADS),
+        (Material.FURNITURE_0, _FURNITURE),
+        (Material.UMBRELLA_0, _UMBRELLAS),
+        (Material.BIN_0, _BINS),
+        (Material.PLAY_0, _PLAY),
+        (Material.COURT_0, _COURTS),
+    ):
+        for i, rgb in enumerate(colours):
+            table[int(base) + i] = rgb
+    for i in range(N_ROOF_COLOURS):
+        # New shingles: the colour as laid, before years of sun and dirt fade it (darker, richer).
+        roof = np.array(_ROOFS[i], dtype=np.float64)
+        table[roof_repair_material(i)] = np.clip(roof.mean() + 1.25 * (roof - roof.mean()) - 14.0, 0, 255)
     trees = {**_TREES["summer"], **_TREES.get(season, {})}
     for species, variants in trees.items():
         for v, rgb in enumerate(variants):
@@ -182,15 +209,18 @@ def palette(season: str) -> np.ndarray:
         table[Material.GRASS_ROUGH] = (112, 126, 70)
         table[Material.HEDGE] = (78, 110, 50)
         table[Material.SHRUB] = (84, 116, 54)
+        table[Material.SHRUB_DECIDUOUS] = (118, 140, 70)
     elif season == "autumn":
         table[Material.GRASS] = (112, 116, 66)
         table[Material.GRASS_ROUGH] = (134, 122, 80)
-        table[Material.SHRUB] = (120, 70, 40)
+        table[Material.SHRUB] = (58, 86, 44)  # evergreens stay green
+        table[Material.SHRUB_DECIDUOUS] = (150, 82, 44)
     elif season == "winter-bare":
         table[Material.GRASS] = (138, 126, 92)
         table[Material.GRASS_ROUGH] = (146, 128, 94)
         table[Material.HEDGE] = (84, 88, 62)
-        table[Material.SHRUB] = (98, 88, 70)
+        table[Material.SHRUB] = (60, 80, 50)
+        table[Material.SHRUB_DECIDUOUS] = (104, 92, 76)  # bare twigs over mulch
         table[Material.POOL_WATER] = (58, 88, 96)  # covered for the winter
     elif season == "winter-snow":
         snow_covered = [
@@ -207,6 +237,10 @@ def palette(season: str) -> np.ndarray:
             Material.SHED_ROOF,
             Material.MARKING_YELLOW,
             Material.MARKING_WHITE,
+            Material.TRAMPOLINE_MAT,
+            Material.COURT_LINE,
+            *range(int(Material.COURT_0), int(Material.COURT_2) + 1),
+            *range(int(Material.FURNITURE_0), int(Material.FURNITURE_3) + 1),
         ]
         for m in snow_covered:
             table[m] = _SNOW
@@ -215,6 +249,7 @@ def palette(season: str) -> np.ndarray:
         for i in range(N_ROOF_COLOURS):
             table[roof_material(i)] = _SNOW
             table[roof_material(i, trim=True)] = (192, 196, 202)
+            table[roof_repair_material(i)] = _SNOW
         # Ploughed streets: slushy lanes, the snow pushed into the parking strip.
         table[Material.ASPHALT] = _SLUSH
         table[Material.ASPHALT_PATCH] = _SLUSH
@@ -226,6 +261,7 @@ def palette(season: str) -> np.ndarray:
         table[Material.POOL_WATER] = (186, 192, 198)
         table[Material.HEDGE] = (150, 160, 150)
         table[Material.SHRUB] = (176, 184, 178)
+        table[Material.SHRUB_DECIDUOUS] = (186, 190, 186)
         table[Material.SOLAR_PANEL] = (120, 128, 140)
     # Lawns seen from above are less saturated than up close (dead blades, soil, thatch).
     for m in [Material.GRASS, Material.GRASS_ROUGH, *range(int(Material.LAWN_0), int(Material.LAWN_5) + 1)]:
@@ -249,6 +285,7 @@ def amplitude(season: str) -> np.ndarray:
     for i in range(N_ROOF_COLOURS):
         amp[roof_material(i)] = 0.09
         amp[roof_material(i, trim=True)] = 0.05
+        amp[roof_repair_material(i)] = 0.07
     amp[int(Material.TREE_MAPLE_0) : int(Material.TREE_LAST) + 1] = 0.3
     if season == "winter-snow":
         for m in (
@@ -262,6 +299,7 @@ def amplitude(season: str) -> np.ndarray:
             amp[m] = 0.03
         for i in range(N_ROOF_COLOURS):
             amp[roof_material(i)] = 0.02
+            amp[roof_repair_material(i)] = 0.02
         amp[Material.ASPHALT] = 0.12
         amp[Material.ASPHALT_MINOR] = 0.08
         amp[Material.ASPHALT_EDGE] = 0.09

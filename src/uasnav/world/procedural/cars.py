@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -58,20 +59,70 @@ def street_slots(
     return slots
 
 
-def make_car(index: int, slot: ParkingSlot, rng: np.random.Generator) -> Car:
+#: How far along its slot a parked car stands from the slot's centre (m, uniform +-): drivers pull
+#: in more or less deep, and a curb space is a car length and a half.
+PARK_SPREAD_M = 0.8
+#: A car parked on another day never stands within this (m, along the slot) of where the map's
+#: car stood in the same slot: the same car is never parked to the decimetre where it stood.
+REPARK_MIN_M = 0.5
+_MAP_PARKING_STREAM = 44
+
+
+def map_park_offset_m(seed: int, slot_index: int) -> float:
+    """Where along slot ``slot_index`` (m from its centre) the map's car stands (seeded per slot)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, _MAP_PARKING_STREAM, slot_index]))
+    return float(rng.uniform(-PARK_SPREAD_M, PARK_SPREAD_M))
+
+
+def map_car_spots_m(seed: int, map_slots: Sequence[ParkingSlot]) -> np.ndarray:
+    """float64 [N, 2]: where the map's car of each of the map's slots stands (or would stand)."""
+    spots = np.zeros((len(map_slots), 2))
+    for k, slot in enumerate(map_slots):
+        along = map_park_offset_m(seed, k)
+        spots[k] = (
+            slot.center_m[0] + along * math.cos(slot.angle_rad),
+            slot.center_m[1] + along * math.sin(slot.angle_rad),
+        )
+    return spots
+
+
+def repark_offset_m(slot: ParkingSlot, rng: np.random.Generator, map_spots_m: np.ndarray) -> float:
+    """Where along ``slot`` a car stands on another day than the map's: a fresh draw, moved at least
+    :data:`REPARK_MIN_M` along the slot away from every spot a map's car stood at on its axis
+    (``map_car_spots_m``; a slot laid out again where an old one was is the same place)."""
+    offset = float(rng.uniform(-PARK_SPREAD_M, PARK_SPREAD_M))
+    centre = np.asarray(slot.center_m)
+    axis = np.array([math.cos(slot.angle_rad), math.sin(slot.angle_rad)])
+    rel = map_spots_m - centre
+    along = rel @ axis
+    across = rel @ np.array([-axis[1], axis[0]])
+    near = np.abs(across) < 1.0
+    spots = np.sort(along[near & (np.abs(along) < PARK_SPREAD_M + 2.0 * REPARK_MIN_M)])
+    for _ in range(3):  # a push past one spot may land on the next
+        close = spots[np.abs(spots - offset) < REPARK_MIN_M]
+        if close.size == 0:
+            break
+        spot = float(close[0])
+        offset = spot + (REPARK_MIN_M if offset >= spot else -REPARK_MIN_M) * 1.001
+    return offset
+
+
+def make_car(index: int, slot: ParkingSlot, rng: np.random.Generator, *, along_m: float = 0.0) -> Car:
+    """A car in ``slot``, ``along_m`` from its centre along the slot (a little off it across)."""
     paint = int(rng.choice(len(_PAINT_WEIGHTS), p=_PAINT_WEIGHTS / _PAINT_WEIGHTS.sum()))
     big = rng.random() < 0.35  # SUVs and pickups
     length = float(rng.uniform(4.9, 5.6) if big else rng.uniform(4.3, 4.9))
     width = float(rng.uniform(1.9, 2.05) if big else rng.uniform(1.75, 1.9))
-    # Cars stand a little off the slot centre and angle, and may face either way on driveways.
+    # Cars stand a little off the slot's axis and angle, and may face either way on driveways.
     flip = math.pi if (slot.lot >= 0 and rng.random() < 0.3) else 0.0
     angle = slot.angle_rad + flip + float(rng.normal(0.0, 0.03))
-    jitter = rng.normal(0.0, 0.15, 2)
+    across = float(np.clip(rng.normal(0.0, 0.08), -0.2, 0.2))
+    axis = (math.cos(slot.angle_rad), math.sin(slot.angle_rad))
     return Car(
         index=index,
         center_m=(
-            round(slot.center_m[0] + float(jitter[0]), 3),
-            round(slot.center_m[1] + float(jitter[1]), 3),
+            round(slot.center_m[0] + along_m * axis[0] - across * axis[1], 3),
+            round(slot.center_m[1] + along_m * axis[1] + across * axis[0], 3),
         ),
         angle_rad=round(angle, 6),
         length_m=round(length, 3),
@@ -124,4 +175,15 @@ def car_footprint(car: Car) -> np.ndarray:
     return rect_corners(car.center_m, car.length_m / 2, car.width_m / 2, car.angle_rad)
 
 
-__all__ = ["car_footprint", "driveway_slots", "make_car", "rasterize_cars", "street_slots"]
+__all__ = [
+    "PARK_SPREAD_M",
+    "REPARK_MIN_M",
+    "car_footprint",
+    "driveway_slots",
+    "make_car",
+    "map_car_spots_m",
+    "map_park_offset_m",
+    "rasterize_cars",
+    "repark_offset_m",
+    "street_slots",
+]

@@ -32,6 +32,8 @@ class SemanticClass(IntEnum):
     FENCE = 14
     GARDEN_BED = 15  # mulch / flower beds
     BARE_SOIL = 16  # construction sites, worn ground
+    CLUTTER = 17  # what stands in a yard one day and not the next: furniture, bins, trampolines, toys
+    COURT = 18  # sports courts (acrylic surface) and their painted lines
 
 
 class Material(IntEnum):
@@ -79,12 +81,36 @@ class Material(IntEnum):
     TREE_LAST = 74
     ASPHALT_MINOR = 75  # lanes of local streets (ploughed last: packed snow in winter)
     ASPHALT_PATCH_MINOR = 76  # patches on local-street lanes (hidden under packed snow)
+    TRAMPOLINE_MAT = 77  # the jumping mat (black polypropylene)
+    TRAMPOLINE_PAD_0 = 78  # ..2: the spring pad ring (blue, green, grey)
+    TRAMPOLINE_PAD_2 = 80
+    FURNITURE_0 = 81  # ..3: patio tables, chairs and loungers (white resin, dark wicker, teak, grey)
+    FURNITURE_3 = 84
+    UMBRELLA_0 = 85  # ..3: patio umbrellas, open (beige, red, green, navy)
+    UMBRELLA_3 = 88
+    BIN_0 = 89  # ..3: wheelie bins (green, black, blue, grey)
+    BIN_3 = 92
+    PLAY_0 = 93  # ..1: play equipment (red and yellow plastic, wood)
+    PLAY_1 = 94
+    TARP = 95  # a blue tarp over a damaged roof
+    COURT_0 = 96  # ..2: acrylic court surfaces (green, blue, terracotta)
+    COURT_2 = 98
+    COURT_LINE = 99  # painted court lines
+    ROOF_REPAIR_0 = 100  # ..9: a patch of new shingles on a roof of colour 0..9 (unweathered)
+    ROOF_REPAIR_9 = 109
+    SHRUB_DECIDUOUS = 110  # a shrub that turns and drops its leaves in autumn (SHRUB: evergreen)
 
 
 N_LAWN_VARIANTS = 6
 N_ROOF_COLOURS = 10
 N_CAR_PAINTS = 8
 N_TREE_VARIANTS = 3
+N_PAD_COLOURS = 3
+N_FURNITURE_COLOURS = 4
+N_UMBRELLA_COLOURS = 4
+N_BIN_COLOURS = 4
+N_PLAY_COLOURS = 2
+N_COURT_COLOURS = 3
 
 TREE_SPECIES: tuple[str, ...] = ("maple", "oak", "birch", "ornamental", "spruce")
 _TREE_BASE = {
@@ -115,6 +141,10 @@ def car_material(paint: int) -> int:
     return int(Material.CAR_0) + paint % N_CAR_PAINTS
 
 
+def roof_repair_material(colour: int) -> int:
+    return int(Material.ROOF_REPAIR_0) + colour % N_ROOF_COLOURS
+
+
 def _semantic_table() -> np.ndarray:
     table = np.full(256, SemanticClass.GRASS, dtype=np.uint8)
     c, m = SemanticClass, Material
@@ -143,10 +173,14 @@ def _semantic_table() -> np.ndarray:
         m.FENCE_VINYL: c.FENCE,
         m.HEDGE: c.HEDGE,
         m.SHRUB: c.HEDGE,
+        m.SHRUB_DECIDUOUS: c.HEDGE,
         m.SHED_ROOF: c.SHED,
         m.ROOF_VENT: c.ROOF,
         m.SOLAR_PANEL: c.ROOF,
         m.CAR_GLASS: c.CAR,
+        m.TRAMPOLINE_MAT: c.CLUTTER,
+        m.TARP: c.ROOF,
+        m.COURT_LINE: c.COURT,
     }
     for material, cls in simple.items():
         table[material] = cls
@@ -154,6 +188,9 @@ def _semantic_table() -> np.ndarray:
     table[m.ROOF_0 : m.ROOF_TRIM_9 + 1] = c.ROOF
     table[m.CAR_0 : m.CAR_7 + 1] = c.CAR
     table[m.TREE_MAPLE_0 : m.TREE_LAST + 1] = c.TREE
+    table[m.TRAMPOLINE_PAD_0 : m.PLAY_1 + 1] = c.CLUTTER
+    table[m.COURT_0 : m.COURT_2 + 1] = c.COURT
+    table[m.ROOF_REPAIR_0 : m.ROOF_REPAIR_9 + 1] = c.ROOF
     return table
 
 
@@ -162,10 +199,16 @@ SEMANTIC_OF_MATERIAL: np.ndarray = _semantic_table()
 
 __all__ = [
     "DECIDUOUS",
+    "N_BIN_COLOURS",
     "N_CAR_PAINTS",
+    "N_COURT_COLOURS",
+    "N_FURNITURE_COLOURS",
     "N_LAWN_VARIANTS",
+    "N_PAD_COLOURS",
+    "N_PLAY_COLOURS",
     "N_ROOF_COLOURS",
     "N_TREE_VARIANTS",
+    "N_UMBRELLA_COLOURS",
     "SEMANTIC_OF_MATERIAL",
     "TREE_SPECIES",
     "Material",
@@ -173,5 +216,6 @@ __all__ = [
     "car_material",
     "lawn_material",
     "roof_material",
+    "roof_repair_material",
     "tree_material",
 ]

@@ -28,7 +28,8 @@ from pydantic import Field
 from uasnav.config import FrozenModel
 
 #: Bump when the same parameters draw a different epoch (cached epoch mosaics are then stale).
-EPOCH_MODEL_VERSION = 1
+#: 2: the map's own lean and resolution, days (cars, clutter), seasons (lawns, leaves), drone imagery.
+EPOCH_MODEL_VERSION = 2
 
 
 class ContentChangeModel(FrozenModel):
@@ -51,8 +52,11 @@ class ContentChangeModel(FrozenModel):
     tree_removal_per_year: float = Field(default=0.018, ge=0.0, description="per tree")
     tree_growth_scale: float = Field(default=1.0, ge=0.0, le=5.0, description="times each species' rate")
     street_patches_per_km_year: float = Field(default=4.0, ge=0.0, description="asphalt repairs")
-    car_stay_years: float = Field(
-        default=3.0, gt=0.0, description="e-folding time of a parked car still standing where it stood"
+    roof_repair_per_year: float = Field(
+        default=0.03, ge=0.0, description="a patch of new shingles on one facet (storm, leak)"
+    )
+    court_resurface_per_year: float = Field(
+        default=0.15, ge=0.0, description="a sports court resurfaced and re-marked (new colour, new lines)"
     )
     # Surfaces weather: the fine grain (below half a metre) of each kind of surface decorrelates
     # with these e-folding times (stains, cracks and sealing on paving; dirt, moss and granule
@@ -61,6 +65,12 @@ class ContentChangeModel(FrozenModel):
     roof_texture_years: float = Field(default=6.0, gt=0.0)
     lawn_texture_years: float = Field(default=1.0, gt=0.0)
     crown_texture_years: float = Field(default=1.0, gt=0.0)
+    # The patterns of metres (a lawn's patches of thicker and thinner, greener and yellower grass;
+    # stains on paving; the streaks of a roof) change more slowly than the grain, each at its own
+    # rate: a lawn's within a year or two (watering, weeds, reseeding, where the dog runs).
+    lawn_pattern_years: float = Field(default=1.0, gt=0.0)
+    paving_pattern_years: float = Field(default=10.0, gt=0.0)
+    roof_pattern_years: float = Field(default=15.0, gt=0.0)
 
     def rate(self, per_year: float) -> float:
         return per_year * self.content_scale
@@ -115,11 +125,84 @@ class AcquisitionModel(FrozenModel):
         return self.acquisition_scale * (rise + self.drift_per_year * years)
 
 
+class BasemapModel(FrozenModel):
+    """How the map itself was imaged: an aerial orthophoto programme, orthorectified on a terrain model.
+
+    The map is not a true orthophoto: every point ``h`` metres up is shown ``h tan(view angle)``
+    away from the nadir of the photo that imaged it (roofs off their footprints, the walls facing
+    the camera visible), and its optics and resampling resolve less than its pixel size. Another
+    year's orthophoto of the same programme (``reference+Ny``) has the same lean and resolution
+    plus the differences of :class:`AcquisitionModel`; a drone flight has neither.
+    """
+
+    lean_deg: float = Field(
+        default=6.0, ge=0.0, le=30.0, description="view angle off nadir at the block centre (large-format frames)"
+    )
+    lean_variation: float = Field(
+        default=0.5, ge=0.0, le=2.0, description="spatial variation of the lean (seamlines), relative"
+    )
+    lean_wavelength_m: float = Field(default=250.0, gt=0.0)
+    mtf_m: float = Field(
+        default=0.1,
+        ge=0.0,
+        le=2.0,
+        description="optics and resampling blur, sigma in ground metres (0.1: about 0.25 m resolved)",
+    )
+
+
+class DayModel(FrozenModel):
+    """What differs from one day to the next, whatever the years: parked cars and garden clutter.
+
+    Every acquisition (the map's, a flight's, another year's orthophoto) is its own day: every
+    parked car moved or gone (``uasnav.world.procedural.cars.repark_offset_m``), and the clutter of
+    yards, curbs and roofs drawn afresh (``uasnav.world.procedural.clutter``). Fractions are of
+    houses (lots with a house) on a given day, for a North-American suburb.
+    """
+
+    cars_moved_fraction: float = Field(
+        default=1.0, ge=0.0, le=1.0, description="of the map's parked cars, not where they stood (another day)"
+    )
+    trampoline_fraction: float = Field(default=0.12, ge=0.0, le=1.0, description="houses owning one")
+    ownership_years: float = Field(default=6.0, gt=0.0, description="a trampoline is kept this long")
+    patio_set_fraction: float = Field(default=0.6, ge=0.0, le=1.0, description="a table and chairs out")
+    umbrella_fraction: float = Field(default=0.45, ge=0.0, le=1.0, description="of the sets: umbrella open")
+    lawn_chairs_fraction: float = Field(default=0.15, ge=0.0, le=1.0, description="chairs on the lawn")
+    lounger_fraction: float = Field(default=0.6, ge=0.0, le=1.0, description="of the pools: loungers out")
+    play_fraction: float = Field(default=0.12, ge=0.0, le=1.0, description="a slide or playhouse")
+    bins_per_house: int = Field(default=2, ge=0, le=4)
+    bins_at_curb_fraction: float = Field(default=0.2, ge=0.0, le=1.0, description="collection day")
+    tarp_fraction: float = Field(default=0.004, ge=0.0, le=1.0, description="a blue tarp on a damaged roof")
+
+
+class SeasonModel(FrozenModel):
+    """The state of living surfaces on the day of an acquisition, by season.
+
+    Lawns: each lot's lawn is watered or dormant (``lawn_dry_fraction``: how much of the lawn
+    area reads straw-coloured, by season), with worn bare patches; deciduous crowns in autumn
+    keep ``autumn_leaf_fraction`` of their leaves (the ground and the limbs show through the
+    rest) and the fallen leaves cover ``leaf_litter_cover`` of lawns, paving and gutters under
+    and downwind of them; the drawing is seeded by the whole condition (its day).
+    """
+
+    lawn_dry_fraction: dict[str, float] = Field(
+        default={"spring": 0.05, "summer": 0.3, "autumn": 0.2, "winter-bare": 0.0, "winter-snow": 0.0}
+    )
+    lawn_dry_wavelength_m: float = Field(default=22.0, gt=0.0, description="a lot's lawn, or half of it")
+    bare_patch_fraction: float = Field(default=0.04, ge=0.0, le=0.5, description="of lawn: worn to soil")
+    autumn_leaf_fraction: float = Field(default=0.65, ge=0.0, le=1.0, description="leaves left on a crown")
+    leaf_litter_cover: float = Field(default=0.55, ge=0.0, le=1.0, description="under and near crowns")
+    leaf_litter_reach_m: float = Field(default=6.0, gt=0.0, description="how far leaves blow beyond crowns")
+
+
 class EpochModel(FrozenModel):
-    """Everything that decides an epoch (with the world seed and the year gap)."""
+    """Everything that decides an epoch (with the world seed and the year gap), and how the map
+    itself, any day and any season differ (``basemap``, ``day``, ``season``)."""
 
     content: ContentChangeModel = ContentChangeModel()
     acquisition: AcquisitionModel = AcquisitionModel()
+    basemap: BasemapModel = BasemapModel()
+    day: DayModel = DayModel()
+    season: SeasonModel = SeasonModel()
 
     def key(self) -> str:
         """A short stable hash of the parameters and the model version (cache keys)."""
@@ -134,6 +217,9 @@ __all__ = [
     "DEFAULT_EPOCH_MODEL",
     "EPOCH_MODEL_VERSION",
     "AcquisitionModel",
+    "BasemapModel",
     "ContentChangeModel",
+    "DayModel",
     "EpochModel",
+    "SeasonModel",
 ]

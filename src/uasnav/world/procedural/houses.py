@@ -13,7 +13,7 @@ import math
 import cv2
 import numpy as np
 
-from uasnav.world.procedural.classes import Material, roof_material
+from uasnav.world.procedural.classes import Material, roof_material, roof_repair_material
 from uasnav.world.procedural.geometry import bbox_px, fill_polygon, pixel_grid, rect_corners
 from uasnav.world.procedural.lots import HousePlan, lot_frame, lot_size_m
 from uasnav.world.procedural.objects import Building, Lot, Point, RoofPart
@@ -269,6 +269,8 @@ def rasterize_buildings(
                     gsd_m,
                     int(Material.ROOF_VENT),
                 )
+            for patch in building.roof_patches:
+                fill_polygon(material, np.asarray(patch), gsd_m, roof_repair_material(building.roof_colour))
             for panel in building.solar_panels:
                 fill_polygon(material, np.asarray(panel), gsd_m, int(Material.SOLAR_PANEL))
                 _panel_grid(material, np.asarray(panel), gsd_m)

@@ -37,8 +37,19 @@ import numpy as np
 
 from uasnav.errors import WorldError
 from uasnav.perturbation import ChangeSpec
-from uasnav.world.procedural.cars import driveway_slots, make_car, rasterize_cars, street_slots
+from uasnav.world.procedural.cars import (
+    driveway_slots,
+    make_car,
+    map_car_spots_m,
+    map_park_offset_m,
+    rasterize_cars,
+    repark_offset_m,
+    street_slots,
+)
 from uasnav.world.procedural.classes import SEMANTIC_OF_MATERIAL, Material, SemanticClass, lawn_material
+from uasnav.world.procedural.clutter import draw_clutter, rasterize_clutter
+from uasnav.world.procedural.courts import place_court, rasterize_courts
+from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL
 from uasnav.world.procedural.geometry import (
     draw_polyline,
     fill_circle,
@@ -79,7 +90,12 @@ from uasnav.world.procedural.vegetation import (
 )
 
 LOGGER = logging.getLogger(__name__)
-LAYOUT_FORMAT_VERSION = 1
+#: 2: garden clutter and sports courts; cars parked along their slots.
+LAYOUT_FORMAT_VERSION = 2
+#: The map's day (``clutter.draw_clutter``); a flight change of seed ``k`` is day ``CHANGE_DAY + k``.
+MAP_DAY = 0
+CHANGE_DAY = 1000
+_COURT_FRACTION = 0.35  # of the empty lots: a tennis or basketball court
 _RASTERS = (
     "material",
     "canopy",
@@ -324,10 +340,18 @@ def generate_layout(spec: LayoutSpec) -> Layout:
     trees.extend(park_trees(free, 0.5, spec.park_tree_density_per_ha, len(trees), rng_trees))
     slots.extend(street_slots(streets, aprons, rng_cars))
     cars: list[Car] = []
-    for slot in slots:
+    for k, slot in enumerate(slots):
         p_fill = spec.street_parking_fraction if slot.lot < 0 else min(0.95, spec.cars_per_lot / 2.0)
         if rng_cars.random() < p_fill:
-            cars.append(make_car(len(cars), slot, rng_cars))
+            cars.append(make_car(len(cars), slot, rng_cars, along_m=map_park_offset_m(spec.seed, k)))
+    # Courts on some of the empty lots (their own stream: the rest of the block is drawn as before).
+    rng_courts = np.random.default_rng(np.random.SeedSequence([spec.seed, 8]))
+    courts = []
+    for lot in lots:
+        if lot.vacant and rng_courts.random() < _COURT_FRACTION:
+            court = place_court(lot, rng_courts)
+            if court is not None:
+                courts.append(court)
     # Resurfaced patches on the carriageways.
     for street in streets:
         pts = np.asarray(street.points_m)
@@ -347,6 +371,10 @@ def generate_layout(spec: LayoutSpec) -> Layout:
         trees=tuple(trees),
         cars=tuple(cars),
         parking_slots=tuple(slots),
+        courts=tuple(courts),
+    )
+    objects = dataclasses.replace(
+        objects, clutter=draw_clutter(spec.seed, objects, MAP_DAY, 0.0, DEFAULT_EPOCH_MODEL.day)
     )
     LOGGER.debug(
         "layout seed %d: %d lots, %d buildings, %d trees, %d cars",
@@ -432,6 +460,7 @@ def rasterize(
     for item in objects.paved:
         if item.material != Material.ASPHALT_PATCH:
             fill_polygon(material, item.polygon_m, g, item.material)
+    rasterize_courts(objects.courts, material, g)
     for site in objects.construction_sites:
         fill_polygon(material, site, g, int(Material.BARE_SOIL))
     surface_h = np.zeros(shape, dtype=np.float32)
@@ -442,13 +471,16 @@ def rasterize(
         draw_polyline(material, fence.points_m, g, fence.material, fence.width_m)
         draw_polyline(surface_h, fence.points_m, g, fence.height_m, fence.width_m)
     for hedge in objects.hedges:
-        mat = Material.SHRUB if hedge.points_m[0] == hedge.points_m[-1] else Material.HEDGE
+        mat = Material.HEDGE
+        if hedge.points_m[0] == hedge.points_m[-1]:
+            mat = Material.SHRUB_DECIDUOUS if deciduous_shrub(hedge.points_m[0]) else Material.SHRUB
         draw_polyline(material, hedge.points_m, g, int(mat), hedge.width_m)
         draw_polyline(surface_h, hedge.points_m, g, hedge.height_m, hedge.width_m)
     # Ground texture: shared noise, shingle courses on roofs, mowing stripes on kept lawns.
     detail = ground_noise.copy()
     rasterize_buildings(objects.buildings, material, surface_h, surface_n, detail, g, spec.seed)
     rasterize_cars(objects.cars, material, surface_h, surface_n, g)
+    rasterize_clutter(objects.clutter, material, surface_h, surface_n, g)
     for lot in objects.lots:
         if not lot.vacant:
             _mowing_stripes(detail, material, lot, g, spec.seed if mowing_seed is None else mowing_seed)
@@ -474,6 +506,13 @@ def rasterize(
         canopy_detail=canopy_detail,
         _cache={"noise": (ground_noise, clump)},
     )
+
+
+def deciduous_shrub(center_m: tuple[float, float]) -> bool:
+    """Whether the shrub standing at ``center_m`` is deciduous (about half are; a hash of the spot,
+    so every epoch agrees on a shrub without a random stream of its own)."""
+    x, y = round(center_m[0] * 100.0), round(center_m[1] * 100.0)
+    return ((x * 73856093) ^ (y * 19349663)) % 100 < 50
 
 
 def _draw_pool(material: np.ndarray, pool: Pool, g: float) -> None:
@@ -531,7 +570,8 @@ def apply_change(spec: LayoutSpec, objects: LayoutObjects, change: ChangeSpec) -
     trees = list(objects.trees)
     sites = list(objects.construction_sites)
     # Houses: build on vacant lots or demolish (a construction site of bare soil remains).
-    vacant = [lot for lot in lots if lot.vacant]
+    court_lots = {court.lot for court in objects.courts}
+    vacant = [lot for lot in lots if lot.vacant and lot.index not in court_lots]
     houses = [b for b in buildings if b.kind == "house"]
     rng.shuffle(vacant)  # type: ignore[arg-type]
     next_building = max((b.index for b in buildings), default=-1) + 1
@@ -564,7 +604,8 @@ def apply_change(spec: LayoutSpec, objects: LayoutObjects, change: ChangeSpec) -
             hull = cv2.convexHull(pts.astype(np.float32)).reshape(-1, 2)
             sites.append(tuple((float(x), float(y)) for x, y in hull))
             cars = [c for c in cars if cv2.pointPolygonTest(hull.reshape(-1, 1, 2), c.center_m, False) < 0]
-    # Cars: some leave, as many arrive in free slots (driveways or curbs).
+    # Cars: some leave, as many arrive in free slots (driveways or curbs), never parked where
+    # the map's car of that slot stood (``cars.repark_offset_m``).
     n_move = round(change.moved_cars_fraction * len(cars))
     if n_move:
         order = rng.permutation(len(cars))
@@ -572,15 +613,19 @@ def apply_change(spec: LayoutSpec, objects: LayoutObjects, change: ChangeSpec) -
         cars = [c for i, c in enumerate(cars) if i not in leaving]
         taken = np.asarray([c.center_m for c in cars]).reshape(-1, 2)
         free = [
-            s
-            for s in objects.parking_slots
+            (k, s)
+            for k, s in enumerate(objects.parking_slots)
             if taken.size == 0 or np.min(np.hypot(*(taken - s.center_m).T)) > 2.0
         ]
         site_polys = [np.asarray(s, dtype=np.float32).reshape(-1, 1, 2) for s in sites]
-        free = [s for s in free if all(cv2.pointPolygonTest(p, s.center_m, False) < 0 for p in site_polys)]
+        free = [
+            (k, s) for k, s in free if all(cv2.pointPolygonTest(p, s.center_m, False) < 0 for p in site_polys)
+        ]
         next_car = max((c.index for c in objects.cars), default=-1) + 1
-        for k in rng.permutation(len(free))[:n_move]:
-            cars.append(make_car(next_car, free[int(k)], rng))
+        spots = map_car_spots_m(spec.seed, objects.parking_slots)
+        for j in rng.permutation(len(free))[:n_move]:
+            _, slot = free[int(j)]
+            cars.append(make_car(next_car, slot, rng, along_m=repark_offset_m(slot, rng, spots)))
             next_car += 1
     if change.tree_growth_m != 0.0:
         trees = [
@@ -591,7 +636,7 @@ def apply_change(spec: LayoutSpec, objects: LayoutObjects, change: ChangeSpec) -
             )
             for t in trees
         ]
-    return dataclasses.replace(
+    changed = dataclasses.replace(
         objects,
         buildings=tuple(buildings),
         paved=tuple(paved),
@@ -600,6 +645,20 @@ def apply_change(spec: LayoutSpec, objects: LayoutObjects, change: ChangeSpec) -
         cars=tuple(cars),
         construction_sites=tuple(sites),
     )
+    # Another day: the garden clutter stands elsewhere (or is put away, or out).
+    day = CHANGE_DAY + change.seed
+    return dataclasses.replace(
+        changed, clutter=draw_clutter(spec.seed, changed, day, 0.0, DEFAULT_EPOCH_MODEL.day)
+    )
 
 
-__all__ = ["LAYOUT_FORMAT_VERSION", "Layout", "apply_change", "generate_layout", "make_noise", "rasterize"]
+__all__ = [
+    "CHANGE_DAY",
+    "LAYOUT_FORMAT_VERSION",
+    "MAP_DAY",
+    "Layout",
+    "apply_change",
+    "generate_layout",
+    "make_noise",
+    "rasterize",
+]

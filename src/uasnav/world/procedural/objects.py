@@ -14,6 +14,8 @@ from typing import Any, Literal
 Point = tuple[float, float]
 RoofKind = Literal["gable", "hip", "flat"]
 BuildingKind = Literal["house", "garage", "shed"]
+ClutterKind = Literal["trampoline", "table", "chair", "umbrella", "lounger", "bin", "play", "tarp"]
+CourtKind = Literal["tennis", "basketball"]
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,7 @@ class Building:
     roof_colour: int
     vents_m: tuple[Point, ...] = ()
     solar_panels: tuple[tuple[Point, ...], ...] = ()  # quads on a roof facet
+    roof_patches: tuple[tuple[Point, ...], ...] = ()  # quads of new shingles (repairs) on a facet
 
 
 @dataclass(frozen=True)
@@ -123,6 +126,40 @@ class Car:
 
 
 @dataclass(frozen=True)
+class Clutter:
+    """Something that stands in a yard, at the curb or on a roof one day and not the next.
+
+    A trampoline, an umbrella or a round table is a disc of radius ``half_length_m``; the rest
+    are rectangles (``half_length_m`` along ``angle_rad``); a tarp lies on a roof (``height_m`` 0:
+    it keeps the roof's height).
+    """
+
+    kind: ClutterKind
+    center_m: Point
+    angle_rad: float
+    half_length_m: float
+    half_width_m: float
+    height_m: float
+    colour: int
+    lot: int = -1
+
+
+@dataclass(frozen=True)
+class Court:
+    """A sports court on a lot: an acrylic surface with painted lines (``marking`` numbers the
+    line layout painted last: a re-marking moves and adds lines)."""
+
+    kind: CourtKind
+    center_m: Point
+    angle_rad: float  # along the court's length
+    half_length_m: float
+    half_width_m: float
+    colour: int
+    lot: int
+    marking: int = 0
+
+
+@dataclass(frozen=True)
 class ParkingSlot:
     """A place a car can stand (driveway or curb): change-over-time moves cars between these."""
 
@@ -146,6 +183,8 @@ class LayoutObjects:
     cars: tuple[Car, ...] = ()
     parking_slots: tuple[ParkingSlot, ...] = ()
     construction_sites: tuple[tuple[Point, ...], ...] = ()
+    clutter: tuple[Clutter, ...] = ()
+    courts: tuple[Court, ...] = ()
 
     @property
     def houses(self) -> tuple[Building, ...]:
@@ -176,9 +215,11 @@ class LayoutObjects:
             "trees": Tree,
             "cars": Car,
             "parking_slots": ParkingSlot,
+            "clutter": Clutter,
+            "courts": Court,
         }
         kwargs: dict[str, Any] = {
-            name: tuple(make(t, item) for item in data[name]) for name, t in types.items()
+            name: tuple(make(t, item) for item in data.get(name, ())) for name, t in types.items()
         }
         kwargs["construction_sites"] = tup(data["construction_sites"])
         return cls(**kwargs)
@@ -187,6 +228,10 @@ class LayoutObjects:
 __all__ = [
     "Building",
     "Car",
+    "Clutter",
+    "ClutterKind",
+    "Court",
+    "CourtKind",
     "Fence",
     "Hedge",
     "LayoutObjects",

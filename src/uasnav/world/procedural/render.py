@@ -1,4 +1,8 @@
-"""Render an appearance of a layout for a ground condition: season, sun, clouds, wetness, change.
+"""Render an appearance of a layout as it stands: season, sun, clouds, wetness, the state of the day.
+
+:func:`render_layout` renders a layout as it is; what a ground condition's layout is (its
+change, its epoch) and how it is imaged (an orthophoto or a drone) is
+``uasnav.world.procedural.ground.render_ground``, which calls it.
 
 Per pixel (vectorised over the whole raster, cv2 look-up tables, no pixel loops)::
 
@@ -26,7 +30,16 @@ from uasnav.world.procedural.appearance import amplitude, palette
 from uasnav.world.procedural.classes import SEMANTIC_OF_MATERIAL, Material, SemanticClass
 from uasnav.world.procedural.layout import Layout
 from uasnav.world.procedural.noise import value_noise
+from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL, EpochModel
 from uasnav.world.procedural.shadows import KEEP_LEAF_STATES, elevated_receivers, shadow_mask_u8
+from uasnav.world.procedural.surfaces import (
+    LeafState,
+    bare_patches,
+    dry_lawns,
+    leaf_litter,
+    leaf_state,
+    visible_canopy,
+)
 from uasnav.world.procedural.vegetation import draw_branches
 from uasnav.world.sun import SunPosition, sun_position
 
@@ -42,46 +55,37 @@ _LIGHT_SCALE = 100.0  # uint8 light code per unit of light (2.5 fits)
 _LEAF_OFF = frozenset({"winter-bare", "winter-snow"})
 
 
-def render_ground(
-    layout: Layout, ground: GroundCondition, *, latitude_deg: float, longitude_deg: float
-) -> np.ndarray:
-    """RGB uint8 [H, W, 3] of ``layout`` under ``ground`` at a site (deterministic).
-
-    A ground ``epoch_years`` after the reference renders that epoch's layout under its own
-    acquisition (``uasnav.world.procedural.epochs.render_epoch``).
-    """
-    if ground.epoch_years > 0:
-        from uasnav.world.procedural.epochs import render_epoch
-
-        return render_epoch(layout, ground, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
-    return render_layout(
-        layout.changed(ground.change), ground, latitude_deg=latitude_deg, longitude_deg=longitude_deg
-    )
-
-
 def render_layout(
-    lay: Layout, ground: GroundCondition, *, latitude_deg: float, longitude_deg: float
+    lay: Layout,
+    ground: GroundCondition,
+    *,
+    latitude_deg: float,
+    longitude_deg: float,
+    model: EpochModel = DEFAULT_EPOCH_MODEL,
 ) -> np.ndarray:
     """RGB uint8 [H, W, 3] of ``lay`` as it is under ``ground``'s season, sun and weather.
 
-    Neither ``ground.change`` nor an epoch is applied (``lay`` is what the flight sees, e.g. a
-    changed or epoch layout with roofs stripped off, ``uasnav.world.procedural.scene3d``); the
-    condition, change included, still seeds the per-condition grain and clouds, so the pixels
-    match :func:`render_ground`'s of the same condition.
+    Neither ``ground.change`` nor an epoch nor an acquisition is applied (``lay`` is what the
+    flight sees, e.g. a changed or epoch layout with roofs stripped off,
+    ``uasnav.world.procedural.scene3d``); the condition, change included, still seeds the
+    per-condition grain and clouds, so the pixels match those of
+    ``uasnav.world.procedural.ground.render_ground`` for the same condition.
     """
     season = ground.season
     if season not in SEASONS:
         raise ConfigError(f"unknown season {season!r}; seasons are: {', '.join(SEASONS)}")
     sun = sun_position(ground.sun, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
     leaf_off = season in _LEAF_OFF
-    mat_vis, tex_code, normal_code = _composite(lay, leaf_off)
+    state = leaf_state(season)
+    gaps = _gap_fraction(state, model)
+    mat_vis, tex_code, normal_code = _composite(lay, state, gaps)
     # Everything below is 8-bit fixed point through cv2 (LUTs, saturating multiplies): the
     # image is 22 Mpx and every float pass over it costs more than the maths.
     # Direct light: Lambert from a look-up over the quantised normals ...
     # (fancy indexing: a 64 Ki-entry table gather, faster than np.take's bounds-checked path)
     shade = lambert_table(sun)[normal_code]
     # ... times the lit fraction (1 - cast shadow) ...
-    lit = 255 - shadow_mask_u8(lay, sun, leaf_off=leaf_off)
+    lit = 255 - shadow_mask_u8(lay, sun, leaf_off=leaf_off, partial_leaves=gaps)
     shade = cv2.multiply(shade, lit, scale=1.0 / 255.0)
     del lit
     sky = None
@@ -116,8 +120,15 @@ def render_layout(
         del sky
     # Texture factor per pixel: 1 + amplitude(material) * detail (128 = 1.0), one look-up.
     tex_u8 = _texture_table(season)[tex_code]
-    _epoch_grain(tex_u8, _lawn_mask(lay, leaf_off, mat_vis), ground, lay.spec.seed)
-    albedo = _albedo(lay, mat_vis, season, ground, leaf_off)
+    lawn = _lawn_mask(lay, state, gaps, mat_vis)
+    _epoch_grain(tex_u8, lawn, ground, lay.spec.seed)
+    albedo = _albedo(lay, mat_vis, season, ground, state, gaps)
+    # The day's living surfaces: dry or green lawns, worn patches, fallen leaves (``surfaces``).
+    if season != "winter-snow":
+        dry_lawns(albedo, lawn, season, lay, _condition_rng(ground, lay.spec.seed, 34), model.season)
+        bare_patches(albedo, lawn, lay, _condition_rng(ground, lay.spec.seed, 35), model.season)
+    if season == "autumn":
+        leaf_litter(albedo, mat_vis, lay, _condition_rng(ground, lay.spec.seed, 36), model.season)
     lit_albedo = cv2.multiply(albedo, light_img, scale=1.0 / _LIGHT_SCALE)
     del albedo, light_img
     return cv2.multiply(lit_albedo, cv2.merge([tex_u8, tex_u8, tex_u8]), scale=1.0 / 128.0)
@@ -187,21 +198,29 @@ def lambert_reference(normal_xy: np.ndarray, sun: SunPosition) -> np.ndarray:
     return nz
 
 
-def _composite(layout: Layout, leaf_off: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _gap_fraction(state: LeafState, model: EpochModel) -> float:
+    """The share of a deciduous crown's pixels that are gaps in ``state`` (0 unless thinning)."""
+    return round(1.0 - model.season.autumn_leaf_fraction, 4) if state == "partial" else 0.0
+
+
+def _drop_other_states(layout: Layout, prefix: str, key: str) -> None:
+    """Keep one leaf state's cache entry of ``prefix`` (conditions come grouped by season: memory is the limit)."""
+    if layout._cache.get(KEEP_LEAF_STATES):
+        return
+    for other in [k for k in layout._cache if k.startswith(prefix) and k != key]:
+        del layout._cache[other]
+
+
+def _composite(layout: Layout, state: LeafState, gaps: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(material, texture code, normal code) of the visible surface: crowns over the ground (cached).
 
     Texture code: uint16 ``material * 256 + detail + 128``; normal code: see :func:`normal_code`.
     """
-    key = f"composite:{leaf_off}"
+    key = f"composite:{state}:{gaps}"
     if key not in layout._cache:
-        # Keep one leaf state: conditions come grouped by season, memory is the limit.
-        if not layout._cache.get(KEEP_LEAF_STATES):
-            layout._cache.pop(f"composite:{not leaf_off}", None)
-            layout._cache.pop(f"lawn:{not leaf_off}", None)
-        if leaf_off:
-            visible = layout.canopy >= int(Material.TREE_SPRUCE_0)
-        else:
-            visible = layout.canopy > 0
+        _drop_other_states(layout, "composite:", key)
+        _drop_other_states(layout, "lawn:", f"lawn:{state}:{gaps}")
+        visible = visible_canopy(layout, state, gaps)
         mat = np.where(visible, layout.canopy, layout.material)
         detail = np.where(visible, layout.canopy_detail, layout.ground_detail)
         tex_code = mat.astype(np.uint16)
@@ -214,24 +233,28 @@ def _composite(layout: Layout, leaf_off: bool) -> tuple[np.ndarray, np.ndarray, 
 
 
 def _albedo(
-    layout: Layout, mat_vis: np.ndarray, season: str, ground: GroundCondition, leaf_off: bool
+    layout: Layout, mat_vis: np.ndarray, season: str, ground: GroundCondition, state: LeafState, gaps: float
 ) -> np.ndarray:
-    """uint8 [H, W, 3] albedo with seasonal overlays (leaves, branches) and wetness."""
+    """uint8 [H, W, 3] albedo with seasonal overlays (bare limbs) and wetness."""
     pal = palette(season)
     m3 = cv2.merge([mat_vis, mat_vis, mat_vis])
     albedo = cv2.LUT(m3, pal.reshape(256, 1, 3))
     del m3
-    if leaf_off:
+    if state == "off":
         _overlay_branches(layout, albedo, snow=season == "winter-snow")
-    if season == "autumn":
-        _overlay_fallen_leaves(layout, albedo, mat_vis)
+    elif state == "partial":
+        # Limbs show through the gaps of a thinning crown (not over the leaves that are left).
+        _overlay_branches(layout, albedo, snow=False, where=~visible_canopy(layout, state, gaps))
     if ground.wetness > 0.0:
         _wet(layout, albedo, mat_vis, ground.wetness)
     return albedo
 
 
-def _overlay_branches(layout: Layout, albedo: np.ndarray, *, snow: bool) -> None:
+def _overlay_branches(layout: Layout, albedo: np.ndarray, *, snow: bool, where: np.ndarray | None = None) -> None:
     idx, values = _branch_cache(layout)
+    if where is not None:
+        keep = where.ravel()[idx]
+        idx, values = idx[keep], values[keep]
     flat = albedo.reshape(-1, 3)
     alpha = (values.astype(np.float32) * ((0.6 if snow else 0.75) / 255.0))[:, None]
     bark = np.array([74, 66, 58] if not snow else [96, 90, 86], dtype=np.float32)
@@ -246,49 +269,6 @@ def _branch_cache(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
         idx = np.flatnonzero(density).astype(np.int32)
         layout._cache[key] = (idx, density.ravel()[idx])
     return layout._cache[key]  # type: ignore[no-any-return]
-
-
-def _overlay_fallen_leaves(
-    layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray, *, warm_only: bool = False
-) -> None:
-    """Scatter fallen leaves on lawns and paths near deciduous crowns."""
-    key = "leaves"
-    if key not in layout._cache:
-        g = layout.gsd_m
-        deciduous = (layout.canopy > 0) & (layout.canopy < int(Material.TREE_SPRUCE_0))
-        h, w = layout.shape
-        small = cv2.resize(
-            deciduous.astype(np.float32), (w // 8 + 1, h // 8 + 1), interpolation=cv2.INTER_AREA
-        )
-        small = cv2.GaussianBlur(small, (0, 0), 2.5 / (8 * g))
-        density = cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
-        ground_like_lut = np.zeros(256, dtype=np.uint8)
-        for cls in (
-            SemanticClass.LAWN,
-            SemanticClass.GRASS,
-            SemanticClass.SIDEWALK,
-            SemanticClass.DRIVEWAY,
-            SemanticClass.GARDEN_BED,
-        ):
-            ground_like_lut[np.equal(SEMANTIC_OF_MATERIAL, cls)] = 1
-        # Leaves lie where the crown was above and the fine texture is high (in row bands:
-        # float temporaries of the whole raster would add hundreds of MiB to the peak).
-        parts = []
-        for r0 in range(0, h, 512):
-            band = slice(r0, min(h, r0 + 512))
-            speck = layout.ground_detail[band].astype(np.float32) * np.float32(1.0 / 127.0)
-            speck += np.float32(1.4) * density[band]
-            hit = (speck > 1.05) & (cv2.LUT(mat_vis[band], ground_like_lut) > 0)
-            parts.append(np.flatnonzero(hit).astype(np.int32) + np.int32(r0 * w))
-        del density
-        idx = np.concatenate(parts)
-        rng = np.random.default_rng(np.random.SeedSequence([layout.spec.seed, 21]))
-        colours = np.array([[176, 98, 40], [150, 80, 40], [196, 150, 60], [120, 78, 48]], dtype=np.uint8)
-        layout._cache[key] = (idx, colours[rng.integers(0, len(colours), idx.size)])
-    if warm_only:
-        return
-    idx, colours = layout._cache[key]
-    albedo.reshape(-1, 3)[idx] = colours
 
 
 def _wet(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray, wetness: float) -> None:
@@ -314,6 +294,7 @@ def _wet(layout: Layout, albedo: np.ndarray, mat_vis: np.ndarray, wetness: float
     for material in paved_like:
         factor[material] = 1.0 - 0.42 * wetness
     factor[int(Material.ROOF_0) : int(Material.ROOF_TRIM_9) + 1] = 1.0 - 0.18 * wetness
+    factor[int(Material.ROOF_REPAIR_0) : int(Material.ROOF_REPAIR_9) + 1] = 1.0 - 0.18 * wetness
     factor[int(Material.LAWN_0) : int(Material.LAWN_5) + 1] = 1.0 - 0.1 * wetness
     factor[Material.GRASS] = factor[Material.GRASS_ROUGH] = 1.0 - 0.1 * wetness
     f = cv2.LUT(mat_vis, np.round(factor * 255.0).astype(np.uint8).reshape(1, 256))
@@ -335,9 +316,9 @@ def _condition_rng(ground: GroundCondition, seed: int, stream: int) -> np.random
     return np.random.default_rng(np.random.SeedSequence([seed, stream, int.from_bytes(digest[:8], "little")]))
 
 
-def _lawn_mask(layout: Layout, leaf_off: bool, mat_vis: np.ndarray) -> np.ndarray:
+def _lawn_mask(layout: Layout, state: LeafState, gaps: float, mat_vis: np.ndarray) -> np.ndarray:
     """uint8 [H, W] 1 where the visible surface is lawn or open grass (cached per leaf state)."""
-    key = f"lawn:{leaf_off}"
+    key = f"lawn:{state}:{gaps}"
     if key not in layout._cache:
         lawn_lut = np.zeros(256, dtype=np.uint8)
         lawn_lut[np.isin(SEMANTIC_OF_MATERIAL, [SemanticClass.LAWN, SemanticClass.GRASS])] = 1
@@ -359,7 +340,9 @@ def _epoch_grain(tex_u8: np.ndarray, lawn: np.ndarray, ground: GroundCondition, 
     cv2.multiply(tex_u8, neutral, dst=tex_u8, scale=1.0 / 128.0)
 
 
-def warm_caches(layout: Layout, seasons: tuple[str, ...] | list[str]) -> None:
+def warm_caches(
+    layout: Layout, seasons: tuple[str, ...] | list[str], model: EpochModel = DEFAULT_EPOCH_MODEL
+) -> None:
     """Compute the per-layout render caches that ``seasons`` need, keeping both leaf states.
 
     For forked render workers: caches made in the parent are shared copy-on-write instead of
@@ -367,15 +350,13 @@ def warm_caches(layout: Layout, seasons: tuple[str, ...] | list[str]) -> None:
     the default size than the one-state cache); rendering results do not change.
     """
     layout._cache[KEEP_LEAF_STATES] = True
-    for leaf_off in sorted({season in _LEAF_OFF for season in seasons}):
-        mat_vis, _, _ = _composite(layout, leaf_off)
-        _lawn_mask(layout, leaf_off, mat_vis)
-        elevated_receivers(layout, leaf_off)
-    if any(season in _LEAF_OFF for season in seasons) and "branches" not in layout._cache:
+    for state in sorted({leaf_state(season) for season in seasons}):
+        gaps = _gap_fraction(state, model)
+        mat_vis, _, _ = _composite(layout, state, gaps)
+        _lawn_mask(layout, state, gaps, mat_vis)
+        elevated_receivers(layout, state == "off", partial_leaves=gaps)
+    if any(leaf_state(season) != "on" for season in seasons) and "branches" not in layout._cache:
         _branch_cache(layout)
-    if "autumn" in seasons:
-        leaf_on_material = _composite(layout, False)[0]
-        _overlay_fallen_leaves(layout, np.zeros((1, 1, 3), np.uint8), leaf_on_material, warm_only=True)
 
 
 def cloud_shadow(shape: tuple[int, int], gsd_m: float, ground: GroundCondition, seed: int) -> np.ndarray:
@@ -398,7 +379,6 @@ __all__ = [
     "DIRECT",
     "cloud_shadow",
     "illumination",
-    "render_ground",
     "render_layout",
     "warm_caches",
 ]

@@ -46,7 +46,8 @@ from uasnav.world.procedural.render import render_layout
 #: Materials a roof is drawn with (the ground under them is never seen: walls enclose it).
 _ROOF_MATERIALS = np.zeros(256, dtype=np.uint8)
 _ROOF_MATERIALS[int(Material.ROOF_0) : int(Material.ROOF_TRIM_9) + 1] = 1
-for _m in (Material.SHED_ROOF, Material.ROOF_VENT, Material.SOLAR_PANEL):
+_ROOF_MATERIALS[int(Material.ROOF_REPAIR_0) : int(Material.ROOF_REPAIR_9) + 1] = 1
+for _m in (Material.SHED_ROOF, Material.ROOF_VENT, Material.SOLAR_PANEL, Material.TARP):
     _ROOF_MATERIALS[int(_m)] = 1
 del _m
 _MASK_GROW_PX = 2  # beyond the drawn outline: anti-aliased rims and texture filtering
@@ -129,14 +130,14 @@ def scene_mosaic(
     longitude_deg: float,
 ) -> NDArray[np.uint8]:
     """The ground mosaic a 3D scene of ``ground`` is textured from: the condition's mosaic
-    ``mosaic_rgb``, except for an epoch (``epoch_years > 0``).
+    ``mosaic_rgb``, except for an epoch (``epoch_years > 0``) or an orthophoto's ground.
 
-    An epoch's mosaic is another year's orthophoto: leaned, misregistered and with another
-    camera response (``uasnav.world.procedural.acquisition``), so its roofs are not where the
-    epoch's houses stand. The 3D scene is what the drone's own camera sees: the epoch's layout
-    rendered under its ground (the acquisition's sun), with no acquisition applied.
+    Those mosaics are orthophotos: leaned, misregistered and with another camera response
+    (``uasnav.world.procedural.acquisition``), so their roofs are not where the houses stand. The
+    3D scene is what the drone's own camera sees: the layout rendered under its ground (the
+    acquisition's sun), with no acquisition applied.
     """
-    if ground.epoch_years <= 0:
+    if ground.epoch_years <= 0 and ground.imagery == "drone":
         return mosaic_rgb
     lay, lit = flight_layout(layout, ground, latitude_deg=latitude_deg)
     return render_layout(lay, lit, latitude_deg=latitude_deg, longitude_deg=longitude_deg)

@@ -20,9 +20,11 @@ import cv2
 import numpy as np
 
 from uasnav.world.procedural.classes import DECIDUOUS, Material
+from uasnav.world.procedural.clutter import outline_m
 from uasnav.world.procedural.geometry import SHIFT, rect_corners, to_px_fixed
 from uasnav.world.procedural.layout import Layout
-from uasnav.world.procedural.objects import Building, Tree
+from uasnav.world.procedural.objects import Building, Clutter, Tree
+from uasnav.world.procedural.surfaces import visible_canopy
 from uasnav.world.sun import SunPosition
 
 RECEIVER_HEIGHT_M = 4.0
@@ -42,47 +44,48 @@ def shadow_vector_m(sun: SunPosition) -> np.ndarray:
 
 
 def shadow_mask(
-    layout: Layout, sun: SunPosition, *, leaf_off: bool = False, soften: bool = True
+    layout: Layout, sun: SunPosition, *, leaf_off: bool = False, soften: bool = True, partial_leaves: float = 0.0
 ) -> np.ndarray:
     """float32 [H, W] cast-shadow strength on the visible surface (0 lit .. 1 fully shaded).
 
     ``leaf_off``: deciduous crowns are bare (winter), so they cast only thin shadows and the
-    ground below them is what is seen.
+    ground below them is what is seen. ``partial_leaves``: the share of a deciduous crown that
+    has lost its leaves (autumn): its shadow lets that much more light through, in flecks.
     """
-    out = shadow_mask_u8(layout, sun, leaf_off=leaf_off, soften=soften).astype(np.float32)
+    out = shadow_mask_u8(layout, sun, leaf_off=leaf_off, soften=soften, partial_leaves=partial_leaves)
+    out = out.astype(np.float32)
     out *= 1.0 / 255.0
     return out
 
 
 def shadow_mask_u8(
-    layout: Layout, sun: SunPosition, *, leaf_off: bool = False, soften: bool = True
+    layout: Layout, sun: SunPosition, *, leaf_off: bool = False, soften: bool = True, partial_leaves: float = 0.0
 ) -> np.ndarray:
     """uint8 [H, W] cast-shadow strength (0 lit .. 255 fully shaded); see :func:`shadow_mask`."""
-    ground, elevated = shadow_masks(layout, sun, leaf_off=leaf_off)
-    cv2.copyTo(elevated, elevated_receivers(layout, leaf_off), ground)
+    ground, elevated = shadow_masks(layout, sun, leaf_off=leaf_off, partial_leaves=partial_leaves)
+    cv2.copyTo(elevated, elevated_receivers(layout, leaf_off, partial_leaves=partial_leaves), ground)
     if soften:
         # The sun's 0.5 deg disc blurs edges by ~1 cm per metre of height: about a pixel.
         ground = cv2.GaussianBlur(ground, (0, 0), 0.8)
     return ground
 
 
-def elevated_receivers(layout: Layout, leaf_off: bool) -> np.ndarray:
+def elevated_receivers(layout: Layout, leaf_off: bool, *, partial_leaves: float = 0.0) -> np.ndarray:
     """uint8 [H, W] 1 where the visible surface is a roof or crown (cached per leaf state)."""
-    key = f"receivers:{leaf_off}"
+    state = "off" if leaf_off else ("partial" if partial_leaves > 0.0 else "on")
+    key = f"receivers:{state}:{partial_leaves}"
     if key not in layout._cache:
         if not layout._cache.get(KEEP_LEAF_STATES):
-            layout._cache.pop(f"receivers:{not leaf_off}", None)
+            for other in [k for k in layout._cache if k.startswith("receivers:") and k != key]:
+                del layout._cache[other]
         high = layout.surface_height_cm > 200
-        if leaf_off:
-            high |= layout.canopy >= int(Material.TREE_SPRUCE_0)
-        else:
-            high |= layout.canopy > 0
+        high |= visible_canopy(layout, state, partial_leaves)  # type: ignore[arg-type]
         layout._cache[key] = high.astype(np.uint8)
     return layout._cache[key]  # type: ignore[no-any-return]
 
 
 def shadow_masks(
-    layout: Layout, sun: SunPosition, *, leaf_off: bool = False
+    layout: Layout, sun: SunPosition, *, leaf_off: bool = False, partial_leaves: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """(ground, elevated) uint8 [H, W] shadow masks (0..255)."""
     shape = layout.shape
@@ -105,8 +108,23 @@ def shadow_masks(
         np.maximum(ground, lace_g, out=ground)
         np.maximum(elevated, lace_e, out=elevated)
         del lace_g, lace_e, holes
+    thinning = [t for t in objects.trees if partial_leaves > 0.0 and not leaf_off and t.species in DECIDUOUS]
+    if thinning:
+        # Autumn crowns: lighter shadows, flecked with sun where the leaves have gone.
+        value = round(_CANOPY * (1.0 - 0.5 * partial_leaves))
+        fleck_g = np.zeros(shape, dtype=np.uint8)
+        fleck_e = np.zeros(shape, dtype=np.uint8)
+        for tree in thinning:
+            _tree_shadow(fleck_g, fleck_e, tree, d, g, value)
+        holes = layout.ground_detail < int(80 * (1.0 - partial_leaves) - 80)
+        fleck_g[holes] = 0
+        fleck_e[holes] = 0
+        np.maximum(ground, fleck_g, out=ground)
+        np.maximum(elevated, fleck_e, out=elevated)
+        del fleck_g, fleck_e, holes
+    thin = {t.index for t in thinning}
     for tree in objects.trees:
-        if not (leaf_off and tree.species in DECIDUOUS):
+        if not (leaf_off and tree.species in DECIDUOUS) and tree.index not in thin:
             _tree_shadow(ground, elevated, tree, d, g, _CANOPY)
     for fence in objects.fences:
         _polyline_shadow(ground, fence.points_m, fence.width_m, fence.height_m, d, g, 210)
@@ -115,6 +133,8 @@ def shadow_masks(
     for car in objects.cars:
         corners = rect_corners(car.center_m, car.length_m / 2, car.width_m / 2, car.angle_rad)
         _fill_hull(ground, np.concatenate([corners, corners + d * car.height_m * 0.8]), g, _FULL)
+    for item in objects.clutter:
+        _clutter_shadow(ground, item, d, g)
     for building in objects.buildings:
         footprints = footprints_of(building)
         for part, footprint in zip(building.parts, footprints, strict=True):
@@ -133,6 +153,22 @@ def shadow_masks(
                 else:
                     _fill_hull_excluding(elevated, pts, footprints, g, _FULL)
     return ground, elevated
+
+
+#: Shadow strength of clutter on legs (their top alone casts it) and of solid clutter.
+_ON_LEGS = {"trampoline": 205, "umbrella": 235, "table": 215, "lounger": 200}
+
+
+def _clutter_shadow(ground: np.ndarray, item: Clutter, d: np.ndarray, g: float) -> None:
+    """An item's shadow: its top shifted along the sun's shadow vector (on legs), or the swept box."""
+    if item.kind == "tarp" or item.height_m <= 0.0:
+        return
+    outline = outline_m(item)
+    top = outline + d * item.height_m
+    if item.kind in _ON_LEGS:
+        _fill_hull(ground, top, g, _ON_LEGS[item.kind])
+    else:
+        _fill_hull(ground, np.concatenate([outline, top]), g, _FULL)
 
 
 def footprints_of(building: Building) -> list[np.ndarray]:

@@ -17,7 +17,18 @@ import numpy as np
 
 from uasnav.world.procedural.geometry import rect_corners, to_px_fixed
 from uasnav.world.procedural.lots import LotFrame, lot_frame
-from uasnav.world.procedural.objects import Building, Car, Fence, Hedge, LayoutObjects, Lot, Point, Tree
+from uasnav.world.procedural.objects import (
+    Building,
+    Car,
+    Clutter,
+    Court,
+    Fence,
+    Hedge,
+    LayoutObjects,
+    Lot,
+    Point,
+    Tree,
+)
 from uasnav.world.procedural.spec import LayoutSpec
 
 _LOT_RASTER_GSD_M = 0.5
@@ -71,7 +82,9 @@ class ChangingScene:
         self.hedges = list(objects.hedges)
         self.trees = list(objects.trees)
         self.slots = list(objects.parking_slots)
+        self.map_slot_count = len(self.slots)  # the map's own slots (the changes append theirs)
         self.base_cars = list(objects.cars)
+        self.courts: list[Court] = list(objects.courts)
         self.sites: dict[int, tuple[Point, ...]] = {}
         self.other_sites: list[tuple[Point, ...]] = []
         self.planted_at: dict[int, float] = {}
@@ -177,8 +190,11 @@ class ChangingScene:
     def lot_fences(self, lot: int) -> list[Fence]:
         return [f for f in self.fences if self.lot_at(_mid(f.points_m)) == lot]
 
-    def objects(self, trees: list[Tree], cars: list[Car]) -> LayoutObjects:
-        """The changed objects, with the epoch's ``trees`` and ``cars`` (``trees_cars_streets``)."""
+    def court(self, lot: int) -> Court | None:
+        return next((c for c in self.courts if c.lot == lot), None)
+
+    def objects(self, trees: list[Tree], cars: list[Car], clutter: tuple[Clutter, ...] = ()) -> LayoutObjects:
+        """The changed objects, with the epoch's ``trees``, ``cars`` (``trees_cars_streets``) and clutter."""
         return LayoutObjects(
             streets=self.streets,
             lots=tuple(self.lots),
@@ -191,6 +207,8 @@ class ChangingScene:
             cars=tuple(cars),
             parking_slots=tuple(self.slots),
             construction_sites=tuple(self.other_sites) + tuple(self.sites[k] for k in sorted(self.sites)),
+            clutter=clutter,
+            courts=tuple(self.courts),
         )
 
 

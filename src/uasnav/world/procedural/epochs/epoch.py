@@ -22,6 +22,7 @@ from uasnav.world.procedural.acquisition import (
     apply_acquisition,
     draw_acquisition,
 )
+from uasnav.world.procedural.clutter import draw_clutter
 from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL, EpochModel
 from uasnav.world.procedural.epochs.changing_scene import ChangingScene
 from uasnav.world.procedural.epochs.events import EPOCH_STREAM, apply_lot_events, epoch_rng
@@ -29,11 +30,13 @@ from uasnav.world.procedural.epochs.textures import decorrelated, weather_surfac
 from uasnav.world.procedural.epochs.trees_cars_streets import grown_trees, patch_streets, turned_over_cars
 from uasnav.world.procedural.layout import Layout, rasterize
 from uasnav.world.procedural.objects import LayoutObjects
-from uasnav.world.procedural.render import render_ground
+from uasnav.world.procedural.render import render_layout
 from uasnav.world.procedural.spec import LayoutSpec
 from uasnav.world.sun import SunPosition
 
 LOGGER = logging.getLogger(__name__)
+#: The day of an epoch ``N`` years on is ``EPOCH_DAY + N`` (``clutter.draw_clutter``).
+EPOCH_DAY = 10_000
 
 
 def epoch_objects(
@@ -49,7 +52,13 @@ def epoch_objects(
     scene = ChangingScene(spec, objects, spec.seed)
     applied = apply_lot_events(scene, years, content)
     patch_streets(scene, years, content)
-    changed = scene.objects(grown_trees(scene, years, content), turned_over_cars(scene, years, content))
+    trees = grown_trees(scene, years, content)
+    cars = turned_over_cars(scene, years, content, model.day.cars_moved_fraction)
+    changed = scene.objects(trees, cars)
+    # Another day: the clutter of yards, curbs and roofs drawn afresh for it.
+    changed = dataclasses.replace(
+        changed, clutter=draw_clutter(spec.seed, changed, EPOCH_DAY + years, float(years), model.day)
+    )
     LOGGER.debug(
         "epoch +%dy of seed %d: %d lot events; %d -> %d buildings, %d -> %d trees, %d sites",
         years,
@@ -87,7 +96,7 @@ def epoch_layout(layout: Layout, years: int, model: EpochModel = DEFAULT_EPOCH_M
         crowns = decorrelated(clump, math.exp(-years / content.crown_texture_years), 0.8 / layout.gsd_m, rng)
         epoch = rasterize(layout.spec, objects, noise=(ground_noise, crowns), mowing_seed=mowing)
         del crowns
-        weather_surfaces(epoch, years, content, rng)
+        weather_surfaces(epoch, years, content, rng, ground_noise)
         cache[key] = epoch
     return cache[key]  # type: ignore[no-any-return]
 
@@ -116,7 +125,9 @@ def epoch_scene(
     """The :class:`EpochScene` of ``ground`` (any ``epoch_years``; 0 gives today's flight layout)."""
     years = ground.epoch_years
     lay = epoch_layout(layout.changed(ground.change), years, model)
-    acquisition = draw_acquisition(layout.spec.seed, years, model.acquisition)
+    acquisition = draw_acquisition(
+        layout.spec.seed, years, model.acquisition, imagery=ground.imagery, basemap=model.basemap
+    )
     sun = acquisition_sun(ground.sun, acquisition, latitude_deg=latitude_deg)
     if years > 0:
         # The same ground at the acquisition's sun, with the change and the epoch already in ``lay``.
@@ -138,7 +149,14 @@ def render_epoch(
     longitude_deg: float,
     model: EpochModel = DEFAULT_EPOCH_MODEL,
 ) -> np.ndarray:
-    """RGB uint8 [H, W, 3] of ``ground`` (with ``epoch_years > 0``): the epoch's layout under its acquisition."""
+    """RGB uint8 [H, W, 3] of ``ground`` (any epoch): the epoch's layout under its acquisition.
+
+    This is what :func:`~uasnav.world.procedural.ground.render_ground` renders for every ground:
+    at epoch 0 the changed layout, under the map programme's own lean and resolution for an
+    orthophoto and as it is for a drone.
+    """
     scene = epoch_scene(layout, ground, latitude_deg=latitude_deg, model=model)
-    image = render_ground(scene.layout, scene.ground, latitude_deg=latitude_deg, longitude_deg=longitude_deg)
+    image = render_layout(
+        scene.layout, scene.ground, latitude_deg=latitude_deg, longitude_deg=longitude_deg, model=model
+    )
     return apply_acquisition(image, scene.layout, scene.acquisition, scene.sun)

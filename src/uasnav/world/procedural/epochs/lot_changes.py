@@ -1,10 +1,10 @@
 """The kinds of change a lot sees over the years, one function each, and their table (``LOT_CHANGES``).
 
-Renovations (a new roof covering, solar panels, a rear addition, a shed built or removed, a
+Renovations (a new roof covering, a roof repaired in patches, solar panels, a rear addition, a shed built or removed, a
 pool built or filled in, a patio rebuilt, the driveway resurfaced or widened, a fence built,
 replaced or removed, the garden redesigned), young trees planted in the yard, and
 construction (a vacant lot or a torn-down house becomes a site, later a new house with its
-yard). Each change is ``change(scene, lot, rng, t)``: it applies to the lot as it is at time
+yard), and courts resurfaced and re-marked. Each change is ``change(scene, lot, rng, t)``: it applies to the lot as it is at time
 ``t`` (years), drawing only from ``rng`` (its own event's stream), and leaves the lot alone where
 it does not fit (no room for a pool, no house to re-roof).
 """
@@ -17,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from uasnav.world.procedural.cars import driveway_slots
-from uasnav.world.procedural.classes import N_LAWN_VARIANTS, N_ROOF_COLOURS, Material
+from uasnav.world.procedural.classes import N_COURT_COLOURS, N_LAWN_VARIANTS, N_ROOF_COLOURS, Material
 from uasnav.world.procedural.epochs.changing_scene import (
     ChangingScene,
     as_points,
@@ -69,15 +69,45 @@ def _reroof(scene: ChangingScene, lot: Lot, rng: np.random.Generator, t: float) 
     colour = _pick(rng, _REROOF_WEIGHTS[:N_ROOF_COLOURS], exclude=house.roof_colour)
     # A new index: another phase of the shingle courses, as a new covering has.
     scene.replace_building(
-        house, dataclasses.replace(house, roof_colour=colour, index=scene.new_building_index())
+        house,
+        dataclasses.replace(house, roof_colour=colour, index=scene.new_building_index(), roof_patches=()),
     )
 
 
 def _solar(scene: ChangingScene, lot: Lot, rng: np.random.Generator, t: float) -> None:
     house = scene.house(lot.index)
-    if house is None or house.solar_panels or house.parts[0].kind != "gable":
+    if house is None or house.solar_panels or house.parts[0].kind == "flat":
         return
     scene.replace_building(house, dataclasses.replace(house, solar_panels=solar_panels(house.parts[0])))
+
+
+def _roof_repair(scene: ChangingScene, lot: Lot, rng: np.random.Generator, t: float) -> None:
+    """A patch of new shingles over part of one facet of the house (a leak, storm damage)."""
+    house = scene.house(lot.index)
+    if house is None:
+        return
+    part = house.parts[int(rng.integers(0, len(house.parts)))]
+    if part.kind == "flat":
+        return
+    c, s = np.cos(part.angle_rad), np.sin(part.angle_rad)
+    side = float(rng.choice([-1.0, 1.0]))
+    half_along = float(rng.uniform(0.15, 0.4)) * part.half_length_m
+    half_up = float(rng.uniform(0.25, 0.45)) * part.half_width_m
+    along = float(rng.uniform(-1.0, 1.0)) * (part.half_length_m - half_along)
+    across = side * (part.half_width_m - half_up - 0.2)
+    centre = (part.center_m[0] + c * along - s * across, part.center_m[1] + s * along + c * across)
+    quad = rect_corners(centre, half_along, half_up, part.angle_rad)
+    scene.replace_building(house, dataclasses.replace(house, roof_patches=(*house.roof_patches, as_points(quad))))
+
+
+def _court(scene: ChangingScene, lot: Lot, rng: np.random.Generator, t: float) -> None:
+    """A court resurfaced and re-marked: another colour, and lines for another game."""
+    court = scene.court(lot.index)
+    if court is None:
+        return
+    colour = (court.colour + int(rng.integers(1, N_COURT_COLOURS))) % N_COURT_COLOURS
+    new = dataclasses.replace(court, colour=colour, marking=court.marking + 1)
+    scene.courts = [new if c is court else c for c in scene.courts]
 
 
 def _extension(scene: ChangingScene, lot: Lot, rng: np.random.Generator, t: float) -> None:
@@ -372,6 +402,8 @@ def clear_lot(scene: ChangingScene, lot: Lot, site: tuple[Point, ...]) -> None:
 def _start_construction(scene: ChangingScene, lot: Lot, rng: np.random.Generator, t: float) -> bool:
     if scene.house(lot.index) is not None or lot.index in scene.sites or not lot.vacant:
         return False
+    if scene.court(lot.index) is not None:
+        return False  # a park's court is not built on
     clear_lot(scene, lot, _site_polygon(lot))
     return True
 
@@ -428,6 +460,8 @@ LOT_CHANGES: tuple[tuple[int, str, LotChange], ...] = (
     (10, "planting_per_year", _plant),
     (11, "construction_per_year", _start_construction),
     (12, "teardown_per_year", _start_teardown),
+    (13, "roof_repair_per_year", _roof_repair),
+    (14, "court_resurface_per_year", _court),
 )
 #: Kinds that leave a construction site, which ``events`` finishes ``construction_years`` later.
 STARTS_BUILDING = frozenset({11, 12})

@@ -3,8 +3,9 @@
 * Trees: every tree grows at its species' rate times a per-tree vigour, levelling off at its
   species' size, from its planting (year 0 for the reference's trees), and is removed at a
   hazard per year (an exponential lifetime).
-* Cars: a car still stands where it stood with probability ``exp(-N / car_stay_years)``; every
-  free slot is refilled afresh for each flight (none on a construction site).
+* Cars: another day, so every parked car moved or gone: every slot is refilled afresh (none on
+  a construction site), and a car in a slot the map's car stood in stands elsewhere along it
+  (``cars.repark_offset_m``).
 * Streets: asphalt repairs on the carriageways, a Poisson process per street in kilometres and
   years, accumulating.
 
@@ -19,7 +20,7 @@ import math
 
 import numpy as np
 
-from uasnav.world.procedural.cars import make_car
+from uasnav.world.procedural.cars import make_car, map_car_spots_m, repark_offset_m
 from uasnav.world.procedural.classes import Material
 from uasnav.world.procedural.epoch_model import ContentChangeModel
 from uasnav.world.procedural.epochs.changing_scene import ChangingScene, as_points, inside
@@ -62,24 +63,28 @@ def grown_trees(scene: ChangingScene, years: int, content: ContentChangeModel) -
     return out
 
 
-def turned_over_cars(scene: ChangingScene, years: int, content: ContentChangeModel) -> list[Car]:
-    """Parked cars of a flight ``years`` later: a few still where they stood, every free slot refilled afresh."""
-    stay = math.exp(-years / content.car_stay_years)
+def turned_over_cars(
+    scene: ChangingScene, years: int, content: ContentChangeModel, moved_fraction: float = 1.0
+) -> list[Car]:
+    """Parked cars of a flight ``years`` later: another day, every slot refilled afresh and no car
+    where the map's stood (``moved_fraction`` 1; below 1, that share of the cars before it stays)."""
     blocked = [np.asarray(s) for s in (*scene.other_sites, *scene.sites.values())]
 
     def on_site(point: Point) -> bool:
         return any(inside(p, point) for p in blocked)
 
-    cars = [
+    cars: list[Car] = [
         c
         for c in scene.base_cars
-        if float(epoch_rng(scene.seed, 40, c.index).random()) < stay and not on_site(c.center_m)
+        if float(epoch_rng(scene.seed, 40, c.index).random()) >= moved_fraction and not on_site(c.center_m)
     ]
     taken = np.asarray([c.center_m for c in cars], dtype=np.float64).reshape(-1, 2)
     rng = epoch_rng(scene.seed, 41, years)
     built_lots = {b.lot for b in scene.buildings if b.kind == "house"}
     next_car = max((c.index for c in scene.base_cars), default=-1) + 1 + 10000 * years
     spec = scene.spec
+    # The map's slots are the first of the scene's (changes only add slots after them).
+    spots = map_car_spots_m(scene.seed, scene.slots[: scene.map_slot_count])
     for slot in scene.slots:
         draw = float(rng.random())
         if slot.lot >= 0 and slot.lot not in built_lots:
@@ -89,7 +94,8 @@ def turned_over_cars(scene: ChangingScene, years: int, content: ContentChangeMod
             continue
         if taken.size and float(np.min(np.hypot(*(taken - slot.center_m).T))) < 2.5:
             continue
-        car = make_car(next_car, slot, np.random.default_rng(rng.integers(1 << 62)))
+        car_rng = np.random.default_rng(rng.integers(1 << 62))
+        car = make_car(next_car, slot, car_rng, along_m=repark_offset_m(slot, car_rng, spots))
         next_car += 1
         cars.append(car)
         taken = np.vstack([taken, np.asarray(slot.center_m)[None, :]])
