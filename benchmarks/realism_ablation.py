@@ -1,6 +1,6 @@
 """What each kind of change contributes to the drone-scale gap: the realism ratios with each switched off.
 
-For one flight condition (default ``autumn-noon-clear+2y``, the real pair's season and years)
+For flight conditions (default ``autumn-noon-clear`` 2 years on, the real pair's season and years)
 against the world's map, the median verified-inlier ratio of every matcher
 (``uasnav.vision.realism``: the same poses, frames and baseline as ``uasnav bench realism``)
 with the model as committed and with one kind of change switched off at a time:
@@ -14,13 +14,17 @@ with the model as committed and with one kind of change switched off at a time:
   thinning crowns or fallen leaves);
 * ``no-season``: the flight in the map's season (summer palette and states), at its own sun;
 * ``no-acquisition``: no lean or resolution of the map, no registration error, no drone camera;
+  and each of them alone: ``no-map-lean`` (lean and resolution), ``no-registration``,
+  ``no-drone-camera``;
+* ``no-patterns``: the patterns of metres of lawns, paving and roofs kept over the years;
 * ``no-years``: the same condition with no years (epoch 0).
 
 Each variant renders the map and the flight from the world's layout with its model (nothing is
 written to the world), so a variant costs two ground renders and the matching.
 
-    python benchmarks/realism_ablation.py --world WORLD [--condition autumn-noon-clear+2y]
+    python benchmarks/realism_ablation.py --world WORLD [--conditions autumn-noon-clear] [--epochs 2]
         [--frames 16] [--tile-px 352 264] [--variants model,no-cars,...] [--matchers sift,xfeat]
+        [--set group.field=value ...] [--image field=value ...]
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import argparse
 import dataclasses
 import os
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -41,6 +46,10 @@ VARIANTS = (
     "no-foliage",
     "no-season",
     "no-acquisition",
+    "no-map-lean",
+    "no-registration",
+    "no-drone-camera",
+    "no-patterns",
     "no-years",
 )
 
@@ -89,19 +98,26 @@ class VariantWorld:
         return landmark_tiles(self.mosaic(self.reference_condition), lm.center_enu_m, self.tile_spec)[1]
 
 
-def variant(world: Any, name: str, condition: str) -> tuple[Any, Any, dict[str, Any], str]:
-    """(model, layout or None, flight overrides, the condition measured) of a variant."""
-    from uasnav.perturbation import CONDITIONS, ImageEffects, split_epoch
+def variant(world: Any, name: str) -> tuple[Any, Any, Callable[[Any], Any], int | None]:
+    """(model, layout or None, flight condition -> its variant, epoch replacing the measured one or None)."""
+    from uasnav.perturbation import CONDITIONS, ImageEffects
     from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL, SeasonModel
     from uasnav.world.procedural.layout import rasterize
 
     model = DEFAULT_EPOCH_MODEL
-    flight = CONDITIONS[condition]
     layout = None
-    measured = condition
+    years: int | None = None
+
+    def same(p: Any) -> Any:
+        return p
+
+    change: Callable[[Any], Any] = same
     if name == "no-cars":
         model = model.replaced(day=model.day.replaced(cars_moved_fraction=0.0))
-        flight = flight.replaced(ground=flight.ground.replaced(change=flight.ground.change.replaced(moved_cars_fraction=0.0)))
+
+        def change(p: Any) -> Any:
+            return p.replaced(ground=p.ground.replaced(change=p.ground.change.replaced(moved_cars_fraction=0.0)))
+
     elif name == "no-clutter":
         day = model.day.replaced(
             trampoline_fraction=0.0,
@@ -116,28 +132,54 @@ def variant(world: Any, name: str, condition: str) -> tuple[Any, Any, dict[str, 
         base = world.layout()
         layout = rasterize(base.spec, dataclasses.replace(base.objects, clutter=()), noise=base._noise())
     elif name == "no-shadows":
-        flight = flight.replaced(ground=flight.ground.replaced(sun=CONDITIONS["reference"].ground.sun))
+
+        def change(p: Any) -> Any:
+            return p.replaced(ground=p.ground.replaced(sun=CONDITIONS["reference"].ground.sun))
+
     elif name == "no-foliage":
         model = model.replaced(
             season=SeasonModel(
-                lawn_dry_fraction={}, bare_patch_fraction=0.0, autumn_leaf_fraction=1.0, leaf_litter_cover=0.0
+                lawn_dry_fraction={},
+                lawn_pattern_amplitude={},
+                bare_patch_fraction=0.0,
+                autumn_leaf_fraction=1.0,
+                leaf_litter_cover=0.0,
             )
         )
     elif name == "no-season":
-        flight = flight.replaced(ground=flight.ground.replaced(season="summer"))
+
+        def change(p: Any) -> Any:
+            return p.replaced(ground=p.ground.replaced(season="summer"))
+
     elif name == "no-acquisition":
         model = model.replaced(
             basemap=model.basemap.replaced(lean_deg=0.0, mtf_m=0.0),
             acquisition=model.acquisition.replaced(misregistration_m=0.0, shift_m=0.0),
         )
-        flight = flight.replaced(image=ImageEffects())
+
+        def change(p: Any) -> Any:
+            return p.replaced(image=ImageEffects())
+
+    elif name == "no-map-lean":
+        model = model.replaced(basemap=model.basemap.replaced(lean_deg=0.0, mtf_m=0.0))
+    elif name == "no-registration":
+        model = model.replaced(acquisition=model.acquisition.replaced(misregistration_m=0.0, shift_m=0.0))
+    elif name == "no-drone-camera":
+
+        def change(p: Any) -> Any:
+            return p.replaced(image=ImageEffects())
+
+    elif name == "no-patterns":
+        big = 1e6  # the patterns of metres of lawns, paving and roofs kept as the map's
+        model = model.replaced(
+            content=model.content.replaced(lawn_pattern_years=big, paving_pattern_years=big, roof_pattern_years=big),
+            season=model.season.replaced(lawn_pattern_amplitude={}),
+        )
     elif name == "no-years":
-        base_name, _ = split_epoch(condition)
-        measured = base_name
-        flight = CONDITIONS[base_name]
+        years = 0
     elif name != "model":
         raise SystemExit(f"unknown variant {name!r}; choose from {', '.join(VARIANTS)}")
-    return model, layout, {measured: flight.replaced(name=measured)}, measured
+    return model, layout, change, years
 
 
 def with_overrides(model: Any, overrides: list[str]) -> Any:
@@ -156,14 +198,15 @@ def with_overrides(model: Any, overrides: list[str]) -> Any:
 
 
 def main() -> int:
-    from uasnav.perturbation import split_epoch
+    from uasnav.perturbation import CONDITIONS, epoch_name
     from uasnav.vision.realism import RealismConfig, iter_synthetic_rows
     from uasnav.vision.threads import set_threads
     from uasnav.world import load_world
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--world", required=True)
-    parser.add_argument("--condition", default="autumn-noon-clear+2y")
+    parser.add_argument("--conditions", default="autumn-noon-clear", help="comma-separated base conditions")
+    parser.add_argument("--epochs", default="2", help="comma-separated epochs (years)")
     parser.add_argument("--frames", type=int, default=16)
     parser.add_argument("--tile-px", type=int, nargs=2, default=None)
     parser.add_argument("--variants", default=",".join(VARIANTS))
@@ -176,31 +219,66 @@ def main() -> int:
         metavar="KEY=VALUE",
         help="a model parameter for every variant, e.g. season.leaf_litter_cover=0.8 (calibration runs)",
     )
+    parser.add_argument(
+        "--image",
+        dest="image_overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a field of the flights' image effects (their drone camera), e.g. blur_px=0.9",
+    )
     args = parser.parse_args()
     set_threads(1)
     world = load_world(args.world)
-    print(f"world {world.root}, condition {args.condition}, {args.frames} frames, tile {args.tile_px or 'the world'}s;"
-          f" load average {os.getloadavg()[0]:.1f}")
-    print("| variant | " + " | ".join(f"{m} ratio (median inliers)" for m in args.matchers.split(",")) + " | s |")
-    print("|---|" + "---|" * len(args.matchers.split(",")) + "---|")
+    matchers = args.matchers.split(",")
+    bases = args.conditions.split(",")
+    epochs = [int(n) for n in args.epochs.split(",")]
+    print(
+        f"world {world.root}, {args.frames} frames, tiles {args.tile_px or 'the world'}s; "
+        f"load average {os.getloadavg()[0]:.1f}"
+    )
+    print("| variant | condition | " + " | ".join(f"{m} ratio (median inliers)" for m in matchers) + " | s |")
+    print("|---|---|" + "---|" * len(matchers) + "---|")
     for name in args.variants.split(","):
         start = time.perf_counter()
-        model, layout, flight, measured = variant(world, name, args.condition)
+        model, layout, change, years_override = variant(world, name)
         model = with_overrides(model, args.overrides)
-        base, years = split_epoch(measured)
-        adapter = VariantWorld(world, model, layout=layout, flight=flight)
+        cells = [(b, years_override if years_override is not None else n) for b in bases for n in epochs]
+        flights = {}
+        for base, years in cells:
+            cond = epoch_name(base, years)
+            p = change(CONDITIONS[cond]) if base != "reference" else CONDITIONS[cond]
+            if args.image_overrides and base != "reference" and name not in ("no-drone-camera", "no-acquisition"):
+                import json
+
+                p = p.replaced(
+                    image=p.image.replaced(
+                        **{k: json.loads(v) for k, _, v in (item.partition("=") for item in args.image_overrides)}
+                    )
+                )
+            flights[cond] = p.replaced(name=cond)
+        adapter = VariantWorld(world, model, layout=layout, flight=flights)
         config = RealismConfig(
-            matchers=tuple(args.matchers.split(",")),
-            conditions=(base,),
-            epochs=(years,),
+            matchers=tuple(matchers),
+            conditions=tuple(dict.fromkeys(b for b, _ in cells)),
+            epochs=tuple(dict.fromkeys(n for _, n in cells)),
             frames=args.frames,
             tile_px=tuple(args.tile_px) if args.tile_px else None,
+            recogniser="none",
         )
-        # The condition's name with its epoch is what the bench looks up: the override answers it.
-        adapter._flight = {measured: flight[measured]}
-        rows = {r.matcher: r for r in iter_synthetic_rows(adapter, config) if r.condition == base}
-        cells = [f"{rows[m].ratio:.4f} ({rows[m].median_inliers:.0f})" for m in args.matchers.split(",")]
-        print(f"| {name} | " + " | ".join(cells) + f" | {time.perf_counter() - start:.0f} |", flush=True)
+        rows: dict[tuple[str, str, int], Any] = {}
+        for r in iter_synthetic_rows(adapter, config):
+            rows[(r.matcher, r.condition, r.gap_years)] = r
+        for base, years in cells:
+            if (matchers[0], base, years) not in rows:
+                continue
+            cellstr = [
+                f"{rows[(m, base, years)].ratio:.4f} ({rows[(m, base, years)].median_inliers:.0f})" for m in matchers
+            ]
+            print(
+                f"| {name} | {epoch_name(base, years)} | " + " | ".join(cellstr) + f" | {time.perf_counter() - start:.0f} |",
+                flush=True,
+            )
     print(f"load average {os.getloadavg()[0]:.1f}")
     return 0
 

@@ -4,13 +4,18 @@ A :class:`Perturbation` has two halves that are applied in different places:
 
 * :class:`GroundCondition` (world space) changes what the ground looks like: season, sun (and so
   shadows), cloud shadows, wet roads, change over time (cars moved, houses built or
-  demolished, trees grown) and ``epoch_years``: a flight that many years after the reference
-  imagery, with years of content change (renovations, trees, construction, cars) and another
-  acquisition (camera response, sun, off-nadir lean, misregistration), see
-  ``uasnav.world.procedural.epochs``. The world builder renders a mosaic for it; the simulator
-  textures the ground with that mosaic.
+  demolished, trees grown), ``epoch_years``: a flight that many years after the reference
+  imagery, with years of content change (renovations, trees, construction, cars), and
+  ``imagery``: what images it (the map's orthophoto programme, with its own lean and
+  resolution and, years on, another acquisition: camera response, sun, lean,
+  misregistration; or a drone flight at its own date and time), see
+  ``uasnav.world.procedural.epochs`` and ``.ground``. Every acquisition is a day of its own
+  (every parked car moved, the garden clutter elsewhere) and a season's living surfaces (dry
+  or green lawns, thinning crowns, fallen leaves). The world builder renders a mosaic for it;
+  the simulator textures the ground with that mosaic.
 * :class:`ImageEffects` (image space) is applied to each rendered frame: exposure, gamma, white
-  balance, haze, falling rain/snow, sensor noise, blur, vignetting, JPEG compression.
+  balance, haze, falling rain/snow, sensor noise, blur, vignetting, JPEG compression, rolling
+  shutter. Every flight preset carries :data:`DRONE_CAMERA`, the flight camera's own.
 
 The same spec drives the simulator, the vision benchmark and missions. Named presets live in
 :data:`CONDITIONS`; :func:`condition` looks one up with an error that lists the valid names.
@@ -149,6 +154,9 @@ class ImageEffects(FrozenModel):
         description="sensor readout time, top row to bottom row: rows see the moving scene at different times",
     )
     vignetting: float = Field(default=0.0, ge=0.0, le=1.0)
+    sharpen: float = Field(
+        default=0.0, ge=0.0, le=4.0, description="in-camera unsharp mask: amount over a 1 px Gaussian (0 off)"
+    )
     jpeg_quality: int | None = Field(default=None, ge=5, le=100)
 
     @property
@@ -165,6 +173,7 @@ class ImageEffects(FrozenModel):
             and self.vignetting == 0.0
             and self.jpeg_quality is None
             and self.rolling_shutter_s == 0.0
+            and self.sharpen == 0.0
         )
 
 

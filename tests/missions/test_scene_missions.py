@@ -180,3 +180,34 @@ def test_3d_bench_frames_match_the_camera_over_the_scene(tiny_world, tmp_path: P
     effects = tiny_world.resolve_condition("summer-noon-sensor").image
     expected = apply_image_effects(raw, effects, np.random.default_rng(4), order="bgr")
     assert np.array_equal(one, expected), "the benchmark's effects on the camera's own frame"
+
+
+def test_bench_realism_has_3d_rows_for_every_matcher_with_a_recognition_rate(tiny_world, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from uasnav.cli import main
+
+    out = tmp_path / "realism-3d"
+    args = ["bench", "realism", "--world", str(tiny_world.root), "--matchers", "sift,orb"]
+    args += ["--conditions", "autumn-noon-clear", "--epochs", "0,2", "--frames", "3", "--renderer", "tiny"]
+    assert main([*args, "--scene", "3d", "--out", str(out)]) == 0
+    rows = json.loads((out / "result.json").read_text())["rows"]
+    cells = {(r["matcher"], r["scene"], r["gap_years"]) for r in rows}
+    for matcher in ("sift", "orb"):
+        for scene in ("flat", "3d"):
+            assert {(matcher, scene, 0), (matcher, scene, 2)} <= cells, (matcher, scene)
+    for row in rows:
+        assert row["condition"] == "autumn-noon-clear" and row["frames"] == 3
+        assert 0.0 <= row["recognition_rate"] <= 1.0, "the default preset's rate is a column"
+        assert row["baseline_median_inliers"] > 0
+    table = (out / "table.md").read_text()
+    assert "| 3d |" in table and "recognised per frame" in table
+    # The ratio is always to the flat baseline (the map's own imagery, seen flat).
+    baselines = {r["baseline_median_inliers"] for r in rows if r["matcher"] == "sift"}
+    assert len(baselines) == 1
+
+
+def test_bench_realism_3d_needs_a_world(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from uasnav.cli import main
+
+    code = main(["bench", "realism", "--real", "a.tif", "b.tif", "--scene", "3d", "--out", str(tmp_path)])
+    assert code == 2
+    assert "--scene 3d renders a world's 3D scene: give --world" in capsys.readouterr().err

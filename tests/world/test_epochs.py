@@ -182,7 +182,12 @@ def test_another_acquisition_grows_with_the_gap_and_keeps_the_sun_up() -> None:
     model = DEFAULT_EPOCH_MODEL.acquisition
     strengths = [model.strength(n) for n in range(16)]
     assert strengths[0] == 0.0 and all(b > a for a, b in itertools.pairwise(strengths))
-    assert draw_acquisition(0, 0, model).is_identity
+    # Epoch 0: a drone flight is imaged by its own camera; the map by its programme (own lean and
+    # resolution only, nothing drawn with the strength).
+    assert draw_acquisition(0, 0, model, imagery="drone").is_identity
+    own = draw_acquisition(0, 0, model)
+    assert own.strength == 0.0 and own.lean_tan == 0.0 and own.base_lean_tan > 0.0
+    assert own.gamma == 1.0 and own.jpeg_quality is None and own.solar_time_offset_h == 0.0
     ten = draw_acquisition(0, 10, model)
     two = draw_acquisition(0, 2, model)
     assert ten.blur_m > two.blur_m > 0 and ten.lean_tan > two.lean_tan > 0

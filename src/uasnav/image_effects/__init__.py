@@ -13,7 +13,8 @@ intensities (sRGB decoded with gamma 2.2) in float32:
 1. atmosphere: haze (airlight blend), falling rain streaks, snowflakes;
 2. optics: defocus blur, motion blur (from body rates, velocity and exposure time), vignetting;
 3. sensor: exposure (a gain of 2**EV), white balance error, Gaussian noise, clipping;
-4. processing: encoding gamma (``gamma`` > 1 brightens mid-tones), 8-bit quantisation, JPEG.
+4. processing: encoding gamma (``gamma`` > 1 brightens mid-tones), 8-bit quantisation,
+   sharpening, JPEG.
 
 Every stage is skipped when its parameter is neutral, so the identity spec returns the input
 unchanged, bit for bit.
@@ -38,6 +39,7 @@ from uasnav.image_effects.stages import (
     apply_haze,
     apply_motion_blur,
     apply_rolling_shutter,
+    apply_sharpening,
     apply_vignetting,
     apply_white_balance,
     blackbody_rgb,
@@ -66,6 +68,7 @@ __all__ = [
     "apply_image_effects",
     "apply_motion_blur",
     "apply_rolling_shutter",
+    "apply_sharpening",
     "apply_vignetting",
     "apply_white_balance",
     "blackbody_rgb",

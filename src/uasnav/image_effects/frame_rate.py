@@ -29,6 +29,7 @@ from uasnav.image_effects.stages import (
     _check_image,
     _rgb_index,
     apply_rolling_shutter,
+    apply_sharpening,
     _snow_layer,
     _streak_layer,
     defocus_kernel_px,
@@ -389,6 +390,8 @@ def apply_image_effects(
             cv2.scaleAdd(noise, sign * effects.noise_std, ws.cur, dst=ws.spare())
             ws.advance()
         out = _encode_workspace(ws, effects.gamma)
+    if effects.sharpen > 0:
+        out = apply_sharpening(out, effects.sharpen)
     if effects.jpeg_quality is not None:
         out = jpeg_roundtrip(out, effects.jpeg_quality)
     return out

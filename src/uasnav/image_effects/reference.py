@@ -22,6 +22,7 @@ from uasnav.image_effects.stages import (
     _check_image,
     _rgb_index,
     apply_rolling_shutter,
+    apply_sharpening,
     add_rain,
     add_sensor_noise,
     add_snowfall,
@@ -69,6 +70,8 @@ def apply_image_effects_reference(
         linear = apply_white_balance(linear, effects.white_balance_k, order=order)
         linear = add_sensor_noise(linear, effects.noise_std, rng)
         out = to_uint8(linear, gamma=effects.gamma)
+    if effects.sharpen > 0:
+        out = apply_sharpening(out, effects.sharpen)
     if effects.jpeg_quality is not None:
         out = jpeg_roundtrip(out, effects.jpeg_quality)
     return out

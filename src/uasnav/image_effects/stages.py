@@ -8,7 +8,8 @@ Each stage is a pure function on linear-light float32 images (sRGB decoded with 
 1. atmosphere: haze (airlight blend), falling rain streaks, snowflakes;
 2. optics: defocus blur, motion blur (from body rates, velocity and exposure time), vignetting;
 3. sensor: exposure (a gain of 2**EV), white balance error, Gaussian noise, clipping;
-4. processing: encoding gamma (``gamma`` > 1 brightens mid-tones), 8-bit quantisation, JPEG.
+4. processing: encoding gamma (``gamma`` > 1 brightens mid-tones), 8-bit quantisation,
+   sharpening (an unsharp mask), JPEG.
 
 :mod:`uasnav.image_effects.reference` composes them one after the other;
 :mod:`uasnav.image_effects.frame_rate` computes the same at frame rate.
@@ -383,6 +384,14 @@ def add_sensor_noise(linear: F32Image, noise_std: float, rng: np.random.Generato
 
 
 # --- processing --------------------------------------------------------------------------------
+
+
+def apply_sharpening(image: U8Image, amount: float, sigma_px: float = 1.0) -> U8Image:
+    """In-camera sharpening: an unsharp mask, ``image + amount (image - blur(image))``, on the 8-bit frame."""
+    if amount <= 0:
+        return image
+    blurred = cv2.GaussianBlur(image, (0, 0), sigma_px, borderType=cv2.BORDER_REFLECT)
+    return np.asarray(cv2.addWeighted(image, 1.0 + amount, blurred, -amount, 0.0), dtype=np.uint8)
 
 
 def jpeg_roundtrip(image: U8Image, quality: int) -> U8Image:

@@ -86,6 +86,8 @@ def _csv(text: str) -> tuple[str, ...]:
 def _run(args: argparse.Namespace) -> int:
     from uasnav.vision.realism import RealismConfig, markdown_table, run_realism
 
+    if args.scene == "3d" and args.world is None:
+        raise ConfigError("--scene 3d renders a world's 3D scene: give --world (real mosaics are flat)")
     try:
         epochs = tuple(int(n) for n in _csv(args.epochs))
     except ValueError:
@@ -114,8 +116,6 @@ def _run(args: argparse.Namespace) -> int:
         },
         source="uasnav bench realism",
     )
-    if args.scene == "3d" and args.world is None:
-        raise ConfigError("--scene 3d renders a world's 3D scene: give --world (real mosaics are flat)")
     scene_frames = None
     if args.scene == "3d":
         if args.scene_frames is None:

@@ -256,7 +256,7 @@ def iter_synthetic_rows(
                 )
             if progress is not None:
                 progress(
-                    f"{name} ({scene}): "
+                    (f"{name}: " if scene == "flat" else f"{name} ({scene}): ")
                     + ", ".join(
                         f"{m.name} {median(inliers[(m.name, scene, condition, years)]):.0f}" for m in matchers
                     )

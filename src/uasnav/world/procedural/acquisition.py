@@ -181,8 +181,16 @@ def draw_acquisition(
         "shift_north_m": model.shift_m * a * math.cos(shift),
     }
     if imagery == "drone":
-        # The flight's own camera at the flight's own time: only the registration is left.
-        return Acquisition(years=years, strength=a, seed=seed, imagery=imagery, **registration)  # type: ignore[arg-type]
+        # The flight's own camera at the flight's own time: only the registration is left, the
+        # map's own orthorectification error (another orthophoto adds its own to it).
+        # (Its size does not grow with the years as another orthophoto's differences do: the
+        # map's error is the map's; it rises to full from the first year as the rest does.)
+        factor = model.drone_registration * (1.0 - math.exp(-years / model.time_constant_years)) / a
+        drone = {
+            key: value * factor if key != "misregistration_wavelength_m" else value
+            for key, value in registration.items()
+        }
+        return Acquisition(years=years, strength=a, seed=seed, imagery=imagery, **drone)  # type: ignore[arg-type]
     gamma = math.exp(signed(model.gamma_log_sigma * a))
     contrast = math.exp(signed(model.contrast_log_sigma * a))
     saturation = math.exp(signed(model.saturation_log_sigma * a))

@@ -55,6 +55,9 @@ class ContentChangeModel(FrozenModel):
     roof_repair_per_year: float = Field(
         default=0.03, ge=0.0, description="a patch of new shingles on one facet (storm, leak)"
     )
+    marking_repaint_years: float = Field(
+        default=3.0, ge=0.0, description="road markings repainted this often (0: never worn)"
+    )
     court_resurface_per_year: float = Field(
         default=0.15, ge=0.0, description="a sports court resurfaced and re-marked (new colour, new lines)"
     )
@@ -67,8 +70,9 @@ class ContentChangeModel(FrozenModel):
     crown_texture_years: float = Field(default=1.0, gt=0.0)
     # The patterns of metres (a lawn's patches of thicker and thinner, greener and yellower grass;
     # stains on paving; the streaks of a roof) change more slowly than the grain, each at its own
-    # rate: a lawn's within a year or two (watering, weeds, reseeding, where the dog runs).
-    lawn_pattern_years: float = Field(default=1.0, gt=0.0)
+    # rate (soil, shade and irrigation keep a lawn's for years; the season's own patches are
+    # drawn for each day: ``SeasonModel.lawn_pattern_amplitude``).
+    lawn_pattern_years: float = Field(default=6.0, gt=0.0)
     paving_pattern_years: float = Field(default=10.0, gt=0.0)
     roof_pattern_years: float = Field(default=15.0, gt=0.0)
 
@@ -79,7 +83,7 @@ class ContentChangeModel(FrozenModel):
 class AcquisitionModel(FrozenModel):
     """How another year's orthophoto differs from the reference's (magnitudes at strength 1)."""
 
-    acquisition_scale: float = Field(default=0.8, ge=0.0, le=10.0, description="multiplies the strength")
+    acquisition_scale: float = Field(default=0.5, ge=0.0, le=10.0, description="multiplies the strength")
     time_constant_years: float = Field(
         default=0.35, gt=0.0, le=50.0, description="strength rises as 1 - exp(-N / this)"
     )
@@ -94,6 +98,13 @@ class AcquisitionModel(FrozenModel):
     misregistration_m: float = Field(default=0.5, ge=0.0, le=20.0, description="rms of the local warp")
     misregistration_wavelength_m: float = Field(default=60.0, gt=0.0)
     shift_m: float = Field(default=1.0, ge=0.0, le=50.0, description="global offset of the mosaic")
+    drone_registration: float = Field(
+        default=0.5,
+        ge=0.0,
+        le=2.0,
+        description="a drone flight's misregistration and shift against the map, relative to another "
+        "orthophoto's: the map's own orthorectification error, not two (1/sqrt 2)",
+    )
     gamma_log_sigma: float = Field(default=0.15, ge=0.0, le=2.0, description="|log gamma| at strength 1")
     white_balance_log_sigma: float = Field(default=0.06, ge=0.0, le=1.0, description="|log gain| per channel")
     saturation_log_sigma: float = Field(default=0.2, ge=0.0, le=2.0, description="|log saturation|")
@@ -136,7 +147,7 @@ class BasemapModel(FrozenModel):
     """
 
     lean_deg: float = Field(
-        default=6.0, ge=0.0, le=30.0, description="view angle off nadir at the block centre (large-format frames)"
+        default=5.0, ge=0.0, le=30.0, description="view angle off nadir at the block centre (large-format frames)"
     )
     lean_variation: float = Field(
         default=0.5, ge=0.0, le=2.0, description="spatial variation of the lean (seamlines), relative"
@@ -188,6 +199,14 @@ class SeasonModel(FrozenModel):
         default={"spring": 0.05, "summer": 0.3, "autumn": 0.2, "winter-bare": 0.0, "winter-snow": 0.0}
     )
     lawn_dry_wavelength_m: float = Field(default=22.0, gt=0.0, description="a lot's lawn, or half of it")
+    lawn_pattern_amplitude: dict[str, float] = Field(
+        default={"spring": 0.06, "summer": 0.03, "autumn": 0.1, "winter-bare": 0.06, "winter-snow": 0.0},
+        description="relative brightness of the day's patches of metres on lawns, by season",
+    )
+    edge_overgrowth_m: dict[str, float] = Field(
+        default={"spring": 0.12, "summer": 0.15, "autumn": 0.2, "winter-bare": 0.1, "winter-snow": 0.0},
+        description="how far grass grows over paved edges on the day (ragged), by season",
+    )
     bare_patch_fraction: float = Field(default=0.04, ge=0.0, le=0.5, description="of lawn: worn to soil")
     autumn_leaf_fraction: float = Field(default=0.65, ge=0.0, le=1.0, description="leaves left on a crown")
     leaf_litter_cover: float = Field(default=0.55, ge=0.0, le=1.0, description="under and near crowns")

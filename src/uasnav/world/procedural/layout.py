@@ -137,6 +137,8 @@ class Layout:
     canopy_normal_xy: np.ndarray
     ground_detail: np.ndarray
     canopy_detail: np.ndarray
+    #: years after the map this layout stands (``epochs.epoch_layout``): the age of road paint.
+    epoch_years: int = 0
     _cache: dict[str, Any] = dataclasses.field(default_factory=dict, repr=False)
 
     @property

@@ -36,9 +36,12 @@ from uasnav.world.procedural.surfaces import (
     LeafState,
     bare_patches,
     dry_lawns,
+    lawn_patterns,
     leaf_litter,
+    ragged_edges,
     leaf_state,
     visible_canopy,
+    worn_markings,
 )
 from uasnav.world.procedural.vegetation import draw_branches
 from uasnav.world.sun import SunPosition, sun_position
@@ -126,7 +129,12 @@ def render_layout(
     # The day's living surfaces: dry or green lawns, worn patches, fallen leaves (``surfaces``).
     if season != "winter-snow":
         dry_lawns(albedo, lawn, season, lay, _condition_rng(ground, lay.spec.seed, 34), model.season)
+        lawn_patterns(albedo, lawn, season, lay, _condition_rng(ground, lay.spec.seed, 39), model.season)
+        ragged_edges(albedo, mat_vis, lawn, season, lay, _condition_rng(ground, lay.spec.seed, 40), model.season)
         bare_patches(albedo, lawn, lay, _condition_rng(ground, lay.spec.seed, 35), model.season)
+    worn_markings(
+        albedo, mat_vis, lay, lay.epoch_years, _condition_rng(ground, lay.spec.seed, 38), model.content.marking_repaint_years
+    )
     if season == "autumn":
         leaf_litter(albedo, mat_vis, lay, _condition_rng(ground, lay.spec.seed, 36), model.season)
     lit_albedo = cv2.multiply(albedo, light_img, scale=1.0 / _LIGHT_SCALE)

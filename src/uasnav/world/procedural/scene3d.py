@@ -95,6 +95,7 @@ def _stripped(layout: Layout) -> Layout:
         canopy_normal_xy=np.zeros_like(layout.canopy_normal_xy),
         ground_detail=layout.ground_detail,
         canopy_detail=np.zeros_like(layout.canopy_detail),
+        epoch_years=layout.epoch_years,
     )
 
 

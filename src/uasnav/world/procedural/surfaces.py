@@ -8,6 +8,11 @@ day and years seed the draws, ``render._condition_rng``) with the rates of
   (``lawn_dry_wavelength_m``), half of it kept from one acquisition to the next (the owners who
   water) and half the day's, decides where lawns read straw-coloured: ``lawn_dry_fraction`` of
   the lawn area in that season, with soft edges;
+* **patterns of metres on lawns**: patchy grass of the season's own kind, drawn for the day
+  (``lawn_pattern_amplitude``: small in summer, large in autumn);
+* **ragged edges**: grass grown over the edges of paths, drives and patios
+  (``edge_overgrowth_m``), as a lawn is edged one week and not the next;
+* **worn markings**: road paint as old as the day makes it (``marking_repaint_years``);
 * **bare patches**: worn soil where lawns are trodden and mown short (``bare_patch_fraction``),
   drawn afresh for every acquisition;
 * **autumn crowns**: deciduous crowns keep ``autumn_leaf_fraction`` of their leaves; the gaps
@@ -198,9 +203,15 @@ def leaf_litter(
     z = np.float32(1.2) - np.float32(2.4) * cover_half
     leaf_half = (clumps > z).astype(np.uint8)
     leaf = np.asarray(cv2.resize(leaf_half, (w, h), interpolation=cv2.INTER_NEAREST), dtype=np.uint8)
+    # Where leaves stay: lawns, beds and paths; along the curb in the gutter; the lanes are swept
+    # by traffic (a leaf in four stays).
     ground_lut = np.zeros(256, dtype=np.uint8)
-    ground_lut[np.isin(SEMANTIC_OF_MATERIAL, [int(c) for c in _GROUND_LIKE])] = 1
-    cv2.multiply(leaf, cv2.LUT(mat_vis, ground_lut), dst=leaf)
+    ground_lut[np.isin(SEMANTIC_OF_MATERIAL, [int(c) for c in _GROUND_LIKE])] = 4
+    for lane in (Material.ASPHALT, Material.ASPHALT_MINOR, Material.ASPHALT_PATCH, Material.ASPHALT_PATCH_MINOR):
+        ground_lut[int(lane)] = 1
+    keep = cv2.LUT(mat_vis, ground_lut)
+    swept = day_rng.integers(0, 4, size=leaf.shape, dtype=np.uint8) < keep
+    leaf &= swept.view(np.uint8)
     idx = np.flatnonzero(leaf)
     if idx.size == 0:
         return
@@ -208,12 +219,127 @@ def leaf_litter(
     albedo.reshape(-1, 3)[idx] = colours
 
 
+def worn_markings(
+    albedo: np.ndarray, mat_vis: np.ndarray, layout: Layout, years: int, day_rng: np.random.Generator, repaint_years: float
+) -> None:
+    """Road markings as worn as their paint is old on the day, in place (repainted every ``repaint_years``).
+
+    Each stretch of street (a smooth field of about 60 m) was last repainted at its own phase of
+    the cycle, so the paint's age on the day is ``(years + phase) mod repaint_years``: fresh lines
+    are bright and whole, old ones faded towards the asphalt and broken where tyres wear them.
+    """
+    marking = (mat_vis == Material.MARKING_WHITE) | (mat_vis == Material.MARKING_YELLOW)
+    if repaint_years <= 0.0 or not marking.any():
+        return
+    h, w = layout.shape
+    g = layout.gsd_m
+    small = (h // 16 + 1, w // 16 + 1)
+    phase_rng = np.random.default_rng(np.random.SeedSequence([layout.spec.seed, 37]))
+    phase = (value_noise(small, 60.0 / (16.0 * g), phase_rng) * 0.5 + 0.5) * repaint_years
+    age = np.mod(phase + years, repaint_years) / repaint_years  # 0 fresh .. 1 due
+    age_full = cv2.resize(age.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+    rows, cols = np.nonzero(marking)
+    wear = age_full[rows, cols]
+    # Broken where worn through: a patchy field of decimetres against the wear.
+    patches = value_noise((h // 2 + 1, w // 2 + 1), 0.25 / (2.0 * g), day_rng)[rows // 2, cols // 2]
+    fade = np.clip(0.7 * wear + (patches < (2.0 * wear - 1.4)) * 0.3, 0.0, 1.0)[:, None]
+    asphalt = np.array([94.0, 96.0, 98.0])
+    pixels = albedo[rows, cols].astype(np.float32)
+    albedo[rows, cols] = np.clip(pixels * (1.0 - fade) + asphalt * fade, 0, 255).astype(np.uint8)
+
+
+def lawn_patterns(
+    albedo: np.ndarray,
+    lawn: np.ndarray,
+    season: str,
+    layout: Layout,
+    day_rng: np.random.Generator,
+    model: SeasonModel,
+) -> None:
+    """The day's patterns of metres on lawns (``lawn`` uint8 1), in place: brightness ``1 + A s``.
+
+    Grass seen from above at a metre's scale is patchy with the state of the season: thin and
+    stressed spots in a dry summer week, moss, leaf stain and uneven recovery in autumn, frost
+    heave and dead patches after winter. ``s`` is a field of 1.5 m and 6 m features drawn for
+    the day, ``A`` the season's amplitude (``lawn_pattern_amplitude``): two acquisitions of the
+    same season differ a little, of different seasons a lot.
+    """
+    amp = float(model.lawn_pattern_amplitude.get(season, 0.0))
+    if amp <= 0.0 or not lawn.any():
+        return
+    shape, g = layout.shape, layout.gsd_m
+    small = (shape[0] // 4 + 1, shape[1] // 4 + 1)
+    field = value_noise(small, 1.5 / (4.0 * g), day_rng)
+    cv2.scaleAdd(value_noise(small, 6.0 / (4.0 * g), day_rng), 0.8, field, dst=field)
+    field *= np.float32(amp / max(float(field[::5, ::5].std()), 1e-6))
+    gain = np.clip(np.round((1.0 + field) * 128.0), 0, 255).astype(np.uint8)
+    gain = np.asarray(cv2.resize(gain, (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR), dtype=np.uint8)
+    neutral = np.full_like(gain, 128)
+    cv2.copyTo(gain, lawn, neutral)
+    cv2.multiply(albedo, cv2.merge([neutral, neutral, neutral]), dst=albedo, scale=1.0 / 128.0)
+
+
+_EDGED = (
+    Material.SIDEWALK,
+    Material.DRIVEWAY_CONCRETE,
+    Material.DRIVEWAY_ASPHALT,
+    Material.DRIVEWAY_UNCLEARED,
+    Material.PATIO,
+    Material.PAVERS,
+    Material.CURB,
+    Material.POOL_DECK,
+)
+
+
+def ragged_edges(
+    albedo: np.ndarray,
+    mat_vis: np.ndarray,
+    lawn: np.ndarray,
+    season: str,
+    layout: Layout,
+    day_rng: np.random.Generator,
+    model: SeasonModel,
+) -> None:
+    """Grass grown over the edges of paths, drives and patios on the day, in place.
+
+    A paved edge next to a lawn is edged one week and overgrown the next: the day's overgrowth
+    reaches up to ``edge_overgrowth_m`` (by season) onto the paving, ragged along the edge (a
+    field of decimetres), and takes the colour of the lawn beside it.
+    """
+    reach = float(model.edge_overgrowth_m.get(season, 0.0))
+    if reach <= 0.0 or not lawn.any():
+        return
+    g = layout.gsd_m
+    edged_lut = np.zeros(256, dtype=np.uint8)
+    edged_lut[[int(m) for m in _EDGED]] = 1
+    paved = cv2.LUT(mat_vis, edged_lut)
+    near_lawn = cv2.dilate(lawn, np.ones((3, 3), np.uint8), iterations=max(1, math.ceil(reach / g)))
+    band = cv2.multiply(paved, near_lawn)
+    rows, cols = np.nonzero(band)
+    if rows.size == 0:
+        return
+    distance = cv2.distanceTransform(1 - lawn, cv2.DIST_L2, 3)[rows, cols] * np.float32(g)
+    h, w = layout.shape
+    ragged = value_noise((h // 2 + 1, w // 2 + 1), 0.4 / (2.0 * g), day_rng)[rows // 2, cols // 2]
+    grown = distance < np.float32(reach) * np.clip(ragged * 0.5 + 0.5, 0.0, 1.0)
+    if not grown.any():
+        return
+    rows, cols = rows[grown], cols[grown]
+    # The lawn's own colour beside it: the albedo a lawn-ward step away.
+    lawn_rgb = cv2.blur(np.where(lawn[..., None] > 0, albedo, 0).astype(np.float32), (7, 7))
+    weight = cv2.blur(lawn.astype(np.float32), (7, 7))[rows, cols][:, None]
+    albedo[rows, cols] = np.clip(lawn_rgb[rows, cols] / np.maximum(weight, 1e-3), 0, 255).astype(np.uint8)
+
+
 __all__ = [
     "LeafState",
     "bare_patches",
     "crown_gap_threshold",
     "dry_lawns",
+    "lawn_patterns",
     "leaf_litter",
     "leaf_state",
+    "ragged_edges",
     "visible_canopy",
+    "worn_markings",
 ]

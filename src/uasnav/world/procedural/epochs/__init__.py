@@ -4,8 +4,10 @@
 :func:`epoch_layout` rasterises them (cached on the layout), so an epoch is an ordinary
 :class:`~uasnav.world.procedural.layout.Layout` that any consumer of layouts (the ground renderer,
 3D meshes, semantic maps) reads like the reference one. :func:`render_epoch` renders it under
-another acquisition (``uasnav.world.procedural.acquisition``) and is what
-:func:`~uasnav.world.procedural.render.render_ground` calls for ``GroundCondition.epoch_years > 0``.
+its acquisition (``uasnav.world.procedural.acquisition``: another year's orthophoto, or the map
+seen by a drone) and is what :func:`~uasnav.world.procedural.ground.render_ground` calls for
+every ground (at epoch 0 with the map programme's own lean and resolution for an orthophoto,
+nothing for a drone).
 
 **How content changes.** Every lot has, for every kind of change, its own seeded Poisson
 process in years: arrival times are unit-rate exponential sums divided by the rate
@@ -23,8 +25,10 @@ in time order to the lot as it then is (a pool cannot be filled in before it is 
 * construction: a vacant lot becomes a bare construction site and, ``construction_years``
   later, a house with its yard; rarely a house is torn down and rebuilt the same way; the
   demolition sites of the flight condition's own change are finished too;
-* streets get asphalt repairs; parked cars turn over (a car still stands where it stood with
-  probability ``exp(-N / car_stay_years)``; every slot is refilled afresh for each flight).
+* streets get asphalt repairs; parked cars turn over: another day, so every slot is refilled
+  afresh and no car stands where the map's did (``cars.repark_offset_m``); the garden clutter
+  (``clutter``) is drawn for the epoch's day;
+* roofs are repaired in patches, courts resurfaced and re-marked.
 
 Trees, cars and street patches are seeded by their own indices, lots by theirs, so the change
 of one lot never depends on another's. Random streams: ``SeedSequence([seed, 1300, kind,

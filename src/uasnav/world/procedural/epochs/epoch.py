@@ -27,7 +27,12 @@ from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL, EpochModel
 from uasnav.world.procedural.epochs.changing_scene import ChangingScene
 from uasnav.world.procedural.epochs.events import EPOCH_STREAM, apply_lot_events, epoch_rng
 from uasnav.world.procedural.epochs.textures import decorrelated, weather_surfaces
-from uasnav.world.procedural.epochs.trees_cars_streets import grown_trees, patch_streets, turned_over_cars
+from uasnav.world.procedural.epochs.trees_cars_streets import (
+    grown_hedges,
+    grown_trees,
+    patch_streets,
+    turned_over_cars,
+)
 from uasnav.world.procedural.layout import Layout, rasterize
 from uasnav.world.procedural.objects import LayoutObjects
 from uasnav.world.procedural.render import render_layout
@@ -52,6 +57,7 @@ def epoch_objects(
     scene = ChangingScene(spec, objects, spec.seed)
     applied = apply_lot_events(scene, years, content)
     patch_streets(scene, years, content)
+    grown_hedges(scene, years, content)
     trees = grown_trees(scene, years, content)
     cars = turned_over_cars(scene, years, content, model.day.cars_moved_fraction)
     changed = scene.objects(trees, cars)
@@ -97,6 +103,7 @@ def epoch_layout(layout: Layout, years: int, model: EpochModel = DEFAULT_EPOCH_M
         epoch = rasterize(layout.spec, objects, noise=(ground_noise, crowns), mowing_seed=mowing)
         del crowns
         weather_surfaces(epoch, years, content, rng, ground_noise)
+        epoch.epoch_years = years
         cache[key] = epoch
     return cache[key]  # type: ignore[no-any-return]
 

@@ -1,4 +1,5 @@
-"""What the years do outside lot events: trees grow and are cut, parked cars turn over, streets are patched.
+"""What the years do outside lot events: trees grow and are cut, shrubs grow and hedges are trimmed,
+parked cars turn over, streets are patched.
 
 * Trees: every tree grows at its species' rate times a per-tree vigour, levelling off at its
   species' size, from its planting (year 0 for the reference's trees), and is removed at a
@@ -25,7 +26,7 @@ from uasnav.world.procedural.classes import Material
 from uasnav.world.procedural.epoch_model import ContentChangeModel
 from uasnav.world.procedural.epochs.changing_scene import ChangingScene, as_points, inside
 from uasnav.world.procedural.epochs.events import arrival_times, epoch_rng
-from uasnav.world.procedural.objects import Car, Paved, Point, Tree
+from uasnav.world.procedural.objects import Car, Hedge, Paved, Point, Tree
 from uasnav.world.procedural.roads import street_patch_corners
 
 #: Growth per year of crown radius and top height (m), and the sizes they level off at (m).
@@ -61,6 +62,43 @@ def grown_trees(scene: ChangingScene, years: int, content: ContentChangeModel) -
             )
         )
     return out
+
+
+def _hedge_key(hedge: Hedge) -> int:
+    """A hedge's identity over the years: a hash of where it stands (lists are reordered by changes)."""
+    x, y = round(hedge.points_m[0][0] * 100.0), round(hedge.points_m[0][1] * 100.0)
+    return ((x * 73856093) ^ (y * 19349663)) & 0x7FFFFFFF
+
+
+def grown_hedges(scene: ChangingScene, years: int, content: ContentChangeModel) -> None:
+    """Shrubs grow and hedges are trimmed anew, in place: another size and outline every epoch.
+
+    A shrub's crown grows by ``0.06 m`` a year times its vigour (up to 1.3 m across its radius)
+    unless it was cut back this season (two in five are: to 0.8-1.0 of its first size); a hedge
+    is trimmed to 0.85-1.2 of its width and 0.9-1.15 of its height, whichever its owner did.
+    """
+    out = []
+    for hedge in scene.hedges:
+        key = _hedge_key(hedge)
+        rng = epoch_rng(scene.seed, 45, key, years)
+        vigour = float(epoch_rng(scene.seed, 44, key).uniform(0.5, 1.5)) * content.tree_growth_scale
+        if hedge.points_m[0] == hedge.points_m[-1]:
+            radius = hedge.width_m / 2.0
+            if float(rng.random()) < 0.4:
+                radius *= float(rng.uniform(0.8, 1.0))
+            else:
+                radius = min(1.3, radius + 0.06 * vigour * years)
+            height = min(2.2, hedge.height_m * (1.0 + 0.05 * years * vigour))
+            out.append(dataclasses.replace(hedge, width_m=round(2.0 * radius, 3), height_m=round(height, 3)))
+        else:
+            out.append(
+                dataclasses.replace(
+                    hedge,
+                    width_m=round(hedge.width_m * float(rng.uniform(0.85, 1.2)), 3),
+                    height_m=round(hedge.height_m * float(rng.uniform(0.9, 1.15)), 3),
+                )
+            )
+    scene.hedges = out
 
 
 def turned_over_cars(
