@@ -200,12 +200,19 @@ _SEASON_DATE = {
 TIMES_OF_DAY: dict[str, float] = {"morning": 8.5, "noon": 12.0, "evening": 16.0}
 #: The flight's own camera, as a small drone's video stream records the ground: a soft lens and
 #: the stream's scaling (defocus 0.6 px), sensor noise after noise reduction (1 % of full scale),
-#: frame compression (JPEG 85), a picture profile that lifts mid-tones (encoding gamma 1.1) and an
-#: automatic white balance that errs warm of the map's (5800 K), a CMOS sensor read out row by
-#: row in 30 ms (rolling shutter), and motion blur from the body rates. The map's camera is the
-#: reference: a flight differs from it in all of these, on every flight (docs/realism.md).
+#: in-camera sharpening (an unsharp mask of amount 1), frame compression (JPEG 85), a picture
+#: profile that lifts mid-tones (encoding gamma 1.1) and an automatic white balance that errs warm
+#: of the map's (5800 K), a CMOS sensor read out row by row in 30 ms (rolling shutter), and motion
+#: blur from the body rates. The map's camera is the reference: a flight differs from it in all
+#: of these, on every flight (docs/realism.md).
 DRONE_CAMERA = ImageEffects(
-    gamma=1.1, white_balance_k=5800.0, noise_std=0.01, blur_px=0.6, jpeg_quality=85, rolling_shutter_s=0.03
+    gamma=1.1,
+    white_balance_k=5800.0,
+    noise_std=0.01,
+    blur_px=0.6,
+    sharpen=1.0,
+    jpeg_quality=85,
+    rolling_shutter_s=0.03,
 )
 WEATHER: dict[str, ImageEffects] = {
     "clear": DRONE_CAMERA,
