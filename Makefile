@@ -5,14 +5,19 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.uasnav-installed
 RESULTS ?= results/demo
+# torch's CPU build: a wheel this machine's pip already holds is used when it is a CPU build,
+# else this index (override: make install TORCH_INDEX=https://...; an index not ending in /cpu,
+# e.g. .../whl/cu126, installs that build without the CPU check). See requirements/install_torch.py.
+TORCH_VERSION ?= 2.13.0
+TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 
-.PHONY: install demo test test-loaded test-all lint format bench bench-camera clean
+.PHONY: install mavsdk3 demo test test-loaded test-all lint format bench bench-camera clean
 
-$(STAMP): pyproject.toml requirements/constraints.txt
+$(STAMP): pyproject.toml requirements/constraints.txt requirements/install_torch.py
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip wheel setuptools
-	# The CPU build of torch first: a bare torch requirement would pull a multi-GB CUDA build.
-	$(BIN)/python -m pip install --quiet torch==2.13.0
+	# The CPU build of torch first: a bare torch requirement from PyPI pulls the multi-GB CUDA build.
+	$(BIN)/python requirements/install_torch.py $(TORCH_VERSION) $(TORCH_INDEX)
 	$(BIN)/python -m pip install --quiet -c requirements/constraints.txt -e ".[dev,geo,learned,ray]"
 	# MAVProxy (test-only ground station): its declared deps pull opencv-python (clashes with the
 	# headless build) and VTK; a scripted session needs neither.
@@ -24,6 +29,18 @@ $(STAMP): pyproject.toml requirements/constraints.txt
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# MAVSDK-Python 3.x (gRPC; ships its own mavsdk_server) for the tests that run its official
+# examples unmodified (tests/sim/test_mavsdk_python_examples.py; upload_params.py also needs tqdm and anyio). It cannot share a venv with the
+# 4.x binding the project uses, so it gets its own; without it those tests skip, saying so.
+MAVSDK3_VENV ?= .venv-mavsdk3
+MAVSDK3_STAMP := $(MAVSDK3_VENV)/.uasnav-installed
+$(MAVSDK3_STAMP):
+	test -x $(MAVSDK3_VENV)/bin/python || $(PYTHON) -m venv $(MAVSDK3_VENV)
+	$(MAVSDK3_VENV)/bin/python -m pip install --quiet mavsdk==3.15.3 "tqdm>=4.60" "anyio>=4"
+	touch $(MAVSDK3_STAMP)
+
+mavsdk3: $(MAVSDK3_STAMP)
 
 demo: install
 	$(BIN)/uasnav demo --out $(RESULTS)
@@ -62,4 +79,4 @@ bench-camera: install
 	$(BIN)/python benchmarks/camera_fps.py
 
 clean:
-	rm -rf $(VENV) build dist .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(MAVSDK3_VENV) build dist .pytest_cache .mypy_cache .ruff_cache

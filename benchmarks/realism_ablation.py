@@ -36,8 +36,6 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 VARIANTS = (
     "model",
     "no-cars",
@@ -116,7 +114,9 @@ def variant(world: Any, name: str) -> tuple[Any, Any, Callable[[Any], Any], int 
         model = model.replaced(day=model.day.replaced(cars_moved_fraction=0.0))
 
         def change(p: Any) -> Any:
-            return p.replaced(ground=p.ground.replaced(change=p.ground.change.replaced(moved_cars_fraction=0.0)))
+            return p.replaced(
+                ground=p.ground.replaced(change=p.ground.change.replaced(moved_cars_fraction=0.0))
+            )
 
     elif name == "no-clutter":
         day = model.day.replaced(
@@ -172,7 +172,9 @@ def variant(world: Any, name: str) -> tuple[Any, Any, Callable[[Any], Any], int 
     elif name == "no-patterns":
         big = 1e6  # the patterns of metres of lawns, paving and roofs kept as the map's
         model = model.replaced(
-            content=model.content.replaced(lawn_pattern_years=big, paving_pattern_years=big, roof_pattern_years=big),
+            content=model.content.replaced(
+                lawn_pattern_years=big, paving_pattern_years=big, roof_pattern_years=big
+            ),
             season=model.season.replaced(lawn_pattern_amplitude={}),
         )
     elif name == "no-years":
@@ -203,7 +205,9 @@ def main() -> int:
     from uasnav.vision.threads import set_threads
     from uasnav.world import load_world
 
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--world", required=True)
     parser.add_argument("--conditions", default="autumn-noon-clear", help="comma-separated base conditions")
     parser.add_argument("--epochs", default="2", help="comma-separated epochs (years)")
@@ -248,12 +252,19 @@ def main() -> int:
         for base, years in cells:
             cond = epoch_name(base, years)
             p = change(CONDITIONS[cond]) if base != "reference" else CONDITIONS[cond]
-            if args.image_overrides and base != "reference" and name not in ("no-drone-camera", "no-acquisition"):
+            if (
+                args.image_overrides
+                and base != "reference"
+                and name not in ("no-drone-camera", "no-acquisition")
+            ):
                 import json
 
                 p = p.replaced(
                     image=p.image.replaced(
-                        **{k: json.loads(v) for k, _, v in (item.partition("=") for item in args.image_overrides)}
+                        **{
+                            k: json.loads(v)
+                            for k, _, v in (item.partition("=") for item in args.image_overrides)
+                        }
                     )
                 )
             flights[cond] = p.replaced(name=cond)
@@ -273,10 +284,13 @@ def main() -> int:
             if (matchers[0], base, years) not in rows:
                 continue
             cellstr = [
-                f"{rows[(m, base, years)].ratio:.4f} ({rows[(m, base, years)].median_inliers:.0f})" for m in matchers
+                f"{rows[(m, base, years)].ratio:.4f} ({rows[(m, base, years)].median_inliers:.0f})"
+                for m in matchers
             ]
             print(
-                f"| {name} | {epoch_name(base, years)} | " + " | ".join(cellstr) + f" | {time.perf_counter() - start:.0f} |",
+                f"| {name} | {epoch_name(base, years)} | "
+                + " | ".join(cellstr)
+                + f" | {time.perf_counter() - start:.0f} |",
                 flush=True,
             )
     print(f"load average {os.getloadavg()[0]:.1f}")

@@ -34,7 +34,9 @@ def main() -> int:
     from uasnav.sim.world_scene import SceneRenderer
     from uasnav.world import load_world
 
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--world", required=True)
     parser.add_argument("--condition", default="autumn-noon-clear+2y")
     parser.add_argument("--same-season", default="summer-noon-clear")
@@ -58,7 +60,8 @@ def main() -> int:
             flat[name].append(np.ascontiguousarray(bgr[..., ::-1]))
     with SceneRenderer(world, args.condition, scene="3d", renderer=args.renderer, seed=0) as views:
         three_d = [
-            np.ascontiguousarray(views.view(lm.center_east_m, lm.center_north_m)[..., ::-1]) for lm in landmarks
+            np.ascontiguousarray(views.view(lm.center_east_m, lm.center_north_m)[..., ::-1])
+            for lm in landmarks
         ]
     for k, lm in enumerate(landmarks):
         row = [

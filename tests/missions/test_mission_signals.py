@@ -10,6 +10,7 @@ is left (``/proc``: its process tree, and whatever holds a file of the run open)
 from __future__ import annotations
 
 import json
+import os
 import signal
 import time
 from pathlib import Path
@@ -76,8 +77,8 @@ def _assert_nothing_left(run: UasnavProcess, started: list[int], out: Path) -> N
 
 @pytest.mark.parametrize(
     ("signum", "after_visits"),
-    [(signal.SIGTERM, 2), (signal.SIGINT, 2)],
-    ids=["SIGTERM-in-flight", "SIGINT-in-flight"],
+    [(signal.SIGTERM, 2), (signal.SIGINT, 2), (signal.SIGHUP, 2)],
+    ids=["SIGTERM-in-flight", "SIGINT-in-flight", "SIGHUP-in-flight"],  # SIGHUP: a closed terminal (issue 18)
 )
 def test_lockstep_mission_interrupted_in_flight_keeps_everything(
     tmp_path: Path, signum: int, after_visits: int
@@ -159,6 +160,71 @@ def test_kill_9_of_the_agent_ends_the_simulator_child(tmp_path: Path) -> None:
     size = (out / "sim" / "ground_truth.csv").stat().st_size
     time.sleep(1.0)
     assert (out / "sim" / "ground_truth.csv").stat().st_size == size, "nothing writes it any more"
+    assert processes_holding(out) == []
+
+
+@pytest.mark.sitl
+def test_kill_9_of_the_simulator_is_an_error_naming_it(tmp_path: Path) -> None:
+    """Issue 18 #8: the simulator child killed in flight; the result said the link was lost (``failed``)."""
+    out = tmp_path / "run"
+    # In flight as soon as the navigator flies (its loop runs): a 20 m climb, not the mission's 60 m.
+    run = _mission_run(out, "sitl", [*SMALL_MISSION, "altitude_m=20"])
+    try:
+        run.wait_for(lambda lines: any("-> confirming_start" in x for x in lines), RUN_BOUND_S, "the flight")
+        (simulator,) = [
+            p for p in descendants(run.pid) if "sim_process" in Path(f"/proc/{p}/cmdline").read_text()
+        ]
+        os.kill(simulator, signal.SIGKILL)
+        assert run.finish(STOP_BOUND_S) == 1
+    finally:
+        run.kill_tree()
+    data = json.loads((out / "result.json").read_text())
+    assert data["status"] == "error" and data["success"] is False, data["reason"]
+    assert (
+        "the simulator process exited during the flight (exit code -9, killed by SIGKILL)" in data["reason"]
+    )
+    assert "link to the vehicle lost" not in data["reason"]
+    assert (out / "navigation.json").is_file() and (out / "ground_truth.csv").is_file()
+    assert processes_holding(out) == []
+
+
+def _truth_altitude_m(out: Path) -> float:
+    """The simulator's latest whole ground-truth row's height (m), or NaN before there is one."""
+    path = out / "sim" / "ground_truth.csv"
+    if not path.is_file():
+        return float("nan")
+    rows = [line.split(",") for line in path.read_text().split("\n")[1:-1]]  # the last may be cut
+    return float(rows[-1][3]) if rows and len(rows[-1]) > 3 else float("nan")
+
+
+@pytest.mark.sitl
+def test_kill_9_of_the_simulator_during_take_off_ends_the_run_at_once(tmp_path: Path) -> None:
+    """The take-off waited out its 90 s timeout after the simulator died; now the wait ends at once,
+    and the run is an ``error`` naming the simulator's exit code."""
+    out = tmp_path / "run"
+    run = _mission_run(out, "sitl", SMALL_MISSION)
+    try:
+        run.wait_for(lambda lines: any("-> taking_off" in x for x in lines), RUN_BOUND_S, "the take-off")
+        run.wait_for(lambda _: _truth_altitude_m(out) > 3.0, RUN_BOUND_S, "the climb")
+        assert not any("-> confirming_start" in x for x in run.lines), "still taking off"
+        (simulator,) = [
+            p for p in descendants(run.pid) if "sim_process" in Path(f"/proc/{p}/cmdline").read_text()
+        ]
+        os.kill(simulator, signal.SIGKILL)
+        killed_at_s = time.monotonic()  # the navigator's clock on a real link (time.monotonic)
+        assert run.finish(STOP_BOUND_S) == 1
+    finally:
+        run.kill_tree()
+    data = json.loads((out / "result.json").read_text())
+    assert data["status"] == "error" and data["success"] is False, data["reason"]
+    assert (
+        "the simulator process exited during the flight (exit code -9, killed by SIGKILL)" in data["reason"]
+    )
+    (aborted,) = json.loads((out / "navigation.json").read_text())["transitions"][-1:]
+    assert (aborted["source"], aborted["target"]) == ("taking_off", "aborted")
+    assert "the simulator process exited" in aborted["reason"], aborted["reason"]
+    # The take-off's timeout is 90 s; the wait now ends within a poll of the exit (bound: load).
+    assert aborted["time_s"] - killed_at_s < 30.0, aborted
     assert processes_holding(out) == []
 
 

@@ -182,7 +182,9 @@ def test_3d_bench_frames_match_the_camera_over_the_scene(tiny_world, tmp_path: P
     assert np.array_equal(one, expected), "the benchmark's effects on the camera's own frame"
 
 
-def test_bench_realism_has_3d_rows_for_every_matcher_with_a_recognition_rate(tiny_world, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_bench_realism_has_3d_rows_for_every_matcher_with_a_recognition_rate(
+    tiny_world, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
     from uasnav.cli import main
 
     out = tmp_path / "realism-3d"

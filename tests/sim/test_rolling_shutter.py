@@ -7,7 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from uasnav.image_effects import ImageMotion, apply_image_effects, apply_rolling_shutter, image_motion_from_rates
+from uasnav.image_effects import (
+    ImageMotion,
+    apply_image_effects,
+    apply_rolling_shutter,
+    image_motion_from_rates,
+)
 from uasnav.image_effects.reference import apply_image_effects_reference
 from uasnav.perturbation import DRONE_CAMERA, ImageEffects
 
@@ -65,6 +70,10 @@ def test_the_drone_camera_reads_out_in_30_ms_and_a_5_m_s_cruise_skews_a_frame_by
     assert DRONE_CAMERA.rolling_shutter_s == pytest.approx(0.03)
     focal_px = 320.0 / math.tan(math.radians(77.3 / 2))  # the default camera, 640 px wide
     motion = image_motion_from_rates(
-        (0.0, 0.0, 0.0), focal_px, DRONE_CAMERA.rolling_shutter_s, velocity_cam_m_s=(0.0, 5.0, 0.0), depth_m=60.0
+        (0.0, 0.0, 0.0),
+        focal_px,
+        DRONE_CAMERA.rolling_shutter_s,
+        velocity_cam_m_s=(0.0, 5.0, 0.0),
+        depth_m=60.0,
     )
     assert 0.5 < motion.shift_px < 3.0

@@ -97,7 +97,9 @@ def _box_house() -> tuple[Layout, RoofPart]:
     return lay, part
 
 
-def _shadow_bearing_deg(mask: np.ndarray, footprint: np.ndarray, centre: tuple[float, float], g: float) -> float:
+def _shadow_bearing_deg(
+    mask: np.ndarray, footprint: np.ndarray, centre: tuple[float, float], g: float
+) -> float:
     rows, cols = np.nonzero(mask & ~footprint)
     dx = float(((cols + 0.5) * g).mean() - centre[0])
     dy = float(((rows + 0.5) * g).mean() - centre[1])  # south
@@ -105,7 +107,13 @@ def _shadow_bearing_deg(mask: np.ndarray, footprint: np.ndarray, centre: tuple[f
 
 
 @pytest.mark.parametrize(
-    "name", ["autumn-noon-clear+2y", "spring-morning-clear+2y", "summer-evening-haze+4y", "winter-bare-morning-clear"]
+    "name",
+    [
+        "autumn-noon-clear+2y",
+        "spring-morning-clear+2y",
+        "summer-evening-haze+4y",
+        "winter-bare-morning-clear",
+    ],
 )
 def test_a_shadow_points_away_from_the_flights_own_sun(name: str) -> None:
     lay, part = _box_house()
@@ -145,7 +153,7 @@ def test_another_years_orthophoto_has_its_own_time_of_day_a_drone_flight_does_no
 
 
 def test_the_map_leans_and_a_drone_flight_sees_roofs_on_their_footprints() -> None:
-    lay, part = _box_house()
+    lay, _part = _box_house()
     reference = CONDITIONS["reference"].ground
     assert reference.imagery == "orthophoto"
     drone = reference.replaced(imagery="drone")
@@ -172,9 +180,10 @@ def test_an_autumn_flight_has_thinning_crowns_fallen_leaves_and_dry_lawns(layout
     rgb = autumn.astype(int)
     leaves = (rgb[..., 0] > rgb[..., 1] + 25) & (rgb[..., 0] > rgb[..., 2] + 50)  # orange and brown
     assert leaves[near_trees].mean() > 0.05, "fallen leaves lie on the lawns"
-    assert leaves[near_trees].mean() > 5 * (summer[..., 0].astype(int) > summer[..., 1].astype(int) + 25)[
-        near_trees
-    ].mean()
+    assert (
+        leaves[near_trees].mean()
+        > 5 * (summer[..., 0].astype(int) > summer[..., 1].astype(int) + 25)[near_trees].mean()
+    )
     deciduous = (layout.canopy > 0) & (layout.canopy < int(Material.TREE_SPRUCE_0))
     gaps = np.abs(autumn.astype(int) - summer.astype(int)).sum(axis=2)[deciduous]
     assert gaps.mean() > 30.0

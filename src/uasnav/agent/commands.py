@@ -168,17 +168,17 @@ def _train(args: argparse.Namespace) -> int:
         f"trained {summary['episodes']} episodes in {summary['wall_time_s']:.1f} s "
         f"(converged at episode {summary['converged_episode']}); greedy over {final['episodes']} start/goal pairs: "
         f"success {final['success_rate']:.3f}, steps/optimal {final['mean_steps_over_optimal']:.3f}; "
-        f"checkpoint {args.out / 'checkpoint'}"
+        f"{summary['untried_actions']} (landmark, action) pairs never tried; checkpoint {args.out / 'checkpoint'}"
     )
     return 0
 
 
 def _eval(args: argparse.Namespace) -> int:
     from uasnav.agent.checkpoint import load_checkpoint
+    from uasnav.agent.dcqn_policy import DcqnPolicy
     from uasnav.agent.evaluation import all_pairs, evaluate_policy, plot_policy_arrows
     from uasnav.agent.grid_env import GridEnv
     from uasnav.agent.landmark_images import LandmarkImages, synthetic_landmarks
-    from uasnav.agent.policy import DcqnPolicy
     from uasnav.agent.shortest_path import blocked_mask, optimal_actions
 
     world = None

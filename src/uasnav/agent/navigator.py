@@ -29,6 +29,10 @@ Rules the implementation keeps:
   relocalisation. Agreement costs no frame when the belief is right (the fix is the frame's own),
   and two or three consistent frames overturn a belief that is wrong. Without a fusion every
   recognised frame is a fix (per-frame decisions).
+* **Frames are rectified by attitude** when the recognizer can
+  (:class:`~uasnav.agent.sighting.RectifyingSightingRecognizer`): it gets the telemetry of each
+  frame's moment, takes the camera's tilt out, and its sightings place the camera, so no tilt
+  correction applies; otherwise the match's image-centre offset is tilt-corrected.
 * North heading (``yaw_ned_rad = 0``) and the mission altitude are held throughout.
 * Time comes from the vehicle (:meth:`Vehicle.now_s`/:meth:`Vehicle.wait`), so a lockstep run is
   deterministic and a real run is paced by the wall clock.
@@ -60,7 +64,16 @@ from uasnav.agent.navigation_log import (
     TransitionRecord,
 )
 from uasnav.agent.safety import SafetyLimits, limit_command
-from uasnav.agent.sighting import DirectionPolicy, EvidenceFusion, FusedPosition, Sighting, SightingRecognizer
+from uasnav.agent.sighting import (
+    DirectionPolicy,
+    EvidenceFusion,
+    EvidenceRecognizer,
+    EvidenceSighting,
+    FusedPosition,
+    RectifyingSightingRecognizer,
+    Sighting,
+    SightingRecognizer,
+)
 from uasnav.errors import LinkError
 from uasnav.link.frame_source import CameraFrame, FrameSource
 from uasnav.link.vehicle import FlightMode, Telemetry, Vehicle, VelocityCommand
@@ -139,6 +152,10 @@ class NavigatorConfig:
     #: the evidence filter starts afresh after a longer gap between processed frames (a stalled
     #: stream, a blind hold): its motion noise is per frame, not per second
     fusion_max_gap_s: float = 2.0
+    #: a frame refused alone still weighs into the fused belief by its likelihood ratio; it gives a
+    #: fix (where the accepted belief agrees with it) only from this ratio on: a placement barely
+    #: above chance may agree with the belief by luck, and its offset is no better than the belief
+    min_weak_likelihood_ratio: float = 3.0
 
 
 class _AbortError(Exception):
@@ -187,6 +204,8 @@ class Navigator:
         self.vehicle = vehicle
         self.frames = frames
         self.recognizer = recognizer
+        #: frames are rectified by attitude and sightings place the camera (no tilt correction)
+        self._rectifying = isinstance(recognizer, RectifyingSightingRecognizer) and bool(recognizer.rectifies)
         self.policy = policy
         self.grid = grid
         self.safety = safety
@@ -311,9 +330,10 @@ class Navigator:
         if not (math.isfinite(offset_east) and math.isfinite(offset_north)):
             return None
         landmark = self.grid.landmark(sighting.best.landmark_id)
-        offset_east, offset_north = self.estimator.tilt_corrected(
-            offset_east, offset_north, self._telemetry_of(frame)
-        )
+        if not self._rectifying:  # a rectified frame's sighting already places the camera
+            offset_east, offset_north = self.estimator.tilt_corrected(
+                offset_east, offset_north, self._telemetry_of(frame)
+            )
         return landmark.center_east_m + offset_east, landmark.center_north_m + offset_north
 
     def _fix(self, sighting: Sighting, frame: CameraFrame) -> None:
@@ -326,18 +346,28 @@ class Navigator:
             self._telemetry_of(frame),
             frame_age_s=now - frame.timestamp_s,
             now_s=now,
+            camera_placed=self._rectifying,
         )
 
-    def _fuse(self, frame: CameraFrame, position_en_m: tuple[float, float] | None, landmark_id: str) -> bool:
+    def _fuse(
+        self,
+        frame: CameraFrame,
+        position_en_m: tuple[float, float] | None,
+        landmark_id: str,
+        likelihood_ratio: float = math.inf,
+    ) -> bool:
         """Step the evidence filter with this frame; whether a frame's position may give a fix.
 
-        Without a fusion, any position may. With one, the position must agree with the belief
-        the frames so far built (and the belief be accepted); a position outside the filter's
-        area (beyond the grid's outer cells) cannot be judged and is taken as it is.
+        Without a fusion, any accepted position may. With one, the position must agree with the
+        belief the frames so far built (and the belief be accepted); a position outside the
+        filter's area (beyond the grid's outer cells) cannot be judged and is taken as it is when
+        the frame was accepted alone. A refused frame's placement (finite ``likelihood_ratio``)
+        weighs into the belief by its likelihood ratio, and gives a fix only where the belief agrees.
         """
+        weak = math.isfinite(likelihood_ratio)
         fusion = self.fusion
         if fusion is None:
-            return position_en_m is not None
+            return position_en_m is not None and not weak
         now = self.vehicle.now_s()
         odometry = self.estimator.odometry_at(now, now - frame.timestamp_s)
         previous = self._fused_frame
@@ -352,14 +382,22 @@ class Navigator:
             if previous is not None and dt_s > 0.0:
                 velocity = ((odometry[0] - previous[2][0]) / dt_s, (odometry[1] - previous[2][1]) / dt_s)
             outside = position_en_m is not None and not fusion.covers(position_en_m)
-            fused = fusion.step(dt_s, velocity, None if outside else position_en_m, landmark_id)
+            fused = fusion.step(
+                dt_s,
+                velocity,
+                None if outside else position_en_m,
+                landmark_id,
+                likelihood_ratio=likelihood_ratio,
+            )
             self._fused_frame = (frame.sequence, frame.timestamp_s, odometry)
             self._last_fused = fused
             if outside:
-                return True
+                return not weak
         if position_en_m is None:
             return False
         agrees = bool(fused.accepted and fused.evidence_agrees)
+        if weak:
+            return agrees and likelihood_ratio >= self.config.min_weak_likelihood_ratio
         if not agrees:
             self.log.fusion_rejections += 1
         return agrees
@@ -480,20 +518,41 @@ class Navigator:
         outvoted by the fused evidence of the frames before it.
         """
         started = time.perf_counter()
+        recognizer = self.recognizer
+        weak: EvidenceSighting | None = None
+        sighting: Sighting | None
+        # Rectified by the attitude of the frame's moment (the camera's tilt taken out).
+        rectifying = self._rectifying and isinstance(recognizer, RectifyingSightingRecognizer)
+        attitude = self._telemetry_of(frame) if rectifying else None
         if candidates is None:
-            sighting = self.recognizer.relocalise(frame.image_bgr)
+            if rectifying:
+                assert isinstance(recognizer, RectifyingSightingRecognizer) and attitude is not None
+                sighting = recognizer.relocalise_at(frame.image_bgr, attitude)
+            else:
+                sighting = recognizer.relocalise(frame.image_bgr)
+        elif self.fusion is not None and isinstance(recognizer, EvidenceRecognizer):
+            # A frame refused alone still tells where it would place the vehicle, and how strongly.
+            evidence = recognizer.recognise_evidence(frame.image_bgr, candidates, attitude)
+            sighting = evidence
+            if evidence is not None and not evidence.accepted:
+                sighting, weak = None, evidence
+        elif rectifying:
+            assert isinstance(recognizer, RectifyingSightingRecognizer) and attitude is not None
+            sighting = recognizer.recognise_at(frame.image_bgr, candidates, attitude)
         else:
-            sighting = self.recognizer.recognise(frame.image_bgr, candidates)
+            sighting = recognizer.recognise(frame.image_bgr, candidates)
         latency_s = time.perf_counter() - started
         usable = (
             sighting if sighting is not None and sighting.confidence >= self.config.min_confidence else None
         )
-        position = None if usable is None else self._frame_position(usable, frame)
-        acted = self._fuse(frame, position, "" if usable is None else usable.best.landmark_id)
+        placed = usable if usable is not None else weak
+        weight = math.inf if usable is not None or weak is None else float(weak.likelihood_ratio)
+        position = None if placed is None else self._frame_position(placed, frame)
+        acted = self._fuse(frame, position, "" if placed is None else placed.best.landmark_id, weight)
         fused = self._last_fused if self.fusion is not None else None
         estimate = None
-        if acted and usable is not None:
-            self._fix(usable, frame)
+        if acted and placed is not None:
+            self._fix(placed, frame)
             estimate = self.estimator.estimate
         self.log.recognitions.append(
             RecognitionRecord(
@@ -510,12 +569,14 @@ class Navigator:
                 estimate_north_m=math.nan if estimate is None else estimate.north_m,
                 position_east_m=math.nan if position is None else position[0],
                 position_north_m=math.nan if position is None else position[1],
-                used=acted and usable is not None,
+                used=acted and placed is not None,
                 fused_landmark_id=None if fused is None else fused.landmark_id,
                 fused_probability=math.nan if fused is None else float(fused.probability),
+                weak_landmark_id=None if weak is None else weak.landmark_id,
+                weak_likelihood_ratio=math.nan if weak is None else weight,
             )
         )
-        return usable if acted else None
+        return placed if acted else None
 
     def _candidates(self) -> list[Landmark]:
         # The paper's candidates are the 4 neighbours; the current landmark is added so that a

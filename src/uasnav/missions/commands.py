@@ -5,6 +5,8 @@
 * ``uasnav sweep SPEC [--workers N] [--backend local|ray] [--address ADDR] --out DIR``
 * ``uasnav fly --connect URL --camera URL --mission NAME|FILE [--dry-run] [--out DIR]``
 * ``uasnav demo --out DIR`` — the residential-block mission, headless, end to end through MAVSDK
+* ``uasnav locate``, ``uasnav replay``, ``uasnav bench photos`` — real photos and recorded flights
+  (:mod:`uasnav.missions.recorded.commands`)
 
 It also gives ``uasnav bench vision --scene 3d`` and ``uasnav bench realism --scene 3d`` their
 frames (the simulator's camera over the 3D scene): vision never imports the simulator, this
@@ -74,6 +76,13 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
         "--address", default=None, help="Ray cluster address (default: start a local Ray instance)"
     )
     sweep.add_argument("--mode", choices=("sitl", "lockstep"), default=None, help="override the file's mode")
+    sweep.add_argument(
+        "--max-runs",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run a sweep of more than 10000 runs (the cap that catches a typo in seeds)",
+    )
     sweep.set_defaults(handler=_sweep)
 
     fly = subparsers.add_parser(
@@ -131,6 +140,9 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     demo.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     demo.set_defaults(handler=_demo)
     _install_scene_frames(subparsers)
+    from uasnav.missions.recorded.commands import register as register_recorded
+
+    register_recorded(subparsers)  # uasnav locate, uasnav replay, uasnav bench photos
 
 
 def _install_scene_frames(subparsers: argparse._SubParsersAction[Any]) -> None:
@@ -157,7 +169,7 @@ def _scene_frames(world: Any, tile_footprint_m: Any, tile_size_px: Any, renderer
     """
     from uasnav.sim.world_scene import CroppedSceneFrames, SceneFrames
 
-    world_px = tuple(int(v) for v in world.tile_spec.match_size_px)
+    world_px = (int(world.tile_spec.match_size_px[0]), int(world.tile_spec.match_size_px[1]))
     size = (int(tile_size_px[0]), int(tile_size_px[1]))
     if size[0] < world_px[0] and size[1] < world_px[1]:
         full = SceneFrames(world, world.tile_spec.match_footprint_m, world_px, scene="3d", renderer=renderer)
@@ -180,7 +192,9 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _print_result(result: Any, out: Path) -> None:
-    status = {"success": "SUCCESS", "interrupted": "INTERRUPTED"}.get(result.status, "FAILED")
+    status = {"success": "SUCCESS", "interrupted": "INTERRUPTED", "error": "ERROR"}.get(
+        result.status, "FAILED"
+    )
     error = "n/a" if result.final_error_m is None else f"{result.final_error_m:.2f} m"
     ratio = "n/a" if result.path_ratio is None else f"{result.path_ratio:.3f}"
     print(f"{status}: {result.reason}")
@@ -189,12 +203,13 @@ def _print_result(result: Any, out: Path) -> None:
 
 
 def _exit_code(result: Any) -> int:
-    """0 success, 1 failure, 128 + signal number for a run a signal interrupted (as the shell reports it)."""
-    import signal
+    """0 success, 1 failure or error, 128 + signal number for a run a signal interrupted (as the shell reports it)."""
+    from uasnav.signals import signal_exit_code
 
-    if result.status == "interrupted" and result.signal in signal.Signals.__members__:
-        return 128 + int(signal.Signals[result.signal])
-    return 0 if result.success else 1
+    code = signal_exit_code(result.signal) if result.status == "interrupted" else None
+    if code is not None:
+        return code
+    return 0 if result.success and result.status == "success" else 1
 
 
 def _sim_mission(args: argparse.Namespace, name: str, *, force: bool) -> int:
@@ -221,23 +236,53 @@ def _sweep(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from uasnav.missions.results_folder import check_out_path
-    from uasnav.missions.sweep import expand_jobs, load_sweep, run_sweep, validate_jobs
+    from uasnav.errors import ConfigError
+    from uasnav.missions.results_folder import check_sweep_folder
+    from uasnav.missions.sweep import (
+        DEFAULT_MAX_RUNS,
+        check_run_count,
+        expand_jobs,
+        load_sweep,
+        run_sweep,
+        validate_jobs,
+    )
 
     spec = load_sweep(
         args.spec, workers=args.workers, backend=args.backend, address=args.address, mode=args.mode
     )
-    out = check_out_path(args.out)  # a sweep folder is resumable: an earlier sweep there is its past
-    jobs = expand_jobs(spec)
-    validate_jobs(jobs)  # one line and exit 2 before the progress bar, not under it
+    if args.max_runs is not None and args.max_runs < 1:
+        raise ConfigError(f"--max-runs must be at least 1, got {args.max_runs}")
+    max_runs = args.max_runs or DEFAULT_MAX_RUNS
+    # New, empty or an earlier sweep's (resumed); a folder of anything else is refused naming its files.
+    out = check_sweep_folder(args.out)
+    count = check_run_count(spec, max_runs)  # counted before anything is expanded
+    jobs = expand_jobs(spec, max_runs=max_runs)
+    # On a terminal only (disable=None): an error is then one line on a clean stderr.
+    with tqdm(
+        desc=f"checking the missions of {count} runs",
+        unit="mission",
+        file=sys.stderr,
+        leave=False,
+        disable=None,
+        mininterval=0.5,
+    ) as checking:
+
+        def checked(done: int, total: int) -> None:
+            checking.total = total
+            checking.update(done - checking.n)
+
+        validate_jobs(jobs, progress=checked)  # one line and exit 2 before the progress bar, not under it
     with tqdm(total=len(jobs), desc="sweep", unit="run", file=sys.stderr) as bar:
-        summary = run_sweep(spec, out, progress=lambda job_id: bar.update(1))
+        summary = run_sweep(spec, out, progress=lambda job_id: bar.update(1), max_runs=max_runs, checked=True)
     _print_table(summary.table)
     print(
         f"{len(summary.rows)} runs ({summary.skipped} resumed); table: {summary.csv_path}; heatmap: {summary.heatmap_path}"
     )
     if summary.pending:
-        print(f"{len(summary.pending)} runs have no result yet (not started, or running in another process)")
+        print(
+            f"{len(summary.pending)} runs have no result yet (not started, running in another process, "
+            "or refused: see the warnings)"
+        )
     if summary.crashed:
         print(f"{len(summary.crashed)} runs crashed: {', '.join(summary.crashed[:5])}", file=sys.stderr)
     if summary.interrupted_by is not None:

@@ -6,6 +6,10 @@ The simulator runs as ``python -m uasnav.missions.sim_process`` (real time x
 the link-loss switch), and reads the camera's MJPEG stream. The failsafe watch listens on the
 relay's tap, which keeps hearing the vehicle after the cut.
 
+If the simulator process exits by itself (a crash, a ``kill -9``), every wait on the vehicle ends
+at once (``MavsdkVehicle``'s ``vehicle_gone``), take-off included, and the run ends ``error``
+naming the exit code (:func:`simulator_ended`).
+
 The simulator process is always stopped (bounded teardown: SIGINT, then SIGTERM, then SIGKILL,
 :data:`TEARDOWN_STEP_S` apart at most).
 """
@@ -148,6 +152,18 @@ def sitl_simulator(
         _log.info("simulator process stopped (exit code %s)", code)
 
 
+def simulator_ended(sim: SimProcess) -> str | None:
+    """Why the simulator process ended by itself (its exit code, and the signal that killed it), or None."""
+    code = sim.process.poll()
+    if code is None:
+        return None
+    how = f"killed by {signal.Signals(-code).name}" if code < 0 and -code in signal.valid_signals() else ""
+    return (
+        f"the simulator process exited during the flight (exit code {code}{', ' + how if how else ''}); "
+        f"the vehicle is gone, see {sim.log_path}"
+    )
+
+
 class SitlBackend(MissionBackend):
     """See the module docstring."""
 
@@ -165,7 +181,9 @@ class SitlBackend(MissionBackend):
         camera_url = sim.urls.get("camera_stream")
         if camera_url is None:
             raise SimError(f"the simulator offers no camera stream (urls: {sim.urls})")
-        vehicle = MavsdkVehicle(relay.agent_url)
+        # A simulator that dies ends any wait on the vehicle at once (a take-off would wait out its
+        # timeout: issue 18), and the run ends ``error`` naming its exit code (runner.py).
+        vehicle = MavsdkVehicle(relay.agent_url, vehicle_gone=lambda: simulator_ended(sim))
         stack.callback(vehicle.close)
         vehicle.connect(timeout_s=CONNECT_TIMEOUT_S)
         camera = open_frame_source(camera_url, open_timeout_s=CONNECT_TIMEOUT_S)
@@ -190,6 +208,7 @@ class SitlBackend(MissionBackend):
             cut_link=relay.cut,
             watch_failsafe=watch_failsafe,
             ground_truth_path=self.out / "sim" / "ground_truth.csv",
+            vehicle_process_ended=lambda: simulator_ended(sim),
         )
 
     def _close(self) -> None:

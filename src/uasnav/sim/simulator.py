@@ -36,6 +36,7 @@ from uasnav.errors import ConfigError, SimError
 from uasnav.frames import GeoReference, yaw_enu_from_ned
 from uasnav.sim.clock import LockstepClock, RealTimeClock
 from uasnav.sim.commander import Commander
+from uasnav.sim.flight_ulog import FlightULog
 from uasnav.sim.home import Home, place_vehicle
 from uasnav.sim.mavlink_endpoint import MavlinkConfig, VehicleEndpoint
 from uasnav.sim.mavlink_link import read_signing_key
@@ -43,6 +44,7 @@ from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.sensor_noise import TelemetryNoise, TelemetryNoiseModel
 from uasnav.sim.state import ControlLimits, Frame, TrajectorySetpoint, VehicleState
 from uasnav.sim.telemetry_log import GroundTruthWriter, TlogWriter
+from uasnav.world.spec import DEFAULT_ORIGIN_ALTITUDE_M, DEFAULT_ORIGIN_DEG
 
 if TYPE_CHECKING:
     from uasnav.sim.camera import DownwardCamera
@@ -54,8 +56,10 @@ RendererChoice = Literal["auto", "egl", "tiny", "warp"]
 # In real time, the camera may use at most this share of the wall time; a slower renderer gets
 # a lower frame rate instead of slowing physics and MAVLink down.
 CAMERA_WALL_SHARE = 0.5
-# Default origin when no world is given: the Ohio State campus (the paper's home), 220 m AMSL.
-DEFAULT_ORIGIN = (40.0017, -83.0197, 220.0)
+# Default origin when no world is given: the paper's area in Columbus, Ohio, at its ground's
+# altitude (the default world's origin too, so a bare-ground run and the default world share one
+# home: tests/sim/test_home.py).
+DEFAULT_ORIGIN = (DEFAULT_ORIGIN_DEG[0], DEFAULT_ORIGIN_DEG[1], DEFAULT_ORIGIN_ALTITUDE_M)
 
 
 class SimConfig(FrozenModel):
@@ -81,6 +85,12 @@ class SimConfig(FrozenModel):
     camera: bool = True
     camera_rate_hz: float = Field(
         default=20.0, gt=0.0, le=240.0, description="frames rendered per simulated second"
+    )
+    camera_pitch_deg: float = Field(
+        default=-90.0,
+        ge=-90.0,
+        le=0.0,
+        description="the camera's mount pitch: -90 straight down (nadir), -70 tilted 20 deg toward the nose",
     )
     render_on_demand: bool = Field(
         default=False,
@@ -194,6 +204,7 @@ class Simulator:
         self.scene = pybullet_scene.connect(renderer)
         self.tlog: TlogWriter | None = None
         self.ground_truth: GroundTruthWriter | None = None
+        self.ulog: FlightULog | None = None
         self.endpoint: VehicleEndpoint | None = None
         self.camera: DownwardCamera | None = None
         self.prepared_scene: Any = None  # what the camera draws (uasnav.sim.world_scene.PreparedScene)
@@ -222,11 +233,23 @@ class Simulator:
                 initial_yaw_enu_rad=yaw_enu_from_ned(math.radians(config.start_heading_deg)),
             )
             self.commander = Commander(self.params, self.georef, self.vehicle.state, gps_enabled=config.gps)
+            self.commander.on_statustext = self._log_statustext
             log_origin = time.time()
-            if config.log_dir is not None:
-                log_dir = Path(config.log_dir)
+            log_dir = Path(config.log_dir) if config.log_dir is not None else None
+            if log_dir is not None:
                 self.tlog = TlogWriter(log_dir / "flight.tlog")
                 self.ground_truth = GroundTruthWriter(log_dir / "ground_truth.csv")
+                from uasnav.sim.mavlink_telemetry import FLIGHT_SW_VERSION
+
+                self.ulog = FlightULog(
+                    log_dir / "flight.ulg",
+                    self.params,
+                    self.georef,
+                    max_rotor_speed_rad_s=airframe.max_rotor_speed_rad_s,
+                    battery_capacity_mah=battery.capacity_ah * 1000.0,
+                    cell_count=battery.cell_count,
+                    software_version=f"{FLIGHT_SW_VERSION:08x}",
+                )
             if config.mavlink is not None:
                 key = read_signing_key(config.signing_key_file) if config.signing_key_file else None
                 self.endpoint = VehicleEndpoint(
@@ -242,6 +265,9 @@ class Simulator:
                         if config.telemetry_noise is not None
                         else None
                     ),
+                    log_dir=log_dir,
+                    flush_logs=self._flush_logs,
+                    max_stream_rate_hz=config.physics_rate_hz,
                 )
             if wants_camera:
                 from uasnav.sim.camera import CameraConfig, DownwardCamera
@@ -249,7 +275,7 @@ class Simulator:
                 effects = world.resolve_condition(config.condition).image if world is not None else None
                 self.camera = DownwardCamera(
                     self.scene,
-                    CameraConfig(rate_hz=config.camera_rate_hz),
+                    CameraConfig(rate_hz=config.camera_rate_hz, pitch_deg=config.camera_pitch_deg),
                     ground=ground_texture,
                     effects=effects,
                     seed=seeds[1],
@@ -267,6 +293,7 @@ class Simulator:
         self._clock: LockstepClock | RealTimeClock = LockstepClock()
         self._setpoint: TrajectorySetpoint | None = None
         self._state: VehicleState = self.vehicle.state
+        self._tick_states: list[VehicleState] = [self._state]  # every physics tick of the last cycle
         self._next_frame_s = 0.0
         self._next_truth_s = 0.0
         self._latest_frame: Frame | None = None
@@ -331,13 +358,22 @@ class Simulator:
             link_time = self._clock.link_time_s()
             if self.endpoint is not None:
                 budget_s = self._link_budget_s()
-                self.endpoint.service(state, link_time_s=link_time, budget_s=budget_s)
+                self.endpoint.service(
+                    state, link_time_s=link_time, budget_s=budget_s, tick_states=self._tick_states
+                )
                 self._link_left_s = (
                     None if budget_s is None else budget_s - self.endpoint.last_incoming_wall_s
                 )
             self._setpoint = self.commander.update(state, link_time_s=link_time)
-            state = self.vehicle.advance(self._setpoint, armed=self.commander.armed, ticks=self.control_every)
+            self.vehicle.failed_motors = self.commander.failed_motors
+            if self.ulog is not None:
+                self.ulog.record(state, self.commander.status(), self._setpoint)
+            ticks: list[VehicleState] = []
+            state = self.vehicle.advance(
+                self._setpoint, armed=self.commander.armed, ticks=self.control_every, tick_states=ticks
+            )
             self._state = state
+            self._tick_states = ticks
             self.cycles += 1
             if isinstance(self._clock, LockstepClock):
                 self._clock.pace(state.time_s)  # lockstep: link time is simulation time
@@ -371,15 +407,34 @@ class Simulator:
                         # render and slow the whole simulation down (TinyRenderer: 0.3x, measured).
                         gap_s = self._render_cost_s * clock.speed_factor / CAMERA_WALL_SHARE
                         self._camera_rest_until_s = state.time_s + gap_s
-            if self.ground_truth is not None and state.time_s + 1e-9 >= self._next_truth_s:
-                self._next_truth_s = state.time_s + 1.0 / self.config.ground_truth_rate_hz
-                self.ground_truth.write(
-                    state,
-                    armed=self.commander.armed,
-                    mode=self.commander.mode.name,
-                    landed_state=self.commander.landed_state.name,
-                )
+            if self.ground_truth is not None:
+                self._write_ground_truth(ticks)
             return state
+
+    def _write_ground_truth(self, ticks: list[VehicleState]) -> None:
+        """Rows at ``ground_truth_rate_hz`` of simulated time: the first physics tick at or after
+        each due time (a grid, so 50 Hz is 50 rows a second whatever the control rate; each row
+        is the true state at its own tick, within one physics tick of the grid)."""
+        writer = self.ground_truth
+        if writer is None:
+            return
+        rate_hz = self.config.ground_truth_rate_hz
+        mode, landed_state = self.commander.mode.name, self.commander.landed_state.name
+        for tick in ticks:
+            if tick.time_s + 1e-9 < self._next_truth_s:
+                continue
+            writer.write(tick, armed=self.commander.armed, mode=mode, landed_state=landed_state)
+            self._next_truth_s = (math.floor(tick.time_s * rate_hz + 1e-6) + 1) / rate_hz
+
+    def _flush_logs(self) -> None:
+        """Make the log files current on disk (before a log download or an FTP read)."""
+        for log in (self.ulog, self.tlog, self.ground_truth):
+            if log is not None:
+                log.flush()
+
+    def _log_statustext(self, severity: int, text: str) -> None:
+        if self.ulog is not None:
+            self.ulog.log_text(severity, self._state.time_s, text)
 
     def _link_budget_s(self) -> float | None:
         """Wall seconds incoming MAVLink may take in this control cycle (paced runs only).
@@ -514,6 +569,8 @@ class Simulator:
             self.tlog.close()
         if self.ground_truth is not None:
             self.ground_truth.close()
+        if self.ulog is not None:
+            self.ulog.close()
         pybullet_scene.disconnect(self.scene)
 
     def close(self) -> None:

@@ -35,6 +35,38 @@ def register(subparsers: argparse._SubParsersAction[Any]) -> None:
     )
     vision.add_argument("--pair-tile-px", type=int, nargs=2, default=(256, 192), metavar=("W", "H"))
     vision.add_argument(
+        "--tile-px",
+        type=int,
+        nargs=2,
+        default=None,
+        metavar=("W", "H"),
+        help="with --world: orthophoto against orthophoto, tiles of W x H px cut from the world's reference mosaic "
+        "at --tile-gsd on a grid of the default proportions (a drone-scale proxy: 256 192 or 352 264 hold less "
+        "ground than the world's own 640 x 480 tiles)",
+    )
+    vision.add_argument(
+        "--tile-gsd",
+        type=float,
+        default=None,
+        help="with --tile-px: metres per pixel of those tiles (default: the world's)",
+    )
+    vision.add_argument(
+        "--altitude-scale",
+        type=float,
+        nargs=2,
+        default=(0.8, 1.2),
+        metavar=("LOW", "HIGH"),
+        help="the frames' altitude over the tiles' (their footprint scale), drawn uniformly: more context from "
+        "altitude with e.g. 1.3 1.7",
+    )
+    vision.add_argument(
+        "--decision",
+        choices=("preset", "thresholds", "calibrated"),
+        default="preset",
+        help="every backend's decision rule: its preset's own, fixed thresholds, or calibrated by chance and the "
+        "runner-up (uasnav.vision.evidence)",
+    )
+    vision.add_argument(
         "--backends",
         default="sift,orb,xfeat",
         help="comma-separated presets or cascades (sift, dense, xfeat, aliked, dense>sift, ...)",
@@ -118,6 +150,7 @@ def _bench_vision(args: argparse.Namespace) -> int:
         run_sequences,
         source_from_mosaics,
         source_from_world,
+        source_from_world_mosaics,
         write_report,
         write_sequence_report,
     )
@@ -132,6 +165,17 @@ def _bench_vision(args: argparse.Namespace) -> int:
         raise ConfigError(f"--samples must be at least 1, got {args.samples}")
     if args.sequence < 0:
         raise ConfigError(f"--sequence must be 0 (off) or a number of frames, got {args.sequence}")
+    scale_range = _scale_range(args.altitude_scale)
+    if args.tile_px is not None:
+        if args.world is None or args.scene != "flat":
+            raise ConfigError(
+                "--tile-px cuts tiles from a world's mosaics: it needs --world and --scene flat"
+            )
+        if min(args.tile_px) < 32 or (args.tile_gsd is not None and not args.tile_gsd > 0):
+            raise ConfigError(
+                f"--tile-px {args.tile_px[0]} {args.tile_px[1]} / --tile-gsd {args.tile_gsd}: give at least 32 px "
+                "a side and a positive GSD in metres per pixel"
+            )
     conditions = tuple(c.strip() for c in args.conditions.split(",")) if args.conditions else None
     if args.scene != "flat" and args.world is None:
         raise ConfigError(
@@ -141,7 +185,12 @@ def _bench_vision(args: argparse.Namespace) -> int:
         from uasnav.world import load_world  # type: ignore[attr-defined]
 
         world = load_world(args.world)
-        source = source_from_world(world, conditions)
+        if args.tile_px is not None:
+            source = source_from_world_mosaics(
+                world, conditions, tile_size_px=tuple(args.tile_px), tile_gsd_m=args.tile_gsd
+            )
+        else:
+            source = source_from_world(world, conditions)
         if args.scene != "flat":
             if args.scene_frames is None:
                 raise ConfigError(
@@ -159,6 +208,7 @@ def _bench_vision(args: argparse.Namespace) -> int:
             args.mosaic_b,
             dates=_dates(args.dates, [args.mosaic_a, *args.mosaic_b]),
             tile_size_px=tuple(args.pair_tile_px),
+            conditions=conditions,
         )
     # Cascades are derived exactly from their stages' outcomes on the same frames.
     stages = tuple(dict.fromkeys(part for b in backends for part in b.split(">")))
@@ -175,6 +225,8 @@ def _bench_vision(args: argparse.Namespace) -> int:
         sequence=args.sequence,
         compass_sigma_rad=math.radians(args.compass_error_deg),
         altimeter_sigma_fraction=args.altimeter_error,
+        decision=None if args.decision == "preset" else args.decision,
+        scale_range=scale_range,
     )
     try:
         outcomes, metadata = run_benchmark(source, config)
@@ -214,3 +266,12 @@ def _dates(text: str | None, paths: list[str]) -> dict[str, Any] | None:
         return {path: dt.date.fromisoformat(part) for path, part in zip(paths, parts, strict=True)}
     except ValueError as error:
         raise ConfigError(f"--dates: {error}; give YYYY-MM-DD") from None
+
+
+def _scale_range(values: Any) -> tuple[float, float]:
+    low, high = float(values[0]), float(values[1])
+    if not (0.2 <= low <= high <= 5.0):
+        raise ConfigError(
+            f"--altitude-scale {low:g} {high:g}: give 0.2 <= LOW <= HIGH <= 5 (1 is the tiles' altitude)"
+        )
+    return (low, high)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from uasnav.errors import UasnavError
+from uasnav.errors import ConfigError, UasnavError
 from uasnav.frames import wrap_angle_rad
 from uasnav.vision.bench.sampling import Sample, Transit, draw_samples, draw_transits
 from uasnav.vision.bench.sources import BenchSource
@@ -47,6 +47,11 @@ class SampleOutcome:
     extract_s: float
     match_s: float
     reason: str
+    #: An accepted answer (4-neighbour or false candidates) that places the vehicle more than
+    #: WRONG_PLACE_FRACTION of the grid spacing from the truth: a recognition of the wrong place,
+    #: not a cell edge missed by the metre an epoch's misregistration moves the truth.
+    wrong_place: bool = False
+    false_wrong_place: bool = False
 
 
 @dataclass
@@ -82,6 +87,8 @@ class BenchConfig:
     threads: int = 2
     progress: bool = True
     recognizer_overrides: dict[str, Any] = field(default_factory=dict)
+    #: Every backend's decision rule ("thresholds" or "calibrated"); None: each preset's own.
+    decision: str | None = None
     #: Named recogniser configs beyond the built-in presets (parameter sweeps); looked up first.
     extra_presets: dict[str, Any] = field(default_factory=dict)
     #: Fused decisions over transits of this many frames (0: single frames only).
@@ -92,6 +99,9 @@ class BenchConfig:
     #: heading's std and the altimeter GSD's relative std.
     compass_sigma_rad: float = 0.0
     altimeter_sigma_fraction: float = 0.0
+    #: The frames' footprint over the tile's (the altitude over the tiles' altitude): 0.8..1.2 by
+    #: default; higher ranges give every frame more context than its tile holds.
+    scale_range: tuple[float, float] = (0.8, 1.2)
 
 
 def load_average() -> float | None:
@@ -109,9 +119,12 @@ def _recognisers(source: BenchSource, config: BenchConfig) -> tuple[dict[str, An
     build_s = {}
     for backend in config.backends:
         base = config.extra_presets[backend] if backend in config.extra_presets else preset(backend)
+        overrides = dict(config.recognizer_overrides)
+        if config.decision is not None:
+            overrides["decision"] = config.decision
         recognizer_config = base.replaced(
             cell_half_extent_m=(source.grid.spacing_east_m / 2.0, source.grid.spacing_north_m / 2.0),
-            **config.recognizer_overrides,
+            **overrides,
         )
         start = time.perf_counter()
         recognizers[backend] = LandmarkRecognizer.from_tiles(
@@ -152,11 +165,26 @@ def _metadata(
         "compass_sigma_deg": math.degrees(config.compass_sigma_rad),
         "altimeter_sigma_fraction": config.altimeter_sigma_fraction,
         "seed": config.seed,
+        "decision": config.decision or "preset",
+        "scale_range": list(config.scale_range),
         "sequence": config.sequence,
         "threads": thread_settings(),
         "cpus": os.cpu_count(),
         "presets": {b: json.loads(r.config.model_dump_json()) for b, r in recognizers.items()},
     }
+
+
+def bench_conditions(source: BenchSource, config: BenchConfig) -> tuple[str, ...]:
+    """The conditions to run: the config's, each one the source has (ConfigError naming the valid ones)."""
+    if not config.conditions:
+        return tuple(source.conditions)
+    unknown = [name for name in config.conditions if name not in source.conditions]
+    if unknown:
+        raise ConfigError(
+            f"--conditions: unknown condition{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}; "
+            f"choose from {', '.join(source.conditions)} (conditions are named by date)"
+        )
+    return tuple(config.conditions)
 
 
 def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[SampleOutcome], dict[str, Any]]:
@@ -166,7 +194,7 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
 
     set_threads(config.threads)
     load_before = load_average()
-    conditions = config.conditions if config.conditions else source.conditions
+    conditions = bench_conditions(source, config)
     root = np.random.SeedSequence(config.seed)
     condition_seeds = dict(zip(conditions, root.spawn(len(conditions)), strict=True))
     # The same samples (poses, noise) for every backend: differences are the backends'.
@@ -177,6 +205,7 @@ def run_benchmark(source: BenchSource, config: BenchConfig) -> tuple[list[Sample
             config.samples,
             np.random.default_rng(condition_seeds[name].spawn(1)[0]),
             heading_free=config.heading_free,
+            scale_range=config.scale_range,
         )
         for name in conditions
     }
@@ -252,6 +281,23 @@ def _priors(config: BenchConfig, sample: Sample, tile_gsd_m: float) -> tuple[flo
     return heading, gsd_m
 
 
+#: An answer placing the vehicle farther than this (x the smaller grid spacing) from the truth is
+#: a recognition of the wrong place.
+WRONG_PLACE_FRACTION = 0.25
+
+
+def is_wrong_place(recognition: Any, sample: Sample, grid: LandmarkGrid) -> bool:
+    """Whether an answer places the vehicle more than WRONG_PLACE_FRACTION of a spacing from the truth."""
+    if recognition is None:
+        return False
+    lm = grid.landmark(recognition.best.landmark_id)
+    error = math.hypot(
+        lm.center_east_m + recognition.best.offset_east_m - sample.east_m,
+        lm.center_north_m + recognition.best.offset_north_m - sample.north_m,
+    )
+    return not error <= WRONG_PLACE_FRACTION * min(grid.spacing_east_m, grid.spacing_north_m)
+
+
 #: Ground truth is known to one tile pixel (the NAIP dates are co-registered "to within one
 #: pixel"): an answer whose cell holds the vehicle within this much is not wrong.
 TRUTH_TOLERANCE_PX = 1.0
@@ -316,6 +362,8 @@ def score_sample(
         false_recognition.landmark_id, sample, grid, tolerance_m
     )
     decision_correct = answer_is_right(decision_id, sample, grid, tolerance_m)
+    wrong_place = not decision_correct and is_wrong_place(recognition, sample, grid)
+    false_wrong_place = false_accept and is_wrong_place(false_recognition, sample, grid)
     relocalise_id = ""
     relocalise_correct = False
     if (
@@ -343,6 +391,8 @@ def score_sample(
         extract_s=extracted - start,
         match_s=matched - extracted,
         reason=reason,
+        wrong_place=wrong_place,
+        false_wrong_place=false_wrong_place,
     )
 
 
@@ -360,7 +410,7 @@ def run_sequences(source: BenchSource, config: BenchConfig) -> tuple[list[Sequen
 
     set_threads(config.threads)
     load_before = load_average()
-    conditions = config.conditions if config.conditions else source.conditions
+    conditions = bench_conditions(source, config)
     fusion = config.fusion if config.fusion is not None else FusionConfig()
     root = np.random.SeedSequence([config.seed, 1])
     condition_seeds = dict(zip(conditions, root.spawn(len(conditions)), strict=True))
@@ -378,6 +428,7 @@ def run_sequences(source: BenchSource, config: BenchConfig) -> tuple[list[Sequen
             rng,
             step_fraction=config.sequence_step_fraction,
             heading_free=config.heading_free,
+            scale_range=config.scale_range,
         )
         frame_rng = np.random.default_rng(condition_seeds[name].spawn(2)[1])
         for transit in transits:
@@ -425,12 +476,17 @@ def _score_transit(
     for frame, sample in zip(frames, transit.frames, strict=True):
         heading, gsd_m = _priors(config, sample, source.tile_gsd_m)
         prepared, _ = recognizer.prepare(frame, heading_ned_rad=heading, gsd_m=gsd_m)
-        recognition = None
+        recognition = evidence = None
         if prepared is not None:
-            recognition, _, _ = recognizer.verify(prepared, sample.candidates)
+            # A refused frame's placement still counts, weighed by its likelihood ratio.
+            recognition, _, _, evidence = recognizer.verify_with_evidence(prepared, sample.candidates)
         recognised += recognition is not None
         last_recognition = recognition
-        decision = fused.step(transit.dt_s, transit.measured_velocity_en_m_s, recognition)
+        decision = fused.step(
+            transit.dt_s,
+            transit.measured_velocity_en_m_s,
+            recognition if recognition is not None else evidence,
+        )
     assert decision is not None
     last = transit.frames[-1]
     fused_id = decision.landmark_id if decision.accepted else ""
@@ -495,6 +551,8 @@ def derive_cascade(outcomes: Sequence[SampleOutcome], first: str, second: str) -
                 extract_s=o.extract_s + (other.extract_s if not o.decision_id else 0.0),
                 match_s=o.match_s + (other.match_s if not o.decision_id else 0.0),
                 reason=use.reason,
+                wrong_place=use.wrong_place,
+                false_wrong_place=o.false_wrong_place or other.false_wrong_place,
             )
         )
     return derived
@@ -505,6 +563,7 @@ __all__ = [
     "SampleOutcome",
     "SequenceOutcome",
     "derive_cascade",
+    "is_wrong_place",
     "load_average",
     "run_benchmark",
     "run_sequences",

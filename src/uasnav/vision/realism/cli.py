@@ -119,7 +119,9 @@ def _run(args: argparse.Namespace) -> int:
     scene_frames = None
     if args.scene == "3d":
         if args.scene_frames is None:
-            raise ConfigError("--scene 3d needs the simulator's camera, which this installation does not provide")
+            raise ConfigError(
+                "--scene 3d needs the simulator's camera, which this installation does not provide"
+            )
         renderer = args.renderer
 
         def scene_frames(world: Any, footprint_m: Any, size_px: Any) -> Any:

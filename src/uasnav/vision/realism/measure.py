@@ -12,6 +12,7 @@ Both yield each row as soon as it is measured, so an interrupted run keeps what 
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import threading
@@ -110,7 +111,10 @@ def synthetic_tiles(
     """
     first = world.landmark_tile(world.grid.landmarks[0])
     world_px = (int(first.shape[1]), int(first.shape[0]))
-    world_footprint = (float(world.tile_spec.match_footprint_m[0]), float(world.tile_spec.match_footprint_m[1]))
+    world_footprint = (
+        float(world.tile_spec.match_footprint_m[0]),
+        float(world.tile_spec.match_footprint_m[1]),
+    )
     if config.tile_px is None or tuple(config.tile_px) == world_px:
         return world_px, world_footprint, world.landmark_tile
     tile_px = (int(config.tile_px[0]), int(config.tile_px[1]))
@@ -261,7 +265,11 @@ def iter_synthetic_rows(
                         f"{m.name} {median(inliers[(m.name, scene, condition, years)]):.0f}" for m in matchers
                     )
                     + " median inliers"
-                    + (f", {probe.preset_name} recognises {100 * rate:.0f} %" if probe and rate is not None else "")
+                    + (
+                        f", {probe.preset_name} recognises {100 * rate:.0f} %"
+                        if probe and rate is not None
+                        else ""
+                    )
                     + f" (frames {rendered_s:.1f} s)"
                 )
             baseline_only = (
@@ -460,9 +468,7 @@ def _real_recognition(
             reference = mosaics[i]
             probes[i] = RecognitionProbe(
                 preset_name,
-                lambda lid, ref=reference: ref.view(
-                    *centres[int(lid[1:])], footprint_m=footprint, size_px=tile_px
-                ),
+                functools.partial(_lattice_tile, reference, centres, footprint, tile_px),
                 ids,
                 gsd_m=footprint[0] / tile_px[0],
                 centers_enu_m=dict(zip(ids, centres, strict=True)),
@@ -480,6 +486,18 @@ def _real_recognition(
         ]
         rates[(i, j)] = probes[i].rate(frames)
     return rates
+
+
+def _lattice_tile(
+    reference: Mosaic,
+    centres: Sequence[tuple[float, float]],
+    footprint_m: tuple[float, float],
+    tile_px: tuple[int, int],
+    landmark_id: str,
+) -> NDArray[np.uint8]:
+    """The reference's tile of lattice point ``t<k>``."""
+    east_m, north_m = centres[int(landmark_id[1:])]
+    return reference.view(east_m, north_m, footprint_m=footprint_m, size_px=tile_px)
 
 
 def _stopped(stop: threading.Event | None) -> bool:

@@ -70,7 +70,12 @@ def verdicts(rows: Sequence[RealismRow], tolerance: float = TOLERANCE) -> list[V
     """Every synthetic ``reference`` epoch (> 0) against the median real ratio at its gap."""
     out = []
     for row in rows:
-        if row.kind != "synthetic" or row.condition != "reference" or row.gap_years == 0 or row.scene != "flat":
+        if (
+            row.kind != "synthetic"
+            or row.condition != "reference"
+            or row.gap_years == 0
+            or row.scene != "flat"
+        ):
             continue
         real = [
             r.ratio

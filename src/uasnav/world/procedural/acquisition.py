@@ -121,8 +121,14 @@ class Acquisition:
 
     def mean_lean_xy(self) -> tuple[float, float]:
         """The mean displacement (x east, y south) per metre of height, base and difference together."""
-        x = math.sin(self.lean_azimuth_rad) * self.lean_tan + math.sin(self.base_lean_azimuth_rad) * self.base_lean_tan
-        y = -math.cos(self.lean_azimuth_rad) * self.lean_tan - math.cos(self.base_lean_azimuth_rad) * self.base_lean_tan
+        x = (
+            math.sin(self.lean_azimuth_rad) * self.lean_tan
+            + math.sin(self.base_lean_azimuth_rad) * self.base_lean_tan
+        )
+        y = (
+            -math.cos(self.lean_azimuth_rad) * self.lean_tan
+            - math.cos(self.base_lean_azimuth_rad) * self.base_lean_tan
+        )
         return x, y
 
 

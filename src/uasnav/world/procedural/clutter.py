@@ -69,7 +69,9 @@ def day_rng(seed: int, day: int, lot: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([seed, DAY_STREAM, day, lot]))
 
 
-def draw_clutter(seed: int, objects: LayoutObjects, day: int, years: float, model: DayModel) -> tuple[Clutter, ...]:
+def draw_clutter(
+    seed: int, objects: LayoutObjects, day: int, years: float, model: DayModel
+) -> tuple[Clutter, ...]:
     """The clutter of every house on day ``day``, ``years`` after the map (seeded; see the module docstring)."""
     out: list[Clutter] = []
     for lot in objects.lots:
@@ -100,7 +102,9 @@ class _Yard:
         for b in objects.buildings:
             if b.lot == lot.index and b is not house:
                 for p in b.parts:
-                    self.obstacles.append((np.asarray(p.center_m), math.hypot(p.half_length_m, p.half_width_m) + 0.4))
+                    self.obstacles.append(
+                        (np.asarray(p.center_m), math.hypot(p.half_length_m, p.half_width_m) + 0.4)
+                    )
         for pool in objects.pools:
             if pool.lot == lot.index:
                 radius = math.hypot(pool.half_length_m + 1.0, pool.half_width_m + 1.0)
@@ -134,7 +138,9 @@ class _Yard:
         return None
 
 
-def _thing(kind: str, centre: Point, angle: float, half_l: float, half_w: float, colour: int, lot: int) -> Clutter:
+def _thing(
+    kind: str, centre: Point, angle: float, half_l: float, half_w: float, colour: int, lot: int
+) -> Clutter:
     return Clutter(
         kind,  # type: ignore[arg-type]
         (round(centre[0], 3), round(centre[1], 3)),
@@ -170,15 +176,19 @@ def _lot_clutter(
     if patios and float(rng.random()) < model.patio_set_fraction:
         patio = patios[int(rng.integers(0, len(patios)))]
         centre = np.asarray(patio.polygon_m).mean(axis=0) + rng.uniform(-0.6, 0.6, 2)
-        things.extend(_patio_set(rng, (float(centre[0]), float(centre[1])), frame.angle_u_rad, furniture, lot.index))
+        things.extend(
+            _patio_set(rng, (float(centre[0]), float(centre[1])), frame.angle_u_rad, furniture, lot.index)
+        )
         if float(rng.random()) < model.umbrella_fraction:
             colour = int(rng.integers(0, N_UMBRELLA_COLOURS))
             r = float(rng.uniform(1.1, 1.45))
-            things.append(_thing("umbrella", (float(centre[0]), float(centre[1])), 0.0, r, r, colour, lot.index))
+            things.append(
+                _thing("umbrella", (float(centre[0]), float(centre[1])), 0.0, r, r, colour, lot.index)
+            )
     elif float(rng.random()) < model.lawn_chairs_fraction:
         spot = yard.back_yard_spot(rng, 1.2)
         if spot is not None:
-            for k in range(int(rng.integers(2, 4))):
+            for _ in range(int(rng.integers(2, 4))):
                 a = float(rng.uniform(0.0, 2.0 * math.pi))
                 p = (spot[0] + 0.9 * math.cos(a), spot[1] + 0.9 * math.sin(a))
                 things.append(_thing("chair", p, a, 0.3, 0.28, furniture, lot.index))
@@ -192,14 +202,26 @@ def _lot_clutter(
             t = (k - 1) * 1.0 + float(rng.uniform(-0.2, 0.2))
             d = pool.half_width_m + 0.55
             p = (pool.center_m[0] + c * t - s * side * d, pool.center_m[1] + s * t + c * side * d)
-            things.append(_thing("lounger", p, pool.angle_rad + math.pi / 2, 0.95, 0.33, furniture, lot.index))
+            things.append(
+                _thing("lounger", p, pool.angle_rad + math.pi / 2, 0.95, 0.33, furniture, lot.index)
+            )
     # Play equipment.
     if float(rng.random()) < model.play_fraction:
         spot = yard.back_yard_spot(rng, 1.0)
         if spot is not None:
             colour = int(rng.integers(0, N_PLAY_COLOURS))
             angle = float(rng.uniform(0.0, math.pi))
-            things.append(_thing("play", spot, angle, float(rng.uniform(0.6, 1.0)), float(rng.uniform(0.5, 0.7)), colour, lot.index))
+            things.append(
+                _thing(
+                    "play",
+                    spot,
+                    angle,
+                    float(rng.uniform(0.6, 1.0)),
+                    float(rng.uniform(0.5, 0.7)),
+                    colour,
+                    lot.index,
+                )
+            )
     # Wheelie bins: at the curb beside the driveway on collection day, else by the garage.
     drive = _driveway_uv(yard)
     if drive is not None and model.bins_per_house > 0:
@@ -292,7 +314,11 @@ def outline_m(item: Clutter) -> np.ndarray:
 
 
 def rasterize_clutter(
-    clutter: tuple[Clutter, ...], material: np.ndarray, height_m: np.ndarray, normal_xy: np.ndarray, gsd_m: float
+    clutter: tuple[Clutter, ...],
+    material: np.ndarray,
+    height_m: np.ndarray,
+    normal_xy: np.ndarray,
+    gsd_m: float,
 ) -> None:
     """Draw each item's top in place: material, height (flat, or a shallow cone for an umbrella), normals."""
     for item in clutter:
@@ -302,7 +328,9 @@ def rasterize_clutter(
             continue
         if item.kind == "trampoline":
             fill_circle(material, item.center_m, item.half_length_m, gsd_m, mat)
-            fill_circle(material, item.center_m, item.half_length_m * 0.8, gsd_m, int(Material.TRAMPOLINE_MAT))
+            fill_circle(
+                material, item.center_m, item.half_length_m * 0.8, gsd_m, int(Material.TRAMPOLINE_MAT)
+            )
             fill_circle(height_m, item.center_m, item.half_length_m, gsd_m, item.height_m)
             continue
         outline = outline_m(item)
@@ -336,4 +364,12 @@ def _cone_normals(normal_xy: np.ndarray, item: Clutter, gsd_m: float) -> None:
     window[..., 1][inside] = np.round(ny * 127.0)[inside].astype(np.int8)
 
 
-__all__ = ["DAY_STREAM", "HEIGHT_M", "clutter_material", "day_rng", "draw_clutter", "outline_m", "rasterize_clutter"]
+__all__ = [
+    "DAY_STREAM",
+    "HEIGHT_M",
+    "clutter_material",
+    "day_rng",
+    "draw_clutter",
+    "outline_m",
+    "rasterize_clutter",
+]

@@ -55,7 +55,15 @@ def court_lines(court: Court) -> list[np.ndarray]:
         return centre + p[:, :1] * np.array([c, s]) + p[:, 1:] * np.array([-s, c])
 
     def rect(half_l: float, half_w: float, dl: float = 0.0) -> np.ndarray:
-        return world([(dl - half_l, -half_w), (dl + half_l, -half_w), (dl + half_l, half_w), (dl - half_l, half_w), (dl - half_l, -half_w)])
+        return world(
+            [
+                (dl - half_l, -half_w),
+                (dl + half_l, -half_w),
+                (dl + half_l, half_w),
+                (dl - half_l, half_w),
+                (dl - half_l, -half_w),
+            ]
+        )
 
     lines: list[np.ndarray] = []
     if court.kind == "tennis":
@@ -72,7 +80,9 @@ def court_lines(court: Court) -> list[np.ndarray]:
         for end in (-1.0, 1.0):
             lines.append(rect(2.9, 2.45, end * (14.0 - 2.9)))
             arc = np.linspace(-1.35, 1.35, 25)
-            lines.append(world([(end * (14.0 - 1.575 - 6.75 * math.cos(a)), 6.75 * math.sin(a)) for a in arc]))
+            lines.append(
+                world([(end * (14.0 - 1.575 - 6.75 * math.cos(a)), 6.75 * math.sin(a)) for a in arc])
+            )
     if court.marking > 0:
         # Re-marked for pickleball too: two or three small courts across the big one.
         rng = np.random.default_rng(np.random.SeedSequence([court.lot, 1600, court.marking]))
@@ -81,7 +91,17 @@ def court_lines(court: Court) -> list[np.ndarray]:
             spacing = 2.0 * (_SURFACE_M[court.kind][0] - 1.5) / count
             for k in range(count):
                 dl = -(_SURFACE_M[court.kind][0] - 1.5) + spacing * (k + 0.5)
-                lines.append(world([(dl - 3.05, -6.705), (dl + 3.05, -6.705), (dl + 3.05, 6.705), (dl - 3.05, 6.705), (dl - 3.05, -6.705)]))
+                lines.append(
+                    world(
+                        [
+                            (dl - 3.05, -6.705),
+                            (dl + 3.05, -6.705),
+                            (dl + 3.05, 6.705),
+                            (dl - 3.05, 6.705),
+                            (dl - 3.05, -6.705),
+                        ]
+                    )
+                )
                 lines += [world([(dl - 3.05, y), (dl + 3.05, y)]) for y in (-2.13, 2.13)]
                 lines.append(world([(dl, -6.705), (dl, -2.13)]))
                 lines.append(world([(dl, 2.13), (dl, 6.705)]))

@@ -148,7 +148,10 @@ class BasemapModel(FrozenModel):
     """
 
     lean_deg: float = Field(
-        default=5.0, ge=0.0, le=30.0, description="view angle off nadir at the block centre (large-format frames)"
+        default=5.0,
+        ge=0.0,
+        le=30.0,
+        description="view angle off nadir at the block centre (large-format frames)",
     )
     lean_variation: float = Field(
         default=0.5, ge=0.0, le=2.0, description="spatial variation of the lean (seamlines), relative"
@@ -172,7 +175,10 @@ class DayModel(FrozenModel):
     """
 
     cars_moved_fraction: float = Field(
-        default=1.0, ge=0.0, le=1.0, description="of the map's parked cars, not where they stood (another day)"
+        default=1.0,
+        ge=0.0,
+        le=1.0,
+        description="of the map's parked cars, not where they stood (another day)",
     )
     trampoline_fraction: float = Field(default=0.12, ge=0.0, le=1.0, description="houses owning one")
     ownership_years: float = Field(default=6.0, gt=0.0, description="a trampoline is kept this long")

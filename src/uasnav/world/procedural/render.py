@@ -28,9 +28,9 @@ from uasnav.errors import ConfigError
 from uasnav.perturbation import SEASONS, GroundCondition
 from uasnav.world.procedural.appearance import amplitude, palette
 from uasnav.world.procedural.classes import SEMANTIC_OF_MATERIAL, Material, SemanticClass
+from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL, EpochModel
 from uasnav.world.procedural.layout import Layout
 from uasnav.world.procedural.noise import value_noise
-from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL, EpochModel
 from uasnav.world.procedural.shadows import KEEP_LEAF_STATES, elevated_receivers, shadow_mask_u8
 from uasnav.world.procedural.surfaces import (
     LeafState,
@@ -38,8 +38,8 @@ from uasnav.world.procedural.surfaces import (
     dry_lawns,
     lawn_patterns,
     leaf_litter,
-    ragged_edges,
     leaf_state,
+    ragged_edges,
     visible_canopy,
     worn_markings,
 )
@@ -130,10 +130,17 @@ def render_layout(
     if season != "winter-snow":
         dry_lawns(albedo, lawn, season, lay, _condition_rng(ground, lay.spec.seed, 34), model.season)
         lawn_patterns(albedo, lawn, season, lay, _condition_rng(ground, lay.spec.seed, 39), model.season)
-        ragged_edges(albedo, mat_vis, lawn, season, lay, _condition_rng(ground, lay.spec.seed, 40), model.season)
+        ragged_edges(
+            albedo, mat_vis, lawn, season, lay, _condition_rng(ground, lay.spec.seed, 40), model.season
+        )
         bare_patches(albedo, lawn, lay, _condition_rng(ground, lay.spec.seed, 35), model.season)
     worn_markings(
-        albedo, mat_vis, lay, lay.epoch_years, _condition_rng(ground, lay.spec.seed, 38), model.content.marking_repaint_years
+        albedo,
+        mat_vis,
+        lay,
+        lay.epoch_years,
+        _condition_rng(ground, lay.spec.seed, 38),
+        model.content.marking_repaint_years,
     )
     if season == "autumn":
         leaf_litter(albedo, mat_vis, lay, _condition_rng(ground, lay.spec.seed, 36), model.season)
@@ -219,7 +226,9 @@ def _drop_other_states(layout: Layout, prefix: str, key: str) -> None:
         del layout._cache[other]
 
 
-def _composite(layout: Layout, state: LeafState, gaps: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _composite(
+    layout: Layout, state: LeafState, gaps: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(material, texture code, normal code) of the visible surface: crowns over the ground (cached).
 
     Texture code: uint16 ``material * 256 + detail + 128``; normal code: see :func:`normal_code`.
@@ -258,7 +267,9 @@ def _albedo(
     return albedo
 
 
-def _overlay_branches(layout: Layout, albedo: np.ndarray, *, snow: bool, where: np.ndarray | None = None) -> None:
+def _overlay_branches(
+    layout: Layout, albedo: np.ndarray, *, snow: bool, where: np.ndarray | None = None
+) -> None:
     idx, values = _branch_cache(layout)
     if where is not None:
         keep = where.ravel()[idx]

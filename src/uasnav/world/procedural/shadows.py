@@ -19,7 +19,7 @@ import math
 import cv2
 import numpy as np
 
-from uasnav.world.procedural.classes import DECIDUOUS, Material
+from uasnav.world.procedural.classes import DECIDUOUS
 from uasnav.world.procedural.clutter import outline_m
 from uasnav.world.procedural.geometry import SHIFT, rect_corners, to_px_fixed
 from uasnav.world.procedural.layout import Layout
@@ -44,7 +44,12 @@ def shadow_vector_m(sun: SunPosition) -> np.ndarray:
 
 
 def shadow_mask(
-    layout: Layout, sun: SunPosition, *, leaf_off: bool = False, soften: bool = True, partial_leaves: float = 0.0
+    layout: Layout,
+    sun: SunPosition,
+    *,
+    leaf_off: bool = False,
+    soften: bool = True,
+    partial_leaves: float = 0.0,
 ) -> np.ndarray:
     """float32 [H, W] cast-shadow strength on the visible surface (0 lit .. 1 fully shaded).
 
@@ -59,7 +64,12 @@ def shadow_mask(
 
 
 def shadow_mask_u8(
-    layout: Layout, sun: SunPosition, *, leaf_off: bool = False, soften: bool = True, partial_leaves: float = 0.0
+    layout: Layout,
+    sun: SunPosition,
+    *,
+    leaf_off: bool = False,
+    soften: bool = True,
+    partial_leaves: float = 0.0,
 ) -> np.ndarray:
     """uint8 [H, W] cast-shadow strength (0 lit .. 255 fully shaded); see :func:`shadow_mask`."""
     ground, elevated = shadow_masks(layout, sun, leaf_off=leaf_off, partial_leaves=partial_leaves)

@@ -78,7 +78,9 @@ def crown_gap_threshold(layout: Layout, gap_fraction: float) -> int:
         sub = layout.canopy[::3, ::3]
         deciduous = (sub > 0) & (sub < int(Material.TREE_SPRUCE_0))
         values = layout.canopy_detail[::3, ::3][deciduous]
-        threshold = -128 if values.size == 0 or gap_fraction <= 0.0 else int(np.quantile(values, gap_fraction))
+        threshold = (
+            -128 if values.size == 0 or gap_fraction <= 0.0 else int(np.quantile(values, gap_fraction))
+        )
         layout._cache[key] = threshold
     return int(layout._cache[key])
 
@@ -94,7 +96,9 @@ def visible_canopy(layout: Layout, state: LeafState, gap_fraction: float) -> np.
     return np.asarray(evergreen | ((layout.canopy > 0) & (layout.canopy_detail > threshold)))
 
 
-def _lot_field(shape: tuple[int, int], gsd_m: float, wavelength_m: float, rng: np.random.Generator) -> np.ndarray:
+def _lot_field(
+    shape: tuple[int, int], gsd_m: float, wavelength_m: float, rng: np.random.Generator
+) -> np.ndarray:
     """float32 [H/8, W/8] unit-std smooth noise of ``wavelength_m`` features, at an eighth of the resolution."""
     small = (shape[0] // 8 + 1, shape[1] // 8 + 1)
     field = value_noise(small, wavelength_m / (8.0 * gsd_m), rng)
@@ -130,8 +134,12 @@ def dry_lawns(
     if fraction <= 0.0 or not lawn.any():
         return
     shape, g = layout.shape, layout.gsd_m
-    persistent = _lot_field(shape, g, model.lawn_dry_wavelength_m, np.random.default_rng([layout.spec.seed, 34]))
-    field = math.sqrt(0.5) * persistent + math.sqrt(0.5) * _lot_field(shape, g, model.lawn_dry_wavelength_m, day_rng)
+    persistent = _lot_field(
+        shape, g, model.lawn_dry_wavelength_m, np.random.default_rng([layout.spec.seed, 34])
+    )
+    field = math.sqrt(0.5) * persistent + math.sqrt(0.5) * _lot_field(
+        shape, g, model.lawn_dry_wavelength_m, day_rng
+    )
     threshold = float(np.quantile(field, 1.0 - fraction))
     # Soft edges over a few metres: dryness ramps over 0.6 std of the field.
     dry = np.clip((field - threshold) / 0.6 + 0.5, 0.0, 1.0) * 0.85
@@ -152,7 +160,9 @@ def bare_patches(
     threshold = float(np.quantile(field, 1.0 - model.bare_patch_fraction))
     patch = np.clip((field - threshold) / (0.25 * float(field.std()) + 1e-6), 0.0, 1.0) * 0.8
     weight = np.asarray(
-        cv2.resize(np.round(patch * 255.0).astype(np.uint8), (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR),
+        cv2.resize(
+            np.round(patch * 255.0).astype(np.uint8), (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR
+        ),
         dtype=np.uint8,
     )
     cv2.multiply(weight, lawn, dst=weight)
@@ -165,7 +175,9 @@ def _litter_density(layout: Layout, model: SeasonModel) -> np.ndarray:
     if key not in layout._cache:
         h, w = layout.shape
         crowns = cv2.resize(
-            _deciduous_canopy(layout).astype(np.float32), (w // 4 + 1, h // 4 + 1), interpolation=cv2.INTER_AREA
+            _deciduous_canopy(layout).astype(np.float32),
+            (w // 4 + 1, h // 4 + 1),
+            interpolation=cv2.INTER_AREA,
         )
         sigma_px = 0.5 * model.leaf_litter_reach_m / (4.0 * layout.gsd_m)
         near = cv2.GaussianBlur(crowns, (0, 0), sigma_px)
@@ -207,7 +219,12 @@ def leaf_litter(
     # by traffic (a leaf in four stays).
     ground_lut = np.zeros(256, dtype=np.uint8)
     ground_lut[np.isin(SEMANTIC_OF_MATERIAL, [int(c) for c in _GROUND_LIKE])] = 4
-    for lane in (Material.ASPHALT, Material.ASPHALT_MINOR, Material.ASPHALT_PATCH, Material.ASPHALT_PATCH_MINOR):
+    for lane in (
+        Material.ASPHALT,
+        Material.ASPHALT_MINOR,
+        Material.ASPHALT_PATCH,
+        Material.ASPHALT_PATCH_MINOR,
+    ):
         ground_lut[int(lane)] = 1
     keep = cv2.LUT(mat_vis, ground_lut)
     swept = day_rng.integers(0, 4, size=leaf.shape, dtype=np.uint8) < keep
@@ -220,7 +237,12 @@ def leaf_litter(
 
 
 def worn_markings(
-    albedo: np.ndarray, mat_vis: np.ndarray, layout: Layout, years: int, day_rng: np.random.Generator, repaint_years: float
+    albedo: np.ndarray,
+    mat_vis: np.ndarray,
+    layout: Layout,
+    years: int,
+    day_rng: np.random.Generator,
+    repaint_years: float,
 ) -> None:
     """Road markings as worn as their paint is old on the day, in place (repainted every ``repaint_years``).
 

@@ -97,7 +97,9 @@ def _roof_repair(scene: ChangingScene, lot: Lot, rng: np.random.Generator, t: fl
     across = side * (part.half_width_m - half_up - 0.2)
     centre = (part.center_m[0] + c * along - s * across, part.center_m[1] + s * along + c * across)
     quad = rect_corners(centre, half_along, half_up, part.angle_rad)
-    scene.replace_building(house, dataclasses.replace(house, roof_patches=(*house.roof_patches, as_points(quad))))
+    scene.replace_building(
+        house, dataclasses.replace(house, roof_patches=(*house.roof_patches, as_points(quad)))
+    )
 
 
 def _court(scene: ChangingScene, lot: Lot, rng: np.random.Generator, t: float) -> None:

@@ -40,16 +40,16 @@ def decorrelated(field: np.ndarray, rho: float, scale_px: float, rng: np.random.
 
 _PAVING = (
     Material.ASPHALT,
-            Material.ASPHALT_EDGE,
-            Material.ASPHALT_PATCH,
-            Material.ASPHALT_MINOR,
-            Material.ASPHALT_PATCH_MINOR,
-            Material.CURB,
-            Material.SIDEWALK,
-            Material.DRIVEWAY_CONCRETE,
-            Material.DRIVEWAY_ASPHALT,
-            Material.DRIVEWAY_UNCLEARED,
-            Material.PATIO,
+    Material.ASPHALT_EDGE,
+    Material.ASPHALT_PATCH,
+    Material.ASPHALT_MINOR,
+    Material.ASPHALT_PATCH_MINOR,
+    Material.CURB,
+    Material.SIDEWALK,
+    Material.DRIVEWAY_CONCRETE,
+    Material.DRIVEWAY_ASPHALT,
+    Material.DRIVEWAY_UNCLEARED,
+    Material.PATIO,
     Material.PAVERS,
     Material.POOL_DECK,
 )
@@ -91,7 +91,9 @@ def weather_surfaces(
     is replaced by fresh patterns of the same strength (the mowing stripes and shingle courses
     drawn on top of the noise stay).
     """
-    rho = _correlations(years, content.paving_texture_years, content.roof_texture_years, content.lawn_texture_years)
+    rho = _correlations(
+        years, content.paving_texture_years, content.roof_texture_years, content.lawn_texture_years
+    )
     detail = layout.ground_detail.astype(np.float32)
     coarse = cv2.GaussianBlur(detail, (0, 0), 0.25 / layout.gsd_m)
     fine = detail - coarse
@@ -121,7 +123,9 @@ def _renew_patterns(
     ground_noise: np.ndarray,
 ) -> None:
     """Replace ``1 - rho`` of the shared noise's patterns of metres by fresh ones, in place (float32 detail)."""
-    rho = _correlations(years, content.paving_pattern_years, content.roof_pattern_years, content.lawn_pattern_years)
+    rho = _correlations(
+        years, content.paving_pattern_years, content.roof_pattern_years, content.lawn_pattern_years
+    )
     # How much of the noise each surface carries (``layout.rasterize``: lawns 0.7 under their
     # mowing stripes, roofs 0.5 under their shingle courses).
     gain = np.ones(256, dtype=np.float32)
