@@ -23,7 +23,7 @@ Each variant renders the map and the flight from the world's layout with its mod
 written to the world), so a variant costs two ground renders and the matching.
 
     python benchmarks/realism_ablation.py --world WORLD [--conditions autumn-noon-clear] [--epochs 2]
-        [--frames 16] [--tile-px 352 264] [--variants model,no-cars,...] [--matchers sift,xfeat]
+        [--frames 16] [--tile-px 640 480 352 264] [--variants model,no-cars,...] [--matchers sift,xfeat]
         [--set group.field=value ...] [--image field=value ...]
 """
 
@@ -212,7 +212,13 @@ def main() -> int:
     parser.add_argument("--conditions", default="autumn-noon-clear", help="comma-separated base conditions")
     parser.add_argument("--epochs", default="2", help="comma-separated epochs (years)")
     parser.add_argument("--frames", type=int, default=16)
-    parser.add_argument("--tile-px", type=int, nargs=2, default=None)
+    parser.add_argument(
+        "--tile-px",
+        type=int,
+        nargs="+",
+        default=None,
+        help="W H [W H ...]: one or more tile sizes, measured on the same renders (default: the world's)",
+    )
     parser.add_argument("--variants", default=",".join(VARIANTS))
     parser.add_argument("--matchers", default="sift,xfeat")
     parser.add_argument(
@@ -237,12 +243,23 @@ def main() -> int:
     matchers = args.matchers.split(",")
     bases = args.conditions.split(",")
     epochs = [int(n) for n in args.epochs.split(",")]
+    if args.tile_px is not None and len(args.tile_px) % 2:
+        raise SystemExit(f"--tile-px takes W H pairs; got {args.tile_px}")
+    sizes: list[tuple[int, int] | None] = (
+        [(args.tile_px[k], args.tile_px[k + 1]) for k in range(0, len(args.tile_px), 2)]
+        if args.tile_px
+        else [None]
+    )
     print(
         f"world {world.root}, {args.frames} frames, tiles {args.tile_px or 'the world'}s; "
         f"load average {os.getloadavg()[0]:.1f}"
     )
-    print("| variant | condition | " + " | ".join(f"{m} ratio (median inliers)" for m in matchers) + " | s |")
-    print("|---|---|" + "---|" * len(matchers) + "---|")
+    print(
+        "| variant | condition | tiles | "
+        + " | ".join(f"{m} ratio (median inliers)" for m in matchers)
+        + " | s |"
+    )
+    print("|---|---|---|" + "---|" * len(matchers) + "---|")
     for name in args.variants.split(","):
         start = time.perf_counter()
         model, layout, change, years_override = variant(world, name)
@@ -269,30 +286,32 @@ def main() -> int:
                 )
             flights[cond] = p.replaced(name=cond)
         adapter = VariantWorld(world, model, layout=layout, flight=flights)
-        config = RealismConfig(
-            matchers=tuple(matchers),
-            conditions=tuple(dict.fromkeys(b for b, _ in cells)),
-            epochs=tuple(dict.fromkeys(n for _, n in cells)),
-            frames=args.frames,
-            tile_px=tuple(args.tile_px) if args.tile_px else None,
-            recogniser="none",
-        )
-        rows: dict[tuple[str, str, int], Any] = {}
-        for r in iter_synthetic_rows(adapter, config):
-            rows[(r.matcher, r.condition, r.gap_years)] = r
-        for base, years in cells:
-            if (matchers[0], base, years) not in rows:
-                continue
-            cellstr = [
-                f"{rows[(m, base, years)].ratio:.4f} ({rows[(m, base, years)].median_inliers:.0f})"
-                for m in matchers
-            ]
-            print(
-                f"| {name} | {epoch_name(base, years)} | "
-                + " | ".join(cellstr)
-                + f" | {time.perf_counter() - start:.0f} |",
-                flush=True,
+        for size in sizes:
+            config = RealismConfig(
+                matchers=tuple(matchers),
+                conditions=tuple(dict.fromkeys(b for b, _ in cells)),
+                epochs=tuple(dict.fromkeys(n for _, n in cells)),
+                frames=args.frames,
+                tile_px=size,
+                recogniser="none",
             )
+            rows: dict[tuple[str, str, int], Any] = {}
+            for r in iter_synthetic_rows(adapter, config):
+                rows[(r.matcher, r.condition, r.gap_years)] = r
+            for base, years in cells:
+                if (matchers[0], base, years) not in rows:
+                    continue
+                cellstr = [
+                    f"{rows[(m, base, years)].ratio:.4f} ({rows[(m, base, years)].median_inliers:.0f})"
+                    for m in matchers
+                ]
+                tiles = f"{size[0]} x {size[1]}" if size else "the world's"
+                print(
+                    f"| {name} | {epoch_name(base, years)} | {tiles} | "
+                    + " | ".join(cellstr)
+                    + f" | {time.perf_counter() - start:.0f} |",
+                    flush=True,
+                )
     print(f"load average {os.getloadavg()[0]:.1f}")
     return 0
 

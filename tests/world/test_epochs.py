@@ -254,17 +254,18 @@ def test_an_epoch_scene_is_a_layout_and_a_plain_ground(layout: Layout) -> None:
 
 # --- the same bytes as recorded ------------------------------------------------------------------
 
-#: sha256 of what SMALL draws at 4 and 10 years, recorded with the code as it was before
-#: ``epochs.py`` became a package (one concept per module): the objects (every lot event, tree,
-#: car and street patch) and the ``reference`` mosaic (content, textures and acquisition).
+#: sha256 of what SMALL draws at 4 and 10 years: the objects (every lot event, tree, car and street
+#: patch) and the ``reference`` mosaic (content, textures and acquisition). Recorded again for
+#: issue 19 (builder version 3, epoch model version 2: the map an orthophoto with its own lean,
+#: days with every car re-parked and garden clutter, seasons, courts, roof repairs, pattern renewal).
 RECORDED_EPOCHS = {
     4: (
-        "0fed94808f7ff71febfc80ffef938c84e59c58c8a75f7c242e1d8e72517bdc69",
-        "80860efe73f35e08c7f4c141f8fc26e794c57946722802ab37ae586c3f60c994",
+        "ef6ac4c7fd07a6c6b3018e0f035392da4096dd97889c5ec97d7ae4365646db03",
+        "e17706f9c9439cc17935161cbe9c5b5bd1525dbdef6c713d3004579a21529b60",
     ),
     10: (
-        "b3c363060ec1f34b1ca0bf0af74c4d03893acca3a89d2c915323bf21b3ab962e",
-        "1c36f8ad127e904519160d2c299d67341954add8072abe695918018b847e085f",
+        "079982ccda56c999931a665a7443cd20b27e96115edc110d213a9f3a947923df",
+        "3549dbb06fa7811a8c52a6b1cb9f54a58393f47d2e52b51eccd7984f78609a97",
     ),
 }
 
