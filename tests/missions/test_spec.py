@@ -22,6 +22,20 @@ def test_catalog_has_the_paper_mission_and_variants() -> None:
         assert spec.name == name
 
 
+def test_the_catalog_has_missions_whose_map_is_older_and_another_season() -> None:
+    """Issue 19: the summer orthophoto (``reference``) against flights of another season, years on."""
+    from uasnav.perturbation import split_epoch
+
+    older = [n for n in catalog_names() if n.endswith(("-2y", "-6y"))]
+    assert len(older) >= 4, older
+    for name in older:
+        spec = resolve_mission(name)
+        assert spec.reference_condition == "reference"
+        base, years = split_epoch(spec.flight_condition.name)
+        assert years >= 2 and not base.startswith("summer"), name
+        assert spec.flight_condition.ground.season != "summer"
+
+
 def test_residential_block_is_the_paper_setup() -> None:
     spec = resolve_mission("residential-block")
     assert (spec.start, spec.goal) == ("r9c0", "r0c9")
