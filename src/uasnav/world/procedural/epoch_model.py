@@ -104,7 +104,8 @@ class AcquisitionModel(FrozenModel):
         le=2.0,
         description="a drone flight's misregistration and shift against the map, relative to another "
         "orthophoto's at strength 1: the map's own orthorectification error, not two (at most 1/sqrt 2; "
-        "0.5 measured, docs/realism.md), full from the first year, not growing with the gap",
+        "0.5 chosen: its effect is inside the noise of 12 frames at drone scale, docs/realism.md), "
+        "full from the first year, not growing with the gap",
     )
     gamma_log_sigma: float = Field(default=0.15, ge=0.0, le=2.0, description="|log gamma| at strength 1")
     white_balance_log_sigma: float = Field(default=0.06, ge=0.0, le=1.0, description="|log gain| per channel")
