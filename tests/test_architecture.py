@@ -227,8 +227,7 @@ def test_no_import_circles() -> None:
     graph = {
         name: {dep for dep in imports if dep in modules and dep != name} for name, imports in modules.items()
     }
-    # world/procedural/epochs <-> render is being broken by the procedural rewrite (issue 19).
-    cycles = [c for c in _import_cycles(graph) if not all(m.startswith("uasnav.world.procedural") for m in c)]
+    cycles = _import_cycles(graph)
     assert cycles == [], f"import circles: {cycles}"
 
 

@@ -30,6 +30,8 @@ from uasnav.image_effects.stages import (
     _rgb_index,
     _snow_layer,
     _streak_layer,
+    apply_rolling_shutter,
+    apply_sharpening,
     defocus_kernel_px,
     effective_motion,
     jpeg_roundtrip,
@@ -325,6 +327,7 @@ def apply_image_effects(
     rng: np.random.Generator,
     *,
     motion: ImageMotion | None = None,
+    readout_motion: ImageMotion | None = None,
     order: ChannelOrder = "bgr",
 ) -> U8Image:
     """Apply ``effects`` (and motion blur when ``motion`` is given and ``effects.motion_blur``).
@@ -337,6 +340,8 @@ def apply_image_effects(
     """
     _check_image(image)
     _rgb_index(order)
+    if readout_motion is not None and effects.rolling_shutter_s > 0:
+        image = apply_rolling_shutter(image, readout_motion)
     blur_motion = effective_motion(image, effects, motion)
     out = image
     if needs_linear_stages(effects, blur_motion):
@@ -385,6 +390,8 @@ def apply_image_effects(
             cv2.scaleAdd(noise, sign * effects.noise_std, ws.cur, dst=ws.spare())
             ws.advance()
         out = _encode_workspace(ws, effects.gamma)
+    if effects.sharpen > 0:
+        out = apply_sharpening(out, effects.sharpen)
     if effects.jpeg_quality is not None:
         out = jpeg_roundtrip(out, effects.jpeg_quality)
     return out

@@ -28,6 +28,8 @@ from uasnav.image_effects.stages import (
     apply_exposure,
     apply_haze,
     apply_motion_blur,
+    apply_rolling_shutter,
+    apply_sharpening,
     apply_vignetting,
     apply_white_balance,
     effective_motion,
@@ -45,11 +47,14 @@ def apply_image_effects_reference(
     rng: np.random.Generator,
     *,
     motion: ImageMotion | None = None,
+    readout_motion: ImageMotion | None = None,
     order: ChannelOrder = "bgr",
 ) -> U8Image:
     """Same contract as :func:`uasnav.image_effects.apply_image_effects`, stage by stage."""
     _check_image(image)
     _rgb_index(order)
+    if readout_motion is not None and effects.rolling_shutter_s > 0:
+        image = apply_rolling_shutter(image, readout_motion)
     blur_motion = effective_motion(image, effects, motion)
     out = image
     if needs_linear_stages(effects, blur_motion):
@@ -65,6 +70,8 @@ def apply_image_effects_reference(
         linear = apply_white_balance(linear, effects.white_balance_k, order=order)
         linear = add_sensor_noise(linear, effects.noise_std, rng)
         out = to_uint8(linear, gamma=effects.gamma)
+    if effects.sharpen > 0:
+        out = apply_sharpening(out, effects.sharpen)
     if effects.jpeg_quality is not None:
         out = jpeg_roundtrip(out, effects.jpeg_quality)
     return out

@@ -74,8 +74,9 @@ logger = logging.getLogger(__name__)
 # process whose other threads must not be forked).
 WORKERS_ENV = "UASNAV_WORLD_WORKERS"
 #: Bump when the builder draws the same spec differently; cached worlds of older versions are
-#: rebuilt (see :func:`stale_reason`). 2: layouts with surface and canopy height rasters.
-BUILDER_VERSION = 2
+#: rebuilt (see :func:`stale_reason`). 2: layouts with surface and canopy height rasters; 3: the map
+#: an orthophoto with its own lean and resolution, days (cars, clutter), seasons (lawns, leaves), courts.
+BUILDER_VERSION = 3
 #: Mosaics rendered on demand (conditions and epochs not built) are cached here by ``World.mosaic``.
 RENDER_CACHE_DIR = "cache/mosaics"
 

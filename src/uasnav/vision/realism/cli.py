@@ -51,6 +51,23 @@ def add_parser(bench_sub: argparse._SubParsersAction[Any]) -> None:
     realism.add_argument(
         "--tile-px", type=int, nargs=2, metavar=("W", "H"), help="tile size (default: the world's)"
     )
+    realism.add_argument(
+        "--scene",
+        choices=("flat", "3d"),
+        default="flat",
+        help="3d: every synthetic cell also from the simulator's 3D camera (lean, parallax, occlusion)",
+    )
+    realism.add_argument(
+        "--renderer",
+        choices=("auto", "egl", "tiny"),
+        default="auto",
+        help="with --scene 3d: the simulator's renderer (auto: EGL when it loads, else TinyRenderer)",
+    )
+    realism.add_argument(
+        "--recogniser",
+        default="default",
+        help="recogniser preset whose per-frame recognition rate is a column ('default', 'none' or a preset)",
+    )
     realism.add_argument("--threads", type=int, default=1)
     realism.add_argument("--seed", type=int, default=0)
     realism.add_argument(
@@ -61,7 +78,10 @@ def add_parser(bench_sub: argparse._SubParsersAction[Any]) -> None:
         action="store_true",
         help="replace an earlier realism benchmark in --out (only its own files)",
     )
-    realism.set_defaults(handler=_run)
+    # ``scene_frames``: how --scene 3d renders, ``(world, tile_footprint_m, tile_size_px, renderer) ->
+    # FrameRenderer`` (closable). The vision package never imports the simulator; the layer that
+    # assembles both (uasnav.missions.commands) installs it.
+    realism.set_defaults(handler=_run, scene_frames=None)
 
 
 def _csv(text: str) -> tuple[str, ...]:
@@ -72,6 +92,8 @@ def _run(args: argparse.Namespace) -> int:
     from uasnav.results_folder import BENCH_REALISM, refuse_unless_free, results_folder
     from uasnav.vision.realism import RealismConfig, markdown_table, run_realism
 
+    if args.scene == "3d" and args.world is None:
+        raise ConfigError("--scene 3d renders a world's 3D scene: give --world (real mosaics are flat)")
     try:
         epochs = tuple(int(n) for n in _csv(args.epochs))
     except ValueError:
@@ -95,10 +117,23 @@ def _run(args: argparse.Namespace) -> int:
             "all_pairs": args.all_pairs,
             "seed": args.seed,
             "threads": args.threads,
+            "scenes": ("flat", "3d") if args.scene == "3d" else ("flat",),
+            "recogniser": args.recogniser,
         },
         source="uasnav bench realism",
     )
     refuse_unless_free(args.out, BENCH_REALISM, force=args.force)  # before the world is loaded
+    scene_frames = None
+    if args.scene == "3d":
+        if args.scene_frames is None:
+            raise ConfigError(
+                "--scene 3d needs the simulator's camera, which this installation does not provide"
+            )
+        renderer = args.renderer
+
+        def scene_frames(world: Any, footprint_m: Any, size_px: Any) -> Any:
+            return args.scene_frames(world, footprint_m, size_px, renderer)
+
     world = None
     if args.world is not None:
         from uasnav.world.folder import load_world
@@ -116,6 +151,7 @@ def _run(args: argparse.Namespace) -> int:
             real_years=args.years,
             progress=print,
             stop=stop,
+            scene_frames=scene_frames,
         )
     print(markdown_table(result.rows, result.verdicts, config.tolerance))
     print(f"written to {args.out}")

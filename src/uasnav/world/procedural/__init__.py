@@ -15,6 +15,7 @@ year's orthophoto), ``epoch_model`` (their calibrated parameters).
 """
 
 from uasnav.world.procedural.classes import Material, SemanticClass
+from uasnav.world.procedural.ground import render_ground
 from uasnav.world.procedural.layout import Layout, apply_change, generate_layout
 from uasnav.world.procedural.objects import (
     Building,
@@ -30,7 +31,6 @@ from uasnav.world.procedural.objects import (
     Street,
     Tree,
 )
-from uasnav.world.procedural.render import render_ground
 from uasnav.world.procedural.shadows import shadow_mask, shadow_vector_m
 from uasnav.world.procedural.spec import LayoutSpec
 
