@@ -250,3 +250,29 @@ def test_train_refuses_its_earlier_run_without_force_and_replaces_it_with_force(
     assert "checkpoint/mine.txt" in _one_line([*train, "--force"], capsys)
     assert (out / "checkpoint" / "mine.txt").read_text() == "mine\n"
     assert "holds a training run" in _one_line(["eval", str(out / "checkpoint"), "--out", str(out)], capsys)
+
+
+def test_recorded_data_outputs_are_their_own_kinds_not_a_mission_runs(tmp_path: Path) -> None:
+    from uasnav.missions.results_folder import (
+        LOCATE,
+        REPLAY,
+        check_output_folder,
+        check_run_folder,
+        output_folder,
+        read_run_marker,
+    )
+
+    located = tmp_path / "located"
+    with output_folder(located, LOCATE) as out:
+        (out / "locate.csv").write_text("file,status\n")
+        (out / "result.json").write_text("{}")
+    marker = read_run_marker(located)
+    assert marker is not None and marker.get("kind") == "locate"
+    # A mission run's --force does not take a photo location for one of its runs, nor a replay's.
+    with pytest.raises(ConfigError, match="photo location"):
+        check_run_folder(located, force=True)
+    with pytest.raises(ConfigError, match="photo location"):
+        check_output_folder(located, REPLAY, force=True)
+    before = checksums(located)
+    assert check_output_folder(located, LOCATE, force=True) == located  # its own kind: replaceable
+    assert checksums(located) == before  # the check writes nothing

@@ -116,6 +116,51 @@ SWEEP = register_kind(
 )
 
 
+# The recorded-data commands (missions/recorded): each its own kind, so that a mission run's
+# --force never takes their folders for its own, nor they a mission run's.
+LOCATE = register_kind(
+    OutputKind(
+        "locate",
+        "a photo location",
+        "uasnav locate --out",
+        products=frozenset({"locate.csv", "result.json"}),
+        product_folders=("overlays",),
+        key_files=("locate.csv", "result.json"),
+    )
+)
+BENCH_PHOTOS = register_kind(
+    OutputKind(
+        "bench-photos",
+        "a photo benchmark",
+        "uasnav bench photos --out",
+        products=frozenset({"locate.csv", "result.json", "summary.md"}),
+        product_folders=("overlays",),
+        key_files=("summary.md", "locate.csv"),
+    )
+)
+REPLAY = register_kind(
+    OutputKind(
+        "replay",
+        "a flight replay",
+        "uasnav replay --out",
+        products=frozenset({"replay.csv", "replay.png", "result.json"}),
+        key_files=("replay.csv", "result.json"),
+    )
+)
+
+
+def check_output_folder(path: str | Path, kind: OutputKind, *, force: bool = False) -> Path:
+    """:func:`check_run_folder` for another kind of output (one of the kinds above)."""
+    return refuse_unless_free(path, kind, force=force)
+
+
+@contextlib.contextmanager
+def output_folder(path: str | Path, kind: OutputKind, *, force: bool = False) -> Iterator[Path]:
+    """:func:`results_folder` for another kind of output (one of the kinds above), locked as a run's."""
+    with _results_folder(path, kind, force=force, lock=run_lock) as out:
+        yield out
+
+
 def holds_run(folder: Path) -> bool:
     """Whether ``folder`` holds an earlier run (a folder uasnav marked as its own)."""
     return read_run_marker(folder) is not None
@@ -231,7 +276,10 @@ def claim_sweep_folder(path: str | Path, *, option: str = "--out") -> Path:
 
 
 __all__ = [
+    "BENCH_PHOTOS",
+    "LOCATE",
     "MISSION",
+    "REPLAY",
     "RUN_MARKER",
     "RUN_PRODUCTS",
     "RUN_PRODUCT_FOLDERS",
@@ -239,6 +287,7 @@ __all__ = [
     "SWEEP_PRODUCTS",
     "FolderKind",
     "check_out_path",
+    "check_output_folder",
     "check_run_folder",
     "check_sweep_folder",
     "claim_sweep_folder",
@@ -246,6 +295,7 @@ __all__ = [
     "foreign_files",
     "holds_run",
     "marker_kind",
+    "output_folder",
     "read_run_marker",
     "results_folder",
     "write_run_marker",

@@ -137,14 +137,14 @@ def _print_row(result: Any) -> None:
 def _locate(args: argparse.Namespace) -> int:
     from uasnav.missions.recorded.bench_photos import summary_table
     from uasnav.missions.recorded.locate import locate_photos
-    from uasnav.missions.results_folder import check_run_folder, results_folder
+    from uasnav.missions.results_folder import LOCATE, check_output_folder, output_folder
 
-    check_run_folder(args.out, force=args.force)  # a refused folder fails before the inputs are read
+    check_output_folder(args.out, LOCATE, force=args.force)  # refused before the inputs are read
     photos = _expand(args.photos)
     world, cameras = _prepared(photos, args)
     with (
         stop_on_signals(interrupt_while_starting=True) as stop,
-        results_folder(args.out, force=args.force) as out,
+        output_folder(args.out, LOCATE, force=args.force) as out,
     ):
         report = locate_photos(
             cameras,
@@ -165,10 +165,10 @@ def _bench_photos(args: argparse.Namespace) -> int:
     from uasnav.missions.recorded.bench_photos import summary_table, write_bench_summary
     from uasnav.missions.recorded.locate import locate_photos
     from uasnav.missions.recorded.photo_cameras import photos_in
-    from uasnav.missions.results_folder import check_run_folder, results_folder
+    from uasnav.missions.results_folder import BENCH_PHOTOS, check_output_folder, output_folder
 
     if args.out is not None:
-        check_run_folder(args.out, force=args.force)  # a refused folder fails before the inputs are read
+        check_output_folder(args.out, BENCH_PHOTOS, force=args.force)  # refused before the inputs are read
     photos = photos_in(args.folder)
     world, cameras = _prepared(photos, args)
     with stop_on_signals(interrupt_while_starting=True) as stop:
@@ -177,7 +177,7 @@ def _bench_photos(args: argparse.Namespace) -> int:
                 cameras, world, None, preset=args.preset, near=args.near, progress=_print_row, stop=stop
             )
         else:
-            with results_folder(args.out, force=args.force) as out:
+            with output_folder(args.out, BENCH_PHOTOS, force=args.force) as out:
                 report = locate_photos(
                     cameras, world, out, preset=args.preset, near=args.near, progress=_print_row, stop=stop
                 )

@@ -90,12 +90,12 @@ def _replay(args: argparse.Namespace) -> int:
         replay_flight,
         write_replay,
     )
-    from uasnav.missions.results_folder import check_run_folder, results_folder
+    from uasnav.missions.results_folder import REPLAY, check_output_folder, output_folder
     from uasnav.vision.recognizer import preset_chain
     from uasnav.world import load_world  # type: ignore[attr-defined]
     from uasnav.world.cache import resolve_world
 
-    check_run_folder(args.out, force=args.force)  # a refused folder fails before the inputs are read
+    check_output_folder(args.out, REPLAY, force=args.force)  # refused before the inputs are read
     if args.every < 1:
         raise ConfigError(f"--every must be at least 1, got {args.every}")
     if args.max_frames is not None and args.max_frames < 1:
@@ -159,7 +159,7 @@ def _replay(args: argparse.Namespace) -> int:
     )
     with (
         stop_on_signals(interrupt_while_starting=True) as stop,
-        results_folder(args.out, force=args.force) as out,
+        output_folder(args.out, REPLAY, force=args.force) as out,
     ):
         report = replay_flight(video, telemetry, truth, world, camera, clock, options, stop=stop)
         report.notes.extend(notes)
