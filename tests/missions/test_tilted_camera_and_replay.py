@@ -35,6 +35,30 @@ def _flight_rate(folder: Path) -> float:
     return sum(1 for r in recognitions if r["landmark_id"]) / len(recognitions)
 
 
+def _rates_before_the_final_centring(flight: Path, replay: Path) -> tuple[float, float]:
+    """The flight's and the replay's recognition rates over the same frames: every frame the
+    navigator decided on before its final centring over the goal.
+
+    camera.mp4 holds every frame the navigator decided on, in order (and may end with one written
+    after the last decision), so frame i of the replay is decision i of the flight. Over the goal
+    the two choose candidates differently by design (the flight: its route's landmark and 4
+    neighbours; the replay, which knows no route: the 8 around its fused estimate), and a tilted
+    camera over a corner landmark sees the other cells: there the rates need not agree.
+    """
+    recognitions = json.loads((flight / "navigation.json").read_text())["recognitions"]
+    with (replay / "replay.csv").open(newline="") as stream:
+        replayed = list(csv.DictReader(stream))
+    assert len(recognitions) <= len(replayed) <= len(recognitions) + 2
+    states = [r["state"] for r in recognitions]
+    final = len(states)
+    while final > 0 and states[final - 1] == "centering":
+        final -= 1
+    assert final >= 20, f"only {final} decisions before the final centring"
+    flight_rate = sum(1 for r in recognitions[:final] if r["landmark_id"]) / final
+    replay_rate = sum(1 for r in replayed[:final] if r["status"] == "recognised") / final
+    return flight_rate, replay_rate
+
+
 def _replay(folder: Path, telemetry: str, out: Path) -> dict:
     from uasnav.missions.plan import resolve_plan
 
@@ -63,15 +87,8 @@ def test_a_lockstep_mission_with_a_20_degree_tilted_camera_reaches_its_goal_and_
     assert summary["frames_processed"] >= 0.9 * len(
         json.loads((flight / "navigation.json").read_text())["recognitions"]
     )
-    # camera.mp4 holds every frame the navigator decided on, in order (and may end with one
-    # written after the last decision): the rates are compared over the same frames.
-    decided = len(json.loads((flight / "navigation.json").read_text())["recognitions"])
-    with (tmp_path / "replay" / "replay.csv").open(newline="") as stream:
-        replayed = list(csv.DictReader(stream))
-    assert decided <= len(replayed) <= decided + 2
-    same_frames_rate = sum(r["status"] == "recognised" for r in replayed[:decided]) / decided
-    assert abs(same_frames_rate - _flight_rate(flight)) <= 0.05
-    assert abs(summary["recognition_rate"] - _flight_rate(flight)) <= 0.05 + 2 / decided
+    flight_rate, replay_rate = _rates_before_the_final_centring(flight, tmp_path / "replay")
+    assert abs(replay_rate - flight_rate) <= 0.05
     assert replay["flight"]["recognition_rate"] == pytest.approx(_flight_rate(flight))
     assert summary["fused_error_m"]["p50"] < 1.0  # the camera's position, tilted 20 deg at 60 m
     assert (tmp_path / "replay" / "replay.png").stat().st_size > 5000
@@ -88,13 +105,8 @@ def test_replay_of_a_sitl_results_folder_reproduces_the_flights_recognition_rate
     summary = replay["summary"]
     assert replay["telemetry_format"] == "tlog"
     assert replay["truth"].endswith("ground_truth.csv")  # a GPS-denied tlog has no position
-    # camera.mp4 holds every frame the navigator decided on, in order (and may end with one
-    # written after the last decision): the rates are compared over the same frames.
+    flight_rate, replay_rate = _rates_before_the_final_centring(flight, tmp_path / "replay")
+    assert abs(replay_rate - flight_rate) <= 0.05
     decided = len(json.loads((flight / "navigation.json").read_text())["recognitions"])
-    with (tmp_path / "replay" / "replay.csv").open(newline="") as stream:
-        replayed = list(csv.DictReader(stream))
-    assert decided <= len(replayed) <= decided + 2
-    same_frames_rate = sum(r["status"] == "recognised" for r in replayed[:decided]) / decided
-    assert abs(same_frames_rate - _flight_rate(flight)) <= 0.05
     assert abs(summary["recognition_rate"] - _flight_rate(flight)) <= 0.05 + 2 / decided
     assert summary["fused_error_m"]["p50"] < 1.0
