@@ -35,7 +35,7 @@ from uasnav.world.buildings import triangulate_polygon
 from uasnav.world.procedural import LayoutObjects, LayoutSpec, Tree, render_ground
 from uasnav.world.procedural.layout import rasterize
 from uasnav.world.procedural.meshes import build_footprint_meshes
-from uasnav.world.procedural.scene3d import build_scene_3d, covered_mask
+from uasnav.world.procedural.scene3d import build_scene_3d, covered_mask, scene_mosaic
 from uasnav.world.sun import sun_position
 
 RENDERERS = ["egl", "tiny"]
@@ -178,7 +178,24 @@ def test_flat_and_3d_agree_on_ground_away_from_objects(renderer: str, tiny_world
     # the same way, from the flat mosaic at the same texel size, is the like-for-like reference
     # (EGL's and TinyRenderer's own flat ground against warp: tests/sim/test_camera_render.py).
     assert prepared.ground_by_warp and prepared.ground_texture is not None
-    flat = GroundTexture.from_mosaic(tiny_world.mosaic()).resampled(prepared.ground_texture.gsd_m)
+    # The map's mosaic is an orthophoto (leaned, misregistered, its own camera response): the 3D
+    # scene textures from the layout rendered unleaned (scene_mosaic), and so does this reference.
+    world_mosaic = GroundTexture.from_mosaic(tiny_world.mosaic())
+    origin = tiny_world.georef
+    scene_rgb = scene_mosaic(
+        tiny_world.layout(),
+        tiny_world.resolve_condition("reference").ground,
+        world_mosaic.image_rgb,
+        latitude_deg=origin.latitude_deg,
+        longitude_deg=origin.longitude_deg,
+    )
+    unleaned = GroundTexture(
+        np.ascontiguousarray(scene_rgb),
+        world_mosaic.gsd_m,
+        world_mosaic.top_left_east_m,
+        world_mosaic.top_left_north_m,
+    )
+    flat = unleaned.resampled(prepared.ground_texture.gsd_m)
     frames["flat"] = warp_ground_view(flat, camera_pose(state), CameraConfig().intrinsics)
     # Where objects are drawn: render the objects alone (no ground: the background colour elsewhere).
     only = connect_or_skip(renderer, None)
