@@ -149,15 +149,19 @@ REPLAY = register_kind(
 )
 
 
-def check_output_folder(path: str | Path, kind: OutputKind, *, force: bool = False) -> Path:
-    """:func:`check_run_folder` for another kind of output (one of the kinds above)."""
-    return refuse_unless_free(path, kind, force=force)
+def check_output_folder(
+    path: str | Path, kind: OutputKind, *, force: bool = False, option: str = "--out"
+) -> Path:
+    """Check ``path`` for ``kind``'s output (one of the kinds above) without writing anything."""
+    return refuse_unless_free(path, kind, force=force, option=option)
 
 
 @contextlib.contextmanager
-def output_folder(path: str | Path, kind: OutputKind, *, force: bool = False) -> Iterator[Path]:
-    """:func:`results_folder` for another kind of output (one of the kinds above), locked as a run's."""
-    with _results_folder(path, kind, force=force, lock=run_lock) as out:
+def output_folder(
+    path: str | Path, kind: OutputKind, *, force: bool = False, option: str = "--out"
+) -> Iterator[Path]:
+    """The folder ``kind``'s output (one of the kinds above) is written into, locked as a run's."""
+    with _results_folder(path, kind, force=force, option=option, lock=run_lock) as out:
         yield out
 
 
@@ -174,13 +178,13 @@ def _run_product(rel: str) -> bool:
 def check_run_folder(path: str | Path, *, force: bool = False, option: str = "--out") -> Path:
     """Check ``path`` for a run without writing anything (what :func:`results_folder` will refuse,
     refused now: before a command's long set-up)."""
-    return refuse_unless_free(path, MISSION, force=force, option=option)
+    return check_output_folder(path, MISSION, force=force, option=option)
 
 
 @contextlib.contextmanager
 def results_folder(path: str | Path, *, force: bool = False, option: str = "--out") -> Iterator[Path]:
     """The folder a run writes into (module docstring); an earlier run is replaced only once this one is written."""
-    with _results_folder(path, MISSION, force=force, option=option, lock=run_lock) as out:
+    with output_folder(path, MISSION, force=force, option=option) as out:
         yield out
 
 

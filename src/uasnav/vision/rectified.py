@@ -225,7 +225,9 @@ class RectifyingRecognizer:
             if not placed:
                 reasons.append(evaluation.reason)
                 continue
-            recognition, reason, evidence = _decide_with_evidence(stage, placed, heading, gsd_m)
+            recognition, reason, evidence = stage.decide_with_evidence(
+                placed, heading_ned_rad=heading, gsd_m=gsd_m
+            )
             if evidence is not None and (
                 strongest is None or evidence.likelihood_ratio > strongest.likelihood_ratio
             ):
@@ -276,22 +278,6 @@ class RectifyingRecognizer:
         }
         nearest = sorted(centres, key=lambda lid: math.hypot(centres[lid][0] - east, centres[lid][1] - north))
         return list(dict.fromkeys([*nearest[:count], best.landmark_id]))
-
-
-def _decide_with_evidence(
-    stage: Any, placed: Sequence[MatchResult], heading: float | None, gsd_m: float
-) -> tuple[Recognition | None, str, Recognition | None]:
-    """``stage``'s decision on ``placed``, with the best placement's evidence where the stage
-    tells it (a recogniser deciding "calibrated"); a stage without it decides alone."""
-    if hasattr(stage, "decide_with_evidence"):
-        recognition, reason, evidence = stage.decide_with_evidence(
-            placed, heading_ned_rad=heading, gsd_m=gsd_m
-        )
-    else:
-        recognition, reason = stage.decide(placed, heading_ned_rad=heading, gsd_m=gsd_m)
-        evidence = recognition
-    finite = evidence is not None and math.isfinite(getattr(evidence, "likelihood_ratio", math.nan))
-    return recognition, reason, evidence if finite or evidence is recognition else None
 
 
 def _off_centre(plan: Rectification) -> float:
