@@ -17,7 +17,10 @@ with the model as committed and with one kind of change switched off at a time:
   and each of them alone: ``no-map-lean`` (lean and resolution), ``no-registration``,
   ``no-drone-camera``;
 * ``no-patterns``: the patterns of metres of lawns, paving and roofs kept over the years;
-* ``no-years``: the same condition with no years (epoch 0).
+* ``no-years``: the same condition with no years (epoch 0);
+* ``flight-orthophoto``: the flight imaged as the held-out real pair's flight was, an orthophoto
+  of a survey (the orthophoto programme's lean and resolution, no drone camera) rather than one
+  drone frame: the like-for-like acquisition for the drone-scale calibration.
 
 Each variant renders the map and the flight from the world's layout with its model (nothing is
 written to the world), so a variant costs two ground renders and the matching.
@@ -49,6 +52,7 @@ VARIANTS = (
     "no-drone-camera",
     "no-patterns",
     "no-years",
+    "flight-orthophoto",
 )
 
 
@@ -179,6 +183,11 @@ def variant(world: Any, name: str) -> tuple[Any, Any, Callable[[Any], Any], int 
         )
     elif name == "no-years":
         years = 0
+    elif name == "flight-orthophoto":
+
+        def change(p: Any) -> Any:
+            return p.replaced(ground=p.ground.replaced(imagery="orthophoto"), image=ImageEffects())
+
     elif name != "model":
         raise SystemExit(f"unknown variant {name!r}; choose from {', '.join(VARIANTS)}")
     return model, layout, change, years
@@ -272,7 +281,7 @@ def main() -> int:
             if (
                 args.image_overrides
                 and base != "reference"
-                and name not in ("no-drone-camera", "no-acquisition")
+                and name not in ("no-drone-camera", "no-acquisition", "flight-orthophoto")
             ):
                 import json
 
