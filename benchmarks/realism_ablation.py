@@ -26,7 +26,7 @@ Each variant renders the map and the flight from the world's layout with its mod
 written to the world), so a variant costs two ground renders and the matching.
 
     python benchmarks/realism_ablation.py --world WORLD [--conditions autumn-noon-clear] [--epochs 2]
-        [--frames 16] [--tile-px 640 480 352 264] [--variants model,no-cars,...] [--matchers sift,xfeat]
+        [--frames 16] [--tile-px 640 480 352 264] [--synthetic-gsd M] [--variants model,no-cars,...] [--matchers sift,xfeat]
         [--set group.field=value ...] [--image field=value ...]
 """
 
@@ -228,6 +228,12 @@ def main() -> int:
         default=None,
         help="W H [W H ...]: one or more tile sizes, measured on the same renders (default: the world's)",
     )
+    parser.add_argument(
+        "--synthetic-gsd",
+        type=float,
+        default=None,
+        help="metres per pixel of tiles and frames (default: the world's)",
+    )
     parser.add_argument("--variants", default=",".join(VARIANTS))
     parser.add_argument("--matchers", default="sift,xfeat")
     parser.add_argument(
@@ -302,6 +308,7 @@ def main() -> int:
                 epochs=tuple(dict.fromkeys(n for _, n in cells)),
                 frames=args.frames,
                 tile_px=size,
+                synthetic_gsd_m=args.synthetic_gsd,
                 recogniser="none",
             )
             rows: dict[tuple[str, str, int], Any] = {}

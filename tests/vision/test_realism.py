@@ -203,3 +203,24 @@ def test_sigterm_writes_the_rows_measured_so_far(tiny_world: Any, tmp_path: Path
     gaps = {r["gap_years"] for r in result["rows"]}
     assert 0 in gaps and gaps != set(range(16)), "the rows so far, not all of them"
     assert "Interrupted" in (out / "table.md").read_text()
+
+
+def test_synthetic_tiles_at_a_real_pairs_ground_sample_distance(tiny_world: Any) -> None:
+    """--synthetic-gsd: the synthetic tiles cover what a real pair's tiles of that GSD cover."""
+    from uasnav.vision.realism.measure import synthetic_tiles
+
+    lm = tiny_world.grid.landmarks[4]
+    own_px, own_footprint, own_tile = synthetic_tiles(tiny_world, RealismConfig())
+    assert own_px == (320, 240) and own_footprint == pytest.approx((48.0, 36.0))
+    px, footprint, tile_of = synthetic_tiles(tiny_world, RealismConfig(synthetic_gsd_m=0.18))
+    assert px == own_px and footprint == pytest.approx((57.6, 43.2))
+    assert tile_of(lm).shape == (240, 320, 3)
+    px, footprint, tile_of = synthetic_tiles(
+        tiny_world, RealismConfig(tile_px=(160, 120), synthetic_gsd_m=0.3)
+    )
+    assert px == (160, 120) and footprint == pytest.approx((48.0, 36.0))
+    # The same ground as the world's own tile, at half the pixels: their means agree, their detail not.
+    small, own = tile_of(lm).astype(float), own_tile(lm).astype(float)
+    assert abs(small.mean() - own.mean()) < 3.0
+    with pytest.raises(ValueError, match="synthetic_gsd_m"):
+        RealismConfig(synthetic_gsd_m=0.0)

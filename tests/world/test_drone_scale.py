@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import cv2
 import numpy as np
 import pytest
 
@@ -23,9 +24,10 @@ from uasnav.world.procedural.classes import Material, SemanticClass
 from uasnav.world.procedural.epoch_model import DEFAULT_EPOCH_MODEL
 from uasnav.world.procedural.epochs import epoch_scene
 from uasnav.world.procedural.layout import rasterize
+from uasnav.world.procedural.objects import Tree
 from uasnav.world.procedural.render import render_layout
-from uasnav.world.procedural.shadows import shadow_masks
-from uasnav.world.sun import sun_position
+from uasnav.world.procedural.shadows import shadow_masks, shadow_vector_m
+from uasnav.world.sun import SunPosition, sun_position
 
 SITE = {"latitude_deg": 40.0, "longitude_deg": -83.0}
 SPEC = LayoutSpec(width_m=160.0, height_m=120.0, seed=7)
@@ -195,3 +197,29 @@ def test_a_ground_condition_without_imagery_is_a_drone_flight() -> None:
     assert GroundCondition().imagery == "drone"
     assert CONDITIONS["summer-noon-clear+2y"].ground.imagery == "drone"
     assert CONDITIONS["reference+4y"].ground.imagery == "orthophoto"
+
+
+def test_a_leafy_crowns_shadow_has_sunflecks_that_move_with_the_sun() -> None:
+    """Not a solid ellipse: a sixth or so of it lit through the crown's gaps, in a pattern that
+    belongs to the crown (it moves with the sun, as the shadow does), not to the ground."""
+    tree = Tree(0, (40.0, 40.0), 4.0, 14.0, 4.0, "oak", 0)
+    lay = rasterize(LayoutSpec(width_m=80.0, height_m=80.0, gsd_m=0.1, seed=3), LayoutObjects(trees=(tree,)))
+    crown = lay.surface_height_m > 0
+    suns = [SunPosition(math.radians(45.0), math.radians(az)) for az in (170.0, 190.0)]
+    casts = [shadow_masks(lay, sun)[0] for sun in suns]
+    for cast in casts:
+        inside = cv2.morphologyEx((cast > 0).astype(np.uint8), cv2.MORPH_CLOSE, np.ones((9, 9), np.uint8)) > 0
+        inside &= ~crown
+        share = float(((cast == 0) & inside).sum() / inside.sum())
+        assert inside.sum() * lay.gsd_m**2 > 20.0 and 0.06 < share < 0.3, f"{share:.2f} of the shadow lit"
+    # The second sun's shadow is the first's moved by the shadow vectors' difference at the crown's
+    # mid-height: so are its flecks (a pattern fixed to the ground would not follow).
+    mid_m = 0.5 * (tree.height_m + tree.crown_base_m)
+    dx, dy = np.round((shadow_vector_m(suns[1]) - shadow_vector_m(suns[0])) * mid_m / lay.gsd_m).astype(int)
+    shaded = [cast > 110 for cast in casts]  # (the flecks' edges are softened by the sun's disc)
+    moved = np.roll(shaded[0], (int(dy), int(dx)), axis=(0, 1))
+    core = cv2.morphologyEx((shaded[1] & moved).astype(np.uint8), cv2.MORPH_CLOSE, np.ones((9, 9), np.uint8))
+    core = (cv2.erode(core, np.ones((15, 15), np.uint8)) > 0) & ~crown
+    agree = float(np.mean(moved[core] == shaded[1][core]))
+    fixed = float(np.mean(shaded[0][core] == shaded[1][core]))
+    assert core.sum() > 500 and agree > 0.85 and fixed < 0.7, (agree, fixed)

@@ -257,15 +257,16 @@ def test_an_epoch_scene_is_a_layout_and_a_plain_ground(layout: Layout) -> None:
 #: sha256 of what SMALL draws at 4 and 10 years: the objects (every lot event, tree, car and street
 #: patch) and the ``reference`` mosaic (content, textures and acquisition). Recorded again for
 #: issue 19 (builder version 3, epoch model version 2: the map an orthophoto with its own lean,
-#: days with every car re-parked and garden clutter, seasons, courts, roof repairs, pattern renewal).
+#: days with every car re-parked and garden clutter, seasons, courts, roof repairs, pattern renewal),
+#: the mosaics again for builder version 4 (sunflecks in leafy crowns' shadows; the objects unchanged).
 RECORDED_EPOCHS = {
     4: (
         "ef6ac4c7fd07a6c6b3018e0f035392da4096dd97889c5ec97d7ae4365646db03",
-        "e17706f9c9439cc17935161cbe9c5b5bd1525dbdef6c713d3004579a21529b60",
+        "07640215afb4afdb5c7445a006916d4d7f24d11bbfefca02d31c0f795b8162b4",
     ),
     10: (
         "079982ccda56c999931a665a7443cd20b27e96115edc110d213a9f3a947923df",
-        "3549dbb06fa7811a8c52a6b1cb9f54a58393f47d2e52b51eccd7984f78609a97",
+        "18047d0ff3e61e92fcf03f1fff4da6769004cb5b2a5224f0472c4d2bb57efa97",
     ),
 }
 

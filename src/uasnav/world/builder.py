@@ -75,8 +75,9 @@ logger = logging.getLogger(__name__)
 WORKERS_ENV = "UASNAV_WORLD_WORKERS"
 #: Bump when the builder draws the same spec differently; cached worlds of older versions are
 #: rebuilt (see :func:`stale_reason`). 2: layouts with surface and canopy height rasters; 3: the map
-#: an orthophoto with its own lean and resolution, days (cars, clutter), seasons (lawns, leaves), courts.
-BUILDER_VERSION = 3
+#: an orthophoto with its own lean and resolution, days (cars, clutter), seasons (lawns, leaves), courts;
+#: 4: sunflecks in leafy crowns' shadows that move with the sun (not solid ellipses).
+BUILDER_VERSION = 4
 #: Mosaics rendered on demand (conditions and epochs not built) are cached here by ``World.mosaic``.
 RENDER_CACHE_DIR = "cache/mosaics"
 

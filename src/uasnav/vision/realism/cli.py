@@ -52,6 +52,13 @@ def add_parser(bench_sub: argparse._SubParsersAction[Any]) -> None:
         "--tile-px", type=int, nargs=2, metavar=("W", "H"), help="tile size (default: the world's)"
     )
     realism.add_argument(
+        "--synthetic-gsd",
+        type=float,
+        metavar="M",
+        help="metres per pixel of the synthetic tiles and frames (default: the world's); "
+        "a real pair's GSD compares the same footprints",
+    )
+    realism.add_argument(
         "--scene",
         choices=("flat", "3d"),
         default="flat",
@@ -114,6 +121,7 @@ def _run(args: argparse.Namespace) -> int:
             "frames": args.frames,
             "real_frames": args.real_frames,
             "tile_px": tuple(args.tile_px) if args.tile_px else None,
+            "synthetic_gsd_m": args.synthetic_gsd,
             "all_pairs": args.all_pairs,
             "seed": args.seed,
             "threads": args.threads,

@@ -26,6 +26,14 @@ class RealismConfig(FrozenModel):
     tile_px: tuple[int, int] | None = Field(
         default=None, description="tile and frame size (W, H); default the world's matching tile (640 x 480)"
     )
+    synthetic_gsd_m: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=50.0,
+        description="ground sample distance of the synthetic tiles and frames (default: the world's "
+        "matching tiles'); set it to a real pair's to compare the same footprints (real rows always "
+        "use each imagery's own)",
+    )
     offset_fraction: float = Field(default=0.03, ge=0.0, le=0.3, description="pose offset, of the footprint")
     heading_deg: float = Field(default=3.0, ge=0.0, le=45.0, description="heading jitter (uniform +-)")
     scale_jitter: float = Field(

@@ -107,7 +107,8 @@ def synthetic_tiles(
 
     The world's own matching tiles; with ``config.tile_px`` of another size, tiles of that many
     pixels at the same ground sample distance (a smaller or larger footprint, as ``--tile-px``
-    gives real mosaics), cut from the world's reference mosaic as the world's own tiles are.
+    gives real mosaics), cut from the world's reference mosaic as the world's own tiles are; with
+    ``config.synthetic_gsd_m``, at that ground sample distance (a real pair's footprints).
     """
     first = world.landmark_tile(world.grid.landmarks[0])
     world_px = (int(first.shape[1]), int(first.shape[0]))
@@ -115,10 +116,11 @@ def synthetic_tiles(
         float(world.tile_spec.match_footprint_m[0]),
         float(world.tile_spec.match_footprint_m[1]),
     )
-    if config.tile_px is None or tuple(config.tile_px) == world_px:
+    world_gsd_m = world_footprint[0] / world_px[0]
+    gsd_m = world_gsd_m if config.synthetic_gsd_m is None else float(config.synthetic_gsd_m)
+    if (config.tile_px is None or tuple(config.tile_px) == world_px) and gsd_m == world_gsd_m:
         return world_px, world_footprint, world.landmark_tile
-    tile_px = (int(config.tile_px[0]), int(config.tile_px[1]))
-    gsd_m = world_footprint[0] / world_px[0]
+    tile_px = world_px if config.tile_px is None else (int(config.tile_px[0]), int(config.tile_px[1]))
     footprint = (tile_px[0] * gsd_m, tile_px[1] * gsd_m)
     reference = world.mosaic(getattr(world, "reference_condition", "reference"))
 

@@ -33,6 +33,8 @@ _RING12 = np.stack([np.cos(np.linspace(0, 2 * np.pi, 12)), np.sin(np.linspace(0,
 _FULL = 255
 _CANOPY = 225  # a leafy crown lets a little light through
 _BARE = 70  # leaf-off branches (a lace: about half the pixels of the crown's shadow)
+_GAP_CLUMP_M = 0.4  # leaf clumps (and the gaps between them) of a crown
+_LEAFY_GAP_LEVEL = -44  # ~15 % of a leafy crown's shadow is sunflecks (gap level of a N(0, 42) field)
 # A layout cache flag: keep both leaf states' render caches (set by ``render.warm_caches``).
 KEEP_LEAF_STATES = "keep-leaf-states"
 
@@ -126,16 +128,26 @@ def shadow_masks(
         fleck_e = np.zeros(shape, dtype=np.uint8)
         for tree in thinning:
             _tree_shadow(fleck_g, fleck_e, tree, d, g, value)
-        holes = layout.ground_detail < int(80 * (1.0 - partial_leaves) - 80)
+        holes = _crown_gaps(layout, d) < int(80 * (1.0 - partial_leaves) - 80)
         fleck_g[holes] = 0
         fleck_e[holes] = 0
         np.maximum(ground, fleck_g, out=ground)
         np.maximum(elevated, fleck_e, out=elevated)
         del fleck_g, fleck_e, holes
     thin = {t.index for t in thinning}
-    for tree in objects.trees:
-        if not (leaf_off and tree.species in DECIDUOUS) and tree.index not in thin:
-            _tree_shadow(ground, elevated, tree, d, g, _CANOPY)
+    leafy = [t for t in objects.trees if not (leaf_off and t.species in DECIDUOUS) and t.index not in thin]
+    if leafy:
+        # A leafy crown's shadow is not a solid ellipse either: sunflecks where its clumps part.
+        leafy_g = np.zeros(shape, dtype=np.uint8)
+        leafy_e = np.zeros(shape, dtype=np.uint8)
+        for tree in leafy:
+            _tree_shadow(leafy_g, leafy_e, tree, d, g, _CANOPY)
+        holes = _crown_gaps(layout, d) < _LEAFY_GAP_LEVEL
+        leafy_g[holes] = 0
+        leafy_e[holes] = 0
+        np.maximum(ground, leafy_g, out=ground)
+        np.maximum(elevated, leafy_e, out=elevated)
+        del leafy_g, leafy_e, holes
     for fence in objects.fences:
         _polyline_shadow(ground, fence.points_m, fence.width_m, fence.height_m, d, g, 210)
     for hedge in objects.hedges:
@@ -163,6 +175,33 @@ def shadow_masks(
                 else:
                     _fill_hull_excluding(elevated, pts, footprints, g, _FULL)
     return ground, elevated
+
+
+def _crown_gaps(layout: Layout, d: np.ndarray) -> np.ndarray:
+    """int8 [H, W] where a crown's gaps fall on the ground under this sun (std ~42, as the detail).
+
+    Clumps of leaves a few decimetres across, drawn once per layout, shifted along the shadow
+    vector by a typical crown's mid-height: the flecks in a crown's shadow move with the sun (the
+    map's and a flight's differ) instead of staying on the ground texture.
+    """
+    key = "crown-gaps"
+    if key not in layout._cache:
+        g = layout.gsd_m
+        rows, cols = layout.shape
+        small = (max(2, round(rows * g / _GAP_CLUMP_M)), max(2, round(cols * g / _GAP_CLUMP_M)))
+        rng = np.random.default_rng([layout.spec.seed, 0x6A95])
+        field = np.asarray(
+            cv2.resize(
+                rng.standard_normal(small).astype(np.float32), (cols, rows), interpolation=cv2.INTER_CUBIC
+            ),
+            dtype=np.float32,
+        )
+        field *= np.float32(42.0 / max(float(field.std()), 1e-6))
+        layout._cache[key] = np.clip(field, -127, 127).astype(np.int8)
+    trees = layout.objects.trees
+    mid_m = float(np.median([0.5 * (t.height_m + t.crown_base_m) for t in trees])) if trees else 0.0
+    shift = np.round(d * mid_m / layout.gsd_m).astype(int)
+    return np.roll(layout._cache[key], (int(shift[1]), int(shift[0])), axis=(0, 1))  # type: ignore[no-any-return]
 
 
 #: Shadow strength of clutter on legs (their top alone casts it) and of solid clutter.
