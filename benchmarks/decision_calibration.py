@@ -8,7 +8,7 @@ tile mirrored, :attr:`uasnav.vision.records.MatchResult.chance`), whether its fi
 priors, and whether its placement is right (within ``--right-fraction`` of the tile width of the
 true vehicle position). ``--fit`` then prints the null model's spread (``uasnav.vision.evidence``)
 that makes the chance-normalised excess of wrong placements standard, and the rates the decision
-would give at several acceptance levels.
+would give at several acceptance levels, beside those of the constants in the tree ("committed").
 
     python benchmarks/decision_calibration.py --world WORLD --conditions a,b --samples 20 \
         --presets dense,sift --out rows.csv [--tile-px 256 192]
@@ -506,6 +506,8 @@ def fit(
         frames = _read(evaluate_paths)
         print(f"replayed on {len(frames)} held-out candidate sets of {len(evaluate_paths)} files")
     rules: list[tuple[str, str, Any]] = [("thresholds", "thresholds", calibration)]
+    # The constants in the tree, replayed on the same candidate sets: what a refit changes.
+    rules.append(("committed p>=0.95", "calibrated", EvidenceCalibration()))
     rules += [
         (f"calibrated p>={p}", "calibrated", calibration.replaced(accept_posterior=p)) for p in accept_levels
     ]
