@@ -5,7 +5,9 @@ frame by frame, on the same frames, give a ratio that travels. Prints per condit
 median and p90 of one decision (``LandmarkRecognizer.evaluate``: the frame's preparation and the
 candidates the navigator asks, the fallback included), the frames accepted, and each preset's
 median over the first's; and the CPU time of the same decisions (``time.thread_time``: with
-``--threads 1`` what the decision costs on an idle core, whatever the machine's load).
+``--threads 1`` what the decision costs on an idle core, whatever the machine's load). Last, over
+every condition together, each preset's p50 / p90 and the decisions where a ``dense`` preset fell
+back to its features (the dense evidence decided nothing): how many, and what they cost.
 
     python benchmarks/decision_latency.py --world WORLD --conditions summer-noon-clear,winter-snow-noon-clear+2y \
         --presets dense-thresholds,dense [--samples 12] [--repeats 2] [--threads 1]
@@ -46,6 +48,7 @@ def main() -> None:
     print(
         f"load average {os.getloadavg()[0]:.2f}; {args.threads} thread(s); {args.samples} frames x {args.repeats}"
     )
+    pooled: dict[str, list[tuple[float, float, bool]]] = {name: [] for name in names}
     for condition in args.conditions.split(","):
         source = source_from_world(world, [condition])
         samples = draw_samples(
@@ -65,12 +68,17 @@ def main() -> None:
                 heading, gsd_m = _priors(priors, sample, source.tile_gsd_m)
                 for name, recognizer in recognizers.items():
                     start, start_cpu = time.perf_counter(), time.thread_time()
-                    evaluation = recognizer.evaluate(
-                        frame, list(sample.candidates), heading_ned_rad=heading, gsd_m=gsd_m
-                    )
-                    times[name].append(time.perf_counter() - start)
-                    cpu_times[name].append(time.thread_time() - start_cpu)
-                    accepted[name] += repeat == 0 and evaluation.recognition is not None
+                    # LandmarkRecognizer.evaluate's body, keeping the prepared frame: its
+                    # fallback entry says whether the features were tried after the dense evidence.
+                    prepared, _ = recognizer.prepare(frame, heading_ned_rad=heading, gsd_m=gsd_m)
+                    recognition = None
+                    if prepared is not None:
+                        recognition = recognizer.verify_with_evidence(prepared, list(sample.candidates))[0]
+                    wall, cpu = time.perf_counter() - start, time.thread_time() - start_cpu
+                    times[name].append(wall)
+                    cpu_times[name].append(cpu)
+                    pooled[name].append((wall, cpu, prepared is not None and "features" in prepared.fallback))
+                    accepted[name] += repeat == 0 and recognition is not None
         base = float(np.median(times[names[0]]))
         for name in names:
             median = float(np.median(times[name]))
@@ -79,6 +87,20 @@ def main() -> None:
                 f"accepted {accepted[name]:3d}/{len(samples)}  x{median / base:.2f}  "
                 f"cpu median {1e3 * np.median(cpu_times[name]):5.0f} ms  p90 {1e3 * np.quantile(cpu_times[name], 0.9):5.0f} ms"
             )
+    print("every condition together (wall / cpu ms):")
+    for name in names:
+        wall_s, cpu_s, fell_back = (np.array(column) for column in zip(*pooled[name], strict=True))
+        line = (
+            f"  {name:18s} {len(wall_s):4d} decisions  p50 {1e3 * np.median(wall_s):5.0f} / {1e3 * np.median(cpu_s):4.0f}  "
+            f"p90 {1e3 * np.quantile(wall_s, 0.9):5.0f} / {1e3 * np.quantile(cpu_s, 0.9):4.0f}  "
+            f"max {1e3 * wall_s.max():5.0f} / {1e3 * cpu_s.max():4.0f}"
+        )
+        if fell_back.any():
+            line += (
+                f"  fell back to features {int(fell_back.sum())} ({100 * fell_back.mean():.1f} %): cpu p50 "
+                f"{1e3 * np.median(cpu_s[fell_back]):4.0f}, others {1e3 * np.median(cpu_s[~fell_back]):4.0f}"
+            )
+        print(line)
     print(f"load average {os.getloadavg()[0]:.2f}")
 
 
