@@ -184,6 +184,8 @@ def issue21_variants() -> dict[str, RecognizerConfig]:
     out["dense s3p1"] = dense.replaced(
         dense=base.replaced(smoothing_fraction=3.0 / 256.0, magnitude_power=1.0)
     )
+    # What the SIFT fallback after a dense refusal earns for its cost (the p90 of a decision).
+    out["dense-only"] = PRESETS["dense-only"]
     # More context from altitude: frames up to twice the tile (with --altitude-scale above 1.3).
     out["dense wide"] = dense.replaced(dense=base.replaced(max_frame_scale=2.0))
     for name in ("xfeat", "xfeat-lg", "aliked-lg"):
