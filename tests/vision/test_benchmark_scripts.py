@@ -1,8 +1,10 @@
-"""benchmarks/decision_calibration.py --fit: a refit is judged against the constants in the tree.
+"""The decision's benchmark scripts report what a choice needs (issue 21 phase 3).
 
-A refit is adopted only when it does better than the calibration it would replace on the same
-candidate sets (issue 21 phase 3), so ``--fit`` replays both: its "committed" rows must be the
-decision of :class:`uasnav.vision.evidence.EvidenceCalibration`'s defaults, whatever was fitted.
+* ``benchmarks/decision_calibration.py --fit``: a refit is adopted only when it does better than
+  the calibration it would replace on the same candidate sets, so it replays both: its "committed"
+  rows must be the decision of :class:`uasnav.vision.evidence.EvidenceCalibration`'s defaults.
+* ``benchmarks/decision_latency.py``: the p90 of a decision over every condition together, and
+  how many decisions fell back to features (the p90's suspect), per preset.
 """
 
 from __future__ import annotations
@@ -20,13 +22,13 @@ import pytest
 
 from uasnav.vision.evidence import EvidenceCalibration
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "decision_calibration.py"
+BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
 SPACING_M = (40.0, 30.0)
 TILE_WIDTH_M = 96.0
 
 
-def _script() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("decision_calibration", SCRIPT)
+def _script(name: str = "decision_calibration") -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -115,3 +117,23 @@ def test_fit_replays_the_committed_constants_beside_the_refit(
     # And the refit's own rows are still printed (five acceptance levels), beside the thresholds.
     assert len(_rows(output, "thresholds")) == 1
     assert len(re.findall(r"^calibrated p>=", output, re.MULTILINE)) == 5
+
+
+def test_latency_pools_every_condition_and_counts_the_fallbacks(
+    tiny_world: Any, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    script = _script("decision_latency")
+    argv = ["decision_latency.py", "--world", str(tiny_world.root), "--conditions", "reference"]
+    argv += ["--presets", "dense,dense-only", "--samples", "3", "--repeats", "2"]
+    monkeypatch.setattr("sys.argv", argv)
+    script.main()
+    output = capsys.readouterr().out
+    pooled = output.split("every condition together")[1]
+    lines = {line.split()[0]: line for line in pooled.splitlines() if "decisions" in line}
+    assert set(lines) == {"dense", "dense-only"}, output
+    for line in lines.values():
+        assert " 6 decisions" in line  # 3 frames x 2 repeats x 1 condition
+        p50, p90 = (float(v) for v in re.findall(r"p(?:50|90)\s+([\d.]+) /", line))
+        assert 0.0 < p50 <= p90
+    # dense-only never falls back to features; dense says how often it did, when it did.
+    assert "fell back" not in lines["dense-only"]
