@@ -27,7 +27,7 @@ written to the world), so a variant costs two ground renders and the matching.
 
     python benchmarks/realism_ablation.py --world WORLD [--conditions autumn-noon-clear] [--epochs 2]
         [--frames 16] [--tile-px 640 480 352 264] [--synthetic-gsd M] [--variants model,no-cars,...] [--matchers sift,xfeat]
-        [--set group.field=value ...] [--image field=value ...]
+        [--set group.field=value ...] [--image field=value ...] [--constant module:NAME=value ...]
 """
 
 from __future__ import annotations
@@ -208,6 +208,22 @@ def with_overrides(model: Any, overrides: list[str]) -> Any:
     return model
 
 
+def patch_constant(item: str) -> None:
+    """Set ``module:NAME=value`` (an existing module-level constant; the value parsed as JSON)."""
+    import importlib
+    import json
+
+    target, sep, text = item.partition("=")
+    module_name, colon, name = target.partition(":")
+    if not sep or not colon:
+        raise SystemExit(f"--constant takes MODULE:NAME=VALUE, got {item!r}")
+    module = importlib.import_module(module_name)
+    if not hasattr(module, name):
+        raise SystemExit(f"--constant {item!r}: {module_name} has no {name}")
+    setattr(module, name, json.loads(text))
+    print(f"constant {module_name}:{name} = {text}")
+
+
 def main() -> int:
     from uasnav.perturbation import CONDITIONS, epoch_name
     from uasnav.vision.realism import RealismConfig, iter_synthetic_rows
@@ -252,7 +268,18 @@ def main() -> int:
         metavar="KEY=VALUE",
         help="a field of the flights' image effects (their drone camera), e.g. blur_px=0.9",
     )
+    parser.add_argument(
+        "--constant",
+        dest="constants",
+        action="append",
+        default=[],
+        metavar="MODULE:NAME=VALUE",
+        help="a module constant of the renderer for this run, e.g. uasnav.world.procedural.render:AMBIENT=0.6 "
+        "(probes of what the epoch model does not expose; the value parsed as JSON)",
+    )
     args = parser.parse_args()
+    for item in args.constants:
+        patch_constant(item)
     set_threads(1)
     world = load_world(args.world)
     matchers = args.matchers.split(",")
