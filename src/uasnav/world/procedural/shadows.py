@@ -13,6 +13,7 @@ and never its own footprint (its own facets are shaded by their normal, not cast
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
@@ -106,7 +107,22 @@ def shadow_masks(
     ground = np.zeros(shape, dtype=np.uint8)
     elevated = np.zeros(shape, dtype=np.uint8)
     objects = layout.objects
-    # Low-opacity casters first, so opaque ones drawn later win where they overlap.
+    thinning = [t for t in objects.trees if partial_leaves > 0.0 and not leaf_off and t.species in DECIDUOUS]
+    thin = {t.index for t in thinning}
+    leafy = [t for t in objects.trees if not (leaf_off and t.species in DECIDUOUS) and t.index not in thin]
+    gaps = _crown_gaps(layout, d) if objects.trees and (leafy or thinning) else None
+    if leafy:
+        # A leafy crown's shadow is not a solid ellipse either: sunflecks where its clumps part.
+        # (Drawn first, straight into the masks: the lighter crowns below combine by maximum,
+        # the opaque casters after them are drawn over.)
+        for tree in leafy:
+            _tree_shadow(ground, elevated, tree, d, g, _CANOPY)
+        assert gaps is not None
+        holes = gaps < _LEAFY_GAP_LEVEL
+        ground[holes] = 0
+        elevated[holes] = 0
+        del holes
+    # Low-opacity casters next, so opaque ones drawn later win where they overlap.
     bare_trees = [t for t in objects.trees if leaf_off and t.species in DECIDUOUS]
     if bare_trees:
         # Leaf-off crowns cast a lace of branch shadows, not a solid ellipse.
@@ -120,7 +136,6 @@ def shadow_masks(
         np.maximum(ground, lace_g, out=ground)
         np.maximum(elevated, lace_e, out=elevated)
         del lace_g, lace_e, holes
-    thinning = [t for t in objects.trees if partial_leaves > 0.0 and not leaf_off and t.species in DECIDUOUS]
     if thinning:
         # Autumn crowns: lighter shadows, flecked with sun where the leaves have gone.
         value = round(_CANOPY * (1.0 - 0.5 * partial_leaves))
@@ -128,26 +143,13 @@ def shadow_masks(
         fleck_e = np.zeros(shape, dtype=np.uint8)
         for tree in thinning:
             _tree_shadow(fleck_g, fleck_e, tree, d, g, value)
-        holes = _crown_gaps(layout, d) < int(80 * (1.0 - partial_leaves) - 80)
+        assert gaps is not None
+        holes = gaps < int(80 * (1.0 - partial_leaves) - 80)
         fleck_g[holes] = 0
         fleck_e[holes] = 0
         np.maximum(ground, fleck_g, out=ground)
         np.maximum(elevated, fleck_e, out=elevated)
         del fleck_g, fleck_e, holes
-    thin = {t.index for t in thinning}
-    leafy = [t for t in objects.trees if not (leaf_off and t.species in DECIDUOUS) and t.index not in thin]
-    if leafy:
-        # A leafy crown's shadow is not a solid ellipse either: sunflecks where its clumps part.
-        leafy_g = np.zeros(shape, dtype=np.uint8)
-        leafy_e = np.zeros(shape, dtype=np.uint8)
-        for tree in leafy:
-            _tree_shadow(leafy_g, leafy_e, tree, d, g, _CANOPY)
-        holes = _crown_gaps(layout, d) < _LEAFY_GAP_LEVEL
-        leafy_g[holes] = 0
-        leafy_e[holes] = 0
-        np.maximum(ground, leafy_g, out=ground)
-        np.maximum(elevated, leafy_e, out=elevated)
-        del leafy_g, leafy_e, holes
     for fence in objects.fences:
         _polyline_shadow(ground, fence.points_m, fence.width_m, fence.height_m, d, g, 210)
     for hedge in objects.hedges:
@@ -180,28 +182,34 @@ def shadow_masks(
 def _crown_gaps(layout: Layout, d: np.ndarray) -> np.ndarray:
     """int8 [H, W] where a crown's gaps fall on the ground under this sun (std ~42, as the detail).
 
-    Clumps of leaves a few decimetres across, drawn once per layout, shifted along the shadow
-    vector by a typical crown's mid-height: the flecks in a crown's shadow move with the sun (the
-    map's and a flight's differ) instead of staying on the ground texture.
+    Clumps of leaves a few decimetres across, one field per world (every layout of a spec, the
+    map's and each flight's, shares it), shifted along the shadow vector by a typical crown's
+    mid-height: the flecks in a crown's shadow move with the sun (the map's and a flight's
+    differ) instead of staying on the ground texture.
     """
-    key = "crown-gaps"
-    if key not in layout._cache:
-        g = layout.gsd_m
-        rows, cols = layout.shape
-        small = (max(2, round(rows * g / _GAP_CLUMP_M)), max(2, round(cols * g / _GAP_CLUMP_M)))
-        rng = np.random.default_rng([layout.spec.seed, 0x6A95])
-        field = np.asarray(
-            cv2.resize(
-                rng.standard_normal(small).astype(np.float32), (cols, rows), interpolation=cv2.INTER_CUBIC
-            ),
-            dtype=np.float32,
-        )
-        field *= np.float32(42.0 / max(float(field.std()), 1e-6))
-        layout._cache[key] = np.clip(field, -127, 127).astype(np.int8)
+    rows, cols = layout.shape
+    field = _clump_field(layout.spec.seed, rows, cols, layout.gsd_m)
     trees = layout.objects.trees
     mid_m = float(np.median([0.5 * (t.height_m + t.crown_base_m) for t in trees])) if trees else 0.0
     shift = np.round(d * mid_m / layout.gsd_m).astype(int)
-    return np.roll(layout._cache[key], (int(shift[1]), int(shift[0])), axis=(0, 1))  # type: ignore[no-any-return]
+    return np.roll(field, (int(shift[1]), int(shift[0])), axis=(0, 1))
+
+
+@functools.lru_cache(maxsize=1)
+def _clump_field(seed: int, rows: int, cols: int, gsd_m: float) -> np.ndarray:
+    """int8 [rows, cols] N(0, 42) noise with features of :data:`_GAP_CLUMP_M` (read-only, cached)."""
+    small = (max(2, round(rows * gsd_m / _GAP_CLUMP_M)), max(2, round(cols * gsd_m / _GAP_CLUMP_M)))
+    rng = np.random.default_rng([seed, 0x6A95])
+    field = np.asarray(
+        cv2.resize(
+            rng.standard_normal(small).astype(np.float32), (cols, rows), interpolation=cv2.INTER_CUBIC
+        ),
+        dtype=np.float32,
+    )
+    field *= np.float32(42.0 / max(float(field.std()), 1e-6))
+    out = np.clip(field, -127, 127).astype(np.int8)
+    out.setflags(write=False)
+    return out
 
 
 #: Shadow strength of clutter on legs (their top alone casts it) and of solid clutter.
