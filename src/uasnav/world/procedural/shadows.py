@@ -110,7 +110,7 @@ def shadow_masks(
     thinning = [t for t in objects.trees if partial_leaves > 0.0 and not leaf_off and t.species in DECIDUOUS]
     thin = {t.index for t in thinning}
     leafy = [t for t in objects.trees if not (leaf_off and t.species in DECIDUOUS) and t.index not in thin]
-    gaps = _crown_gaps(layout, d) if objects.trees and (leafy or thinning) else None
+    gaps = _crown_gaps(layout, d) if leafy or thinning else None
     if leafy:
         # A leafy crown's shadow is not a solid ellipse either: sunflecks where its clumps part.
         # (Drawn first, straight into the masks: the lighter crowns below combine by maximum,
