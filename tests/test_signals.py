@@ -44,6 +44,25 @@ def test_after_start_up_a_signal_only_sets_the_event() -> None:
         assert stop.is_set()
 
 
+def test_a_signal_that_arrives_while_the_event_is_being_set_does_not_deadlock() -> None:
+    """A second SIGTERM whose handler runs inside the first one's ``set()`` (the kernel's, after an
+    agent's ``kill -9``, and another): with ``threading.Event``'s plain lock the nested ``set()``
+    waited for itself and the simulator outlived its agent. The lock held here is the one
+    ``set()`` holds."""
+    child = (
+        "import os, signal\n"
+        "from uasnav.signals import stop_on_signals\n"
+        "with stop_on_signals() as stop:\n"
+        "    with stop._cond:  # as inside set(), when the next signal's handler runs\n"
+        "        os.kill(os.getpid(), signal.SIGTERM)\n"
+        "        for _ in range(1000):\n"
+        "            pass  # the handler runs here, between bytecodes\n"
+        "    print(stop.signal_name, stop.is_set(), flush=True)\n"
+    )
+    run = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, timeout=30)
+    assert run.returncode == 0 and run.stdout.split() == ["SIGTERM", "True"], run.stderr
+
+
 def test_the_parent_watch_stops_an_orphan() -> None:
     """``watch_parent`` as a simulator child uses it: its parent dies, it stops as on SIGTERM."""
     child = (
@@ -73,6 +92,81 @@ def test_the_parent_watch_stops_an_orphan() -> None:
     finally:
         if middle.poll() is None:
             middle.kill()
+
+
+def test_a_stop_whose_teardown_hangs_still_ends_the_process_and_says_where() -> None:
+    """The simulator child's last resort: stopped, it ends within the deadline even if its main
+    thread never returns from a call, and its log shows where it was stuck."""
+    child = (
+        "import threading, time\n"
+        "from uasnav.signals import end_within_deadline_once_stopped\n"
+        "stop = threading.Event()\n"
+        "end_within_deadline_once_stopped(stop, 1.0)\n"
+        "def stuck_in_teardown():\n"
+        "    stop.set()\n"
+        "    time.sleep(60)\n"
+        "stuck_in_teardown()\n"
+    )
+    started = time.monotonic()
+    run = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, timeout=50)
+    assert run.returncode == 1, run.stderr
+    assert time.monotonic() - started < 45.0  # 1 s after the stop, not the 60 s sleep
+    assert "stuck_in_teardown" in run.stderr, run.stderr  # the stacks, main thread included
+
+
+def _running(pid: int) -> bool:
+    """Alive and not a zombie (an orphan's reaper may be slow)."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_an_orphan_that_never_sees_its_stop_still_ends() -> None:
+    """The deadline is armed by the parent's death too, not only by the event (which a thread
+    stuck inside it would never let be set)."""
+    child = (
+        "import os, threading, time\n"
+        "from uasnav.signals import end_within_deadline_once_stopped\n"
+        "end_within_deadline_once_stopped(threading.Event(), 1.0, parent_pid=os.getppid(), poll_s=0.05)\n"
+        "print(os.getpid(), flush=True)\n"
+        "time.sleep(60)\n"
+    )
+    middle = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            f"import subprocess, sys, time; subprocess.Popen([sys.executable, '-c', {child!r}]); time.sleep(60)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert middle.stdout is not None
+        orphan = int(middle.stdout.readline())
+        middle.kill()
+        middle.wait()
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and _running(orphan):
+            time.sleep(0.1)
+        assert not _running(orphan), "the orphan outlived its deadline"
+    finally:
+        if middle.poll() is None:
+            middle.kill()
+
+
+def test_a_stop_that_ends_in_time_exits_as_it_would() -> None:
+    child = (
+        "import threading, time\n"
+        "from uasnav.signals import end_within_deadline_once_stopped\n"
+        "stop = threading.Event()\n"
+        "end_within_deadline_once_stopped(stop, 30.0)\n"
+        "stop.set()\n"
+        "time.sleep(0.2)\n"
+    )
+    run = subprocess.run([sys.executable, "-c", child], capture_output=True, text=True, timeout=25)
+    assert run.returncode == 0 and "Timeout" not in run.stderr, run.stderr
 
 
 def test_outside_the_main_thread_the_event_is_unarmed() -> None:

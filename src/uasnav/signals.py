@@ -36,11 +36,13 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import ctypes.util
+import faulthandler
 import logging
 import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from typing import Any
 
@@ -63,6 +65,10 @@ class StopEvent(threading.Event):
 
     def __init__(self, *, interrupt_while_starting: bool, outer: StopEvent | None = None) -> None:
         super().__init__()
+        # The handler sets the event in the main thread, which may already be inside set() (a
+        # signal during the handler of another): with Event's plain Lock the nested set() waits
+        # for itself forever (a simulator whose agent died stayed alive so). Reentrant, it cannot.
+        self._cond = threading.Condition(threading.RLock())
         self._interrupting = interrupt_while_starting
         self._outer = outer
         self.signum: int | None = None
@@ -178,6 +184,28 @@ def watch_parent(parent_pid: int, stop: StopEvent, *, interval_s: float = 0.5) -
     return thread
 
 
+def end_within_deadline_once_stopped(
+    stop: threading.Event, deadline_s: float, *, parent_pid: int | None = None, poll_s: float = 0.25
+) -> threading.Thread:
+    """Once ``stop`` is set (or ``parent_pid`` is no longer this process's parent), end this
+    process ``deadline_s`` later if it is still running.
+
+    A last resort against a teardown that hangs: faulthandler's watchdog is a C thread, so it
+    writes every Python thread's stack to stderr and exits (code 1) even when the main thread
+    never returns from a C call. The watch polls ``is_set()`` and the parent pid, taking no lock
+    a stuck thread could hold.
+    """
+
+    def watch() -> None:
+        while not (stop.is_set() or (parent_pid is not None and os.getppid() != parent_pid)):
+            time.sleep(poll_s)
+        faulthandler.dump_traceback_later(deadline_s, exit=True)
+
+    thread = threading.Thread(target=watch, name="stop-deadline", daemon=True)
+    thread.start()
+    return thread
+
+
 def init_worker(parent_pid: int) -> None:
     """First thing in a forked worker (a ``Pool`` initializer): see the module docstring."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -200,6 +228,7 @@ __all__ = [
     "SignalInterrupt",
     "StopEvent",
     "die_with_parent",
+    "end_within_deadline_once_stopped",
     "init_worker",
     "signal_exit_code",
     "signals_blocked",

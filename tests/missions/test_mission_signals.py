@@ -149,18 +149,25 @@ def test_kill_9_of_the_agent_ends_the_simulator_child(tmp_path: Path) -> None:
         run.send(signal.SIGKILL)
         assert run.finish(30.0) == -signal.SIGKILL
         killed_at = time.monotonic()
-        assert wait_gone(started, 30.0) == [], "the simulator outlived its agent"
+        left = wait_gone(started, 30.0)
+        # Its stop deadline (sim_process.STOP_DEADLINE_S, 20 s) writes its stacks to sim.log.
+        assert left == [], f"the simulator outlived its agent; sim.log ends: {_tail(out / 'sim.log')}"
         gone_after_s = time.monotonic() - killed_at
     finally:
         run.kill_tree()
     assert gone_after_s < 30.0
-    assert "stopped by SIGTERM" in (out / "sim.log").read_text()  # it stopped as on SIGTERM
+    # It stopped as on SIGTERM (not by its deadline: that would be a teardown that hung).
+    assert "stopped by SIGTERM" in (out / "sim.log").read_text(), _tail(out / "sim.log")
     truth = (out / "sim" / "ground_truth.csv").read_text()
     assert truth.endswith("\n"), "ground truth closed on a whole row"
     size = (out / "sim" / "ground_truth.csv").stat().st_size
     time.sleep(1.0)
     assert (out / "sim" / "ground_truth.csv").stat().st_size == size, "nothing writes it any more"
     assert processes_holding(out) == []
+
+
+def _tail(path: Path, chars: int = 4000) -> str:
+    return path.read_text(errors="replace")[-chars:] if path.is_file() else "(no log)"
 
 
 @pytest.mark.sitl

@@ -27,6 +27,8 @@ import pytest
 from pymavlink import mavutil
 from sitl_support import sim_process
 
+from uasnav.sim.telemetry_log import read_tlog
+
 REPO = Path(__file__).parents[2]
 EXAMPLES = REPO / "tests" / "third_party" / "mavsdk_python_examples"
 PX4_HOME = {"PX4_HOME_LAT": "47.397742", "PX4_HOME_LON": "8.545594", "PX4_HOME_ALT": "488"}
@@ -153,6 +155,27 @@ def run_example(
     return ExampleRun(returncode, output_path.read_text(errors="replace"), log_dir, sim_exit, sim_output)
 
 
+def lost_to_mavsdks_offboard_race(run: ExampleRun) -> bool:
+    """Whether MAVSDK refused ``offboard.start()`` itself (NO_SETPOINT_SET) without asking the vehicle.
+
+    MAVSDK's Offboard drops its setpoint on any heartbeat not in Offboard mode that arrives
+    between ``set_*()`` and ``start()`` (``OffboardImpl::process_heartbeat``): a 1 Hz heartbeat,
+    as on PX4 SITL, falls in that window now and then when the machine is loaded. The vehicle
+    then received no request for Offboard (``DO_SET_MODE`` to main mode 6) at all.
+    """
+    if "NO_SETPOINT_SET" not in run.output:
+        return False
+    tlog = run.log_dir / "flight.tlog"
+    messages = read_tlog(tlog) if tlog.is_file() else []
+    asked = any(
+        m.get_type() == "COMMAND_LONG"
+        and m.command == mavutil.mavlink.MAV_CMD_DO_SET_MODE
+        and round(m.param2) == 6
+        for m in messages
+    )
+    return not asked
+
+
 def column(rows: list[dict[str, str]], name: str) -> list[float]:
     return [float(r[name]) for r in rows]
 
@@ -167,6 +190,7 @@ __all__ = [
     "PX4_HOME_DEG",
     "ExampleRun",
     "column",
+    "lost_to_mavsdks_offboard_race",
     "mavsdk3_python",
     "requires_mavsdk3",
     "run_example",

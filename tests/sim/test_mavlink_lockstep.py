@@ -147,6 +147,52 @@ def test_heartbeat_resumes_at_once_in_lockstep_after_a_slow_motion_run() -> None
     assert beats in (1, 2)  # 1 Hz of simulation time over 1.5 s
 
 
+def test_the_heartbeat_of_a_new_state_comes_before_the_commands_ack() -> None:
+    # MAVSDK goes on at the ACK: arm(), set_attitude(), start(). A heartbeat of the armed state
+    # read after set_attitude() (still not Offboard) makes MAVSDK drop the setpoint, and start()
+    # fails with NO_SETPOINT_SET; read before the ACK it cannot fall in that window.
+    client = LockstepClient()
+    level_thrust = mavlink2.MAVLink_set_attitude_target_message(0, 1, 1, 0x07, [1.0, 0, 0, 0], 0, 0, 0, 0.2)
+    commands = [  # (COMMAND_LONG, params 1-2), the heartbeat each leaves: (armed, PX4 main mode)
+        ((400, 1.0, 0.0), (True, None)),  # arm
+        ((176, 1.0, 6.0), (True, 6)),  # Offboard
+        ((176, 1.0, 4.0, 3.0), (True, 4)),  # Hold (Auto, Loiter)
+        ((400, 0.0, 0.0), (False, 4)),  # disarm
+    ]
+    events: list[tuple[str, object]] = []
+    try:
+        with _sim(client) as sim:
+            sim.step()
+            client.drain()
+            for command, _ in commands:
+                for _ in range(3):  # a setpoint stream, which Offboard needs
+                    client.send(level_thrust)
+                    sim.step()
+                params = [*command[1:], *[0.0] * (8 - len(command))]
+                client.send(mavlink2.MAVLink_command_long_message(1, 1, command[0], 0, *params))
+                sim.step()
+                for msg in client.drain():
+                    if msg.get_type() == "COMMAND_ACK":
+                        events.append(("ack", (msg.command, msg.result)))
+                    elif msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == 1:
+                        armed = bool(msg.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+                        events.append(("heartbeat", (armed, (msg.custom_mode >> 16) & 0xFF)))
+    finally:
+        client.close()
+    acks = [i for i, (kind, _) in enumerate(events) if kind == "ack"]
+    assert [events[i][1] for i in acks] == [(c[0], 0) for c, _ in commands], events
+
+    def left(beat: object, want: tuple[bool, int | None]) -> bool:
+        armed, main = beat  # type: ignore[misc]
+        return armed == want[0] and (want[1] is None or main == want[1])
+
+    for index, next_ack, (_, want) in zip(acks, [*acks[1:], len(events)], commands, strict=True):
+        kind, beat = events[index - 1]
+        assert kind == "heartbeat" and left(beat, want), events  # the new state, before the ACK
+        between = [b for k, b in events[index + 1 : next_ack - 1] if k == "heartbeat"]
+        assert all(left(b, want) for b in between), events  # and no older state's after it
+
+
 def test_offboard_velocity_from_the_ground_climbs_and_turns_like_the_mavsdk_example() -> None:
     """MAVSDK's offboard_velocity_ned flow: arm on the ground, stream v = 0, start Offboard,
     then climb at 2 m/s (down = -2) facing east (yaw 90 deg); type mask 0x9C7 as MAVSDK."""

@@ -18,7 +18,15 @@ import math
 from pathlib import Path
 
 import pytest
-from mavsdk3_support import EXAMPLES, PX4_HOME_DEG, column, requires_mavsdk3, run_example, yaw_wrap_deg
+from mavsdk3_support import (
+    EXAMPLES,
+    PX4_HOME_DEG,
+    column,
+    lost_to_mavsdks_offboard_race,
+    requires_mavsdk3,
+    run_example,
+    yaw_wrap_deg,
+)
 
 from uasnav.frames import GeoReference
 from uasnav.sim.telemetry_log import read_tlog
@@ -64,6 +72,9 @@ def _statustexts(log_dir: Path) -> list[str]:
 def test_offboard_attitude_flies_the_attitude_and_thrust_setpoints(tmp_path: Path) -> None:
     _checked("offboard_attitude.py")
     run = run_example("offboard_attitude.py", tmp_path, timeout_s=120, wait_landed_s=60)
+    if lost_to_mavsdks_offboard_race(run):  # MAVSDK's own, client-side: once more, on a fresh vehicle
+        (tmp_path / "again").mkdir()
+        run = run_example("offboard_attitude.py", tmp_path / "again", timeout_s=120, wait_landed_s=60)
     assert run.returncode == 0, run.output[-3000:]
     assert "Starting offboard mode failed" not in run.output and "-- Stopping offboard" in run.output
     rows = run.ground_truth()

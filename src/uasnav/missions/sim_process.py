@@ -18,7 +18,9 @@ SIGINT/SIGTERM stop it cleanly (logs flushed, sockets closed).
 Started by a mission (``UASNAV_PARENT_PID`` in its environment: the agent's pid), it never
 outlives the agent: the kernel sends it SIGTERM when the agent dies (``PR_SET_PDEATHSIG``, even
 after a ``kill -9``), and a watch on its parent pid stops it where that is not available. Either
-way it stops as on SIGTERM: logs closed, ports released.
+way it stops as on SIGTERM: logs closed, ports released. A stop that has not ended the process
+within :data:`STOP_DEADLINE_S` (a teardown stuck in a C call, say) ends it anyway, after writing
+every thread's stack to its log: an orphaned simulator must not fly on.
 """
 
 from __future__ import annotations
@@ -38,6 +40,10 @@ from uasnav.sim.world_scene import flown_scene
 READY_PREFIX = "UASNAV_SIM_READY "
 #: the environment variable holding the pid of the agent that started this simulator
 PARENT_PID_ENV = "UASNAV_PARENT_PID"
+
+
+#: wall seconds from a stop signal to the process's end, however its teardown goes (it takes < 1 s)
+STOP_DEADLINE_S = 20.0
 
 
 #: PX4's default COM_DL_LOSS_T: seconds without a ground-station heartbeat before NAV_DLL_ACT
@@ -147,7 +153,12 @@ def main(argv: list[str]) -> int:
     from pydantic import ValidationError
 
     from uasnav.errors import UasnavError
-    from uasnav.signals import die_with_parent, stop_on_signals, watch_parent
+    from uasnav.signals import (
+        die_with_parent,
+        end_within_deadline_once_stopped,
+        stop_on_signals,
+        watch_parent,
+    )
     from uasnav.sim.simulator import Simulator
 
     parent_text = os.environ.get(PARENT_PID_ENV, "")
@@ -163,6 +174,7 @@ def main(argv: list[str]) -> int:
     with stop_on_signals() as stop:
         if parent_pid is not None:
             watch_parent(parent_pid, stop)
+        end_within_deadline_once_stopped(stop, STOP_DEADLINE_S, parent_pid=parent_pid)
         with Simulator(config) as sim:
             print(READY_PREFIX + json.dumps(sim.urls()), flush=True)
             sim.run(None, stop=stop)

@@ -663,12 +663,39 @@ class VehicleEndpoint:
             outcome, follow_up = self._run_command(entry, cmd)
             self._recent_commands[key] = _RecentCommand(fingerprint, now, outcome, self._state_key())
             self.stats.commands_handled += 1
+        self._announce_state_change()
         ack = entry.link.mav.command_ack_encode(cmd.command, int(outcome.result), 0, 0, client[0], client[1])
         self._send(entry, ack)
         if follow_up is not None:
             follow_up()
         if len(self._recent_commands) > 512:  # bounded memory against command floods
             self._recent_commands.clear()
+
+    def _announce_state_change(self) -> None:
+        """Send the HEARTBEAT of a new arm state or mode now, before the command's ACK.
+
+        A client reads the ACK as "done" and goes on at once: MAVSDK's Offboard drops its
+        setpoint on a heartbeat that is not in Offboard mode, so a heartbeat of the arming
+        that arrived a cycle after the arm's ACK fell between ``set_attitude()`` and
+        ``start()`` and failed it with NO_SETPOINT_SET. Sent first, it is read before the ACK;
+        the regular 1 Hz heartbeats keep their phase.
+        """
+        status = self.commander.status()
+        key = (status.armed, status.mode)
+        if key == self._last_heartbeat_key or self._reported is None:
+            return
+        self._last_heartbeat_key = key
+        snap = self._context(self._reported)
+        for entry in self._links:
+            if entry.stream.rates_hz.get("HEARTBEAT", 0.0) <= 0:
+                continue
+            try:
+                msg = build(entry.link.mav, "HEARTBEAT", snap)
+            except (ValueError, OverflowError, struct.error):  # the next cycle's stream retries
+                self.stats.build_errors += 1
+                continue
+            if msg is not None:
+                self._send(entry, msg)
 
     def _state_key(self) -> object:
         c = self.commander
