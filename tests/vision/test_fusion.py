@@ -175,3 +175,32 @@ def test_weak_placements_add_up_over_frames_and_chance_changes_nothing() -> None
         where = (float(rng.uniform(-100, 100)), float(rng.uniform(-75, 75)))
         decision = scattered.step(dt_s, velocity, evidence=Evidence(where, "", 20.0))
         assert not decision.accepted
+
+
+def test_an_accepted_recognition_weighs_by_its_posterior_up_to_the_cap() -> None:
+    # On the default world's 10 x 10 grid one accepted frame from nothing known reaches exactly the
+    # accept level when it counts for a fixed 0.9 (the thresholds rule, which has no posterior): the
+    # least blur of the motion or a frame placed a little off takes it under (a transit on builder
+    # v4 was refused at 0.887). The calibrated decision's posterior (>= 0.95 for an accept) says how
+    # right the frame is, and leaves a margin.
+    grid = LandmarkGrid(rows=10, cols=10)
+    lm = grid.landmark("r4c6")
+    where = (lm.center_east_m + 2.0, lm.center_north_m - 1.0)
+    moved_m = (4.0, 0.0)  # 0.1 spacing: one frame of a transit
+    fixed = update(uniform_belief(grid, CONFIG), grid, Evidence(where, lm.id), CONFIG)
+    assert decide(fixed, grid, CONFIG).probability == pytest.approx(0.9, abs=0.002)
+    for posterior in (0.96, 0.999999):
+        belief = update(
+            uniform_belief(grid, CONFIG), grid, Evidence(where, lm.id, hit_probability=posterior), CONFIG
+        )
+        decision = decide(predict(belief, grid, moved_m, CONFIG), grid, CONFIG)
+        assert decision.accepted and decision.landmark_id == "r4c6"
+        assert 0.94 < decision.probability < min(posterior, CONFIG.max_hit_probability)  # capped
+    # A sure belief elsewhere still outvotes one wrong frame at the cap, and yields to two that agree.
+    here = grid.landmark("r1c1").center_enu_m
+    fused = LandmarkFilter(grid)
+    for _ in range(20):
+        fused.step(0.2, (0.0, 0.0), evidence=Evidence(here, hit_probability=0.99))
+    wrong = Evidence(where, lm.id, hit_probability=0.99)
+    assert fused.step(0.2, (0.0, 0.0), evidence=wrong).landmark_id == "r1c1"
+    assert fused.step(0.2, (0.0, 0.0), evidence=wrong).landmark_id == "r4c6"

@@ -16,7 +16,10 @@ the frames can be linked by a motion model and fused by a histogram (point-mass)
 * **update** — a recognition places the vehicle at the landmark's centre plus the measured
   offset; its likelihood is a Gaussian around that position (``position_sigma_fraction`` of
   the spacing) mixed with a uniform part (``1 - hit_probability``): a wrong recognition then
-  costs the other frames' evidence one factor, instead of overruling it;
+  costs the other frames' evidence one factor, instead of overruling it. An accepted
+  recognition of the calibrated decision says how likely it is right (its posterior): that is
+  its hit probability, capped at ``max_hit_probability``; the thresholds rule's, which measures
+  none, is ``hit_probability``;
 * **decide** — the most probable position (the belief's mean near its mode, or the latest
   recognition's position where the belief agrees with it: the raster is coarser than a
   recognition) and the landmark whose cell holds it; accepted when ``accept_probability`` of the
@@ -56,7 +59,19 @@ class FusionConfig(FrozenModel):
         default=0.02, gt=0.0, le=1.0, description="std of a recognised position, x the spacing"
     )
     hit_probability: float = Field(
-        default=0.9, gt=0.0, lt=1.0, description="probability that an accepted recognition is right"
+        default=0.9,
+        gt=0.0,
+        lt=1.0,
+        description="probability that an accepted recognition is right, where it carries no posterior "
+        "of its own (the thresholds rule)",
+    )
+    max_hit_probability: float = Field(
+        default=0.98,
+        gt=0.0,
+        lt=1.0,
+        description="the most an accepted recognition's posterior counts for: the calibrated decision "
+        "accepts at a posterior >= 0.95 and was measured right in 99-100 % of its accepts at 640 px, "
+        "about 92 % at 256 px; a wrong frame at the cap is still outvoted by a belief that is sure",
     )
     motion_sigma_fraction: float = Field(
         default=0.02, ge=0.0, le=1.0, description="motion noise per frame, x the spacing"
@@ -117,6 +132,8 @@ class Evidence:
     position_en_m: tuple[float, float] | None
     landmark_id: str = ""
     likelihood_ratio: float = math.inf
+    #: an accepted recognition's probability of being right (its posterior); NaN: the config's
+    hit_probability: float = math.nan
 
     @staticmethod
     def none() -> Evidence:
@@ -143,7 +160,8 @@ class FusedDecision:
 def evidence_from_recognition(recognition: object, grid: LandmarkGrid) -> Evidence:
     """The position a :class:`~uasnav.vision.records.Recognition` implies, or no evidence for None.
 
-    A refused Recognition (``accepted`` False) is weighed by its likelihood ratio.
+    A refused Recognition (``accepted`` False) is weighed by its likelihood ratio; an accepted one
+    is right with its posterior (NaN for the thresholds rule: the config's ``hit_probability``).
     """
     if recognition is None:
         return Evidence.none()
@@ -154,6 +172,7 @@ def evidence_from_recognition(recognition: object, grid: LandmarkGrid) -> Eviden
         (lm.center_east_m + float(best.offset_east_m), lm.center_north_m + float(best.offset_north_m)),
         best.landmark_id,
         math.inf if accepted else float(recognition.likelihood_ratio),  # type: ignore[attr-defined]
+        float(getattr(recognition, "posterior", math.nan)) if accepted else math.nan,
     )
 
 
@@ -242,7 +261,9 @@ def update(belief: Belief, grid: LandmarkGrid, evidence: Evidence, config: Fusio
         ratio = min(evidence.likelihood_ratio, config.max_weak_likelihood_ratio)
         return _normalised(belief.probabilities * (1.0 + (ratio - 1.0) * hit / peak), k)
     cells = belief.probabilities.size
-    likelihood = config.hit_probability * hit + (1.0 - config.hit_probability) / cells
+    right = evidence.hit_probability  # NaN (no posterior) fails the test: the config's
+    right = min(right, config.max_hit_probability) if 0.0 < right <= 1.0 else config.hit_probability
+    likelihood = right * hit + (1.0 - right) / cells
     return _normalised(belief.probabilities * likelihood, k)
 
 
