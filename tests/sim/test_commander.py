@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from pymavlink.dialects.v20 import common as mavlink2
 
 from uasnav.frames import GeoReference
 from uasnav.sim.commander import Commander, MissionItemReached, OffboardSetpoint
@@ -252,6 +253,48 @@ def test_geofence_breach_holds_and_link_loss_returns() -> None:
         _run_until(sim, lambda s: s.commander.mode is Px4Mode.AUTO_LAND, 8.0)
         assert sim.time_s - silent_at == pytest.approx(5.0, abs=0.1)
         assert c.failsafe == "data link lost"
+
+
+def test_an_uploaded_fence_polygon_holds_the_vehicle_at_its_edge() -> None:
+    """A fence list (the mission protocol's type 1) is enforced like GF_MAX_HOR_DIST: GF_ACTION on
+    leaving its inclusion square, 15 m east of home, while GF_MAX_HOR_DIST alone would allow 1 km."""
+    with _lockstep(MIS_TAKEOFF_ALT=5.0, GF_MAX_HOR_DIST=1000.0, GF_ACTION=2) as sim:
+        c = sim.commander
+
+        def vertex(
+            seq: int, east_m: float, north_m: float, command: int = 5001, count: float = 4
+        ) -> MissionItem:
+            lat, lon, _ = sim.georef.geodetic_from_enu((east_m, north_m, 0.0))
+            return MissionItem(
+                seq,
+                int(MavFrame.GLOBAL),
+                command,
+                0,
+                1,
+                count,
+                0,
+                0,
+                0,
+                deg_e7(float(lat)),
+                deg_e7(float(lon)),
+                0.0,
+                1,
+            )
+
+        square = [vertex(i, e, n) for i, (e, n) in enumerate([(-15, -15), (15, -15), (15, 15), (-15, 15)])]
+        assert c.set_fence(square[:3]) == mavlink2.MAV_MISSION_ERROR  # 3 items of a 4-vertex polygon
+        assert any("Geofence upload rejected" in t.text for t in c.drain_events() if hasattr(t, "text"))
+        assert c.set_fence(square) == mavlink2.MAV_MISSION_ACCEPTED
+        c.arm()
+        c.takeoff()
+        _run_until(sim, lambda s: s.commander.mode is Px4Mode.AUTO_LOITER, 15.0)
+        lat, lon, _ = sim.georef.geodetic_from_enu((30.0, 0.0, 0.0))
+        c.reposition(float(lat), float(lon), math.nan)
+        _run_until(sim, lambda s: s.commander.failsafe is not None, 20.0)
+        assert c.failsafe == "geofence violated" and c.mode is Px4Mode.AUTO_LOITER
+        assert 15.0 <= sim.state.position_enu_m[0] < 16.0  # acted as it crossed the edge
+        sim.advance(4.0)
+        assert sim.state.position_enu_m[0] < 19.0  # held near the fence, not at 30 m
 
 
 def _flying_state(time_s: float, battery: float) -> VehicleState:

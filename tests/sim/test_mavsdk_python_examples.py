@@ -41,6 +41,7 @@ SHA256 = {
     "failure_injection.py": "1b9e555dd9b1efbadf47fc07ebb6c573edbdc77be6197a6e2757a4e565501877",
     "highres_imu.py": "7a0911417d2a308ca1d1fe1982be46d8531f78d8521617c3dab85208801a9124",
     "logfile_download.py": "1fb484f50bcac80c9d3304e47e34503680fa31c0a8df281e319501165bd507bf",
+    "geofence.py": "f280328b8e104232dabfcadeba921fbd5cf09a04f10228e938bc614c68c3b768",
 }
 HOME = GeoReference(*PX4_HOME_DEG)
 
@@ -122,6 +123,20 @@ def test_highres_imu_streams_what_an_imu_at_rest_reads(tmp_path: Path) -> None:
     times = [value(b, "Time (us)") for b in blocks[-400:-1]]
     rate_hz = (len(times) - 1) / ((times[-1] - times[0]) * 1e-6)
     assert rate_hz == pytest.approx(200.0, rel=0.05)
+
+
+def test_geofence_uploads_a_polygon_the_vehicle_then_enforces(tmp_path: Path) -> None:
+    # The example sends its polygon with MAVSDK's "no circle" (radius 0 at 0/0), which PX4 takes.
+    _checked("geofence.py")
+    run = run_example("geofence.py", tmp_path, timeout_s=60)
+    assert run.returncode == 0 and "Geofence uploaded!" in run.output, run.output[-2000:]
+    acks = [
+        m
+        for m in read_tlog(tmp_path / "flight.tlog")
+        if m.get_type() == "MISSION_ACK" and m.get_srcSystem() == 1
+    ]
+    assert [(m.type, m.mission_type) for m in acks] == [(0, 1)]  # MAV_MISSION_ACCEPTED, the fence list
+    assert "Geofence upload rejected" not in run.sim_output
 
 
 def test_logfile_download_gets_the_flights_ulog(tmp_path: Path) -> None:

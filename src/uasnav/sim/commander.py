@@ -21,6 +21,9 @@ from __future__ import annotations
 
 import math
 
+from pymavlink.dialects.v20 import common as mavlink2
+
+from uasnav.errors import SimError
 from uasnav.frames import yaw_enu_from_ned
 from uasnav.sim.auto_guidance import Goal
 from uasnav.sim.calibration import CalibrationKind
@@ -36,6 +39,7 @@ from uasnav.sim.commander_records import (
 )
 from uasnav.sim.flight_modes import CommandResult, MissionState, Px4Mode, Severity
 from uasnav.sim.flight_tasks import yaw_enu_rad
+from uasnav.sim.geofence import fence_from_items
 from uasnav.sim.global_targets import MAX_TARGET_DISTANCE_M, MAX_TARGET_HEIGHT_M
 from uasnav.sim.mission_items import MissionItem
 from uasnav.sim.mode_machine import ModeMachine
@@ -253,6 +257,20 @@ class Commander(ModeMachine):
 
     def clear_mission(self) -> None:
         self.set_mission([])
+
+    def set_fence(self, items: list[MissionItem]) -> int:
+        """Store an uploaded fence list (polygons, circles); a MAV_MISSION_RESULT, as PX4 answers it.
+
+        From now on a breach in flight (outside every inclusion zone, or inside an exclusion
+        zone) is ``GF_ACTION``'s, as a breach of ``GF_MAX_HOR_DIST`` is.
+        """
+        try:
+            fence = fence_from_items(items, self.georef)
+        except SimError as error:
+            self._say(Severity.CRITICAL, f"Geofence upload rejected: {error}")
+            return int(mavlink2.MAV_MISSION_ERROR)
+        self._fence = fence
+        return int(mavlink2.MAV_MISSION_ACCEPTED)
 
     def set_mission_current(self, seq: int) -> CommandOutcome:
         mission = self._tasks.mission

@@ -12,7 +12,8 @@ Checked in PX4's order, once per control cycle while armed:
   (once one has been seen) -> ``NAV_DLL_ACT``, except while landing or in a mode
   ``COM_DLL_EXCEPT`` excepts;
 * **geofence**: in flight, farther than ``GF_MAX_HOR_DIST`` / higher than ``GF_MAX_VER_DIST``
-  from home -> ``GF_ACTION`` (once per breach);
+  from home, or outside an uploaded fence's zones (:mod:`uasnav.sim.geofence`) -> ``GF_ACTION``
+  (once per breach);
 * **battery**: below ``BAT_LOW_THR`` / ``BAT_CRIT_THR`` / ``BAT_EMERGEN_THR`` -> ``COM_LOW_BAT_ACT``
   (once per new level).
 
@@ -32,6 +33,7 @@ from enum import Enum, IntEnum, IntFlag
 from pymavlink.dialects.v20 import common as mavlink2
 
 from uasnav.sim.flight_modes import Px4Mode
+from uasnav.sim.geofence import NO_FENCE, Geofence, inside_fence
 from uasnav.sim.mode_requirements import Estimates, can_run
 from uasnav.sim.px4_params import ParamStore
 from uasnav.sim.state import VehicleState
@@ -161,6 +163,8 @@ class FailsafeStatus:
     manual_control_time_s: float = math.nan
     #: no manual control when the vehicle armed: its loss is then no failsafe (PX4)
     manual_control_lost_at_arming: bool = True
+    #: the uploaded fence list's zones (empty: none uploaded)
+    fence: Geofence = NO_FENCE
 
 
 @dataclass(frozen=True)
@@ -345,8 +349,10 @@ def check_failsafes(
     # Geofence.
     max_hor, max_ver = p.get("GF_MAX_HOR_DIST"), p.get("GF_MAX_VER_DIST")
     pos, home = state.position_enu_m, status.home_enu_m
-    outside = (max_hor > 0 and math.hypot(pos[0] - home[0], pos[1] - home[1]) > max_hor) or (
-        max_ver > 0 and pos[2] - home[2] > max_ver
+    outside = (
+        (max_hor > 0 and math.hypot(pos[0] - home[0], pos[1] - home[1]) > max_hor)
+        or (max_ver > 0 and pos[2] - home[2] > max_ver)
+        or (not status.fence.empty and not inside_fence(status.fence, pos[0], pos[1]))
     )
     breached = latches.geofence_breached
     if outside and in_flight and not breached:

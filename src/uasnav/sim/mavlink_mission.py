@@ -28,6 +28,7 @@ M = mavlink2
 REQUEST_TIMEOUT_S = 0.5
 MAX_RETRIES = 5
 MISSION_TYPE_MISSION = 0
+MISSION_TYPE_FENCE = int(M.MAV_MISSION_TYPE_FENCE)
 MISSION_TYPE_ALL = 255
 
 Address = tuple[int, int]  # (system id, component id) of the client
@@ -195,6 +196,8 @@ class MissionProtocol:
                     self.commander.clear_mission()
                 elif t in self._other_lists:
                     self._other_lists[t] = []
+                    if t == MISSION_TYPE_FENCE:
+                        self.commander.set_fence([])
             send(mav.mission_ack_encode(sysid, compid, M.MAV_MISSION_ACCEPTED, mission_type))
             return True
         if kind == "MISSION_SET_CURRENT":
@@ -208,8 +211,13 @@ class MissionProtocol:
         if mission_type == MISSION_TYPE_MISSION:
             result = self.commander.set_mission(items)
         else:
-            self._other_lists[mission_type] = list(items)
-            result = M.MAV_MISSION_ACCEPTED
+            result = (
+                self.commander.set_fence(items)
+                if mission_type == MISSION_TYPE_FENCE
+                else M.MAV_MISSION_ACCEPTED
+            )
+            if result == M.MAV_MISSION_ACCEPTED:
+                self._other_lists[mission_type] = list(items)
         if result == M.MAV_MISSION_ACCEPTED:
             self.uploads_completed += 1
             logger.info("mission type %d uploaded: %d items", mission_type, len(items))

@@ -52,6 +52,7 @@ from uasnav.sim.failure_injection import InjectedFailures
 from uasnav.sim.flight_modes import CommandResult, LandedState, MissionState, Px4Mode, Severity
 from uasnav.sim.flight_tasks import FlightTasks, TaskInputs
 from uasnav.sim.follow_target import TargetFix
+from uasnav.sim.geofence import NO_FENCE
 from uasnav.sim.global_targets import GlobalTargets
 from uasnav.sim.land_detector import LandDetector, LandEvent
 from uasnav.sim.manual_control import CENTRED, StickInput
@@ -113,6 +114,7 @@ class ModeMachine:
         self._landed_since_s = NAN
         self._gcs_heartbeat_s = NAN
         self._failsafe_latches = FailsafeLatches()
+        self._fence = NO_FENCE  # an uploaded fence list (none: GF_MAX_HOR_DIST / GF_MAX_VER_DIST only)
         self._sticks: StickInput = CENTRED
         self._sticks_time_s = NAN  # link time of the last manual control input
         self._manual_lost_at_arming = True
@@ -414,6 +416,7 @@ class ModeMachine:
             home_enu_m=self.home_enu_m,
             manual_control_time_s=self._sticks_time_s,
             manual_control_lost_at_arming=self._manual_lost_at_arming,
+            fence=self._fence,
         )
 
     def _check_failsafes(self, state: VehicleState) -> None:
