@@ -210,6 +210,33 @@ def test_a_second_run_into_the_same_out_is_refused_while_the_first_runs(tmp_path
     assert not (out / "running.json").exists(), "the lock is released"
 
 
+@pytest.mark.usefixtures("_world_cache")
+def test_a_sigterm_the_moment_the_folder_is_locked_still_writes_an_interrupted_result(tmp_path: Path) -> None:
+    """The lock is taken before the mission's heavy imports: a SIGTERM then (found by CI on a
+    loaded machine, when the test above stopped the run the moment its rival was refused) killed
+    the run by the default action (exit -15), with no result.json and its lock left behind."""
+    import json
+    import signal
+    import time
+
+    from process_helpers import UasnavProcess
+
+    out = tmp_path / "run"
+    run = UasnavProcess(_mission_args(out))
+    try:
+        deadline = time.monotonic() + 120.0
+        while not (out / "running.json").exists() and run.process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.002)
+        assert (out / "running.json").exists(), "\n".join(run.lines)
+        run.send(signal.SIGTERM)
+        assert run.finish(90.0) == 128 + signal.SIGTERM, "\n".join(run.lines)
+    finally:
+        run.kill_tree()
+    data = json.loads((out / "result.json").read_text())
+    assert data["status"] == "interrupted" and data["signal"] == "SIGTERM", data
+    assert not (out / "running.json").exists(), "the lock is released"
+
+
 def _mount_works() -> bool:
     import subprocess
 

@@ -214,15 +214,27 @@ def _exit_code(result: Any) -> int:
 
 def _sim_mission(args: argparse.Namespace, name: str, *, force: bool) -> int:
     """``mission run`` and ``demo``: load and check the mission (exit 2), then fly it into ``--out``."""
+    import signal
+
     from uasnav.missions.plan import check_mission_inputs
     from uasnav.missions.results_folder import results_folder
-    from uasnav.missions.runner import run_mission
+    from uasnav.missions.runner import run_mission, write_interrupted_result
     from uasnav.missions.spec import resolve_mission
+    from uasnav.signals import SignalInterrupt, stop_on_signals
 
     spec = resolve_mission(name, args.overrides)
     check_mission_inputs(spec)
-    with results_folder(args.out, force=force) as out:
-        result = run_mission(spec, out, mode=args.mode, progress=not getattr(args, "no_progress", False))
+    # Signals are handled from before the results folder's lock is taken: one that comes before
+    # the flow's own handling (fly_mission) still ends the run with its result.json written.
+    with stop_on_signals(interrupt_while_starting=True) as stop, results_folder(args.out, force=force) as out:
+        try:
+            result = run_mission(spec, out, mode=args.mode, progress=not getattr(args, "no_progress", False))
+        except SignalInterrupt as interrupt:
+            if not (out / "result.json").is_file():
+                signal_name = signal.Signals(interrupt.signum).name
+                write_interrupted_result(out, spec, mode=args.mode, signal_name=signal_name)
+            raise
+        stop.started()  # from here a signal only sets the event: the folder is released whole
     _print_result(result, args.out)
     return _exit_code(result)
 
@@ -340,13 +352,19 @@ def _fly(args: argparse.Namespace) -> int:
     from uasnav.missions.plan import check_mission_inputs
     from uasnav.missions.results_folder import results_folder
     from uasnav.missions.spec import resolve_mission
+    from uasnav.signals import stop_on_signals
 
     spec = resolve_mission(args.mission, args.overrides)
     check_mission_inputs(spec)
     target = args.out
     if target is None:  # a new folder per flight: a second flight never meets the first one's files
         target = Path("results") / "fly" / dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
-    with results_folder(target, force=args.force) as out:
+    # As in _sim_mission: a signal before the flight's own handling (the link, policy and world
+    # set-up) unwinds at once, so the folder's lock is released and the exit says which signal.
+    with (
+        stop_on_signals(interrupt_while_starting=True) as stop,
+        results_folder(target, force=args.force) as out,
+    ):
         options = FlyOptions(
             connect_url=args.connect,
             camera_url=args.camera,
@@ -357,6 +375,7 @@ def _fly(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
         )
         report = fly(spec, options)
+        stop.started()
     print(report.summary)
     print(f"  results: {target.resolve()}")
     if report.interrupted_by is not None:

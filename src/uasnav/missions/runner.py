@@ -142,17 +142,44 @@ def run_mission(
     """Fly ``spec`` in the simulator (``sitl`` | ``lockstep``); the results folder is written in every case."""
     if mode not in SIM_MODES:
         raise ConfigError(f"mission mode {mode!r} must be 'sitl' or 'lockstep'")
-    from uasnav.missions.lockstep import LockstepBackend
-    from uasnav.missions.sitl import SitlBackend
 
-    backend_type = LockstepBackend if mode == "lockstep" else SitlBackend
+    def make_backend(plan: MissionPlan, out: Path) -> MissionBackend:
+        # Imported here, inside fly_mission's signal handling: the backends pull in the simulator
+        # and MAVSDK (seconds on a loaded machine), and a SIGTERM while the results folder's lock
+        # is held and no handler is installed killed the run without its result.json.
+        if mode == "lockstep":
+            from uasnav.missions.lockstep import LockstepBackend
+
+            return LockstepBackend(plan, out, progress=progress)
+        from uasnav.missions.sitl import SitlBackend
+
+        return SitlBackend(plan, out, progress=progress)
+
     return fly_mission(
         spec,
         out_dir,
-        lambda plan, out: backend_type(plan, out, progress=progress),
+        make_backend,
         mode="lockstep" if mode == "lockstep" else "sitl",
         progress=progress,
     )
+
+
+def write_interrupted_result(out_dir: str | Path, spec: MissionSpec, *, mode: str, signal_name: str) -> None:
+    """``result.json`` of a run a signal ended before its flight began (see :func:`fly_mission`):
+    the caller held the results folder, the flow had not yet installed its own handling."""
+    result = MissionResult(
+        mission=spec.name,
+        mode=mode,
+        condition=spec.condition_name,
+        seed=spec.seed,
+        success_radius_m=spec.success_radius_m,
+        started_utc=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        extra={"start": spec.start, "goal": spec.goal},
+    )
+    result.status = "interrupted"
+    result.signal = signal_name
+    result.reason = f"interrupted by {signal_name} before the flight started"
+    write_result_json(Path(out_dir), result)
 
 
 def fly_mission(
@@ -535,4 +562,12 @@ def _reported_track(out: Path, plan: MissionPlan) -> list[tuple[float, float]]:
     return track
 
 
-__all__ = ["SIM_MODES", "BackendFactory", "Flight", "fly_mission", "run_mission", "run_sweep_job"]
+__all__ = [
+    "SIM_MODES",
+    "BackendFactory",
+    "Flight",
+    "fly_mission",
+    "run_mission",
+    "run_sweep_job",
+    "write_interrupted_result",
+]
