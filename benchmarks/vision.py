@@ -1,6 +1,7 @@
 """Pick the default recogniser by measurement: a sweep of backends and parameters.
 
-Prints, per variant, 4-neighbour top-1, false accepts, centre error and the latency of one
+Prints, per variant, 4-neighbour top-1, "best" (the strongest evidence on the right tile, accepted
+or not), false accepts, centre error and the latency of one
 decision (extract + match 5 candidates) on this machine, over a few conditions of a world, or
 over real flight dates against a reference (per date and year gap). The full tables come from
 ``uasnav bench vision``. Latency is also given as a ratio to the ``sift`` preset when it is
@@ -188,6 +189,10 @@ def issue21_variants() -> dict[str, RecognizerConfig]:
     out["dense-only"] = PRESETS["dense-only"]
     # More context from altitude: frames up to twice the tile (with --altitude-scale above 1.3).
     out["dense wide"] = dense.replaced(dense=base.replaced(max_frame_scale=2.0))
+    # A field learned on the simulator's frames (uasnav.vision.field_training) instead of the
+    # orientation field; --field-weights names other weights.
+    out["dense-learned"] = PRESETS["dense-learned"]
+    out["dense-only learned"] = PRESETS["dense-learned"].replaced(dense_fallback=False)
     for name in ("xfeat", "xfeat-lg", "aliked-lg"):
         out[name] = PRESETS[name]
         out[f"{name}-thresholds"] = PRESETS[name].replaced(decision="thresholds")
@@ -213,6 +218,11 @@ def main() -> None:
     parser.add_argument("--compass-error-deg", type=float, default=0.0, help="std of the given heading")
     parser.add_argument("--altimeter-error", type=float, default=0.0, help="relative std of the given GSD")
     parser.add_argument("--variants", default=None, help="comma-separated subset of the variant names")
+    parser.add_argument(
+        "--field-weights",
+        default=None,
+        help="the 'learned' variants' weights (.npz from uasnav.vision.field_training; default: the shipped ones)",
+    )
     parser.add_argument("--per-condition", action="store_true", help="also print top-1 per condition")
     parser.add_argument(
         "--cascades", default="", help="comma-separated two-stage cascades of variants, e.g. 'dense>sift'"
@@ -239,6 +249,10 @@ def main() -> None:
         )
         conditions = source.conditions
     sweep = variants(not args.no_learned)
+    if args.field_weights:
+        for name, config in list(sweep.items()):
+            if config.dense.field == "learned":
+                sweep[name] = config.replaced(dense=config.dense.replaced(field_weights=args.field_weights))
     if args.variants:
         wanted = [v.strip() for v in args.variants.split(",")]
         unknown = [v for v in wanted if v not in sweep]
@@ -272,7 +286,7 @@ def main() -> None:
         f"{args.altitude_scale[1]:g}"
     )
     print(
-        f"{'variant':28s} {'top1':>6s} {'worst':>6s} {'FA':>5s} {'wrong':>5s} {'err50':>6s} {'err95':>6s} {'ext ms':>7s} "
+        f"{'variant':28s} {'top1':>6s} {'best':>6s} {'worst':>6s} {'FA':>5s} {'wrong':>5s} {'err50':>6s} {'err95':>6s} {'ext ms':>7s} "
         f"{'match ms':>8s} {'total':>6s} {'x sift':>6s}"
     )
     gaps = metadata.get("condition_gap_years") or {}
@@ -284,7 +298,8 @@ def main() -> None:
         err50 = "nan" if math.isnan(s.centre_error_median_m) else f"{s.centre_error_median_m:.2f}"
         err95 = "nan" if math.isnan(s.centre_error_p95_m) else f"{s.centre_error_p95_m:.2f}"
         print(
-            f"{s.backend:28s} {100 * s.top1_4n:5.1f}% {100 * worst:5.1f}% {100 * s.false_accept:4.1f}% "
+            f"{s.backend:28s} {100 * s.top1_4n:5.1f}% {100 * s.top1_max_inliers:5.1f}% {100 * worst:5.1f}% "
+            f"{100 * s.false_accept:4.1f}% "
             f"{100 * s.wrong_place:4.1f}% {err50:>6s} {err95:>6s} "
             f"{s.extract_ms:7.1f} {s.match_ms:8.1f} {s.decision_ms:6.1f} {s.decision_ms / sift_ms:6.2f}"
         )

@@ -225,7 +225,9 @@ def test_a_sigterm_the_moment_the_folder_is_locked_still_writes_an_interrupted_r
     run = UasnavProcess(_mission_args(out))
     try:
         deadline = time.monotonic() + 120.0
-        while not (out / "running.json").exists() and run.process.poll() is None and time.monotonic() < deadline:
+        while (
+            not (out / "running.json").exists() and run.process.poll() is None and time.monotonic() < deadline
+        ):
             time.sleep(0.002)
         assert (out / "running.json").exists(), "\n".join(run.lines)
         run.send(signal.SIGTERM)

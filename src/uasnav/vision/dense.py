@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -87,6 +88,15 @@ class DenseConfig(FrozenModel):
     coarse_width_px: int = Field(
         default=128, ge=32, le=1024, description="pixels across the footprint of the hypothesis search"
     )
+    field: Literal["orientation", "learned"] = Field(
+        default="orientation",
+        description="the correlated representation: the doubled-angle gradient orientation, or a field "
+        "learned on the simulator's frames (uasnav.vision.learned_field; issue 21's trained candidate)",
+    )
+    field_weights: str = Field(
+        default="dense-field-v1",
+        description="with field 'learned': a shipped weights name (uasnav/vision/weights/NAME.npz) or a .npz path",
+    )
 
 
 @dataclass(frozen=True)
@@ -94,7 +104,7 @@ class DenseReference:
     """A tile's field spectra at the correlation size, the tile geometry in analysis pixels, and
     the same at the hypothesis search's coarse width (``coarse``)."""
 
-    spectra: tuple[NDArray[np.float32], NDArray[np.float32]]  # cv2.dft packed (CCS) [N_h, N_w] per channel
+    spectra: tuple[NDArray[np.float32], ...]  # cv2.dft packed (CCS) [N_h, N_w] per channel
     size_px: tuple[int, int]  # (width, height) of the tile in analysis pixels
     analysis_from_tile: float  # analysis pixels per tile pixel
     coarse: DenseReference | None = None
@@ -104,7 +114,7 @@ class DenseReference:
 class DenseFrame:
     """A live frame's field spectra, and ``analysis_from_live`` ([2, 3]) that produced it."""
 
-    spectra: tuple[NDArray[np.float32], NDArray[np.float32]]
+    spectra: tuple[NDArray[np.float32], ...]
     size_px: tuple[int, int]
     analysis_from_live: NDArray[np.float64]
 
@@ -134,6 +144,27 @@ def orientation_field(gray: NDArray[np.uint8], config: DenseConfig, width_px: in
     return np.stack([cos2 * weight, sin2 * weight]).astype(np.float32)
 
 
+def image_field(
+    gray: NDArray[np.uint8], config: DenseConfig, width_px: int, valid: NDArray[np.bool_] | None = None
+) -> NDArray[np.float32]:
+    """``[C, H, W]``: the config's field of ``gray`` (``width_px`` = its footprint width), zero
+    outside ``valid``. A learned field is centred on the valid pixels (see uasnav.vision.learned_field)."""
+    if config.field == "learned":
+        from uasnav.vision.learned_field import centred, learned_field, load_field_weights
+
+        weights = load_field_weights(config.field_weights)
+        orientation = orientation_field(gray, config, width_px) if weights.uses_orientation else None
+        learned = centred(learned_field(gray, weights, orientation), valid)
+        if not weights.skip_orientation:
+            return learned
+        assert orientation is not None
+        if valid is not None:
+            orientation = orientation * valid[None].astype(np.float32)
+        return np.concatenate([orientation, learned]).astype(np.float32)
+    field = orientation_field(gray, config, width_px)
+    return field if valid is None else field * valid[None].astype(np.float32)
+
+
 def correlation_size(tile_size_px: tuple[int, int], config: DenseConfig) -> tuple[int, int]:
     """(width, height) of the FFT: a tile plus the largest frame, without circular wrap-around."""
     width, height = tile_size_px
@@ -143,7 +174,7 @@ def correlation_size(tile_size_px: tuple[int, int], config: DenseConfig) -> tupl
     )
 
 
-def _spectrum(channel: NDArray[np.float32], size: tuple[int, int]) -> NDArray[np.float32]:
+def spectrum(channel: NDArray[np.float32], size: tuple[int, int]) -> NDArray[np.float32]:
     """The DFT of a zero-padded channel, in OpenCV's packed (CCS) format: a real spectrum's
     symmetric half, [N_h, N_w] float32, which mulSpectrums and idft take directly."""
     padded = np.zeros((size[1], size[0]), np.float32)
@@ -175,27 +206,36 @@ def _reference_at(
     small = (
         tile_gray if size == (width, height) else cv2.resize(tile_gray, size, interpolation=cv2.INTER_AREA)
     )
-    field = orientation_field(small, config, size[0])  # type: ignore[arg-type]
+    field = image_field(small, config, size[0])  # type: ignore[arg-type]
     fft_size = correlation_size(size, config)
-    spectra = (_spectrum(field[0], fft_size), _spectrum(field[1], fft_size))
-    return DenseReference(spectra, size, factor)
+    return DenseReference(tuple(spectrum(channel, fft_size) for channel in field), size, factor)
 
 
-def dense_frame(
+@dataclass(frozen=True)
+class WarpedLive:
+    """A live frame de-rotated to north-up and scaled to a tile's analysis pixels."""
+
+    gray: NDArray[np.uint8]
+    valid: NDArray[np.bool_]  # pixels the frame covers, its rotated-in corners eroded
+    analysis_from_live: NDArray[np.float64]  # [2, 3]
+
+
+def warp_live(
     gray: NDArray[np.uint8],
     *,
     heading_ned_rad: float,
     tile_px_per_live_px: float,
-    reference: DenseReference,
+    reference_size_px: tuple[int, int],
+    analysis_from_tile: float,
     config: DenseConfig,
-) -> DenseFrame:
-    """A live frame, de-rotated to north-up and scaled to the tiles' analysis pixels.
+) -> WarpedLive:
+    """The frame in the tile's analysis pixels (north-up, cropped to ``max_frame_scale`` x the tile).
 
     ``tile_px_per_live_px``: the scale the altimeter gives (live GSD over tile GSD).
     """
     height, width = gray.shape
-    factor = tile_px_per_live_px * reference.analysis_from_tile
-    tile_w, tile_h = reference.size_px
+    factor = tile_px_per_live_px * analysis_from_tile
+    tile_w, tile_h = reference_size_px
     # The frame's extent in analysis pixels, cropped to the largest the FFT size allows.
     out_w = min(round(width * factor), math.floor(config.max_frame_scale * tile_w))
     out_h = min(round(height * factor), math.floor(config.max_frame_scale * tile_h))
@@ -222,11 +262,31 @@ def dense_frame(
     coverage = cv2.warpAffine(np.full_like(small, 255), rotation, (out_w, out_h), flags=cv2.INTER_NEAREST)
     border = max(1, round(config.border_fraction * tile_w))
     valid = cv2.erode(coverage, np.ones((2 * border + 1, 2 * border + 1), np.uint8)) > 0
-    field = orientation_field(warped, config, tile_w) * valid[None].astype(np.float32)  # type: ignore[arg-type]
+    return WarpedLive(warped, valid, _compose(np.asarray(rotation, np.float64), pre))  # type: ignore[arg-type]
+
+
+def dense_frame(
+    gray: NDArray[np.uint8],
+    *,
+    heading_ned_rad: float,
+    tile_px_per_live_px: float,
+    reference: DenseReference,
+    config: DenseConfig,
+) -> DenseFrame:
+    """A live frame, de-rotated to north-up and scaled to the tiles' analysis pixels (:func:`warp_live`)."""
+    live = warp_live(
+        gray,
+        heading_ned_rad=heading_ned_rad,
+        tile_px_per_live_px=tile_px_per_live_px,
+        reference_size_px=reference.size_px,
+        analysis_from_tile=reference.analysis_from_tile,
+        config=config,
+    )
+    field = image_field(live.gray, config, reference.size_px[0], live.valid)
     fft_size = (reference.spectra[0].shape[1], reference.spectra[0].shape[0])
-    spectra = (_spectrum(field[0], fft_size), _spectrum(field[1], fft_size))
-    analysis_from_live = _compose(np.asarray(rotation, np.float64), pre)
-    return DenseFrame(spectra, (out_w, out_h), analysis_from_live)
+    spectra = tuple(spectrum(channel, fft_size) for channel in field)
+    height, width = live.gray.shape
+    return DenseFrame(spectra, (width, height), live.analysis_from_live)
 
 
 class DenseQuery:
@@ -336,10 +396,9 @@ class DenseMatch:
 
 def correlate(frame: DenseFrame, reference: DenseReference, config: DenseConfig) -> DenseMatch | None:
     """The shift that places the frame's centre inside the tile with the highest correlation."""
-    product = cv2.add(
-        cv2.mulSpectrums(reference.spectra[0], frame.spectra[0], 0, conjB=True),
-        cv2.mulSpectrums(reference.spectra[1], frame.spectra[1], 0, conjB=True),
-    )
+    product = cv2.mulSpectrums(reference.spectra[0], frame.spectra[0], 0, conjB=True)
+    for reference_channel, frame_channel in zip(reference.spectra[1:], frame.spectra[1:], strict=True):
+        product = cv2.add(product, cv2.mulSpectrums(reference_channel, frame_channel, 0, conjB=True))
     surface = np.asarray(cv2.idft(product, flags=cv2.DFT_REAL_OUTPUT | cv2.DFT_SCALE), np.float32)
     n_h, n_w = surface.shape
     tile_w, tile_h = reference.size_px
@@ -396,11 +455,15 @@ __all__ = [
     "DenseMatch",
     "DenseQuery",
     "DenseReference",
+    "WarpedLive",
     "correlate",
     "correlation_size",
     "dense_chance_reference",
     "dense_frame",
     "dense_reference",
+    "image_field",
     "orientation_field",
+    "spectrum",
     "tile_from_live",
+    "warp_live",
 ]

@@ -61,6 +61,7 @@ from uasnav.vision.dense import tile_from_live as dense_tile_from_live
 from uasnav.vision.evidence import (
     EvidenceCalibration,
     EvidenceKind,
+    EvidenceModel,
     chance_level,
     likelihood_ratio,
     matcher_name,
@@ -286,12 +287,27 @@ _THRESHOLD_PRESETS: dict[str, RecognizerConfig] = {
     # The dense method alone (no features when it decides nothing): measured as `dense` in the
     # tables of docs/vision-benchmark.md made before the fallback existed.
     "dense-only": _SIFT.replaced(method="dense", dense_fallback=False),
+    # `dense` correlating a field learned on the simulator's own frames instead of the orientation
+    # field (uasnav.vision.learned_field; issue 21's trained candidate: docs/vision-benchmark.md).
+    "dense-learned": _SIFT.replaced(
+        method="dense", answer_from_support=True, dense=DenseConfig(field="learned")
+    ),
 }
+#: The shipped learned field's own evidence model: its peak ratios spread otherwise than the
+#: orientation field's (`python benchmarks/decision_calibration.py --world W1 ... --presets
+#: dense-learned` at 640 x 480 and 256 x 192 px tiles and `--fit` on both, on the training world,
+#: seed 1, six conditions of season and years; docs/vision-benchmark.md).
+LEARNED_FIELD_PEAK_RATIO = EvidenceModel(
+    offset=-0.0065, spread=0.0333, spread_per_level=0.297, slope=0.862, even_excess=1.22
+)
 PRESETS: dict[str, RecognizerConfig] = {
     name: config.replaced(decision="calibrated") for name, config in _THRESHOLD_PRESETS.items()
 }
 # The issue-12/14 default as it was, fixed thresholds and all (the baseline of issue 21's table).
 PRESETS["dense-thresholds"] = _THRESHOLD_PRESETS["dense"]
+PRESETS["dense-learned"] = PRESETS["dense-learned"].replaced(
+    calibration=PRESETS["dense-learned"].calibration.replaced(peak_ratio=LEARNED_FIELD_PEAK_RATIO)
+)
 
 DEFAULT_PRESET = "dense"
 #: Frozen, so one shared default instance is safe.

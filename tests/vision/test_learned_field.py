@@ -1,0 +1,204 @@
+"""The dense method's learned field (issue 21's trained candidate) and its trainer."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from vision_synthetic import TILE_GSD_M, SmallWorld
+
+from uasnav.errors import ConfigError
+from uasnav.vision.dense import DenseConfig, correlate, dense_frame, dense_reference
+from uasnav.vision.field_training import (
+    TrainingPair,
+    draw_pairs,
+    evaluate,
+    orientation_peak_at_truth,
+    train_field,
+    true_shift_xy,
+)
+from uasnav.vision.learned_field import (
+    FieldWeights,
+    field_input,
+    initial_weights,
+    learned_field,
+    load_field_weights,
+)
+from uasnav.vision.recognizer import PRESETS, LandmarkRecognizer
+
+SHIPPED = "dense-field-v1"
+
+
+def test_the_shipped_weights_load_small_enough_to_ship() -> None:
+    weights = load_field_weights(SHIPPED)
+    assert weights.layers[0].weight.shape[1] == 1, "one grey input channel"
+    assert 1_000 < weights.parameter_count < 50_000
+    field = learned_field(np.full((48, 64), 128, np.uint8), weights)
+    assert field.shape == (weights.channels, 48, 64) and field.dtype == np.float32
+
+
+def test_bad_weights_are_refused_naming_the_file(tmp_path, monkeypatch) -> None:
+    with pytest.raises(ConfigError, match=r"no weights 'nope'.*dense-field-v1"):
+        load_field_weights("nope")
+    path = tmp_path / "two-inputs.npz"
+    np.savez(path, w0=np.zeros((4, 2, 3, 3), np.float32), b0=np.zeros(4, np.float32), d0=np.array(1))
+    with pytest.raises(ConfigError, match="no network of a grey input"):
+        load_field_weights(str(path))
+    path = tmp_path / "bad-bias.npz"
+    np.savez(path, w0=np.zeros((4, 1, 3, 3), np.float32), b0=np.zeros(3, np.float32), d0=np.array(1))
+    with pytest.raises(ConfigError, match="layer 0 has shapes"):
+        load_field_weights(str(path))
+    import uasnav.vision.learned_field as module
+
+    good = tmp_path / "good.npz"
+    initial_weights(np.random.default_rng(0), hidden=4, channels=2).save(good)
+    monkeypatch.setattr(module, "MAX_WEIGHTS_BYTES", 100)
+    with pytest.raises(ConfigError, match="over the 100-byte cap"):
+        load_field_weights(str(good))
+
+
+def test_saved_weights_load_back_exactly(tmp_path) -> None:
+    weights = initial_weights(np.random.default_rng(3), hidden=6, channels=3)
+    path = tmp_path / "w.npz"
+    weights.save(path, note="test")
+    loaded = load_field_weights(str(path))
+    assert [layer.dilation for layer in loaded.layers] == [layer.dilation for layer in weights.layers]
+    for a, b in zip(weights.layers, loaded.layers, strict=True):
+        np.testing.assert_array_equal(a.weight, b.weight)
+    gray = np.random.default_rng(1).integers(0, 255, (30, 40), dtype=np.uint8)
+    np.testing.assert_array_equal(learned_field(gray, weights), learned_field(gray, loaded))
+
+
+def test_the_true_shift_is_where_the_orientation_field_peaks(small_world: SmallWorld) -> None:
+    """The trainer's target (true_shift_xy) is the shift the dense method finds on a clear frame."""
+    config = DenseConfig(search_steps=1)
+    lm = small_world.grid.landmark("r1c1")
+    reference = dense_reference(cv2.cvtColor(small_world.tile("r1c1"), cv2.COLOR_RGB2GRAY), config)
+    for d_east, d_north, scale in ((5.0, -3.0, 1.0), (-9.0, 6.0, 1.15), (12.0, 8.0, 0.85)):
+        bgr = small_world.observe(lm.center_east_m + d_east, lm.center_north_m + d_north, scale=scale)
+        frame = dense_frame(
+            cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY),
+            heading_ned_rad=0.0,
+            tile_px_per_live_px=scale,
+            reference=reference,
+            config=config,
+        )
+        found = correlate(frame, reference, config)
+        assert found is not None
+        expected = true_shift_xy(
+            d_east,
+            d_north,
+            tile_size_px=(640, 480),
+            tile_gsd_m=TILE_GSD_M,
+            analysis_from_tile=reference.analysis_from_tile,
+            live_size_px=frame.size_px,
+        )
+        assert math.dist(found.shift_xy, expected) < 0.7
+
+
+def test_the_shipped_field_recognises_and_places_a_changed_frame(small_world: SmallWorld) -> None:
+    """The learned field in the dense recogniser: the flight (cars moved, lawns retinted) is
+    recognised and placed within 0.3 m; a frame of elsewhere is refused."""
+    config = PRESETS["dense-learned"].replaced(dense_fallback=False, cell_half_extent_m=(20.0, 15.0))
+    assert config.dense.field == "learned"
+    assert config.calibration.peak_ratio != PRESETS["dense"].calibration.peak_ratio, "its own evidence model"
+    ids = [lm.id for lm in small_world.grid.landmarks]
+    recognizer = LandmarkRecognizer.from_tiles(
+        small_world.tile, ids, gsd_m=TILE_GSD_M, config=config, centers_enu_m=small_world.centers
+    )
+    lm = small_world.grid.landmark("r1c1")
+    candidates = ["r1c1", "r0c1", "r2c1", "r1c0", "r1c2"]
+    frame = small_world.observe(lm.center_east_m + 5.0, lm.center_north_m - 3.0)
+    result = recognizer.recognise(frame, candidates, heading_ned_rad=0.0, gsd_m=TILE_GSD_M)
+    assert result is not None and result.landmark_id == "r1c1"
+    assert result.best.offset_east_m == pytest.approx(5.0, abs=0.3)
+    assert result.best.offset_north_m == pytest.approx(-3.0, abs=0.3)
+    # Textured noise has no place on the map.
+    noise = np.random.default_rng(5).integers(0, 255, frame.shape, dtype=np.uint8)
+    noise = cv2.GaussianBlur(noise, (0, 0), 2.0)
+    assert recognizer.recognise(noise, candidates, heading_ned_rad=0.0, gsd_m=TILE_GSD_M) is None
+
+
+def test_a_residual_field_starts_as_the_orientation_field(small_world: SmallWorld, tmp_path) -> None:
+    """Beside the orientation field with its last layer at zero, the learned field correlates
+    exactly as the orientation field does: training starts from the hand-made method."""
+    path = tmp_path / "residual.npz"
+    initial_weights(
+        np.random.default_rng(2), hidden=6, channels=3, orientation_input=True, skip_orientation=True
+    ).save(path)
+    lm = small_world.grid.landmark("r1c1")
+    tile_gray = cv2.cvtColor(small_world.tile("r1c1"), cv2.COLOR_RGB2GRAY)
+    live_gray = cv2.cvtColor(
+        small_world.observe(lm.center_east_m + 7.0, lm.center_north_m + 2.0), cv2.COLOR_BGR2GRAY
+    )
+    found = {}
+    for field in ("orientation", "learned"):
+        config = DenseConfig(search_steps=1, field=field, field_weights=str(path))
+        reference = dense_reference(tile_gray, config)
+        assert len(reference.spectra) == (2 if field == "orientation" else 5)
+        frame = dense_frame(
+            live_gray, heading_ned_rad=0.0, tile_px_per_live_px=1.0, reference=reference, config=config
+        )
+        found[field] = correlate(frame, reference, config)
+    assert found["orientation"] is not None and found["learned"] is not None
+    assert found["learned"].shift_xy == pytest.approx(found["orientation"].shift_xy, abs=1e-3)
+    assert found["learned"].peak_ratio == pytest.approx(found["orientation"].peak_ratio, rel=1e-4)
+
+
+def _inverted_pairs(count: int, rng: np.random.Generator) -> list[TrainingPair]:
+    """A map texture and a 'flight' of it with its contrast inverted (a season that turns dark
+    lawns bright) and noise added, at known shifts."""
+    pairs = []
+    for _ in range(count):
+        texture = cv2.GaussianBlur(rng.normal(128, 60, (80, 96)).clip(0, 255).astype(np.uint8), (0, 0), 1.5)
+        x0, y0 = int(rng.integers(8, 40)), int(rng.integers(8, 32))
+        crop = texture[y0 : y0 + 40, x0 : x0 + 48]
+        flight = (255 - crop).astype(np.float32) + rng.normal(0, 12, crop.shape)
+        live = flight.clip(0, 255).astype(np.uint8)
+        shift = (float(x0), float(y0))
+        pairs.append(
+            TrainingPair(
+                field_input(live), np.ones(live.shape, bool), field_input(texture), shift, "inverted"
+            )
+        )
+    return pairs
+
+
+def test_training_learns_a_field_that_finds_the_truth_through_a_contrast_inversion() -> None:
+    """A few dozen steps on inverted-contrast pairs: the held-out loss falls and the surface
+    peaks at the true shift on held-out pairs far more often than the untrained network's."""
+    rng = np.random.default_rng(0)
+    pairs = _inverted_pairs(40, rng)
+    initial = initial_weights(np.random.default_rng(1), hidden=8, channels=4, dilations=(1, 1, 1))
+    weights, report = train_field(
+        pairs[:30], pairs[30:], steps=20, batch=4, learning_rate=1e-2, initial=initial
+    )
+    assert isinstance(weights, FieldWeights) and weights.channels == 4
+    assert report.steps == 20 and report.stopped_by is None
+    assert report.initial_held_out_peak_at_truth <= 0.3, "the untrained field is fooled by the inversion"
+    assert report.held_out_peak_at_truth >= 0.8
+    assert report.held_out_peak_at_truth > report.initial_held_out_peak_at_truth
+    from uasnav.vision.field_training import _network
+
+    before_loss, _ = evaluate(_network(initial), pairs[30:])
+    assert report.held_out_loss < 0.7 * before_loss
+
+
+def test_training_pairs_from_a_world_carry_the_dense_methods_own_warp(tiny_world) -> None:
+    """draw_pairs warps each flight frame with warp_live, the recogniser's own code."""
+    from uasnav.vision.bench.sources import source_from_world
+
+    source = source_from_world(tiny_world)
+    pairs = draw_pairs(source, ["reference"], 3, np.random.default_rng(0), analysis_widths_px=(256,))
+    assert len(pairs) == 3
+    for pair in pairs:
+        assert pair.tile.shape == (192, 256)
+        assert pair.live.shape == pair.valid.shape and pair.valid.mean() > 0.8
+        # The frame's centre lies on the tile at the true shift (the sample is inside its cell).
+        centre_x = (pair.live.shape[1] - 1) / 2.0 + pair.shift_xy[0]
+        centre_y = (pair.live.shape[0] - 1) / 2.0 + pair.shift_xy[1]
+        assert 0.0 <= centre_x <= 255.0 and 0.0 <= centre_y <= 191.0
+    # The map against itself: the orientation field peaks at every pair's true shift.
+    assert orientation_peak_at_truth(pairs) == 1.0
