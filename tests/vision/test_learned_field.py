@@ -202,3 +202,45 @@ def test_training_pairs_from_a_world_carry_the_dense_methods_own_warp(tiny_world
         assert 0.0 <= centre_x <= 255.0 and 0.0 <= centre_y <= 191.0
     # The map against itself: the orientation field peaks at every pair's true shift.
     assert orientation_peak_at_truth(pairs) == 1.0
+
+
+def test_sigterm_during_training_writes_the_weights_so_far_and_exits_143(tiny_world, tmp_path) -> None:
+    """The trainer stops between steps on SIGTERM: the weights and report so far are written,
+    the exit is 128 + 15, and an existing output is never overwritten."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "field.npz"
+    command = [
+        sys.executable, "-m", "uasnav.vision.field_training", "--world", str(tiny_world.root),
+        "--out", str(out), "--conditions-count", "1", "--frames", "4", "--tile-px", "640", "480",
+        "--steps", "100000", "--batch", "1", "--threads", "1",
+    ]  # fmt: skip
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    lines: list[str] = []
+    try:
+        deadline = time.monotonic() + 300.0
+        assert process.stdout is not None
+        while time.monotonic() < deadline:
+            line = process.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if "step 1 /" in line:
+                break
+        assert any("step 1 /" in line for line in lines), "".join(lines)
+        process.send_signal(signal.SIGTERM)
+        rest, _ = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait(10)
+    assert process.returncode == 128 + signal.SIGTERM, "".join(lines) + rest
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert report["stopped_by"] == "SIGTERM" and 0 < report["steps"] < 100000, "".join(lines) + rest
+    assert load_field_weights(str(out)).channels == 8
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert again.returncode != 0 and "exists" in again.stderr + again.stdout

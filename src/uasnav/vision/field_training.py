@@ -119,18 +119,22 @@ def draw_pairs(
     *,
     analysis_widths_px: Sequence[int] = (256, 128),
     config: DenseConfig | None = None,
+    stop: Any = None,
 ) -> list[TrainingPair]:
-    """Seeded training pairs from a :class:`uasnav.vision.bench.BenchSource` (flat frames)."""
+    """Seeded training pairs from a :class:`uasnav.vision.bench.BenchSource` (flat frames); a set
+    ``stop`` event ends the drawing between frames (the pairs so far are returned)."""
     from uasnav.vision.bench.sampling import draw_samples
     from uasnav.vision.features import gray_from_rgb
 
     config = config or DenseConfig()
-    pairs = []
+    pairs: list[TrainingPair] = []
     tile_cache: dict[tuple[str, int], tuple[NDArray[np.uint8], float, tuple[int, int]]] = {}
     for condition in conditions:
         mosaic = source.flight_mosaic(condition) if source.render_frame is None else None
         samples = draw_samples(source.grid, condition, frames_per_condition, rng, heading_free=False)
         for sample in samples:
+            if stop is not None and stop.is_set():
+                return pairs
             width = int(analysis_widths_px[int(rng.integers(len(analysis_widths_px)))])
             key = (sample.landmark_id, width)
             if key not in tile_cache:
@@ -390,6 +394,8 @@ def train_field(
         optimiser.step()
         done = step + 1
         recent = [*recent, total][-50:]
+        if done == 1:
+            logger.info("step 1 / %d done in %.1f s", steps, time.monotonic() - start)
         if done % 50 == 0:
             logger.info("step %d / %d: train loss %.3f (last 50)", done, steps, float(np.mean(recent)))
     held_loss, held_hits = evaluate(net, held_out)
@@ -419,7 +425,7 @@ def training_conditions(base_conditions: Sequence[str], count: int, rng: np.rand
     return [names[int(i)] for i in rng.choice(len(names), size=count, replace=False)]
 
 
-def main(argv: Sequence[str] | None = None) -> None:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -468,15 +474,18 @@ def main(argv: Sequence[str] | None = None) -> None:
 
     import torch
 
-    from uasnav.signals import stop_on_signals
+    from uasnav.signals import signal_exit_code, stop_on_signals
     from uasnav.vision.bench.sources import source_from_world, source_from_world_mosaics
     from uasnav.world import load_world
 
     out = Path(args.out)
     if out.suffix != ".npz":
         raise ConfigError(f"--out {out}: give a .npz path")
-    if out.exists():
-        raise ConfigError(f"--out {out} exists; this command does not overwrite a file it did not write")
+    for path in (out, out.with_suffix(".json")):
+        if path.exists():
+            raise ConfigError(
+                f"--out: {path} exists; this command does not overwrite a file it did not write"
+            )
     torch.set_num_threads(args.threads)
     rng = np.random.default_rng(args.seed)
     world = load_world(args.world)
@@ -502,11 +511,14 @@ def main(argv: Sequence[str] | None = None) -> None:
                     tile_size,
                     len(conditions),
                 )
-                pairs += draw_pairs(source, conditions, args.frames, rng)
+                pairs += draw_pairs(source, conditions, args.frames, rng, stop=stop)
                 if stop.is_set():
                     break
             if args.pairs and not stop.is_set():
                 save_pairs(args.pairs, pairs)
+        if not pairs and stop.is_set():
+            print(f"stopped by {stop.signal_name} before any training pair was drawn; nothing written")
+            return signal_exit_code(stop.signal_name) or 1
         order = rng.permutation(len(pairs))
         held_count = round(args.held_out_fraction * len(pairs))
         held_out = [pairs[int(i)] for i in order[:held_count]]
@@ -549,10 +561,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     weights.save(out, **{k: json.dumps(v, default=str) for k, v in metadata.items()})
     out.with_suffix(".json").write_text(json.dumps(metadata, indent=2, default=str), encoding="utf-8")
     print(json.dumps(metadata, indent=2, default=str))
+    return signal_exit_code(report.stopped_by) or 0
 
 
 if __name__ == "__main__":  # pragma: no cover
-    main()
+    raise SystemExit(main())
 
 
 __all__ = [
