@@ -63,6 +63,13 @@ def test_a_signal_that_arrives_while_the_event_is_being_set_does_not_deadlock() 
     assert run.returncode == 0 and run.stdout.split() == ["SIGTERM", "True"], run.stderr
 
 
+def _parent_of(child: str, sleep_s: float) -> subprocess.Popen[str]:
+    """A process that starts ``child`` (Python code; its stdout is the parent's) and sleeps, to be
+    killed so that the child is orphaned."""
+    spawn = f"import subprocess, sys, time; subprocess.Popen([sys.executable, '-c', {child!r}]); time.sleep({sleep_s})"
+    return subprocess.Popen([sys.executable, "-c", spawn], stdout=subprocess.PIPE, text=True)
+
+
 def test_the_parent_watch_stops_an_orphan() -> None:
     """``watch_parent`` as a simulator child uses it: its parent dies, it stops as on SIGTERM."""
     child = (
@@ -74,15 +81,7 @@ def test_the_parent_watch_stops_an_orphan() -> None:
         "stop.wait(30)\n"
         "print(stop.signal_name, flush=True)\n"
     )
-    middle = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            f"import subprocess, sys; subprocess.Popen([sys.executable, '-c', {child!r}]); import time; time.sleep(30)",
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+    middle = _parent_of(child, 30.0)
     try:
         assert middle.stdout is not None
         assert middle.stdout.readline().strip() == "ready"
@@ -133,15 +132,7 @@ def test_an_orphan_that_never_sees_its_stop_still_ends() -> None:
         "print(os.getpid(), flush=True)\n"
         "time.sleep(60)\n"
     )
-    middle = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            f"import subprocess, sys, time; subprocess.Popen([sys.executable, '-c', {child!r}]); time.sleep(60)",
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
+    middle = _parent_of(child, 60.0)
     try:
         assert middle.stdout is not None
         orphan = int(middle.stdout.readline())

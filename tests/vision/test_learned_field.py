@@ -244,3 +244,25 @@ def test_sigterm_during_training_writes_the_weights_so_far_and_exits_143(tiny_wo
     assert load_field_weights(str(out)).channels == 8
     again = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert again.returncode != 0 and "exists" in again.stderr + again.stdout
+
+
+def test_saved_pairs_load_back_and_a_file_over_the_cap_is_refused_before_it_is_read(tmp_path) -> None:
+    from uasnav.vision.field_training import load_pairs, make_pair, save_pairs
+
+    tile = np.zeros((192, 256), np.uint8)
+    tile[:, ::16] = 200  # stripes: compress well
+    live = np.ascontiguousarray(tile[8:160, 10:210])
+    pair = make_pair(live, np.ones(live.shape, bool), tile, (10.5, 8.0), "reference")
+    path = tmp_path / "pairs.npz"
+    save_pairs(path, [pair, pair])
+    loaded = load_pairs(path)
+    assert len(loaded) == 2 and loaded[1].shift_xy == (10.5, 8.0) and loaded[1].condition == "reference"
+    np.testing.assert_array_equal(loaded[0].live, pair.live)
+    assert loaded[0].tile_orientation is not None and loaded[0].tile_orientation.shape == (2, 192, 256)
+    # Compressed, the file is small; what it decompresses to (about 220 KB) is what the cap weighs.
+    assert path.stat().st_size < 20_000
+    with pytest.raises(ConfigError, match="decompressed, over the 100000-byte cap"):
+        load_pairs(path, max_bytes=100_000)
+    (tmp_path / "not.npz").write_bytes(b"junk")
+    with pytest.raises(ConfigError, match=r"not a \.npz"):
+        load_pairs(tmp_path / "not.npz")

@@ -164,10 +164,9 @@ def run_mission(
     )
 
 
-def write_interrupted_result(out_dir: str | Path, spec: MissionSpec, *, mode: str, signal_name: str) -> None:
-    """``result.json`` of a run a signal ended before its flight began (see :func:`fly_mission`):
-    the caller held the results folder, the flow had not yet installed its own handling."""
-    result = MissionResult(
+def _new_result(spec: MissionSpec, mode: str) -> MissionResult:
+    """The result record of a run of ``spec`` starting now (filled in as it flies)."""
+    return MissionResult(
         mission=spec.name,
         mode=mode,
         condition=spec.condition_name,
@@ -176,6 +175,12 @@ def write_interrupted_result(out_dir: str | Path, spec: MissionSpec, *, mode: st
         started_utc=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         extra={"start": spec.start, "goal": spec.goal},
     )
+
+
+def write_interrupted_result(out_dir: str | Path, spec: MissionSpec, *, mode: str, signal_name: str) -> None:
+    """``result.json`` of a run a signal ended before its flight began (see :func:`fly_mission`):
+    the caller held the results folder, the flow had not yet installed its own handling."""
+    result = _new_result(spec, mode)
     result.status = "interrupted"
     result.signal = signal_name
     result.reason = f"interrupted by {signal_name} before the flight started"
@@ -206,15 +211,7 @@ def fly_mission(
         )
     except OSError as error:
         raise MissionError(f"cannot write the results folder {out}: {_why(error)}") from None
-    result = MissionResult(
-        mission=spec.name,
-        mode=mode,
-        condition=spec.condition_name,
-        seed=spec.seed,
-        success_radius_m=spec.success_radius_m,
-        started_utc=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        extra={"start": spec.start, "goal": spec.goal},
-    )
+    result = _new_result(spec, mode)
     started = time.monotonic()
     flight = Flight()
     with stop_on_signals(interrupt_while_starting=True) as stop:

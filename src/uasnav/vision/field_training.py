@@ -180,10 +180,17 @@ def save_pairs(path: str | Path, pairs: Sequence[TrainingPair]) -> None:
 
 
 def load_pairs(path: str | Path, max_bytes: int = 2 * 1024**3) -> list[TrainingPair]:
-    """Pairs written by :func:`save_pairs` (the file size-capped before it is read)."""
-    size = Path(path).stat().st_size
+    """Pairs written by :func:`save_pairs`; what the file would decompress to is capped before
+    anything is read (a compressed .npz is a zip: its members declare their sizes)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            size = sum(member.file_size for member in archive.infolist())
+    except zipfile.BadZipFile:
+        raise ConfigError(f"--pairs {path}: not a .npz written by this trainer") from None
     if size > max_bytes:
-        raise ConfigError(f"--pairs {path}: {size} bytes, over the {max_bytes}-byte cap")
+        raise ConfigError(f"--pairs {path}: {size} bytes decompressed, over the {max_bytes}-byte cap")
     with np.load(path, allow_pickle=False) as data:
         shifts = data["shifts"]
         conditions = [str(c) for c in data["conditions"]]
