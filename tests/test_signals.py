@@ -44,6 +44,32 @@ def test_after_start_up_a_signal_only_sets_the_event() -> None:
         assert stop.is_set()
 
 
+def test_a_signal_while_held_unwinds_when_the_block_ends_not_inside_it() -> None:
+    """What a results folder needs between its lock and the run: the signal is kept, not lost."""
+    reached_the_end_of_the_block = False
+    with stop_on_signals(interrupt_while_starting=True) as stop:
+        with pytest.raises(SignalInterrupt) as raised:
+            with stop.held():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)  # the handler runs meanwhile: it must not unwind here
+                reached_the_end_of_the_block = True
+        assert raised.value.signum == signal.SIGTERM and stop.is_set()
+        with stop.held():  # only the first signal unwinds: a second, held, does not
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+    assert reached_the_end_of_the_block and stop.signum == signal.SIGTERM
+
+
+def test_nothing_held_nothing_raised() -> None:
+    with stop_on_signals(interrupt_while_starting=True) as stop:
+        with stop.held():
+            pass
+        assert not stop.is_set()
+        with pytest.raises(SignalInterrupt):  # and the start-up unwinds on a signal again
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.5)
+
+
 def test_a_signal_that_arrives_while_the_event_is_being_set_does_not_deadlock() -> None:
     """A second SIGTERM whose handler runs inside the first one's ``set()`` (the kernel's, after an
     agent's ``kill -9``, and another): with ``threading.Event``'s plain lock the nested ``set()``

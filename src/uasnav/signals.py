@@ -82,6 +82,21 @@ class StopEvent(threading.Event):
         """Start-up is over: from now on a signal only sets the event."""
         self._interrupting = False
 
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        """Meanwhile a signal only sets the event; one that would have unwound the start-up
+        unwinds when the block ends. (Masking the signals cannot do this: the kernel gives a
+        process's signal to any thread that does not mask it, and Python runs the handler.)"""
+        interrupting, before = self._interrupting, self.signum
+        self._interrupting = False
+        try:
+            yield
+        finally:
+            self._interrupting = interrupting
+        if interrupting and before is None and self.signum is not None:
+            self._interrupting = False
+            raise SignalInterrupt(self.signum)
+
     def reinstall(self) -> None:
         """Make this event the handler of the stop signals again (after a library replaced it,
         e.g. ``ray.init``); the scope still restores the handlers it found on exit."""

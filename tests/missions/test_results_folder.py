@@ -216,13 +216,21 @@ def test_a_sigterm_the_moment_the_folder_is_locked_still_writes_an_interrupted_r
     loaded machine, when the test above stopped the run the moment its rival was refused) killed
     the run by the default action (exit -15), with no result.json and its lock left behind."""
     import json
+
+    out = tmp_path / "run"
+    _locked_then_terminated(_mission_args(out), out)
+    data = json.loads((out / "result.json").read_text())
+    assert data["status"] == "interrupted" and data["signal"] == "SIGTERM", data
+
+
+def _locked_then_terminated(args: list[str], out: Path) -> None:
+    """Run ``uasnav args``, SIGTERM it the moment ``out`` is locked; it must end 143, unlocked."""
     import signal
     import time
 
     from process_helpers import UasnavProcess
 
-    out = tmp_path / "run"
-    run = UasnavProcess(_mission_args(out))
+    run = UasnavProcess(args)
     try:
         deadline = time.monotonic() + 120.0
         while (
@@ -234,9 +242,33 @@ def test_a_sigterm_the_moment_the_folder_is_locked_still_writes_an_interrupted_r
         assert run.finish(90.0) == 128 + signal.SIGTERM, "\n".join(run.lines)
     finally:
         run.kill_tree()
-    data = json.loads((out / "result.json").read_text())
-    assert data["status"] == "interrupted" and data["signal"] == "SIGTERM", data
     assert not (out / "running.json").exists(), "the lock is released"
+
+
+#: A vehicle and a camera nobody serves: the flight never gets past connecting.
+_FLY_NOWHERE = ["fly", "--mission", "residential-block", "--connect", "udpin://127.0.0.1:9", "--camera", "0"]
+
+
+@pytest.mark.usefixtures("_world_cache")
+def test_a_sigterm_the_moment_a_dry_run_is_locked_still_writes_its_fly_json(tmp_path: Path) -> None:
+    """The dry run's plan, policy and world set-up come before its own signal handling: a SIGTERM
+    there unwound with the lock released but wrote no fly.json."""
+    import json
+
+    out = tmp_path / "dry"
+    _locked_then_terminated([*_FLY_NOWHERE, "--dry-run", "--no-progress", "--out", str(out)], out)
+    report = json.loads((out / "fly.json").read_text())
+    assert report["dry_run"] and report["interrupted_by"] == "SIGTERM" and not report["ok"], report
+
+
+@pytest.mark.usefixtures("_world_cache")
+def test_a_sigterm_the_moment_a_flight_is_locked_still_writes_an_interrupted_result(tmp_path: Path) -> None:
+    import json
+
+    out = tmp_path / "flight"
+    _locked_then_terminated([*_FLY_NOWHERE, "--no-progress", "--out", str(out)], out)
+    data = json.loads((out / "result.json").read_text())
+    assert data["status"] == "interrupted" and data["signal"] == "SIGTERM" and data["mode"] == "real", data
 
 
 def _mount_works() -> bool:

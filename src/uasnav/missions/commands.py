@@ -214,26 +214,26 @@ def _exit_code(result: Any) -> int:
 
 def _sim_mission(args: argparse.Namespace, name: str, *, force: bool) -> int:
     """``mission run`` and ``demo``: load and check the mission (exit 2), then fly it into ``--out``."""
-    import signal
-
     from uasnav.missions.plan import check_mission_inputs
-    from uasnav.missions.results_folder import results_folder
+    from uasnav.missions.results_folder import recorded_results_folder
     from uasnav.missions.runner import run_mission, write_interrupted_result
     from uasnav.missions.spec import resolve_mission
-    from uasnav.signals import SignalInterrupt, stop_on_signals
+    from uasnav.signals import stop_on_signals
 
     spec = resolve_mission(name, args.overrides)
     check_mission_inputs(spec)
+
+    def interrupted(out: Path, signal_name: str) -> None:
+        if not (out / "result.json").is_file():
+            write_interrupted_result(out, spec, mode=args.mode, signal_name=signal_name)
+
     # Signals are handled from before the results folder's lock is taken: one that comes before
     # the flow's own handling (fly_mission) still ends the run with its result.json written.
-    with stop_on_signals(interrupt_while_starting=True) as stop, results_folder(args.out, force=force) as out:
-        try:
-            result = run_mission(spec, out, mode=args.mode, progress=not getattr(args, "no_progress", False))
-        except SignalInterrupt as interrupt:
-            if not (out / "result.json").is_file():
-                signal_name = signal.Signals(interrupt.signum).name
-                write_interrupted_result(out, spec, mode=args.mode, signal_name=signal_name)
-            raise
+    with (
+        stop_on_signals(interrupt_while_starting=True) as stop,
+        recorded_results_folder(args.out, stop, interrupted, force=force) as out,
+    ):
+        result = run_mission(spec, out, mode=args.mode, progress=not getattr(args, "no_progress", False))
         stop.started()  # from here a signal only sets the event: the folder is released whole
     _print_result(result, args.out)
     return _exit_code(result)
@@ -347,10 +347,12 @@ def _print_table(table: list[dict[str, Any]]) -> None:
 
 def _fly(args: argparse.Namespace) -> int:
     import datetime as dt
+    import signal
 
-    from uasnav.missions.fly import FlyOptions, fly
+    from uasnav.missions.fly import FlyOptions, fly, write_interrupted_dry_run
     from uasnav.missions.plan import check_mission_inputs
-    from uasnav.missions.results_folder import results_folder
+    from uasnav.missions.results_folder import recorded_results_folder
+    from uasnav.missions.runner import write_interrupted_result
     from uasnav.missions.spec import resolve_mission
     from uasnav.signals import stop_on_signals
 
@@ -359,11 +361,19 @@ def _fly(args: argparse.Namespace) -> int:
     target = args.out
     if target is None:  # a new folder per flight: a second flight never meets the first one's files
         target = Path("results") / "fly" / dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+
+    def interrupted(out: Path, signal_name: str) -> None:
+        # A signal before the flight's (or the dry run's) own handling: its record says so.
+        if args.dry_run and not (out / "fly.json").is_file():
+            write_interrupted_dry_run(out, signal_name)
+        elif not args.dry_run and not (out / "result.json").is_file():
+            write_interrupted_result(out, spec, mode="real", signal_name=signal_name)
+
     # As in _sim_mission: a signal before the flight's own handling (the link, policy and world
     # set-up) unwinds at once, so the folder's lock is released and the exit says which signal.
     with (
         stop_on_signals(interrupt_while_starting=True) as stop,
-        results_folder(target, force=args.force) as out,
+        recorded_results_folder(target, stop, interrupted, force=args.force) as out,
     ):
         options = FlyOptions(
             connect_url=args.connect,
@@ -379,8 +389,6 @@ def _fly(args: argparse.Namespace) -> int:
     print(report.summary)
     print(f"  results: {target.resolve()}")
     if report.interrupted_by is not None:
-        import signal
-
         return 128 + int(signal.Signals[report.interrupted_by])
     return 0 if report.ok else 1
 

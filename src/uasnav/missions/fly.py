@@ -180,6 +180,17 @@ def dry_run(spec: MissionSpec, options: FlyOptions) -> FlyReport:
             _write_fly_json(out, report)
 
 
+def write_interrupted_dry_run(out: Path, signal_name: str) -> None:
+    """``fly.json`` of a dry run a signal ended before its own handling began (the plan, policy
+    and world set-up): the caller held the results folder."""
+    _write_fly_json(
+        out,
+        FlyReport(
+            summary=f"dry run interrupted by {signal_name} before it started", interrupted_by=signal_name
+        ),
+    )
+
+
 def _write_fly_json(out: Path, report: FlyReport) -> None:
     (out / "fly.json").write_text(
         json.dumps(
@@ -229,4 +240,4 @@ def fly(spec: MissionSpec, options: FlyOptions) -> FlyReport:
     )
 
 
-__all__ = ["FlyOptions", "FlyReport", "dry_run", "fly"]
+__all__ = ["FlyOptions", "FlyReport", "dry_run", "fly", "write_interrupted_dry_run"]

@@ -26,9 +26,9 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 from uasnav.errors import ConfigError
 from uasnav.results_folder import (
@@ -51,6 +51,9 @@ from uasnav.results_folder import (
 )
 from uasnav.results_folder import results_folder as _results_folder
 from uasnav.run_lock import MARKER_NAME, folder_locked, run_lock
+
+if TYPE_CHECKING:
+    from uasnav.signals import StopEvent
 
 _log = logging.getLogger(__name__)
 
@@ -188,6 +191,38 @@ def results_folder(path: str | Path, *, force: bool = False, option: str = "--ou
         yield out
 
 
+@contextlib.contextmanager
+def recorded_results_folder(
+    path: str | Path,
+    stop: StopEvent,
+    interrupted: Callable[[Path, str], None],
+    *,
+    force: bool = False,
+    option: str = "--out",
+) -> Iterator[Path]:
+    """:func:`results_folder` for a run under ``stop``, a ``stop_on_signals(interrupt_while_starting=True)``:
+    a stop signal that unwinds the run once the folder is locked calls ``interrupted(out,
+    signal_name)`` (which writes the run's record unless the run wrote one) before the lock goes.
+
+    A signal while the folder is locked and marked unwinds once it is (``stop.held()``), never
+    between the lock and the run: that left exit 143 with no record (a CI failure).
+    """
+    import signal
+
+    from uasnav.signals import SignalInterrupt
+
+    with contextlib.ExitStack() as stack:
+        out: Path | None = None
+        try:
+            with stop.held():
+                out = stack.enter_context(results_folder(path, force=force, option=option))
+            yield out
+        except SignalInterrupt as interrupt:
+            if out is not None:
+                interrupted(out, signal.Signals(interrupt.signum).name)
+            raise
+
+
 def clear_run_folder(folder: Path) -> list[str]:
     """Empty a run folder of what runs wrote there, before a run is flown in it again (a sweep's
     ``runs/<id>``); returns the files kept, which are not a run's. The lock marker stays.
@@ -301,6 +336,7 @@ __all__ = [
     "marker_kind",
     "output_folder",
     "read_run_marker",
+    "recorded_results_folder",
     "results_folder",
     "write_run_marker",
 ]
