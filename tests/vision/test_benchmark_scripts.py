@@ -137,3 +137,16 @@ def test_latency_pools_every_condition_and_counts_the_fallbacks(
         assert 0.0 < p50 <= p90
     # dense-only never falls back to features; dense says how often it did, when it did.
     assert "fell back" not in lines["dense-only"]
+
+
+def test_the_decision_rule_at_another_tile_size_counts_the_wrong_places(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """``benchmarks/decision_rule.py``: the decision-rule test's trials on a block of other tiles."""
+    code = _script("decision_rule").main(
+        ["--tile-px", "256", "192", "--trials", "3", "--presets", "dense-only"]
+    )
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "256 x 192 px tiles over 38.4 x 28.8 m, landmarks 16.0 x 12.0 m apart" in out, out
+    assert re.search(r"dense-only \d of 3 wrong-place frames accepted", out), out

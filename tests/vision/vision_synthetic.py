@@ -150,26 +150,42 @@ def make_small_world(seed: int = 7) -> SmallWorld:
 
 
 def build_drone_scale_block(
-    folder: Path, *, name: str, seed: int, rows: int, cols: int, margin_m: float
+    folder: Path,
+    *,
+    name: str,
+    seed: int,
+    rows: int,
+    cols: int,
+    margin_m: float,
+    match_size_px: tuple[int, int] = (320, 240),
 ) -> Any:
-    """A procedural block of ``rows`` x ``cols`` landmarks 20 m x 15 m apart, built in ``folder``
-    and loaded: 320 x 240 px matching tiles over 48 m x 36 m (0.15 m/px, a drone's scale), the
-    ``reference`` condition only (the test adds the conditions it renders)."""
+    """A procedural block of ``rows`` x ``cols`` landmarks, built in ``folder`` and loaded:
+    matching tiles of ``match_size_px`` at 0.15 m/px (a drone's scale; 320 x 240 px: 48 m x
+    36 m), landmarks 1/2.4 of a tile apart (20 m x 15 m), the ``reference`` condition only (the
+    test adds the conditions it renders)."""
+    # 0.15 m/px and 1/2.4 of a tile as exact fractions: 320 x 240 px gives exactly 48 x 36 and 20 x 15 m.
+    tile_w_m, tile_h_m = match_size_px[0] * 3 / 20, match_size_px[1] * 3 / 20
+    spacing_east_m, spacing_north_m = tile_w_m * 5 / 12, tile_h_m * 5 / 12
     spec = validate_mapping(
         WorldSpec,
         {
             "name": name,
             "seed": seed,
-            "area_width_m": 20.0 * cols,
-            "area_height_m": 15.0 * rows,
+            "area_width_m": spacing_east_m * cols,
+            "area_height_m": spacing_north_m * rows,
             "margin_m": margin_m,
             "gsd_m": 0.1,
-            "grid": {"rows": rows, "cols": cols, "spacing_east_m": 20.0, "spacing_north_m": 15.0},
+            "grid": {
+                "rows": rows,
+                "cols": cols,
+                "spacing_east_m": spacing_east_m,
+                "spacing_north_m": spacing_north_m,
+            },
             "tiles": {
                 "raw_size_px": [640, 360],
-                "raw_footprint_m": [64.0, 36.0],
-                "match_size_px": [320, 240],
-                "match_footprint_m": [48.0, 36.0],
+                "raw_footprint_m": [max(64.0, tile_w_m * 4 / 3), tile_h_m],
+                "match_size_px": list(match_size_px),
+                "match_footprint_m": [tile_w_m, tile_h_m],
             },
             "conditions": ["reference"],
         },
