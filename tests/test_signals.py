@@ -48,11 +48,10 @@ def test_a_signal_while_held_unwinds_when_the_block_ends_not_inside_it() -> None
     """What a results folder needs between its lock and the run: the signal is kept, not lost."""
     reached_the_end_of_the_block = False
     with stop_on_signals(interrupt_while_starting=True) as stop:
-        with pytest.raises(SignalInterrupt) as raised:
-            with stop.held():
-                os.kill(os.getpid(), signal.SIGTERM)
-                time.sleep(0.05)  # the handler runs meanwhile: it must not unwind here
-                reached_the_end_of_the_block = True
+        with pytest.raises(SignalInterrupt) as raised, stop.held():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)  # the handler runs meanwhile: it must not unwind here
+            reached_the_end_of_the_block = True
         assert raised.value.signum == signal.SIGTERM and stop.is_set()
         with stop.held():  # only the first signal unwinds: a second, held, does not
             os.kill(os.getpid(), signal.SIGINT)
