@@ -347,10 +347,17 @@ def ragged_edges(
     if not grown.any():
         return
     rows, cols = rows[grown], cols[grown]
-    # The lawn's own colour beside it: the albedo a lawn-ward step away.
-    lawn_rgb = cv2.blur(np.where(lawn[..., None] > 0, albedo, 0).astype(np.float32), (7, 7))
+    # The lawn's own colour beside it: the albedo a lawn-ward step away. One channel at a time
+    # (the same values: the box filter is per channel), kept only where grown: a whole-mosaic
+    # float RGB and its blur were a world build's largest allocation (0.6 GB at 5200 x 4200 px).
+    on_lawn = lawn > 0
+    lawn_rgb = np.empty((rows.size, 3), np.float32)
+    for channel in range(3):
+        masked = np.where(on_lawn, albedo[..., channel], 0).astype(np.float32)
+        lawn_rgb[:, channel] = cv2.blur(masked, (7, 7))[rows, cols]
+    del masked
     weight = cv2.blur(lawn.astype(np.float32), (7, 7))[rows, cols][:, None]
-    albedo[rows, cols] = np.clip(lawn_rgb[rows, cols] / np.maximum(weight, 1e-3), 0, 255).astype(np.uint8)
+    albedo[rows, cols] = np.clip(lawn_rgb / np.maximum(weight, 1e-3), 0, 255).astype(np.uint8)
 
 
 __all__ = [
