@@ -109,16 +109,23 @@ def _upsampled_u8(small: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.asarray(cv2.resize(small, (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR), dtype=np.uint8)
 
 
+#: Rows worked on at a time where a whole-mosaic temporary is not needed: the per-pixel arithmetic
+#: is the same, its temporaries a band's (the blend's were six mosaics', 0.35 GB at 5200 x 4200 px).
+_BAND_ROWS = 512
+
+
 def _blend_where(albedo: np.ndarray, weight_u8: np.ndarray, colour: np.ndarray) -> None:
     """``albedo = albedo * (1 - w) + colour * w`` with ``w = weight_u8 / 255``, in place."""
-    inverse = cv2.subtract(np.full_like(weight_u8, 255), weight_u8)
-    w3 = cv2.merge([weight_u8, weight_u8, weight_u8])
-    i3 = cv2.merge([inverse, inverse, inverse])
-    tint = np.empty_like(albedo)
-    tint[:] = np.clip(np.round(colour), 0, 255).astype(np.uint8)
-    kept = cv2.multiply(albedo, i3, scale=1.0 / 255.0)
-    added = cv2.multiply(tint, w3, scale=1.0 / 255.0)
-    cv2.add(kept, added, dst=albedo)
+    tint_rgb = np.clip(np.round(colour), 0, 255).astype(np.uint8)
+    for top in range(0, albedo.shape[0], _BAND_ROWS):
+        rows = slice(top, top + _BAND_ROWS)
+        weight = weight_u8[rows]
+        inverse = cv2.subtract(np.full_like(weight, 255), weight)
+        tint = np.empty_like(albedo[rows])
+        tint[:] = tint_rgb
+        kept = cv2.multiply(albedo[rows], cv2.merge([inverse, inverse, inverse]), scale=1.0 / 255.0)
+        added = cv2.multiply(tint, cv2.merge([weight, weight, weight]), scale=1.0 / 255.0)
+        albedo[rows] = cv2.add(kept, added)
 
 
 def dry_lawns(
@@ -347,17 +354,31 @@ def ragged_edges(
     if not grown.any():
         return
     rows, cols = rows[grown], cols[grown]
-    # The lawn's own colour beside it: the albedo a lawn-ward step away. One channel at a time
-    # (the same values: the box filter is per channel), kept only where grown: a whole-mosaic
-    # float RGB and its blur were a world build's largest allocation (0.6 GB at 5200 x 4200 px).
+    # The lawn's own colour beside it: the albedo a lawn-ward step away. One channel and one band
+    # of rows at a time, read where grown (the same values): a whole-mosaic float RGB and its blur
+    # were a world build's largest allocation (0.6 GB at 5200 x 4200 px).
     on_lawn = lawn > 0
     lawn_rgb = np.empty((rows.size, 3), np.float32)
     for channel in range(3):
-        masked = np.where(on_lawn, albedo[..., channel], 0).astype(np.float32)
-        lawn_rgb[:, channel] = cv2.blur(masked, (7, 7))[rows, cols]
-    del masked
-    weight = cv2.blur(lawn.astype(np.float32), (7, 7))[rows, cols][:, None]
+        lawn_rgb[:, channel] = _box_mean_at(np.where(on_lawn, albedo[..., channel], 0), rows, cols)
+    weight = _box_mean_at(lawn, rows, cols)[:, None]
     albedo[rows, cols] = np.clip(lawn_rgb / np.maximum(weight, 1e-3), 0, 255).astype(np.uint8)
+
+
+def _box_mean_at(plane: np.ndarray, rows: np.ndarray, cols: np.ndarray, size: int = 7) -> np.ndarray:
+    """``cv2.blur(plane.astype(float32), (size, size))[rows, cols]``, a band of rows at a time: a
+    band with ``size // 2`` rows of halo holds every pixel its rows' windows see, so the values
+    are the same without a whole-mosaic float copy and its blur."""
+    halo, height = size // 2, plane.shape[0]
+    out = np.empty(rows.size, np.float32)
+    for top in range(0, height, _BAND_ROWS):
+        bottom = min(height, top + _BAND_ROWS)
+        inside = (rows >= top) & (rows < bottom)
+        if inside.any():
+            low, high = max(0, top - halo), min(height, bottom + halo)
+            blurred = cv2.blur(plane[low:high].astype(np.float32), (size, size))
+            out[inside] = blurred[rows[inside] - low, cols[inside]]
+    return out
 
 
 __all__ = [

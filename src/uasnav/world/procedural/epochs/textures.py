@@ -137,12 +137,12 @@ def _renew_patterns(
     fresh = value_noise(layout.shape, 1.5 / g, rng)
     cv2.scaleAdd(value_noise(layout.shape, 6.0 / g, rng), 0.85, fresh, dst=fresh)
     fresh *= np.float32(std / max(float(fresh[::7, ::7].std()), 1e-6))
-    keep = rho[layout.material]
-    scale = gain[layout.material]
-    # detail += gain * ((rho - 1) * old + sqrt(1 - rho^2) * fresh)
-    coarse *= keep - np.float32(1.0)
-    fresh *= np.sqrt(np.maximum(0.0, 1.0 - keep * keep))
+    # detail += gain * ((rho - 1) * old + sqrt(1 - rho^2) * fresh); each factor is looked up
+    # per material from its 256-entry table (the same values as computed per pixel, without
+    # whole-mosaic float temporaries: 0.4 GB of them at 5200 x 4200 px).
+    coarse *= (rho - np.float32(1.0))[layout.material]
+    fresh *= np.sqrt(np.maximum(0.0, 1.0 - rho * rho))[layout.material]
     coarse += fresh
-    del fresh, keep
-    coarse *= scale
+    del fresh
+    coarse *= gain[layout.material]
     detail += coarse
