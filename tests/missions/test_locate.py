@@ -335,3 +335,36 @@ def test_sigterm_ends_locate_with_the_photos_so_far_written(
     assert result["status"] == "interrupted" and result["signal"] == "SIGTERM"
     written = _rows(out / "locate.csv")
     assert 1 <= len(written) < 40 and len(result["photos"]) == len(written)
+
+
+@pytest.mark.parametrize("command", ["locate", "bench photos"])
+def test_a_sigterm_the_moment_the_folder_is_locked_still_writes_an_interrupted_result(
+    small_world: Path, oblique_photos: tuple[Path, Path], tmp_path: Path, command: str
+) -> None:
+    """Before the loop's own handling (the recogniser's build), a signal left an empty folder."""
+    import signal
+    import time
+
+    from process_helpers import UasnavProcess
+
+    folder, cameras = oblique_photos
+    out = tmp_path / "out"
+    head = ["locate", str(folder)] if command == "locate" else ["bench", "photos", str(folder)]
+    run = UasnavProcess([*head, "--world", str(small_world), "--camera", str(cameras), "--out", str(out)])
+    try:
+        deadline = time.monotonic() + 240.0
+        while (
+            not (out / "running.json").exists() and run.process.poll() is None and time.monotonic() < deadline
+        ):
+            time.sleep(0.002)
+        assert (out / "running.json").exists(), "\n".join(run.lines)
+        run.send(signal.SIGTERM)
+        assert run.finish(120.0) == 128 + signal.SIGTERM, "\n".join(run.lines)
+    finally:
+        run.kill_tree()
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "interrupted" and result["signal"] == "SIGTERM", result
+    assert len(result["photos"]) == len(_rows(out / "locate.csv")) < len(POSES)
+    assert not (out / "running.json").exists(), "the lock is released"
+    if command == "bench photos":
+        assert (out / "summary.md").is_file()

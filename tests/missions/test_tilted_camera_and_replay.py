@@ -92,6 +92,36 @@ def test_a_lockstep_mission_with_a_20_degree_tilted_camera_reaches_its_goal_and_
     assert replay["flight"]["recognition_rate"] == pytest.approx(_flight_rate(flight))
     assert summary["fused_error_m"]["p50"] < 1.0  # the camera's position, tilted 20 deg at 60 m
     assert (tmp_path / "replay" / "replay.png").stat().st_size > 5000
+    _a_sigterm_the_moment_the_replay_is_locked_still_writes_its_result(flight, tmp_path / "stopped")
+
+
+def _a_sigterm_the_moment_the_replay_is_locked_still_writes_its_result(flight: Path, out: Path) -> None:
+    """Before the replay's own handling (the recogniser's build), a signal left an empty folder."""
+    import signal
+    import time
+
+    from process_helpers import UasnavProcess
+
+    from uasnav.missions.plan import resolve_plan
+
+    world_dir = resolve_plan(resolve_mission("residential-block", TILTED)).world_dir
+    argv = ["replay", "--video", str(flight / "camera.mp4"), "--telemetry", str(flight / "ground_truth.csv")]
+    run = UasnavProcess([*argv, "--world", str(world_dir), "--min-height-m", "55", "--out", str(out)])
+    try:
+        deadline = time.monotonic() + 240.0
+        while (
+            not (out / "running.json").exists() and run.process.poll() is None and time.monotonic() < deadline
+        ):
+            time.sleep(0.002)
+        assert (out / "running.json").exists(), "\n".join(run.lines)
+        run.send(signal.SIGTERM)
+        assert run.finish(120.0) == 128 + signal.SIGTERM, "\n".join(run.lines)
+    finally:
+        run.kill_tree()
+    stopped = json.loads((out / "result.json").read_text())
+    assert stopped["status"] == "interrupted" and stopped["signal"] == "SIGTERM", stopped
+    assert stopped["kind"] == "replay" and stopped["video"].endswith("camera.mp4")
+    assert not (out / "running.json").exists(), "the lock is released"
 
 
 @pytest.mark.sitl

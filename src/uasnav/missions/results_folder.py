@@ -197,10 +197,11 @@ def recorded_results_folder(
     stop: StopEvent,
     interrupted: Callable[[Path, str], None],
     *,
+    kind: OutputKind = MISSION,
     force: bool = False,
     option: str = "--out",
 ) -> Iterator[Path]:
-    """:func:`results_folder` for a run under ``stop``, a ``stop_on_signals(interrupt_while_starting=True)``:
+    """:func:`output_folder` of ``kind`` (a mission's run by default) for a run under ``stop``, a ``stop_on_signals(interrupt_while_starting=True)``:
     a stop signal that unwinds the run once the folder is locked calls ``interrupted(out,
     signal_name)`` (which writes the run's record unless the run wrote one) before the lock goes.
 
@@ -215,7 +216,7 @@ def recorded_results_folder(
         out: Path | None = None
         try:
             with stop.held():
-                out = stack.enter_context(results_folder(path, force=force, option=option))
+                out = stack.enter_context(output_folder(path, kind, force=force, option=option))
             yield out
         except SignalInterrupt as interrupt:
             if out is not None:

@@ -134,17 +134,38 @@ def _print_row(result: Any) -> None:
     print(f"{result.file}: {result.status} {where}{error}  [{result.time_s:.2f} s]")
 
 
+def _interrupted_locate(world: Any, args: argparse.Namespace, *, bench: bool) -> Any:
+    """The record of a photo run a signal ended before its loop began (see
+    :func:`uasnav.missions.results_folder.recorded_results_folder`): no photo located."""
+    from uasnav.missions.recorded.bench_photos import write_bench_summary
+    from uasnav.missions.recorded.locate import LocateReport, write_locate_results
+
+    def write(out: Path, signal_name: str) -> None:
+        if (out / "result.json").is_file():
+            return  # the run wrote its own
+        report = LocateReport(
+            world=str(world.root), preset=args.preset, near=args.near, interrupted_by=signal_name
+        )
+        write_locate_results(out, report)
+        if bench:
+            write_bench_summary(out, report)
+
+    return write
+
+
 def _locate(args: argparse.Namespace) -> int:
     from uasnav.missions.recorded.bench_photos import summary_table
     from uasnav.missions.recorded.locate import locate_photos
-    from uasnav.missions.results_folder import LOCATE, check_output_folder, output_folder
+    from uasnav.missions.results_folder import LOCATE, check_output_folder, recorded_results_folder
 
     check_output_folder(args.out, LOCATE, force=args.force)  # refused before the inputs are read
     photos = _expand(args.photos)
     world, cameras = _prepared(photos, args)
     with (
         stop_on_signals(interrupt_while_starting=True) as stop,
-        output_folder(args.out, LOCATE, force=args.force) as out,
+        recorded_results_folder(
+            args.out, stop, _interrupted_locate(world, args, bench=False), kind=LOCATE, force=args.force
+        ) as out,
     ):
         report = locate_photos(
             cameras,
@@ -165,7 +186,7 @@ def _bench_photos(args: argparse.Namespace) -> int:
     from uasnav.missions.recorded.bench_photos import summary_table, write_bench_summary
     from uasnav.missions.recorded.locate import locate_photos
     from uasnav.missions.recorded.photo_cameras import photos_in
-    from uasnav.missions.results_folder import BENCH_PHOTOS, check_output_folder, output_folder
+    from uasnav.missions.results_folder import BENCH_PHOTOS, check_output_folder, recorded_results_folder
 
     if args.out is not None:
         check_output_folder(args.out, BENCH_PHOTOS, force=args.force)  # refused before the inputs are read
@@ -177,7 +198,13 @@ def _bench_photos(args: argparse.Namespace) -> int:
                 cameras, world, None, preset=args.preset, near=args.near, progress=_print_row, stop=stop
             )
         else:
-            with output_folder(args.out, BENCH_PHOTOS, force=args.force) as out:
+            with recorded_results_folder(
+                args.out,
+                stop,
+                _interrupted_locate(world, args, bench=True),
+                kind=BENCH_PHOTOS,
+                force=args.force,
+            ) as out:
                 report = locate_photos(
                     cameras, world, out, preset=args.preset, near=args.near, progress=_print_row, stop=stop
                 )

@@ -221,9 +221,14 @@ def locate_photos(
             progress(result)
     report.wall_time_s = time.perf_counter() - started
     if out is not None:
-        write_locate_csv(out / "locate.csv", report.photos)
-        write_locate_json(out / "result.json", report)
+        write_locate_results(out, report)
     return report
+
+
+def write_locate_results(out: Path, report: LocateReport) -> None:
+    """``locate.csv`` and ``result.json`` of ``report`` into ``out``."""
+    write_locate_csv(out / "locate.csv", report.photos)
+    write_locate_json(out / "result.json", report)
 
 
 def _cell(value: float, digits: int) -> str:
@@ -292,4 +297,5 @@ __all__ = [
     "near_candidates",
     "write_locate_csv",
     "write_locate_json",
+    "write_locate_results",
 ]

@@ -85,12 +85,13 @@ def _replay(args: argparse.Namespace) -> int:
         FrameClock,
         ReplayCamera,
         ReplayOptions,
+        ReplayReport,
         check_camera,
         flight_recognition_rate,
         replay_flight,
         write_replay,
     )
-    from uasnav.missions.results_folder import REPLAY, check_output_folder, output_folder
+    from uasnav.missions.results_folder import REPLAY, check_output_folder, recorded_results_folder
     from uasnav.vision.recognizer import preset_chain
     from uasnav.world import load_world  # type: ignore[attr-defined]
     from uasnav.world.cache import resolve_world
@@ -157,30 +158,36 @@ def _replay(args: argparse.Namespace) -> int:
         fusion=not args.no_fusion,
         max_frames=args.max_frames,
     )
+    flight = flight_recognition_rate(args.video.parent / "navigation.json") if project else None
+    info = {
+        "video": str(args.video),
+        "telemetry": str(args.telemetry),
+        "telemetry_format": telemetry.format,
+        "truth": str(args.truth) if args.truth is not None else truth.source,
+        "world": str(world.root),
+        "preset": args.preset,
+        "clock": clock.description,
+        "camera": {"hfov_deg": hfov_deg, "pitch_deg": pitch_deg, "mount": mount},
+        "options": {
+            "every": args.every,
+            "min_height_m": args.min_height_m,
+            "height_m": args.height_m,
+            "fusion": not args.no_fusion,
+        },
+        "flight": flight,
+    }
+
+    def interrupted(out: Path, signal_name: str) -> None:
+        # A signal before the replay's own loop (the recogniser's build): no frame replayed.
+        if not (out / "result.json").is_file():
+            write_replay(out, ReplayReport(notes=list(notes), interrupted_by=signal_name), info)
+
     with (
         stop_on_signals(interrupt_while_starting=True) as stop,
-        output_folder(args.out, REPLAY, force=args.force) as out,
+        recorded_results_folder(args.out, stop, interrupted, kind=REPLAY, force=args.force) as out,
     ):
         report = replay_flight(video, telemetry, truth, world, camera, clock, options, stop=stop)
         report.notes.extend(notes)
-        flight = flight_recognition_rate(args.video.parent / "navigation.json") if project else None
-        info = {
-            "video": str(args.video),
-            "telemetry": str(args.telemetry),
-            "telemetry_format": telemetry.format,
-            "truth": str(args.truth) if args.truth is not None else truth.source,
-            "world": str(world.root),
-            "preset": args.preset,
-            "clock": clock.description,
-            "camera": {"hfov_deg": hfov_deg, "pitch_deg": pitch_deg, "mount": mount},
-            "options": {
-                "every": args.every,
-                "min_height_m": args.min_height_m,
-                "height_m": args.height_m,
-                "fusion": not args.no_fusion,
-            },
-            "flight": flight,
-        }
         data = write_replay(out, report, info)
     summary = data["summary"]
     rate = summary["recognition_rate"]
