@@ -4,7 +4,8 @@
   by a thread into lines, so a test can wait for a point in the run's own log (e.g. the
   navigator's "arrived over" lines) before it sends a signal;
 * :func:`descendants` walks ``/proc`` for the process tree under a pid;
-  :func:`processes_holding` for processes with a file under a folder open.
+  :func:`processes_holding` for processes with a file under a folder open;
+* :func:`sigterm_once_locked`: a SIGTERM the moment a command has locked its results folder.
 """
 
 from __future__ import annotations
@@ -174,3 +175,21 @@ class UasnavProcess:
                 os.kill(pid, signal.SIGKILL)
         if self.process.poll() is None:
             self.process.wait(10)
+
+
+def sigterm_once_locked(args: list[str], out: Path, *, start_timeout_s: float = 240.0) -> None:
+    """Run ``uasnav args``, SIGTERM it the moment ``out`` is locked (its ``running.json``); it must
+    end 143 with the lock released. Its record is the test's to check."""
+    run = UasnavProcess(args)
+    try:
+        deadline = time.monotonic() + start_timeout_s
+        while (
+            not (out / "running.json").exists() and run.process.poll() is None and time.monotonic() < deadline
+        ):
+            time.sleep(0.002)
+        assert (out / "running.json").exists(), "\n".join(run.lines)
+        run.send(signal.SIGTERM)
+        assert run.finish(120.0) == 128 + signal.SIGTERM, "\n".join(run.lines)
+    finally:
+        run.kill_tree()
+    assert not (out / "running.json").exists(), "the lock is released"

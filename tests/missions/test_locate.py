@@ -342,29 +342,16 @@ def test_a_sigterm_the_moment_the_folder_is_locked_still_writes_an_interrupted_r
     small_world: Path, oblique_photos: tuple[Path, Path], tmp_path: Path, command: str
 ) -> None:
     """Before the loop's own handling (the recogniser's build), a signal left an empty folder."""
-    import signal
-    import time
-
-    from process_helpers import UasnavProcess
+    from process_helpers import sigterm_once_locked
 
     folder, cameras = oblique_photos
     out = tmp_path / "out"
     head = ["locate", str(folder)] if command == "locate" else ["bench", "photos", str(folder)]
-    run = UasnavProcess([*head, "--world", str(small_world), "--camera", str(cameras), "--out", str(out)])
-    try:
-        deadline = time.monotonic() + 240.0
-        while (
-            not (out / "running.json").exists() and run.process.poll() is None and time.monotonic() < deadline
-        ):
-            time.sleep(0.002)
-        assert (out / "running.json").exists(), "\n".join(run.lines)
-        run.send(signal.SIGTERM)
-        assert run.finish(120.0) == 128 + signal.SIGTERM, "\n".join(run.lines)
-    finally:
-        run.kill_tree()
+    sigterm_once_locked(
+        [*head, "--world", str(small_world), "--camera", str(cameras), "--out", str(out)], out
+    )
     result = json.loads((out / "result.json").read_text())
     assert result["status"] == "interrupted" and result["signal"] == "SIGTERM", result
     assert len(result["photos"]) == len(_rows(out / "locate.csv")) < len(POSES)
-    assert not (out / "running.json").exists(), "the lock is released"
     if command == "bench photos":
         assert (out / "summary.md").is_file()

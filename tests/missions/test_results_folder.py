@@ -7,6 +7,7 @@ import hashlib
 from pathlib import Path
 
 import pytest
+from process_helpers import sigterm_once_locked
 
 from uasnav.errors import ConfigError
 from uasnav.missions.results_folder import RUN_MARKER, results_folder, write_run_marker
@@ -218,31 +219,9 @@ def test_a_sigterm_the_moment_the_folder_is_locked_still_writes_an_interrupted_r
     import json
 
     out = tmp_path / "run"
-    _locked_then_terminated(_mission_args(out), out)
+    sigterm_once_locked(_mission_args(out), out)
     data = json.loads((out / "result.json").read_text())
     assert data["status"] == "interrupted" and data["signal"] == "SIGTERM", data
-
-
-def _locked_then_terminated(args: list[str], out: Path) -> None:
-    """Run ``uasnav args``, SIGTERM it the moment ``out`` is locked; it must end 143, unlocked."""
-    import signal
-    import time
-
-    from process_helpers import UasnavProcess
-
-    run = UasnavProcess(args)
-    try:
-        deadline = time.monotonic() + 120.0
-        while (
-            not (out / "running.json").exists() and run.process.poll() is None and time.monotonic() < deadline
-        ):
-            time.sleep(0.002)
-        assert (out / "running.json").exists(), "\n".join(run.lines)
-        run.send(signal.SIGTERM)
-        assert run.finish(90.0) == 128 + signal.SIGTERM, "\n".join(run.lines)
-    finally:
-        run.kill_tree()
-    assert not (out / "running.json").exists(), "the lock is released"
 
 
 #: A vehicle and a camera nobody serves: the flight never gets past connecting.
@@ -256,7 +235,7 @@ def test_a_sigterm_the_moment_a_dry_run_is_locked_still_writes_its_fly_json(tmp_
     import json
 
     out = tmp_path / "dry"
-    _locked_then_terminated([*_FLY_NOWHERE, "--dry-run", "--no-progress", "--out", str(out)], out)
+    sigterm_once_locked([*_FLY_NOWHERE, "--dry-run", "--no-progress", "--out", str(out)], out)
     report = json.loads((out / "fly.json").read_text())
     assert report["dry_run"] and report["interrupted_by"] == "SIGTERM" and not report["ok"], report
 
@@ -266,7 +245,7 @@ def test_a_sigterm_the_moment_a_flight_is_locked_still_writes_an_interrupted_res
     import json
 
     out = tmp_path / "flight"
-    _locked_then_terminated([*_FLY_NOWHERE, "--no-progress", "--out", str(out)], out)
+    sigterm_once_locked([*_FLY_NOWHERE, "--no-progress", "--out", str(out)], out)
     data = json.loads((out / "result.json").read_text())
     assert data["status"] == "interrupted" and data["signal"] == "SIGTERM" and data["mode"] == "real", data
 

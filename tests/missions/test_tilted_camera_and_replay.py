@@ -97,31 +97,16 @@ def test_a_lockstep_mission_with_a_20_degree_tilted_camera_reaches_its_goal_and_
 
 def _a_sigterm_the_moment_the_replay_is_locked_still_writes_its_result(flight: Path, out: Path) -> None:
     """Before the replay's own handling (the recogniser's build), a signal left an empty folder."""
-    import signal
-    import time
-
-    from process_helpers import UasnavProcess
+    from process_helpers import sigterm_once_locked
 
     from uasnav.missions.plan import resolve_plan
 
     world_dir = resolve_plan(resolve_mission("residential-block", TILTED)).world_dir
     argv = ["replay", "--video", str(flight / "camera.mp4"), "--telemetry", str(flight / "ground_truth.csv")]
-    run = UasnavProcess([*argv, "--world", str(world_dir), "--min-height-m", "55", "--out", str(out)])
-    try:
-        deadline = time.monotonic() + 240.0
-        while (
-            not (out / "running.json").exists() and run.process.poll() is None and time.monotonic() < deadline
-        ):
-            time.sleep(0.002)
-        assert (out / "running.json").exists(), "\n".join(run.lines)
-        run.send(signal.SIGTERM)
-        assert run.finish(120.0) == 128 + signal.SIGTERM, "\n".join(run.lines)
-    finally:
-        run.kill_tree()
+    sigterm_once_locked([*argv, "--world", str(world_dir), "--min-height-m", "55", "--out", str(out)], out)
     stopped = json.loads((out / "result.json").read_text())
     assert stopped["status"] == "interrupted" and stopped["signal"] == "SIGTERM", stopped
     assert stopped["kind"] == "replay" and stopped["video"].endswith("camera.mp4")
-    assert not (out / "running.json").exists(), "the lock is released"
 
 
 @pytest.mark.sitl
