@@ -266,3 +266,14 @@ def test_saved_pairs_load_back_and_a_file_over_the_cap_is_refused_before_it_is_r
     (tmp_path / "not.npz").write_bytes(b"junk")
     with pytest.raises(ConfigError, match=r"not a \.npz"):
         load_pairs(tmp_path / "not.npz")
+
+
+def test_weights_that_would_decompress_over_the_cap_are_refused_before_they_are_read(tmp_path) -> None:
+    from uasnav.vision import learned_field
+
+    path = tmp_path / "bomb.npz"
+    # 64 MB of zeros compress to a few tens of KB: the file is small, what it holds is not.
+    np.savez_compressed(path, w0=np.zeros((4096, 1, 64, 64), np.float32), b0=np.zeros(4096, np.float32))
+    assert path.stat().st_size < learned_field.MAX_WEIGHTS_BYTES
+    with pytest.raises(ConfigError, match="decompressed, over the 8388608-byte cap"):
+        learned_field.load_field_weights(str(path))

@@ -224,8 +224,7 @@ def _sim_mission(args: argparse.Namespace, name: str, *, force: bool) -> int:
     check_mission_inputs(spec)
 
     def interrupted(out: Path, signal_name: str) -> None:
-        if not (out / "result.json").is_file():
-            write_interrupted_result(out, spec, mode=args.mode, signal_name=signal_name)
+        write_interrupted_result(out, spec, mode=args.mode, signal_name=signal_name)
 
     # Signals are handled from before the results folder's lock is taken: one that comes before
     # the flow's own handling (fly_mission) still ends the run with its result.json written.
@@ -364,16 +363,18 @@ def _fly(args: argparse.Namespace) -> int:
 
     def interrupted(out: Path, signal_name: str) -> None:
         # A signal before the flight's (or the dry run's) own handling: its record says so.
-        if args.dry_run and not (out / "fly.json").is_file():
+        if args.dry_run:
             write_interrupted_dry_run(out, signal_name)
-        elif not args.dry_run and not (out / "result.json").is_file():
+        else:
             write_interrupted_result(out, spec, mode="real", signal_name=signal_name)
 
     # As in _sim_mission: a signal before the flight's own handling (the link, policy and world
     # set-up) unwinds at once, so the folder's lock is released and the exit says which signal.
     with (
         stop_on_signals(interrupt_while_starting=True) as stop,
-        recorded_results_folder(target, stop, interrupted, force=args.force) as out,
+        recorded_results_folder(
+            target, stop, interrupted, record="fly.json" if args.dry_run else "result.json", force=args.force
+        ) as out,
     ):
         options = FlyOptions(
             connect_url=args.connect,

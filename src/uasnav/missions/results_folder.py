@@ -197,13 +197,15 @@ def recorded_results_folder(
     stop: StopEvent,
     interrupted: Callable[[Path, str], None],
     *,
+    record: str = "result.json",
     kind: OutputKind = MISSION,
     force: bool = False,
     option: str = "--out",
 ) -> Iterator[Path]:
-    """:func:`output_folder` of ``kind`` (a mission's run by default) for a run under ``stop``, a ``stop_on_signals(interrupt_while_starting=True)``:
-    a stop signal that unwinds the run once the folder is locked calls ``interrupted(out,
-    signal_name)`` (which writes the run's record unless the run wrote one) before the lock goes.
+    """:func:`output_folder` of ``kind`` (a mission's run by default) for a run under ``stop``, a
+    ``stop_on_signals(interrupt_while_starting=True)``: a stop signal that unwinds the run once
+    the folder is locked calls ``interrupted(out, signal_name)``, which writes the run's
+    ``record``, before the lock goes (unless the run wrote its record itself).
 
     A signal while the folder is locked and marked unwinds once it is (``stop.held()``), never
     between the lock and the run: that left exit 143 with no record (a CI failure).
@@ -219,7 +221,7 @@ def recorded_results_folder(
                 out = stack.enter_context(output_folder(path, kind, force=force, option=option))
             yield out
         except SignalInterrupt as interrupt:
-            if out is not None:
+            if out is not None and not (out / record).is_file():
                 interrupted(out, signal.Signals(interrupt.signum).name)
             raise
 

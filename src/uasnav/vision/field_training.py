@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from uasnav.errors import ConfigError
 from uasnav.vision.dense import DenseConfig, DenseFrame, DenseReference, correlation_size, spectrum, warp_live
-from uasnav.vision.learned_field import FieldLayer, FieldWeights, field_input, initial_weights
+from uasnav.vision.learned_field import FieldLayer, FieldWeights, check_npz_size, field_input, initial_weights
 
 logger = logging.getLogger(__name__)
 
@@ -182,15 +182,7 @@ def save_pairs(path: str | Path, pairs: Sequence[TrainingPair]) -> None:
 def load_pairs(path: str | Path, max_bytes: int = 2 * 1024**3) -> list[TrainingPair]:
     """Pairs written by :func:`save_pairs`; what the file would decompress to is capped before
     anything is read (a compressed .npz is a zip: its members declare their sizes)."""
-    import zipfile
-
-    try:
-        with zipfile.ZipFile(path) as archive:
-            size = sum(member.file_size for member in archive.infolist())
-    except zipfile.BadZipFile:
-        raise ConfigError(f"--pairs {path}: not a .npz written by this trainer") from None
-    if size > max_bytes:
-        raise ConfigError(f"--pairs {path}: {size} bytes decompressed, over the {max_bytes}-byte cap")
+    check_npz_size(Path(path), max_bytes, "--pairs")
     with np.load(path, allow_pickle=False) as data:
         shifts = data["shifts"]
         conditions = [str(c) for c in data["conditions"]]

@@ -119,6 +119,21 @@ def weights_path(name_or_path: str) -> Path:
     return WEIGHTS_DIR / f"{name_or_path}.npz"
 
 
+def check_npz_size(path: Path, max_bytes: int, what: str) -> None:
+    """Refuse a ``.npz`` whose members would decompress to more than ``max_bytes`` (a compressed
+    .npz is a zip: its members declare their sizes), before any of it is read. ``what`` names the
+    input in the error (the option or setting that gave it)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            size = sum(member.file_size for member in archive.infolist())
+    except zipfile.BadZipFile:
+        raise ConfigError(f"{what} {path}: not a .npz (numpy's zip of arrays)") from None
+    if size > max_bytes:
+        raise ConfigError(f"{what} {path}: {size} bytes decompressed, over the {max_bytes}-byte cap")
+
+
 @functools.lru_cache(maxsize=4)
 def load_field_weights(name_or_path: str) -> FieldWeights:
     """The weights of a shipped name or a ``.npz`` path (size-capped before it is read)."""
@@ -129,11 +144,7 @@ def load_field_weights(name_or_path: str) -> FieldWeights:
             f"dense.field_weights: no weights {str(name_or_path)!r} (looked for {path}); give a .npz "
             f"written by uasnav.vision.field_training or a shipped name: {', '.join(shipped) or 'none'}"
         )
-    size = path.stat().st_size
-    if size > MAX_WEIGHTS_BYTES:
-        raise ConfigError(
-            f"dense.field_weights: {path} is {size} bytes, over the {MAX_WEIGHTS_BYTES}-byte cap"
-        )
+    check_npz_size(path, MAX_WEIGHTS_BYTES, "dense.field_weights:")
     with np.load(path, allow_pickle=False) as data:
         layers: list[FieldLayer] = []
         i = 0
@@ -221,6 +232,7 @@ __all__ = [
     "FieldLayer",
     "FieldWeights",
     "centred",
+    "check_npz_size",
     "field_input",
     "initial_weights",
     "learned_field",

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -134,15 +135,13 @@ def _print_row(result: Any) -> None:
     print(f"{result.file}: {result.status} {where}{error}  [{result.time_s:.2f} s]")
 
 
-def _interrupted_locate(world: Any, args: argparse.Namespace, *, bench: bool) -> Any:
+def _interrupted_locate(world: Any, args: argparse.Namespace, *, bench: bool) -> Callable[[Path, str], None]:
     """The record of a photo run a signal ended before its loop began (see
     :func:`uasnav.missions.results_folder.recorded_results_folder`): no photo located."""
     from uasnav.missions.recorded.bench_photos import write_bench_summary
     from uasnav.missions.recorded.locate import LocateReport, write_locate_results
 
     def write(out: Path, signal_name: str) -> None:
-        if (out / "result.json").is_file():
-            return  # the run wrote its own
         report = LocateReport(
             world=str(world.root), preset=args.preset, near=args.near, interrupted_by=signal_name
         )

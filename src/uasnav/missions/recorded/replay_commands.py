@@ -179,8 +179,7 @@ def _replay(args: argparse.Namespace) -> int:
 
     def interrupted(out: Path, signal_name: str) -> None:
         # A signal before the replay's own loop (the recogniser's build): no frame replayed.
-        if not (out / "result.json").is_file():
-            write_replay(out, ReplayReport(notes=list(notes), interrupted_by=signal_name), info)
+        write_replay(out, ReplayReport(notes=list(notes), interrupted_by=signal_name), info)
 
     with (
         stop_on_signals(interrupt_while_starting=True) as stop,
