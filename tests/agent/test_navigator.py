@@ -293,3 +293,43 @@ def test_a_rectifying_recognizer_gets_each_frames_attitude_and_its_fixes_are_not
             # The image centre's offset, corrected for the 10 deg tilt at 30 m: 5.3 m.
             shift = record.offset_north_m - implied[1]
             assert shift == pytest.approx(-30.0 * math.tan(math.radians(10.0)), rel=0.05)
+
+
+@pytest.mark.parametrize("climb", [True, False])
+def test_a_landmark_that_cannot_be_recognised_is_relocalised_from_higher_up(climb: bool) -> None:
+    # r0c1, on the route, cannot be recognised at the mission altitude (30 m): centring over it
+    # finds nothing, so the vehicle is lost and relocalises. The first try, at 30 m, fails; from the
+    # second on it climbs to 1.6 x (48 m), where the frame sees round the patch, relocalises, centres,
+    # and comes back down to 30 m for the rest of the route. Never climbing (factor 1) it is lost 4 times.
+    from nav_fakes import FakeUnrecognisablePatchRecognizer
+
+    changes = {} if climb else {"relocalise_climb_factor": 1.0}
+    navigator, vehicle = _setup(
+        recognizer_type=FakeUnrecognisablePatchRecognizer,
+        **changes,  # type: ignore[arg-type]
+    )
+    outcome = navigator.run()
+    recognizer = navigator.recognizer
+    assert isinstance(recognizer, FakeUnrecognisablePatchRecognizer)
+    reasons = [t.reason for t in outcome.log.transitions]
+    assert any(r.startswith("r0c1 not recognised") for r in reasons), reasons
+    # No horizontal motion from an unrecognised frame, climbing or not.
+    assert all(c.frame_recognised for c in outcome.log.commands if c.is_motion)
+    peak_m = max(up for _, _, _, up in vehicle.trace)
+    if not climb:
+        assert not outcome.reached_goal and "lost 4 times" in outcome.reason
+        assert peak_m < 31.0
+        return
+    assert outcome.reached_goal, outcome.reason
+    assert outcome.log.relocalisations == 2
+    assert any("climbing to 48 m" in r for r in reasons)
+    assert 46.0 <= peak_m <= 50.0  # 1.6 x 30 m, within the vertical servo's overshoot
+    # Relocalised over the patch from above; the rest of the route at the mission altitude again.
+    assert any(r.startswith("relocalised over r0c1") for r in reasons)
+    goal = GRID.landmark("r0c2")
+    assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0
+    # From the arrival over r0c1 on, the vertical command only descends, back toward 30 m.
+    arrived = next(t.time_s for t in outcome.log.transitions if t.reason.startswith("arrived over r0c1"))
+    assert all(c.down_m_s >= 0.0 for c in outcome.log.commands if c.time_s > arrived)
+    landing = next(t.time_s for t in outcome.log.transitions if t.target == NavState.LANDING.value)
+    assert min(up for t, _, _, up in vehicle.trace if arrived <= t <= landing) < 36.0

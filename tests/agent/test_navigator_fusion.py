@@ -153,16 +153,25 @@ def test_over_changed_ground_refused_frames_keep_the_fused_position_fixed() -> N
     # ratio of 30, and one in four of those is a chance placement at a random candidate (ratio 1.5).
     # Weighed into the fused belief and linked by the motion, the true placements add up; the
     # per-frame navigator only has the rare accepted frames.
-    fused = _setup(fused=True, changed_ground=True)[0].run()
+    navigator, _ = _setup(fused=True, changed_ground=True)
+    fused = navigator.run()
     per_frame = _setup(changed_ground=True)[0].run()
     assert fused.reached_goal, fused.reason
     weak_fixes = [r for r in fused.log.recognitions if r.used and r.weak_landmark_id is not None]
     accepted_fixes = [r for r in fused.log.recognitions if r.used and r.weak_landmark_id is None]
     assert len(weak_fixes) > 5 * len(accepted_fixes)
-    assert all(r.landmark_id is None and r.weak_likelihood_ratio == 30.0 for r in weak_fixes)
-    # The chance placements (ratio 1.5, a random candidate and offset) never became a fix.
+    assert all(r.landmark_id is None for r in weak_fixes)
+    # The chance placements (ratio 1.5, a random candidate and offset) became a fix only where one
+    # fell inside the window of a belief that was sure (weak_fix_sure_probability): never far off.
     chance = [r for r in fused.log.recognitions if r.weak_likelihood_ratio == 1.5]
-    assert chance and not any(r.used for r in chance)
+    used = [r for r in chance if r.used]
+    assert chance and len(used) <= 0.1 * len(chance)
+    positions = navigator.recognizer.camera.positions  # type: ignore[attr-defined]
+    for r in used:
+        truth = positions[r.frame_sequence]
+        assert r.fused_probability >= navigator.config.weak_fix_sure_probability
+        assert abs(r.position_east_m - truth[0]) < 0.1 * GRID.spacing_east_m + 1.0
+        assert abs(r.position_north_m - truth[1]) < 0.1 * GRID.spacing_north_m + 1.0
     # With the rare accepted frames alone the centring never converges: lost, then the failsafe.
     assert not per_frame.reached_goal and per_frame.log.relocalisations >= 3
 
@@ -239,5 +248,34 @@ def test_a_start_seen_only_in_refused_frames_is_relocalised_around_the_start() -
     assert math.hypot(first_fix.estimate_east_m - truth[0], first_fix.estimate_north_m - truth[1]) < 2.0
     # Nothing moved the vehicle before that fix.
     assert all(not c.is_motion for c in outcome.log.commands if c.time_s < first_fix.time_s)
+    goal = GRID.landmark("r0c2")
+    assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0
+
+
+@pytest.mark.parametrize("sure", [True, False])
+def test_refused_frames_under_the_ratio_rule_fix_where_the_belief_is_sure(sure: bool) -> None:
+    # From 13 s on every frame is refused alone and places the vehicle truly at a likelihood ratio
+    # of 2, under min_weak_likelihood_ratio (3). The belief the accepted frames built stays sure as
+    # these frames agree with it: they give fixes, and the flight goes on. With the ratio rule alone
+    # (weak_fix_sure_probability above 1) no frame fixes from then on: lost, then the failsafe.
+    from nav_fakes import FakeLapsingGroundRecognizer
+
+    changes = {} if sure else {"weak_fix_sure_probability": 1.01}
+    navigator, vehicle = _setup(fused=True, recognizer_type=FakeLapsingGroundRecognizer, **changes)  # type: ignore[arg-type]
+    recognizer = navigator.recognizer
+    assert isinstance(recognizer, FakeLapsingGroundRecognizer)
+    recognizer.weak_ratio, recognizer.chance_fraction = 2.0, 0.0
+    recognizer.relocalising = lambda: True  # refused placements from the lapse on, not blindness
+    outcome = navigator.run()
+    weak_fixes = [r for r in outcome.log.recognitions if r.used and r.weak_landmark_id is not None]
+    if not sure:
+        assert not outcome.reached_goal and not weak_fixes
+        return
+    assert outcome.reached_goal, outcome.reason
+    assert len(weak_fixes) > 20
+    assert all(r.weak_likelihood_ratio == 2.0 and r.fused_probability >= 0.98 for r in weak_fixes)
+    for r in weak_fixes:
+        truth = recognizer.camera.positions[r.frame_sequence]
+        assert math.hypot(r.estimate_east_m - truth[0], r.estimate_north_m - truth[1]) < 2.0
     goal = GRID.landmark("r0c2")
     assert math.hypot(vehicle.east_m - goal.center_east_m, vehicle.north_m - goal.center_north_m) < 3.0

@@ -87,6 +87,7 @@ BASE = "name: m\nworld: residential-block\nstart: r9c0\ngoal: r0c9\n"
         (BASE + "failsafe: explode\n", ["failsafe", "'explode'"]),
         (BASE.replace("goal: r0c9", "goal: r9c0"), ["same landmark"]),
         (BASE + "cruise_speed_m_s: 15\n", ["cruise_speed_m_s", "max_speed_m_s"]),
+        (BASE + "lost: {climb_factor: 0.5}\n", ["lost.climb_factor", "0.5", "greater than or equal to 1"]),
         ("name: m\nworld: residential-block\nstart: r9c0\n", ["missing required key", "goal"]),
         ("- just\n- a list\n", ["mapping"]),
         ("name: [unclosed\n", ["not valid YAML"]),
@@ -144,3 +145,11 @@ def _catalog_text() -> str:
 def test_the_removed_sim_port_keys_say_what_to_do_instead() -> None:
     with pytest.raises(ConfigError, match=r"sim\.mavlink_port no longer exist.*--api-port"):
         resolve_mission("residential-block", ["sim.mavlink_port=14540"])
+
+
+def test_the_relocalisation_climb_reaches_the_navigator() -> None:
+    from uasnav.missions.agent_setup import navigator_config
+
+    assert navigator_config(resolve_mission("residential-block", [])).relocalise_climb_factor == 1.6
+    spec = resolve_mission("residential-block", ["lost.climb_factor=1"])
+    assert navigator_config(spec).relocalise_climb_factor == 1.0

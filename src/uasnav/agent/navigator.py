@@ -7,7 +7,8 @@ States and transitions (every transition is logged and recorded)::
     TRANSIT -> CENTERING (target recognised close enough)  | LOST (nothing recognised for
                travel_factor x the expected travel distance)
     CENTERING -> DECIDING (arrived: centre offset under arrival_radius_m on consecutive frames)
-    LOST -> RELOCALISING (stopped and holding) -> CENTERING(relocalised landmark) | FAILSAFE
+    LOST -> RELOCALISING (stopped and holding; from the second try climbing for a wider view)
+            -> CENTERING(relocalised landmark) | FAILSAFE
     any flying state -> HOLDING_BLIND (camera blank or missing) -> RELOCALISING | FAILSAFE
     LANDING -> DONE;  FAILSAFE -> DONE (failed);  link lost / pilot override -> ABORTED
 
@@ -33,7 +34,14 @@ Rules the implementation keeps:
   (:class:`~uasnav.agent.sighting.RectifyingSightingRecognizer`): it gets the telemetry of each
   frame's moment, takes the camera's tilt out, and its sightings place the camera, so no tilt
   correction applies; otherwise the match's image-centre offset is tilt-corrected.
-* North heading (``yaw_ned_rad = 0``) and the mission altitude are held throughout.
+* **Relocalising from higher up.** From the ``relocalise_climb_from_try``-th try on, the vehicle
+  climbs (vertical motion only) to ``relocalise_climb_factor`` x the mission altitude and asks the
+  landmarks around its estimate from there: ground the map no longer shows can fill a frame at
+  the mission altitude (snow over lawns under bare crowns that were leafy in the map), and a
+  frame from higher up sees the ground around it. The mission altitude is taken up again at the
+  next arrival.
+* North heading (``yaw_ned_rad = 0``) is held throughout, and the mission altitude but while
+  relocalising from higher up.
 * Time comes from the vehicle (:meth:`Vehicle.now_s`/:meth:`Vehicle.wait`), so a lockstep run is
   deterministic and a real run is paced by the wall clock.
 
@@ -140,6 +148,14 @@ class NavigatorConfig:
     #: frames to add up than 8 frames alternating with retrieval give (0: always alternate)
     relocalise_gather_frames: int = 40
     relocalise_gather_gap_frames: int = 3
+    #: from this relocalisation try on, the vehicle climbs to ``relocalise_climb_factor`` x the
+    #: mission altitude (under the safety ceiling) and relocalises from there: ground the map no
+    #: longer shows (snow over lawns, bare crowns where the map had leaves) can fill a frame at the
+    #: mission altitude, and a frame from higher up sees the ground around it. Vertical motion only
+    #: (still no horizontal motion from an unrecognised frame); the try's frames count from the new
+    #: altitude on; back to the mission altitude at the next arrival. A factor of 1: never climb
+    relocalise_climb_factor: float = 1.6
+    relocalise_climb_from_try: int = 2
     blank_frames_before_hold: int = 10
     blind_hold_s: float = 5.0
     confirm_start_frames: int = 15
@@ -163,6 +179,13 @@ class NavigatorConfig:
     #: fix (where the accepted belief agrees with it) only from this ratio on: a placement barely
     #: above chance may agree with the belief by luck, and its offset is no better than the belief
     min_weak_likelihood_ratio: float = 3.0
+    #: ... or at any ratio above 1 where the belief it agrees with is at least this sure: the frames
+    #: fused so far carry the confidence, and agreement bounds the frame's offset to the belief's
+    #: window. Over snow at noon a vehicle near its target's centre, with a belief of 0.985-0.998
+    #: there, got frames at ratios 1-2 only and counted itself lost; fixes by this rule were 0.95 m
+    #: off the truth at the median, 2.4 m at the p95 (docs/vision-benchmark.md). 1.0 or more: the
+    #: ratio rule alone
+    weak_fix_sure_probability: float = 0.98
 
 
 class _AbortError(Exception):
@@ -248,6 +271,10 @@ class Navigator:
         self._reached_goal = False
         self._reason = ""
         self._period_s = 1.0 / config.frame_rate_hz
+        #: the altitude the vertical command holds: the mission's, or higher while relocalising
+        self._altitude_target_m = config.altitude_m
+        #: frames of the state spent climbing to it (a relocalisation try counts from there)
+        self._frames_before_altitude = 0
 
     @property
     def estimate(self) -> PositionEstimate | None:
@@ -265,6 +292,7 @@ class Navigator:
         self._state_entered_s = now
         self._frames_in_state = 0
         self._weak_frame_in_state = None
+        self._frames_before_altitude = 0
 
     def _send(self, east: float, north: float, frame: CameraFrame | None, recognised: bool) -> None:
         """Send a velocity command (altitude and north heading held), through the safety caps."""
@@ -275,7 +303,7 @@ class Navigator:
         telemetry = self.vehicle.telemetry()
         down = 0.0
         if math.isfinite(telemetry.altitude_m):
-            down = self.config.altitude_gain_per_s * (telemetry.altitude_m - self.config.altitude_m)
+            down = self.config.altitude_gain_per_s * (telemetry.altitude_m - self._altitude_target_m)
             down = max(-self.config.max_vertical_speed_m_s, min(self.config.max_vertical_speed_m_s, down))
         now = self.vehicle.now_s()
         if recognised and self.config.max_accel_m_s2 > 0.0:
@@ -407,7 +435,10 @@ class Navigator:
             return False
         agrees = bool(fused.accepted and fused.evidence_agrees)
         if weak:
-            return agrees and likelihood_ratio >= self.config.min_weak_likelihood_ratio
+            sure = fused.probability >= self.config.weak_fix_sure_probability
+            return agrees and (
+                likelihood_ratio >= self.config.min_weak_likelihood_ratio or (sure and likelihood_ratio > 1.0)
+            )
         if not agrees:
             self.log.fusion_rejections += 1
         return agrees
@@ -730,6 +761,7 @@ class Navigator:
             timed_out=timed_out,
         )
         if judgement.arrived:
+            self._altitude_target_m = self.config.altitude_m
             self.current = self.target
             self.log.visited.append(self.current.id)
             how = "" if not timed_out else f" after {self.config.centring_timeout_s:.0f} s of centring"
@@ -764,24 +796,47 @@ class Navigator:
             self._fail(
                 f"lost {self._failures} times (max_relocalisations {self.config.max_relocalisations}): {reason}"
             )
-        self._transition(
-            NavState.RELOCALISING, f"stopped and holding; global relocalisation (try {self._failures})"
+        how = "stopped and holding; global relocalisation"
+        climb_m = min(
+            self.config.relocalise_climb_factor * self.config.altitude_m, self.safety.max_altitude_m - 1.0
         )
+        if self._failures >= self.config.relocalise_climb_from_try and climb_m > self.config.altitude_m:
+            self._altitude_target_m = climb_m
+            how = f"stopped; climbing to {climb_m:.0f} m for a wider view, the landmarks around the estimate"
+        self._transition(NavState.RELOCALISING, f"{how} (try {self._failures})")
         self.log.relocalisations += 1
 
     def _on_lost(self, frame: CameraFrame) -> None:
         self._transition(NavState.RELOCALISING, "frames usable again; global relocalisation")
         self._on_relocalising(frame)
 
+    def _climbing(self) -> bool:
+        """Whether the vehicle is still on its way to the altitude it relocalises from."""
+        altitude_m = self.vehicle.telemetry().altitude_m
+        if not math.isfinite(altitude_m):
+            return False
+        tolerance_m = max(2.0, 0.05 * self._altitude_target_m)
+        # Bounded in time: a vehicle that cannot climb (a ceiling, a weak motor) still tries.
+        climb_s = abs(self._altitude_target_m - self.config.altitude_m) / self.config.max_vertical_speed_m_s
+        in_state_s = self.vehicle.now_s() - self._state_entered_s
+        return abs(altitude_m - self._altitude_target_m) > tolerance_m and in_state_s < 2.0 * climb_s + 5.0
+
     def _on_relocalising(self, frame: CameraFrame) -> None:
         self._stop(frame)
+        climbing = self._climbing()
+        if climbing:
+            self._frames_before_altitude = self._frames_in_state  # the try counts from the new altitude
         # Where dead reckoning says the vehicle is, the landmarks around it are verified one by
         # one (the same decision as in flight); retrieval over all landmarks is the fallback,
         # on every other frame, for a vehicle whose estimate is wrong or missing. While the local
         # candidates' refused frames are adding up in the fused belief, every frame is local.
         local = self._local_candidates()
         gathering = self._gathering_weak_evidence()
-        use_local = bool(local) and (gathering or self._frames_in_state % 2 == 1)
+        # Above the mission altitude only the landmarks around the estimate are asked: retrieval over
+        # every landmark was tried at the mission altitude, and from higher up it answered a wrong
+        # place over snow (a frame of 1.6 x the footprint against every landmark's tile).
+        above = self._altitude_target_m > self.config.altitude_m
+        use_local = bool(local) and (above or gathering or self._frames_in_state % 2 == 1)
         sighting = self._recognise(frame, local if use_local else None)
         if use_local:
             self._note_weak_evidence()
@@ -796,8 +851,9 @@ class Navigator:
         budget = self.config.relocalise_frames
         if self._gathering_weak_evidence():
             budget = max(budget, self.config.relocalise_gather_frames)
-        if self._frames_in_state >= budget:
-            self._go_lost(frame, f"relocalisation failed over {self._frames_in_state} frames")
+        tried = self._frames_in_state - self._frames_before_altitude
+        if not climbing and tried >= budget:
+            self._go_lost(frame, f"relocalisation failed over {tried} frames")
 
     def _note_weak_evidence(self) -> None:
         """Remember this frame if it was refused alone but placed the vehicle strongly enough to fix."""
@@ -816,7 +872,7 @@ class Navigator:
             and self.config.relocalise_gather_frames > 0
             and self._weak_frame_in_state is not None
             and self._frames_in_state - self._weak_frame_in_state <= self.config.relocalise_gather_gap_frames
-            and self._frames_in_state < self.config.relocalise_gather_frames
+            and self._frames_in_state - self._frames_before_altitude < self.config.relocalise_gather_frames
         )
 
     def _on_blank(self, frame: CameraFrame | None) -> None:

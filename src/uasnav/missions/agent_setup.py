@@ -171,6 +171,7 @@ def navigator_config(
         travel_factor=spec.lost.travel_factor,
         max_relocalisations=spec.lost.max_relocalisations,
         blank_frames_before_hold=spec.lost.blank_frames_before_hold,
+        relocalise_climb_factor=spec.lost.climb_factor,
         time_limit_s=spec.time_limit_s,
         failsafe=failsafe or spec.failsafe,
         on_stop=on_stop,

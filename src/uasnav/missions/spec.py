@@ -124,6 +124,13 @@ class LostSpec(FrozenModel):
     travel_factor: float = Field(default=1.5, gt=1.0, le=10.0, description="x the expected travel distance")
     max_relocalisations: int = Field(default=3, ge=0, le=20)
     blank_frames_before_hold: int = Field(default=10, ge=1, le=1000)
+    climb_factor: float = Field(
+        default=1.6,
+        ge=1.0,
+        le=5.0,
+        description="from the second relocalisation try on, climb to this x the mission altitude (under "
+        "safety.max_altitude_m) for a wider view; 1: never climb",
+    )
 
 
 class SafetySpec(FrozenModel):
