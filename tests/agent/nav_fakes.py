@@ -400,26 +400,23 @@ class FakeUnrecognisablePatchRecognizer(FakeRecognizer):
     patch_landmark: str = "r0c1"
     patch_half_m: tuple[float, float] = (14.0, 11.0)
     clear_above_m: float = 40.0
-    frames_over_patch: list[tuple[float, float]] = field(default_factory=list)
 
-    def _in_patch(self, east: float, north: float) -> bool:
+    def _unrecognisable(self, east: float, north: float) -> bool:
         lm = self.grid.landmark(self.patch_landmark)
         over = (
             abs(east - lm.center_east_m) < self.patch_half_m[0]
             and abs(north - lm.center_north_m) < self.patch_half_m[1]
         )
-        if over:
-            self.frames_over_patch.append((self.camera.vehicle.time_s, self.camera.vehicle.up_m))
         return over and self.camera.vehicle.up_m < self.clear_above_m
 
     def recognise(self, image_bgr: np.ndarray, candidates: Sequence[Landmark]) -> FakeRecognition | None:
-        if self._in_patch(*self._truth(image_bgr)):
+        if self._unrecognisable(*self._truth(image_bgr)):
             self.calls += 1
             return None
         return super().recognise(image_bgr, candidates)
 
     def relocalise(self, image_bgr: np.ndarray) -> FakeRecognition | None:
-        if self._in_patch(*self._truth(image_bgr)):
+        if self._unrecognisable(*self._truth(image_bgr)):
             self.calls += 1
             return None
         return super().relocalise(image_bgr)

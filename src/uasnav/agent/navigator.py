@@ -183,8 +183,8 @@ class NavigatorConfig:
     #: fused so far carry the confidence, and agreement bounds the frame's offset to the belief's
     #: window. Over snow at noon a vehicle near its target's centre, with a belief of 0.985-0.998
     #: there, got frames at ratios 1-2 only and counted itself lost; fixes by this rule were 0.95 m
-    #: off the truth at the median, 2.4 m at the p95 (docs/vision-benchmark.md). 1.0 or more: the
-    #: ratio rule alone
+    #: off the truth at the median, 2.4 m at the p95 (docs/vision-benchmark.md). Above 1 (a belief
+    #: reads 1.0 when it is sure to the float's precision): the ratio rule alone
     weak_fix_sure_probability: float = 0.98
 
 
